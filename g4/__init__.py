@@ -1,0 +1,48 @@
+"""g4: the geometric algebra G4 of Cripps & Mullineux (2016), exact and vectorised.
+
+Elements have 16 blade coefficients in the order of eq. (1), each a truncated Laurent series in
+ε with e0² = ε⁻¹ (see `g4._series` for the stored powers and why they suffice). Even elements
+are rigid-body transforms acting by p ↦ S̄pS (eq. 8); ``(Q * R).apply(p)`` applies Q first.
+
+>>> import g4
+>>> r = g4.parse("0.2588 + 3.8637εe01 + 0.9659e12")   # eq. (12), circular MI
+>>> r.apply([0.0, 0.0, 0.0]).round(4)                  # the origin swung 150° about (0, 4)
+array([2.    , 7.4641, 0.    ])
+"""
+
+from g4._construct import from_frame, from_matrix, identity, point, rotation, translation
+from g4._element import Element, Screw
+from g4._errors import G4Error
+from g4._interp import (
+    QuadraticControl,
+    bezier_additive,
+    compose_motions,
+    de_casteljau,
+    isclose,
+    quadratic_control,
+    slerp,
+)
+from g4._notation import parse
+from g4._series import KMAX, KMIN
+
+__all__ = [
+    "KMAX",
+    "KMIN",
+    "Element",
+    "G4Error",
+    "QuadraticControl",
+    "Screw",
+    "bezier_additive",
+    "compose_motions",
+    "de_casteljau",
+    "from_frame",
+    "from_matrix",
+    "identity",
+    "isclose",
+    "parse",
+    "point",
+    "quadratic_control",
+    "rotation",
+    "slerp",
+    "translation",
+]

@@ -1,0 +1,474 @@
+"""Elements of G4: immutable, batched multivectors with ε-series coefficients (paper §2–3).
+
+An `Element` holds an array ``coeffs`` of shape ``(..., 16, K)``: the leading axes are a batch
+(a whole tool path is one element), axis −2 runs over the blades in the order of eq. (1) and
+axis −1 over the powers ε^KMIN … ε^KMAX (see `g4._series` for the choice). Operators:
+
+=========================  ================  ==========  ====================
+operation                  math              operator    method
+=========================  ================  ==========  ====================
+geometric product          ab                ``a * b``   ``a.product(b)``
+reverse                    ā                 ``~a``      ``a.reverse()``
+inner product (eq. 6)      ½(ab + ba)        ``a | b``   ``a.inner(b)``
+outer product (eq. 7)      ½(ab − ba)        ``a ^ b``   ``a.outer(b)``
+power (§3)                 a^t = exp(t log a) ``a ** t`` ``a.power(t)``
+transform (eq. 8)          p ↦ S̄pS           —           ``S.apply(xyz)``
+=========================  ================  ==========  ====================
+
+Composition order: with p ↦ S̄pS, ``(Q * R).apply(p)`` applies Q first, then R, because
+(QR)‾ p (QR) = R̄ (Q̄ p Q) R.
+
+exp, log and powers act on the motion an even element represents as ε → 0: its rotation part at
+ε⁰ and its e0-blade part at ε¹ (`g4._dq`). Higher powers of ε vanish in that limit and do not
+change the transform; those functions drop them, and return elements in that leading form.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from g4 import _dq
+from g4._blades import BLADE_NAMES, GRADES, HAS_E0, N_BLADES
+from g4._errors import G4Error
+from g4._series import KMAX, KMIN, K, power_index, product
+
+__all__ = ["Element", "Screw"]
+
+_P0 = power_index(0)
+_P1 = power_index(1)
+_PM1 = power_index(-1)
+# Blades of the leading-order even kernel (see g4._dq): q = (1, e23, e13, e12) at ε⁰,
+# p = (ω, −e01, e02, −e03) at ε¹.
+_Q_BLADES = np.array([0, 10, 9, 8])
+_P_BLADES = np.array([15, 5, 6, 7])
+_P_SIGNS = np.array([1.0, -1.0, 1.0, -1.0])
+_ODD = GRADES % 2 == 1
+_REVERSE_SIGN = np.where((GRADES * (GRADES - 1) // 2) % 2 == 1, -1.0, 1.0)
+# Relative size below which a coefficient counts as zero in structural tests (is_even, the
+# leading-order checks): round-off of a few products of O(1) values is ~1e-15.
+_STRUCT_RTOL = 1e-9
+
+
+class Screw(NamedTuple):
+    """Chasles decomposition of a rigid motion (§4.6): rotation ``angle`` (rad) about the axis
+    through ``point`` with unit ``direction``, and ``translation`` (length) along it.
+    ``pitch`` is translation per radian (inf for a pure translation)."""
+
+    point: np.ndarray
+    direction: np.ndarray
+    angle: np.ndarray
+    translation: np.ndarray
+    pitch: np.ndarray
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class Element:
+    """A batch of G4 elements; ``coeffs`` has shape ``(..., 16, K)`` and is read-only."""
+
+    coeffs: np.ndarray
+
+    def __post_init__(self) -> None:
+        c = np.asarray(self.coeffs, dtype=float)
+        if c.ndim < 2 or c.shape[-2:] != (N_BLADES, K):
+            raise G4Error(
+                f"Element coefficients must have shape (..., {N_BLADES}, {K}) "
+                f"(blades × powers ε^{KMIN}..ε^{KMAX}); got {c.shape}"
+            )
+        if c is self.coeffs and c.flags.writeable:
+            c = c.copy()
+        if not np.all(np.isfinite(c)):
+            raise G4Error("Element coefficients contain NaN or infinity")
+        c.flags.writeable = False
+        object.__setattr__(self, "coeffs", c)
+
+    @classmethod
+    def _wrap(cls, coeffs: np.ndarray) -> Element:
+        """Wrap an array this module owns, without copying or checking (the hot path)."""
+        obj = object.__new__(cls)
+        coeffs.flags.writeable = False
+        object.__setattr__(obj, "coeffs", coeffs)
+        return obj
+
+    # ---- construction from parts -------------------------------------------------------
+    @classmethod
+    def scalar(cls, value: float | np.ndarray = 1.0) -> Element:
+        """The scalar ``value`` (broadcast over its shape)."""
+        v = np.asarray(value, dtype=float)
+        c = np.zeros((*v.shape, N_BLADES, K))
+        c[..., 0, _P0] = v
+        return cls(c)
+
+    @classmethod
+    def blade(cls, index: int, coefficient: float = 1.0, power: int = 0) -> Element:
+        """``coefficient · ε^power · e_index`` (index in eq. (1) order)."""
+        c = np.zeros((N_BLADES, K))
+        c[index, power_index(power)] = coefficient
+        return cls(c)
+
+    @classmethod
+    def from_leading(cls, q: np.ndarray, p: np.ndarray) -> Element:
+        """The even element q + I p of `g4._dq` (``q``, ``p`` of shape ``(..., 4)``)."""
+        shape = np.broadcast_shapes(q.shape, p.shape)[:-1]
+        c = np.zeros((*shape, N_BLADES, K))
+        c[..., _Q_BLADES, _P0] = q
+        c[..., _P_BLADES, _P1] = p * _P_SIGNS
+        return cls._wrap(c)
+
+    # ---- array behaviour ---------------------------------------------------------------
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """The batch shape (leading axes)."""
+        return self.coeffs.shape[:-2]
+
+    @property
+    def ndim(self) -> int:
+        return len(self.shape)
+
+    def __len__(self) -> int:
+        if not self.shape:
+            raise TypeError("len() of a single Element")
+        return self.shape[0]
+
+    def __getitem__(self, index: object) -> Element:
+        if not self.shape:
+            raise IndexError("a single Element cannot be indexed")
+        return Element._wrap(self.coeffs[index].copy())  # type: ignore[call-overload]
+
+    def reshape(self, *shape: int) -> Element:
+        return Element._wrap(self.coeffs.reshape(*shape, N_BLADES, K).copy())
+
+    def coefficient(self, blade: int, power: int = 0) -> np.ndarray:
+        """The coefficient of ε^power e_blade, shape ``self.shape``."""
+        return self.coeffs[..., blade, power_index(power)]
+
+    # ---- linear structure --------------------------------------------------------------
+    def __add__(self, other: object) -> Element:
+        o = _as_element(other)
+        return Element._wrap(self.coeffs + o.coeffs)
+
+    __radd__ = __add__
+
+    def __sub__(self, other: object) -> Element:
+        o = _as_element(other)
+        return Element._wrap(self.coeffs - o.coeffs)
+
+    def __rsub__(self, other: object) -> Element:
+        return _as_element(other) - self
+
+    def __neg__(self) -> Element:
+        return Element._wrap(-self.coeffs)
+
+    def scale(self, factor: float | np.ndarray | np.floating | np.integer) -> Element:
+        """Multiply by real scalars; ``factor`` broadcasts over the batch shape."""
+        f = np.asarray(factor, dtype=float)
+        if not np.all(np.isfinite(f)):
+            raise G4Error("scale factor contains NaN or infinity")
+        return Element._wrap(self.coeffs * f[..., None, None])
+
+    def __truediv__(self, factor: float | np.ndarray) -> Element:
+        f = np.asarray(factor, dtype=float)
+        if np.any(f == 0):
+            raise G4Error("division of an Element by zero")
+        return self.scale(1.0 / f)
+
+    # ---- products ----------------------------------------------------------------------
+    def product(self, other: Element) -> Element:
+        """Geometric product (eqs. 2–4), broadcasting over batch shapes."""
+        return Element._wrap(product(self.coeffs, other.coeffs))
+
+    def __mul__(self, other: object) -> Element:
+        if isinstance(other, Element):
+            return self.product(other)
+        if isinstance(other, int | float | np.ndarray | np.floating | np.integer):
+            return self.scale(other)
+        return NotImplemented
+
+    def __rmul__(self, other: object) -> Element:
+        if isinstance(other, int | float | np.ndarray | np.floating | np.integer):
+            return self.scale(other)
+        return NotImplemented
+
+    def inner(self, other: Element) -> Element:
+        """a·b = ½(ab + ba), eq. (6), for any pair of elements."""
+        return (self * other + other * self).scale(0.5)
+
+    def outer(self, other: Element) -> Element:
+        """a∧b = ½(ab − ba), eq. (7), for any pair of elements."""
+        return (self * other - other * self).scale(0.5)
+
+    def __or__(self, other: Element) -> Element:
+        return self.inner(other)
+
+    def __xor__(self, other: Element) -> Element:
+        return self.outer(other)
+
+    def reverse(self) -> Element:
+        """Reverse (the bar of §2): grade g picks up the sign (−1)^(g(g−1)/2)."""
+        return Element._wrap(self.coeffs * _REVERSE_SIGN[:, None])
+
+    def __invert__(self) -> Element:
+        return self.reverse()
+
+    # ---- grades ------------------------------------------------------------------------
+    def grade(self, g: int) -> Element:
+        """The grade-``g`` part (0 to 4)."""
+        if g not in range(5):
+            raise G4Error(f"grade must be 0, 1, 2, 3 or 4; got {g}")
+        return Element._wrap(self.coeffs * (GRADES == g)[:, None])
+
+    def even(self) -> Element:
+        """The even part, eq. (5)."""
+        return Element._wrap(self.coeffs * (~_ODD)[:, None])
+
+    def odd(self) -> Element:
+        return Element._wrap(self.coeffs * _ODD[:, None])
+
+    def _scale_of(self) -> np.ndarray:
+        return np.maximum(np.abs(self.coeffs).max(axis=(-2, -1)), 1e-300)
+
+    def is_even(self) -> np.ndarray:
+        """True where every odd-grade coefficient vanishes (relative to the largest)."""
+        odd = np.abs(self.coeffs[..., _ODD, :]).max(axis=(-2, -1))
+        return odd <= _STRUCT_RTOL * self._scale_of()
+
+    def is_pseudoscalar(self) -> np.ndarray:
+        """True where the element has the form α + εβω of §2 (α, β series in ε)."""
+        c = np.abs(self.coeffs)
+        other = np.delete(c, [0, 15], axis=-2).max(axis=(-2, -1))
+        omega_low = c[..., 15, :_P1].max(axis=-1)
+        return np.maximum(other, omega_low) <= _STRUCT_RTOL * self._scale_of()
+
+    # ---- the leading-order even kernel -------------------------------------------------
+    def _leading(self, what: str) -> tuple[np.ndarray, np.ndarray]:
+        """``(q, p)`` of g4._dq, after checking this is a finite, non-degenerate even element."""
+        c = self.coeffs
+        scale = self._scale_of()
+        tol = _STRUCT_RTOL * scale
+        if np.any(np.abs(c[..., _ODD, :]).max(axis=(-2, -1)) > tol):
+            raise G4Error(f"{what} needs an even element; this one has odd-grade terms")
+        diverging = np.maximum(
+            np.abs(c[..., :, _PM1]).max(axis=-1), np.abs(c[..., HAS_E0, _P0]).max(axis=-1)
+        )
+        if np.any(diverging > tol):
+            raise G4Error(
+                f"{what} needs a finite rigid transform: this element has a term of order "
+                "ε⁻¹, or an e0-blade at ε⁰, which diverges as ε → 0"
+            )
+        q = c[..., _Q_BLADES, _P0]
+        p = c[..., _P_BLADES, _P1] * _P_SIGNS
+        qn = np.linalg.norm(q, axis=-1)
+        bad = qn <= 1e-12 * np.maximum(scale, 1.0)
+        if np.any(bad):
+            first = np.argwhere(bad)[0] if bad.ndim else ()
+            where = f" at index {tuple(int(i) for i in first)}" if bad.ndim else ""
+            zero = np.abs(c).max(axis=(-2, -1)) == 0
+            if np.any(zero & bad):
+                found = "the zero element"
+            elif np.any(bad & (np.abs(p[..., 1:]).max(axis=-1) <= tol)):
+                found = "a multiple of the pseudo-scalar ω (no rotation part)"
+            else:
+                found = "an element with no rotation part (1, e12, e13, e23 all zero)"
+            raise G4Error(f"{what} is undefined for {found}{where}: it is not a rigid transform")
+        return q, p
+
+    def leading(self) -> Element:
+        """The leading-order part as ε → 0: rotation blades at ε⁰, e0-blades at ε¹ — the
+        motion itself, which exp, log and powers act on. Same transform as ``self``."""
+        return Element.from_leading(*self._leading("leading"))
+
+    def log(self) -> Element:
+        """Logarithm of an even element (closed form, `g4._dq`), so that exp(log S) = S.
+
+        Raises `G4Error` for the zero element, a pure multiple of ω, an odd element, and a
+        full turn (scalar part −|S|), whose screw axis is undetermined.
+        """
+        q, p = self._leading("log")
+        qn = q / np.linalg.norm(q, axis=-1, keepdims=True)
+        full_turn = (qn[..., 0] < 0) & (np.linalg.norm(qn[..., 1:], axis=-1) < 1e-9)
+        if np.any(full_turn):
+            raise G4Error(
+                "log of a full turn (scalar part −|S|, rotation through 2π): the screw axis is "
+                "undetermined; negate the element (the same transform) to take the short way"
+            )
+        ln_a, beta, rot, tra = _dq.dq_log(q, p)
+        return _pack_log(ln_a, beta, rot, tra)
+
+    def exp(self) -> Element:
+        """Exponential of an even element (closed form, `g4._dq`)."""
+        ln_a, beta, rot, tra = _unpack_log(self, "exp")
+        q, p = _dq.dq_exp(ln_a, beta, rot, tra)
+        return Element.from_leading(q, p)
+
+    def power(self, t: float | np.ndarray) -> Element:
+        """U^t = exp(t log U) (§3); ``t`` broadcasts over the batch shape."""
+        q, p = self._leading("power")
+        tt = np.asarray(t, dtype=float)
+        if not np.all(np.isfinite(tt)):
+            raise G4Error("power: exponent contains NaN or infinity")
+        qt, pt = power_leading(q, p, tt)
+        return Element.from_leading(qt, pt)
+
+    def __pow__(self, t: float | np.ndarray) -> Element:
+        return self.power(t)
+
+    # ---- transforms --------------------------------------------------------------------
+    def sandwich(self, x: Element) -> Element:
+        """The transform of eq. (8), S̄ x S, applied to any element ``x``."""
+        return self.reverse() * x * self
+
+    def as_matrix(self) -> np.ndarray:
+        """The 4×4 homogeneous matrix ``(..., 4, 4)`` of p ↦ S̄pS (eq. 8) as ε → 0.
+
+        Columns come from the algebra: the images S̄ e0 S of the origin and S̄ e_m S of the
+        three directions, read at ε⁰ and divided by the weight of the image of e0. The map is
+        linear in p, so ``apply`` with this matrix is eq. (8) on every point.
+        """
+        self._leading("as_matrix")
+        basis = np.zeros((4, N_BLADES, K))
+        for m in range(4):
+            basis[m, 1 + m, _P0] = 1.0  # e0, e1, e2, e3
+        s = Element._wrap(self.coeffs[..., None, :, :].copy())
+        img = (s.reverse() * Element._wrap(basis) * s).coeffs[..., 1:5, _P0]  # (..., 4, 4)
+        # img[..., m, r]: component r (W, X, Y, Z) of the image of basis vector m.
+        w = img[..., 0, 0]
+        out = np.zeros((*self.shape, 4, 4))
+        out[..., :3, :3] = np.swapaxes(img[..., 1:, 1:], -1, -2) / w[..., None, None]
+        out[..., :3, 3] = img[..., 0, 1:] / w[..., None]
+        out[..., 3, 3] = 1.0
+        return out
+
+    def apply(self, points: np.ndarray) -> np.ndarray:
+        """Transform cartesian points ``(..., 3)`` by eq. (8); returns ``(..., 3)``.
+
+        The batch shape of the element broadcasts against the points' leading axes.
+        """
+        pts = np.asarray(points, dtype=float)
+        if pts.shape[-1:] != (3,):
+            raise G4Error(f"apply expects points of shape (..., 3); got {pts.shape}")
+        if not np.all(np.isfinite(pts)):
+            raise G4Error("apply: points contain NaN or infinity")
+        m = self.as_matrix()
+        if m.ndim == 2:
+            return pts @ m[:3, :3].T + m[:3, 3]
+        return np.einsum("...ij,...j->...i", m[..., :3, :3], pts) + m[..., :3, 3]
+
+    def cartesian(self) -> np.ndarray:
+        """Read back the cartesian point (X/W, Y/W, Z/W) of a vector p = We0 + Xe1 + Ye2 + Ze3
+        at ε → 0; shape ``(..., 3)``."""
+        c = self.coeffs[..., 1:5, _P0]
+        w = c[..., 0]
+        if np.any(np.abs(w) <= 1e-300):
+            raise G4Error("cartesian read-back of a point at infinity (e0 coefficient W = 0)")
+        return c[..., 1:] / w[..., None]
+
+    def screw(self) -> Screw:
+        """Chasles decomposition (§4.6) of the motion U^t, 0 ≤ t ≤ 1, that this element gives.
+
+        The sign of the element matters: −U is the same pose reached by the other way round
+        (§5). From log U = A + I B (eq. 18): angle 2|A|, direction n = A/|A|, translation
+        −2 n·B along it, and the axis point from the moment of the screw.
+        """
+        ln_a, beta, rot, tra = _unpack_log(self.log(), "screw")
+        del ln_a, beta
+        half = np.linalg.norm(rot, axis=-1)
+        pure = half <= 1e-15
+        with np.errstate(invalid="ignore", divide="ignore"):
+            n_h = np.where(pure[..., None], 0.0, rot / half[..., None])
+        # Pure translation: the direction is that of the translation itself.
+        tnorm = np.linalg.norm(tra, axis=-1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t_dir = np.where(tnorm[..., None] > 0, -tra / tnorm[..., None], 0.0)
+        n_h = np.where(pure[..., None], t_dir, n_h)
+        along = np.sum(n_h * tra, axis=-1)
+        translation = np.where(pure, 2.0 * tnorm, -2.0 * along)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            moment_h = np.where(
+                pure[..., None], 0.0, (tra - along[..., None] * n_h) / half[..., None]
+            )
+        flip = np.array([1.0, -1.0, 1.0])  # Hamilton (i, j, k) = (e23, e13, e12) ↔ (x, y, z)
+        direction = n_h * flip
+        c_cross_u = -moment_h * flip
+        point = np.cross(direction, c_cross_u)
+        angle = 2.0 * half
+        with np.errstate(divide="ignore", invalid="ignore"):
+            pitch = np.where(pure, np.inf, translation / np.where(pure, 1.0, angle))
+        return Screw(point, direction, angle, translation, pitch)
+
+    # ---- text --------------------------------------------------------------------------
+    def to_text(self, precision: int | None = None, atol: float | None = None) -> str:
+        """The paper's notation, e.g. ``0.2588 + 3.8637εe01 + 0.9659e12``.
+
+        ``precision=None`` prints each coefficient exactly (round-trips through `g4.parse`).
+        """
+        from g4._notation import format_element  # noqa: PLC0415 (cycle: notation uses Element)
+
+        return format_element(self, precision=precision, atol=atol)
+
+    def __str__(self) -> str:
+        if self.shape:
+            return f"Element batch of shape {self.shape}"
+        return self.to_text(precision=4)
+
+    def __repr__(self) -> str:
+        if self.shape:
+            return f"Element(shape={self.shape})"
+        return f"Element({self.to_text()})"
+
+    def __format__(self, spec: str) -> str:
+        if not spec:
+            return str(self)
+        if spec.startswith(".") and spec.endswith("f"):
+            return self.to_text(precision=int(spec[1:-1]))
+        raise G4Error(f"format spec for Element must look like '.4f'; got {spec!r}")
+
+    def __bool__(self) -> bool:
+        raise TypeError("the truth value of an Element is ambiguous; use g4.isclose")
+
+
+def power_leading(q: np.ndarray, p: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(q + I p)^t in the leading-order kernel; ``t`` broadcasts against the batch."""
+    qn = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    full_turn = (qn[..., 0] < 0) & (np.linalg.norm(qn[..., 1:], axis=-1) < 1e-9)
+    if np.any(full_turn):
+        raise G4Error(
+            "power of a full turn (scalar part −|U|): the screw axis is undetermined; "
+            "negate the element to take the short way"
+        )
+    ln_a, beta, rot, tra = _dq.dq_log(q, p)
+    return _dq.dq_exp(t * ln_a, t * beta, t[..., None] * rot, t[..., None] * tra)
+
+
+def _pack_log(ln_a: np.ndarray, beta: np.ndarray, rot: np.ndarray, tra: np.ndarray) -> Element:
+    q = np.concatenate((ln_a[..., None], rot), axis=-1)
+    p = np.concatenate((beta[..., None], tra), axis=-1)
+    return Element.from_leading(q, p)
+
+
+def _unpack_log(x: Element, what: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    c = x.coeffs
+    tol = _STRUCT_RTOL * x._scale_of()
+    if np.any(np.abs(c[..., _ODD, :]).max(axis=(-2, -1)) > tol):
+        raise G4Error(f"{what} needs an even element; this one has odd-grade terms")
+    diverging = np.maximum(
+        np.abs(c[..., :, _PM1]).max(axis=-1), np.abs(c[..., HAS_E0, _P0]).max(axis=-1)
+    )
+    if np.any(diverging > tol):
+        raise G4Error(f"{what} needs a finite even element (no ε⁻¹ terms, e0-blades from ε¹)")
+    q = c[..., _Q_BLADES, _P0]
+    p = c[..., _P_BLADES, _P1] * _P_SIGNS
+    return q[..., 0], p[..., 0], q[..., 1:], p[..., 1:]
+
+
+def _as_element(x: object) -> Element:
+    if isinstance(x, Element):
+        return x
+    if isinstance(x, int | float | np.floating | np.integer):
+        return Element.scalar(float(x))
+    raise TypeError(f"cannot combine an Element with {type(x).__name__}")
+
+
+def names() -> tuple[str, ...]:
+    return BLADE_NAMES

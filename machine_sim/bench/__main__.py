@@ -1,0 +1,35 @@
+"""Benchmarks: ``python -m machine_sim.bench NAME``.
+
+Each benchmark measures ours against a baseline in the same run and prints ratios, because the
+machines we run on are shared and noisy. Absolute times are printed for reference only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+BENCHMARKS = {
+    "kinematics": "vectorised IK of 1 000 000 poses against a per-pose Python loop",
+    "table": "the 48-cell paper reproduction; nearest-point search against scipy.optimize",
+    "run": "real-time factor of a 30 s scenario and per-cycle cost against bare mj_step+ruckig",
+    "sweep": "a 24-case geometry sweep on 1 and 2 workers and on a Dask LocalCluster",
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m machine_sim.bench",
+        description="Benchmarks that print ratios against a baseline measured in the same run.",
+        epilog="\n".join(f"  {k:<11} {v}" for k, v in BENCHMARKS.items()),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("name", choices=sorted(BENCHMARKS), help="which benchmark to run")
+    parser.add_argument("--quick", action="store_true", help="smaller sizes, for a smoke run")
+    args = parser.parse_args(argv)
+    module = importlib.import_module(f"machine_sim.bench.{args.name}")
+    return int(module.run(quick=args.quick) or 0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

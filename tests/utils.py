@@ -1,0 +1,44 @@
+"""Shared test helpers: seeded random poses and the one pose comparison that handles S / −S."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import g4
+
+
+def random_rotation_matrices(rng: np.random.Generator, n: int) -> np.ndarray:
+    """Uniform random rotations (n, 3, 3) from normalised Gaussian quaternions."""
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=1,
+    )
+
+
+def random_matrices(rng: np.random.Generator, n: int, scale: float = 5.0) -> np.ndarray:
+    m = np.zeros((n, 4, 4))
+    m[:, :3, :3] = random_rotation_matrices(rng, n)
+    m[:, :3, 3] = rng.uniform(-scale, scale, size=(n, 3))
+    m[:, 3, 3] = 1.0
+    return m
+
+
+def random_poses(rng: np.random.Generator, n: int, scale: float = 5.0) -> g4.Element:
+    return g4.from_matrix(random_matrices(rng, n, scale))
+
+
+def random_elements(rng: np.random.Generator, n: int) -> g4.Element:
+    """General elements with every blade and stored power filled."""
+    return g4.Element(rng.normal(size=(n, 16, g4.KMAX - g4.KMIN + 1)))
+
+
+def assert_poses_close(a: g4.Element, b: g4.Element, atol: float) -> None:
+    """Poses equal as transforms: compares 4×4 matrices, so S, −S and λS all agree."""
+    np.testing.assert_allclose(a.as_matrix(), b.as_matrix(), rtol=0, atol=atol)
