@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from g4 import _dq
 from g4._blades import N_BLADES
 from g4._element import Element
 from g4._errors import G4Error
@@ -139,21 +140,19 @@ def _quat_from_matrix(r: np.ndarray) -> np.ndarray:
 
 
 def _rigid_from_rt(rot: np.ndarray, t: np.ndarray) -> Element:
-    """S = R T: rotation about the origin first, then the translation ``t`` (so x ↦ rot x + t)."""
+    """S = R T: rotation about the origin first, then the translation ``t`` (x ↦ rot x + t).
+
+    Rotation about unit u through θ is cos ½θ + sin ½θ (u1 e23 − u2 e13 + u3 e12) (eq. 15 with
+    b = u e123), and the standard quaternion of ``rot`` is (cos ½θ, sin ½θ u). The product R T
+    has no e0-blade × e0-blade terms, so it is exact in the leading-order kernel.
+    """
     qw = _quat_from_matrix(rot)
-    shape = qw.shape[:-1]
-    c = np.zeros((*shape, N_BLADES, K))
-    # Rotation about unit u through θ is cos ½θ + sin ½θ (u1 e23 − u2 e13 + u3 e12) (eq. 15,
-    # b = u e123), and the standard quaternion is (cos ½θ, sin ½θ u).
-    c[..., 0, _P0] = qw[..., 0]
-    c[..., 10, _P0] = qw[..., 1]
-    c[..., 9, _P0] = -qw[..., 2]
-    c[..., 8, _P0] = qw[..., 3]
-    r_elem = Element._wrap(c)
-    tc = np.zeros((*t.shape[:-1], N_BLADES, K))
-    tc[..., 0, _P0] = 1.0
-    tc[..., 5:8, _P1] = 0.5 * t  # eq. (11) with d u = t
-    return r_elem * Element._wrap(tc)
+    q_r = qw * np.array([1.0, 1.0, -1.0, 1.0])  # (1, e23, e13, e12) coefficients
+    # T = 1 + ½ ε e0 t (eq. 11) is 1 + I p_T with p_T = (0, −½t1, ½t2, −½t3) in g4._dq.
+    p_t = np.zeros((*t.shape[:-1], 4))
+    p_t[..., 1:] = 0.5 * t * np.array([-1.0, 1.0, -1.0])
+    q, p = _dq.dq_mul(q_r, np.zeros_like(q_r), np.ones_like(q_r) * [1.0, 0, 0, 0], p_t)
+    return Element.from_leading(q, p)
 
 
 def from_matrix(matrix: np.ndarray, atol: float = 1e-9) -> Element:

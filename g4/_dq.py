@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from g4._errors import G4Error
+
 __all__ = [
     "dq_conj",
     "dq_exp",
@@ -80,11 +82,15 @@ def dq_normalize(
 
     The caller guarantees |q| > 0.
     """
-    a = np.linalg.norm(q, axis=-1)
+    a = _norm(q)
     qr = q / a[..., None]
-    b = np.sum(p * qr, axis=-1)
+    b = np.einsum("...i,...i->...", p, qr)
     pr = (p - b[..., None] * qr) / a[..., None]
     return a, b, qr, pr
+
+
+def _norm(x: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.einsum("...i,...i->...", x, x))
 
 
 def _h_over_sin(h: np.ndarray) -> np.ndarray:
@@ -118,12 +124,19 @@ def dq_log(q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
     a, b, qr, pr = dq_normalize(q, p)
     c = qr[..., 0]
     v = qr[..., 1:]
-    s = np.linalg.norm(v, axis=-1)
+    s = _norm(v)
+    # A full turn (q = −|q|): the rotation is the identity but its axis, and so the screw, is
+    # undetermined; f(h) below has a pole there. 1e-9 is far above round-off in s.
+    if np.any((c < 0) & (s < 1e-9)):
+        raise G4Error(
+            "log of a full turn (scalar part −|S|, rotation through 2π): the screw axis is "
+            "undetermined; negate the element (the same transform) to take the short way"
+        )
     h = np.arctan2(s, c)
     k = _h_over_sin(h)
     p0 = pr[..., 0]
     pv = pr[..., 1:]
-    coef = (c * np.sum(v * pv, axis=-1) - s * s * p0) * _f(h, s, c)
+    coef = (c * np.einsum("...i,...i->...", v, pv) - s * s * p0) * _f(h, s, c)
     rot = k[..., None] * v
     tra = k[..., None] * pv + coef[..., None] * v
     return np.log(a), b / a, rot, tra
@@ -133,11 +146,16 @@ def dq_exp(
     ln_a: np.ndarray, beta: np.ndarray, rot: np.ndarray, tra: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """exp(ln a + β I + A + I B) = a (1 + β I) exp(A + I B), returned as ``(q, p)``."""
-    h = np.linalg.norm(rot, axis=-1)
+    h = _norm(rot)
     sinc = np.sinc(h / np.pi)
-    ab = np.sum(rot * tra, axis=-1)
-    q = np.concatenate((np.cos(h)[..., None], sinc[..., None] * rot), axis=-1)
-    pv = sinc[..., None] * tra + (_g(h) * ab)[..., None] * rot
-    p = np.concatenate(((-sinc * ab)[..., None], pv), axis=-1)
-    scale = np.exp(ln_a)[..., None]
-    return scale * q, scale * (p + beta[..., None] * q)
+    ab = np.einsum("...i,...i->...", rot, tra)
+    shape = np.broadcast_shapes(h.shape, tra.shape[:-1], ln_a.shape, beta.shape)
+    scale = np.exp(ln_a)
+    q = np.empty((*shape, 4))
+    p = np.empty((*shape, 4))
+    q[..., 0] = scale * np.cos(h)
+    q[..., 1:] = (scale * sinc)[..., None] * rot
+    p[..., 0] = -scale * sinc * ab
+    p[..., 1:] = (scale * sinc)[..., None] * tra + (scale * _g(h) * ab)[..., None] * rot
+    p += beta[..., None] * q
+    return q, p

@@ -25,7 +25,7 @@ change the transform; those functions drop them, and return elements in that lea
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -50,6 +50,19 @@ _REVERSE_SIGN = np.where((GRADES * (GRADES - 1) // 2) % 2 == 1, -1.0, 1.0)
 # Relative size below which a coefficient counts as zero in structural tests (is_even, the
 # leading-order checks): round-off of a few products of O(1) values is ~1e-15.
 _STRUCT_RTOL = 1e-9
+# Slots that must vanish in a finite even element: odd blades, every ε⁻¹ term, and e0-blades
+# at ε⁰ (flattened (blade, power) order).
+_NOT_LEADING = np.zeros((N_BLADES, K))
+_NOT_LEADING[_ODD, :] = 1.0
+_NOT_LEADING[:, _PM1] = 1.0
+_NOT_LEADING[HAS_E0, _P0] = 1.0
+_NOT_LEADING = _NOT_LEADING.reshape(-1)
+_Q_FLAT = _Q_BLADES * K + _P0
+_P_FLAT = _P_BLADES * K + _P1
+_Q_MASK = np.zeros(N_BLADES * K)
+_Q_MASK[_Q_FLAT] = 1.0
+_P_MASK = np.zeros(N_BLADES * K)
+_P_MASK[_P_FLAT] = 1.0
 
 
 class Screw(NamedTuple):
@@ -69,8 +82,13 @@ class Element:
     """A batch of G4 elements; ``coeffs`` has shape ``(..., 16, K)`` and is read-only."""
 
     coeffs: np.ndarray
+    # True when this element is known, by construction, to be in leading even form (rotation
+    # blades at ε⁰ and e0-blades at ε¹ only, rotation part non-zero): the kernel then skips
+    # the structural check. Never set from user data.
+    _leading_form: bool = field(default=False, repr=False)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "_leading_form", False)
         c = np.asarray(self.coeffs, dtype=float)
         if c.ndim < 2 or c.shape[-2:] != (N_BLADES, K):
             raise G4Error(
@@ -85,11 +103,12 @@ class Element:
         object.__setattr__(self, "coeffs", c)
 
     @classmethod
-    def _wrap(cls, coeffs: np.ndarray) -> Element:
+    def _wrap(cls, coeffs: np.ndarray, leading_form: bool = False) -> Element:
         """Wrap an array this module owns, without copying or checking (the hot path)."""
         obj = object.__new__(cls)
         coeffs.flags.writeable = False
         object.__setattr__(obj, "coeffs", coeffs)
+        object.__setattr__(obj, "_leading_form", leading_form)
         return obj
 
     # ---- construction from parts -------------------------------------------------------
@@ -110,12 +129,14 @@ class Element:
 
     @classmethod
     def from_leading(cls, q: np.ndarray, p: np.ndarray) -> Element:
-        """The even element q + I p of `g4._dq` (``q``, ``p`` of shape ``(..., 4)``)."""
+        """The even element q + I p of `g4._dq` (``q``, ``p`` of shape ``(..., 4)``).
+
+        The caller guarantees q ≠ 0 everywhere (every kernel result has |q| > 0)."""
         shape = np.broadcast_shapes(q.shape, p.shape)[:-1]
-        c = np.zeros((*shape, N_BLADES, K))
-        c[..., _Q_BLADES, _P0] = q
-        c[..., _P_BLADES, _P1] = p * _P_SIGNS
-        return cls._wrap(c)
+        c = np.zeros((*shape, N_BLADES * K))
+        c[..., _Q_FLAT] = q
+        c[..., _P_FLAT] = p * _P_SIGNS
+        return cls._wrap(c.reshape(*shape, N_BLADES, K), leading_form=True)
 
     # ---- array behaviour ---------------------------------------------------------------
     @property
@@ -135,10 +156,12 @@ class Element:
     def __getitem__(self, index: object) -> Element:
         if not self.shape:
             raise IndexError("a single Element cannot be indexed")
-        return Element._wrap(self.coeffs[index].copy())  # type: ignore[call-overload]
+        sub = self.coeffs[index].copy()  # type: ignore[call-overload]
+        return Element._wrap(sub, leading_form=self._leading_form)
 
     def reshape(self, *shape: int) -> Element:
-        return Element._wrap(self.coeffs.reshape(*shape, N_BLADES, K).copy())
+        c = self.coeffs.reshape(*shape, N_BLADES, K).copy()
+        return Element._wrap(c, leading_form=self._leading_form)
 
     def coefficient(self, blade: int, power: int = 0) -> np.ndarray:
         """The coefficient of ε^power e_blade, shape ``self.shape``."""
@@ -159,7 +182,7 @@ class Element:
         return _as_element(other) - self
 
     def __neg__(self) -> Element:
-        return Element._wrap(-self.coeffs)
+        return Element._wrap(-self.coeffs, leading_form=self._leading_form)
 
     def scale(self, factor: float | np.ndarray | np.floating | np.integer) -> Element:
         """Multiply by real scalars; ``factor`` broadcasts over the batch shape."""
@@ -243,7 +266,27 @@ class Element:
 
     # ---- the leading-order even kernel -------------------------------------------------
     def _leading(self, what: str) -> tuple[np.ndarray, np.ndarray]:
-        """``(q, p)`` of g4._dq, after checking this is a finite, non-degenerate even element."""
+        """``(q, p)`` of g4._dq, after checking this is a finite, non-degenerate even element.
+
+        One pass over the coefficients: the squared size of every slot outside the leading
+        even form (odd blades, ε⁻¹ terms, e0-blades at ε⁰, which diverge as ε → 0) must be
+        negligible against the leading part. Higher powers (ε¹ on rotation blades) are allowed:
+        they vanish as ε → 0.
+        """
+        flat = self.coeffs.reshape(*self.shape, N_BLADES * K)
+        q = flat[..., _Q_FLAT]
+        p = flat[..., _P_FLAT] * _P_SIGNS
+        if self._leading_form:
+            return q, p
+        sq = flat * flat
+        q_sq = sq @ _Q_MASK
+        good_sq = q_sq + sq @ _P_MASK
+        bad_sq = sq @ _NOT_LEADING
+        if np.any(bad_sq > _STRUCT_RTOL**2 * np.maximum(good_sq, 1e-300)) or np.any(q_sq == 0):
+            self._leading_error(what, q, p)
+        return q, p
+
+    def _leading_error(self, what: str, q: np.ndarray, p: np.ndarray) -> None:
         c = self.coeffs
         scale = self._scale_of()
         tol = _STRUCT_RTOL * scale
@@ -257,22 +300,17 @@ class Element:
                 f"{what} needs a finite rigid transform: this element has a term of order "
                 "ε⁻¹, or an e0-blade at ε⁰, which diverges as ε → 0"
             )
-        q = c[..., _Q_BLADES, _P0]
-        p = c[..., _P_BLADES, _P1] * _P_SIGNS
-        qn = np.linalg.norm(q, axis=-1)
-        bad = qn <= 1e-12 * np.maximum(scale, 1.0)
-        if np.any(bad):
-            first = np.argwhere(bad)[0] if bad.ndim else ()
-            where = f" at index {tuple(int(i) for i in first)}" if bad.ndim else ""
-            zero = np.abs(c).max(axis=(-2, -1)) == 0
-            if np.any(zero & bad):
-                found = "the zero element"
-            elif np.any(bad & (np.abs(p[..., 1:]).max(axis=-1) <= tol)):
-                found = "a multiple of the pseudo-scalar ω (no rotation part)"
-            else:
-                found = "an element with no rotation part (1, e12, e13, e23 all zero)"
-            raise G4Error(f"{what} is undefined for {found}{where}: it is not a rigid transform")
-        return q, p
+        bad = np.linalg.norm(q, axis=-1) <= 1e-12 * np.maximum(scale, 1.0)
+        first = np.argwhere(bad)[0] if bad.ndim else ()
+        where = f" at index {tuple(int(i) for i in first)}" if bad.ndim else ""
+        zero = np.abs(c).max(axis=(-2, -1)) == 0
+        if np.any(zero & bad):
+            found = "the zero element"
+        elif np.any(bad & (np.abs(p[..., 1:]).max(axis=-1) <= tol)):
+            found = "a multiple of the pseudo-scalar ω (no rotation part)"
+        else:
+            found = "an element with no rotation part (1, e12, e13, e23 all zero)"
+        raise G4Error(f"{what} is undefined for {found}{where}: it is not a rigid transform")
 
     def leading(self) -> Element:
         """The leading-order part as ε → 0: rotation blades at ε⁰, e0-blades at ε¹ — the
@@ -286,13 +324,6 @@ class Element:
         full turn (scalar part −|S|), whose screw axis is undetermined.
         """
         q, p = self._leading("log")
-        qn = q / np.linalg.norm(q, axis=-1, keepdims=True)
-        full_turn = (qn[..., 0] < 0) & (np.linalg.norm(qn[..., 1:], axis=-1) < 1e-9)
-        if np.any(full_turn):
-            raise G4Error(
-                "log of a full turn (scalar part −|S|, rotation through 2π): the screw axis is "
-                "undetermined; negate the element (the same transform) to take the short way"
-            )
         ln_a, beta, rot, tra = _dq.dq_log(q, p)
         return _pack_log(ln_a, beta, rot, tra)
 
@@ -430,13 +461,6 @@ class Element:
 
 def power_leading(q: np.ndarray, p: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(q + I p)^t in the leading-order kernel; ``t`` broadcasts against the batch."""
-    qn = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    full_turn = (qn[..., 0] < 0) & (np.linalg.norm(qn[..., 1:], axis=-1) < 1e-9)
-    if np.any(full_turn):
-        raise G4Error(
-            "power of a full turn (scalar part −|U|): the screw axis is undetermined; "
-            "negate the element to take the short way"
-        )
     ln_a, beta, rot, tra = _dq.dq_log(q, p)
     return _dq.dq_exp(t * ln_a, t * beta, t[..., None] * rot, t[..., None] * tra)
 
