@@ -52,11 +52,11 @@ _REVERSE_SIGN = np.where((GRADES * (GRADES - 1) // 2) % 2 == 1, -1.0, 1.0)
 _STRUCT_RTOL = 1e-9
 # Slots that must vanish in a finite even element: odd blades, every ε⁻¹ term, and e0-blades
 # at ε⁰ (flattened (blade, power) order).
-_NOT_LEADING = np.zeros((N_BLADES, K))
-_NOT_LEADING[_ODD, :] = 1.0
-_NOT_LEADING[:, _PM1] = 1.0
-_NOT_LEADING[HAS_E0, _P0] = 1.0
-_NOT_LEADING = _NOT_LEADING.reshape(-1)
+_NOT_LEADING_2D = np.zeros((N_BLADES, K))
+_NOT_LEADING_2D[_ODD, :] = 1.0
+_NOT_LEADING_2D[:, _PM1] = 1.0
+_NOT_LEADING_2D[HAS_E0, _P0] = 1.0
+_NOT_LEADING = _NOT_LEADING_2D.reshape(-1)
 _Q_FLAT = _Q_BLADES * K + _P0
 _P_FLAT = _P_BLADES * K + _P1
 _Q_MASK = np.zeros(N_BLADES * K)
