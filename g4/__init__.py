@@ -14,10 +14,12 @@ from g4._construct import from_frame, from_matrix, identity, point, rotation, tr
 from g4._element import Element, Screw
 from g4._errors import G4Error
 from g4._interp import (
+    InterpolatingControls,
     QuadraticControl,
     bezier_additive,
     compose_motions,
     de_casteljau,
+    interpolating_controls,
     isclose,
     quadratic_control,
     slerp,
@@ -30,6 +32,7 @@ __all__ = [
     "KMIN",
     "Element",
     "G4Error",
+    "InterpolatingControls",
     "QuadraticControl",
     "Screw",
     "bezier_additive",
@@ -38,6 +41,7 @@ __all__ = [
     "from_frame",
     "from_matrix",
     "identity",
+    "interpolating_controls",
     "isclose",
     "parse",
     "point",

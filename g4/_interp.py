@@ -18,11 +18,13 @@ from g4._element import Element, power_leading
 from g4._errors import G4Error
 
 __all__ = [
+    "InterpolatingControls",
     "QuadraticControl",
     "bezier_additive",
     "compose_motions",
     "de_casteljau",
     "isclose",
+    "interpolating_controls",
     "quadratic_control",
     "slerp",
 ]
@@ -126,6 +128,15 @@ def bezier_additive(controls: Element | Sequence[Element], t: float | np.ndarray
     return total
 
 
+class InterpolatingControls(NamedTuple):
+    """Control poses of a de Casteljau motion through given poses, and how well they do it."""
+
+    controls: Element  # (k, ...): axis 0 runs over the control poses
+    residual_angle: np.ndarray  # (...): worst rotation angle (rad) from S(t_m) to the pose m
+    residual_distance: np.ndarray  # (...): worst displacement of the origin (length units)
+    iterations: int
+
+
 class QuadraticControl(NamedTuple):
     """The middle control pose Q of eq. (20) and how well it solves it."""
 
@@ -141,12 +152,104 @@ def _align(q_ref: np.ndarray, q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray,
     return q * sign, p * sign
 
 
-def _residual(qf: np.ndarray, pf: np.ndarray, q1: np.ndarray, p1: np.ndarray) -> np.ndarray:
-    """Screw (A, B) of the motion from S(½) to S1, as a 6-vector ``(..., 6)``."""
-    qe, pe = _dq.dq_mul(*_dq.dq_conj(qf, pf), q1, p1)
+def _screw6(qe: np.ndarray, pe: np.ndarray) -> np.ndarray:
+    """Screw coordinates (A, B) ``(..., 6)`` of the motion (qe, pe), taken the short way."""
     qe, pe = _align(np.array([1.0, 0, 0, 0]), qe, pe)
     _, _, rot, tra = _dq.dq_log(qe, pe)
     return np.concatenate((rot, tra), axis=-1)
+
+
+def _bernstein_matrix(k: int) -> np.ndarray:
+    """B[m, j] = B_j^(k−1)(m/(k−1)): Bézier controls → values at t = m/(k−1)."""
+    from math import comb  # noqa: PLC0415
+
+    deg = k - 1
+    t = np.arange(k) / deg
+    return np.array([[comb(deg, j) * tm**j * (1 - tm) ** (deg - j) for j in range(k)] for tm in t])
+
+
+def interpolating_controls(
+    poses: Element | Sequence[Element],
+    *,
+    solve: bool = True,
+    tol: float = 1e-13,
+    max_iterations: int = 20,
+) -> InterpolatingControls:
+    """Control poses C_0 … C_(k−1) of the order-k de Casteljau motion (Table 1) that passes
+    through the k given poses at t = m/(k−1). C_0 and C_(k−1) are the end poses.
+
+    The start is the additive solution: the Bézier controls that interpolate the poses as
+    elements, C = B⁻¹ P (for k = 3 this is Q0 = −½S0 + 2S1 − ½S2, eq. 19). With ``solve``
+    the interior controls are then refined by Newton's method on their screw coordinates
+    (C ← C exp(δ)) until the motion passes through every pose (for k = 3, eq. 20), with a
+    forward-difference Jacobian. Signs are aligned first, each pose with its predecessor (§5).
+    """
+    q, p = _stack_controls(poses, "interpolating_controls")
+    k = q.shape[0]
+    q, p = q.copy(), p.copy()
+    for m in range(1, k):
+        q[m], p[m] = _align(q[m - 1], q[m], p[m])
+    binv = np.linalg.inv(_bernstein_matrix(k))
+    qc = np.einsum("jm,m...->j...", binv, q)
+    pc = np.einsum("jm,m...->j...", binv, p)
+    _, _, qc, pc = _dq.dq_normalize(qc, pc)
+    qc[0], pc[0], qc[-1], pc[-1] = q[0], p[0], q[-1], p[-1]
+    t_in = np.arange(1, k - 1) / (k - 1)
+    t_b = t_in.reshape(-1, *([1] * (q.ndim - 2)))
+    n_free = 6 * (k - 2)
+    iterations = 0
+
+    def residual(qc_: np.ndarray, pc_: np.ndarray) -> np.ndarray:
+        """(..., 6(k−2)): screws from S(t_m) to pose m, m interior."""
+        qs, ps = qc_[:, None], pc_[:, None]
+        qs = np.broadcast_to(qs, (k, k - 2, *qc_.shape[1:]))
+        ps = np.broadcast_to(ps, (k, k - 2, *pc_.shape[1:]))
+        while qs.shape[0] > 1:
+            qs, ps = _slerp_dq(qs[:-1], ps[:-1], qs[1:], ps[1:], t_b, True)
+        qe, pe = _dq.dq_mul(*_dq.dq_conj(qs[0], ps[0]), q[1:-1], p[1:-1])
+        r = _screw6(qe, pe)  # (k−2, ..., 6)
+        return np.moveaxis(r, 0, -2).reshape(*r.shape[1:-1], n_free)
+
+    if solve and k > 2:
+        step = 1e-7  # forward-difference step in screw coordinates (rad / length)
+        zero = np.zeros(q.shape[1:-1])
+        for iterations in range(1, max_iterations + 1):  # noqa: B007
+            r = residual(qc, pc)
+            if np.abs(r).max() <= tol:
+                break
+            cols = []
+            for col in range(n_free):
+                m, c6 = 1 + col // 6, col % 6
+                d6 = np.zeros(6)
+                d6[c6] = step
+                dq_, dp_ = _dq.dq_exp(
+                    zero,
+                    zero,
+                    np.broadcast_to(d6[:3], (*zero.shape, 3)),
+                    np.broadcast_to(d6[3:], (*zero.shape, 3)),
+                )
+                qk, pk = qc.copy(), pc.copy()
+                qk[m], pk[m] = _dq.dq_mul(qc[m], pc[m], dq_, dp_)
+                cols.append((residual(qk, pk) - r) / step)
+            jac = np.stack(cols, axis=-1)
+            delta = np.linalg.solve(jac, -r[..., None])[..., 0]
+            for m in range(1, k - 1):
+                d = delta[..., 6 * (m - 1) : 6 * m]
+                dq_, dp_ = _dq.dq_exp(zero, zero, d[..., :3], d[..., 3:])
+                qc[m], pc[m] = _dq.dq_mul(qc[m], pc[m], dq_, dp_)
+                _, _, qc[m], pc[m] = _dq.dq_normalize(qc[m], pc[m])
+    if k > 2:
+        r = residual(qc, pc).reshape(*q.shape[1:-1], k - 2, 6)
+        angle = (2.0 * np.linalg.norm(r[..., :3], axis=-1)).max(axis=-1)
+        qs = np.broadcast_to(qc[:, None], (k, k - 2, *qc.shape[1:]))
+        ps = np.broadcast_to(pc[:, None], (k, k - 2, *pc.shape[1:]))
+        while qs.shape[0] > 1:
+            qs, ps = _slerp_dq(qs[:-1], ps[:-1], qs[1:], ps[1:], t_b, True)
+        err = Element.from_leading(*_dq.dq_mul(*_dq.dq_conj(qs[0], ps[0]), q[1:-1], p[1:-1]))
+        distance = np.linalg.norm(err.as_matrix()[..., :3, 3], axis=-1).max(axis=0)
+    else:
+        angle = distance = np.zeros(q.shape[1:-1])
+    return InterpolatingControls(Element.from_leading(qc, pc), angle, distance, iterations)
 
 
 def quadratic_control(
@@ -154,60 +257,24 @@ def quadratic_control(
     s1: Element,
     s2: Element,
     *,
+    solve: bool = True,
     tol: float = 1e-13,
     max_iterations: int = 20,
 ) -> QuadraticControl:
-    """Solve eq. (20) for the middle control pose Q of the order-3 de Casteljau piece
-    S0 → S2 that passes through S1 at t = ½.
-
-    Newton's method on the six screw coordinates of Q (Q ← Q exp(δ)), started from the
-    additive Q0 of eq. (19) as the paper recommends, with a forward-difference Jacobian. Signs
-    of S1 and S2 are first aligned with S0 (§5). The residual is the motion from S(½) to S1:
-    its rotation angle (rad) and the displacement of the origin (length units).
+    """The middle control pose Q of the order-3 de Casteljau piece S0 → S2 through S1 at
+    t = ½: eq. (20), solved by Newton's method from the eq. (19) start Q0 as the paper
+    recommends (``solve=False`` returns Q0 itself). The residual is the motion from S(½) to
+    S1: its rotation angle (rad) and the displacement of the origin (length units).
     """
-    q0, p0 = s0._leading("quadratic_control")
-    q1, p1 = s1._leading("quadratic_control")
-    q2, p2 = s2._leading("quadratic_control")
-    q1, p1 = _align(q0, q1, p1)
-    q2, p2 = _align(q1, q2, p2)
-    # Eq. (19): Q0 = −½ S0 + 2 S1 − ½ S2 (an additive combination of elements).
-    qq = -0.5 * q0 + 2.0 * q1 - 0.5 * q2
-    pq = -0.5 * p0 + 2.0 * p1 - 0.5 * p2
-    _, _, qq, pq = _dq.dq_normalize(qq, pq)
-    half = np.asarray(0.5)
-
-    def midpoint(qc: np.ndarray, pc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        qa, pa = _slerp_dq(q0, p0, qc, pc, half, True)
-        qb, pb = _slerp_dq(qc, pc, q2, p2, half, True)
-        return _slerp_dq(qa, pa, qb, pb, half, True)
-
-    step = 1e-7  # forward-difference step in screw coordinates (rad / length)
-    eye = np.eye(6) * step
-    zero = np.zeros(qq.shape[:-1])
-    iterations = 0
-    for iterations in range(1, max_iterations + 1):  # noqa: B007
-        r = _residual(*midpoint(qq, pq), q1, p1)
-        if np.abs(r).max() <= tol:
-            break
-        cols = []
-        for k in range(6):
-            dq_, dp_ = _dq.dq_exp(
-                zero, zero, eye[k, :3] + 0 * qq[..., 1:], eye[k, 3:] + 0 * qq[..., 1:]
-            )
-            qk, pk = _dq.dq_mul(qq, pq, dq_, dp_)
-            cols.append((_residual(*midpoint(qk, pk), q1, p1) - r) / step)
-        jac = np.stack(cols, axis=-1)
-        delta = np.linalg.solve(jac, -r[..., None])[..., 0]
-        dq_, dp_ = _dq.dq_exp(zero, zero, delta[..., :3], delta[..., 3:])
-        qq, pq = _dq.dq_mul(qq, pq, dq_, dp_)
-        _, _, qq, pq = _dq.dq_normalize(qq, pq)
-    qf, pf = midpoint(qq, pq)
-    err = Element.from_leading(*_dq.dq_mul(*_dq.dq_conj(qf, pf), q1, p1))
-    m = err.as_matrix()
-    r = _residual(qf, pf, q1, p1)
-    angle = 2.0 * np.linalg.norm(r[..., :3], axis=-1)
-    distance = np.linalg.norm(m[..., :3, 3], axis=-1)
-    return QuadraticControl(Element.from_leading(qq, pq), angle, distance, iterations)
+    shape = np.broadcast_shapes(s0.shape, s1.shape, s2.shape)
+    stacked = [
+        Element._wrap(np.broadcast_to(s.coeffs, (*shape, *s.coeffs.shape[-2:])).copy())
+        for s in (s0, s1, s2)
+    ]
+    sol = interpolating_controls(stacked, solve=solve, tol=tol, max_iterations=max_iterations)
+    return QuadraticControl(
+        sol.controls[1], sol.residual_angle, sol.residual_distance, sol.iterations
+    )
 
 
 def compose_motions(*factors: Element, t: float | np.ndarray) -> Element:

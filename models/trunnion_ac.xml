@@ -77,7 +77,7 @@
     <light name="key" pos="-1.5 -2.0 3.5" dir="0.45 0.6 -0.7" directional="true" castshadow="true"
            diffuse="0.5 0.5 0.5"/>
     <geom name="floor" type="plane" size="3 3 0.05" material="floor"/>
-    <camera name="overview" pos="-1.65 -2.05 2.05" xyaxes="0.78 -0.63 0 0.22 0.27 0.94"/>
+    <camera name="overview" pos="-1.45 -1.75 1.85" xyaxes="0.78 -0.63 0 0.22 0.27 0.94"/>
 
     <!-- Machine bed and trunnion supports (fixed). The A axis lies at z = 1.000 m, y = 0. -->
     <geom name="bed" type="box" pos="0 0.15 0.4" size="0.7 0.75 0.4" material="cast"/>

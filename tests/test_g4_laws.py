@@ -241,3 +241,27 @@ def test_elements_are_immutable(rng: np.random.Generator) -> None:
     e = g4.Element(arr)
     arr[0, 1] = 5.0
     assert e.coefficient(0) == 0.0
+
+
+@pytest.mark.parametrize("k", [2, 3, 4, 5])
+def test_interpolating_controls_pass_through_every_pose(k: int, rng: np.random.Generator) -> None:
+    base = random_poses(rng, 4)
+    step = g4.rotation(0.25, [0.0, 1.0, 0.0], [0.3, 1.0, 0.1]) * g4.translation(1.0, [1, 0.2, 0])
+    poses = [base]
+    for m in range(1, k):
+        poses.append(poses[-1] * step * g4.rotation(0.02 * m, [0, 0, 0], [0, 0, 1]))
+    sol = g4.interpolating_controls(poses)
+    assert np.all(sol.residual_angle < 1e-12)
+    assert np.all(sol.residual_distance < 1e-11)
+    at = g4.de_casteljau(sol.controls, np.arange(k)[:, None] / (k - 1))
+    for m in range(k):
+        assert_poses_close(at[m], poses[m], atol=1e-11)
+
+
+def test_additive_start_is_eq19() -> None:
+    s0 = g4.identity()
+    s1 = g4.rotation(0.3, [0, 0, 0], [0, 0, 1]) * g4.translation(1.0, [1, 0, 0])
+    s2 = s1 * s1
+    q0 = s0.scale(-0.5) + s1.scale(2.0) + s2.scale(-0.5)
+    got = g4.quadratic_control(s0, s1, s2, solve=False).control
+    assert_poses_close(got, q0, atol=1e-12)

@@ -1,0 +1,518 @@
+"""Analytic kinematics of the AC-trunnion mill: tool pose in the workpiece frame <-> axis values.
+
+Frames
+------
+machine ``M``
+    MuJoCo's world frame: +Z up along the spindle, +Y towards the column, +X to the right seen
+    from the operator.
+workpiece ``W``
+    Origin at the model's ``workpiece`` site (the work offset), axes fixed to the C table and
+    parallel to ``M`` at A = C = 0.
+tool ``T``
+    Origin at the ``tool_tip`` site (centre of the tool's flat base), z along the tool axis
+    pointing from the tip up into the spindle. The tool never rotates in ``M``.
+
+Axis values ``q = (X, Y, Z, A, C)`` in (mm, mm, mm, rad, rad), shape ``(..., 5)``: X, Y, Z are the
+spindle head's displacements along +X, +Y, +Z of ``M`` from the model's reference position;
+A and C are the table's joint angles.
+
+Sign conventions (tested in ``tests/test_kinematics.py``)
+---------------------------------------------------------
+- +X, +Y, +Z move the tool along +X, +Y, +Z of ``M``; the workpiece does not translate.
+- +A turns the cradle right-handed about +X of ``M``: a workpiece point on the +Y side of the
+  A axis rises (+Z), a point above the axis moves towards -Y (towards the operator).
+- +C turns the table right-handed about its own normal (+Z of ``M`` at A = 0): seen from above,
+  counter-clockwise, so a point on +X moves towards +Y.
+- Hence the tool axis seen in ``W`` is ``k = (sin A sin C, sin A cos C, cos A)``: at C = 0, +A
+  leans the tool towards +Y of the workpiece; +C makes the tool appear to turn clockwise about
+  the workpiece's z seen from above.
+- ISO 841 defines positive rotations as those of the tool relative to the workpiece and marks
+  axes that move the workpiece with a prime, in the opposite sense. Our A and C are the table's
+  own right-handed rotations, i.e. ISO +A' and +C'; a controller front end that programs unprimed
+  A/C must negate them.
+
+Forward kinematics, with the offsets read from the model by `load_machine` (all in ``M`` at
+q = 0, mm): ``a`` a point on the A axis, ``c`` a point on the C axis, ``w`` the work offset and
+``t0`` the tool tip::
+
+    tip_in_W = Rz(-C) [Rx(-A) (t0 + (X, Y, Z) - a) - (c - a)] - (w - c)
+    R_T_in_W = Rz(-C) Rx(-A)
+
+Inverse kinematics inverts this in closed form. A tool axis off the pole has two solutions, the
+branches ``(A, C)`` and ``(-A, C + pi)``; X, Y, Z are then solved for the chosen A, C, so the tool
+tip is always exact. The tool's spin about its own axis is not a machine axis (the tool is a
+body of revolution): inverse kinematics reads only the tip position and the tool axis (the z
+column of a 4x4 pose) and ignores the x and y columns; `forward_kinematics_matrix` returns the
+x, y axes of the non-rotating tool, not any spin that was asked for.
+
+The pole A = 0
+--------------
+On the C axis (tool axis along the table normal) C does not affect the tool axis and is
+undetermined; near it, the exact C turns as fast as ``1 / sin A`` times the tool axis. Rules:
+
+- `inverse_kinematics` (independent poses) solves C exactly unless ``sin A < 1e-12``, below which
+  the azimuth of the tool axis is rounding noise; there it holds ``C = c_near_rad``.
+- `inverse_kinematics_path` treats the cone ``|A| < pole_half_angle_rad`` (from the machine's
+  limits file; 0.5 deg by default) as the pole. Inside it C is not solved from the pose: it is
+  held at its value on entering the cone and ramped at constant rate (linearly in sample index)
+  to its value on leaving; A is the best tilt for that C, ``A = atan2(kx sin C + ky cos C, kz)``,
+  and X, Y, Z keep the tip exact. The tool axis then deviates by at most the cone's half-angle,
+  and along a great-circle tool-axis path C turns at most ``pi / (2 sqrt 2) / sin(half-angle)``
+  (about 1.11 / sin) times as fast as the tool axis, instead of without bound. A path that
+  starts (ends) inside the cone holds C at the first (last) value solved outside it; a path
+  entirely inside holds ``c_start_rad``.
+
+Continuity along a path
+-----------------------
+Outside the cone the branch and C's turn count follow from continuity: the candidates
+``C_raw + m pi`` (odd m is the -A branch) are unwrapped with period pi, so each sample takes the
+candidate nearest its predecessor. C therefore turns continuously through any number of turns,
+and crossing the pole switches the branch instead of flipping C by 180 deg. This assumes that
+consecutive samples change C by less than 90 deg, which holds for servo-rate samples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from machine_sim.errors import PoseInputError, UnreachablePoseError
+from machine_sim.machine import AXIS_NAMES, Machine
+
+__all__ = [
+    "TravelViolation",
+    "check_travel",
+    "forward_kinematics",
+    "forward_kinematics_matrix",
+    "inverse_kinematics",
+    "inverse_kinematics_path",
+    "travel_violations",
+]
+
+# Below this sin A the tool axis' azimuth atan2(kx, ky) is float rounding of a unit vector
+# (~1e-16) amplified; holding C there changes the tool axis by < 1e-12 rad.
+_EXACT_POLE_SIN = 1e-12
+# A tool axis must be a unit vector to this tolerance before it is renormalised: normals and
+# rotation matrices from float64 (or float32) code are unit to ~1e-7, while an un-normalised
+# r_u x r_v is off by far more and is a caller's mistake.
+_UNIT_ATOL = 1e-6
+# Bottom row of a homogeneous matrix must be (0, 0, 0, 1) to this tolerance.
+_HOMOGENEOUS_ATOL = 1e-9
+# Axis values within this distance (mm or rad) of a travel limit are accepted: round trips
+# through FK and IK move values by ~1e-12, and a pose exactly at the limit is reachable.
+_TRAVEL_ATOL = 1e-9
+# Show at most this many violations in one error message (all are in `.violations`).
+_MAX_LISTED = 20
+
+
+@dataclass(frozen=True)
+class TravelViolation:
+    """One axis value outside travel: pose index (into the leading shape), axis, value, limit."""
+
+    index: tuple[int, ...]
+    axis: str
+    value: float
+    limit: float
+
+    def describe(self) -> str:
+        """One line: ``pose 12: axis A = 2.3562 rad (135.000 deg) is above its limit ...``."""
+        where = _pose_label(self.index)
+        relation = "above" if self.value > self.limit else "below"
+        if self.axis in ("A", "C"):
+            value = f"{self.value:+.6f} rad ({np.degrees(self.value):+.3f} deg)"
+            limit = f"{self.limit:+.6f} rad ({np.degrees(self.limit):+.3f} deg)"
+        else:
+            value, limit = f"{self.value:+.6f} mm", f"{self.limit:+.6f} mm"
+        return f"{where}: axis {self.axis} = {value} is {relation} its travel limit {limit}"
+
+
+def _pose_label(index: tuple[int, ...]) -> str:
+    """``pose 12`` for a path index, ``pose (2, 12)`` for a batch of paths, ``the pose`` alone."""
+    if not index:
+        return "the pose"
+    return f"pose {index[0]}" if len(index) == 1 else f"pose {index}"
+
+
+# --- rotations applied to (..., 3) vectors --------------------------------------------------
+
+
+def _rotate_x(angle: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rx(angle) v, right-handed about +x."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.stack((v[..., 0], c * v[..., 1] - s * v[..., 2], s * v[..., 1] + c * v[..., 2]), -1)
+
+
+def _rotate_z(angle: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rz(angle) v, right-handed about +z."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.stack((c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1], v[..., 2]), -1)
+
+
+# --- input checks ---------------------------------------------------------------------------
+
+
+def _require_finite(name: str, array: np.ndarray, item_ndim: int) -> None:
+    """Raise naming the first pose whose entries are NaN or infinite."""
+    bad = ~np.isfinite(array)
+    if item_ndim:
+        bad = bad.any(axis=tuple(range(-item_ndim, 0)))
+    if np.any(bad):
+        index = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise PoseInputError(
+            f"{name}: {_pose_label(index)} contains NaN or inf: "
+            f"{array[index].tolist()}; expected finite values"
+        )
+
+
+def _as_q(q: np.ndarray) -> np.ndarray:
+    q = np.asarray(q, dtype=float)
+    if q.ndim < 1 or q.shape[-1] != 5:
+        raise PoseInputError(f"q: shape {q.shape}; expected (..., 5) axis values X, Y, Z, A, C")
+    _require_finite("q", q, 1)
+    return q
+
+
+def _as_pose(
+    tool_in_workpiece: np.ndarray, tool_axis: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Tip positions ``(..., 3)`` mm and unit tool axes ``(..., 3)``, checked and broadcast."""
+    pose = np.asarray(tool_in_workpiece, dtype=float)
+    if tool_axis is None:
+        if pose.ndim < 2 or pose.shape[-2:] != (4, 4):
+            raise PoseInputError(
+                f"tool_in_workpiece: shape {pose.shape} without tool_axis; expected (..., 4, 4) "
+                "homogeneous matrices, or (..., 3) tip positions together with tool_axis"
+            )
+        _require_finite("tool_in_workpiece", pose, 2)
+        bottom = pose[..., 3, :]
+        if not np.allclose(bottom, (0.0, 0.0, 0.0, 1.0), rtol=0.0, atol=_HOMOGENEOUS_ATOL):
+            index = tuple(np.argwhere(np.abs(bottom - (0, 0, 0, 1)).max(-1) > _HOMOGENEOUS_ATOL)[0])
+            raise PoseInputError(
+                f"tool_in_workpiece: {_pose_label(index)}: bottom row {bottom[index].tolist()}; "
+                "expected [0, 0, 0, 1]"
+            )
+        position, axis = pose[..., :3, 3], pose[..., :3, 2]
+        axis_name = "tool_in_workpiece z column"
+    else:
+        axis = np.asarray(tool_axis, dtype=float)
+        for name, array in (("tool_in_workpiece", pose), ("tool_axis", axis)):
+            if array.ndim < 1 or array.shape[-1] != 3:
+                raise PoseInputError(f"{name}: shape {array.shape}; expected (..., 3)")
+        _require_finite("tool_in_workpiece", pose, 1)
+        _require_finite("tool_axis", axis, 1)
+        try:
+            position, axis = np.broadcast_arrays(pose, axis)
+        except ValueError:
+            raise PoseInputError(
+                f"tool_in_workpiece {pose.shape} and tool_axis {axis.shape} do not broadcast"
+            ) from None
+        axis_name = "tool_axis"
+    norm = np.linalg.norm(axis, axis=-1)
+    off = np.abs(norm - 1.0) > _UNIT_ATOL
+    if np.any(off):
+        index = tuple(int(i) for i in np.argwhere(off)[0])
+        raise PoseInputError(
+            f"{axis_name}: {_pose_label(index)}: length {norm[index]:.9g}; expected a unit vector "
+            f"(within {_UNIT_ATOL})"
+        )
+    return position, axis / norm[..., None]
+
+
+# --- forward kinematics ---------------------------------------------------------------------
+
+
+def _offsets(machine: Machine) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A-axis point, A-to-C vector, C-to-work-offset vector, tool tip at home; mm in ``M``."""
+    a = machine.a_pivot_mm
+    return (
+        a,
+        machine.c_pivot_mm - a,
+        machine.workpiece_origin_mm - machine.c_pivot_mm,
+        machine.tool_tip_home_mm,
+    )
+
+
+def forward_kinematics(machine: Machine, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tool tip and tool axis in the workpiece frame for axis values ``q``.
+
+    Parameters
+    ----------
+    machine : Machine
+    q : array_like, shape (..., 5)
+        Axis values X, Y, Z (mm), A, C (rad).
+
+    Returns
+    -------
+    tip_in_workpiece_mm : ndarray, shape (..., 3)
+    tool_axis_in_workpiece : ndarray, shape (..., 3)
+        Unit vectors ``(sin A sin C, sin A cos C, cos A)``.
+    """
+    q = _as_q(q)
+    a, a_to_c, c_to_w, tip_home = _offsets(machine)
+    angle_a, angle_c = q[..., 3], q[..., 4]
+    tip_in_machine = tip_home + q[..., :3]
+    tip = _rotate_z(-angle_c, _rotate_x(-angle_a, tip_in_machine - a) - a_to_c) - c_to_w
+    sin_a = np.sin(angle_a)
+    axis = np.stack((sin_a * np.sin(angle_c), sin_a * np.cos(angle_c), np.cos(angle_a)), -1)
+    return tip, axis
+
+
+def forward_kinematics_matrix(machine: Machine, q: np.ndarray) -> np.ndarray:
+    """Tool frame in the workpiece frame as homogeneous matrices, shape ``(..., 4, 4)``, mm.
+
+    The rotation is ``Rz(-C) Rx(-A)``: the columns are the non-rotating tool's x, y, z axes
+    (parallel to the machine's X, Y, Z) seen from the workpiece. See `forward_kinematics`.
+    """
+    tip, _ = forward_kinematics(machine, q)
+    q = np.asarray(q, dtype=float)
+    identity = np.broadcast_to(np.eye(3), (*q.shape[:-1], 3, 3))
+    # Rotate each column of the identity: R = Rz(-C) Rx(-A) I, column by column.
+    columns = _rotate_z(
+        -q[..., 4, None], _rotate_x(-q[..., 3, None], np.swapaxes(identity, -1, -2))
+    )
+    matrix = np.zeros((*q.shape[:-1], 4, 4))
+    matrix[..., :3, :3] = np.swapaxes(columns, -1, -2)
+    matrix[..., :3, 3] = tip
+    matrix[..., 3, 3] = 1.0
+    return matrix
+
+
+# --- inverse kinematics ---------------------------------------------------------------------
+
+
+def _tilt_and_azimuth(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``A`` of the + branch in [0, pi], its ``C = atan2(kx, ky)``, and ``sin A``; shape (...)."""
+    sin_a = np.hypot(axis[..., 0], axis[..., 1])
+    return np.arctan2(sin_a, axis[..., 2]), np.arctan2(axis[..., 0], axis[..., 1]), sin_a
+
+
+def _tilt_for_c(axis: np.ndarray, angle_c: np.ndarray) -> np.ndarray:
+    """Signed A that brings the tool axis closest to ``axis`` for a given C (the pole rule)."""
+    lean = axis[..., 0] * np.sin(angle_c) + axis[..., 1] * np.cos(angle_c)
+    return np.arctan2(lean, axis[..., 2])
+
+
+def _solve_linear_axes(
+    machine: Machine, tip: np.ndarray, angle_a: np.ndarray, angle_c: np.ndarray
+) -> np.ndarray:
+    """X, Y, Z (mm) that put the tool tip at ``tip`` (in ``W``) for the given A, C."""
+    a, a_to_c, c_to_w, tip_home = _offsets(machine)
+    tip_in_machine = a + _rotate_x(angle_a, a_to_c + _rotate_z(angle_c, tip + c_to_w))
+    return tip_in_machine - tip_home
+
+
+def _finish(
+    machine: Machine,
+    tip: np.ndarray,
+    angle_a: np.ndarray,
+    angle_c: np.ndarray,
+    check_limits: bool,
+    all_violations: bool,
+) -> np.ndarray:
+    linear = _solve_linear_axes(machine, tip, angle_a, angle_c)
+    q = np.concatenate((linear, angle_a[..., None], angle_c[..., None]), axis=-1)
+    if check_limits:
+        check_travel(machine, q, all_violations=all_violations)
+    return q
+
+
+def _branch_sign(branch: int | None, allow_none: bool) -> int | None:
+    if branch is None and allow_none:
+        return None
+    if branch not in (1, -1):
+        choices = "1, -1 or None" if allow_none else "1 or -1"
+        raise PoseInputError(f"branch = {branch!r}: expected {choices} (the sign of A)")
+    return int(branch)
+
+
+def inverse_kinematics(
+    machine: Machine,
+    tool_in_workpiece: np.ndarray,
+    tool_axis: np.ndarray | None = None,
+    *,
+    branch: int = 1,
+    c_near_rad: float | np.ndarray = 0.0,
+    check_limits: bool = True,
+    all_violations: bool = False,
+) -> np.ndarray:
+    """Axis values for independent tool poses in the workpiece frame (no path continuity).
+
+    The tool's spin about its own axis is ignored: it is not a machine axis.
+
+    Parameters
+    ----------
+    machine : Machine
+    tool_in_workpiece : array_like, shape (..., 3) or (..., 4, 4)
+        Tool-tip positions in mm (then `tool_axis` is required), or tool frames in the workpiece
+        frame as homogeneous matrices in mm whose z column is the tool axis.
+    tool_axis : array_like, shape (..., 3), optional
+        Unit tool axes (from the tip into the spindle), broadcast against the positions.
+    branch : {1, -1}
+        Sign of A. Off the pole both branches reach every reachable tool axis.
+    c_near_rad : float or array_like, shape (...)
+        C is the solution of the branch nearest this value (choosing C's turn count); at the
+        exact pole (``sin A < 1e-12``) C is held at this value.
+    check_limits : bool
+        Raise `UnreachablePoseError` when an axis value is outside travel.
+    all_violations : bool
+        Report every travel violation in one error instead of the first.
+
+    Returns
+    -------
+    q : ndarray, shape (..., 5)
+        X, Y, Z (mm), A, C (rad).
+
+    Raises
+    ------
+    MachineSimError
+        Malformed input: wrong shape, NaN or inf, a tool axis that is not a unit vector.
+    UnreachablePoseError
+        A pose needs an axis value outside travel (names pose index, axis, value and limit).
+    """
+    sign = _branch_sign(branch, allow_none=False)
+    tip, axis = _as_pose(tool_in_workpiece, tool_axis)
+    c_near = np.asarray(c_near_rad, dtype=float)
+    _require_finite("c_near_rad", c_near, 0)
+    tilt, azimuth, sin_a = _tilt_and_azimuth(axis)
+    if sign < 0:
+        azimuth = azimuth + np.pi
+    angle_c = azimuth + 2.0 * np.pi * np.round((c_near - azimuth) / (2.0 * np.pi))
+    pole = sin_a < _EXACT_POLE_SIN
+    angle_c = np.where(pole, c_near, angle_c)
+    angle_a = np.where(pole, _tilt_for_c(axis, angle_c), sign * tilt)
+    return _finish(machine, tip, angle_a, angle_c, check_limits, all_violations)
+
+
+def inverse_kinematics_path(
+    machine: Machine,
+    tool_in_workpiece: np.ndarray,
+    tool_axis: np.ndarray | None = None,
+    *,
+    c_start_rad: float = 0.0,
+    branch: int | None = None,
+    pole_half_angle_rad: float | None = None,
+    check_limits: bool = True,
+    all_violations: bool = False,
+) -> np.ndarray:
+    """Axis values along tool paths, continuous in A and C (branch and turns by continuity).
+
+    The path runs along the last leading axis (``N``); further leading axes are independent
+    paths. The tool's spin about its own axis is ignored: it is not a machine axis. See the
+    module docstring for the pole rule and the continuity rule.
+
+    Parameters
+    ----------
+    machine : Machine
+    tool_in_workpiece : array_like, shape (..., N, 3) or (..., N, 4, 4)
+        Tool-tip positions in mm with `tool_axis`, or homogeneous tool frames in mm.
+    tool_axis : array_like, shape (..., N, 3), optional
+        Unit tool axes.
+    c_start_rad : float
+        The first sample solved outside the pole cone takes the candidate C nearest this value
+        (this fixes the turn count and, unless `branch` is given, the branch).
+    branch : {None, 1, -1}
+        Force the sign of A at that first sample; later samples follow by continuity.
+    pole_half_angle_rad : float, optional
+        Half-angle of the pole cone; default the machine's ``pole_half_angle_rad``.
+    check_limits, all_violations : bool
+        As in `inverse_kinematics`.
+
+    Returns
+    -------
+    q : ndarray, shape (..., N, 5)
+        X, Y, Z (mm), A, C (rad); C is unwrapped (may exceed one turn).
+
+    Raises
+    ------
+    MachineSimError
+        Malformed input (shape, NaN or inf, non-unit tool axis, bad option).
+    UnreachablePoseError
+        A sample needs an axis value outside travel.
+    """
+    sign = _branch_sign(branch, allow_none=True)
+    half_angle = machine.pole_half_angle_rad if pole_half_angle_rad is None else pole_half_angle_rad
+    if not (np.isfinite(half_angle) and 0.0 <= half_angle < np.pi / 4):
+        raise PoseInputError(f"pole_half_angle_rad = {half_angle!r}: expected 0 <= value < pi/4")
+    if not np.isfinite(c_start_rad):
+        raise PoseInputError(f"c_start_rad = {c_start_rad!r}: expected a finite angle")
+    tip, axis = _as_pose(tool_in_workpiece, tool_axis)
+    if tip.ndim < 2:
+        raise PoseInputError(f"tool path: shape {tip.shape}; expected (..., N, 3) samples")
+
+    tilt, azimuth, sin_a = _tilt_and_azimuth(axis)
+    solved = (tilt >= half_angle) & (sin_a >= _EXACT_POLE_SIN)
+    n = azimuth.shape[-1]
+    index = np.arange(n)
+    # For each sample, the last solved sample at or before it and the first at or after it.
+    before = np.maximum.accumulate(np.where(solved, index, -1), axis=-1)
+    after = np.flip(np.minimum.accumulate(np.flip(np.where(solved, index, n), -1), axis=-1), -1)
+    first = np.argmax(solved, axis=-1)[..., None]
+    held = np.where(before < 0, first, before)
+
+    # Candidates C_raw + m pi; unwrapping with period pi picks the one nearest the predecessor.
+    # Pole samples repeat the entry azimuth, so the cone is crossed in one unwrap step.
+    unwrapped = np.unwrap(np.take_along_axis(azimuth, held, axis=-1), period=np.pi, axis=-1)
+    start = unwrapped[..., :1]
+    if sign is None:
+        turns = np.round((c_start_rad - start) / np.pi)
+    else:
+        parity = 0.0 if sign > 0 else 1.0
+        turns = 2.0 * np.round((c_start_rad - start - parity * np.pi) / (2.0 * np.pi)) + parity
+    c_solved = unwrapped + turns * np.pi  # at pole samples: C on entering the cone
+
+    # Pole samples ramp C linearly (in sample index) from entry to exit; ends hold.
+    c_exit = np.take_along_axis(c_solved, np.minimum(after, n - 1), axis=-1)
+    ramp = ~solved & (before >= 0) & (after < n)
+    fraction = np.where(ramp, (index - before) / np.maximum(after - before, 1), 0.0)
+    angle_c = c_solved + fraction * (c_exit - c_solved)
+    angle_c = np.where(solved.any(axis=-1, keepdims=True), angle_c, c_start_rad)
+
+    odd = np.round((angle_c - azimuth) / np.pi) % 2 == 1
+    angle_a = np.where(solved, np.where(odd, -tilt, tilt), _tilt_for_c(axis, angle_c))
+    return _finish(machine, tip, angle_a, angle_c, check_limits, all_violations)
+
+
+# --- travel limits --------------------------------------------------------------------------
+
+
+def travel_violations(machine: Machine, q: np.ndarray) -> list[TravelViolation]:
+    """Every axis value of ``q`` (shape ``(..., 5)``) outside travel, in pose then axis order."""
+    q = _as_q(q)
+    below = q < machine.travel_min - _TRAVEL_ATOL
+    above = q > machine.travel_max + _TRAVEL_ATOL
+    violations = []
+    for *index, axis in np.argwhere(below | above):
+        value = float(q[(*index, axis)])
+        limit = machine.travel_min[axis] if below[(*index, axis)] else machine.travel_max[axis]
+        violations.append(
+            TravelViolation(tuple(int(i) for i in index), AXIS_NAMES[axis], value, float(limit))
+        )
+    return violations
+
+
+def check_travel(machine: Machine, q: np.ndarray, *, all_violations: bool = False) -> None:
+    """Raise `UnreachablePoseError` if any axis value of ``q`` (``(..., 5)``) is outside travel.
+
+    The message names the pose index, axis, value and limit of the first violation, or of every
+    violation (up to 20 listed) with ``all_violations=True``; the error's ``violations``
+    attribute holds them all as `TravelViolation`.
+    """
+    q = _as_q(q)
+    outside = (q < machine.travel_min - _TRAVEL_ATOL) | (q > machine.travel_max + _TRAVEL_ATOL)
+    if not np.any(outside):
+        return
+    if all_violations:
+        violations = travel_violations(machine, q)
+        lines = [v.describe() for v in violations[:_MAX_LISTED]]
+        if len(violations) > _MAX_LISTED:
+            lines.append(f"... and {len(violations) - _MAX_LISTED} more")
+        message = f"{len(violations)} axis values outside travel:\n  " + "\n  ".join(lines)
+    else:
+        *index, axis = (int(i) for i in np.argwhere(outside)[0])
+        value = float(q[(*index, axis)])
+        below = value < machine.travel_min[axis]
+        limit = float(machine.travel_min[axis] if below else machine.travel_max[axis])
+        violations = [TravelViolation(tuple(index), AXIS_NAMES[axis], value, limit)]
+        message = violations[0].describe() + " (all_violations=True lists every one)"
+    raise UnreachablePoseError(message, violations)

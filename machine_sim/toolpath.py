@@ -1,0 +1,256 @@
+"""Precision points and poses on an n-grid of a patch, and the CI or MI pieces between them
+(paper §6).
+
+The grid: isoparametric lines u = i/n (moving along v) and v = i/n (moving along u),
+0 ≤ i ≤ n. Each line has n pieces. A piece of order k passes through k precision items at
+equally spaced parameters along its grid interval; order 2 uses the interval's ends and order 3
+adds the parametric midpoint, as in §6.
+
+Poses: origin at the surface point (the centre of the tool's base), local z along the unit
+normal r_u × r_v / |r_u × r_v|, local x along the direction of motion (r_u on lines of constant
+v, r_v on lines of constant u), made orthogonal to z; built as the rotation about the origin
+followed by the translation (`g4.from_frame`).
+
+Methods:
+* ``ci``, order 2: (1 − t) r0 + t r1.  Order 3: (1 − t)² r0 + 2t(1 − t) q + t² r2 with
+  q = −½ r0 + 2 r1 − ½ r2 (§6, "Quadratic CI").
+* ``mi``, order 2: slerp, eq. (9). Order 3: de Casteljau slerp through [S0, Q, S2] with Q0 of
+  eq. (19) used directly (``control = "additive"``, what the paper did) or Q solved from
+  eq. (20) (``control = "solved"``). Orders 4 and 5: the de Casteljau motion through k
+  consecutive poses at t = j/(k − 1), its interior control poses solved (a generalisation).
+
+The tool axis of a CI path, which the curve itself does not carry, is the precision normals
+interpolated the same way as the points and normalised, as a 5-axis CAM system would send it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import comb
+from typing import Literal
+
+import numpy as np
+
+import g4
+from machine_sim.errors import ScenarioError
+from machine_sim.surfaces import BezierPatch
+
+__all__ = [
+    "METHODS",
+    "ORDERS",
+    "Pieces",
+    "build_pieces",
+    "method_label",
+    "parse_method_label",
+    "precision_params",
+]
+
+METHODS = ("ci", "mi")
+ORDERS = {"ci": (2, 3), "mi": (2, 3, 4, 5)}
+_ORDER_NAMES = {2: "linear", 3: "quadratic", 4: "cubic", 5: "quartic"}
+Direction = Literal["u", "v", "both"]
+Control = Literal["additive", "solved"]
+
+
+def method_label(method: str, order: int) -> str:
+    """The paper's name of a method: ``("mi", 3)`` → ``"quadratic MI"``."""
+    return f"{_ORDER_NAMES[order]} {method.upper()}"
+
+
+def parse_method_label(label: str) -> tuple[str, int]:
+    """Inverse of `method_label`; raises `ScenarioError` listing the valid names."""
+    valid = {method_label(m, k): (m, k) for m in METHODS for k in ORDERS[m]}
+    if label not in valid:
+        raise ScenarioError(f"unknown method {label!r}: expected one of {', '.join(valid)}")
+    return valid[label]
+
+
+def check_method(method: str, order: int, where: str = "toolpath") -> None:
+    if method not in METHODS:
+        raise ScenarioError(f"[{where}] method = {method!r}: expected one of {METHODS}")
+    if order not in ORDERS[method]:
+        raise ScenarioError(
+            f"[{where}] order = {order} for method {method!r}: expected one of {ORDERS[method]}"
+        )
+
+
+@dataclass(frozen=True)
+class LineSet:
+    """The grid lines: ``along[l]`` is 'u' or 'v', ``level[l]`` the fixed parameter."""
+
+    n: int
+    along: np.ndarray  # (L,) of 'u' / 'v'
+    level: np.ndarray  # (L,) the constant parameter of each line
+
+    def uv(self, s: np.ndarray) -> np.ndarray:
+        """Surface parameters ``(L, ..., 2)`` at line parameters ``s`` of shape ``(L, ...)``."""
+        lev = np.broadcast_to(self.level.reshape(-1, *([1] * (s.ndim - 1))), s.shape)
+        along_u = (self.along == "u").reshape(-1, *([1] * (s.ndim - 1)))
+        u = np.where(along_u, s, lev)
+        v = np.where(along_u, lev, s)
+        return np.stack((u, v), axis=-1)
+
+
+def grid_lines(n: int, direction: Direction = "both") -> LineSet:
+    """The 2(n + 1) isoparametric lines of §6 (or the n + 1 of one direction)."""
+    if not isinstance(n, int | np.integer) or isinstance(n, bool) or n < 1:
+        raise ScenarioError(f"[toolpath] n = {n!r}: expected a whole number ≥ 1")
+    if direction not in ("u", "v", "both"):
+        raise ScenarioError(f"[toolpath] direction = {direction!r}: expected 'u', 'v' or 'both'")
+    levels = np.arange(n + 1) / n
+    dirs = ["u", "v"] if direction == "both" else [direction]
+    along = np.repeat(np.array(dirs), n + 1)
+    return LineSet(n, along, np.tile(levels, len(dirs)))
+
+
+def precision_params(n: int, order: int) -> np.ndarray:
+    """Line parameters ``(n, order)`` of the precision items of each piece."""
+    j = np.arange(n)[:, None]
+    m = np.arange(order)[None, :] / (order - 1)
+    return (j + m) / n
+
+
+def precision_poses(
+    surface: BezierPatch, lines: LineSet, s: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, g4.Element]:
+    """Points ``(L, ..., 3)``, unit normals and poses (``Element`` of shape ``(L, ...)``) at
+    line parameters ``s`` of shape ``(L, ...)``."""
+    uv = lines.uv(s)
+    r, r_u, r_v = surface.derivatives(uv[..., 0], uv[..., 1])
+    z = surface.normal(uv[..., 0], uv[..., 1])
+    along_u = (lines.along == "u").reshape(-1, *([1] * (s.ndim - 1)), 1)
+    x = np.where(along_u, r_u, r_v)
+    return r, z, g4.from_frame(r, x, z)
+
+
+@dataclass(frozen=True)
+class Pieces:
+    """Interpolated pieces over the grid: ``L`` lines × ``n`` pieces, each of order ``k``."""
+
+    surface: BezierPatch
+    lines: LineSet
+    method: str
+    order: int
+    control: str
+    precision_s: np.ndarray  # (n, k) line parameters of the precision items
+    precision_points: np.ndarray  # (L, n, k, 3)
+    precision_normals: np.ndarray  # (L, n, k, 3)
+    controls_ci: np.ndarray | None  # (L, n, k, 3) Bézier control points (ci)
+    normals_ci: np.ndarray | None  # (L, n, k, 3) Bézier controls of the tool axis (ci)
+    controls_mi: g4.Element | None  # (k, L, n) de Casteljau control poses (mi)
+    control_residual_mm: float  # worst miss of a precision pose by the motion (mi, solved)
+
+    @property
+    def label(self) -> str:
+        eq20 = self.method == "mi" and self.order == 3 and self.control == "solved"
+        return method_label(self.method, self.order) + (" (eq. 20)" if eq20 else "")
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.precision_points.shape[0], self.precision_points.shape[1]
+
+    def line_s(self, t: np.ndarray) -> np.ndarray:
+        """Line parameters ``(n, S)`` of piece parameters ``t`` (S,): for plotting along lines."""
+        j = np.arange(self.lines.n)[:, None]
+        return (j + np.asarray(t)[None, :]) / self.lines.n
+
+    def _t_full(self, t: np.ndarray, per_piece: bool) -> np.ndarray:
+        tt = np.asarray(t, dtype=float)
+        if per_piece:
+            if tt.shape[:2] != self.shape:
+                raise ScenarioError(f"per-piece t has shape {tt.shape}; expected {self.shape}")
+            return tt
+        return tt.reshape(1, 1, *tt.shape)
+
+    def evaluate(self, t: np.ndarray, per_piece: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Tool point and unit tool axis, each ``(L, n, ..., 3)``.
+
+        ``t`` holds piece parameters: the same for every piece (shape ``(S...)``, giving
+        ``(L, n, S..., 3)``), or with ``per_piece`` one set per piece (shape ``(L, n, ...)``).
+        """
+        tt = self._t_full(t, per_piece)
+        if self.controls_ci is not None and self.normals_ci is not None:
+            pts = _bezier(self.controls_ci, tt)
+            ax = _bezier(self.normals_ci, tt)
+            return pts, ax / np.linalg.norm(ax, axis=-1, keepdims=True)
+        m = self.poses(t, per_piece).as_matrix()
+        return m[..., :3, 3], m[..., :3, 2]
+
+    def poses(self, t: np.ndarray, per_piece: bool = False) -> g4.Element:
+        """The MI motion ``(L, n, ...)`` at piece parameters ``t`` (as in `evaluate`)."""
+        if self.controls_mi is None:
+            raise ScenarioError(f"{self.label} is a curve: it has no poses, only points")
+        tt = self._t_full(t, per_piece)
+        c = self.controls_mi.coeffs  # (k, L, n, 16, K)
+        ctrl = c.reshape(*c.shape[:3], *([1] * (tt.ndim - 2)), *c.shape[-2:])
+        return g4.de_casteljau(g4.Element(ctrl), tt)
+
+
+def _bezier(controls: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Bézier curves with controls ``(L, n, k, 3)`` at ``t`` of shape ``(L or 1, n or 1, ...)``
+    → ``(L, n, ..., 3)``."""
+    k = controls.shape[2]
+    deg = k - 1
+    out = np.zeros(())
+    for j in range(k):
+        b = comb(deg, j) * t**j * (1 - t) ** (deg - j)
+        cj = controls[:, :, j].reshape(*controls.shape[:2], *([1] * (t.ndim - 2)), 3)
+        out = out + b[..., None] * cj
+    return out
+
+
+def build_pieces(
+    surface: BezierPatch,
+    n: int,
+    method: str,
+    order: int,
+    *,
+    direction: Direction = "both",
+    control: Control = "additive",
+) -> Pieces:
+    """The CI or MI pieces of order ``order`` on the n-grid of ``surface``."""
+    check_method(method, order)
+    if control not in ("additive", "solved"):
+        raise ScenarioError(
+            f"[toolpath] quadratic_control = {control!r}: expected 'additive' (eq. 19) "
+            "or 'solved' (eq. 20)"
+        )
+    lines = grid_lines(n, direction)
+    s = precision_params(n, order)
+    s_l = np.broadcast_to(s, (len(lines.along), *s.shape))
+    pts, normals, poses = precision_poses(surface, lines, s_l)
+    controls_ci = normals_ci = None
+    controls_mi = None
+    residual = 0.0
+    if method == "ci":
+        control = "additive"
+        binv = np.linalg.inv(_bernstein(order))
+        # Order 3: q = −½ r0 + 2 r1 − ½ r2 (§6), the middle row of B⁻¹.
+        controls_ci = np.einsum("jm,lnmc->lnjc", binv, pts)
+        normals_ci = np.einsum("jm,lnmc->lnjc", binv, normals)
+    else:
+        solve = order > 3 or control == "solved"
+        items = [poses[:, :, m] for m in range(order)]
+        sol = g4.interpolating_controls(items, solve=solve)
+        controls_mi = sol.controls
+        residual = float(np.max(sol.residual_distance)) if solve else 0.0
+    return Pieces(
+        surface=surface,
+        lines=lines,
+        method=method,
+        order=order,
+        control=control if order == 3 else ("solved" if order > 3 else "additive"),
+        precision_s=s,
+        precision_points=pts,
+        precision_normals=normals,
+        controls_ci=controls_ci,
+        normals_ci=normals_ci,
+        controls_mi=controls_mi,
+        control_residual_mm=residual,
+    )
+
+
+def _bernstein(k: int) -> np.ndarray:
+    deg = k - 1
+    t = np.arange(k) / deg
+    return np.array([[comb(deg, j) * tm**j * (1 - tm) ** (deg - j) for j in range(k)] for tm in t])
