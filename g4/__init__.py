@@ -5,8 +5,11 @@ Elements have 16 blade coefficients in the order of eq. (1), each a truncated La
 are rigid-body transforms acting by p ↦ S̄pS (eq. 8); ``(Q * R).apply(p)`` applies Q first.
 
 >>> import g4
->>> r = g4.parse("0.2588 + 3.8637εe01 + 0.9659e12")   # eq. (12), circular MI
->>> r.apply([0.0, 0.0, 0.0]).round(4)                  # the origin swung 150° about (0, 4)
+>>> import numpy as np
+>>> r = g4.rotation(np.deg2rad(150), [0, 4, 0], [0, 0, 1])   # eq. (14)
+>>> print(r)                                                  # eq. (12), without its stray ε
+0.2588 + 3.8637εe01 + 0.9659e12
+>>> r.apply([0.0, 0.0, 0.0]).round(4)                         # the origin swung about (0, 4)
 array([2.    , 7.4641, 0.    ])
 """
 

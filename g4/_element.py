@@ -422,7 +422,7 @@ class Element:
         flip = np.array([1.0, -1.0, 1.0])  # Hamilton (i, j, k) = (e23, e13, e12) ↔ (x, y, z)
         direction = n_h * flip
         c_cross_u = -moment_h * flip
-        point = np.cross(direction, c_cross_u)
+        point = np.cross(direction, c_cross_u) + 0.0  # + 0.0 turns -0.0 into 0.0
         angle = 2.0 * half
         with np.errstate(divide="ignore", invalid="ignore"):
             pitch = np.where(pure, np.inf, translation / np.where(pure, 1.0, angle))

@@ -23,8 +23,8 @@ __all__ = [
     "bezier_additive",
     "compose_motions",
     "de_casteljau",
-    "isclose",
     "interpolating_controls",
+    "isclose",
     "quadratic_control",
     "slerp",
 ]

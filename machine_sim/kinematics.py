@@ -371,6 +371,8 @@ def inverse_kinematics(
         A pose needs an axis value outside travel (names pose index, axis, value and limit).
     """
     sign = _branch_sign(branch, allow_none=False)
+    if sign is None:  # pragma: no cover - allow_none=False never returns None
+        raise PoseInputError("branch: expected +1 or -1")
     tip, axis = _as_pose(tool_in_workpiece, tool_axis)
     c_near = np.asarray(c_near_rad, dtype=float)
     _require_finite("c_near_rad", c_near, 0)

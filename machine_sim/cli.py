@@ -1,0 +1,169 @@
+"""The ``machine-sim`` command line.
+
+Exit codes: 0 when every expectation holds, 1 when one fails (the message names it), 2 for bad
+input (the message names the file, key and value). A user's mistake never ends in a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from g4 import G4Error
+from machine_sim.errors import MachineSimError
+
+__all__ = ["main"]
+
+EXIT_OK, EXIT_EXPECTATION, EXIT_BAD_INPUT = 0, 1, 2
+
+_DESCRIPTION = """\
+A 5-axis machining testbed for Cripps & Mullineux (2016): precision poses on a surface,
+curve (CI) or motion (MI) interpolation in the geometric algebra G4, and a simulated
+AC-trunnion mill that follows the result.
+
+examples:
+  machine-sim table                         reproduce the paper's Tables 4 and 6
+  machine-sim table --plots out/figures     ... and write Figures 10, 12 and 14 as PNG
+  machine-sim table my_surface.toml         the same table for your own scenario
+  machine-sim run scenarios/paper_bicubic.toml --rrd out/run.rrd
+  machine-sim sweep scenarios/sweep_convergence.toml --out out/sweep
+"""
+
+
+def _cmd_table(args: argparse.Namespace) -> int:
+    from machine_sim.plots import error_plot, grid_picture  # noqa: PLC0415
+    from machine_sim.scenario import load_scenario  # noqa: PLC0415
+    from machine_sim.table import compute_table, format_table, paper_scenarios  # noqa: PLC0415
+
+    paths = [Path(p) for p in args.scenarios] or paper_scenarios()
+    scenarios = [load_scenario(p) for p in paths]  # all inputs checked before any work
+    all_rows = []
+    failed = []
+    for sc in scenarios:
+        rows = compute_table(sc, samples=args.samples)
+        all_rows.extend(rows)
+        title = f"{sc.name}: {sc.description}" if sc.description else sc.name
+        print(format_table(title, rows))
+        print()
+        failed += [r for r in rows if r.within is False]
+        if args.plots:
+            out = Path(args.plots)
+            png = error_plot(rows, out / f"{sc.name}_errors.png", sc.name)
+            first = rows[0].pieces
+            pic = grid_picture(
+                first, out / f"{sc.name}_grid.png", f"{sc.name}: n = {first.lines.n}"
+            )
+            print(f"wrote {png} and {pic}")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps([r.as_json() for r in all_rows], indent=2))
+        print(f"wrote {args.json}")
+    compared = [
+        (r, sc)
+        for sc in scenarios
+        for r in all_rows
+        if r.within is not None and r.scenario == sc.name
+    ]
+    if compared:
+        used = [
+            (r.tolerance_used(sc.expect.cell_rtol, sc.expect.cell_atol_mm), r) for r, sc in compared
+        ]
+        worst_used, worst = max(used, key=lambda x: x[0])
+        print(
+            f"{len(compared) - len(failed)} of {len(compared)} rows agree with the paper "
+            f"({3 * len(compared)} cells, tolerance 1e-6 + 0.2 %); worst: {worst.scenario} "
+            f"{worst.method} n={worst.n}, using {100 * worst_used:.0f}% of its tolerance"
+        )
+    if failed:
+        for r in failed:
+            print(f"expectation failed: {r.scenario} {r.method} n={r.n} differs from the paper")
+        return EXIT_EXPECTATION
+    return EXIT_OK
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from machine_sim.run import main_run  # noqa: PLC0415
+
+    return main_run(args)
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from machine_sim.sweep import main_sweep  # noqa: PLC0415
+
+    return main_sweep(args)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="machine-sim",
+        description=_DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    t = sub.add_parser(
+        "table",
+        help="reproduce Tables 4 and 6, or the same table for your scenarios",
+        description="Compute the interpolation-error table (max -, max +, range in mm) of each "
+        "scenario's [table] section. With no scenario, the paper's two patches, each cell shown "
+        "as 'paper | ours | relative difference'. Exits 1 if a cell differs from the paper by "
+        "more than the scenario's [expect] tolerance.",
+    )
+    t.add_argument("scenarios", nargs="*", metavar="SCENARIO", help="scenario TOML files")
+    t.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
+    t.add_argument("--plots", metavar="DIR", help="write Figure 10/12/14-style PNGs here")
+    t.add_argument(
+        "--samples",
+        choices=("paper", "dense"),
+        help="paper: n + 1 samples a piece (§6); dense: the true extremes (default: scenario's)",
+    )
+    t.set_defaults(func=_cmd_table)
+
+    r = sub.add_parser(
+        "run",
+        help="run one scenario on the simulated machine (headless)",
+        description="Interpolate the scenario's tool path, time it by feed, run inverse "
+        "kinematics, ruckig jerk limits and the MuJoCo servo simulation, and report the "
+        "interpolation, jerk-limit, servo and total errors. Exits 1 if an [expect] threshold "
+        "fails, 2 for bad input.",
+    )
+    r.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file")
+    r.add_argument("--rrd", metavar="FILE", help="write a rerun recording (open: rerun FILE)")
+    r.add_argument("--report", metavar="FILE", help="JSON report (default: next to --rrd or none)")
+    r.add_argument("--quiet", action="store_true", help="no summary table or progress bar")
+    r.set_defaults(func=_cmd_run)
+
+    s = sub.add_parser(
+        "sweep",
+        help="run the cartesian product of scenario parameters",
+        description="Run every case of a sweep file on a local process pool or a Dask cluster, "
+        "appending each result as it finishes (rerun to resume).",
+    )
+    s.add_argument("sweep", metavar="SWEEP", help="sweep TOML file")
+    s.add_argument("--out", metavar="DIR", required=True, help="results directory")
+    s.add_argument("--workers", type=int, default=None, help="local processes (default: cores)")
+    s.add_argument("--dask", metavar="ADDRESS", help="'local' or tcp://host:8786")
+    s.add_argument("--fail-on-error", action="store_true", help="exit 1 if any case failed")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=_cmd_sweep)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except (MachineSimError, G4Error) as exc:
+        print(f"machine-sim: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("machine-sim: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,116 @@
+"""Tool paths: closed forms, convergence, and bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from machine_sim.errors import ScenarioError, SurfaceError
+from machine_sim.metrics import interpolation_error
+from machine_sim.surfaces import BezierPatch, paper_surface
+from machine_sim.toolpath import build_pieces, method_label, parse_method_label
+
+RADIUS, LENGTH = 3.0, 2.0
+
+
+def _cylinder() -> BezierPatch:
+    """A quarter cylinder of radius 3 about the z axis: rational quadratic in u, linear in v."""
+    w = np.sqrt(0.5)
+    row = [[RADIUS, 0, 0, 1], [w * RADIUS, w * RADIUS, 0, w], [0, RADIUS, 0, 1]]
+    top = [[x, y, LENGTH * ww, ww] for x, y, _, ww in row]
+    return BezierPatch.from_homogeneous(np.array([row, top]))
+
+
+def _plane() -> BezierPatch:
+    return BezierPatch.from_cartesian(
+        np.array([[[0, 0, 0], [2, 0.5, 0], [4, 0, 0]], [[0, 3, 0], [2, 3.5, 0], [4.5, 3, 0]]])
+    )
+
+
+@pytest.mark.parametrize(("method", "order"), [("ci", 2), ("ci", 3), ("mi", 2), ("mi", 3)])
+def test_interpolation_on_a_plane_is_exact(method: str, order: int) -> None:
+    err = interpolation_error(build_pieces(_plane(), 4, method, order))
+    assert err.stats.range < 1e-12
+
+
+def test_linear_mi_around_a_cylinder_is_exact() -> None:
+    """A screw about the cylinder's axis follows the circle exactly (§4.6)."""
+    pieces = build_pieces(_cylinder(), 5, "mi", 2, direction="u")
+    err = interpolation_error(pieces, samples="dense")
+    assert err.stats.range < 1e-12
+
+
+def test_linear_ci_around_a_cylinder_is_the_chord_sagitta() -> None:
+    pieces = build_pieces(_cylinder(), 5, "ci", 2, direction="u")
+    err = interpolation_error(pieces, samples="dense")
+    p = pieces.precision_points[0, :, :, :2]  # (n, 2, xy) on the bottom circle
+    chord_angle = np.abs(np.arctan2(p[:, 1, 1], p[:, 1, 0]) - np.arctan2(p[:, 0, 1], p[:, 0, 0]))
+    sagitta = RADIUS * (1 - np.cos(chord_angle / 2))
+    assert err.stats.range == pytest.approx(sagitta.max(), abs=1e-10)
+    # Per piece, the refined extreme equals that piece's sagitta (the chord lies inside).
+    np.testing.assert_allclose(-err.extremes_mm[0, :, 1], sagitta, atol=1e-10)
+
+
+@pytest.mark.parametrize("surface", ["biquadratic", "bicubic"])
+@pytest.mark.parametrize(
+    ("method", "order"), [("ci", 2), ("ci", 3), ("mi", 2), ("mi", 3), ("mi", 4), ("mi", 5)]
+)
+def test_every_method_converges_from_5_to_10(surface: str, method: str, order: int) -> None:
+    patch = paper_surface(surface)
+    e5 = interpolation_error(build_pieces(patch, 5, method, order)).stats.range
+    e10 = interpolation_error(build_pieces(patch, 10, method, order)).stats.range
+    assert e10 < e5
+
+
+@pytest.mark.parametrize("surface", ["biquadratic", "bicubic"])
+@pytest.mark.parametrize("n", [5, 10])
+def test_linear_mi_beats_linear_ci_by_more_than_10x(surface: str, n: int) -> None:
+    patch = paper_surface(surface)
+    ci = interpolation_error(build_pieces(patch, n, "ci", 2)).stats.range
+    mi = interpolation_error(build_pieces(patch, n, "mi", 2)).stats.range
+    assert ci > 10 * mi
+
+
+def test_higher_order_mi_passes_through_its_precision_poses() -> None:
+    pieces = build_pieces(paper_surface("bicubic"), 5, "mi", 4)
+    assert pieces.control_residual_mm < 1e-11
+    pts, _ = pieces.evaluate(np.arange(4) / 3)
+    np.testing.assert_allclose(pts, pieces.precision_points, atol=1e-11)
+
+
+def test_dense_sampling_finds_at_least_the_paper_extremes() -> None:
+    pieces = build_pieces(paper_surface("bicubic"), 5, "mi", 2)
+    paper = interpolation_error(pieces).stats
+    dense = interpolation_error(pieces, samples="dense").stats
+    assert dense.max_neg >= paper.max_neg - 1e-15
+    assert dense.max_pos >= paper.max_pos - 1e-15
+
+
+def test_method_labels_round_trip() -> None:
+    for m, k in [("ci", 2), ("ci", 3), ("mi", 2), ("mi", 5)]:
+        assert parse_method_label(method_label(m, k)) == (m, k)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"n": 0}, r"\[toolpath\] n = 0: expected a whole number ≥ 1"),
+        ({"method": "spline"}, r"method = 'spline': expected one of"),
+        ({"method": "ci", "order": 5}, r"order = 5 for method 'ci': expected one of \(2, 3\)"),
+        ({"direction": "w"}, r"direction = 'w'"),
+        ({"control": "guess"}, r"quadratic_control = 'guess'"),
+    ],
+)
+def test_bad_input(kwargs: dict, match: str) -> None:
+    args = {"n": 5, "method": "mi", "order": 2} | kwargs
+    control = args.pop("control", "additive")
+    direction = args.pop("direction", "both")
+    with pytest.raises(ScenarioError, match=match):
+        build_pieces(paper_surface("bicubic"), direction=direction, control=control, **args)
+
+
+def test_degenerate_normal_is_named() -> None:
+    # Collapse the v = 0 row to a point: r_u vanishes there and the normal is undefined.
+    pts = np.array([[[0, 0, 0], [0, 0, 0]], [[0, 1, 0], [1, 1, 0]]], dtype=float)
+    with pytest.raises(SurfaceError, match="normal"):
+        build_pieces(BezierPatch.from_cartesian(pts), 2, "mi", 2)
