@@ -152,7 +152,7 @@ class MachineSpec(_Strict):
     link: Literal["retract", "separate"] = "retract"
     retract_mm: float = Field(5.0, ge=0)
     part_offset_mm: list[float] = Field(default_factory=lambda: [0.0, 0.0, 0.0])
-    limits: LimitsSpec = Field(default_factory=lambda: LimitsSpec())
+    limits: LimitsSpec = Field(default_factory=LimitsSpec)
 
     @field_validator("part_offset_mm")
     @classmethod
@@ -168,10 +168,10 @@ class Scenario(_Strict):
     name: str = ""
     description: str = ""
     surface: SurfaceSpec
-    toolpath: ToolpathSpec = Field(default_factory=lambda: ToolpathSpec())
-    table: TableSpec = Field(default_factory=lambda: TableSpec())
-    machine: MachineSpec = Field(default_factory=lambda: MachineSpec())
-    expect: ExpectSpec = Field(default_factory=lambda: ExpectSpec())
+    toolpath: ToolpathSpec = Field(default_factory=ToolpathSpec)
+    table: TableSpec = Field(default_factory=TableSpec)
+    machine: MachineSpec = Field(default_factory=MachineSpec)
+    expect: ExpectSpec = Field(default_factory=ExpectSpec)
     path: str = Field("", exclude=True)
 
 
