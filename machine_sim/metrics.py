@@ -14,7 +14,15 @@ import numpy as np
 from machine_sim.errors import ScenarioError
 from machine_sim.toolpath import Pieces
 
-__all__ = ["ErrorStats", "InterpolationError", "error_stats", "interpolation_error"]
+__all__ = [
+    "ErrorStats",
+    "InterpolationError",
+    "angle_between_deg",
+    "arc_length_by_group",
+    "contour_error",
+    "error_stats",
+    "interpolation_error",
+]
 
 Samples = Literal["paper", "dense"]
 # Dense sampling: this many samples per piece before the 1-D refinement. Enough that the
@@ -116,3 +124,70 @@ def _golden_max(
         fc, fe = f(c), f(e)
     best = np.maximum(fc, fe)
     return sign * best
+
+
+def contour_error(
+    points_mm: np.ndarray, path_mm: np.ndarray, groups: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Distance of each point to the nearest point of a sampled path curve, and the arc length
+    along the path at that foot point.
+
+    ``points_mm`` ``(N, 3)`` and ``path_mm`` ``(M, 3)``; with ``groups`` (one label per point
+    and per path sample, so ``N == M``), each point is compared only with the path samples of
+    its own group (its own pass). The path is taken as the polyline through its samples; at
+    servo-rate spacing (≈ feed·dt) its chord error is far below the errors measured.
+
+    Returns ``(distance_mm (N,), foot_arc_mm (N,))``; the arc length restarts in each group.
+    """
+    from scipy.spatial import cKDTree  # noqa: PLC0415
+
+    pts = np.asarray(points_mm, dtype=float)
+    path = np.asarray(path_mm, dtype=float)
+    labels = np.zeros(len(path), dtype=int) if groups is None else np.asarray(groups)
+    point_labels = np.zeros(len(pts), dtype=int) if groups is None else labels
+    dist = np.full(len(pts), np.nan)
+    foot = np.full(len(pts), np.nan)
+    for g in np.unique(labels):
+        sel_path = np.flatnonzero(labels == g)
+        sel_pts = np.flatnonzero(point_labels == g)
+        if sel_path.size == 0 or sel_pts.size == 0:
+            continue
+        poly = path[sel_path]
+        arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))))
+        if len(poly) == 1:
+            dist[sel_pts] = np.linalg.norm(pts[sel_pts] - poly[0], axis=1)
+            foot[sel_pts] = 0.0
+            continue
+        _, k = cKDTree(poly).query(pts[sel_pts])
+        best_d = np.full(len(sel_pts), np.inf)
+        best_s = np.zeros(len(sel_pts))
+        for a in (np.maximum(k - 1, 0), np.minimum(k, len(poly) - 2)):  # the two segments at k
+            p0, p1 = poly[a], poly[a + 1]
+            seg = p1 - p0
+            length2 = np.maximum(np.einsum("ij,ij->i", seg, seg), 1e-300)
+            u = np.clip(np.einsum("ij,ij->i", pts[sel_pts] - p0, seg) / length2, 0.0, 1.0)
+            d = np.linalg.norm(pts[sel_pts] - (p0 + u[:, None] * seg), axis=1)
+            better = d < best_d
+            best_d = np.where(better, d, best_d)
+            best_s = np.where(better, arc[a] + u * (arc[a + 1] - arc[a]), best_s)
+        dist[sel_pts] = best_d
+        foot[sel_pts] = best_s
+    return dist, foot
+
+
+def arc_length_by_group(path_mm: np.ndarray, groups: np.ndarray) -> np.ndarray:
+    """Arc length along ``path_mm`` ``(N, 3)``, restarting at 0 in each group."""
+    steps = np.linalg.norm(np.diff(path_mm, axis=0), axis=1)
+    same = groups[1:] == groups[:-1]
+    steps = np.where(same, steps, 0.0)
+    s = np.concatenate(([0.0], np.cumsum(steps)))
+    starts = np.flatnonzero(np.r_[True, ~same])
+    offset = np.repeat(s[starts], np.diff(np.r_[starts, len(s)]))
+    return s - offset
+
+
+def angle_between_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle (deg) between unit vectors ``(N, 3)``, accurate for small angles (atan2 form)."""
+    cross = np.linalg.norm(np.cross(a, b), axis=-1)
+    dot = np.einsum("...i,...i->...", a, b)
+    return np.degrees(np.arctan2(cross, dot))

@@ -149,6 +149,9 @@ class MachineSpec(_Strict):
     feed_mm_min: float = Field(3000.0, gt=0, le=120_000)
     servo_rate_hz: float = Field(1000.0, gt=0, le=20_000)
     feed_scheduling: bool = True
+    corner_tolerance_mm: float = Field(
+        0.02, ge=0, description="deviation allowed at the C0 joints between pieces (0: none)"
+    )
     link: Literal["retract", "separate"] = "retract"
     retract_mm: float = Field(5.0, ge=0)
     part_offset_mm: list[float] = Field(default_factory=lambda: [0.0, 0.0, 0.0])

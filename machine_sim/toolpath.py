@@ -176,6 +176,25 @@ class Pieces:
         m = self.poses(t, per_piece).as_matrix()
         return m[..., :3, 3], m[..., :3, 2]
 
+    def evaluate_line(self, line: int, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray, None]:
+        """Tool tip and axis ``(M, 3)`` along grid line ``line`` at path parameters ``sigma``
+        in [0, n] (piece ⌊σ⌋, parameter σ − ⌊σ⌋): the pass a machine follows."""
+        n = self.lines.n
+        sig = np.asarray(sigma, dtype=float)
+        j = np.clip(np.floor(sig).astype(int), 0, n - 1)
+        t = sig - j
+        if self.controls_ci is not None and self.normals_ci is not None:
+            k = self.order
+            b = np.stack([comb(k - 1, m) * t**m * (1 - t) ** (k - 1 - m) for m in range(k)], -1)
+            tip = np.einsum("nk,nkc->nc", b, self.controls_ci[line, j])
+            ax = np.einsum("nk,nkc->nc", b, self.normals_ci[line, j])
+            return tip, ax / np.linalg.norm(ax, axis=-1, keepdims=True), None
+        if self.controls_mi is None:  # pragma: no cover - every Pieces has one or the other
+            raise ScenarioError("pieces without controls")
+        ctrl = g4.Element(self.controls_mi.coeffs[:, line, j])
+        m = g4.de_casteljau(ctrl, t).as_matrix()
+        return m[:, :3, 3], m[:, :3, 2], None
+
     def poses(self, t: np.ndarray, per_piece: bool = False) -> g4.Element:
         """The MI motion ``(L, n, ...)`` at piece parameters ``t`` (as in `evaluate`)."""
         if self.controls_mi is None:

@@ -1,0 +1,645 @@
+"""The rerun recording of one run: read a finished `RunResult`, write a ``.rrd`` file.
+
+This module only reads results; no algorithm calls rerun. `write_recording` opens its own
+`rerun.RecordingStream`, saves it to a file and never spawns or connects a viewer. Open the file
+with ``rerun FILE``; it opens laid out by the blueprint sent with it.
+
+Units and frames
+----------------
+The scene is in **mm** (the project's internal unit): MuJoCo's SI body poses and geom sizes are
+scaled by 1000. The root ``world`` is the machine (MuJoCo world) frame, +Z up. Rotary axes are
+plotted in **degrees** (deg, deg/s, deg/s², deg/s³); linear axes in mm, mm/s, mm/s², mm/s³. Each
+plotted series is named with its unit.
+
+Entity layout
+-------------
+::
+
+    world                              ViewCoordinates RIGHT_HAND_Z_UP (static)
+    world/machine/<body>               Transform3D: body pose in world (static if fixed, else
+                                       on sim_time at the animation rate)
+    world/machine/<body>/<geom>        static Transform3D (geom in body frame) + Boxes3D,
+                                       Cylinders3D, Ellipsoids3D, Capsules3D or Mesh3D
+    world/workpiece                    Transform3D: the ``workpiece`` site's pose in world,
+                                       on sim_time at the animation rate
+    world/workpiece/surface            Mesh3D of the design surface (static)
+    world/workpiece/poses              Arrows3D x/y/z of every precision pose (static)
+    world/workpiece/path/{cmd,ref,sim} LineStrips3D of the whole tool-tip path (static)
+    world/workpiece/tool/{cmd,ref,sim}/tip   Points3D: current tool tip (sim_time, animation rate)
+    world/workpiece/tool/{cmd,ref,sim}/axis  Arrows3D: current tool axis (sim_time, animation rate)
+    axes/<X|Y|Z|A|C>/<position|velocity|acceleration|jerk>/<cmd|ref|sim>
+                                       Scalars on sim_time, every sample
+    errors/<key>                       Scalars on sim_time, every sample, one per errors key
+    run/cutting, run/pass_index        Scalars on sim_time (1/0 and pass number, step lines)
+    run/report                         TextDocument: the report dict as JSON (static)
+
+Choices
+-------
+* **Paths.** A line strip that grows over time would be re-sent every frame (quadratic size), so
+  each tool path is one *static* entity holding the whole path at full sample rate, split into
+  strips of at most ``max_points_per_strip`` points and at every change of ``cutting`` (link
+  moves are drawn in a faded colour). Consecutive strips share their joining sample, so the path
+  is recovered exactly as ``concat(strip_0, strip_1[1:], strip_2[1:], ...)``. The current tool
+  tip and axis move along them on ``sim_time``. Colours: cmd blue, ref orange, sim green.
+* **Workpiece frame.** The paths, poses and surface are in the workpiece frame. They sit under
+  ``world/workpiece``, whose transform is the ``workpiece`` site's pose in world computed by
+  ``mj_kinematics`` from the *simulated* axes, so they tilt and turn with the table and the
+  simulated tool tip meets the machine's tool in the 3-D view.
+* **Decimation.** Body and workpiece transforms and the current tool point are sent every
+  ``stride`` samples, ``stride = ceil(1 / (animation_rate_hz * dt_s))`` (default ≤ 100 Hz, which
+  is above a viewer's frame rate), plus the last sample. Plots and error series are sent at every
+  sample: decimating them would alias the jerk and hide error peaks.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import re
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from machine_sim.errors import MachineSimError
+from machine_sim.machine import AXIS_NAMES, Machine, load_machine
+from machine_sim.results import AxisSignal, RunResult, ToolSignal
+
+__all__ = [
+    "APPLICATION_ID",
+    "AXIS_QUANTITIES",
+    "SIGNALS",
+    "TIMELINE",
+    "animation_indices",
+    "write_recording",
+]
+
+APPLICATION_ID = "machine-sim"
+TIMELINE = "sim_time"
+"""The one timeline: simulated machine time, a duration in seconds from the run's start."""
+
+SIGNALS: tuple[str, ...] = ("cmd", "ref", "sim")
+"""Commanded, jerk-limited reference (ruckig) and simulated signals, in entity-path order."""
+
+AXIS_QUANTITIES: tuple[str, ...] = ("position", "velocity", "acceleration", "jerk")
+"""Per-axis plotted quantities, in the order of `AxisSignal` fields (q, qd, qdd, jerk)."""
+
+_MM_PER_M = 1e3
+_LINEAR_UNITS = ("mm", "mm/s", "mm/s²", "mm/s³")
+_ROTARY_UNITS = ("deg", "deg/s", "deg/s²", "deg/s³")
+_SIGNAL_COLORS = {"cmd": (31, 119, 180), "ref": (255, 127, 14), "sim": (44, 160, 44)}
+# Link moves: the signal colour blended halfway to light grey, so cutting passes stand out.
+_LINK_BLEND = 0.5
+_LINK_GREY = np.array([200, 200, 200])
+_POSE_AXIS_COLORS = ((220, 40, 40), (40, 180, 40), (40, 80, 230))
+_SURFACE_COLOR = (170, 190, 215, 255)
+# Negative radii are in UI points, independent of zoom (what rr.Radius.ui_points returns).
+_PATH_RADIUS = -1.5
+_POSE_ARROW_RADIUS = -1.0
+_TOOL_POINT_RADIUS = -5.0
+_ENTITY_PART = re.compile(r"[^A-Za-z0-9_\-]")
+
+
+def write_recording(
+    result: RunResult,
+    path: str | Path,
+    *,
+    machine: Machine | None = None,
+    max_points_per_strip: int = 4096,
+    animation_rate_hz: float = 100.0,
+    surface_resolution: int = 41,
+    pose_axis_length_mm: float | None = None,
+) -> Path:
+    """Write the rerun recording of one run to a ``.rrd`` file.
+
+    Parameters
+    ----------
+    result : RunResult
+        The finished run. Only read.
+    path : str or Path
+        Output file; parent directories are created. Overwritten if it exists.
+    machine : Machine, optional
+        The machine the run used; default ``load_machine(result.model_path or None)``.
+    max_points_per_strip : int, optional
+        Longest line strip of a static tool path, in samples (>= 2).
+    animation_rate_hz : float, optional
+        Highest rate of the machine animation and the current tool point, Hz (> 0).
+    surface_resolution : int, optional
+        Parameter-grid samples per side of the surface mesh on [0, 1]² (>= 2).
+    pose_axis_length_mm : float, optional
+        Length of the precision-pose axis arrows; default 5 % of the surface's bounding-box
+        diagonal.
+
+    Returns
+    -------
+    Path
+        The file written.
+
+    Raises
+    ------
+    MachineSimError
+        The result's arrays have inconsistent shapes or non-finite times, or an option is out
+        of range.
+    """
+    _check_result(result)
+    if max_points_per_strip < 2:
+        raise MachineSimError(f"max_points_per_strip = {max_points_per_strip}: expected >= 2")
+    if not (math.isfinite(animation_rate_hz) and animation_rate_hz > 0.0):
+        raise MachineSimError(f"animation_rate_hz = {animation_rate_hz}: expected a rate > 0")
+    if surface_resolution < 2:
+        raise MachineSimError(f"surface_resolution = {surface_resolution}: expected >= 2")
+    if machine is None:
+        machine = load_machine(result.model_path or None)
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # Written beside the target and renamed when complete, so a failure leaves no partial file.
+    partial = path.with_name(path.name + ".partial")
+    rec = rr.RecordingStream(APPLICATION_ID, send_properties=False)
+    rec.save(partial, default_blueprint=_blueprint(result))
+    try:
+        rec.send_recording_name(f"{result.scenario} ({result.method})")
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        rec.log(
+            "run/report",
+            rr.TextDocument(
+                "```json\n" + json.dumps(result.report, indent=2, default=str) + "\n```",
+                media_type=rr.MediaType.MARKDOWN,
+            ),
+            static=True,
+        )
+        _log_machine_geometry(rec, machine.model)
+        _log_workpiece_static(rec, result, surface_resolution, pose_axis_length_mm)
+        for signal, tool in _tool_signals(result):
+            _log_path(rec, signal, tool.tip_mm, result.cutting, max_points_per_strip)
+
+        frames = animation_indices(result.t_s, result.dt_s, animation_rate_hz)
+        _send_animation(rec, result, machine, frames)
+        times = rr.TimeColumn(TIMELINE, duration=result.t_s)
+        _send_axes(rec, result, machine, times)
+        for key, series in result.errors.items():
+            rec.send_columns(
+                f"errors/{_entity_part(key)}",
+                indexes=[times],
+                columns=rr.Scalars.columns(scalars=np.asarray(series, dtype=float)),
+            )
+        for name, values in (("cutting", result.cutting), ("pass_index", result.pass_index)):
+            rec.log(
+                f"run/{name}",
+                rr.SeriesLines(names=name, interpolation_mode="StepAfter"),
+                static=True,
+            )
+            rec.send_columns(
+                f"run/{name}",
+                indexes=[times],
+                columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)),
+            )
+        rec.flush()
+    except BaseException:
+        rec.disconnect()
+        partial.unlink(missing_ok=True)
+        raise
+    rec.disconnect()  # closes the file and writes its footer (the manifest RrdReader reads)
+    partial.replace(path)
+    return path
+
+
+def animation_indices(t_s: np.ndarray, dt_s: float, rate_hz: float) -> np.ndarray:
+    """Sample indices of the decimated animation: every ``stride``-th sample plus the last.
+
+    ``stride = ceil(1 / (rate_hz * dt_s))``, so the animation runs at most at ``rate_hz``.
+
+    Parameters
+    ----------
+    t_s : ndarray, shape (N,)
+        Sample times, s.
+    dt_s : float
+        Sample period, s (> 0).
+    rate_hz : float
+        Highest animation rate, Hz (> 0).
+
+    Returns
+    -------
+    ndarray of int, shape (M,)
+        Increasing indices into ``t_s``, starting at 0 and ending at N - 1 (empty if N = 0).
+
+    Raises
+    ------
+    MachineSimError
+        ``dt_s`` or ``rate_hz`` is not positive.
+    """
+    n_samples = len(t_s)
+    if not (dt_s > 0.0 and rate_hz > 0.0):
+        raise MachineSimError(f"dt_s = {dt_s}, rate_hz = {rate_hz}: expected both > 0")
+    # The small tolerance keeps an exact ratio (1 kHz / 100 Hz = 10) from rounding up to 11.
+    stride = max(1, math.ceil(1.0 / (rate_hz * dt_s) - 1e-9))
+    indices = np.arange(0, n_samples, stride)
+    if n_samples and indices[-1] != n_samples - 1:
+        indices = np.append(indices, n_samples - 1)
+    return indices
+
+
+# --- input checks -----------------------------------------------------------------------------
+
+
+def _check_result(result: RunResult) -> int:
+    """Sample count N after checking every per-sample array has N rows; names the first bad one."""
+    t_s = np.asarray(result.t_s, dtype=float)
+    if t_s.ndim != 1:
+        raise MachineSimError(f"result.t_s has shape {t_s.shape}: expected (N,)")
+    if not np.all(np.isfinite(t_s)):
+        raise MachineSimError("result.t_s has non-finite times: expected finite seconds")
+    n = len(t_s)
+    expected: list[tuple[str, Any, tuple[int, ...]]] = [
+        ("cutting", result.cutting, (n,)),
+        ("pass_index", result.pass_index, (n,)),
+    ]
+    for signal in SIGNALS:
+        tool: ToolSignal = getattr(result, f"tool_{signal}")
+        expected += [(f"tool_{signal}.tip_mm", tool.tip_mm, (n, 3))]
+        expected += [(f"tool_{signal}.axis", tool.axis, (n, 3))]
+        axes: AxisSignal = getattr(result, f"axes_{signal}")
+        for field in ("q", "qd", "qdd", "jerk"):
+            expected += [(f"axes_{signal}.{field}", getattr(axes, field), (n, 5))]
+    expected += [(f"errors[{key!r}]", value, (n,)) for key, value in result.errors.items()]
+    for name, value, shape in expected:
+        found = np.shape(value)
+        if found != shape:
+            raise MachineSimError(
+                f"result.{name} has shape {found}: expected {shape} (N = {n} samples of t_s)"
+            )
+    poses = np.shape(result.precision_poses)
+    if len(poses) != 3 or poses[1:] != (4, 4):
+        raise MachineSimError(f"result.precision_poses has shape {poses}: expected (P, 4, 4)")
+    return n
+
+
+# --- static geometry --------------------------------------------------------------------------
+
+
+def _entity_part(name: str) -> str:
+    """A name usable as one entity-path part: characters other than ``[A-Za-z0-9_-]`` -> ``_``."""
+    return _ENTITY_PART.sub("_", name) or "_"
+
+
+def _xyzw(quat_wxyz: np.ndarray) -> np.ndarray:
+    """MuJoCo quaternions ``(..., 4)`` (w, x, y, z) -> rerun's (x, y, z, w)."""
+    return np.roll(np.asarray(quat_wxyz, dtype=float), -1, axis=-1)
+
+
+def _body_entities(model: mujoco.MjModel) -> list[str]:
+    """Entity path of every body, ``world/machine/<name>`` (unnamed: ``body_<id>``)."""
+    return [
+        f"world/machine/{_entity_part(model.body(b).name or f'body_{b}')}"
+        for b in range(model.nbody)
+    ]
+
+
+def _moving_bodies(model: mujoco.MjModel) -> list[int]:
+    """Bodies with a joint in their kinematic chain (their pose depends on qpos)."""
+    moving = []
+    for body_id in range(1, model.nbody):
+        chain = body_id
+        while chain > 0 and model.body_jntnum[chain] == 0:
+            chain = int(model.body_parentid[chain])
+        if chain > 0:
+            moving.append(body_id)
+    return moving
+
+
+def _geom_rgba(model: mujoco.MjModel, geom_id: int) -> np.ndarray:
+    """Colour as MuJoCo's renderer picks it: the material's rgba if the geom has one."""
+    material = int(model.geom_matid[geom_id])
+    rgba = model.mat_rgba[material] if material >= 0 else model.geom_rgba[geom_id]
+    return np.round(np.clip(rgba, 0.0, 1.0) * 255).astype(np.uint8)
+
+
+def _geom_archetype(model: mujoco.MjModel, geom_id: int) -> rr.AsComponents | None:
+    """The geom as a rerun primitive in its own frame (mm), or None for planes / height fields."""
+    size_mm = model.geom_size[geom_id] * _MM_PER_M
+    color = _geom_rgba(model, geom_id)
+    kind = mujoco.mjtGeom(model.geom_type[geom_id])
+    solid = rr.components.FillMode.Solid
+    if kind == mujoco.mjtGeom.mjGEOM_BOX:
+        return rr.Boxes3D(half_sizes=[size_mm], colors=[color], fill_mode=solid)
+    if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        # MuJoCo: size = (radius, half-length) along the geom's z; rerun: centred, along z.
+        return rr.Cylinders3D(
+            lengths=[2 * size_mm[1]], radii=[size_mm[0]], colors=[color], fill_mode=solid
+        )
+    if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        # rerun's capsule runs from its translation along +z; MuJoCo's is centred.
+        return rr.Capsules3D(
+            lengths=[2 * size_mm[1]],
+            radii=[size_mm[0]],
+            translations=[(0.0, 0.0, -size_mm[1])],
+            colors=[color],
+            fill_mode=solid,
+        )
+    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return rr.Ellipsoids3D(half_sizes=[[size_mm[0]] * 3], colors=[color], fill_mode=solid)
+    if kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+        return rr.Ellipsoids3D(half_sizes=[size_mm], colors=[color], fill_mode=solid)
+    if kind == mujoco.mjtGeom.mjGEOM_MESH:
+        mesh = int(model.geom_dataid[geom_id])
+        v0, nv = int(model.mesh_vertadr[mesh]), int(model.mesh_vertnum[mesh])
+        f0, nf = int(model.mesh_faceadr[mesh]), int(model.mesh_facenum[mesh])
+        return rr.Mesh3D(
+            vertex_positions=model.mesh_vert[v0 : v0 + nv] * _MM_PER_M,
+            triangle_indices=model.mesh_face[f0 : f0 + nf],
+            albedo_factor=color,
+        )
+    # Planes (the floor) are infinite in the viewer's eyes and hide the machine; the 3-D view
+    # draws its own grid instead. Height fields and SDFs are not used by the models.
+    return None
+
+
+def _log_machine_geometry(rec: rr.RecordingStream, model: mujoco.MjModel) -> None:
+    """Static: every geom under its body, and the pose of bodies that never move."""
+    bodies = _body_entities(model)
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    moving = set(_moving_bodies(model))
+    for body_id in range(1, model.nbody):
+        if body_id not in moving:
+            rec.log(
+                bodies[body_id],
+                rr.Transform3D(
+                    translation=data.xpos[body_id] * _MM_PER_M,
+                    quaternion=rr.Quaternion(xyzw=_xyzw(data.xquat[body_id])),
+                ),
+                static=True,
+            )
+    for geom_id in range(model.ngeom):
+        archetype = _geom_archetype(model, geom_id)
+        if archetype is None:
+            continue
+        name = _entity_part(model.geom(geom_id).name or f"geom_{geom_id}")
+        entity = f"{bodies[int(model.geom_bodyid[geom_id])]}/{name}"
+        rec.log(
+            entity,
+            rr.Transform3D(
+                translation=model.geom_pos[geom_id] * _MM_PER_M,
+                quaternion=rr.Quaternion(xyzw=_xyzw(model.geom_quat[geom_id])),
+            ),
+            archetype,
+            static=True,
+        )
+
+
+def _log_workpiece_static(
+    rec: rr.RecordingStream,
+    result: RunResult,
+    resolution: int,
+    pose_axis_length_mm: float | None,
+) -> None:
+    """Static, in the workpiece frame: the surface mesh and the precision poses' axes."""
+    u = np.linspace(0.0, 1.0, resolution)
+    grid_u, grid_v = np.meshgrid(u, u, indexing="ij")
+    positions_mm = result.surface.position(grid_u, grid_v).reshape(-1, 3)
+    try:
+        normals = result.surface.normal(grid_u, grid_v).reshape(-1, 3)
+    except MachineSimError:
+        normals = None  # a collapsed edge: let the viewer shade from the triangles
+    # Two triangles per grid cell, wound so that r_u x r_v is their front face.
+    i, j = np.meshgrid(np.arange(resolution - 1), np.arange(resolution - 1), indexing="ij")
+    a = (i * resolution + j).ravel()
+    b, c, d = a + resolution, a + 1, a + resolution + 1
+    triangles = np.concatenate([np.stack([a, b, d], -1), np.stack([a, d, c], -1)])
+    rec.log(
+        "world/workpiece/surface",
+        rr.Mesh3D(
+            vertex_positions=positions_mm,
+            vertex_normals=normals,
+            triangle_indices=triangles,
+            albedo_factor=_SURFACE_COLOR,
+            face_rendering="DoubleSided",  # tool paths may run on either side of the patch
+        ),
+        static=True,
+    )
+
+    poses = np.asarray(result.precision_poses, dtype=float)
+    if len(poses) == 0:
+        return
+    if pose_axis_length_mm is None:
+        diagonal = float(np.linalg.norm(np.ptp(positions_mm, axis=0)))
+        pose_axis_length_mm = 0.05 * diagonal if diagonal > 0 else 1.0
+    origins = np.repeat(poses[:, :3, 3], 3, axis=0)
+    vectors = np.swapaxes(poses[:, :3, :3], 1, 2).reshape(-1, 3) * pose_axis_length_mm
+    rec.log(
+        "world/workpiece/poses",
+        rr.Arrows3D(
+            origins=origins,
+            vectors=vectors,
+            colors=np.tile(_POSE_AXIS_COLORS, (len(poses), 1)),
+            radii=_POSE_ARROW_RADIUS,
+        ),
+        static=True,
+    )
+
+
+def _tool_signals(result: RunResult) -> Iterator[tuple[str, ToolSignal]]:
+    for signal in SIGNALS:
+        yield signal, getattr(result, f"tool_{signal}")
+
+
+def _strip_bounds(cutting: np.ndarray, max_points: int) -> list[tuple[int, int]]:
+    """Inclusive sample ranges ``(start, stop)`` of the strips; neighbours share one sample.
+
+    A strip ends where ``cutting`` changes (the sample before the change starts the next strip)
+    and after ``max_points`` samples.
+    """
+    n = len(cutting)
+    if n < 2:
+        return [(0, n - 1)] if n else []
+    changes = np.flatnonzero(np.diff(np.asarray(cutting, dtype=bool)))
+    breaks = sorted({0, n - 1, *changes.tolist()})
+    bounds = []
+    for start, stop in itertools.pairwise(breaks):
+        for s in range(start, stop, max_points - 1):
+            bounds.append((s, min(s + max_points - 1, stop)))
+    return bounds
+
+
+def _log_path(
+    rec: rr.RecordingStream,
+    signal: str,
+    tip_mm: np.ndarray,
+    cutting: np.ndarray,
+    max_points: int,
+) -> None:
+    """Static line strips of one tool path in the workpiece frame (see the module docstring)."""
+    bounds = _strip_bounds(cutting, max_points)
+    if not bounds:
+        return
+    tip_mm = np.asarray(tip_mm, dtype=float)
+    cutting = np.asarray(cutting, dtype=bool)
+    color = np.array(_SIGNAL_COLORS[signal])
+    link = np.round(color + _LINK_BLEND * (_LINK_GREY - color)).astype(np.uint8)
+    # A strip is a cutting strip when its second sample cuts (its first is the shared joint).
+    colors = [color if cutting[min(s + 1, e)] else link for s, e in bounds]
+    rec.log(
+        f"world/workpiece/path/{signal}",
+        rr.LineStrips3D(
+            [tip_mm[s : e + 1] for s, e in bounds],
+            colors=np.asarray(colors, dtype=np.uint8),
+            radii=_PATH_RADIUS,
+        ),
+        static=True,
+    )
+
+
+# --- on the timeline --------------------------------------------------------------------------
+
+
+def _send_animation(
+    rec: rr.RecordingStream, result: RunResult, machine: Machine, frames: np.ndarray
+) -> None:
+    """Body and workpiece poses in world, and the current tool tips, at the animation frames."""
+    model = machine.model
+    q_sim = np.asarray(result.axes_sim.q, dtype=float)[frames]
+    keep = np.all(np.isfinite(q_sim), axis=1)  # a diverged simulation: skip its NaN frames
+    frames, q_sim = frames[keep], q_sim[keep]
+    if len(frames) == 0:
+        return
+    moving = _moving_bodies(model)
+    bodies = _body_entities(model)
+    site = machine.workpiece_site_id
+    body_pos = np.empty((len(frames), len(moving), 3))
+    body_quat = np.empty((len(frames), len(moving), 4))
+    site_pos = np.empty((len(frames), 3))
+    site_quat = np.empty((len(frames), 4))
+    data = mujoco.MjData(model)
+    adr = list(machine.qpos_adr)
+    q_si = machine.q_to_si(q_sim)
+    for k in range(len(frames)):
+        data.qpos[adr] = q_si[k]
+        mujoco.mj_kinematics(model, data)
+        body_pos[k] = data.xpos[moving]
+        body_quat[k] = data.xquat[moving]
+        site_pos[k] = data.site_xpos[site]
+        mujoco.mju_mat2Quat(site_quat[k], data.site_xmat[site])
+
+    times = rr.TimeColumn(TIMELINE, duration=np.asarray(result.t_s, dtype=float)[frames])
+    for j, body_id in enumerate(moving):
+        rec.send_columns(
+            bodies[body_id],
+            indexes=[times],
+            columns=rr.Transform3D.columns(
+                translation=body_pos[:, j] * _MM_PER_M, quaternion=_xyzw(body_quat[:, j])
+            ),
+        )
+    rec.send_columns(
+        "world/workpiece",
+        indexes=[times],
+        columns=rr.Transform3D.columns(
+            translation=site_pos * _MM_PER_M, quaternion=_xyzw(site_quat)
+        ),
+    )
+    axis_length_mm = 0.1 * machine.tool_length_mm
+    for signal, tool in _tool_signals(result):
+        color = _SIGNAL_COLORS[signal]
+        base = f"world/workpiece/tool/{signal}"
+        rec.log(
+            f"{base}/tip",
+            rr.Points3D.from_fields(colors=[color], radii=[_TOOL_POINT_RADIUS]),
+            static=True,
+        )
+        rec.log(f"{base}/axis", rr.Arrows3D.from_fields(colors=[color]), static=True)
+        tip = np.asarray(tool.tip_mm, dtype=float)[frames]
+        rec.send_columns(
+            f"{base}/tip",
+            indexes=[times],
+            columns=rr.Points3D.columns(positions=tip),
+        )
+        rec.send_columns(
+            f"{base}/axis",
+            indexes=[times],
+            columns=rr.Arrows3D.columns(
+                origins=tip, vectors=np.asarray(tool.axis, dtype=float)[frames] * axis_length_mm
+            ),
+        )
+
+
+def _send_axes(
+    rec: rr.RecordingStream, result: RunResult, machine: Machine, times: rr.TimeColumn
+) -> None:
+    """Per axis and quantity, the cmd / ref / sim series (rotary axes in degrees)."""
+    for signal in SIGNALS:
+        axes: AxisSignal = getattr(result, f"axes_{signal}")
+        fields = (axes.q, axes.qd, axes.qdd, axes.jerk)
+        for i, axis_name in enumerate(AXIS_NAMES):
+            linear = bool(machine.is_linear[i])
+            units = _LINEAR_UNITS if linear else _ROTARY_UNITS
+            for quantity, unit, values in zip(AXIS_QUANTITIES, units, fields, strict=True):
+                entity = f"axes/{axis_name}/{quantity}/{signal}"
+                series = np.asarray(values, dtype=float)[:, i]
+                rec.log(
+                    entity,
+                    rr.SeriesLines(
+                        names=f"{axis_name} {signal} [{unit}]", colors=_SIGNAL_COLORS[signal]
+                    ),
+                    static=True,
+                )
+                rec.send_columns(
+                    entity,
+                    indexes=[times],
+                    columns=rr.Scalars.columns(scalars=series if linear else np.degrees(series)),
+                )
+
+
+# --- layout -----------------------------------------------------------------------------------
+
+
+def _blueprint(result: RunResult) -> rrb.Blueprint:
+    """3-D view beside tabs of per-axis plots (position ... jerk) and error plots."""
+    axis_tabs = [
+        rrb.Vertical(
+            *(
+                rrb.TimeSeriesView(
+                    origin=f"axes/{axis_name}/{quantity}", name=f"{axis_name} {quantity}"
+                )
+                for quantity in AXIS_QUANTITIES
+            ),
+            name=f"axis {axis_name}",
+        )
+        for axis_name in AXIS_NAMES
+    ]
+    keys = [_entity_part(key) for key in result.errors]
+    mm_keys = [key for key in keys if key.endswith("_mm")]
+    other_keys = [key for key in keys if not key.endswith("_mm")]
+    error_views: list[rrb.View] = [
+        rrb.TimeSeriesView(name="errors (mm)", contents=_contents("errors", mm_keys)),
+    ]
+    if other_keys:
+        error_views.append(
+            rrb.TimeSeriesView(name="errors (other)", contents=_contents("errors", other_keys))
+        )
+    error_views.append(rrb.TimeSeriesView(name="cutting", contents="run/cutting"))
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(name="machine", origin="world"),
+            rrb.Vertical(
+                rrb.Tabs(*axis_tabs, name="axes"),
+                rrb.Tabs(
+                    rrb.Vertical(*error_views, row_shares=[3] * (len(error_views) - 1) + [1]),
+                    rrb.TextDocumentView(origin="run/report", name="report"),
+                    name="errors",
+                ),
+                row_shares=[3, 2],
+            ),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(timeline=TIMELINE, state="expanded"),
+        collapse_panels=False,
+    )
+
+
+def _contents(root: str, keys: Sequence[str]) -> list[str]:
+    """View contents: the listed series under ``root`` (a never-matching path when empty)."""
+    return [f"{root}/{key}" for key in keys] or [f"{root}/__none__"]
