@@ -1,0 +1,167 @@
+"""The per-cycle floor of a scenario run, and what our jerk limiter and servo loop cost on it.
+
+``python -m machine_sim.bench.run_floor`` prints, for a 30 s machine-time scenario at 1 kHz:
+
+- the floor: one bare ``ruckig.update`` (5 axes, targets handed over as prepared lists) plus the
+  model's physics substeps (``mujoco.mj_step``) per servo cycle, nothing else;
+- our `jerk_limited_references` and `simulate` on the same commands;
+- the real-time factor (machine seconds per wall second) and the per-cycle cost of ours
+  against the floor, measured side by side in the same run.
+
+Targets (issue 5): real-time factor >= 50 without recording, per-cycle cost <= 2x the floor.
+Ratios are what to read; absolute times depend on the (shared, noisy) machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import mujoco
+import numpy as np
+import ruckig
+
+from machine_sim.machine import Machine, load_machine
+from machine_sim.motion import jerk_limited_references
+from machine_sim.sim import simulate
+
+__all__ = ["measure_floor", "smooth_commands"]
+
+DT_S = 1e-3
+# Every axis a sinusoid inside its limits and travel: peak velocity 63 % of the X limit,
+# acceleration <= 20 %, jerk <= 6 %, so ruckig follows (the common, cheap-to-plan case).
+_AMPLITUDE = np.array([100.0, 80.0, 60.0, 0.5, 1.0])  # mm, mm, mm, rad, rad
+_FREQUENCY_HZ = np.array([0.5, 0.4, 0.3, 0.2, 0.25])
+_CENTRE = np.array([0.0, 0.0, -275.0, 0.0, 0.0])  # middle of Z travel [-550, 0] mm
+
+
+def smooth_commands(n_cycles: int, dt_s: float = DT_S) -> tuple[np.ndarray, ...]:
+    """Commanded ``q, qd, qdd`` of shape ``(n_cycles, 5)``: one smooth sinusoid per axis."""
+    t = np.arange(n_cycles)[:, None] * dt_s
+    w = 2 * np.pi * _FREQUENCY_HZ
+    arg = w * t + np.arange(5) * 0.7
+    return (
+        _CENTRE + _AMPLITUDE * np.sin(arg),
+        _AMPLITUDE * w * np.cos(arg),
+        -_AMPLITUDE * w * w * np.sin(arg),
+    )
+
+
+def _floor_ruckig(machine: Machine, q, qd, qdd, dt_s: float) -> float:
+    """Seconds for one bare 5-axis ``ruckig.update`` per cycle over the commands."""
+    si = machine.si_per_unit
+    p, v, a = ((x * si).tolist() for x in (q, qd, qdd))
+    otg = ruckig.Ruckig(5, dt_s)
+    inp, out = ruckig.InputParameter(5), ruckig.OutputParameter(5)
+    inp.max_velocity = (machine.velocity_max * si).tolist()
+    inp.max_acceleration = (machine.acceleration_max * si).tolist()
+    inp.max_jerk = (machine.jerk_max * si).tolist()
+    inp.minimum_duration = dt_s  # as in machine_sim.motion: the same planning problem
+    inp.current_position, inp.current_velocity, inp.current_acceleration = p[0], v[0], a[0]
+    start = time.perf_counter()
+    for i in range(1, len(p)):
+        inp.target_position = p[i]
+        inp.target_velocity = v[i]
+        inp.target_acceleration = a[i]
+        otg.update(inp, out)
+        out.pass_to_input(inp)
+    return time.perf_counter() - start
+
+
+def _floor_mujoco(machine: Machine, n_cycles: int, dt_s: float) -> float:
+    """Seconds for the bare physics substeps of ``n_cycles`` servo cycles."""
+    model = machine.model
+    substeps = round(dt_s / model.opt.timestep)
+    data = mujoco.MjData(model)
+    step = mujoco.mj_step
+    start = time.perf_counter()
+    for _ in range(n_cycles):
+        step(model, data, substeps)
+    return time.perf_counter() - start
+
+
+def measure_floor(machine: Machine | None = None, n_cycles: int = 30_000) -> dict:
+    """Time the bare per-cycle floor and our motion + servo stages on a smooth scenario.
+
+    Parameters
+    ----------
+    machine : Machine, optional
+        Default the packaged model.
+    n_cycles : int
+        Servo cycles at 1 kHz (30 000 = 30 s of machine time).
+
+    Returns
+    -------
+    dict
+        ``machine_time_s``; wall seconds ``floor_ruckig_s``, ``floor_mujoco_s``, ``floor_s``,
+        ``motion_s``, ``sim_s``, ``ours_s``; per-cycle microseconds ``floor_us_per_cycle``,
+        ``ours_us_per_cycle``; ``rtf_floor``, ``rtf_ours`` (machine s per wall s, without
+        recording); ``cost_ratio`` (ours / floor per cycle); ``max_tracking_error`` (mm / rad,
+        per axis, a sanity figure) and the targets ``target_rtf`` = 50, ``target_ratio`` = 2.
+    """
+    machine = load_machine() if machine is None else machine
+    q, qd, qdd = smooth_commands(n_cycles)
+    machine_time_s = n_cycles * DT_S
+
+    floor_ruckig_s = _floor_ruckig(machine, q, qd, qdd, DT_S)
+    floor_mujoco_s = _floor_mujoco(machine, n_cycles, DT_S)
+    start = time.perf_counter()
+    refs = jerk_limited_references(machine, q, qd, qdd, DT_S)
+    motion_s = time.perf_counter() - start
+    start = time.perf_counter()
+    sim = simulate(machine, refs, DT_S)
+    sim_s = time.perf_counter() - start
+
+    floor_s = floor_ruckig_s + floor_mujoco_s
+    ours_s = motion_s + sim_s
+    return {
+        "machine_time_s": machine_time_s,
+        "n_cycles": n_cycles,
+        "floor_ruckig_s": floor_ruckig_s,
+        "floor_mujoco_s": floor_mujoco_s,
+        "floor_s": floor_s,
+        "motion_s": motion_s,
+        "sim_s": sim_s,
+        "ours_s": ours_s,
+        "floor_us_per_cycle": floor_s / n_cycles * 1e6,
+        "ours_us_per_cycle": ours_s / n_cycles * 1e6,
+        "rtf_floor": machine_time_s / floor_s,
+        "rtf_ours": machine_time_s / ours_s,
+        "cost_ratio": ours_s / floor_s,
+        "max_tracking_error": np.abs(sim.q - refs.q).max(axis=0).tolist(),
+        "target_rtf": 50.0,
+        "target_ratio": 2.0,
+    }
+
+
+def format_floor(figures: dict) -> str:
+    """The figures of `measure_floor` as a short table."""
+    f = figures
+    rows = [
+        f"scenario: {f['machine_time_s']:.0f} s machine time, {f['n_cycles']} cycles at 1 kHz",
+        f"floor   ruckig.update  {f['floor_ruckig_s']:7.3f} s",
+        f"floor   mj_step        {f['floor_mujoco_s']:7.3f} s",
+        f"floor   total          {f['floor_s']:7.3f} s  {f['floor_us_per_cycle']:6.1f} us/cycle"
+        f"  RTF {f['rtf_floor']:6.1f}",
+        f"ours    motion         {f['motion_s']:7.3f} s",
+        f"ours    sim            {f['sim_s']:7.3f} s",
+        f"ours    total          {f['ours_s']:7.3f} s  {f['ours_us_per_cycle']:6.1f} us/cycle"
+        f"  RTF {f['rtf_ours']:6.1f}  (target >= {f['target_rtf']:.0f})",
+        f"per-cycle cost / floor {f['cost_ratio']:7.2f}    (target <= {f['target_ratio']:.0f})",
+    ]
+    return "\n".join(rows)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m machine_sim.bench.run_floor",
+        description="Per-cycle floor (bare mj_step + ruckig.update) against motion + sim.",
+    )
+    parser.add_argument("--cycles", type=int, default=30_000, help="servo cycles (1 kHz)")
+    args = parser.parse_args(argv)
+    print(format_floor(measure_floor(n_cycles=args.cycles)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,445 @@
+"""MuJoCo servo simulation: per-axis PD servos with feed-forward track the jerk-limited references.
+
+The model (``models/trunnion_ac.xml``) is stepped at its own timestep (0.5 ms) under a servo loop
+at the reference period ``dt_s`` (1 ms): the drive command is computed once per servo cycle and
+held for the ``dt_s / timestep`` physics substeps of that cycle (zero-order hold, as a digital
+position loop does).
+
+The servo law
+-------------
+Per axis, in MuJoCo's SI units (N or N m), at the state ``q, qd`` of the start of cycle ``i``::
+
+    u = kp (q_ref - q) + kd (qd_ref - qd)                          PD on the reference
+        + ff_acceleration * M_axis(q) qdd_ref                      inertia feed-forward
+        + ff_velocity * (damping qd_ref + frictionloss sign(qd_ref))   drive-loss feed-forward
+        + qfrc_bias(q, qd)                                         gravity (and Coriolis) comp.
+    u = clip(u, -force_max, +force_max)
+
+``M_axis`` is the axis' diagonal entry of the joint-space inertia matrix at the current pose
+(armature included), ``damping`` and ``frictionloss`` are the joint's viscous and Coulomb losses
+from the model, and ``qfrc_bias`` is MuJoCo's bias force (gravity plus Coriolis/centrifugal
+terms), i.e. the torque that holds the current pose against gravity. This is the law written in
+``models/trunnion_ac.toml``; the gains and ``ff_*`` fractions come from that file. With all
+feed-forward fractions at 1 and a model that is exactly the plant, the feed-forward alone is the
+inverse dynamics of the reference and the PD terms only correct disturbances (the frictionloss
+constraint's smoothing, coupling through the off-diagonal inertia, the zero-order hold).
+
+Each cycle the state is taken *before* the cycle's first substep (``mj_step1`` computes the
+kinematics, inertia and bias at that state, the command is applied, ``mj_step2`` integrates;
+the remaining substeps are plain ``mj_step``). So sample ``i`` of `SimResult` holds the state
+``q, qd`` at ``t_i``, the acceleration MuJoCo computed at ``t_i`` under the command, the command
+itself, and the tool pose read from the sites at that same state.
+
+The measured tool pose
+----------------------
+Tool tip and tool axis come from the model's sites ``tool_tip`` and ``workpiece``, expressed in
+the workpiece frame: ``tip_W = R_W^T (p_tip - p_W)``, ``axis_W = R_W^T z_tip``. This reads the
+simulated bodies, independently of `machine_sim.kinematics`.
+
+Failures
+--------
+A non-finite drive command or state, a tracking error beyond the divergence bound, or a MuJoCo
+instability warning stops the run with `SimulationError` naming the cycle and axis; its
+``partial`` holds the `SimResult` of the cycles completed before.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from machine_sim.errors import MachineSimError, SimulationError
+from machine_sim.machine import AXIS_NAMES, Machine
+from machine_sim.motion import AxisReferences
+
+__all__ = ["SimResult", "simulate"]
+
+_N_AXES = len(AXIS_NAMES)
+_MM_PER_M = 1e3
+# dt_s / timestep must be an integer to this relative tolerance (1 ms / 0.5 ms in floating point
+# is 2 within ~1e-16; 1e-9 only rejects periods that are genuinely not a multiple).
+_SUBSTEP_RTOL = 1e-9
+# A tracking error beyond this (mm for X, Y, Z; rad for A, C) means the servo has lost the path:
+# the model's servos track jerk-limited references to ~10 um / ~1e-4 rad (tests/test_sim.py), so
+# 10 mm / 0.1 rad (5.7 deg) is ~1000 times that. Past it the loop is either unstable or its drive
+# is far too weak for the references (a drive 6 % short of the peak force already lags ~2 mm);
+# either way the run no longer measures tracking.
+_DIVERGED_ERROR = np.array([10.0, 10.0, 10.0, 0.1, 0.1])
+# MuJoCo resets the data (and warns) on a NaN or huge qpos / qvel / qacc, and zeroes a NaN or
+# huge ctrl (and warns): any of these means the simulation is unstable.
+_INSTABILITY_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADCTRL,
+)
+_REPORT_EVERY = 1000  # cycles between progress calls: ~40 ms of work, a smooth bar
+# Cycles between vectorised divergence checks: a diverging servo grows by orders of magnitude
+# within a few cycles, so at most 64 ms of machine time are simulated past the failure.
+_CHECK_EVERY = 64
+
+
+def _readonly(array: np.ndarray) -> np.ndarray:
+    array = np.ascontiguousarray(array)
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class SimResult:
+    """The simulated axes, drive commands and measured tool pose, one sample per servo cycle.
+
+    All arrays are read-only; axes X, Y, Z, A, C; mm and rad units unless stated.
+
+    Attributes
+    ----------
+    t_s : ndarray, shape (N,)
+        Sample times, s (those of the references).
+    q, qd, qdd : ndarray, shape (N, 5)
+        Simulated axis position, velocity, acceleration at ``t_s``.
+    torque : ndarray, shape (N, 5)
+        Drive command held over the cycle starting at ``t_s``: N for X, Y, Z; N m for A, C
+        (after clipping to ``force_max``).
+    tool_tip_mm : ndarray, shape (N, 3)
+        Measured tool tip (site ``tool_tip``) in the workpiece frame.
+    tool_axis : ndarray, shape (N, 3)
+        Measured tool axis (z of site ``tool_tip``) in the workpiece frame, unit vectors.
+    saturated : ndarray of bool, shape (N, 5)
+        True where the servo law asked for more than ``force_max`` and was clipped.
+    dt_s : float
+        Servo period, s.
+    """
+
+    t_s: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    torque: np.ndarray
+    tool_tip_mm: np.ndarray
+    tool_axis: np.ndarray
+    saturated: np.ndarray
+    dt_s: float
+
+    def __len__(self) -> int:
+        return int(self.q.shape[0])
+
+    @property
+    def saturation_counts(self) -> dict[str, int]:
+        """Cycles in saturation per axis name."""
+        counts = self.saturated.sum(axis=0)
+        return {name: int(c) for name, c in zip(AXIS_NAMES, counts, strict=True)}
+
+
+def _substeps(model: mujoco.MjModel, dt_s: float) -> int:
+    if not (isinstance(dt_s, int | float) and math.isfinite(dt_s) and dt_s > 0.0):
+        raise MachineSimError(f"dt_s = {dt_s!r}: expected a finite servo period > 0 s")
+    timestep = float(model.opt.timestep)
+    ratio = dt_s / timestep
+    substeps = round(ratio)
+    if substeps < 1 or abs(ratio - substeps) > _SUBSTEP_RTOL * ratio:
+        raise MachineSimError(
+            f"dt_s = {dt_s!r} s is not a whole multiple of the model timestep {timestep!r} s "
+            f"(ratio {ratio:.9g}); expected a servo period of k * {timestep!r} s, k = 1, 2, ..."
+        )
+    return int(substeps)
+
+
+def _index(values: tuple[int, ...]) -> slice | np.ndarray:
+    """A slice when the MuJoCo addresses are consecutive (a view, cheaper), else an index."""
+    first = values[0]
+    if list(values) == list(range(first, first + len(values))):
+        return slice(first, first + len(values))
+    return np.array(values)
+
+
+def simulate(
+    machine: Machine,
+    refs: AxisReferences,
+    dt_s: float = 1e-3,
+    *,
+    progress: Callable[[int, int], object] | None = None,
+) -> SimResult:
+    """Simulate the servos tracking ``refs`` on the MuJoCo model and measure the tool pose.
+
+    Parameters
+    ----------
+    machine : Machine
+        Model, axis addresses, gains, feed-forward fractions and drive limits.
+    refs : AxisReferences
+        Reference ``q, qd, qdd`` of shape ``(N, 5)`` at the servo period, N >= 1.
+    dt_s : float
+        Servo period, s; must equal ``refs.dt_s`` and be a whole multiple of the model's
+        timestep.
+    progress : callable, optional
+        Called as ``progress(i, n)`` every 1000 cycles and once at the end.
+
+    Returns
+    -------
+    SimResult
+        Starts from the reference state: ``q[0] = refs.q[0]``, ``qd[0] = refs.qd[0]``.
+
+    Raises
+    ------
+    MachineSimError
+        ``dt_s`` differs from the references' period or is not a multiple of the timestep.
+    SimulationError
+        The simulation produced a non-finite value, diverged from the references or made MuJoCo
+        warn of instability; names the cycle and axis. ``partial`` holds the `SimResult` of the
+        cycles before.
+    """
+    model = machine.model
+    substeps = _substeps(model, dt_s)
+    if not math.isclose(refs.dt_s, dt_s, rel_tol=_SUBSTEP_RTOL, abs_tol=0.0):
+        raise MachineSimError(
+            f"dt_s = {dt_s!r} s but the references were computed at dt_s = {refs.dt_s!r} s"
+        )
+    n = len(refs)
+    if n < 1:
+        raise MachineSimError("refs: no samples; expected N >= 1 reference states")
+
+    si = machine.si_per_unit
+    kp = machine.kp / si  # N/mm -> N/m, N s/mm -> N s/m; unchanged for rotary axes
+    kd = machine.kd / si
+    dofs = np.array(machine.dof_adr)
+    damping = model.dof_damping[dofs]
+    frictionloss = model.dof_frictionloss[dofs]
+    # Diagonal of the sparse (CSR, lower-triangular) inertia matrix data.M: last entry of each row.
+    m_diag_adr = (model.M_rowadr + model.M_rownnz - 1)[dofs]
+    # The drive limit is +-force_max. MuJoCo already clamps ctrl to ctrlrange when the actuator is
+    # ctrl-limited; when that range is exactly +-force_max (as `load_machine` reads it) the
+    # clamp is left to MuJoCo, otherwise it is done here (a replaced force_max, a model without
+    # ctrl limits).
+    actuators = np.array(machine.actuator_ids)
+    force_max = np.asarray(machine.force_max, dtype=float)
+    ctrl_lo, ctrl_hi = -force_max, force_max
+    clip_here = not (
+        bool(np.all(model.actuator_ctrllimited[actuators]))
+        and np.array_equal(model.actuator_ctrlrange[actuators, 0], ctrl_lo)
+        and np.array_equal(model.actuator_ctrlrange[actuators, 1], ctrl_hi)
+    )
+
+    q_ref = refs.q * si
+    qd_ref = refs.qd * si
+    # Everything of the servo law that depends only on the references, precomputed over the path:
+    # u = base - kp q - kd qd + acc_ff * M_axis(q) + qfrc_bias(q, qd).
+    base = (
+        kp * q_ref
+        + kd * qd_ref
+        + machine.ff_velocity * (damping * qd_ref + frictionloss * np.sign(qd_ref))
+    )
+    acc_ff = machine.ff_acceleration * refs.qdd * si
+    gains = np.hstack((np.diag(-kp), np.diag(-kd)))  # (5, 10): -kp q - kd qd = gains @ (q, qd)
+    diverged_si = _DIVERGED_ERROR * si
+
+    # First sample whose reference is not finite: simulate up to it, then report it.
+    finite = np.isfinite(refs.q) & np.isfinite(refs.qd) & np.isfinite(refs.qdd)
+    bad_rows = np.flatnonzero(~finite.all(axis=1))
+    n_run = int(bad_rows[0]) if bad_rows.size else n
+
+    data = mujoco.MjData(model)
+    qpos_i, qvel_i, ctrl_i = (
+        _index(machine.qpos_adr),
+        _index(machine.dof_adr),
+        _index(machine.actuator_ids),
+    )
+    if n_run > 0:
+        data.qpos[qpos_i] = q_ref[0]
+        data.qvel[qvel_i] = qd_ref[0]
+
+    state = np.empty((n, 2 * _N_AXES))  # q, qd in SI, at the start of each cycle
+    qdd_si = np.empty((n, _N_AXES))
+    u_raw = np.empty((n, _N_AXES))  # servo law before clipping
+    site_pos = np.empty((n, model.nsite, 3))
+    site_mat = np.empty((n, model.nsite, 9))
+
+    # Views into MjData stay valid for its lifetime: no per-cycle lookups or copies.
+    qpos, qvel, qacc = data.qpos, data.qvel, data.qacc
+    bias, mass, ctrl = data.qfrc_bias, data.M, data.ctrl
+    site_xpos, site_xmat = data.site_xpos, data.site_xmat
+    views = all(isinstance(k, slice) for k in (qpos_i, qvel_i, ctrl_i))
+    if views:
+        qpos_v, qvel_v, qacc_v = qpos[qpos_i], qvel[qvel_i], qacc[qvel_i]
+        bias_v, ctrl_v = bias[qvel_i], ctrl[ctrl_i]
+    step1, step2, step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
+    dot, multiply, maximum, minimum = np.dot, np.multiply, np.maximum, np.minimum
+    ff = np.empty(_N_AXES)
+    rest = substeps - 1
+    # MuJoCo resets the data (time back to 0) when the state blows up; before cycle i the clock
+    # must read i * dt_s, so anything below (i - 1/2) dt_s means a reset.
+    clock_floor = ((np.arange(n) - 0.5) * dt_s).tolist()
+
+    def result(m: int) -> SimResult:
+        return _result(
+            machine, refs, m, state, qdd_si, u_raw, ctrl_lo, ctrl_hi, site_pos, site_mat, dt_s
+        )
+
+    checked = 0
+    for i in range(n_run):
+        if data.time < clock_floor[i]:
+            raise _unstable(machine, i - 1, dt_s, data, result(i - 1))
+        step1(model, data)  # kinematics, inertia and bias at the state of t_i
+        row = state[i]
+        if views:
+            row[:_N_AXES] = qpos_v
+            row[_N_AXES:] = qvel_v
+        else:
+            row[:_N_AXES] = qpos[qpos_i]
+            row[_N_AXES:] = qvel[qvel_i]
+        site_pos[i] = site_xpos
+        site_mat[i] = site_xmat
+        # Servo law (module docstring), in place.
+        u = u_raw[i]
+        dot(gains, row, out=u)
+        u += base[i]
+        multiply(acc_ff[i], mass[m_diag_adr], out=ff)
+        u += ff
+        if views:
+            u += bias_v
+            if clip_here:
+                maximum(u, ctrl_lo, out=ctrl_v)
+                minimum(ctrl_v, ctrl_hi, out=ctrl_v)
+            else:
+                ctrl_v[:] = u
+            step2(model, data)
+            qdd_si[i] = qacc_v
+        else:
+            u += bias[qvel_i]
+            ctrl[ctrl_i] = minimum(maximum(u, ctrl_lo), ctrl_hi)
+            step2(model, data)
+            qdd_si[i] = qacc[qvel_i]
+        if rest:
+            step(model, data, rest)
+        if i - checked >= _CHECK_EVERY or i + 1 == n_run:
+            _check_block(
+                machine, data, checked, i + 1, q_ref, state, u_raw, diverged_si, dt_s, result
+            )
+            checked = i + 1
+        if progress is not None and (i + 1) % _REPORT_EVERY == 0:
+            progress(i + 1, n)
+
+    if n_run < n:
+        axis = int(np.flatnonzero(~finite[n_run])[0])
+        unit = "mm" if machine.is_linear[axis] else "rad"
+        values = [float(a[n_run, axis]) for a in (refs.q, refs.qd, refs.qdd)]
+        raise SimulationError(
+            f"servo simulation: cycle {n_run} (t = {n_run * dt_s:.6f} s), axis "
+            f"{AXIS_NAMES[axis]}: the reference is not finite: q_ref = {values[0]!r} {unit}, "
+            f"qd_ref = {values[1]!r} {unit}/s, qdd_ref = {values[2]!r} {unit}/s²; expected "
+            f"finite values ({n_run} samples kept in .partial)",
+            result(n_run),
+        )
+    if progress is not None:
+        progress(n, n)
+    return result(n)
+
+
+def _check_block(
+    machine: Machine,
+    data: mujoco.MjData,
+    start: int,
+    stop: int,
+    q_ref: np.ndarray,
+    state: np.ndarray,
+    u_raw: np.ndarray,
+    diverged_si: np.ndarray,
+    dt_s: float,
+    result: Callable[[int], SimResult],
+) -> None:
+    """Raise for the first cycle in ``[start, stop)`` that diverged or produced a NaN.
+
+    A MuJoCo instability warning without a recorded symptom (a reset inside ``mj_step1`` puts
+    the model back to its reference pose) is reported for the block as a whole.
+    """
+    error = q_ref[start:stop] - state[start:stop, :_N_AXES]
+    # NaN compares False, so one test catches a NaN state, a NaN command and a diverged error.
+    bad = ~(np.abs(error) <= diverged_si) | ~np.isfinite(u_raw[start:stop])
+    warned = any(data.warning[w].number for w in _INSTABILITY_WARNINGS)
+    if warned:
+        # The first symptom (a reset shows as a jump back to the model's reference pose) if
+        # recorded, else the whole block.
+        first = start + int(np.argwhere(bad)[0, 0]) if bad.any() else start
+        raise _unstable(machine, first, dt_s, data, result(first), None if bad.any() else stop - 1)
+    if not bad.any():
+        return
+    row, axis = (int(k) for k in np.argwhere(bad)[0])
+    cycle = start + row
+    si = machine.si_per_unit
+    unit = "mm" if machine.is_linear[axis] else "rad"
+    q = float(state[cycle, axis] / si[axis])
+    command = float(u_raw[cycle, axis])
+    if not np.isfinite(command):
+        what = f"the drive command is {command!r} (q = {q!r} {unit})"
+    else:
+        what = (
+            f"the tracking error {float(error[row, axis] / si[axis]):.9g} {unit} exceeds the "
+            f"divergence bound {float(_DIVERGED_ERROR[axis])} {unit} (q = {q:.9g} {unit})"
+        )
+    raise SimulationError(
+        f"servo simulation: cycle {cycle} (t = {cycle * dt_s:.6f} s), axis {AXIS_NAMES[axis]}: "
+        f"{what}; the simulation diverged ({cycle} samples kept in .partial)",
+        result(cycle),
+    )
+
+
+def _unstable(
+    machine: Machine,
+    cycle: int,
+    dt_s: float,
+    data: mujoco.MjData,
+    partial: SimResult,
+    last_cycle: int | None = None,
+) -> SimulationError:
+    """The error for a MuJoCo reset (bad qpos / qvel / qacc / ctrl) in ``cycle`` (to last)."""
+    found = [w for w in _INSTABILITY_WARNINGS if data.warning[w].number]
+    names = ", ".join(mujoco.mjtWarning(w).name for w in found) or "a reset of the data"
+    dof = int(data.warning[found[0]].lastinfo) if found else -1
+    axis = AXIS_NAMES[machine.dof_adr.index(dof)] if dof in machine.dof_adr else f"(dof {dof})"
+    where = "" if last_cycle is None or last_cycle == cycle else f" to {last_cycle}"
+    return SimulationError(
+        f"servo simulation: cycle {cycle}{where} (t = {cycle * dt_s:.6f} s), axis {axis}: "
+        f"MuJoCo reported {names} (a value that is not finite or too large: MuJoCo "
+        f"resets the state or zeroes the command); the simulation is unstable "
+        f"({max(cycle, 0)} samples kept in .partial)",
+        partial,
+    )
+
+
+def _result(
+    machine: Machine,
+    refs: AxisReferences,
+    m: int,
+    state: np.ndarray,
+    qdd_si: np.ndarray,
+    u_raw: np.ndarray,
+    ctrl_lo: np.ndarray,
+    ctrl_hi: np.ndarray,
+    site_pos: np.ndarray,
+    site_mat: np.ndarray,
+    dt_s: float,
+) -> SimResult:
+    """The first ``m`` samples as a `SimResult`: SI to mm / rad, tool pose to the workpiece."""
+    m = max(m, 0)
+    si = machine.si_per_unit
+    tool, work = machine.tool_site_id, machine.workpiece_site_id
+    tip_pos, work_pos = site_pos[:m, tool], site_pos[:m, work]
+    tip_mat = site_mat[:m, tool].reshape(m, 3, 3)
+    work_mat = site_mat[:m, work].reshape(m, 3, 3)
+    # tip_W = R_W^T (p_tip - p_W); the tool axis is the z column of the tool site's frame.
+    tool_tip_mm = np.einsum("nji,nj->ni", work_mat, tip_pos - work_pos) * _MM_PER_M
+    tool_axis = np.einsum("nji,nj->ni", work_mat, tip_mat[:, :, 2])
+    u = u_raw[:m]
+    return SimResult(
+        t_s=_readonly(np.array(refs.t_s[:m])),
+        q=_readonly(state[:m, :_N_AXES] / si),
+        qd=_readonly(state[:m, _N_AXES:] / si),
+        qdd=_readonly(qdd_si[:m] / si),
+        torque=_readonly(np.clip(u, ctrl_lo, ctrl_hi)),
+        tool_tip_mm=_readonly(tool_tip_mm),
+        tool_axis=_readonly(tool_axis),
+        saturated=_readonly((u < ctrl_lo) | (u > ctrl_hi)),
+        dt_s=float(dt_s),
+    )

@@ -1,0 +1,185 @@
+"""Tests of machine_sim.sim: PD + feed-forward servos on the MuJoCo model, the measured pose."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+
+from machine_sim.errors import MachineSimError, SimulationError
+from machine_sim.kinematics import forward_kinematics
+from machine_sim.machine import load_machine
+from machine_sim.motion import AxisReferences, jerk_limited_references
+from machine_sim.sim import SimResult, simulate
+
+DT_S = 1e-3
+POSE = np.array([50.0, -30.0, -200.0, 0.7, 0.3])  # a tilted, turned, off-centre pose (mm, rad)
+
+
+@pytest.fixture(scope="module")
+def machine():
+    return load_machine()
+
+
+def sinusoid_refs(machine, n: int) -> AxisReferences:
+    """2 s class path of machine_sim.bench.run_floor: every axis a sinusoid within limits."""
+    t = np.arange(n)[:, None] * DT_S
+    amplitude = np.array([100.0, 80.0, 60.0, 0.5, 1.0])
+    w = 2 * np.pi * np.array([0.5, 0.4, 0.3, 0.2, 0.25])
+    arg = w * t + np.arange(5) * 0.7
+    centre = np.array([0.0, 0.0, -275.0, 0.0, 0.0])
+    q = centre + amplitude * np.sin(arg)
+    return jerk_limited_references(
+        machine, q, amplitude * w * np.cos(arg), -amplitude * w * w * np.sin(arg), DT_S
+    )
+
+
+def hold_refs(n: int, pose=POSE) -> AxisReferences:
+    q = np.tile(pose, (n, 1))
+    return AxisReferences.from_arrays(q, np.zeros_like(q), np.zeros_like(q), DT_S)
+
+
+def unclamped(machine, **changes):
+    """The machine with its drives' ctrl limits removed (so that a servo can truly diverge)."""
+    model = copy.deepcopy(machine.model)
+    model.actuator_ctrllimited[:] = 0
+    return dataclasses.replace(machine, model=model, force_max=np.full(5, np.inf), **changes)
+
+
+@pytest.fixture(scope="module")
+def tracked(machine):
+    refs = sinusoid_refs(machine, 4000)
+    return refs, simulate(machine, refs, DT_S)
+
+
+def test_starts_from_the_reference_state(tracked):
+    refs, sim = tracked
+    np.testing.assert_allclose(sim.q[0], refs.q[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sim.qd[0], refs.qd[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sim.t_s, refs.t_s, rtol=0, atol=0)
+    assert len(sim) == len(refs) == 4000
+
+
+def test_tracking_error_of_a_smooth_reference_is_pinned(tracked):
+    """Servo error with the model's gains (25 Hz, zeta 0.8) on the 4 s sinusoid path.
+
+    Two parts, both understood:
+    - MuJoCo's semi-implicit Euler at h = 0.5 ms advances position with the end-of-step
+      velocity, a velocity bias of ~a h / 2 that the servo rejects with an error of
+      ~(kd / kp) a h / 2 = 2.5 um per m/s² (it halves when h halves);
+    - at each velocity reversal the Coulomb-friction feed-forward flips with sign(qd_ref)
+      before the axis itself reverses: a quadrant glitch of ~7 um on X, Y, Z.
+    Observed max |e| (mm, rad): 7.2e-3, 8.0e-3, 6.3e-3, 3.7e-5, 6.8e-5.
+    """
+    refs, sim = tracked
+    error = np.abs(sim.q - refs.q).max(axis=0)
+    np.testing.assert_allclose(error[:3], [7.2e-3, 8.0e-3, 6.3e-3], rtol=0, atol=1.5e-3)
+    np.testing.assert_allclose(error[3:], [3.7e-5, 6.8e-5], rtol=0, atol=2e-5)
+    assert not sim.saturated.any()
+
+
+def test_constant_velocity_is_tracked_exactly(machine):
+    # With no acceleration the feed-forward (damping + Coulomb friction) is the model's own loss
+    # and semi-implicit Euler is exact: the error is rounding (observed 2.6e-13 mm at 100 mm/s).
+    n = 1500
+    q = np.tile(POSE, (n, 1))
+    qd = np.zeros((n, 5))
+    qd[:, 0], qd[:, 4] = 100.0, 0.5
+    q[:, 0] += qd[:, 0] * np.arange(n) * DT_S
+    q[:, 4] += qd[:, 4] * np.arange(n) * DT_S
+    sim = simulate(machine, AxisReferences.from_arrays(q, qd, np.zeros_like(q), DT_S), DT_S)
+    np.testing.assert_allclose(sim.q, q, rtol=0, atol=1e-9)
+
+
+def test_measured_pose_from_the_sites_equals_forward_kinematics(machine, tracked):
+    # Sites and our FK are independent computations of the same geometry: float64 agreement.
+    _, sim = tracked
+    tip_mm, axis = forward_kinematics(machine, sim.q)
+    np.testing.assert_allclose(sim.tool_tip_mm, tip_mm, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(sim.tool_axis, axis, rtol=0, atol=1e-12)
+
+
+def test_gravity_compensation_alone_holds_a_tilted_pose(machine):
+    # No feedback at all (kp = kd = 0): only the bias-force compensation holds Z (110 kg head)
+    # and the tilted A cradle. Observed drift 0 over 1 s; 1e-9 allows for rounding.
+    sim = simulate(dataclasses.replace(machine, kp=np.zeros(5), kd=np.zeros(5)), hold_refs(1000))
+    np.testing.assert_allclose(sim.q, np.tile(POSE, (1000, 1)), rtol=0, atol=1e-9)
+    # The drive holds the weight: the command equals MuJoCo's bias force at the pose.
+    data = mujoco.MjData(machine.model)
+    data.qpos[list(machine.qpos_adr)] = machine.q_to_si(POSE)
+    mujoco.mj_forward(machine.model, data)
+    bias = data.qfrc_bias[list(machine.dof_adr)]
+    np.testing.assert_allclose(sim.torque[-1], bias, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(bias[2], 110.0 * 9.81, rtol=0, atol=1e-9)  # N
+
+
+def test_saturation_is_clipped_and_counted(machine):
+    # X drive limited to 1100 N: the path needs ~1.16 kN at its peak acceleration.
+    weak = dataclasses.replace(machine, force_max=np.array([1100.0, 12e3, 15e3, 2500.0, 600.0]))
+    refs = sinusoid_refs(machine, 1500)
+    sim = simulate(weak, refs, DT_S)
+    assert sim.saturation_counts["X"] > 0
+    assert sum(sim.saturation_counts.values()) == sim.saturation_counts["X"]
+    assert np.abs(sim.torque[:, 0]).max() <= 1100.0
+    np.testing.assert_array_equal(sim.saturated[:, 0], np.isclose(np.abs(sim.torque[:, 0]), 1100))
+
+
+def test_nan_reference_raises_naming_cycle_and_axis_with_partial(machine):
+    q = np.tile(POSE, (300, 1))
+    q[123, 4] = np.nan
+    refs = AxisReferences.from_arrays(q, np.zeros_like(q), np.zeros_like(q), DT_S)
+    with pytest.raises(SimulationError, match=r"cycle 123 .*axis C: the reference is not finite"):
+        simulate(machine, refs, DT_S)
+    try:
+        simulate(machine, refs, DT_S)
+    except SimulationError as error:
+        partial = error.partial
+    assert isinstance(partial, SimResult) and len(partial) == 123
+    np.testing.assert_allclose(partial.q, q[:123], rtol=0, atol=1e-9)
+
+
+def test_diverging_servo_raises_with_partial(machine):
+    # Gains x10 make the 1 kHz zero-order-hold loop unstable; a 10 um step sets it off.
+    refs = hold_refs(600)
+    q = np.array(refs.q)
+    q[100:, 0] += 0.01
+    refs = AxisReferences.from_arrays(q, refs.qd, refs.qdd, DT_S)
+    wild = unclamped(machine, kp=machine.kp * 10, kd=machine.kd * 10)
+    with pytest.raises(SimulationError, match=r"cycle \d+ .*axis X: the tracking error") as info:
+        simulate(wild, refs, DT_S)
+    partial = info.value.partial
+    assert 100 < len(partial) < 600
+    assert np.isfinite(partial.q).all()
+    np.testing.assert_allclose(partial.q[:100], q[:100], rtol=0, atol=1e-9)
+
+
+def test_mujoco_instability_raises(machine, tmp_path, monkeypatch):
+    # A start velocity beyond MuJoCo's 1e10 bound makes it reset the model in the first step.
+    # MuJoCo appends its warning to MUJOCO_LOG.TXT in the working directory: keep it out of ours.
+    monkeypatch.chdir(tmp_path)
+    n = 100
+    qd = np.zeros((n, 5))
+    qd[0, 4] = 1e11
+    refs = AxisReferences.from_arrays(np.tile(POSE, (n, 1)), qd, np.zeros((n, 5)), DT_S)
+    with pytest.raises(SimulationError, match=r"cycle 0 .*axis C: MuJoCo reported mjWARN_BADQVEL"):
+        simulate(machine, refs, DT_S)
+
+
+def test_bad_periods_are_named(machine):
+    refs = hold_refs(10)
+    with pytest.raises(MachineSimError, match=r"not a whole multiple of the model timestep"):
+        simulate(machine, AxisReferences.from_arrays(refs.q, refs.qd, refs.qdd, 7e-4), 7e-4)
+    with pytest.raises(MachineSimError, match=r"references were computed at dt_s = 0.001"):
+        simulate(machine, refs, 2e-3)
+
+
+def test_result_is_read_only_and_progress_is_reported(machine):
+    calls = []
+    sim = simulate(machine, hold_refs(2100), progress=lambda i, n: calls.append((i, n)))
+    assert calls == [(1000, 2100), (2000, 2100), (2100, 2100)]
+    for array in (sim.q, sim.qd, sim.qdd, sim.torque, sim.tool_tip_mm, sim.saturated):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = 0
