@@ -12,7 +12,7 @@ returning tool tip, tool axis and, for the axis-space method, the axis values. T
    At the joints between pieces the axis path is only C0 (linear pieces) or C1: a jump Δq' or
    Δq'' there is a velocity or acceleration step that a jerk-limited axis can only absorb by
    deviating. `_joint_limit` caps the speed so the deviation stays within
-   ``corner_tolerance_mm`` at the tool tip; a tolerance of 0 stops exactly at every joint.
+   ``corner_tolerance_mm`` at the tool tip.
 3. Forward and backward passes with a tangential acceleration that uses the other half of each
    axis's acceleration budget: the pass starts and ends at rest.
 4. The speed profile in time is smoothed by a moving average of width w = max_i(A_i / J_i)
@@ -131,8 +131,8 @@ def _joint_limit(
     Δv = |Δq'|·v; an acceleration step Δa costs about Δa³/(6 J²), so Δa ≤ (6 ε J²)^(1/3) with
     Δa = |Δq''|·v². ε is the tolerance at the tool tip divided by the axis's lever arm.
     """
-    if tolerance_mm <= 0:
-        return np.zeros(len(jump1))
+    if not tolerance_mm > 0:
+        raise ScenarioError(f"corner_tolerance_mm = {tolerance_mm!r}: expected a positive length")
     eps = tolerance_mm / arms
     dv_ok = (eps * eps * lim.j) ** (1.0 / 3.0)
     da_ok = (6.0 * eps * lim.j * lim.j) ** (1.0 / 3.0)

@@ -181,7 +181,7 @@ def _axis_limits(machine: Machine, limits_scale: object) -> np.ndarray:
         scale = np.broadcast_to(scale, limits.shape)
     except ValueError:
         raise MachineSimError(
-            f"limits_scale: shape {np.shape(limits_scale)}; expected a number, (5,) per axis, "
+            f"limits_scale: shape {np.shape(np.asarray(limits_scale))}; expected a number, (5,) per axis, "
             "(3, 1) per kind (velocity, acceleration, jerk) or (3, 5)"
         ) from None
     bad = ~(np.isfinite(scale) & (scale > 0.0))
@@ -229,89 +229,92 @@ def _clamp_targets(
     return v_t, a_t, clamped
 
 
-def _update(
-    update: Callable[[ruckig.InputParameter, ruckig.OutputParameter], object],
-    inp: ruckig.InputParameter,
-    out: ruckig.OutputParameter,
-    cycle: int,
-    axis: int,
-    failure: Callable[[int, str, range | list[int]], SimulationError],
-) -> object:
-    """One ruckig update of ``axis``; a RuckigError becomes a SimulationError naming the cycle
-    and the axis."""
-    try:
-        return update(inp, out)
-    except ruckig.RuckigError as error:
-        message = str(error).strip().removeprefix("[ruckig]").strip()
-        message = _DOF_PATTERN.sub(f"axis {AXIS_NAMES[axis]}", message)
-        raise failure(cycle, f"ruckig raised: {message}", [axis]) from None
+class _AxisLimiter:
+    """One axis's ruckig (offline ``calculate`` into its own `ruckig.Trajectory`, so a failed
+    trial plan leaves no state behind) and its rendezvous search."""
 
+    def __init__(
+        self,
+        axis: int,
+        limits_si: tuple[float, float, float],
+        cols: tuple[list[list[float]], list[list[float]], list[list[float]]],
+        dt_s: float,
+        failure: Callable[[int, str, list[int]], SimulationError],
+    ) -> None:
+        self.axis, self.cols, self.dt_s, self.failure = axis, cols, dt_s, failure
+        self.otg = ruckig.Ruckig(1)
+        self.traj = ruckig.Trajectory(1)
+        self.inp = ruckig.InputParameter(1)
+        self.inp.max_velocity = [limits_si[0]]
+        self.inp.max_acceleration = [limits_si[1]]
+        self.inp.max_jerk = [limits_si[2]]
+        self.inp.current_position = cols[0][0]
+        self.inp.current_velocity = cols[1][0]
+        self.inp.current_acceleration = cols[2][0]
 
-def _reaches(
-    update: Callable[[ruckig.InputParameter, ruckig.OutputParameter], object],
-    inp: ruckig.InputParameter,
-    out: ruckig.OutputParameter,
-    cols: tuple[list[list[float]], list[list[float]], list[list[float]]],
-    i: int,
-    target: int,
-    dt_s: float,
-    axis: int,
-    failure: Callable[[int, str, range | list[int]], SimulationError],
-) -> tuple[bool, object]:
-    """Plan from the state at sample i − 1 to the commanded state at ``target``; True if ruckig
-    can arrive exactly on time ((target − i + 1) cycles)."""
-    inp.target_position = cols[0][target]
-    inp.target_velocity = cols[1][target]
-    inp.target_acceleration = cols[2][target]
-    horizon = (target - i + 1) * dt_s
-    inp.minimum_duration = horizon
-    try:
-        result = update(inp, out)
-    except ruckig.RuckigError:
-        # ruckig found no profile of exactly this duration (it can raise instead of returning
-        # a longer one): this sample is not a rendezvous it can keep.
-        return False, None
-    return out.trajectory.duration <= horizon * (1.0 + _ON_TIME), result
-
-
-def _rendezvous(
-    update: Callable[[ruckig.InputParameter, ruckig.OutputParameter], object],
-    inp: ruckig.InputParameter,
-    out: ruckig.OutputParameter,
-    cols: tuple[list[list[float]], list[list[float]], list[list[float]]],
-    i: int,
-    last: int,
-    dt_s: float,
-    axis: int,
-    failure: Callable[[int, str, range | list[int]], SimulationError],
-) -> object:
-    """Leave ``out`` holding the plan to the earliest reachable commanded state after sample i
-    (or to the last sample), and return ruckig's result for it."""
-    good, bad = None, i  # sample i itself was not reachable in one cycle
-    step = 1
-    while good is None:
-        target = min(last, bad + step)
-        ok, result = _reaches(update, inp, out, cols, i, target, dt_s, axis, failure)
-        if ok:
-            good = target
-        elif target == last:
-            # Not even the last commanded state can be reached on time: plan to it freely and
-            # let the pass end off the path (the deviation is recorded, not hidden).
-            inp.minimum_duration = dt_s
-            return _update(update, inp, out, i, axis, failure)
+    def _plan(self, i: int, target: int, strict: bool) -> bool:
+        """Plan from the state at sample i − 1 to the commanded state at ``target`` in
+        (target − i + 1) cycles; True if ruckig can arrive exactly on time. With ``strict`` a
+        ruckig error is the run's error; otherwise it only means "not on time"."""
+        inp, cols = self.inp, self.cols
+        if cols[0][target][0] == inp.current_position[0]:
+            # ruckig 0.19.4 crashes (segfault, not an exception) on a target at exactly the
+            # current position with a non-trivial state, e.g. p = -0.372002, v = ±0.0256,
+            # a = -1.6: one unit in the last place (~1e-16 m) away it plans normally.
+            nudged = float(np.nextafter(cols[0][target][0], np.inf))
+            inp.target_position = [nudged]
         else:
-            bad, step = target, 2 * step
-    while good - bad > 1:  # bisect for the earliest; reachability is monotone in practice
-        mid = (good + bad) // 2
-        ok, _ = _reaches(update, inp, out, cols, i, mid, dt_s, axis, failure)
-        if ok:
-            good = mid
-        else:
-            bad = mid
-    ok, result = _reaches(update, inp, out, cols, i, good, dt_s, axis, failure)
-    if not ok or result is None:  # pragma: no cover - `good` was reachable a moment ago
-        raise failure(i, "ruckig could not re-plan a rendezvous it had found", [axis])
-    return result
+            inp.target_position = cols[0][target]
+        inp.target_velocity = cols[1][target]
+        inp.target_acceleration = cols[2][target]
+        horizon = (target - i + 1) * self.dt_s
+        inp.minimum_duration = horizon
+        try:
+            result = self.otg.calculate(inp, self.traj)
+        except ruckig.RuckigError as error:
+            if not strict:
+                # No profile of exactly this duration (ruckig can raise instead of returning a
+                # longer one): not a rendezvous it can keep.
+                return False
+            message = str(error).strip().removeprefix("[ruckig]").strip()
+            message = _DOF_PATTERN.sub(f"axis {AXIS_NAMES[self.axis]}", message)
+            raise self.failure(i, f"ruckig raised: {message}", [self.axis]) from None
+        if result not in _OK_RESULTS:
+            if not strict:
+                return False
+            raise self.failure(i, f"ruckig returned {result.name}", [self.axis])
+        return self.traj.duration <= horizon * (1.0 + _ON_TIME)
+
+    def step(self, i: int, last: int) -> tuple[float, float, float]:
+        """The reference state at sample i: on the command if its next state is reachable in
+        one cycle, else on the way to the earliest reachable later one (the rendezvous,
+        module docstring): double the horizon until ruckig can keep it, then bisect."""
+        if not self._plan(i, i, strict=True):
+            good, bad, stride = None, i, 1
+            while good is None:
+                target = min(last, bad + stride)
+                if self._plan(i, target, strict=False):
+                    good = target
+                elif target == last:
+                    good = -1  # not even the end is reachable on time: aim at it freely
+                else:
+                    bad, stride = target, 2 * stride
+            while good > 0 and good - bad > 1:  # earliest; reachability is monotone in practice
+                mid = (good + bad) // 2
+                if self._plan(i, mid, strict=False):
+                    good = mid
+                else:
+                    bad = mid
+            if good < 0:
+                self._plan(i, last, strict=True)
+                self.inp.minimum_duration = None
+                self.otg.calculate(self.inp, self.traj)
+            else:
+                self._plan(i, good, strict=True)
+        p, v, a = self.traj.at_time(self.dt_s)
+        inp = self.inp
+        inp.current_position, inp.current_velocity, inp.current_acceleration = p, v, a
+        return p[0], v[0], a[0]
 
 
 def _describe_state(values_si: tuple[list[float], ...], scale: np.ndarray, axis: int) -> str:
@@ -388,18 +391,8 @@ def jerk_limited_references(
     # Python lists: assigning a list to a ruckig vector property is the cheapest per-cycle path.
     p_list, v_list, a_list = p_si.tolist(), v_si.tolist(), a_si.tolist()
 
-    # One single-axis ruckig per axis: ruckig limits the jerk of each axis on its own, as a
-    # CNC's per-axis jerk filter does (the path-coordinated slow-down is the feed scheduler's
-    # job). A time-synchronised 5-axis instance would drag every axis off its command whenever
-    # one axis's limit bites, turning a 2 µm kink on A into millimetres of lag on X.
-    otgs = [ruckig.Ruckig(1, dt_s) for _ in range(_N_AXES)]
-    inps = [ruckig.InputParameter(1) for _ in range(_N_AXES)]
-    outs = [ruckig.OutputParameter(1) for _ in range(_N_AXES)]
-    for k, inp in enumerate(inps):
-        inp.max_velocity = [float(v_max[k])]
-        inp.max_acceleration = [float(a_max[k])]
-        inp.max_jerk = [float(j_max[k])]
-    # Per-axis columns of targets, as one-element lists ruckig takes without conversion cost.
+    # One single-axis ruckig per axis (module docstring). Per-axis columns of targets, as
+    # one-element lists that ruckig takes without conversion cost.
     p_cols = [[[x] for x in p_si[:, k].tolist()] for k in range(_N_AXES)]
     v_cols = [[[x] for x in v_si[:, k].tolist()] for k in range(_N_AXES)]
     a_cols = [[[x] for x in a_si[:, k].tolist()] for k in range(_N_AXES)]
@@ -415,10 +408,6 @@ def jerk_limited_references(
         pos.append(p_list[0])
         vel.append(v_list[0])
         acc.append(a_list[0])
-        for k, inp in enumerate(inps):
-            inp.current_position = p_cols[k][0]
-            inp.current_velocity = v_cols[k][0]
-            inp.current_acceleration = a_cols[k][0]
 
     def partial() -> AxisReferences:
         m = len(pos)
@@ -430,7 +419,7 @@ def jerk_limited_references(
             clamped[:m],
         )
 
-    def failure(cycle: int, what: str, axes: range | list[int]) -> SimulationError:
+    def failure(cycle: int, what: str, axes: list[int]) -> SimulationError:
         """The error for a failed cycle, with the current and target state of ``axes``."""
         current, target = (pos[-1], vel[-1], acc[-1]), (p_list[cycle], v_list[cycle], a_list[cycle])
         lines = [f"jerk limiter: cycle {cycle} (t = {cycle * dt_s:.6f} s): {what}"]
@@ -442,33 +431,27 @@ def jerk_limited_references(
         lines.append(f"({cycle} reference samples kept in .partial)")
         return SimulationError("\n".join(lines), partial())
 
+    limiters = (
+        [
+            _AxisLimiter(
+                k,
+                (float(v_max[k]), float(a_max[k]), float(j_max[k])),
+                (p_cols[k], v_cols[k], a_cols[k]),
+                dt_s,
+                failure,
+            )
+            for k in range(_N_AXES)
+        ]
+        if n_run > 0
+        else []
+    )
     report_every = 1000  # cycles between progress calls: ~20 ms of work, a smooth bar
     last = n_run - 1
     for i in range(1, n_run):
-        new_p, new_v, new_a = [0.0] * _N_AXES, [0.0] * _N_AXES, [0.0] * _N_AXES
-        for k in range(_N_AXES):
-            inp, out, update = inps[k], outs[k], otgs[k].update
-            pc, vc, ac = p_cols[k], v_cols[k], a_cols[k]
-            inp.target_position = pc[i]
-            inp.target_velocity = vc[i]
-            inp.target_acceleration = ac[i]
-            inp.minimum_duration = dt_s
-            result = _update(update, inp, out, i, k, failure)
-            duration = out.trajectory.duration
-            if duration > dt_s * (1.0 + _ON_TIME):
-                # The next commanded state is out of reach in one cycle: rendezvous with the
-                # command at the earliest later sample ruckig can reach on time (module
-                # docstring, "Rendezvous"): double the horizon until it is, then bisect.
-                result = _rendezvous(update, inp, out, (pc, vc, ac), i, last, dt_s, k, failure)
-            if result not in _OK_RESULTS:
-                raise failure(i, f"ruckig returned {result.name}", [k])
-            new_p[k] = out.new_position[0]
-            new_v[k] = out.new_velocity[0]
-            new_a[k] = out.new_acceleration[0]
-            out.pass_to_input(inp)
-        pos.append(new_p)
-        vel.append(new_v)
-        acc.append(new_a)
+        states = [lim.step(i, last) for lim in limiters]
+        pos.append([st[0] for st in states])
+        vel.append([st[1] for st in states])
+        acc.append([st[2] for st in states])
         if progress is not None and i % report_every == 0:
             progress(i, n)
 

@@ -399,6 +399,10 @@ def _log_workpiece_static(
     pose_axis_length_mm: float | None,
 ) -> None:
     """Static, in the workpiece frame: the surface mesh and the precision poses' axes."""
+    if result.surface is None:  # a §4 motion: no design surface, only its poses
+        positions_mm = np.asarray(result.tool_cmd.tip_mm)
+        _log_poses(rec, result, positions_mm, pose_axis_length_mm)
+        return
     u = np.linspace(0.0, 1.0, resolution)
     grid_u, grid_v = np.meshgrid(u, u, indexing="ij")
     positions_mm = result.surface.position(grid_u, grid_v).reshape(-1, 3)
@@ -422,7 +426,16 @@ def _log_workpiece_static(
         ),
         static=True,
     )
+    _log_poses(rec, result, positions_mm, pose_axis_length_mm)
 
+
+def _log_poses(
+    rec: rr.RecordingStream,
+    result: RunResult,
+    positions_mm: np.ndarray,
+    pose_axis_length_mm: float | None,
+) -> None:
+    """The precision poses as x/y/z arrows, 5 % of the part's size unless given."""
     poses = np.asarray(result.precision_poses, dtype=float)
     if len(poses) == 0:
         return

@@ -50,7 +50,7 @@ class RunResult:
     t_s: np.ndarray  # (N,)
     cutting: np.ndarray  # (N,) bool
     pass_index: np.ndarray  # (N,) int, −1 on link moves
-    surface: BezierPatch
+    surface: BezierPatch | None  # None for a §4 motion, which has no design surface
     precision_poses: np.ndarray  # (P, 4, 4) tool frames in the workpiece frame
     tool_cmd: ToolSignal
     tool_ref: ToolSignal  # forward kinematics of the references

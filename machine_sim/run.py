@@ -32,6 +32,7 @@ from machine_sim.metrics import (
     error_stats,
 )
 from machine_sim.motion import AxisReferences, jerk_limited_references
+from machine_sim.motions import MotionPath, build_motion
 from machine_sim.results import AxisSignal, RunResult, ToolSignal
 from machine_sim.scenario import Scenario, load_scenario
 from machine_sim.sim import SimResult, simulate
@@ -86,6 +87,8 @@ def _model_path(name: str, where: str) -> Path:
 
 
 def _placed_surface(scenario: Scenario) -> BezierPatch:
+    if scenario.surface is None:
+        raise ScenarioError(f"{scenario.path}: no [surface]")
     surface = scenario.surface.build()
     offset = np.asarray(scenario.machine.part_offset_mm, dtype=float)
     h = surface.to_homogeneous()
@@ -106,7 +109,9 @@ def _link(
     legs = [(q_from, q_from + up), (q_from + up, q_to + up), (q_to + up, q_to)]
     si = machine.q_to_si(np.ones(5))
     otg = ruckig.Ruckig(5)
-    out_q, out_qd, out_qdd = [], [], []
+    out_q: list[np.ndarray] = []
+    out_qd: list[np.ndarray] = []
+    out_qdd: list[np.ndarray] = []
     for a, b in legs:
         inp = ruckig.InputParameter(5)
         inp.current_position = list(machine.q_to_si(a))
@@ -127,7 +132,7 @@ def _link(
 
 
 def _passes(
-    scenario: Scenario, pieces: Pieces | AxisPieces, machine: Machine, dt_s: float
+    scenario: Scenario, pieces: Pieces | AxisPieces | MotionPath, machine: Machine, dt_s: float
 ) -> list[TimedPass]:
     ms = scenario.machine
     timed = []
@@ -211,15 +216,26 @@ class _Progress:
             bar.close()  # type: ignore[attr-defined]
 
 
-def run_scenario(scenario: Scenario, *, progress: bool = False) -> RunResult:
-    """Run one scenario end to end and return everything it computed."""
+def run_scenario(
+    scenario: Scenario, *, progress: bool = False, machine: Machine | None = None
+) -> RunResult:
+    """Run one scenario end to end and return everything it computed.
+
+    ``machine`` replaces the scenario's model (tests use it for a machine with other gains)."""
     ms = scenario.machine
-    machine = load_machine(_model_path(ms.model, scenario.path))
+    if machine is None:
+        machine = load_machine(_model_path(ms.model, scenario.path))
     dt_s = 1.0 / ms.servo_rate_hz
-    surface = _placed_surface(scenario)
     tp_spec = scenario.toolpath
-    pieces: Pieces | AxisPieces
-    if tp_spec.method == "axis":
+    pieces: Pieces | AxisPieces | MotionPath
+    surface: BezierPatch | None = None
+    if scenario.motion is not None:
+        mo = scenario.motion
+        offset = np.asarray(ms.part_offset_mm) + np.asarray(mo.origin_mm)
+        pieces = build_motion(mo.poses, mo.kind, mo.scale, list(offset), scenario.path)
+        frames = pieces.frames()
+    elif tp_spec.method == "axis":
+        surface = _placed_surface(scenario)
         try:
             pieces = build_axis_pieces(surface, tp_spec.n, machine, direction=tp_spec.direction)
         except UnreachablePoseError as exc:
@@ -228,6 +244,7 @@ def run_scenario(scenario: Scenario, *, progress: bool = False) -> RunResult:
             ) from None
         frames = pieces.precision_frames.reshape(-1, 4, 4)
     else:
+        surface = _placed_surface(scenario)
         pieces = build_pieces(
             surface,
             tp_spec.n,
@@ -296,7 +313,7 @@ def run_scenario(scenario: Scenario, *, progress: bool = False) -> RunResult:
         axis_cmd,
         tip_ref,
         tool_sim,
-        clamp=scenario.surface.clamp,
+        clamp=scenario.surface is not None and scenario.surface.clamp,
     )
     result = RunResult(
         scenario=scenario.name,
@@ -330,7 +347,7 @@ def _precision_frames(pieces: Pieces) -> np.ndarray:
 
 
 def _errors(
-    surface: BezierPatch,
+    surface: BezierPatch | None,
     cutting: np.ndarray,
     pass_index: np.ndarray,
     tip_cmd: np.ndarray,
@@ -344,12 +361,18 @@ def _errors(
     out = {k: np.full(n, np.nan) for k in ERROR_KEYS}
     c = np.flatnonzero(cutting)
     groups = pass_index[c]
-    out["e_interp_mm"][c] = surface.signed_distance(tip_cmd[c], clamp=clamp)
+    if surface is not None:
+        out["e_interp_mm"][c] = surface.signed_distance(tip_cmd[c], clamp=clamp)
     e_j, foot = contour_error(tip_ref[c], tip_cmd[c], groups)
     out["e_jerk_mm"][c] = e_j
     out["lag_mm"][c] = arc_length_by_group(tip_cmd[c], groups) - foot
     out["e_servo_mm"][c], _ = contour_error(tool_sim.tip_mm[c], tip_ref[c], groups)
-    out["e_total_mm"][c] = surface.signed_distance(tool_sim.tip_mm[c], clamp=clamp)
+    if surface is not None:
+        out["e_total_mm"][c] = surface.signed_distance(tool_sim.tip_mm[c], clamp=clamp)
+    else:
+        # A §4 motion: the commanded motion is exact, so the total error is the simulated tip's
+        # distance from the commanded path (and the interpolation error is not defined).
+        out["e_total_mm"][c], _ = contour_error(tool_sim.tip_mm[c], tip_cmd[c], groups)
     out["e_orient_deg"][c] = angle_between_deg(axis_cmd[c], tool_sim.axis[c])
     return out
 
@@ -360,7 +383,11 @@ def _report(
     cut = result.cutting
     errs: dict[str, object] = {}
     for key, series in result.errors.items():
-        st = error_stats(series[cut])
+        values = series[cut]
+        if np.all(np.isnan(values)):
+            errs[key] = None  # not defined for this scenario (a §4 motion has no surface)
+            continue
+        st = error_stats(values)
         errs[key] = {**st.as_dict(), "max_abs": max(st.max_neg, st.max_pos)}
     axes = {}
     for i, name in enumerate(AXIS_NAMES):
@@ -414,6 +441,11 @@ def _expectations(scenario: Scenario, report: dict[str, Any]) -> list[dict[str, 
         threshold = getattr(exp, key)
         if threshold is None:
             continue
+        if errs[series] is None:
+            raise ScenarioError(
+                f"{scenario.path}: [expect] {key}: the {series} error is not defined for this "
+                "scenario (a [motion] has no design surface)"
+            )
         value = float(errs[series][stat])
         ok = value <= threshold if op == "<=" else value >= threshold
         out.append({"name": key, "threshold": threshold, "value": value, "op": op, "ok": ok})
@@ -450,6 +482,9 @@ def format_summary(report: dict[str, Any]) -> str:
     errs = report["errors"]
     for key, label in names.items():
         e = errs[key]
+        if e is None:
+            lines.append(f"{label:<16}{'n/a (no design surface)':>48}")
+            continue
         lines.append(
             f"{label:<16}{e['max_neg']:>12.6f}{e['max_pos']:>12.6f}{e['range']:>12.6f}{e['rms']:>12.6f}"
         )
@@ -477,7 +512,7 @@ def main_run(args: argparse.Namespace) -> int:
             Path(args.report).write_text(json.dumps({"error": str(exc)}, indent=2))
         raise
     wall = time.perf_counter() - t0
-    report = dict(result.report)
+    report: dict[str, Any] = dict(result.report)
     report["wall_time_s"] = wall
     report_path = args.report or (str(Path(args.rrd).with_suffix(".json")) if args.rrd else None)
     if report_path:

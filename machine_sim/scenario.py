@@ -150,7 +150,7 @@ class MachineSpec(_Strict):
     servo_rate_hz: float = Field(1000.0, gt=0, le=20_000)
     feed_scheduling: bool = True
     corner_tolerance_mm: float = Field(
-        0.02, ge=0, description="deviation allowed at the C0 joints between pieces (0: none)"
+        0.02, gt=0, description="deviation allowed at the C0/C1 joints between pieces"
     )
     link: Literal["retract", "separate"] = "retract"
     retract_mm: float = Field(5.0, ge=0)
@@ -165,12 +165,29 @@ class MachineSpec(_Strict):
         return v
 
 
+class MotionSpec(_Strict):
+    """``[motion]``: a §4 motion instead of a surface: poses in the paper's G4 notation."""
+
+    poses: list[str]
+    kind: Literal["slerp", "de_casteljau", "composed"] = "slerp"
+    scale: float = Field(1.0, gt=0, description="mm per unit of the poses' translations")
+    origin_mm: list[float] = Field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+    @field_validator("origin_mm")
+    @classmethod
+    def _three(cls, v: list[float]) -> list[float]:
+        if len(v) != 3:
+            raise ValueError(f"expected [x, y, z]; got {len(v)} numbers")
+        return v
+
+
 class Scenario(_Strict):
-    """A whole scenario file."""
+    """A whole scenario file: a ``[surface]`` with a ``[toolpath]`` over it, or a ``[motion]``."""
 
     name: str = ""
     description: str = ""
-    surface: SurfaceSpec
+    surface: SurfaceSpec | None = None
+    motion: MotionSpec | None = None
     toolpath: ToolpathSpec = Field(default_factory=ToolpathSpec)
     table: TableSpec = Field(default_factory=TableSpec)
     machine: MachineSpec = Field(default_factory=MachineSpec)
@@ -222,8 +239,19 @@ def parse_scenario(data: dict[str, Any], where: str = "<scenario>") -> Scenario:
     except ValidationError as exc:
         lines = [_explain(where, dict(e)) for e in exc.errors()]
         raise ScenarioError("\n".join(lines)) from None
+    if (scenario.surface is None) == (scenario.motion is None):
+        raise ScenarioError(
+            f"{where}: needs exactly one of [surface] (a tool path over a patch) or [motion] "
+            "(a §4 motion given by its poses)"
+        )
+    if scenario.motion is not None:
+        from machine_sim.motions import build_motion  # noqa: PLC0415
+
+        mo = scenario.motion
+        build_motion(mo.poses, mo.kind, mo.scale, mo.origin_mm, where)
+        return scenario
     try:
-        scenario.surface.build()
+        scenario.surface.build()  # type: ignore[union-attr]
     except ScenarioError as exc:
         raise ScenarioError(f"{where}: {exc}") from None
     except Exception as exc:  # a SurfaceError from the patch checks

@@ -86,6 +86,11 @@ def _cell_ok(ours: ErrorStats, cell: Cell, rtol: float, atol: float) -> bool:
 
 def compute_table(scenario: Scenario, *, samples: str | None = None) -> list[TableRow]:
     """Every (n, method) cell of the scenario's ``[table]``, in the paper's row order."""
+    if scenario.surface is None:
+        raise ScenarioError(
+            f"{scenario.path}: a [motion] scenario has no surface to tabulate; "
+            "`machine-sim run` it instead"
+        )
     surface = scenario.surface.build()
     samples_mode = samples or scenario.toolpath.samples
     paper = {(c.method, c.n): c for c in scenario.expect.cell}

@@ -215,17 +215,17 @@ class _FailingRuckig:
     fail_at = 5
     raise_error = True
 
-    def __init__(self, dofs, dt_s):
-        self._otg = _RUCKIG(dofs, dt_s)
+    def __init__(self, dofs, *dt_s):
+        self._otg = _RUCKIG(dofs, *dt_s)
         self._calls = 0
 
-    def update(self, inp, out):
+    def calculate(self, inp, traj):
         self._calls += 1
         if self._calls == self.fail_at:
             if self.raise_error:
                 raise ruckig.RuckigError("\n[ruckig] target velocity 9 of DoF 0 exceeds its limit")
             return ruckig.Result.ErrorExecutionTimeCalculation
-        return self._otg.update(inp, out)
+        return self._otg.calculate(inp, traj)
 
 
 @pytest.mark.parametrize("raise_error", [True, False])
@@ -280,3 +280,17 @@ def test_references_are_read_only_and_progress_is_reported(machine):
     for array in (refs.t_s, refs.q, refs.qd, refs.qdd, refs.jerk, refs.target_clamped):
         with pytest.raises(ValueError, match="read-only"):
             array[0] = 1
+
+
+def test_a_target_at_the_current_position_does_not_crash_ruckig(machine):
+    """ruckig 0.19.4 segfaults on this input (found on the biquadratic patch's Z axis): the
+    target at exactly the current position, velocity reversed, same acceleration. The limiter
+    nudges such a target by one unit in the last place."""
+    q = np.zeros((2, 5))
+    qd = np.zeros((2, 5))
+    qdd = np.zeros((2, 5))
+    q[:, 2] = -372.00339171710517
+    qd[:, 2] = [25.6, -25.6]
+    qdd[:, 2] = -1600.0
+    refs = jerk_limited_references(machine, q, qd, qdd, DT_S)
+    assert np.all(np.isfinite(refs.q))

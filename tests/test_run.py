@@ -1,0 +1,193 @@
+"""End to end: scenarios on the machine, the error split, the recording, exit codes."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_record import Recording, _unstrip
+
+from machine_sim.cli import main
+from machine_sim.machine import load_machine
+from machine_sim.record import write_recording
+from machine_sim.run import run_scenario
+from machine_sim.scenario import load_scenario, parse_scenario
+
+ROOT = Path(__file__).parents[1]
+MACHINE_SCENARIOS = sorted(
+    p.name
+    for p in (ROOT / "scenarios").glob("*.toml")
+    if not p.name.startswith(("paper_", "sweep_"))
+)
+SMALL = """
+name = "small"
+[surface]
+paper = "bicubic"
+scale = 10.0
+[toolpath]
+n = 3
+method = "mi"
+order = 3
+direction = "u"
+[machine]
+feed_mm_min = 3000
+part_offset_mm = [-30.0, -30.0, 0.0]
+"""
+
+
+def _write(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+@pytest.fixture(scope="module")
+def reports(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
+    """Every machine scenario in scenarios/, run once through the command line."""
+    out = tmp_path_factory.mktemp("reports")
+    got = {}
+    for name in MACHINE_SCENARIOS:
+        report = out / f"{name}.json"
+        code = main(["run", str(ROOT / "scenarios" / name), "--quiet", "--report", str(report)])
+        got[name] = {"exit": code, **json.loads(report.read_text())}
+    return got
+
+
+@pytest.mark.parametrize("name", MACHINE_SCENARIOS)
+def test_scenario_meets_its_expectations(reports: dict[str, dict], name: str) -> None:
+    report = reports[name]
+    failed = [e for e in report["expectations"] if not e["ok"]]
+    assert report["exit"] == 0, failed
+    assert report["expectations"], "every machine scenario states what it expects"
+
+
+def test_mi_beats_ci_on_the_machine(reports: dict[str, dict]) -> None:
+    """The paper's claim survives the machine: interpolation and total error, both patches."""
+    for patch in ("bicubic", "biquadratic"):
+        mi = reports[f"machine_{patch}_mi.toml"]["errors"]
+        ci = reports[f"machine_{patch}_ci.toml"]["errors"]
+        assert ci["e_interp_mm"]["max_abs"] > 10 * mi["e_interp_mm"]["max_abs"]
+        assert ci["e_total_mm"]["max_abs"] > mi["e_total_mm"]["max_abs"]
+
+
+def test_axis_linear_shows_the_nonlinearity_error_mi_avoids(reports: dict[str, dict]) -> None:
+    axis = reports["axis_baseline.toml"]["errors"]["e_interp_mm"]["max_abs"]
+    mi = reports["machine_bicubic_mi.toml"]["errors"]["e_interp_mm"]["max_abs"]
+    assert axis > 100 * mi
+
+
+def test_the_split_separates(tmp_path: Path) -> None:
+    """Generous limits and stiff servos: e_J and e_S vanish and e_T = e_I. Tight jerk limits:
+    e_J grows while e_I does not change (the interpolation does not know the machine)."""
+    base = load_scenario(_write(tmp_path, SMALL))
+    machine = load_machine()
+    # Servo gains ×16 in stiffness and ×4 in damping: the natural frequency ×4, same damping.
+    stiff = dataclasses.replace(machine, kp=machine.kp * 16, kd=machine.kd * 4)
+    generous = base.model_copy(
+        update={
+            "machine": base.machine.model_copy(
+                update={
+                    "limits": base.machine.limits.model_copy(
+                        update={
+                            "velocity_scale": 10.0,
+                            "acceleration_scale": 10.0,
+                            "jerk_scale": 10.0,
+                        }
+                    )
+                }
+            )
+        }
+    )
+    easy = run_scenario(generous, machine=stiff).report["errors"]
+    # Measured 1.2 µm, 3.4 µm and 1.1 µm: the servo floor is MuJoCo's integrator bias
+    # (a·h/2 in velocity) and the friction feed-forward at reversals (tests/test_sim.py).
+    assert easy["e_jerk_mm"]["max_abs"] < 0.002
+    assert easy["e_servo_mm"]["max_abs"] < 0.005
+    assert abs(easy["e_total_mm"]["max_abs"] - easy["e_interp_mm"]["max_abs"]) < 0.002
+    tight = base.model_copy(
+        update={
+            "machine": base.machine.model_copy(
+                update={
+                    "feed_scheduling": False,
+                    "limits": base.machine.limits.model_copy(update={"jerk_scale": 0.2}),
+                }
+            )
+        }
+    )
+    hard = run_scenario(tight).report["errors"]
+    normal = run_scenario(base).report["errors"]
+    assert hard["e_jerk_mm"]["max_abs"] > 10 * normal["e_jerk_mm"]["max_abs"]
+    assert hard["e_interp_mm"]["max_abs"] == pytest.approx(
+        normal["e_interp_mm"]["max_abs"], rel=0.05
+    )
+
+
+def test_recording_equals_the_result(tmp_path: Path) -> None:
+    result = run_scenario(load_scenario(_write(tmp_path, SMALL)))
+    path = write_recording(result, tmp_path / "run.rrd")
+    rec = Recording(path)
+    assert "sim_time" in rec.timelines
+    for entity in ("world/workpiece/surface", "world/workpiece/poses"):
+        assert entity in rec.static
+    for signal in ("cmd", "ref", "sim"):
+        strips = rec.static_value(f"world/workpiece/path/{signal}", "LineStrips3D:strips")
+        tip = getattr(result, f"tool_{signal}").tip_mm
+        # Stored as float32: 1e-4 mm is far below every error measured.
+        np.testing.assert_allclose(_unstrip(strips), tip, rtol=0, atol=1e-4)
+    t_ns, e_total = rec.series("errors/e_total_mm", "Scalars:scalars")
+    np.testing.assert_allclose(t_ns, np.round(result.t_s * 1e9), rtol=0, atol=1)
+    np.testing.assert_allclose(e_total[:, 0], result.errors["e_total_mm"], rtol=0, atol=1e-12)
+
+
+def test_run_command_writes_report_and_recording(tmp_path: Path, capsys) -> None:
+    sc = _write(tmp_path, SMALL)
+    rrd = tmp_path / "out" / "run.rrd"
+    assert main(["run", str(sc), "--rrd", str(rrd)]) == 0
+    text = capsys.readouterr().out
+    assert "interpolation" in text and "servo" in text and f"rerun {rrd}" in text
+    report = json.loads(rrd.with_suffix(".json").read_text())
+    assert report["method"] == "quadratic MI" and report["passes"] == 4
+    assert rrd.stat().st_size > 100_000
+
+
+@pytest.mark.parametrize(
+    ("edit", "match"),
+    [
+        (("[machine]", "[machine]\nspeed = 3"), r"\[machine\] speed: unknown key"),
+        (("feed_mm_min = 3000", "feed_mm_s = 50"), r"\[machine\] feed_mm_s: unknown key"),
+        (("feed_mm_min = 3000", "feed_mm_min = -5"), r"feed_mm_min = -5: Input should be greater"),
+        (("\nn = 3\n", "\nn = 0\n"), r"\[toolpath\] n = 0"),
+        (
+            ("part_offset_mm = [-30.0, -30.0, 0.0]", "part_offset_mm = [-30.0, 400.0, 0.0]"),
+            r"pass 0 .*axis Y = .* is (above|below) its travel limit",
+        ),
+    ],
+)
+def test_bad_scenarios_exit_2_naming_the_problem(
+    tmp_path: Path, capsys, edit: tuple[str, str], match: str
+) -> None:
+    sc = _write(tmp_path, SMALL.replace(*edit))
+    assert main(["run", str(sc), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert str(sc) in err
+    assert __import__("re").search(match, err), err
+
+
+def test_failing_expectation_exits_1_and_names_it(tmp_path: Path, capsys) -> None:
+    sc = _write(tmp_path, SMALL + "[expect]\nmax_total_error_mm = 1e-9\n")
+    assert main(["run", str(sc), "--quiet"]) == 1
+    assert "expectation failed: max_total_error_mm" in capsys.readouterr().err
+
+
+def test_motion_scenario_has_no_interpolation_error(tmp_path: Path) -> None:
+    sc = parse_scenario(
+        {"motion": {"poses": ["1", "1 + 4εe01"], "scale": 5.0, "origin_mm": [0, 0, 10]}},
+        "inline",
+    )
+    report = run_scenario(sc).report
+    assert report["errors"]["e_interp_mm"] is None
+    assert report["errors"]["e_total_mm"]["max_abs"] < 0.05
