@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -163,6 +164,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("machine-sim: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader of our output went away (`machine-sim run ... | head`): not an error.
+        sys.stdout = open(os.devnull, "w")  # silences the flush at exit
+        return EXIT_OK
 
 
 if __name__ == "__main__":

@@ -4,8 +4,9 @@ the servo period, with the axis commands that the jerk limiter then follows.
 A pass is given as a function of its path parameter σ ∈ [0, n] (piece j = ⌊σ⌋, t = σ − j)
 returning tool tip, tool axis and, for the axis-space method, the axis values. The timing:
 
-1. Sample the pass finely (32 samples a piece) and solve inverse kinematics there. Within each
-   piece take the axis path's derivatives q', q'', q''' with respect to arc length s.
+1. Sample the pass finely (32 samples a piece, 512 a pass at least) and solve inverse kinematics
+   there. Within each piece take the axis path's derivatives q', q'', q''' with respect to arc
+   length s.
 2. The speed limit v(s): the programmed feed F and, with feed scheduling, the largest speed at
    which the path's shape alone keeps every axis within half its limits:
    v |q'_i| ≤ V_i, v² |q''_i| ≤ ½ A_i, v³ |q'''_i| ≤ ½ J_i.
@@ -44,11 +45,21 @@ from machine_sim.errors import ScenarioError
 from machine_sim.kinematics import inverse_kinematics_path
 from machine_sim.machine import Machine
 
-__all__ = ["FINE_PER_PIECE", "PassFunction", "TimedPass", "time_pass"]
+__all__ = ["PassFunction", "TimedPass", "fine_per_piece", "time_pass"]
 
 # Samples a piece for the speed-limit curve: the limits vary on the scale of a piece, and 32
-# resolves them to a few per cent while keeping IK of a 10-piece pass cheap.
-FINE_PER_PIECE = 32
+# resolves them to a few per cent while keeping IK of a 10-piece pass cheap. A pass gets at
+# least 512 in all, so that a pass of one or a few pieces (a §4 motion) still resolves what
+# happens within a piece, such as C's swing out of the pole cone.
+_FINE_MIN_PER_PIECE = 32
+_FINE_MIN_PER_PASS = 512
+
+
+def fine_per_piece(n_pieces: int) -> int:
+    """Fine samples per piece for a pass of ``n_pieces`` pieces."""
+    return max(_FINE_MIN_PER_PIECE, -(-_FINE_MIN_PER_PASS // n_pieces))
+
+
 PassFunction = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray | None]]
 _TINY = 1e-12  # a derivative below this (per mm^k) puts no bound on the speed
 
@@ -93,7 +104,7 @@ def _piece_derivatives(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """q', q'', q''' ``(n, F + 1, 5)`` within each piece, and the one-sided jumps of q' and q''
     at the n − 1 joints ``(n − 1, 5)`` (second-order one-sided differences at piece ends)."""
-    f = FINE_PER_PIECE
+    f = fine_per_piece(n_pieces)
     idx = np.arange(n_pieces)[:, None] * f + np.arange(f + 1)[None, :]
     d1, d2, d3 = [], [], []
     for j in range(n_pieces):  # a pass has at most a few dozen pieces
@@ -161,7 +172,7 @@ def _speed_limit(
         ),
     ).min(axis=2)  # (n, F + 1)
     v = np.minimum(v, feed_mm_s)
-    f = FINE_PER_PIECE
+    f = fine_per_piece(n_pieces)
     out = np.full(len(s_mm), np.inf)
     for j in range(n_pieces):  # a joint sample belongs to both of its pieces
         seg = slice(j * f, (j + 1) * f + 1)
@@ -205,7 +216,12 @@ def _smooth_in_time(
     v_t = np.interp(np.arange(n_t) * dt_s, t_f, v_f)
     v_s = np.convolve(np.concatenate((v_t, [0.0])), np.ones(width) / width)
     s_t = np.concatenate(([0.0], np.cumsum(0.5 * (v_s[1:] + v_s[:-1]) * dt_s)))
-    return s_t * (length / s_t[-1])  # exact end point despite the trapezoid rule
+    s_t *= length / s_t[-1]  # exact end point despite the trapezoid rule
+    # The padding at rest repeats the end point: keep the first sample that reaches it, so
+    # that the path parameter increases strictly (inverse kinematics needs it to).
+    s_t = s_t[np.r_[True, np.diff(s_t) > 0]]
+    s_t[-1] = length
+    return s_t
 
 
 def _commands(q: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -237,10 +253,12 @@ def time_pass(
         raise ScenarioError(f"[machine] feed_mm_min = {feed_mm_min!r}: expected a positive number")
     feed = feed_mm_min / 60.0
     lim = _Limits.of(machine, limits_scale)
-    sigma_f = np.linspace(0.0, n_pieces, FINE_PER_PIECE * n_pieces + 1)
+    sigma_f = np.linspace(0.0, n_pieces, fine_per_piece(n_pieces) * n_pieces + 1)
     tip_f, axis_f, q_f = path(sigma_f)
     if q_f is None:
-        q_f = inverse_kinematics_path(machine, tip_f, axis_f, c_start_rad=c_start_rad)
+        q_f = inverse_kinematics_path(
+            machine, tip_f, axis_f, c_start_rad=c_start_rad, path_parameter=sigma_f
+        )
     s_f = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(tip_f, axis=0), axis=1))))
     length = float(s_f[-1])
     if length <= 0:
@@ -265,7 +283,10 @@ def time_pass(
     sigma = np.interp(s_t, s_f, sigma_f)
     tip, axis, q = path(sigma)
     if q is None:
-        q = inverse_kinematics_path(machine, tip, axis, c_start_rad=float(q_f[0, 4]))
+        # The same path parameter as on the fine grid: the same C(σ) through the pole cone.
+        q = inverse_kinematics_path(
+            machine, tip, axis, c_start_rad=float(q_f[0, 4]), path_parameter=sigma
+        )
     qd, qdd = _commands(q, dt_s)
     return TimedPass(
         t_s=t_s,

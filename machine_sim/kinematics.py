@@ -53,14 +53,54 @@ undetermined; near it, the exact C turns as fast as ``1 / sin A`` times the tool
 - `inverse_kinematics` (independent poses) solves C exactly unless ``sin A < 1e-12``, below which
   the azimuth of the tool axis is rounding noise; there it holds ``C = c_near_rad``.
 - `inverse_kinematics_path` treats the cone ``|A| < pole_half_angle_rad`` (from the machine's
-  limits file; 0.5 deg by default) as the pole. Inside it C is not solved from the pose: it is
-  held at its value on entering the cone and ramped at constant rate (linearly in sample index)
-  to its value on leaving; A is the best tilt for that C, ``A = atan2(kx sin C + ky cos C, kz)``,
-  and X, Y, Z keep the tip exact. The tool axis then deviates by at most the cone's half-angle,
-  and along a great-circle tool-axis path C turns at most ``pi / (2 sqrt 2) / sin(half-angle)``
-  (about 1.11 / sin) times as fast as the tool axis, instead of without bound. A path that
-  starts (ends) inside the cone holds C at the first (last) value solved outside it; a path
-  entirely inside holds ``c_start_rad``.
+  limits file; 0.5 deg by default) as the pole. Inside it C is not solved from the pose but
+  blended, as a function of the path parameter λ (``path_parameter``; default the sample
+  index), between its states on entering and on leaving the cone. A is then the best tilt for
+  that C, ``A = atan2(kx sin C + ky cos C, kz)``, and X, Y, Z keep the tip exact; the tool axis
+  deviates from the one asked for by at most the cone's half-angle h.
+
+  The blend, for one cone crossed between λ_L and λ_R = λ_L + w:
+
+  1. Entry and exit. λ_L (λ_R) is where the cubic through the four samples of
+     ``cos h - kz`` around the last solved and first pole sample (last pole and first solved)
+     crosses zero, found by bisection inside that sample interval: the cone's boundary to
+     O(Δλ⁴), wherever the samples fall.
+  2. States. ``(C, C', C'')`` (derivatives in λ) at λ_L are those of the cubic through the last
+     four solved samples before the cone (fewer if the solved run is shorter; one gives zero
+     derivatives), evaluated at λ_L; at λ_R likewise from the first four after it. This is a
+     one-sided finite difference, non-uniform in λ: exact for a cubic C(λ), with errors
+     O(Δλ⁴), O(Δλ³) and O(Δλ²) in C, C' and C''.
+  3. Turns. The exit candidates ``C + m pi`` (odd m switches the branch) are equivalent; the one
+     taken is nearest to ``Δ* = w (3/20) (C'_L + C'_R) + w² (C''_L - C''_R) / 120``, the change
+     that minimises ``∫ C'² dλ`` of the blend below (it is linear in the change). On a
+     great circle through the pole Δ* = 0: the branch switches and C does not turn.
+  4. The quintic Hermite blend, with ``t = (λ - λ_L) / w``::
+
+         C = C_L H0 + C_R H5 + w (C'_L H1 + C'_R H4) + w² (C''_L H2 + C''_R H3)
+         H5 = t³ (10 - 15 t + 6 t²),  H0 = 1 - H5,  H1 = t - t³ (6 - 8 t + 3 t²),
+         H4 = -t³ (4 - 7 t + 3 t²),   H2 = (t² - t³ (3 - 3 t + t²)) / 2,
+         H3 = t³ (1 - 2 t + t²) / 2.
+
+  C is therefore C² in λ across the cone's boundaries (to the accuracy of step 2): no step in
+  the C rate or acceleration, hence finite C jerk, and none in X, Y, which follow C through the
+  rotary coupling. Because λ_L, λ_R and the states are properties of the path in λ and not of
+  the sampling, two samplings of the same path with the same λ give the same C(λ): outside the
+  cone exactly, inside up to the O(Δλ²) error of the coarser sampling's C'' (measured: 3e-5
+  rad with 150 samples across a 0.5 deg cone, 2.5e-6 with 600), and only if both resolve the
+  cone (a sampling with no sample inside a cone just solves its samples). Near a tie in step 3
+  (two candidates equally far from Δ*) two samplings may take different turns, just as the
+  unwrapping below may near a 90 deg step.
+
+  Rate bound. Inside a cone ``|C'| <= (15/8) |C_R - C_L| / w + |C'_L| + |C'_R|
+  + 0.068 w (|C''_L| + |C''_R|)`` (the maxima of |H5'|, |H1'|, |H4'|, |H2'|, |H3'| on [0, 1]),
+  with ``|C_R - C_L| <= |Δ*| + pi/2`` by step 3. On a great-circle tool-axis path turning at
+  ω = |dk/dλ|, where the states are those of the exact C at the boundary, the blend's largest
+  rate over all miss distances is 2.043 ω / sin h (missing the pole by 0.58 h), so
+  ``|C'| <= 2.05 ω / sin h``; A, the tool axis' own rate plus about sin(A) C', stays within
+  ``(1 + 2.05) ω`` (both measured in the tests). The exact C would be unbounded near the
+  pole; the old hold-and-ramp rule (1.11 ω / sin h) had steps in C'. A path that starts
+  (ends) inside the cone holds C at rest there: the blend runs from ``(C_R, 0, 0)`` at its
+  first λ (to ``(C_L, 0, 0)`` at its last). A path entirely inside holds ``c_start_rad``.
 
 Continuity along a path
 -----------------------
@@ -68,7 +108,8 @@ Outside the cone the branch and C's turn count follow from continuity: the candi
 ``C_raw + m pi`` (odd m is the -A branch) are unwrapped with period pi, so each sample takes the
 candidate nearest its predecessor. C therefore turns continuously through any number of turns,
 and crossing the pole switches the branch instead of flipping C by 180 deg. This assumes that
-consecutive samples change C by less than 90 deg, which holds for servo-rate samples.
+consecutive samples change C by less than 90 deg, which holds for servo-rate samples. Across a
+pole cone the turn count (and branch) after it is chosen by step 3 of the pole rule instead.
 """
 
 from __future__ import annotations
@@ -386,6 +427,207 @@ def inverse_kinematics(
     return _finish(machine, tip, angle_a, angle_c, check_limits, all_violations)
 
 
+# --- the pole cone along a path -------------------------------------------------------------
+
+# Points of the one-sided stencil that estimates C, dC/dλ and d²C/dλ² just outside a cone:
+# the cubic through 4 solved samples is exact for cubics, so its value is 4th-, its slope 3rd-
+# and its curvature 2nd-order accurate in the sample spacing.
+_STENCIL = 4
+# Bisection steps locating a cone boundary inside its bracketing sample interval: 2**-64 of the
+# interval is below float64 resolution of λ.
+_BISECTIONS = 64
+
+
+def _as_path_parameter(path_parameter: np.ndarray | None, shape: tuple[int, ...]) -> np.ndarray:
+    """λ along each path, broadcast to ``shape`` = (..., N); default the sample index."""
+    n = shape[-1]
+    if path_parameter is None:
+        return np.broadcast_to(np.arange(n, dtype=float), shape)
+    lam = np.asarray(path_parameter, dtype=float)
+    if lam.ndim < 1 or lam.shape[-1] != n:
+        raise PoseInputError(
+            f"path_parameter: shape {lam.shape}; expected (..., {n}), one value per sample of "
+            f"the paths of shape {shape}"
+        )
+    try:
+        lam = np.broadcast_to(lam, shape)
+    except ValueError:
+        raise PoseInputError(
+            f"path_parameter: shape {lam.shape} does not broadcast to the paths' shape {shape}"
+        ) from None
+    _require_finite("path_parameter", lam, 0)
+    not_increasing = ~(np.diff(lam, axis=-1) > 0.0)
+    if np.any(not_increasing):
+        *path, i = (int(j) for j in np.argwhere(not_increasing)[0])
+        where = _pose_label((*path, i + 1))
+        raise PoseInputError(
+            f"path_parameter: {where}: {float(lam[(*path, i + 1)])!r} after "
+            f"{float(lam[(*path, i)])!r}; expected strictly increasing values along the path"
+        )
+    return lam
+
+
+def _local_polynomial(
+    lam: np.ndarray, values: np.ndarray, at: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Coefficients ``p`` of the polynomial through ``(lam, values)`` (shape (R, K)) in powers
+    of ``(λ - at) / scale``, and the ``scale``; shapes (R, K) and (R,)."""
+    u = lam - at[:, None]
+    scale = np.max(np.abs(u), axis=-1)
+    scale = np.where(scale > 0.0, scale, 1.0)
+    u = u / scale[:, None]
+    vandermonde = u[..., None] ** np.arange(lam.shape[-1])
+    return np.linalg.solve(vandermonde, values[..., None])[..., 0], scale
+
+
+def _state_at(lam: np.ndarray, values: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """Value, first and second λ-derivative at ``at`` of the polynomial through the K nodes
+    ``(lam, values)`` (shape (R, K), K <= 4); shape (R, 3). K = 1 gives zero derivatives."""
+    state = np.zeros((len(at), 3))
+    k = lam.shape[-1]
+    p, scale = _local_polynomial(lam, values, at)
+    state[:, 0] = p[:, 0]
+    if k > 1:
+        state[:, 1] = p[:, 1] / scale
+    if k > 2:
+        state[:, 2] = 2.0 * p[:, 2] / scale**2
+    return state
+
+
+def _one_sided_state(
+    lam: np.ndarray,
+    c: np.ndarray,
+    path: np.ndarray,
+    edge: np.ndarray,
+    step: int,
+    available: np.ndarray,
+    at: np.ndarray,
+) -> np.ndarray:
+    """C's state (value, dC/dλ, d²C/dλ²) at ``at`` from the solved samples ``edge``,
+    ``edge + step``, ... (at most `_STENCIL`, at most ``available``); shape (R, 3)."""
+    state = np.zeros((len(edge), 3))
+    count = np.minimum(available, _STENCIL)
+    for k in np.unique(count):  # at most _STENCIL groups
+        rows = np.flatnonzero(count == k)
+        nodes = edge[rows, None] + step * np.arange(k)
+        state[rows] = _state_at(lam[path[rows, None], nodes], c[path[rows, None], nodes], at[rows])
+    return state
+
+
+def _crossing(
+    lam: np.ndarray, outside: np.ndarray, path: np.ndarray, lo: np.ndarray, outside_at_lo: bool
+) -> np.ndarray:
+    """λ in ``[lam[lo], lam[lo + 1]]`` where the cubic through the 4 samples of ``outside``
+    around that interval (fewer on a shorter path) crosses zero; ``outside`` is >= 0 out of
+    the cone and < 0 in it, ``outside_at_lo`` says which side ``lo`` is on."""
+    n = lam.shape[-1]
+    k = min(_STENCIL, n)
+    nodes = np.clip(lo - (k // 2 - 1), 0, n - k)[:, None] + np.arange(k)
+    rows = path[:, None]
+    a, b = lam[path, lo], lam[path, lo + 1]
+    p, scale = _local_polynomial(lam[rows, nodes], outside[rows, nodes], a)
+    sign = 1.0 if outside_at_lo else -1.0
+    for _ in range(_BISECTIONS):  # a moves while sign * p >= 0 (outside), b otherwise
+        mid = 0.5 * (a + b)
+        u = (mid - lam[path, lo]) / scale
+        value = np.polynomial.polynomial.polyval(u, p.T, tensor=False)
+        keep_outside = sign * value >= 0.0
+        a, b = np.where(keep_outside, mid, a), np.where(keep_outside, b, mid)
+    return 0.5 * (a + b)
+
+
+def _quintic_blend(
+    t: np.ndarray, width: np.ndarray, left: np.ndarray, right: np.ndarray
+) -> np.ndarray:
+    """The quintic Hermite blend at ``t = (λ - λ_L) / width`` in [0, 1] between the states
+    (value, d/dλ, d²/dλ²) ``left`` at λ_L and ``right`` at λ_L + width."""
+    t2, t3 = t * t, t * t * t
+    h0 = 1.0 - t3 * (10.0 - 15.0 * t + 6.0 * t2)
+    h1 = t - t3 * (6.0 - 8.0 * t + 3.0 * t2)
+    h2 = 0.5 * (t2 - t3 * (3.0 - 3.0 * t + t2))
+    h3 = 0.5 * t3 * (1.0 - 2.0 * t + t2)
+    h4 = -t3 * (4.0 - 7.0 * t + 3.0 * t2)
+    h5 = 1.0 - h0
+    return (
+        left[..., 0] * h0
+        + right[..., 0] * h5
+        + width * (left[..., 1] * h1 + right[..., 1] * h4)
+        + width**2 * (left[..., 2] * h2 + right[..., 2] * h3)
+    )
+
+
+def _blend_cones(
+    lam: np.ndarray, c_solved: np.ndarray, solved: np.ndarray, outside: np.ndarray
+) -> np.ndarray:
+    """C along (B, N) paths: ``c_solved`` where solved, the quintic blend in each pole cone,
+    the turn count after each cone re-chosen (module docstring). Paths entirely in the pole
+    are returned unchanged."""
+    n = lam.shape[-1]
+    inside = ~solved
+    starts = inside & ~np.pad(inside[:, :-1], ((0, 0), (1, 0)))
+    ends = inside & ~np.pad(inside[:, 1:], ((0, 0), (0, 1)))
+    path, first = np.nonzero(starts)
+    _, last = np.nonzero(ends)
+    if path.size == 0:
+        return c_solved
+    index = np.arange(n)
+    # Lengths of the solved runs next to each cone (the one-sided stencils stay inside them).
+    unsolved_before = np.maximum.accumulate(np.where(inside, index, -1), axis=-1)
+    unsolved_after = np.flip(
+        np.minimum.accumulate(np.flip(np.where(inside, index, n), -1), axis=-1), -1
+    )
+    entered = first > 0
+    leaves = last < n - 1
+    left = np.zeros((path.size, 3))
+    right = np.zeros((path.size, 3))
+    lam_left = lam[path, first]
+    lam_right = lam[path, last]
+    e, x = np.flatnonzero(entered), np.flatnonzero(leaves)
+    lam_left[e] = _crossing(lam, outside, path[e], first[e] - 1, outside_at_lo=True)
+    lam_right[x] = _crossing(lam, outside, path[x], last[x], outside_at_lo=False)
+    before = first[e] - 1
+    left[e] = _one_sided_state(
+        lam,
+        c_solved,
+        path[e],
+        before,
+        -1,
+        before - unsolved_before[path[e], before],
+        lam_left[e],
+    )
+    after = last[x] + 1
+    right[x] = _one_sided_state(
+        lam, c_solved, path[x], after, 1, unsolved_after[path[x], after] - after, lam_right[x]
+    )
+    # A path starting (ending) in a cone holds there: the other end's value (set below, after
+    # the turns), zero derivatives.
+    lam_left[~entered] = lam[path[~entered], 0]
+    lam_right[~leaves] = lam[path[~leaves], n - 1]
+    width = lam_right - lam_left
+
+    # Turn count after each crossed cone: C + m pi nearest the L2-optimal change (docstring).
+    through = entered & leaves
+    best_change = width * (
+        0.15 * (left[:, 1] + right[:, 1]) + width * (left[:, 2] - right[:, 2]) / 120.0
+    )
+    turns = np.where(through, np.round((best_change - (right[:, 0] - left[:, 0])) / np.pi), 0.0)
+    impulse = np.zeros_like(c_solved)
+    np.add.at(impulse, (path[through], last[through] + 1), np.pi * turns[through])
+    shift = np.cumsum(impulse, axis=-1)
+    angle_c = c_solved + shift
+    left[:, 0] += shift[path, np.maximum(first - 1, 0)]
+    right[:, 0] += shift[path, np.minimum(last + 1, n - 1)]
+    right[~leaves, 0] = left[~leaves, 0]
+    left[~entered, 0] = right[~entered, 0]
+
+    run = np.cumsum(starts.ravel())[inside.ravel()] - 1  # the cone of each pole sample
+    rows, cols = np.nonzero(inside)
+    safe_width = np.where(width > 0.0, width, 1.0)[run]
+    t = np.clip((lam[rows, cols] - lam_left[run]) / safe_width, 0.0, 1.0)
+    angle_c[rows, cols] = _quintic_blend(t, width[run], left[run], right[run])
+    return angle_c
+
+
 def inverse_kinematics_path(
     machine: Machine,
     tool_in_workpiece: np.ndarray,
@@ -394,6 +636,7 @@ def inverse_kinematics_path(
     c_start_rad: float = 0.0,
     branch: int | None = None,
     pole_half_angle_rad: float | None = None,
+    path_parameter: np.ndarray | None = None,
     check_limits: bool = True,
     all_violations: bool = False,
 ) -> np.ndarray:
@@ -417,6 +660,11 @@ def inverse_kinematics_path(
         Force the sign of A at that first sample; later samples follow by continuity.
     pole_half_angle_rad : float, optional
         Half-angle of the pole cone; default the machine's ``pole_half_angle_rad``.
+    path_parameter : array_like, shape (..., N), optional
+        Strictly increasing values λ along each path (the path parameter σ, arc length, time)
+        in which C's blend through the pole cone is defined; broadcast against the paths.
+        Default the sample index. Give it when the same path is solved at several samplings:
+        C(λ) is then the same (module docstring).
     check_limits, all_violations : bool
         As in `inverse_kinematics`.
 
@@ -446,9 +694,8 @@ def inverse_kinematics_path(
     solved = (tilt >= half_angle) & (sin_a >= _EXACT_POLE_SIN)
     n = azimuth.shape[-1]
     index = np.arange(n)
-    # For each sample, the last solved sample at or before it and the first at or after it.
+    # For each sample, the last solved sample at or before it.
     before = np.maximum.accumulate(np.where(solved, index, -1), axis=-1)
-    after = np.flip(np.minimum.accumulate(np.flip(np.where(solved, index, n), -1), axis=-1), -1)
     first = np.argmax(solved, axis=-1)[..., None]
     held = np.where(before < 0, first, before)
 
@@ -463,11 +710,15 @@ def inverse_kinematics_path(
         turns = 2.0 * np.round((c_start_rad - start - parity * np.pi) / (2.0 * np.pi)) + parity
     c_solved = unwrapped + turns * np.pi  # at pole samples: C on entering the cone
 
-    # Pole samples ramp C linearly (in sample index) from entry to exit; ends hold.
-    c_exit = np.take_along_axis(c_solved, np.minimum(after, n - 1), axis=-1)
-    ramp = ~solved & (before >= 0) & (after < n)
-    fraction = np.where(ramp, (index - before) / np.maximum(after - before, 1), 0.0)
-    angle_c = c_solved + fraction * (c_exit - c_solved)
+    # Pole samples: the quintic blend in λ between the cone's entry and exit states.
+    lam = _as_path_parameter(path_parameter, azimuth.shape)
+    flat = (-1, n)
+    angle_c = _blend_cones(
+        lam.reshape(flat),
+        c_solved.reshape(flat),
+        solved.reshape(flat),
+        (np.cos(half_angle) - axis[..., 2]).reshape(flat),
+    ).reshape(azimuth.shape)
     angle_c = np.where(solved.any(axis=-1, keepdims=True), angle_c, c_start_rad)
 
     odd = np.round((angle_c - azimuth) / np.pi) % 2 == 1

@@ -181,8 +181,8 @@ def _axis_limits(machine: Machine, limits_scale: object) -> np.ndarray:
         scale = np.broadcast_to(scale, limits.shape)
     except ValueError:
         raise MachineSimError(
-            f"limits_scale: shape {np.shape(np.asarray(limits_scale))}; expected a number, (5,) per axis, "
-            "(3, 1) per kind (velocity, acceleration, jerk) or (3, 5)"
+            f"limits_scale: shape {np.shape(np.asarray(limits_scale))}; expected a number, "
+            "(5,) per axis, (3, 1) per kind (velocity, acceleration, jerk) or (3, 5)"
         ) from None
     bad = ~(np.isfinite(scale) & (scale > 0.0))
     if np.any(bad):
@@ -252,6 +252,13 @@ class _AxisLimiter:
         self.inp.current_velocity = cols[1][0]
         self.inp.current_acceleration = cols[2][0]
 
+    def place(self, i: int) -> None:
+        """Put the axis on its commanded state at sample i."""
+        inp, cols = self.inp, self.cols
+        inp.current_position = cols[0][i]
+        inp.current_velocity = cols[1][i]
+        inp.current_acceleration = cols[2][i]
+
     def _plan(self, i: int, target: int, strict: bool) -> bool:
         """Plan from the state at sample i − 1 to the commanded state at ``target`` in
         (target − i + 1) cycles; True if ruckig can arrive exactly on time. With ``strict`` a
@@ -289,7 +296,9 @@ class _AxisLimiter:
         """The reference state at sample i: on the command if its next state is reachable in
         one cycle, else on the way to the earliest reachable later one (the rendezvous,
         module docstring): double the horizon until ruckig can keep it, then bisect."""
-        if not self._plan(i, i, strict=True):
+        # A ruckig error on the one-cycle plan (it can raise right at a limit, e.g. for a jerk of
+        # exactly J) only means the next state is out of reach: rendezvous instead.
+        if not self._plan(i, i, strict=False):
             good, bad, stride = None, i, 1
             while good is None:
                 target = min(last, bad + stride)
@@ -315,6 +324,60 @@ class _AxisLimiter:
         inp = self.inp
         inp.current_position, inp.current_velocity, inp.current_acceleration = p, v, a
         return p[0], v[0], a[0]
+
+
+def _feasible_steps(
+    p: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    v_max: np.ndarray,
+    a_max: np.ndarray,
+    j_max: np.ndarray,
+    dt_s: float,
+) -> np.ndarray:
+    """``(N, 5)``: True where the commanded step from sample i − 1 to i is one constant-jerk
+    cycle within the limits, so that ruckig (minimum duration one cycle) would return sample i.
+
+    The step's jerk (a_i − a_(i−1)) / dt, plus what it would take to make up any mismatch in
+    position and velocity, and |v| (also at its extreme inside the cycle) and |a| must stay
+    within the limits.
+    """
+    ok = np.zeros(p.shape, dtype=bool)
+    if len(p) < 2:
+        return ok
+    j = (a[1:] - a[:-1]) / dt_s
+    p_pred = p[:-1] + v[:-1] * dt_s + a[:-1] * dt_s**2 / 2 + j * dt_s**3 / 6
+    v_pred = v[:-1] + a[:-1] * dt_s + j * dt_s**2 / 2
+    # What the step misses in position and velocity has to be made up with jerk: a position
+    # residual r costs about 6 r / dt³, a velocity residual 2 r / dt². Counted into the jerk,
+    # a step is only copied if ruckig could reach its end state within the jerk limit.
+    j_eff = (
+        np.abs(j) + 6.0 * np.abs(p[1:] - p_pred) / dt_s**3 + 2.0 * np.abs(v[1:] - v_pred) / dt_s**2
+    )
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_ext = np.where(j != 0, -a[:-1] / j, -1.0)
+    inside = (t_ext > 0) & (t_ext < dt_s)
+    v_ext = np.where(inside, v[:-1] + a[:-1] * t_ext + j * t_ext**2 / 2, v[1:])
+    # A hair inside the limits, so that a step copied right after ruckig has brought the axis
+    # back (to within `_on_command`'s tolerance) stays within them too.
+    margin = 1.0 - 1e-6
+    within = (
+        (np.abs(v[1:]) <= v_max * margin)
+        & (np.abs(v_ext) <= v_max * margin)
+        & (np.abs(a[1:]) <= a_max * margin)
+        & (j_eff <= j_max * margin)
+    )
+    ok[1:] = within
+    return ok
+
+
+def _on_command(p: float, v: float, a: float, pc: float, vc: float, ac: float) -> bool:
+    """True where ruckig has brought an axis back onto its command (SI), to a few units in the
+    last place: copying the command from there must not show in third differences of the
+    positions (1e-15 m over dt³ = 1e-9 s³ is already 1e-6 m/s³)."""
+    return (
+        abs(p - pc) <= 4e-16 * max(1.0, abs(pc)) and abs(v - vc) <= 1e-13 and abs(a - ac) <= 1e-10
+    )
 
 
 def _describe_state(values_si: tuple[list[float], ...], scale: np.ndarray, axis: int) -> str:
@@ -389,7 +452,6 @@ def jerk_limited_references(
     p_si = q_cmd * si
     v_si, a_si, clamped = _clamp_targets(qd_cmd * si, qdd_cmd * si, v_max, a_max, j_max)
     # Python lists: assigning a list to a ruckig vector property is the cheapest per-cycle path.
-    p_list, v_list, a_list = p_si.tolist(), v_si.tolist(), a_si.tolist()
 
     # One single-axis ruckig per axis (module docstring). Per-axis columns of targets, as
     # one-element lists that ruckig takes without conversion cost.
@@ -401,27 +463,19 @@ def jerk_limited_references(
     # Reference 0 is the command (start on the path with a matching state; a start velocity or
     # acceleration outside the limits is clamped like every target). If sample 0 is not finite
     # there is nothing to start from, and the partial results are empty.
-    pos: list[list[float]] = []
-    vel: list[list[float]] = []
-    acc: list[list[float]] = []
-    if n_run > 0:
-        pos.append(p_list[0])
-        vel.append(v_list[0])
-        acc.append(a_list[0])
+    ref = np.zeros((3, n, _N_AXES))  # position, velocity, acceleration (SI)
+    filled = [0]  # rows of `ref` computed so far
 
     def partial() -> AxisReferences:
-        m = len(pos)
+        m = filled[0]
         return AxisReferences.from_arrays(
-            np.asarray(pos, dtype=float).reshape(m, _N_AXES) / si,
-            np.asarray(vel, dtype=float).reshape(m, _N_AXES) / si,
-            np.asarray(acc, dtype=float).reshape(m, _N_AXES) / si,
-            dt_s,
-            clamped[:m],
+            ref[0, :m] / si, ref[1, :m] / si, ref[2, :m] / si, dt_s, clamped[:m]
         )
 
     def failure(cycle: int, what: str, axes: list[int]) -> SimulationError:
         """The error for a failed cycle, with the current and target state of ``axes``."""
-        current, target = (pos[-1], vel[-1], acc[-1]), (p_list[cycle], v_list[cycle], a_list[cycle])
+        current = tuple(ref[j, cycle - 1].tolist() for j in range(3))
+        target = (p_list[cycle], v_list[cycle], a_list[cycle])
         lines = [f"jerk limiter: cycle {cycle} (t = {cycle * dt_s:.6f} s): {what}"]
         lines += [
             f"  axis {AXIS_NAMES[k]}: current {_describe_state(current, si, k)}; "
@@ -431,29 +485,55 @@ def jerk_limited_references(
         lines.append(f"({cycle} reference samples kept in .partial)")
         return SimulationError("\n".join(lines), partial())
 
-    limiters = (
-        [
-            _AxisLimiter(
-                k,
-                (float(v_max[k]), float(a_max[k]), float(j_max[k])),
-                (p_cols[k], v_cols[k], a_cols[k]),
-                dt_s,
-                failure,
-            )
-            for k in range(_N_AXES)
-        ]
-        if n_run > 0
-        else []
-    )
-    report_every = 1000  # cycles between progress calls: ~20 ms of work, a smooth bar
+    if n_run > 0:
+        ref[:, 0] = p_si[0], v_si[0], a_si[0]
+        filled[0] = 1
+    limiters = [
+        _AxisLimiter(
+            k,
+            (float(v_max[k]), float(a_max[k]), float(j_max[k])),
+            (p_cols[k], v_cols[k], a_cols[k]),
+            dt_s,
+            failure,
+        )
+        for k in range(_N_AXES)
+    ]
+    # Where an axis is on its command and the command's next cycle is itself a feasible
+    # constant-jerk step, ruckig's answer is that commanded state (to ~1e-13 m: tested), so it
+    # is copied without asking ruckig; whole stretches of such cycles are copied at once.
+    step_ok = _feasible_steps(p_si[:n_run], v_si[:n_run], a_si[:n_run], v_max, a_max, j_max, dt_s)
+    on_path = np.ones(_N_AXES, dtype=bool)
     last = n_run - 1
-    for i in range(1, n_run):
-        states = [lim.step(i, last) for lim in limiters]
-        pos.append([st[0] for st in states])
-        vel.append([st[1] for st in states])
-        acc.append([st[2] for st in states])
-        if progress is not None and i % report_every == 0:
+    i = 1
+    next_progress = 1000  # cycles between progress calls: a smooth bar at little cost
+    while i < n_run:
+        if on_path.all():
+            # Copy up to the first cycle at which some axis's step is not feasible.
+            bad = np.flatnonzero(~step_ok[i:].all(axis=1))
+            j = n_run if bad.size == 0 else i + int(bad[0])
+            ref[:, i:j] = p_si[i:j], v_si[i:j], a_si[i:j]
+            filled[0] = j
+            if j > i:
+                for lim in limiters:
+                    lim.place(j - 1)
+            i = j
+            if i >= n_run:
+                break
+        for k, lim in enumerate(limiters):
+            if on_path[k] and step_ok[i, k]:
+                ref[:, i, k] = p_si[i, k], v_si[i, k], a_si[i, k]
+                lim.place(i)
+                continue
+            p, v, a = lim.step(i, last)
+            ref[:, i, k] = p, v, a
+            on_path[k] = _on_command(p, v, a, p_si[i, k], v_si[i, k], a_si[i, k])
+            if on_path[k]:
+                lim.place(i)
+        filled[0] = i + 1
+        if progress is not None and i >= next_progress:
             progress(i, n)
+            next_progress = i + 1000
+        i += 1
 
     if n_run < n:
         row = n_run

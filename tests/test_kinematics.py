@@ -199,16 +199,20 @@ def _sweep_past_pole(miss_rad, n=4001, tilt_rad=0.1):
     return tip, axis
 
 
-@pytest.mark.parametrize("miss_over_half_angle", [0.0, 0.3, 0.71, 0.99, 1.5, 4.0])
+# Great-circle C-rate gain of the pole blend (module docstring): C turns at most
+# POLE_C_GAIN / sin(half-angle) times as fast as the tool axis, A at most 1 + POLE_C_GAIN times.
+POLE_C_GAIN = 2.05
+
+
+@pytest.mark.parametrize("miss_over_half_angle", [0.0, 0.3, 0.583, 0.71, 0.99, 1.5, 4.0])
 def test_path_past_the_pole_is_continuous_with_bounded_c_rate(machine, miss_over_half_angle):
     half_angle = machine.pole_half_angle_rad
     tip, axis = _sweep_past_pole(miss_over_half_angle * half_angle)
     q = inverse_kinematics_path(machine, tip, axis)
     turned = _angle_between(axis[1:], axis[:-1])  # tool-axis angle per sample
-    # C turns at most pi / (2 sqrt 2) / sin(half-angle) times the tool axis (module docstring).
-    c_gain = np.pi / (2 * np.sqrt(2)) / np.sin(half_angle)
+    c_gain = POLE_C_GAIN / np.sin(half_angle)
     assert np.all(np.abs(np.diff(q[:, 4])) <= c_gain * turned + 1e-12)
-    assert np.all(np.abs(np.diff(q[:, 3])) <= 2.0 * turned + 1e-12)
+    assert np.all(np.abs(np.diff(q[:, 3])) <= (1.0 + POLE_C_GAIN) * turned + 1e-12)
     tip_back, axis_back = forward_kinematics(machine, q)
     np.testing.assert_allclose(tip_back, tip, rtol=0, atol=POSITION_ATOL_MM)
     deviation = _angle_between(axis_back, axis)
@@ -277,6 +281,177 @@ def test_path_accepts_matrices(machine):
         machine, forward_kinematics_matrix(machine, q), c_start_rad=q[0, 4]
     )
     np.testing.assert_allclose(q_back, q, rtol=0, atol=POSITION_ATOL_MM)
+
+
+# --- the pole blend in the path parameter ---------------------------------------------------
+
+
+def _sweep_in_sigma(machine, miss_over_half_angle, n):
+    """`_sweep_past_pole` with its path parameter sigma in [0, 1] (uniform in the tool axis)."""
+    tip, axis = _sweep_past_pole(miss_over_half_angle * machine.pole_half_angle_rad, n=n)
+    return tip, axis, np.linspace(0.0, 1.0, n)
+
+
+def _curve_near_pole(machine, n, seed=83):
+    """A curved tool-axis path grazing the cone (not a great circle), seeded, sigma in [0, 1]."""
+    rng = np.random.default_rng(seed)
+    h = machine.pole_half_angle_rad
+    sigma = np.linspace(0.0, 1.0, n)
+    bend, lean, phase = rng.uniform(0.6, 1.0), rng.uniform(0.3, 0.5), rng.uniform(-np.pi, np.pi)
+    kx = h * (lean + bend * (sigma - 0.5) ** 2)
+    ky = 0.02 * (0.5 - sigma)
+    k = np.stack((kx, ky, np.sqrt(1.0 - kx**2 - ky**2)), -1)
+    axis = np.stack(  # the curve turned about z by a random phase
+        (
+            np.cos(phase) * k[:, 0] - np.sin(phase) * k[:, 1],
+            np.sin(phase) * k[:, 0] + np.cos(phase) * k[:, 1],
+            k[:, 2],
+        ),
+        -1,
+    )
+    tip = np.stack((np.linspace(-20.0, 20.0, n), 3.0 * np.sin(3.0 * sigma), np.full(n, 5.0)), -1)
+    return tip, axis, sigma
+
+
+def _assert_tip_exact_and_axis_in_cone(machine, q, tip, axis):
+    tip_back, axis_back = forward_kinematics(machine, q)
+    np.testing.assert_allclose(tip_back, tip, rtol=0, atol=POSITION_ATOL_MM)
+    assert np.all(_angle_between(axis_back, axis) <= machine.pole_half_angle_rad + 1e-12)
+
+
+@pytest.mark.parametrize(
+    ("path", "coarse_error", "fine_error"),
+    # Errors pinned (x 1.5) at 2001 and 8001 samples, 151 and 605 in the cone for the sweep.
+    [("sweep", 4.6e-5, 3.8e-6), ("curve", 8.0e-7, 5.0e-8)],
+)
+def test_pole_blend_is_independent_of_the_sampling(machine, path, coarse_error, fine_error):
+    """Coarse and dense samplings with the same sigma give the same C(sigma).
+
+    Outside the cone C is solved exactly (agreement to rounding, 1e-12). Inside, the cone's
+    entry and exit are located to rounding, but C's states there come from a second-order
+    one-sided stencil: the difference is O(dsigma^2) of the coarser sampling, so the test pins
+    the errors at two samplings and checks that they fall by >= 8 when dsigma falls by 4.
+    The dense solve (64000 samples, not a superset) is read at the coarse sigma by a cubic
+    spline, whose own error (~dsigma^4 C'''') is far below these.
+    """
+    from scipy.interpolate import CubicSpline
+
+    make = (
+        (lambda n: _sweep_in_sigma(machine, 0.5, n))
+        if path == "sweep"
+        else (lambda n: _curve_near_pole(machine, n))
+    )
+    tip, axis, sigma = make(64000)
+    q_dense = inverse_kinematics_path(machine, tip, axis, path_parameter=sigma)
+    _assert_tip_exact_and_axis_in_cone(machine, q_dense, tip, axis)
+    c_dense = CubicSpline(sigma, q_dense[:, 4])
+    errors = []
+    for n, bound in ((2001, coarse_error), (8001, fine_error)):
+        tip, axis, sigma = make(n)
+        q = inverse_kinematics_path(machine, tip, axis, path_parameter=sigma)
+        _assert_tip_exact_and_axis_in_cone(machine, q, tip, axis)
+        inside = np.arccos(axis[:, 2]) < machine.pole_half_angle_rad
+        assert 100 < np.count_nonzero(inside) < n
+        error = np.abs(c_dense(sigma) - q[:, 4])
+        np.testing.assert_allclose(error[~inside], 0.0, rtol=0, atol=1e-12)
+        assert error[inside].max() <= bound
+        errors.append(error[inside].max())
+    assert errors[0] / errors[1] >= 8.0
+
+
+@pytest.mark.parametrize(
+    ("path", "rate", "acceleration", "jerk"),
+    # Largest |dC/dsigma|, |d2C/dsigma2|, |d3C/dsigma3| measured at 64001 samples.
+    [("sweep", 38.156, 2113.94, 3.37e5), ("curve", None, None, None)],
+)
+def test_pole_blend_is_c2_across_the_cone_boundaries(machine, path, rate, acceleration, jerk):
+    """Finite differences of C up to the third stay bounded as the sampling is refined.
+
+    A kink in C (the old hold-and-ramp rule) makes the second difference grow as 1/dsigma and
+    a jump in C'' makes the third grow as 1/dsigma; a C2 blend keeps all three bounded.
+    """
+    maxima = []
+    for n in (16001, 64001):
+        if path == "sweep":
+            tip, axis, sigma = _sweep_in_sigma(machine, 0.5, n)
+        else:
+            tip, axis, sigma = _curve_near_pole(machine, n)
+        q = inverse_kinematics_path(machine, tip, axis, path_parameter=sigma)
+        _assert_tip_exact_and_axis_in_cone(machine, q, tip, axis)
+        step = sigma[1] - sigma[0]
+        maxima.append([np.abs(np.diff(q[:, 4], k)).max() / step**k for k in (1, 2, 3)])
+    coarse, fine = np.array(maxima)
+    np.testing.assert_allclose(fine[:2], coarse[:2], rtol=1e-4, atol=0)
+    np.testing.assert_allclose(fine[2], coarse[2], rtol=0.02, atol=0)
+    if rate is not None:
+        np.testing.assert_allclose(fine[:2], [rate, acceleration], rtol=1e-5, atol=0)
+        np.testing.assert_allclose(fine[2], jerk, rtol=0.01, atol=0)
+
+
+def test_pole_c_rate_gain_is_measured_over_miss_distances(machine):
+    """The great-circle bound POLE_C_GAIN / sin(half-angle) holds and is nearly attained."""
+    half_angle = machine.pole_half_angle_rad
+    gains = []
+    # Miss distances over [0, 1) half-angles, refined around the worst case (0.58).
+    for miss in np.concatenate((np.linspace(0.0, 0.995, 100), np.linspace(0.57, 0.6, 31))):
+        tip, axis = _sweep_past_pole(miss * half_angle, n=20001)
+        q = inverse_kinematics_path(machine, tip, axis)
+        turned = _angle_between(axis[1:], axis[:-1])
+        gains.append(np.max(np.abs(np.diff(q[:, 4])) / turned) * np.sin(half_angle))
+    assert max(gains) <= POLE_C_GAIN
+    np.testing.assert_allclose(max(gains), 2.0427, rtol=0, atol=5e-4)
+
+
+def test_pole_blend_depends_on_the_path_parameter_only_up_to_affine_maps(machine):
+    tip, axis, sigma = _curve_near_pole(machine, 3001)
+    q = inverse_kinematics_path(machine, tip, axis, path_parameter=sigma)
+    q_affine = inverse_kinematics_path(machine, tip, axis, path_parameter=250.0 * sigma - 3.0)
+    np.testing.assert_allclose(q_affine, q, rtol=0, atol=1e-9)
+    # The default is the sample index; a (N,) parameter broadcasts over a batch of paths.
+    q_index = inverse_kinematics_path(machine, tip, axis, path_parameter=np.arange(3001))
+    np.testing.assert_allclose(inverse_kinematics_path(machine, tip, axis), q_index, atol=0)
+    q_batch = inverse_kinematics_path(
+        machine, np.stack((tip, tip)), np.stack((axis, axis)), path_parameter=sigma
+    )
+    np.testing.assert_allclose(q_batch, np.stack((q, q)), rtol=0, atol=1e-12)
+    # A non-uniform parameter changes the blend: it is defined in sigma, not in samples.
+    warped = sigma + 0.05 * np.sin(2.0 * np.pi * sigma)
+    q_warped = inverse_kinematics_path(machine, tip, axis, path_parameter=warped)
+    assert np.abs(q_warped[:, 4] - q[:, 4]).max() > 1e-3
+
+
+@pytest.mark.parametrize("reverse", [False, True])
+def test_path_ending_in_the_cone_holds_c_at_rest(machine, reverse):
+    """Start (end) in the cone: C holds the exit (entry) value there, with zero C', C''."""
+    tip, axis, sigma = _curve_near_pole(machine, 4001)
+    inside = np.arccos(axis[:, 2]) < machine.pole_half_angle_rad
+    keep = slice(int(np.argmax(inside)) + 200, None)  # start 200 samples into the cone
+    tip, axis, sigma = tip[keep], axis[keep], sigma[keep]
+    if reverse:
+        tip, axis, sigma = tip[::-1], axis[::-1], -sigma[::-1]
+    q = inverse_kinematics_path(machine, tip, axis, path_parameter=sigma)
+    _assert_tip_exact_and_axis_in_cone(machine, q, tip, axis)
+    c = q[:, 4] if not reverse else q[::-1, 4]
+    inside = (np.arccos(axis[:, 2]) < machine.pole_half_angle_rad)[:: -1 if reverse else 1]
+    exit_index = int(np.argmin(inside))
+    step = abs(sigma[1] - sigma[0])
+    # At the held end: value of the first solved sample outside (to its stencil's accuracy),
+    # and first and second differences O(step) and O(step) (zero C', C'' there).
+    np.testing.assert_allclose(c[0], c[exit_index], rtol=0, atol=0.05)
+    assert abs(c[1] - c[0]) / step <= 1e-3
+    assert abs(c[2] - 2 * c[1] + c[0]) / step**2 <= 1.0
+
+
+def test_bad_path_parameter_raises(machine):
+    tip, axis = np.zeros((4, 3)), np.tile([0.0, 0.0, 1.0], (4, 1))
+    with pytest.raises(MachineSimError, match=r"path_parameter: pose 2: 1\.0 after 1\.0; expected"):
+        inverse_kinematics_path(machine, tip, axis, path_parameter=[0.0, 1.0, 1.0, 2.0])
+    with pytest.raises(MachineSimError, match=r"path_parameter: shape \(3,\); expected"):
+        inverse_kinematics_path(machine, tip, axis, path_parameter=[0.0, 1.0, 2.0])
+    with pytest.raises(MachineSimError, match=r"path_parameter: pose 1 contains NaN or inf"):
+        inverse_kinematics_path(machine, tip, axis, path_parameter=[0.0, np.nan, 2.0, 3.0])
+    with pytest.raises(MachineSimError, match=r"does not broadcast to the paths' shape \(4,\)"):
+        inverse_kinematics_path(machine, tip, axis, path_parameter=np.zeros((2, 4)))
 
 
 # --- travel limits and bad input ------------------------------------------------------------

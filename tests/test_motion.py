@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import ruckig
@@ -221,7 +223,7 @@ class _FailingRuckig:
 
     def calculate(self, inp, traj):
         self._calls += 1
-        if self._calls == self.fail_at:
+        if self._calls >= self.fail_at:  # from then on: a broken planner
             if self.raise_error:
                 raise ruckig.RuckigError("\n[ruckig] target velocity 9 of DoF 0 exceeds its limit")
             return ruckig.Result.ErrorExecutionTimeCalculation
@@ -230,18 +232,29 @@ class _FailingRuckig:
 
 @pytest.mark.parametrize("raise_error", [True, False])
 def test_ruckig_failure_raises_naming_cycle_and_axis(machine, monkeypatch, raise_error):
+    # Each axis has its own ruckig; the stand-ins fail from their fifth call on. X is made to
+    # need ruckig every cycle; the other axes' feasible steps are copied and never ask it.
     monkeypatch.setattr(motion.ruckig, "Ruckig", _FailingRuckig)
     monkeypatch.setattr(_FailingRuckig, "raise_error", raise_error)
-    q, qd, qdd = sinusoid(20, [20, 20, 20, 0.2, 0.5], [1, 1, 1, 1, 1])
-    pattern = (
-        r"cycle 5 .*ruckig raised: target velocity 9 of axis X.*\n  axis X: current q = "
+    q, qd, qdd = sinusoid(40, [20, 20, 20, 0.2, 0.5], [1, 1, 1, 1, 1])
+    q = q.copy()
+    q[:, 0] += 0.2 * np.sin(np.arange(len(q)))  # X jumps every cycle: it always asks ruckig
+    what = (
+        r"ruckig raised: target velocity 9 of axis (?P<axis>[XYZAC]) exceeds its limit"
         if raise_error
-        else r"cycle 5 .*ruckig returned ErrorExecutionTimeCalculation\n  axis X: current"
+        else r"ruckig returned ErrorExecutionTimeCalculation"
     )
-    with pytest.raises(SimulationError, match=pattern) as info:
+    with pytest.raises(SimulationError) as info:
         jerk_limited_references(machine, q, qd, qdd, DT_S)
-    assert len(info.value.partial) == 5
-    np.testing.assert_allclose(info.value.partial.q, q[:5], rtol=0, atol=1e-8)
+    found = re.match(
+        rf"jerk limiter: cycle (?P<cycle>\d+) \(t = [\d.]+ s\): {what}\n  axis ", str(info.value)
+    )
+    assert found, str(info.value)
+    cycle = int(found["cycle"])
+    assert 1 <= cycle <= 5  # X's planner breaks on its fifth call, at the latest in cycle 5
+    assert "axis X: current q = " in str(info.value)
+    assert len(info.value.partial) == cycle
+    assert np.all(np.isfinite(info.value.partial.q))
 
 
 def test_references_leaving_travel_raise_with_all_references(machine):

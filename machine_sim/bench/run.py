@@ -1,0 +1,49 @@
+"""``python -m machine_sim.bench run``: how fast the testbed runs a scenario.
+
+* the per-cycle floor measured in this run: one ``mj_step`` (per substep) and one
+  ``ruckig.update`` per cycle, bare, against our motion and servo stages on the same smooth
+  30 s command (`machine_sim.bench.run_floor`);
+* a whole scenario of about 30 s of machine time (``scenarios/machine_bicubic_mi.toml``):
+  real-time factor (machine seconds per wall second) without and with the rerun recording.
+
+Targets (issue 5): real-time factor ≥ 50 without recording and ≥ 30 with it; per-cycle cost
+≤ 2× the floor.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+from machine_sim.bench.run_floor import format_floor, measure_floor
+from machine_sim.machine import load_machine
+from machine_sim.record import write_recording
+from machine_sim.run import run_scenario
+from machine_sim.scenario import load_scenario
+
+SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "machine_bicubic_mi.toml"
+
+
+def run(quick: bool = False) -> int:
+    machine = load_machine()
+    figures = measure_floor(machine, n_cycles=5_000 if quick else 30_000)
+    print(format_floor(figures))
+    scenario = load_scenario(SCENARIO)
+    t0 = time.perf_counter()
+    result = run_scenario(scenario, machine=machine)
+    t_run = time.perf_counter() - t0
+    with tempfile.TemporaryDirectory() as tmp:
+        t1 = time.perf_counter()
+        path = write_recording(result, Path(tmp) / "run.rrd", machine=machine)
+        t_rec = time.perf_counter() - t1
+        size_mb = path.stat().st_size / 1e6
+    machine_s = float(result.t_s[-1] + result.dt_s)
+    n = len(result.t_s)
+    print(f"scenario {scenario.name}: {machine_s:.1f} s of machine time, {n:,} servo cycles")
+    print(f"  run (interpolation … errors)      {t_run:8.2f} s   {1e6 * t_run / n:7.1f} us/cycle")
+    print(f"  recording ({size_mb:.0f} MB)              {t_rec:8.2f} s")
+    print(f"  real-time factor, no recording    {machine_s / t_run:8.1f}x   (target >= 50)")
+    rtf_rec = machine_s / (t_run + t_rec)
+    print(f"  real-time factor, with recording  {rtf_rec:8.1f}x   (target >= 30)")
+    return 0
