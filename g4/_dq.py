@@ -45,18 +45,20 @@ _SERIES_BELOW = 0.1
 
 
 def qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of quaternions ``(..., 4)`` as (scalar, i, j, k)."""
-    a0, a1, a2, a3 = np.moveaxis(a, -1, 0)
-    b0, b1, b2, b3 = np.moveaxis(b, -1, 0)
-    return np.stack(
-        (
-            a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
-            a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
-            a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
-            a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
-        ),
-        axis=-1,
-    )
+    """Hamilton product of quaternions ``(..., 4)`` as (scalar, i, j, k).
+
+    The arithmetic runs on contiguous component arrays (one copy in, one out): on strided
+    columns of ``(N, 4)`` arrays it is several times slower.
+    """
+    shape = np.broadcast_shapes(a.shape, b.shape)
+    a0, a1, a2, a3 = np.ascontiguousarray(np.broadcast_to(a, shape).reshape(-1, 4).T)
+    b0, b1, b2, b3 = np.ascontiguousarray(np.broadcast_to(b, shape).reshape(-1, 4).T)
+    out = np.empty((4, a0.size))
+    np.subtract(a0 * b0 - a1 * b1, a2 * b2 + a3 * b3, out=out[0])
+    np.add(a0 * b1 + a1 * b0, a2 * b3 - a3 * b2, out=out[1])
+    np.add(a0 * b2 - a1 * b3, a2 * b0 + a3 * b1, out=out[2])
+    np.add(a0 * b3 + a1 * b2, a3 * b0 - a2 * b1, out=out[3])
+    return out.T.reshape(shape)
 
 
 def _conj(q: np.ndarray) -> np.ndarray:

@@ -357,7 +357,13 @@ class Element:
         three directions, read at ε⁰ and divided by the weight of the image of e0. The map is
         linear in p, so ``apply`` with this matrix is eq. (8) on every point.
         """
-        self._leading("as_matrix")
+        q, p = self._leading("as_matrix")
+        if self._leading_form:
+            return _matrix_from_leading(q, p)
+        return self._as_matrix_algebra()
+
+    def _as_matrix_algebra(self) -> np.ndarray:
+        """`as_matrix` through the algebra's products, for any finite even element."""
         basis = np.zeros((4, N_BLADES, K))
         for m in range(4):
             basis[m, 1 + m, _P0] = 1.0  # e0, e1, e2, e3
@@ -457,6 +463,34 @@ class Element:
 
     def __bool__(self) -> bool:
         raise TypeError("the truth value of an Element is ambiguous; use g4.isclose")
+
+
+def _matrix_from_leading(q: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """The matrix of S = q + I p in closed form, equal to `Element._as_matrix_algebra` (tested).
+
+    q is (s, e23, e13, e12); the standard rotation quaternion is (s, e23, −e13, e12) (see
+    `g4._construct`). S = R T, x ↦ R x + t, with T the translation by t: the vector
+    part of q̄ p / |q|² is (−t1, t2, −t3) / 2 (eq. 11); its scalar part is the pseudo-scalar
+    factor, which does not move points.
+    """
+    n2 = np.einsum("...i,...i->...", q, q)
+    w, x, y, z = (q[..., 0], q[..., 1], -q[..., 2], q[..., 3])
+    out = np.zeros((*q.shape[:-1], 4, 4))
+    out[..., 0, 0] = w * w + x * x - y * y - z * z
+    out[..., 0, 1] = 2 * (x * y - w * z)
+    out[..., 0, 2] = 2 * (x * z + w * y)
+    out[..., 1, 0] = 2 * (x * y + w * z)
+    out[..., 1, 1] = w * w - x * x + y * y - z * z
+    out[..., 1, 2] = 2 * (y * z - w * x)
+    out[..., 2, 0] = 2 * (x * z - w * y)
+    out[..., 2, 1] = 2 * (y * z + w * x)
+    out[..., 2, 2] = w * w - x * x - y * y + z * z
+    out[..., :3, :3] /= n2[..., None, None]
+    pt = _dq.qmul(q * np.array([1.0, -1.0, -1.0, -1.0]), p) / n2[..., None]
+    t = 2.0 * pt[..., 1:] * np.array([-1.0, 1.0, -1.0])
+    out[..., :3, 3] = t
+    out[..., 3, 3] = 1.0
+    return out
 
 
 def power_leading(q: np.ndarray, p: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -265,3 +265,12 @@ def test_additive_start_is_eq19() -> None:
     q0 = s0.scale(-0.5) + s1.scale(2.0) + s2.scale(-0.5)
     got = g4.quadratic_control(s0, s1, s2, solve=False).control
     assert_poses_close(got, q0, atol=1e-12)
+
+
+def test_closed_form_matrix_equals_the_algebra(rng: np.random.Generator) -> None:
+    """Elements in leading form get their matrix in closed form; it must equal eq. (8)."""
+    s = random_poses(rng, 50)
+    scaled = (s * (g4.Element.scalar(1.3) + g4.Element.blade(15, 0.7, 1))).leading()
+    moved = g4.slerp(s, scaled[::-1], rng.uniform(size=50))
+    for e in (s, scaled, moved):
+        np.testing.assert_allclose(e.as_matrix(), e._as_matrix_algebra(), rtol=0, atol=1e-12)
