@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import tomllib
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
@@ -23,6 +23,8 @@ from machine_sim.toolpath import ORDERS, method_label, parse_method_label
 __all__ = ["Scenario", "load_scenario", "parse_scenario"]
 
 PAPER_METHODS = ["linear CI", "linear MI", "quadratic CI", "quadratic MI"]
+# [x, y, z] in mm: exactly three numbers.
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 
 
 class _Strict(BaseModel):
@@ -154,15 +156,8 @@ class MachineSpec(_Strict):
     )
     link: Literal["retract", "separate"] = "retract"
     retract_mm: float = Field(5.0, ge=0)
-    part_offset_mm: list[float] = Field(default_factory=lambda: [0.0, 0.0, 0.0])
+    part_offset_mm: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
     limits: LimitsSpec = Field(default_factory=LimitsSpec)
-
-    @field_validator("part_offset_mm")
-    @classmethod
-    def _three(cls, v: list[float]) -> list[float]:
-        if len(v) != 3:
-            raise ValueError(f"expected [x, y, z]; got {len(v)} numbers")
-        return v
 
 
 class MotionSpec(_Strict):
@@ -171,14 +166,7 @@ class MotionSpec(_Strict):
     poses: list[str]
     kind: Literal["slerp", "de_casteljau", "composed"] = "slerp"
     scale: float = Field(1.0, gt=0, description="mm per unit of the poses' translations")
-    origin_mm: list[float] = Field(default_factory=lambda: [0.0, 0.0, 0.0])
-
-    @field_validator("origin_mm")
-    @classmethod
-    def _three(cls, v: list[float]) -> list[float]:
-        if len(v) != 3:
-            raise ValueError(f"expected [x, y, z]; got {len(v)} numbers")
-        return v
+    origin_mm: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
 
 
 class Scenario(_Strict):
