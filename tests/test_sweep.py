@@ -1,0 +1,279 @@
+"""Sweeps: the file format, the executors, resume, failures and the convergence slopes.
+
+The sweeps here are geometry sweeps of a few milliseconds a case, so the whole module runs in
+well under a minute; the machine stage is exercised by `tests/test_run.py`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from machine_sim.errors import ScenarioError
+from machine_sim.sweep import COLUMNS, ResultFiles, load_sweep, main_sweep, run_case, run_sweep
+
+BASE = Path(__file__).resolve().parents[1] / "scenarios" / "paper_bicubic.toml"
+NUMERIC = [c for c in COLUMNS if c.startswith("e_") or c in ("n", "order")]
+
+
+def _sweep_file(tmp_path: Path, axes: str, *, stage: str = "geometry", extra: str = "") -> Path:
+    path = tmp_path / "sweep.toml"
+    path.write_text(f'base = "{BASE}"\nstage = "{stage}"\n{extra}\n[axes]\n{axes}\n')
+    return path
+
+
+def _jsonl(out: Path) -> list[dict[str, Any]]:
+    return [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+
+
+def _csv(out: Path) -> list[dict[str, str]]:
+    with (out / "results.csv").open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _args(sweep: Path, out: Path, **kw: Any) -> argparse.Namespace:
+    defaults = {"workers": 2, "dask": None, "fail_on_error": False, "quiet": True}
+    return argparse.Namespace(sweep=str(sweep), out=str(out), **{**defaults, **kw})
+
+
+# Case functions run in the worker processes: module level, so that they pickle by name.
+def interrupt_at_n7(task: dict[str, Any]) -> dict[str, Any]:
+    if task["params"]["n"] == 7:
+        raise KeyboardInterrupt
+    return run_case(task)
+
+
+def fail_at_n5(task: dict[str, Any]) -> dict[str, Any]:
+    if task["params"]["n"] == 5:
+        task = {**task, "scenario": {**task["scenario"], "surface": {"paper": "no such patch"}}}
+    return run_case(task)
+
+
+SMALL_AXES = 'n = [3, 5]\nmethod = ["ci", "mi"]\norder = [2, 3, 4]'
+
+
+def test_cases_and_skipped_combinations(tmp_path: Path) -> None:
+    sweep = load_sweep(_sweep_file(tmp_path, SMALL_AXES))
+    assert len(sweep.cases) == 2 * 5  # ci 2, 3 and mi 2, 3, 4, at each n
+    assert [s["params"] for s in sweep.skipped] == [
+        {"n": 3, "method": "ci", "order": 4},
+        {"n": 5, "method": "ci", "order": 4},
+    ]
+    assert all("not available for method 'ci'" in s["reason"] for s in sweep.skipped)
+    assert len({c.case_id for c in sweep.cases}) == len(sweep.cases)
+    # The id depends on what determines the result, not on the file: the same case read again
+    # from a renamed sweep has the same id.
+    again = tmp_path / "again"
+    again.mkdir()
+    renamed = load_sweep(_sweep_file(again, SMALL_AXES, extra='name = "other"'))
+    assert [c.case_id for c in renamed.cases] == [c.case_id for c in sweep.cases]
+
+
+def test_axis_method_is_skipped_on_the_geometry_stage(tmp_path: Path) -> None:
+    sweep = load_sweep(_sweep_file(tmp_path, 'n = [3]\nmethod = ["mi", "axis"]'))
+    assert [c.params["method"] for c in sweep.cases] == ["mi"]
+    assert "only exists on the machine stage" in sweep.skipped[0]["reason"]
+
+
+def test_local_pool_and_dask_local_give_identical_rows(tmp_path: Path) -> None:
+    pytest.importorskip("distributed")
+    path = _sweep_file(tmp_path, SMALL_AXES)
+    local = run_sweep(path, tmp_path / "local", workers=2, quiet=True, log=lambda _: None)
+    dask = run_sweep(path, tmp_path / "dask", workers=2, dask="local", quiet=True, log=print)
+    assert local.ran == dask.ran == 10
+    a = {r["case_id"]: r for r in _jsonl(tmp_path / "local")}
+    b = {r["case_id"]: r for r in _jsonl(tmp_path / "dask")}
+    assert a.keys() == b.keys()
+    for cid, row in a.items():
+        # The same code on the same inputs: equal to the last bit, not just close.
+        assert {k: row.get(k) for k in NUMERIC} == {k: b[cid].get(k) for k in NUMERIC}
+        assert row["status"] == b[cid]["status"] == "ok"
+
+
+def test_interrupted_sweep_resumes_with_every_case_once(tmp_path: Path) -> None:
+    path = _sweep_file(tmp_path, 'n = [3, 5, 7, 10]\nmethod = ["ci", "mi"]')
+    out = tmp_path / "out"
+    # One worker runs the cases in submission order (largest n first); the n = 7 cases raise
+    # KeyboardInterrupt in the worker, which reaches the parent as Ctrl-C would.
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(path, out, workers=1, quiet=True, case_fn=interrupt_at_n7, log=print)
+    first = _jsonl(out)
+    assert 0 < len(first) < 8
+    assert {r["n"] for r in first} <= {10, 5, 3}
+    assert len(_csv(out)) == len(first)  # both files hold the same rows
+    done = run_sweep(path, out, workers=2, quiet=True, log=print)
+    assert done.resumed == len(first)
+    assert done.ran == 8 - len(first)
+    rows, csv_rows = _jsonl(out), _csv(out)
+    assert sorted(r["case_id"] for r in rows) == sorted(c.case_id for c in load_sweep(path).cases)
+    assert sorted(r["case_id"] for r in csv_rows) == sorted(r["case_id"] for r in rows)
+    assert {r["case_id"]: r["finished_utc"] for r in first}.items() <= {
+        r["case_id"]: r["finished_utc"] for r in rows
+    }.items()  # the first run's rows are kept, not recomputed
+    again = run_sweep(path, out, workers=2, quiet=True, log=print)
+    assert (again.ran, again.resumed) == (0, 8)
+
+
+def test_ctrl_c_on_the_command_line_leaves_consistent_files(tmp_path: Path) -> None:
+    # Dense sampling makes each case take about a second, so the signal lands mid-sweep.
+    path = _sweep_file(
+        tmp_path,
+        'n = [6, 7, 8, 9]\nmethod = ["ci", "mi"]',
+        extra='[set]\ntoolpath.samples = "dense"',
+    )
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "machine_sim.cli", "sweep", str(path), "--out", str(out)]
+    proc = subprocess.Popen(
+        [*cmd, "--workers", "1", "--quiet"],
+        start_new_session=True,  # its own process group, as a terminal's foreground job
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
+    jsonl = out / "results.jsonl"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None:
+        if jsonl.is_file() and len(jsonl.read_bytes().splitlines()) >= 2:
+            break
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C: the parent and its workers
+    output = proc.communicate(timeout=60)[0].decode()
+    assert proc.returncode == 130, output
+    assert "rerun the same command to resume" in output
+    first = _jsonl(out)  # every line parses: no half-written row
+    assert 2 <= len(first) < 8
+    assert len(_csv(out)) == len(first)
+    rerun = subprocess.run([*cmd, "--quiet"], capture_output=True, text=True, check=False)
+    assert rerun.returncode == 0, rerun.stdout + rerun.stderr
+    ids = [r["case_id"] for r in _jsonl(out)]
+    assert sorted(ids) == sorted(c.case_id for c in load_sweep(path).cases)
+    assert sorted(r["case_id"] for r in _csv(out)) == sorted(ids)
+
+
+def test_a_crash_mid_row_is_repaired_on_the_next_run(tmp_path: Path) -> None:
+    path = _sweep_file(tmp_path, 'n = [3, 5]\nmethod = ["mi"]')
+    out = tmp_path / "out"
+    run_sweep(path, out, workers=1, quiet=True, log=print)
+    rows = _jsonl(out)
+    # A crash between the two files of the last row, and one in the middle of a line:
+    csv_text = (out / "results.csv").read_text().splitlines(keepends=True)
+    (out / "results.csv").write_text("".join(csv_text[:-1]))
+    with (out / "results.jsonl").open("a") as f:
+        f.write('{"case_id": "cut sh')
+    files = ResultFiles(out)
+    files.close()
+    assert any("partial last line" in note for note in files.notes)
+    assert [r["case_id"] for r in _jsonl(out)] == [r["case_id"] for r in rows]
+    assert sorted(r["case_id"] for r in _csv(out)) == sorted(r["case_id"] for r in rows)
+    restored = {r["case_id"]: r for r in _csv(out)}[rows[-1]["case_id"]]
+    assert float(restored["e_interp_mm_range"]) == rows[-1]["e_interp_mm_range"]
+
+
+def test_a_failing_case_is_recorded_and_fails_the_exit_code_only_when_asked(
+    tmp_path: Path,
+) -> None:
+    path = _sweep_file(tmp_path, 'n = [3, 5]\nmethod = ["ci", "mi"]')
+    out = tmp_path / "out"
+    assert main_sweep(_args(path, out), case_fn=fail_at_n5) == 0
+    rows = {(r["n"], r["method"]): r for r in _jsonl(out)}
+    assert len(rows) == 4
+    for method in ("ci", "mi"):
+        assert rows[(3, method)]["status"] == "ok"
+        bad = rows[(5, method)]
+        assert bad["status"] == "error"
+        assert bad["error"].startswith("ScenarioError:") and "no such patch" in bad["error"]
+        assert "Traceback" in bad["traceback"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(summary["failed"]) == 2
+    # Resumed (nothing reruns), and now asked to fail on error:
+    assert main_sweep(_args(path, out, fail_on_error=True), case_fn=fail_at_n5) == 1
+
+
+def test_convergence_slopes_on_the_paper_bicubic_patch(tmp_path: Path) -> None:
+    path = _sweep_file(tmp_path, 'n = [5, 7, 10, 14]\nmethod = ["ci", "mi"]\norder = [2, 3]')
+    out = run_sweep(path, tmp_path / "out", workers=2, quiet=True, log=print)
+    p = {s["label"]: s["p"] for s in out.slopes}
+    # The paper's measure (n + 1 samples a piece) on Table 5's patch, fitted over n = 5..14.
+    # Linear CI is a chord: its error is h²κ/8 to leading order, p = 2; over these coarse n the
+    # higher terms pull the fit to 1.85 (between the two largest n it is 1.93). Linear MI is a
+    # screw motion whose end frames carry the surface normals, so its tool point matches the
+    # tangent planes at both ends, like a circular arc: error O(h³), p = 3 (2.95 here), the
+    # gain Tables 4 and 6 show (CI 0.0971 → 0.0276, MI 0.00399 → 0.00050 from n = 5 to 10).
+    # Quadratic CI (a parabola through three points) is also O(h³). Quadratic MI with the
+    # additive control of eq. (19) keeps linear MI's order, p ≈ 2.93, with half its constant.
+    expected = {
+        "linear CI": 1.848,
+        "quadratic CI": 2.926,
+        "linear MI": 2.953,
+        "quadratic MI": 2.929,
+    }
+    assert p == pytest.approx(expected, abs=0.01)
+    assert 1.7 < p["linear CI"] < 2.1
+    assert min(p["linear MI"], p["quadratic MI"]) > p["linear CI"] + 0.8
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert {s["label"]: s["p"] for s in summary["slopes"]} == p
+    assert (tmp_path / "out" / "convergence.png").stat().st_size > 10_000
+    assert "| linear MI | 2.95 |" in (tmp_path / "out" / "summary.md").read_text()
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ('colour = "red"\n[axes]\nn = [3]', r"sweep\.toml: colour: unknown key"),
+        ("[axes]\nrpm = [3]", r"sweep\.toml: \[axes\] rpm: unknown axis \(valid axes: surface, n,"),
+        ("[axes]\nn = [0, 3]", r"sweep\.toml: \[axes\] n: \[toolpath\] n = 0"),
+        ('[axes]\nmethod = ["ci", "spline"]', r"sweep\.toml: \[axes\] method: .*'spline'"),
+        ('[axes]\nsurface = ["bicubic", "torus"]', r"sweep\.toml: \[axes\] surface: .*'torus'"),
+        ("[axes]\norder = [2, 7]", r"sweep\.toml: \[axes\] order: \[toolpath\] order = 7"),
+        ("[axes]\nn = []", r"sweep\.toml: \[axes\] n = \[\]: expected a non-empty list"),
+        ("[axes]\nn = [3, 3]", r"sweep\.toml: \[axes\] n = \[3, 3\]: 3 is listed twice"),
+        ("[axes]\nfeed_mm_min = [1000]", r"\[axes\] feed_mm_min: does not change the result"),
+        (
+            "[set]\ntoolpath.colour = 1\n[axes]\nn = [3]",
+            r"sweep\.toml: \[set\]: \[toolpath\] colour",
+        ),
+    ],
+)
+def test_bad_sweep_files_name_the_file_and_key(tmp_path: Path, text: str, match: str) -> None:
+    path = tmp_path / "sweep.toml"
+    path.write_text(f'base = "{BASE}"\nstage = "geometry"\n{text}\n')
+    with pytest.raises(ScenarioError, match=match):
+        load_sweep(path)
+
+
+def test_bad_header_keys(tmp_path: Path) -> None:
+    path = tmp_path / "sweep.toml"
+    path.write_text('base = "missing.toml"\nstage = "geometry"\n[axes]\nn = [3]\n')
+    with pytest.raises(ScenarioError, match=r"sweep\.toml: base = 'missing\.toml': no such"):
+        load_sweep(path)
+    path.write_text(f'base = "{BASE}"\nstage = "cnc"\n[axes]\nn = [3]\n')
+    with pytest.raises(ScenarioError, match=r"sweep\.toml: stage = 'cnc': expected one of"):
+        load_sweep(path)
+
+
+def test_command_line_exit_code_for_a_bad_sweep_file(tmp_path: Path, capsys: Any) -> None:
+    from machine_sim.cli import main
+
+    path = tmp_path / "sweep.toml"
+    path.write_text(f'base = "{BASE}"\nstage = "geometry"\n[axes]\nn = ["five"]\n')
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    assert "[axes] n" in capsys.readouterr().err
+
+
+def test_the_shipped_sweep_files_read() -> None:
+    scenarios = BASE.parent
+    convergence = load_sweep(scenarios / "sweep_convergence.toml")
+    assert (len(convergence.cases), len(convergence.skipped)) == (36, 12)  # CI has no order 4, 5
+    assert {c.params["samples"] for c in convergence.cases} == {"dense"}
+    machine = load_sweep(scenarios / "sweep_machine.toml")
+    assert machine.stage == "machine"
+    assert {c.params["direction"] for c in machine.cases} == {"u"}
