@@ -500,6 +500,17 @@ def format_summary(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _save_partial(partial: object, path: Path) -> str | None:
+    """Save the arrays of a stage's partial result (AxisReferences or SimResult) as .npz."""
+    if partial is None:
+        return None
+    arrays = {k: v for k, v in vars(partial).items() if isinstance(v, np.ndarray)}
+    if not arrays:
+        return None
+    np.savez(path, **arrays)
+    return str(path)
+
+
 def main_run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     show = not args.quiet
@@ -507,10 +518,16 @@ def main_run(args: argparse.Namespace) -> int:
     try:
         result = run_scenario(scenario, progress=show and sys.stderr.isatty())
     except SimulationError as exc:
-        partial = exc.partial
-        if args.report and partial is not None:
-            Path(args.report).write_text(json.dumps({"error": str(exc)}, indent=2))
-        raise
+        # Keep what was computed: the stage's partial arrays beside the report (or the rrd).
+        base = Path(args.report or args.rrd or f"{scenario.name}.json")
+        base.parent.mkdir(parents=True, exist_ok=True)
+        kept = _save_partial(exc.partial, base.with_suffix(".partial.npz"))
+        base.with_suffix(".json").write_text(
+            json.dumps({"scenario": scenario.name, "error": str(exc), "partial": kept}, indent=2)
+        )
+        raise SimulationError(
+            f"{scenario.path}: {exc}\n(partial results: {kept or 'none'})", exc.partial
+        ) from None
     wall = time.perf_counter() - t0
     report: dict[str, Any] = dict(result.report)
     report["wall_time_s"] = wall

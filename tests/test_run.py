@@ -191,3 +191,26 @@ def test_motion_scenario_has_no_interpolation_error(tmp_path: Path) -> None:
     report = run_scenario(sc).report
     assert report["errors"]["e_interp_mm"] is None
     assert report["errors"]["e_total_mm"]["max_abs"] < 0.05
+
+
+def test_a_failing_simulation_keeps_its_partial_results(tmp_path: Path, monkeypatch, capsys):
+    """A stage that fails (here the servo simulation, made to raise half way) exits 2 with
+    the cycle named, and what it computed is saved beside the report."""
+    import machine_sim.run as run_module
+    from machine_sim.errors import SimulationError
+
+    real = run_module.simulate
+
+    def failing(machine, refs, dt_s, progress=None):
+        sim = real(machine, refs, dt_s)
+        raise SimulationError("servo simulation: cycle 100, axis X diverged", sim)
+
+    monkeypatch.setattr(run_module, "simulate", failing)
+    sc = _write(tmp_path, SMALL)
+    report = tmp_path / "out" / "r.json"
+    assert main(["run", str(sc), "--quiet", "--report", str(report)]) == 2
+    err = capsys.readouterr().err
+    assert "cycle 100, axis X" in err and "partial results:" in err
+    saved = np.load(report.with_suffix(".partial.npz"))
+    assert saved["q"].shape[1] == 5 and len(saved["q"]) > 100
+    assert "cycle 100" in json.loads(report.read_text())["error"]
