@@ -385,11 +385,15 @@ class Element:
         pts = np.asarray(points, dtype=float)
         if pts.shape[-1:] != (3,):
             raise G4Error(f"apply expects points of shape (..., 3); got {pts.shape}")
-        if not np.all(np.isfinite(pts)):
+        # One reduction finds NaN or infinity (its sum is not finite); the element-wise check
+        # runs only then, so that huge but finite values are not refused.
+        if not np.isfinite(pts.sum()) and not np.all(np.isfinite(pts)):
             raise G4Error("apply: points contain NaN or infinity")
         m = self.as_matrix()
         if m.ndim == 2:
-            return pts @ m[:3, :3].T + m[:3, 3]
+            out = pts @ m[:3, :3].T
+            out += m[:3, 3]
+            return out
         return np.einsum("...ij,...j->...i", m[..., :3, :3], pts) + m[..., :3, 3]
 
     def cartesian(self) -> np.ndarray:
