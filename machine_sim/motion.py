@@ -251,6 +251,7 @@ class _AxisLimiter:
         self.inp.current_position = cols[0][0]
         self.inp.current_velocity = cols[1][0]
         self.inp.current_acceleration = cols[2][0]
+        self.last_rendezvous = -1  # the sample the axis last aimed to rejoin the command at
 
     def place(self, i: int) -> None:
         """Put the axis on its commanded state at sample i."""
@@ -292,6 +293,41 @@ class _AxisLimiter:
             raise self.failure(i, f"ruckig returned {result.name}", [self.axis])
         return self.traj.duration <= horizon * (1.0 + _ON_TIME)
 
+    def _earliest(self, i: int, last: int) -> int:
+        """The earliest sample after i that ruckig can reach on time, or −1 if none.
+
+        The last cycle's rendezvous is tried first: it usually still holds, and if the sample
+        before it does not, it is the earliest (two plans instead of a search). Otherwise the
+        horizon is doubled from there until ruckig can keep it, then bisected.
+        Reachability is monotone in the horizon in practice.
+        """
+        bad, stride = i, 1
+        hint = self.last_rendezvous
+        if hint > i:
+            if self._plan(i, hint, strict=False):
+                if not self._plan(i, hint - 1, strict=False):
+                    return hint
+                good = hint - 1
+                return self._bisect(i, bad, good)
+            bad = hint
+        while True:
+            target = min(last, bad + stride)
+            if self._plan(i, target, strict=False):
+                return self._bisect(i, bad, target)
+            if target == last:
+                return -1
+            bad, stride = target, 2 * stride
+
+    def _bisect(self, i: int, bad: int, good: int) -> int:
+        """Narrow (bad, good], bad unreachable and good reachable, to the earliest reachable."""
+        while good - bad > 1:
+            mid = (good + bad) // 2
+            if self._plan(i, mid, strict=False):
+                good = mid
+            else:
+                bad = mid
+        return good
+
     def step(self, i: int, last: int) -> tuple[float, float, float]:
         """The reference state at sample i: on the command if its next state is reachable in
         one cycle, else on the way to the earliest reachable later one (the rendezvous,
@@ -299,27 +335,14 @@ class _AxisLimiter:
         # A ruckig error on the one-cycle plan (it can raise right at a limit, e.g. for a jerk of
         # exactly J) only means the next state is out of reach: rendezvous instead.
         if not self._plan(i, i, strict=False):
-            good, bad, stride = None, i, 1
-            while good is None:
-                target = min(last, bad + stride)
-                if self._plan(i, target, strict=False):
-                    good = target
-                elif target == last:
-                    good = -1  # not even the end is reachable on time: aim at it freely
-                else:
-                    bad, stride = target, 2 * stride
-            while good > 0 and good - bad > 1:  # earliest; reachability is monotone in practice
-                mid = (good + bad) // 2
-                if self._plan(i, mid, strict=False):
-                    good = mid
-                else:
-                    bad = mid
+            good = self._earliest(i, last)
             if good < 0:
                 self._plan(i, last, strict=True)
                 self.inp.minimum_duration = None
                 self.otg.calculate(self.inp, self.traj)
             else:
                 self._plan(i, good, strict=True)
+            self.last_rendezvous = good
         p, v, a = self.traj.at_time(self.dt_s)
         inp = self.inp
         inp.current_position, inp.current_velocity, inp.current_acceleration = p, v, a
@@ -503,14 +526,15 @@ def jerk_limited_references(
     # is copied without asking ruckig; whole stretches of such cycles are copied at once.
     step_ok = _feasible_steps(p_si[:n_run], v_si[:n_run], a_si[:n_run], v_max, a_max, j_max, dt_s)
     on_path = np.ones(_N_AXES, dtype=bool)
+    blocked = np.flatnonzero(~step_ok.all(axis=1))  # cycles where some axis needs ruckig
     last = n_run - 1
     i = 1
     next_progress = 1000  # cycles between progress calls: a smooth bar at little cost
     while i < n_run:
         if on_path.all():
             # Copy up to the first cycle at which some axis's step is not feasible.
-            bad = np.flatnonzero(~step_ok[i:].all(axis=1))
-            j = n_run if bad.size == 0 else i + int(bad[0])
+            at = int(np.searchsorted(blocked, i))
+            j = n_run if at == len(blocked) else int(blocked[at])
             ref[:, i:j] = p_si[i:j], v_si[i:j], a_si[i:j]
             filled[0] = j
             if j > i:
