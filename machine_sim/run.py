@@ -406,7 +406,7 @@ def _report(
         "scenario": scenario.name,
         "file": scenario.path,
         "method": result.method,
-        "n": scenario.toolpath.n,
+        "n": scenario.toolpath.n if scenario.motion is None else None,
         "feed_mm_min": scenario.machine.feed_mm_min,
         "feed_scheduling": scenario.machine.feed_scheduling,
         "servo_rate_hz": scenario.machine.servo_rate_hz,
@@ -466,8 +466,9 @@ def _expectations(scenario: Scenario, report: dict[str, Any]) -> list[dict[str, 
 def format_summary(report: dict[str, Any]) -> str:
     """A short table: each error's max −, max +, range and RMS; cycle time; expectations."""
     lines = [
-        f"{report['scenario']}: {report['method']}, n = {report['n']}, "
-        f"feed {report['feed_mm_min']:g} mm/min, {report['passes']} passes, "
+        f"{report['scenario']}: {report['method']}, "
+        + (f"n = {report['n']}, " if report["n"] is not None else "")
+        + f"feed {report['feed_mm_min']:g} mm/min, {report['passes']} passes, "
         f"{report['samples']:,} servo cycles",
         f"{'error':<16}{'max -':>12}{'max +':>12}{'range':>12}{'rms':>12}",
     ]
