@@ -508,7 +508,7 @@ def _save_partial(partial: object, path: Path) -> str | None:
     arrays = {k: v for k, v in vars(partial).items() if isinstance(v, np.ndarray)}
     if not arrays:
         return None
-    np.savez(path, **arrays)
+    np.savez(path, **arrays)  # type: ignore[arg-type]  # numpy stubs type the kwargs as flags
     return str(path)
 
 
