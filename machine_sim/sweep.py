@@ -448,16 +448,27 @@ def run_case(task: dict[str, Any]) -> dict[str, Any]:
 
 @contextlib.contextmanager
 def _sigint_held() -> Iterator[None]:
-    """Hold SIGINT off while a row goes to both files, so Ctrl-C cannot split a row between
-    them; the signal is delivered when the block ends."""
-    can = hasattr(signal, "pthread_sigmask") and threading_main()
-    if can:
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    """Hold Ctrl-C off while a row goes to both files, so it cannot split a row between them;
+    it takes effect when the block ends.
+
+    A Python-level handler, not a signal mask: the OS may deliver SIGINT to any thread that
+    does not block it (the pool's own threads), but Python runs handlers in the main thread
+    only, so swapping the handler for the block's duration is what keeps the row whole.
+    """
+    if not threading_main():
+        yield
+        return
+    pending: list[int] = []
+    old = signal.signal(signal.SIGINT, lambda signum, frame: pending.append(signum))
     try:
         yield
     finally:
-        if can:
-            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        signal.signal(signal.SIGINT, old)
+        if pending:
+            if callable(old):
+                old(signal.SIGINT, None)
+            else:
+                raise KeyboardInterrupt
 
 
 def threading_main() -> bool:
