@@ -277,16 +277,27 @@ def quadratic_control(
     )
 
 
-def compose_motions(*factors: Element, t: float | np.ndarray) -> Element:
+def compose_motions(
+    *factors: Element, t: float | np.ndarray, shortest: bool = True
+) -> Element:
     """The composed motion [Q^t][R^t]… of §4.5: each factor raised to t, multiplied in order
-    (so the first factor acts first, in the moving body's own frame)."""
+    (so the first factor acts first, in the moving body's own frame).
+
+    ``shortest=True`` applies the §5 sign check to each factor (a factor with negative scalar
+    part is replaced by its negative, the same pose), so that each turns the short way.
+    """
     if not factors:
         raise G4Error("compose_motions needs at least one factor")
     tt = _t(t)
-    out = factors[0] ** tt
-    for f in factors[1:]:
-        out = out * f**tt
-    return out
+    out = None
+    for f in factors:
+        if shortest:
+            q, p = f._leading("compose_motions")
+            sign = np.where(q[..., 0] < 0, -1.0, 1.0)
+            f = Element.from_leading(q * sign[..., None], p * sign[..., None])
+        term = f**tt
+        out = term if out is None else out * term
+    return out  # type: ignore[return-value]
 
 
 def isclose(

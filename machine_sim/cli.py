@@ -1,7 +1,8 @@
 """The ``machine-sim`` command line.
 
 Exit codes: 0 when every expectation holds, 1 when one fails (the message names it), 2 for bad
-input (the message names the file, key and value). A user's mistake never ends in a traceback.
+input (the message names the file, key and value) or a stage that could not go on (the message
+names the cycle and axis; partial results are saved). A user's mistake never ends in a traceback.
 """
 
 from __future__ import annotations
@@ -73,14 +74,25 @@ def _cmd_table(args: argparse.Namespace) -> int:
             (r.tolerance_used(sc.expect.cell_rtol, sc.expect.cell_atol_mm), r) for r, sc in compared
         ]
         worst_used, worst = max(used, key=lambda x: x[0])
+        tolerances = sorted(
+            {
+                f"{sc.expect.cell_atol_mm:g} mm + {100 * sc.expect.cell_rtol:g} %"
+                for _, sc in compared
+            }
+        )
         print(
-            f"{len(compared) - len(failed)} of {len(compared)} rows agree with the paper "
-            f"({3 * len(compared)} cells, tolerance 1e-6 + 0.2 %); worst: {worst.scenario} "
-            f"{worst.method} n={worst.n}, using {100 * worst_used:.0f}% of its tolerance"
+            f"{len(compared) - len(failed)} of {len(compared)} rows agree with their expected "
+            f"values ({3 * len(compared)} cells, tolerance {' / '.join(tolerances)}); worst: "
+            f"{worst.scenario} {worst.method} n={worst.n}, using {100 * worst_used:.0f}% of its "
+            "tolerance"
         )
     if failed:
         for r in failed:
-            print(f"expectation failed: {r.scenario} {r.method} n={r.n} differs from the paper")
+            print(
+                f"expectation failed: {r.scenario} {r.method} n={r.n} differs from its "
+                "[[expect.cell]] beyond the tolerance",
+                file=sys.stderr,
+            )
         return EXIT_EXPECTATION
     return EXIT_OK
 

@@ -197,7 +197,7 @@ def _profile(s: np.ndarray, v_lim: np.ndarray, a_t: np.ndarray) -> np.ndarray:
     for i in range(len(s) - 1):  # fine samples of one pass, not servo samples
         v[i + 1] = min(v[i + 1], np.sqrt(v[i] ** 2 + 2 * a_t[i] * ds[i]))
     for i in range(len(s) - 1, 0, -1):
-        v[i - 1] = min(v[i - 1], np.sqrt(v[i] ** 2 + 2 * a_t[i] * ds[i - 1]))
+        v[i - 1] = min(v[i - 1], np.sqrt(v[i] ** 2 + 2 * a_t[i - 1] * ds[i - 1]))
     return v
 
 
@@ -262,7 +262,10 @@ def time_pass(
     s_f = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(tip_f, axis=0), axis=1))))
     length = float(s_f[-1])
     if length <= 0:
-        raise ScenarioError("feed timing: a pass has zero length")
+        raise ScenarioError(
+            "feed timing: the tool tip does not move in this pass (zero length); a pure "
+            "reorientation about the tip cannot be timed by tip feed: give it a translation"
+        )
     width = max(1, round(float(np.max(lim.a / lim.j)) / dt_s))
     q1 = np.gradient(q_f, s_f, axis=0, edge_order=2)
     a_t = _tangential_limit(q1, lim)

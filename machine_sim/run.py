@@ -9,10 +9,11 @@ Each stage takes whole arrays and returns whole arrays; this module only strings
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,8 +21,14 @@ from typing import Any
 import numpy as np
 import ruckig
 
+from g4 import G4Error
 from machine_sim.axis_path import AxisPieces, build_axis_pieces
-from machine_sim.errors import ScenarioError, SimulationError, UnreachablePoseError
+from machine_sim.errors import (
+    MachineSimError,
+    ScenarioError,
+    SimulationError,
+    UnreachablePoseError,
+)
 from machine_sim.feed import TimedPass, time_pass
 from machine_sim.kinematics import forward_kinematics
 from machine_sim.machine import AXIS_NAMES, Machine, load_machine
@@ -73,6 +80,23 @@ class _Block:
             buf.append(v)
         self.cutting.append(np.full(len(q), pass_index >= 0))
         self.pass_index.append(np.full(len(q), pass_index))
+
+
+@contextlib.contextmanager
+def _in_file(path: str, where: str) -> Iterator[None]:
+    """Name the scenario file and its section in any error a stage raises without them."""
+    try:
+        yield
+    except (MachineSimError, G4Error) as exc:
+        text = str(exc)
+        if text.startswith(path):
+            raise
+        message = f"{path}: {where}: {text}"
+        if isinstance(exc, UnreachablePoseError):
+            raise UnreachablePoseError(message, exc.violations) from None
+        if isinstance(exc, SimulationError):
+            raise SimulationError(message, exc.partial) from None
+        raise type(exc)(message) from None
 
 
 def _model_path(name: str, where: str) -> Path:
@@ -142,24 +166,25 @@ def _passes(
         label = (
             f"pass {line} (line {pieces.lines.along[line]}, level {pieces.lines.level[line]:.3f})"
         )
-        try:
-            tp = time_pass(
-                lambda s, ln=line: pieces.evaluate_line(ln, s),  # type: ignore[misc]
-                pieces.lines.n,
-                machine,
-                ms.feed_mm_min,
-                dt_s,
-                scheduling=ms.feed_scheduling,
-                corner_tolerance_mm=ms.corner_tolerance_mm,
-                c_start_rad=c_prev,
-                limits_scale=scale,
-            )
-        except UnreachablePoseError as exc:
-            raise UnreachablePoseError(
-                f"{scenario.path}: {label}: {exc} — move the part with [machine] "
-                "part_offset_mm or scale it with [surface] scale",
-                exc.violations,
-            ) from None
+        with _in_file(scenario.path, label):
+            try:
+                tp = time_pass(
+                    lambda s, ln=line: pieces.evaluate_line(ln, s),  # type: ignore[misc]
+                    pieces.lines.n,
+                    machine,
+                    ms.feed_mm_min,
+                    dt_s,
+                    scheduling=ms.feed_scheduling,
+                    corner_tolerance_mm=ms.corner_tolerance_mm,
+                    c_start_rad=c_prev,
+                    limits_scale=scale,
+                )
+            except UnreachablePoseError as exc:
+                raise UnreachablePoseError(
+                    f"{exc} — move the part with [machine] part_offset_mm or scale it with "
+                    "[surface] scale",
+                    exc.violations,
+                ) from None
         c_prev = float(tp.q[-1, 4])
         timed.append(tp)
     return timed
@@ -224,7 +249,8 @@ def run_scenario(
     ``machine`` replaces the scenario's model (tests use it for a machine with other gains)."""
     ms = scenario.machine
     if machine is None:
-        machine = load_machine(_model_path(ms.model, scenario.path))
+        with _in_file(scenario.path, f"[machine] model = {ms.model!r}"):
+            machine = load_machine(_model_path(ms.model, scenario.path))
     dt_s = 1.0 / ms.servo_rate_hz
     tp_spec = scenario.toolpath
     pieces: Pieces | AxisPieces | MotionPath
@@ -232,28 +258,28 @@ def run_scenario(
     if scenario.motion is not None:
         mo = scenario.motion
         offset = np.asarray(ms.part_offset_mm) + np.asarray(mo.origin_mm)
-        pieces = build_motion(mo.poses, mo.kind, mo.scale, list(offset), scenario.path)
-        frames = pieces.frames()
+        with _in_file(scenario.path, "[motion]"):
+            pieces = build_motion(mo.poses, mo.kind, mo.scale, list(offset), scenario.path)
+            frames = pieces.frames()
     elif tp_spec.method == "axis":
-        surface = _placed_surface(scenario)
-        try:
+        with _in_file(scenario.path, "[surface]"):
+            surface = _placed_surface(scenario)
+        with _in_file(scenario.path, "[toolpath] precision poses"):
             pieces = build_axis_pieces(surface, tp_spec.n, machine, direction=tp_spec.direction)
-        except UnreachablePoseError as exc:
-            raise UnreachablePoseError(
-                f"{scenario.path}: precision poses: {exc}", exc.violations
-            ) from None
         frames = pieces.precision_frames.reshape(-1, 4, 4)
     else:
-        surface = _placed_surface(scenario)
-        pieces = build_pieces(
-            surface,
-            tp_spec.n,
-            tp_spec.method,
-            tp_spec.order,
-            direction=tp_spec.direction,
-            control=tp_spec.quadratic_control,
-        )
-        frames = _precision_frames(pieces)
+        with _in_file(scenario.path, "[surface]"):
+            surface = _placed_surface(scenario)
+        with _in_file(scenario.path, "[toolpath]"):
+            pieces = build_pieces(
+                surface,
+                tp_spec.n,
+                tp_spec.method,
+                tp_spec.order,
+                direction=tp_spec.direction,
+                control=tp_spec.quadratic_control,
+            )
+            frames = _precision_frames(pieces)
     timed = _passes(scenario, pieces, machine, dt_s)
     blocks = _blocks(scenario, timed, machine, dt_s)
 

@@ -24,11 +24,13 @@ __all__ = ["Scenario", "load_scenario", "parse_scenario"]
 
 PAPER_METHODS = ["linear CI", "linear MI", "quadratic CI", "quadratic MI"]
 # [x, y, z] in mm: exactly three numbers.
-Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+Vec3 = Annotated[
+    list[Annotated[float, Field(allow_inf_nan=False)]], Field(min_length=3, max_length=3)
+]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
 
 class SurfaceSpec(_Strict):
@@ -101,6 +103,8 @@ class TableSpec(_Strict):
     @field_validator("methods")
     @classmethod
     def _known_methods(cls, labels: list[str]) -> list[str]:
+        if not labels:
+            raise ValueError("expected a non-empty list of method names")
         for label in labels:
             base = label.removesuffix(" (eq. 20)")
             try:
@@ -190,12 +194,15 @@ def _format_value(value: object) -> str:
 
 def _explain(where: str, err: dict[str, Any]) -> str:
     loc = [str(p) for p in err["loc"]]
-    section = ".".join(p for p in loc[:-1] if not p.isdigit())
-    key = loc[-1] if loc else "?"
+    # The key is the last name in the location; list indices after it are shown as key[i].
+    names = [k for k, p in enumerate(loc) if not p.isdigit()]
+    last = names[-1] if names else 0
+    section = ".".join(p for p in loc[:last] if not p.isdigit())
+    key = (loc[last] if loc else "?") + "".join(f"[{p}]" for p in loc[last + 1 :])
     head = f"[{section}] {key}" if section else key
     if err["type"] == "extra_forbidden":
-        model = _model_at(loc[:-1])
-        valid = ", ".join(model.model_fields) if model is not None else "?"
+        model = _model_at(loc[:last])
+        valid = ", ".join(k for k in model.model_fields if k != "path") if model else "?"
         return f"{where}: {head}: unknown key (valid keys here: {valid})"
     if err["type"] == "missing":
         return f"{where}: {head}: missing (required)"
@@ -244,11 +251,17 @@ def parse_scenario(data: dict[str, Any], where: str = "<scenario>") -> Scenario:
         raise ScenarioError(f"{where}: {exc}") from None
     except Exception as exc:  # a SurfaceError from the patch checks
         raise ScenarioError(f"{where}: [surface] {exc}") from None
-    for cell in scenario.expect.cell:
+    for k, cell in enumerate(scenario.expect.cell):
         try:
             parse_method_label(cell.method.removesuffix(" (eq. 20)"))
         except ScenarioError as exc:
-            raise ScenarioError(f"{where}: [[expect.cell]] method: {exc}") from None
+            raise ScenarioError(f"{where}: [[expect.cell]] {k} method: {exc}") from None
+        if cell.method not in scenario.table.methods or cell.n not in scenario.table.n:
+            raise ScenarioError(
+                f"{where}: [[expect.cell]] {k} (method = {cell.method!r}, n = {cell.n}) is not "
+                f"computed: [table] has n = {scenario.table.n} and methods = "
+                f"{scenario.table.methods}; an expectation nobody checks is an error"
+            )
     return scenario
 
 

@@ -140,7 +140,7 @@ def compute_table(scenario: Scenario, *, samples: str | None = None) -> list[Tab
 def format_table(title: str, rows: list[TableRow]) -> str:
     """The paper's layout: method, n, then max −, max +, range; each cell 'paper | ours | Δ'."""
     has_paper = any(r.paper is not None for r in rows)
-    cell_w = 30 if has_paper else 10
+    cell_w = 30 if has_paper else 13
     head = f"{'':<24}{'n':>3}  " + "".join(
         f"{name:<{cell_w}}" for name in ("Max - error", "Max + error", "Error range")
     )

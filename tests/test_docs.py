@@ -20,3 +20,16 @@ def test_docstring_examples() -> None:
     for module in (g4, g4._notation):
         result = doctest.testmod(module)
         assert result.attempted > 0 and result.failed == 0, module.__name__
+
+
+def test_readme_main_job_prints_what_the_readme_shows() -> None:
+    """The README quotes the main job's summary; the run is deterministic, so it must match."""
+    from machine_sim.run import format_summary, run_scenario
+    from machine_sim.scenario import load_scenario
+
+    readme = (ROOT / "README.md").read_text()
+    block = readme.split("```\nmachine_bicubic_mi: ", 1)[1].split("\n...\n", 1)[0]
+    quoted = ("machine_bicubic_mi: " + block).splitlines()
+    report = run_scenario(load_scenario(ROOT / "scenarios" / "machine_bicubic_mi.toml")).report
+    printed = format_summary(report).splitlines()
+    assert printed[: len(quoted)] == quoted

@@ -274,3 +274,13 @@ def test_closed_form_matrix_equals_the_algebra(rng: np.random.Generator) -> None
     moved = g4.slerp(s, scaled[::-1], rng.uniform(size=50))
     for e in (s, scaled, moved):
         np.testing.assert_allclose(e.as_matrix(), e._as_matrix_algebra(), rtol=0, atol=1e-12)
+
+
+def test_composed_motion_takes_the_short_way_like_slerp() -> None:
+    r = g4.rotation(np.pi / 6, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0])
+    t = np.linspace(0.0, 1.0, 5)
+    tilt = np.degrees(np.arctan2(*g4.compose_motions(-r, t=t).as_matrix()[:, 1:3, 2].T[::-1]))
+    short = np.degrees(np.arctan2(*g4.compose_motions(r, t=t).as_matrix()[:, 1:3, 2].T[::-1]))
+    np.testing.assert_allclose(tilt, short, atol=1e-9)
+    long_way = g4.compose_motions(-r, t=0.5, shortest=False).as_matrix()[1:3, 2]
+    assert abs(np.degrees(np.arctan2(long_way[0], long_way[1]))) > 90.0

@@ -164,6 +164,19 @@ def test_run_command_writes_report_and_recording(tmp_path: Path, capsys) -> None
             ("part_offset_mm = [-30.0, -30.0, 0.0]", "part_offset_mm = [-30.0, 400.0, 0.0]"),
             r"pass 0 .*axis Y = .* is (above|below) its travel limit",
         ),
+        (
+            ("part_offset_mm = [-30.0, -30.0, 0.0]", "part_offset_mm = [inf, 0.0, 0.0]"),
+            r"\[machine\] part_offset_mm",
+        ),
+        (("feed_mm_min = 3000", 'feed_mm_min = "3000"'), r"feed_mm_min = '3000': Input should"),
+        (
+            ("[machine]", '[machine]\nmodel = "nonexistent.xml"'),
+            r"\[machine\] model = 'nonexistent.xml': machine model not found",
+        ),
+        (
+            ('paper = "bicubic"', "control_points_mm = [[[0,0,0],[1,0,0]],[[0,0,0],[1,0,0]]]"),
+            r"\[toolpath\]: .*normal",
+        ),
     ],
 )
 def test_bad_scenarios_exit_2_naming_the_problem(
@@ -175,6 +188,16 @@ def test_bad_scenarios_exit_2_naming_the_problem(
     assert "Traceback" not in err
     assert str(sc) in err
     assert __import__("re").search(match, err), err
+
+
+def test_a_motion_that_does_not_move_the_tip_is_named(tmp_path: Path, capsys) -> None:
+    sc = _write(
+        tmp_path,
+        '[motion]\nposes = ["1", "0.965926 - 0.258819e23"]\nscale = 5.0\norigin_mm = [0, 0, 10]\n',
+    )
+    assert main(["run", str(sc), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert str(sc) in err and "pass 0" in err and "does not move" in err
 
 
 def test_failing_expectation_exits_1_and_names_it(tmp_path: Path, capsys) -> None:

@@ -43,6 +43,14 @@ def _write(tmp_path: Path, text: str) -> Path:
         ('[surface]\npaper = "bicubic"\n[machine]\nfeed = 5\n', r"\[machine\] feed: unknown key"),
         ("[surface]\n", r"\[surface\] needs exactly one of paper"),
         ("[surface\n", r"not valid TOML"),
+        (
+            '[surface]\npaper = "bicubic"\nclamp = "yes"\n',
+            r"\[surface\] clamp = 'yes': Input should be a valid boolean",
+        ),
+        (
+            '[surface]\npaper = "bicubic"\n[table]\nmethods = []\n',
+            r"\[table\] methods = \[\]: expected a non-empty list",
+        ),
         ("[surface]\ncontrol_points_mm = [[[0,0,0]]]\n", r"\[surface\]"),
         (
             '[surface]\npaper = "bicubic"\n[table]\nmethods = ["best MI"]\n',

@@ -75,7 +75,10 @@ def test_table_command_prints_both_tables_and_writes_json_and_plots(tmp_path: Pa
     code = main(["table", "--json", str(out_json), "--plots", str(tmp_path / "fig")])
     text = capsys.readouterr().out
     assert code == 0
-    assert "16 of 16 rows agree with the paper (48 cells" in text
+    assert (
+        "16 of 16 rows agree with their expected values (48 cells, tolerance 1e-06 mm + 0.2 %)"
+        in text
+    )
     assert "0.147447 | 0.147447" in text
     data = json.loads(out_json.read_text())
     row = next(
@@ -109,4 +112,17 @@ def test_a_differing_cell_exits_1(tmp_path: Path, capsys) -> None:
         "range_mm = 0.097113\n"
     )
     assert main(["table", str(sc)]) == 1
-    assert "expectation failed" in capsys.readouterr().out
+    assert "expectation failed: " in capsys.readouterr().err
+
+
+def test_an_expected_cell_that_is_not_computed_is_an_error(tmp_path: Path) -> None:
+    from machine_sim.errors import ScenarioError
+
+    sc = tmp_path / "unchecked.toml"
+    sc.write_text(
+        '[surface]\npaper = "bicubic"\n[table]\nn = [5]\nmethods = ["linear CI"]\n'
+        '[[expect.cell]]\nmethod = "linear CI"\nn = 7\nmax_neg_mm = 0.1\nmax_pos_mm = 0.1\n'
+        "range_mm = 0.2\n"
+    )
+    with pytest.raises(ScenarioError, match=r"\[\[expect.cell\]\] 0 .*n = 7\) is not computed"):
+        load_scenario(sc)
