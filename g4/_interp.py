@@ -277,9 +277,7 @@ def quadratic_control(
     )
 
 
-def compose_motions(
-    *factors: Element, t: float | np.ndarray, shortest: bool = True
-) -> Element:
+def compose_motions(*factors: Element, t: float | np.ndarray, shortest: bool = True) -> Element:
     """The composed motion [Q^t][R^t]… of §4.5: each factor raised to t, multiplied in order
     (so the first factor acts first, in the moving body's own frame).
 
@@ -290,9 +288,10 @@ def compose_motions(
         raise G4Error("compose_motions needs at least one factor")
     tt = _t(t)
     out = None
-    for f in factors:
+    for factor in factors:
+        f = factor
         if shortest:
-            q, p = f._leading("compose_motions")
+            q, p = factor._leading("compose_motions")
             sign = np.where(q[..., 0] < 0, -1.0, 1.0)
             f = Element.from_leading(q * sign[..., None], p * sign[..., None])
         term = f**tt
