@@ -619,9 +619,6 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
-_WORKER_THREADS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
-
-
 @contextlib.contextmanager
 def open_executor(workers: int | None, dask: str | None) -> Iterator[tuple[cf.Executor, str]]:
     """The executor every case goes through, and a description of it.
@@ -637,11 +634,6 @@ def open_executor(workers: int | None, dask: str | None) -> Iterator[tuple[cf.Ex
         raise ScenarioError(f"--workers {workers}: expected a whole number >= 1")
     n = workers or default_workers()
     if dask is None:
-        # One BLAS thread per worker process, as Dask's nanny sets for its workers: with a
-        # process per core, threaded BLAS only oversubscribes. Set before the forkserver
-        # starts, so the workers' numpy reads it; the parent's own numpy is not affected.
-        for key in _WORKER_THREADS:
-            os.environ.setdefault(key, "1")
         methods = multiprocessing.get_all_start_methods()
         ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
         if ctx.get_start_method() == "forkserver":
@@ -655,25 +647,19 @@ def open_executor(workers: int | None, dask: str | None) -> Iterator[tuple[cf.Ex
             pool.shutdown(wait=False, cancel_futures=True)
         return
     try:
-        from dask import config as dask_config  # noqa: PLC0415
         from distributed import Client, LocalCluster  # noqa: PLC0415
     except ImportError:
         raise MachineSimError(
             "--dask needs dask.distributed: pip install 'machine-sim[dask]'"
         ) from None
     if dask == "local":
-        # The same worker environment as the local pool: one BLAS thread, and without the
-        # nanny's default MALLOC_TRIM_THRESHOLD_ of 64 KiB, which returns every large numpy
-        # temporary to the OS and made each case ~20 % slower than in the local pool.
-        environ = {key: 1 for key in _WORKER_THREADS}
-        with dask_config.set({"distributed.nanny.pre-spawn-environ": environ}):
-            cluster = LocalCluster(
-                n_workers=n,
-                threads_per_worker=1,
-                processes=True,
-                host="127.0.0.1",
-                dashboard_address=None,
-            )
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        )
         client = Client(cluster)
         what = f"Dask LocalCluster of {n} on 127.0.0.1"
     else:
