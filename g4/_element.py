@@ -31,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 
 from g4 import _dq
-from g4._blades import BLADE_NAMES, GRADES, HAS_E0, N_BLADES
+from g4._blades import GRADES, HAS_E0, N_BLADES
 from g4._errors import G4Error
 from g4._series import KMAX, KMIN, K, power_index, product
 
@@ -530,7 +530,3 @@ def _as_element(x: object) -> Element:
     if isinstance(x, int | float | np.floating | np.integer):
         return Element.scalar(float(x))
     raise TypeError(f"cannot combine an Element with {type(x).__name__}")
-
-
-def names() -> tuple[str, ...]:
-    return BLADE_NAMES

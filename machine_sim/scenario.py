@@ -18,7 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from machine_sim.errors import ScenarioError
 from machine_sim.surfaces import PAPER_SURFACES, BezierPatch
-from machine_sim.toolpath import ORDERS, method_label, parse_method_label
+from machine_sim.toolpath import ORDERS, parse_method_label
 
 __all__ = ["Scenario", "load_scenario", "parse_scenario"]
 
@@ -280,7 +280,3 @@ def load_scenario(path: str | Path) -> Scenario:
     if not scenario.name:
         scenario = scenario.model_copy(update={"name": p.stem})
     return scenario
-
-
-def method_key(method: str, order: int) -> str:
-    return method_label(method, order)
