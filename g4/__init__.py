@@ -19,6 +19,7 @@ from g4._errors import G4Error
 from g4._interp import (
     InterpolatingControls,
     QuadraticControl,
+    bernstein,
     bezier_additive,
     compose_motions,
     de_casteljau,
@@ -38,6 +39,7 @@ __all__ = [
     "InterpolatingControls",
     "QuadraticControl",
     "Screw",
+    "bernstein",
     "bezier_additive",
     "compose_motions",
     "de_casteljau",

@@ -9,6 +9,7 @@ against them. Internally they run on the leading-order kernel `g4._dq`.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from math import comb
 from typing import NamedTuple
 
 import numpy as np
@@ -20,6 +21,7 @@ from g4._errors import G4Error
 __all__ = [
     "InterpolatingControls",
     "QuadraticControl",
+    "bernstein",
     "bezier_additive",
     "compose_motions",
     "de_casteljau",
@@ -106,6 +108,14 @@ def de_casteljau(
     return Element.from_leading(q[0], p[0])
 
 
+def bernstein(degree: int, t: float | np.ndarray) -> np.ndarray:
+    """Bernstein weights B_j^degree(t), j = 0 … degree, shape ``(*t.shape, degree + 1)``."""
+    tt = np.asarray(t, dtype=float)
+    return np.stack(
+        [comb(degree, j) * tt**j * (1 - tt) ** (degree - j) for j in range(degree + 1)], axis=-1
+    )
+
+
 def bezier_additive(controls: Element | Sequence[Element], t: float | np.ndarray) -> Element:
     """Additive Bézier combination Σ B_i^n(t) P_i of elements (eq. 19 for three controls).
 
@@ -118,13 +128,10 @@ def bezier_additive(controls: Element | Sequence[Element], t: float | np.ndarray
         items = list(controls)
     if len(items) < 2:
         raise G4Error(f"bezier_additive needs at least 2 control poses; got {len(items)}")
-    tt = _t(t)
-    n = len(items) - 1
-    from math import comb  # noqa: PLC0415
-
-    total = items[0].scale(comb(n, 0) * (1 - tt) ** n)
-    for i in range(1, n + 1):
-        total = total + items[i].scale(comb(n, i) * tt**i * (1 - tt) ** (n - i))
+    weights = bernstein(len(items) - 1, _t(t))
+    total = items[0].scale(weights[..., 0])
+    for i in range(1, len(items)):
+        total = total + items[i].scale(weights[..., i])
     return total
 
 
@@ -161,11 +168,7 @@ def _screw6(qe: np.ndarray, pe: np.ndarray) -> np.ndarray:
 
 def _bernstein_matrix(k: int) -> np.ndarray:
     """B[m, j] = B_j^(k−1)(m/(k−1)): Bézier controls → values at t = m/(k−1)."""
-    from math import comb  # noqa: PLC0415
-
-    deg = k - 1
-    t = np.arange(k) / deg
-    return np.array([[comb(deg, j) * tm**j * (1 - tm) ** (deg - j) for j in range(k)] for tm in t])
+    return bernstein(k - 1, np.arange(k) / (k - 1))
 
 
 def interpolating_controls(

@@ -26,7 +26,6 @@ interpolated the same way as the points and normalised, as a 5-axis CAM system w
 from __future__ import annotations
 
 from dataclasses import dataclass
-from math import comb
 from typing import Literal
 
 import numpy as np
@@ -185,7 +184,7 @@ class Pieces:
         t = sig - j
         if self.controls_ci is not None and self.normals_ci is not None:
             k = self.order
-            b = np.stack([comb(k - 1, m) * t**m * (1 - t) ** (k - 1 - m) for m in range(k)], -1)
+            b = g4.bernstein(k - 1, t)
             tip = np.einsum("nk,nkc->nc", b, self.controls_ci[line, j])
             ax = np.einsum("nk,nkc->nc", b, self.normals_ci[line, j])
             return tip, ax / np.linalg.norm(ax, axis=-1, keepdims=True), None
@@ -209,12 +208,11 @@ def _bezier(controls: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Bézier curves with controls ``(L, n, k, 3)`` at ``t`` of shape ``(L or 1, n or 1, ...)``
     → ``(L, n, ..., 3)``."""
     k = controls.shape[2]
-    deg = k - 1
+    weights = g4.bernstein(k - 1, t)  # (L or 1, n or 1, ..., k)
     out = np.zeros(())
     for j in range(k):
-        b = comb(deg, j) * t**j * (1 - t) ** (deg - j)
         cj = controls[:, :, j].reshape(*controls.shape[:2], *([1] * (t.ndim - 2)), 3)
-        out = out + b[..., None] * cj
+        out = out + weights[..., j, None] * cj
     return out
 
 
@@ -243,7 +241,7 @@ def build_pieces(
     residual = 0.0
     if method == "ci":
         control = "additive"
-        binv = np.linalg.inv(_bernstein(order))
+        binv = np.linalg.inv(g4.bernstein(order - 1, np.arange(order) / (order - 1)))
         # Order 3: q = −½ r0 + 2 r1 − ½ r2 (§6), the middle row of B⁻¹.
         controls_ci = np.einsum("jm,lnmc->lnjc", binv, pts)
         normals_ci = np.einsum("jm,lnmc->lnjc", binv, normals)
@@ -267,9 +265,3 @@ def build_pieces(
         controls_mi=controls_mi,
         control_residual_mm=residual,
     )
-
-
-def _bernstein(k: int) -> np.ndarray:
-    deg = k - 1
-    t = np.arange(k) / deg
-    return np.array([[comb(deg, j) * tm**j * (1 - tm) ** (deg - j) for j in range(k)] for tm in t])
