@@ -13,7 +13,15 @@ are rigid-body transforms acting by p ↦ S̄pS (eq. 8); ``(Q * R).apply(p)`` ap
 array([2.    , 7.4641, 0.    ])
 """
 
-from g4._construct import from_frame, from_matrix, identity, point, rotation, translation
+from g4._construct import (
+    from_frame,
+    from_matrix,
+    identity,
+    parse,
+    point,
+    rotation,
+    translation,
+)
 from g4._element import Element, Screw
 from g4._errors import G4Error
 from g4._interp import (
@@ -28,7 +36,6 @@ from g4._interp import (
     quadratic_control,
     slerp,
 )
-from g4._notation import parse
 from g4._series import KMAX, KMIN
 
 __all__ = [

@@ -12,12 +12,14 @@ from g4 import _dq
 from g4._blades import N_BLADES
 from g4._element import Element
 from g4._errors import G4Error
+from g4._notation import parse_coeffs
 from g4._series import K, power_index
 
 __all__ = [
     "from_frame",
     "from_matrix",
     "identity",
+    "parse",
     "point",
     "rotation",
     "translation",
@@ -197,3 +199,12 @@ def from_frame(origin: np.ndarray, x_axis: np.ndarray, z_axis: np.ndarray) -> El
     shape = np.broadcast_shapes(o.shape, x.shape)
     rot = np.stack(np.broadcast_arrays(x, y, z), axis=-1)  # columns: local axes in the world
     return _rigid_from_rt(np.broadcast_to(rot, (*shape[:-1], 3, 3)), np.broadcast_to(o, shape))
+
+
+def parse(text: str) -> Element:
+    """Read an element written in the paper's notation (see `g4._notation`).
+
+    >>> str(parse("0.2588 + 3.8637εe01 + 0.9659e12"))
+    '0.2588 + 3.8637εe01 + 0.9659e12'
+    """
+    return Element(parse_coeffs(text))

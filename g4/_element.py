@@ -33,6 +33,7 @@ import numpy as np
 from g4 import _dq
 from g4._blades import GRADES, HAS_E0, N_BLADES
 from g4._errors import G4Error
+from g4._notation import format_coeffs
 from g4._series import KMAX, KMIN, K, power_index, product
 
 __all__ = ["Element", "Screw"]
@@ -234,6 +235,15 @@ class Element:
 
     def __invert__(self) -> Element:
         return self.reverse()
+
+    def scale_lengths(self, factor: float) -> Element:
+        """The same element with every length multiplied by ``factor``: each blade containing
+        e0 (it carries a length, eq. 11) is scaled. On a rigid transform this scales its
+        translation and keeps its rotation, e.g. a pose given in units into millimetres."""
+        f = float(factor)
+        if not (np.isfinite(f) and f > 0.0):
+            raise G4Error(f"scale_lengths: factor must be finite and > 0; got {factor!r}")
+        return Element._wrap(self.coeffs * np.where(HAS_E0, f, 1.0)[:, None])
 
     # ---- grades ------------------------------------------------------------------------
     def grade(self, g: int) -> Element:
@@ -444,9 +454,9 @@ class Element:
 
         ``precision=None`` prints each coefficient exactly (round-trips through `g4.parse`).
         """
-        from g4._notation import format_element  # noqa: PLC0415 (cycle: notation uses Element)
-
-        return format_element(self, precision=precision, atol=atol)
+        if self.shape:
+            raise G4Error(f"to_text needs a single element; got batch shape {self.shape}")
+        return format_coeffs(self.coeffs, precision=precision, atol=atol)
 
     def __str__(self) -> str:
         if self.shape:

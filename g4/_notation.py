@@ -14,11 +14,10 @@ import re
 import numpy as np
 
 from g4._blades import BLADE_NAMES, INDEX_OF_MASK, N_BLADES
-from g4._element import Element
 from g4._errors import G4Error
 from g4._series import KMIN, K, power_index
 
-__all__ = ["format_element", "parse"]
+__all__ = ["format_coeffs", "parse_coeffs"]
 
 _TERM = re.compile(
     r"""\s*(?P<sign>[+\-−])?\s*
@@ -40,21 +39,24 @@ def _power_text(k: int) -> str:
     return "" if k == 0 else ("ε" if k == 1 else f"ε^{k}")
 
 
-def format_element(x: Element, precision: int | None = None, atol: float | None = None) -> str:
-    """Text of a single element in the paper's notation.
+def format_coeffs(
+    coeffs: np.ndarray, precision: int | None = None, atol: float | None = None
+) -> str:
+    """Text of one element's ``(16, K)`` coefficients in the paper's notation.
 
     ``precision`` digits after the point (``None``: the shortest text that reads back exactly).
     Terms whose magnitude is below ``atol`` are left out (default: half a unit in the last
     printed digit, or exact zeros when ``precision`` is ``None``).
     """
-    if x.shape:
-        raise G4Error(f"format_element needs a single element; got batch shape {x.shape}")
+    if coeffs.shape != (N_BLADES, K):
+        batch = coeffs.shape[:-2]
+        raise G4Error(f"the paper's notation needs a single element; got batch shape {batch}")
     if atol is None:
         atol = 0.0 if precision is None else 0.5 * 10.0 ** (-precision)
     parts: list[str] = []
     for blade in range(N_BLADES):
         for i in range(K):
-            c = float(x.coeffs[blade, i])
+            c = float(coeffs[blade, i])
             if c == 0.0 or abs(c) < atol:
                 continue
             if precision is None:
@@ -81,12 +83,9 @@ def _blade_index(token: str, text: str) -> tuple[int, float]:
     return INDEX_OF_MASK[mask], (-1.0 if swaps % 2 else 1.0)
 
 
-def parse(text: str) -> Element:
-    """Read an element written in the paper's notation (see the module docstring).
-
-    >>> str(parse("0.2588 + 3.8637εe01 + 0.9659e12"))
-    '0.2588 + 3.8637εe01 + 0.9659e12'
-    """
+def parse_coeffs(text: str) -> np.ndarray:
+    """The ``(16, K)`` coefficients of an element written in the paper's notation (see the
+    module docstring); `g4.parse` wraps them in an `Element`."""
     if not isinstance(text, str):
         raise G4Error(f"parse expects text; got {type(text).__name__}")
     divisor = 1.0
@@ -127,4 +126,4 @@ def parse(text: str) -> Element:
         coeffs[blade, slot] += sign * bsign * coef / divisor
         pos = m.end()
         first = False
-    return Element(coeffs)
+    return coeffs

@@ -36,7 +36,7 @@ examples:
 
 
 def _cmd_table(args: argparse.Namespace) -> int:
-    from machine_sim.plots import error_plot, grid_picture  # noqa: PLC0415
+    from machine_sim.evaluate.table_plots import error_plot, grid_picture  # noqa: PLC0415
     from machine_sim.scenario import load_scenario  # noqa: PLC0415
     from machine_sim.table import compute_table, format_table, paper_scenarios  # noqa: PLC0415
 
@@ -104,7 +104,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from machine_sim.sweep import main_sweep  # noqa: PLC0415
+    from machine_sim.sweep.sweep import main_sweep  # noqa: PLC0415
 
     return main_sweep(args)
 

@@ -13,8 +13,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from machine_sim.kinematics import inverse_kinematics
-from machine_sim.machine import load_machine
+from machine_sim.machine.kinematics import inverse_kinematics
+from machine_sim.machine.model import load_machine
 
 
 def render(out: Path, tilt_deg: float = 34.0, azimuth_deg: float = 46.0) -> Path:

@@ -22,33 +22,33 @@ import numpy as np
 import ruckig
 
 from g4 import G4Error
-from machine_sim.axis_path import AxisPieces, build_axis_pieces
+from machine_sim._paths import MODEL_DIR
+from machine_sim.control.axis_path import AxisPieces, build_axis_pieces
+from machine_sim.control.feed import TimedPass, time_pass
+from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
+from machine_sim.control.servo import SimResult, simulate
 from machine_sim.errors import (
     MachineSimError,
     ScenarioError,
     SimulationError,
     UnreachablePoseError,
 )
-from machine_sim.feed import TimedPass, time_pass
-from machine_sim.kinematics import forward_kinematics
-from machine_sim.machine import AXIS_NAMES, Machine, load_machine
-from machine_sim.metrics import (
+from machine_sim.evaluate.metrics import (
     angle_between_deg,
     arc_length_by_group,
     contour_error,
     error_stats,
 )
-from machine_sim.motion import AxisReferences, jerk_limited_references
-from machine_sim.motions import MotionPath, build_motion
-from machine_sim.results import AxisSignal, RunResult, ToolSignal
+from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
+from machine_sim.geometry.paper_motions import MotionPath, build_motion
+from machine_sim.geometry.surfaces import BezierPatch
+from machine_sim.geometry.toolpath import Pieces, build_pieces
+from machine_sim.machine.kinematics import forward_kinematics
+from machine_sim.machine.model import AXIS_NAMES, Machine, load_machine
 from machine_sim.scenario import Scenario, load_scenario
-from machine_sim.sim import SimResult, simulate
-from machine_sim.surfaces import BezierPatch
-from machine_sim.toolpath import Pieces, build_pieces
 
 __all__ = ["main_run", "run_scenario"]
 
-MODEL_DIR = Path(__file__).resolve().parents[1] / "models"
 ERROR_KEYS = ("e_interp_mm", "e_jerk_mm", "e_servo_mm", "e_total_mm", "e_orient_deg", "lag_mm")
 
 
@@ -364,7 +364,7 @@ def run_scenario(
 
 
 def _precision_frames(pieces: Pieces) -> np.ndarray:
-    from machine_sim.toolpath import precision_poses  # noqa: PLC0415
+    from machine_sim.geometry.toolpath import precision_poses  # noqa: PLC0415
 
     n = pieces.lines.n
     s = np.broadcast_to(np.arange(n + 1) / n, (len(pieces.lines.along), n + 1))
@@ -563,7 +563,7 @@ def main_run(args: argparse.Namespace) -> int:
         Path(report_path).parent.mkdir(parents=True, exist_ok=True)
         Path(report_path).write_text(json.dumps(report, indent=2))
     if args.rrd:
-        from machine_sim.record import write_recording  # noqa: PLC0415
+        from machine_sim.evaluate.recording import write_recording  # noqa: PLC0415
 
         write_recording(result, Path(args.rrd))
     if show:

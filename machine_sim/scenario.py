@@ -17,8 +17,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from machine_sim.errors import ScenarioError
-from machine_sim.surfaces import PAPER_SURFACES, BezierPatch
-from machine_sim.toolpath import ORDERS, parse_method_label
+from machine_sim.geometry.surfaces import PAPER_SURFACES, BezierPatch
+from machine_sim.geometry.toolpath import ORDERS, parse_method_label
 
 __all__ = ["Scenario", "load_scenario", "parse_scenario"]
 
@@ -240,7 +240,7 @@ def parse_scenario(data: dict[str, Any], where: str = "<scenario>") -> Scenario:
             "(a §4 motion given by its poses)"
         )
     if scenario.motion is not None:
-        from machine_sim.motions import build_motion  # noqa: PLC0415
+        from machine_sim.geometry.paper_motions import build_motion  # noqa: PLC0415
 
         mo = scenario.motion
         build_motion(mo.poses, mo.kind, mo.scale, mo.origin_mm, where)

@@ -9,14 +9,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from machine_sim._paths import SCENARIO_DIR
 from machine_sim.errors import ScenarioError
-from machine_sim.metrics import ErrorStats, InterpolationError, interpolation_error
+from machine_sim.evaluate.metrics import ErrorStats, InterpolationError, interpolation_error
+from machine_sim.geometry.toolpath import Pieces, build_pieces, parse_method_label
 from machine_sim.scenario import Cell, Scenario
-from machine_sim.toolpath import Pieces, build_pieces, parse_method_label
 
 __all__ = ["SCENARIO_DIR", "TableRow", "compute_table", "format_table", "paper_scenarios"]
 
-SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 PAPER_SCENARIOS = ("paper_biquadratic.toml", "paper_bicubic.toml")
 _COLUMNS = ("max_neg", "max_pos", "range")
 

@@ -6,7 +6,7 @@ import doctest
 from pathlib import Path
 
 import g4
-import g4._notation
+import g4._construct
 
 ROOT = Path(__file__).parents[1]
 
@@ -17,7 +17,7 @@ def test_readme_session() -> None:
 
 
 def test_docstring_examples() -> None:
-    for module in (g4, g4._notation):
+    for module in (g4, g4._construct):
         result = doctest.testmod(module)
         assert result.attempted > 0 and result.failed == 0, module.__name__
 

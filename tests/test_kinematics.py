@@ -1,4 +1,4 @@
-"""Tests of machine_sim.kinematics: FK against MuJoCo, round trips, continuity, limits, signs."""
+"""Tests of machine_sim.machine.kinematics: FK against MuJoCo, round trips, continuity, signs."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from machine_sim.errors import MachineSimError, UnreachablePoseError
-from machine_sim.kinematics import (
+from machine_sim.machine.kinematics import (
     check_travel,
     forward_kinematics,
     forward_kinematics_matrix,
@@ -17,7 +17,7 @@ from machine_sim.kinematics import (
     inverse_kinematics_path,
     travel_violations,
 )
-from machine_sim.machine import load_machine
+from machine_sim.machine.model import load_machine
 
 MODEL_DIR = Path(__file__).resolve().parents[1] / "models"
 POSITION_ATOL_MM = 1e-9

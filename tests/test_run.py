@@ -8,11 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_record import Recording, _unstrip
+from test_recording import Recording, _unstrip
 
 from machine_sim.cli import main
-from machine_sim.machine import load_machine
-from machine_sim.record import write_recording
+from machine_sim.evaluate.recording import write_recording
+from machine_sim.machine.model import load_machine
 from machine_sim.run import run_scenario
 from machine_sim.scenario import load_scenario, parse_scenario
 

@@ -1,4 +1,4 @@
-"""Tests of `machine_sim.surfaces`: the paper's patches, derivatives, normals, nearest points."""
+"""Tests of `machine_sim.geometry.surfaces`: the paper's patches, normals, nearest points."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 from scipy.optimize import minimize_scalar
 
 from machine_sim.errors import SurfaceError
-from machine_sim.surfaces import PAPER_SURFACES, BezierPatch, paper_surface
+from machine_sim.geometry.surfaces import PAPER_SURFACES, BezierPatch, paper_surface
 
 SURFACE_NAMES = sorted(PAPER_SURFACES)
 

@@ -20,7 +20,14 @@ from typing import Any
 import pytest
 
 from machine_sim.errors import ScenarioError
-from machine_sim.sweep import COLUMNS, ResultFiles, load_sweep, main_sweep, run_case, run_sweep
+from machine_sim.sweep.sweep import (
+    COLUMNS,
+    ResultFiles,
+    load_sweep,
+    main_sweep,
+    run_case,
+    run_sweep,
+)
 
 BASE = Path(__file__).resolve().parents[1] / "scenarios" / "paper_bicubic.toml"
 NUMERIC = [c for c in COLUMNS if c.startswith("e_") or c in ("n", "order")]

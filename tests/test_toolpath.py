@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from machine_sim.errors import ScenarioError, SurfaceError
-from machine_sim.metrics import interpolation_error
-from machine_sim.surfaces import BezierPatch, paper_surface
-from machine_sim.toolpath import build_pieces, method_label, parse_method_label
+from machine_sim.evaluate.metrics import interpolation_error
+from machine_sim.geometry.surfaces import BezierPatch, paper_surface
+from machine_sim.geometry.toolpath import build_pieces, method_label, parse_method_label
 
 RADIUS, LENGTH = 3.0, 2.0
 

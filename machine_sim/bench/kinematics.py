@@ -16,8 +16,8 @@ import time
 
 import numpy as np
 
-from machine_sim.kinematics import inverse_kinematics, inverse_kinematics_path
-from machine_sim.machine import Machine, load_machine
+from machine_sim.machine.kinematics import inverse_kinematics, inverse_kinematics_path
+from machine_sim.machine.model import Machine, load_machine
 
 TARGET_RATIO = 50.0
 

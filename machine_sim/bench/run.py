@@ -17,8 +17,8 @@ import time
 from pathlib import Path
 
 from machine_sim.bench.run_floor import format_floor, measure_floor
-from machine_sim.machine import load_machine
-from machine_sim.record import write_recording
+from machine_sim.evaluate.recording import write_recording
+from machine_sim.machine.model import load_machine
 from machine_sim.run import run_scenario
 from machine_sim.scenario import load_scenario
 

@@ -21,9 +21,9 @@ import mujoco
 import numpy as np
 import ruckig
 
-from machine_sim.machine import Machine, load_machine
-from machine_sim.motion import jerk_limited_references
-from machine_sim.sim import simulate
+from machine_sim.control.jerk_limit import jerk_limited_references
+from machine_sim.control.servo import simulate
+from machine_sim.machine.model import Machine, load_machine
 
 __all__ = ["measure_floor", "smooth_commands"]
 
@@ -56,7 +56,7 @@ def _floor_ruckig(machine: Machine, q, qd, qdd, dt_s: float) -> float:
     inp.max_velocity = (machine.velocity_max * si).tolist()
     inp.max_acceleration = (machine.acceleration_max * si).tolist()
     inp.max_jerk = (machine.jerk_max * si).tolist()
-    inp.minimum_duration = dt_s  # as in machine_sim.motion: the same planning problem
+    inp.minimum_duration = dt_s  # as in machine_sim.control.jerk_limit: the same planning problem
     inp.current_position, inp.current_velocity, inp.current_acceleration = p[0], v[0], a[0]
     start = time.perf_counter()
     for i in range(1, len(p)):

@@ -21,7 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from machine_sim.sweep import run_sweep
+from machine_sim.sweep.sweep import run_sweep
 from machine_sim.table import SCENARIO_DIR
 
 _SWEEP = """\

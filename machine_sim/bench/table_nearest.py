@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
-from machine_sim.surfaces import PAPER_SURFACES, BezierPatch
+from machine_sim.geometry.surfaces import PAPER_SURFACES, BezierPatch
 
 __all__ = ["bench_nearest"]
 

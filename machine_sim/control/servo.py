@@ -34,7 +34,7 @@ The measured tool pose
 ----------------------
 Tool tip and tool axis come from the model's sites ``tool_tip`` and ``workpiece``, expressed in
 the workpiece frame: ``tip_W = R_W^T (p_tip - p_W)``, ``axis_W = R_W^T z_tip``. This reads the
-simulated bodies, independently of `machine_sim.kinematics`.
+simulated bodies, independently of `machine_sim.machine.kinematics`.
 
 Failures
 --------
@@ -52,9 +52,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from machine_sim.control.jerk_limit import AxisReferences
 from machine_sim.errors import MachineSimError, SimulationError
-from machine_sim.machine import AXIS_NAMES, Machine
-from machine_sim.motion import AxisReferences
+from machine_sim.machine.model import AXIS_NAMES, Machine
 
 __all__ = ["SimResult", "simulate"]
 

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from machine_sim.sweep import Sweep
+    from machine_sim.sweep.sweep import Sweep
 
 __all__ = ["convergence_groups", "write_summary"]
 
@@ -26,7 +26,7 @@ MEASURE = {
 def convergence_groups(stage: str, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Rows grouped by everything but n, each group with its errors against n and its slope:
     ``p`` fitted over every n, ``p_last`` between the two largest n (the asymptotic order)."""
-    from machine_sim.sweep import AXES, fit_slope  # noqa: PLC0415
+    from machine_sim.sweep.sweep import AXES, fit_slope  # noqa: PLC0415
 
     key, _ = MEASURE[stage]
     ok = [r for r in rows if r.get("status") == "ok"]

@@ -42,8 +42,8 @@ from scipy.interpolate import CubicSpline
 from scipy.ndimage import minimum_filter1d
 
 from machine_sim.errors import ScenarioError
-from machine_sim.kinematics import inverse_kinematics_path
-from machine_sim.machine import Machine
+from machine_sim.machine.kinematics import inverse_kinematics_path
+from machine_sim.machine.model import Machine
 
 __all__ = ["PassFunction", "TimedPass", "fine_per_piece", "time_pass"]
 

@@ -18,19 +18,12 @@ from typing import Literal
 import numpy as np
 
 import g4
-from g4._blades import HAS_E0
 from machine_sim.errors import ScenarioError
-from machine_sim.toolpath import LineSet
+from machine_sim.geometry.toolpath import LineSet
 
 __all__ = ["MotionPath", "build_motion"]
 
 Kind = Literal["slerp", "de_casteljau", "composed"]
-
-
-def _scaled(pose: g4.Element, scale: float) -> g4.Element:
-    c = np.array(pose.coeffs)
-    c[..., HAS_E0, :] *= scale
-    return g4.Element(c)
 
 
 @dataclass(frozen=True)
@@ -79,7 +72,7 @@ def build_motion(
     parsed = []
     for i, text in enumerate(poses_text):
         try:
-            parsed.append(_scaled(g4.parse(text), scale))
+            parsed.append(g4.parse(text).scale_lengths(scale))
         except g4.G4Error as exc:
             raise ScenarioError(f"{where}: [motion] poses[{i}] = {text!r}: {exc}") from None
     need = {"slerp": (2, 2), "de_casteljau": (2, 8), "composed": (1, 4)}[kind]

@@ -38,7 +38,7 @@ and follows it exactly again. The earliest rendezvous is the smallest deviation 
 
 Each axis has its own single-axis ruckig: the jerk of each axis is limited on its own, as by a
 CNC's per-axis jerk filter, and an axis whose limit does not bite follows its command exactly.
-(The coordinated slow-down of all axes is the feed scheduler's job, `machine_sim.feed`.) A
+(The coordinated slow-down of all axes is the feed scheduler's job, `machine_sim.control.feed`.) A
 time-synchronised five-axis instance would stretch every axis's trajectory to the slowest one's
 whenever one limit bites, turning a 2 µrad kink on A into millimetres of lag on X.
 
@@ -72,13 +72,13 @@ import numpy as np
 import ruckig
 
 from machine_sim.errors import MachineSimError, SimulationError
-from machine_sim.machine import AXIS_NAMES, Machine
+from machine_sim.machine.model import AXIS_NAMES, Machine
 
 __all__ = ["AxisReferences", "jerk_limited_references"]
 
 _N_AXES = len(AXIS_NAMES)
 # Reference values within this distance (mm or rad) of a travel limit are accepted, as in
-# machine_sim.kinematics: a command exactly at the limit is followed to ~1e-13.
+# machine_sim.machine.kinematics: a command exactly at the limit is followed to ~1e-13.
 _TRAVEL_ATOL = 1e-9
 # Targets are clamped this fraction inside ruckig's own validity bounds, so that rounding in
 # ruckig's recomputation of v + a|a| / (2 j) cannot make a clamped target invalid again.

@@ -18,8 +18,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 if TYPE_CHECKING:
+    from machine_sim.geometry.toolpath import Pieces
     from machine_sim.table import TableRow
-    from machine_sim.toolpath import Pieces
 
 __all__ = ["error_plot", "grid_picture", "paper_scale"]
 

@@ -119,7 +119,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from machine_sim.errors import PoseInputError, UnreachablePoseError
-from machine_sim.machine import AXIS_NAMES, Machine
+from machine_sim.machine.model import AXIS_NAMES, Machine
 
 __all__ = [
     "TravelViolation",

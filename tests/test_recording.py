@@ -19,17 +19,17 @@ from rerun.chunk import RrdReader
 from scipy.spatial.transform import Rotation
 
 from machine_sim.errors import MachineSimError
-from machine_sim.kinematics import forward_kinematics, forward_kinematics_matrix
-from machine_sim.machine import AXIS_NAMES, Machine, load_machine
-from machine_sim.record import (
+from machine_sim.evaluate.recording import (
     AXIS_QUANTITIES,
     SIGNALS,
     TIMELINE,
     animation_indices,
     write_recording,
 )
-from machine_sim.results import AxisSignal, RunResult, ToolSignal
-from machine_sim.surfaces import paper_surface
+from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
+from machine_sim.geometry.surfaces import paper_surface
+from machine_sim.machine.kinematics import forward_kinematics, forward_kinematics_matrix
+from machine_sim.machine.model import AXIS_NAMES, Machine, load_machine
 
 N_SAMPLES = 400
 DT_S = 1e-3

@@ -32,7 +32,7 @@ import numpy as np
 
 import g4
 from machine_sim.errors import ScenarioError
-from machine_sim.surfaces import BezierPatch
+from machine_sim.geometry.surfaces import BezierPatch
 
 __all__ = [
     "METHODS",

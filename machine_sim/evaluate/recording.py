@@ -67,8 +67,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from machine_sim.errors import MachineSimError
-from machine_sim.machine import AXIS_NAMES, Machine, load_machine
-from machine_sim.results import AxisSignal, RunResult, ToolSignal
+from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
+from machine_sim.machine.model import AXIS_NAMES, Machine, load_machine
 
 __all__ = [
     "APPLICATION_ID",

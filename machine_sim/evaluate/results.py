@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from machine_sim.surfaces import BezierPatch
+from machine_sim.geometry.surfaces import BezierPatch
 
 __all__ = ["AxisSignal", "RunResult", "ToolSignal"]
 

@@ -21,6 +21,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from machine_sim._paths import MODEL_DIR
 from machine_sim.errors import MachineSimError
 
 __all__ = ["AXIS_NAMES", "DEFAULT_MODEL_PATH", "Machine", "load_machine"]
@@ -28,7 +29,7 @@ __all__ = ["AXIS_NAMES", "DEFAULT_MODEL_PATH", "Machine", "load_machine"]
 AXIS_NAMES: tuple[str, ...] = ("X", "Y", "Z", "A", "C")
 """Machine axes in the order of every ``(..., 5)`` axis-value array."""
 
-DEFAULT_MODEL_PATH = Path(__file__).resolve().parents[1] / "models" / "trunnion_ac.xml"
+DEFAULT_MODEL_PATH = MODEL_DIR / "trunnion_ac.xml"
 """The packaged model, resolved relative to the repository (works with ``pip install -e .``)."""
 
 _LINEAR = ("X", "Y", "Z")

@@ -60,9 +60,10 @@ from itertools import product
 from pathlib import Path
 from typing import Any, cast
 
+from machine_sim._paths import REPO_ROOT
 from machine_sim.errors import MachineSimError, ScenarioError
+from machine_sim.geometry.toolpath import ORDERS, method_label
 from machine_sim.scenario import Scenario, SurfaceSpec, load_scenario, parse_scenario
-from machine_sim.toolpath import ORDERS, method_label
 
 __all__ = [
     "AXES",
@@ -370,7 +371,7 @@ def _versions() -> dict[str, str]:
 def _code_hash() -> str:
     """A hash of the source that computes a row (``machine_sim``, ``g4``, ``models``): the
     version number does not change between commits, this does."""
-    root = Path(__file__).resolve().parents[1]
+    root = REPO_ROOT
     h = hashlib.sha256()
     for sub, pattern in (("machine_sim", "*.py"), ("g4", "*.py"), ("models", "*")):
         for f in sorted((root / sub).rglob(pattern)):
@@ -381,8 +382,8 @@ def _code_hash() -> str:
 
 
 def _geometry(sc: Scenario) -> dict[str, Any]:
-    from machine_sim.metrics import interpolation_error  # noqa: PLC0415
-    from machine_sim.toolpath import build_pieces  # noqa: PLC0415
+    from machine_sim.evaluate.metrics import interpolation_error  # noqa: PLC0415
+    from machine_sim.geometry.toolpath import build_pieces  # noqa: PLC0415
 
     tp = sc.toolpath
     pieces = build_pieces(
@@ -639,7 +640,9 @@ def open_executor(workers: int | None, dask: str | None) -> Iterator[tuple[cf.Ex
         if ctx.get_start_method() == "forkserver":
             # Workers fork from a server that has imported numpy, scipy and the pipeline once,
             # instead of each importing them on its first case (about 1 s a worker).
-            ctx.set_forkserver_preload(["machine_sim.metrics", "machine_sim.toolpath"])
+            ctx.set_forkserver_preload(
+                ["machine_sim.evaluate.metrics", "machine_sim.geometry.toolpath"]
+            )
         pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx)
         try:
             yield pool, f"local process pool of {n}"
@@ -740,7 +743,7 @@ def run_sweep(
             log(f"  skipped {count}: {reason}")
         if todo:
             _execute(sweep, todo, files, outcome, workers, dask, quiet, case_fn, log)
-        from machine_sim.sweep_plots import write_summary  # noqa: PLC0415
+        from machine_sim.sweep.plots import write_summary  # noqa: PLC0415
 
         ids = {c.case_id for c in sweep.cases}
         outcome.rows = [r for cid, r in files.rows.items() if cid in ids]

@@ -12,7 +12,7 @@ from typing import Literal
 import numpy as np
 
 from machine_sim.errors import ScenarioError
-from machine_sim.toolpath import Pieces
+from machine_sim.geometry.toolpath import Pieces
 
 __all__ = [
     "ErrorStats",

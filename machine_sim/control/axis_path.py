@@ -12,10 +12,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from machine_sim.kinematics import forward_kinematics, inverse_kinematics_path
-from machine_sim.machine import Machine
-from machine_sim.surfaces import BezierPatch
-from machine_sim.toolpath import Direction, LineSet, grid_lines, precision_params, precision_poses
+from machine_sim.geometry.surfaces import BezierPatch
+from machine_sim.geometry.toolpath import (
+    Direction,
+    LineSet,
+    grid_lines,
+    precision_params,
+    precision_poses,
+)
+from machine_sim.machine.kinematics import forward_kinematics, inverse_kinematics_path
+from machine_sim.machine.model import Machine
 
 __all__ = ["AxisPieces", "build_axis_pieces"]
 

@@ -1,4 +1,4 @@
-"""Tests of machine_sim.sim: PD + feed-forward servos on the MuJoCo model, the measured pose."""
+"""Tests of machine_sim.control.servo: PD + feed-forward servos in MuJoCo, the measured pose."""
 
 from __future__ import annotations
 
@@ -9,11 +9,11 @@ import mujoco
 import numpy as np
 import pytest
 
+from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
+from machine_sim.control.servo import SimResult, simulate
 from machine_sim.errors import MachineSimError, SimulationError
-from machine_sim.kinematics import forward_kinematics
-from machine_sim.machine import load_machine
-from machine_sim.motion import AxisReferences, jerk_limited_references
-from machine_sim.sim import SimResult, simulate
+from machine_sim.machine.kinematics import forward_kinematics
+from machine_sim.machine.model import load_machine
 
 DT_S = 1e-3
 POSE = np.array([50.0, -30.0, -200.0, 0.7, 0.3])  # a tilted, turned, off-centre pose (mm, rad)

@@ -1,4 +1,4 @@
-"""Tests of machine_sim.machine: the packaged model, its limits file, and the loader's checks."""
+"""Tests of machine_sim.machine.model: the model, its limits, the loader's checks."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from machine_sim.errors import MachineSimError
-from machine_sim.machine import AXIS_NAMES, DEFAULT_MODEL_PATH, load_machine
+from machine_sim.machine.model import AXIS_NAMES, DEFAULT_MODEL_PATH, load_machine
 
 MODEL_DIR = Path(__file__).resolve().parents[1] / "models"
 

@@ -1,4 +1,4 @@
-"""Tests of machine_sim.motion: ruckig jerk-limited references, one servo cycle ahead."""
+"""Tests of machine_sim.control.jerk_limit: ruckig references, one cycle ahead."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import ruckig
 
-from machine_sim import motion
+from machine_sim.control import jerk_limit as motion
+from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
 from machine_sim.errors import MachineSimError, SimulationError
-from machine_sim.machine import load_machine
-from machine_sim.motion import AxisReferences, jerk_limited_references
+from machine_sim.machine.model import load_machine
 
 DT_S = 1e-3
 # Centre of travel used for every test path (mm, rad): Z travel is [-550, 0] mm.
@@ -68,7 +68,7 @@ def test_plain_ruckig_runs_ahead_of_a_one_cycle_target():
     The time-optimal trajectory to the next sample of a smooth 1 kHz command takes ~0.1 ms;
     ruckig then returns Finished and the target *extrapolated* to t = dt_s, so the output runs
     ahead of the command by most of a cycle. With a minimum duration of one cycle it lands on
-    the target (module docstring of machine_sim.motion).
+    the target (module docstring of machine_sim.control.jerk_limit).
     """
     q, qd, qdd = (a[:, 0] * 1e-3 for a in sinusoid(2000, [10.0] * 5, [1.0] * 5, [0.0] * 5))
     errors = {}
