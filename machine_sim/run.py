@@ -19,13 +19,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import ruckig
 
 from g4 import G4Error
 from machine_sim._paths import MODEL_DIR
 from machine_sim.control.axis_path import AxisPieces, build_axis_pieces
 from machine_sim.control.feed import TimedPass, time_pass
 from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
+from machine_sim.control.links import link_move
 from machine_sim.control.servo import SimResult, simulate
 from machine_sim.errors import (
     MachineSimError,
@@ -44,7 +44,7 @@ from machine_sim.geometry.paper_motions import MotionPath, build_motion
 from machine_sim.geometry.surfaces import BezierPatch
 from machine_sim.geometry.toolpath import Pieces, build_pieces
 from machine_sim.machine.kinematics import forward_kinematics
-from machine_sim.machine.model import AXIS_NAMES, Machine, load_machine
+from machine_sim.machine.model import MACHINE_AXES, Machine, load_machine
 from machine_sim.scenario import Scenario, load_scenario
 
 __all__ = ["main_run", "run_scenario"]
@@ -120,41 +120,6 @@ def _placed_surface(scenario: Scenario) -> BezierPatch:
     return BezierPatch.from_homogeneous(h, name=surface.name)
 
 
-def _link(
-    machine: Machine,
-    q_from: np.ndarray,
-    q_to: np.ndarray,
-    retract_mm: float,
-    dt_s: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Retract along the spindle (+Z), move to above the next start, approach: each leg a
-    time-optimal jerk-limited point-to-point move (ruckig offline, no intermediate positions)."""
-    up = np.array([0.0, 0.0, retract_mm, 0.0, 0.0])
-    legs = [(q_from, q_from + up), (q_from + up, q_to + up), (q_to + up, q_to)]
-    si = machine.q_to_si(np.ones(5))
-    otg = ruckig.Ruckig(5)
-    out_q: list[np.ndarray] = []
-    out_qd: list[np.ndarray] = []
-    out_qdd: list[np.ndarray] = []
-    for a, b in legs:
-        inp = ruckig.InputParameter(5)
-        inp.current_position = list(machine.q_to_si(a))
-        inp.target_position = list(machine.q_to_si(b))
-        inp.max_velocity = list(machine.q_to_si(machine.velocity_max))
-        inp.max_acceleration = list(machine.q_to_si(machine.acceleration_max))
-        inp.max_jerk = list(machine.q_to_si(machine.jerk_max))
-        traj = ruckig.Trajectory(5)
-        result = otg.calculate(inp, traj)
-        if result not in (ruckig.Result.Working, ruckig.Result.Finished):
-            raise SimulationError(f"link move: ruckig could not plan it ({result})")
-        times = np.arange(1, int(np.ceil(traj.duration / dt_s)) + 1) * dt_s
-        times = np.minimum(times, traj.duration)
-        samples = [traj.at_time(float(t)) for t in times]
-        for k, buf in enumerate((out_q, out_qd, out_qdd)):
-            buf.append(np.array([s[k] for s in samples]) / si)
-    return np.concatenate(out_q), np.concatenate(out_qd), np.concatenate(out_qdd)
-
-
 def _passes(
     scenario: Scenario, pieces: Pieces | AxisPieces | MotionPath, machine: Machine, dt_s: float
 ) -> list[TimedPass]:
@@ -200,11 +165,11 @@ def _blocks(
             blocks.append(block)
             block = _Block()
         elif i > 0:
-            q, qd, qdd = _link(
+            q, qd, qdd = link_move(
                 machine, timed[i - 1].q[-1], tp.q[0], scenario.machine.retract_mm, dt_s
             )
             block.add(q, qd, qdd, *forward_kinematics(machine, q), pass_index=-1)
-        block.add(tp.q, tp.qd, tp.qdd, tp.tip_mm, tp.axis, pass_index=i)
+        block.add(tp.q, tp.qd, tp.qdd, tp.tip_mm, tp.tool_axis, pass_index=i)
     blocks.append(block)
     return blocks
 
@@ -399,7 +364,7 @@ def _errors(
         # A §4 motion: the commanded motion is exact, so the total error is the simulated tip's
         # distance from the commanded path (and the interpolation error is not defined).
         out["e_total_mm"][c], _ = contour_error(tool_sim.tip_mm[c], tip_cmd[c], groups)
-    out["e_orient_deg"][c] = angle_between_deg(axis_cmd[c], tool_sim.axis[c])
+    out["e_orient_deg"][c] = angle_between_deg(axis_cmd[c], tool_sim.tool_axis[c])
     return out
 
 
@@ -416,7 +381,7 @@ def _report(
         st = error_stats(values)
         errs[key] = {**st.as_dict(), "max_abs": max(st.max_neg, st.max_pos)}
     axes = {}
-    for i, name in enumerate(AXIS_NAMES):
+    for i, name in enumerate(MACHINE_AXES):
         unit = "mm" if machine.is_linear[i] else "rad"
         axes[name] = {
             "unit": unit,

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from machine_sim.errors import MachineSimError
-from machine_sim.machine.model import AXIS_NAMES, DEFAULT_MODEL_PATH, load_machine
+from machine_sim.machine.model import DEFAULT_MODEL_PATH, MACHINE_AXES, load_machine
 
 MODEL_DIR = Path(__file__).resolve().parents[1] / "models"
 
@@ -45,9 +45,9 @@ def test_default_model_is_the_packaged_file(machine):
 
 
 def test_axis_bookkeeping(machine):
-    assert machine.axis_names == AXIS_NAMES == ("X", "Y", "Z", "A", "C")
+    assert machine.axis_names == MACHINE_AXES == ("X", "Y", "Z", "A", "C")
     for name, joint_id, actuator_id in zip(
-        AXIS_NAMES, machine.joint_ids, machine.actuator_ids, strict=True
+        MACHINE_AXES, machine.joint_ids, machine.actuator_ids, strict=True
     ):
         assert machine.model.joint(joint_id).name == name
         assert machine.model.actuator_trnid[actuator_id, 0] == joint_id

@@ -29,7 +29,7 @@ from machine_sim.evaluate.recording import (
 from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
 from machine_sim.geometry.surfaces import paper_surface
 from machine_sim.machine.kinematics import forward_kinematics, forward_kinematics_matrix
-from machine_sim.machine.model import AXIS_NAMES, Machine, load_machine
+from machine_sim.machine.model import MACHINE_AXES, Machine, load_machine
 
 N_SAMPLES = 400
 DT_S = 1e-3
@@ -52,7 +52,7 @@ def _axis_signal(t_s: np.ndarray, q0: np.ndarray, amp: np.ndarray, omega: np.nda
 
 def _tool_signal(machine: Machine, q: np.ndarray) -> ToolSignal:
     tip_mm, axis = forward_kinematics(machine, q)
-    return ToolSignal(tip_mm=tip_mm, axis=axis)
+    return ToolSignal(tip_mm=tip_mm, tool_axis=axis)
 
 
 def synthetic_result(machine: Machine, n_samples: int, seed: int) -> RunResult:
@@ -188,7 +188,7 @@ def test_entities_timeline_and_blueprint(recording: Recording, machine: Machine)
         *(f"world/workpiece/tool/{s}/{part}" for s in SIGNALS for part in ("tip", "axis")),
         *(
             f"axes/{a}/{quantity}/{s}"
-            for a in AXIS_NAMES
+            for a in MACHINE_AXES
             for quantity in AXIS_QUANTITIES
             for s in SIGNALS
         ),
@@ -239,7 +239,7 @@ def test_axis_and_error_series_equal_the_result(
         for quantity, values in zip(
             AXIS_QUANTITIES, (axes.q, axes.qd, axes.qdd, axes.jerk), strict=True
         ):
-            for i, name in enumerate(AXIS_NAMES):
+            for i, name in enumerate(MACHINE_AXES):
                 t_ns, recorded = recording.series(
                     f"axes/{name}/{quantity}/{signal}", "Scalars:scalars"
                 )

@@ -74,7 +74,7 @@ class TimedPass:
     t_s: np.ndarray
     sigma: np.ndarray
     tip_mm: np.ndarray
-    axis: np.ndarray
+    tool_axis: np.ndarray
     q: np.ndarray
     qd: np.ndarray
     qdd: np.ndarray
@@ -295,7 +295,7 @@ def time_pass(
         t_s=t_s,
         sigma=sigma,
         tip_mm=tip,
-        axis=axis,
+        tool_axis=axis,
         q=q,
         qd=qd,
         qdd=qdd,

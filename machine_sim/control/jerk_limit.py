@@ -72,11 +72,11 @@ import numpy as np
 import ruckig
 
 from machine_sim.errors import MachineSimError, SimulationError
-from machine_sim.machine.model import AXIS_NAMES, Machine
+from machine_sim.machine.model import MACHINE_AXES, Machine
 
 __all__ = ["AxisReferences", "jerk_limited_references"]
 
-_N_AXES = len(AXIS_NAMES)
+_N_AXES = len(MACHINE_AXES)
 # Reference values within this distance (mm or rad) of a travel limit are accepted, as in
 # machine_sim.machine.kinematics: a command exactly at the limit is followed to ~1e-13.
 _TRAVEL_ATOL = 1e-9
@@ -190,7 +190,7 @@ def _axis_limits(machine: Machine, limits_scale: object) -> np.ndarray:
         name = ("velocity", "acceleration", "jerk")[kind]
         value = float(scale[kind, axis])
         raise MachineSimError(
-            f"limits_scale: {name} scale of axis {AXIS_NAMES[axis]} is {value!r}; "
+            f"limits_scale: {name} scale of axis {MACHINE_AXES[axis]} is {value!r}; "
             "expected a finite number > 0"
         )
     return limits * scale
@@ -285,7 +285,7 @@ class _AxisLimiter:
                 # longer one): not a rendezvous it can keep.
                 return False
             message = str(error).strip().removeprefix("[ruckig]").strip()
-            message = _DOF_PATTERN.sub(f"axis {AXIS_NAMES[self.axis]}", message)
+            message = _DOF_PATTERN.sub(f"axis {MACHINE_AXES[self.axis]}", message)
             raise self.failure(i, f"ruckig raised: {message}", [self.axis]) from None
         if result not in _OK_RESULTS:
             if not strict:
@@ -501,7 +501,7 @@ def jerk_limited_references(
         target = (p_list[cycle], v_list[cycle], a_list[cycle])
         lines = [f"jerk limiter: cycle {cycle} (t = {cycle * dt_s:.6f} s): {what}"]
         lines += [
-            f"  axis {AXIS_NAMES[k]}: current {_describe_state(current, si, k)}; "
+            f"  axis {MACHINE_AXES[k]}: current {_describe_state(current, si, k)}; "
             f"target {_describe_state(target, si, k)}"
             for k in axes
         ]
@@ -565,7 +565,7 @@ def jerk_limited_references(
         unit = "mm" if machine.is_linear[axis] else "rad"
         values = [float(a[row, axis]) for a in (q_cmd, qd_cmd, qdd_cmd)]
         raise SimulationError(
-            f"jerk limiter: cycle {row} (t = {row * dt_s:.6f} s), axis {AXIS_NAMES[axis]}: "
+            f"jerk limiter: cycle {row} (t = {row * dt_s:.6f} s), axis {MACHINE_AXES[axis]}: "
             f"the command is not finite: q_cmd = {values[0]!r} {unit}, qd_cmd = {values[1]!r} "
             f"{unit}/s, qdd_cmd = {values[2]!r} {unit}/s²; expected finite values ({row} "
             "reference samples kept in .partial)",
@@ -591,7 +591,7 @@ def _check_reference_travel(machine: Machine, refs: AxisReferences) -> None:
     limit = float(machine.travel_min[axis] if below[cycle, axis] else machine.travel_max[axis])
     unit = "mm" if machine.is_linear[axis] else "rad"
     raise SimulationError(
-        f"jerk limiter: cycle {cycle} (t = {refs.t_s[cycle]:.6f} s), axis {AXIS_NAMES[axis]}: "
+        f"jerk limiter: cycle {cycle} (t = {refs.t_s[cycle]:.6f} s), axis {MACHINE_AXES[axis]}: "
         f"the reference {value:.9g} {unit} leaves the travel limit {limit:.9g} {unit} "
         f"({int(outside.sum())} samples outside; ruckig does not enforce travel: the command "
         "comes too close to the limit for the jerk limits; all references kept in .partial)",

@@ -54,11 +54,11 @@ import numpy as np
 
 from machine_sim.control.jerk_limit import AxisReferences
 from machine_sim.errors import MachineSimError, SimulationError
-from machine_sim.machine.model import AXIS_NAMES, Machine
+from machine_sim.machine.model import MACHINE_AXES, Machine
 
 __all__ = ["SimResult", "simulate"]
 
-_N_AXES = len(AXIS_NAMES)
+_N_AXES = len(MACHINE_AXES)
 _MM_PER_M = 1e3
 # dt_s / timestep must be an integer to this relative tolerance (1 ms / 0.5 ms in floating point
 # is 2 within ~1e-16; 1e-9 only rejects periods that are genuinely not a multiple).
@@ -131,7 +131,7 @@ class SimResult:
     def saturation_counts(self) -> dict[str, int]:
         """Cycles in saturation per axis name."""
         counts = self.saturated.sum(axis=0)
-        return {name: int(c) for name, c in zip(AXIS_NAMES, counts, strict=True)}
+        return {name: int(c) for name, c in zip(MACHINE_AXES, counts, strict=True)}
 
 
 def _substeps(model: mujoco.MjModel, dt_s: float) -> int:
@@ -327,7 +327,7 @@ def simulate(
         values = [float(a[n_run, axis]) for a in (refs.q, refs.qd, refs.qdd)]
         raise SimulationError(
             f"servo simulation: cycle {n_run} (t = {n_run * dt_s:.6f} s), axis "
-            f"{AXIS_NAMES[axis]}: the reference is not finite: q_ref = {values[0]!r} {unit}, "
+            f"{MACHINE_AXES[axis]}: the reference is not finite: q_ref = {values[0]!r} {unit}, "
             f"qd_ref = {values[1]!r} {unit}/s, qdd_ref = {values[2]!r} {unit}/s²; expected "
             f"finite values ({n_run} samples kept in .partial)",
             result(n_run),
@@ -379,7 +379,7 @@ def _check_block(
             f"divergence bound {float(_DIVERGED_ERROR[axis])} {unit} (q = {q:.9g} {unit})"
         )
     raise SimulationError(
-        f"servo simulation: cycle {cycle} (t = {cycle * dt_s:.6f} s), axis {AXIS_NAMES[axis]}: "
+        f"servo simulation: cycle {cycle} (t = {cycle * dt_s:.6f} s), axis {MACHINE_AXES[axis]}: "
         f"{what}; the simulation diverged ({cycle} samples kept in .partial)",
         result(cycle),
     )
@@ -397,7 +397,7 @@ def _unstable(
     found = [w for w in _INSTABILITY_WARNINGS if data.warning[w].number]
     names = ", ".join(mujoco.mjtWarning(w).name for w in found) or "a reset of the data"
     dof = int(data.warning[found[0]].lastinfo) if found else -1
-    axis = AXIS_NAMES[machine.dof_adr.index(dof)] if dof in machine.dof_adr else f"(dof {dof})"
+    axis = MACHINE_AXES[machine.dof_adr.index(dof)] if dof in machine.dof_adr else f"(dof {dof})"
     where = "" if last_cycle is None or last_cycle == cycle else f" to {last_cycle}"
     return SimulationError(
         f"servo simulation: cycle {cycle}{where} (t = {cycle * dt_s:.6f} s), axis {axis}: "

@@ -68,7 +68,7 @@ import rerun.blueprint as rrb
 
 from machine_sim.errors import MachineSimError
 from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
-from machine_sim.machine.model import AXIS_NAMES, Machine, load_machine
+from machine_sim.machine.model import MACHINE_AXES, Machine, load_machine
 
 __all__ = [
     "APPLICATION_ID",
@@ -262,7 +262,7 @@ def _check_result(result: RunResult) -> int:
     for signal in SIGNALS:
         tool: ToolSignal = getattr(result, f"tool_{signal}")
         expected += [(f"tool_{signal}.tip_mm", tool.tip_mm, (n, 3))]
-        expected += [(f"tool_{signal}.axis", tool.axis, (n, 3))]
+        expected += [(f"tool_{signal}.tool_axis", tool.tool_axis, (n, 3))]
         axes: AxisSignal = getattr(result, f"axes_{signal}")
         for field in ("q", "qd", "qdd", "jerk"):
             expected += [(f"axes_{signal}.{field}", getattr(axes, field), (n, 5))]
@@ -574,7 +574,8 @@ def _send_animation(
             f"{base}/axis",
             indexes=[times],
             columns=rr.Arrows3D.columns(
-                origins=tip, vectors=np.asarray(tool.axis, dtype=float)[frames] * axis_length_mm
+                origins=tip,
+                vectors=np.asarray(tool.tool_axis, dtype=float)[frames] * axis_length_mm,
             ),
         )
 
@@ -586,7 +587,7 @@ def _send_axes(
     for signal in SIGNALS:
         axes: AxisSignal = getattr(result, f"axes_{signal}")
         fields = (axes.q, axes.qd, axes.qdd, axes.jerk)
-        for i, axis_name in enumerate(AXIS_NAMES):
+        for i, axis_name in enumerate(MACHINE_AXES):
             linear = bool(machine.is_linear[i])
             units = _LINEAR_UNITS if linear else _ROTARY_UNITS
             for quantity, unit, values in zip(AXIS_QUANTITIES, units, fields, strict=True):
@@ -621,7 +622,7 @@ def _blueprint(result: RunResult) -> rrb.Blueprint:
             ),
             name=f"axis {axis_name}",
         )
-        for axis_name in AXIS_NAMES
+        for axis_name in MACHINE_AXES
     ]
     keys = [_entity_part(key) for key in result.errors]
     mm_keys = [key for key in keys if key.endswith("_mm")]

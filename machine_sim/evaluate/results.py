@@ -37,7 +37,7 @@ class ToolSignal:
     """Tool tip ``(N, 3)`` mm and unit tool axis ``(N, 3)`` in the workpiece frame."""
 
     tip_mm: np.ndarray
-    axis: np.ndarray
+    tool_axis: np.ndarray
 
 
 @dataclass(frozen=True)

@@ -10,11 +10,11 @@ from machine_sim.machine.kinematics import (
     inverse_kinematics_path,
     travel_violations,
 )
-from machine_sim.machine.model import AXIS_NAMES, DEFAULT_MODEL_PATH, Machine, load_machine
+from machine_sim.machine.model import DEFAULT_MODEL_PATH, MACHINE_AXES, Machine, load_machine
 
 __all__ = [
-    "AXIS_NAMES",
     "DEFAULT_MODEL_PATH",
+    "MACHINE_AXES",
     "Machine",
     "TravelViolation",
     "check_travel",

@@ -119,7 +119,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from machine_sim.errors import PoseInputError, UnreachablePoseError
-from machine_sim.machine.model import AXIS_NAMES, Machine
+from machine_sim.machine.model import MACHINE_AXES, Machine
 
 __all__ = [
     "TravelViolation",
@@ -739,7 +739,7 @@ def travel_violations(machine: Machine, q: np.ndarray) -> list[TravelViolation]:
         value = float(q[(*index, axis)])
         limit = machine.travel_min[axis] if below[(*index, axis)] else machine.travel_max[axis]
         violations.append(
-            TravelViolation(tuple(int(i) for i in index), AXIS_NAMES[axis], value, float(limit))
+            TravelViolation(tuple(int(i) for i in index), MACHINE_AXES[axis], value, float(limit))
         )
     return violations
 
@@ -766,6 +766,6 @@ def check_travel(machine: Machine, q: np.ndarray, *, all_violations: bool = Fals
         value = float(q[(*index, axis)])
         below = value < machine.travel_min[axis]
         limit = float(machine.travel_min[axis] if below else machine.travel_max[axis])
-        violations = [TravelViolation(tuple(index), AXIS_NAMES[axis], value, limit)]
+        violations = [TravelViolation(tuple(index), MACHINE_AXES[axis], value, limit)]
         message = violations[0].describe() + " (all_violations=True lists every one)"
     raise UnreachablePoseError(message, violations)

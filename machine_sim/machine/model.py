@@ -24,9 +24,9 @@ import numpy as np
 from machine_sim._paths import MODEL_DIR
 from machine_sim.errors import MachineSimError
 
-__all__ = ["AXIS_NAMES", "DEFAULT_MODEL_PATH", "Machine", "load_machine"]
+__all__ = ["DEFAULT_MODEL_PATH", "MACHINE_AXES", "Machine", "load_machine"]
 
-AXIS_NAMES: tuple[str, ...] = ("X", "Y", "Z", "A", "C")
+MACHINE_AXES: tuple[str, ...] = ("X", "Y", "Z", "A", "C")
 """Machine axes in the order of every ``(..., 5)`` axis-value array."""
 
 DEFAULT_MODEL_PATH = MODEL_DIR / "trunnion_ac.xml"
@@ -195,15 +195,15 @@ def load_machine(path: str | Path | None = None, limits_path: str | Path | None 
             f"{model_path}: MuJoCo could not compile the model: {error}"
         ) from None
 
-    joint_ids = tuple(_joint_id(model, model_path, name) for name in AXIS_NAMES)
+    joint_ids = tuple(_joint_id(model, model_path, name) for name in MACHINE_AXES)
     actuator_ids = tuple(
         _actuator_id(model, model_path, name, j)
-        for name, j in zip(AXIS_NAMES, joint_ids, strict=True)
+        for name, j in zip(MACHINE_AXES, joint_ids, strict=True)
     )
     site_ids = {name: _site_id(model, model_path, name) for name in _SITES}
     geometry = _read_geometry(model, model_path, joint_ids, site_ids)
 
-    is_linear = np.array([name in _LINEAR for name in AXIS_NAMES])
+    is_linear = np.array([name in _LINEAR for name in MACHINE_AXES])
     scale = np.where(is_linear, _MM_PER_M, 1.0)
     limited = np.array([bool(model.jnt_limited[j]) for j in joint_ids])
     ranges = np.array([model.jnt_range[j] for j in joint_ids]) * scale[:, None]
@@ -217,7 +217,7 @@ def load_machine(path: str | Path | None = None, limits_path: str | Path | None 
         model=model,
         model_path=model_path,
         limits_path=limits_file,
-        axis_names=AXIS_NAMES,
+        axis_names=MACHINE_AXES,
         joint_ids=joint_ids,
         qpos_adr=tuple(int(model.jnt_qposadr[j]) for j in joint_ids),
         dof_adr=tuple(int(model.jnt_dofadr[j]) for j in joint_ids),
@@ -238,7 +238,7 @@ def _joint_id(model: mujoco.MjModel, path: Path, name: str) -> int:
     if joint_id < 0:
         found = [model.joint(i).name for i in range(model.njnt)]
         raise MachineSimError(
-            f"{path}: no joint named {name!r}; expected joints {AXIS_NAMES}, found {found}"
+            f"{path}: no joint named {name!r}; expected joints {MACHINE_AXES}, found {found}"
         )
     expected = mujoco.mjtJoint.mjJNT_SLIDE if name in _LINEAR else mujoco.mjtJoint.mjJNT_HINGE
     if model.jnt_type[joint_id] != expected:
@@ -290,7 +290,7 @@ def _read_geometry(
     data = mujoco.MjData(model)
     data.qpos[:] = 0.0
     mujoco.mj_kinematics(model, data)
-    axes = dict(zip(AXIS_NAMES, joint_ids, strict=True))
+    axes = dict(zip(MACHINE_AXES, joint_ids, strict=True))
 
     for name, joint_id in axes.items():
         found = data.xaxis[joint_id]
@@ -332,7 +332,7 @@ def _read_geometry(
         != 5
     ):
         raise MachineSimError(
-            f"{path}: the tool and workpiece chains must hold exactly the joints {AXIS_NAMES}"
+            f"{path}: the tool and workpiece chains must hold exactly the joints {MACHINE_AXES}"
         )
 
     tool_tip = data.site_xpos[site_ids["tool_tip"]] * _MM_PER_M
@@ -398,10 +398,10 @@ def _read_limits(path: Path) -> dict[str, Any]:
         raise MachineSimError(f"{path}: not valid TOML: {error}") from None
     _check_keys(path, "top level", set(document), _TOP_REQUIRED, frozenset(_TOP_OPTIONAL))
     axes = _table(path, "[axes]", document["axes"])
-    _check_keys(path, "[axes]", set(axes), set(AXIS_NAMES))
+    _check_keys(path, "[axes]", set(axes), set(MACHINE_AXES))
 
     columns: dict[str, list[float]] = {}
-    for name in AXIS_NAMES:
+    for name in MACHINE_AXES:
         table = _table(path, f"[axes.{name}]", axes[name])
         keys = _LINEAR_KEYS if name in _LINEAR else _ROTARY_KEYS
         _check_keys(path, f"[axes.{name}]", set(table), set(keys))

@@ -1,0 +1,39 @@
+"""Array helpers used across `machine_sim`: read-only copies, the first non-finite row, units.
+
+Inside the code lengths are mm and angles rad; SI (m) appears only at the ruckig and MuJoCo
+boundaries, converted with `MM_PER_M`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["MM_PER_M", "first_nonfinite", "readonly"]
+
+MM_PER_M = 1e3
+"""Millimetres per metre: MuJoCo and ruckig work in m, the testbed in mm."""
+
+
+def readonly(values: Any, dtype: Any = float) -> np.ndarray:
+    """A C-contiguous array of ``values`` that cannot be written (a copy if it must be).
+
+    ``dtype=None`` keeps the values' own type (booleans, integers)."""
+    array = np.ascontiguousarray(values, dtype=dtype)
+    if array.flags.writeable and array.base is not None:
+        array = array.copy()  # a view of someone's writable buffer: do not freeze theirs
+    array.setflags(write=False)
+    return array
+
+
+def first_nonfinite(array: np.ndarray, item_ndim: int = 0) -> tuple[int, ...] | None:
+    """Index of the first item of ``array`` holding a NaN or inf, or ``None``.
+
+    An item is the trailing ``item_ndim`` dimensions (1 for ``(N, 5)`` axis rows)."""
+    bad = ~np.isfinite(array)
+    if item_ndim:
+        bad = bad.any(axis=tuple(range(-item_ndim, 0)))
+    if not np.any(bad):
+        return None
+    return tuple(int(i) for i in np.argwhere(bad)[0])

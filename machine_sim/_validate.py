@@ -1,0 +1,133 @@
+"""Reading and validating input files: TOML in, a strict pydantic model out, one error style.
+
+Scenario, sweep and machine-limits files all go through `read_toml` and `validate`. Every
+problem becomes one `ScenarioError` whose lines each name the file, the key (``[section]
+key``), the value found and what was expected; an unknown key lists the valid keys there.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, TypeVar
+
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
+
+from machine_sim.errors import ScenarioError, format_value
+
+__all__ = [
+    "Finite",
+    "NonNegative",
+    "Positive",
+    "Strict",
+    "Vec3",
+    "read_toml",
+    "validate",
+]
+
+M = TypeVar("M", bound=BaseModel)
+
+# Every float a user writes is finite unless a key says otherwise: inf and nan are refused by
+# pydantic itself (allow_inf_nan=False), with the key in the message.
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+# [x, y, z] in mm: exactly three finite numbers.
+Vec3 = Annotated[list[Finite], Field(min_length=3, max_length=3)]
+
+
+def _finite_or_none(value: float | None) -> float | None:
+    if value is not None and not math.isfinite(value):
+        raise ValueError("expected a finite number")
+    return value
+
+
+OptionalFinite = Annotated[float | None, AfterValidator(_finite_or_none)]
+
+
+class Strict(BaseModel):
+    """Base of every file schema: unknown keys are errors, values are not coerced, and the
+    validated model is frozen."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+def read_toml(path: str | Path, what: str) -> dict[str, Any]:
+    """The TOML document at ``path``; a missing, unreadable, binary or malformed file is a
+    `ScenarioError` naming it and ``what`` it should be (``"scenario"``, ``"sweep"``)."""
+    p = Path(path)
+    if p.is_dir():
+        raise ScenarioError(f"{p}: is a directory; expected a {what} file (TOML)")
+    if not p.is_file():
+        raise ScenarioError(f"{p}: no such {what} file")
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise ScenarioError(f"{p}: cannot read the {what} file: {exc.strerror}") from None
+    if b"\x00" in raw:
+        raise ScenarioError(f"{p}: a binary file; expected a {what} file (TOML text)")
+    try:
+        return tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{p}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
+
+
+def validate(model: type[M], data: dict[str, Any], where: str, **extra: Any) -> M:
+    """``model`` validated from ``data``; ``extra`` fields (such as the file's path) are added
+    after the user's keys. Raises one `ScenarioError` with a line per problem."""
+    try:
+        return model.model_validate({**data, **extra})
+    except ValidationError as exc:
+        lines = [_explain(model, where, dict(e)) for e in exc.errors()]
+        raise ScenarioError("\n".join(lines)) from None
+
+
+def _explain(root: type[BaseModel], where: str, err: dict[str, Any]) -> str:
+    loc = [str(p) for p in err["loc"]]
+    # The key is the last name in the location; list indices after it are shown as key[i].
+    # pydantic adds the name of a union member or a function validator after a field; those
+    # are not keys the user wrote, so they are dropped.
+    loc = [p for p in loc if not (p.startswith(("function-", "list[", "dict[")) or "[" in p)]
+    names = [k for k, p in enumerate(loc) if not p.isdigit()]
+    last = names[-1] if names else 0
+    section = ".".join(p for p in loc[:last] if not p.isdigit())
+    key = (loc[last] if loc else "?") + "".join(f"[{p}]" for p in loc[last + 1 :])
+    head = f"[{section}] {key}" if section else key
+    if err["type"] == "extra_forbidden":
+        found = _model_at(root, loc[:last])
+        valid = ", ".join(k for k in found.model_fields if k != "path") if found else "?"
+        return f"{where}: {head}: unknown key (valid keys here: {valid})"
+    if err["type"] == "missing":
+        return f"{where}: {head}: missing (required)"
+    msg = err["msg"].removeprefix("Value error, ")
+    msg = msg if msg.startswith("expected") else _expected(msg)
+    return f"{where}: {head} = {format_value(err.get('input'))}: {msg}"
+
+
+def _expected(msg: str) -> str:
+    """pydantic's "Input should be ..." as "expected ..."."""
+    for prefix in ("Input should be ", "Input should "):
+        if msg.startswith(prefix):
+            return "expected " + msg.removeprefix(prefix)
+    return msg
+
+
+def _model_at(root: type[BaseModel], loc: list[str]) -> type[BaseModel] | None:
+    model: type[BaseModel] | None = root
+    for part in loc:
+        if model is None or part.isdigit():
+            continue
+        field = model.model_fields.get(part)
+        if field is None:
+            return None
+        ann = field.annotation
+        candidates = [ann, *getattr(ann, "__args__", ())]
+        for c in list(candidates):
+            candidates += list(getattr(c, "__args__", ()))  # list[Model] | None
+        model = next(
+            (c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)), None
+        )
+    return model
