@@ -171,6 +171,77 @@ def _bernstein_matrix(k: int) -> np.ndarray:
     return bernstein(k - 1, np.arange(k) / (k - 1))
 
 
+def _motion_at_interior(
+    qc: np.ndarray, pc: np.ndarray, t_b: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The order-k de Casteljau motion of controls (qc, pc) at the k − 2 interior t_b."""
+    k = qc.shape[0]
+    qs = np.broadcast_to(qc[:, None], (k, k - 2, *qc.shape[1:]))
+    ps = np.broadcast_to(pc[:, None], (k, k - 2, *pc.shape[1:]))
+    while qs.shape[0] > 1:
+        qs, ps = _slerp_dq(qs[:-1], ps[:-1], qs[1:], ps[1:], t_b, True)
+    return qs[0], ps[0]
+
+
+def _misfit(
+    qc: np.ndarray, pc: np.ndarray, q: np.ndarray, p: np.ndarray, t_b: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The motions (k − 2, ...) from S(t_m) to pose m, m interior."""
+    qs, ps = _motion_at_interior(qc, pc, t_b)
+    return _dq.dq_mul(*_dq.dq_conj(qs, ps), q[1:-1], p[1:-1])
+
+
+def _residual(
+    qc: np.ndarray, pc: np.ndarray, q: np.ndarray, p: np.ndarray, t_b: np.ndarray
+) -> np.ndarray:
+    """(..., 6(k−2)): screws from S(t_m) to pose m, m interior."""
+    r = _screw6(*_misfit(qc, pc, q, p, t_b))  # (k−2, ..., 6)
+    return np.moveaxis(r, 0, -2).reshape(*r.shape[1:-1], 6 * (q.shape[0] - 2))
+
+
+def _times_exp(qc: np.ndarray, pc: np.ndarray, d6: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """C exp(δ) for screw coordinates δ ``(..., 6)``."""
+    zero = np.zeros(qc.shape[:-1])
+    dq_, dp_ = _dq.dq_exp(zero, zero, d6[..., :3], d6[..., 3:])
+    return _dq.dq_mul(qc, pc, dq_, dp_)
+
+
+def _newton_controls(
+    qc: np.ndarray,
+    pc: np.ndarray,
+    q: np.ndarray,
+    p: np.ndarray,
+    t_b: np.ndarray,
+    tol: float,
+    max_iterations: int,
+) -> int:
+    """Refine the interior controls in place (C ← C exp(δ)) until the motion passes through
+    every pose; a forward-difference Jacobian. Returns the iterations taken."""
+    k = q.shape[0]
+    n_free = 6 * (k - 2)
+    step = 1e-7  # forward-difference step in screw coordinates (rad / length)
+    batch = q.shape[1:-1]
+    iterations = 0
+    for iterations in range(1, max_iterations + 1):  # noqa: B007
+        r = _residual(qc, pc, q, p, t_b)
+        if np.abs(r).max() <= tol:
+            break
+        cols = []
+        for col in range(n_free):
+            m, c6 = 1 + col // 6, col % 6
+            d6 = np.zeros(6)
+            d6[c6] = step
+            qk, pk = qc.copy(), pc.copy()
+            qk[m], pk[m] = _times_exp(qc[m], pc[m], np.broadcast_to(d6, (*batch, 6)))
+            cols.append((_residual(qk, pk, q, p, t_b) - r) / step)
+        jac = np.stack(cols, axis=-1)
+        delta = np.linalg.solve(jac, -r[..., None])[..., 0]
+        for m in range(1, k - 1):
+            qc[m], pc[m] = _times_exp(qc[m], pc[m], delta[..., 6 * (m - 1) : 6 * m])
+            _, _, qc[m], pc[m] = _dq.dq_normalize(qc[m], pc[m])
+    return iterations
+
+
 def interpolating_controls(
     poses: Element | Sequence[Element],
     *,
@@ -197,61 +268,16 @@ def interpolating_controls(
     pc = np.einsum("jm,m...->j...", binv, p)
     _, _, qc, pc = _dq.dq_normalize(qc, pc)
     qc[0], pc[0], qc[-1], pc[-1] = q[0], p[0], q[-1], p[-1]
+    if k <= 2:
+        zero = np.zeros(q.shape[1:-1])
+        return InterpolatingControls(Element.from_leading(qc, pc), zero, zero, 0)
     t_in = np.arange(1, k - 1) / (k - 1)
     t_b = t_in.reshape(-1, *([1] * (q.ndim - 2)))
-    n_free = 6 * (k - 2)
-    iterations = 0
-
-    def residual(qc_: np.ndarray, pc_: np.ndarray) -> np.ndarray:
-        """(..., 6(k−2)): screws from S(t_m) to pose m, m interior."""
-        qs, ps = qc_[:, None], pc_[:, None]
-        qs = np.broadcast_to(qs, (k, k - 2, *qc_.shape[1:]))
-        ps = np.broadcast_to(ps, (k, k - 2, *pc_.shape[1:]))
-        while qs.shape[0] > 1:
-            qs, ps = _slerp_dq(qs[:-1], ps[:-1], qs[1:], ps[1:], t_b, True)
-        qe, pe = _dq.dq_mul(*_dq.dq_conj(qs[0], ps[0]), q[1:-1], p[1:-1])
-        r = _screw6(qe, pe)  # (k−2, ..., 6)
-        return np.moveaxis(r, 0, -2).reshape(*r.shape[1:-1], n_free)
-
-    if solve and k > 2:
-        step = 1e-7  # forward-difference step in screw coordinates (rad / length)
-        zero = np.zeros(q.shape[1:-1])
-        for iterations in range(1, max_iterations + 1):  # noqa: B007
-            r = residual(qc, pc)
-            if np.abs(r).max() <= tol:
-                break
-            cols = []
-            for col in range(n_free):
-                m, c6 = 1 + col // 6, col % 6
-                d6 = np.zeros(6)
-                d6[c6] = step
-                dq_, dp_ = _dq.dq_exp(
-                    zero,
-                    zero,
-                    np.broadcast_to(d6[:3], (*zero.shape, 3)),
-                    np.broadcast_to(d6[3:], (*zero.shape, 3)),
-                )
-                qk, pk = qc.copy(), pc.copy()
-                qk[m], pk[m] = _dq.dq_mul(qc[m], pc[m], dq_, dp_)
-                cols.append((residual(qk, pk) - r) / step)
-            jac = np.stack(cols, axis=-1)
-            delta = np.linalg.solve(jac, -r[..., None])[..., 0]
-            for m in range(1, k - 1):
-                d = delta[..., 6 * (m - 1) : 6 * m]
-                dq_, dp_ = _dq.dq_exp(zero, zero, d[..., :3], d[..., 3:])
-                qc[m], pc[m] = _dq.dq_mul(qc[m], pc[m], dq_, dp_)
-                _, _, qc[m], pc[m] = _dq.dq_normalize(qc[m], pc[m])
-    if k > 2:
-        r = residual(qc, pc).reshape(*q.shape[1:-1], k - 2, 6)
-        angle = (2.0 * np.linalg.norm(r[..., :3], axis=-1)).max(axis=-1)
-        qs = np.broadcast_to(qc[:, None], (k, k - 2, *qc.shape[1:]))
-        ps = np.broadcast_to(pc[:, None], (k, k - 2, *pc.shape[1:]))
-        while qs.shape[0] > 1:
-            qs, ps = _slerp_dq(qs[:-1], ps[:-1], qs[1:], ps[1:], t_b, True)
-        err = Element.from_leading(*_dq.dq_mul(*_dq.dq_conj(qs[0], ps[0]), q[1:-1], p[1:-1]))
-        distance = np.linalg.norm(err.as_matrix()[..., :3, 3], axis=-1).max(axis=0)
-    else:
-        angle = distance = np.zeros(q.shape[1:-1])
+    iterations = _newton_controls(qc, pc, q, p, t_b, tol, max_iterations) if solve else 0
+    r = _residual(qc, pc, q, p, t_b).reshape(*q.shape[1:-1], k - 2, 6)
+    angle = (2.0 * np.linalg.norm(r[..., :3], axis=-1)).max(axis=-1)
+    err = Element.from_leading(*_misfit(qc, pc, q, p, t_b))
+    distance = np.linalg.norm(err.as_matrix()[..., :3, 3], axis=-1).max(axis=0)
     return InterpolatingControls(Element.from_leading(qc, pc), angle, distance, iterations)
 
 

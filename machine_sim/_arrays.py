@@ -6,11 +6,12 @@ boundaries, converted with `MM_PER_M`.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
 
-__all__ = ["MM_PER_M", "first_nonfinite", "readonly"]
+__all__ = ["MM_PER_M", "first_nonfinite", "freeze_fields", "readonly"]
 
 MM_PER_M = 1e3
 """Millimetres per metre: MuJoCo and ruckig work in m, the testbed in mm."""
@@ -37,3 +38,11 @@ def first_nonfinite(array: np.ndarray, item_ndim: int = 0) -> tuple[int, ...] | 
     if not np.any(bad):
         return None
     return tuple(int(i) for i in np.argwhere(bad)[0])
+
+
+def freeze_fields(instance: object, names: Iterable[str], dtype: Any = float) -> None:
+    """Replace the named fields of a frozen dataclass by read-only arrays (`readonly`); call it
+    from ``__post_init__``, so that copies made by `dataclasses.replace` are frozen too.
+    ``dtype=None`` keeps the values' own type (bool, int)."""
+    for name in names:
+        object.__setattr__(instance, name, readonly(getattr(instance, name), dtype))

@@ -8,6 +8,7 @@ key``), the value found and what was expected; an unknown key lists the valid ke
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
@@ -102,16 +103,35 @@ def _explain(root: type[BaseModel], where: str, err: dict[str, Any]) -> str:
         return f"{where}: {head}: unknown key (valid keys here: {valid})"
     if err["type"] == "missing":
         return f"{where}: {head}: missing (required)"
-    msg = err["msg"].removeprefix("Value error, ")
-    msg = msg if msg.startswith("expected") else _expected(msg)
+    msg = _expected(err["msg"].removeprefix("Value error, "))
+    if isinstance(err.get("input"), dict):  # a check of a whole table, not of one key
+        table = ".".join(p for p in loc if not p.isdigit())
+        return f"{where}: [{table}]: {msg}" if table else f"{where}: {msg}"
     return f"{where}: {head} = {format_value(err.get('input'))}: {msg}"
 
 
+_PYDANTIC_PHRASES = (
+    (re.compile(r"^Input should be a valid dictionary or instance of \w+$"), "expected a table"),
+    (re.compile(r"^Input should be a valid dictionary$"), "expected a table"),
+    (re.compile(r"^Input should be a finite number$"), "expected a finite number"),
+    (re.compile(r"^Input should be (.*)$"), r"expected \1"),
+    (re.compile(r"^Input should (.*)$"), r"expected to \1"),
+    (
+        re.compile(r"^List should have at least (\d+) items? after validation, not (\d+)$"),
+        r"expected a list of at least \1 item(s); found \2",
+    ),
+    (
+        re.compile(r"^List should have at most (\d+) items? after validation, not (\d+)$"),
+        r"expected a list of at most \1 item(s); found \2",
+    ),
+)
+
+
 def _expected(msg: str) -> str:
-    """pydantic's "Input should be ..." as "expected ..."."""
-    for prefix in ("Input should be ", "Input should "):
-        if msg.startswith(prefix):
-            return "expected " + msg.removeprefix(prefix)
+    """pydantic's phrases ("Input should be ...") in the testbed's ("expected ...")."""
+    for pattern, replacement in _PYDANTIC_PHRASES:
+        if pattern.match(msg):
+            return pattern.sub(replacement, msg)
     return msg
 
 

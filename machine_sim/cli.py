@@ -8,18 +8,17 @@ names the cycle and axis; partial results are saved). A user's mistake never end
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 from collections.abc import Callable
-from pathlib import Path
 
 from g4 import G4Error
 from machine_sim.errors import MachineSimError
 
 __all__ = ["main"]
 
-EXIT_OK, EXIT_EXPECTATION, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_BAD_INPUT = 0, 2
+EXIT_INTERRUPTED = 130
 
 _DESCRIPTION = """\
 A 5-axis machining testbed for Cripps & Mullineux (2016): precision poses on a surface,
@@ -30,83 +29,42 @@ examples:
   machine-sim table                         reproduce the paper's Tables 4 and 6
   machine-sim table --plots out/figures     ... and write Figures 10, 12 and 14 as PNG
   machine-sim table my_surface.toml         the same table for your own scenario
-  machine-sim run scenarios/paper_bicubic.toml --rrd out/run.rrd
+  machine-sim run scenarios/machine_bicubic_mi.toml --rrd out/run.rrd
+  machine-sim run scenarios/pole_pass.toml --arrays out/pole.parquet
   machine-sim sweep scenarios/sweep_convergence.toml --out out/sweep
+
+exit codes: 0 every expectation holds; 1 one failed (named); 2 bad input (the file, key and
+value named) or a stage that could not go on (the cycle and axis named, partial results kept).
 """
 
 
 def _cmd_table(args: argparse.Namespace) -> int:
-    from machine_sim.evaluate.table_plots import error_plot, grid_picture  # noqa: PLC0415
-    from machine_sim.scenario import load_scenario  # noqa: PLC0415
-    from machine_sim.table import compute_table, format_table, paper_scenarios  # noqa: PLC0415
+    from machine_sim.commands import table_command  # noqa: PLC0415
 
-    paths = [Path(p) for p in args.scenarios] or paper_scenarios()
-    scenarios = [load_scenario(p) for p in paths]  # all inputs checked before any work
-    all_rows = []
-    failed = []
-    for sc in scenarios:
-        rows = compute_table(sc, samples=args.samples)
-        all_rows.extend(rows)
-        title = f"{sc.name}: {sc.description}" if sc.description else sc.name
-        print(format_table(title, rows))
-        print()
-        failed += [r for r in rows if r.within is False]
-        if args.plots:
-            out = Path(args.plots)
-            png = error_plot(rows, out / f"{sc.name}_errors.png", sc.name)
-            first = rows[0].pieces
-            pic = grid_picture(
-                first, out / f"{sc.name}_grid.png", f"{sc.name}: n = {first.lines.n}"
-            )
-            print(f"wrote {png} and {pic}")
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps([r.as_json() for r in all_rows], indent=2))
-        print(f"wrote {args.json}")
-    compared = [
-        (r, sc)
-        for sc in scenarios
-        for r in all_rows
-        if r.within is not None and r.scenario == sc.name
-    ]
-    if compared:
-        used = [
-            (r.tolerance_used(sc.expect.cell_rtol, sc.expect.cell_atol_mm), r) for r, sc in compared
-        ]
-        worst_used, worst = max(used, key=lambda x: x[0])
-        tolerances = sorted(
-            {
-                f"{sc.expect.cell_atol_mm:g} mm + {100 * sc.expect.cell_rtol:g} %"
-                for _, sc in compared
-            }
-        )
-        print(
-            f"{len(compared) - len(failed)} of {len(compared)} rows agree with their expected "
-            f"values ({3 * len(compared)} cells, tolerance {' / '.join(tolerances)}); worst: "
-            f"{worst.scenario} {worst.method} n={worst.n}, using {100 * worst_used:.0f}% of its "
-            "tolerance"
-        )
-    if failed:
-        for r in failed:
-            print(
-                f"expectation failed: {r.scenario} {r.method} n={r.n} differs from its "
-                "[[expect.cell]] beyond the tolerance",
-                file=sys.stderr,
-            )
-        return EXIT_EXPECTATION
-    return EXIT_OK
+    return table_command(
+        args.scenarios, json_file=args.json, plots_dir=args.plots, samples=args.samples
+    )
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from machine_sim.run import main_run  # noqa: PLC0415
+    from machine_sim.commands import run_command  # noqa: PLC0415
 
-    return main_run(args)
+    return run_command(
+        args.scenario, rrd=args.rrd, report=args.report, arrays=args.arrays, quiet=args.quiet
+    )
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from machine_sim.sweep.sweep import main_sweep  # noqa: PLC0415
+    from machine_sim.sweep import main_sweep  # noqa: PLC0415
 
-    return main_sweep(args)
+    return main_sweep(
+        args.sweep,
+        args.out,
+        workers=args.workers,
+        dask=args.dask,
+        fail_on_error=args.fail_on_error,
+        quiet=args.quiet,
+    )
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -146,6 +104,12 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file")
     r.add_argument("--rrd", metavar="FILE", help="write a rerun recording (open: rerun FILE)")
     r.add_argument("--report", metavar="FILE", help="JSON report (default: next to --rrd or none)")
+    r.add_argument(
+        "--arrays",
+        metavar="FILE",
+        help="every per-sample series (time, axes cmd/ref/sim, tool tips and axes, errors) as "
+        ".parquet or .npz, units in the column names",
+    )
     r.add_argument("--quiet", action="store_true", help="no summary table or progress bar")
     r.set_defaults(func=_cmd_run)
 
@@ -173,9 +137,17 @@ def main(argv: list[str] | None = None) -> int:
     except (MachineSimError, G4Error) as exc:
         print(f"machine-sim: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except MemoryError:
+        # Every size a user sets is bounded before allocation; this is the last line of defence.
+        print(
+            "machine-sim: error: out of memory: the run is larger than this machine; lower "
+            "[toolpath] n or [machine] servo_rate_hz, or raise feed_mm_min",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("machine-sim: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except BrokenPipeError:
         # The reader of our output went away (`machine-sim run ... | head`): not an error.
         sys.stdout = open(os.devnull, "w")  # silences the flush at exit

@@ -9,50 +9,101 @@ README for the full format.
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import Field, field_validator, model_validator
 
-from machine_sim.errors import ScenarioError
+from machine_sim._validate import Finite, NonNegative, Positive, Strict, Vec3, read_toml, validate
+from machine_sim.errors import MachineSimError, ScenarioError
 from machine_sim.geometry.surfaces import PAPER_SURFACES, BezierPatch
 from machine_sim.geometry.toolpath import ORDERS, parse_method_label
 
-__all__ = ["Scenario", "load_scenario", "parse_scenario"]
+__all__ = ["MAX_N", "Scenario", "load_scenario", "parse_scenario"]
 
 PAPER_METHODS = ["linear CI", "linear MI", "quadratic CI", "quadratic MI"]
-# [x, y, z] in mm: exactly three numbers.
-Vec3 = Annotated[
-    list[Annotated[float, Field(allow_inf_nan=False)]], Field(min_length=3, max_length=3)
-]
+MAX_N = 200
+"""Largest grid n: (n + 1)² precision poses and n² pieces a direction; n = 200 already takes
+minutes on the machine, and the paper's convergence is measured well below it."""
+GridN = Annotated[int, Field(ge=1, le=MAX_N)]
+# A patch's control points, (nv+1) rows of (nu+1) points of 3 (cartesian) or 4 (homogeneous).
+Grid = list[list[list[Finite]]]
+# A scale factor of the machine file's limits: beyond 1/100 or 100 the limits no longer describe
+# the same machine (and 1e-12 would plan a cycle of centuries).
+LimitScale = Annotated[float, Field(ge=0.01, le=100.0, allow_inf_nan=False)]
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+def _grid_shape(grid: Grid, coords: int, key: str) -> None:
+    """A rectangular (rows × points × coords) grid of at least 2 × 2 points, or ValueError."""
+    rows = len(grid)
+    lengths = [len(r) for r in grid]
+    for i, length in enumerate(lengths):
+        if length != lengths[0]:
+            raise ValueError(
+                f"expected a rectangular grid: row {i} has {length} points, row 0 has "
+                f"{lengths[0]} (a row runs along u, successive rows step in v)"
+            )
+    if rows < 2 or min(lengths, default=0) < 2:
+        raise ValueError(
+            f"expected a grid of at least 2 rows of 2 points; found {rows} row(s) of "
+            f"{lengths[0] if lengths else 0} point(s)"
+        )
+    for i, row in enumerate(grid):
+        for j, point in enumerate(row):
+            if len(point) != coords:
+                what = "[x, y, z]" if coords == 3 else "[X, Y, Z, W]"
+                raise ValueError(f"expected {what} at {key}[{i}][{j}]; found {len(point)} numbers")
 
 
-class SurfaceSpec(_Strict):
+class SurfaceSpec(Strict):
     """``[surface]``: one of ``paper``, ``control_points_mm`` or ``control_points_h``."""
 
     paper: Literal["biquadratic", "bicubic"] | None = None
-    control_points_mm: list[list[list[float]]] | None = None
-    control_points_h: list[list[list[float]]] | None = None
-    scale: float = Field(1.0, gt=0, description="uniform scale of the control points")
+    control_points_mm: Grid | None = None
+    control_points_h: Grid | None = None
+    scale: Positive = Field(1.0, le=1e4, description="uniform scale of the control points")
     clamp: bool = Field(False, description="nearest points on the trimmed patch only")
 
-    def build(self) -> BezierPatch:
+    @field_validator("control_points_mm")
+    @classmethod
+    def _cartesian_grid(cls, grid: Grid | None) -> Grid | None:
+        if grid is not None:
+            _grid_shape(grid, 3, "control_points_mm")
+        return grid
+
+    @field_validator("control_points_h")
+    @classmethod
+    def _homogeneous_grid(cls, grid: Grid | None) -> Grid | None:
+        if grid is None:
+            return grid
+        _grid_shape(grid, 4, "control_points_h")
+        weights = np.array([[pt[3] for pt in row] for row in grid])
+        if np.any(weights < 0):
+            i, j = (int(k) for k in np.argwhere(weights < 0)[0])
+            raise ValueError(
+                f"weight W = {weights[i, j]:g} at [{i}][{j}]: expected W >= 0 (W = 0 is a point "
+                "at infinity, as in the paper's Table 3)"
+            )
+        if not np.any(weights):
+            raise ValueError("every weight W is 0: expected at least one W > 0")
+        return grid
+
+    @model_validator(mode="after")
+    def _exactly_one(self) -> SurfaceSpec:
         given = [
             k
             for k in ("paper", "control_points_mm", "control_points_h")
             if getattr(self, k) is not None
         ]
         if len(given) != 1:
-            raise ScenarioError(
-                f"[surface] needs exactly one of paper, control_points_mm, control_points_h; "
-                f"got {given or 'none'}"
+            raise ValueError(
+                "expected exactly one of paper, control_points_mm, control_points_h; found "
+                + (", ".join(given) if given else "none")
             )
+        return self
+
+    def build(self) -> BezierPatch:
         name: str
         if self.paper is not None:
             h = PAPER_SURFACES[self.paper].to_homogeneous()
@@ -67,10 +118,10 @@ class SurfaceSpec(_Strict):
         return BezierPatch.from_homogeneous(h, name=name)
 
 
-class ToolpathSpec(_Strict):
+class ToolpathSpec(Strict):
     """``[toolpath]``: the grid, the interpolation method and how errors are sampled."""
 
-    n: int = Field(5, ge=1, le=200)
+    n: GridN = 5
     method: Literal["ci", "mi", "axis"] = "mi"
     order: int = Field(2, ge=2, le=5)
     direction: Literal["u", "v", "both"] = "both"
@@ -83,28 +134,27 @@ class ToolpathSpec(_Strict):
         method = info.data.get("method", "mi")
         valid = ORDERS.get(method, (2,))
         if order not in valid:
-            raise ValueError(f"order {order} is not available for method {method!r}: {valid}")
+            raise ValueError(f"expected one of {valid} for method {method!r}")
         return order
 
 
-class TableSpec(_Strict):
+def _paper_n() -> list[int]:
+    return [5, 10]
+
+
+def _paper_methods() -> list[str]:
+    return list(PAPER_METHODS)
+
+
+class TableSpec(Strict):
     """``[table]``: what ``machine-sim table`` computes for this scenario."""
 
-    n: list[int] = Field(default_factory=lambda: [5, 10])
-    methods: list[str] = Field(default_factory=lambda: list(PAPER_METHODS))
-
-    @field_validator("n")
-    @classmethod
-    def _n_positive(cls, ns: list[int]) -> list[int]:
-        if not ns or any(v < 1 for v in ns):
-            raise ValueError("expected a non-empty list of whole numbers >= 1")
-        return ns
+    n: list[GridN] = Field(default_factory=_paper_n, min_length=1, max_length=50)
+    methods: list[str] = Field(default_factory=_paper_methods, min_length=1)
 
     @field_validator("methods")
     @classmethod
     def _known_methods(cls, labels: list[str]) -> list[str]:
-        if not labels:
-            raise ValueError("expected a non-empty list of method names")
         for label in labels:
             base = label.removesuffix(" (eq. 20)")
             try:
@@ -114,66 +164,79 @@ class TableSpec(_Strict):
         return labels
 
 
-class Cell(_Strict):
+class Cell(Strict):
     """``[[expect.cell]]``: one row of the paper's Tables 4 and 6."""
 
     method: str
-    n: int = Field(ge=1)
-    max_neg_mm: float = Field(ge=0)
-    max_pos_mm: float = Field(ge=0)
-    range_mm: float = Field(ge=0)
+    n: GridN
+    max_neg_mm: NonNegative
+    max_pos_mm: NonNegative
+    range_mm: NonNegative
 
 
-class ExpectSpec(_Strict):
+# A threshold of [expect]: finite and > 0 (a bound nobody can meet or miss is no expectation).
+Threshold = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+LowerBound = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+
+
+class ExpectSpec(Strict):
     """``[expect]``: thresholds that decide the exit code (0 hold, 1 one fails)."""
 
     cell: list[Cell] = Field(default_factory=list)
-    cell_rtol: float = Field(0.002, ge=0, description="relative tolerance of a table cell")
-    cell_atol_mm: float = Field(1e-6, ge=0, description="absolute tolerance of a table cell")
-    max_interpolation_error_mm: float | None = Field(None, gt=0)
-    max_jerk_error_mm: float | None = Field(None, gt=0)
-    max_servo_error_mm: float | None = Field(None, gt=0)
-    max_total_error_mm: float | None = Field(None, gt=0)
-    max_orientation_error_deg: float | None = Field(None, gt=0)
-    max_cycle_time_s: float | None = Field(None, gt=0)
-    min_jerk_error_mm: float | None = Field(None, ge=0)
-    min_interpolation_error_mm: float | None = Field(None, ge=0)
+    cell_rtol: NonNegative = Field(0.002, le=1.0, description="relative tolerance of a cell")
+    cell_atol_mm: NonNegative = Field(1e-6, le=1.0, description="absolute tolerance of a cell")
+    max_interpolation_error_mm: Threshold | None = None
+    max_jerk_error_mm: Threshold | None = None
+    max_servo_error_mm: Threshold | None = None
+    max_total_error_mm: Threshold | None = None
+    max_orientation_error_deg: Threshold | None = None
+    max_cycle_time_s: Threshold | None = None
+    min_jerk_error_mm: LowerBound | None = None
+    min_interpolation_error_mm: LowerBound | None = None
 
 
-class LimitsSpec(_Strict):
-    """``[machine.limits]``: scale the machine file's limits (1 = as given)."""
+class LimitsSpec(Strict):
+    """``[machine.limits]``: scale the machine file's limits (1 = as given, 0.01 to 100)."""
 
-    velocity_scale: float = Field(1.0, gt=0)
-    acceleration_scale: float = Field(1.0, gt=0)
-    jerk_scale: float = Field(1.0, gt=0)
+    velocity_scale: LimitScale = 1.0
+    acceleration_scale: LimitScale = 1.0
+    jerk_scale: LimitScale = 1.0
 
 
-class MachineSpec(_Strict):
+def _zero3() -> list[float]:
+    return [0.0, 0.0, 0.0]
+
+
+class MachineSpec(Strict):
     """``[machine]``: the machine, the feed and where the part sits on the table."""
 
-    model: str = "trunnion_ac"
-    feed_mm_min: float = Field(3000.0, gt=0, le=120_000)
-    servo_rate_hz: float = Field(1000.0, gt=0, le=20_000)
+    model: str = Field("trunnion_ac", min_length=1)
+    # 1 mm/min is the slowest feed a controller's F word takes in practice; 120 m/min is beyond
+    # the fastest high-speed spindles' feed axes.
+    feed_mm_min: Positive = Field(3000.0, ge=1.0, le=120_000)
+    # A CNC position loop runs at 0.5-20 kHz; below 50 Hz it is no servo.
+    servo_rate_hz: Positive = Field(1000.0, ge=50.0, le=20_000)
     feed_scheduling: bool = True
-    corner_tolerance_mm: float = Field(
-        0.02, gt=0, description="deviation allowed at the C0/C1 joints between pieces"
+    corner_tolerance_mm: Positive = Field(
+        0.02, le=10.0, description="deviation allowed at the C0/C1 joints between pieces"
     )
     link: Literal["retract", "separate"] = "retract"
-    retract_mm: float = Field(5.0, ge=0)
-    part_offset_mm: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
+    # A retract beyond 1 m leaves every machine's Z travel.
+    retract_mm: NonNegative = Field(5.0, le=1000.0)
+    part_offset_mm: Vec3 = Field(default_factory=_zero3)
     limits: LimitsSpec = Field(default_factory=LimitsSpec)
 
 
-class MotionSpec(_Strict):
+class MotionSpec(Strict):
     """``[motion]``: a §4 motion instead of a surface: poses in the paper's G4 notation."""
 
-    poses: list[str]
+    poses: list[str] = Field(min_length=1, max_length=8)
     kind: Literal["slerp", "de_casteljau", "composed"] = "slerp"
-    scale: float = Field(1.0, gt=0, description="mm per unit of the poses' translations")
-    origin_mm: Vec3 = Field(default_factory=lambda: [0.0, 0.0, 0.0])
+    scale: Positive = Field(1.0, le=1e4, description="mm per unit of the poses' translations")
+    origin_mm: Vec3 = Field(default_factory=_zero3)
 
 
-class Scenario(_Strict):
+class Scenario(Strict):
     """A whole scenario file: a ``[surface]`` with a ``[toolpath]`` over it, or a ``[motion]``."""
 
     name: str = ""
@@ -187,57 +250,30 @@ class Scenario(_Strict):
     path: str = Field("", exclude=True)
 
 
-def _format_value(value: object) -> str:
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
-def _explain(where: str, err: dict[str, Any]) -> str:
-    loc = [str(p) for p in err["loc"]]
-    # The key is the last name in the location; list indices after it are shown as key[i].
-    names = [k for k, p in enumerate(loc) if not p.isdigit()]
-    last = names[-1] if names else 0
-    section = ".".join(p for p in loc[:last] if not p.isdigit())
-    key = (loc[last] if loc else "?") + "".join(f"[{p}]" for p in loc[last + 1 :])
-    head = f"[{section}] {key}" if section else key
-    if err["type"] == "extra_forbidden":
-        model = _model_at(loc[:last])
-        valid = ", ".join(k for k in model.model_fields if k != "path") if model else "?"
-        return f"{where}: {head}: unknown key (valid keys here: {valid})"
-    if err["type"] == "missing":
-        return f"{where}: {head}: missing (required)"
-    msg = err["msg"].removeprefix("Value error, ")
-    return f"{where}: {head} = {_format_value(err.get('input'))}: {msg}"
-
-
-def _model_at(loc: list[str]) -> type[BaseModel] | None:
-    model: type[BaseModel] | None = Scenario
-    for part in loc:
-        if model is None or part.isdigit():
-            continue
-        field = model.model_fields.get(part)
-        if field is None:
-            return None
-        ann = field.annotation
-        args = getattr(ann, "__args__", ())
-        candidates = [ann, *args]
-        model = next(
-            (c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)), None
-        )
-    return model
+def _check_cells(scenario: Scenario, where: str) -> None:
+    """Every ``[[expect.cell]]`` names a method and n that ``[table]`` computes."""
+    for k, cell in enumerate(scenario.expect.cell):
+        try:
+            parse_method_label(cell.method.removesuffix(" (eq. 20)"))
+        except ScenarioError as exc:
+            raise ScenarioError(f"[[expect.cell]] {k} method: {exc}", context=(where,)) from None
+        if cell.method not in scenario.table.methods or cell.n not in scenario.table.n:
+            raise ScenarioError(
+                f"[[expect.cell]] {k} (method = {cell.method!r}, n = {cell.n}) is not "
+                f"computed: [table] has n = {scenario.table.n} and methods = "
+                f"{scenario.table.methods}; an expectation nobody checks is an error",
+                context=(where,),
+            )
 
 
 def parse_scenario(data: dict[str, Any], where: str = "<scenario>") -> Scenario:
     """Validate a scenario given as a dict (as read from TOML)."""
-    try:
-        scenario = Scenario.model_validate({**data, "path": where})
-    except ValidationError as exc:
-        lines = [_explain(where, dict(e)) for e in exc.errors()]
-        raise ScenarioError("\n".join(lines)) from None
+    scenario = validate(Scenario, data, where, path=where)
     if (scenario.surface is None) == (scenario.motion is None):
         raise ScenarioError(
-            f"{where}: needs exactly one of [surface] (a tool path over a patch) or [motion] "
-            "(a §4 motion given by its poses)"
+            "needs exactly one of [surface] (a tool path over a patch) or [motion] "
+            "(a §4 motion given by its poses)",
+            context=(where,),
         )
     if scenario.motion is not None:
         from machine_sim.geometry.paper_motions import build_motion  # noqa: PLC0415
@@ -247,36 +283,16 @@ def parse_scenario(data: dict[str, Any], where: str = "<scenario>") -> Scenario:
         return scenario
     try:
         scenario.surface.build()  # type: ignore[union-attr]
-    except ScenarioError as exc:
-        raise ScenarioError(f"{where}: {exc}") from None
-    except Exception as exc:  # a SurfaceError from the patch checks
-        raise ScenarioError(f"{where}: [surface] {exc}") from None
-    for k, cell in enumerate(scenario.expect.cell):
-        try:
-            parse_method_label(cell.method.removesuffix(" (eq. 20)"))
-        except ScenarioError as exc:
-            raise ScenarioError(f"{where}: [[expect.cell]] {k} method: {exc}") from None
-        if cell.method not in scenario.table.methods or cell.n not in scenario.table.n:
-            raise ScenarioError(
-                f"{where}: [[expect.cell]] {k} (method = {cell.method!r}, n = {cell.n}) is not "
-                f"computed: [table] has n = {scenario.table.n} and methods = "
-                f"{scenario.table.methods}; an expectation nobody checks is an error"
-            )
+    except MachineSimError as exc:  # a SurfaceError from the patch checks
+        raise exc.locate(where, "[surface]") from None
+    _check_cells(scenario, where)
     return scenario
 
 
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file; every problem is a `ScenarioError` naming the file."""
     p = Path(path)
-    if not p.is_file():
-        raise ScenarioError(f"{p}: no such scenario file")
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{p}: not UTF-8 text: {exc}") from None
-    scenario = parse_scenario(data, where=str(p))
+    scenario = parse_scenario(read_toml(p, "scenario"), where=str(p))
     if not scenario.name:
         scenario = scenario.model_copy(update={"name": p.stem})
     return scenario

@@ -10,12 +10,20 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from machine_sim._paths import SCENARIO_DIR
-from machine_sim.errors import ScenarioError
+from machine_sim.errors import MachineSimError, ScenarioError
 from machine_sim.evaluate.metrics import ErrorStats, InterpolationError, interpolation_error
+from machine_sim.geometry.surfaces import BezierPatch
 from machine_sim.geometry.toolpath import Pieces, build_pieces, parse_method_label
 from machine_sim.scenario import Cell, Scenario
 
-__all__ = ["SCENARIO_DIR", "TableRow", "compute_table", "format_table", "paper_scenarios"]
+__all__ = [
+    "SCENARIO_DIR",
+    "TableRow",
+    "compute_table",
+    "format_table",
+    "paper_scenarios",
+    "summary_line",
+]
 
 PAPER_SCENARIOS = ("paper_biquadratic.toml", "paper_bicubic.toml")
 _COLUMNS = ("max_neg", "max_pos", "range")
@@ -84,57 +92,76 @@ def _cell_ok(ours: ErrorStats, cell: Cell, rtol: float, atol: float) -> bool:
     )
 
 
+def _row(
+    scenario: Scenario, surface: BezierPatch, clamp: bool, n: int, label: str, samples: str
+) -> TableRow:
+    """One (n, method) cell: the pieces, their interpolation error, the expected values."""
+    base = label.removesuffix(" (eq. 20)")
+    method, order = parse_method_label(base)
+    control = "solved" if label.endswith("(eq. 20)") else scenario.toolpath.quadratic_control
+    pieces = build_pieces(
+        surface,
+        n,
+        method,
+        order,
+        direction=scenario.toolpath.direction,
+        control=control,  # type: ignore[arg-type]
+    )
+    err = interpolation_error(pieces, samples, clamp=clamp)  # type: ignore[arg-type]
+    paper = {(c.method, c.n): c for c in scenario.expect.cell}
+    cell = paper.get((label, n))
+    within = None
+    if cell is None and label.endswith("(eq. 20)"):
+        # Shown against the paper's quadratic MI, which used eq. (19) directly: the difference
+        # is what solving eq. (20) changes. Not an expectation.
+        cell = paper.get((base, n))
+    elif cell is not None:
+        within = _cell_ok(err.stats, cell, scenario.expect.cell_rtol, scenario.expect.cell_atol_mm)
+    return TableRow(
+        scenario.name, surface.name, pieces.label, n, err.stats, cell, within, pieces, err
+    )
+
+
 def compute_table(scenario: Scenario, *, samples: str | None = None) -> list[TableRow]:
     """Every (n, method) cell of the scenario's ``[table]``, in the paper's row order."""
     if scenario.surface is None:
         raise ScenarioError(
-            f"{scenario.path}: a [motion] scenario has no surface to tabulate; "
-            "`machine-sim run` it instead"
+            "a [motion] scenario has no surface to tabulate; `machine-sim run` it instead",
+            context=(scenario.path,),
         )
-    surface = scenario.surface.build()
     samples_mode = samples or scenario.toolpath.samples
-    paper = {(c.method, c.n): c for c in scenario.expect.cell}
-    rows = []
-    for n in scenario.table.n:
-        for label in scenario.table.methods:
-            base = label.removesuffix(" (eq. 20)")
-            method, order = parse_method_label(base)
-            control = (
-                "solved" if label.endswith("(eq. 20)") else scenario.toolpath.quadratic_control
-            )
-            pieces = build_pieces(
-                surface,
-                n,
-                method,
-                order,
-                direction=scenario.toolpath.direction,
-                control=control,  # type: ignore[arg-type]
-            )
-            err = interpolation_error(pieces, samples_mode, clamp=scenario.surface.clamp)  # type: ignore[arg-type]
-            cell = paper.get((label, n))
-            within = None
-            if cell is None and label.endswith("(eq. 20)"):
-                # Shown against the paper's quadratic MI, which used eq. (19) directly: the
-                # difference is what solving eq. (20) changes. Not an expectation.
-                cell = paper.get((base, n))
-            elif cell is not None:
-                within = _cell_ok(
-                    err.stats, cell, scenario.expect.cell_rtol, scenario.expect.cell_atol_mm
-                )
-            rows.append(
-                TableRow(
-                    scenario.name,
-                    surface.name,
-                    pieces.label,
-                    n,
-                    err.stats,
-                    cell,
-                    within,
-                    pieces,
-                    err,
-                )
-            )
-    return rows
+    try:
+        surface = scenario.surface.build()
+        return [
+            _row(scenario, surface, scenario.surface.clamp, n, label, samples_mode)
+            for n in scenario.table.n
+            for label in scenario.table.methods
+        ]
+    except MachineSimError as exc:
+        raise exc.locate(scenario.path, "[surface]") from None
+
+
+def summary_line(scenarios: list[Scenario], rows: list[TableRow]) -> str | None:
+    """How many rows agree with their expected values, and the worst one's use of its
+    tolerance; ``None`` when no row has an expected value."""
+    by_name = {sc.name: sc for sc in scenarios}
+    compared = [(r, by_name[r.scenario]) for r in rows if r.within is not None]
+    if not compared:
+        return None
+    used = [
+        (r.tolerance_used(sc.expect.cell_rtol, sc.expect.cell_atol_mm), r) for r, sc in compared
+    ]
+    worst_used, worst = max(used, key=lambda x: x[0])
+    tolerances = sorted(
+        {f"{sc.expect.cell_atol_mm:g} mm + {100 * sc.expect.cell_rtol:g} %" for _, sc in compared}
+    )
+    agree = sum(1 for r, _ in compared if r.within)
+    return (
+        f"{agree} of {len(compared)} rows agree with their expected values "
+        f"({3 * len(compared)} cells, tolerance {' / '.join(tolerances)}); worst: "
+        f"{worst.scenario} {worst.method} n={worst.n}, using {100 * worst_used:.0f}% of its "
+        "tolerance"
+    )
 
 
 def format_table(title: str, rows: list[TableRow]) -> str:

@@ -24,7 +24,8 @@ def test_docstring_examples() -> None:
 
 def test_readme_main_job_prints_what_the_readme_shows() -> None:
     """The README quotes the main job's summary; the run is deterministic, so it must match."""
-    from machine_sim.run import format_summary, run_scenario
+    from machine_sim.evaluate.report import format_summary
+    from machine_sim.run import run_scenario
     from machine_sim.scenario import load_scenario
 
     readme = (ROOT / "README.md").read_text()

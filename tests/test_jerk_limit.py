@@ -10,7 +10,7 @@ import ruckig
 
 from machine_sim.control import jerk_limit as motion
 from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
-from machine_sim.errors import MachineSimError, SimulationError
+from machine_sim.errors import CycleError, MachineSimError, SimulationError
 from machine_sim.machine.model import load_machine
 
 DT_S = 1e-3
@@ -198,12 +198,17 @@ def test_nan_command_raises_naming_cycle_and_axis_with_partial(machine):
     good = jerk_limited_references(machine, q, qd, qdd, DT_S)
     qd = qd.copy()
     qd[37, 3] = np.nan
-    with pytest.raises(SimulationError, match=r"cycle 37 .*axis A: the command is not finite"):
+    with pytest.raises(CycleError, match=r"cycle 37 .*axis A: the command is not finite") as info:
         jerk_limited_references(machine, q, qd, qdd, DT_S)
-    try:
-        jerk_limited_references(machine, q, qd, qdd, DT_S)
-    except SimulationError as error:
-        partial = error.partial
+    assert (info.value.stage, info.value.cycle, info.value.axis) == ("jerk limiter", 37, "A")
+    assert info.value.kept == 37
+    assert re.search(
+        r"\(t = 0\.037000 s\), axis A: the command is not finite: q_cmd = \S+ rad, "
+        r"qd_cmd = nan rad/s, qdd_cmd = \S+ rad/s²; expected finite values "
+        r"\(37 samples kept in \.partial\)$",
+        str(info.value),
+    ), str(info.value)
+    partial = info.value.partial
     assert isinstance(partial, AxisReferences) and len(partial) == 37
     np.testing.assert_allclose(partial.q, good.q[:37], rtol=0, atol=1e-12)
 
@@ -212,10 +217,11 @@ _RUCKIG = ruckig.Ruckig
 
 
 class _FailingRuckig:
-    """A `ruckig.Ruckig` stand-in that fails at one cycle, raising or returning an error."""
+    """A `ruckig.Ruckig` stand-in that fails at one cycle: it raises ``RuckigError``, returns
+    an error, or returns a code the Python enum cannot name (the binding's ``ValueError``)."""
 
     fail_at = 5
-    raise_error = True
+    failure = "raise"
 
     def __init__(self, dofs, *dt_s):
         self._otg = _RUCKIG(dofs, *dt_s)
@@ -224,35 +230,42 @@ class _FailingRuckig:
     def calculate(self, inp, traj):
         self._calls += 1
         if self._calls >= self.fail_at:  # from then on: a broken planner
-            if self.raise_error:
+            if self.failure == "raise":
                 raise ruckig.RuckigError("\n[ruckig] target velocity 9 of DoF 0 exceeds its limit")
+            if self.failure == "unnamed":
+                raise ValueError("-101 is not a valid Result.")
             return ruckig.Result.ErrorExecutionTimeCalculation
         return self._otg.calculate(inp, traj)
 
 
-@pytest.mark.parametrize("raise_error", [True, False])
-def test_ruckig_failure_raises_naming_cycle_and_axis(machine, monkeypatch, raise_error):
+_FAILURE_TEXT = {
+    "raise": r"ruckig raised: target velocity 9 of axis (?P<axis>[XYZAC]) exceeds its limit",
+    "return": r"ruckig returned ErrorExecutionTimeCalculation",
+    "unnamed": r"ruckig returned result -101, ErrorTrajectoryDuration \(.*\)",
+}
+
+
+@pytest.mark.parametrize("failure", sorted(_FAILURE_TEXT))
+def test_ruckig_failure_raises_naming_cycle_and_axis(machine, monkeypatch, failure):
     # Each axis has its own ruckig; the stand-ins fail from their fifth call on. X is made to
     # need ruckig every cycle; the other axes' feasible steps are copied and never ask it.
     monkeypatch.setattr(motion.ruckig, "Ruckig", _FailingRuckig)
-    monkeypatch.setattr(_FailingRuckig, "raise_error", raise_error)
+    monkeypatch.setattr(_FailingRuckig, "failure", failure)
     q, qd, qdd = sinusoid(40, [20, 20, 20, 0.2, 0.5], [1, 1, 1, 1, 1])
     q = q.copy()
     q[:, 0] += 0.2 * np.sin(np.arange(len(q)))  # X jumps every cycle: it always asks ruckig
-    what = (
-        r"ruckig raised: target velocity 9 of axis (?P<axis>[XYZAC]) exceeds its limit"
-        if raise_error
-        else r"ruckig returned ErrorExecutionTimeCalculation"
-    )
-    with pytest.raises(SimulationError) as info:
+    what = _FAILURE_TEXT[failure]
+    with pytest.raises(CycleError) as info:
         jerk_limited_references(machine, q, qd, qdd, DT_S)
     found = re.match(
-        rf"jerk limiter: cycle (?P<cycle>\d+) \(t = [\d.]+ s\): {what}\n  axis ", str(info.value)
+        rf"jerk limiter: cycle (?P<cycle>\d+) \(t = [\d.]+ s\), axis X: {what}\n"
+        r"  current q = .*\n  target q = .*\n\((?P=cycle) samples kept in \.partial\)$",
+        str(info.value),
     )
     assert found, str(info.value)
     cycle = int(found["cycle"])
     assert 1 <= cycle <= 5  # X's planner breaks on its fifth call, at the latest in cycle 5
-    assert "axis X: current q = " in str(info.value)
+    assert (info.value.stage, info.value.cycle, info.value.axis) == ("jerk limiter", cycle, "X")
     assert len(info.value.partial) == cycle
     assert np.all(np.isfinite(info.value.partial.q))
 

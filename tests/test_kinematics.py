@@ -513,6 +513,37 @@ def test_nan_input_raises(machine):
         forward_kinematics(machine, [[0.0, 0.0, 0.0, np.nan, 0.0]])
 
 
+def test_nan_names_the_first_bad_pose_of_a_batch(machine):
+    """Seeded sweep: non-finite entries anywhere in (B, N, 3) paths; the error names the first
+    pose in C order, as a (path, sample) index, and the values found there."""
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        tip = rng.uniform(-10.0, 10.0, size=(3, 6, 3))
+        axis = np.broadcast_to([0.0, 0.0, 1.0], tip.shape)
+        bad = rng.random(tip.shape) < 0.05
+        bad[tuple(rng.integers(0, n) for n in tip.shape)] = True
+        tip[bad] = rng.choice([np.nan, np.inf, -np.inf], size=int(bad.sum()))
+        first = tuple(int(i) for i in np.argwhere(bad.any(-1))[0])
+        with pytest.raises(MachineSimError, match=r"tool_in_workpiece: pose \(") as caught:
+            inverse_kinematics_path(machine, tip, axis, check_limits=False)
+        assert f"pose {first} contains NaN or inf: {tip[first].tolist()}" in str(caught.value)
+
+
+def test_nan_scalar_option_names_the_option(machine):
+    with pytest.raises(MachineSimError, match=r"^c_near_rad: the pose contains NaN or inf: nan"):
+        inverse_kinematics(machine, np.zeros(3), [0.0, 0.0, 1.0], c_near_rad=np.nan)
+
+
+def test_module_docstring_points_to_the_derivation():
+    from machine_sim.machine import kinematics
+
+    doc = MODEL_DIR.parent / "docs" / "kinematics.md"
+    assert "docs/kinematics.md" in (kinematics.__doc__ or "")
+    text = doc.read_text()
+    for heading in ("## Frames", "## Sign conventions", "## The pole A = 0", "### Rate bound"):
+        assert heading in text
+
+
 def test_bad_shapes_and_values_raise(machine):
     with pytest.raises(
         MachineSimError, match=r"tool_axis: pose 0: length 2; expected a unit vector"

@@ -1,9 +1,11 @@
-"""Tests of machine_sim.machine.model: the model, its limits, the loader's checks."""
+"""Tests of machine_sim.machine.model and .limits: the model, its limits file, the checks."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import shutil
+import tomllib
 import warnings
 from pathlib import Path
 
@@ -11,8 +13,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from machine_sim.errors import MachineSimError
-from machine_sim.machine.model import DEFAULT_MODEL_PATH, MACHINE_AXES, load_machine
+from machine_sim.errors import ScenarioError
+from machine_sim.machine.limits import (
+    AxesLimits,
+    LimitsFile,
+    LinearAxisLimits,
+    RotaryAxisLimits,
+)
+from machine_sim.machine.model import DEFAULT_MODEL_PATH, MACHINE_AXES, Machine, load_machine
 
 MODEL_DIR = Path(__file__).resolve().parents[1] / "models"
 
@@ -113,10 +121,29 @@ def test_edited_model_changes_the_offsets(tmp_path):
     np.testing.assert_allclose(moved.tool_length_mm, 115.0, rtol=0, atol=1e-9)
 
 
-def test_arrays_are_read_only(machine):
-    for name in ("travel_min", "velocity_max", "kp", "a_pivot_mm", "tool_tip_home_mm"):
+def _array_fields(machine: Machine) -> list[str]:
+    return [
+        f.name
+        for f in dataclasses.fields(machine)
+        if isinstance(getattr(machine, f.name), np.ndarray)
+    ]
+
+
+def test_every_array_is_read_only(machine):
+    names = _array_fields(machine)
+    assert len(names) == 15  # is_linear, travel (2), limits (3), gains (4), force, offsets (4)
+    for name in names:
+        array = getattr(machine, name)
+        assert not array.flags.writeable, name
         with pytest.raises(ValueError, match="read-only"):
-            getattr(machine, name)[0] = 1.0
+            array[0] = array[1]
+
+
+def test_replace_freezes_new_arrays_too(machine):
+    stiff = dataclasses.replace(machine, kp=machine.kp * 16, is_linear=np.ones(5, dtype=bool))
+    assert not any(getattr(stiff, name).flags.writeable for name in _array_fields(stiff))
+    assert stiff.is_linear.dtype == bool
+    np.testing.assert_array_equal(stiff.kp, machine.kp * 16)
 
 
 def test_si_conversion_round_trip(machine):
@@ -143,44 +170,136 @@ def test_model_loads_and_steps_without_warnings(machine):
     assert np.all(np.isfinite(data.qpos))
 
 
+# --- bad model files ----------------------------------------------------------------------
+
+
 def test_missing_model_raises(tmp_path):
-    with pytest.raises(MachineSimError, match=r"machine model not found: .*nowhere\.xml"):
+    with pytest.raises(ScenarioError, match=r"machine model not found: .*nowhere\.xml"):
         load_machine(tmp_path / "nowhere.xml")
+
+
+def test_model_that_is_a_directory_raises(tmp_path):
+    path = tmp_path / "trunnion_ac.xml"
+    path.mkdir()
+    with pytest.raises(
+        ScenarioError, match=r"trunnion_ac\.xml: is a directory; expected a machine"
+    ):
+        load_machine(path)
+
+
+@pytest.mark.parametrize(
+    ("content", "match"),
+    [
+        (b"", r"trunnion_ac\.xml: the file is empty; expected a machine model \(MJCF XML\)"),
+        (b"  \n\t\n", r"trunnion_ac\.xml: the file is empty"),
+        (b"\x00\x01\x02\xff", r"trunnion_ac\.xml: a binary file; expected a machine model"),
+    ],
+    ids=["empty", "blank", "binary"],
+)
+def test_empty_or_binary_model_raises(tmp_path, content, match):
+    path = _copy_model(tmp_path)
+    path.write_bytes(content)
+    with pytest.raises(ScenarioError, match=match):
+        load_machine(path)
+
+
+def test_xml_syntax_error_names_the_file_and_line(tmp_path):
+    path = _copy_model(tmp_path, xml_edit=lambda xml: _replace_once(xml, "</worldbody>", ""))
+    with pytest.raises(
+        ScenarioError,
+        match=r"trunnion_ac\.xml: not well-formed XML \(.*XML_ERROR_MISMATCHED_ELEMENT.*"
+        r"Line number=\d+.*\); expected an MJCF model$",
+    ) as caught:
+        load_machine(path)
+    assert "\n" not in str(caught.value)
+
+
+@pytest.mark.parametrize(
+    ("edit", "match"),
+    [
+        (
+            (
+                '<joint name="A" class="rotary" axis="1 0 0"',
+                '<joint name="A" class="rotary" axis="0 0 0"',
+            ),
+            r"could not compile the model \(Error: axis too small in joint Element name 'A'",
+        ),
+        (
+            ('<joint name="A" class="rotary"', '<joint name="A" class="rotary" bogus="1"'),
+            r"could not compile the model \(XML Error: Schema violation: unrecognized attribute",
+        ),
+    ],
+    ids=["zero-axis", "unknown-attribute"],
+)
+def test_mujoco_compile_error_names_the_file(tmp_path, edit, match):
+    path = _copy_model(tmp_path, xml_edit=lambda xml: _replace_once(xml, *edit))
+    with pytest.raises(ScenarioError, match=r"trunnion_ac\.xml: MuJoCo " + match) as caught:
+        load_machine(path)
+    assert str(caught.value).endswith("; expected a valid MJCF model")
 
 
 def test_missing_limits_file_raises(tmp_path):
     path = tmp_path / "trunnion_ac.xml"
     shutil.copy(MODEL_DIR / "trunnion_ac.xml", path)
-    with pytest.raises(MachineSimError, match=r"limits file not found: .*trunnion_ac\.toml"):
+    with pytest.raises(
+        ScenarioError,
+        match=r"trunnion_ac\.toml: no such machine limits file; expected a TOML file beside the "
+        r"model trunnion_ac\.xml, or pass limits_path",
+    ):
         load_machine(path)
 
 
-def test_unknown_key_in_limits_file_raises(tmp_path):
-    def edit(toml: str) -> str:
-        return _replace_once(toml, "[axes.C]\n", "[axes.C]\nvelocity_rpm = 50.0\n")
-
-    with pytest.raises(MachineSimError, match=r"\[axes\.C\]: unknown key\(s\) \['velocity_rpm'\]"):
-        load_machine(_copy_model(tmp_path, toml_edit=edit))
+# --- required joints, actuators and sites ----------------------------------------------------
 
 
-def test_rotary_units_on_a_linear_axis_raise(tmp_path):
-    def edit(toml: str) -> str:
-        return _replace_once(toml, "[axes.X]\nvelocity_mm_s", "[axes.X]\nvelocity_deg_s")
+@pytest.mark.parametrize(
+    ("edit", "match"),
+    [
+        (
+            ('<joint name="A"', '<joint name="tilt"', 'joint="A"', 'joint="tilt"'),
+            r"no joint named 'A'; expected joints \('X', 'Y', 'Z', 'A', 'C'\), "
+            r"found \['X', 'Y', 'Z', 'tilt', 'C'\]",
+        ),
+        (
+            ('<motor name="C"', '<motor name="c_drive"'),
+            r"no actuator named 'C'; expected actuators \('X', 'Y', 'Z', 'A', 'C'\), "
+            r"found \['X', 'Y', 'Z', 'A', 'c_drive'\]",
+        ),
+        (
+            ('<site name="workpiece"', '<site name="work"'),
+            r"no site named 'workpiece'; expected sites \('tool_tip', 'spindle_nose', "
+            r"'workpiece'\), found \['spindle_nose', 'tool_tip', 'work'\]",
+        ),
+        (
+            ('<motor name="C" joint="C"', '<motor name="C" joint="A"'),
+            r"actuator 'C' does not drive joint 'C'; expected one motor per axis",
+        ),
+        (
+            ('<motor name="C" joint="C" gear="1"', '<motor name="C" joint="C" gear="2"'),
+            r"actuator 'C' has gear 2\.0; expected 1",
+        ),
+        (
+            ('<joint name="A" class="rotary"', '<joint name="A" class="linear"'),
+            r"joint 'A' is of type mjJNT_SLIDE; expected mjJNT_HINGE",
+        ),
+    ],
+    ids=["joint", "actuator", "site", "actuator-joint", "gear", "joint-type"],
+)
+def test_missing_or_wrong_named_object_lists_the_names(tmp_path, edit, match):
+    def apply(xml: str) -> str:
+        for old, new in zip(edit[::2], edit[1::2], strict=True):
+            xml = _replace_once(xml, old, new)
+        return xml
 
-    with pytest.raises(
-        MachineSimError, match=r"\[axes\.X\]: unknown key\(s\) \['velocity_deg_s'\]"
-    ):
-        load_machine(_copy_model(tmp_path, toml_edit=edit))
+    with pytest.raises(ScenarioError, match=r"trunnion_ac\.xml: " + match):
+        load_machine(_copy_model(tmp_path, xml_edit=apply))
 
 
-def test_non_positive_limit_raises(tmp_path):
-    def edit(toml: str) -> str:
-        return _replace_once(
-            toml, "[axes.Y]\nvelocity_mm_s = 500.0", "[axes.Y]\nvelocity_mm_s = -5"
-        )
-
-    with pytest.raises(MachineSimError, match=r"\[axes\.Y\] velocity_mm_s = -5: expected a finite"):
-        load_machine(_copy_model(tmp_path, toml_edit=edit))
+def test_model_without_any_machine_lists_none(tmp_path):
+    path = _copy_model(tmp_path)
+    path.write_text("<mujoco><worldbody/></mujoco>")
+    with pytest.raises(ScenarioError, match=r"no joint named 'X'; .*, found none$"):
+        load_machine(path)
 
 
 def test_model_that_is_not_an_ac_trunnion_raises(tmp_path):
@@ -191,13 +310,124 @@ def test_model_that_is_not_an_ac_trunnion_raises(tmp_path):
             '<joint name="A" class="rotary" axis="0 1 0"',
         )
 
-    with pytest.raises(MachineSimError, match=r"joint 'A' has axis \[0\.0, 1\.0, 0\.0\]"):
+    with pytest.raises(ScenarioError, match=r"joint 'A' has axis \[0\.0, 1\.0, 0\.0\]"):
         load_machine(_copy_model(tmp_path, xml_edit=edit))
 
 
-def test_missing_site_lists_the_sites(tmp_path):
-    def edit(xml: str) -> str:
-        return _replace_once(xml, '<site name="workpiece"', '<site name="work"')
+# --- the limits file ------------------------------------------------------------------------
 
-    with pytest.raises(MachineSimError, match=r"no site named 'workpiece'; expected sites"):
-        load_machine(_copy_model(tmp_path, xml_edit=edit))
+
+def test_limits_schema_covers_every_axis_and_unit():
+    assert tuple(AxesLimits.model_fields) == MACHINE_AXES
+    for table in (LinearAxisLimits, RotaryAxisLimits):
+        assert list(table.UNITS) == list(table.model_fields)
+
+
+def test_limits_file_keys_are_the_schema(machine):
+    """The packaged file sets every key (no defaults hide a forgotten one)."""
+    document = tomllib.loads(machine.limits_path.read_text())
+    assert set(document) == set(LimitsFile.model_fields)
+    for name in MACHINE_AXES:
+        table = LinearAxisLimits if name in ("X", "Y", "Z") else RotaryAxisLimits
+        assert set(document["axes"][name]) == set(table.model_fields)
+
+
+@pytest.mark.parametrize(
+    ("edit", "match"),
+    [
+        (
+            ("[axes.C]\n", "[axes.C]\nvelocity_rpm = 50.0\n"),
+            r"\[axes\.C\] velocity_rpm: unknown key \(valid keys here: velocity_deg_s, "
+            r"acceleration_deg_s2, jerk_deg_s3, kp_N_m_per_rad, kd_N_m_s_per_rad, ff_velocity, "
+            r"ff_acceleration\)",
+        ),
+        (
+            ("[axes.X]\nvelocity_mm_s", "[axes.X]\nvelocity_deg_s"),
+            r"\[axes\.X\] velocity_mm_s: missing \(required\)\n.*\[axes\.X\] velocity_deg_s: "
+            r"unknown key \(valid keys here: velocity_mm_s, ",
+        ),
+        (
+            ("[axes.Y]\nvelocity_mm_s = 500.0", "[axes.Y]\nvelocity_mm_s = -5"),
+            r"\[axes\.Y\] velocity_mm_s = -5: expected greater than 0",
+        ),
+        (("kp_N_m_per_rad = 7.60e4", "kp_N_m_per_rad = 0"), r"\[axes\.A\] kp_N_m_per_rad = 0: "),
+        (("kd_N_s_per_m = 1.62e5", "kd_N_s_per_m = inf"), r"\[axes\.X\] kd_N_s_per_m = inf: exp"),
+        (
+            ("[axes.Z]\nvelocity_mm_s = 500.0", '[axes.Z]\nvelocity_mm_s = "fast"'),
+            r"\[axes\.Z\] velocity_mm_s = 'fast': expected a valid number",
+        ),
+        (
+            ("[axes.Z]\nvelocity_mm_s = 500.0", "[axes.Z]\nvelocity_mm_s = true"),
+            r"\[axes\.Z\] velocity_mm_s = True: expected a valid number",
+        ),
+        (
+            (
+                "kp_N_per_m = 1.59e7\nkd_N_s_per_m = 1.62e5\nff_velocity = 1.0",
+                "kp_N_per_m = 1.59e7\nkd_N_s_per_m = 1.62e5\nff_velocity = -0.5",
+            ),
+            r"\[axes\.X\] ff_velocity = -0.5: expected greater than or equal to 0",
+        ),
+        (
+            (
+                "kp_N_per_m = 1.59e7\nkd_N_s_per_m = 1.62e5\nff_velocity = 1.0",
+                "kp_N_per_m = 1.59e7\nkd_N_s_per_m = 1.62e5\nff_velocity = nan",
+            ),
+            r"\[axes\.X\] ff_velocity = nan: expected a finite number",
+        ),
+        (("[axes.C]", "[axes.W]"), r"\[axes\] C: missing \(required\)\n.*\[axes\] W: unknown key"),
+        (("kd_N_m_s_per_rad = 176.0\n", ""), r"\[axes\.C\] kd_N_m_s_per_rad: missing \(required\)"),
+        (
+            ("pole_half_angle_deg = 0.5", "pole_half_angle_deg = 45"),
+            r"\[kinematics\] pole_half_angle_deg = 45: expected a half-angle in \(0, 45\) deg",
+        ),
+        (
+            ("pole_half_angle_deg = 0.5", "pole_half_angle_deg = 0.0"),
+            r"\[kinematics\] pole_half_angle_deg = 0\.0: expected a half-angle in \(0, 45\) deg",
+        ),
+        (
+            ('status = "assumed"', 'status = "assumed"\ngains = 1'),
+            r"gains: unknown key \(valid keys here: status, axes, kinematics\)",
+        ),
+        (("[kinematics]", "[kinematics]\n[[x"), r"trunnion_ac\.toml: not valid TOML: "),
+    ],
+    ids=[
+        "unknown-key",
+        "rotary-units-on-linear",
+        "negative",
+        "zero-gain",
+        "inf-gain",
+        "string",
+        "bool",
+        "negative-ff",
+        "nan-ff",
+        "unknown-axis",
+        "missing-key",
+        "pole-45",
+        "pole-0",
+        "unknown-top-level",
+        "not-toml",
+    ],
+)
+def test_bad_limits_file_names_file_key_value_and_expectation(tmp_path, edit, match):
+    path = _copy_model(tmp_path, toml_edit=lambda toml: _replace_once(toml, *edit))
+    with pytest.raises(ScenarioError, match=match) as caught:
+        load_machine(path)
+    for line in str(caught.value).splitlines():
+        assert line.startswith(f"{path.with_suffix('.toml')}: "), line
+
+
+@pytest.mark.parametrize(
+    ("content", "match"),
+    [(b"", r"axes: missing \(required\)\n.*kinematics: missing"), (b"\x00", r"a binary file")],
+    ids=["empty", "binary"],
+)
+def test_empty_or_binary_limits_file_raises(tmp_path, content, match):
+    path = _copy_model(tmp_path)
+    path.with_suffix(".toml").write_bytes(content)
+    with pytest.raises(ScenarioError, match=match):
+        load_machine(path)
+
+
+def test_limits_path_that_is_a_directory_raises(tmp_path):
+    with pytest.raises(ScenarioError, match=r"is a directory; expected a machine limits file"):
+        load_machine(_copy_model(tmp_path), limits_path=tmp_path)

@@ -8,6 +8,8 @@ checked against MuJoCo's tool tip.
 from __future__ import annotations
 
 import dataclasses
+import json
+import os
 from collections import defaultdict
 from pathlib import Path
 
@@ -18,7 +20,8 @@ import pytest
 from rerun.chunk import RrdReader
 from scipy.spatial.transform import Rotation
 
-from machine_sim.errors import MachineSimError
+from machine_sim.errors import MachineSimError, OutputPathError
+from machine_sim.evaluate import recording as recording_module
 from machine_sim.evaluate.recording import (
     AXIS_QUANTITIES,
     SIGNALS,
@@ -203,6 +206,12 @@ def test_entities_timeline_and_blueprint(recording: Recording, machine: Machine)
     assert len(recording.blueprints) == 1
 
 
+def test_report_is_the_results_report(recording: Recording, result: RunResult) -> None:
+    (text,) = recording.static_value("run/report", "TextDocument:text")
+    body = text.removeprefix("```json\n").removesuffix("\n```")
+    assert json.loads(body) == dict(result.report)
+
+
 def test_paths_equal_the_result(recording: Recording, result: RunResult) -> None:
     for signal in SIGNALS:
         entity = f"world/workpiece/path/{signal}"
@@ -306,3 +315,47 @@ def test_animation_indices_decimate_to_the_rate() -> None:
     assert frames[1] == 34
     assert frames[-1] == 999
     assert len(animation_indices(t_s[:0], 1e-3, 100.0)) == 0
+
+
+def test_a_failed_recording_leaves_no_file(
+    machine: Machine, result: RunResult, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A failure halfway (here in the axis plots) deletes the temporary; an old file stays."""
+
+    def broken(*args: object) -> None:
+        raise RuntimeError("failed halfway")
+
+    monkeypatch.setattr(recording_module, "_send_axes", broken)
+    with pytest.raises(RuntimeError, match="failed halfway"):
+        write_recording(result, tmp_path / "new" / "run.rrd", machine=machine)
+    assert os.listdir(tmp_path / "new") == []
+    old = tmp_path / "old.rrd"
+    old.write_bytes(b"the previous recording")
+    with pytest.raises(RuntimeError, match="failed halfway"):
+        write_recording(result, old, machine=machine)
+    assert old.read_bytes() == b"the previous recording"
+    assert sorted(os.listdir(tmp_path)) == ["new", "old.rrd"]
+
+
+def test_a_path_that_cannot_be_written_is_named(
+    machine: Machine, result: RunResult, tmp_path: Path
+) -> None:
+    with pytest.raises(OutputPathError, match=r"^--rrd .*: is a directory") as info:
+        write_recording(result, tmp_path, machine=machine)
+    assert info.value.option == "--rrd"
+    (tmp_path / "notes.txt").write_text("x")
+    with pytest.raises(OutputPathError, match=r"^--rrd .*notes\.txt is a file, not a directory"):
+        write_recording(result, tmp_path / "notes.txt" / "run.rrd", machine=machine)
+    assert sorted(os.listdir(tmp_path)) == ["notes.txt"]
+
+
+def test_a_recording_replaces_an_old_file_whole(
+    machine: Machine, result: RunResult, tmp_path: Path
+) -> None:
+    path = tmp_path / "run.rrd"
+    path.write_bytes(b"an old recording")
+    short = synthetic_result(machine, 50, seed=2)
+    write_recording(short, path, machine=machine, option="--out")
+    assert os.listdir(tmp_path) == ["run.rrd"]
+    t_ns, _ = Recording(path).series("errors/e_total_mm", "Scalars:scalars")
+    assert len(t_ns) == 50

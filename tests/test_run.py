@@ -158,7 +158,7 @@ def test_run_command_writes_report_and_recording(tmp_path: Path, capsys) -> None
     [
         (("[machine]", "[machine]\nspeed = 3"), r"\[machine\] speed: unknown key"),
         (("feed_mm_min = 3000", "feed_mm_s = 50"), r"\[machine\] feed_mm_s: unknown key"),
-        (("feed_mm_min = 3000", "feed_mm_min = -5"), r"feed_mm_min = -5: Input should be greater"),
+        (("feed_mm_min = 3000", "feed_mm_min = -5"), r"feed_mm_min = -5: expected greater than or equal to 1"),
         (("\nn = 3\n", "\nn = 0\n"), r"\[toolpath\] n = 0"),
         (
             ("part_offset_mm = [-30.0, -30.0, 0.0]", "part_offset_mm = [-30.0, 400.0, 0.0]"),
@@ -168,7 +168,7 @@ def test_run_command_writes_report_and_recording(tmp_path: Path, capsys) -> None
             ("part_offset_mm = [-30.0, -30.0, 0.0]", "part_offset_mm = [inf, 0.0, 0.0]"),
             r"\[machine\] part_offset_mm",
         ),
-        (("feed_mm_min = 3000", 'feed_mm_min = "3000"'), r"feed_mm_min = '3000': Input should"),
+        (("feed_mm_min = 3000", 'feed_mm_min = "3000"'), r"feed_mm_min = '3000': expected a valid number"),
         (
             ("[machine]", '[machine]\nmodel = "nonexistent.xml"'),
             r"\[machine\] model = 'nonexistent.xml': machine model not found",

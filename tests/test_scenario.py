@@ -26,30 +26,30 @@ def _write(tmp_path: Path, text: str) -> Path:
         ),
         (
             '[surface]\npaper = "torus"\n',
-            r"\[surface\] paper = 'torus': Input should be 'biquadratic' or 'bicubic'",
+            r"\[surface\] paper = 'torus': expected 'biquadratic' or 'bicubic'",
         ),
         (
             '[surface]\npaper = "bicubic"\n[toolpath]\nn = 0\n',
-            r"\[toolpath\] n = 0: Input should be greater than or equal to 1",
+            r"\[toolpath\] n = 0: expected greater than or equal to 1",
         ),
         (
             '[surface]\npaper = "bicubic"\n[toolpath]\nmethod = "ci"\norder = 5\n',
-            r"\[toolpath\] order = 5: order 5 is not available for method 'ci'",
+            r"\[toolpath\] order = 5: expected one of \(2, 3\) for method 'ci'",
         ),
         (
             '[surface]\npaper = "bicubic"\n[machine]\nfeed_mm_min = -5\n',
-            r"\[machine\] feed_mm_min = -5: Input should be greater than 0",
+            r"\[machine\] feed_mm_min = -5: expected greater than",
         ),
         ('[surface]\npaper = "bicubic"\n[machine]\nfeed = 5\n', r"\[machine\] feed: unknown key"),
-        ("[surface]\n", r"\[surface\] needs exactly one of paper"),
+        ("[surface]\n", r"s.toml: \[surface\]: expected exactly one of paper"),
         ("[surface\n", r"not valid TOML"),
         (
             '[surface]\npaper = "bicubic"\nclamp = "yes"\n',
-            r"\[surface\] clamp = 'yes': Input should be a valid boolean",
+            r"\[surface\] clamp = 'yes': expected a valid boolean",
         ),
         (
             '[surface]\npaper = "bicubic"\n[table]\nmethods = []\n',
-            r"\[table\] methods = \[\]: expected a non-empty list",
+            r"\[table\] methods = \[\]: expected a list of at least 1 item",
         ),
         ("[surface]\ncontrol_points_mm = [[[0,0,0]]]\n", r"\[surface\]"),
         (

@@ -9,9 +9,10 @@ import mujoco
 import numpy as np
 import pytest
 
+from machine_sim.control import servo
 from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
 from machine_sim.control.servo import SimResult, simulate
-from machine_sim.errors import MachineSimError, SimulationError
+from machine_sim.errors import CycleError, MachineSimError
 from machine_sim.machine.kinematics import forward_kinematics
 from machine_sim.machine.model import load_machine
 
@@ -131,12 +132,16 @@ def test_nan_reference_raises_naming_cycle_and_axis_with_partial(machine):
     q = np.tile(POSE, (300, 1))
     q[123, 4] = np.nan
     refs = AxisReferences.from_arrays(q, np.zeros_like(q), np.zeros_like(q), DT_S)
-    with pytest.raises(SimulationError, match=r"cycle 123 .*axis C: the reference is not finite"):
+    with pytest.raises(
+        CycleError, match=r"cycle 123 .*axis C: the reference is not finite"
+    ) as info:
         simulate(machine, refs, DT_S)
-    try:
-        simulate(machine, refs, DT_S)
-    except SimulationError as error:
-        partial = error.partial
+    assert (info.value.stage, info.value.cycle, info.value.axis) == ("servo simulation", 123, "C")
+    assert str(info.value).endswith(
+        "q_ref = nan rad, qd_ref = 0.0 rad/s, qdd_ref = 0.0 rad/s²; expected finite values "
+        "(123 samples kept in .partial)"
+    )
+    partial = info.value.partial
     assert isinstance(partial, SimResult) and len(partial) == 123
     np.testing.assert_allclose(partial.q, q[:123], rtol=0, atol=1e-9)
 
@@ -148,9 +153,13 @@ def test_diverging_servo_raises_with_partial(machine):
     q[100:, 0] += 0.01
     refs = AxisReferences.from_arrays(q, refs.qd, refs.qdd, DT_S)
     wild = unclamped(machine, kp=machine.kp * 10, kd=machine.kd * 10)
-    with pytest.raises(SimulationError, match=r"cycle \d+ .*axis X: the tracking error") as info:
+    with pytest.raises(CycleError, match=r"cycle \d+ .*axis X: the tracking error") as info:
         simulate(wild, refs, DT_S)
+    assert str(info.value).endswith(
+        f"the simulation diverged ({info.value.cycle} samples kept in .partial)"
+    )
     partial = info.value.partial
+    assert len(partial) == info.value.kept == info.value.cycle
     assert 100 < len(partial) < 600
     assert np.isfinite(partial.q).all()
     np.testing.assert_allclose(partial.q[:100], q[:100], rtol=0, atol=1e-9)
@@ -164,8 +173,11 @@ def test_mujoco_instability_raises(machine, tmp_path, monkeypatch):
     qd = np.zeros((n, 5))
     qd[0, 4] = 1e11
     refs = AxisReferences.from_arrays(np.tile(POSE, (n, 1)), qd, np.zeros((n, 5)), DT_S)
-    with pytest.raises(SimulationError, match=r"cycle 0 .*axis C: MuJoCo reported mjWARN_BADQVEL"):
+    with pytest.raises(
+        CycleError, match=r"cycle 0 .*axis C: MuJoCo reported mjWARN_BADQVEL"
+    ) as info:
         simulate(machine, refs, DT_S)
+    assert (info.value.cycle, info.value.axis, info.value.kept) == (0, "C", 0)
 
 
 def test_bad_periods_are_named(machine):
@@ -183,3 +195,14 @@ def test_result_is_read_only_and_progress_is_reported(machine):
     for array in (sim.q, sim.qd, sim.qdd, sim.torque, sim.tool_tip_mm, sim.saturated):
         with pytest.raises(ValueError, match="read-only"):
             array[0] = 0
+
+
+def test_indexed_addresses_give_the_same_result_as_views(machine, monkeypatch):
+    """A model whose axes' MuJoCo addresses are not consecutive is stepped through fancy
+    indexing instead of views (the kernel's slow branch); the samples are the same."""
+    refs = sinusoid_refs(machine, 300)
+    fast = simulate(machine, refs, DT_S)
+    monkeypatch.setattr(servo, "_index", np.array)
+    slow = simulate(machine, refs, DT_S)
+    for name in ("q", "qd", "qdd", "torque", "tool_tip_mm", "tool_axis", "saturated"):
+        np.testing.assert_array_equal(getattr(slow, name), getattr(fast, name), err_msg=name)

@@ -21,7 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from machine_sim.sweep.sweep import run_sweep
+from machine_sim.sweep import run_sweep
 from machine_sim.table import SCENARIO_DIR
 
 _SWEEP = """\
@@ -32,7 +32,7 @@ stage = "geometry"
 [set]
 toolpath.samples = "{samples}"
 
-[axes]
+[parameters]
 n = {n}
 method = ["ci", "mi"]
 order = [2, 3, 4, 5]

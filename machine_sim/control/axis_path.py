@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from machine_sim._arrays import freeze_fields
 from machine_sim.geometry.surfaces import BezierPatch
 from machine_sim.geometry.toolpath import (
     Direction,
@@ -26,9 +27,11 @@ from machine_sim.machine.model import Machine
 __all__ = ["AxisPieces", "build_axis_pieces"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class AxisPieces:
-    """Linear pieces in axis space: ``q_precision`` ``(L, n + 1, 5)`` along each line."""
+    """Linear pieces in axis space: ``q_precision`` ``(L, n + 1, 5)`` along each line.
+
+    The arrays are read-only."""
 
     surface: BezierPatch
     lines: LineSet
@@ -38,6 +41,9 @@ class AxisPieces:
     precision_frames: np.ndarray  # (L, n + 1, 4, 4)
     method: str = "axis"
     order: int = 2
+
+    def __post_init__(self) -> None:
+        freeze_fields(self, ("q_precision", "precision_points", "precision_frames"))
 
     @property
     def label(self) -> str:

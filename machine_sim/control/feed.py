@@ -41,6 +41,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.ndimage import minimum_filter1d
 
+from machine_sim._arrays import freeze_fields
 from machine_sim.errors import ScenarioError
 from machine_sim.machine.kinematics import inverse_kinematics_path
 from machine_sim.machine.model import Machine
@@ -64,9 +65,9 @@ PassFunction = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray |
 _TINY = 1e-12  # a derivative below this (per mm^k) puts no bound on the speed
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class TimedPass:
-    """One pass sampled at the servo period: ``(N, …)`` arrays, times from 0.
+    """One pass sampled at the servo period: ``(N, …)`` arrays, times from 0, all read-only.
 
     ``q``, ``qd``, ``qdd`` are the commanded axis positions, velocities and accelerations
     (mm, rad, per s, per s²), consistent with constant jerk in each cycle."""
@@ -82,6 +83,9 @@ class TimedPass:
     length_mm: float
     cycle_time_s: float
     cycle_time_unscheduled_s: float
+
+    def __post_init__(self) -> None:
+        freeze_fields(self, ("t_s", "sigma", "tip_mm", "tool_axis", "q", "qd", "qdd", "feed_mm_s"))
 
 
 @dataclass(frozen=True)

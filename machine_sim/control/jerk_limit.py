@@ -63,20 +63,32 @@ is tuned for values of order one.
 
 from __future__ import annotations
 
-import math
-import re
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import ruckig
 
-from machine_sim.errors import MachineSimError, SimulationError
+from machine_sim._arrays import freeze_fields
+from machine_sim.control._cycles import (
+    axis_unit,
+    checked_period,
+    first_nonfinite_state,
+    nonfinite_state_error,
+)
+from machine_sim.control._ruckig import (
+    OK_RESULTS,
+    RuckigFailure,
+    describe_exception,
+    describe_result,
+)
+from machine_sim.errors import CycleError, MachineSimError
 from machine_sim.machine.model import MACHINE_AXES, Machine
 
 __all__ = ["AxisReferences", "jerk_limited_references"]
 
 _N_AXES = len(MACHINE_AXES)
+_STAGE = "jerk limiter"  # the stage named in its errors
 # Reference values within this distance (mm or rad) of a travel limit are accepted, as in
 # machine_sim.machine.kinematics: a command exactly at the limit is followed to ~1e-13.
 _TRAVEL_ATOL = 1e-9
@@ -86,15 +98,7 @@ _CLAMP_MARGIN = 1e-12
 # A trajectory no longer than its horizon times (1 + this) reaches its target on time; ruckig
 # reports durations to ~1e-15 relative.
 _ON_TIME = 1e-9
-# ruckig names the degree of freedom in its messages as "DoF <k>".
-_DOF_PATTERN = re.compile(r"DoF \d+")
-_OK_RESULTS = (ruckig.Result.Working, ruckig.Result.Finished)
-
-
-def _readonly(array: np.ndarray) -> np.ndarray:
-    array = np.ascontiguousarray(array, dtype=float)
-    array.setflags(write=False)
-    return array
+_PROGRESS_EVERY = 1000  # cycles between progress calls: a smooth bar at little cost
 
 
 @dataclass(frozen=True, eq=False)
@@ -148,7 +152,6 @@ class AxisReferences:
             Default all False.
         """
         q, qd, qdd = (np.asarray(a, dtype=float) for a in (q, qd, qdd))
-        n = q.shape[0]
         jerk = np.zeros_like(qdd)
         jerk[1:] = np.diff(qdd, axis=0) / dt_s
         clamped = (
@@ -156,16 +159,19 @@ class AxisReferences:
             if target_clamped is None
             else np.array(target_clamped, dtype=bool)
         )
-        clamped.setflags(write=False)
         return cls(
-            t_s=_readonly(np.arange(n) * dt_s),
-            q=_readonly(q),
-            qd=_readonly(qd),
-            qdd=_readonly(qdd),
-            jerk=_readonly(jerk),
+            t_s=np.arange(q.shape[0]) * dt_s,
+            q=q,
+            qd=qd,
+            qdd=qdd,
+            jerk=jerk,
             target_clamped=clamped,
             dt_s=float(dt_s),
         )
+
+    def __post_init__(self) -> None:
+        freeze_fields(self, ("t_s", "q", "qd", "qdd", "jerk"))
+        freeze_fields(self, ("target_clamped",), dtype=None)
 
     def __len__(self) -> int:
         return int(self.q.shape[0])
@@ -239,9 +245,10 @@ class _AxisLimiter:
         limits_si: tuple[float, float, float],
         cols: tuple[list[list[float]], list[list[float]], list[list[float]]],
         dt_s: float,
-        failure: Callable[[int, str, list[int]], SimulationError],
+        failure: Callable[[int, int, RuckigFailure], CycleError],
     ) -> None:
         self.axis, self.cols, self.dt_s, self.failure = axis, cols, dt_s, failure
+        self.names = (MACHINE_AXES[axis],)  # the name of ruckig's DoF 0 in its messages
         self.otg = ruckig.Ruckig(1)
         self.traj = ruckig.Trajectory(1)
         self.inp = ruckig.InputParameter(1)
@@ -279,19 +286,41 @@ class _AxisLimiter:
         inp.minimum_duration = horizon
         try:
             result = self.otg.calculate(inp, self.traj)
-        except ruckig.RuckigError as error:
-            if not strict:
-                # No profile of exactly this duration (ruckig can raise instead of returning a
-                # longer one): not a rendezvous it can keep.
-                return False
-            message = str(error).strip().removeprefix("[ruckig]").strip()
-            message = _DOF_PATTERN.sub(f"axis {MACHINE_AXES[self.axis]}", message)
-            raise self.failure(i, f"ruckig raised: {message}", [self.axis]) from None
-        if result not in _OK_RESULTS:
+        except (ruckig.RuckigError, ValueError) as error:
+            return self._failed(i, error, strict)
+        if result not in OK_RESULTS:
             if not strict:
                 return False
-            raise self.failure(i, f"ruckig returned {result.name}", [self.axis])
+            raise self.failure(i, self.axis, describe_result(result))
         return self.traj.duration <= horizon * (1.0 + _ON_TIME)
+
+    def _failed(self, i: int, error: Exception, strict: bool) -> bool:
+        """``calculate`` raised in cycle i: False (not on time) for a trial plan, else the run's
+        error. The ``ValueError`` of a result code the binding cannot name counts as ruckig's
+        (`machine_sim.control._ruckig`); any other is re-raised."""
+        if not strict and isinstance(error, ruckig.RuckigError):
+            # No profile of exactly this duration (ruckig can raise instead of returning a
+            # longer one): not a rendezvous it can keep.
+            return False
+        said = describe_exception(error, self.names)
+        if said is None:
+            raise error
+        if not strict:
+            return False
+        raise self.failure(i, self.axis, said) from None
+
+    def _plan_time_optimal(self, i: int, target: int) -> None:
+        """Plan to the commanded state at ``target`` as fast as ruckig can (no rendezvous is on
+        time); any failure is the run's error."""
+        self._plan(i, target, strict=True)
+        self.inp.minimum_duration = None
+        try:
+            result = self.otg.calculate(self.inp, self.traj)
+        except (ruckig.RuckigError, ValueError) as error:
+            self._failed(i, error, strict=True)
+            raise  # not reached: _failed raises for a strict plan
+        if result not in OK_RESULTS:
+            raise self.failure(i, self.axis, describe_result(result))
 
     def _earliest(self, i: int, last: int) -> int:
         """The earliest sample after i that ruckig can reach on time, or −1 if none.
@@ -337,9 +366,7 @@ class _AxisLimiter:
         if not self._plan(i, i, strict=False):
             good = self._earliest(i, last)
             if good < 0:
-                self._plan(i, last, strict=True)
-                self.inp.minimum_duration = None
-                self.otg.calculate(self.inp, self.traj)
+                self._plan_time_optimal(i, last)
             else:
                 self._plan(i, good, strict=True)
             self.last_rendezvous = good
@@ -448,139 +475,162 @@ def jerk_limited_references(
     ------
     MachineSimError
         Inputs of the wrong shape, a bad ``dt_s`` or ``limits_scale``.
-    SimulationError
+    CycleError
         A command is NaN or infinite, ruckig raises or returns an error, or the references leave
         the travel; the message names the cycle, the axis and the values, and ``partial`` holds
         the `AxisReferences` computed up to (not including) the failing cycle.
     """
-    q_cmd = _as_commands("q_cmd", q_cmd, None)
-    n = q_cmd.shape[0]
-    qd_cmd = _as_commands("qd_cmd", qd_cmd, n)
-    qdd_cmd = _as_commands("qdd_cmd", qdd_cmd, n)
-    if n < 1:
-        raise MachineSimError("q_cmd: no samples; expected N >= 1 commanded axis states")
-    if not (isinstance(dt_s, int | float) and math.isfinite(dt_s) and dt_s > 0.0):
-        raise MachineSimError(f"dt_s = {dt_s!r}: expected a finite servo period > 0 s")
-    dt_s = float(dt_s)
-
-    limits = _axis_limits(machine, limits_scale)
-    si = machine.si_per_unit  # m/mm for X, Y, Z; 1 for A, C
-    v_max, a_max, j_max = limits * si
-
-    # First cycle whose command is not finite: run up to it, then report it (keeping the rest).
-    finite = np.isfinite(q_cmd) & np.isfinite(qd_cmd) & np.isfinite(qdd_cmd)
-    bad_rows = np.flatnonzero(~finite.all(axis=1))
-    n_run = int(bad_rows[0]) if bad_rows.size else n
-
-    p_si = q_cmd * si
-    v_si, a_si, clamped = _clamp_targets(qd_cmd * si, qdd_cmd * si, v_max, a_max, j_max)
-    # Python lists: assigning a list to a ruckig vector property is the cheapest per-cycle path.
-
-    # One single-axis ruckig per axis (module docstring). Per-axis columns of targets, as
-    # one-element lists that ruckig takes without conversion cost.
-    p_cols = [[[x] for x in p_si[:, k].tolist()] for k in range(_N_AXES)]
-    v_cols = [[[x] for x in v_si[:, k].tolist()] for k in range(_N_AXES)]
-    a_cols = [[[x] for x in a_si[:, k].tolist()] for k in range(_N_AXES)]
-    p_list, v_list, a_list = p_si.tolist(), v_si.tolist(), a_si.tolist()
-
-    # Reference 0 is the command (start on the path with a matching state; a start velocity or
-    # acceleration outside the limits is clamped like every target). If sample 0 is not finite
-    # there is nothing to start from, and the partial results are empty.
-    ref = np.zeros((3, n, _N_AXES))  # position, velocity, acceleration (SI)
-    filled = [0]  # rows of `ref` computed so far
-
-    def partial() -> AxisReferences:
-        m = filled[0]
-        return AxisReferences.from_arrays(
-            ref[0, :m] / si, ref[1, :m] / si, ref[2, :m] / si, dt_s, clamped[:m]
-        )
-
-    def failure(cycle: int, what: str, axes: list[int]) -> SimulationError:
-        """The error for a failed cycle, with the current and target state of ``axes``."""
-        current = tuple(ref[j, cycle - 1].tolist() for j in range(3))
-        target = (p_list[cycle], v_list[cycle], a_list[cycle])
-        lines = [f"jerk limiter: cycle {cycle} (t = {cycle * dt_s:.6f} s): {what}"]
-        lines += [
-            f"  axis {MACHINE_AXES[k]}: current {_describe_state(current, si, k)}; "
-            f"target {_describe_state(target, si, k)}"
-            for k in axes
-        ]
-        lines.append(f"({cycle} reference samples kept in .partial)")
-        return SimulationError("\n".join(lines), partial())
-
-    if n_run > 0:
-        ref[:, 0] = p_si[0], v_si[0], a_si[0]
-        filled[0] = 1
-    limiters = [
-        _AxisLimiter(
-            k,
-            (float(v_max[k]), float(a_max[k]), float(j_max[k])),
-            (p_cols[k], v_cols[k], a_cols[k]),
-            dt_s,
-            failure,
-        )
-        for k in range(_N_AXES)
-    ]
-    # Where an axis is on its command and the command's next cycle is itself a feasible
-    # constant-jerk step, ruckig's answer is that commanded state (to ~1e-13 m: tested), so it
-    # is copied without asking ruckig; whole stretches of such cycles are copied at once.
-    step_ok = _feasible_steps(p_si[:n_run], v_si[:n_run], a_si[:n_run], v_max, a_max, j_max, dt_s)
-    on_path = np.ones(_N_AXES, dtype=bool)
-    blocked = np.flatnonzero(~step_ok.all(axis=1))  # cycles where some axis needs ruckig
-    last = n_run - 1
-    i = 1
-    next_progress = 1000  # cycles between progress calls: a smooth bar at little cost
-    while i < n_run:
-        if on_path.all():
-            # Copy up to the first cycle at which some axis's step is not feasible.
-            at = int(np.searchsorted(blocked, i))
-            j = n_run if at == len(blocked) else int(blocked[at])
-            ref[:, i:j] = p_si[i:j], v_si[i:j], a_si[i:j]
-            filled[0] = j
-            if j > i:
-                for lim in limiters:
-                    lim.place(j - 1)
-            i = j
-            if i >= n_run:
-                break
-        for k, lim in enumerate(limiters):
-            if on_path[k] and step_ok[i, k]:
-                ref[:, i, k] = p_si[i, k], v_si[i, k], a_si[i, k]
-                lim.place(i)
-                continue
-            p, v, a = lim.step(i, last)
-            ref[:, i, k] = p, v, a
-            on_path[k] = _on_command(p, v, a, p_si[i, k], v_si[i, k], a_si[i, k])
-            if on_path[k]:
-                lim.place(i)
-        filled[0] = i + 1
-        if progress is not None and i >= next_progress:
-            progress(i, n)
-            next_progress = i + 1000
-        i += 1
-
-    if n_run < n:
-        row = n_run
-        axis = int(np.flatnonzero(~finite[row])[0])
-        unit = "mm" if machine.is_linear[axis] else "rad"
-        values = [float(a[row, axis]) for a in (q_cmd, qd_cmd, qdd_cmd)]
-        raise SimulationError(
-            f"jerk limiter: cycle {row} (t = {row * dt_s:.6f} s), axis {MACHINE_AXES[axis]}: "
-            f"the command is not finite: q_cmd = {values[0]!r} {unit}, qd_cmd = {values[1]!r} "
-            f"{unit}/s, qdd_cmd = {values[2]!r} {unit}/s²; expected finite values ({row} "
-            "reference samples kept in .partial)",
-            partial(),
-        )
-
-    refs = partial()
+    commands, dt_s = _checked_commands(q_cmd, qd_cmd, qdd_cmd, dt_s)
+    n = commands[0].shape[0]
+    tracker = _Tracker(machine, commands, dt_s, _axis_limits(machine, limits_scale))
+    tracker.run(progress)
+    refs = tracker.partial(tracker.n_run)
+    if tracker.nonfinite is not None:
+        raise nonfinite_state_error(_STAGE, "cmd", commands, tracker.nonfinite, machine, dt_s, refs)
     if progress is not None:
         progress(n, n)
     _check_reference_travel(machine, refs)
     return refs
 
 
+def _checked_commands(
+    q_cmd: np.ndarray, qd_cmd: np.ndarray, qdd_cmd: np.ndarray, dt_s: float
+) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], float]:
+    """The commands as float arrays ``(N, 5)``, N >= 1, and a valid servo period."""
+    q_cmd = _as_commands("q_cmd", q_cmd, None)
+    n = q_cmd.shape[0]
+    qd_cmd = _as_commands("qd_cmd", qd_cmd, n)
+    qdd_cmd = _as_commands("qdd_cmd", qdd_cmd, n)
+    if n < 1:
+        raise MachineSimError("q_cmd: no samples; expected N >= 1 commanded axis states")
+    return (q_cmd, qd_cmd, qdd_cmd), checked_period(dt_s)
+
+
+class _Tracker:
+    """One run of the limiter: the targets in SI, one `_AxisLimiter` per axis, the references.
+
+    The commands are followed up to (not including) the first sample that is not finite,
+    ``nonfinite`` (sample, axis), or to the end if there is none: ``n_run`` samples.
+    """
+
+    def __init__(
+        self,
+        machine: Machine,
+        commands: tuple[np.ndarray, np.ndarray, np.ndarray],
+        dt_s: float,
+        limits: np.ndarray,
+    ) -> None:
+        q_cmd, qd_cmd, qdd_cmd = commands
+        n = q_cmd.shape[0]
+        self.n, self.dt_s = n, dt_s
+        self.si = si = machine.si_per_unit  # m/mm for X, Y, Z; 1 for A, C
+        v_max, a_max, j_max = limits * si
+        # First cycle whose command is not finite: run up to it, then report it (keeping the rest).
+        self.nonfinite = first_nonfinite_state(q_cmd, qd_cmd, qdd_cmd)
+        self.n_run = n_run = n if self.nonfinite is None else self.nonfinite[0]
+        p_si = q_cmd * si
+        v_si, a_si, self.clamped = _clamp_targets(qd_cmd * si, qdd_cmd * si, v_max, a_max, j_max)
+        self.targets_si = p_si, v_si, a_si
+        # Python lists: assigning a list to a ruckig vector property is the cheapest per-cycle path.
+        self.target_lists = p_si.tolist(), v_si.tolist(), a_si.tolist()
+        # Reference 0 is the command (start on the path with a matching state; a start velocity
+        # or acceleration outside the limits is clamped like every target). If sample 0 is not
+        # finite there is nothing to start from, and the partial results are empty.
+        self.ref = np.zeros((3, n, _N_AXES))  # position, velocity, acceleration (SI)
+        if n_run > 0:
+            self.ref[:, 0] = p_si[0], v_si[0], a_si[0]
+        # One single-axis ruckig per axis (module docstring). Per-axis columns of targets, as
+        # one-element lists that ruckig takes without conversion cost.
+        p_cols = [[[x] for x in p_si[:, k].tolist()] for k in range(_N_AXES)]
+        v_cols = [[[x] for x in v_si[:, k].tolist()] for k in range(_N_AXES)]
+        a_cols = [[[x] for x in a_si[:, k].tolist()] for k in range(_N_AXES)]
+        self.limiters = [
+            _AxisLimiter(
+                k,
+                (float(v_max[k]), float(a_max[k]), float(j_max[k])),
+                (p_cols[k], v_cols[k], a_cols[k]),
+                dt_s,
+                self.failure,
+            )
+            for k in range(_N_AXES)
+        ]
+        # Where an axis is on its command and the command's next cycle is itself a feasible
+        # constant-jerk step, ruckig's answer is that commanded state (to ~1e-13 m: tested), so
+        # it is copied without asking ruckig; whole stretches of such cycles are copied at once.
+        self.step_ok = _feasible_steps(
+            p_si[:n_run], v_si[:n_run], a_si[:n_run], v_max, a_max, j_max, dt_s
+        )
+
+    def run(self, progress: Callable[[int, int], object] | None) -> None:
+        """Fill the references of samples 1 to ``n_run`` − 1: the per-cycle loop.
+
+        This is the hot path, kept in one function with its state in locals. Its fast branch
+        copies a stretch of feasible commanded steps at once (``step_ok``, while every axis is on
+        its command); only the other cycles ask ruckig, axis by axis."""
+        ref, (p_si, v_si, a_si) = self.ref, self.targets_si
+        limiters, step_ok, n_run, n = self.limiters, self.step_ok, self.n_run, self.n
+        on_path = np.ones(_N_AXES, dtype=bool)
+        blocked = np.flatnonzero(~step_ok.all(axis=1))  # cycles where some axis needs ruckig
+        last = n_run - 1
+        i = 1
+        next_progress = _PROGRESS_EVERY
+        while i < n_run:
+            if on_path.all():
+                # Copy up to the first cycle at which some axis's step is not feasible.
+                at = int(np.searchsorted(blocked, i))
+                j = n_run if at == len(blocked) else int(blocked[at])
+                ref[:, i:j] = p_si[i:j], v_si[i:j], a_si[i:j]
+                if j > i:
+                    for lim in limiters:
+                        lim.place(j - 1)
+                i = j
+                if i >= n_run:
+                    break
+            for k, lim in enumerate(limiters):
+                if on_path[k] and step_ok[i, k]:
+                    ref[:, i, k] = p_si[i, k], v_si[i, k], a_si[i, k]
+                    lim.place(i)
+                    continue
+                p, v, a = lim.step(i, last)
+                ref[:, i, k] = p, v, a
+                on_path[k] = _on_command(p, v, a, p_si[i, k], v_si[i, k], a_si[i, k])
+                if on_path[k]:
+                    lim.place(i)
+            if progress is not None and i >= next_progress:
+                progress(i, n)
+                next_progress = i + _PROGRESS_EVERY
+            i += 1
+
+    def partial(self, m: int) -> AxisReferences:
+        """The references of the first ``m`` samples, in mm / rad units."""
+        ref, si = self.ref, self.si
+        return AxisReferences.from_arrays(
+            ref[0, :m] / si, ref[1, :m] / si, ref[2, :m] / si, self.dt_s, self.clamped[:m]
+        )
+
+    def failure(self, cycle: int, axis: int, said: RuckigFailure) -> CycleError:
+        """The error for ruckig failing on ``axis`` in ``cycle``, with the axis's current and
+        target state; the references of the cycles before are kept."""
+        current = tuple(self.ref[j, cycle - 1].tolist() for j in range(3))
+        target = tuple(values[cycle] for values in self.target_lists)
+        return CycleError(
+            _STAGE,
+            cycle,
+            cycle * self.dt_s,
+            said.what,
+            axis=MACHINE_AXES[axis],
+            details=(
+                f"current {_describe_state(current, self.si, axis)}",
+                f"target {_describe_state(target, self.si, axis)}",
+                *said.details,
+            ),
+            kept=cycle,
+            partial=self.partial(cycle),
+        )
+
+
 def _check_reference_travel(machine: Machine, refs: AxisReferences) -> None:
-    """Raise `SimulationError` (with all references attached) if a reference leaves travel."""
+    """Raise `CycleError` (with all references attached) if a reference leaves the travel."""
     below = refs.q < machine.travel_min - _TRAVEL_ATOL
     above = refs.q > machine.travel_max + _TRAVEL_ATOL
     outside = below | above
@@ -589,11 +639,15 @@ def _check_reference_travel(machine: Machine, refs: AxisReferences) -> None:
     cycle, axis = (int(i) for i in np.argwhere(outside)[0])
     value = float(refs.q[cycle, axis])
     limit = float(machine.travel_min[axis] if below[cycle, axis] else machine.travel_max[axis])
-    unit = "mm" if machine.is_linear[axis] else "rad"
-    raise SimulationError(
-        f"jerk limiter: cycle {cycle} (t = {refs.t_s[cycle]:.6f} s), axis {MACHINE_AXES[axis]}: "
+    unit = axis_unit(machine, axis)
+    raise CycleError(
+        _STAGE,
+        cycle,
+        float(refs.t_s[cycle]),
         f"the reference {value:.9g} {unit} leaves the travel limit {limit:.9g} {unit} "
         f"({int(outside.sum())} samples outside; ruckig does not enforce travel: the command "
-        "comes too close to the limit for the jerk limits; all references kept in .partial)",
-        refs,
+        "comes too close to the limit for the jerk limits)",
+        axis=MACHINE_AXES[axis],
+        kept=len(refs),
+        partial=refs,
     )

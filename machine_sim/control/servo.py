@@ -39,7 +39,7 @@ simulated bodies, independently of `machine_sim.machine.kinematics`.
 Failures
 --------
 A non-finite drive command or state, a tracking error beyond the divergence bound, or a MuJoCo
-instability warning stops the run with `SimulationError` naming the cycle and axis; its
+instability warning stops the run with a `CycleError` naming the cycle and axis; its
 ``partial`` holds the `SimResult` of the cycles completed before.
 """
 
@@ -48,18 +48,26 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
 
+from machine_sim._arrays import MM_PER_M, freeze_fields
+from machine_sim.control._cycles import (
+    axis_unit,
+    checked_period,
+    first_nonfinite_state,
+    nonfinite_state_error,
+)
 from machine_sim.control.jerk_limit import AxisReferences
-from machine_sim.errors import MachineSimError, SimulationError
+from machine_sim.errors import CycleError, MachineSimError
 from machine_sim.machine.model import MACHINE_AXES, Machine
 
 __all__ = ["SimResult", "simulate"]
 
 _N_AXES = len(MACHINE_AXES)
-_MM_PER_M = 1e3
+_STAGE = "servo simulation"  # the stage named in its errors
 # dt_s / timestep must be an integer to this relative tolerance (1 ms / 0.5 ms in floating point
 # is 2 within ~1e-16; 1e-9 only rejects periods that are genuinely not a multiple).
 _SUBSTEP_RTOL = 1e-9
@@ -81,12 +89,6 @@ _REPORT_EVERY = 1000  # cycles between progress calls: ~40 ms of work, a smooth 
 # Cycles between vectorised divergence checks: a diverging servo grows by orders of magnitude
 # within a few cycles, so at most 64 ms of machine time are simulated past the failure.
 _CHECK_EVERY = 64
-
-
-def _readonly(array: np.ndarray) -> np.ndarray:
-    array = np.ascontiguousarray(array)
-    array.setflags(write=False)
-    return array
 
 
 @dataclass(frozen=True, eq=False)
@@ -124,6 +126,10 @@ class SimResult:
     saturated: np.ndarray
     dt_s: float
 
+    def __post_init__(self) -> None:
+        freeze_fields(self, ("t_s", "q", "qd", "qdd", "torque", "tool_tip_mm", "tool_axis"))
+        freeze_fields(self, ("saturated",), dtype=None)
+
     def __len__(self) -> int:
         return int(self.q.shape[0])
 
@@ -135,8 +141,7 @@ class SimResult:
 
 
 def _substeps(model: mujoco.MjModel, dt_s: float) -> int:
-    if not (isinstance(dt_s, int | float) and math.isfinite(dt_s) and dt_s > 0.0):
-        raise MachineSimError(f"dt_s = {dt_s!r}: expected a finite servo period > 0 s")
+    checked_period(dt_s)
     timestep = float(model.opt.timestep)
     ratio = dt_s / timestep
     substeps = round(ratio)
@@ -186,13 +191,12 @@ def simulate(
     ------
     MachineSimError
         ``dt_s`` differs from the references' period or is not a multiple of the timestep.
-    SimulationError
+    CycleError
         The simulation produced a non-finite value, diverged from the references or made MuJoCo
         warn of instability; names the cycle and axis. ``partial`` holds the `SimResult` of the
         cycles before.
     """
-    model = machine.model
-    substeps = _substeps(model, dt_s)
+    substeps = _substeps(machine.model, dt_s)
     if not math.isclose(refs.dt_s, dt_s, rel_tol=_SUBSTEP_RTOL, abs_tol=0.0):
         raise MachineSimError(
             f"dt_s = {dt_s!r} s but the references were computed at dt_s = {refs.dt_s!r} s"
@@ -200,246 +204,270 @@ def simulate(
     n = len(refs)
     if n < 1:
         raise MachineSimError("refs: no samples; expected N >= 1 reference states")
-
-    si = machine.si_per_unit
-    kp = machine.kp / si  # N/mm -> N/m, N s/mm -> N s/m; unchanged for rotary axes
-    kd = machine.kd / si
-    dofs = np.array(machine.dof_adr)
-    damping = model.dof_damping[dofs]
-    frictionloss = model.dof_frictionloss[dofs]
-    # Diagonal of the sparse (CSR, lower-triangular) inertia matrix data.M: last entry of each row.
-    m_diag_adr = (model.M_rowadr + model.M_rownnz - 1)[dofs]
-    # The drive limit is +-force_max. MuJoCo already clamps ctrl to ctrlrange when the actuator is
-    # ctrl-limited; when that range is exactly +-force_max (as `load_machine` reads it) the
-    # clamp is left to MuJoCo, otherwise it is done here (a replaced force_max, a model without
-    # ctrl limits).
-    actuators = np.array(machine.actuator_ids)
-    force_max = np.asarray(machine.force_max, dtype=float)
-    ctrl_lo, ctrl_hi = -force_max, force_max
-    clip_here = not (
-        bool(np.all(model.actuator_ctrllimited[actuators]))
-        and np.array_equal(model.actuator_ctrlrange[actuators, 0], ctrl_lo)
-        and np.array_equal(model.actuator_ctrlrange[actuators, 1], ctrl_hi)
-    )
-
-    q_ref = refs.q * si
-    qd_ref = refs.qd * si
-    # Everything of the servo law that depends only on the references, precomputed over the path:
-    # u = base - kp q - kd qd + acc_ff * M_axis(q) + qfrc_bias(q, qd).
-    base = (
-        kp * q_ref
-        + kd * qd_ref
-        + machine.ff_velocity * (damping * qd_ref + frictionloss * np.sign(qd_ref))
-    )
-    acc_ff = machine.ff_acceleration * refs.qdd * si
-    gains = np.hstack((np.diag(-kp), np.diag(-kd)))  # (5, 10): -kp q - kd qd = gains @ (q, qd)
-    diverged_si = _DIVERGED_ERROR * si
-
     # First sample whose reference is not finite: simulate up to it, then report it.
-    finite = np.isfinite(refs.q) & np.isfinite(refs.qd) & np.isfinite(refs.qdd)
-    bad_rows = np.flatnonzero(~finite.all(axis=1))
-    n_run = int(bad_rows[0]) if bad_rows.size else n
-
-    data = mujoco.MjData(model)
-    qpos_i, qvel_i, ctrl_i = (
-        _index(machine.qpos_adr),
-        _index(machine.dof_adr),
-        _index(machine.actuator_ids),
-    )
-    if n_run > 0:
-        data.qpos[qpos_i] = q_ref[0]
-        data.qvel[qvel_i] = qd_ref[0]
-
-    state = np.empty((n, 2 * _N_AXES))  # q, qd in SI, at the start of each cycle
-    qdd_si = np.empty((n, _N_AXES))
-    u_raw = np.empty((n, _N_AXES))  # servo law before clipping
-    site_pos = np.empty((n, model.nsite, 3))
-    site_mat = np.empty((n, model.nsite, 9))
-
-    # Views into MjData stay valid for its lifetime: no per-cycle lookups or copies.
-    qpos, qvel, qacc = data.qpos, data.qvel, data.qacc
-    bias, mass, ctrl = data.qfrc_bias, data.M, data.ctrl
-    site_xpos, site_xmat = data.site_xpos, data.site_xmat
-    views = all(isinstance(k, slice) for k in (qpos_i, qvel_i, ctrl_i))
-    if views:
-        qpos_v, qvel_v, qacc_v = qpos[qpos_i], qvel[qvel_i], qacc[qvel_i]
-        bias_v, ctrl_v = bias[qvel_i], ctrl[ctrl_i]
-    step1, step2, step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
-    dot, multiply, maximum, minimum = np.dot, np.multiply, np.maximum, np.minimum
-    ff = np.empty(_N_AXES)
-    rest = substeps - 1
-    # MuJoCo resets the data (time back to 0) when the state blows up; before cycle i the clock
-    # must read i * dt_s, so anything below (i - 1/2) dt_s means a reset.
-    clock_floor = ((np.arange(n) - 0.5) * dt_s).tolist()
-
-    def result(m: int) -> SimResult:
-        return _result(
-            machine, refs, m, state, qdd_si, u_raw, ctrl_lo, ctrl_hi, site_pos, site_mat, dt_s
-        )
-
-    checked = 0
-    for i in range(n_run):
-        if data.time < clock_floor[i]:
-            raise _unstable(machine, i - 1, dt_s, data, result(i - 1))
-        step1(model, data)  # kinematics, inertia and bias at the state of t_i
-        row = state[i]
-        if views:
-            row[:_N_AXES] = qpos_v
-            row[_N_AXES:] = qvel_v
-        else:
-            row[:_N_AXES] = qpos[qpos_i]
-            row[_N_AXES:] = qvel[qvel_i]
-        site_pos[i] = site_xpos
-        site_mat[i] = site_xmat
-        # Servo law (module docstring), in place.
-        u = u_raw[i]
-        dot(gains, row, out=u)
-        u += base[i]
-        multiply(acc_ff[i], mass[m_diag_adr], out=ff)
-        u += ff
-        if views:
-            u += bias_v
-            if clip_here:
-                maximum(u, ctrl_lo, out=ctrl_v)
-                minimum(ctrl_v, ctrl_hi, out=ctrl_v)
-            else:
-                ctrl_v[:] = u
-            step2(model, data)
-            qdd_si[i] = qacc_v
-        else:
-            u += bias[qvel_i]
-            ctrl[ctrl_i] = minimum(maximum(u, ctrl_lo), ctrl_hi)
-            step2(model, data)
-            qdd_si[i] = qacc[qvel_i]
-        if rest:
-            step(model, data, rest)
-        if i - checked >= _CHECK_EVERY or i + 1 == n_run:
-            _check_block(
-                machine, data, checked, i + 1, q_ref, state, u_raw, diverged_si, dt_s, result
-            )
-            checked = i + 1
-        if progress is not None and (i + 1) % _REPORT_EVERY == 0:
-            progress(i + 1, n)
-
-    if n_run < n:
-        axis = int(np.flatnonzero(~finite[n_run])[0])
-        unit = "mm" if machine.is_linear[axis] else "rad"
-        values = [float(a[n_run, axis]) for a in (refs.q, refs.qd, refs.qdd)]
-        raise SimulationError(
-            f"servo simulation: cycle {n_run} (t = {n_run * dt_s:.6f} s), axis "
-            f"{MACHINE_AXES[axis]}: the reference is not finite: q_ref = {values[0]!r} {unit}, "
-            f"qd_ref = {values[1]!r} {unit}/s, qdd_ref = {values[2]!r} {unit}/s²; expected "
-            f"finite values ({n_run} samples kept in .partial)",
-            result(n_run),
-        )
+    nonfinite = first_nonfinite_state(refs.q, refs.qd, refs.qdd)
+    n_run = n if nonfinite is None else nonfinite[0]
+    loop = _ServoLoop(machine, refs, substeps, dt_s)
+    loop.run(n_run, progress)
+    if nonfinite is not None:
+        states = (refs.q, refs.qd, refs.qdd)
+        partial = loop.result(n_run)
+        raise nonfinite_state_error(_STAGE, "ref", states, nonfinite, machine, dt_s, partial)
     if progress is not None:
         progress(n, n)
-    return result(n)
+    return loop.result(n)
 
 
-def _check_block(
-    machine: Machine,
-    data: mujoco.MjData,
-    start: int,
-    stop: int,
-    q_ref: np.ndarray,
-    state: np.ndarray,
-    u_raw: np.ndarray,
-    diverged_si: np.ndarray,
-    dt_s: float,
-    result: Callable[[int], SimResult],
-) -> None:
-    """Raise for the first cycle in ``[start, stop)`` that diverged or produced a NaN.
+class _ServoLaw(NamedTuple):
+    """The servo law (module docstring) with everything that depends only on the references
+    precomputed over the path, in SI: ``u = base - kp q - kd qd + acc_ff M_axis(q) +
+    qfrc_bias(q, qd)``, then clipped to ``[ctrl_lo, ctrl_hi]``."""
 
-    A MuJoCo instability warning without a recorded symptom (a reset inside ``mj_step1`` puts
-    the model back to its reference pose) is reported for the block as a whole.
-    """
-    error = q_ref[start:stop] - state[start:stop, :_N_AXES]
-    # NaN compares False, so one test catches a NaN state, a NaN command and a diverged error.
-    bad = ~(np.abs(error) <= diverged_si) | ~np.isfinite(u_raw[start:stop])
-    warned = any(data.warning[w].number for w in _INSTABILITY_WARNINGS)
-    if warned:
-        # The first symptom (a reset shows as a jump back to the model's reference pose) if
-        # recorded, else the whole block.
-        first = start + int(np.argwhere(bad)[0, 0]) if bad.any() else start
-        raise _unstable(machine, first, dt_s, data, result(first), None if bad.any() else stop - 1)
-    if not bad.any():
-        return
-    row, axis = (int(k) for k in np.argwhere(bad)[0])
-    cycle = start + row
-    si = machine.si_per_unit
-    unit = "mm" if machine.is_linear[axis] else "rad"
-    q = float(state[cycle, axis] / si[axis])
-    command = float(u_raw[cycle, axis])
-    if not np.isfinite(command):
-        what = f"the drive command is {command!r} (q = {q!r} {unit})"
-    else:
-        what = (
-            f"the tracking error {float(error[row, axis] / si[axis]):.9g} {unit} exceeds the "
-            f"divergence bound {float(_DIVERGED_ERROR[axis])} {unit} (q = {q:.9g} {unit})"
+    q_ref: np.ndarray  # (N, 5) m, rad
+    base: np.ndarray  # (N, 5) kp q_ref + kd qd_ref + the drive-loss feed-forward
+    acc_ff: np.ndarray  # (N, 5) ff_acceleration qdd_ref
+    gains: np.ndarray  # (5, 10): -kp q - kd qd = gains @ (q, qd)
+    m_diag_adr: np.ndarray  # (5,) addresses of the axes' diagonal entries in data.M
+    ctrl_lo: np.ndarray  # (5,) -force_max
+    ctrl_hi: np.ndarray  # (5,) +force_max
+    clip_here: bool  # False where MuJoCo's own ctrlrange already is +-force_max
+
+    @classmethod
+    def of(cls, machine: Machine, refs: AxisReferences) -> _ServoLaw:
+        model = machine.model
+        si = machine.si_per_unit
+        kp = machine.kp / si  # N/mm -> N/m, N s/mm -> N s/m; unchanged for rotary axes
+        kd = machine.kd / si
+        dofs = np.array(machine.dof_adr)
+        damping = model.dof_damping[dofs]
+        frictionloss = model.dof_frictionloss[dofs]
+        # Diagonal of the sparse (CSR, lower-triangular) inertia matrix data.M: last entry of
+        # each row.
+        m_diag_adr = (model.M_rowadr + model.M_rownnz - 1)[dofs]
+        # The drive limit is +-force_max. MuJoCo already clamps ctrl to ctrlrange when the
+        # actuator is ctrl-limited; when that range is exactly +-force_max (as `load_machine`
+        # reads it) the clamp is left to MuJoCo, otherwise it is done here (a replaced
+        # force_max, a model without ctrl limits).
+        actuators = np.array(machine.actuator_ids)
+        force_max = np.asarray(machine.force_max, dtype=float)
+        ctrl_lo, ctrl_hi = -force_max, force_max
+        clip_here = not (
+            bool(np.all(model.actuator_ctrllimited[actuators]))
+            and np.array_equal(model.actuator_ctrlrange[actuators, 0], ctrl_lo)
+            and np.array_equal(model.actuator_ctrlrange[actuators, 1], ctrl_hi)
         )
-    raise SimulationError(
-        f"servo simulation: cycle {cycle} (t = {cycle * dt_s:.6f} s), axis {MACHINE_AXES[axis]}: "
-        f"{what}; the simulation diverged ({cycle} samples kept in .partial)",
-        result(cycle),
-    )
+        q_ref = refs.q * si
+        qd_ref = refs.qd * si
+        base = (
+            kp * q_ref
+            + kd * qd_ref
+            + machine.ff_velocity * (damping * qd_ref + frictionloss * np.sign(qd_ref))
+        )
+        acc_ff = machine.ff_acceleration * refs.qdd * si
+        gains = np.hstack((np.diag(-kp), np.diag(-kd)))
+        return cls(q_ref, base, acc_ff, gains, m_diag_adr, ctrl_lo, ctrl_hi, clip_here)
 
 
-def _unstable(
-    machine: Machine,
-    cycle: int,
-    dt_s: float,
-    data: mujoco.MjData,
-    partial: SimResult,
-    last_cycle: int | None = None,
-) -> SimulationError:
-    """The error for a MuJoCo reset (bad qpos / qvel / qacc / ctrl) in ``cycle`` (to last)."""
-    found = [w for w in _INSTABILITY_WARNINGS if data.warning[w].number]
-    names = ", ".join(mujoco.mjtWarning(w).name for w in found) or "a reset of the data"
-    dof = int(data.warning[found[0]].lastinfo) if found else -1
-    axis = MACHINE_AXES[machine.dof_adr.index(dof)] if dof in machine.dof_adr else f"(dof {dof})"
-    where = "" if last_cycle is None or last_cycle == cycle else f" to {last_cycle}"
-    return SimulationError(
-        f"servo simulation: cycle {cycle}{where} (t = {cycle * dt_s:.6f} s), axis {axis}: "
-        f"MuJoCo reported {names} (a value that is not finite or too large: MuJoCo "
-        f"resets the state or zeroes the command); the simulation is unstable "
-        f"({max(cycle, 0)} samples kept in .partial)",
-        partial,
-    )
+class _ServoLoop:
+    """One simulation: the MuJoCo data, the servo law, the per-cycle records and their checks.
 
+    `run` steps the cycles; `result` turns the first ``m`` records into a `SimResult`."""
 
-def _result(
-    machine: Machine,
-    refs: AxisReferences,
-    m: int,
-    state: np.ndarray,
-    qdd_si: np.ndarray,
-    u_raw: np.ndarray,
-    ctrl_lo: np.ndarray,
-    ctrl_hi: np.ndarray,
-    site_pos: np.ndarray,
-    site_mat: np.ndarray,
-    dt_s: float,
-) -> SimResult:
-    """The first ``m`` samples as a `SimResult`: SI to mm / rad, tool pose to the workpiece."""
-    m = max(m, 0)
-    si = machine.si_per_unit
-    tool, work = machine.tool_site_id, machine.workpiece_site_id
-    tip_pos, work_pos = site_pos[:m, tool], site_pos[:m, work]
-    tip_mat = site_mat[:m, tool].reshape(m, 3, 3)
-    work_mat = site_mat[:m, work].reshape(m, 3, 3)
-    # tip_W = R_W^T (p_tip - p_W); the tool axis is the z column of the tool site's frame.
-    tool_tip_mm = np.einsum("nji,nj->ni", work_mat, tip_pos - work_pos) * _MM_PER_M
-    tool_axis = np.einsum("nji,nj->ni", work_mat, tip_mat[:, :, 2])
-    u = u_raw[:m]
-    return SimResult(
-        t_s=_readonly(np.array(refs.t_s[:m])),
-        q=_readonly(state[:m, :_N_AXES] / si),
-        qd=_readonly(state[:m, _N_AXES:] / si),
-        qdd=_readonly(qdd_si[:m] / si),
-        torque=_readonly(np.clip(u, ctrl_lo, ctrl_hi)),
-        tool_tip_mm=_readonly(tool_tip_mm),
-        tool_axis=_readonly(tool_axis),
-        saturated=_readonly((u < ctrl_lo) | (u > ctrl_hi)),
-        dt_s=float(dt_s),
-    )
+    def __init__(self, machine: Machine, refs: AxisReferences, substeps: int, dt_s: float) -> None:
+        model = machine.model
+        self.machine, self.refs, self.substeps, self.dt_s = machine, refs, substeps, dt_s
+        self.law = _ServoLaw.of(machine, refs)
+        self.data = data = mujoco.MjData(model)
+        self.index = qpos_i, qvel_i, ctrl_i = (
+            _index(machine.qpos_adr),
+            _index(machine.dof_adr),
+            _index(machine.actuator_ids),
+        )
+        n = len(refs)
+        self.state = np.empty((n, 2 * _N_AXES))  # q, qd in SI, at the start of each cycle
+        self.qdd_si = np.empty((n, _N_AXES))
+        self.u_raw = np.empty((n, _N_AXES))  # servo law before clipping
+        self.site_pos = np.empty((n, model.nsite, 3))
+        self.site_mat = np.empty((n, model.nsite, 9))
+        # Views into MjData stay valid for its lifetime: no per-cycle lookups or copies. They
+        # are views where the axes' addresses are consecutive (every model we ship); otherwise
+        # these are unused copies and the cycles index MjData instead.
+        self.use_views = all(isinstance(k, slice) for k in self.index)
+        self.views = (
+            data.qpos[qpos_i],
+            data.qvel[qvel_i],
+            data.qacc[qvel_i],
+            data.qfrc_bias[qvel_i],
+            data.ctrl[ctrl_i],
+        )
+        # MuJoCo resets the data (time back to 0) when the state blows up; before cycle i the
+        # clock must read i * dt_s, so anything below (i - 1/2) dt_s means a reset.
+        self.clock_floor = ((np.arange(n) - 0.5) * dt_s).tolist()
+
+    def run(self, n_run: int, progress: Callable[[int, int], object] | None) -> None:
+        """Start on the reference state, then step cycles 0 to ``n_run`` − 1 in blocks,
+        checking each block for divergence."""
+        n = len(self.refs)
+        if n_run > 0:
+            qpos_i, qvel_i, _ = self.index
+            self.data.qpos[qpos_i] = self.law.q_ref[0]
+            self.data.qvel[qvel_i] = self.refs.qd[0] * self.machine.si_per_unit
+        block = _CHECK_EVERY + 1
+        for start in range(0, n_run, block):
+            stop = min(start + block, n_run)
+            self._cycles(start, stop, progress)
+            self._check_block(start, stop)
+            if progress is not None and stop % _REPORT_EVERY == 0:
+                progress(stop, n)
+
+    def _cycles(self, start: int, stop: int, progress: Callable[[int, int], object] | None) -> None:
+        """Step cycles ``start`` to ``stop`` − 1: the per-cycle kernel.
+
+        This is the hot path (one servo-law evaluation and ``substeps`` MuJoCo steps a cycle),
+        kept in one function with its state in locals. Its fast branch reads and writes MjData
+        through views (consecutive addresses), since fancy indexing would copy on every access;
+        the servo law is evaluated in place with ``out=`` for the same reason. Progress at the
+        block's last cycle is reported by `run`, after the block's check."""
+        model, data, n = self.machine.model, self.data, len(self.refs)
+        state, qdd_si, u_raw = self.state, self.qdd_si, self.u_raw
+        site_pos, site_mat, clock_floor = self.site_pos, self.site_mat, self.clock_floor
+        qpos, qvel, qacc, bias, mass, ctrl = (
+            data.qpos,
+            data.qvel,
+            data.qacc,
+            data.qfrc_bias,
+            data.M,
+            data.ctrl,
+        )
+        site_xpos, site_xmat = data.site_xpos, data.site_xmat
+        qpos_i, qvel_i, ctrl_i = self.index
+        views = self.use_views
+        qpos_v, qvel_v, qacc_v, bias_v, ctrl_v = self.views
+        _, base, acc_ff, gains, m_diag_adr, ctrl_lo, ctrl_hi, clip_here = self.law
+        step1, step2, step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
+        dot, multiply, maximum, minimum = np.dot, np.multiply, np.maximum, np.minimum
+        ff = np.empty(_N_AXES)
+        rest = self.substeps - 1
+        for i in range(start, stop):
+            if data.time < clock_floor[i]:
+                raise self._unstable(i - 1)
+            step1(model, data)  # kinematics, inertia and bias at the state of t_i
+            row = state[i]
+            if views:
+                row[:_N_AXES] = qpos_v
+                row[_N_AXES:] = qvel_v
+            else:
+                row[:_N_AXES] = qpos[qpos_i]
+                row[_N_AXES:] = qvel[qvel_i]
+            site_pos[i] = site_xpos
+            site_mat[i] = site_xmat
+            # Servo law (module docstring), in place.
+            u = u_raw[i]
+            dot(gains, row, out=u)
+            u += base[i]
+            multiply(acc_ff[i], mass[m_diag_adr], out=ff)
+            u += ff
+            if views:
+                u += bias_v
+                if clip_here:
+                    maximum(u, ctrl_lo, out=ctrl_v)
+                    minimum(ctrl_v, ctrl_hi, out=ctrl_v)
+                else:
+                    ctrl_v[:] = u
+                step2(model, data)
+                qdd_si[i] = qacc_v
+            else:
+                u += bias[qvel_i]
+                ctrl[ctrl_i] = minimum(maximum(u, ctrl_lo), ctrl_hi)
+                step2(model, data)
+                qdd_si[i] = qacc[qvel_i]
+            if rest:
+                step(model, data, rest)
+            if progress is not None and (i + 1) % _REPORT_EVERY == 0 and i + 1 < stop:
+                progress(i + 1, n)
+
+    def _check_block(self, start: int, stop: int) -> None:
+        """Raise for the first cycle in ``[start, stop)`` that diverged or produced a NaN.
+
+        A MuJoCo instability warning without a recorded symptom (a reset inside ``mj_step1``
+        puts the model back to its reference pose) is reported for the block as a whole.
+        """
+        si = self.machine.si_per_unit
+        error = self.law.q_ref[start:stop] - self.state[start:stop, :_N_AXES]
+        u_raw = self.u_raw[start:stop]
+        # NaN compares False, so one test catches a NaN state, a NaN command and a diverged error.
+        bad = ~(np.abs(error) <= _DIVERGED_ERROR * si) | ~np.isfinite(u_raw)
+        if any(self.data.warning[w].number for w in _INSTABILITY_WARNINGS):
+            # The first symptom (a reset shows as a jump back to the model's reference pose) if
+            # recorded, else the whole block.
+            if bad.any():
+                raise self._unstable(start + int(np.argwhere(bad)[0, 0]))
+            raise self._unstable(start, stop - 1)
+        if not bad.any():
+            return
+        row, axis = (int(k) for k in np.argwhere(bad)[0])
+        cycle = start + row
+        unit = axis_unit(self.machine, axis)
+        q = float(self.state[cycle, axis] / si[axis])
+        command = float(u_raw[row, axis])
+        if not np.isfinite(command):
+            what = f"the drive command is {command!r} (q = {q!r} {unit})"
+        else:
+            what = (
+                f"the tracking error {float(error[row, axis] / si[axis]):.9g} {unit} exceeds the "
+                f"divergence bound {float(_DIVERGED_ERROR[axis])} {unit} (q = {q:.9g} {unit})"
+            )
+        raise CycleError(
+            _STAGE,
+            cycle,
+            cycle * self.dt_s,
+            f"{what}; the simulation diverged",
+            axis=MACHINE_AXES[axis],
+            kept=cycle,
+            partial=self.result(cycle),
+        )
+
+    def _unstable(self, cycle: int, last_cycle: int | None = None) -> CycleError:
+        """The error for a MuJoCo reset (bad qpos / qvel / qacc / ctrl) in ``cycle`` (to last)."""
+        warning = self.data.warning
+        found = [w for w in _INSTABILITY_WARNINGS if warning[w].number]
+        names = ", ".join(mujoco.mjtWarning(w).name for w in found) or "a reset of the data"
+        dof = int(warning[found[0]].lastinfo) if found else -1
+        dof_adr = self.machine.dof_adr
+        axis = MACHINE_AXES[dof_adr.index(dof)] if dof in dof_adr else f"(dof {dof})"
+        return CycleError(
+            _STAGE,
+            cycle,
+            cycle * self.dt_s,
+            f"MuJoCo reported {names} (a value that is not finite or too large: MuJoCo resets "
+            "the state or zeroes the command); the simulation is unstable",
+            axis=axis,
+            cycle_end=last_cycle,
+            kept=max(cycle, 0),
+            partial=self.result(cycle),
+        )
+
+    def result(self, m: int) -> SimResult:
+        """The first ``m`` samples as a `SimResult`: SI to mm / rad, tool pose to the workpiece."""
+        m = max(m, 0)
+        machine, law = self.machine, self.law
+        si = machine.si_per_unit
+        tool, work = machine.tool_site_id, machine.workpiece_site_id
+        tip_pos, work_pos = self.site_pos[:m, tool], self.site_pos[:m, work]
+        tip_mat = self.site_mat[:m, tool].reshape(m, 3, 3)
+        work_mat = self.site_mat[:m, work].reshape(m, 3, 3)
+        # tip_W = R_W^T (p_tip - p_W); the tool axis is the z column of the tool site's frame.
+        tool_tip_mm = np.einsum("nji,nj->ni", work_mat, tip_pos - work_pos) * MM_PER_M
+        tool_axis = np.einsum("nji,nj->ni", work_mat, tip_mat[:, :, 2])
+        u = self.u_raw[:m]
+        return SimResult(
+            t_s=self.refs.t_s[:m],
+            q=self.state[:m, :_N_AXES] / si,
+            qd=self.state[:m, _N_AXES:] / si,
+            qdd=self.qdd_si[:m] / si,
+            torque=np.clip(u, law.ctrl_lo, law.ctrl_hi),
+            tool_tip_mm=tool_tip_mm,
+            tool_axis=tool_axis,
+            saturated=(u < law.ctrl_lo) | (u > law.ctrl_hi),
+            dt_s=float(self.dt_s),
+        )

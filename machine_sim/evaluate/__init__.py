@@ -9,6 +9,7 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
+from machine_sim.evaluate.error_split import ERROR_KEYS, split_errors
 from machine_sim.evaluate.metrics import (
     ErrorStats,
     InterpolationError,
@@ -18,15 +19,21 @@ from machine_sim.evaluate.metrics import (
     error_stats,
     interpolation_error,
 )
+from machine_sim.evaluate.outputs import check_output_path, write_bytes_atomic, write_text_atomic
+from machine_sim.evaluate.report import error_summary, expectations, format_summary
 from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
 
 _LAZY = {
+    "read_arrays": "machine_sim.evaluate.arrays",
+    "read_metadata": "machine_sim.evaluate.arrays",
+    "write_arrays": "machine_sim.evaluate.arrays",
     "write_recording": "machine_sim.evaluate.recording",
     "error_plot": "machine_sim.evaluate.table_plots",
     "grid_picture": "machine_sim.evaluate.table_plots",
 }
 
 __all__ = [
+    "ERROR_KEYS",
     "AxisSignal",
     "ErrorStats",
     "InterpolationError",
@@ -34,12 +41,22 @@ __all__ = [
     "ToolSignal",
     "angle_between_deg",
     "arc_length_by_group",
+    "check_output_path",
     "contour_error",
     "error_plot",
     "error_stats",
+    "error_summary",
+    "expectations",
+    "format_summary",
     "grid_picture",
     "interpolation_error",
+    "read_arrays",
+    "read_metadata",
+    "split_errors",
+    "write_arrays",
+    "write_bytes_atomic",
     "write_recording",
+    "write_text_atomic",
 ]
 
 

@@ -11,6 +11,7 @@ from typing import Literal
 
 import numpy as np
 
+from machine_sim._arrays import freeze_fields
 from machine_sim.errors import ScenarioError
 from machine_sim.geometry.toolpath import Pieces
 
@@ -56,16 +57,23 @@ def error_stats(signed_mm: np.ndarray) -> ErrorStats:
     return ErrorStats(max_neg, max_pos, max_neg + max_pos, float(np.sqrt(np.mean(d * d))))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class InterpolationError:
     """Signed distances ``(L, n, S)`` of the tool point from the surface at piece parameters
-    ``t`` (S,), and their statistics. With dense sampling ``extremes`` holds the refined
-    per-piece minima and maxima, which the statistics include."""
+    ``t`` (S,), and their statistics. With dense sampling ``extremes`` ``(L, n, 2)`` holds the
+    refined per-piece minima and maxima, which the statistics include.
+
+    A value: the arrays are read-only, and equality is identity (``eq=False``)."""
 
     t: np.ndarray
     signed_mm: np.ndarray
     stats: ErrorStats
     extremes_mm: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        freeze_fields(self, ("t", "signed_mm"))
+        if self.extremes_mm is not None:
+            freeze_fields(self, ("extremes_mm",))
 
 
 def _distance(pieces: Pieces, t: np.ndarray, clamp: bool, per_piece: bool = False) -> np.ndarray:

@@ -2,7 +2,9 @@
 
 This module only reads results; no algorithm calls rerun. `write_recording` opens its own
 `rerun.RecordingStream`, saves it to a file and never spawns or connects a viewer. Open the file
-with ``rerun FILE``; it opens laid out by the blueprint sent with it.
+with ``rerun FILE``; it opens laid out by the blueprint sent with it. The file is whole or absent:
+it is written under a temporary name beside the target and renamed when complete
+(`machine_sim.evaluate.outputs.atomic_path`).
 
 Units and frames
 ----------------
@@ -57,17 +59,18 @@ import itertools
 import json
 import math
 import re
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any
 
 import mujoco
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from machine_sim._arrays import MM_PER_M
 from machine_sim.errors import MachineSimError
-from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
+from machine_sim.evaluate.outputs import atomic_path, check_output_path
+from machine_sim.evaluate.results import SIGNALS, AxisSignal, RunResult, ToolSignal
 from machine_sim.machine.model import MACHINE_AXES, Machine, load_machine
 
 __all__ = [
@@ -83,13 +86,9 @@ APPLICATION_ID = "machine-sim"
 TIMELINE = "sim_time"
 """The one timeline: simulated machine time, a duration in seconds from the run's start."""
 
-SIGNALS: tuple[str, ...] = ("cmd", "ref", "sim")
-"""Commanded, jerk-limited reference (ruckig) and simulated signals, in entity-path order."""
-
 AXIS_QUANTITIES: tuple[str, ...] = ("position", "velocity", "acceleration", "jerk")
 """Per-axis plotted quantities, in the order of `AxisSignal` fields (q, qd, qdd, jerk)."""
 
-_MM_PER_M = 1e3
 _LINEAR_UNITS = ("mm", "mm/s", "mm/s²", "mm/s³")
 _ROTARY_UNITS = ("deg", "deg/s", "deg/s²", "deg/s³")
 _SIGNAL_COLORS = {"cmd": (31, 119, 180), "ref": (255, 127, 14), "sim": (44, 160, 44)}
@@ -114,8 +113,12 @@ def write_recording(
     animation_rate_hz: float = 100.0,
     surface_resolution: int = 41,
     pose_axis_length_mm: float | None = None,
+    option: str = "--rrd",
 ) -> Path:
-    """Write the rerun recording of one run to a ``.rrd`` file.
+    """Write the rerun recording of one run to a ``.rrd`` file, whole or not at all.
+
+    The file is written beside ``path`` under a temporary name and renamed to ``path`` when
+    complete; on any failure the temporary is deleted and an existing ``path`` is untouched.
 
     Parameters
     ----------
@@ -134,6 +137,8 @@ def write_recording(
     pose_axis_length_mm : float, optional
         Length of the precision-pose axis arrows; default 5 % of the surface's bounding-box
         diagonal.
+    option : str, optional
+        The command-line option that named ``path``, for error messages.
 
     Returns
     -------
@@ -145,68 +150,96 @@ def write_recording(
     MachineSimError
         The result's arrays have inconsistent shapes or non-finite times, or an option is out
         of range.
+    OutputPathError
+        ``path`` cannot be written (a directory, a parent that is a file, no permission, ...);
+        checked before anything is computed.
     """
-    _check_result(result)
+    result.check_shapes()
+    _check_options(max_points_per_strip, animation_rate_hz, surface_resolution)
+    check_output_path(option, Path(path))
+    if machine is None:
+        machine = load_machine(result.model_path or None)
+    with atomic_path(option, path) as temporary:
+        rec = rr.RecordingStream(APPLICATION_ID, send_properties=False)
+        try:
+            rec.save(temporary, default_blueprint=_blueprint(result))
+            _log_static(
+                rec, result, machine, max_points_per_strip, surface_resolution, pose_axis_length_mm
+            )
+            _send_timeline(rec, result, machine, animation_rate_hz)
+            rec.flush()
+        finally:
+            rec.disconnect()  # closes the file and writes its footer (the manifest RrdReader reads)
+    return Path(path)
+
+
+def _check_options(max_points_per_strip: int, animation_rate_hz: float, resolution: int) -> None:
     if max_points_per_strip < 2:
         raise MachineSimError(f"max_points_per_strip = {max_points_per_strip}: expected >= 2")
     if not (math.isfinite(animation_rate_hz) and animation_rate_hz > 0.0):
         raise MachineSimError(f"animation_rate_hz = {animation_rate_hz}: expected a rate > 0")
-    if surface_resolution < 2:
-        raise MachineSimError(f"surface_resolution = {surface_resolution}: expected >= 2")
-    if machine is None:
-        machine = load_machine(result.model_path or None)
+    if resolution < 2:
+        raise MachineSimError(f"surface_resolution = {resolution}: expected >= 2")
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # Written beside the target and renamed when complete, so a failure leaves no partial file.
-    partial = path.with_name(path.name + ".partial")
-    rec = rr.RecordingStream(APPLICATION_ID, send_properties=False)
-    rec.save(partial, default_blueprint=_blueprint(result))
-    try:
-        rec.send_recording_name(f"{result.scenario} ({result.method})")
-        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+
+def _log_static(
+    rec: rr.RecordingStream,
+    result: RunResult,
+    machine: Machine,
+    max_points_per_strip: int,
+    surface_resolution: int,
+    pose_axis_length_mm: float | None,
+) -> None:
+    """Everything static: view coordinates, the report, the machine, the workpiece, the paths."""
+    rec.send_recording_name(f"{result.scenario} ({result.method})")
+    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    report = json.dumps(result.report, indent=2, default=_json_default)
+    rec.log(
+        "run/report",
+        rr.TextDocument(f"```json\n{report}\n```", media_type=rr.MediaType.MARKDOWN),
+        static=True,
+    )
+    _log_machine_geometry(rec, machine.model)
+    _log_workpiece_static(rec, result, surface_resolution, pose_axis_length_mm)
+    for signal, tool in _tool_signals(result):
+        _log_path(rec, signal, tool.tip_mm, result.cutting, max_points_per_strip)
+
+
+def _json_default(value: object) -> object:
+    """JSON for what `json` does not know: read-only mappings, NumPy values; else ``str``."""
+    if isinstance(value, Mapping):
+        return dict(value)
+    if isinstance(value, np.ndarray | np.generic):
+        return value.tolist()
+    return str(value)
+
+
+def _send_timeline(
+    rec: rr.RecordingStream, result: RunResult, machine: Machine, animation_rate_hz: float
+) -> None:
+    """Everything on ``sim_time``: the animation (decimated), then the per-sample series."""
+    frames = animation_indices(result.t_s, result.dt_s, animation_rate_hz)
+    _send_animation(rec, result, machine, frames)
+    times = rr.TimeColumn(TIMELINE, duration=result.t_s)
+    _send_axes(rec, result, machine, times)
+    for key, series in result.errors.items():
+        _send_scalars(rec, f"errors/{_entity_part(key)}", times, series)
+    for name, values in (("cutting", result.cutting), ("pass_index", result.pass_index)):
         rec.log(
-            "run/report",
-            rr.TextDocument(
-                "```json\n" + json.dumps(result.report, indent=2, default=str) + "\n```",
-                media_type=rr.MediaType.MARKDOWN,
-            ),
-            static=True,
+            f"run/{name}", rr.SeriesLines(names=name, interpolation_mode="StepAfter"), static=True
         )
-        _log_machine_geometry(rec, machine.model)
-        _log_workpiece_static(rec, result, surface_resolution, pose_axis_length_mm)
-        for signal, tool in _tool_signals(result):
-            _log_path(rec, signal, tool.tip_mm, result.cutting, max_points_per_strip)
+        _send_scalars(rec, f"run/{name}", times, values)
 
-        frames = animation_indices(result.t_s, result.dt_s, animation_rate_hz)
-        _send_animation(rec, result, machine, frames)
-        times = rr.TimeColumn(TIMELINE, duration=result.t_s)
-        _send_axes(rec, result, machine, times)
-        for key, series in result.errors.items():
-            rec.send_columns(
-                f"errors/{_entity_part(key)}",
-                indexes=[times],
-                columns=rr.Scalars.columns(scalars=np.asarray(series, dtype=float)),
-            )
-        for name, values in (("cutting", result.cutting), ("pass_index", result.pass_index)):
-            rec.log(
-                f"run/{name}",
-                rr.SeriesLines(names=name, interpolation_mode="StepAfter"),
-                static=True,
-            )
-            rec.send_columns(
-                f"run/{name}",
-                indexes=[times],
-                columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)),
-            )
-        rec.flush()
-    except BaseException:
-        rec.disconnect()
-        partial.unlink(missing_ok=True)
-        raise
-    rec.disconnect()  # closes the file and writes its footer (the manifest RrdReader reads)
-    partial.replace(path)
-    return path
+
+def _send_scalars(
+    rec: rr.RecordingStream, entity: str, times: rr.TimeColumn, values: np.ndarray
+) -> None:
+    """One scalar series at every sample."""
+    rec.send_columns(
+        entity,
+        indexes=[times],
+        columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)),
+    )
 
 
 def animation_indices(t_s: np.ndarray, dt_s: float, rate_hz: float) -> np.ndarray:
@@ -242,41 +275,6 @@ def animation_indices(t_s: np.ndarray, dt_s: float, rate_hz: float) -> np.ndarra
     if n_samples and indices[-1] != n_samples - 1:
         indices = np.append(indices, n_samples - 1)
     return indices
-
-
-# --- input checks -----------------------------------------------------------------------------
-
-
-def _check_result(result: RunResult) -> int:
-    """Sample count N after checking every per-sample array has N rows; names the first bad one."""
-    t_s = np.asarray(result.t_s, dtype=float)
-    if t_s.ndim != 1:
-        raise MachineSimError(f"result.t_s has shape {t_s.shape}: expected (N,)")
-    if not np.all(np.isfinite(t_s)):
-        raise MachineSimError("result.t_s has non-finite times: expected finite seconds")
-    n = len(t_s)
-    expected: list[tuple[str, Any, tuple[int, ...]]] = [
-        ("cutting", result.cutting, (n,)),
-        ("pass_index", result.pass_index, (n,)),
-    ]
-    for signal in SIGNALS:
-        tool: ToolSignal = getattr(result, f"tool_{signal}")
-        expected += [(f"tool_{signal}.tip_mm", tool.tip_mm, (n, 3))]
-        expected += [(f"tool_{signal}.tool_axis", tool.tool_axis, (n, 3))]
-        axes: AxisSignal = getattr(result, f"axes_{signal}")
-        for field in ("q", "qd", "qdd", "jerk"):
-            expected += [(f"axes_{signal}.{field}", getattr(axes, field), (n, 5))]
-    expected += [(f"errors[{key!r}]", value, (n,)) for key, value in result.errors.items()]
-    for name, value, shape in expected:
-        found = np.shape(value)
-        if found != shape:
-            raise MachineSimError(
-                f"result.{name} has shape {found}: expected {shape} (N = {n} samples of t_s)"
-            )
-    poses = np.shape(result.precision_poses)
-    if len(poses) != 3 or poses[1:] != (4, 4):
-        raise MachineSimError(f"result.precision_poses has shape {poses}: expected (P, 4, 4)")
-    return n
 
 
 # --- static geometry --------------------------------------------------------------------------
@@ -319,44 +317,83 @@ def _geom_rgba(model: mujoco.MjModel, geom_id: int) -> np.ndarray:
     return np.round(np.clip(rgba, 0.0, 1.0) * 255).astype(np.uint8)
 
 
+# A geom builder: (model, geom id, size in mm, rgba as uint8) -> the rerun primitive.
+_GeomBuilder = Callable[[mujoco.MjModel, int, np.ndarray, np.ndarray], rr.AsComponents]
+_SOLID = rr.components.FillMode.Solid
+
+
+def _box(
+    model: mujoco.MjModel, geom_id: int, size_mm: np.ndarray, color: np.ndarray
+) -> rr.AsComponents:
+    return rr.Boxes3D(half_sizes=[size_mm], colors=[color], fill_mode=_SOLID)
+
+
+def _cylinder(
+    model: mujoco.MjModel, geom_id: int, size_mm: np.ndarray, color: np.ndarray
+) -> rr.AsComponents:
+    # MuJoCo: size = (radius, half-length) along the geom's z; rerun: centred, along z.
+    return rr.Cylinders3D(
+        lengths=[2 * size_mm[1]], radii=[size_mm[0]], colors=[color], fill_mode=_SOLID
+    )
+
+
+def _capsule(
+    model: mujoco.MjModel, geom_id: int, size_mm: np.ndarray, color: np.ndarray
+) -> rr.AsComponents:
+    # rerun's capsule runs from its translation along +z; MuJoCo's is centred.
+    return rr.Capsules3D(
+        lengths=[2 * size_mm[1]],
+        radii=[size_mm[0]],
+        translations=[(0.0, 0.0, -size_mm[1])],
+        colors=[color],
+        fill_mode=_SOLID,
+    )
+
+
+def _sphere(
+    model: mujoco.MjModel, geom_id: int, size_mm: np.ndarray, color: np.ndarray
+) -> rr.AsComponents:
+    return rr.Ellipsoids3D(half_sizes=[[size_mm[0]] * 3], colors=[color], fill_mode=_SOLID)
+
+
+def _ellipsoid(
+    model: mujoco.MjModel, geom_id: int, size_mm: np.ndarray, color: np.ndarray
+) -> rr.AsComponents:
+    return rr.Ellipsoids3D(half_sizes=[size_mm], colors=[color], fill_mode=_SOLID)
+
+
+def _mesh(
+    model: mujoco.MjModel, geom_id: int, size_mm: np.ndarray, color: np.ndarray
+) -> rr.AsComponents:
+    mesh = int(model.geom_dataid[geom_id])
+    v0, nv = int(model.mesh_vertadr[mesh]), int(model.mesh_vertnum[mesh])
+    f0, nf = int(model.mesh_faceadr[mesh]), int(model.mesh_facenum[mesh])
+    return rr.Mesh3D(
+        vertex_positions=model.mesh_vert[v0 : v0 + nv] * MM_PER_M,
+        triangle_indices=model.mesh_face[f0 : f0 + nf],
+        albedo_factor=color,
+    )
+
+
+# Planes (the floor) are infinite in the viewer's eyes and hide the machine; the 3-D view draws
+# its own grid instead. Height fields and SDFs are not used by the models. Neither is here.
+_GEOM_BUILDERS: dict[mujoco.mjtGeom, _GeomBuilder] = {
+    mujoco.mjtGeom.mjGEOM_BOX: _box,
+    mujoco.mjtGeom.mjGEOM_CYLINDER: _cylinder,
+    mujoco.mjtGeom.mjGEOM_CAPSULE: _capsule,
+    mujoco.mjtGeom.mjGEOM_SPHERE: _sphere,
+    mujoco.mjtGeom.mjGEOM_ELLIPSOID: _ellipsoid,
+    mujoco.mjtGeom.mjGEOM_MESH: _mesh,
+}
+
+
 def _geom_archetype(model: mujoco.MjModel, geom_id: int) -> rr.AsComponents | None:
     """The geom as a rerun primitive in its own frame (mm), or None for planes / height fields."""
-    size_mm = model.geom_size[geom_id] * _MM_PER_M
-    color = _geom_rgba(model, geom_id)
-    kind = mujoco.mjtGeom(model.geom_type[geom_id])
-    solid = rr.components.FillMode.Solid
-    if kind == mujoco.mjtGeom.mjGEOM_BOX:
-        return rr.Boxes3D(half_sizes=[size_mm], colors=[color], fill_mode=solid)
-    if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
-        # MuJoCo: size = (radius, half-length) along the geom's z; rerun: centred, along z.
-        return rr.Cylinders3D(
-            lengths=[2 * size_mm[1]], radii=[size_mm[0]], colors=[color], fill_mode=solid
-        )
-    if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
-        # rerun's capsule runs from its translation along +z; MuJoCo's is centred.
-        return rr.Capsules3D(
-            lengths=[2 * size_mm[1]],
-            radii=[size_mm[0]],
-            translations=[(0.0, 0.0, -size_mm[1])],
-            colors=[color],
-            fill_mode=solid,
-        )
-    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
-        return rr.Ellipsoids3D(half_sizes=[[size_mm[0]] * 3], colors=[color], fill_mode=solid)
-    if kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
-        return rr.Ellipsoids3D(half_sizes=[size_mm], colors=[color], fill_mode=solid)
-    if kind == mujoco.mjtGeom.mjGEOM_MESH:
-        mesh = int(model.geom_dataid[geom_id])
-        v0, nv = int(model.mesh_vertadr[mesh]), int(model.mesh_vertnum[mesh])
-        f0, nf = int(model.mesh_faceadr[mesh]), int(model.mesh_facenum[mesh])
-        return rr.Mesh3D(
-            vertex_positions=model.mesh_vert[v0 : v0 + nv] * _MM_PER_M,
-            triangle_indices=model.mesh_face[f0 : f0 + nf],
-            albedo_factor=color,
-        )
-    # Planes (the floor) are infinite in the viewer's eyes and hide the machine; the 3-D view
-    # draws its own grid instead. Height fields and SDFs are not used by the models.
-    return None
+    builder = _GEOM_BUILDERS.get(mujoco.mjtGeom(model.geom_type[geom_id]))
+    if builder is None:
+        return None
+    size_mm = model.geom_size[geom_id] * MM_PER_M
+    return builder(model, geom_id, size_mm, _geom_rgba(model, geom_id))
 
 
 def _log_machine_geometry(rec: rr.RecordingStream, model: mujoco.MjModel) -> None:
@@ -370,7 +407,7 @@ def _log_machine_geometry(rec: rr.RecordingStream, model: mujoco.MjModel) -> Non
             rec.log(
                 bodies[body_id],
                 rr.Transform3D(
-                    translation=data.xpos[body_id] * _MM_PER_M,
+                    translation=data.xpos[body_id] * MM_PER_M,
                     quaternion=rr.Quaternion(xyzw=_xyzw(data.xquat[body_id])),
                 ),
                 static=True,
@@ -384,7 +421,7 @@ def _log_machine_geometry(rec: rr.RecordingStream, model: mujoco.MjModel) -> Non
         rec.log(
             entity,
             rr.Transform3D(
-                translation=model.geom_pos[geom_id] * _MM_PER_M,
+                translation=model.geom_pos[geom_id] * MM_PER_M,
                 quaternion=rr.Quaternion(xyzw=_xyzw(model.geom_quat[geom_id])),
             ),
             archetype,
@@ -544,14 +581,14 @@ def _send_animation(
             bodies[body_id],
             indexes=[times],
             columns=rr.Transform3D.columns(
-                translation=body_pos[:, j] * _MM_PER_M, quaternion=_xyzw(body_quat[:, j])
+                translation=body_pos[:, j] * MM_PER_M, quaternion=_xyzw(body_quat[:, j])
             ),
         )
     rec.send_columns(
         "world/workpiece",
         indexes=[times],
         columns=rr.Transform3D.columns(
-            translation=site_pos * _MM_PER_M, quaternion=_xyzw(site_quat)
+            translation=site_pos * MM_PER_M, quaternion=_xyzw(site_quat)
         ),
     )
     axis_length_mm = 0.1 * machine.tool_length_mm

@@ -9,20 +9,39 @@ frame in mm; axis values in mm and rad (X, Y, Z, A, C). The three axis-level sig
 
 Samples where the tool is not cutting (link moves between passes) have ``cutting = False``;
 error statistics use cutting samples only.
+
+The types are values: frozen, with read-only arrays (C-contiguous; float64, except ``cutting``
+as bool and ``pass_index`` in its own integer type). An array the caller passes in is frozen in
+place if it owns its data, and copied if it is a view of a writable one, so a result can never
+change behind its reader's back. ``errors`` and ``report`` are read-only mappings
+(`types.MappingProxyType`); ``report`` holds plain JSON data (nested dicts, lists, numbers)
+whose nested values are not frozen: copy it (``dict(result.report)``) to extend it. A new
+result with another report is ``dataclasses.replace(result, report=...)``. Equality is
+identity (``eq=False``): comparing arrays field by field has no single truth value.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 
 import numpy as np
 
+from machine_sim._arrays import freeze_fields, readonly
+from machine_sim.errors import MachineSimError
 from machine_sim.geometry.surfaces import BezierPatch
 
-__all__ = ["AxisSignal", "RunResult", "ToolSignal"]
+__all__ = ["AXIS_FIELDS", "SIGNALS", "AxisSignal", "RunResult", "ToolSignal"]
+
+SIGNALS: tuple[str, ...] = ("cmd", "ref", "sim")
+"""Commanded, jerk-limited reference (ruckig) and simulated signals."""
+
+AXIS_FIELDS: tuple[str, ...] = ("q", "qd", "qdd", "jerk")
+"""The `AxisSignal` fields: position, velocity, acceleration and jerk."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class AxisSignal:
     """Axis position, velocity, acceleration and jerk, each ``(N, 5)`` (mm, rad, per s^k)."""
 
@@ -31,16 +50,22 @@ class AxisSignal:
     qdd: np.ndarray
     jerk: np.ndarray
 
+    def __post_init__(self) -> None:
+        freeze_fields(self, AXIS_FIELDS)
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, eq=False)
 class ToolSignal:
     """Tool tip ``(N, 3)`` mm and unit tool axis ``(N, 3)`` in the workpiece frame."""
 
     tip_mm: np.ndarray
     tool_axis: np.ndarray
 
+    def __post_init__(self) -> None:
+        freeze_fields(self, ("tip_mm", "tool_axis"))
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, eq=False)
 class RunResult:
     """Everything one run computed. ``errors`` holds the per-sample error series (mm, deg)."""
 
@@ -58,6 +83,52 @@ class RunResult:
     axes_cmd: AxisSignal
     axes_ref: AxisSignal
     axes_sim: AxisSignal
-    errors: dict[str, np.ndarray]  # e_interp_mm, e_jerk_mm, e_servo_mm, e_total_mm, ...
-    report: dict[str, object] = field(default_factory=dict)
+    errors: Mapping[str, np.ndarray]  # e_interp_mm, e_jerk_mm, e_servo_mm, e_total_mm, ...
+    report: Mapping[str, object] = field(default_factory=dict)
     model_path: str = ""
+
+    def __post_init__(self) -> None:
+        freeze_fields(self, ("t_s", "precision_poses"))
+        freeze_fields(self, ("cutting",), bool)
+        freeze_fields(self, ("pass_index",), None)  # keeps the integer type
+        errors = MappingProxyType({str(k): readonly(v) for k, v in self.errors.items()})
+        object.__setattr__(self, "errors", errors)
+        object.__setattr__(self, "report", MappingProxyType(dict(self.report)))
+
+    def check_shapes(self) -> int:
+        """The sample count N, after checking that every per-sample array has N rows.
+
+        Raises
+        ------
+        MachineSimError
+            ``t_s`` is not 1-D or not finite, or an array's shape is not the expected one;
+            the message names the first such array, its shape and the expected one.
+        """
+        t_s = self.t_s
+        if t_s.ndim != 1:
+            raise MachineSimError(f"result.t_s has shape {t_s.shape}: expected (N,)")
+        if not np.all(np.isfinite(t_s)):
+            raise MachineSimError("result.t_s has non-finite times: expected finite seconds")
+        n = len(t_s)
+        expected: list[tuple[str, np.ndarray, tuple[int, ...]]] = [
+            ("cutting", self.cutting, (n,)),
+            ("pass_index", self.pass_index, (n,)),
+        ]
+        for signal in SIGNALS:
+            tool: ToolSignal = getattr(self, f"tool_{signal}")
+            expected += [(f"tool_{signal}.tip_mm", tool.tip_mm, (n, 3))]
+            expected += [(f"tool_{signal}.tool_axis", tool.tool_axis, (n, 3))]
+            axes: AxisSignal = getattr(self, f"axes_{signal}")
+            for name in AXIS_FIELDS:
+                expected += [(f"axes_{signal}.{name}", getattr(axes, name), (n, 5))]
+        expected += [(f"errors[{key!r}]", value, (n,)) for key, value in self.errors.items()]
+        for name, value, shape in expected:
+            if value.shape != shape:
+                raise MachineSimError(
+                    f"result.{name} has shape {value.shape}: expected {shape} "
+                    f"(N = {n} samples of t_s)"
+                )
+        poses = self.precision_poses.shape
+        if len(poses) != 3 or poses[1:] != (4, 4):
+            raise MachineSimError(f"result.precision_poses has shape {poses}: expected (P, 4, 4)")
+        return n

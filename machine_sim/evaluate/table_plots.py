@@ -4,6 +4,9 @@
   and displaced across itself by its interpolation error, scaled ×10 for n = 5 and ×100 for
   n = 10 (§6); one panel per method and n.
 * `grid_picture`: like Figure 10, the precision points and poses (frames) on the patch.
+
+Each file is written atomically (`machine_sim.evaluate.outputs.atomic_path`): whole or not at
+all; a path that cannot be written is an `OutputPathError` naming ``--plots``.
 """
 
 from __future__ import annotations
@@ -17,17 +20,33 @@ mpl.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from machine_sim.evaluate.outputs import atomic_path
+
 if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
     from machine_sim.geometry.toolpath import Pieces
     from machine_sim.table import TableRow
 
 __all__ = ["error_plot", "grid_picture", "paper_scale"]
+
+_OPTION = "--plots"  # the option of `machine-sim table` that names the figures' directory
 
 
 def paper_scale(n: int) -> float:
     """The paper's display scale of the error: ×10 for n = 5, ×100 for n = 10 (§6); for other
     n, the same rule continued (×10 per halving of the grid spacing, roughly ∝ n^3.3)."""
     return {5: 10.0, 10: 100.0}.get(n, 10.0 * (n / 5.0) ** np.log2(10.0))
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    """Write the figure as PNG, atomically (whole or not at all), and close it."""
+    try:
+        with atomic_path(_OPTION, path) as temporary:
+            fig.savefig(temporary, format="png", dpi=110)
+    finally:
+        plt.close(fig)
+    return path
 
 
 def _draw_lines(ax: plt.Axes, row: TableRow) -> None:
@@ -77,10 +96,7 @@ def error_plot(rows: list[TableRow], path: Path, title: str) -> Path:
         fontsize=10,
     )
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def grid_picture(pieces: Pieces, path: Path, title: str, frame_mm: float | None = None) -> Path:
@@ -110,7 +126,4 @@ def grid_picture(pieces: Pieces, path: Path, title: str, frame_mm: float | None 
     ax.set_zlabel("z")
     ax.set_title(title)
     ax.set_box_aspect(tuple(np.ptp(r.reshape(-1, 3), axis=0) + 1e-9))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)

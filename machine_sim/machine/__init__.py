@@ -1,5 +1,6 @@
-"""The machine: its MJCF model and limits file, forward and inverse kinematics, the pole rule
-and the travel checks."""
+"""The machine: its MJCF model (`model`) and limits file (`limits`), forward and inverse
+kinematics, the pole rule and the travel checks (`kinematics`; derived in
+``docs/kinematics.md``)."""
 
 from machine_sim.machine.kinematics import (
     TravelViolation,

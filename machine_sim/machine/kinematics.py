@@ -1,115 +1,15 @@
 """Analytic kinematics of the AC-trunnion mill: tool pose in the workpiece frame <-> axis values.
 
-Frames
-------
-machine ``M``
-    MuJoCo's world frame: +Z up along the spindle, +Y towards the column, +X to the right seen
-    from the operator.
-workpiece ``W``
-    Origin at the model's ``workpiece`` site (the work offset), axes fixed to the C table and
-    parallel to ``M`` at A = C = 0.
-tool ``T``
-    Origin at the ``tool_tip`` site (centre of the tool's flat base), z along the tool axis
-    pointing from the tip up into the spindle. The tool never rotates in ``M``.
+Axis values ``q = (X, Y, Z, A, C)`` are in (mm, mm, mm, rad, rad), shape ``(..., 5)``; tool poses
+are tip positions and unit tool axes, or 4x4 frames, in the workpiece frame ``W`` (origin at the
+``workpiece`` site, fixed to the C table). A and C are the table's right-handed rotations (ISO
++A', +C'), so the tool axis seen in ``W`` is ``(sin A sin C, sin A cos C, cos A)``.
 
-Axis values ``q = (X, Y, Z, A, C)`` in (mm, mm, mm, rad, rad), shape ``(..., 5)``: X, Y, Z are the
-spindle head's displacements along +X, +Y, +Z of ``M`` from the model's reference position;
-A and C are the table's joint angles.
-
-Sign conventions (tested in ``tests/test_kinematics.py``)
----------------------------------------------------------
-- +X, +Y, +Z move the tool along +X, +Y, +Z of ``M``; the workpiece does not translate.
-- +A turns the cradle right-handed about +X of ``M``: a workpiece point on the +Y side of the
-  A axis rises (+Z), a point above the axis moves towards -Y (towards the operator).
-- +C turns the table right-handed about its own normal (+Z of ``M`` at A = 0): seen from above,
-  counter-clockwise, so a point on +X moves towards +Y.
-- Hence the tool axis seen in ``W`` is ``k = (sin A sin C, sin A cos C, cos A)``: at C = 0, +A
-  leans the tool towards +Y of the workpiece; +C makes the tool appear to turn clockwise about
-  the workpiece's z seen from above.
-- ISO 841 defines positive rotations as those of the tool relative to the workpiece and marks
-  axes that move the workpiece with a prime, in the opposite sense. Our A and C are the table's
-  own right-handed rotations, i.e. ISO +A' and +C'; a controller front end that programs unprimed
-  A/C must negate them.
-
-Forward kinematics, with the offsets read from the model by `load_machine` (all in ``M`` at
-q = 0, mm): ``a`` a point on the A axis, ``c`` a point on the C axis, ``w`` the work offset and
-``t0`` the tool tip::
-
-    tip_in_W = Rz(-C) [Rx(-A) (t0 + (X, Y, Z) - a) - (c - a)] - (w - c)
-    R_T_in_W = Rz(-C) Rx(-A)
-
-Inverse kinematics inverts this in closed form. A tool axis off the pole has two solutions, the
-branches ``(A, C)`` and ``(-A, C + pi)``; X, Y, Z are then solved for the chosen A, C, so the tool
-tip is always exact. The tool's spin about its own axis is not a machine axis (the tool is a
-body of revolution): inverse kinematics reads only the tip position and the tool axis (the z
-column of a 4x4 pose) and ignores the x and y columns; `forward_kinematics_matrix` returns the
-x, y axes of the non-rotating tool, not any spin that was asked for.
-
-The pole A = 0
---------------
-On the C axis (tool axis along the table normal) C does not affect the tool axis and is
-undetermined; near it, the exact C turns as fast as ``1 / sin A`` times the tool axis. Rules:
-
-- `inverse_kinematics` (independent poses) solves C exactly unless ``sin A < 1e-12``, below which
-  the azimuth of the tool axis is rounding noise; there it holds ``C = c_near_rad``.
-- `inverse_kinematics_path` treats the cone ``|A| < pole_half_angle_rad`` (from the machine's
-  limits file; 0.5 deg by default) as the pole. Inside it C is not solved from the pose but
-  blended, as a function of the path parameter λ (``path_parameter``; default the sample
-  index), between its states on entering and on leaving the cone. A is then the best tilt for
-  that C, ``A = atan2(kx sin C + ky cos C, kz)``, and X, Y, Z keep the tip exact; the tool axis
-  deviates from the one asked for by at most the cone's half-angle h.
-
-  The blend, for one cone crossed between λ_L and λ_R = λ_L + w:
-
-  1. Entry and exit. λ_L (λ_R) is where the cubic through the four samples of
-     ``cos h - kz`` around the last solved and first pole sample (last pole and first solved)
-     crosses zero, found by bisection inside that sample interval: the cone's boundary to
-     O(Δλ⁴), wherever the samples fall.
-  2. States. ``(C, C', C'')`` (derivatives in λ) at λ_L are those of the cubic through the last
-     four solved samples before the cone (fewer if the solved run is shorter; one gives zero
-     derivatives), evaluated at λ_L; at λ_R likewise from the first four after it. This is a
-     one-sided finite difference, non-uniform in λ: exact for a cubic C(λ), with errors
-     O(Δλ⁴), O(Δλ³) and O(Δλ²) in C, C' and C''.
-  3. Turns. The exit candidates ``C + m pi`` (odd m switches the branch) are equivalent; the one
-     taken is nearest to ``Δ* = w (3/20) (C'_L + C'_R) + w² (C''_L - C''_R) / 120``, the change
-     that minimises ``∫ C'² dλ`` of the blend below (it is linear in the change). On a
-     great circle through the pole Δ* = 0: the branch switches and C does not turn.
-  4. The quintic Hermite blend, with ``t = (λ - λ_L) / w``::
-
-         C = C_L H0 + C_R H5 + w (C'_L H1 + C'_R H4) + w² (C''_L H2 + C''_R H3)
-         H5 = t³ (10 - 15 t + 6 t²),  H0 = 1 - H5,  H1 = t - t³ (6 - 8 t + 3 t²),
-         H4 = -t³ (4 - 7 t + 3 t²),   H2 = (t² - t³ (3 - 3 t + t²)) / 2,
-         H3 = t³ (1 - 2 t + t²) / 2.
-
-  C is therefore C² in λ across the cone's boundaries (to the accuracy of step 2): no step in
-  the C rate or acceleration, hence finite C jerk, and none in X, Y, which follow C through the
-  rotary coupling. Because λ_L, λ_R and the states are properties of the path in λ and not of
-  the sampling, two samplings of the same path with the same λ give the same C(λ): outside the
-  cone exactly, inside up to the O(Δλ²) error of the coarser sampling's C'' (measured: 3e-5
-  rad with 150 samples across a 0.5 deg cone, 2.5e-6 with 600), and only if both resolve the
-  cone (a sampling with no sample inside a cone just solves its samples). Near a tie in step 3
-  (two candidates equally far from Δ*) two samplings may take different turns, just as the
-  unwrapping below may near a 90 deg step.
-
-  Rate bound. Inside a cone ``|C'| <= (15/8) |C_R - C_L| / w + |C'_L| + |C'_R|
-  + 0.068 w (|C''_L| + |C''_R|)`` (the maxima of |H5'|, |H1'|, |H4'|, |H2'|, |H3'| on [0, 1]),
-  with ``|C_R - C_L| <= |Δ*| + pi/2`` by step 3. On a great-circle tool-axis path turning at
-  ω = |dk/dλ|, where the states are those of the exact C at the boundary, the blend's largest
-  rate over all miss distances is 2.043 ω / sin h (missing the pole by 0.58 h), so
-  ``|C'| <= 2.05 ω / sin h``; A, the tool axis' own rate plus about sin(A) C', stays within
-  ``(1 + 2.05) ω`` (both measured in the tests). The exact C would be unbounded near the
-  pole; the old hold-and-ramp rule (1.11 ω / sin h) had steps in C'. A path that starts
-  (ends) inside the cone holds C at rest there: the blend runs from ``(C_R, 0, 0)`` at its
-  first λ (to ``(C_L, 0, 0)`` at its last). A path entirely inside holds ``c_start_rad``.
-
-Continuity along a path
------------------------
-Outside the cone the branch and C's turn count follow from continuity: the candidates
-``C_raw + m pi`` (odd m is the -A branch) are unwrapped with period pi, so each sample takes the
-candidate nearest its predecessor. C therefore turns continuously through any number of turns,
-and crossing the pole switches the branch instead of flipping C by 180 deg. This assumes that
-consecutive samples change C by less than 90 deg, which holds for servo-rate samples. Across a
-pole cone the turn count (and branch) after it is chosen by step 3 of the pole rule instead.
+`forward_kinematics` and `inverse_kinematics` are closed-form, with the two branches
+``(A, C)`` and ``(-A, C + pi)``; `inverse_kinematics_path` picks branch and turn count by
+continuity and blends C through the pole cone about A = 0 (C² in the path parameter, with a
+bounded rate). The frames, sign conventions, forward-kinematics formula, pole rule and its rate
+bound are derived in ``docs/kinematics.md``.
 """
 
 from __future__ import annotations
@@ -118,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from machine_sim._arrays import first_nonfinite
 from machine_sim.errors import PoseInputError, UnreachablePoseError
 from machine_sim.machine.model import MACHINE_AXES, Machine
 
@@ -195,11 +96,8 @@ def _rotate_z(angle: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 def _require_finite(name: str, array: np.ndarray, item_ndim: int) -> None:
     """Raise naming the first pose whose entries are NaN or infinite."""
-    bad = ~np.isfinite(array)
-    if item_ndim:
-        bad = bad.any(axis=tuple(range(-item_ndim, 0)))
-    if np.any(bad):
-        index = tuple(int(i) for i in np.argwhere(bad)[0])
+    index = first_nonfinite(array, item_ndim)
+    if index is not None:
         raise PoseInputError(
             f"{name}: {_pose_label(index)} contains NaN or inf: "
             f"{array[index].tolist()}; expected finite values"
@@ -560,8 +458,8 @@ def _blend_cones(
     lam: np.ndarray, c_solved: np.ndarray, solved: np.ndarray, outside: np.ndarray
 ) -> np.ndarray:
     """C along (B, N) paths: ``c_solved`` where solved, the quintic blend in each pole cone,
-    the turn count after each cone re-chosen (module docstring). Paths entirely in the pole
-    are returned unchanged."""
+    the turn count after each cone re-chosen (``docs/kinematics.md``). Paths entirely in the
+    pole are returned unchanged."""
     n = lam.shape[-1]
     inside = ~solved
     starts = inside & ~np.pad(inside[:, :-1], ((0, 0), (1, 0)))
@@ -605,7 +503,8 @@ def _blend_cones(
     lam_right[~leaves] = lam[path[~leaves], n - 1]
     width = lam_right - lam_left
 
-    # Turn count after each crossed cone: C + m pi nearest the L2-optimal change (docstring).
+    # Turn count after each crossed cone: C + m pi nearest the L2-optimal change Δ*
+    # (docs/kinematics.md, the blend, step 3).
     through = entered & leaves
     best_change = width * (
         0.15 * (left[:, 1] + right[:, 1]) + width * (left[:, 2] - right[:, 2]) / 120.0
@@ -643,8 +542,8 @@ def inverse_kinematics_path(
     """Axis values along tool paths, continuous in A and C (branch and turns by continuity).
 
     The path runs along the last leading axis (``N``); further leading axes are independent
-    paths. The tool's spin about its own axis is ignored: it is not a machine axis. See the
-    module docstring for the pole rule and the continuity rule.
+    paths. The tool's spin about its own axis is ignored: it is not a machine axis. See
+    ``docs/kinematics.md`` for the pole rule and the continuity rule.
 
     Parameters
     ----------
@@ -664,7 +563,7 @@ def inverse_kinematics_path(
         Strictly increasing values λ along each path (the path parameter σ, arc length, time)
         in which C's blend through the pole cone is defined; broadcast against the paths.
         Default the sample index. Give it when the same path is solved at several samplings:
-        C(λ) is then the same (module docstring).
+        C(λ) is then the same (``docs/kinematics.md``).
     check_limits, all_violations : bool
         As in `inverse_kinematics`.
 

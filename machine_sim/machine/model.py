@@ -1,10 +1,12 @@
 """The machine: an MJCF AC-trunnion mill and its limits file, loaded into one `Machine` value.
 
 `load_machine` compiles ``models/trunnion_ac.xml`` with MuJoCo and reads ``trunnion_ac.toml``
-beside it. Everything the kinematics needs - the A pivot, the C axis position, the work offset,
-the tool tip and the tool length - is read from the compiled model at q = 0, never typed in twice.
-The loader also checks that the model has the structure the analytic kinematics assumes (an
-orthogonal AC trunnion with axis-aligned frames) and says what it found when it does not.
+beside it (its schema is `machine_sim.machine.limits`). Everything the kinematics needs - the A
+pivot, the C axis position, the work offset, the tool tip and the tool length - is read from the
+compiled model at q = 0, never typed in twice. The loader also checks that the model has the
+structure the analytic kinematics assumes (an orthogonal AC trunnion with axis-aligned frames)
+and says what it found when it does not. Every problem with either file is a `ScenarioError`
+that names the file and what was expected.
 
 Units: inside `Machine` lengths are mm and angles rad (the model and MuJoCo are SI; `q_to_si` and
 `q_from_si` convert). Axis values are ordered ``("X", "Y", "Z", "A", "C")`` everywhere.
@@ -12,8 +14,8 @@ Units: inside `Machine` lengths are mm and angles rad (the model and MuJoCo are 
 
 from __future__ import annotations
 
+import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,8 +23,10 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from machine_sim._arrays import MM_PER_M, readonly
 from machine_sim._paths import MODEL_DIR
-from machine_sim.errors import MachineSimError
+from machine_sim.errors import ScenarioError
+from machine_sim.machine.limits import read_limits
 
 __all__ = ["DEFAULT_MODEL_PATH", "MACHINE_AXES", "Machine", "load_machine"]
 
@@ -39,37 +43,21 @@ _SITES = ("tool_tip", "spindle_nose", "workpiece")
 # Structure checks compare unit vectors / rotation matrices computed by MuJoCo in float64; a model
 # written with exact axes gives errors ~1e-16, so 1e-9 only rejects genuinely different geometry.
 _STRUCTURE_ATOL = 1e-9
+# The spindle nose must lie on the tool axis through the tip: the sites' positions are typed in
+# mm to a micrometre at most, so 1e-6 mm only rejects a genuinely offset nose.
+_TOOL_AXIS_ATOL_MM = 1e-6
+# Actuator gear must be 1 (ctrl is the joint force / torque); gears are typed exactly.
+_GEAR_ATOL = 1e-12
 
-# Keys of one [axes.<name>] table: (key, factor to internal units mm / rad / N / N m).
-_MM_PER_M = 1e3
-_LINEAR_KEYS = {
-    "velocity_mm_s": ("velocity_max", 1.0),
-    "acceleration_mm_s2": ("acceleration_max", 1.0),
-    "jerk_mm_s3": ("jerk_max", 1.0),
-    "kp_N_per_m": ("kp", 1.0 / _MM_PER_M),  # -> N/mm
-    "kd_N_s_per_m": ("kd", 1.0 / _MM_PER_M),  # -> N s/mm
-    "ff_velocity": ("ff_velocity", 1.0),
-    "ff_acceleration": ("ff_acceleration", 1.0),
+# Objects the loader looks up by name: kind -> MuJoCo object type (as mink's configuration.py
+# maps its frame types), the model's count of that kind, and the names the machine requires.
+_KIND_TO_ENUM = {
+    "joint": mujoco.mjtObj.mjOBJ_JOINT,
+    "actuator": mujoco.mjtObj.mjOBJ_ACTUATOR,
+    "site": mujoco.mjtObj.mjOBJ_SITE,
 }
-_DEG = math.pi / 180.0
-_ROTARY_KEYS = {
-    "velocity_deg_s": ("velocity_max", _DEG),
-    "acceleration_deg_s2": ("acceleration_max", _DEG),
-    "jerk_deg_s3": ("jerk_max", _DEG),
-    "kp_N_m_per_rad": ("kp", 1.0),
-    "kd_N_m_s_per_rad": ("kd", 1.0),
-    "ff_velocity": ("ff_velocity", 1.0),
-    "ff_acceleration": ("ff_acceleration", 1.0),
-}
-_TOP_REQUIRED = {"axes", "kinematics"}
-_TOP_OPTIONAL = {"status"}
-_KINEMATICS_KEYS = {"pole_half_angle_deg"}
-
-
-def _readonly(values: Any) -> np.ndarray:
-    array = np.array(values, dtype=float)
-    array.setflags(write=False)
-    return array
+_KIND_TO_COUNT = {"joint": "njnt", "actuator": "nu", "site": "nsite"}
+_REQUIRED_NAMES = {"joint": MACHINE_AXES, "actuator": MACHINE_AXES, "site": _SITES}
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,10 +134,17 @@ class Machine:
     tool_site_id: int
     workpiece_site_id: int
 
+    def __post_init__(self) -> None:
+        # A frozen value holds read-only arrays, also when built by `dataclasses.replace`.
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if isinstance(value, np.ndarray) and value.flags.writeable:
+                object.__setattr__(self, field.name, readonly(value, dtype=None))
+
     @property
     def si_per_unit(self) -> np.ndarray:
         """Factor from internal units to MuJoCo's, shape ``(5,)``: 1e-3 m/mm, 1 rad/rad."""
-        return np.where(self.is_linear, 1.0 / _MM_PER_M, 1.0)
+        return np.where(self.is_linear, 1.0 / MM_PER_M, 1.0)
 
     def q_to_si(self, q: np.ndarray) -> np.ndarray:
         """Axis values ``(..., 5)`` in mm / rad to MuJoCo joint values in m / rad."""
@@ -176,42 +171,38 @@ def load_machine(path: str | Path | None = None, limits_path: str | Path | None 
 
     Raises
     ------
-    MachineSimError
-        A file is missing or malformed, or the model lacks the structure of an AC trunnion.
+    ScenarioError
+        A file is missing, unreadable or malformed (not XML, not an MJCF model MuJoCo compiles,
+        not a valid limits file), or the model lacks the structure of an AC trunnion. Every
+        message names the file and what was expected.
     """
     model_path = Path(path) if path is not None else DEFAULT_MODEL_PATH
     limits_file = Path(limits_path) if limits_path is not None else model_path.with_suffix(".toml")
-    if not model_path.is_file():
-        raise MachineSimError(f"machine model not found: {model_path} (expected an MJCF file)")
-    if not limits_file.is_file():
-        raise MachineSimError(
-            f"machine limits file not found: {limits_file} (expected a TOML file beside the "
-            f"model {model_path.name}, or pass limits_path)"
-        )
-    try:
-        model = mujoco.MjModel.from_xml_path(str(model_path))
-    except ValueError as error:
-        raise MachineSimError(
-            f"{model_path}: MuJoCo could not compile the model: {error}"
-        ) from None
+    _check_model_file(model_path)
+    model = _compile(model_path)
 
-    joint_ids = tuple(_joint_id(model, model_path, name) for name in MACHINE_AXES)
+    joint_ids = tuple(_axis_joint(model, model_path, name) for name in MACHINE_AXES)
     actuator_ids = tuple(
-        _actuator_id(model, model_path, name, j)
+        _axis_actuator(model, model_path, name, j)
         for name, j in zip(MACHINE_AXES, joint_ids, strict=True)
     )
-    site_ids = {name: _site_id(model, model_path, name) for name in _SITES}
+    site_ids = {name: _named_id(model, "site", name, model_path) for name in _SITES}
     geometry = _read_geometry(model, model_path, joint_ids, site_ids)
 
     is_linear = np.array([name in _LINEAR for name in MACHINE_AXES])
-    scale = np.where(is_linear, _MM_PER_M, 1.0)
+    scale = np.where(is_linear, MM_PER_M, 1.0)
     limited = np.array([bool(model.jnt_limited[j]) for j in joint_ids])
     ranges = np.array([model.jnt_range[j] for j in joint_ids]) * scale[:, None]
     travel_min = np.where(limited, ranges[:, 0], -np.inf)
     travel_max = np.where(limited, ranges[:, 1], np.inf)
     force_max = np.array([np.max(np.abs(model.actuator_ctrlrange[a])) for a in actuator_ids])
 
-    limits = _read_limits(limits_file)
+    if not limits_file.exists():
+        raise ScenarioError(
+            f"{limits_file}: no such machine limits file; expected a TOML file beside the "
+            f"model {model_path.name}, or pass limits_path"
+        )
+    limits = read_limits(limits_file, MACHINE_AXES)
 
     return Machine(
         model=model,
@@ -222,10 +213,10 @@ def load_machine(path: str | Path | None = None, limits_path: str | Path | None 
         qpos_adr=tuple(int(model.jnt_qposadr[j]) for j in joint_ids),
         dof_adr=tuple(int(model.jnt_dofadr[j]) for j in joint_ids),
         actuator_ids=actuator_ids,
-        is_linear=_readonly(is_linear).astype(bool),
-        travel_min=_readonly(travel_min),
-        travel_max=_readonly(travel_max),
-        force_max=_readonly(force_max),
+        is_linear=readonly(is_linear, dtype=bool),
+        travel_min=readonly(travel_min),
+        travel_max=readonly(travel_max),
+        force_max=readonly(force_max),
         tool_site_id=site_ids["tool_tip"],
         workpiece_site_id=site_ids["workpiece"],
         **geometry,
@@ -233,46 +224,92 @@ def load_machine(path: str | Path | None = None, limits_path: str | Path | None 
     )
 
 
-def _joint_id(model: mujoco.MjModel, path: Path, name: str) -> int:
-    joint_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
-    if joint_id < 0:
-        found = [model.joint(i).name for i in range(model.njnt)]
-        raise MachineSimError(
-            f"{path}: no joint named {name!r}; expected joints {MACHINE_AXES}, found {found}"
+# --- the model file -------------------------------------------------------------------------
+
+
+def _check_model_file(path: Path) -> None:
+    """Raise unless ``path`` is a readable, non-empty text file (MuJoCo parses it next)."""
+    if path.is_dir():
+        raise ScenarioError(f"{path}: is a directory; expected a machine model file (MJCF XML)")
+    if not path.is_file():
+        raise ScenarioError(f"machine model not found: {path} (expected an MJCF file)")
+    try:
+        raw = path.read_bytes()
+    except OSError as error:
+        raise ScenarioError(f"{path}: cannot read the machine model: {error.strerror}") from None
+    if not raw.strip():
+        raise ScenarioError(f"{path}: the file is empty; expected a machine model (MJCF XML)")
+    if b"\x00" in raw:
+        raise ScenarioError(f"{path}: a binary file; expected a machine model (MJCF XML text)")
+
+
+def _compile(path: Path) -> mujoco.MjModel:
+    """The compiled model; MuJoCo's parse and compile errors become one-line `ScenarioError`s."""
+    try:
+        return mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as error:
+        detail = " ".join(str(error).split())  # MuJoCo's messages span lines
+        if detail.startswith("XML parse error"):
+            raise ScenarioError(
+                f"{path}: not well-formed XML ({detail}); expected an MJCF model"
+            ) from None
+        raise ScenarioError(
+            f"{path}: MuJoCo could not compile the model ({detail}); expected a valid MJCF model"
+        ) from None
+
+
+# --- named objects --------------------------------------------------------------------------
+
+
+def _named_id(model: mujoco.MjModel, kind: str, name: str, path: Path) -> int:
+    """Id of the ``kind`` (joint, actuator, site) called ``name``; the error lists the model's
+    names of that kind."""
+    obj = _KIND_TO_ENUM[kind]
+    object_id = int(mujoco.mj_name2id(model, obj, name))
+    if object_id < 0:
+        count = int(getattr(model, _KIND_TO_COUNT[kind]))
+        names = [mujoco.mj_id2name(model, obj, i) for i in range(count)]
+        found = [n for n in names if n] or "none"
+        raise ScenarioError(
+            f"{path}: no {kind} named {name!r}; expected {kind}s {_REQUIRED_NAMES[kind]}, "
+            f"found {found}"
         )
+    return object_id
+
+
+def _axis_joint(model: mujoco.MjModel, path: Path, name: str) -> int:
+    """The joint of axis ``name``: a slide for X, Y, Z and a hinge for A, C."""
+    joint_id = _named_id(model, "joint", name, path)
     expected = mujoco.mjtJoint.mjJNT_SLIDE if name in _LINEAR else mujoco.mjtJoint.mjJNT_HINGE
     if model.jnt_type[joint_id] != expected:
-        raise MachineSimError(
+        raise ScenarioError(
             f"{path}: joint {name!r} is of type {mujoco.mjtJoint(model.jnt_type[joint_id]).name}; "
             f"expected {expected.name}"
         )
     return joint_id
 
 
-def _actuator_id(model: mujoco.MjModel, path: Path, name: str, joint_id: int) -> int:
-    for actuator_id in range(model.nu):
-        if (
-            model.actuator_trntype[actuator_id] == mujoco.mjtTrn.mjTRN_JOINT
-            and model.actuator_trnid[actuator_id, 0] == joint_id
-        ):
-            gear = float(model.actuator_gear[actuator_id, 0])
-            if not math.isclose(gear, 1.0, rel_tol=0.0, abs_tol=1e-12):
-                raise MachineSimError(
-                    f"{path}: actuator on joint {name!r} has gear {gear}; "
-                    "expected 1 (ctrl is the joint force / torque)"
-                )
-            return actuator_id
-    raise MachineSimError(f"{path}: no actuator drives joint {name!r}; expected one motor per axis")
-
-
-def _site_id(model: mujoco.MjModel, path: Path, name: str) -> int:
-    site_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
-    if site_id < 0:
-        found = [model.site(i).name for i in range(model.nsite)]
-        raise MachineSimError(
-            f"{path}: no site named {name!r}; expected sites {_SITES}, found {found}"
+def _axis_actuator(model: mujoco.MjModel, path: Path, name: str, joint_id: int) -> int:
+    """The motor of axis ``name``: an actuator of that name driving its joint with gear 1."""
+    actuator_id = _named_id(model, "actuator", name, path)
+    if (
+        model.actuator_trntype[actuator_id] != mujoco.mjtTrn.mjTRN_JOINT
+        or model.actuator_trnid[actuator_id, 0] != joint_id
+    ):
+        raise ScenarioError(
+            f"{path}: actuator {name!r} does not drive joint {name!r}; expected one motor per "
+            "axis, named after its joint"
         )
-    return site_id
+    gear = float(model.actuator_gear[actuator_id, 0])
+    if not math.isclose(gear, 1.0, rel_tol=0.0, abs_tol=_GEAR_ATOL):
+        raise ScenarioError(
+            f"{path}: actuator {name!r} has gear {gear}; "
+            "expected 1 (ctrl is the joint force / torque)"
+        )
+    return actuator_id
+
+
+# --- structure and offsets ------------------------------------------------------------------
 
 
 def _ancestors(model: mujoco.MjModel, body_id: int) -> set[int]:
@@ -291,22 +328,51 @@ def _read_geometry(
     data.qpos[:] = 0.0
     mujoco.mj_kinematics(model, data)
     axes = dict(zip(MACHINE_AXES, joint_ids, strict=True))
+    _check_frames(data, path, axes, site_ids)
+    _check_chains(model, path, axes, site_ids)
 
+    tool_tip = data.site_xpos[site_ids["tool_tip"]] * MM_PER_M
+    nose = data.site_xpos[site_ids["spindle_nose"]] * MM_PER_M
+    tool_length_mm = float(nose[2] - tool_tip[2])
+    on_axis = np.allclose(nose[:2], tool_tip[:2], rtol=0.0, atol=_TOOL_AXIS_ATOL_MM)
+    if not on_axis or tool_length_mm <= 0.0:
+        raise ScenarioError(
+            f"{path}: site 'spindle_nose' {nose.tolist()} mm must lie above 'tool_tip' "
+            f"{tool_tip.tolist()} mm on the tool axis"
+        )
+    return {
+        "a_pivot_mm": readonly(data.xanchor[axes["A"]] * MM_PER_M),
+        "c_pivot_mm": readonly(data.xanchor[axes["C"]] * MM_PER_M),
+        "workpiece_origin_mm": readonly(data.site_xpos[site_ids["workpiece"]] * MM_PER_M),
+        "tool_tip_home_mm": readonly(tool_tip),
+        "tool_length_mm": tool_length_mm,
+    }
+
+
+def _check_frames(
+    data: mujoco.MjData, path: Path, axes: dict[str, int], site_ids: dict[str, int]
+) -> None:
+    """Joint axes along the machine axes and the tool and work sites unrotated, at q = 0."""
     for name, joint_id in axes.items():
         found = data.xaxis[joint_id]
         if not np.allclose(found, _AXIS_DIRECTIONS[name], rtol=0.0, atol=_STRUCTURE_ATOL):
-            raise MachineSimError(
+            raise ScenarioError(
                 f"{path}: joint {name!r} has axis {np.round(found, 12).tolist()} in the machine "
                 f"frame at q = 0; the AC-trunnion kinematics expect {list(_AXIS_DIRECTIONS[name])}"
             )
     for name in ("tool_tip", "workpiece"):
         found = data.site_xmat[site_ids[name]].reshape(3, 3)
         if not np.allclose(found, np.eye(3), rtol=0.0, atol=_STRUCTURE_ATOL):
-            raise MachineSimError(
+            raise ScenarioError(
                 f"{path}: site {name!r} is rotated at q = 0 (xmat {np.round(found, 6).tolist()}); "
                 "expected its axes parallel to the machine axes"
             )
 
+
+def _check_chains(
+    model: mujoco.MjModel, path: Path, axes: dict[str, int], site_ids: dict[str, int]
+) -> None:
+    """X, Y, Z carry the tool; A then C (on top of A) carry the workpiece; no other joints."""
     tool_chain = _ancestors(model, int(model.site_bodyid[site_ids["tool_tip"]]))
     table_chain = _ancestors(model, int(model.site_bodyid[site_ids["workpiece"]]))
     for name, joint_id in axes.items():
@@ -314,110 +380,19 @@ def _read_geometry(
         in_tool, in_table = body_id in tool_chain, body_id in table_chain
         if (in_tool, in_table) != (name in _LINEAR, name not in _LINEAR):
             carrier = "tool" if name in _LINEAR else "workpiece"
-            raise MachineSimError(
+            raise ScenarioError(
                 f"{path}: joint {name!r} must move only the {carrier} chain "
                 f"(moves tool: {in_tool}, moves workpiece: {in_table})"
             )
     a_body, c_body = int(model.jnt_bodyid[axes["A"]]), int(model.jnt_bodyid[axes["C"]])
     if a_body not in _ancestors(model, c_body):
-        raise MachineSimError(
-            f"{path}: the C table must be carried by the A cradle (C on top of A)"
-        )
+        raise ScenarioError(f"{path}: the C table must be carried by the A cradle (C on top of A)")
     if model.body_jntnum[c_body] != 1 or any(
         model.body_jntnum[b] for b in table_chain - _ancestors(model, c_body) - {c_body}
     ):
-        raise MachineSimError(f"{path}: unexpected extra joints in the workpiece chain")
-    if (
-        len([j for j in range(model.njnt) if int(model.jnt_bodyid[j]) in tool_chain | table_chain])
-        != 5
-    ):
-        raise MachineSimError(
+        raise ScenarioError(f"{path}: unexpected extra joints in the workpiece chain")
+    chains = tool_chain | table_chain
+    if sum(int(model.jnt_bodyid[j]) in chains for j in range(model.njnt)) != len(MACHINE_AXES):
+        raise ScenarioError(
             f"{path}: the tool and workpiece chains must hold exactly the joints {MACHINE_AXES}"
         )
-
-    tool_tip = data.site_xpos[site_ids["tool_tip"]] * _MM_PER_M
-    nose = data.site_xpos[site_ids["spindle_nose"]] * _MM_PER_M
-    tool_length_mm = float(nose[2] - tool_tip[2])
-    if not np.allclose(nose[:2], tool_tip[:2], rtol=0.0, atol=1e-6) or tool_length_mm <= 0.0:
-        raise MachineSimError(
-            f"{path}: site 'spindle_nose' {nose.tolist()} mm must lie above 'tool_tip' "
-            f"{tool_tip.tolist()} mm on the tool axis"
-        )
-    return {
-        "a_pivot_mm": _readonly(data.xanchor[axes["A"]] * _MM_PER_M),
-        "c_pivot_mm": _readonly(data.xanchor[axes["C"]] * _MM_PER_M),
-        "workpiece_origin_mm": _readonly(data.site_xpos[site_ids["workpiece"]] * _MM_PER_M),
-        "tool_tip_home_mm": _readonly(tool_tip),
-        "tool_length_mm": tool_length_mm,
-    }
-
-
-def _number(
-    path: Path, key: str, value: Any, *, minimum: float = 0.0, strict: bool = True
-) -> float:
-    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-    ok = ok and (value > minimum if strict else value >= minimum)
-    if not ok:
-        relation = ">" if strict else ">="
-        raise MachineSimError(
-            f"{path}: {key} = {value!r}: expected a finite number {relation} {minimum}"
-        )
-    return float(value)
-
-
-def _check_keys(
-    path: Path,
-    where: str,
-    found: set[str],
-    required: set[str],
-    optional: frozenset[str] = frozenset(),
-) -> None:
-    valid = required | optional
-    extra = sorted(found - valid)
-    if extra:
-        raise MachineSimError(
-            f"{path}: {where}: unknown key(s) {extra}; valid keys are {sorted(valid)}"
-        )
-    missing = sorted(required - found)
-    if missing:
-        raise MachineSimError(f"{path}: {where}: missing key(s) {missing}")
-
-
-def _table(path: Path, where: str, value: Any) -> dict[str, Any]:
-    if not isinstance(value, dict):
-        raise MachineSimError(f"{path}: {where} = {value!r}: expected a table")
-    return value
-
-
-def _read_limits(path: Path) -> dict[str, Any]:
-    """Per-axis limits and gains in internal units, keyed by `Machine` field name."""
-    try:
-        with path.open("rb") as stream:
-            document = tomllib.load(stream)
-    except tomllib.TOMLDecodeError as error:
-        raise MachineSimError(f"{path}: not valid TOML: {error}") from None
-    _check_keys(path, "top level", set(document), _TOP_REQUIRED, frozenset(_TOP_OPTIONAL))
-    axes = _table(path, "[axes]", document["axes"])
-    _check_keys(path, "[axes]", set(axes), set(MACHINE_AXES))
-
-    columns: dict[str, list[float]] = {}
-    for name in MACHINE_AXES:
-        table = _table(path, f"[axes.{name}]", axes[name])
-        keys = _LINEAR_KEYS if name in _LINEAR else _ROTARY_KEYS
-        _check_keys(path, f"[axes.{name}]", set(table), set(keys))
-        for key, (field, factor) in keys.items():
-            # Feed-forward fractions may be 0 (feed-forward off); limits and gains must be > 0.
-            value = _number(path, f"[axes.{name}] {key}", table[key], strict=field[:3] != "ff_")
-            columns.setdefault(field, []).append(value * factor)
-
-    kinematics = _table(path, "[kinematics]", document["kinematics"])
-    _check_keys(path, "[kinematics]", set(kinematics), _KINEMATICS_KEYS)
-    pole_deg = _number(path, "[kinematics] pole_half_angle_deg", kinematics["pole_half_angle_deg"])
-    if pole_deg >= 45.0:
-        # Beyond 45 deg the "pole" would swallow ordinary 5-axis work; it is a singularity cone.
-        raise MachineSimError(
-            f"{path}: [kinematics] pole_half_angle_deg = {pole_deg}: expected < 45"
-        )
-    result: dict[str, Any] = {field: _readonly(values) for field, values in columns.items()}
-    result["pole_half_angle_rad"] = math.radians(pole_deg)
-    return result

@@ -1,4 +1,5 @@
-"""Sweeps: the file format, the executors, resume, failures and the convergence slopes.
+"""Running sweeps: the executors, the result store, resume, failures, the output directory and
+the convergence slopes.
 
 The sweeps here are geometry sweeps of a few milliseconds a case, so the whole module runs in
 well under a minute; the machine stage is exercised by `tests/test_run.py`.
@@ -6,7 +7,6 @@ well under a minute; the machine stage is exercised by `tests/test_run.py`.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import os
@@ -18,25 +18,12 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from test_sweep_spec import BASE, SMALL, write_sweep
 
-from machine_sim.errors import ScenarioError
-from machine_sim.sweep.sweep import (
-    COLUMNS,
-    ResultFiles,
-    load_sweep,
-    main_sweep,
-    run_case,
-    run_sweep,
-)
+from machine_sim.errors import OutputPathError
+from machine_sim.sweep import COLUMNS, ResultFiles, load_sweep, main_sweep, run_case, run_sweep
 
-BASE = Path(__file__).resolve().parents[1] / "scenarios" / "paper_bicubic.toml"
 NUMERIC = [c for c in COLUMNS if c.startswith("e_") or c in ("n", "order")]
-
-
-def _sweep_file(tmp_path: Path, axes: str, *, stage: str = "geometry", extra: str = "") -> Path:
-    path = tmp_path / "sweep.toml"
-    path.write_text(f'base = "{BASE}"\nstage = "{stage}"\n{extra}\n[axes]\n{axes}\n')
-    return path
 
 
 def _jsonl(out: Path) -> list[dict[str, Any]]:
@@ -46,11 +33,6 @@ def _jsonl(out: Path) -> list[dict[str, Any]]:
 def _csv(out: Path) -> list[dict[str, str]]:
     with (out / "results.csv").open(newline="") as f:
         return list(csv.DictReader(f))
-
-
-def _args(sweep: Path, out: Path, **kw: Any) -> argparse.Namespace:
-    defaults = {"workers": 2, "dask": None, "fail_on_error": False, "quiet": True}
-    return argparse.Namespace(sweep=str(sweep), out=str(out), **{**defaults, **kw})
 
 
 # Case functions run in the worker processes: module level, so that they pickle by name.
@@ -66,35 +48,9 @@ def fail_at_n5(task: dict[str, Any]) -> dict[str, Any]:
     return run_case(task)
 
 
-SMALL_AXES = 'n = [3, 5]\nmethod = ["ci", "mi"]\norder = [2, 3, 4]'
-
-
-def test_cases_and_skipped_combinations(tmp_path: Path) -> None:
-    sweep = load_sweep(_sweep_file(tmp_path, SMALL_AXES))
-    assert len(sweep.cases) == 2 * 5  # ci 2, 3 and mi 2, 3, 4, at each n
-    assert [s["params"] for s in sweep.skipped] == [
-        {"n": 3, "method": "ci", "order": 4},
-        {"n": 5, "method": "ci", "order": 4},
-    ]
-    assert all("not available for method 'ci'" in s["reason"] for s in sweep.skipped)
-    assert len({c.case_id for c in sweep.cases}) == len(sweep.cases)
-    # The id depends on what determines the result, not on the file: the same case read again
-    # from a renamed sweep has the same id.
-    again = tmp_path / "again"
-    again.mkdir()
-    renamed = load_sweep(_sweep_file(again, SMALL_AXES, extra='name = "other"'))
-    assert [c.case_id for c in renamed.cases] == [c.case_id for c in sweep.cases]
-
-
-def test_axis_method_is_skipped_on_the_geometry_stage(tmp_path: Path) -> None:
-    sweep = load_sweep(_sweep_file(tmp_path, 'n = [3]\nmethod = ["mi", "axis"]'))
-    assert [c.params["method"] for c in sweep.cases] == ["mi"]
-    assert "only exists on the machine stage" in sweep.skipped[0]["reason"]
-
-
 def test_local_pool_and_dask_local_give_identical_rows(tmp_path: Path) -> None:
     pytest.importorskip("distributed")
-    path = _sweep_file(tmp_path, SMALL_AXES)
+    path = write_sweep(tmp_path, SMALL)
     local = run_sweep(path, tmp_path / "local", workers=2, quiet=True, log=lambda _: None)
     dask = run_sweep(path, tmp_path / "dask", workers=2, dask="local", quiet=True, log=print)
     assert local.ran == dask.ran == 10
@@ -108,7 +64,7 @@ def test_local_pool_and_dask_local_give_identical_rows(tmp_path: Path) -> None:
 
 
 def test_interrupted_sweep_resumes_with_every_case_once(tmp_path: Path) -> None:
-    path = _sweep_file(tmp_path, 'n = [3, 5, 7, 10]\nmethod = ["ci", "mi"]')
+    path = write_sweep(tmp_path, 'n = [3, 5, 7, 10]\nmethod = ["ci", "mi"]')
     out = tmp_path / "out"
     # One worker runs the cases in submission order (largest n first); the n = 7 cases raise
     # KeyboardInterrupt in the worker, which reaches the parent as Ctrl-C would.
@@ -133,7 +89,7 @@ def test_interrupted_sweep_resumes_with_every_case_once(tmp_path: Path) -> None:
 
 def test_ctrl_c_on_the_command_line_leaves_consistent_files(tmp_path: Path) -> None:
     # Dense sampling makes each case take about a second, so the signal lands mid-sweep.
-    path = _sweep_file(
+    path = write_sweep(
         tmp_path,
         'n = [6, 7, 8, 9]\nmethod = ["ci", "mi"]',
         extra='[set]\ntoolpath.samples = "dense"',
@@ -167,7 +123,7 @@ def test_ctrl_c_on_the_command_line_leaves_consistent_files(tmp_path: Path) -> N
 
 
 def test_a_crash_mid_row_is_repaired_on_the_next_run(tmp_path: Path) -> None:
-    path = _sweep_file(tmp_path, 'n = [3, 5]\nmethod = ["mi"]')
+    path = write_sweep(tmp_path, 'n = [3, 5]\nmethod = ["mi"]')
     out = tmp_path / "out"
     run_sweep(path, out, workers=1, quiet=True, log=print)
     rows = _jsonl(out)
@@ -185,12 +141,24 @@ def test_a_crash_mid_row_is_repaired_on_the_next_run(tmp_path: Path) -> None:
     assert float(restored["e_interp_mm_range"]) == rows[-1]["e_interp_mm_range"]
 
 
+def test_results_of_another_version_are_refused(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "results.csv").write_text("case_id,axes\n")
+    with pytest.raises(OutputPathError, match=r"--out .*out: results\.csv has the columns of"):
+        ResultFiles(out)
+    (out / "results.csv").unlink()
+    (out / "results.jsonl").write_text("not json\n")
+    with pytest.raises(OutputPathError, match=r"results\.jsonl line 1 is not a JSON row"):
+        ResultFiles(out)
+
+
 def test_a_failing_case_is_recorded_and_fails_the_exit_code_only_when_asked(
     tmp_path: Path,
 ) -> None:
-    path = _sweep_file(tmp_path, 'n = [3, 5]\nmethod = ["ci", "mi"]')
+    path = write_sweep(tmp_path, 'n = [3, 5]\nmethod = ["ci", "mi"]')
     out = tmp_path / "out"
-    assert main_sweep(_args(path, out), case_fn=fail_at_n5) == 0
+    assert main_sweep(path, out, workers=2, quiet=True, case_fn=fail_at_n5) == 0
     rows = {(r["n"], r["method"]): r for r in _jsonl(out)}
     assert len(rows) == 4
     for method in ("ci", "mi"):
@@ -202,11 +170,11 @@ def test_a_failing_case_is_recorded_and_fails_the_exit_code_only_when_asked(
     summary = json.loads((out / "summary.json").read_text())
     assert len(summary["failed"]) == 2
     # Resumed (nothing reruns), and now asked to fail on error:
-    assert main_sweep(_args(path, out, fail_on_error=True), case_fn=fail_at_n5) == 1
+    assert main_sweep(path, out, workers=2, quiet=True, fail_on_error=True, case_fn=fail_at_n5) == 1
 
 
 def test_convergence_slopes_on_the_paper_bicubic_patch(tmp_path: Path) -> None:
-    path = _sweep_file(tmp_path, 'n = [5, 7, 10, 14]\nmethod = ["ci", "mi"]\norder = [2, 3]')
+    path = write_sweep(tmp_path, 'n = [5, 7, 10, 14]\nmethod = ["ci", "mi"]\norder = [2, 3]')
     out = run_sweep(path, tmp_path / "out", workers=2, quiet=True, log=print)
     p = {s["label"]: s["p"] for s in out.slopes}
     # The paper's measure (n + 1 samples a piece) on Table 5's patch, fitted over n = 5..14.
@@ -228,59 +196,90 @@ def test_convergence_slopes_on_the_paper_bicubic_patch(tmp_path: Path) -> None:
     assert min(p["linear MI"], p["quadratic MI"]) > p["linear CI"] + 0.8
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert {s["label"]: s["p"] for s in summary["slopes"]} == p
+    assert summary["parameters"] == {"n": [5, 7, 10, 14], "method": ["ci", "mi"], "order": [2, 3]}
     assert (tmp_path / "out" / "convergence.png").stat().st_size > 10_000
-    assert "| linear MI | 2.95 |" in (tmp_path / "out" / "summary.md").read_text()
-
-
-@pytest.mark.parametrize(
-    ("text", "match"),
-    [
-        ('colour = "red"\n[axes]\nn = [3]', r"sweep\.toml: colour: unknown key"),
-        ("[axes]\nrpm = [3]", r"sweep\.toml: \[axes\] rpm: unknown axis \(valid axes: surface, n,"),
-        ("[axes]\nn = [0, 3]", r"sweep\.toml: \[axes\] n: \[toolpath\] n = 0"),
-        ('[axes]\nmethod = ["ci", "spline"]', r"sweep\.toml: \[axes\] method: .*'spline'"),
-        ('[axes]\nsurface = ["bicubic", "torus"]', r"sweep\.toml: \[axes\] surface: .*'torus'"),
-        ("[axes]\norder = [2, 7]", r"sweep\.toml: \[axes\] order: \[toolpath\] order = 7"),
-        ("[axes]\nn = []", r"sweep\.toml: \[axes\] n = \[\]: expected a non-empty list"),
-        ("[axes]\nn = [3, 3]", r"sweep\.toml: \[axes\] n = \[3, 3\]: 3 is listed twice"),
-        ("[axes]\nfeed_mm_min = [1000]", r"\[axes\] feed_mm_min: does not change the result"),
-        (
-            "[set]\ntoolpath.colour = 1\n[axes]\nn = [3]",
-            r"sweep\.toml: \[set\]: \[toolpath\] colour",
-        ),
-    ],
-)
-def test_bad_sweep_files_name_the_file_and_key(tmp_path: Path, text: str, match: str) -> None:
-    path = tmp_path / "sweep.toml"
-    path.write_text(f'base = "{BASE}"\nstage = "geometry"\n{text}\n')
-    with pytest.raises(ScenarioError, match=match):
-        load_sweep(path)
-
-
-def test_bad_header_keys(tmp_path: Path) -> None:
-    path = tmp_path / "sweep.toml"
-    path.write_text('base = "missing.toml"\nstage = "geometry"\n[axes]\nn = [3]\n')
-    with pytest.raises(ScenarioError, match=r"sweep\.toml: base = 'missing\.toml': no such"):
-        load_sweep(path)
-    path.write_text(f'base = "{BASE}"\nstage = "cnc"\n[axes]\nn = [3]\n')
-    with pytest.raises(ScenarioError, match=r"sweep\.toml: stage = 'cnc': expected one of"):
-        load_sweep(path)
+    md = (tmp_path / "out" / "summary.md").read_text()
+    assert "| linear MI | 2.95 |" in md
+    assert "- parameters: n = [5, 7, 10, 14], method = ['ci', 'mi'], order = [2, 3]" in md
 
 
 def test_command_line_exit_code_for_a_bad_sweep_file(tmp_path: Path, capsys: Any) -> None:
     from machine_sim.cli import main
 
     path = tmp_path / "sweep.toml"
-    path.write_text(f'base = "{BASE}"\nstage = "geometry"\n[axes]\nn = ["five"]\n')
-    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
-    assert "[axes] n" in capsys.readouterr().err
+    path.write_text(f'base = "{BASE}"\nstage = "geometry"\n[parameters]\nn = ["five"]\n')
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--quiet"]) == 2
+    assert "[parameters] n" in capsys.readouterr().err
+    assert not out.exists()  # nothing is written before the input is checked
 
 
-def test_the_shipped_sweep_files_read() -> None:
-    scenarios = BASE.parent
-    convergence = load_sweep(scenarios / "sweep_convergence.toml")
-    assert (len(convergence.cases), len(convergence.skipped)) == (36, 12)  # CI has no order 4, 5
-    assert {c.params["samples"] for c in convergence.cases} == {"dense"}
-    machine = load_sweep(scenarios / "sweep_machine.toml")
-    assert machine.stage == "machine"
-    assert {c.params["direction"] for c in machine.cases} == {"u"}
+def _in_the_way(tmp_path: Path) -> Path:
+    blocker = tmp_path / "results.txt"
+    blocker.write_text("a regular file\n")
+    return blocker
+
+
+@pytest.mark.parametrize(
+    ("where", "match"),
+    [
+        (
+            lambda blocker: blocker / "out",
+            r"--out .*results\.txt/out: .*results\.txt is a regular file, so no directory can be",
+        ),
+        (
+            lambda blocker: blocker / "deeper" / "out",
+            r"--out .*results\.txt/deeper/out: .*results\.txt is a regular file",
+        ),
+        (lambda blocker: blocker, r"--out .*results\.txt: is a regular file; expected a directory"),
+    ],
+    ids=["under a file", "deeper under a file", "a file"],
+)
+def test_an_unusable_out_directory_is_refused_before_any_work(
+    tmp_path: Path, where: Any, match: str
+) -> None:
+    path = write_sweep(tmp_path, 'n = [3]\nmethod = ["mi"]')
+    blocker = _in_the_way(tmp_path)
+    before = sorted(tmp_path.rglob("*"))
+    with pytest.raises(OutputPathError, match=match):
+        run_sweep(path, where(blocker), workers=1, quiet=True, log=print)
+    assert sorted(tmp_path.rglob("*")) == before  # no files left behind
+    assert blocker.read_text() == "a regular file\n"
+
+
+def test_an_unusable_out_directory_exits_2_on_the_command_line(tmp_path: Path, capsys: Any) -> None:
+    from machine_sim.cli import main
+
+    path = write_sweep(tmp_path, 'n = [3]\nmethod = ["mi"]')
+    out = _in_the_way(tmp_path) / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"--out {out}: " in err and "is a regular file" in err
+
+
+@pytest.mark.skipif(
+    not hasattr(os, "geteuid") or os.geteuid() == 0, reason="root may write anywhere"
+)
+def test_a_read_only_out_directory_is_refused(tmp_path: Path) -> None:
+    path = write_sweep(tmp_path, 'n = [3]\nmethod = ["mi"]')
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        with pytest.raises(OutputPathError, match=r"locked is not writable"):
+            run_sweep(path, locked / "out", workers=1, quiet=True, log=print)
+        assert not (locked / "out").exists()
+    finally:
+        locked.chmod(0o700)
+
+
+def test_bad_executor_options_are_refused_before_any_work(tmp_path: Path) -> None:
+    from machine_sim.errors import ScenarioError
+
+    path = write_sweep(tmp_path, 'n = [3]\nmethod = ["mi"]')
+    out = tmp_path / "out"
+    with pytest.raises(ScenarioError, match=r"--workers 0: expected a whole number >= 1"):
+        run_sweep(path, out, workers=0, quiet=True, log=print)
+    with pytest.raises(ScenarioError, match=r"--dask 'localhost': expected 'local' or an"):
+        run_sweep(path, out, dask="localhost", quiet=True, log=print)
+    assert not out.exists()

@@ -1,0 +1,193 @@
+"""The bodies of ``machine-sim run`` and ``machine-sim table``, with plain arguments.
+
+`machine_sim.cli` parses the command line and calls these; they check every output path
+before any work, run, and then write each output on its own, so that one output that cannot
+be written loses none of the others.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from machine_sim.errors import MachineSimError, OutputPathError, SimulationError
+from machine_sim.evaluate.outputs import check_output_path, write_bytes_atomic, write_text_atomic
+from machine_sim.evaluate.report import format_summary
+from machine_sim.scenario import Scenario, load_scenario
+
+__all__ = ["EXIT_BAD_INPUT", "EXIT_EXPECTATION", "EXIT_OK", "run_command", "table_command"]
+
+EXIT_OK, EXIT_EXPECTATION, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def _save_partial(partial: object, path: Path) -> str | None:
+    """Save the arrays of a stage's partial result (AxisReferences or SimResult) as .npz."""
+    if partial is None:
+        return None
+    arrays = {k: v for k, v in vars(partial).items() if isinstance(v, np.ndarray)}
+    if not arrays:
+        return None
+    import io  # noqa: PLC0415
+
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)  # type: ignore[arg-type]  # numpy stubs type kwargs as flags
+    write_bytes_atomic("partial results", path, buffer.getvalue())
+    return str(path)
+
+
+def _keep_partial(scenario: Scenario, exc: SimulationError, base: Path) -> SimulationError:
+    """Write the failed stage's arrays and a report naming the error; the error to raise."""
+    kept = _save_partial(exc.partial, base.with_suffix(".partial.npz"))
+    report = {"scenario": scenario.name, "error": str(exc), "partial": kept}
+    write_text_atomic("--report", base.with_suffix(".json"), json.dumps(report, indent=2))
+    exc.message += f"\n(partial results: {kept or 'none'})"
+    return exc.locate(scenario.path)
+
+
+def _write_outputs(writers: list[tuple[str, Callable[[], object]]]) -> list[OutputPathError]:
+    """Run every writer; a failing one is collected, and the others still write."""
+    failed: list[OutputPathError] = []
+    for option, write in writers:
+        try:
+            write()
+        except OutputPathError as exc:
+            failed.append(exc)
+        except OSError as exc:
+            failed.append(OutputPathError(option, str(exc.filename or "?"), exc.strerror or ""))
+    return failed
+
+
+def run_command(
+    scenario_file: str | Path,
+    *,
+    rrd: str | None = None,
+    report: str | None = None,
+    arrays: str | None = None,
+    quiet: bool = False,
+) -> int:
+    """``machine-sim run``: exit 0 when every expectation holds, 1 when one fails."""
+    scenario = load_scenario(scenario_file)
+    report_path = report or (str(Path(rrd).with_suffix(".json")) if rrd else None)
+    outputs = {"--rrd": rrd, "--report": report_path, "--arrays": arrays}
+    for option, out in outputs.items():
+        if out:
+            check_output_path(option, Path(out))
+    if arrays:
+        from machine_sim.evaluate.arrays import check_arrays_suffix  # noqa: PLC0415
+
+        check_arrays_suffix(Path(arrays))
+    show = not quiet
+    t0 = time.perf_counter()
+    from machine_sim.run import run_scenario  # noqa: PLC0415  (mujoco, ruckig: on demand)
+
+    try:
+        result = run_scenario(scenario, progress=show and sys.stderr.isatty())
+    except SimulationError as exc:
+        base = Path(report_path or arrays or f"{scenario.name}.json")
+        raise _keep_partial(scenario, exc, base) from None
+    full: dict[str, Any] = {**result.report, "wall_time_s": time.perf_counter() - t0}
+    writers: list[tuple[str, Callable[[], object]]] = []
+    if report_path:
+        text = json.dumps(full, indent=2)
+        writers.append(("--report", lambda: write_text_atomic("--report", Path(report_path), text)))
+    if arrays:
+        from machine_sim.evaluate.arrays import write_arrays  # noqa: PLC0415
+
+        writers.append(("--arrays", lambda: write_arrays(result, Path(arrays))))
+    if rrd:
+        from machine_sim.evaluate.recording import write_recording  # noqa: PLC0415
+
+        writers.append(("--rrd", lambda: write_recording(result, Path(rrd))))
+    failed = _write_outputs(writers)
+    if show:
+        _print_run(full, {k: v for k, v in outputs.items() if v}, failed)
+    if failed:
+        raise MachineSimError(
+            "\n".join(str(e) for e in failed) + "\n(the other outputs were written)"
+        )
+    bad = [e for e in full["expectations"] if not e["ok"]]
+    for e in bad:
+        print(
+            f"expectation failed: {e['name']} = {e['value']:.6g}, "
+            f"expected {e['op']} {e['threshold']:g}",
+            file=sys.stderr,
+        )
+    return EXIT_EXPECTATION if bad else EXIT_OK
+
+
+def _print_run(
+    report: dict[str, Any], outputs: dict[str, str], failed: list[OutputPathError]
+) -> None:
+    print(format_summary(report))
+    print(f"wall time {report['wall_time_s']:.1f} s")
+    not_written = {e.option for e in failed}
+    names = {"--report": "report", "--arrays": "arrays", "--rrd": "recording"}
+    for option, out in outputs.items():
+        if option in not_written:
+            continue
+        hint = f"  (open it with: rerun {out})" if option == "--rrd" else ""
+        print(f"{names[option]}: {out}{hint}")
+
+
+def table_command(
+    scenario_files: Sequence[str | Path],
+    *,
+    json_file: str | None = None,
+    plots_dir: str | None = None,
+    samples: str | None = None,
+) -> int:
+    """``machine-sim table``: exit 1 if a cell differs from its expected value."""
+    from machine_sim.table import (  # noqa: PLC0415
+        compute_table,
+        format_table,
+        paper_scenarios,
+        summary_line,
+    )
+
+    if json_file:
+        check_output_path("--json", Path(json_file))
+    if plots_dir:
+        check_output_path("--plots", Path(plots_dir), directory=True)
+    paths = [Path(p) for p in scenario_files] or paper_scenarios()
+    scenarios = [load_scenario(p) for p in paths]  # all inputs checked before any work
+    all_rows = []
+    for sc in scenarios:
+        rows = compute_table(sc, samples=samples)
+        all_rows.extend(rows)
+        title = f"{sc.name}: {sc.description}" if sc.description else sc.name
+        print(format_table(title, rows))
+        print()
+        if plots_dir:
+            _table_plots(sc, rows, Path(plots_dir))
+    if json_file:
+        text = json.dumps([r.as_json() for r in all_rows], indent=2)
+        write_text_atomic("--json", Path(json_file), text)
+        print(f"wrote {json_file}")
+    line = summary_line(scenarios, all_rows)
+    if line:
+        print(line)
+    failed = [r for r in all_rows if r.within is False]
+    for r in failed:
+        print(
+            f"expectation failed: {r.scenario} {r.method} n={r.n} differs from its "
+            "[[expect.cell]] beyond the tolerance",
+            file=sys.stderr,
+        )
+    return EXIT_EXPECTATION if failed else EXIT_OK
+
+
+def _table_plots(scenario: Scenario, rows: list[Any], out: Path) -> None:
+    from machine_sim.evaluate.table_plots import error_plot, grid_picture  # noqa: PLC0415
+
+    png = error_plot(rows, out / f"{scenario.name}_errors.png", scenario.name)
+    first = rows[0].pieces
+    pic = grid_picture(
+        first, out / f"{scenario.name}_grid.png", f"{scenario.name}: n = {first.lines.n}"
+    )
+    print(f"wrote {png} and {pic}")

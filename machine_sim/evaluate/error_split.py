@@ -1,0 +1,52 @@
+"""The errors kept apart (DESIGN.md, "Errors, kept apart"), per servo cycle, in mm and deg.
+
+Each series is NaN where the tool is not cutting (link moves between passes).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from machine_sim.evaluate.metrics import angle_between_deg, arc_length_by_group, contour_error
+from machine_sim.evaluate.results import ToolSignal
+from machine_sim.geometry.surfaces import BezierPatch
+
+__all__ = ["ERROR_KEYS", "split_errors"]
+
+ERROR_KEYS = ("e_interp_mm", "e_jerk_mm", "e_servo_mm", "e_total_mm", "e_orient_deg", "lag_mm")
+"""The error series of a run, in the order the report lists them."""
+
+
+def split_errors(
+    surface: BezierPatch | None,
+    cutting: np.ndarray,
+    pass_index: np.ndarray,
+    tool_cmd: ToolSignal,
+    tool_ref: ToolSignal,
+    tool_sim: ToolSignal,
+    *,
+    clamp: bool,
+) -> dict[str, np.ndarray]:
+    """Every error series ``(N,)``: interpolation (commanded tip against the design surface),
+    jerk limit and servo (contour errors against the path one stage up), total (simulated tip
+    against the surface), orientation, and the tracking lag along the path.
+
+    Without a design surface (a §4 motion) the commanded motion is exact: the interpolation
+    error is undefined (NaN) and the total error is the simulated tip's contour error against
+    the commanded path."""
+    n = len(cutting)
+    out = {k: np.full(n, np.nan) for k in ERROR_KEYS}
+    c = np.flatnonzero(cutting)
+    groups = pass_index[c]
+    tip_cmd, tip_ref, tip_sim = tool_cmd.tip_mm[c], tool_ref.tip_mm[c], tool_sim.tip_mm[c]
+    e_j, foot = contour_error(tip_ref, tip_cmd, groups)
+    out["e_jerk_mm"][c] = e_j
+    out["lag_mm"][c] = arc_length_by_group(tip_cmd, groups) - foot
+    out["e_servo_mm"][c], _ = contour_error(tip_sim, tip_ref, groups)
+    if surface is not None:
+        out["e_interp_mm"][c] = surface.signed_distance(tip_cmd, clamp=clamp)
+        out["e_total_mm"][c] = surface.signed_distance(tip_sim, clamp=clamp)
+    else:
+        out["e_total_mm"][c], _ = contour_error(tip_sim, tip_cmd, groups)
+    out["e_orient_deg"][c] = angle_between_deg(tool_cmd.tool_axis[c], tool_sim.tool_axis[c])
+    return out

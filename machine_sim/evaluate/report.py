@@ -1,0 +1,129 @@
+"""The report of one run: error statistics, cycle times, axis peaks against the limits
+applied, and the ``[expect]`` verdicts; and its summary table as the command line prints it."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from machine_sim.errors import ScenarioError
+from machine_sim.evaluate.metrics import error_stats
+from machine_sim.evaluate.results import RunResult
+from machine_sim.machine.model import MACHINE_AXES, Machine
+
+if TYPE_CHECKING:
+    from machine_sim.scenario import ExpectSpec
+
+__all__ = ["EXPECTATIONS", "axis_peaks", "error_summary", "expectations", "format_summary"]
+
+EXPECTATIONS = {
+    "max_interpolation_error_mm": ("e_interp_mm", "max_abs", "<="),
+    "max_jerk_error_mm": ("e_jerk_mm", "max_abs", "<="),
+    "max_servo_error_mm": ("e_servo_mm", "max_abs", "<="),
+    "max_total_error_mm": ("e_total_mm", "max_abs", "<="),
+    "max_orientation_error_deg": ("e_orient_deg", "max_abs", "<="),
+    "min_jerk_error_mm": ("e_jerk_mm", "max_abs", ">="),
+    "min_interpolation_error_mm": ("e_interp_mm", "max_abs", ">="),
+}
+"""``[expect]`` key → (error series, statistic, comparison)."""
+
+_LABELS = {
+    "e_interp_mm": "interpolation",
+    "e_jerk_mm": "jerk limit",
+    "e_servo_mm": "servo",
+    "e_total_mm": "total",
+    "e_orient_deg": "orientation deg",
+    "lag_mm": "tracking lag",
+}
+
+
+def error_summary(result: RunResult) -> dict[str, dict[str, float] | None]:
+    """Max −, max +, range, RMS and max |e| of each error over the cutting samples; ``None``
+    where the error is not defined (a §4 motion has no design surface)."""
+    out: dict[str, dict[str, float] | None] = {}
+    for key, series in result.errors.items():
+        values = series[result.cutting]
+        if np.all(np.isnan(values)):
+            out[key] = None
+            continue
+        st = error_stats(values)
+        out[key] = {**st.as_dict(), "max_abs": max(st.max_neg, st.max_pos)}
+    return out
+
+
+def axis_peaks(
+    result: RunResult, machine: Machine, limits_scale: tuple[float, float, float]
+) -> dict[str, dict[str, object]]:
+    """Per machine axis: the references' peak velocity, acceleration and jerk beside the
+    limits actually applied (the machine file's limits times ``[machine.limits]`` scales)."""
+    v_scale, a_scale, j_scale = limits_scale
+    axes: dict[str, dict[str, object]] = {}
+    for i, name in enumerate(MACHINE_AXES):
+        axes[name] = {
+            "unit": "mm" if machine.is_linear[i] else "rad",
+            "peak_velocity_ref": float(np.abs(result.axes_ref.qd[:, i]).max()),
+            "velocity_limit": float(machine.velocity_max[i] * v_scale),
+            "peak_acceleration_ref": float(np.abs(result.axes_ref.qdd[:, i]).max()),
+            "acceleration_limit": float(machine.acceleration_max[i] * a_scale),
+            "peak_jerk_ref": float(np.abs(result.axes_ref.jerk[:, i]).max()),
+            "jerk_limit": float(machine.jerk_max[i] * j_scale),
+        }
+    return axes
+
+
+def _verdict(name: str, value: float, op: str, threshold: float) -> dict[str, Any]:
+    ok = value <= threshold if op == "<=" else value >= threshold
+    return {"name": name, "threshold": threshold, "value": value, "op": op, "ok": ok}
+
+
+def expectations(expect: ExpectSpec, report: Mapping[str, Any], where: str) -> list[dict[str, Any]]:
+    """The verdict of every threshold the scenario's ``[expect]`` sets."""
+    out = []
+    errs = report["errors"]
+    for key, (series, stat, op) in EXPECTATIONS.items():
+        threshold = getattr(expect, key)
+        if threshold is None:
+            continue
+        if errs[series] is None:
+            raise ScenarioError(
+                f"[expect] {key}: the {series} error is not defined for this scenario "
+                "(a [motion] has no design surface)",
+                context=(where,),
+            )
+        out.append(_verdict(key, float(errs[series][stat]), op, threshold))
+    if expect.max_cycle_time_s is not None:
+        value = float(report["cycle_time_s"])
+        out.append(_verdict("max_cycle_time_s", value, "<=", expect.max_cycle_time_s))
+    return out
+
+
+def format_summary(report: Mapping[str, Any]) -> str:
+    """A short table: each error's max −, max +, range and RMS; cycle time; expectations."""
+    lines = [
+        f"{report['scenario']}: {report['method']}, "
+        + (f"n = {report['n']}, " if report["n"] is not None else "")
+        + f"feed {report['feed_mm_min']:g} mm/min, {report['passes']} passes, "
+        f"{report['samples']:,} servo cycles",
+        f"{'error':<16}{'max -':>12}{'max +':>12}{'range':>12}{'rms':>12}",
+    ]
+    errs = report["errors"]
+    for key, label in _LABELS.items():
+        e = errs[key]
+        if e is None:
+            lines.append(f"{label:<16}{'n/a (no design surface)':>48}")
+            continue
+        lines.append(
+            f"{label:<16}{e['max_neg']:>12.6f}{e['max_pos']:>12.6f}{e['range']:>12.6f}{e['rms']:>12.6f}"
+        )
+    lines.append(
+        f"cycle time {report['cycle_time_s']:.3f} s (cutting {report['cutting_time_s']:.3f} s; "
+        f"without feed scheduling {report['cutting_time_unscheduled_s']:.3f} s)"
+    )
+    for e in report["expectations"]:
+        mark = "ok  " if e["ok"] else "FAIL"
+        lines.append(
+            f"{mark} {e['name']} = {e['value']:.6g} (expected {e['op']} {e['threshold']:g})"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,276 @@
+"""Running a sweep: every case through one `concurrent.futures.Executor` code path.
+
+Whatever runs the cases (a local `ProcessPoolExecutor`, an existing Dask cluster or a Dask
+``LocalCluster`` on the loopback interface), `run_sweep` submits plain-data tasks, appends
+each row to the `ResultFiles` as it arrives and writes the summary at the end. A case that
+raises is written with its error (and not retried on resume); a case lost with its worker is
+reported and retried by the next run; the rest go on.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import multiprocessing
+import os
+import sys
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from machine_sim.errors import MachineSimError, ScenarioError
+from machine_sim.sweep.plots import plot_convergence
+from machine_sim.sweep.spec import Case, Sweep, load_sweep
+from machine_sim.sweep.store import ResultFiles, check_out_dir
+from machine_sim.sweep.summary import convergence_groups, write_summary
+from machine_sim.sweep.worker import run_case
+
+__all__ = [
+    "CaseFn",
+    "SweepOutcome",
+    "check_executor",
+    "default_workers",
+    "open_executor",
+    "run_sweep",
+]
+
+CaseFn = Callable[[dict[str, Any]], dict[str, Any]]
+"""What a worker runs for one task (`run_case`); picklable, so a module-level function."""
+_DASK_SCHEMES = ("tcp://", "tls://", "ucx://", "inproc://")
+
+
+def default_workers() -> int:
+    """The cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def check_executor(workers: int | None, dask: str | None) -> None:
+    """The executor's options, checked before any work (and any file) is started."""
+    if workers is not None and workers < 1:
+        raise ScenarioError(f"--workers {workers}: expected a whole number >= 1")
+    if dask is not None and dask != "local" and not dask.startswith(_DASK_SCHEMES):
+        raise ScenarioError(f"--dask {dask!r}: expected 'local' or an address tcp://host:port")
+
+
+@contextlib.contextmanager
+def open_executor(workers: int | None, dask: str | None) -> Iterator[tuple[cf.Executor, str]]:
+    """The executor every case goes through, and a description of it.
+
+    * ``dask=None``: a local `ProcessPoolExecutor` of ``workers`` processes (default: the
+      cores this process may use), started by forkserver so no thread of the parent (the
+      progress bar's monitor) is forked.
+    * ``dask="local"``: a Dask ``LocalCluster`` of ``workers`` single-threaded worker
+      processes on 127.0.0.1, no dashboard; shut down on exit.
+    * ``dask="tcp://host:port"``: an existing Dask scheduler; ``workers`` is not used.
+    """
+    check_executor(workers, dask)
+    n = workers or default_workers()
+    if dask is None:
+        with _process_pool(n) as pool:
+            yield pool, f"local process pool of {n}"
+    else:
+        with _dask(n, dask) as (executor, what):
+            yield executor, what
+
+
+@contextlib.contextmanager
+def _process_pool(n: int) -> Iterator[cf.Executor]:
+    methods = multiprocessing.get_all_start_methods()
+    ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    if ctx.get_start_method() == "forkserver":
+        # Workers fork from a server that has imported numpy, scipy and the pipeline once,
+        # instead of each importing them on its first case (about 1 s a worker).
+        ctx.set_forkserver_preload(
+            [
+                "machine_sim.evaluate.metrics",
+                "machine_sim.geometry.toolpath",
+                "machine_sim.sweep.worker",
+            ]
+        )
+    pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx)
+    try:
+        yield pool
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
+@contextlib.contextmanager
+def _dask(n: int, dask: str) -> Iterator[tuple[cf.Executor, str]]:
+    try:
+        from distributed import Client, LocalCluster  # noqa: PLC0415
+    except ImportError:
+        raise MachineSimError(
+            "--dask needs dask.distributed: pip install 'machine-sim[dask]'"
+        ) from None
+    cluster = None
+    if dask == "local":
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        )
+        client = Client(cluster)
+        what = f"Dask LocalCluster of {n} on 127.0.0.1"
+    else:
+        try:
+            client = Client(dask, timeout=30)
+        except OSError as exc:
+            raise MachineSimError(f"--dask {dask}: cannot reach the scheduler: {exc}") from None
+        n_workers = len(client.scheduler_info().get("workers", {}))
+        what = f"Dask cluster at {dask} ({n_workers} workers)"
+    executor = client.get_executor()
+    try:
+        yield executor, what
+    finally:
+        executor.shutdown(wait=False)
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+@dataclass(frozen=True)
+class SweepOutcome:
+    """What a run did: counts, the rows of this sweep's cases, and the summary files."""
+
+    sweep: Sweep
+    ran: int = 0
+    resumed: int = 0
+    failed: tuple[dict[str, Any], ...] = ()
+    lost: tuple[tuple[str, str], ...] = ()  # (case_id, why)
+    rows: tuple[dict[str, Any], ...] = ()
+    slopes: tuple[dict[str, Any], ...] = ()
+    files: tuple[Path, ...] = ()
+
+
+def _cost(case: Case) -> float:
+    """A rough relative cost, to start the heaviest cases first (so the last to finish is a
+    short one): pieces ∝ n², each of a cost that grows with the order."""
+    p = case.params
+    return float(p["n"]) ** 2 * p["order"]
+
+
+def run_sweep(
+    path: str | Path,
+    out: str | Path,
+    *,
+    workers: int | None = None,
+    dask: str | None = None,
+    quiet: bool = False,
+    case_fn: CaseFn = run_case,
+    log: Callable[[str], None] = print,
+) -> SweepOutcome:
+    """Run every case of a sweep file not yet in ``out``, then write the summary files.
+
+    Every input (the sweep file, the executor's options, the output directory) is checked
+    before any case runs or any file is written. ``case_fn`` runs one task in a worker
+    (default `run_case`); it must be picklable (a module-level function). KeyboardInterrupt
+    stops the sweep with the files consistent."""
+    sweep = load_sweep(path)
+    check_executor(workers, dask)
+    out = Path(out)
+    check_out_dir(out)
+    files = ResultFiles(out)
+    try:
+        for note in files.notes:
+            log(note)
+        todo = [c for c in sweep.cases if c.case_id not in files.rows]
+        resumed = len(sweep.cases) - len(todo)
+        _log_plan(sweep, resumed, files, log)
+        ran = 0
+        lost: list[tuple[str, str]] = []
+        if todo:
+            ran, lost = _execute(sweep, todo, files, resumed, workers, dask, quiet, case_fn, log)
+        ids = {c.case_id for c in sweep.cases}
+        rows = [r for cid, r in files.rows.items() if cid in ids]
+        stale = len(files.rows) - len(rows)
+        if stale:
+            log(f"  {stale} rows in {files.jsonl} are not cases of this sweep; not summarised")
+        slopes = convergence_groups(sweep.stage, rows)
+        written = [
+            plot_convergence(sweep, slopes, out / "convergence.png"),
+            *write_summary(sweep, rows, slopes, out),
+        ]
+    finally:
+        files.close()
+    return SweepOutcome(
+        sweep,
+        ran=ran,
+        resumed=resumed,
+        failed=tuple(r for r in rows if r.get("status") != "ok"),
+        lost=tuple(lost),
+        rows=tuple(rows),
+        slopes=tuple(slopes),
+        files=tuple(written),
+    )
+
+
+def _log_plan(sweep: Sweep, resumed: int, files: ResultFiles, log: Callable[[str], None]) -> None:
+    log(
+        f"sweep {sweep.name} ({sweep.stage}): {len(sweep.cases)} cases, "
+        f"{len(sweep.skipped)} skipped, {resumed} already in {files.jsonl}"
+    )
+    reasons: dict[str, int] = {}
+    for s in sweep.skipped:
+        reasons[s["reason"]] = reasons.get(s["reason"], 0) + 1
+    for reason, count in reasons.items():
+        log(f"  skipped {count}: {reason}")
+
+
+def _execute(
+    sweep: Sweep,
+    todo: list[Case],
+    files: ResultFiles,
+    resumed: int,
+    workers: int | None,
+    dask: str | None,
+    quiet: bool,
+    case_fn: CaseFn,
+    log: Callable[[str], None],
+) -> tuple[int, list[tuple[str, str]]]:
+    """Run ``todo`` and append each row as it finishes; the number of rows written and the
+    cases lost with their worker (retried on a rerun)."""
+    from tqdm import tqdm  # noqa: PLC0415
+
+    todo = sorted(todo, key=_cost, reverse=True)
+    ran, failed = 0, 0
+    lost: list[tuple[str, str]] = []
+    with open_executor(workers, dask) as (executor, what):
+        log(f"  running {len(todo)} on a {what}")
+        futures = {executor.submit(case_fn, c.task(sweep)): c for c in todo}
+        bar = tqdm(
+            total=len(todo),
+            unit="case",
+            disable=quiet or not sys.stderr.isatty(),
+            dynamic_ncols=True,
+        )
+        try:
+            for fut in cf.as_completed(futures):
+                try:
+                    row = fut.result()
+                except Exception as exc:  # the worker, not the case: retried on a rerun
+                    lost.append((futures[fut].case_id, f"{type(exc).__name__}: {exc}"))
+                else:
+                    files.append(row)
+                    ran += 1
+                    if row.get("status") != "ok":
+                        failed += 1
+                        bar.set_postfix(failed=failed)
+                bar.update()
+        except KeyboardInterrupt:
+            bar.close()
+            log(
+                f"interrupted: {resumed + ran} of {len(sweep.cases)} cases are in "
+                f"{files.jsonl}; rerun the same command to resume"
+            )
+            raise
+        finally:
+            for fut in futures:
+                fut.cancel()
+            bar.close()
+    return ran, lost
