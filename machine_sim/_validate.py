@@ -23,6 +23,7 @@ __all__ = [
     "Positive",
     "Strict",
     "Vec3",
+    "read_input",
     "read_toml",
     "validate",
 ]
@@ -54,20 +55,29 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
 
-def read_toml(path: str | Path, what: str) -> dict[str, Any]:
-    """The TOML document at ``path``; a missing, unreadable, binary or malformed file is a
-    `ScenarioError` naming it and ``what`` it should be (``"scenario"``, ``"sweep"``)."""
+def read_input(path: str | Path, what: str, kind: str) -> bytes:
+    """The bytes of an input file; a directory, a missing, unreadable, empty or binary file
+    is a `ScenarioError` naming it, ``what`` it should be (``"scenario"``) and its ``kind``
+    (``"TOML"``, ``"MJCF XML"``)."""
     p = Path(path)
     if p.is_dir():
-        raise ScenarioError(f"{p}: is a directory; expected a {what} file (TOML)")
+        raise ScenarioError(f"{p}: is a directory; expected a {what} file ({kind})")
     if not p.is_file():
-        raise ScenarioError(f"{p}: no such {what} file")
+        raise ScenarioError(f"{p}: no such {what} file; expected a {kind} file")
     try:
         raw = p.read_bytes()
     except OSError as exc:
         raise ScenarioError(f"{p}: cannot read the {what} file: {exc.strerror}") from None
     if b"\x00" in raw:
-        raise ScenarioError(f"{p}: a binary file; expected a {what} file (TOML text)")
+        raise ScenarioError(f"{p}: a binary file; expected a {what} file ({kind} text)")
+    return raw
+
+
+def read_toml(path: str | Path, what: str) -> dict[str, Any]:
+    """The TOML document at ``path`` (`read_input`); malformed TOML is a `ScenarioError`
+    naming the file and ``what`` it should be (``"scenario"``, ``"sweep"``)."""
+    p = Path(path)
+    raw = read_input(p, what, "TOML")
     try:
         return tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError as exc:

@@ -74,7 +74,7 @@ def run_command(
     """``machine-sim run``: exit 0 when every expectation holds, 1 when one fails."""
     scenario = load_scenario(scenario_file)
     report_path = report or (str(Path(rrd).with_suffix(".json")) if rrd else None)
-    outputs = {"--rrd": rrd, "--report": report_path, "--arrays": arrays}
+    outputs = {"--report": report_path, "--arrays": arrays, "--rrd": rrd}
     for option, out in outputs.items():
         if out:
             check_output_path(option, Path(out))

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import g4
 import g4._construct
+import machine_sim.errors
 
 ROOT = Path(__file__).parents[1]
 
@@ -17,7 +18,7 @@ def test_readme_session() -> None:
 
 
 def test_docstring_examples() -> None:
-    for module in (g4, g4._construct):
+    for module in (g4, g4._construct, machine_sim.errors):
         result = doctest.testmod(module)
         assert result.attempted > 0 and result.failed == 0, module.__name__
 
@@ -34,3 +35,11 @@ def test_readme_main_job_prints_what_the_readme_shows() -> None:
     report = run_scenario(load_scenario(ROOT / "scenarios" / "machine_bicubic_mi.toml")).report
     printed = format_summary(report).splitlines()
     assert printed[: len(quoted)] == quoted
+
+
+def test_readme_python_api_runs(capsys) -> None:
+    """The README's five-line Python example runs as written and prints an error figure."""
+    readme = (ROOT / "README.md").read_text()
+    block = readme.split("```python\nimport machine_sim as ms\n", 1)[1].split("```", 1)[0]
+    exec(compile("import machine_sim as ms\n" + block, "README.md", "exec"), {})
+    assert "max |e_T| = " in capsys.readouterr().out

@@ -174,7 +174,7 @@ def test_model_loads_and_steps_without_warnings(machine):
 
 
 def test_missing_model_raises(tmp_path):
-    with pytest.raises(ScenarioError, match=r"machine model not found: .*nowhere\.xml"):
+    with pytest.raises(ScenarioError, match=r"nowhere\.xml: no such machine model file"):
         load_machine(tmp_path / "nowhere.xml")
 
 

@@ -158,7 +158,10 @@ def test_run_command_writes_report_and_recording(tmp_path: Path, capsys) -> None
     [
         (("[machine]", "[machine]\nspeed = 3"), r"\[machine\] speed: unknown key"),
         (("feed_mm_min = 3000", "feed_mm_s = 50"), r"\[machine\] feed_mm_s: unknown key"),
-        (("feed_mm_min = 3000", "feed_mm_min = -5"), r"feed_mm_min = -5: expected greater than or equal to 1"),
+        (
+            ("feed_mm_min = 3000", "feed_mm_min = -5"),
+            r"feed_mm_min = -5: expected greater than or equal to 1",
+        ),
         (("\nn = 3\n", "\nn = 0\n"), r"\[toolpath\] n = 0"),
         (
             ("part_offset_mm = [-30.0, -30.0, 0.0]", "part_offset_mm = [-30.0, 400.0, 0.0]"),
@@ -168,10 +171,13 @@ def test_run_command_writes_report_and_recording(tmp_path: Path, capsys) -> None
             ("part_offset_mm = [-30.0, -30.0, 0.0]", "part_offset_mm = [inf, 0.0, 0.0]"),
             r"\[machine\] part_offset_mm",
         ),
-        (("feed_mm_min = 3000", 'feed_mm_min = "3000"'), r"feed_mm_min = '3000': expected a valid number"),
+        (
+            ("feed_mm_min = 3000", 'feed_mm_min = "3000"'),
+            r"feed_mm_min = '3000': expected a valid number",
+        ),
         (
             ("[machine]", '[machine]\nmodel = "nonexistent.xml"'),
-            r"\[machine\] model = 'nonexistent.xml': machine model not found",
+            r"model = 'nonexistent.xml': .*nonexistent.xml: no such machine model file",
         ),
         (
             ('paper = "bicubic"', "control_points_mm = [[[0,0,0],[1,0,0]],[[0,0,0],[1,0,0]]]"),
@@ -237,3 +243,26 @@ def test_a_failing_simulation_keeps_its_partial_results(tmp_path: Path, monkeypa
     saved = np.load(report.with_suffix(".partial.npz"))
     assert saved["q"].shape[1] == 5 and len(saved["q"]) > 100
     assert "cycle 100" in json.loads(report.read_text())["error"]
+
+
+def test_an_output_that_fails_at_the_end_loses_none_of_the_others(
+    tmp_path: Path, monkeypatch, capsys
+) -> None:
+    """The recording fails after the run: the report and the arrays are still written, the
+    error names the path, the run exits 2 and no half-written file is left."""
+    from machine_sim.errors import OutputPathError
+    from machine_sim.evaluate import recording
+
+    def failing(result, path, **kw):
+        raise OutputPathError("--rrd", str(path), "cannot write: disk full")
+
+    monkeypatch.setattr(recording, "write_recording", failing)
+    sc = _write(tmp_path, SMALL)
+    out = tmp_path / "out"
+    args = ["run", str(sc), "--quiet", "--rrd", str(out / "r.rrd")]
+    assert main([*args, "--arrays", str(out / "a.npz")]) == 2
+    err = capsys.readouterr().err
+    assert "--rrd" in err and "r.rrd" in err and "disk full" in err
+    assert json.loads((out / "r.json").read_text())["samples"] > 0
+    assert np.load(out / "a.npz")["t_s"].size > 0
+    assert sorted(p.name for p in out.iterdir()) == ["a.npz", "r.json"]

@@ -25,6 +25,7 @@ import numpy as np
 
 from machine_sim._arrays import MM_PER_M, readonly
 from machine_sim._paths import MODEL_DIR
+from machine_sim._validate import read_input
 from machine_sim.errors import ScenarioError
 from machine_sim.machine.limits import read_limits
 
@@ -229,18 +230,9 @@ def load_machine(path: str | Path | None = None, limits_path: str | Path | None 
 
 def _check_model_file(path: Path) -> None:
     """Raise unless ``path`` is a readable, non-empty text file (MuJoCo parses it next)."""
-    if path.is_dir():
-        raise ScenarioError(f"{path}: is a directory; expected a machine model file (MJCF XML)")
-    if not path.is_file():
-        raise ScenarioError(f"machine model not found: {path} (expected an MJCF file)")
-    try:
-        raw = path.read_bytes()
-    except OSError as error:
-        raise ScenarioError(f"{path}: cannot read the machine model: {error.strerror}") from None
+    raw = read_input(path, "machine model", "MJCF XML")
     if not raw.strip():
         raise ScenarioError(f"{path}: the file is empty; expected a machine model (MJCF XML)")
-    if b"\x00" in raw:
-        raise ScenarioError(f"{path}: a binary file; expected a machine model (MJCF XML text)")
 
 
 def _compile(path: Path) -> mujoco.MjModel:
