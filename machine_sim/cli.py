@@ -13,11 +13,11 @@ import sys
 from collections.abc import Callable
 
 from g4 import G4Error
-from machine_sim.errors import MachineSimError
+from machine_sim.errors import InfeasibleScheduleError, MachineSimError
 
 __all__ = ["main"]
 
-EXIT_OK, EXIT_BAD_INPUT = 0, 2
+EXIT_OK, EXIT_INFEASIBLE, EXIT_BAD_INPUT = 0, 1, 2
 EXIT_INTERRUPTED = 130
 
 _DESCRIPTION = """\
@@ -134,6 +134,9 @@ def main(argv: list[str] | None = None) -> int:
     func: Callable[[argparse.Namespace], int] = args.func
     try:
         return func(args)
+    except InfeasibleScheduleError as exc:
+        print(f"machine-sim: {exc}", file=sys.stderr)
+        return EXIT_INFEASIBLE
     except (MachineSimError, G4Error) as exc:
         print(f"machine-sim: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -74,8 +74,9 @@ def run_command(
     """``machine-sim run``: exit 0 when every expectation holds, 1 when one fails."""
     scenario = load_scenario(scenario_file)
     report_path = report or (str(Path(rrd).with_suffix(".json")) if rrd else None)
-    outputs = {"--report": report_path, "--arrays": arrays, "--rrd": rrd}
-    for option, out in outputs.items():
+    # Checked in the order the user named them (the report's default sits beside --rrd),
+    # listed in the order a reader wants them.
+    for option, out in (("--rrd", rrd), ("--report", report_path), ("--arrays", arrays)):
         if out:
             check_output_path(option, Path(out))
     if arrays:
@@ -106,6 +107,7 @@ def run_command(
         writers.append(("--rrd", lambda: write_recording(result, Path(rrd))))
     failed = _write_outputs(writers)
     if show:
+        outputs = {"--report": report_path, "--arrays": arrays, "--rrd": rrd}
         _print_run(full, {k: v for k, v in outputs.items() if v}, failed)
     if failed:
         raise MachineSimError(

@@ -18,6 +18,7 @@ from typing import Any, Self
 __all__ = [
     "CycleError",
     "FileKeyError",
+    "InfeasibleScheduleError",
     "MachineSimError",
     "OutputPathError",
     "PoseInputError",
@@ -148,3 +149,30 @@ class CycleError(SimulationError):
         if kept is not None:
             text += ("\n" if self.details else " ") + f"({kept} samples kept in .partial)"
         super().__init__(text, partial)
+
+
+class InfeasibleScheduleError(MachineSimError, RuntimeError):
+    """No feed above the floor keeps the commanded path within the axis limits somewhere: a
+    property of the path and the machine, not a malformed input, so the run exits 1.
+
+    >>> e = InfeasibleScheduleError(120, "C", "jerk", 1.8, 349.1, "rad/s³", 0.0167)
+    >>> str(e).startswith("feed schedule: sample 120, axis C: the jerk is 1.8 times its limit")
+    True
+    """
+
+    def __init__(
+        self,
+        sample: int,
+        axis: str,
+        kind: str,
+        ratio: float,
+        limit: float,
+        unit: str,
+        floor_mm_s: float,
+    ) -> None:
+        self.sample, self.axis, self.kind, self.ratio = sample, axis, kind, ratio
+        self.limit, self.unit, self.floor_mm_s = limit, unit, floor_mm_s
+        super().__init__(
+            f"feed schedule: sample {sample}, axis {axis}: the {kind} is {ratio:.3g} times its "
+            f"limit {limit:.6g} {unit} even at the floor feed {floor_mm_s:.3g} mm/s"
+        )

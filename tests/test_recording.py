@@ -24,9 +24,12 @@ from machine_sim.errors import MachineSimError, OutputPathError
 from machine_sim.evaluate import recording as recording_module
 from machine_sim.evaluate.recording import (
     AXIS_QUANTITIES,
+    RATE_GROUPS,
     SIGNALS,
     TIMELINE,
+    DecimationTargets,
     animation_indices,
+    recording_rates,
     write_recording,
 )
 from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
@@ -359,3 +362,145 @@ def test_a_recording_replaces_an_old_file_whole(
     assert os.listdir(tmp_path) == ["run.rrd"]
     t_ns, _ = Recording(path).series("errors/e_total_mm", "Scalars:scalars")
     assert len(t_ns) == 50
+
+
+# --- long runs: decimated by default, every sample on request ---------------------------------
+
+FIFTEEN_MINUTES = 900_000  # samples at 1 kHz
+
+
+def random_walk_result(n_samples: int, seed: int) -> RunResult:
+    """A long run of seeded random walks: axes, tool tips and errors (NaN on link moves).
+
+    Each field is its own walk, shared by cmd, ref and sim to keep the memory of a 15-minute
+    run low (~250 MB); the recorder decimates each series on its own either way. One 1 µm spike
+    (above the walk's maximum) is planted in ``e_total_mm``.
+    """
+    rng = np.random.default_rng(seed)
+    t_s = np.arange(n_samples) * DT_S
+
+    def walk(scale: float, *shape: int) -> np.ndarray:
+        return np.cumsum(rng.normal(scale=scale, size=(n_samples, *shape)), axis=0)
+
+    q0 = np.array([10.0, -20.0, -300.0, 0.3, 0.5])  # mm, mm, mm, rad, rad: inside travel
+    axes = AxisSignal(q=q0 + walk(1e-3, 5), qd=walk(1e-2, 5), qdd=walk(0.1, 5), jerk=walk(1.0, 5))
+    tool_axis = np.zeros((n_samples, 3))
+    tool_axis[:, 2] = 1.0
+    tool = ToolSignal(tip_mm=walk(5e-3, 3), tool_axis=tool_axis)
+    cutting = (np.arange(n_samples) // (n_samples // 15 + 1)) % 3 != 1  # 5 link moves
+    e_total_mm = np.abs(walk(1e-5))
+    e_total_mm[int(n_samples * 0.4) + 17] = 1e-3 + float(e_total_mm.max())
+    e_orient_deg = np.abs(walk(1e-4))
+    for series in (e_total_mm, e_orient_deg):
+        series[~cutting] = np.nan
+    return RunResult(
+        scenario="long",
+        method="linear MI",
+        dt_s=DT_S,
+        t_s=t_s,
+        cutting=cutting,
+        pass_index=np.where(cutting, np.cumsum(np.diff(cutting, prepend=False) & cutting), -1),
+        surface=paper_surface("biquadratic"),
+        precision_poses=np.repeat(np.eye(4)[None], 3, axis=0),
+        tool_cmd=tool,
+        tool_ref=tool,
+        tool_sim=tool,
+        axes_cmd=axes,
+        axes_ref=axes,
+        axes_sim=axes,
+        errors={"e_total_mm": e_total_mm, "e_orient_deg": e_orient_deg},
+    )
+
+
+def _rates_document(recording: Recording) -> str:
+    (text,) = recording.static_value("run/rates", "TextDocument:text")
+    return str(text)
+
+
+def test_a_fifteen_minute_run_records_small(machine: Machine, tmp_path: Path) -> None:
+    """900 000 samples: under 100 MB, each plot within its target, peaks and gaps kept."""
+    result = random_walk_result(FIFTEEN_MINUTES, seed=11)
+    path = write_recording(result, tmp_path / "long.rrd", machine=machine)
+    assert path.stat().st_size < 100e6, f"{path.stat().st_size / 1e6:.1f} MB"
+    recording = Recording(path)
+
+    rates = recording_rates(result)
+    assert set(rates) == set(RATE_GROUPS)
+    document = _rates_document(recording)
+    for group, rate in rates.items():
+        assert f"| {group} |" in document
+        assert rate in document
+    assert "decimated min/max in buckets of 91 samples" in rates["axes"]
+    assert rates["errors"] == rates["axes"]
+    assert "33.3 Hz" in rates["animation"]
+
+    t_ns, jerk = recording.series("axes/X/jerk/sim", "Scalars:scalars")
+    assert len(t_ns) <= DecimationTargets().series_points
+    assert np.all(np.diff(t_ns) > 0)
+    assert jerk.max() == result.axes_sim.jerk[:, 0].max()  # the peaks at their true value
+    assert jerk.min() == result.axes_sim.jerk[:, 0].min()
+    t_ns, error = recording.series("errors/e_total_mm", "Scalars:scalars")
+    peak = int(np.nanargmax(result.errors["e_total_mm"]))
+    at_peak = error[t_ns == _t_ns(result.t_s[peak]), 0]
+    np.testing.assert_array_equal(at_peak, [result.errors["e_total_mm"][peak]])
+    # The link moves stay NaN gaps: as many as in the result, none drawn across.
+    recorded_gaps = np.flatnonzero(np.diff(np.isnan(error[:, 0]).astype(int)) == 1)
+    result_gaps = np.flatnonzero(np.diff(np.isnan(result.errors["e_total_mm"]).astype(int)) == 1)
+    assert len(recorded_gaps) == len(result_gaps) == 5
+
+    _, cutting = recording.series("run/cutting", "Scalars:scalars")
+    assert len(cutting) == 2 + 2 * 5  # the ends and every start and end of a link move
+    strips = recording.static_value("world/workpiece/path/sim", "LineStrips3D:strips")
+    assert len(_unstrip(strips)) <= DecimationTargets().path_points + 2 * 10
+    t_ns, _ = recording.series("world/workpiece", "Transform3D:translation")
+    assert len(t_ns) <= DecimationTargets().animation_frames + 1
+
+
+def test_full_rate_keeps_every_sample(machine: Machine, tmp_path: Path) -> None:
+    """A run over the (here lowered) targets: decimated by default, whole with full_rate."""
+    n_samples = 20_000
+    result = random_walk_result(n_samples, seed=12)
+    small = DecimationTargets(series_points=2_000, path_points=4_000, animation_frames=100)
+    paths = {}
+    for full_rate in (False, True):
+        paths[full_rate] = write_recording(
+            result,
+            tmp_path / f"{full_rate}.rrd",
+            machine=machine,
+            full_rate=full_rate,
+            targets=small,
+        )
+    decimated, whole = Recording(paths[False]), Recording(paths[True])
+    t_ns, _ = decimated.series("axes/Y/velocity/ref", "Scalars:scalars")
+    assert len(t_ns) <= 2_000
+    assert "decimated" in _rates_document(decimated)
+
+    t_expected = _t_ns(result.t_s)
+    for entity, expected in (
+        ("axes/Y/velocity/ref", result.axes_ref.qd[:, 1]),  # Y is linear: mm/s as it is
+        ("errors/e_orient_deg", result.errors["e_orient_deg"]),  # with its NaN gaps
+        ("run/pass_index", result.pass_index.astype(float)),
+    ):
+        t_ns, values = whole.series(entity, "Scalars:scalars")
+        np.testing.assert_allclose(t_ns, t_expected, rtol=0, atol=ATOL_NS)
+        np.testing.assert_array_equal(values[:, 0], expected)
+    strips = whole.static_value("world/workpiece/path/cmd", "LineStrips3D:strips")
+    np.testing.assert_allclose(_unstrip(strips), result.tool_cmd.tip_mm, rtol=0, atol=ATOL_MM)
+    fewer = decimated.static_value("world/workpiece/path/cmd", "LineStrips3D:strips")
+    assert len(_unstrip(fewer)) <= 4_000 < n_samples
+    t_ns, _ = whole.series("world/workpiece", "Transform3D:translation")
+    frames = animation_indices(result.t_s, DT_S, 100.0)
+    np.testing.assert_allclose(t_ns, t_expected[frames], rtol=0, atol=ATOL_NS)
+    rates = recording_rates(result, full_rate=True, targets=small)
+    assert rates == recording_rates(result, full_rate=True)  # full rate ignores the targets
+    assert rates["axes"] == "1000 Hz; recorded every sample (1000 Hz)"
+    for rate in rates.values():
+        assert rate in _rates_document(whole)
+
+
+def test_a_short_run_says_every_sample(recording: Recording, result: RunResult) -> None:
+    rates = recording_rates(result)
+    for group in ("paths", "axes", "errors", "run"):
+        assert rates[group] == "1000 Hz; recorded every sample (1000 Hz)"
+    assert rates["animation"] == "1000 Hz; recorded 100 Hz (one sample in 10)"
+    assert all(rate in _rates_document(recording) for rate in rates.values())

@@ -1,68 +1,66 @@
-"""Feed timing: a pass along one grid line, timed by tool-tip arc length at feed F and sampled at
-the servo period, with the axis commands that the jerk limiter then follows.
+"""Feed timing: a pass timed at tool-tip feed F, sampled at the servo period, with the axis
+commands the jerk limiter then follows; with scheduling, a command that keeps every axis
+within its velocity, acceleration and jerk limits on every sample.
 
-A pass is given as a function of its path parameter σ ∈ [0, n] (piece j = ⌊σ⌋, t = σ − j)
-returning tool tip, tool axis and, for the axis-space method, the axis values. The timing:
+The planner (``feed_planner = "optimal"``, the default), in the pass's path parameter σ:
 
-1. Sample the pass finely (32 samples a piece, 512 a pass at least) and solve inverse kinematics
-   there. Within each piece take the axis path's derivatives q', q'', q''' with respect to arc
-   length s.
-2. The speed limit v(s): the programmed feed F and, with feed scheduling, the largest speed at
-   which the path's shape alone keeps every axis within half its limits:
-   v |q'_i| ≤ V_i, v² |q''_i| ≤ ½ A_i, v³ |q'''_i| ≤ ½ J_i.
-   At the joints between pieces the axis path is only C0 (linear pieces) or C1: a jump Δq' or
-   Δq'' there is a velocity or acceleration step that a jerk-limited axis can only absorb by
-   deviating. `_joint_limit` caps the speed so the deviation stays within
-   ``corner_tolerance_mm`` at the tool tip.
-3. Forward and backward passes with a tangential acceleration that uses the other half of each
-   axis's acceleration budget: the pass starts and ends at rest.
-4. The speed profile in time is smoothed by a moving average of width w = max_i(A_i / J_i)
-   (padded with rest, so the distance is unchanged): this bounds the tangential jerk the way a
-   controller's S-curve does (axis jerk from it ≤ ½ J_i). So that the average cannot exceed the
-   limit where it dips, the limit is first eroded (a running minimum) over the path length F·w.
-5. The servo samples t_k = k·dt are mapped to σ and the pass is evaluated exactly there. The
-   axis commands are then interpolated by a cubic spline in time, clamped at rest at both
-   ends, and its derivatives are the commanded velocity and acceleration. A cubic spline has
-   constant jerk in each servo cycle, exactly ruckig's model of a cycle, so the commanded
-   (q, qd, qdd) are consistent and ruckig reproduces them wherever they keep within the limits.
-   (Finite differences are not consistent: their velocity is off by j·dt²/6, which ruckig can
-   only absorb with more than the allowed jerk, and it then falls behind.)
+1. `sample_pass`: the pass finely sampled, inverse kinematics, the axis path's derivatives
+   q', q'', q''' in σ, the tip's rate |r'|, and the joints where it must stop (a C0 or C1
+   joint in axis space cannot be passed at any useful speed within the jerk limits).
+2. Between stops, the time-optimal σ̇ in the phase plane (`topp`) under the feed
+   (|r'| σ̇ ≤ F), the velocity limits, a share η of each axis's acceleration limit and a cap
+   from the jerk of the path's own shape, |q'''_k| σ̇³ ≤ γ J_k.
+3. The S-curve in time (`timing.smooth_in_time`, width w = max_k A_k / J_k): a rest-to-rest
+   profile of bounded tangential jerk.
+4. The pass evaluated exactly at the servo samples' σ; the commands are the cubic spline
+   through the axis values (`timing.spline_commands`).
+5. Verification (`feasibility.limit_ratios`): finite differences and spline state against
+   every limit. Where a sample exceeds one, the plan is lowered around it (its cap on σ̇ and
+   its η) and steps 2–5 run again, until none does. A path that still exceeds a limit at the
+   floor feed is an `InfeasibleScheduleError` naming the sample, axis and limit.
 
-Without scheduling, steps 2–3 use F alone, with the tangential acceleration that the linear
-axes allow; the cycle time is reported both ways.
+The velocity-and-acceleration optimum (η = 1, no jerk) between the same stops is a lower
+bound on any feasible timing; it is reported beside the cycle time.
+
+``feed_scheduling = false`` times the pass at F alone, and ``feed_planner = "heuristic"`` by
+the first release's schedule (`feed_heuristic`); neither promises a feasible command.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
-from scipy.interpolate import CubicSpline
-from scipy.ndimage import minimum_filter1d
 
 from machine_sim._arrays import freeze_fields
-from machine_sim.errors import ScenarioError
+from machine_sim.control.feasibility import FEASIBLE_RTOL, KINDS, LimitRatios, limit_ratios
+from machine_sim.control.feed_heuristic import heuristic_arc_length, unscheduled_time_s
+from machine_sim.control.pass_geometry import PassFunction, PassGeometry, sample_pass
+from machine_sim.control.timing import Limits, smooth_in_time, spline_commands
+from machine_sim.control.topp import phase_plane_profile, traversal_time
+from machine_sim.errors import InfeasibleScheduleError, ScenarioError
 from machine_sim.machine.kinematics import inverse_kinematics_path
-from machine_sim.machine.model import Machine
+from machine_sim.machine.model import MACHINE_AXES, Machine
 
-__all__ = ["PassFunction", "TimedPass", "fine_per_piece", "time_pass"]
+__all__ = ["FEED_FLOOR_MM_S", "PassFunction", "Planner", "TimedPass", "time_pass"]
 
-# Samples a piece for the speed-limit curve: the limits vary on the scale of a piece, and 32
-# resolves them to a few per cent while keeping IK of a 10-piece pass cheap. A pass gets at
-# least 512 in all, so that a pass of one or a few pieces (a §4 motion) still resolves what
-# happens within a piece, such as C's swing out of the pole cone.
-_FINE_MIN_PER_PIECE = 32
-_FINE_MIN_PER_PASS = 512
-
-
-def fine_per_piece(n_pieces: int) -> int:
-    """Fine samples per piece for a pass of ``n_pieces`` pieces."""
-    return max(_FINE_MIN_PER_PIECE, -(-_FINE_MIN_PER_PASS // n_pieces))
-
-
-PassFunction = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray | None]]
-_TINY = 1e-12  # a derivative below this (per mm^k) puts no bound on the speed
+Planner = Literal["optimal", "heuristic"]
+_TINY = 1e-12  # a derivative below this (per unit σ^k) puts no bound on the rate
+# Step 2: the share of each axis's acceleration limit the phase-plane profile may use, and of
+# its jerk limit the path's own third derivative may take; the rest is left to the S-curve's
+# tangential jerk (about 2 η A / w = 2 η J with w = A / J) and the cross term 3 q'' σ̇ σ̈.
+_ETA = 0.5
+_GAMMA = 0.3
+# Step 5: a sample over a limit by the ratio r lowers its neighbourhood to TARGET / r of it,
+# a little below the limit so that the next round does not land just above it again.
+_TARGET = 0.97
+_MAX_ROUNDS = 60
+_DIFFERENCE_SPAN = 3  # samples a third difference reaches back
+_ETA_FLOOR = 0.02  # below 2 % of its acceleration limit an axis is at rest for all purposes
+FEED_FLOOR_MM_S = 1.0 / 60.0
+"""The slowest feed the planner goes down to, 1 mm/min (the smallest F a controller takes):
+a path that exceeds a limit even there cannot be run, and the run says where."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,7 +68,9 @@ class TimedPass:
     """One pass sampled at the servo period: ``(N, …)`` arrays, times from 0, all read-only.
 
     ``q``, ``qd``, ``qdd`` are the commanded axis positions, velocities and accelerations
-    (mm, rad, per s, per s²), consistent with constant jerk in each cycle."""
+    (mm, rad, per s, per s²), consistent with constant jerk in each cycle. ``limit_ratio`` is
+    each sample's largest ratio to a limit, and ``binding_axis`` / ``binding_kind`` say which
+    (an index into `MACHINE_AXES` and into velocity, acceleration, jerk)."""
 
     t_s: np.ndarray
     sigma: np.ndarray
@@ -80,164 +80,220 @@ class TimedPass:
     qd: np.ndarray
     qdd: np.ndarray
     feed_mm_s: np.ndarray
+    limit_ratio: np.ndarray
+    binding_axis: np.ndarray
+    binding_kind: np.ndarray
     length_mm: float
     cycle_time_s: float
     cycle_time_unscheduled_s: float
+    cycle_time_lower_bound_s: float
+    stops: int
+    rounds: int
 
     def __post_init__(self) -> None:
-        freeze_fields(self, ("t_s", "sigma", "tip_mm", "tool_axis", "q", "qd", "qdd", "feed_mm_s"))
+        names = ("t_s", "sigma", "tip_mm", "tool_axis", "q", "qd", "qdd", "feed_mm_s")
+        freeze_fields(self, (*names, "limit_ratio"))
+        freeze_fields(self, ("binding_axis", "binding_kind"), None)
+
+
+def _empty() -> np.ndarray:
+    return np.zeros(0)
+
+
+@dataclass
+class _Segment:
+    """The plan of one stop-to-stop segment: its nodes, caps and acceleration shares."""
+
+    nodes: slice
+    s: np.ndarray  # path parameter σ from the segment's start
+    q1: np.ndarray
+    q2: np.ndarray
+    x_cap: np.ndarray  # cap on σ̇² (1/s²)
+    eta: np.ndarray  # share of each axis's acceleration limit
+    x: np.ndarray = field(default_factory=_empty)  # the planned σ̇²
+
+
+def _rate_caps(geo: PassGeometry, lim: Limits, feed_mm_s: float, gamma: float) -> np.ndarray:
+    """The cap on σ̇² at every node from the feed, the velocity limits and, for ``gamma`` >
+    0, the path's own jerk (step 2)."""
+    with np.errstate(divide="ignore"):
+        cap = ((lim.v / np.maximum(np.abs(geo.q1), _TINY)) ** 2).min(axis=1)
+        cap = np.minimum(cap, (feed_mm_s / np.maximum(geo.tip_rate_mm, _TINY)) ** 2)
+        if gamma > 0:
+            x_j = (gamma * lim.j / np.maximum(np.abs(geo.q3), _TINY)) ** (2.0 / 3.0)
+            cap = np.minimum(cap, x_j.min(axis=1))
+    return cap
+
+
+def lower_bound_s(geo: PassGeometry, lim: Limits, feed_mm_s: float) -> float:
+    """The velocity-and-acceleration optimum between the pass's stops (module docstring)."""
+    cap = _rate_caps(geo, lim, feed_mm_s, 0.0)
+    total = 0.0
+    for sl in geo.segments():
+        s = geo.sigma[sl] - geo.sigma[sl.start]
+        a = np.broadcast_to(lim.a, (len(s), len(lim.a)))
+        x = phase_plane_profile(s, geo.q1[sl], geo.q2[sl], a, cap[sl])
+        total += float(traversal_time(s, x)[-1])
+    return total
 
 
 @dataclass(frozen=True)
-class _Limits:
-    v: np.ndarray  # (5,) mm/s or rad/s
-    a: np.ndarray
-    j: np.ndarray
+class _Command:
+    """The pass at the servo samples: path parameter, tip, tool axis and axis commands."""
 
-    @classmethod
-    def of(cls, machine: Machine, scale: tuple[float, float, float]) -> _Limits:
-        return cls(
-            machine.velocity_max * scale[0],
-            machine.acceleration_max * scale[1],
-            machine.jerk_max * scale[2],
-        )
+    starts: np.ndarray  # the first sample of each segment
+    sigma: np.ndarray
+    tip: np.ndarray
+    tool_axis: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
 
 
-def _piece_derivatives(
-    s_mm: np.ndarray, q: np.ndarray, n_pieces: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """q', q'', q''' ``(n, F + 1, 5)`` within each piece, and the one-sided jumps of q' and q''
-    at the n − 1 joints ``(n − 1, 5)`` (second-order one-sided differences at piece ends)."""
-    f = fine_per_piece(n_pieces)
-    idx = np.arange(n_pieces)[:, None] * f + np.arange(f + 1)[None, :]
-    d1, d2, d3 = [], [], []
-    for j in range(n_pieces):  # a pass has at most a few dozen pieces
-        sj, qj = s_mm[idx[j]], q[idx[j]]
-        a1 = np.gradient(qj, sj, axis=0, edge_order=2)
-        a2 = np.gradient(a1, sj, axis=0, edge_order=2)
-        d1.append(a1)
-        d2.append(a2)
-        d3.append(np.gradient(a2, sj, axis=0, edge_order=2))
-    q1, q2, q3 = np.array(d1), np.array(d2), np.array(d3)
-    jump1 = q1[1:, 0] - q1[:-1, -1]
-    jump2 = q2[1:, 0] - q2[:-1, -1]
-    return q1, q2, q3, jump1, jump2
+class _Planner:
+    """Steps 2–5 for one pass (module docstring)."""
+
+    def __init__(
+        self,
+        path: PassFunction,
+        geo: PassGeometry,
+        machine: Machine,
+        lim: Limits,
+        feed_mm_s: float,
+        dt_s: float,
+    ) -> None:
+        self.path, self.geo, self.machine, self.lim, self.dt_s = path, geo, machine, lim, dt_s
+        self.width = max(1, round(float(np.max(lim.a / lim.j)) / dt_s))
+        cap = _rate_caps(geo, lim, feed_mm_s, _GAMMA)
+        self.segments = []
+        for sl in geo.segments():
+            s = geo.sigma[sl] - geo.sigma[sl.start]
+            eta = np.full(len(s), _ETA)
+            self.segments.append(_Segment(sl, s, geo.q1[sl], geo.q2[sl], cap[sl].copy(), eta))
+        for seg in self.segments:
+            self._plan(seg)
+
+    def _plan(self, seg: _Segment) -> None:
+        a_lim = seg.eta[:, None] * self.lim.a
+        seg.x = phase_plane_profile(seg.s, seg.q1, seg.q2, a_lim, seg.x_cap)
+
+    def _width(self, seg: _Segment) -> int:
+        """The S-curve's width in cycles for one segment: an axis whose acceleration steps by
+        at most Δ_k across the average gets a jerk of about Δ_k / w, so w = max_k Δ_k / J_k
+        with Δ_k twice the segment's peak |q̈_k| (a full reversal) keeps it within J_k."""
+        u = np.diff(seg.x) / (2.0 * np.diff(seg.s))  # σ̈ on each interval
+        acc = np.abs(seg.q1[:-1] * u[:, None] + seg.q2[:-1] * seg.x[:-1, None])
+        peak = acc.max(axis=0) if len(acc) else np.zeros(len(self.lim.a))
+        cycles = float(np.max(2.0 * peak / self.lim.j)) / self.dt_s
+        return int(np.clip(np.ceil(cycles), 1, self.width))
+
+    def _servo_sigma(self) -> tuple[np.ndarray, np.ndarray]:
+        """σ at the servo samples, and the first sample of each segment (the stop it shares
+        with the segment before)."""
+        parts: list[np.ndarray] = []
+        starts: list[int] = []
+        offset, n = 0.0, 0
+        for seg in self.segments:
+            t = traversal_time(seg.s, seg.x)
+            if not np.isfinite(t[-1]):
+                raise ScenarioError(
+                    "feed timing: the speed profile stalls (zero speed inside a pass)"
+                )
+            span = float(seg.s[-1])
+            width = self._width(seg)
+            sigma = smooth_in_time(t, np.sqrt(seg.x), self.dt_s, width, span) + offset
+            if parts:
+                sigma = sigma[1:]  # the stop is the last sample of the segment before
+            starts.append(max(n - 1, 0))
+            parts.append(sigma)
+            n += len(sigma)
+            offset = float(sigma[-1])
+        return np.concatenate(parts), np.array(starts)
+
+    def command(self) -> _Command:
+        """Steps 3–4: the servo samples, the pass evaluated there, the spline commands."""
+        return self.command_at(*self._servo_sigma())
+
+    def command_at(self, sigma: np.ndarray, starts: np.ndarray | None = None) -> _Command:
+        """The pass evaluated at path parameters ``sigma`` (``starts``: the first sample of
+        each segment, for step 5; default one segment)."""
+        starts = np.zeros(1, dtype=int) if starts is None else starts
+        tip, tool_axis, q = self.path(sigma)
+        if q is None:
+            # The same path parameter as on the fine grid: the same C(σ) through the pole cone.
+            c0 = float(self.geo.q[0, 4])
+            q = inverse_kinematics_path(
+                self.machine, tip, tool_axis, c_start_rad=c0, path_parameter=sigma
+            )
+        # One spline through the whole pass: at a stop its state is (nearly) rest and, unlike
+        # two splines meeting there, consistent with constant jerk in the cycles either side.
+        qd, qdd = spline_commands(q, self.dt_s)
+        return _Command(starts, sigma, tip, tool_axis, q, qd, qdd)
+
+    def lower_around(self, cmd: _Command, ratios: LimitRatios) -> bool:
+        """Step 5: lower the plan around every sample over a limit. False when nothing could
+        be lowered any more (every cap there at the floor)."""
+        worst = ratios.ratio.max(axis=1)  # (N, 3): the worst axis of each kind
+        bad = np.flatnonzero(worst.max(axis=1) > 1.0 + FEASIBLE_RTOL)
+        ends = [*cmd.starts[1:].tolist(), len(cmd.sigma) - 1]
+        lowered_any = False
+        for k, seg in enumerate(self.segments):
+            # A third difference at sample i spans i − 3 … i: a sample up to three cycles
+            # past a stop may be the segment before's doing, so both segments take it.
+            first, last = int(cmd.starts[k]), ends[k] + _DIFFERENCE_SPAN
+            mine = bad[(bad >= first) & (bad <= last)]
+            if len(mine) == 0:
+                continue
+            s_bad = np.clip(cmd.sigma[mine] - cmd.sigma[first], 0.0, float(seg.s[-1]))
+            fx, fe = self._factors(seg, s_bad, worst[mine])
+            floor = (FEED_FLOOR_MM_S / np.maximum(self.geo.tip_rate_mm[seg.nodes], _TINY)) ** 2
+            new_cap = np.maximum(np.minimum(seg.x_cap, seg.x * fx), np.minimum(floor, seg.x_cap))
+            new_eta = np.maximum(seg.eta * fe, _ETA_FLOOR)
+            lowered_any |= bool(np.any(new_cap < seg.x_cap * (1.0 - 1e-9)))
+            lowered_any |= bool(np.any(new_eta < seg.eta * (1.0 - 1e-9)))
+            seg.x_cap, seg.eta = new_cap, new_eta
+            self._plan(seg)
+        return lowered_any
+
+    def _factors(
+        self, seg: _Segment, s_bad: np.ndarray, r: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Per node: the factor on σ̇² and on η that the samples over a limit ask for.
+
+        A ratio r of velocity scales with σ̇, of acceleration with σ̇² (and η), of jerk with
+        σ̇³ (and η σ̇): each asks for TARGET / r of its own measure."""
+        want_x = np.minimum((_TARGET / r[:, 0]) ** 2, _TARGET / r[:, 1])
+        want_x = np.minimum(np.minimum(want_x, (_TARGET / r[:, 2]) ** (2.0 / 3.0)), 1.0)
+        want_e = np.minimum(1.0, np.minimum(_TARGET / r[:, 1], _TARGET / r[:, 2]))
+        # A sample's plan reaches as far as the S-curve averages: what σ covers in w cycles.
+        spacing = float(seg.s[1] - seg.s[0])
+        reach = float(np.sqrt(seg.x.max())) * self.width * self.dt_s + spacing
+        near = np.abs(seg.s[:, None] - s_bad[None, :]) <= reach  # (nodes, bad)
+        fx = np.where(near, want_x[None, :], 1.0).min(axis=1)
+        fe = np.where(near, want_e[None, :], 1.0).min(axis=1)
+        return fx, fe
 
 
-def _lever_arms_mm(machine: Machine, tip_w_mm: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """How far each axis's error moves the tool tip, per unit ``(M, 5)``: 1 for the linear
-    axes, the tip's distance from the A axis (a line along X of the machine frame) and from
-    the C axis (fixed in the workpiece frame) for A and C, at least 1 mm."""
-    tip_m = machine.tool_tip_home_mm + q[:, :3]
-    rel_a = tip_m - machine.a_pivot_mm
-    r_a = np.hypot(rel_a[:, 1], rel_a[:, 2])
-    c_in_w = machine.c_pivot_mm - machine.workpiece_origin_mm
-    r_c = np.hypot(tip_w_mm[:, 0] - c_in_w[0], tip_w_mm[:, 1] - c_in_w[1])
-    ones = np.ones_like(r_a)
-    return np.maximum(np.stack((ones, ones, ones, r_a, r_c), axis=1), 1.0)
+def _infeasible(ratios: LimitRatios, machine: Machine, lim: Limits) -> InfeasibleScheduleError:
+    i, k, d = (int(x) for x in np.unravel_index(ratios.ratio.argmax(), ratios.ratio.shape))
+    unit = ("mm" if machine.is_linear[k] else "rad") + ("/s", "/s²", "/s³")[d]
+    limit = float(lim.as_tuple()[d][k])
+    return InfeasibleScheduleError(
+        i, MACHINE_AXES[k], KINDS[d], float(ratios.ratio[i, k, d]), limit, unit, FEED_FLOOR_MM_S
+    )
 
 
-def _joint_limit(
-    jump1: np.ndarray, jump2: np.ndarray, arms: np.ndarray, lim: _Limits, tolerance_mm: float
-) -> np.ndarray:
-    """Speed (n − 1,) at each joint that keeps a jerk-limited axis within the tolerance.
-
-    A velocity step Δv costs about Δv·√(Δv/J) of position, so Δv ≤ (ε² J)^(1/3) with
-    Δv = |Δq'|·v; an acceleration step Δa costs about Δa³/(6 J²), so Δa ≤ (6 ε J²)^(1/3) with
-    Δa = |Δq''|·v². ε is the tolerance at the tool tip divided by the axis's lever arm.
-    """
-    if not tolerance_mm > 0:
-        raise ScenarioError(f"corner_tolerance_mm = {tolerance_mm!r}: expected a positive length")
-    eps = tolerance_mm / arms
-    dv_ok = (eps * eps * lim.j) ** (1.0 / 3.0)
-    da_ok = (6.0 * eps * lim.j * lim.j) ** (1.0 / 3.0)
-    v1 = dv_ok / np.maximum(np.abs(jump1), _TINY)
-    v2 = np.sqrt(da_ok / np.maximum(np.abs(jump2), _TINY))
-    return np.min(np.minimum(v1, v2), axis=1)
-
-
-def _speed_limit(
-    machine: Machine,
-    s_mm: np.ndarray,
-    q: np.ndarray,
-    tip_mm: np.ndarray,
-    n_pieces: int,
-    feed_mm_s: float,
-    lim: _Limits,
-    tolerance_mm: float,
-) -> np.ndarray:
-    """The scheduled speed limit (M,) at the fine samples (step 2)."""
-    q1, q2, q3, jump1, jump2 = _piece_derivatives(s_mm, q, n_pieces)
-    v = np.minimum(
-        lim.v / np.maximum(np.abs(q1), _TINY),
-        np.minimum(
-            np.sqrt(0.5 * lim.a / np.maximum(np.abs(q2), _TINY)),
-            np.cbrt(0.5 * lim.j / np.maximum(np.abs(q3), _TINY)),
-        ),
-    ).min(axis=2)  # (n, F + 1)
-    v = np.minimum(v, feed_mm_s)
-    f = fine_per_piece(n_pieces)
-    out = np.full(len(s_mm), np.inf)
-    for j in range(n_pieces):  # a joint sample belongs to both of its pieces
-        seg = slice(j * f, (j + 1) * f + 1)
-        out[seg] = np.minimum(out[seg], v[j])
-    if n_pieces > 1:
-        joints = np.arange(1, n_pieces) * f
-        arms = _lever_arms_mm(machine, tip_mm[joints], q[joints])
-        out[joints] = np.minimum(out[joints], _joint_limit(jump1, jump2, arms, lim, tolerance_mm))
-    return out
-
-
-def _tangential_limit(q1_flat: np.ndarray, lim: _Limits) -> np.ndarray:
-    """Tangential acceleration (M,) that uses half of each axis's acceleration budget."""
-    return np.min(0.5 * lim.a / np.maximum(np.abs(q1_flat), _TINY), axis=1)
-
-
-def _profile(s: np.ndarray, v_lim: np.ndarray, a_t: np.ndarray) -> np.ndarray:
-    """Forward–backward speed profile from rest to rest under v_lim and a_t (step 3)."""
-    v = v_lim.copy()
-    v[0] = v[-1] = 0.0
-    ds = np.diff(s)
-    for i in range(len(s) - 1):  # fine samples of one pass, not servo samples
-        v[i + 1] = min(v[i + 1], np.sqrt(v[i] ** 2 + 2 * a_t[i] * ds[i]))
-    for i in range(len(s) - 1, 0, -1):
-        v[i - 1] = min(v[i - 1], np.sqrt(v[i] ** 2 + 2 * a_t[i - 1] * ds[i - 1]))
-    return v
-
-
-def _time_of(s: np.ndarray, v: np.ndarray) -> np.ndarray:
-    vm = 0.5 * (v[1:] + v[:-1])
-    if np.any(vm <= 0):
-        raise ScenarioError("feed timing: the speed profile stalls (zero speed inside a pass)")
-    return np.concatenate(([0.0], np.cumsum(np.diff(s) / vm)))
-
-
-def _smooth_in_time(
-    t_f: np.ndarray, v_f: np.ndarray, dt_s: float, width: int, length: float
-) -> np.ndarray:
-    """Arc length at the servo samples after the moving-average S-curve (step 4)."""
-    n_t = int(np.ceil(t_f[-1] / dt_s)) + 1
-    v_t = np.interp(np.arange(n_t) * dt_s, t_f, v_f)
-    v_s = np.convolve(np.concatenate((v_t, [0.0])), np.ones(width) / width)
-    s_t = np.concatenate(([0.0], np.cumsum(0.5 * (v_s[1:] + v_s[:-1]) * dt_s)))
-    s_t *= length / s_t[-1]  # exact end point despite the trapezoid rule
-    # The padding at rest repeats the end point: keep the first sample that reaches it, so
-    # that the path parameter increases strictly (inverse kinematics needs it to).
-    s_t = s_t[np.r_[True, np.diff(s_t) > 0]]
-    s_t[-1] = length
-    return s_t
-
-
-def _commands(q: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Velocity and acceleration of the cubic spline through ``q`` (step 5), at rest at both
-    ends."""
-    if len(q) < 2:
-        z = np.zeros_like(q)
-        return z, z
-    t = np.arange(len(q)) * dt_s
-    rest = np.zeros(q.shape[1])
-    spline = CubicSpline(t, q, axis=0, bc_type=((1, rest), (1, rest)))
-    return spline(t, 1), spline(t, 2)
+def _feasible_command(planner: _Planner) -> tuple[_Command, LimitRatios, int]:
+    """Steps 3–5 until no sample exceeds a limit."""
+    lim = planner.lim
+    for rounds in range(1, _MAX_ROUNDS + 1):
+        cmd = planner.command()
+        ratios = limit_ratios(cmd.q, cmd.qd, cmd.qdd, planner.dt_s, lim.as_tuple())
+        if not len(ratios.violations()):
+            return cmd, ratios, rounds
+        if not planner.lower_around(cmd, ratios):
+            break
+    raise _infeasible(ratios, planner.machine, lim)
 
 
 def time_pass(
@@ -248,6 +304,7 @@ def time_pass(
     dt_s: float,
     *,
     scheduling: bool = True,
+    planner: Planner = "optimal",
     corner_tolerance_mm: float = 0.02,
     c_start_rad: float = 0.0,
     limits_scale: tuple[float, float, float] = (1.0, 1.0, 1.0),
@@ -256,55 +313,46 @@ def time_pass(
     if not np.isfinite(feed_mm_min) or feed_mm_min <= 0:
         raise ScenarioError(f"[machine] feed_mm_min = {feed_mm_min!r}: expected a positive number")
     feed = feed_mm_min / 60.0
-    lim = _Limits.of(machine, limits_scale)
-    sigma_f = np.linspace(0.0, n_pieces, fine_per_piece(n_pieces) * n_pieces + 1)
-    tip_f, axis_f, q_f = path(sigma_f)
-    if q_f is None:
-        q_f = inverse_kinematics_path(
-            machine, tip_f, axis_f, c_start_rad=c_start_rad, path_parameter=sigma_f
-        )
-    s_f = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(tip_f, axis=0), axis=1))))
-    length = float(s_f[-1])
-    if length <= 0:
-        raise ScenarioError(
-            "feed timing: the tool tip does not move in this pass (zero length); a pure "
-            "reorientation about the tip cannot be timed by tip feed: give it a translation"
-        )
-    width = max(1, round(float(np.max(lim.a / lim.j)) / dt_s))
-    q1 = np.gradient(q_f, s_f, axis=0, edge_order=2)
-    a_t = _tangential_limit(q1, lim)
-    linear_a_t = np.full_like(s_f, 0.5 * float(np.min(lim.a[machine.is_linear])))
-    t_unsched = float(_time_of(s_f, _profile(s_f, np.full_like(s_f, feed), linear_a_t))[-1])
-    if scheduling:
-        v_lim = _speed_limit(machine, s_f, q_f, tip_f, n_pieces, feed, lim, corner_tolerance_mm)
-        # Step 4 averages the speed over `width` samples in time, i.e. over at most F·w of
-        # path; eroding the limit over that distance first keeps the average below the limit.
-        spacing = max(float(np.min(np.diff(s_f))), 1e-9)
-        size = 2 * int(np.ceil(feed * width * dt_s / spacing)) + 1
-        v_lim = minimum_filter1d(v_lim, size=size, mode="nearest")
+    lim = Limits.of(machine, limits_scale)
+    geo = sample_pass(
+        path, n_pieces, machine, c_start_rad=c_start_rad, feed_mm_s=feed, j_max=lim.j, dt_s=dt_s
+    )
+    plan = _Planner(path, geo, machine, lim, feed, dt_s)
+    rounds = 0
+    if scheduling and planner == "optimal":
+        cmd, ratios, rounds = _feasible_command(plan)
     else:
-        v_lim, a_t = np.full_like(s_f, feed), linear_a_t
-    v_f = _profile(s_f, v_lim, a_t)
-    s_t = _smooth_in_time(_time_of(s_f, v_f), v_f, dt_s, width, length)
-    t_s = np.arange(len(s_t)) * dt_s
-    sigma = np.interp(s_t, s_f, sigma_f)
-    tip, axis, q = path(sigma)
-    if q is None:
-        # The same path parameter as on the fine grid: the same C(σ) through the pole cone.
-        q = inverse_kinematics_path(
-            machine, tip, axis, c_start_rad=float(q_f[0, 4]), path_parameter=sigma
+        s_t = heuristic_arc_length(
+            machine,
+            geo,
+            n_pieces,
+            feed,
+            lim,
+            dt_s,
+            scheduling=scheduling,
+            corner_tolerance_mm=corner_tolerance_mm,
         )
-    qd, qdd = _commands(q, dt_s)
+        cmd = plan.command_at(np.interp(s_t, geo.s_mm, geo.sigma))
+        ratios = limit_ratios(cmd.q, cmd.qd, cmd.qdd, dt_s, lim.as_tuple())
+    axis, kind = ratios.binding()
+    t_s = np.arange(len(cmd.sigma)) * dt_s
+    step_mm = np.linalg.norm(np.diff(cmd.tip, axis=0), axis=1)
     return TimedPass(
         t_s=t_s,
-        sigma=sigma,
-        tip_mm=tip,
-        tool_axis=axis,
-        q=q,
-        qd=qd,
-        qdd=qdd,
-        feed_mm_s=np.gradient(s_t, dt_s),
-        length_mm=length,
+        sigma=cmd.sigma,
+        tip_mm=cmd.tip,
+        tool_axis=cmd.tool_axis,
+        q=cmd.q,
+        qd=cmd.qd,
+        qdd=cmd.qdd,
+        feed_mm_s=np.concatenate(([0.0], step_mm / dt_s)),
+        limit_ratio=ratios.ratio.max(axis=(1, 2)),
+        binding_axis=axis,
+        binding_kind=kind,
+        length_mm=geo.length_mm,
         cycle_time_s=float(t_s[-1]),
-        cycle_time_unscheduled_s=t_unsched + width * dt_s,
+        cycle_time_unscheduled_s=unscheduled_time_s(machine, geo, feed, lim, plan.width, dt_s),
+        cycle_time_lower_bound_s=lower_bound_s(geo, lim, feed),
+        stops=len(geo.stop_nodes),
+        rounds=rounds,
     )

@@ -30,27 +30,37 @@ Entity layout
     world/workpiece/tool/{cmd,ref,sim}/tip   Points3D: current tool tip (sim_time, animation rate)
     world/workpiece/tool/{cmd,ref,sim}/axis  Arrows3D: current tool axis (sim_time, animation rate)
     axes/<X|Y|Z|A|C>/<position|velocity|acceleration|jerk>/<cmd|ref|sim>
-                                       Scalars on sim_time, every sample
-    errors/<key>                       Scalars on sim_time, every sample, one per errors key
+                                       Scalars on sim_time (every sample, or min/max decimated)
+    errors/<key>                       Scalars on sim_time, one per errors key (same rates)
     run/cutting, run/pass_index        Scalars on sim_time (1/0 and pass number, step lines)
     run/report                         TextDocument: the report dict as JSON (static)
+    run/rates                          TextDocument: each group's servo and recorded rates (static)
 
 Choices
 -------
 * **Paths.** A line strip that grows over time would be re-sent every frame (quadratic size), so
-  each tool path is one *static* entity holding the whole path at full sample rate, split into
+  each tool path is one *static* entity holding the whole (recorded) path, split into
   strips of at most ``max_points_per_strip`` points and at every change of ``cutting`` (link
   moves are drawn in a faded colour). Consecutive strips share their joining sample, so the path
-  is recovered exactly as ``concat(strip_0, strip_1[1:], strip_2[1:], ...)``. The current tool
-  tip and axis move along them on ``sim_time``. Colours: cmd blue, ref orange, sim green.
+  is recovered exactly as ``concat(strip_0, strip_1[1:], strip_2[1:], ...)`` (of the recorded
+  samples). The current tool tip and axis move along them on ``sim_time``. Colours: cmd blue,
+  ref orange, sim green.
 * **Workpiece frame.** The paths, poses and surface are in the workpiece frame. They sit under
   ``world/workpiece``, whose transform is the ``workpiece`` site's pose in world computed by
   ``mj_kinematics`` from the *simulated* axes, so they tilt and turn with the table and the
   simulated tool tip meets the machine's tool in the 3-D view.
-* **Decimation.** Body and workpiece transforms and the current tool point are sent every
-  ``stride`` samples, ``stride = ceil(1 / (animation_rate_hz * dt_s))`` (default ≤ 100 Hz, which
-  is above a viewer's frame rate), plus the last sample. Plots and error series are sent at every
-  sample: decimating them would alias the jerk and hide error peaks.
+* **Decimation** (`machine_sim.evaluate.decimate`). A 15-minute run at 1 kHz sent whole is over
+  1 GB, so by default each group is cut to what a viewer shows (`DecimationTargets`), in the way
+  that keeps what an engineer looks for; a run within the targets is recorded whole, and
+  ``full_rate=True`` records every sample of any run. The plots and error series keep each
+  bucket's min and max (peaks keep their true value; plain striding would alias the jerk and
+  hide error spikes); cutting and pass index keep their changes (exact as steps); the tool paths
+  keep a sample every so often, every cutting start / stop and the corners. NaN gaps (error
+  series on link moves) stay gaps. Body and workpiece transforms and the current tool point are
+  sent every ``stride`` samples, ``stride = ceil(1 / (rate * dt_s))``, plus the last sample: the
+  rate is ``animation_rate_hz`` (default 100 Hz, above a viewer's frame rate), lowered on long
+  runs to keep ``DecimationTargets.animation_frames`` frames but not below 30 Hz. ``run/rates``
+  and `recording_rates` say what each group holds.
 """
 
 from __future__ import annotations
@@ -69,6 +79,7 @@ import rerun.blueprint as rrb
 
 from machine_sim._arrays import MM_PER_M
 from machine_sim.errors import MachineSimError
+from machine_sim.evaluate.decimate import Decimation, DecimationTargets, animation_indices
 from machine_sim.evaluate.outputs import atomic_path, check_output_path
 from machine_sim.evaluate.results import SIGNALS, AxisSignal, RunResult, ToolSignal
 from machine_sim.machine.model import MACHINE_AXES, Machine, load_machine
@@ -76,9 +87,12 @@ from machine_sim.machine.model import MACHINE_AXES, Machine, load_machine
 __all__ = [
     "APPLICATION_ID",
     "AXIS_QUANTITIES",
+    "RATE_GROUPS",
     "SIGNALS",
     "TIMELINE",
+    "DecimationTargets",
     "animation_indices",
+    "recording_rates",
     "write_recording",
 ]
 
@@ -103,6 +117,15 @@ _POSE_ARROW_RADIUS = -1.0
 _TOOL_POINT_RADIUS = -5.0
 _ENTITY_PART = re.compile(r"[^A-Za-z0-9_\-]")
 
+RATE_GROUPS: dict[str, tuple[str, str]] = {
+    "paths": ("world/workpiece/path/{cmd,ref,sim}", "paths"),
+    "animation": ("world/machine/<body>, world/workpiece, world/workpiece/tool/**", "animation"),
+    "axes": ("axes/<axis>/<quantity>/{cmd,ref,sim}", "series"),
+    "errors": ("errors/<key>", "series"),
+    "run": ("run/cutting, run/pass_index", "steps"),
+}
+"""The groups of `recording_rates`: group -> (its entities, its kind in `Decimation.describe`)."""
+
 
 def write_recording(
     result: RunResult,
@@ -114,6 +137,8 @@ def write_recording(
     surface_resolution: int = 41,
     pose_axis_length_mm: float | None = None,
     option: str = "--rrd",
+    full_rate: bool = False,
+    targets: DecimationTargets | None = None,
 ) -> Path:
     """Write the rerun recording of one run to a ``.rrd`` file, whole or not at all.
 
@@ -139,11 +164,19 @@ def write_recording(
         diagonal.
     option : str, optional
         The command-line option that named ``path``, for error messages.
+    full_rate : bool, optional
+        Record every sample of the paths, plots and error series (and animate at
+        ``animation_rate_hz``) however long the run. By default a long run is decimated to
+        ``targets``; a run within them is recorded whole either way.
+    targets : DecimationTargets, optional
+        The most a default recording keeps (default `DecimationTargets()`: 20 000 points per
+        plotted series, 100 000 per tool path, 30 000 animation frames but at least 30 Hz).
 
     Returns
     -------
     Path
-        The file written.
+        The file written. What it holds at which rate is `recording_rates` (also in the
+        recording, ``run/rates``).
 
     Raises
     ------
@@ -154,23 +187,79 @@ def write_recording(
         ``path`` cannot be written (a directory, a parent that is a file, no permission, ...);
         checked before anything is computed.
     """
-    result.check_shapes()
+    n_samples = result.check_shapes()
     _check_options(max_points_per_strip, animation_rate_hz, surface_resolution)
     check_output_path(option, Path(path))
+    decimation = Decimation.for_run(
+        n_samples,
+        result.dt_s,
+        full_rate=full_rate,
+        targets=targets,
+        animation_rate_hz=animation_rate_hz,
+    )
     if machine is None:
         machine = load_machine(result.model_path or None)
     with atomic_path(option, path) as temporary:
         rec = rr.RecordingStream(APPLICATION_ID, send_properties=False)
         try:
             rec.save(temporary, default_blueprint=_blueprint(result))
-            _log_static(
-                rec, result, machine, max_points_per_strip, surface_resolution, pose_axis_length_mm
-            )
-            _send_timeline(rec, result, machine, animation_rate_hz)
+            _log_static(rec, result, machine, surface_resolution, pose_axis_length_mm)
+            _log_rates(rec, decimation)
+            _log_paths(rec, result, decimation, max_points_per_strip)
+            _send_timeline(rec, result, machine, decimation)
             rec.flush()
         finally:
             rec.disconnect()  # closes the file and writes its footer (the manifest RrdReader reads)
     return Path(path)
+
+
+def recording_rates(
+    result: RunResult,
+    full_rate: bool = False,
+    *,
+    targets: DecimationTargets | None = None,
+    animation_rate_hz: float = 100.0,
+) -> dict[str, str]:
+    """What `write_recording` keeps of each entity group, for the run's JSON report.
+
+    The same text as the recording's ``run/rates`` document, for the same arguments: group
+    (`RATE_GROUPS`: paths, animation, axes, errors, run) -> ``"<servo rate>; recorded <what>"``,
+    e.g. ``{"axes": "1000 Hz; recorded decimated min/max in buckets of 90 samples", ...}``.
+
+    Raises
+    ------
+    MachineSimError
+        The result's arrays have inconsistent shapes, or a rate is not positive.
+    """
+    decimation = Decimation.for_run(
+        result.check_shapes(),
+        result.dt_s,
+        full_rate=full_rate,
+        targets=targets,
+        animation_rate_hz=animation_rate_hz,
+    )
+    return _rates(decimation)
+
+
+def _rates(decimation: Decimation) -> dict[str, str]:
+    kinds = decimation.describe()
+    return {group: kinds[kind] for group, (_, kind) in RATE_GROUPS.items()}
+
+
+def _log_rates(rec: rr.RecordingStream, decimation: Decimation) -> None:
+    """Static ``run/rates``: a table of the entity groups and their servo and recorded rates."""
+    rates = _rates(decimation)
+    rows = [f"| {group} | `{RATE_GROUPS[group][0]}` | {rate} |" for group, rate in rates.items()]
+    text = "\n".join(
+        [
+            "Signals on `sim_time`: the servo rate, then what the recording keeps.",
+            "",
+            "| group | entities | rates |",
+            "|---|---|---|",
+            *rows,
+        ]
+    )
+    rec.log("run/rates", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
 
 
 def _check_options(max_points_per_strip: int, animation_rate_hz: float, resolution: int) -> None:
@@ -186,11 +275,10 @@ def _log_static(
     rec: rr.RecordingStream,
     result: RunResult,
     machine: Machine,
-    max_points_per_strip: int,
     surface_resolution: int,
     pose_axis_length_mm: float | None,
 ) -> None:
-    """Everything static: view coordinates, the report, the machine, the workpiece, the paths."""
+    """Static: view coordinates, the report, the machine, the workpiece (the paths: `_log_path`)."""
     rec.send_recording_name(f"{result.scenario} ({result.method})")
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     report = json.dumps(result.report, indent=2, default=_json_default)
@@ -201,8 +289,6 @@ def _log_static(
     )
     _log_machine_geometry(rec, machine.model)
     _log_workpiece_static(rec, result, surface_resolution, pose_axis_length_mm)
-    for signal, tool in _tool_signals(result):
-        _log_path(rec, signal, tool.tip_mm, result.cutting, max_points_per_strip)
 
 
 def _json_default(value: object) -> object:
@@ -215,66 +301,35 @@ def _json_default(value: object) -> object:
 
 
 def _send_timeline(
-    rec: rr.RecordingStream, result: RunResult, machine: Machine, animation_rate_hz: float
+    rec: rr.RecordingStream, result: RunResult, machine: Machine, decimation: Decimation
 ) -> None:
-    """Everything on ``sim_time``: the animation (decimated), then the per-sample series."""
-    frames = animation_indices(result.t_s, result.dt_s, animation_rate_hz)
-    _send_animation(rec, result, machine, frames)
-    times = rr.TimeColumn(TIMELINE, duration=result.t_s)
-    _send_axes(rec, result, machine, times)
+    """Everything on ``sim_time``: the animation, the axis plots, the errors, cutting and pass."""
+    _send_animation(rec, result, machine, decimation.frames(result.t_s))
+    _send_axes(rec, result, machine, decimation)
     for key, series in result.errors.items():
-        _send_scalars(rec, f"errors/{_entity_part(key)}", times, series)
+        _send_scalars(rec, f"errors/{_entity_part(key)}", result.t_s, series, decimation.series)
     for name, values in (("cutting", result.cutting), ("pass_index", result.pass_index)):
         rec.log(
             f"run/{name}", rr.SeriesLines(names=name, interpolation_mode="StepAfter"), static=True
         )
-        _send_scalars(rec, f"run/{name}", times, values)
+        _send_scalars(rec, f"run/{name}", result.t_s, values, decimation.steps)
 
 
 def _send_scalars(
-    rec: rr.RecordingStream, entity: str, times: rr.TimeColumn, values: np.ndarray
+    rec: rr.RecordingStream,
+    entity: str,
+    t_s: np.ndarray,
+    values: np.ndarray,
+    keep: Callable[[np.ndarray], np.ndarray],
 ) -> None:
-    """One scalar series at every sample."""
+    """One scalar series at the samples ``keep(values)`` selects."""
+    values = np.asarray(values, dtype=float)
+    indices = keep(values)
     rec.send_columns(
         entity,
-        indexes=[times],
-        columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)),
+        indexes=[rr.TimeColumn(TIMELINE, duration=t_s[indices])],
+        columns=rr.Scalars.columns(scalars=values[indices]),
     )
-
-
-def animation_indices(t_s: np.ndarray, dt_s: float, rate_hz: float) -> np.ndarray:
-    """Sample indices of the decimated animation: every ``stride``-th sample plus the last.
-
-    ``stride = ceil(1 / (rate_hz * dt_s))``, so the animation runs at most at ``rate_hz``.
-
-    Parameters
-    ----------
-    t_s : ndarray, shape (N,)
-        Sample times, s.
-    dt_s : float
-        Sample period, s (> 0).
-    rate_hz : float
-        Highest animation rate, Hz (> 0).
-
-    Returns
-    -------
-    ndarray of int, shape (M,)
-        Increasing indices into ``t_s``, starting at 0 and ending at N - 1 (empty if N = 0).
-
-    Raises
-    ------
-    MachineSimError
-        ``dt_s`` or ``rate_hz`` is not positive.
-    """
-    n_samples = len(t_s)
-    if not (dt_s > 0.0 and rate_hz > 0.0):
-        raise MachineSimError(f"dt_s = {dt_s}, rate_hz = {rate_hz}: expected both > 0")
-    # The small tolerance keeps an exact ratio (1 kHz / 100 Hz = 10) from rounding up to 11.
-    stride = max(1, math.ceil(1.0 / (rate_hz * dt_s) - 1e-9))
-    indices = np.arange(0, n_samples, stride)
-    if n_samples and indices[-1] != n_samples - 1:
-        indices = np.append(indices, n_samples - 1)
-    return indices
 
 
 # --- static geometry --------------------------------------------------------------------------
@@ -516,6 +571,15 @@ def _strip_bounds(cutting: np.ndarray, max_points: int) -> list[tuple[int, int]]
     return bounds
 
 
+def _log_paths(
+    rec: rr.RecordingStream, result: RunResult, decimation: Decimation, max_points: int
+) -> None:
+    """The cmd / ref / sim tool paths at the samples the decimation keeps."""
+    for signal, tool in _tool_signals(result):
+        keep = decimation.path(tool.tip_mm, result.cutting)
+        _log_path(rec, signal, tool.tip_mm[keep], result.cutting[keep], max_points)
+
+
 def _log_path(
     rec: rr.RecordingStream,
     signal: str,
@@ -618,7 +682,7 @@ def _send_animation(
 
 
 def _send_axes(
-    rec: rr.RecordingStream, result: RunResult, machine: Machine, times: rr.TimeColumn
+    rec: rr.RecordingStream, result: RunResult, machine: Machine, decimation: Decimation
 ) -> None:
     """Per axis and quantity, the cmd / ref / sim series (rotary axes in degrees)."""
     for signal in SIGNALS:
@@ -637,10 +701,12 @@ def _send_axes(
                     ),
                     static=True,
                 )
-                rec.send_columns(
+                _send_scalars(
+                    rec,
                     entity,
-                    indexes=[times],
-                    columns=rr.Scalars.columns(scalars=series if linear else np.degrees(series)),
+                    result.t_s,
+                    series if linear else np.degrees(series),
+                    decimation.series,
                 )
 
 
@@ -680,6 +746,7 @@ def _blueprint(result: RunResult) -> rrb.Blueprint:
                 rrb.Tabs(
                     rrb.Vertical(*error_views, row_shares=[3] * (len(error_views) - 1) + [1]),
                     rrb.TextDocumentView(origin="run/report", name="report"),
+                    rrb.TextDocumentView(origin="run/rates", name="rates"),
                     name="errors",
                 ),
                 row_shares=[3, 2],

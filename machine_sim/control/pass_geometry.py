@@ -1,0 +1,155 @@
+"""A pass sampled finely along its path parameter: tip, tool axis, axis values, the axis path's
+derivatives with respect to the path parameter, and where the pass must stop.
+
+A pass is a function of its path parameter σ ∈ [0, n] (piece j = ⌊σ⌋, t = σ − j) returning
+tool tip, tool axis and, for the axis-space method, the axis values. It is sampled at
+`fine_per_piece` samples a piece, and inverse kinematics is solved there once. Within each
+piece the derivatives q', q'', q''' with respect to σ come from second-order differences on
+the uniform grid, and r' = |d tip / dσ| gives the tip's speed, r' σ̇.
+
+The schedule is planned in σ, not in the tip's arc length: where the tip barely moves while
+the axes turn (an axis-space move past the pole, a reorientation about the tip), arc length
+is a singular parameter and σ is not.
+
+Joints between pieces. The axis path is only C0 there (linear pieces) or C1: a jump Δq' is a
+velocity step at any rate σ̇ > 0, Δq'·σ̇ in one servo cycle; a jump Δq'' an acceleration step
+Δq''·σ̇². A step of Δv in one cycle is a finite-difference jerk of Δv/dt², so the limits allow
+it only while |Δq'_k| σ̇ ≤ J_k dt² and |Δq''_k| σ̇² ≤ J_k dt: at any feed worth the name a
+stop. Rounding such a corner within a tolerance is the path's business (a blend), not the
+schedule's: `stop_nodes` lists every joint the schedule must stop at.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from machine_sim._arrays import freeze_fields
+from machine_sim.errors import ScenarioError
+from machine_sim.machine.kinematics import inverse_kinematics_path
+from machine_sim.machine.model import Machine
+
+__all__ = ["PassFunction", "PassGeometry", "fine_per_piece", "sample_pass"]
+
+PassFunction = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray | None]]
+
+# Samples a piece: the limits vary on the scale of a piece, and 32 resolves them to a few per
+# cent while keeping IK of a 10-piece pass cheap. A pass gets at least 512 in all, so that a
+# pass of one or a few pieces (a §4 motion) still resolves what happens within a piece, such
+# as C's swing out of the pole cone.
+_FINE_MIN_PER_PIECE = 32
+_FINE_MIN_PER_PASS = 512
+# The share of each axis's jerk limit a joint's jumps may take in one cycle (module docstring).
+_JOINT_JERK_SHARE = 0.5
+
+
+def fine_per_piece(n_pieces: int) -> int:
+    """Fine samples per piece for a pass of ``n_pieces`` pieces."""
+    return max(_FINE_MIN_PER_PIECE, -(-_FINE_MIN_PER_PASS // n_pieces))
+
+
+@dataclass(frozen=True, eq=False)
+class PassGeometry:
+    """The fine samples of one pass ``(M, …)``, all read-only.
+
+    ``q1``, ``q2``, ``q3`` are dq/dσ, d²q/dσ², d³q/dσ³ at each node and ``tip_rate_mm`` is
+    |d tip/dσ|; at a joint between pieces, the one-sided values of the piece after it (a stop
+    node takes none of them: the speed is zero there). ``s_mm`` is the tip's arc length.
+    ``stop_nodes`` are the node indices where the pass stops, its first and last included."""
+
+    sigma: np.ndarray
+    tip_mm: np.ndarray
+    tool_axis: np.ndarray
+    q: np.ndarray
+    s_mm: np.ndarray
+    q1: np.ndarray
+    q2: np.ndarray
+    q3: np.ndarray
+    tip_rate_mm: np.ndarray
+    stop_nodes: np.ndarray
+
+    def __post_init__(self) -> None:
+        names = ("sigma", "tip_mm", "tool_axis", "q", "s_mm", "q1", "q2", "q3", "tip_rate_mm")
+        freeze_fields(self, names)
+        freeze_fields(self, ("stop_nodes",), None)
+
+    @property
+    def length_mm(self) -> float:
+        return float(self.s_mm[-1])
+
+    def segments(self) -> list[slice]:
+        """Node ranges between consecutive stops, each including both of its stops."""
+        return [slice(a, b + 1) for a, b in itertools.pairwise(self.stop_nodes.tolist())]
+
+
+def _piece_derivatives(
+    sigma: np.ndarray, values: np.ndarray, n_pieces: int, order: int
+) -> list[np.ndarray]:
+    """d^k values / dσ^k ``(n, F + 1, c)`` within each piece, k = 1 … ``order``, from
+    second-order differences on the piece's uniform grid; ``values`` is ``(M, c)``."""
+    f = fine_per_piece(n_pieces)
+    d = np.stack([values[j * f : (j + 1) * f + 1] for j in range(n_pieces)])
+    h = float(sigma[1] - sigma[0])
+    out = []
+    for _ in range(order):
+        d = np.gradient(d, h, axis=1, edge_order=2)
+        out.append(d)
+    return out
+
+
+def _nodes(per_piece: np.ndarray) -> np.ndarray:
+    """Node values ``(M, …)`` of per-piece values ``(n, F + 1, …)``: each piece its own, the
+    piece after a joint taking the joint node."""
+    inner = per_piece[:, :-1].reshape(-1, *per_piece.shape[2:])
+    return np.concatenate((inner, per_piece[-1, -1:]))
+
+
+def _joint_rate(jump1: np.ndarray, jump2: np.ndarray, j_max: np.ndarray, dt_s: float) -> np.ndarray:
+    """The rate σ̇ (n − 1,) at which each joint's jumps stay within a share of the jerk limits
+    in one servo cycle (module docstring)."""
+    budget = _JOINT_JERK_SHARE * j_max
+    with np.errstate(divide="ignore"):
+        v1 = np.where(jump1 != 0, budget * dt_s**2 / np.abs(jump1), np.inf)
+        v2 = np.where(jump2 != 0, np.sqrt(budget * dt_s / np.abs(jump2)), np.inf)
+    return np.minimum(v1, v2).min(axis=1)
+
+
+def sample_pass(
+    path: PassFunction,
+    n_pieces: int,
+    machine: Machine,
+    *,
+    c_start_rad: float,
+    feed_mm_s: float,
+    j_max: np.ndarray,
+    dt_s: float,
+) -> PassGeometry:
+    """The fine samples of a pass, its derivatives and its stops (module docstring)."""
+    f = fine_per_piece(n_pieces)
+    sigma = np.linspace(0.0, n_pieces, f * n_pieces + 1)
+    tip, tool_axis, q = path(sigma)
+    if q is None:
+        q = inverse_kinematics_path(
+            machine, tip, tool_axis, c_start_rad=c_start_rad, path_parameter=sigma
+        )
+    s = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(tip, axis=0), axis=1))))
+    if s[-1] <= 0:
+        raise ScenarioError(
+            "feed timing: the tool tip does not move in this pass (zero length); a pure "
+            "reorientation about the tip cannot be timed by tip feed: give it a translation"
+        )
+    p1, p2, p3 = _piece_derivatives(sigma, q, n_pieces, 3)
+    (r1,) = _piece_derivatives(sigma, tip, n_pieces, 1)
+    rate = _nodes(np.linalg.norm(r1, axis=-1))
+    stops = [0, len(sigma) - 1]
+    if n_pieces > 1:
+        jump1, jump2 = p1[1:, 0] - p1[:-1, -1], p2[1:, 0] - p2[:-1, -1]
+        joint = f * np.arange(1, n_pieces)
+        # A joint that the feed would pass faster than its jumps allow is a stop.
+        slow = _joint_rate(jump1, jump2, j_max, dt_s) * rate[joint] < feed_mm_s
+        stops += [int(k) for k in joint[slow]]
+    q1, q2, q3 = (_nodes(d) for d in (p1, p2, p3))
+    return PassGeometry(sigma, tip, tool_axis, q, s, q1, q2, q3, rate, np.array(sorted(stops)))

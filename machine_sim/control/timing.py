@@ -1,0 +1,74 @@
+"""Timing primitives shared by the feed planners: the limits applied, the S-curve smoothing of
+a speed profile in time, and the commanded state of a sampled axis path.
+
+`smooth_in_time` turns a speed profile along the path into arc length at the servo samples:
+the profile in time is averaged over a window of w samples, padded with rest so the distance
+is unchanged. An average of a profile whose tangential acceleration is bounded by a bounds
+its derivative, the tangential jerk, by about 2a / (w dt): the controller's S-curve.
+
+`spline_commands` gives the velocity and acceleration of the cubic spline through the
+samples, at rest at both ends. A cubic spline has constant jerk in each servo cycle, exactly
+ruckig's model of a cycle, so the commanded (q, qd, qdd) are consistent and ruckig reproduces
+them wherever they keep within the limits. (Finite differences are not consistent: their
+velocity is off by j·dt²/6, which ruckig can only absorb with more than the allowed jerk.)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from machine_sim.machine.model import Machine
+
+__all__ = ["Limits", "smooth_in_time", "spline_commands"]
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Per-axis limits applied ``(5,)``: the machine's, times the scenario's scales."""
+
+    v: np.ndarray  # mm/s or rad/s
+    a: np.ndarray  # mm/s² or rad/s²
+    j: np.ndarray  # mm/s³ or rad/s³
+
+    @classmethod
+    def of(cls, machine: Machine, scale: tuple[float, float, float]) -> Limits:
+        return cls(
+            machine.velocity_max * scale[0],
+            machine.acceleration_max * scale[1],
+            machine.jerk_max * scale[2],
+        )
+
+    def as_tuple(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.v, self.a, self.j
+
+
+def smooth_in_time(
+    t_f: np.ndarray, v_f: np.ndarray, dt_s: float, width: int, length: float
+) -> np.ndarray:
+    """Arc length at the servo samples after the moving-average S-curve of ``width`` samples,
+    for the speed ``v_f`` at the times ``t_f`` of a profile from rest to rest."""
+    n_t = int(np.ceil(t_f[-1] / dt_s)) + 1
+    v_t = np.interp(np.arange(n_t) * dt_s, t_f, v_f)
+    v_s = np.convolve(np.concatenate((v_t, [0.0])), np.ones(width) / width)
+    s_t = np.concatenate(([0.0], np.cumsum(0.5 * (v_s[1:] + v_s[:-1]) * dt_s)))
+    s_t *= length / s_t[-1]  # exact end point despite the trapezoid rule
+    # The padding at rest repeats the end point: keep the first sample that reaches it, so
+    # that the path parameter increases strictly (inverse kinematics needs it to).
+    s_t = s_t[np.r_[True, np.diff(s_t) > 0]]
+    s_t[-1] = length
+    return s_t
+
+
+def spline_commands(q: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity and acceleration of the cubic spline through ``q`` ``(N, 5)`` sampled every
+    ``dt_s``, at rest at both ends."""
+    if len(q) < 2:
+        z = np.zeros_like(q)
+        return z, z
+    t = np.arange(len(q)) * dt_s
+    rest = np.zeros(q.shape[1])
+    spline = CubicSpline(t, q, axis=0, bc_type=((1, rest), (1, rest)))
+    return spline(t, 1), spline(t, 2)
