@@ -50,7 +50,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from machine_sim.commands import run_command  # noqa: PLC0415
 
     return run_command(
-        args.scenario, rrd=args.rrd, report=args.report, arrays=args.arrays, quiet=args.quiet
+        args.scenario,
+        rrd=args.rrd,
+        report=args.report,
+        arrays=args.arrays,
+        full_rate=args.full_rate,
+        feed_plot=args.feed_plot,
+        quiet=args.quiet,
     )
 
 
@@ -109,6 +115,17 @@ def _parser() -> argparse.ArgumentParser:
         metavar="FILE",
         help="every per-sample series (time, axes cmd/ref/sim, tool tips and axes, errors) as "
         ".parquet or .npz, units in the column names",
+    )
+    r.add_argument(
+        "--full-rate",
+        action="store_true",
+        help="record every servo sample in --rrd (default: long runs are decimated to what a "
+        "viewer shows, every peak kept; the report says each signal's rate)",
+    )
+    r.add_argument(
+        "--feed-plot",
+        metavar="PNG",
+        help="plot the tip feed along the path, coloured by the axis and limit that binds",
     )
     r.add_argument("--quiet", action="store_true", help="no summary table or progress bar")
     r.set_defaults(func=_cmd_run)

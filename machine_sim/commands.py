@@ -69,6 +69,8 @@ def run_command(
     rrd: str | None = None,
     report: str | None = None,
     arrays: str | None = None,
+    full_rate: bool = False,
+    feed_plot: str | None = None,
     quiet: bool = False,
 ) -> int:
     """``machine-sim run``: exit 0 when every expectation holds, 1 when one fails."""
@@ -76,7 +78,8 @@ def run_command(
     report_path = report or (str(Path(rrd).with_suffix(".json")) if rrd else None)
     # Checked in the order the user named them (the report's default sits beside --rrd),
     # listed in the order a reader wants them.
-    for option, out in (("--rrd", rrd), ("--report", report_path), ("--arrays", arrays)):
+    named = (("--rrd", rrd), ("--report", report_path), ("--arrays", arrays))
+    for option, out in (*named, ("--feed-plot", feed_plot)):
         if out:
             check_output_path(option, Path(out))
     if arrays:
@@ -93,6 +96,10 @@ def run_command(
         base = Path(report_path or arrays or f"{scenario.name}.json")
         raise _keep_partial(scenario, exc, base) from None
     full: dict[str, Any] = {**result.report, "wall_time_s": time.perf_counter() - t0}
+    if rrd:
+        from machine_sim.evaluate.recording import recording_rates  # noqa: PLC0415
+
+        full["recording_rates"] = recording_rates(result, full_rate=full_rate)
     writers: list[tuple[str, Callable[[], object]]] = []
     if report_path:
         text = json.dumps(full, indent=2)
@@ -104,10 +111,19 @@ def run_command(
     if rrd:
         from machine_sim.evaluate.recording import write_recording  # noqa: PLC0415
 
-        writers.append(("--rrd", lambda: write_recording(result, Path(rrd))))
+        writers.append(("--rrd", lambda: write_recording(result, Path(rrd), full_rate=full_rate)))
+    if feed_plot:
+        from machine_sim.evaluate.feed_plot import feed_plot as plot_feed  # noqa: PLC0415
+
+        writers.append(("--feed-plot", lambda: plot_feed(result, Path(feed_plot))))
     failed = _write_outputs(writers)
     if show:
-        outputs = {"--report": report_path, "--arrays": arrays, "--rrd": rrd}
+        outputs = {
+            "--report": report_path,
+            "--arrays": arrays,
+            "--rrd": rrd,
+            "--feed-plot": feed_plot,
+        }
         _print_run(full, {k: v for k, v in outputs.items() if v}, failed)
     if failed:
         raise MachineSimError(
@@ -129,7 +145,12 @@ def _print_run(
     print(format_summary(report))
     print(f"wall time {report['wall_time_s']:.1f} s")
     not_written = {e.option for e in failed}
-    names = {"--report": "report", "--arrays": "arrays", "--rrd": "recording"}
+    names = {
+        "--report": "report",
+        "--arrays": "arrays",
+        "--rrd": "recording",
+        "--feed-plot": "feed plot",
+    }
     for option, out in outputs.items():
         if option in not_written:
             continue

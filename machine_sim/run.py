@@ -28,9 +28,10 @@ from machine_sim.control.links import link_move
 from machine_sim.control.servo import SimResult, simulate
 from machine_sim.errors import FileKeyError, MachineSimError, ScenarioError, UnreachablePoseError
 from machine_sim.evaluate.error_split import split_errors
-from machine_sim.evaluate.report import axis_peaks, error_summary, expectations
+from machine_sim.evaluate.report import axis_peaks, error_summary, expectations, feed_summary
 from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
 from machine_sim.geometry.paper_motions import MotionPath, build_motion
+from machine_sim.geometry.placement import part_rotation, place_patch
 from machine_sim.geometry.surfaces import BezierPatch
 from machine_sim.geometry.toolpath import Pieces, build_pieces, precision_poses
 from machine_sim.machine.kinematics import forward_kinematics
@@ -79,17 +80,16 @@ def model_path(name: str, where: str) -> Path:
 def _placed_surface(scenario: Scenario) -> BezierPatch:
     if scenario.surface is None:
         raise ScenarioError("no [surface]", context=(scenario.path,))
-    surface = scenario.surface.build()
-    offset = np.asarray(scenario.machine.part_offset_mm, dtype=float)
-    h = surface.to_homogeneous()
-    h[..., :3] += h[..., 3:4] * offset
-    return BezierPatch.from_homogeneous(h, name=surface.name)
+    ms = scenario.machine
+    rotation = part_rotation(ms.part_rotation_deg)
+    return place_patch(scenario.surface.build(), rotation, np.asarray(ms.part_offset_mm))
 
 
-def _precision_frames(pieces: Pieces) -> np.ndarray:
+def _precision_frames(pieces: Pieces, lead_rad: float, tilt_rad: float) -> np.ndarray:
     n = pieces.lines.n
     s = np.broadcast_to(np.arange(n + 1) / n, (len(pieces.lines.along), n + 1))
-    _, _, poses = precision_poses(pieces.surface, pieces.lines, s)
+    incline = {"lead_rad": lead_rad, "tilt_rad": tilt_rad}
+    _, _, poses = precision_poses(pieces.surface, pieces.lines, s, **incline)
     return poses.as_matrix().reshape(-1, 4, 4)
 
 
@@ -104,12 +104,14 @@ def _build_path(
         offset = np.asarray(ms.part_offset_mm) + np.asarray(mo.origin_mm)
         with _located(path, "[motion]"):
             motion = build_motion(mo.poses, mo.kind, mo.scale, list(offset), path)
+            motion = dataclasses.replace(motion, rotation=part_rotation(ms.part_rotation_deg))
             return motion, None, motion.frames()
     with _located(path, "[surface]"):
         surface = _placed_surface(scenario)
+    incline = {"lead_rad": np.radians(tp.lead_deg), "tilt_rad": np.radians(tp.tilt_deg)}
     if tp.method == "axis":
         with _located(path, "[toolpath] precision poses"):
-            axis = build_axis_pieces(surface, tp.n, machine, direction=tp.direction)
+            axis = build_axis_pieces(surface, tp.n, machine, direction=tp.direction, **incline)
         return axis, surface, axis.precision_frames.reshape(-1, 4, 4)
     with _located(path, "[toolpath]"):
         pieces = build_pieces(
@@ -119,8 +121,9 @@ def _build_path(
             tp.order,
             direction=tp.direction,
             control=tp.quadratic_control,
+            **incline,
         )
-        return pieces, surface, _precision_frames(pieces)
+        return pieces, surface, _precision_frames(pieces, **incline)
 
 
 def _check_size(scenario: Scenario, path: PassPath) -> None:
@@ -170,6 +173,7 @@ def _time_passes(
                     corner_tolerance_mm=ms.corner_tolerance_mm,
                     c_start_rad=c_prev,
                     limits_scale=_limits_scale(scenario),
+                    planner=ms.feed_planner,
                 )
             except UnreachablePoseError as exc:
                 exc.message += (
@@ -210,6 +214,21 @@ class _Block:
         return sum(len(q) for q in self.parts.get("q", []))
 
 
+_SCHEDULE_KEYS = ("feed_mm_s", "limit_ratio", "binding_axis", "binding_kind")
+
+
+def _link_schedule(tip_mm: np.ndarray, dt_s: float) -> dict[str, np.ndarray]:
+    """The schedule series of a link move (ruckig's own time-optimal plan, not a schedule)."""
+    n = len(tip_mm)
+    step = np.linalg.norm(np.diff(tip_mm, axis=0), axis=1)
+    return {
+        "feed_mm_s": np.concatenate(([0.0], step / dt_s))[:n],
+        "limit_ratio": np.full(n, np.nan),
+        "binding_axis": np.full(n, -1),
+        "binding_kind": np.full(n, -1),
+    }
+
+
 def _blocks(
     scenario: Scenario, timed: list[TimedPass], machine: Machine, dt_s: float
 ) -> list[_Block]:
@@ -226,8 +245,21 @@ def _blocks(
                     machine, timed[i - 1].q[-1], tp.q[0], scenario.machine.retract_mm, dt_s
                 )
             tip, tool_axis = forward_kinematics(machine, q)
-            block.add(-1, q=q, qd=qd, qdd=qdd, tip=tip, tool_axis=tool_axis)
-        block.add(i, q=tp.q, qd=tp.qd, qdd=tp.qdd, tip=tp.tip_mm, tool_axis=tp.tool_axis)
+            block.add(
+                -1, q=q, qd=qd, qdd=qdd, tip=tip, tool_axis=tool_axis, **_link_schedule(tip, dt_s)
+            )
+        block.add(
+            i,
+            q=tp.q,
+            qd=tp.qd,
+            qdd=tp.qdd,
+            tip=tp.tip_mm,
+            tool_axis=tp.tool_axis,
+            feed_mm_s=tp.feed_mm_s,
+            limit_ratio=tp.limit_ratio,
+            binding_axis=tp.binding_axis,
+            binding_kind=tp.binding_kind,
+        )
     blocks.append(block)
     return blocks
 
@@ -310,12 +342,14 @@ def _signals(
     qdd_cmd = joined("qdd")
     ref = AxisSignal(*(cat([getattr(r, k) for r in refs_all]) for k in ("q", "qd", "qdd", "jerk")))
     q_sim, qd_sim, qdd_sim = (cat([getattr(s, k) for s in sims_all]) for k in ("q", "qd", "qdd"))
+    q_cmd = joined("q")
     return {
+        "schedule": {k: joined(k) for k in _SCHEDULE_KEYS},
+        # The tool axis the commanded machine axes give: off the path's inside the pole cone.
+        "tool_axis_of_axes": forward_kinematics(machine, q_cmd)[1],
         "cutting": joined("cutting"),
         "pass_index": joined("pass_index"),
-        "axes_cmd": AxisSignal(
-            joined("q"), joined("qd"), qdd_cmd, np.gradient(qdd_cmd, dt_s, axis=0)
-        ),
+        "axes_cmd": AxisSignal(q_cmd, joined("qd"), qdd_cmd, np.gradient(qdd_cmd, dt_s, axis=0)),
         "axes_ref": ref,
         "axes_sim": AxisSignal(q_sim, qd_sim, qdd_sim, np.gradient(qdd_sim, dt_s, axis=0)),
         "tool_cmd": ToolSignal(joined("tip"), joined("tool_axis")),
@@ -348,6 +382,7 @@ def _report(
         "cutting_time_unscheduled_s": float(sum(tp.cycle_time_unscheduled_s for tp in timed)),
         "errors": error_summary(result),
         "axes": axis_peaks(result, machine, _limits_scale(scenario)),
+        "feed": feed_summary(result, timed, scenario.machine.feed_planner, machine),
     }
     report["expectations"] = expectations(scenario.expect, report, scenario.path)
     return report
@@ -364,6 +399,10 @@ def run_scenario(
     if machine is None:
         with _located(scenario.path, f"[machine] model = {ms.model!r}"):
             machine = load_machine(model_file)
+    if ms.pole_tolerance_deg is not None:
+        machine = dataclasses.replace(
+            machine, pole_half_angle_rad=np.radians(ms.pole_tolerance_deg)
+        )
     dt_s = 1.0 / ms.servo_rate_hz
     path, surface, frames = _build_path(scenario, machine)
     _check_size(scenario, path)
@@ -379,6 +418,7 @@ def run_scenario(
         sig["tool_cmd"],
         sig["tool_ref"],
         sig["tool_sim"],
+        tool_axis_of_axes=sig.pop("tool_axis_of_axes"),
         clamp=scenario.surface is not None and scenario.surface.clamp,
     )
     result = RunResult(

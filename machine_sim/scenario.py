@@ -127,6 +127,10 @@ class ToolpathSpec(Strict):
     direction: Literal["u", "v", "both"] = "both"
     quadratic_control: Literal["additive", "solved"] = "additive"
     samples: Literal["paper", "dense"] = "paper"
+    # The tool axis inclined from the normal along the motion (lead) and across it (tilt); the
+    # paper's poses are 0 and 0. Beyond 60° a flat-end tool no longer cuts with its end.
+    lead_deg: Finite = Field(0.0, ge=-60.0, le=60.0)
+    tilt_deg: Finite = Field(0.0, ge=-60.0, le=60.0)
 
     @field_validator("order")
     @classmethod
@@ -224,6 +228,16 @@ class MachineSpec(Strict):
     # A retract beyond 1 m leaves every machine's Z travel.
     retract_mm: NonNegative = Field(5.0, le=1000.0)
     part_offset_mm: Vec3 = Field(default_factory=_zero3)
+    # The part turned about the workpiece frame's X, then Y, then Z axis (before the offset):
+    # a setup on a fixture at an angle.
+    part_rotation_deg: Annotated[
+        list[Annotated[float, Field(ge=-360.0, le=360.0, allow_inf_nan=False)]],
+        Field(min_length=3, max_length=3),
+    ] = Field(default_factory=_zero3)
+    # Inside the pole cone of this half-angle the tool axis may deviate from the commanded one
+    # by at most this much, so that C moves smoothly and slowly; default the machine file's.
+    pole_tolerance_deg: Annotated[float, Field(gt=0.0, lt=45.0, allow_inf_nan=False)] | None = None
+    feed_planner: Literal["optimal", "heuristic"] = "optimal"
     limits: LimitsSpec = Field(default_factory=LimitsSpec)
 
 

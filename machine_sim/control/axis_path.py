@@ -64,13 +64,20 @@ class AxisPieces:
 
 
 def build_axis_pieces(
-    surface: BezierPatch, n: int, machine: Machine, *, direction: Direction = "both"
+    surface: BezierPatch,
+    n: int,
+    machine: Machine,
+    *,
+    direction: Direction = "both",
+    lead_rad: float = 0.0,
+    tilt_rad: float = 0.0,
 ) -> AxisPieces:
-    """Precision poses at the grid points of every line, solved for the axes with continuity."""
+    """Precision poses at the grid points of every line (tool axes inclined by lead and tilt),
+    solved for the axes with continuity."""
     lines = grid_lines(n, direction)
     s = np.broadcast_to(precision_params(n, 2)[:, 0], (len(lines.along), n)).copy()
     s = np.concatenate((s, np.ones((len(lines.along), 1))), axis=1)  # the n + 1 grid points
-    pts, _, poses = precision_poses(surface, lines, s)
+    pts, _, poses = precision_poses(surface, lines, s, lead_rad=lead_rad, tilt_rad=tilt_rad)
     frames = poses.as_matrix()
     q = inverse_kinematics_path(machine, frames)
     return AxisPieces(surface, lines, machine, q, pts, frames)

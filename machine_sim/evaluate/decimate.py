@@ -133,7 +133,7 @@ class Decimation:
         """
         animation_stride(dt_s, animation_rate_hz)  # raises unless both are > 0
         if full_rate:
-            return cls(dt_s, 1, False, 1, max(n_samples, 2), animation_rate_hz)
+            return cls(dt_s, 1, False, 1, n_samples, animation_rate_hz)
         targets = targets or DecimationTargets()
         bucket = bucket_size(n_samples, targets.series_points)
         path_stride = 1

@@ -13,7 +13,15 @@ from machine_sim.geometry.surfaces import BezierPatch
 
 __all__ = ["ERROR_KEYS", "split_errors"]
 
-ERROR_KEYS = ("e_interp_mm", "e_jerk_mm", "e_servo_mm", "e_total_mm", "e_orient_deg", "lag_mm")
+ERROR_KEYS = (
+    "e_interp_mm",
+    "e_jerk_mm",
+    "e_servo_mm",
+    "e_total_mm",
+    "e_orient_deg",
+    "e_pole_deg",
+    "lag_mm",
+)
 """The error series of a run, in the order the report lists them."""
 
 
@@ -25,11 +33,14 @@ def split_errors(
     tool_ref: ToolSignal,
     tool_sim: ToolSignal,
     *,
+    tool_axis_of_axes: np.ndarray | None = None,
     clamp: bool,
 ) -> dict[str, np.ndarray]:
     """Every error series ``(N,)``: interpolation (commanded tip against the design surface),
     jerk limit and servo (contour errors against the path one stage up), total (simulated tip
-    against the surface), orientation, and the tracking lag along the path.
+    against the surface), orientation, and the tracking lag along the path. The pole
+    deviation (with ``tool_axis_of_axes``, the tool axis the commanded machine axes give) is
+    what the pole rule costs: the path's tool axis against it.
 
     Without a design surface (a §4 motion) the commanded motion is exact: the interpolation
     error is undefined (NaN) and the total error is the simulated tip's contour error against
@@ -49,4 +60,6 @@ def split_errors(
     else:
         out["e_total_mm"][c], _ = contour_error(tip_sim, tip_cmd, groups)
     out["e_orient_deg"][c] = angle_between_deg(tool_cmd.tool_axis[c], tool_sim.tool_axis[c])
+    if tool_axis_of_axes is not None:
+        out["e_pole_deg"][c] = angle_between_deg(tool_cmd.tool_axis[c], tool_axis_of_axes[c])
     return out

@@ -278,7 +278,7 @@ def _log_static(
     surface_resolution: int,
     pose_axis_length_mm: float | None,
 ) -> None:
-    """Static: view coordinates, the report, the machine, the workpiece (the paths: `_log_path`)."""
+    """Static: view coordinates, the report, the machine, the workpiece (paths: `_log_paths`)."""
     rec.send_recording_name(f"{result.scenario} ({result.method})")
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     report = json.dumps(result.report, indent=2, default=_json_default)

@@ -3,7 +3,7 @@ applied, and the ``[expect]`` verdicts; and its summary table as the command lin
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -16,7 +16,22 @@ from machine_sim.machine.model import MACHINE_AXES, Machine
 if TYPE_CHECKING:
     from machine_sim.scenario import ExpectSpec
 
-__all__ = ["EXPECTATIONS", "axis_peaks", "error_summary", "expectations", "format_summary"]
+__all__ = [
+    "EXPECTATIONS",
+    "POLE_HINT_FACTOR",
+    "axis_peaks",
+    "error_summary",
+    "expectations",
+    "feed_summary",
+    "format_summary",
+]
+
+POLE_HINT_FACTOR = 2.0
+"""When the samples that C's limits hold back near the pole make the cutting time more than
+this many times what it would be without them, the summary says so and names the remedies."""
+# Near the pole: the tool axis within this angle of the C axis (|A| below it on an AC table).
+_NEAR_POLE_RAD = np.radians(10.0)
+_KINDS = ("velocity", "acceleration", "jerk")
 
 EXPECTATIONS = {
     "max_interpolation_error_mm": ("e_interp_mm", "max_abs", "<="),
@@ -35,6 +50,7 @@ _LABELS = {
     "e_servo_mm": "servo",
     "e_total_mm": "total",
     "e_orient_deg": "orientation deg",
+    "e_pole_deg": "pole dev. deg",
     "lag_mm": "tracking lag",
 }
 
@@ -71,6 +87,40 @@ def axis_peaks(
             "jerk_limit": float(machine.jerk_max[i] * j_scale),
         }
     return axes
+
+
+def feed_summary(
+    result: RunResult, timed: Sequence[Any], planner: str, machine: Machine
+) -> dict[str, Any]:
+    """The schedule: its lower bound, stops and rounds, the command's largest ratio to a
+    limit, which axis and limit bind for what share of the cutting time, and the pole's cost
+    (time held back by C with the tool axis near the pole)."""
+    cut = result.cutting
+    sched = result.schedule
+    binding: dict[str, float] = {}
+    if sched:
+        axis, kind = sched["binding_axis"][cut], sched["binding_kind"][cut]
+        labels = [f"{MACHINE_AXES[a]} {_KINDS[k]}" for a, k in zip(axis, kind, strict=True)]
+        names, counts = np.unique(labels, return_counts=True)
+        order = np.argsort(-counts)
+        binding = {str(names[i]): float(counts[i] / len(labels)) for i in order[:6]}
+    cutting_s = float(sum(tp.cycle_time_s for tp in timed))
+    pole_s = 0.0
+    if sched:
+        near = np.abs(result.axes_cmd.q[:, 3]) < _NEAR_POLE_RAD
+        held = cut & near & (sched["binding_axis"] == 4) & (sched["limit_ratio"] > 0.9)
+        pole_s = float(held.sum() * result.dt_s)
+    return {
+        "planner": planner,
+        "cutting_time_lower_bound_s": float(sum(tp.cycle_time_lower_bound_s for tp in timed)),
+        "stops": int(sum(tp.stops for tp in timed)),
+        "rounds_max": int(max((tp.rounds for tp in timed), default=0)),
+        "command_limit_ratio_max": float(np.nanmax(sched["limit_ratio"][cut])) if sched else None,
+        "binding_share": binding,
+        "pole_time_s": pole_s,
+        "pole_hint": cutting_s > POLE_HINT_FACTOR * max(cutting_s - pole_s, 1e-9),
+        "pole_half_angle_deg": float(np.degrees(machine.pole_half_angle_rad)),
+    }
 
 
 def _verdict(name: str, value: float, op: str, threshold: float) -> dict[str, Any]:
@@ -117,10 +167,25 @@ def format_summary(report: Mapping[str, Any]) -> str:
         lines.append(
             f"{label:<16}{e['max_neg']:>12.6f}{e['max_pos']:>12.6f}{e['range']:>12.6f}{e['rms']:>12.6f}"
         )
+    feed = report.get("feed") or {}
+    bound = feed.get("cutting_time_lower_bound_s")
     lines.append(
-        f"cycle time {report['cycle_time_s']:.3f} s (cutting {report['cutting_time_s']:.3f} s; "
-        f"without feed scheduling {report['cutting_time_unscheduled_s']:.3f} s)"
+        f"cycle time {report['cycle_time_s']:.3f} s (cutting {report['cutting_time_s']:.3f} s"
+        + (f", lower bound {bound:.3f} s" if bound is not None else "")
+        + f"; at the programmed feed alone {report['cutting_time_unscheduled_s']:.3f} s)"
     )
+    ratio = feed.get("command_limit_ratio_max")
+    if ratio is not None:
+        lines.append(
+            f"command within the limits: largest ratio to a limit {ratio:.4f} "
+            f"({feed['stops']} stops, {feed['planner']} planner)"
+        )
+    if feed.get("pole_hint"):
+        lines.append(
+            f"the pole costs {feed['pole_time_s']:.1f} s of {report['cutting_time_s']:.1f} s: "
+            "C is held back near the pole; try [toolpath] lead_deg / tilt_deg, [machine] "
+            'part_rotation_deg or [machine] pole_tolerance_deg (see the README, "The pole")'
+        )
     for e in report["expectations"]:
         mark = "ok  " if e["ok"] else "FAIL"
         lines.append(

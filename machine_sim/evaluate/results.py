@@ -86,6 +86,9 @@ class RunResult:
     errors: Mapping[str, np.ndarray]  # e_interp_mm, e_jerk_mm, e_servo_mm, e_total_mm, ...
     report: Mapping[str, object] = field(default_factory=dict)
     model_path: str = ""
+    # The feed schedule per sample: feed_mm_s (tip speed), limit_ratio (largest ratio of the
+    # command to a limit), binding_axis and binding_kind (-1 on link moves); see control.feed.
+    schedule: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         freeze_fields(self, ("t_s", "precision_poses"))
@@ -94,6 +97,8 @@ class RunResult:
         errors = MappingProxyType({str(k): readonly(v) for k, v in self.errors.items()})
         object.__setattr__(self, "errors", errors)
         object.__setattr__(self, "report", MappingProxyType(dict(self.report)))
+        schedule = {str(k): readonly(v, None) for k, v in self.schedule.items()}
+        object.__setattr__(self, "schedule", MappingProxyType(schedule))
 
     def check_shapes(self) -> int:
         """The sample count N, after checking that every per-sample array has N rows.
@@ -122,6 +127,7 @@ class RunResult:
             for name in AXIS_FIELDS:
                 expected += [(f"axes_{signal}.{name}", getattr(axes, name), (n, 5))]
         expected += [(f"errors[{key!r}]", value, (n,)) for key, value in self.errors.items()]
+        expected += [(f"schedule[{k!r}]", value, (n,)) for k, value in self.schedule.items()]
         for name, value, shape in expected:
             if value.shape != shape:
                 raise MachineSimError(

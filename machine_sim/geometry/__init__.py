@@ -4,6 +4,7 @@ Imports only `g4` (and numpy / scipy): nothing here knows about a machine.
 """
 
 from machine_sim.geometry.paper_motions import MotionPath, build_motion
+from machine_sim.geometry.placement import part_rotation, place_patch
 from machine_sim.geometry.surfaces import PAPER_SURFACES, BezierPatch, NearestPoints, paper_surface
 from machine_sim.geometry.toolpath import (
     METHODS,
@@ -33,6 +34,8 @@ __all__ = [
     "method_label",
     "paper_surface",
     "parse_method_label",
+    "part_rotation",
+    "place_patch",
     "precision_params",
     "precision_poses",
 ]

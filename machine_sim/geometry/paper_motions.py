@@ -12,7 +12,7 @@ path.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -36,6 +36,8 @@ class MotionPath:
     lines: LineSet
     method: str = "mi"
     order: int = 2
+    # The motion turned about its own origin (a part set up at an angle), before the origin.
+    rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
 
     @property
     def label(self) -> str:
@@ -56,11 +58,13 @@ class MotionPath:
         """Tool tip and axis ``(M, 3)`` in the workpiece frame at motion parameters ``sigma``."""
         del line
         m = self.motion(np.clip(np.asarray(sigma, dtype=float), 0.0, 1.0)).as_matrix()
-        return m[:, :3, 3] + self.origin_mm, m[:, :3, 2], None
+        r = self.rotation
+        return m[:, :3, 3] @ r.T + self.origin_mm, m[:, :3, 2] @ r.T, None
 
     def frames(self) -> np.ndarray:
         """The given poses as tool frames ``(k, 4, 4)`` in the workpiece frame."""
         m = self.poses.as_matrix().copy()
+        m[:, :3, :] = np.einsum("ij,kjl->kil", self.rotation, m[:, :3, :])
         m[:, :3, 3] += self.origin_mm
         return m
 

@@ -39,6 +39,7 @@ __all__ = [
     "ORDERS",
     "Pieces",
     "build_pieces",
+    "inclined_axis",
     "method_label",
     "parse_method_label",
     "precision_params",
@@ -109,16 +110,43 @@ def precision_params(n: int, order: int) -> np.ndarray:
     return (j + m) / n
 
 
+def inclined_axis(
+    normal: np.ndarray, motion: np.ndarray, lead_rad: float, tilt_rad: float
+) -> np.ndarray:
+    """The tool axis ``(..., 3)`` inclined from the unit surface ``normal`` by a lead angle in
+    the direction of ``motion`` and a tilt angle across it.
+
+    In the frame x̂ (motion, made orthogonal to the normal n), ŷ = n × x̂, n, the axis is
+    k = (cos τ sin λ, sin τ, cos τ cos λ): λ = atan2(k·x̂, k·n) leans the tool forward
+    along the motion, τ = asin(k·ŷ) sideways to its left, and the angle between k and n is
+    arccos(cos λ cos τ). CAM systems' sign conventions for lead and tilt vary; these are
+    the testbed's."""
+    x_perp = motion - np.sum(motion * normal, axis=-1, keepdims=True) * normal
+    x_hat = x_perp / np.linalg.norm(x_perp, axis=-1, keepdims=True)
+    y_hat = np.cross(normal, x_hat)
+    cl, sl, ct, st = np.cos(lead_rad), np.sin(lead_rad), np.cos(tilt_rad), np.sin(tilt_rad)
+    return ct * sl * x_hat + st * y_hat + ct * cl * normal
+
+
 def precision_poses(
-    surface: BezierPatch, lines: LineSet, s: np.ndarray
+    surface: BezierPatch,
+    lines: LineSet,
+    s: np.ndarray,
+    *,
+    lead_rad: float = 0.0,
+    tilt_rad: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, g4.Element]:
-    """Points ``(L, ..., 3)``, unit normals and poses (``Element`` of shape ``(L, ...)``) at
-    line parameters ``s`` of shape ``(L, ...)``."""
+    """Points ``(L, ..., 3)``, unit tool axes and poses (``Element`` of shape ``(L, ...)``)
+    at line parameters ``s`` of shape ``(L, ...)``. The tool axis is the surface normal, or
+    with ``lead_rad`` / ``tilt_rad`` inclined from it (`inclined_axis`); local x stays along
+    the motion, made orthogonal to the tool axis."""
     uv = lines.uv(s)
     r, r_u, r_v = surface.derivatives(uv[..., 0], uv[..., 1])
     z = surface.normal(uv[..., 0], uv[..., 1])
     along_u = (lines.along == "u").reshape(-1, *([1] * (s.ndim - 1)), 1)
     x = np.where(along_u, r_u, r_v)
+    if lead_rad or tilt_rad:
+        z = inclined_axis(z, x, lead_rad, tilt_rad)
     return r, z, g4.from_frame(r, x, z)
 
 
@@ -133,7 +161,7 @@ class Pieces:
     control: str
     precision_s: np.ndarray  # (n, k) line parameters of the precision items
     precision_points: np.ndarray  # (L, n, k, 3)
-    precision_normals: np.ndarray  # (L, n, k, 3)
+    precision_normals: np.ndarray  # (L, n, k, 3) tool axes: the normals, inclined by lead/tilt
     controls_ci: np.ndarray | None  # (L, n, k, 3) Bézier control points (ci)
     normals_ci: np.ndarray | None  # (L, n, k, 3) Bézier controls of the tool axis (ci)
     controls_mi: g4.Element | None  # (k, L, n) de Casteljau control poses (mi)
@@ -224,8 +252,11 @@ def build_pieces(
     *,
     direction: Direction = "both",
     control: Control = "additive",
+    lead_rad: float = 0.0,
+    tilt_rad: float = 0.0,
 ) -> Pieces:
-    """The CI or MI pieces of order ``order`` on the n-grid of ``surface``."""
+    """The CI or MI pieces of order ``order`` on the n-grid of ``surface``; the tool axes of
+    the precision poses inclined by ``lead_rad`` and ``tilt_rad`` (`precision_poses`)."""
     check_method(method, order)
     if control not in ("additive", "solved"):
         raise ScenarioError(
@@ -235,7 +266,7 @@ def build_pieces(
     lines = grid_lines(n, direction)
     s = precision_params(n, order)
     s_l = np.broadcast_to(s, (len(lines.along), *s.shape))
-    pts, normals, poses = precision_poses(surface, lines, s_l)
+    pts, normals, poses = precision_poses(surface, lines, s_l, lead_rad=lead_rad, tilt_rad=tilt_rad)
     controls_ci = normals_ci = None
     controls_mi = None
     residual = 0.0
