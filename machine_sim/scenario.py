@@ -195,6 +195,10 @@ class ExpectSpec(Strict):
     max_total_error_mm: Threshold | None = None
     max_orientation_error_deg: Threshold | None = None
     max_cycle_time_s: Threshold | None = None
+    # The cutting time over the time at the programmed feed alone: what the schedule costs.
+    max_schedule_slowdown: Annotated[float, Field(ge=1.0, allow_inf_nan=False)] | None = None
+    # The commanded path's largest ratio to a velocity, acceleration or jerk limit.
+    max_command_limit_ratio: Threshold | None = None
     min_jerk_error_mm: LowerBound | None = None
     min_interpolation_error_mm: LowerBound | None = None
 

@@ -64,6 +64,20 @@ def test_scenario_meets_its_expectations(reports: dict[str, dict], name: str) ->
     assert report["expectations"], "every machine scenario states what it expects"
 
 
+@pytest.mark.parametrize("name", MACHINE_SCENARIOS)
+def test_a_scheduled_command_is_within_every_limit(reports: dict[str, dict], name: str) -> None:
+    """With feed scheduling on, the commanded path keeps every axis within its velocity,
+    acceleration and jerk limits on every sample, so ruckig has nothing to fix: e_J < 1 µm,
+    and the cycle is never shorter than the velocity-and-acceleration lower bound."""
+    report = reports[name]
+    if not report["feed_scheduling"]:
+        pytest.skip("feed scheduling is off in this scenario (it shows the jerk-limit error)")
+    feed = report["feed"]
+    assert feed["command_limit_ratio_max"] <= 1.0 + 1e-6
+    assert report["errors"]["e_jerk_mm"]["max_abs"] < 1e-3
+    assert report["cutting_time_s"] >= feed["cutting_time_lower_bound_s"]
+
+
 def test_mi_beats_ci_on_the_machine(reports: dict[str, dict]) -> None:
     """The paper's claim survives the machine: interpolation and total error, both patches."""
     for patch in ("bicubic", "biquadratic"):
@@ -266,3 +280,32 @@ def test_an_output_that_fails_at_the_end_loses_none_of_the_others(
     assert json.loads((out / "r.json").read_text())["samples"] > 0
     assert np.load(out / "a.npz")["t_s"].size > 0
     assert sorted(p.name for p in out.iterdir()) == ["a.npz", "r.json"]
+
+
+def test_each_pole_strategy_shortens_the_flat_part_and_the_tolerance_is_kept() -> None:
+    """The nearly flat part at the pole (scenarios/flat_part.toml): a pole tolerance keeps the
+    tool axis within it of the commanded one, and it, a lead angle or a turned setup each cut
+    the cutting time below the plain run's; the command stays within every limit."""
+    import tomllib
+
+    base = tomllib.loads((ROOT / "scenarios" / "flat_part.toml").read_text())
+    base["machine"].pop("pole_tolerance_deg")
+    base["expect"] = {}
+
+    def run(**sections: dict) -> dict:
+        data = {**base, **{k: {**base.get(k, {}), **v} for k, v in sections.items()}}
+        return run_scenario(parse_scenario(data, "flat_part")).report
+
+    plain = run()
+    for tolerance in (2.0, 5.0):
+        report = run(machine={"pole_tolerance_deg": tolerance})
+        assert report["errors"]["e_pole_deg"]["max_abs"] <= tolerance + 1e-9
+        assert report["cutting_time_s"] < plain["cutting_time_s"]
+        assert report["feed"]["command_limit_ratio_max"] <= 1.0 + 1e-6
+    for strategy in (
+        {"toolpath": {"lead_deg": 5.0}},
+        {"machine": {"part_rotation_deg": [20, 0, 0]}},
+    ):
+        report = run(**strategy)
+        assert report["cutting_time_s"] < plain["cutting_time_s"]
+        assert report["errors"]["e_pole_deg"]["max_abs"] < 1e-6  # away from the pole: exact

@@ -114,3 +114,42 @@ def test_degenerate_normal_is_named() -> None:
     pts = np.array([[[0, 0, 0], [0, 0, 0]], [[0, 1, 0], [1, 1, 0]]], dtype=float)
     with pytest.raises(SurfaceError, match="normal"):
         build_pieces(BezierPatch.from_cartesian(pts), 2, "mi", 2)
+
+
+@pytest.mark.parametrize(("lead_deg", "tilt_deg"), [(10.0, 0.0), (0.0, -7.0), (15.0, 5.0)])
+def test_lead_and_tilt_incline_the_tool_axis_by_the_stated_angles(lead_deg, tilt_deg) -> None:
+    """The tool axis k in the frame (motion x̂, ŷ = n × x̂, normal n) has atan2(k·x̂, k·n) =
+    lead and asin(k·ŷ) = tilt, at every precision pose of a seeded random part."""
+    from machine_sim.geometry.random_parts import random_part
+    from machine_sim.geometry.toolpath import grid_lines, precision_poses
+
+    part = random_part(7, "wavy")
+    lines = grid_lines(4, "both")
+    s = np.broadcast_to(np.linspace(0, 1, 5), (len(lines.along), 5))
+    lead, tilt = np.radians(lead_deg), np.radians(tilt_deg)
+    _, normal, flat = precision_poses(part, lines, s)
+    _, axis, poses = precision_poses(part, lines, s, lead_rad=lead, tilt_rad=tilt)
+    m0, m = flat.as_matrix(), poses.as_matrix()
+    x_hat = m0[..., :3, 0]  # the motion, made orthogonal to the normal
+    y_hat = np.cross(normal, x_hat)
+    k = m[..., :3, 2]
+    np.testing.assert_allclose(k, axis, rtol=0, atol=1e-12)
+    got_lead = np.arctan2(np.sum(k * x_hat, -1), np.sum(k * normal, -1))
+    got_tilt = np.arcsin(np.sum(k * y_hat, -1))
+    np.testing.assert_allclose(got_lead, lead, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got_tilt, tilt, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(m[..., :3, 3], m0[..., :3, 3], rtol=0, atol=1e-12)  # same tip
+    # Local x stays along the motion: in the plane of x̂ and k.
+    x_new = m[..., :3, 0]
+    assert np.abs(np.sum(x_new * np.cross(x_hat, k), -1)).max() < 1e-12
+
+
+def test_zero_lead_and_tilt_are_the_papers_poses_to_the_bit() -> None:
+    from machine_sim.geometry.toolpath import grid_lines, precision_poses
+
+    lines = grid_lines(5, "both")
+    s = np.broadcast_to(np.linspace(0, 1, 6), (len(lines.along), 6))
+    bicubic = paper_surface("bicubic")
+    a = precision_poses(bicubic, lines, s)[2].coeffs
+    b = precision_poses(bicubic, lines, s, lead_rad=0.0, tilt_rad=0.0)[2].coeffs
+    assert np.array_equal(a, b)

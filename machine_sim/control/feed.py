@@ -318,10 +318,8 @@ def time_pass(
         path, n_pieces, machine, c_start_rad=c_start_rad, feed_mm_s=feed, j_max=lim.j, dt_s=dt_s
     )
     plan = _Planner(path, geo, machine, lim, feed, dt_s)
-    rounds = 0
-    if scheduling and planner == "optimal":
-        cmd, ratios, rounds = _feasible_command(plan)
-    else:
+
+    def heuristic(scheduled: bool) -> tuple[_Command, LimitRatios]:
         s_t = heuristic_arc_length(
             machine,
             geo,
@@ -329,11 +327,22 @@ def time_pass(
             feed,
             lim,
             dt_s,
-            scheduling=scheduling,
+            scheduling=scheduled,
             corner_tolerance_mm=corner_tolerance_mm,
         )
         cmd = plan.command_at(np.interp(s_t, geo.s_mm, geo.sigma))
-        ratios = limit_ratios(cmd.q, cmd.qd, cmd.qdd, dt_s, lim.as_tuple())
+        return cmd, limit_ratios(cmd.q, cmd.qd, cmd.qdd, dt_s, lim.as_tuple())
+
+    rounds = 0
+    if scheduling and planner == "optimal":
+        cmd, ratios, rounds = _feasible_command(plan)
+        # The first release's schedule, where it happens to be feasible and quicker (a short
+        # smooth pass it times more tightly), is taken instead: never slower than it.
+        alt, alt_ratios = heuristic(True)
+        if not len(alt_ratios.violations()) and len(alt.sigma) < len(cmd.sigma):
+            cmd, ratios = alt, alt_ratios
+    else:
+        cmd, ratios = heuristic(scheduling)
     axis, kind = ratios.binding()
     t_s = np.arange(len(cmd.sigma)) * dt_s
     step_mm = np.linalg.norm(np.diff(cmd.tip, axis=0), axis=1)

@@ -143,10 +143,22 @@ def expectations(expect: ExpectSpec, report: Mapping[str, Any], where: str) -> l
                 context=(where,),
             )
         out.append(_verdict(key, float(errs[series][stat]), op, threshold))
-    if expect.max_cycle_time_s is not None:
-        value = float(report["cycle_time_s"])
-        out.append(_verdict("max_cycle_time_s", value, "<=", expect.max_cycle_time_s))
+    for key, value in _run_figures(report).items():
+        threshold = getattr(expect, key)
+        if threshold is not None:
+            out.append(_verdict(key, value, "<=", threshold))
     return out
+
+
+def _run_figures(report: Mapping[str, Any]) -> dict[str, float]:
+    """The figures of a whole run that ``[expect]`` can bound from above."""
+    unscheduled = float(report["cutting_time_unscheduled_s"])
+    ratio = (report.get("feed") or {}).get("command_limit_ratio_max")
+    return {
+        "max_cycle_time_s": float(report["cycle_time_s"]),
+        "max_schedule_slowdown": float(report["cutting_time_s"]) / max(unscheduled, 1e-12),
+        "max_command_limit_ratio": float("inf") if ratio is None else float(ratio),
+    }
 
 
 def format_summary(report: Mapping[str, Any]) -> str:
@@ -189,6 +201,6 @@ def format_summary(report: Mapping[str, Any]) -> str:
     for e in report["expectations"]:
         mark = "ok  " if e["ok"] else "FAIL"
         lines.append(
-            f"{mark} {e['name']} = {e['value']:.6g} (expected {e['op']} {e['threshold']:g})"
+            f"{mark} {e['name']} = {e['value']:.6g} (expected {e['op']} {e['threshold']:.7g})"
         )
     return "\n".join(lines)
