@@ -170,8 +170,6 @@ class _Planner:
             s = geo.sigma[sl] - geo.sigma[sl.start]
             eta = np.full(len(s), _ETA)
             self.segments.append(_Segment(sl, s, geo.q1[sl], geo.q2[sl], cap[sl].copy(), eta))
-        for seg in self.segments:
-            self._plan(seg)
 
     def _plan(self, seg: _Segment) -> None:
         a_lim = seg.eta[:, None] * self.lim.a
@@ -194,6 +192,8 @@ class _Planner:
         starts: list[int] = []
         offset, n = 0.0, 0
         for seg in self.segments:
+            if not len(seg.x):
+                self._plan(seg)  # planned on first use: the heuristic never needs it
             t = traversal_time(seg.s, seg.x)
             if not np.isfinite(t[-1]):
                 raise ScenarioError(
@@ -308,8 +308,10 @@ def time_pass(
     corner_tolerance_mm: float = 0.02,
     c_start_rad: float = 0.0,
     limits_scale: tuple[float, float, float] = (1.0, 1.0, 1.0),
+    lower_bound: bool = True,
 ) -> TimedPass:
-    """Time one pass (see the module docstring). Returns its servo-rate samples."""
+    """Time one pass (see the module docstring). Returns its servo-rate samples; with
+    ``lower_bound`` false its lower bound is NaN (benchmarks time the planning alone)."""
     if not np.isfinite(feed_mm_min) or feed_mm_min <= 0:
         raise ScenarioError(f"[machine] feed_mm_min = {feed_mm_min!r}: expected a positive number")
     feed = feed_mm_min / 60.0
@@ -336,11 +338,6 @@ def time_pass(
     rounds = 0
     if scheduling and planner == "optimal":
         cmd, ratios, rounds = _feasible_command(plan)
-        # The first release's schedule, where it happens to be feasible and quicker (a short
-        # smooth pass it times more tightly), is taken instead: never slower than it.
-        alt, alt_ratios = heuristic(True)
-        if not len(alt_ratios.violations()) and len(alt.sigma) < len(cmd.sigma):
-            cmd, ratios = alt, alt_ratios
     else:
         cmd, ratios = heuristic(scheduling)
     axis, kind = ratios.binding()
@@ -361,7 +358,7 @@ def time_pass(
         length_mm=geo.length_mm,
         cycle_time_s=float(t_s[-1]),
         cycle_time_unscheduled_s=unscheduled_time_s(machine, geo, feed, lim, plan.width, dt_s),
-        cycle_time_lower_bound_s=lower_bound_s(geo, lim, feed),
+        cycle_time_lower_bound_s=lower_bound_s(geo, lim, feed) if lower_bound else np.nan,
         stops=len(geo.stop_nodes),
         rounds=rounds,
     )
