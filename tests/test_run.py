@@ -309,3 +309,20 @@ def test_each_pole_strategy_shortens_the_flat_part_and_the_tolerance_is_kept() -
         report = run(**strategy)
         assert report["cutting_time_s"] < plain["cutting_time_s"]
         assert report["errors"]["e_pole_deg"]["max_abs"] < 1e-6  # away from the pole: exact
+
+
+@pytest.mark.parametrize(("kind", "seed"), [("flat", 11), ("tilted", 5), ("wavy", 12)])
+def test_random_parts_run_on_the_machine_with_no_jerk_limit_error(kind: str, seed: int) -> None:
+    """Seeded random parts, each on its own, through the whole chain: with scheduling on the
+    command is within every limit, ruckig copies it (e_J < 1 µm), and the servos follow."""
+    from machine_sim.geometry.random_parts import random_part
+
+    data = {
+        "surface": {"control_points_h": random_part(seed, kind).to_homogeneous().tolist()},  # type: ignore[arg-type]
+        "toolpath": {"n": 3, "method": "mi", "direction": "u"},
+        "machine": {"feed_mm_min": 2500.0},
+    }
+    report = run_scenario(parse_scenario(data, f"random {kind} {seed}")).report
+    assert report["feed"]["command_limit_ratio_max"] <= 1.0 + 1e-6
+    assert report["errors"]["e_jerk_mm"]["max_abs"] < 1e-3
+    assert report["errors"]["e_servo_mm"]["max_abs"] < 0.05
