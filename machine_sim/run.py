@@ -38,7 +38,7 @@ from machine_sim.machine.kinematics import forward_kinematics
 from machine_sim.machine.model import Machine, load_machine
 from machine_sim.scenario import Scenario
 
-__all__ = ["MAX_SERVO_CYCLES", "model_path", "run_scenario"]
+__all__ = ["MAX_SERVO_CYCLES", "build_path", "model_path", "run_scenario", "time_passes"]
 
 PassPath = Pieces | AxisPieces | MotionPath
 
@@ -93,7 +93,7 @@ def _precision_frames(pieces: Pieces, lead_rad: float, tilt_rad: float) -> np.nd
     return poses.as_matrix().reshape(-1, 4, 4)
 
 
-def _build_path(
+def build_path(
     scenario: Scenario, machine: Machine
 ) -> tuple[PassPath, BezierPatch | None, np.ndarray]:
     """The interpolated path, its design surface (None for a §4 motion) and the precision
@@ -152,10 +152,11 @@ def _limits_scale(scenario: Scenario) -> tuple[float, float, float]:
     return (lim.velocity_scale, lim.acceleration_scale, lim.jerk_scale)
 
 
-def _time_passes(
-    scenario: Scenario, path: PassPath, machine: Machine, dt_s: float
+def time_passes(
+    scenario: Scenario, path: PassPath, machine: Machine, dt_s: float, *, lower_bound: bool = True
 ) -> list[TimedPass]:
-    """Each pass timed by feed (and scheduled), C continued from the pass before."""
+    """Each pass timed by feed (and scheduled), C continued from the pass before (with
+    ``lower_bound`` false, without computing the lower bound: benchmarks time the plan)."""
     ms = scenario.machine
     timed: list[TimedPass] = []
     c_prev = 0.0
@@ -174,6 +175,7 @@ def _time_passes(
                     c_start_rad=c_prev,
                     limits_scale=_limits_scale(scenario),
                     planner=ms.feed_planner,
+                    lower_bound=lower_bound,
                 )
             except UnreachablePoseError as exc:
                 exc.message += (
@@ -404,9 +406,9 @@ def run_scenario(
             machine, pole_half_angle_rad=np.radians(ms.pole_tolerance_deg)
         )
     dt_s = 1.0 / ms.servo_rate_hz
-    path, surface, frames = _build_path(scenario, machine)
+    path, surface, frames = build_path(scenario, machine)
     _check_size(scenario, path)
-    timed = _time_passes(scenario, path, machine, dt_s)
+    timed = time_passes(scenario, path, machine, dt_s)
     blocks = _blocks(scenario, timed, machine, dt_s)
     with _located(scenario.path, "[machine]"):
         refs_all, sims_all = _follow(blocks, machine, dt_s, _limits_scale(scenario), progress)

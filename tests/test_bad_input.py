@@ -93,6 +93,12 @@ CASES = [
     scenario("feed-nan", FAST + "[machine]\nfeed_mm_min = nan\n", "feed_mm_min = nan"),
     scenario("rate-tiny", FAST + "[machine]\nservo_rate_hz = 0.1\n", "servo_rate_hz = 0.1"),
     scenario(
+        "cycles-too-many",
+        BICUBIC + "scale = 10.0\n[toolpath]\nn = 40\n[machine]\nfeed_mm_min = 1\n",
+        "feed_mm_min = 1",
+        "servo cycles",
+    ),
+    scenario(
         "jerk-scale-tiny",
         FAST + "[machine.limits]\njerk_scale = 1e-12\n",
         "[machine.limits] jerk_scale = 1e-12",

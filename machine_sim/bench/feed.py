@@ -23,10 +23,12 @@ import numpy as np
 
 from machine_sim._paths import SCENARIO_DIR
 from machine_sim.control.feasibility import limit_ratios
-from machine_sim.control.feed import TimedPass, time_pass
+from machine_sim.control.feed import lower_bound_s
+from machine_sim.control.pass_geometry import sample_pass
+from machine_sim.control.timing import Limits
 from machine_sim.geometry.random_parts import PartKind, random_part
 from machine_sim.machine.model import Machine, load_machine
-from machine_sim.run import _build_path
+from machine_sim.run import build_path, time_passes
 from machine_sim.scenario import Scenario, load_scenario, parse_scenario
 
 SCENARIOS = ("machine_bicubic_mi", "machine_bicubic_ci", "machine_biquadratic_mi", "axis_baseline")
@@ -51,40 +53,31 @@ def _part_scenario(kind: PartKind, seed: int) -> Scenario:
 
 
 def _time_all(scenario: Scenario, machine: Machine, planner: str) -> _Timing:
-    path, _, _ = _build_path(scenario, machine)
+    """Plan every pass with ``planner`` (timed), then compute the lower bound (not timed)."""
+    scenario = scenario.model_copy(
+        update={"machine": scenario.machine.model_copy(update={"feed_planner": planner})}
+    )
+    path, _, _ = build_path(scenario, machine)
     ms = scenario.machine
     dt_s = 1.0 / ms.servo_rate_hz
-    lim = (machine.velocity_max, machine.acceleration_max, machine.jerk_max)
-    timed: list[TimedPass] = []
-    c_prev = 0.0
+    lim = Limits.of(machine, (1.0, 1.0, 1.0))
     t0 = time.perf_counter()
-    for line in range(len(path.lines.along)):
-        tp = time_pass(
-            lambda s, ln=line: path.evaluate_line(ln, s),  # type: ignore[misc]
-            path.lines.n,
-            machine,
-            ms.feed_mm_min,
-            dt_s,
-            c_start_rad=c_prev,
-            planner=planner,  # type: ignore[arg-type]
-            lower_bound=False,  # the planning alone is timed; the bound is computed below
-        )
-        c_prev = float(tp.q[-1, 4])
-        timed.append(tp)
+    timed = time_passes(scenario, path, machine, dt_s, lower_bound=False)
     plan_s = time.perf_counter() - t0
-    worst = max(limit_ratios(t.q, t.qd, t.qdd, dt_s, lim).worst for t in timed)
+    worst = max(limit_ratios(t.q, t.qd, t.qdd, dt_s, lim.as_tuple()).worst for t in timed)
+    feed = ms.feed_mm_min / 60.0
     bound = 0.0
-    for line in range(len(path.lines.along)):
-        tp = time_pass(
+    for line, tp in enumerate(timed):
+        geo = sample_pass(
             lambda s, ln=line: path.evaluate_line(ln, s),  # type: ignore[misc]
             path.lines.n,
             machine,
-            ms.feed_mm_min,
-            dt_s,
-            c_start_rad=float(timed[line].q[0, 4]),
-            planner="heuristic",
+            c_start_rad=float(tp.q[0, 4]),
+            feed_mm_s=feed,
+            j_max=lim.j,
+            dt_s=dt_s,
         )
-        bound += tp.cycle_time_lower_bound_s
+        bound += lower_bound_s(geo, lim, feed)
     return _Timing(sum(t.cycle_time_s for t in timed), bound, worst, plan_s)
 
 

@@ -43,7 +43,7 @@ from machine_sim.errors import InfeasibleScheduleError, ScenarioError
 from machine_sim.machine.kinematics import inverse_kinematics_path
 from machine_sim.machine.model import MACHINE_AXES, Machine
 
-__all__ = ["FEED_FLOOR_MM_S", "PassFunction", "Planner", "TimedPass", "time_pass"]
+__all__ = ["FEED_FLOOR_MM_S", "PassFunction", "Planner", "TimedPass", "lower_bound_s", "time_pass"]
 
 Planner = Literal["optimal", "heuristic"]
 _TINY = 1e-12  # a derivative below this (per unit σ^k) puts no bound on the rate
