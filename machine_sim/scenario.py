@@ -16,11 +16,11 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from machine_sim._validate import Finite, NonNegative, Positive, Strict, Vec3, read_toml, validate
-from machine_sim.errors import MachineSimError, ScenarioError
+from machine_sim.errors import FileKeyError, MachineSimError, ScenarioError
 from machine_sim.geometry.surfaces import PAPER_SURFACES, BezierPatch
 from machine_sim.geometry.toolpath import ORDERS, parse_method_label
 
-__all__ = ["MAX_N", "Scenario", "load_scenario", "parse_scenario"]
+__all__ = ["MAX_N", "ProgramSpec", "Scenario", "load_scenario", "parse_scenario", "program_file"]
 
 PAPER_METHODS = ["linear CI", "linear MI", "quadratic CI", "quadratic MI"]
 MAX_N = 200
@@ -254,6 +254,54 @@ class MotionSpec(Strict):
     origin_mm: Vec3 = Field(default_factory=_zero3)
 
 
+def _no_offsets() -> dict[str, list[float]]:
+    return {}
+
+
+def _no_tools() -> dict[str, float]:
+    return {}
+
+
+_WORK_OFFSETS = ("G54", "G55", "G56", "G57", "G58", "G59")
+
+
+class ProgramSpec(Strict):
+    """``[program]``: a G-code or APT CL program instead of (or beside) a ``[surface]``."""
+
+    path: str = Field(min_length=1, description="the program file, relative to the scenario")
+    format: Literal["ngc", "apt"] | None = None  # default: by the file's suffix
+    mode: Literal["axis", "tcp", "vector", "mi"] = "tcp"
+    order: int = Field(2, ge=2, le=5)
+    dialect: Literal["linuxcnc", "conventional"] = "linuxcnc"
+    tcp_at_start: bool = False
+    work_offsets_mm: dict[str, Vec3] = Field(default_factory=_no_offsets)
+    tool_table_mm: dict[str, NonNegative] = Field(default_factory=_no_tools)
+
+    @field_validator("order")
+    @classmethod
+    def _order_for_mode(cls, order: int, info: Any) -> int:
+        mode = info.data.get("mode", "tcp")
+        if mode != "mi" and order != 2:
+            raise ValueError(f"expected 2 for mode {mode!r} (orders 3 to 5 are MI's)")
+        return order
+
+    @field_validator("work_offsets_mm")
+    @classmethod
+    def _known_offsets(cls, offsets: dict[str, list[float]]) -> dict[str, list[float]]:
+        unknown = sorted(set(offsets) - set(_WORK_OFFSETS))
+        if unknown:
+            raise ValueError(f"expected keys among {', '.join(_WORK_OFFSETS)}; found {unknown}")
+        return offsets
+
+    @field_validator("tool_table_mm")
+    @classmethod
+    def _tool_numbers(cls, table: dict[str, float]) -> dict[str, float]:
+        bad = [k for k in table if not (k.isdigit() and 0 < int(k) < 10_000)]
+        if bad:
+            raise ValueError(f"expected tool numbers 1 to 9999 as keys; found {bad}")
+        return table
+
+
 class Scenario(Strict):
     """A whole scenario file: a ``[surface]`` with a ``[toolpath]`` over it, or a ``[motion]``."""
 
@@ -261,6 +309,7 @@ class Scenario(Strict):
     description: str = ""
     surface: SurfaceSpec | None = None
     motion: MotionSpec | None = None
+    program: ProgramSpec | None = None
     toolpath: ToolpathSpec = Field(default_factory=ToolpathSpec)
     table: TableSpec = Field(default_factory=TableSpec)
     machine: MachineSpec = Field(default_factory=MachineSpec)
@@ -284,15 +333,31 @@ def _check_cells(scenario: Scenario, where: str) -> None:
             )
 
 
+def program_file(program: ProgramSpec, where: str) -> Path:
+    """The ``[program] path``, relative to the scenario file."""
+    p = Path(program.path)
+    return p if p.is_absolute() else Path(where).parent / p
+
+
+def _check_program_file(program: ProgramSpec, where: str) -> None:
+    path = program_file(program, where)
+    if not path.is_file():
+        raise FileKeyError(where, "[program] path", program.path, f"a program file ({path})")
+
+
 def parse_scenario(data: dict[str, Any], where: str = "<scenario>") -> Scenario:
     """Validate a scenario given as a dict (as read from TOML)."""
     scenario = validate(Scenario, data, where, path=where)
-    if (scenario.surface is None) == (scenario.motion is None):
+    given = [k for k in ("surface", "motion", "program") if getattr(scenario, k) is not None]
+    if given not in (["surface"], ["motion"], ["program"], ["surface", "program"]):
         raise ScenarioError(
-            "needs exactly one of [surface] (a tool path over a patch) or [motion] "
-            "(a §4 motion given by its poses)",
+            "needs exactly one of [surface] (a tool path over a patch), [motion] (a §4 motion "
+            "given by its poses) or [program] (a G-code or APT file; a [surface] beside it is "
+            f"its design surface); found {', '.join(f'[{k}]' for k in given) or 'none'}",
             context=(where,),
         )
+    if scenario.program is not None:
+        _check_program_file(scenario.program, where)
     if scenario.motion is not None:
         from machine_sim.geometry.paper_motions import build_motion  # noqa: PLC0415
 

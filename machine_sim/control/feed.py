@@ -28,6 +28,7 @@ the first release's schedule (`feed_heuristic`); neither promises a feasible com
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -36,14 +37,22 @@ import numpy as np
 from machine_sim._arrays import freeze_fields
 from machine_sim.control.feasibility import FEASIBLE_RTOL, KINDS, LimitRatios, limit_ratios
 from machine_sim.control.feed_heuristic import heuristic_arc_length, unscheduled_time_s
-from machine_sim.control.pass_geometry import PassFunction, PassGeometry, sample_pass
+from machine_sim.control.pass_geometry import PassFunction, PassGeometry, fine_sigma, sample_pass
 from machine_sim.control.timing import Limits, smooth_in_time, spline_commands
 from machine_sim.control.topp import phase_plane_profile, traversal_time
 from machine_sim.errors import InfeasibleScheduleError, ScenarioError
 from machine_sim.machine.kinematics import inverse_kinematics_path
 from machine_sim.machine.model import MACHINE_AXES, Machine
 
-__all__ = ["FEED_FLOOR_MM_S", "PassFunction", "Planner", "TimedPass", "lower_bound_s", "time_pass"]
+__all__ = [
+    "FEED_FLOOR_MM_S",
+    "FeedFunction",
+    "PassFunction",
+    "Planner",
+    "TimedPass",
+    "lower_bound_s",
+    "time_pass",
+]
 
 Planner = Literal["optimal", "heuristic"]
 _TINY = 1e-12  # a derivative below this (per unit σ^k) puts no bound on the rate
@@ -113,7 +122,9 @@ class _Segment:
     x: np.ndarray = field(default_factory=_empty)  # the planned σ̇²
 
 
-def _rate_caps(geo: PassGeometry, lim: Limits, feed_mm_s: float, gamma: float) -> np.ndarray:
+def _rate_caps(
+    geo: PassGeometry, lim: Limits, feed_mm_s: float | np.ndarray, gamma: float
+) -> np.ndarray:
     """The cap on σ̇² at every node from the feed, the velocity limits and, for ``gamma`` >
     0, the path's own jerk (step 2)."""
     with np.errstate(divide="ignore"):
@@ -125,7 +136,7 @@ def _rate_caps(geo: PassGeometry, lim: Limits, feed_mm_s: float, gamma: float) -
     return cap
 
 
-def lower_bound_s(geo: PassGeometry, lim: Limits, feed_mm_s: float) -> float:
+def lower_bound_s(geo: PassGeometry, lim: Limits, feed_mm_s: float | np.ndarray) -> float:
     """The velocity-and-acceleration optimum between the pass's stops (module docstring)."""
     cap = _rate_caps(geo, lim, feed_mm_s, 0.0)
     total = 0.0
@@ -159,7 +170,7 @@ class _Planner:
         geo: PassGeometry,
         machine: Machine,
         lim: Limits,
-        feed_mm_s: float,
+        feed_mm_s: float | np.ndarray,
         dt_s: float,
     ) -> None:
         self.path, self.geo, self.machine, self.lim, self.dt_s = path, geo, machine, lim, dt_s
@@ -296,11 +307,31 @@ def _feasible_command(planner: _Planner) -> tuple[_Command, LimitRatios, int]:
     raise _infeasible(ratios, planner.machine, lim)
 
 
+FeedFunction = Callable[[np.ndarray], np.ndarray]
+
+
+def _feed_at_nodes(feed_mm_min: float | FeedFunction, n_pieces: int) -> float | np.ndarray:
+    """The feed in mm/s: one, or one per fine node where a function of σ gives it."""
+    if callable(feed_mm_min):
+        feed = np.asarray(feed_mm_min(fine_sigma(n_pieces)), dtype=float)
+        bad = ~(np.isfinite(feed) & (feed > 0))
+        if np.any(bad):
+            sigma = float(fine_sigma(n_pieces)[np.argmax(bad)])
+            raise ScenarioError(
+                f"feed at σ = {sigma:.6g} (move {int(sigma)}) is {feed[np.argmax(bad)]!r} "
+                "mm/min: expected a positive number"
+            )
+        return feed / 60.0
+    if not np.isfinite(feed_mm_min) or feed_mm_min <= 0:
+        raise ScenarioError(f"[machine] feed_mm_min = {feed_mm_min!r}: expected a positive number")
+    return feed_mm_min / 60.0
+
+
 def time_pass(
     path: PassFunction,
     n_pieces: int,
     machine: Machine,
-    feed_mm_min: float,
+    feed_mm_min: float | FeedFunction,
     dt_s: float,
     *,
     scheduling: bool = True,
@@ -310,11 +341,11 @@ def time_pass(
     limits_scale: tuple[float, float, float] = (1.0, 1.0, 1.0),
     lower_bound: bool = True,
 ) -> TimedPass:
-    """Time one pass (see the module docstring). Returns its servo-rate samples; with
-    ``lower_bound`` false its lower bound is NaN (benchmarks time the planning alone)."""
-    if not np.isfinite(feed_mm_min) or feed_mm_min <= 0:
-        raise ScenarioError(f"[machine] feed_mm_min = {feed_mm_min!r}: expected a positive number")
-    feed = feed_mm_min / 60.0
+    """Time one pass (see the module docstring). Returns its servo-rate samples.
+
+    ``feed_mm_min`` is one feed or a function of σ (a program's F, move by move). With
+    ``lower_bound`` false the lower bound is NaN (benchmarks time the planning alone)."""
+    feed = _feed_at_nodes(feed_mm_min, n_pieces)
     lim = Limits.of(machine, limits_scale)
     geo = sample_pass(
         path, n_pieces, machine, c_start_rad=c_start_rad, feed_mm_s=feed, j_max=lim.j, dt_s=dt_s
@@ -326,7 +357,7 @@ def time_pass(
             machine,
             geo,
             n_pieces,
-            feed,
+            float(np.max(feed)),
             lim,
             dt_s,
             scheduling=scheduled,
@@ -357,7 +388,9 @@ def time_pass(
         binding_kind=kind,
         length_mm=geo.length_mm,
         cycle_time_s=float(t_s[-1]),
-        cycle_time_unscheduled_s=unscheduled_time_s(machine, geo, feed, lim, plan.width, dt_s),
+        cycle_time_unscheduled_s=unscheduled_time_s(
+            machine, geo, float(np.max(feed)), lim, plan.width, dt_s
+        ),
         cycle_time_lower_bound_s=lower_bound_s(geo, lim, feed) if lower_bound else np.nan,
         stops=len(geo.stop_nodes),
         rounds=rounds,

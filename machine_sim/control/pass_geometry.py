@@ -32,7 +32,7 @@ from machine_sim.errors import ScenarioError
 from machine_sim.machine.kinematics import inverse_kinematics_path
 from machine_sim.machine.model import Machine
 
-__all__ = ["PassFunction", "PassGeometry", "fine_per_piece", "sample_pass"]
+__all__ = ["PassFunction", "PassGeometry", "fine_per_piece", "fine_sigma", "sample_pass"]
 
 PassFunction = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray | None]]
 
@@ -49,6 +49,11 @@ _JOINT_JERK_SHARE = 0.5
 def fine_per_piece(n_pieces: int) -> int:
     """Fine samples per piece for a pass of ``n_pieces`` pieces."""
     return max(_FINE_MIN_PER_PIECE, -(-_FINE_MIN_PER_PASS // n_pieces))
+
+
+def fine_sigma(n_pieces: int) -> np.ndarray:
+    """The fine nodes of a pass of ``n_pieces`` pieces: σ from 0 to n, uniform."""
+    return np.linspace(0.0, n_pieces, fine_per_piece(n_pieces) * n_pieces + 1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -123,13 +128,14 @@ def sample_pass(
     machine: Machine,
     *,
     c_start_rad: float,
-    feed_mm_s: float,
+    feed_mm_s: float | np.ndarray,
     j_max: np.ndarray,
     dt_s: float,
 ) -> PassGeometry:
-    """The fine samples of a pass, its derivatives and its stops (module docstring)."""
+    """The fine samples of a pass, its derivatives and its stops (module docstring).
+    ``feed_mm_s`` is one feed, or one per node of `fine_sigma` (a program's F per move)."""
+    sigma = fine_sigma(n_pieces)
     f = fine_per_piece(n_pieces)
-    sigma = np.linspace(0.0, n_pieces, f * n_pieces + 1)
     tip, tool_axis, q = path(sigma)
     if q is None:
         q = inverse_kinematics_path(
@@ -149,7 +155,8 @@ def sample_pass(
         jump1, jump2 = p1[1:, 0] - p1[:-1, -1], p2[1:, 0] - p2[:-1, -1]
         joint = f * np.arange(1, n_pieces)
         # A joint that the feed would pass faster than its jumps allow is a stop.
-        slow = _joint_rate(jump1, jump2, j_max, dt_s) * rate[joint] < feed_mm_s
+        feed_at_joint = np.broadcast_to(feed_mm_s, sigma.shape)[joint]
+        slow = _joint_rate(jump1, jump2, j_max, dt_s) * rate[joint] < feed_at_joint
         stops += [int(k) for k in joint[slow]]
     q1, q2, q3 = (_nodes(d) for d in (p1, p2, p3))
     return PassGeometry(sigma, tip, tool_axis, q, s, q1, q2, q3, rate, np.array(sorted(stops)))
