@@ -36,11 +36,20 @@ from machine_sim.geometry.surfaces import BezierPatch
 from machine_sim.geometry.toolpath import Pieces, build_pieces, precision_poses
 from machine_sim.machine.kinematics import forward_kinematics
 from machine_sim.machine.model import Machine, load_machine
-from machine_sim.scenario import Scenario
+from machine_sim.programs import (
+    ProgramPath,
+    e_axis_dev_deg,
+    e_chord_mm,
+    program_path,
+    program_poses,
+    programmed_time,
+    read_program,
+)
+from machine_sim.scenario import Scenario, program_file
 
 __all__ = ["MAX_SERVO_CYCLES", "build_path", "model_path", "run_scenario", "time_passes"]
 
-PassPath = Pieces | AxisPieces | MotionPath
+PassPath = Pieces | AxisPieces | MotionPath | ProgramPath
 
 MAX_SERVO_CYCLES = 4_000_000
 """The most servo cycles one run may plan: 66 minutes of machine time at 1 kHz. Each cycle
@@ -99,6 +108,13 @@ def build_path(
     """The interpolated path, its design surface (None for a §4 motion) and the precision
     poses ``(P, 4, 4)`` as tool frames in the workpiece frame."""
     tp, ms, path = scenario.toolpath, scenario.machine, scenario.path
+    if scenario.program is not None:
+        surface = None
+        if scenario.surface is not None:
+            with _located(path, "[surface]"):
+                surface = _placed_surface(scenario)
+        program = _program_path(scenario, machine)
+        return program, surface, np.asarray(program.poses.frames)
     if scenario.motion is not None:
         mo = scenario.motion
         offset = np.asarray(ms.part_offset_mm) + np.asarray(mo.origin_mm)
@@ -126,10 +142,41 @@ def build_path(
         return pieces, surface, _precision_frames(pieces, **incline)
 
 
+def _program_path(scenario: Scenario, machine: Machine) -> ProgramPath:
+    """The ``[program]`` read, placed on the machine and interpolated in its mode."""
+    spec = scenario.program
+    if spec is None:
+        raise ScenarioError("no [program]", context=(scenario.path,))
+    file = program_file(spec, scenario.path)
+    with _located(scenario.path, "[program]"):
+        program = read_program(
+            file,
+            spec.format,
+            work_offsets_mm=spec.work_offsets_mm,
+            tool_table_mm={int(k): v for k, v in spec.tool_table_mm.items()},
+            dialect=spec.dialect,
+            tcp_at_start=spec.tcp_at_start,
+            machine=machine,
+        )
+        poses = program_poses(program, machine)
+        return program_path(poses, spec.mode, order=spec.order)
+
+
 def _check_size(scenario: Scenario, path: PassPath) -> None:
     """Refuse a run whose cutting alone would take more than `MAX_SERVO_CYCLES` at the
     commanded feed, before any stage allocates per-cycle arrays."""
     ms = scenario.machine
+    if isinstance(path, ProgramPath):
+        seconds = programmed_time(path.poses).total_s
+        cycles = seconds * ms.servo_rate_hz
+        if cycles > MAX_SERVO_CYCLES:
+            raise ScenarioError(
+                f"[program] path = {scenario.program.path!r}: its F words ask for "  # type: ignore[union-attr]
+                f"{seconds:,.0f} s, at least {cycles:,.0f} servo cycles at servo_rate_hz = "
+                f"{ms.servo_rate_hz:g}; expected at most {MAX_SERVO_CYCLES:,}: split the program",
+                context=(scenario.path,),
+            )
+        return
     n = path.lines.n
     sigma = np.linspace(0.0, n, _ESTIMATE_SAMPLES_PER_PIECE * n + 1)
     length_mm = 0.0
@@ -168,7 +215,7 @@ def time_passes(
                     lambda s, ln=line: path.evaluate_line(ln, s),  # type: ignore[misc]
                     path.lines.n,
                     machine,
-                    ms.feed_mm_min,
+                    path.feed_mm_min if isinstance(path, ProgramPath) else ms.feed_mm_min,
                     dt_s,
                     scheduling=ms.feed_scheduling,
                     corner_tolerance_mm=ms.corner_tolerance_mm,
@@ -201,10 +248,12 @@ class _Block:
 
     parts: dict[str, list[np.ndarray]] = field(default_factory=dict)
 
-    def add(self, pass_index: int, **series: np.ndarray) -> None:
-        """Append a segment; ``pass_index`` −1 marks a link move (not cutting)."""
+    def add(self, pass_index: int, cutting: np.ndarray | None = None, **series: np.ndarray) -> None:
+        """Append a segment; ``pass_index`` −1 marks a link move (not cutting), and
+        ``cutting`` which samples of a pass cut (default all: a program's rapids do not)."""
         n = len(series["q"])
-        series = {**series, "cutting": np.full(n, pass_index >= 0)}
+        cut = np.full(n, pass_index >= 0) if cutting is None else np.asarray(cutting, dtype=bool)
+        series = {**series, "cutting": cut}
         series["pass_index"] = np.full(n, pass_index)
         for key, values in series.items():
             self.parts.setdefault(key, []).append(values)
@@ -216,7 +265,7 @@ class _Block:
         return sum(len(q) for q in self.parts.get("q", []))
 
 
-_SCHEDULE_KEYS = ("feed_mm_s", "limit_ratio", "binding_axis", "binding_kind")
+_SCHEDULE_KEYS = ("feed_mm_s", "limit_ratio", "binding_axis", "binding_kind", "sigma")
 
 
 def _link_schedule(tip_mm: np.ndarray, dt_s: float) -> dict[str, np.ndarray]:
@@ -228,11 +277,12 @@ def _link_schedule(tip_mm: np.ndarray, dt_s: float) -> dict[str, np.ndarray]:
         "limit_ratio": np.full(n, np.nan),
         "binding_axis": np.full(n, -1),
         "binding_kind": np.full(n, -1),
+        "sigma": np.full(n, np.nan),
     }
 
 
 def _blocks(
-    scenario: Scenario, timed: list[TimedPass], machine: Machine, dt_s: float
+    scenario: Scenario, timed: list[TimedPass], machine: Machine, dt_s: float, path: PassPath
 ) -> list[_Block]:
     """The passes joined by link moves into blocks (one block unless ``link = "separate"``)."""
     blocks: list[_Block] = []
@@ -252,6 +302,7 @@ def _blocks(
             )
         block.add(
             i,
+            cutting=path.cutting(tp.sigma) if isinstance(path, ProgramPath) else None,
             q=tp.q,
             qd=tp.qd,
             qdd=tp.qdd,
@@ -261,6 +312,7 @@ def _blocks(
             limit_ratio=tp.limit_ratio,
             binding_axis=tp.binding_axis,
             binding_kind=tp.binding_kind,
+            sigma=tp.sigma,
         )
     blocks.append(block)
     return blocks
@@ -362,15 +414,33 @@ def _signals(
     }
 
 
+def _program_errors(path: ProgramPath, sig: dict[str, Any]) -> dict[str, np.ndarray]:
+    """A program's chord error and tool-axis deviation against what it programmed (NaN where
+    the tool does not cut): not the interpolation error of a surface, and named so."""
+    cut = np.flatnonzero(sig["cutting"])
+    sigma = sig["schedule"]["sigma"][cut]
+    n = len(sig["cutting"])
+    chord, axis_dev = np.full(n, np.nan), np.full(n, np.nan)
+    chord[cut] = e_chord_mm(path.poses, sig["tool_cmd"].tip_mm[cut], sigma)
+    axis_dev[cut] = e_axis_dev_deg(path.poses, sig["tool_cmd"].tool_axis[cut], sigma)
+    return {"e_chord_mm": chord, "e_axis_dev_deg": axis_dev}
+
+
 def _report(
-    scenario: Scenario, result: RunResult, machine: Machine, timed: list[TimedPass]
+    scenario: Scenario,
+    result: RunResult,
+    machine: Machine,
+    timed: list[TimedPass],
+    path: PassPath,
 ) -> dict[str, Any]:
     ms = scenario.machine
     report: dict[str, Any] = {
         "scenario": scenario.name,
         "file": scenario.path,
         "method": result.method,
-        "n": scenario.toolpath.n if scenario.motion is None else None,
+        "n": scenario.toolpath.n
+        if scenario.surface is not None and scenario.program is None
+        else None,
         "feed_mm_min": ms.feed_mm_min,
         "feed_scheduling": ms.feed_scheduling,
         "servo_rate_hz": ms.servo_rate_hz,
@@ -385,6 +455,9 @@ def _report(
         "errors": error_summary(result),
         "axes": axis_peaks(result, machine, _limits_scale(scenario)),
         "feed": feed_summary(result, timed, scenario.machine.feed_planner, machine),
+        "programmed_time_s": (
+            programmed_time(path.poses).total_s if isinstance(path, ProgramPath) else None
+        ),
     }
     report["expectations"] = expectations(scenario.expect, report, scenario.path)
     return report
@@ -409,7 +482,7 @@ def run_scenario(
     path, surface, frames = build_path(scenario, machine)
     _check_size(scenario, path)
     timed = time_passes(scenario, path, machine, dt_s)
-    blocks = _blocks(scenario, timed, machine, dt_s)
+    blocks = _blocks(scenario, timed, machine, dt_s, path)
     with _located(scenario.path, "[machine]"):
         refs_all, sims_all = _follow(blocks, machine, dt_s, _limits_scale(scenario), progress)
     sig = _signals(blocks, refs_all, sims_all, machine, dt_s)
@@ -423,6 +496,8 @@ def run_scenario(
         tool_axis_of_axes=sig.pop("tool_axis_of_axes"),
         clamp=scenario.surface is not None and scenario.surface.clamp,
     )
+    if isinstance(path, ProgramPath):
+        errors |= _program_errors(path, sig)
     result = RunResult(
         scenario=scenario.name,
         method=path.label,
@@ -434,4 +509,4 @@ def run_scenario(
         model_path=str(model_file),
         **sig,
     )
-    return dataclasses.replace(result, report=_report(scenario, result, machine, timed))
+    return dataclasses.replace(result, report=_report(scenario, result, machine, timed, path))

@@ -364,8 +364,10 @@ def parse_scenario(data: dict[str, Any], where: str = "<scenario>") -> Scenario:
         mo = scenario.motion
         build_motion(mo.poses, mo.kind, mo.scale, mo.origin_mm, where)
         return scenario
+    if scenario.surface is None:
+        return scenario  # a program alone
     try:
-        scenario.surface.build()  # type: ignore[union-attr]
+        scenario.surface.build()
     except MachineSimError as exc:  # a SurfaceError from the patch checks
         raise exc.locate(where, "[surface]") from None
     _check_cells(scenario, where)

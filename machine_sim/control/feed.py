@@ -388,9 +388,7 @@ def time_pass(
         binding_kind=kind,
         length_mm=geo.length_mm,
         cycle_time_s=float(t_s[-1]),
-        cycle_time_unscheduled_s=unscheduled_time_s(
-            machine, geo, float(np.max(feed)), lim, plan.width, dt_s
-        ),
+        cycle_time_unscheduled_s=unscheduled_time_s(machine, geo, feed, lim, plan.width, dt_s),
         cycle_time_lower_bound_s=lower_bound_s(geo, lim, feed) if lower_bound else np.nan,
         stops=len(geo.stop_nodes),
         rounds=rounds,

@@ -132,11 +132,18 @@ def _linear_tangential(machine: Machine, s: np.ndarray, lim: Limits) -> np.ndarr
 
 
 def unscheduled_time_s(
-    machine: Machine, geo: PassGeometry, feed_mm_s: float, lim: Limits, width: int, dt_s: float
+    machine: Machine,
+    geo: PassGeometry,
+    feed_mm_s: float | np.ndarray,
+    lim: Limits,
+    width: int,
+    dt_s: float,
 ) -> float:
-    """The pass's time at the programmed feed alone, with the linear axes' acceleration."""
+    """The pass's time at the programmed feed alone (one, or one per fine node), with the
+    linear axes' acceleration."""
     s = geo.s_mm
-    v = _profile(s, np.full_like(s, feed_mm_s), _linear_tangential(machine, s, lim))
+    v_lim = np.broadcast_to(np.asarray(feed_mm_s, dtype=float), s.shape).copy()
+    v = _profile(s, v_lim, _linear_tangential(machine, s, lim))
     return float(_time_of(s, v)[-1]) + width * dt_s
 
 

@@ -48,7 +48,9 @@ def split_errors(
     n = len(cutting)
     out = {k: np.full(n, np.nan) for k in ERROR_KEYS}
     c = np.flatnonzero(cutting)
-    groups = pass_index[c]
+    # Each unbroken run of cutting samples is one path to measure against: a pass, or the
+    # stretch of a program between two rapids.
+    groups = np.cumsum(np.r_[True, (np.diff(c) != 1) | (np.diff(pass_index[c]) != 0)])
     tip_cmd, tip_ref, tip_sim = tool_cmd.tip_mm[c], tool_ref.tip_mm[c], tool_sim.tip_mm[c]
     e_j, foot = contour_error(tip_ref, tip_cmd, groups)
     out["e_jerk_mm"][c] = e_j

@@ -134,6 +134,25 @@ def _golden_max(
     return sign * best
 
 
+# Path samples within this distance (mm) of the nearest count as equally near: where a path
+# comes back to where it was (a full circle, a second pass over a spot), the foot is then the
+# one nearest in time, so the lag along the path does not jump by a lap.
+_SAME_DISTANCE_MM = 1e-3
+_NEIGHBOURS = 16
+
+
+def _local_nearest(tree: object, pts: np.ndarray, own: np.ndarray, n_path: int) -> np.ndarray:
+    """Index of the nearest path sample of each point; among samples about as near, the one
+    nearest the point's own index ``own`` (points and path are sampled on one timeline)."""
+    k = min(_NEIGHBOURS, n_path)
+    d, idx = tree.query(pts, k=k)  # type: ignore[attr-defined]
+    if k == 1:
+        return np.asarray(idx)
+    near = d <= d[:, :1] + _SAME_DISTANCE_MM
+    gap = np.where(near, np.abs(idx - own[:, None]), np.iinfo(np.int64).max)
+    return idx[np.arange(len(pts)), gap.argmin(axis=1)]
+
+
 def contour_error(
     points_mm: np.ndarray, path_mm: np.ndarray, groups: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -166,7 +185,7 @@ def contour_error(
             dist[sel_pts] = np.linalg.norm(pts[sel_pts] - poly[0], axis=1)
             foot[sel_pts] = 0.0
             continue
-        _, k = cKDTree(poly).query(pts[sel_pts])
+        k = _local_nearest(cKDTree(poly), pts[sel_pts], sel_pts - sel_pts[0], len(poly))
         best_d = np.full(len(sel_pts), np.inf)
         best_s = np.zeros(len(sel_pts))
         for a in (np.maximum(k - 1, 0), np.minimum(k, len(poly) - 2)):  # the two segments at k

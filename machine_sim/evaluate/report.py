@@ -52,6 +52,8 @@ _LABELS = {
     "e_orient_deg": "orientation deg",
     "e_pole_deg": "pole dev. deg",
     "lag_mm": "tracking lag",
+    "e_chord_mm": "chord (program)",
+    "e_axis_dev_deg": "axis dev. deg",
 }
 
 
@@ -166,12 +168,19 @@ def format_summary(report: Mapping[str, Any]) -> str:
     lines = [
         f"{report['scenario']}: {report['method']}, "
         + (f"n = {report['n']}, " if report["n"] is not None else "")
-        + f"feed {report['feed_mm_min']:g} mm/min, {report['passes']} passes, "
+        + (
+            "feed from the program's F words, "
+            if report.get("programmed_time_s") is not None
+            else f"feed {report['feed_mm_min']:g} mm/min, "
+        )
+        + f"{report['passes']} pass{'es' if report['passes'] != 1 else ''}, "
         f"{report['samples']:,} servo cycles",
         f"{'error':<16}{'max -':>12}{'max +':>12}{'range':>12}{'rms':>12}",
     ]
     errs = report["errors"]
     for key, label in _LABELS.items():
+        if key not in errs:
+            continue  # a program's own errors, absent elsewhere
         e = errs[key]
         if e is None:
             lines.append(f"{label:<16}{'n/a (no design surface)':>48}")
@@ -186,6 +195,8 @@ def format_summary(report: Mapping[str, Any]) -> str:
         + (f", lower bound {bound:.3f} s" if bound is not None else "")
         + f"; at the programmed feed alone {report['cutting_time_unscheduled_s']:.3f} s)"
     )
+    if report.get("programmed_time_s") is not None:
+        lines.append(f"programmed time (its F words) {report['programmed_time_s']:.3f} s")
     ratio = feed.get("command_limit_ratio_max")
     if ratio is not None:
         lines.append(

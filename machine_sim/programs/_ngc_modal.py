@@ -1,0 +1,291 @@
+"""RS274NGC words to blocks: the value of every letter on every line, and the modal state of
+every line (motion mode, plane, G90/G91, G93/G94, G20/G21, work offset, tool length, TCP, F),
+each forward-filled over the whole program at once.
+
+Within a line the settings take effect before its motion, in the order of execution of
+LinuxCNC's G-code reference ("Order of Execution"): F, T, M6, M3-M9, G17-G19, G20/G21,
+G40, G43/G49, G54-G59, G64, G90/G91, G93/G94, then G53 and the motion.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from machine_sim.programs._ffill import ffill
+from machine_sim.programs._ngc_text import NgcWords
+from machine_sim.programs.program import program_error
+
+__all__ = ["AXIS_LETTERS", "NgcBlocks", "blocks_of"]
+
+AXIS_LETTERS = "XYZABC"
+_VALUE_LETTERS = "XYZABCIJKRFTSHPQ"
+_KNOWN_LETTERS = _VALUE_LETTERS + "GMN"
+# G words (times 10, so that G43.4 is 434) and their modal group.
+_G_GROUP = {
+    0: "motion", 10: "motion", 20: "motion", 30: "motion",
+    170: "plane", 180: "plane", 190: "plane",
+    200: "units", 210: "units",
+    400: "cutter",
+    430: "tool", 434: "tool", 490: "tool",
+    530: "machine",
+    540: "coord", 550: "coord", 560: "coord", 570: "coord", 580: "coord", 590: "coord",
+    640: "path",
+    900: "distance", 910: "distance",
+    930: "feed_mode", 940: "feed_mode",
+}  # fmt: skip
+_M_GROUP = {
+    2: "end", 30: "end",
+    3: "spindle", 4: "spindle", 5: "spindle", 6: "tool_change",
+    7: "coolant", 8: "coolant", 9: "coolant",
+    428: "tcp", 429: "tcp",
+}  # fmt: skip
+SUPPORTED_G = "G0 G1 G2 G3 G17 G18 G19 G20 G21 G40 G43 G43.4 G49 G53 G54-G59 G64 G90 G91 G93 G94"
+SUPPORTED_M = "M2 M3 M4 M5 M6 M7 M8 M9 M30 M428 M429"
+# Why a G code is refused, by family (times 10, as `_G_GROUP`).
+_G_WHY_NOT = (
+    ((730, 760, 800, 810, 820, 830, 840, 850, 860, 870, 880, 890), "canned cycles"),
+    ((410, 420, 411, 421), "cutter radius compensation"),
+    ((920, 921, 922, 923), "G92 offsets"),
+    ((40,), "dwells"),
+    ((901, 911), "arc distance modes other than the default incremental I J K"),
+)
+_LETTER_WHY_NOT = {
+    "O": "O-words (subroutines, loops, conditionals) are not supported",
+    "D": "D words (cutter radius compensation) are not supported",
+    "L": "L words (G10 tables, canned cycle repeats) are not supported",
+}
+
+
+def _word_text(letter: int, value: float) -> str:
+    return f"{chr(letter)}{value:g}"
+
+
+def _unsupported(source: str, words: NgcWords, index: int, what: str) -> Exception:
+    word = _word_text(int(words.letter[index]), float(words.value[index]))
+    return program_error(source, int(words.line[index]), word, what)
+
+
+def _check_letters(words: NgcWords, source: str) -> None:
+    known = np.isin(words.letter, [ord(c) for c in _KNOWN_LETTERS])
+    if not np.all(known):
+        i = int(np.argmax(~known))
+        letter = chr(int(words.letter[i]))
+        text = _LETTER_WHY_NOT.get(letter, f"the letter {letter} is not supported")
+        raise _unsupported(source, words, i, f"{text}; supported words: {' '.join(_KNOWN_LETTERS)}")
+
+
+def _once_per_line(lines: np.ndarray, what: str, source: str) -> None:
+    """Raise if a line appears twice in ``lines`` (two words where one is allowed)."""
+    if len(lines) < 2:
+        return
+    order = np.sort(lines)
+    twice = order[1:][np.diff(order) == 0]
+    if len(twice):
+        raise program_error(source, int(twice[0]), what, "given twice on one line")
+
+
+def _letter_columns(words: NgcWords, n: int, source: str) -> dict[str, np.ndarray]:
+    """Per line, the value of each letter of `_VALUE_LETTERS` (NaN where not given): one
+    table filled at once, each letter at most once a line."""
+    column_of = np.full(128, -1)
+    column_of[[ord(c) for c in _VALUE_LETTERS]] = np.arange(len(_VALUE_LETTERS))
+    col = column_of[words.letter]
+    mine = col >= 0
+    key = words.line[mine] * len(_VALUE_LETTERS) + col[mine]
+    counts = np.bincount(key, minlength=n * len(_VALUE_LETTERS))
+    if np.any(counts > 1):
+        line, twice = divmod(int(np.argmax(counts > 1)), len(_VALUE_LETTERS))
+        raise program_error(source, line, _VALUE_LETTERS[twice], "given twice on one line")
+    table = np.full((len(_VALUE_LETTERS), n), np.nan)
+    table[col[mine], words.line[mine]] = words.value[mine]
+    return {letter: table[i] for i, letter in enumerate(_VALUE_LETTERS)}
+
+
+def _g_columns(words: NgcWords, n: int, source: str) -> dict[str, np.ndarray]:
+    """Per line, the code (G times 10) of each modal group given on it; NaN where none."""
+    rows = np.flatnonzero(words.letter == ord("G"))
+    tenth = words.value[rows] * 10.0
+    code = np.round(tenth).astype(np.int64)
+    known = np.isin(code, list(_G_GROUP)) & (np.abs(tenth - code) < 1e-6)
+    if not np.all(known):
+        i = rows[int(np.argmax(~known))]
+        bad = int(code[int(np.argmax(~known))])
+        why = next((why for codes, why in _G_WHY_NOT if bad in codes), None)
+        what = f"{why} are not supported" if why else "not supported"
+        raise _unsupported(source, words, i, f"{what}; supported G codes: {SUPPORTED_G}")
+    columns = {}
+    for name in set(_G_GROUP.values()):
+        codes_in = [c for c, g in _G_GROUP.items() if g == name]
+        mine = np.isin(code, codes_in)
+        _once_per_line(words.line[rows[mine]], f"G words of one modal group ({name})", source)
+        column = np.full(n, np.nan)
+        column[words.line[rows[mine]]] = code[mine]
+        columns[name] = column
+    return columns
+
+
+def _m_columns(words: NgcWords, n: int, source: str) -> dict[str, np.ndarray]:
+    rows = np.flatnonzero(words.letter == ord("M"))
+    code = np.round(words.value[rows]).astype(np.int64)
+    known = np.isin(code, list(_M_GROUP)) & (np.abs(words.value[rows] - code) < 1e-9)
+    if not np.all(known):
+        i = rows[int(np.argmax(~known))]
+        raise _unsupported(source, words, i, f"not supported; supported M codes: {SUPPORTED_M}")
+    columns = {}
+    for name in ("end", "tcp"):
+        mine = np.isin(code, [c for c, g in _M_GROUP.items() if g == name])
+        _once_per_line(words.line[rows[mine]], f"M words of one group ({name})", source)
+        column = np.full(n, np.nan)
+        column[words.line[rows[mine]]] = code[mine]
+        columns[name] = column
+    columns["present"] = np.unique(code).astype(float)
+    return columns
+
+
+@dataclass(frozen=True, eq=False)
+class NgcBlocks:
+    """Per line (index = 1-based line number; index 0 unused): the letters' values and the
+    modal state in force for the line's motion. Lengths are mm, angles are still degrees."""
+
+    letters: dict[str, np.ndarray]
+    motion: np.ndarray  # 0, 10, 20, 30 (G times 10) or NaN before any
+    plane: np.ndarray  # 170, 180, 190
+    incremental: np.ndarray  # G91
+    machine_coords: np.ndarray  # G53 on this line
+    inverse_time: np.ndarray  # G93
+    inch: np.ndarray  # G20
+    coord: np.ndarray  # 0 for G54 ... 5 for G59
+    tool_length_mm: np.ndarray
+    tcp: np.ndarray
+    feed: np.ndarray  # mm/min (G94) or 1/min (G93); NaN where not set
+    end_line: int  # first M2 / M30, or the last line
+    no_effect: tuple[str, ...]
+
+
+def _flag(column: np.ndarray, on: int, off: int, initial: bool) -> np.ndarray:
+    state = np.where(column == on, 1.0, np.where(column == off, 0.0, np.nan))
+    return ffill(state, float(initial)).astype(bool)
+
+
+def _tool_lengths(
+    g: dict[str, np.ndarray],
+    letters: dict[str, np.ndarray],
+    tool_table_mm: Mapping[int, float],
+    source: str,
+) -> np.ndarray:
+    """Tool length in force per line: G43 / G43.4 with H (or the selected T), G49 cancels."""
+    selected = ffill(letters["T"], np.nan)
+    on = np.isin(g["tool"], (430, 434))
+    number = np.where(np.isnan(letters["H"]), selected, letters["H"])
+    length = np.full(len(on), np.nan)
+    length[g["tool"] == 490] = 0.0
+    for line in np.flatnonzero(on):  # one per G43 line: few in any program
+        tool = number[line]
+        if np.isnan(tool):
+            raise program_error(source, int(line), "G43", "needs H (or a tool selected by T)")
+        if tool == 0:
+            length[line] = 0.0  # H0: no tool length, as in LinuxCNC
+            continue
+        if int(tool) not in tool_table_mm:
+            tools = ", ".join(str(k) for k in sorted(tool_table_mm)) or "none"
+            raise program_error(
+                source,
+                int(line),
+                f"H{tool:g}",
+                f"tool {tool:g} is not in the tool table (tools: {tools}); give its length in "
+                "the scenario's tool table",
+            )
+        length[line] = float(tool_table_mm[int(tool)])
+    return ffill(length, 0.0)
+
+
+def _feeds(
+    letters: dict[str, np.ndarray], inverse_time: np.ndarray, inch: np.ndarray
+) -> np.ndarray:
+    """F in force per line, mm/min or 1/min; a change of feed mode unsets it (LinuxCNC needs
+    a new F after G93 <-> G94)."""
+    f = letters["F"]
+    scale = np.where(inverse_time, 1.0, np.where(inch, 25.4, 1.0))
+    changed = np.r_[False, inverse_time[1:] != inverse_time[:-1]]
+    given = np.where(np.isnan(f), np.where(changed, -np.inf, np.nan), f * scale)
+    feed = ffill(given, -np.inf)
+    return np.where(np.isfinite(feed), feed, np.nan)
+
+
+def _no_effect(words: NgcWords, g: dict[str, np.ndarray], present_m: np.ndarray) -> tuple[str, ...]:
+    names = [f"M{int(c)}" for c in present_m if _M_GROUP[int(c)] not in ("tcp",)]
+    for letter in "TS":
+        if np.any(words.letter == ord(letter)):
+            names.append(letter)
+    if np.any(g["cutter"] == 400):
+        names.append("G40")
+    if np.any(g["path"] == 640):
+        names.append("G64")
+    if np.any(g["plane"] == 170) and not np.any(np.isin(g["plane"], (180, 190))):
+        names.append("G17")  # the default plane: setting it changes nothing
+    return tuple(sorted(set(names), key=lambda s: (s[0], len(s), s)))
+
+
+def _check_placement(letters: dict[str, np.ndarray], g: dict[str, np.ndarray], source: str) -> None:
+    """Words that only mean something with another: P, Q with G64; H with G43."""
+    rules: tuple[tuple[str, str, tuple[int, ...], str], ...] = (
+        ("P", "path", (640,), "G64"),
+        ("Q", "path", (640,), "G64"),
+        ("H", "tool", (430, 434), "G43 or G43.4"),
+    )
+    for letter, group, codes, partner in rules:
+        stray = ~np.isnan(letters[letter]) & ~np.isin(g[group], codes)
+        if np.any(stray):
+            line = int(np.argmax(stray))
+            raise program_error(
+                source, line, f"{letter}{letters[letter][line]:g}", f"supported only with {partner}"
+            )
+
+
+def blocks_of(
+    words: NgcWords,
+    source: str,
+    *,
+    tool_table_mm: Mapping[int, float],
+    tcp_at_start: bool,
+) -> NgcBlocks:
+    """The letters and modal state of every line (module docstring); lines after the first
+    M2 / M30 are not read, as a controller does not read them."""
+    ends = words.line[(words.letter == ord("M")) & np.isin(words.value, (2.0, 30.0))]
+    end_line = int(ends.min()) if len(ends) else words.n_lines
+    keep = words.line <= end_line
+    words = NgcWords(words.line[keep], words.letter[keep], words.value[keep], end_line)
+    _check_letters(words, source)
+    n = words.n_lines + 1
+    letters = _letter_columns(words, n, source)
+    g = _g_columns(words, n, source)
+    m = _m_columns(words, n, source)
+    _check_placement(letters, g, source)
+    inch = _flag(g["units"], 200, 210, False)
+    inverse_time = _flag(g["feed_mode"], 930, 940, False)
+    tcp_event = np.where(
+        (m["tcp"] == 428) | (g["tool"] == 434),
+        1.0,
+        np.where((m["tcp"] == 429) | (g["tool"] == 490), 0.0, np.nan),
+    )
+    both = (m["tcp"] == 428) & (g["tool"] == 490) | (m["tcp"] == 429) & (g["tool"] == 434)
+    if np.any(both):
+        raise program_error(source, int(np.argmax(both)), "M428/M429", "contradicts G43.4/G49")
+    return NgcBlocks(
+        letters=letters,
+        motion=ffill(g["motion"], np.nan),
+        plane=ffill(g["plane"], 170.0),
+        incremental=_flag(g["distance"], 910, 900, False),
+        machine_coords=g["machine"] == 530,
+        inverse_time=inverse_time,
+        inch=inch,
+        coord=((ffill(g["coord"], 540.0) - 540.0) / 10.0).astype(np.int64),
+        tool_length_mm=_tool_lengths(g, letters, tool_table_mm, source),
+        tcp=ffill(tcp_event, float(tcp_at_start)).astype(bool),
+        feed=_feeds(letters, inverse_time, inch),
+        end_line=end_line,
+        no_effect=_no_effect(words, g, m["present"]),
+    )

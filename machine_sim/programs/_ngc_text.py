@@ -1,0 +1,175 @@
+"""RS274NGC text to words: one array of (line, letter, value) for the whole file, no per-word
+Python objects.
+
+What is removed before the words are read, as LinuxCNC's G-code reference ("G-code overview")
+describes it:
+
+* ``%`` on a line of its own: when the first non-blank line is ``%``, the program ends at the
+  next ``%`` line; ``%`` lines are dropped;
+* block delete: a line whose first character is ``/`` is skipped (the switch on), or read
+  without its ``/`` (the switch off);
+* comments ``( ... )`` (not nested, closed on their line) and ``;`` to the end of the line;
+* white space anywhere, also between a letter and its number (``G1  X  6.302``): RS274NGC
+  ignores it; letters are case-insensitive.
+
+What is left must be words, a letter and a number (``G01``, ``A0.``, ``X-.5``), else the error
+names the line and the word. The check and the reading run on the file's bytes as one numpy
+array: the letters are taken out (their codes are the words' letters, the line breaks before
+them their lines) and `numpy.fromstring` reads the numbers left between the blanks.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from machine_sim._arrays import freeze_fields
+from machine_sim.programs.program import program_error
+
+__all__ = ["NgcWords", "read_words"]
+
+_BLOCK_DELETE = re.compile(r"(?m)^[ \t]*/[^\n]*")
+_BLOCK_DELETE_MARK = re.compile(r"(?m)^([ \t]*)/")
+_COMMENT = re.compile(r"\([^)\n]*\)|;[^\n]*")
+_SPACE = re.compile(r"[ \t\r\f\v]+")
+_NUMBER = r"[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)"
+_WORD = re.compile(rf"[A-Z]{_NUMBER}")
+LINE_END = 10  # "\n"
+
+_O_WORDS = "O-words (subroutines, loops, conditionals) are not supported"
+_SPECIAL = {
+    "#": "parameters (#1, #<name>) are not supported: write the numbers out",
+    "[": "expressions [ ... ] are not supported: write the numbers out",
+    "(": "a comment ( ... ) must be closed on its line and not nested",
+    ")": "a ) without its ( (comments are not nested)",
+}
+
+
+@dataclass(frozen=True, eq=False)
+class NgcWords:
+    """Every word of a file: 1-based ``line``, ``letter`` (character code) and ``value``."""
+
+    line: np.ndarray
+    letter: np.ndarray
+    value: np.ndarray
+    n_lines: int
+
+    def __post_init__(self) -> None:
+        freeze_fields(self, ("line", "letter"), np.int64)
+        freeze_fields(self, ("value",))
+
+
+def _percent_lines(text: str) -> list[tuple[int, int]]:
+    """Spans of the lines that hold only ``%`` (found with `str.find`: there are few)."""
+    spans, pos = [], text.find("%")
+    while pos >= 0:
+        lo = text.rfind("\n", 0, pos) + 1
+        hi = text.find("\n", pos)
+        hi = len(text) if hi < 0 else hi
+        if text[lo:hi].strip() == "%":
+            spans.append((lo, hi))
+        pos = text.find("%", hi)
+    return spans
+
+
+def _program_text(text: str, block_delete: bool) -> str:
+    """The text with ``%`` framing, block delete and comments removed; line breaks are kept,
+    so line numbers stay those of the file. Each step runs only where its character occurs."""
+    if "%" in text:
+        spans = _percent_lines(text)
+        if spans and not text[: spans[0][0]].strip() and len(spans) > 1:
+            text, spans = text[: spans[1][0]], spans[:1]
+        for lo, hi in reversed(spans):
+            text = text[:lo] + text[hi:]
+    if "/" in text:
+        text = _BLOCK_DELETE.sub("", text) if block_delete else _BLOCK_DELETE_MARK.sub(r"\1", text)
+    if "(" in text or ";" in text:
+        text = _COMMENT.sub("", text)
+    return text
+
+
+def _bytes_of(text: str) -> np.ndarray:
+    """The text as upper-case ASCII codes without blanks (``?`` for anything else)."""
+    codes = np.frombuffer(text.encode("ascii", "replace"), dtype=np.uint8)
+    codes = codes[(codes != 32) & (codes != 9) & (codes != 13) & (codes != 11) & (codes != 12)]
+    lower = (codes >= 97) & (codes <= 122)
+    return np.where(lower, codes - 32, codes).astype(np.uint8)
+
+
+def _are_words(codes: np.ndarray, letter: np.ndarray, end: np.ndarray) -> bool:
+    """True if ``codes`` is words (a letter, then a number: a sign, digits with at most one
+    dot, at least one digit) and line ends only. Checked on whole arrays, so that the scan
+    for the error message runs only when there is one."""
+    digit = (codes >= 48) & (codes <= 57)
+    dot = codes == 46
+    sign = (codes == 43) | (codes == 45)
+    number = digit | dot | sign
+    if not np.all(number | letter | end):
+        return False
+    padded = np.r_[codes, 10, 10, 10]  # so that p + 3 exists after every letter
+    at = np.flatnonzero(letter)
+    c1, c2, c3 = padded[at + 1], padded[at + 2], padded[at + 3]
+
+    def is_digit(c: np.ndarray) -> np.ndarray:
+        return (c >= 48) & (c <= 57)
+
+    is_sign = (c1 == 43) | (c1 == 45)
+    # A number without a digit is at most a sign and a dot: the first digit comes by p + 3.
+    ok = is_digit(c1) | ((c1 == 46) & is_digit(c2))
+    ok |= is_sign & (is_digit(c2) | ((c2 == 46) & is_digit(c3)))
+    if not np.all(ok):
+        return False
+    # A sign comes right after a letter; a number never right after a line end or at the start.
+    if np.any(sign[1:] & ~letter[:-1]) or (len(codes) and (number[0] or sign[0])):
+        return False
+    if np.any(number[1:] & end[:-1]):
+        return False
+    # At most one dot a number: two dots with no letter or line end between them.
+    breaks = np.flatnonzero(letter | end)
+    dots = np.flatnonzero(dot)
+    return not np.any(np.diff(np.searchsorted(breaks, dots)) == 0)
+
+
+def _first_bad(clean: str, source: str) -> Exception:
+    """The error for the first line of ``clean`` that is not made of words."""
+    for number, line in enumerate(clean.split("\n"), start=1):
+        text = _SPACE.sub("", line).upper()
+        for char in "#[()":
+            if char in text:
+                return program_error(source, number, text[:24], _SPECIAL[char])
+        if text.startswith("O"):
+            return program_error(source, number, text[:24], _O_WORDS)
+        pos = 0
+        while pos < len(text):
+            word = _WORD.match(text, pos)
+            if word is None:
+                char = text[pos]
+                tail = text[pos : pos + 12]
+                what = _SPECIAL.get(char) or (
+                    f"a letter without a number (found {tail!r}); expected words such as G1, "
+                    "X-11.56, A0."
+                    if char.isalpha()
+                    else f"{char!r} where a word (a letter and a number) was expected"
+                )
+                return program_error(source, number, tail, what)
+            pos = word.end()
+    return program_error(source, None, "", "unreadable text")  # pragma: no cover
+
+
+def read_words(text: str, source: str, *, block_delete: bool = True) -> NgcWords:
+    """All words of an RS274NGC text (module docstring); raises `ScenarioError` naming the
+    line and word of the first thing that is not a word."""
+    clean = _program_text(text, block_delete)
+    codes = _bytes_of(clean)
+    letter = (codes >= 65) & (codes <= 90)
+    end = codes == LINE_END
+    if not _are_words(codes, letter, end):
+        raise _first_bad(clean, source)
+    spaced = codes.copy()
+    spaced[letter | end] = 32
+    values = np.fromstring(spaced.tobytes(), sep=" ") if np.any(letter) else np.zeros(0)
+    ends = np.flatnonzero(end)
+    line = np.searchsorted(ends, np.flatnonzero(letter)) + 1
+    return NgcWords(line, codes[letter].astype(np.int64), values, len(ends) + 1)

@@ -1,0 +1,382 @@
+"""The RS274NGC reader: G-code as LinuxCNC reads it for a 5-axis table machine, to a `Program`.
+
+Supported (LinuxCNC's G-code reference is the source for each meaning):
+
+* motion G0, G1, G2 / G3 in the G17 / G18 / G19 plane with I J K (incremental from the start,
+  the default G91.1) or R (R < 0: the arc over 180°), helical with the third axis; modal motion:
+  a line with axis words only continues the last motion mode;
+* G90 / G91, G20 / G21 (lengths, I J K, R and F in inch become mm), G93 (inverse time: the move
+  takes 1/F minutes, F on every feed line) / G94 (F in length per minute, a new F after a change
+  of feed mode), modal F;
+* G53 for one G0 / G1 block in machine coordinates (the machine's axis values, no work or tool
+  offset), G54-G59 with offsets given by the caller (X Y Z, added in the coordinates the words
+  are in), G43 H / G49 with lengths from the caller's tool table (H0: none);
+* TCP: M428 on and M429 off (LinuxCNC's switchable kinematics), G43.4 on (with its H) and G49
+  off (the Fanuc spelling). With TCP on, X Y Z is the tool tip in the workpiece frame and A, C
+  the rotary axes; with TCP off, X Y Z A C are the machine's axis values (Z plus the tool
+  length). A tool length in force with TCP on has no effect: the tip is the model's tool's;
+* A B C in degrees; B must be 0 (the AC trunnion has no B axis); words are modal: a missing
+  axis word keeps the axis where it is;
+* T, M6, S, M3 / M4 / M5, M7 / M8 / M9, M2 / M30, G17, G40, G64 P Q are accepted and listed as
+  having no effect in the simulation; the program ends at M2 / M30.
+
+Directions: with ``dialect="linuxcnc"`` the rotary words are this machine's A′, C′ (LinuxCNC's
+table-rotary-tilting kinematics with its default directions); ``dialect="conventional"``
+negates them (the ISO 841 unprimed directions).
+
+Switching TCP on or off keeps the machine where it is: with a ``machine`` the position is carried
+into the new coordinates by its kinematics; without one, the first move after the switch must
+give X, Y and Z. Anything else - parameters, O-words, canned cycles, unknown words - raises
+`ScenarioError` naming the file, the line, the word and what is supported.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from machine_sim.errors import ScenarioError
+from machine_sim.machine.kinematics import forward_kinematics
+from machine_sim.machine.model import Machine
+from machine_sim.programs._ffill import last_set_index
+from machine_sim.programs._ngc_modal import AXIS_LETTERS, NgcBlocks, blocks_of
+from machine_sim.programs._ngc_text import read_words
+from machine_sim.programs.arcs import PLANES, arc_center_from_radius, arc_sweep
+from machine_sim.programs.poses import linear_axes_mm
+from machine_sim.programs.program import Program, program_error, tool_axis_of_ac
+
+__all__ = ["DIALECTS", "parse_ngc", "read_ngc"]
+
+DIALECTS = ("linuxcnc", "conventional")
+MM_PER_INCH = 25.4
+_WORK_OFFSETS = ("G54", "G55", "G56", "G57", "G58", "G59")
+# An arc's end radius may differ from its start radius by this much (mm) or this share of the
+# radius, whichever is larger: CAM systems print end points and centres to 3 or 4 decimals.
+_ARC_RADIUS_TOL_MM = 0.002
+_ARC_RADIUS_TOL_REL = 1e-3
+
+
+@dataclass(frozen=True)
+class _Moves:
+    """The move lines of a program and what each says, lengths mm, angles rad."""
+
+    line: np.ndarray  # (M,)
+    words: np.ndarray  # (M, 5) X Y Z A C as programmed (NaN: not given)
+    offset: np.ndarray  # (M, 5) added to an absolute word
+    incremental: np.ndarray  # (M,)
+    tcp: np.ndarray  # (M,)
+    motion: np.ndarray  # (M,) 0, 10, 20, 30
+
+
+def _offset_table(work_offsets_mm: Mapping[str, Sequence[float]] | None, source: str) -> np.ndarray:
+    table = np.zeros((6, 3))
+    for key, value in (work_offsets_mm or {}).items():
+        if key not in _WORK_OFFSETS:
+            raise ScenarioError(
+                f"work offset {key!r}: expected one of {', '.join(_WORK_OFFSETS)}",
+                context=(source,),
+            )
+        row = np.asarray(value, dtype=float)
+        if row.shape != (3,) or not np.all(np.isfinite(row)):
+            raise ScenarioError(
+                f"work offset {key} = {list(np.ravel(row))}: expected 3 finite values X Y Z (mm)",
+                context=(source,),
+            )
+        table[_WORK_OFFSETS.index(key)] = row
+    return table
+
+
+def _move_lines(blocks: NgcBlocks, source: str) -> np.ndarray:
+    letters = blocks.letters
+    lines = np.arange(len(blocks.motion))
+    moving = np.zeros(len(lines), dtype=bool)
+    for letter in AXIS_LETTERS:
+        moving |= ~np.isnan(letters[letter])
+    moving[0] = False
+    b = letters["B"]
+    if np.any(~np.isnan(b) & (b != 0.0)):
+        line = int(np.argmax(~np.isnan(b) & (b != 0.0)))
+        raise program_error(
+            source, line, f"B{b[line]:g}", "the AC trunnion has no B axis; B0 is accepted"
+        )
+    no_mode = moving & np.isnan(blocks.motion)
+    if np.any(no_mode):
+        raise program_error(
+            source, int(np.argmax(no_mode)), "", "axis words before any G0, G1, G2 or G3"
+        )
+    g53_bad = blocks.machine_coords & (~moving | (blocks.motion > 10) | blocks.incremental)
+    if np.any(g53_bad):
+        raise program_error(
+            source,
+            int(np.argmax(g53_bad)),
+            "G53",
+            "needs axis words with G0 or G1 in G90 (one block in machine coordinates)",
+        )
+    arc_words = np.zeros(len(lines), dtype=bool)
+    for letter in "IJKR":
+        arc_words |= ~np.isnan(letters[letter])
+    stray = arc_words & ~(moving & (blocks.motion >= 20))
+    if np.any(stray):
+        raise program_error(
+            source, int(np.argmax(stray)), "I J K R", "supported only on G2 / G3 moves"
+        )
+    return lines[moving]
+
+
+def _moves(blocks: NgcBlocks, lines: np.ndarray, offsets: np.ndarray, direction: float) -> _Moves:
+    letters = blocks.letters
+    inch = blocks.inch[lines]
+    scale = np.where(inch, MM_PER_INCH, 1.0)
+    words = np.stack([letters[c][lines] for c in "XYZAC"], axis=1)
+    words[:, :3] *= scale[:, None]
+    words[:, 3:] = np.radians(words[:, 3:]) * direction
+    tcp = blocks.tcp[lines]
+    machine = blocks.machine_coords[lines]
+    offset = np.zeros((len(lines), 5))
+    offset[:, :3] = offsets[blocks.coord[lines]]
+    offset[:, 2] += np.where(tcp, 0.0, blocks.tool_length_mm[lines])
+    offset[machine] = 0.0
+    return _Moves(lines, words, offset, blocks.incremental[lines], tcp, blocks.motion[lines])
+
+
+def _positions(moves: _Moves, start: np.ndarray) -> np.ndarray:
+    """Absolute positions ``(M, 5)`` of a run of moves with one TCP state: each axis at the
+    last absolute word plus the incremental words since (vectorised over the run)."""
+    given = ~np.isnan(moves.words)
+    absolute = given & ~moves.incremental[:, None]
+    delta = np.where(given & moves.incremental[:, None], moves.words, 0.0)
+    summed = np.cumsum(delta, axis=0)
+    out = np.empty_like(moves.words)
+    for axis in range(5):
+        last = last_set_index(absolute[:, axis])
+        at = np.maximum(last, 0)
+        base = moves.words[at, axis] + moves.offset[at, axis] - summed[at, axis]
+        out[:, axis] = np.where(last >= 0, base, start[axis]) + summed[:, axis]
+    return out
+
+
+def _carry(position: np.ndarray, to_tcp: bool, machine: Machine | None) -> np.ndarray:
+    """The position (5,) carried across a TCP switch: same machine, new coordinates."""
+    out = np.array(position, dtype=float)
+    if machine is None or not np.all(np.isfinite(position)):
+        out[:3] = np.nan
+    elif to_tcp:
+        out[:3] = forward_kinematics(machine, position)[0]
+    else:
+        out[:3] = linear_axes_mm(machine, position[:3], position[3], position[4])
+    return out
+
+
+def _run_positions(
+    moves: _Moves, start: np.ndarray, tcp_at_start: bool, machine: Machine | None, source: str
+) -> np.ndarray:
+    """Positions of every move, run by run between TCP switches (few: a Python loop)."""
+    out = np.empty_like(moves.words)
+    switch = np.flatnonzero(np.r_[moves.tcp[:1] != tcp_at_start, moves.tcp[1:] != moves.tcp[:-1]])
+    bounds = [0, *[int(s) for s in switch if s > 0], len(moves.line)]
+    position, state = np.asarray(start, dtype=float), tcp_at_start
+    for lo, hi in itertools.pairwise(bounds):
+        if hi == lo:
+            continue
+        run = _Moves(*(getattr(moves, f)[lo:hi] for f in moves.__dataclass_fields__))
+        if bool(run.tcp[0]) != state:
+            position, state = _carry(position, bool(run.tcp[0]), machine), bool(run.tcp[0])
+        out[lo:hi] = _positions(run, position)
+        position = out[hi - 1]
+    unknown = np.isnan(out)
+    if np.any(unknown):
+        row, axis = (int(i) for i in np.argwhere(unknown)[0])
+        raise program_error(
+            source,
+            int(moves.line[row]),
+            "XYZAC"[axis],
+            "not known after the switch of TCP (M428 / M429 / G43.4 / G49): give X, Y and Z "
+            "on the first move after it, or read the program with a machine",
+        )
+    return out
+
+
+def _arc_geometry(
+    blocks: NgcBlocks, moves: _Moves, points: np.ndarray, source: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centre, right-handed normal and sweep of every move ``(M, ...)``; NaN where straight."""
+    m = len(moves.line)
+    center, normal, angle = np.full((m, 3), np.nan), np.full((m, 3), np.nan), np.full(m, np.nan)
+    arcs = np.flatnonzero(moves.motion >= 20)
+    if len(arcs) == 0:
+        return center, normal, angle
+    lines = moves.line[arcs]
+    p0, p1 = points[arcs, :3], points[arcs + 1, :3]
+    plane = blocks.plane[lines].astype(np.int64)
+    axes = np.array([PLANES[int(p)] for p in plane])  # (n, 3): first, second, normal
+    ccw = np.where(moves.motion[arcs] == 30, 1.0, -1.0)
+    n_arc = np.zeros((len(arcs), 3))
+    n_arc[np.arange(len(arcs)), axes[:, 2]] = ccw
+    scale = np.where(blocks.inch[lines], MM_PER_INCH, 1.0)
+    ijk = np.stack([blocks.letters[c][lines] for c in "IJK"], axis=1) * scale[:, None]
+    radius = blocks.letters["R"][lines] * scale
+    _check_arc_words(ijk, radius, axes, lines, source)
+    c_ijk = p0 + np.nan_to_num(ijk)
+    c_r, shortfall = arc_center_from_radius(p0, p1, np.nan_to_num(radius, nan=1.0), n_arc)
+    by_r = ~np.isnan(radius)
+    too_small = by_r & (shortfall > _ARC_RADIUS_TOL_MM)
+    if np.any(too_small):
+        i = int(np.argmax(too_small))
+        raise program_error(
+            source, int(lines[i]), f"R{radius[i]:g}", "smaller than half the chord to the end"
+        )
+    c = np.where(by_r[:, None], c_r, c_ijk)
+    sweep, r0, r1 = arc_sweep(p0, p1, c, n_arc)
+    off = np.abs(r1 - r0) > np.maximum(_ARC_RADIUS_TOL_MM, _ARC_RADIUS_TOL_REL * r0)
+    if np.any(off):
+        i = int(np.argmax(off))
+        raise program_error(
+            source,
+            int(lines[i]),
+            "G2/G3",
+            f"the end is {r1[i]:.4f} mm from the centre, the start {r0[i]:.4f} mm: not an arc",
+        )
+    center[arcs], normal[arcs], angle[arcs] = c, n_arc, sweep
+    return center, normal, angle
+
+
+def _check_arc_words(
+    ijk: np.ndarray, radius: np.ndarray, axes: np.ndarray, lines: np.ndarray, source: str
+) -> None:
+    rows = np.arange(len(lines))
+    out_of_plane = ~np.isnan(ijk[rows, axes[:, 2]])
+    in_plane = ~np.isnan(ijk[rows, axes[:, 0]]) | ~np.isnan(ijk[rows, axes[:, 1]])
+    by_r = ~np.isnan(radius)
+    problems = (
+        (out_of_plane, "an I J K offset along the plane's normal (the plane is G17, G18 or G19)"),
+        (by_r & in_plane, "both R and I J K: give one"),
+        (~by_r & ~in_plane, "neither R nor the I J K offsets of the plane"),
+    )
+    for bad, what in problems:
+        if np.any(bad):
+            raise program_error(source, int(lines[int(np.argmax(bad))]), "G2/G3", what)
+
+
+def _feeds(blocks: NgcBlocks, moves: _Moves, source: str) -> tuple[np.ndarray, np.ndarray]:
+    rapid = moves.motion == 0
+    feed = np.where(rapid, np.nan, blocks.feed[moves.line])
+    inverse = blocks.inverse_time[moves.line] & ~rapid
+    on_line = ~np.isnan(blocks.letters["F"][moves.line])
+    problems = (
+        (inverse & ~on_line, "G93 (inverse time) needs F on every G1 / G2 / G3 line"),
+        (~rapid & np.isnan(feed), "no F in force for this feed move (after G93 / G94, give F)"),
+        (~rapid & (feed <= 0.0), "F must be greater than 0"),
+    )
+    for bad, what in problems:
+        if np.any(bad):
+            raise program_error(source, int(moves.line[int(np.argmax(bad))]), "F", what)
+    return feed, inverse
+
+
+def _start(
+    start_q: Sequence[float] | None, tcp_at_start: bool, machine: Machine | None, source: str
+) -> np.ndarray:
+    q = np.zeros(5) if start_q is None else np.asarray(start_q, dtype=float)
+    if q.shape != (5,) or not np.all(np.isfinite(q)):
+        raise ScenarioError(
+            f"start_q = {start_q!r}: expected 5 finite axis values", context=(source,)
+        )
+    if tcp_at_start:
+        if machine is None:
+            raise ScenarioError(
+                "tcp_at_start = True: the start in workpiece coordinates needs machine=",
+                context=(source,),
+            )
+        return _carry(q, True, machine)
+    return q
+
+
+def parse_ngc(
+    text: str,
+    source: str = "<text>",
+    *,
+    work_offsets_mm: Mapping[str, Sequence[float]] | None = None,
+    tool_table_mm: Mapping[int, float] | None = None,
+    dialect: str = "linuxcnc",
+    tcp_at_start: bool = False,
+    start_q: Sequence[float] | None = None,
+    machine: Machine | None = None,
+    block_delete: bool = True,
+) -> Program:
+    """Read RS274NGC ``text`` (module docstring) into a `Program`.
+
+    Parameters
+    ----------
+    text : str
+        The program.
+    source : str
+        Its name in errors and reports.
+    work_offsets_mm : mapping, optional
+        ``{"G54": [x, y, z], ...}`` in mm; missing ones are zero.
+    tool_table_mm : mapping, optional
+        Tool number -> length (mm) for G43 H; with TCP off the length is added to Z, so give
+        lengths relative to the machine model's own tool.
+    dialect : {"linuxcnc", "conventional"}
+        Direction of the rotary words (module docstring).
+    tcp_at_start : bool
+        TCP on before any M428 / M429 (needs ``machine``); default off.
+    start_q : sequence of 5 floats, optional
+        Axis values where the program starts (mm, rad); default the machine zero.
+    machine : Machine, optional
+        Carries the position across TCP switches.
+    block_delete : bool
+        Skip lines starting with ``/`` (the switch on), else read them.
+    """
+    if dialect not in DIALECTS:
+        raise ScenarioError(f"dialect = {dialect!r}: expected one of {DIALECTS}", context=(source,))
+    blocks = blocks_of(
+        read_words(text, source, block_delete=block_delete),
+        source,
+        tool_table_mm=dict(tool_table_mm or {}),
+        tcp_at_start=tcp_at_start,
+    )
+    direction = 1.0 if dialect == "linuxcnc" else -1.0
+    moves = _moves(
+        blocks, _move_lines(blocks, source), _offset_table(work_offsets_mm, source), direction
+    )
+    start = _start(start_q, tcp_at_start, machine, source)
+    points = np.concatenate(([start], _run_positions(moves, start, tcp_at_start, machine, source)))
+    center, normal, angle = _arc_geometry(blocks, moves, points, source)
+    feed, inverse = _feeds(blocks, moves, source)
+    kind = np.array(["rapid", "feed", "arc", "arc"])[(moves.motion / 10).astype(np.int64)]
+    tcp = np.r_[tcp_at_start, moves.tcp]
+    tip = np.where(tcp[:, None], points[:, :3], np.nan)
+    q = np.array(points)
+    q[tcp, :3] = np.nan
+    return Program(
+        source=source,
+        format="ngc",
+        tcp=tcp,
+        tip_mm=tip,
+        tool_axis=np.where(tcp[:, None], tool_axis_of_ac(points[:, 3], points[:, 4]), np.nan),
+        q=q,
+        kind=kind,
+        feed=feed,
+        inverse_time=inverse,
+        arc_center_mm=center,
+        arc_normal=normal,
+        arc_angle_rad=angle,
+        line=moves.line,
+        no_effect=blocks.no_effect,
+    )
+
+
+def read_ngc(path: str | Path, **options: object) -> Program:
+    """Read an RS274NGC file (``.ngc``, ``.nc``, ``.tap``); options as `parse_ngc`."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError as exc:
+        raise ScenarioError(
+            f"cannot read the program: {exc.strerror}", context=(str(path),)
+        ) from None
+    return parse_ngc(text, str(path), **options)  # type: ignore[arg-type]

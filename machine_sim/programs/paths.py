@@ -1,0 +1,255 @@
+"""A program run under one of the interpolations a controller could apply, as one pass.
+
+`program_path(program, mode, machine, order)` returns a `ProgramPath` that the pipeline times
+like any other pass: ``lines`` is one line of ``M`` pieces (the moves), and
+``evaluate_line(0, sigma)`` gives the commanded tip, tool axis and (where the mode defines them)
+axis values at path parameters σ ∈ [0, M]: move j = ⌊σ⌋ at t = σ - j.
+
+What each mode does with a TCP-on straight move (G1 under M428 / G43.4, every APT GOTO):
+
+======== ============================================================== ===================
+mode     the move                                                        axis values
+======== ============================================================== ===================
+axis     straight in X, Y, Z, A, C between the end points' axis values    returned
+tcp      tip straight, A and C linear (LinuxCNC TCP, Fanuc G43.4)         returned
+vector   tip straight, tool axis on the great circle (TRAORI ORIVECT)    None: IK by the
+mi       G4 slerp of the two poses (eq. 9); order 3-5: the de Casteljau    pipeline
+         motion through consecutive poses (`_mi_pieces`)
+======== ============================================================== ===================
+
+In every mode, rapids (G0, RAPID) and moves programmed with TCP off are straight in the
+machine's axis values: that is what the program asks for. Arcs (G2 / G3) follow their circle
+in every mode - in the workpiece frame with TCP on (the tool axis with A, C linear in axis and
+tcp, on the great circle in vector and mi), in the linear axes with TCP off (A, C linear).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import g4
+from machine_sim._arrays import freeze_fields
+from machine_sim.errors import ScenarioError
+from machine_sim.geometry.toolpath import LineSet, method_label
+from machine_sim.machine.kinematics import forward_kinematics
+from machine_sim.machine.model import Machine
+from machine_sim.programs._mi_pieces import MiPieces, build_mi_pieces
+from machine_sim.programs.arcs import arc_points
+from machine_sim.programs.chord import programmed_time
+from machine_sim.programs.interpolate import (
+    great_circle,
+    great_circle_angle,
+    joint_linear,
+    tcp_linear,
+)
+from machine_sim.programs.poses import ProgramPoses, linear_axes_mm, program_poses
+from machine_sim.programs.program import Program, program_error
+
+__all__ = ["MODES", "ProgramPath", "program_path"]
+
+MODES = ("axis", "tcp", "vector", "mi")
+_ORDERS = {"axis": (2,), "tcp": (2,), "vector": (2,), "mi": (2, 3, 4, 5)}
+_LABELS = {
+    "axis": "axis (joint space)",
+    "tcp": "tcp (tip straight, A C linear)",
+    "vector": "vector (tool axis on the great circle)",
+}
+# How each move is interpolated (module docstring).
+_JOINT, _JOINT_ARC, _ARC, _MODE = 0, 1, 2, 3
+# The great circle between tool axes this close to antipodal (rad from pi) is not defined.
+_ANTIPODAL = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class ProgramPath:
+    """A program's moves under one interpolation mode (module docstring)."""
+
+    poses: ProgramPoses
+    mode: str
+    order: int
+    lines: LineSet
+    move_class: np.ndarray  # (M,) _JOINT, _JOINT_ARC, _ARC or _MODE
+    elements: g4.Element  # (P,) the poses as G4 elements
+    mi: MiPieces | None = None
+    method: str = field(default="program")
+
+    def __post_init__(self) -> None:
+        freeze_fields(self, ("move_class",), None)
+
+    @property
+    def label(self) -> str:
+        return _LABELS.get(self.mode) or method_label("mi", self.order)
+
+    @property
+    def machine(self) -> Machine:
+        return self.poses.machine
+
+    @property
+    def program(self) -> Program:
+        return self.poses.program
+
+    def move_index(self, sigma: np.ndarray) -> np.ndarray:
+        """The move ``(N,)`` each path parameter falls in (move j = ⌊σ⌋, the last at σ = M)."""
+        sig = np.asarray(sigma, dtype=float).reshape(-1)
+        return np.clip(np.floor(sig).astype(np.int64), 0, self.lines.n - 1)
+
+    def cutting(self, sigma: np.ndarray) -> np.ndarray:
+        """``(N,)`` True where σ is in a move that cuts: not a rapid, not programmed with TCP
+        off (positioning). The errors of a program are taken over these samples."""
+        move = self.move_index(sigma)
+        prog = self.program
+        return np.asarray(~prog.is_rapid[move] & prog.tcp[1:][move])
+
+    def feed_mm_min(
+        self,
+        sigma: np.ndarray,
+        *,
+        rapid_mm_min: float | None = None,
+        rapid_deg_min: float | None = None,
+    ) -> np.ndarray:
+        """The programmed tip feed (mm/min) at path parameters ``sigma`` (N,): each move's
+        `ProgrammedTime.tip_feed_mm_min` (G94, G93 and rapids alike), for a feed schedule
+        that is a function of σ. Rapid rates as in `programmed_time`."""
+        time = programmed_time(self.poses, rapid_mm_min=rapid_mm_min, rapid_deg_min=rapid_deg_min)
+        return time.tip_feed_mm_min[self.move_index(sigma)]
+
+    @property
+    def returns_axis_values(self) -> bool:
+        """True where `evaluate_line` returns axis values (axis, tcp)."""
+        return self.mode in ("axis", "tcp")
+
+    def evaluate_line(
+        self, line: int, sigma: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """Tip, tool axis ``(N, 3)`` in the workpiece frame and axis values ``(N, 5)`` (or None)
+        at path parameters ``sigma`` (N,) in [0, M]."""
+        del line  # a program is one pass
+        sig = np.asarray(sigma, dtype=float).reshape(-1)
+        move = self.move_index(sig)
+        t = np.clip(sig - move, 0.0, 1.0)
+        tip, axis = np.zeros((len(sig), 3)), np.zeros((len(sig), 3))
+        q = np.full((len(sig), 5), np.nan)
+        kind = self.move_class[move]
+        for cls, kernel in (
+            (_JOINT, self._joint),
+            (_JOINT_ARC, self._joint_arc),
+            (_ARC, self._arc),
+            (_MODE, self._mode),
+        ):
+            rows = np.flatnonzero(kind == cls)
+            if len(rows):
+                tip[rows], axis[rows], q[rows] = kernel(move[rows], t[rows])
+        return tip, axis, (q if self.returns_axis_values else None)
+
+    # --- one kernel per class of move; each returns tip, axis, q (NaN where not defined) ---
+
+    def _ends(self, name: str, move: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        values = getattr(self.poses, name)
+        return values[move], values[move + 1]
+
+    def _from_q(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        tip, axis = forward_kinematics(self.machine, q)
+        return tip, axis, q
+
+    def _joint(self, move: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, ...]:
+        return self._from_q(joint_linear(*self._ends("q", move), t))
+
+    def _arc_of(
+        self, move: np.ndarray, p0: np.ndarray, p1: np.ndarray, t: np.ndarray
+    ) -> np.ndarray:
+        prog = self.program
+        return arc_points(
+            p0, p1, prog.arc_center_mm[move], prog.arc_normal[move], prog.arc_angle_rad[move], t
+        )
+
+    def _joint_arc(self, move: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, ...]:
+        q0, q1 = self._ends("q", move)
+        q = joint_linear(q0, q1, t)
+        q[:, :3] = self._arc_of(move, q0[:, :3], q1[:, :3], t)
+        return self._from_q(q)
+
+    def _arc(self, move: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, ...]:
+        tip = self._arc_of(move, *self._ends("tip_mm", move), t)
+        if self.returns_axis_values:
+            ac = joint_linear(*self._ends("q", move), t)[:, 3:]
+            q = np.concatenate((linear_axes_mm(self.machine, tip, ac[:, 0], ac[:, 1]), ac), 1)
+            return tip, forward_kinematics(self.machine, q)[1], q
+        axis = great_circle(*self._ends("tool_axis", move), t)
+        return tip, axis, np.full((len(move), 5), np.nan)
+
+    def _mode(self, move: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, ...]:
+        nan_q = np.full((len(move), 5), np.nan)
+        if self.mode == "axis":
+            return self._joint(move, t)
+        if self.mode == "tcp":
+            q0, q1 = self._ends("q", move)
+            return tcp_linear(self.machine, *self._ends("tip_mm", move), q0[:, 3:], q1[:, 3:], t)
+        if self.mode == "vector":
+            tip = joint_linear(*self._ends("tip_mm", move), t)
+            return tip, great_circle(*self._ends("tool_axis", move), t), nan_q
+        if self.mi is None:
+            m = g4.slerp(self.elements[move], self.elements[move + 1], t).as_matrix()
+        else:
+            m = self.mi.evaluate(move, t)
+        return m[:, :3, 3], m[:, :3, 2], nan_q
+
+
+def _move_classes(program: Program) -> np.ndarray:
+    joint = program.is_rapid | ~program.tcp[1:]
+    return np.where(
+        joint,
+        np.where(program.is_arc & ~program.tcp[1:], _JOINT_ARC, _JOINT),
+        np.where(program.is_arc, _ARC, _MODE),
+    ).astype(np.int64)
+
+
+def _check_great_circles(poses: ProgramPoses, classes: np.ndarray) -> None:
+    """Vector and mi arcs need a great circle between consecutive tool axes."""
+    moves = np.flatnonzero((classes == _MODE) | (classes == _ARC))
+    angle = great_circle_angle(poses.tool_axis[moves], poses.tool_axis[moves + 1])
+    bad = angle > np.pi - _ANTIPODAL
+    if np.any(bad):
+        move = int(moves[int(np.argmax(bad))])
+        raise program_error(
+            poses.program.source,
+            int(poses.program.line[move]),
+            "",
+            "the tool axis turns by 180°: the great circle between the two axes is not defined",
+        )
+
+
+def program_path(
+    program: Program | ProgramPoses,
+    mode: str,
+    machine: Machine | None = None,
+    order: int = 2,
+    *,
+    c_start_rad: float = 0.0,
+) -> ProgramPath:
+    """``program`` under interpolation ``mode`` (module docstring) on ``machine``.
+
+    ``program`` may already be placed on the machine (`program_poses`); ``order`` is 2 except
+    for ``mi`` (2 to 5); ``c_start_rad`` as in `program_poses`."""
+    if mode not in MODES:
+        raise ScenarioError(f"[program] mode = {mode!r}: expected one of {', '.join(MODES)}")
+    if order not in _ORDERS[mode]:
+        raise ScenarioError(
+            f"[program] order = {order!r} for mode {mode!r}: expected one of {_ORDERS[mode]}"
+        )
+    if isinstance(program, ProgramPoses):
+        poses = program
+    elif machine is None:
+        raise ScenarioError("program_path: a Program needs a machine (or give ProgramPoses)")
+    else:
+        poses = program_poses(program, machine, c_start_rad=c_start_rad)
+    if poses.n_moves == 0:
+        raise program_error(poses.program.source, None, "", "the program has no moves")
+    classes = _move_classes(poses.program)
+    if mode in ("vector", "mi"):
+        _check_great_circles(poses, classes)
+    elements = poses.elements()
+    mi = build_mi_pieces(elements, classes == _MODE, order) if mode == "mi" and order > 2 else None
+    lines = LineSet(poses.n_moves, np.array(["u"]), np.array([0.0]))
+    return ProgramPath(poses, mode, order, lines, classes, elements, mi)

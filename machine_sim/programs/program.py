@@ -1,0 +1,169 @@
+"""The `Program` value: what a G-code or APT CL file says, move by move, before any machine.
+
+A program of ``M`` moves has ``P = M + 1`` points: point 0 is where the program starts, point
+``j + 1`` the programmed end of move ``j``. Each point is given in the coordinates its move was
+programmed in:
+
+* TCP on (M428 / G43.4, and every APT point): ``tip_mm`` is the tool tip in the workpiece frame
+  and ``tool_axis`` the unit tool axis there. A G-code point also carries its programmed rotary
+  axis values in ``q[:, 3:]`` (A, C in rad, turn count as written), with ``q[:, :3]`` NaN: the
+  linear axes come from the machine's kinematics. An APT point has ``q`` all NaN.
+* TCP off (M429 / G49, identity kinematics): ``q`` holds the machine axis values X, Y, Z (mm),
+  A, C (rad), and ``tip_mm`` / ``tool_axis`` are NaN: forward kinematics gives the pose.
+
+`machine_sim.programs.program_poses` fills in the rest with a machine. Arcs keep their centre,
+the unit normal about which they turn counter-clockwise (right-handed) and the swept angle, in
+the coordinates of their points (the workpiece frame with TCP on, the linear axes with TCP off).
+
+Feeds: ``feed[j]`` is mm/min when ``inverse_time[j]`` is false (G94; tip speed relative to the
+workpiece with TCP on; degrees per minute for a purely rotary move), and 1/min when true (G93:
+the move takes ``1 / feed`` minutes). Rapids have NaN feed: they run at the machine's rapid rate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from machine_sim._arrays import freeze_fields
+from machine_sim.errors import ScenarioError
+
+__all__ = [
+    "MOVE_KINDS",
+    "Program",
+    "program_error",
+    "tool_axis_of_ac",
+]
+
+MOVE_KINDS = ("rapid", "feed", "arc")
+"""The kinds of a move: G0 / APT RAPID, G1 / GOTO at FEDRAT, G2 / G3."""
+
+
+def program_error(source: str, line: int | None, word: str, what: str) -> ScenarioError:
+    """The one error of a program file: ``file: line 12: G81: <what>`` (exit code 2).
+
+    ``what`` says what was found and what is supported."""
+    where = f"line {line}: " if line is not None else ""
+    head = f"{word}: " if word else ""
+    return ScenarioError(f"{where}{head}{what}", context=(source,))
+
+
+def tool_axis_of_ac(a_rad: np.ndarray, c_rad: np.ndarray) -> np.ndarray:
+    """Tool axis ``(..., 3)`` in the workpiece frame of an AC table machine at A, C (rad).
+
+    ``(sin A sin C, sin A cos C, cos A)``: the tool axis part of
+    `machine_sim.machine.kinematics.forward_kinematics` (README, "Sign conventions of the
+    machine"); it does not depend on the machine's offsets."""
+    a = np.asarray(a_rad, dtype=float)
+    c = np.asarray(c_rad, dtype=float)
+    sin_a = np.sin(a)
+    return np.stack((sin_a * np.sin(c), sin_a * np.cos(c), np.cos(a)), axis=-1)
+
+
+@dataclass(frozen=True, eq=False)
+class Program:
+    """A read program (module docstring): ``P = M + 1`` points, ``M`` moves; read-only arrays.
+
+    Attributes
+    ----------
+    source : str
+        The file it was read from (or ``"<text>"``), named in every error.
+    format : str
+        ``"ngc"`` (RS274NGC) or ``"apt"`` (APT CL).
+    tcp : ndarray of bool, shape (P,)
+        TCP state of each point (of the move that ends there; point 0: at the start).
+    tip_mm, tool_axis : ndarray, shape (P, 3)
+        Tip (mm) and unit tool axis in the workpiece frame; NaN where TCP is off.
+    q : ndarray, shape (P, 5)
+        X, Y, Z (mm), A, C (rad); all given where TCP is off, only A, C for TCP-on G-code.
+    kind : ndarray of str, shape (M,)
+        ``"rapid"``, ``"feed"`` or ``"arc"``.
+    feed : ndarray, shape (M,)
+        mm/min (G94) or 1/min (G93, ``inverse_time``); NaN for rapids.
+    inverse_time : ndarray of bool, shape (M,)
+    arc_center_mm, arc_normal : ndarray, shape (M, 3)
+        Centre (at the start point's height along the normal) and the unit normal about which
+        the arc turns right-handed; NaN for straight moves.
+    arc_angle_rad : ndarray, shape (M,)
+        Swept angle in (0, 2 pi]; NaN for straight moves.
+    line : ndarray of int, shape (M,)
+        1-based line of the file each move comes from.
+    no_effect : tuple of str
+        Words accepted that have no effect in the simulation (``"M3"``, ``"S"``, ``"CUTTER"``).
+    """
+
+    source: str
+    format: str
+    tcp: np.ndarray
+    tip_mm: np.ndarray
+    tool_axis: np.ndarray
+    q: np.ndarray
+    kind: np.ndarray
+    feed: np.ndarray
+    inverse_time: np.ndarray
+    arc_center_mm: np.ndarray
+    arc_normal: np.ndarray
+    arc_angle_rad: np.ndarray
+    line: np.ndarray
+    no_effect: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        freeze_fields(self, ("tcp", "inverse_time"), bool)
+        freeze_fields(self, ("kind",), None)
+        freeze_fields(self, ("line",), np.int64)
+        freeze_fields(
+            self,
+            ("tip_mm", "tool_axis", "q", "feed", "arc_center_mm", "arc_normal", "arc_angle_rad"),
+        )
+        m = len(self.kind)
+        shapes = {
+            "tcp": (m + 1,),
+            "tip_mm": (m + 1, 3),
+            "tool_axis": (m + 1, 3),
+            "q": (m + 1, 5),
+            "feed": (m,),
+            "inverse_time": (m,),
+            "arc_center_mm": (m, 3),
+            "arc_normal": (m, 3),
+            "arc_angle_rad": (m,),
+            "line": (m,),
+        }
+        for name, shape in shapes.items():
+            if getattr(self, name).shape != shape:
+                raise ScenarioError(
+                    f"Program.{name}: shape {getattr(self, name).shape}; expected {shape} "
+                    f"for {m} moves",
+                    context=(self.source,),
+                )
+        bad = ~np.isin(self.kind, MOVE_KINDS)
+        if np.any(bad):
+            raise ScenarioError(
+                f"Program.kind: {self.kind[bad][0]!r}; expected one of {MOVE_KINDS}",
+                context=(self.source,),
+            )
+
+    @property
+    def n_moves(self) -> int:
+        return len(self.kind)
+
+    @property
+    def is_arc(self) -> np.ndarray:
+        """``(M,)`` True for G2 / G3 moves."""
+        return np.asarray(self.kind == "arc")
+
+    @property
+    def is_rapid(self) -> np.ndarray:
+        """``(M,)`` True for G0 / RAPID moves."""
+        return np.asarray(self.kind == "rapid")
+
+    def summary(self) -> str:
+        """One line: moves by kind, TCP share, G93 share and the words without effect."""
+        counts = ", ".join(f"{int(np.sum(self.kind == k))} {k}" for k in MOVE_KINDS)
+        text = (
+            f"{self.source}: {self.n_moves} moves ({counts}); TCP on for "
+            f"{int(np.sum(self.tcp[1:]))}, inverse time (G93) for {int(np.sum(self.inverse_time))}"
+        )
+        if self.no_effect:
+            text += f"; accepted, no effect in the simulation: {' '.join(self.no_effect)}"
+        return text

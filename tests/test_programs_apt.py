@@ -1,0 +1,95 @@
+"""Tests of the APT CL reader: statements, units, continuation, one-shot RAPID, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from machine_sim.errors import ScenarioError
+from machine_sim.programs import parse_apt, read_program
+
+ATOL = 1e-12
+
+BASIC = """\
+$$ a comment line
+PARTNO/BRACKET, OP 20
+UNITS/MM
+MULTAX/ON
+CUTTER/10.0,2.0
+FROM/0,0,50,0,0,1
+RAPID
+GOTO/10,0,5,0,0,1
+FEDRAT/600,MMPM
+GOTO/10,10,5,0.0,0.6,$
+0.8
+GOTO/20,10,5   $$ the tool axis stays
+FEDRAT/IPM,10
+GOTO/20,20,5
+FINI
+GOTO/99,99,99
+"""
+
+
+def test_basic_statements() -> None:
+    p = parse_apt(BASIC)
+    np.testing.assert_allclose(
+        p.tip_mm, [[0, 0, 50], [10, 0, 5], [10, 10, 5], [20, 10, 5], [20, 20, 5]], atol=ATOL
+    )
+    np.testing.assert_allclose(
+        p.tool_axis,
+        [[0, 0, 1], [0, 0, 1], [0, 0.6, 0.8], [0, 0.6, 0.8], [0, 0.6, 0.8]],
+        atol=ATOL,
+    )
+    assert p.kind.tolist() == ["rapid", "feed", "feed", "feed"]
+    np.testing.assert_allclose(p.feed[1:], [600.0, 600.0, 254.0], atol=ATOL)
+    assert p.line.tolist() == [8, 10, 12, 14]
+    assert p.tcp.all() and np.isnan(p.q).all()
+    assert p.no_effect == ("CUTTER", "FINI", "PARTNO")
+
+
+def test_inches_and_the_first_goto_as_start() -> None:
+    p = parse_apt("UNITS/INCHES\nMULTAX\nFEDRAT/10\nGOTO/1,2,3,1,0,0\nGOTO/2,2,3\n")
+    np.testing.assert_allclose(p.tip_mm, [[25.4, 50.8, 76.2], [50.8, 50.8, 76.2]], atol=ATOL)
+    np.testing.assert_allclose(p.feed, [254.0], atol=ATOL)
+    np.testing.assert_allclose(p.tool_axis[1], [1, 0, 0], atol=ATOL)
+
+
+def test_tool_axes_are_normalised() -> None:
+    p = parse_apt("MULTAX/ON\nFEDRAT/100\nGOTO/0,0,0,0,0.6,0.80004\nGOTO/1,0,0\n")
+    np.testing.assert_allclose(np.linalg.norm(p.tool_axis, axis=1), 1.0, atol=ATOL)
+
+
+@pytest.mark.parametrize(
+    ("text", "pattern"),
+    [
+        ("GOTO/0,0,0\nCIRCLE/0,0,0,0,0,1,5\n", r"part\.cl: line 2: CIRCLE: arcs \(CIRCLE\)"),
+        ("GOTO/0,0,0\nTLAXIS/0,0,1\n", r"part\.cl: line 2: TLAXIS: TLAXIS is not supported"),
+        ("GOTO/0,0,0\nWOBBLE/3\n", r"line 2: WOBBLE: not supported; supported: GOTO FROM RAPID"),
+        ("GOTO/0,0,0,0,0,1\n", r"line 1: GOTO: a tool axis i,j,k needs MULTAX/ON"),
+        ("MULTAX/ON\nGOTO/0,0,0,0,0,2\n", r"line 2: GOTO: tool axis length 2; expected a unit"),
+        ("GOTO/0,0\n", r"line 1: GOTO: 2 numbers; expected x,y,z\[,i,j,k\]"),
+        ("GOTO/0,0,a\n", r"line 1: GOTO: expected numbers separated by commas, found '0,0,a'"),
+        ("GOTO/0,0,0\nGOTO/1,0,0\n", r"line 2: GOTO: a feed move before any FEDRAT"),
+        ("UNITS/FEET\n", r"line 1: UNITS/FEET: expected MM or INCHES"),
+        ("FEDRAT/-5\n", r"line 1: FEDRAT: '-5': expected f\[,MMPM\|IPM\], f > 0"),
+        ("GOTO/0,0,0\nFROM/1,1,1\n", r"line 2: FROM: must come before the first GOTO"),
+        ("PARTNO/X\n", r"part\.cl: no GOTO: the program has no points"),
+    ],
+)
+def test_errors_name_the_file_line_and_statement(text, pattern) -> None:
+    with pytest.raises(ScenarioError, match=pattern):
+        parse_apt(text, "part.cl")
+
+
+def test_read_program_chooses_the_reader_by_suffix(tmp_path) -> None:
+    cl = tmp_path / "a.cl"
+    cl.write_text("GOTO/0,0,0\nFEDRAT/100\nGOTO/1,0,0\n", encoding="utf-8")
+    ngc = tmp_path / "a.ngc"
+    ngc.write_text("G1 X1 F100\n", encoding="utf-8")
+    assert read_program(cl).format == "apt"
+    assert read_program(ngc).format == "ngc"
+    assert read_program(cl, "apt").source == str(cl)
+    with pytest.raises(ScenarioError, match=r"suffix '\.txt': expected one of \.ngc"):
+        read_program(tmp_path / "a.txt")
+    with pytest.raises(ScenarioError, match=r"cannot read the program"):
+        read_program(tmp_path / "missing.ngc")
