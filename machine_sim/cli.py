@@ -32,6 +32,9 @@ examples:
   machine-sim run scenarios/machine_bicubic_mi.toml --rrd out/run.rrd
   machine-sim run scenarios/pole_pass.toml --arrays out/pole.parquet
   machine-sim sweep scenarios/sweep_convergence.toml --out out/sweep
+  machine-sim run scenarios/programs/five_axis_demo.ngc --mode vector
+  machine-sim compare scenarios/programs/five_axis_demo.ngc --plot out/modes.png
+  machine-sim post scenarios/machine_bicubic_mi.toml --out out/bicubic.ngc
 
 exit codes: 0 every expectation holds; 1 one failed (named); 2 bad input (the file, key and
 value named) or a stage that could not go on (the cycle and axis named, partial results kept).
@@ -51,12 +54,39 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     return run_command(
         args.scenario,
+        mode=args.mode,
+        order=args.order,
+        machine=args.machine,
         rrd=args.rrd,
         report=args.report,
         arrays=args.arrays,
         full_rate=args.full_rate,
         feed_plot=args.feed_plot,
         quiet=args.quiet,
+    )
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from machine_sim.commands import compare_command  # noqa: PLC0415
+
+    return compare_command(
+        args.file,
+        modes=[m.strip() for m in args.modes.split(",") if m.strip()],
+        machine=args.machine,
+        json_file=args.json,
+        plot=args.plot,
+    )
+
+
+def _cmd_post(args: argparse.Namespace) -> int:
+    from machine_sim.commands import post_command  # noqa: PLC0415
+
+    return post_command(
+        args.scenario,
+        args.out,
+        format=args.format,
+        feed_mode=args.feed_mode,
+        chord_tol_mm=args.chord_tol_mm,
     )
 
 
@@ -107,7 +137,20 @@ def _parser() -> argparse.ArgumentParser:
         "interpolation, jerk-limit, servo and total errors. Exits 1 if an [expect] threshold "
         "fails, 2 for bad input.",
     )
-    r.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file")
+    r.add_argument(
+        "scenario",
+        metavar="SCENARIO",
+        help="scenario TOML file, or a program (.ngc .nc .tap: G-code; .cl .cls .apt: APT CL)",
+    )
+    r.add_argument(
+        "--mode",
+        choices=("axis", "tcp", "vector", "mi"),
+        help="a program's interpolation: axis (joint space), tcp (tip straight, A C linear: "
+        "LinuxCNC M428, Fanuc G43.4), vector (tip straight, tool axis on a great circle), "
+        "mi (G4 slerp of the poses); default tcp",
+    )
+    r.add_argument("--order", type=int, help="with --mode mi: 2 (slerp) to 5")
+    r.add_argument("--machine", metavar="NAME", help="a model in models/ (default trunnion_ac)")
     r.add_argument("--rrd", metavar="FILE", help="write a rerun recording (open: rerun FILE)")
     r.add_argument("--report", metavar="FILE", help="JSON report (default: next to --rrd or none)")
     r.add_argument(
@@ -129,6 +172,39 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--quiet", action="store_true", help="no summary table or progress bar")
     r.set_defaults(func=_cmd_run)
+
+    c = sub.add_parser(
+        "compare",
+        help="one program under every interpolation a controller could use, side by side",
+        description="Run a program (or a scenario with a [program]) in each mode and print the "
+        "error split, the cycle time beside the programmed time and the rotary peaks.",
+    )
+    c.add_argument("file", metavar="PROGRAM", help="program or scenario file")
+    c.add_argument(
+        "--modes", default="axis,tcp,vector,mi", help="comma-separated; mi:3 for order 3"
+    )
+    c.add_argument("--machine", metavar="NAME", help="a model in models/")
+    c.add_argument("--json", metavar="FILE", help="also write the table as JSON")
+    c.add_argument("--plot", metavar="PNG", help="write the side-by-side plot")
+    c.set_defaults(func=_cmd_compare)
+
+    po = sub.add_parser(
+        "post",
+        help="write a scenario's precision poses (or its interpolated path) as a program",
+        description="The post-processor: TCP on, A and C from the machine's inverse "
+        "kinematics (branch continuity, C unwinding, the pole rule), deterministic output.",
+    )
+    po.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file")
+    po.add_argument("--out", metavar="FILE", required=True, help="the program to write")
+    po.add_argument("--format", choices=("linuxcnc", "fanuc", "apt"), default="linuxcnc")
+    po.add_argument("--feed-mode", choices=("G94", "G93"), default="G94")
+    po.add_argument(
+        "--chord-tol-mm",
+        type=float,
+        help="post the interpolated path sampled to this chordal tolerance (default: the "
+        "precision poses)",
+    )
+    po.set_defaults(func=_cmd_post)
 
     s = sub.add_parser(
         "sweep",

@@ -16,12 +16,22 @@ from typing import Any
 
 import numpy as np
 
-from machine_sim.errors import MachineSimError, OutputPathError, SimulationError
+from machine_sim._validate import read_toml
+from machine_sim.errors import MachineSimError, OutputPathError, ScenarioError, SimulationError
 from machine_sim.evaluate.outputs import check_output_path, write_bytes_atomic, write_text_atomic
 from machine_sim.evaluate.report import format_summary
-from machine_sim.scenario import Scenario, load_scenario
+from machine_sim.scenario import Scenario, load_scenario, parse_scenario
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_EXPECTATION", "EXIT_OK", "run_command", "table_command"]
+__all__ = [
+    "EXIT_BAD_INPUT",
+    "EXIT_EXPECTATION",
+    "EXIT_OK",
+    "compare_command",
+    "load_input",
+    "post_command",
+    "run_command",
+    "table_command",
+]
 
 EXIT_OK, EXIT_EXPECTATION, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -63,9 +73,48 @@ def _write_outputs(writers: list[tuple[str, Callable[[], object]]]) -> list[Outp
     return failed
 
 
+PROGRAM_SUFFIXES = (".ngc", ".nc", ".tap", ".cl", ".cls", ".apt")
+
+
+def load_input(
+    file: str | Path,
+    *,
+    mode: str | None = None,
+    order: int | None = None,
+    machine: str | None = None,
+) -> Scenario:
+    """A scenario file, or a program file run directly (a scenario of its ``[program]``
+    alone); ``mode``, ``order`` and ``machine`` override the scenario's."""
+    path = Path(file)
+    if path.suffix.lower() in PROGRAM_SUFFIXES:
+        program: dict[str, Any] = {"path": str(path.resolve())}
+        data: dict[str, Any] = {"name": path.stem, "program": program, "machine": {}}
+    else:
+        data = read_toml(path, "scenario")
+        if (mode or order) and "program" not in data:
+            raise ScenarioError(
+                "--mode and --order choose a program's interpolation; this scenario has no "
+                "[program]",
+                context=(str(path),),
+            )
+    if mode:
+        data["program"]["mode"] = mode
+    if order:
+        data["program"]["order"] = order
+    if machine:
+        data.setdefault("machine", {})["model"] = machine
+    scenario = parse_scenario(data, where=str(path))
+    if not scenario.name:
+        scenario = scenario.model_copy(update={"name": path.stem})
+    return scenario
+
+
 def run_command(
     scenario_file: str | Path,
     *,
+    mode: str | None = None,
+    order: int | None = None,
+    machine: str | None = None,
     rrd: str | None = None,
     report: str | None = None,
     arrays: str | None = None,
@@ -74,7 +123,7 @@ def run_command(
     quiet: bool = False,
 ) -> int:
     """``machine-sim run``: exit 0 when every expectation holds, 1 when one fails."""
-    scenario = load_scenario(scenario_file)
+    scenario = load_input(scenario_file, mode=mode, order=order, machine=machine)
     report_path = report or (str(Path(rrd).with_suffix(".json")) if rrd else None)
     # Checked in the order the user named them (the report's default sits beside --rrd),
     # listed in the order a reader wants them.
@@ -214,3 +263,119 @@ def _table_plots(scenario: Scenario, rows: list[Any], out: Path) -> None:
         first, out / f"{scenario.name}_grid.png", f"{scenario.name}: n = {first.lines.n}"
     )
     print(f"wrote {png} and {pic}")
+
+
+_COMPARE_COLUMNS = (
+    ("e_chord_mm", "chord mm"),
+    ("e_axis_dev_deg", "axis dev deg"),
+    ("e_interp_mm", "e_I mm"),
+    ("e_jerk_mm", "e_J mm"),
+    ("e_servo_mm", "e_S mm"),
+    ("e_total_mm", "e_T mm"),
+)
+
+
+def _compare_row(report: dict[str, Any]) -> dict[str, float | None]:
+    errs = report["errors"]
+    row: dict[str, float | None] = {
+        key: (errs[key]["max_abs"] if errs.get(key) else None) for key, _ in _COMPARE_COLUMNS
+    }
+    row["cycle_time_s"] = report["cycle_time_s"]
+    row["programmed_time_s"] = report.get("programmed_time_s")
+    axes = report["axes"]
+    for name in ("A", "C"):
+        row[f"{name}_peak_velocity_ratio"] = (
+            axes[name]["peak_velocity_ref"] / axes[name]["velocity_limit"] if name in axes else None
+        )
+    return row
+
+
+def _format_compare(title: str, rows: dict[str, dict[str, float | None]]) -> str:
+    head = f"{'mode':<8}" + "".join(f"{label:>14}" for _, label in _COMPARE_COLUMNS)
+    head += f"{'cycle s':>10}{'program s':>11}{'A v/V':>8}{'C v/V':>8}"
+    lines = [title, head]
+    for mode, row in rows.items():  # axis, tcp, vector, mi (mi:k for order k)
+        cells = "".join(
+            f"{row[key]:>14.6f}" if row[key] is not None else f"{'n/a':>14}"
+            for key, _ in _COMPARE_COLUMNS
+        )
+        prog = row["programmed_time_s"]
+        a, c = row["A_peak_velocity_ratio"], row["C_peak_velocity_ratio"]
+        lines.append(
+            f"{mode:<8}{cells}{row['cycle_time_s']:>10.3f}"
+            + (f"{prog:>11.3f}" if prog is not None else f"{'':>11}")
+            + (f"{a:>8.2f}" if a is not None else f"{'':>8}")
+            + (f"{c:>8.2f}" if c is not None else f"{'':>8}")
+        )
+    return "\n".join(lines)
+
+
+def compare_command(
+    file: str | Path,
+    *,
+    modes: Sequence[str] = ("axis", "tcp", "vector", "mi"),
+    machine: str | None = None,
+    json_file: str | None = None,
+    plot: str | None = None,
+) -> int:
+    """``machine-sim compare``: one program under every interpolation a controller could use,
+    side by side: the error split, the cycle time beside the programmed one, rotary peaks."""
+    for option, out in (("--json", json_file), ("--plot", plot)):
+        if out:
+            check_output_path(option, Path(out))
+    from machine_sim.run import run_scenario  # noqa: PLC0415
+
+    rows: dict[str, dict[str, float | None]] = {}
+    for spec in modes:
+        mode, _, order = spec.partition(":")
+        scenario = load_input(file, mode=mode, order=int(order) if order else None, machine=machine)
+        report = dict(run_scenario(scenario).report)
+        rows[spec] = _compare_row(report)
+    print(_format_compare(f"{Path(file).name}: every mode on one machine (max |error|)", rows))
+    if json_file:
+        write_text_atomic("--json", Path(json_file), json.dumps(rows, indent=2))
+        print(f"wrote {json_file}")
+    if plot:
+        from machine_sim.evaluate.compare_plot import compare_plot  # noqa: PLC0415
+
+        compare_plot(rows, Path(plot), title=Path(file).name)
+        print(f"wrote {plot}")
+    return EXIT_OK
+
+
+def post_command(
+    scenario_file: str | Path,
+    out: str,
+    *,
+    format: str = "linuxcnc",
+    feed_mode: str = "G94",
+    chord_tol_mm: float | None = None,
+) -> int:
+    """``machine-sim post``: a scenario's precision poses (or, with a chordal tolerance, its
+    interpolated path) written as a program."""
+    check_output_path("--out", Path(out))
+    scenario = load_scenario(scenario_file)
+    from machine_sim.machine.model import load_machine  # noqa: PLC0415
+    from machine_sim.programs import post  # noqa: PLC0415
+    from machine_sim.run import build_path, model_path  # noqa: PLC0415
+
+    machine = load_machine(model_path(scenario.machine.model, scenario.path))
+    path, _, frames = build_path(scenario, machine)
+    passes = len(path.lines.along)
+    source: Any
+    if chord_tol_mm is not None:
+        source = path
+    else:
+        source = list(frames.reshape(passes, -1, 4, 4))
+    text = post(
+        source,
+        machine,
+        format=format,
+        feed_mode=feed_mode,
+        feed_mm_min=scenario.machine.feed_mm_min,
+        header={"scenario": scenario.path, "name": scenario.name},
+        chord_tol_mm=chord_tol_mm if chord_tol_mm is not None else 0.01,
+    )
+    write_text_atomic("--out", Path(out), text)
+    print(f"wrote {out} ({len(text.splitlines())} lines, {format}, {feed_mode})")
+    return EXIT_OK

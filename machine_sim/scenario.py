@@ -200,6 +200,11 @@ class ExpectSpec(Strict):
     # The commanded path's largest ratio to a velocity, acceleration or jerk limit.
     max_command_limit_ratio: Threshold | None = None
     min_jerk_error_mm: LowerBound | None = None
+    # A program's own measures: the commanded tip against the programmed path, and the tool
+    # axis against the programmed axes.
+    max_chord_error_mm: Threshold | None = None
+    min_chord_error_mm: LowerBound | None = None
+    max_axis_deviation_deg: Threshold | None = None
     min_interpolation_error_mm: LowerBound | None = None
 
 

@@ -152,7 +152,9 @@ def test_several_passes_are_posted_with_retracts_between_them(machine) -> None:
     text = post([frames[:6], frames[6:]], machine, retract_mm=5.0)
     back = program_poses(parse_ngc(text), machine)
     prog = back.program
-    assert prog.kind.tolist() == ["rapid"] + ["feed"] * 5 + ["rapid", "rapid"] + ["feed"] * 6
+    # Retract, over to above the next start, approach: three rapids (the approach ends on the
+    # part, not in it); then the second pass's five cuts.
+    assert prog.kind.tolist() == ["rapid"] + ["feed"] * 5 + ["rapid"] * 3 + ["feed"] * 5
     np.testing.assert_allclose(back.tip_mm[1:7], frames[:6, :3, 3], atol=1e-4)
     np.testing.assert_allclose(back.tip_mm[9:], frames[6:, :3, 3], atol=1e-4)
     up = back.tip_mm[7] - frames[5, :3, 3]

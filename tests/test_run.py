@@ -18,8 +18,8 @@ from machine_sim.scenario import load_scenario, parse_scenario
 
 ROOT = Path(__file__).parents[1]
 MACHINE_SCENARIOS = sorted(
-    p.name
-    for p in (ROOT / "scenarios").glob("*.toml")
+    str(p.relative_to(ROOT / "scenarios"))
+    for p in [*(ROOT / "scenarios").glob("*.toml"), *(ROOT / "scenarios").glob("programs/*.toml")]
     if not p.name.startswith(("paper_", "sweep_"))
 )
 SMALL = """
@@ -50,7 +50,7 @@ def reports(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
     out = tmp_path_factory.mktemp("reports")
     got = {}
     for name in MACHINE_SCENARIOS:
-        report = out / f"{name}.json"
+        report = out / f"{name.replace('/', '_')}.json"
         code = main(["run", str(ROOT / "scenarios" / name), "--quiet", "--report", str(report)])
         got[name] = {"exit": code, **json.loads(report.read_text())}
     return got
@@ -326,3 +326,43 @@ def test_random_parts_run_on_the_machine_with_no_jerk_limit_error(kind: str, see
     assert report["feed"]["command_limit_ratio_max"] <= 1.0 + 1e-6
     assert report["errors"]["e_jerk_mm"]["max_abs"] < 1e-3
     assert report["errors"]["e_servo_mm"]["max_abs"] < 0.05
+
+
+def test_a_program_runs_directly_in_each_mode_and_compares(tmp_path: Path, capsys) -> None:
+    """`machine-sim run PROGRAM --mode M` and `machine-sim compare PROGRAM`: the modes side by
+    side; tcp and vector keep the tip on the programmed polyline, axis leaves it."""
+    program = ROOT / "scenarios" / "programs" / "five_axis_demo.ngc"
+    report = tmp_path / "r.json"
+    assert main(["run", str(program), "--mode", "vector", "--quiet", "--report", str(report)]) == 0
+    assert json.loads(report.read_text())["errors"]["e_chord_mm"]["max_abs"] < 1e-6
+    table, plot = tmp_path / "modes.json", tmp_path / "modes.png"
+    args = ["compare", str(program), "--modes", "axis,tcp", "--json", str(table)]
+    assert main([*args, "--plot", str(plot)]) == 0
+    rows = json.loads(table.read_text())
+    assert rows["tcp"]["e_chord_mm"] < 1e-6
+    assert rows["axis"]["e_chord_mm"] > 1.0
+    assert plot.stat().st_size > 10_000
+    assert "every mode on one machine" in capsys.readouterr().out
+
+
+def test_post_then_read_gives_the_same_poses(tmp_path: Path) -> None:
+    """`machine-sim post` writes a scenario's precision poses as G-code; reading it back gives
+    them again within the printed precision (1e-4 mm, 1e-4 deg)."""
+    from machine_sim.machine.model import load_machine
+    from machine_sim.programs import program_poses, read_program
+    from machine_sim.run import build_path
+
+    out = tmp_path / "bicubic.ngc"
+    scenario = load_scenario(ROOT / "scenarios" / "machine_bicubic_mi.toml")
+    assert main(["post", str(scenario.path), "--out", str(out)]) == 0
+    machine = load_machine()
+    _, _, frames = build_path(scenario, machine)
+    back = program_poses(read_program(out, machine=machine), machine)
+    # Every precision pose is a programmed point (each pass's first reached by a rapid
+    # approach), with its tool axis.
+    gap = np.linalg.norm(back.tip_mm[:, None, :] - frames[None, :, :3, 3], axis=-1)
+    nearest = gap.argmin(axis=0)
+    assert gap.min(axis=0).max() < 1e-4
+    cos = np.sum(back.tool_axis[nearest] * frames[:, :3, 2], axis=-1)
+    assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 1e-4
+    assert int((~back.program.is_rapid).sum()) == len(frames) - 6  # 6 passes of 5 cuts

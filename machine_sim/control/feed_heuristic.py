@@ -121,10 +121,13 @@ def _profile(s: np.ndarray, v_lim: np.ndarray, a_t: np.ndarray) -> np.ndarray:
 
 
 def _time_of(s: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Time at each node of a speed profile along arc length; a stretch where the tip does
+    not move (a reorientation about it) takes no time at tip feed."""
     vm = 0.5 * (v[1:] + v[:-1])
-    if np.any(vm <= 0):
+    ds = np.diff(s)
+    if np.any((vm <= 0) & (ds > 0)):
         raise ScenarioError("feed timing: the speed profile stalls (zero speed inside a pass)")
-    return np.concatenate(([0.0], np.cumsum(np.diff(s) / vm)))
+    return np.concatenate(([0.0], np.cumsum(np.where(ds > 0, ds / np.where(vm > 0, vm, 1.0), 0.0))))
 
 
 def _linear_tangential(machine: Machine, s: np.ndarray, lim: Limits) -> np.ndarray:

@@ -41,6 +41,9 @@ EXPECTATIONS = {
     "max_orientation_error_deg": ("e_orient_deg", "max_abs", "<="),
     "min_jerk_error_mm": ("e_jerk_mm", "max_abs", ">="),
     "min_interpolation_error_mm": ("e_interp_mm", "max_abs", ">="),
+    "max_chord_error_mm": ("e_chord_mm", "max_abs", "<="),
+    "min_chord_error_mm": ("e_chord_mm", "max_abs", ">="),
+    "max_axis_deviation_deg": ("e_axis_dev_deg", "max_abs", "<="),
 }
 """``[expect]`` key → (error series, statistic, comparison)."""
 
@@ -138,10 +141,11 @@ def expectations(expect: ExpectSpec, report: Mapping[str, Any], where: str) -> l
         threshold = getattr(expect, key)
         if threshold is None:
             continue
-        if errs[series] is None:
+        if errs.get(series) is None:
             raise ScenarioError(
-                f"[expect] {key}: the {series} error is not defined for this scenario "
-                "(a [motion] has no design surface)",
+                f"[expect] {key}: the {series} error is not defined for this scenario (a "
+                "[motion] or a program alone has no design surface; only a [program] has "
+                "a chord error)",
                 context=(where,),
             )
         out.append(_verdict(key, float(errs[series][stat]), op, threshold))

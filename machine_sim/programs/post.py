@@ -159,7 +159,10 @@ def _rows(
         if i > 0 and retract_mm > 0:
             kinds.append("rapid")
             qq.append(_retract(machine, tip[0], q[0], retract_mm)[None])
-        kinds += ["rapid" if i == 0 or retract_mm <= 0 else "feed"] + ["feed"] * (len(q) - 1)
+        # The approach to a pass's first pose is a rapid too, as the module docstring says: it
+        # ends on the part, not in it, and a program measured against its surface then counts
+        # only the passes as cutting.
+        kinds += ["rapid"] + ["feed"] * (len(q) - 1)
         qq.append(q)
         if i < len(passes) - 1 and retract_mm > 0:
             kinds.append("rapid")
