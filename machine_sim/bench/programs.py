@@ -1,0 +1,47 @@
+"""``python -m machine_sim.bench programs``: reading programs, and replaying one end to end.
+
+* a 100 000-line program read and converted to precision poses, against `gcodeparser`'s
+  tokenising of the same text in the same run (`machine_sim.programs.bench`; target ≥ 3×);
+* a 4 500-move program replayed through the whole testbed (feed schedule, IK, ruckig, MuJoCo,
+  errors) and recorded: real-time factor, peak memory and recording size (targets: ≥ 20× real
+  time, under 2 GiB, a recording under 200 MB).
+"""
+
+from __future__ import annotations
+
+import resource
+import tempfile
+import time
+from pathlib import Path
+
+from machine_sim.evaluate.recording import write_recording
+from machine_sim.programs.bench import make_program
+from machine_sim.programs.bench import run as run_reading
+from machine_sim.run import run_scenario
+from machine_sim.scenario import parse_scenario
+
+
+def _peak_rss_gib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2  # kB on Linux
+
+
+def run(quick: bool = False) -> int:
+    run_reading(quick=quick)
+    n_moves = 500 if quick else 4_500
+    with tempfile.TemporaryDirectory() as tmp:
+        program = Path(tmp) / "replay.ngc"
+        program.write_text(make_program(n_moves, seed=1))
+        scenario = parse_scenario({"program": {"path": str(program), "mode": "tcp"}}, str(program))
+        t0 = time.perf_counter()
+        result = run_scenario(scenario)
+        wall = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        rrd = write_recording(result, Path(tmp) / "replay.rrd")
+        t_rec = time.perf_counter() - t1
+        size_mb = rrd.stat().st_size / 1e6
+    machine_s = float(result.t_s[-1] + result.dt_s)
+    print(f"replay: a {n_moves:,}-move TCP program, {machine_s:.1f} s of machine time")
+    print(f"  run {wall:.1f} s: {machine_s / wall:.1f}x real time (target >= 20)")
+    print(f"  recording {t_rec:.1f} s, {size_mb:.0f} MB (target < 200 MB)")
+    print(f"  peak memory of this process {_peak_rss_gib():.2f} GiB (target < 2 GiB)")
+    return 0
