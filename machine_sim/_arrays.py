@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["MM_PER_M", "first_nonfinite", "freeze_fields", "readonly"]
+__all__ = ["MM_PER_M", "first_nonfinite", "freeze_array_fields", "freeze_fields", "readonly"]
 
 MM_PER_M = 1e3
 """Millimetres per metre: MuJoCo and ruckig work in m, the testbed in mm."""
@@ -46,3 +46,14 @@ def freeze_fields(instance: object, names: Iterable[str], dtype: Any = float) ->
     ``dtype=None`` keeps the values' own type (bool, int)."""
     for name in names:
         object.__setattr__(instance, name, readonly(getattr(instance, name), dtype))
+
+
+def freeze_array_fields(instance: object) -> None:
+    """Make every writable array field of a frozen dataclass read-only, keeping its dtype;
+    call it from ``__post_init__``."""
+    import dataclasses  # noqa: PLC0415  (only for dataclass instances)
+
+    for field in dataclasses.fields(instance):  # type: ignore[arg-type]
+        value = getattr(instance, field.name)
+        if isinstance(value, np.ndarray) and value.flags.writeable:
+            object.__setattr__(instance, field.name, readonly(value, dtype=None))

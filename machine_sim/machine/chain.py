@@ -41,7 +41,7 @@ import mujoco
 import numpy as np
 
 import g4
-from machine_sim._arrays import MM_PER_M, readonly
+from machine_sim._arrays import MM_PER_M, freeze_array_fields
 from machine_sim._paths import MODEL_DIR
 from machine_sim._validate import read_toml
 from machine_sim.errors import PoseInputError, ScenarioError
@@ -122,10 +122,7 @@ class Chain:
     pole_half_angle_rad: float
 
     def __post_init__(self) -> None:
-        for field in dataclasses.fields(self):
-            value = getattr(self, field.name)
-            if isinstance(value, np.ndarray) and value.flags.writeable:
-                object.__setattr__(self, field.name, readonly(value, dtype=None))
+        freeze_array_fields(self)
 
     @property
     def rotary_factors(self) -> tuple[int, int]:

@@ -14,7 +14,6 @@ Units: inside `Machine` lengths are mm and angles rad (the model and MuJoCo are 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,7 +22,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from machine_sim._arrays import MM_PER_M, readonly
+from machine_sim._arrays import MM_PER_M, freeze_array_fields, readonly
 from machine_sim._paths import MODEL_DIR
 from machine_sim._validate import read_input
 from machine_sim.errors import ScenarioError
@@ -136,11 +135,7 @@ class Machine:
     workpiece_site_id: int
 
     def __post_init__(self) -> None:
-        # A frozen value holds read-only arrays, also when built by `dataclasses.replace`.
-        for field in dataclasses.fields(self):
-            value = getattr(self, field.name)
-            if isinstance(value, np.ndarray) and value.flags.writeable:
-                object.__setattr__(self, field.name, readonly(value, dtype=None))
+        freeze_array_fields(self)  # read-only, also when built by `dataclasses.replace`
 
     @property
     def si_per_unit(self) -> np.ndarray:
