@@ -12,7 +12,7 @@ import importlib
 BENCHMARKS = {
     "feed": "the feed planner against the first release's schedule and the lower bound",
     "programs": "reading a 100 000-line program against gcodeparser; a 4 500-move replay",
-    "kinematics": "vectorised IK of 1 000 000 poses against a per-pose Python loop",
+    "kinematics": "vectorised IK against a per-pose loop; the general chain IK on every model",
     "table": "the 48-cell paper reproduction; nearest-point search against scipy.optimize",
     "run": "real-time factor of a 30 s scenario and per-cycle cost against bare mj_step+ruckig",
     "sweep": "a 24-case geometry sweep on 1 and 2 workers and on a Dask LocalCluster",

@@ -132,4 +132,8 @@ def run(quick: bool) -> int:
     if disagreement > 1e-9:
         print("  FAIL: the baselines disagree with the vectorised IK")
         return 1
-    return 0
+    # The general solver of any 5-axis chain (issue 11), on every model, against this one.
+    from machine_sim.machine.chain_bench import run as run_general  # noqa: PLC0415
+
+    print()
+    return run_general(quick)
