@@ -12,10 +12,10 @@ Both baselines are checked to give the same axis values as the vectorised call.
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
+from machine_sim.bench.timing import best_of
 from machine_sim.machine.kinematics import inverse_kinematics, inverse_kinematics_path
 from machine_sim.machine.model import Machine, load_machine
 
@@ -63,15 +63,6 @@ def _ik_scalar(offsets: Offsets, tip: list[float], axis: list[float]) -> list[fl
     return [a[i] + v[i] - home[i] for i in range(3)] + [angle_a, angle_c]
 
 
-def _best_of(repeats: int, function) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
-
-
 def run(quick: bool) -> int:
     """Print poses/s and ratios; return 0, or 1 if a baseline disagrees with the vectorised IK."""
     machine = load_machine()
@@ -82,16 +73,16 @@ def run(quick: bool) -> int:
     offsets = _scalar_offsets(machine)
 
     inverse_kinematics(machine, tip_mm[:1000], axis[:1000])  # warm-up
-    t_vector = _best_of(3, lambda: inverse_kinematics(machine, tip_mm, axis))
-    t_path = _best_of(3, lambda: inverse_kinematics_path(machine, tip_mm, axis))
-    t_loop = _best_of(
+    t_vector = best_of(3, lambda: inverse_kinematics(machine, tip_mm, axis))
+    t_path = best_of(3, lambda: inverse_kinematics_path(machine, tip_mm, axis))
+    t_loop = best_of(
         1,
         lambda: [
             inverse_kinematics(machine, p, k)
             for p, k in zip(tip_mm[:n_loop], axis[:n_loop], strict=True)
         ],
     )
-    t_scalar = _best_of(
+    t_scalar = best_of(
         1, lambda: [_ik_scalar(offsets, p, k) for p, k in zip(subset_tip, subset_axis, strict=True)]
     )
 
@@ -133,7 +124,7 @@ def run(quick: bool) -> int:
         print("  FAIL: the baselines disagree with the vectorised IK")
         return 1
     # The general solver of any 5-axis chain (issue 11), on every model, against this one.
-    from machine_sim.machine.chain_bench import run as run_general  # noqa: PLC0415
+    from machine_sim.bench.chain_kinematics import run as run_general  # noqa: PLC0415
 
     print()
     return run_general(quick)

@@ -1,7 +1,7 @@
 """``python -m machine_sim.bench programs``: reading programs, and replaying one end to end.
 
 * a 100 000-line program read and converted to precision poses, against `gcodeparser`'s
-  tokenising of the same text in the same run (`machine_sim.programs.bench`; target ≥ 3×);
+  tokenising of the same text in the same run (`machine_sim.bench.program_reading`; target ≥ 3×);
 * a 4 500-move program replayed through the whole testbed (feed schedule, IK, ruckig, MuJoCo,
   errors) and recorded: real-time factor, peak memory and recording size (targets: ≥ 20× real
   time, under 2 GiB, a recording under 200 MB).
@@ -14,9 +14,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from machine_sim.bench.program_reading import make_program
+from machine_sim.bench.program_reading import run as run_reading
 from machine_sim.evaluate.recording import write_recording
-from machine_sim.programs.bench import make_program
-from machine_sim.programs.bench import run as run_reading
 from machine_sim.run import run_scenario
 from machine_sim.scenario import parse_scenario
 

@@ -12,11 +12,10 @@ Times are the best of a few repeats; only the ratio means anything on a shared m
 from __future__ import annotations
 
 import importlib
-import time
-from collections.abc import Callable
 
 import numpy as np
 
+from machine_sim.bench.timing import best_of
 from machine_sim.machine.model import load_machine
 from machine_sim.programs.ngc import parse_ngc
 from machine_sim.programs.poses import program_poses
@@ -46,27 +45,18 @@ def make_program(n_moves: int = 100_000, *, seed: int = 0) -> str:
     return "\n".join([*head, *lines, "M429", "M30", "%"]) + "\n"
 
 
-def _best(call: Callable[[], object], repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        call()
-        times.append(time.perf_counter() - start)
-    return min(times)
-
-
 def time_read(text: str, repeats: int = 3) -> dict[str, float]:
     """Seconds (best of ``repeats``) to read ``text`` and to read and convert it on the AC
     trunnion; with ``gcodeparser`` installed, its time to tokenise the same text and the number
     of its lines whose Y word it read as ``True`` (the space after the letter)."""
     machine = load_machine()
-    out = {"read_s": _best(lambda: parse_ngc(text), repeats)}
-    out["read_convert_s"] = _best(lambda: program_poses(parse_ngc(text), machine), repeats)
+    out = {"read_s": best_of(repeats, lambda: parse_ngc(text))}
+    out["read_convert_s"] = best_of(repeats, lambda: program_poses(parse_ngc(text), machine))
     try:
         gcodeparser = importlib.import_module("gcodeparser")
     except ImportError:
         return out
-    out["gcodeparser_s"] = _best(lambda: list(gcodeparser.parse_gcode_lines(text)), repeats)
+    out["gcodeparser_s"] = best_of(repeats, lambda: list(gcodeparser.parse_gcode_lines(text)))
     lines = list(gcodeparser.parse_gcode_lines(text))
     out["gcodeparser_misread_y"] = float(sum(line.params.get("Y") is True for line in lines))
     return out

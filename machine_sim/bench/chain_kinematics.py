@@ -9,11 +9,9 @@ asserted in a test: this prints ratios measured side by side. To be wired into
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
-
 import numpy as np
 
+from machine_sim.bench.timing import best_of
 from machine_sim.machine.chain import MODEL_NAMES, Chain, load_chain, tool_pose_vector
 from machine_sim.machine.general_ik import inverse_kinematics, inverse_kinematics_path
 from machine_sim.machine.kinematics import inverse_kinematics as ac_inverse_kinematics
@@ -24,15 +22,6 @@ __all__ = ["TARGET_RATIO", "run"]
 
 TARGET_RATIO = 1.5
 """The general solver may take at most this many times the specialised AC solver's time."""
-
-
-def _best_of(repeats: int, function: Callable[[], object]) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def _poses(chain: Chain, n: int, seed: int = 2016) -> tuple[np.ndarray, np.ndarray]:
@@ -51,8 +40,8 @@ def _poses(chain: Chain, n: int, seed: int = 2016) -> tuple[np.ndarray, np.ndarr
 def _general(chain: Chain, n: int) -> dict[str, float]:
     tip, axis = _poses(chain, n)
     return {
-        "inverse_kinematics": _best_of(3, lambda: inverse_kinematics(chain, tip, axis)) / n,
-        "inverse_kinematics_path": _best_of(
+        "inverse_kinematics": best_of(3, lambda: inverse_kinematics(chain, tip, axis)) / n,
+        "inverse_kinematics_path": best_of(
             3, lambda: inverse_kinematics_path(chain, tip, axis, check_limits=False)
         )
         / n,
@@ -79,14 +68,14 @@ def _against_ac(n: int) -> tuple[dict[str, float], float]:
     tip, axis = _poses(chain, n)
     path_tip, path_axis = _smooth_path(n)
     times = {
-        "general inverse_kinematics": _best_of(3, lambda: inverse_kinematics(chain, tip, axis)),
-        "specialised inverse_kinematics": _best_of(
+        "general inverse_kinematics": best_of(3, lambda: inverse_kinematics(chain, tip, axis)),
+        "specialised inverse_kinematics": best_of(
             3, lambda: ac_inverse_kinematics(machine, tip, axis)
         ),
-        "general inverse_kinematics_path": _best_of(
+        "general inverse_kinematics_path": best_of(
             3, lambda: inverse_kinematics_path(chain, path_tip, path_axis)
         ),
-        "specialised inverse_kinematics_path": _best_of(
+        "specialised inverse_kinematics_path": best_of(
             3, lambda: ac_inverse_kinematics_path(machine, path_tip, path_axis)
         ),
     }
