@@ -91,5 +91,11 @@ def test_read_program_chooses_the_reader_by_suffix(tmp_path) -> None:
     assert read_program(cl, "apt").source == str(cl)
     with pytest.raises(ScenarioError, match=r"suffix '\.txt': expected one of \.ngc"):
         read_program(tmp_path / "a.txt")
-    with pytest.raises(ScenarioError, match=r"cannot read the program"):
+    with pytest.raises(ScenarioError, match=r"missing\.ngc: no such program file"):
         read_program(tmp_path / "missing.ngc")
+    (tmp_path / "d.cl").mkdir()
+    with pytest.raises(ScenarioError, match=r"d\.cl: is a directory; expected a program file"):
+        read_program(tmp_path / "d.cl")
+    (tmp_path / "b.ngc").write_bytes(b"G1\x00X1")
+    with pytest.raises(ScenarioError, match=r"b\.ngc: a binary file; expected a program file"):
+        read_program(tmp_path / "b.ngc")

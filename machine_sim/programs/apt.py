@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from machine_sim.errors import ScenarioError
+from machine_sim._validate import read_input
 from machine_sim.programs.program import Program, program_error
 
 __all__ = ["SUPPORTED_APT", "parse_apt", "read_apt"]
@@ -224,10 +224,5 @@ def parse_apt(text: str, source: str = "<text>") -> Program:
 def read_apt(path: str | Path) -> Program:
     """Read an APT CL file (``.cl``, ``.cls``, ``.apt``)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8", errors="replace")
-    except OSError as exc:
-        raise ScenarioError(
-            f"cannot read the program: {exc.strerror}", context=(str(path),)
-        ) from None
+    text = read_input(path, "program", "APT CL").decode("utf-8", errors="replace")
     return parse_apt(text, str(path))

@@ -39,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from machine_sim._validate import read_input
 from machine_sim.errors import ScenarioError
 from machine_sim.machine.kinematics import forward_kinematics
 from machine_sim.machine.model import Machine
@@ -373,10 +374,5 @@ def parse_ngc(
 def read_ngc(path: str | Path, **options: object) -> Program:
     """Read an RS274NGC file (``.ngc``, ``.nc``, ``.tap``); options as `parse_ngc`."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8", errors="replace")
-    except OSError as exc:
-        raise ScenarioError(
-            f"cannot read the program: {exc.strerror}", context=(str(path),)
-        ) from None
+    text = read_input(path, "program", "G-code (RS274NGC)").decode("utf-8", errors="replace")
     return parse_ngc(text, str(path), **options)  # type: ignore[arg-type]
