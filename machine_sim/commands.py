@@ -7,6 +7,7 @@ be written loses none of the others.
 
 from __future__ import annotations
 
+import io
 import json
 import sys
 import time
@@ -43,8 +44,6 @@ def _save_partial(partial: object, path: Path) -> str | None:
     arrays = {k: v for k, v in vars(partial).items() if isinstance(v, np.ndarray)}
     if not arrays:
         return None
-    import io  # noqa: PLC0415
-
     buffer = io.BytesIO()
     np.savez(buffer, **arrays)  # type: ignore[arg-type]  # numpy stubs type kwargs as flags
     write_bytes_atomic("partial results", path, buffer.getvalue())
