@@ -22,6 +22,7 @@ import numpy as np
 from g4 import G4Error
 from machine_sim._paths import MODEL_DIR
 from machine_sim.control.axis_path import AxisPieces, build_axis_pieces
+from machine_sim.control.feasibility import KINDS
 from machine_sim.control.feed import TimedPass, time_pass
 from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
 from machine_sim.control.links import link_move
@@ -444,9 +445,7 @@ def _report(
         "feed_mm_min": ms.feed_mm_min,
         "feed_scheduling": ms.feed_scheduling,
         "servo_rate_hz": ms.servo_rate_hz,
-        "limits_scale": dict(
-            zip(("velocity", "acceleration", "jerk"), _limits_scale(scenario), strict=True)
-        ),
+        "limits_scale": dict(zip(KINDS, _limits_scale(scenario), strict=True)),
         "samples": len(result.t_s),
         "passes": len(timed),
         "cycle_time_s": float(result.t_s[-1] + result.dt_s),

@@ -82,6 +82,7 @@ from machine_sim.control._ruckig import (
     describe_exception,
     describe_result,
 )
+from machine_sim.control.feasibility import KINDS
 from machine_sim.errors import CycleError, MachineSimError
 from machine_sim.machine.model import MACHINE_AXES, Machine
 
@@ -193,7 +194,7 @@ def _axis_limits(machine: Machine, limits_scale: object) -> np.ndarray:
     bad = ~(np.isfinite(scale) & (scale > 0.0))
     if np.any(bad):
         kind, axis = (int(i) for i in np.argwhere(bad)[0])
-        name = ("velocity", "acceleration", "jerk")[kind]
+        name = KINDS[kind]
         value = float(scale[kind, axis])
         raise MachineSimError(
             f"limits_scale: {name} scale of axis {MACHINE_AXES[axis]} is {value!r}; "

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from machine_sim.control.feasibility import KINDS
 from machine_sim.errors import MachineSimError
 from machine_sim.evaluate.outputs import atomic_path
 from machine_sim.evaluate.results import RunResult
@@ -16,7 +17,6 @@ from machine_sim.machine.model import MACHINE_AXES
 
 __all__ = ["feed_plot"]
 
-_KINDS = ("velocity", "acceleration", "jerk")
 # The feed counts as "the programmed feed" within this fraction of it.
 _AT_FEED = 0.995
 
@@ -26,7 +26,7 @@ def _labels(result: RunResult, feed_mm_s: np.ndarray, programmed_mm_s: float) ->
     axis, kind = sched["binding_axis"], sched["binding_kind"]
     labels = np.array(
         [
-            f"{MACHINE_AXES[a]} {_KINDS[k]}" if a >= 0 else "link"
+            f"{MACHINE_AXES[a]} {KINDS[k]}" if a >= 0 else "link"
             for a, k in zip(axis, kind, strict=True)
         ],
         dtype=object,

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from machine_sim.control.feasibility import KINDS
 from machine_sim.errors import ScenarioError
 from machine_sim.evaluate.metrics import error_stats
 from machine_sim.evaluate.results import RunResult
@@ -31,7 +32,6 @@ POLE_HINT_FACTOR = 2.0
 this many times what it would be without them, the summary says so and names the remedies."""
 # Near the pole: the tool axis within this angle of the C axis (|A| below it on an AC table).
 _NEAR_POLE_RAD = np.radians(10.0)
-_KINDS = ("velocity", "acceleration", "jerk")
 
 EXPECTATIONS = {
     "max_interpolation_error_mm": ("e_interp_mm", "max_abs", "<="),
@@ -105,7 +105,7 @@ def feed_summary(
     binding: dict[str, float] = {}
     if sched:
         axis, kind = sched["binding_axis"][cut], sched["binding_kind"][cut]
-        labels = [f"{MACHINE_AXES[a]} {_KINDS[k]}" for a, k in zip(axis, kind, strict=True)]
+        labels = [f"{MACHINE_AXES[a]} {KINDS[k]}" for a, k in zip(axis, kind, strict=True)]
         names, counts = np.unique(labels, return_counts=True)
         order = np.argsort(-counts)
         binding = {str(names[i]): float(counts[i] / len(labels)) for i in order[:6]}
