@@ -203,11 +203,11 @@ def _limits_scale(scenario: Scenario) -> tuple[float, float, float]:
 def time_passes(
     scenario: Scenario, path: PassPath, machine: Machine, dt_s: float, *, lower_bound: bool = True
 ) -> list[TimedPass]:
-    """Each pass timed by feed (and scheduled), C continued from the pass before (with
+    """Each pass timed by feed (and scheduled), the pole axis continued from the pass before (with
     ``lower_bound`` false, without computing the lower bound: benchmarks time the plan)."""
     ms = scenario.machine
     timed: list[TimedPass] = []
-    c_prev = 0.0
+    pole_prev = 0.0
     for line in range(len(path.lines.along)):
         label = f"pass {line} (line {path.lines.along[line]}, level {path.lines.level[line]:.3f})"
         with _located(scenario.path, label):
@@ -220,7 +220,7 @@ def time_passes(
                     dt_s,
                     scheduling=ms.feed_scheduling,
                     corner_tolerance_mm=ms.corner_tolerance_mm,
-                    c_start_rad=c_prev,
+                    pole_start_rad=pole_prev,
                     limits_scale=_limits_scale(scenario),
                     planner=ms.feed_planner,
                     lower_bound=lower_bound,
@@ -231,7 +231,7 @@ def time_passes(
                     "[surface] scale"
                 )
                 raise
-        c_prev = float(tp.q[-1, 4])
+        pole_prev = float(tp.q[-1, machine.pole_axis])
         timed.append(tp)
         if sum(len(t.q) for t in timed) > MAX_SERVO_CYCLES:
             raise ScenarioError(
@@ -474,9 +474,7 @@ def run_scenario(
         with _located(scenario.path, f"[machine] model = {ms.model!r}"):
             machine = load_machine(model_file)
     if ms.pole_tolerance_deg is not None:
-        machine = dataclasses.replace(
-            machine, pole_half_angle_rad=np.radians(ms.pole_tolerance_deg)
-        )
+        machine = machine.with_pole_half_angle(np.radians(ms.pole_tolerance_deg))
     dt_s = 1.0 / ms.servo_rate_hz
     path, surface, frames = build_path(scenario, machine)
     _check_size(scenario, path)

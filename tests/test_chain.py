@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from machine_sim.errors import ScenarioError
-from machine_sim.machine import forward_kinematics as ac_forward_kinematics
 from machine_sim.machine import load_machine
+from machine_sim.machine.ac_kinematics import forward_kinematics as ac_forward_kinematics
 from machine_sim.machine.chain import (
     MODEL_NAMES,
     Chain,

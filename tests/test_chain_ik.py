@@ -7,9 +7,9 @@ import pytest
 from test_chain import random_q
 
 from machine_sim.errors import PoseInputError, UnreachablePoseError
-from machine_sim.machine import inverse_kinematics as ac_inverse_kinematics
-from machine_sim.machine import inverse_kinematics_path as ac_inverse_kinematics_path
 from machine_sim.machine import load_machine
+from machine_sim.machine.ac_kinematics import inverse_kinematics as ac_inverse_kinematics
+from machine_sim.machine.ac_kinematics import inverse_kinematics_path as ac_inverse_kinematics_path
 from machine_sim.machine.chain import MODEL_NAMES, Chain, load_chain, tool_pose_vector
 from machine_sim.machine.general_ik import (
     inverse_kinematics,

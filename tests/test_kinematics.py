@@ -134,7 +134,7 @@ def test_ik_of_fk_recovers_axis_values(machine, branch):
     q = _random_q(machine, rng, 500, a_min=1e-3)
     q[:, 3] = branch * np.abs(q[:, 3])
     tip, axis = forward_kinematics(machine, q)
-    q_back = inverse_kinematics(machine, tip, axis, branch=branch, c_near_rad=q[:, 4])
+    q_back = inverse_kinematics(machine, tip, axis, branch=branch, pole_near_rad=q[:, 4])
     np.testing.assert_allclose(q_back[:, :3], q[:, :3], rtol=0, atol=POSITION_ATOL_MM)
     np.testing.assert_allclose(q_back[:, 3:], q[:, 3:], rtol=0, atol=ANGLE_ATOL_RAD)
 
@@ -170,17 +170,17 @@ def test_matrix_input_ignores_tool_spin(machine):
     about_z[:, 0, 1], about_z[:, 1, 0] = -np.sin(spin), np.sin(spin)
     about_z[:, 2, 2] = about_z[:, 3, 3] = 1.0
     spun = frames @ about_z
-    q_from_spun = inverse_kinematics(machine, spun, c_near_rad=q[:, 4])
+    q_from_spun = inverse_kinematics(machine, spun, pole_near_rad=q[:, 4])
     np.testing.assert_allclose(q_from_spun, q, rtol=0, atol=POSITION_ATOL_MM)
     q_from_vectors = inverse_kinematics(
-        machine, frames[:, :3, 3], frames[:, :3, 2], c_near_rad=q[:, 4]
+        machine, frames[:, :3, 3], frames[:, :3, 2], pole_near_rad=q[:, 4]
     )
     np.testing.assert_allclose(q_from_spun, q_from_vectors, rtol=0, atol=1e-12)
 
 
 def test_exact_pole_holds_c_near(machine):
     tip = np.array([[1.0, 2.0, 3.0], [0.0, 0.0, 0.0]])
-    q = inverse_kinematics(machine, tip, [0.0, 0.0, 1.0], c_near_rad=[0.7, -5.0])
+    q = inverse_kinematics(machine, tip, [0.0, 0.0, 1.0], pole_near_rad=[0.7, -5.0])
     np.testing.assert_allclose(q[:, 3:], [[0.0, 0.7], [0.0, -5.0]], rtol=0, atol=1e-15)
     _assert_poses_close(*forward_kinematics(machine, q), tip, np.array([0.0, 0.0, 1.0]))
 
@@ -237,7 +237,7 @@ def test_path_circling_c_unwinds_over_several_turns(machine, direction, branch, 
         -1,
     )
     tip = np.stack((30 * np.cos(azimuth), 30 * np.sin(azimuth), np.zeros(n)), -1)
-    q = inverse_kinematics_path(machine, tip, axis, branch=branch, c_start_rad=c_start)
+    q = inverse_kinematics_path(machine, tip, axis, branch=branch, pole_start_rad=c_start)
     step = 2 * np.pi * turns / (n - 1)
     np.testing.assert_allclose(np.abs(np.diff(q[:, 4])), step, rtol=0, atol=1e-9)
     np.testing.assert_allclose(q[-1, 4] - q[0, 4], direction * 2 * np.pi * turns, rtol=0, atol=1e-9)
@@ -257,7 +257,7 @@ def test_path_starting_in_the_pole_holds_c_until_it_leaves(machine):
 
 def test_path_entirely_in_the_pole_holds_c_start(machine):
     axis = np.tile([0.0, 0.0, 1.0], (50, 1))
-    q = inverse_kinematics_path(machine, np.zeros((50, 3)), axis, c_start_rad=2.5)
+    q = inverse_kinematics_path(machine, np.zeros((50, 3)), axis, pole_start_rad=2.5)
     np.testing.assert_allclose(q[:, 3:], np.tile([0.0, 2.5], (50, 1)), rtol=0, atol=1e-15)
 
 
@@ -266,10 +266,10 @@ def test_batched_paths_equal_single_paths(machine):
     tip_a, axis_a = _sweep_past_pole(0.2 * machine.pole_half_angle_rad, n=500)
     tip_b, axis_b = _reachable_poses(rng, 500, max_tilt_rad=0.05)
     batched = inverse_kinematics_path(
-        machine, np.stack((tip_a, tip_b)), np.stack((axis_a, axis_b)), c_start_rad=0.3
+        machine, np.stack((tip_a, tip_b)), np.stack((axis_a, axis_b)), pole_start_rad=0.3
     )
     for path, tip, axis in ((0, tip_a, axis_a), (1, tip_b, axis_b)):
-        single = inverse_kinematics_path(machine, tip, axis, c_start_rad=0.3)
+        single = inverse_kinematics_path(machine, tip, axis, pole_start_rad=0.3)
         np.testing.assert_allclose(batched[path], single, rtol=0, atol=1e-12)
 
 
@@ -278,7 +278,7 @@ def test_path_accepts_matrices(machine):
     q = q + np.linspace(0.0, 0.01, 100)[:, None]
     q[:, 3] = np.abs(q[:, 3])
     q_back = inverse_kinematics_path(
-        machine, forward_kinematics_matrix(machine, q), c_start_rad=q[0, 4]
+        machine, forward_kinematics_matrix(machine, q), pole_start_rad=q[0, 4]
     )
     np.testing.assert_allclose(q_back, q, rtol=0, atol=POSITION_ATOL_MM)
 
@@ -327,12 +327,16 @@ def _assert_tip_exact_and_axis_in_cone(machine, q, tip, axis):
 def test_pole_blend_is_independent_of_the_sampling(machine, path, coarse_error, fine_error):
     """Coarse and dense samplings with the same sigma give the same C(sigma).
 
-    Outside the cone C is solved exactly (agreement to rounding, 1e-12). Inside, the cone's
-    entry and exit are located to rounding, but C's states there come from a second-order
+    Outside the cone C is solved exactly (agreement to the reference spline's error). Inside,
+    the cone's entry and exit are located to rounding, but C's states there come from a second-order
     one-sided stencil: the difference is O(dsigma^2) of the coarser sampling, so the test pins
     the errors at two samplings and checks that they fall by >= 8 when dsigma falls by 4.
-    The dense solve (64000 samples, not a superset) is read at the coarse sigma by a cubic
-    spline, whose own error (~dsigma^4 C'''') is far below these.
+    The dense solve (32000 samples, not a superset) is read at the coarse sigma by a cubic
+    spline, whose own error (~dsigma^4 C'''') is far below these. It is not denser because the
+    stencil's second derivative amplifies rounding of C as eps / dsigma^2: with the general
+    chain solver (C from subproblem 2, rounding ~1e-15 rad) a 64000-sample reference carries
+    1.7e-8 rad of that noise inside the cone, as much as the 8001-sample error under test; at
+    32000 it is a quarter of that (measured: 2.52e-8 against 2.48e-8 from the AC closed form).
     """
     from scipy.interpolate import CubicSpline
 
@@ -341,7 +345,7 @@ def test_pole_blend_is_independent_of_the_sampling(machine, path, coarse_error, 
         if path == "sweep"
         else (lambda n: _curve_near_pole(machine, n))
     )
-    tip, axis, sigma = make(64000)
+    tip, axis, sigma = make(32000)
     q_dense = inverse_kinematics_path(machine, tip, axis, path_parameter=sigma)
     _assert_tip_exact_and_axis_in_cone(machine, q_dense, tip, axis)
     c_dense = CubicSpline(sigma, q_dense[:, 4])
@@ -353,7 +357,10 @@ def test_pole_blend_is_independent_of_the_sampling(machine, path, coarse_error, 
         inside = np.arccos(axis[:, 2]) < machine.pole_half_angle_rad
         assert 100 < np.count_nonzero(inside) < n
         error = np.abs(c_dense(sigma) - q[:, 4])
-        np.testing.assert_allclose(error[~inside], 0.0, rtol=0, atol=1e-12)
+        # Outside the cone C is exact; what is left is the reference spline's own error
+        # (~dsigma^4 C''''), largest at the cone's rim where C turns fastest: 3.2e-12 rad
+        # measured on the sweep with 32000 samples (1/16 of it with 64000).
+        np.testing.assert_allclose(error[~inside], 0.0, rtol=0, atol=1e-11)
         assert error[inside].max() <= bound
         errors.append(error[inside].max())
     assert errors[0] / errors[1] >= 8.0
@@ -530,8 +537,8 @@ def test_nan_names_the_first_bad_pose_of_a_batch(machine):
 
 
 def test_nan_scalar_option_names_the_option(machine):
-    with pytest.raises(MachineSimError, match=r"^c_near_rad: the pose contains NaN or inf: nan"):
-        inverse_kinematics(machine, np.zeros(3), [0.0, 0.0, 1.0], c_near_rad=np.nan)
+    with pytest.raises(MachineSimError, match=r"^pole_near_rad: the pose contains NaN or inf: nan"):
+        inverse_kinematics(machine, np.zeros(3), [0.0, 0.0, 1.0], pole_near_rad=np.nan)
 
 
 def test_module_docstring_points_to_the_derivation():
@@ -555,7 +562,7 @@ def test_bad_shapes_and_values_raise(machine):
     bad[1, 3, 0] = 1.0
     with pytest.raises(MachineSimError, match=r"pose 1: bottom row .* expected \[0, 0, 0, 1\]"):
         inverse_kinematics(machine, bad)
-    with pytest.raises(MachineSimError, match=r"branch = 0: expected 1 or -1"):
+    with pytest.raises(MachineSimError, match=r"branch = 0: expected 1, -1 or None"):
         inverse_kinematics(machine, np.zeros(3), [0.0, 0.0, 1.0], branch=0)
     with pytest.raises(MachineSimError, match=r"q: shape \(4,\); expected \(\.\.\., 5\)"):
         forward_kinematics(machine, np.zeros(4))

@@ -89,22 +89,28 @@ def test_limits_file_converted_to_internal_units(machine):
     np.testing.assert_allclose(machine.pole_half_angle_rad, math.radians(0.5), rtol=0, atol=1e-15)
 
 
-def test_offsets_are_read_from_the_model(machine):
+def _line_through(chain, axis: int, point_in_w0: np.ndarray) -> None:
+    """Assert that the chain's factor for ``axis`` lies on the line through ``point_in_w0``."""
+    i = chain.order.index(axis)
+    miss = np.cross(chain.point[i] - point_in_w0, chain.direction[i])
+    np.testing.assert_allclose(miss, 0.0, rtol=0, atol=1e-9)
+
+
+def test_chain_is_read_from_the_model(machine):
     data = mujoco.MjData(machine.model)
     mujoco.mj_kinematics(machine.model, data)
     site = machine.model.site
-    np.testing.assert_allclose(
-        machine.workpiece_origin_mm, data.site_xpos[site("workpiece").id] * 1e3, rtol=0, atol=1e-12
-    )
-    np.testing.assert_allclose(
-        machine.tool_tip_home_mm, data.site_xpos[site("tool_tip").id] * 1e3, rtol=0, atol=1e-12
-    )
-    np.testing.assert_allclose(machine.a_pivot_mm, [0.0, 0.0, 1000.0], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(machine.c_pivot_mm, [0.0, 0.0, 915.0], rtol=0, atol=1e-9)
+    work_mm = data.site_xpos[site("workpiece").id] * 1e3
+    tip_mm = data.site_xpos[site("tool_tip").id] * 1e3
+    np.testing.assert_allclose(machine.chain.tool_home[:3, 3], tip_mm - work_mm, rtol=0, atol=1e-9)
+    _line_through(machine.chain, 3, np.array([0.0, 0.0, 1000.0]) - work_mm)  # the A pivot
+    _line_through(machine.chain, 4, np.array([0.0, 0.0, 915.0]) - work_mm)  # the C axis
     np.testing.assert_allclose(machine.tool_length_mm, 100.0, rtol=0, atol=1e-9)
+    assert machine.axis_names == ("X", "Y", "Z", "A", "C")
+    assert machine.pole_axis == 4 and machine.tilt_axis == 3
 
 
-def test_edited_model_changes_the_offsets(tmp_path):
+def test_edited_model_changes_the_chain(tmp_path):
     def edit(xml: str) -> str:
         xml = _replace_once(
             xml,
@@ -116,8 +122,8 @@ def test_edited_model_changes_the_offsets(tmp_path):
         )
 
     moved = load_machine(_copy_model(tmp_path, xml_edit=edit))
-    np.testing.assert_allclose(moved.c_pivot_mm, [3.0, -2.0, 910.0], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(moved.workpiece_origin_mm, [28.0, -17.0, 990.0], rtol=0, atol=1e-9)
+    work_mm = np.array([28.0, -17.0, 990.0])  # the work offset moves with the C table
+    _line_through(moved.chain, 4, np.array([3.0, -2.0, 910.0]) - work_mm)
     np.testing.assert_allclose(moved.tool_length_mm, 115.0, rtol=0, atol=1e-9)
 
 
@@ -131,7 +137,7 @@ def _array_fields(machine: Machine) -> list[str]:
 
 def test_every_array_is_read_only(machine):
     names = _array_fields(machine)
-    assert len(names) == 15  # is_linear, travel (2), limits (3), gains (4), force, offsets (4)
+    assert len(names) == 11  # is_linear, travel (2), limits (3), gains (4), force
     for name in names:
         array = getattr(machine, name)
         assert not array.flags.writeable, name
@@ -257,8 +263,9 @@ def test_missing_limits_file_raises(tmp_path):
     [
         (
             ('<joint name="A"', '<joint name="tilt"', 'joint="A"', 'joint="tilt"'),
-            r"no joint named 'A'; expected joints \('X', 'Y', 'Z', 'A', 'C'\), "
-            r"found \['X', 'Y', 'Z', 'tilt', 'C'\]",
+            r"not a 5-axis machine chain: expected slide joints X, Y, Z and hinge joints named "
+            r"two of A, B, C.*; found X \(slide, tool side\), Y \(slide, tool side\), "
+            r"Z \(slide, tool side\), tilt \(hinge, table side\), C \(hinge, table side\)$",
         ),
         (
             ('<motor name="C"', '<motor name="c_drive"'),
@@ -280,7 +287,7 @@ def test_missing_limits_file_raises(tmp_path):
         ),
         (
             ('<joint name="A" class="rotary"', '<joint name="A" class="linear"'),
-            r"joint 'A' is of type mjJNT_SLIDE; expected mjJNT_HINGE",
+            r"not a 5-axis machine chain: .*; found .*, A \(slide, table side\), C \(hinge",
         ),
     ],
     ids=["joint", "actuator", "site", "actuator-joint", "gear", "joint-type"],
@@ -298,11 +305,25 @@ def test_missing_or_wrong_named_object_lists_the_names(tmp_path, edit, match):
 def test_model_without_any_machine_lists_none(tmp_path):
     path = _copy_model(tmp_path)
     path.write_text("<mujoco><worldbody/></mujoco>")
-    with pytest.raises(ScenarioError, match=r"no joint named 'X'; .*, found none$"):
+    with pytest.raises(ScenarioError, match=r"no site named 'tool_tip'; .*, found none$"):
         load_machine(path)
 
 
-def test_model_that_is_not_an_ac_trunnion_raises(tmp_path):
+def test_model_with_parallel_rotary_axes_raises(tmp_path):
+    def edit(xml: str) -> str:
+        return _replace_once(
+            xml,
+            '<joint name="A" class="rotary" axis="1 0 0"',
+            '<joint name="A" class="rotary" axis="0 0 1"',
+        )
+
+    with pytest.raises(ScenarioError, match=r"trunnion_ac\.xml: .*parallel"):
+        load_machine(_copy_model(tmp_path, xml_edit=edit))
+
+
+def test_a_tilt_axis_of_any_direction_loads_and_follows_mujoco(tmp_path):
+    """A cradle tilted about Y (a "B" axis that happens to be named A) is still a 5-axis chain."""
+
     def edit(xml: str) -> str:
         return _replace_once(
             xml,
@@ -310,15 +331,17 @@ def test_model_that_is_not_an_ac_trunnion_raises(tmp_path):
             '<joint name="A" class="rotary" axis="0 1 0"',
         )
 
-    with pytest.raises(ScenarioError, match=r"joint 'A' has axis \[0\.0, 1\.0, 0\.0\]"):
-        load_machine(_copy_model(tmp_path, xml_edit=edit))
+    tilted = load_machine(_copy_model(tmp_path, xml_edit=edit))
+    np.testing.assert_allclose(
+        tilted.chain.direction[tilted.chain.order.index(3)], [0.0, -1.0, 0.0], rtol=0, atol=1e-12
+    )
 
 
 # --- the limits file ------------------------------------------------------------------------
 
 
 def test_limits_schema_covers_every_axis_and_unit():
-    assert tuple(AxesLimits.model_fields) == MACHINE_AXES
+    assert tuple(AxesLimits.model_fields) == ("X", "Y", "Z", "A", "B", "C")
     for table in (LinearAxisLimits, RotaryAxisLimits):
         assert list(table.UNITS) == list(table.model_fields)
 
@@ -327,7 +350,7 @@ def test_limits_file_keys_are_the_schema(machine):
     """The packaged file sets every key (no defaults hide a forgotten one)."""
     document = tomllib.loads(machine.limits_path.read_text())
     assert set(document) == set(LimitsFile.model_fields)
-    for name in MACHINE_AXES:
+    for name in machine.axis_names:
         table = LinearAxisLimits if name in ("X", "Y", "Z") else RotaryAxisLimits
         assert set(document["axes"][name]) == set(table.model_fields)
 
@@ -374,7 +397,16 @@ def test_limits_file_keys_are_the_schema(machine):
             ),
             r"\[axes\.X\] ff_velocity = nan: expected a finite number",
         ),
-        (("[axes.C]", "[axes.W]"), r"\[axes\] C: missing \(required\)\n.*\[axes\] W: unknown key"),
+        (
+            ("[axes.C]", "[axes.W]"),
+            r"\[axes\] W: unknown key \(valid keys here: X, Y, Z, A, B, C\)",
+        ),
+        (
+            ("[axes.C]", "[axes.B]"),
+            r"missing \[axes\.C\]; \[axes\.B\] is not an axis of the model; expected one table "
+            r"per axis of the model: \[axes\.X\], \[axes\.Y\], \[axes\.Z\], \[axes\.A\], "
+            r"\[axes\.C\]",
+        ),
         (("kd_N_m_s_per_rad = 176.0\n", ""), r"\[axes\.C\] kd_N_m_s_per_rad: missing \(required\)"),
         (
             ("pole_half_angle_deg = 0.5", "pole_half_angle_deg = 45"),
@@ -401,6 +433,7 @@ def test_limits_file_keys_are_the_schema(machine):
         "negative-ff",
         "nan-ff",
         "unknown-axis",
+        "wrong-rotary-axis",
         "missing-key",
         "pole-45",
         "pole-0",

@@ -1,10 +1,10 @@
 """Benchmark: general inverse kinematics (`general_ik`) over 1 000 000 poses on every model.
 
 On the AC trunnion the general solver is timed against the specialised one
-(`machine_sim.machine.kinematics`) in the same run, on the same poses, and checked to give the
-same axis values; the target is a ratio general / specialised of at most 1.5. Timing is never
-asserted in a test: this prints ratios measured side by side. To be wired into
-``python -m machine_sim.bench kinematics`` (call `run`).
+(`machine_sim.machine.ac_kinematics`) in the same run, on the same poses, and checked to give
+the same axis values; the target is a ratio general / specialised of at most 1.5. Timing is
+never asserted in a test: this prints ratios measured side by side. Run by
+``python -m machine_sim.bench kinematics``.
 """
 
 from __future__ import annotations
@@ -12,10 +12,12 @@ from __future__ import annotations
 import numpy as np
 
 from machine_sim.bench.timing import best_of
+from machine_sim.machine.ac_kinematics import inverse_kinematics as ac_inverse_kinematics
+from machine_sim.machine.ac_kinematics import (
+    inverse_kinematics_path as ac_inverse_kinematics_path,
+)
 from machine_sim.machine.chain import MODEL_NAMES, Chain, load_chain, tool_pose_vector
 from machine_sim.machine.general_ik import inverse_kinematics, inverse_kinematics_path
-from machine_sim.machine.kinematics import inverse_kinematics as ac_inverse_kinematics
-from machine_sim.machine.kinematics import inverse_kinematics_path as ac_inverse_kinematics_path
 from machine_sim.machine.model import load_machine
 
 __all__ = ["TARGET_RATIO", "run"]

@@ -72,7 +72,7 @@ def _time_all(scenario: Scenario, machine: Machine, planner: str) -> _Timing:
             lambda s, ln=line: path.evaluate_line(ln, s),  # type: ignore[misc]
             path.lines.n,
             machine,
-            c_start_rad=float(tp.q[0, 4]),
+            pole_start_rad=float(tp.q[0, machine.pole_axis]),
             feed_mm_s=feed,
             j_max=lim.j,
             dt_s=dt_s,

@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from machine_sim.bench.timing import best_of
+from machine_sim.machine.ac_kinematics import offsets_mm
 from machine_sim.machine.kinematics import inverse_kinematics, inverse_kinematics_path
 from machine_sim.machine.model import Machine, load_machine
 
@@ -39,12 +40,9 @@ Offsets = tuple[list[float], list[float], list[float], list[float]]
 
 def _scalar_offsets(machine: Machine) -> Offsets:
     """The model's offsets as Python lists, read once (A pivot, C pivot, work offset, tool tip)."""
-    return (
-        machine.a_pivot_mm.tolist(),
-        machine.c_pivot_mm.tolist(),
-        machine.workpiece_origin_mm.tolist(),
-        machine.tool_tip_home_mm.tolist(),
-    )
+    a, a_to_c, c_to_w, tip = offsets_mm(machine)
+    c = a + a_to_c
+    return a.tolist(), c.tolist(), (c + c_to_w).tolist(), tip.tolist()
 
 
 def _ik_scalar(offsets: Offsets, tip: list[float], axis: list[float]) -> list[float]:

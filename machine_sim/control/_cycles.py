@@ -9,7 +9,7 @@ import numpy as np
 
 from machine_sim._arrays import first_nonfinite
 from machine_sim.errors import CycleError, MachineSimError
-from machine_sim.machine.model import MACHINE_AXES, Machine
+from machine_sim.machine.model import Machine
 
 __all__ = ["axis_unit", "checked_period", "first_nonfinite_state", "nonfinite_state_error"]
 
@@ -54,7 +54,7 @@ def nonfinite_state_error(
         row * dt_s,
         f"the {name} is not finite: q_{kind} = {q!r} {unit}, qd_{kind} = {qd!r} {unit}/s, "
         f"qdd_{kind} = {qdd!r} {unit}/s²; expected finite values",
-        axis=MACHINE_AXES[axis],
+        axis=machine.axis_names[axis],
         kept=row,
         partial=partial,
     )

@@ -42,7 +42,7 @@ from machine_sim.control.timing import Limits, smooth_in_time, spline_commands
 from machine_sim.control.topp import phase_plane_profile, traversal_time
 from machine_sim.errors import InfeasibleScheduleError, ScenarioError
 from machine_sim.machine.kinematics import inverse_kinematics_path
-from machine_sim.machine.model import MACHINE_AXES, Machine
+from machine_sim.machine.model import Machine
 
 __all__ = [
     "FEED_FLOOR_MM_S",
@@ -79,7 +79,7 @@ class TimedPass:
     ``q``, ``qd``, ``qdd`` are the commanded axis positions, velocities and accelerations
     (mm, rad, per s, per s²), consistent with constant jerk in each cycle. ``limit_ratio`` is
     each sample's largest ratio to a limit, and ``binding_axis`` / ``binding_kind`` say which
-    (an index into `MACHINE_AXES` and into velocity, acceleration, jerk)."""
+    (an index into `Machine.axis_names` and into velocity, acceleration, jerk)."""
 
     t_s: np.ndarray
     sigma: np.ndarray
@@ -231,10 +231,11 @@ class _Planner:
         starts = np.zeros(1, dtype=int) if starts is None else starts
         tip, tool_axis, q = self.path(sigma)
         if q is None:
-            # The same path parameter as on the fine grid: the same C(σ) through the pole cone.
-            c0 = float(self.geo.q[0, 4])
+            # The same path parameter as on the fine grid: the same pole angle(σ) through the
+            # pole cone.
+            start = float(self.geo.q[0, self.machine.pole_axis])
             q = inverse_kinematics_path(
-                self.machine, tip, tool_axis, c_start_rad=c0, path_parameter=sigma
+                self.machine, tip, tool_axis, pole_start_rad=start, path_parameter=sigma
             )
         # One spline through the whole pass: at a stop its state is (nearly) rest and, unlike
         # two splines meeting there, consistent with constant jerk in the cycles either side.
@@ -290,7 +291,13 @@ def _infeasible(ratios: LimitRatios, machine: Machine, lim: Limits) -> Infeasibl
     unit = ("mm" if machine.is_linear[k] else "rad") + ("/s", "/s²", "/s³")[d]
     limit = float(lim.as_tuple()[d][k])
     return InfeasibleScheduleError(
-        i, MACHINE_AXES[k], KINDS[d], float(ratios.ratio[i, k, d]), limit, unit, FEED_FLOOR_MM_S
+        i,
+        machine.axis_names[k],
+        KINDS[d],
+        float(ratios.ratio[i, k, d]),
+        limit,
+        unit,
+        FEED_FLOOR_MM_S,
     )
 
 
@@ -337,7 +344,7 @@ def time_pass(
     scheduling: bool = True,
     planner: Planner = "optimal",
     corner_tolerance_mm: float = 0.02,
-    c_start_rad: float = 0.0,
+    pole_start_rad: float = 0.0,
     limits_scale: tuple[float, float, float] = (1.0, 1.0, 1.0),
     lower_bound: bool = True,
 ) -> TimedPass:
@@ -348,7 +355,13 @@ def time_pass(
     feed = _feed_at_nodes(feed_mm_min, n_pieces)
     lim = Limits.of(machine, limits_scale)
     geo = sample_pass(
-        path, n_pieces, machine, c_start_rad=c_start_rad, feed_mm_s=feed, j_max=lim.j, dt_s=dt_s
+        path,
+        n_pieces,
+        machine,
+        pole_start_rad=pole_start_rad,
+        feed_mm_s=feed,
+        j_max=lim.j,
+        dt_s=dt_s,
     )
     plan = _Planner(path, geo, machine, lim, feed, dt_s)
 

@@ -23,6 +23,7 @@ from scipy.ndimage import minimum_filter1d
 from machine_sim.control.pass_geometry import PassGeometry, fine_per_piece
 from machine_sim.control.timing import Limits, smooth_in_time
 from machine_sim.errors import ScenarioError
+from machine_sim.machine.kinematics import jacobian
 from machine_sim.machine.model import Machine
 
 __all__ = ["heuristic_arc_length", "unscheduled_time_s"]
@@ -30,17 +31,11 @@ __all__ = ["heuristic_arc_length", "unscheduled_time_s"]
 _TINY = 1e-12  # a derivative below this (per mm^k) puts no bound on the speed
 
 
-def _lever_arms_mm(machine: Machine, tip_w_mm: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """How far each axis's error moves the tool tip, per unit ``(M, 5)``: 1 for the linear
-    axes, the tip's distance from the A axis (a line along X of the machine frame) and from
-    the C axis (fixed in the workpiece frame) for A and C, at least 1 mm."""
-    tip_m = machine.tool_tip_home_mm + q[:, :3]
-    rel_a = tip_m - machine.a_pivot_mm
-    r_a = np.hypot(rel_a[:, 1], rel_a[:, 2])
-    c_in_w = machine.c_pivot_mm - machine.workpiece_origin_mm
-    r_c = np.hypot(tip_w_mm[:, 0] - c_in_w[0], tip_w_mm[:, 1] - c_in_w[1])
-    ones = np.ones_like(r_a)
-    return np.maximum(np.stack((ones, ones, ones, r_a, r_c), axis=1), 1.0)
+def _lever_arms_mm(machine: Machine, q: np.ndarray) -> np.ndarray:
+    """How far each axis's error moves the tool tip, per unit ``(M, 5)``, at least 1 mm: the
+    norms of the tip rows of the Jacobian, i.e. 1 for a linear axis and the tip's distance
+    from the axis line for a rotary one, on any machine."""
+    return np.maximum(np.linalg.norm(jacobian(machine, q)[:, :3, :], axis=1), 1.0)
 
 
 def _joint_limit(
@@ -103,7 +98,7 @@ def _speed_limit(
         out[seg] = np.minimum(out[seg], v[j])
     if n_pieces > 1:
         joints = np.arange(1, n_pieces) * f
-        arms = _lever_arms_mm(machine, geo.tip_mm[joints], geo.q[joints])
+        arms = _lever_arms_mm(machine, geo.q[joints])
         out[joints] = np.minimum(out[joints], _joint_limit(jump1, jump2, arms, lim, tolerance_mm))
     return out
 

@@ -84,11 +84,11 @@ from machine_sim.control._ruckig import (
 )
 from machine_sim.control.feasibility import KINDS
 from machine_sim.errors import CycleError, MachineSimError
-from machine_sim.machine.model import MACHINE_AXES, Machine
+from machine_sim.machine.model import Machine
 
 __all__ = ["AxisReferences", "jerk_limited_references"]
 
-_N_AXES = len(MACHINE_AXES)
+_N_AXES = 5  # X, Y, Z and two rotary axes
 _STAGE = "jerk limiter"  # the stage named in its errors
 # Reference values within this distance (mm or rad) of a travel limit are accepted, as in
 # machine_sim.machine.kinematics: a command exactly at the limit is followed to ~1e-13.
@@ -197,7 +197,7 @@ def _axis_limits(machine: Machine, limits_scale: object) -> np.ndarray:
         name = KINDS[kind]
         value = float(scale[kind, axis])
         raise MachineSimError(
-            f"limits_scale: {name} scale of axis {MACHINE_AXES[axis]} is {value!r}; "
+            f"limits_scale: {name} scale of axis {machine.axis_names[axis]} is {value!r}; "
             "expected a finite number > 0"
         )
     return limits * scale
@@ -243,13 +243,14 @@ class _AxisLimiter:
     def __init__(
         self,
         axis: int,
+        name: str,
         limits_si: tuple[float, float, float],
         cols: tuple[list[list[float]], list[list[float]], list[list[float]]],
         dt_s: float,
         failure: Callable[[int, int, RuckigFailure], CycleError],
     ) -> None:
         self.axis, self.cols, self.dt_s, self.failure = axis, cols, dt_s, failure
-        self.names = (MACHINE_AXES[axis],)  # the name of ruckig's DoF 0 in its messages
+        self.names = (name,)  # the name of ruckig's DoF 0 in its messages
         self.otg = ruckig.Ruckig(1)
         self.traj = ruckig.Trajectory(1)
         self.inp = ruckig.InputParameter(1)
@@ -523,7 +524,7 @@ class _Tracker:
     ) -> None:
         q_cmd, qd_cmd, qdd_cmd = commands
         n = q_cmd.shape[0]
-        self.n, self.dt_s = n, dt_s
+        self.n, self.dt_s, self.axis_names = n, dt_s, machine.axis_names
         self.si = si = machine.si_per_unit  # m/mm for X, Y, Z; 1 for A, C
         v_max, a_max, j_max = limits * si
         # First cycle whose command is not finite: run up to it, then report it (keeping the rest).
@@ -548,6 +549,7 @@ class _Tracker:
         self.limiters = [
             _AxisLimiter(
                 k,
+                machine.axis_names[k],
                 (float(v_max[k]), float(a_max[k]), float(j_max[k])),
                 (p_cols[k], v_cols[k], a_cols[k]),
                 dt_s,
@@ -619,7 +621,7 @@ class _Tracker:
             cycle,
             cycle * self.dt_s,
             said.what,
-            axis=MACHINE_AXES[axis],
+            axis=self.axis_names[axis],
             details=(
                 f"current {_describe_state(current, self.si, axis)}",
                 f"target {_describe_state(target, self.si, axis)}",
@@ -648,7 +650,7 @@ def _check_reference_travel(machine: Machine, refs: AxisReferences) -> None:
         f"the reference {value:.9g} {unit} leaves the travel limit {limit:.9g} {unit} "
         f"({int(outside.sum())} samples outside; ruckig does not enforce travel: the command "
         "comes too close to the limit for the jerk limits)",
-        axis=MACHINE_AXES[axis],
+        axis=machine.axis_names[axis],
         kept=len(refs),
         partial=refs,
     )

@@ -20,13 +20,19 @@ from machine_sim.control._ruckig import (
     describe_result,
 )
 from machine_sim.errors import MachineSimError, PoseInputError, SimulationError
-from machine_sim.machine.model import MACHINE_AXES, Machine
+from machine_sim.machine.model import Machine
 
 __all__ = ["link_move"]
 
 _STAGE = "link move"  # the stage named in its errors
-_N_AXES = len(MACHINE_AXES)
+_N_AXES = 5  # X, Y, Z and two rotary axes
 _LEGS = ("retract", "move above the next start", "approach")
+# Legs are planned at this fraction of each limit. At 100 % the jerk limiter downstream sits on
+# a knife edge: ruckig's test whether the next sample is reachable in one cycle flips on 1e-8 mm
+# changes of the command, and a flip becomes a rendezvous that leaves the command by 0.03 mm
+# (measured on machine_bicubic_mi when the IK's rounding changed by 6e-8 mm). 0.1 % below the
+# limits the references follow the legs to rounding; the legs take at most 0.1 % longer.
+_LIMIT_FRACTION = 0.999
 
 
 def link_move(
@@ -98,7 +104,7 @@ def _axis_values(machine: Machine, name: str, values: np.ndarray) -> np.ndarray:
     if bad.size:
         k = int(bad[0])
         raise PoseInputError(
-            f"{_STAGE}: {name}: axis {MACHINE_AXES[k]} = {float(q[k])!r} "
+            f"{_STAGE}: {name}: axis {machine.axis_names[k]} = {float(q[k])!r} "
             f"{axis_unit(machine, k)}; expected finite axis values"
         )
     return q
@@ -112,14 +118,14 @@ def _plan_leg(
     inp = ruckig.InputParameter(_N_AXES)
     inp.current_position = list(machine.q_to_si(a))
     inp.target_position = list(machine.q_to_si(b))
-    inp.max_velocity = list(machine.q_to_si(machine.velocity_max))
-    inp.max_acceleration = list(machine.q_to_si(machine.acceleration_max))
-    inp.max_jerk = list(machine.q_to_si(machine.jerk_max))
+    inp.max_velocity = list(machine.q_to_si(_LIMIT_FRACTION * machine.velocity_max))
+    inp.max_acceleration = list(machine.q_to_si(_LIMIT_FRACTION * machine.acceleration_max))
+    inp.max_jerk = list(machine.q_to_si(_LIMIT_FRACTION * machine.jerk_max))
     traj = ruckig.Trajectory(_N_AXES)
     try:
         result = otg.calculate(inp, traj)
     except (ruckig.RuckigError, ValueError) as error:
-        said = describe_exception(error, MACHINE_AXES)
+        said = describe_exception(error, machine.axis_names)
         if said is None:
             raise
         raise _leg_error(machine, leg, (a, b), said) from None
@@ -138,7 +144,7 @@ def _leg_error(
     # The axis ruckig names; else the leg's only moving axis (Z in a retract or an approach).
     axis = said.dof if said.dof is not None else (int(moving[0]) if moving.size == 1 else None)
     if axis is not None and axis < _N_AXES:
-        head += f", axis {MACHINE_AXES[axis]}"
+        head += f", axis {machine.axis_names[axis]}"
     lines = [
         f"{head}: {said.what}",
         f"  from {_point(machine, ends[0])}",
@@ -151,5 +157,6 @@ def _leg_error(
 def _point(machine: Machine, q: np.ndarray) -> str:
     """``X = 10 mm, ..., C = 0.3 rad``."""
     return ", ".join(
-        f"{name} = {float(q[k]):.9g} {axis_unit(machine, k)}" for k, name in enumerate(MACHINE_AXES)
+        f"{name} = {float(q[k]):.9g} {axis_unit(machine, k)}"
+        for k, name in enumerate(machine.axis_names)
     )

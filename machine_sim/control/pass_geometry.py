@@ -127,7 +127,7 @@ def sample_pass(
     n_pieces: int,
     machine: Machine,
     *,
-    c_start_rad: float,
+    pole_start_rad: float,
     feed_mm_s: float | np.ndarray,
     j_max: np.ndarray,
     dt_s: float,
@@ -139,7 +139,7 @@ def sample_pass(
     tip, tool_axis, q = path(sigma)
     if q is None:
         q = inverse_kinematics_path(
-            machine, tip, tool_axis, c_start_rad=c_start_rad, path_parameter=sigma
+            machine, tip, tool_axis, pole_start_rad=pole_start_rad, path_parameter=sigma
         )
     s = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(tip, axis=0), axis=1))))
     if s[-1] <= 0:

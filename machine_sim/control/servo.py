@@ -62,11 +62,11 @@ from machine_sim.control._cycles import (
 )
 from machine_sim.control.jerk_limit import AxisReferences
 from machine_sim.errors import CycleError, MachineSimError
-from machine_sim.machine.model import MACHINE_AXES, Machine
+from machine_sim.machine.model import Machine
 
 __all__ = ["SimResult", "simulate"]
 
-_N_AXES = len(MACHINE_AXES)
+_N_AXES = 5  # X, Y, Z and two rotary axes
 _STAGE = "servo simulation"  # the stage named in its errors
 # dt_s / timestep must be an integer to this relative tolerance (1 ms / 0.5 ms in floating point
 # is 2 within ~1e-16; 1e-9 only rejects periods that are genuinely not a multiple).
@@ -125,6 +125,7 @@ class SimResult:
     tool_axis: np.ndarray
     saturated: np.ndarray
     dt_s: float
+    axis_names: tuple[str, ...] = ("X", "Y", "Z", "A", "C")
 
     def __post_init__(self) -> None:
         freeze_fields(self, ("t_s", "q", "qd", "qdd", "torque", "tool_tip_mm", "tool_axis"))
@@ -137,7 +138,7 @@ class SimResult:
     def saturation_counts(self) -> dict[str, int]:
         """Cycles in saturation per axis name."""
         counts = self.saturated.sum(axis=0)
-        return {name: int(c) for name, c in zip(MACHINE_AXES, counts, strict=True)}
+        return {name: int(c) for name, c in zip(self.axis_names, counts, strict=True)}
 
 
 def _substeps(model: mujoco.MjModel, dt_s: float) -> int:
@@ -422,7 +423,7 @@ class _ServoLoop:
             cycle,
             cycle * self.dt_s,
             f"{what}; the simulation diverged",
-            axis=MACHINE_AXES[axis],
+            axis=self.machine.axis_names[axis],
             kept=cycle,
             partial=self.result(cycle),
         )
@@ -434,7 +435,7 @@ class _ServoLoop:
         names = ", ".join(mujoco.mjtWarning(w).name for w in found) or "a reset of the data"
         dof = int(warning[found[0]].lastinfo) if found else -1
         dof_adr = self.machine.dof_adr
-        axis = MACHINE_AXES[dof_adr.index(dof)] if dof in dof_adr else f"(dof {dof})"
+        axis = self.machine.axis_names[dof_adr.index(dof)] if dof in dof_adr else f"(dof {dof})"
         return CycleError(
             _STAGE,
             cycle,
@@ -470,4 +471,5 @@ class _ServoLoop:
             tool_axis=tool_axis,
             saturated=(u < law.ctrl_lo) | (u > law.ctrl_hi),
             dt_s=float(self.dt_s),
+            axis_names=self.machine.axis_names,
         )

@@ -42,7 +42,6 @@ import numpy as np
 from machine_sim.errors import MachineSimError, OutputPathError
 from machine_sim.evaluate.outputs import atomic_path
 from machine_sim.evaluate.results import AXIS_FIELDS, SIGNALS, RunResult
-from machine_sim.machine.model import MACHINE_AXES
 
 __all__ = [
     "FORMAT",
@@ -99,7 +98,7 @@ def result_columns(result: RunResult) -> tuple[dict[str, np.ndarray], dict[str, 
         for field in AXIS_FIELDS:
             name_suffix, unit_suffix = _DERIVATIVE_SUFFIX[field]
             values = getattr(axes, field)
-            for i, axis in enumerate(MACHINE_AXES):
+            for i, axis in enumerate(result.axis_names):
                 base = "mm" if axis in _LINEAR_AXES else "rad"
                 name = f"{field}_{signal}_{axis}_{base}{name_suffix}"
                 columns[name], units[name] = values[:, i], base + unit_suffix

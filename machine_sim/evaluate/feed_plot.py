@@ -13,7 +13,6 @@ from machine_sim.control.feasibility import KINDS
 from machine_sim.errors import MachineSimError
 from machine_sim.evaluate.outputs import atomic_path
 from machine_sim.evaluate.results import RunResult
-from machine_sim.machine.model import MACHINE_AXES
 
 __all__ = ["feed_plot"]
 
@@ -26,7 +25,7 @@ def _labels(result: RunResult, feed_mm_s: np.ndarray, programmed_mm_s: float) ->
     axis, kind = sched["binding_axis"], sched["binding_kind"]
     labels = np.array(
         [
-            f"{MACHINE_AXES[a]} {KINDS[k]}" if a >= 0 else "link"
+            f"{result.axis_names[a]} {KINDS[k]}" if a >= 0 else "link"
             for a, k in zip(axis, kind, strict=True)
         ],
         dtype=object,

@@ -82,7 +82,7 @@ from machine_sim.errors import MachineSimError
 from machine_sim.evaluate.decimate import Decimation, DecimationTargets, animation_indices
 from machine_sim.evaluate.outputs import atomic_path, check_output_path
 from machine_sim.evaluate.results import SIGNALS, AxisSignal, RunResult, ToolSignal
-from machine_sim.machine.model import MACHINE_AXES, Machine, load_machine
+from machine_sim.machine.model import Machine, load_machine
 
 __all__ = [
     "APPLICATION_ID",
@@ -688,7 +688,7 @@ def _send_axes(
     for signal in SIGNALS:
         axes: AxisSignal = getattr(result, f"axes_{signal}")
         fields = (axes.q, axes.qd, axes.qdd, axes.jerk)
-        for i, axis_name in enumerate(MACHINE_AXES):
+        for i, axis_name in enumerate(machine.axis_names):
             linear = bool(machine.is_linear[i])
             units = _LINEAR_UNITS if linear else _ROTARY_UNITS
             for quantity, unit, values in zip(AXIS_QUANTITIES, units, fields, strict=True):
@@ -725,7 +725,7 @@ def _blueprint(result: RunResult) -> rrb.Blueprint:
             ),
             name=f"axis {axis_name}",
         )
-        for axis_name in MACHINE_AXES
+        for axis_name in result.axis_names
     ]
     keys = [_entity_part(key) for key in result.errors]
     mm_keys = [key for key in keys if key.endswith("_mm")]

@@ -12,7 +12,7 @@ from machine_sim.control.feasibility import KINDS
 from machine_sim.errors import ScenarioError
 from machine_sim.evaluate.metrics import error_stats
 from machine_sim.evaluate.results import RunResult
-from machine_sim.machine.model import MACHINE_AXES, Machine
+from machine_sim.machine.model import Machine
 
 if TYPE_CHECKING:
     from machine_sim.scenario import ExpectSpec
@@ -81,7 +81,7 @@ def axis_peaks(
     limits actually applied (the machine file's limits times ``[machine.limits]`` scales)."""
     v_scale, a_scale, j_scale = limits_scale
     axes: dict[str, dict[str, object]] = {}
-    for i, name in enumerate(MACHINE_AXES):
+    for i, name in enumerate(machine.axis_names):
         axes[name] = {
             "unit": "mm" if machine.is_linear[i] else "rad",
             "peak_velocity_ref": float(np.abs(result.axes_ref.qd[:, i]).max()),
@@ -105,7 +105,7 @@ def feed_summary(
     binding: dict[str, float] = {}
     if sched:
         axis, kind = sched["binding_axis"][cut], sched["binding_kind"][cut]
-        labels = [f"{MACHINE_AXES[a]} {KINDS[k]}" for a, k in zip(axis, kind, strict=True)]
+        labels = [f"{machine.axis_names[a]} {KINDS[k]}" for a, k in zip(axis, kind, strict=True)]
         names, counts = np.unique(labels, return_counts=True)
         order = np.argsort(-counts)
         binding = {str(names[i]): float(counts[i] / len(labels)) for i in order[:6]}

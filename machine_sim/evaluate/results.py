@@ -86,6 +86,10 @@ class RunResult:
     errors: Mapping[str, np.ndarray]  # e_interp_mm, e_jerk_mm, e_servo_mm, e_total_mm, ...
     report: Mapping[str, object] = field(default_factory=dict)
     model_path: str = ""
+    # The machine's axis names in the order of every (N, 5) array, and the tool length (mm) the
+    # run used ([machine] tool_length_mm or the model's own).
+    axis_names: tuple[str, ...] = ("X", "Y", "Z", "A", "C")
+    tool_length_mm: float | None = None
     # The feed schedule per sample: feed_mm_s (tip speed), limit_ratio (largest ratio of the
     # command to a limit), binding_axis and binding_kind (-1 on link moves); see control.feed.
     schedule: Mapping[str, np.ndarray] = field(default_factory=dict)

@@ -45,6 +45,7 @@ from machine_sim._arrays import MM_PER_M, freeze_array_fields
 from machine_sim._paths import MODEL_DIR
 from machine_sim._validate import read_toml
 from machine_sim.errors import PoseInputError, ScenarioError
+from machine_sim.machine.pose_input import as_q
 from machine_sim.machine.subproblems import rotate
 
 __all__ = [
@@ -365,16 +366,6 @@ def _check_geometry(chain: Chain, path: Path) -> None:
 # --- forward kinematics ---------------------------------------------------------------------
 
 
-def _as_q(q: np.ndarray) -> np.ndarray:
-    q = np.asarray(q, dtype=float)
-    if q.ndim < 1 or q.shape[-1] != 5:
-        raise PoseInputError(f"q: shape {q.shape}; expected (..., 5) axis values")
-    if not np.all(np.isfinite(q)):
-        index = tuple(int(i) for i in np.argwhere(~np.isfinite(q))[0][:-1])
-        raise PoseInputError(f"q: pose {index} contains NaN or inf; expected finite values")
-    return q
-
-
 def _factor(chain: Chain, i: int, value: np.ndarray) -> g4.Element:
     """Factor A_i as a g4 element: eq. (11) for a slide, eq. (14) for a hinge."""
     if chain.is_linear[chain.order[i]]:
@@ -388,7 +379,7 @@ def forward_kinematics_matrix(chain: Chain, q: np.ndarray) -> np.ndarray:
     Composed in g4: S = tool_home * A_5 * ... * A_1 (applied left to right), read back with
     ``as_matrix``. Its z column is the tool axis.
     """
-    q = _as_q(q)
+    q = as_q(q)
     element = g4.from_matrix(chain.tool_home)
     for i in reversed(range(5)):
         element = element * _factor(chain, i, q[..., chain.order[i]])
@@ -428,7 +419,7 @@ def jacobian(chain: Chain, q: np.ndarray) -> np.ndarray:
     The tool axis moves as dk/dq_j = ω_j × k. Closed form: factor i's line, carried by the
     factors to its left, is the column's screw axis (MLS eq. 3.55).
     """
-    q = _as_q(q)
+    q = as_q(q)
     tip = _tip(chain, q)
     out = np.zeros((*q.shape[:-1], 6, 5))
     for i in range(5):
@@ -450,7 +441,7 @@ def _tip(chain: Chain, q: np.ndarray) -> np.ndarray:
 def tool_pose_vector(chain: Chain, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Tool tip and tool axis in ``W`` by the vector form (Rodrigues), shapes (..., 3); equal
     to `forward_kinematics` to rounding, about 50 times faster."""
-    q = _as_q(q)
+    q = as_q(q)
     shape = (*q.shape[:-1], 3)
     tip, axis = _chain_points(
         chain,
@@ -485,7 +476,7 @@ def jacobian_condition(chain: Chain, q: np.ndarray, length_mm: float | None = No
     ``length_mm`` (default the tool length) so that both blocks are in mm. Shape (...); inf at
     a singularity (the pole: the pole axis does not move the tool axis).
     """
-    q = _as_q(q)
+    q = as_q(q)
     jac = jacobian(chain, q)
     _, k = tool_pose_vector(chain, q)
     length = chain.tool_length_mm if length_mm is None else length_mm

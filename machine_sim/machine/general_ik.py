@@ -24,15 +24,8 @@ import numpy as np
 
 from machine_sim.errors import PoseInputError, UnreachablePoseError
 from machine_sim.machine.chain import Chain
-from machine_sim.machine.kinematics import (
-    TravelViolation,
-    _as_path_parameter,
-    _as_pose,
-    _crossing,
-    _one_sided_state,
-    _pose_label,
-    _quintic_blend,
-)
+from machine_sim.machine.pole_blend import crossing, one_sided_state, quintic_blend
+from machine_sim.machine.pose_input import TravelViolation, as_path_parameter, as_pose, pose_label
 from machine_sim.machine.subproblems import (
     G2_ATOL,
     Vec,
@@ -45,11 +38,12 @@ from machine_sim.machine.subproblems import (
 )
 
 __all__ = [
-    "ChainTravelViolation",
-    "check_chain_travel",
+    "check_travel",
     "inverse_kinematics",
     "inverse_kinematics_path",
+    "linear_axes",
     "rotary_solutions",
+    "travel_violations",
 ]
 
 _TWO_PI = 2.0 * np.pi
@@ -61,43 +55,34 @@ _TRAVEL_ATOL = 1e-9
 _MAX_LISTED = 20
 
 
-@dataclass(frozen=True)
-class ChainTravelViolation(TravelViolation):
-    """A `TravelViolation` that knows whether its axis is rotary (any of A, B, C)."""
-
-    rotary: bool = False
-
-    def describe(self) -> str:
-        """One line naming pose, axis, value and limit (rad and deg for rotary axes)."""
-        relation = "above" if self.value > self.limit else "below"
-        if self.rotary:
-            value = f"{self.value:+.6f} rad ({np.degrees(self.value):+.3f} deg)"
-            limit = f"{self.limit:+.6f} rad ({np.degrees(self.limit):+.3f} deg)"
-        else:
-            value, limit = f"{self.value:+.6f} mm", f"{self.limit:+.6f} mm"
-        where = _pose_label(self.index)
-        return f"{where}: axis {self.axis} = {value} is {relation} its travel limit {limit}"
-
-
-def check_chain_travel(chain: Chain, q: np.ndarray, *, all_violations: bool = False) -> None:
-    """Raise `UnreachablePoseError` naming pose, axis, value and limit of the first (or every)
-    axis value of ``q`` (``(..., 5)``) outside the chain's travel."""
+def travel_violations(
+    chain: Chain, q: np.ndarray, *, first_only: bool = False
+) -> list[TravelViolation]:
+    """Every axis value of ``q`` (``(..., 5)``) outside the chain's travel, in index order (only
+    the first with ``first_only``)."""
+    q = np.asarray(q, dtype=float)
     below = q < chain.travel_min - _TRAVEL_ATOL
-    above = q > chain.travel_max + _TRAVEL_ATOL
-    bad = np.argwhere(below | above)
-    if bad.size == 0:
-        return
-    rows = bad if all_violations else bad[:1]
-    violations = [
-        ChainTravelViolation(
+    outside = below | (q > chain.travel_max + _TRAVEL_ATOL)
+    if not outside.any():
+        return []
+    bad = np.argwhere(outside)
+    return [
+        TravelViolation(
             tuple(int(i) for i in index),
             chain.axis_names[axis],
             float(q[(*index, axis)]),
             float(chain.travel_min[axis] if below[(*index, axis)] else chain.travel_max[axis]),
-            rotary=not bool(chain.is_linear[axis]),
         )
-        for *index, axis in rows
+        for *index, axis in (bad[:1] if first_only else bad)
     ]
+
+
+def check_travel(chain: Chain, q: np.ndarray, *, all_violations: bool = False) -> None:
+    """Raise `UnreachablePoseError` naming pose, axis, value and limit of the first (or every)
+    axis value of ``q`` (``(..., 5)``) outside the chain's travel."""
+    violations = travel_violations(chain, q, first_only=not all_violations)
+    if not violations:
+        return
     lines = [v.describe() for v in violations[:_MAX_LISTED]]
     if all_violations:
         more = f"\n  ... and {len(violations) - _MAX_LISTED} more" if len(violations) > 20 else ""
@@ -160,7 +145,7 @@ def _raise_unreachable(chain: Chain, axis: np.ndarray, g2: np.ndarray) -> None:
     found = np.degrees(np.arccos(np.clip(sense * (axis[index] @ u1), -1.0, 1.0)))
     names = chain.axis_names
     raise UnreachablePoseError(
-        f"{_pose_label(index)}: tool axis {np.round(axis[index], 9).tolist()} is an unreachable "
+        f"{pose_label(index)}: tool axis {np.round(axis[index], 9).tolist()} is an unreachable "
         f"orientation: it is {found:.3f} deg from the {names[chain.pole_axis]} axis, outside the "
         f"cone {lo:.3f} to {hi:.3f} deg that axes {names[chain.pole_axis]} and "
         f"{names[chain.tilt_axis]} can reach"
@@ -196,13 +181,51 @@ def _near(value: np.ndarray, target: np.ndarray | float) -> np.ndarray:
 # --- the linear axes ------------------------------------------------------------------------
 
 
-def _linear_axes(chain: Chain, q: np.ndarray, tip: np.ndarray) -> Vec:
+def linear_axes(chain: Chain, q: np.ndarray, tip: np.ndarray) -> Vec:
     """X, Y, Z (mm) putting the tool tip at ``tip`` for the rotary values in ``q``.
 
-    For fixed angles the tip is b + sum_i d_i c_i: b the home tip carried by the rotations,
-    c_i slide i's direction turned by the rotations left of it. Cramer's rule solves for d.
-    Component form (`subproblems.rotate_components`), each angle's cos and sin taken once.
+    For fixed angles the tip is affine in the slides. When the three slides are neighbours in
+    the product (every packaged model), ``tip = L (D d + R home)``: L the rotary factors left of
+    the slides, R those right of them, D the slides' directions. So ``d = D⁻¹ (L⁻¹ tip - R home)``
+    (L⁻¹ applied as each factor turned back, D⁻¹ a constant 3x3). Otherwise Cramer's rule on
+    the columns (`_linear_axes_cramer`). Component form (`subproblems.rotate_components`).
     """
+    slides = [i for i in range(5) if chain.is_linear[chain.order[i]]]
+    if slides != list(range(slides[0], slides[0] + 3)):
+        return _linear_axes_cramer(chain, q, tip)
+    b: Vec = tuple(float(v) for v in chain.tool_home[:3, 3])  # type: ignore[assignment]
+    for i in reversed(range(slides[-1] + 1, 5)):  # R home
+        b = _turn(chain, i, q, b, 1.0)
+    r: Vec = (tip[..., 0], tip[..., 1], tip[..., 2])
+    for i in range(slides[0]):  # L⁻¹ tip: the leftmost factor undone first
+        r = _turn(chain, i, q, r, -1.0)
+    d_matrix = np.array([chain.direction[i] for i in slides]).T  # columns in axis order below
+    d_inverse = np.linalg.inv(d_matrix)
+    v = tuple(r[j] - b[j] for j in range(3))
+    out = [
+        sum(
+            (float(d_inverse[k, j]) * v[j] for j in range(3) if d_inverse[k, j] != 0.0),
+            start=np.zeros(np.shape(r[0])),
+        )
+        for k in range(3)
+    ]
+    by_axis = dict(zip((chain.order[i] for i in slides), out, strict=True))
+    return by_axis[0], by_axis[1], by_axis[2]
+
+
+def _turn(chain: Chain, i: int, q: np.ndarray, x: Vec, sense: float) -> Vec:
+    """Factor ``i`` (a rotation about its line) applied to the point ``x`` (``sense`` -1: its
+    inverse)."""
+    u, p = chain.direction[i], chain.point[i]
+    angle = q[..., chain.order[i]]
+    c, s = np.cos(angle), sense * np.sin(angle)
+    moved = rotate_components(u, c, s, tuple(xj - pj for xj, pj in zip(x, p, strict=True)))  # type: ignore[arg-type]
+    return tuple(m + pj for m, pj in zip(moved, p, strict=True))  # type: ignore[return-value]
+
+
+def _linear_axes_cramer(chain: Chain, q: np.ndarray, tip: np.ndarray) -> Vec:
+    """`linear_axes` for any order of the factors: the tip is b + sum_i d_i c_i, b the home tip
+    carried by the rotations, c_i slide i's direction turned by the rotations left of it."""
     b: Vec = tuple(float(v) for v in chain.tool_home[:3, 3])  # type: ignore[assignment]
     columns: dict[int, Vec] = {}
     for i in reversed(range(5)):
@@ -236,9 +259,9 @@ def _finish(
     q = np.zeros((*tip.shape[:-1], 5))
     q[..., chain.pole_axis] = alpha
     q[..., chain.tilt_axis] = beta
-    q[..., 0], q[..., 1], q[..., 2] = _linear_axes(chain, q, tip)
+    q[..., 0], q[..., 1], q[..., 2] = linear_axes(chain, q, tip)
     if check_limits:
-        check_chain_travel(chain, q, all_violations=all_violations)
+        check_travel(chain, q, all_violations=all_violations)
     return q
 
 
@@ -251,7 +274,7 @@ def inverse_kinematics(
     tool_axis: np.ndarray | None = None,
     *,
     branch: int | None = 1,
-    near_rad: tuple[float | np.ndarray, float | np.ndarray] | None = None,
+    near_rad: tuple[float | np.ndarray | None, float | np.ndarray | None] | None = None,
     check_limits: bool = True,
     all_violations: bool = False,
 ) -> np.ndarray:
@@ -268,7 +291,8 @@ def inverse_kinematics(
         -1 elsewhere.
     near_rad : (float or array_like, float or array_like), optional
         Values (scalars, or per pose (...)) near which the pole and tilt axes take their
-        turn count; default 0 for a continuous axis, the middle of its travel otherwise. At
+        turn count (None: the default); default 0 for a continuous axis, the middle of its
+        travel otherwise. At
         the exact pole the pole axis is held at its value.
 
     Returns
@@ -283,11 +307,15 @@ def inverse_kinematics(
     """
     if branch not in (1, -1, None):
         raise PoseInputError(f"branch = {branch!r}: expected 1, -1 or None (the sign of sin β)")
-    tip, axis = _as_pose(tool_in_workpiece, tool_axis)
+    tip, axis = as_pose(tool_in_workpiece, tool_axis)
     branches = (1, -1) if branch is None else (branch,)
     alpha2, beta2, g2 = rotary_solutions(chain, axis, branches)
     _raise_unreachable(chain, axis, g2)
-    near = near_rad or (_centre(chain, chain.pole_axis), _centre(chain, chain.tilt_axis))
+    near_pole, near_tilt = near_rad or (None, None)
+    near = (
+        _centre(chain, chain.pole_axis) if near_pole is None else near_pole,
+        _centre(chain, chain.tilt_axis) if near_tilt is None else near_tilt,
+    )
     alpha2, beta2 = _near(alpha2, near[0]), _near(beta2, near[1])
     u1 = chain.direction[chain.rotary_factors[0]]
     pole = np.flatnonzero(np.linalg.norm(np.cross(axis, u1), axis=-1).ravel() < _EXACT_POLE_SIN)
@@ -317,13 +345,15 @@ def _wrapped_distance(x: np.ndarray, y: np.ndarray | float) -> np.ndarray:
 
 
 def _branch_tracks(
-    alpha2: np.ndarray, beta2: np.ndarray, held: np.ndarray
+    alpha2: np.ndarray, beta2: np.ndarray, held: np.ndarray, unwrap_beta: bool
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Two continuous tracks through the solutions of the held samples (B, N).
 
     Between consecutive samples the pairing of the two solutions with the two tracks is the
     one with the smaller total angle change (the labels swap where the solutions meet, g = 0).
-    Returns the α and β tracks, shape (2, B, N), unwrapped, and the branch (±1) of track 0.
+    Returns the α and β tracks, shape (2, B, N), unwrapped (β only with ``unwrap_beta``: a
+    tilt axis of less than a turn is put in its window afterwards), and the branch (±1) of
+    track 0.
     """
     a = np.take_along_axis(alpha2, np.broadcast_to(held, alpha2.shape), axis=-1)
     b = np.take_along_axis(beta2, np.broadcast_to(held, beta2.shape), axis=-1)
@@ -346,7 +376,7 @@ def _branch_tracks(
     beta = np.stack((np.where(parity, b[1], b[0]), np.where(parity, b[0], b[1])))
     return (
         np.unwrap(alpha, period=_TWO_PI, axis=-1),
-        np.unwrap(beta, period=_TWO_PI, axis=-1),
+        np.unwrap(beta, period=_TWO_PI, axis=-1) if unwrap_beta else beta,
         np.where(parity, -1, 1),
     )
 
@@ -408,8 +438,8 @@ def _find_cones(lam: np.ndarray, solved: np.ndarray, outside: np.ndarray) -> _Co
     entered, leaves = first > 0, last < n - 1
     lam_left, lam_right = lam[path, first].copy(), lam[path, last].copy()
     e, x = np.flatnonzero(entered), np.flatnonzero(leaves)
-    lam_left[e] = _crossing(lam, outside, path[e], first[e] - 1, outside_at_lo=True)
-    lam_right[x] = _crossing(lam, outside, path[x], last[x], outside_at_lo=False)
+    lam_left[e] = crossing(lam, outside, path[e], first[e] - 1, outside_at_lo=True)
+    lam_right[x] = crossing(lam, outside, path[x], last[x], outside_at_lo=False)
     lam_left[~entered] = lam[path[~entered], 0]
     lam_right[~leaves] = lam[path[~leaves], n - 1]
     before = np.maximum(first - 1, 0)
@@ -433,7 +463,7 @@ def _cone_states(lam: np.ndarray, track: np.ndarray, cones: _Cones) -> tuple[np.
     left = np.zeros((cones.path.size, 3))
     right = np.zeros((cones.path.size, 3))
     e, x = np.flatnonzero(cones.entered), np.flatnonzero(cones.leaves)
-    left[e] = _one_sided_state(
+    left[e] = one_sided_state(
         lam,
         track,
         cones.path[e],
@@ -442,7 +472,7 @@ def _cone_states(lam: np.ndarray, track: np.ndarray, cones: _Cones) -> tuple[np.
         cones.available_before[e],
         cones.lam_left[e],
     )
-    right[x] = _one_sided_state(
+    right[x] = one_sided_state(
         lam,
         track,
         cones.path[x],
@@ -548,7 +578,7 @@ def _apply_cones(
     cone = np.cumsum(starts.ravel())[inside.ravel()] - 1
     safe = np.where(width > 0.0, width, 1.0)[cone]
     t = np.clip((lam[rows, cols] - cones.lam_left[cone]) / safe, 0.0, 1.0)
-    blended = _quintic_blend(t, width[cone], left[cone], right[cone])
+    blended = quintic_blend(t, width[cone], left[cone], right[cone])
     alpha_out[rows, cols] = blended
     tilt = _best_tilt(chain, axis[rows, cols], blended)
     beta_out[rows, cols] = _near(tilt, beta_out[rows, cols])
@@ -557,6 +587,7 @@ def _apply_cones(
 
 def _solve_path(
     chain: Chain,
+    solutions: tuple[np.ndarray, np.ndarray],
     axis: np.ndarray,
     lam: np.ndarray,
     solved: np.ndarray,
@@ -564,23 +595,38 @@ def _solve_path(
     branch: int | None,
     start: tuple[float, float],
 ) -> tuple[np.ndarray, np.ndarray]:
-    """α, β along (B, N) paths (tool axes ``axis`` (B, N, 3))."""
-    alpha2, beta2, _ = rotary_solutions(chain, axis)
+    """α, β along (B, N) paths (tool axes ``axis`` (B, N, 3); ``solutions`` the two
+    branches' α and β from `rotary_solutions`, (2, B, N) each)."""
+    alpha2, beta2 = solutions
     index = np.arange(lam.shape[-1])
     before = np.maximum.accumulate(np.where(solved, index, -1), axis=-1)
     first = np.argmax(solved, axis=-1)
     held = np.where(before < 0, first[:, None], before)
-    alpha, beta, branch0 = _branch_tracks(alpha2, beta2, held)
+    alpha, beta, branch0 = _branch_tracks(
+        alpha2, beta2, held, bool(chain.continuous[chain.tilt_axis])
+    )
     alpha, beta = _start_tracks(alpha, beta, branch0, first, branch, start)
     if np.all(solved):
-        return alpha[0], beta[0]
+        return alpha[0], _tilt_window(chain, beta[0])
     cones = _find_cones(lam, solved, outside)
     alpha_out, beta_out = _apply_cones(chain, axis, lam, alpha, beta, cones)
     none = ~solved.any(axis=-1)
     if np.any(none):
         alpha_out[none] = start[0]
         beta_out[none] = _near(_best_tilt(chain, axis[none], alpha_out[none]), start[1])
-    return alpha_out, beta_out
+    return alpha_out, _tilt_window(chain, beta_out)
+
+
+def _tilt_window(chain: Chain, beta: np.ndarray) -> np.ndarray:
+    """β as is on a continuous tilt axis; otherwise in the turn centred on its travel.
+
+    A tilt axis with less than a turn of travel has one value per orientation inside it: a
+    path whose β leaves that window leaves the travel, and the travel check says so, instead
+    of β unwinding a turn (as a random batch of poses read as a path would make it)."""
+    if chain.continuous[chain.tilt_axis]:
+        return beta
+    centre = _centre(chain, chain.tilt_axis)
+    return centre + (beta - centre + np.pi) % _TWO_PI - np.pi
 
 
 def inverse_kinematics_path(
@@ -634,18 +680,20 @@ def inverse_kinematics_path(
     start0 = _centre(chain, chain.pole_axis) if start_rad is None else float(start_rad)
     if not np.isfinite(start0):
         raise PoseInputError(f"start_rad = {start_rad!r}: expected a finite angle")
-    tip, axis = _as_pose(tool_in_workpiece, tool_axis)
+    tip, axis = as_pose(tool_in_workpiece, tool_axis)
     if tip.ndim < 2:
         raise PoseInputError(f"tool path: shape {tip.shape}; expected (..., N, 3) samples")
-    _raise_unreachable(chain, axis, rotary_solutions(chain, axis)[2])
+    alpha2, beta2, g2 = rotary_solutions(chain, axis)
+    _raise_unreachable(chain, axis, g2)
     shape, n = axis.shape[:-1], axis.shape[-2]
     u1 = chain.direction[chain.rotary_factors[0]]
     cos_pole = np.abs(_pole_cosine(chain, axis))
     sin_pole = np.linalg.norm(np.cross(axis, u1), axis=-1)
     solved = (np.arctan2(sin_pole, cos_pole) >= h) & (sin_pole >= _EXACT_POLE_SIN)
-    lam = _as_path_parameter(path_parameter, shape)
+    lam = as_path_parameter(path_parameter, shape)
     alpha, beta = _solve_path(
         chain,
+        (alpha2.reshape(2, -1, n), beta2.reshape(2, -1, n)),
         axis.reshape(-1, n, 3),
         lam.reshape(-1, n),
         solved.reshape(-1, n),

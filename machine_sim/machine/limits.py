@@ -21,6 +21,7 @@ from pydantic import AfterValidator, Field
 
 from machine_sim._arrays import MM_PER_M, readonly
 from machine_sim._validate import Finite, NonNegative, Positive, Strict, read_toml, validate
+from machine_sim.errors import ScenarioError
 
 __all__ = [
     "AxesLimits",
@@ -80,7 +81,7 @@ class LinearAxisLimits(_AxisLimits):
 
 
 class RotaryAxisLimits(_AxisLimits):
-    """``[axes.A]``, ``[axes.C]``: degrees and N m."""
+    """``[axes.A]``, ``[axes.B]``, ``[axes.C]``: degrees and N m."""
 
     UNITS: ClassVar[dict[str, tuple[str, float]]] = {
         "velocity_deg_s": ("velocity_max", _DEG),
@@ -102,13 +103,15 @@ class RotaryAxisLimits(_AxisLimits):
 
 
 class AxesLimits(Strict):
-    """``[axes]``: one table per machine axis, in the order of `MACHINE_AXES`."""
+    """``[axes]``: one table per machine axis: X, Y, Z and exactly the model's two rotary axes
+    (two of A, B, C; `read_limits` checks which)."""
 
     X: LinearAxisLimits
     Y: LinearAxisLimits
     Z: LinearAxisLimits
-    A: RotaryAxisLimits
-    C: RotaryAxisLimits
+    A: RotaryAxisLimits | None = None
+    B: RotaryAxisLimits | None = None
+    C: RotaryAxisLimits | None = None
 
 
 class KinematicsSettings(Strict):
@@ -139,6 +142,23 @@ def read_limits(path: Path, axis_names: Sequence[str]) -> dict[str, Any]:
         The file is missing, unreadable, not TOML, or a key is unknown, missing or out of range.
     """
     limits = validate(LimitsFile, read_toml(path, "machine limits"), str(path))
+    given = [name for name in ("A", "B", "C") if getattr(limits.axes, name) is not None]
+    wanted = [name for name in axis_names if name in ("A", "B", "C")]
+    if given != wanted:
+        missing = [f"[axes.{n}]" for n in wanted if n not in given]
+        extra = [f"[axes.{n}]" for n in given if n not in wanted]
+        said = "; ".join(
+            part
+            for part in (
+                f"missing {', '.join(missing)}" if missing else "",
+                f"{', '.join(extra)} is not an axis of the model" if extra else "",
+            )
+            if part
+        )
+        raise ScenarioError(
+            f"{path}: {said}; expected one table per axis of the model: "
+            + ", ".join(f"[axes.{n}]" for n in axis_names)
+        )
     rows = [getattr(limits.axes, name).in_internal_units() for name in axis_names]
     result: dict[str, Any] = {field: readonly([row[field] for row in rows]) for field in rows[0]}
     result["pole_half_angle_rad"] = math.radians(limits.kinematics.pole_half_angle_deg)

@@ -1,23 +1,30 @@
-"""The machine: an MJCF AC-trunnion mill and its limits file, loaded into one `Machine` value.
+"""The machine: an MJCF 5-axis model and its limits file, loaded into one `Machine` value.
 
-`load_machine` compiles ``models/trunnion_ac.xml`` with MuJoCo and reads ``trunnion_ac.toml``
-beside it (its schema is `machine_sim.machine.limits`). Everything the kinematics needs - the A
-pivot, the C axis position, the work offset, the tool tip and the tool length - is read from the
-compiled model at q = 0, never typed in twice. The loader also checks that the model has the
-structure the analytic kinematics assumes (an orthogonal AC trunnion with axis-aligned frames)
-and says what it found when it does not. Every problem with either file is a `ScenarioError`
-that names the file and what was expected.
+`load_machine` compiles a model (default ``models/trunnion_ac.xml``; a packaged model's name
+from `MODEL_NAMES` also works) and reads the limits file beside it (its schema is
+`machine_sim.machine.limits`). The kinematic chain - which joints carry the tool and which the
+workpiece, their axes, anchors and the tool length - is read from the compiled model at q = 0
+by `machine_sim.machine.chain`, never typed in twice; any table-table, head-table or head-head
+machine with slides X, Y, Z and two hinges named from A, B, C loads. Every problem with either
+file is a `ScenarioError` that names the file and what was expected.
 
 Units: inside `Machine` lengths are mm and angles rad (the model and MuJoCo are SI; `q_to_si` and
-`q_from_si` convert). Axis values are ordered ``("X", "Y", "Z", "A", "C")`` everywhere.
+`q_from_si` convert). Axis values are ordered as `Machine.axis_names`: ``X Y Z`` and the two
+rotary axes in alphabetical order (``X Y Z A C``, ``X Y Z B C``).
+
+The tool length (`Machine.with_tool_length`, ``[machine] tool_length_mm``, G43 H) is one
+mechanism: the ``tool_tip`` site of a copy of the compiled model moves along the tool axis and
+the geom named ``tool`` stretches with it, and the chain is read again from that model. So the
+kinematics, the simulated tool tip, the drawing and the recording all follow it.
 """
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import mujoco
 import numpy as np
@@ -25,63 +32,67 @@ import numpy as np
 from machine_sim._arrays import MM_PER_M, freeze_array_fields, readonly
 from machine_sim._paths import MODEL_DIR
 from machine_sim._validate import read_input
-from machine_sim.errors import ScenarioError
+from machine_sim.errors import PoseInputError, ScenarioError
+from machine_sim.machine.chain import MODEL_NAMES, Chain, chain_from_model
 from machine_sim.machine.limits import read_limits
 
-__all__ = ["DEFAULT_MODEL_PATH", "MACHINE_AXES", "Machine", "load_machine"]
+__all__ = [
+    "DEFAULT_MODEL_PATH",
+    "MACHINE_AXES",
+    "MODEL_NAMES",
+    "Machine",
+    "load_machine",
+    "model_file",
+]
 
 MACHINE_AXES: tuple[str, ...] = ("X", "Y", "Z", "A", "C")
-"""Machine axes in the order of every ``(..., 5)`` axis-value array."""
+"""The axes of the default machine (the AC trunnion); a machine's own are `Machine.axis_names`."""
 
 DEFAULT_MODEL_PATH = MODEL_DIR / "trunnion_ac.xml"
 """The packaged model, resolved relative to the repository (works with ``pip install -e .``)."""
 
-_LINEAR = ("X", "Y", "Z")
-# Joint axis each machine axis must have in the machine (world) frame at q = 0.
-_AXIS_DIRECTIONS = {"X": (1, 0, 0), "Y": (0, 1, 0), "Z": (0, 0, 1), "A": (1, 0, 0), "C": (0, 0, 1)}
 _SITES = ("tool_tip", "spindle_nose", "workpiece")
-# Structure checks compare unit vectors / rotation matrices computed by MuJoCo in float64; a model
-# written with exact axes gives errors ~1e-16, so 1e-9 only rejects genuinely different geometry.
-_STRUCTURE_ATOL = 1e-9
-# The spindle nose must lie on the tool axis through the tip: the sites' positions are typed in
-# mm to a micrometre at most, so 1e-6 mm only rejects a genuinely offset nose.
-_TOOL_AXIS_ATOL_MM = 1e-6
 # Actuator gear must be 1 (ctrl is the joint force / torque); gears are typed exactly.
 _GEAR_ATOL = 1e-12
+# The geom named "tool" keeps at least this half-length (m) when a shorter tool is set: the
+# drawing stays a visible stub while the kinematics take the exact length.
+_MIN_TOOL_HALF_LENGTH_M = 1e-4
 
 # Objects the loader looks up by name: kind -> MuJoCo object type (as mink's configuration.py
-# maps its frame types), the model's count of that kind, and the names the machine requires.
+# maps its frame types), the model's count of that kind.
 _KIND_TO_ENUM = {
     "joint": mujoco.mjtObj.mjOBJ_JOINT,
     "actuator": mujoco.mjtObj.mjOBJ_ACTUATOR,
     "site": mujoco.mjtObj.mjOBJ_SITE,
 }
 _KIND_TO_COUNT = {"joint": "njnt", "actuator": "nu", "site": "nsite"}
-_REQUIRED_NAMES = {"joint": MACHINE_AXES, "actuator": MACHINE_AXES, "site": _SITES}
 
 
 @dataclass(frozen=True, eq=False)
 class Machine:
-    """A loaded machine: compiled MuJoCo model, axis bookkeeping, limits, gains and offsets.
+    """A loaded machine: compiled MuJoCo model, its kinematic chain, limits, gains.
 
-    All arrays are read-only, shape ``(5,)`` in axis order X, Y, Z, A, C unless stated, in mm
-    (linear axes) and rad (rotary axes). Offsets are ``(3,)`` points in the machine (MuJoCo world)
-    frame at q = 0, in mm.
+    All arrays are read-only, shape ``(5,)`` in the order of `axis_names`, in mm (linear axes)
+    and rad (rotary axes).
 
     Attributes
     ----------
     model : mujoco.MjModel
-        The compiled model (SI units).
+        The compiled model (SI units), with the tool length set (module docstring).
     model_path, limits_path : Path
         Files the machine was loaded from.
+    name : str
+        The model file's stem (``trunnion_ac``).
+    chain : Chain
+        The kinematic chain (`machine_sim.machine.chain`): factors, pole and tilt axes.
     axis_names : tuple of str
-        ``("X", "Y", "Z", "A", "C")``.
+        ``("X", "Y", "Z", r1, r2)``, the rotary axes in alphabetical order.
     joint_ids, qpos_adr, dof_adr, actuator_ids : tuple of int
         MuJoCo indices of each axis' joint, its qpos / qvel address and its motor actuator.
     is_linear : ndarray of bool
         True for X, Y, Z.
     travel_min, travel_max : ndarray
-        Travel limits from the joint ranges; ``-inf`` / ``+inf`` for an unlimited joint (C).
+        Travel limits from the joint ranges; ``-inf`` / ``+inf`` for an unlimited joint.
     velocity_max, acceleration_max, jerk_max : ndarray
         mm/s, mm/s², mm/s³ (linear) and rad/s, rad/s², rad/s³ (rotary). ASSUMED values.
     kp, kd : ndarray
@@ -90,25 +101,17 @@ class Machine:
         Feed-forward fractions (1.0 = 100 %), dimensionless.
     force_max : ndarray
         Peak actuator force / torque (N, N m) from the actuators' ``ctrlrange``.
-    a_pivot_mm : ndarray
-        A point on the A axis (the A joint anchor).
-    c_pivot_mm : ndarray
-        A point on the C axis at A = 0 (the C joint anchor).
-    workpiece_origin_mm : ndarray
-        The work offset (site ``workpiece``) at A = C = 0.
-    tool_tip_home_mm : ndarray
-        The tool tip (site ``tool_tip``) at X = Y = Z = 0.
-    tool_length_mm : float
-        Spindle gauge line (site ``spindle_nose``) to tool tip, along the tool axis.
-    pole_half_angle_rad : float
-        Cone about the C axis where path IK ramps C instead of solving it (see kinematics).
     tool_site_id, workpiece_site_id : int
         MuJoCo site ids of ``tool_tip`` and ``workpiece``.
+    model_tool_length_mm : float
+        The tool length the model file itself has.
     """
 
     model: mujoco.MjModel
     model_path: Path
     limits_path: Path
+    name: str
+    chain: Chain
     axis_names: tuple[str, ...]
     joint_ids: tuple[int, ...]
     qpos_adr: tuple[int, ...]
@@ -125,17 +128,33 @@ class Machine:
     ff_velocity: np.ndarray
     ff_acceleration: np.ndarray
     force_max: np.ndarray
-    a_pivot_mm: np.ndarray
-    c_pivot_mm: np.ndarray
-    workpiece_origin_mm: np.ndarray
-    tool_tip_home_mm: np.ndarray
-    tool_length_mm: float
-    pole_half_angle_rad: float
     tool_site_id: int
     workpiece_site_id: int
+    model_tool_length_mm: float
 
     def __post_init__(self) -> None:
         freeze_array_fields(self)  # read-only, also when built by `dataclasses.replace`
+
+    @property
+    def tool_length_mm(self) -> float:
+        """Spindle gauge line (site ``spindle_nose``) to tool tip, along the tool axis."""
+        return self.chain.tool_length_mm
+
+    @property
+    def pole_half_angle_rad(self) -> float:
+        """Cone about the pole axis where path IK blends the pole angle (``docs/kinematics.md``)."""
+        return self.chain.pole_half_angle_rad
+
+    @property
+    def pole_axis(self) -> int:
+        """Index of the pole axis: the rotary axis nearest the workpiece in the chain (C on
+        every packaged model)."""
+        return self.chain.pole_axis
+
+    @property
+    def tilt_axis(self) -> int:
+        """Index of the other rotary axis (A or B)."""
+        return self.chain.tilt_axis
 
     @property
     def si_per_unit(self) -> np.ndarray:
@@ -150,16 +169,83 @@ class Machine:
         """MuJoCo joint values ``(..., 5)`` in m / rad to axis values in mm / rad."""
         return np.asarray(q_si, dtype=float) / self.si_per_unit
 
+    def with_pole_half_angle(self, half_angle_rad: float) -> Machine:
+        """The same machine with another pole cone (``[machine] pole_tolerance_deg``)."""
+        chain = dataclasses.replace(self.chain, pole_half_angle_rad=float(half_angle_rad))
+        return dataclasses.replace(self, chain=chain)
 
-def load_machine(path: str | Path | None = None, limits_path: str | Path | None = None) -> Machine:
+    def with_tool_length(self, tool_length_mm: float) -> Machine:
+        """The same machine holding a tool of another length (mm, gauge line to tip).
+
+        A copy of the compiled model gets the ``tool_tip`` site moved along the tool axis and
+        the geom named ``tool`` (if any) stretched to the new tip; the chain is read again
+        from it, so kinematics, simulation and drawing agree."""
+        if not (math.isfinite(tool_length_mm) and tool_length_mm > 0.0):
+            raise PoseInputError(f"tool_length_mm = {tool_length_mm!r}: expected a length > 0 mm")
+        model = copy.deepcopy(self.model)
+        shift_m = (self.tool_length_mm - tool_length_mm) / MM_PER_M  # along the tool's +z
+        site = self.tool_site_id
+        site_z = _quat_z(model.site_quat[site])
+        model.site_pos[site] += shift_m * site_z
+        _stretch_tool_geom(model, int(model.site_bodyid[site]), site_z, shift_m)
+        chain = chain_from_model(model, self.model_path, self.pole_half_angle_rad)
+        return dataclasses.replace(self, model=model, chain=chain)
+
+
+def _quat_z(quat_wxyz: np.ndarray) -> np.ndarray:
+    """The z axis of the frame with unit quaternion ``quat_wxyz`` (in its parent's frame)."""
+    mat = np.zeros(9)
+    mujoco.mju_quat2Mat(mat, np.asarray(quat_wxyz, dtype=float))
+    return mat.reshape(3, 3)[:, 2]
+
+
+def _stretch_tool_geom(
+    model: mujoco.MjModel, body: int, z_axis: np.ndarray, shift_m: float
+) -> None:
+    """Move the tip end of the geom named ``tool`` (a cylinder or capsule along ``z_axis`` in
+    ``body``) by ``shift_m`` along the axis; the spindle end stays. Other shapes stay as drawn."""
+    geom = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "tool"))
+    shapes = (mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE)
+    if geom < 0 or int(model.geom_bodyid[geom]) != body or model.geom_type[geom] not in shapes:
+        return
+    if abs(abs(float(_quat_z(model.geom_quat[geom]) @ z_axis)) - 1.0) > 1e-9:
+        return
+    half = float(model.geom_size[geom, 1])
+    new_half = max(half - 0.5 * shift_m, _MIN_TOOL_HALF_LENGTH_M)
+    top = model.geom_pos[geom] + half * z_axis
+    model.geom_size[geom, 1] = new_half
+    model.geom_pos[geom] = top - new_half * z_axis
+    model.geom_rbound[geom] = math.hypot(float(model.geom_size[geom, 0]), new_half) + float(
+        model.geom_size[geom, 0]
+    ) * (model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_CAPSULE)
+
+
+def model_file(name: str | Path | None) -> Path:
+    """The MJCF file for ``name``: a packaged model's name (`MODEL_NAMES`) or a path."""
+    if name is None:
+        return DEFAULT_MODEL_PATH
+    path = Path(name)
+    if path.suffix == "" and str(name) in MODEL_NAMES:
+        return MODEL_DIR / f"{name}.xml"
+    return path
+
+
+def load_machine(
+    path: str | Path | None = None,
+    limits_path: str | Path | None = None,
+    *,
+    tool_length_mm: float | None = None,
+) -> Machine:
     """Load an MJCF machine model and its limits file.
 
     Parameters
     ----------
     path : str or Path, optional
-        The MJCF file; default the packaged ``models/trunnion_ac.xml``.
+        The MJCF file, or a packaged model's name (`MODEL_NAMES`); default ``trunnion_ac``.
     limits_path : str or Path, optional
         The limits / gains TOML file; default the model path with suffix ``.toml``.
+    tool_length_mm : float, optional
+        Override the model's tool length (`Machine.with_tool_length`).
 
     Returns
     -------
@@ -169,55 +255,52 @@ def load_machine(path: str | Path | None = None, limits_path: str | Path | None 
     ------
     ScenarioError
         A file is missing, unreadable or malformed (not XML, not an MJCF model MuJoCo compiles,
-        not a valid limits file), or the model lacks the structure of an AC trunnion. Every
-        message names the file and what was expected.
+        not a valid limits file), or the model is not a 5-axis chain of slides X, Y, Z and two
+        hinges from A, B, C. Every message names the file and what was expected.
     """
-    model_path = Path(path) if path is not None else DEFAULT_MODEL_PATH
+    model_path = model_file(path)
     limits_file = Path(limits_path) if limits_path is not None else model_path.with_suffix(".toml")
     _check_model_file(model_path)
     model = _compile(model_path)
-
-    joint_ids = tuple(_axis_joint(model, model_path, name) for name in MACHINE_AXES)
-    actuator_ids = tuple(
-        _axis_actuator(model, model_path, name, j)
-        for name, j in zip(MACHINE_AXES, joint_ids, strict=True)
-    )
-    site_ids = {name: _named_id(model, "site", name, model_path) for name in _SITES}
-    geometry = _read_geometry(model, model_path, joint_ids, site_ids)
-
-    is_linear = np.array([name in _LINEAR for name in MACHINE_AXES])
-    scale = np.where(is_linear, MM_PER_M, 1.0)
-    limited = np.array([bool(model.jnt_limited[j]) for j in joint_ids])
-    ranges = np.array([model.jnt_range[j] for j in joint_ids]) * scale[:, None]
-    travel_min = np.where(limited, ranges[:, 0], -np.inf)
-    travel_max = np.where(limited, ranges[:, 1], np.inf)
-    force_max = np.array([np.max(np.abs(model.actuator_ctrlrange[a])) for a in actuator_ids])
-
+    site_ids = {name: _named_id(model, "site", name, model_path, _SITES) for name in _SITES}
     if not limits_file.exists():
         raise ScenarioError(
             f"{limits_file}: no such machine limits file; expected a TOML file beside the "
             f"model {model_path.name}, or pass limits_path"
         )
-    limits = read_limits(limits_file, MACHINE_AXES)
-
-    return Machine(
+    # The chain first: it names the axes, and the limits file must hold exactly those.
+    chain = chain_from_model(model, model_path, math.radians(0.5))
+    limits = read_limits(limits_file, chain.axis_names)
+    chain = dataclasses.replace(chain, pole_half_angle_rad=limits.pop("pole_half_angle_rad"))
+    joint_ids = chain.joint_ids
+    actuator_ids = tuple(
+        _axis_actuator(model, model_path, name, j, chain.axis_names)
+        for name, j in zip(chain.axis_names, joint_ids, strict=True)
+    )
+    force_max = np.array([np.max(np.abs(model.actuator_ctrlrange[a])) for a in actuator_ids])
+    machine = Machine(
         model=model,
         model_path=model_path,
         limits_path=limits_file,
-        axis_names=MACHINE_AXES,
+        name=model_path.stem,
+        chain=chain,
+        axis_names=chain.axis_names,
         joint_ids=joint_ids,
-        qpos_adr=tuple(int(model.jnt_qposadr[j]) for j in joint_ids),
+        qpos_adr=chain.qpos_adr,
         dof_adr=tuple(int(model.jnt_dofadr[j]) for j in joint_ids),
         actuator_ids=actuator_ids,
-        is_linear=readonly(is_linear, dtype=bool),
-        travel_min=readonly(travel_min),
-        travel_max=readonly(travel_max),
+        is_linear=readonly(chain.is_linear, dtype=bool),
+        travel_min=readonly(chain.travel_min),
+        travel_max=readonly(chain.travel_max),
         force_max=readonly(force_max),
         tool_site_id=site_ids["tool_tip"],
         workpiece_site_id=site_ids["workpiece"],
-        **geometry,
+        model_tool_length_mm=chain.tool_length_mm,
         **limits,
     )
+    if tool_length_mm is not None:
+        machine = machine.with_tool_length(tool_length_mm)
+    return machine
 
 
 # --- the model file -------------------------------------------------------------------------
@@ -248,9 +331,11 @@ def _compile(path: Path) -> mujoco.MjModel:
 # --- named objects --------------------------------------------------------------------------
 
 
-def _named_id(model: mujoco.MjModel, kind: str, name: str, path: Path) -> int:
+def _named_id(
+    model: mujoco.MjModel, kind: str, name: str, path: Path, required: tuple[str, ...]
+) -> int:
     """Id of the ``kind`` (joint, actuator, site) called ``name``; the error lists the model's
-    names of that kind."""
+    names of that kind and the ``required`` ones."""
     obj = _KIND_TO_ENUM[kind]
     object_id = int(mujoco.mj_name2id(model, obj, name))
     if object_id < 0:
@@ -258,27 +343,16 @@ def _named_id(model: mujoco.MjModel, kind: str, name: str, path: Path) -> int:
         names = [mujoco.mj_id2name(model, obj, i) for i in range(count)]
         found = [n for n in names if n] or "none"
         raise ScenarioError(
-            f"{path}: no {kind} named {name!r}; expected {kind}s {_REQUIRED_NAMES[kind]}, "
-            f"found {found}"
+            f"{path}: no {kind} named {name!r}; expected {kind}s {required}, found {found}"
         )
     return object_id
 
 
-def _axis_joint(model: mujoco.MjModel, path: Path, name: str) -> int:
-    """The joint of axis ``name``: a slide for X, Y, Z and a hinge for A, C."""
-    joint_id = _named_id(model, "joint", name, path)
-    expected = mujoco.mjtJoint.mjJNT_SLIDE if name in _LINEAR else mujoco.mjtJoint.mjJNT_HINGE
-    if model.jnt_type[joint_id] != expected:
-        raise ScenarioError(
-            f"{path}: joint {name!r} is of type {mujoco.mjtJoint(model.jnt_type[joint_id]).name}; "
-            f"expected {expected.name}"
-        )
-    return joint_id
-
-
-def _axis_actuator(model: mujoco.MjModel, path: Path, name: str, joint_id: int) -> int:
+def _axis_actuator(
+    model: mujoco.MjModel, path: Path, name: str, joint_id: int, axis_names: tuple[str, ...]
+) -> int:
     """The motor of axis ``name``: an actuator of that name driving its joint with gear 1."""
-    actuator_id = _named_id(model, "actuator", name, path)
+    actuator_id = _named_id(model, "actuator", name, path, axis_names)
     if (
         model.actuator_trntype[actuator_id] != mujoco.mjtTrn.mjTRN_JOINT
         or model.actuator_trnid[actuator_id, 0] != joint_id
@@ -294,92 +368,3 @@ def _axis_actuator(model: mujoco.MjModel, path: Path, name: str, joint_id: int) 
             "expected 1 (ctrl is the joint force / torque)"
         )
     return actuator_id
-
-
-# --- structure and offsets ------------------------------------------------------------------
-
-
-def _ancestors(model: mujoco.MjModel, body_id: int) -> set[int]:
-    bodies = set()
-    while body_id > 0:
-        bodies.add(body_id)
-        body_id = int(model.body_parentid[body_id])
-    return bodies
-
-
-def _read_geometry(
-    model: mujoco.MjModel, path: Path, joint_ids: tuple[int, ...], site_ids: dict[str, int]
-) -> dict[str, Any]:
-    """Offsets in mm at q = 0, after checking the chain structure the analytic IK assumes."""
-    data = mujoco.MjData(model)
-    data.qpos[:] = 0.0
-    mujoco.mj_kinematics(model, data)
-    axes = dict(zip(MACHINE_AXES, joint_ids, strict=True))
-    _check_frames(data, path, axes, site_ids)
-    _check_chains(model, path, axes, site_ids)
-
-    tool_tip = data.site_xpos[site_ids["tool_tip"]] * MM_PER_M
-    nose = data.site_xpos[site_ids["spindle_nose"]] * MM_PER_M
-    tool_length_mm = float(nose[2] - tool_tip[2])
-    on_axis = np.allclose(nose[:2], tool_tip[:2], rtol=0.0, atol=_TOOL_AXIS_ATOL_MM)
-    if not on_axis or tool_length_mm <= 0.0:
-        raise ScenarioError(
-            f"{path}: site 'spindle_nose' {nose.tolist()} mm must lie above 'tool_tip' "
-            f"{tool_tip.tolist()} mm on the tool axis"
-        )
-    return {
-        "a_pivot_mm": readonly(data.xanchor[axes["A"]] * MM_PER_M),
-        "c_pivot_mm": readonly(data.xanchor[axes["C"]] * MM_PER_M),
-        "workpiece_origin_mm": readonly(data.site_xpos[site_ids["workpiece"]] * MM_PER_M),
-        "tool_tip_home_mm": readonly(tool_tip),
-        "tool_length_mm": tool_length_mm,
-    }
-
-
-def _check_frames(
-    data: mujoco.MjData, path: Path, axes: dict[str, int], site_ids: dict[str, int]
-) -> None:
-    """Joint axes along the machine axes and the tool and work sites unrotated, at q = 0."""
-    for name, joint_id in axes.items():
-        found = data.xaxis[joint_id]
-        if not np.allclose(found, _AXIS_DIRECTIONS[name], rtol=0.0, atol=_STRUCTURE_ATOL):
-            raise ScenarioError(
-                f"{path}: joint {name!r} has axis {np.round(found, 12).tolist()} in the machine "
-                f"frame at q = 0; the AC-trunnion kinematics expect {list(_AXIS_DIRECTIONS[name])}"
-            )
-    for name in ("tool_tip", "workpiece"):
-        found = data.site_xmat[site_ids[name]].reshape(3, 3)
-        if not np.allclose(found, np.eye(3), rtol=0.0, atol=_STRUCTURE_ATOL):
-            raise ScenarioError(
-                f"{path}: site {name!r} is rotated at q = 0 (xmat {np.round(found, 6).tolist()}); "
-                "expected its axes parallel to the machine axes"
-            )
-
-
-def _check_chains(
-    model: mujoco.MjModel, path: Path, axes: dict[str, int], site_ids: dict[str, int]
-) -> None:
-    """X, Y, Z carry the tool; A then C (on top of A) carry the workpiece; no other joints."""
-    tool_chain = _ancestors(model, int(model.site_bodyid[site_ids["tool_tip"]]))
-    table_chain = _ancestors(model, int(model.site_bodyid[site_ids["workpiece"]]))
-    for name, joint_id in axes.items():
-        body_id = int(model.jnt_bodyid[joint_id])
-        in_tool, in_table = body_id in tool_chain, body_id in table_chain
-        if (in_tool, in_table) != (name in _LINEAR, name not in _LINEAR):
-            carrier = "tool" if name in _LINEAR else "workpiece"
-            raise ScenarioError(
-                f"{path}: joint {name!r} must move only the {carrier} chain "
-                f"(moves tool: {in_tool}, moves workpiece: {in_table})"
-            )
-    a_body, c_body = int(model.jnt_bodyid[axes["A"]]), int(model.jnt_bodyid[axes["C"]])
-    if a_body not in _ancestors(model, c_body):
-        raise ScenarioError(f"{path}: the C table must be carried by the A cradle (C on top of A)")
-    if model.body_jntnum[c_body] != 1 or any(
-        model.body_jntnum[b] for b in table_chain - _ancestors(model, c_body) - {c_body}
-    ):
-        raise ScenarioError(f"{path}: unexpected extra joints in the workpiece chain")
-    chains = tool_chain | table_chain
-    if sum(int(model.jnt_bodyid[j]) in chains for j in range(model.njnt)) != len(MACHINE_AXES):
-        raise ScenarioError(
-            f"{path}: the tool and workpiece chains must hold exactly the joints {MACHINE_AXES}"
-        )

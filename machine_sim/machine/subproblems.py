@@ -91,15 +91,36 @@ def rotate(
     return out if point is None else out + point
 
 
+def _dot_const(u: tuple[float, float, float], x: Vec) -> np.ndarray:
+    """u · x for a constant u, skipping zero components (axes are mostly axis-aligned, and a
+    multiply by 0.0 of a million-array costs as much as any other)."""
+    out: np.ndarray | float = 0.0
+    for ui, xi in zip(u, x, strict=True):
+        if ui != 0.0:
+            out = out + (xi if ui == 1.0 else ui * xi)
+    return np.asarray(out) if isinstance(out, float) else out
+
+
+def _triple_const(u: tuple[float, float, float], p: Vec, q: Vec) -> np.ndarray:
+    """u · (p × q) for a constant u: only the components of p × q that u weighs."""
+    out: np.ndarray | float = 0.0
+    for i, ui in enumerate(u):
+        if ui != 0.0:
+            j, k = (i + 1) % 3, (i + 2) % 3
+            component = p[j] * q[k] - p[k] * q[j]
+            out = out + (component if ui == 1.0 else ui * component)
+    return np.asarray(out) if isinstance(out, float) else out
+
+
 def angle_components(axis: np.ndarray, p: Vec, q: Vec) -> np.ndarray:
     """Subproblem 1 on components: atan2(u · (p' × q'), p' · q') with p', q' the projections
     on the plane normal to u (formed explicitly: near the pole p' and q' are short, and
     p·q - (u·p)(u·q) would cancel)."""
-    u: Vec = (float(axis[0]), float(axis[1]), float(axis[2]))  # type: ignore[assignment]
-    up, uq = _dot(u, p), _dot(u, q)
-    pp: Vec = tuple(pi - ui * up for pi, ui in zip(p, u, strict=True))  # type: ignore[assignment]
-    qq: Vec = tuple(qi - ui * uq for qi, ui in zip(q, u, strict=True))  # type: ignore[assignment]
-    return np.arctan2(_dot(u, _cross(pp, qq)), _dot(pp, qq))
+    u = (float(axis[0]), float(axis[1]), float(axis[2]))
+    up, uq = _dot_const(u, p), _dot_const(u, q)
+    pp: Vec = tuple(pi if ui == 0.0 else pi - ui * up for pi, ui in zip(p, u, strict=True))  # type: ignore[assignment]
+    qq: Vec = tuple(qi if ui == 0.0 else qi - ui * uq for qi, ui in zip(q, u, strict=True))  # type: ignore[assignment]
+    return np.arctan2(_triple_const(u, pp, qq), _dot(pp, qq))
 
 
 def subproblem1(axis: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:

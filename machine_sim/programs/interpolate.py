@@ -44,7 +44,7 @@ def tcp_linear(
     tt = np.asarray(t, dtype=float)[:, None]
     tip = (1.0 - tt) * tip0 + tt * tip1
     ac = (1.0 - tt) * ac0 + tt * ac1
-    q = np.concatenate((linear_axes_mm(machine, tip, ac[:, 0], ac[:, 1]), ac), axis=1)
+    q = np.concatenate((linear_axes_mm(machine, tip, ac), ac), axis=1)
     return tip, forward_kinematics(machine, q)[1], q
 
 

@@ -168,7 +168,7 @@ def _carry(position: np.ndarray, to_tcp: bool, machine: Machine | None) -> np.nd
     elif to_tcp:
         out[:3] = forward_kinematics(machine, position)[0]
     else:
-        out[:3] = linear_axes_mm(machine, position[:3], position[3], position[4])
+        out[:3] = linear_axes_mm(machine, position[:3], position[3:])
     return out
 
 

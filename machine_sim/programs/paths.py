@@ -174,7 +174,7 @@ class ProgramPath:
         tip = self._arc_of(move, *self._ends("tip_mm", move), t)
         if self.returns_axis_values:
             ac = joint_linear(*self._ends("q", move), t)[:, 3:]
-            q = np.concatenate((linear_axes_mm(self.machine, tip, ac[:, 0], ac[:, 1]), ac), 1)
+            q = np.concatenate((linear_axes_mm(self.machine, tip, ac), ac), 1)
             return tip, forward_kinematics(self.machine, q)[1], q
         axis = great_circle(*self._ends("tool_axis", move), t)
         return tip, axis, np.full((len(move), 5), np.nan)
@@ -226,12 +226,12 @@ def program_path(
     machine: Machine | None = None,
     order: int = 2,
     *,
-    c_start_rad: float = 0.0,
+    pole_start_rad: float = 0.0,
 ) -> ProgramPath:
     """``program`` under interpolation ``mode`` (module docstring) on ``machine``.
 
     ``program`` may already be placed on the machine (`program_poses`); ``order`` is 2 except
-    for ``mi`` (2 to 5); ``c_start_rad`` as in `program_poses`."""
+    for ``mi`` (2 to 5); ``pole_start_rad`` as in `program_poses`."""
     if mode not in MODES:
         raise ScenarioError(f"[program] mode = {mode!r}: expected one of {', '.join(MODES)}")
     if order not in _ORDERS[mode]:
@@ -243,7 +243,7 @@ def program_path(
     elif machine is None:
         raise ScenarioError("program_path: a Program needs a machine (or give ProgramPoses)")
     else:
-        poses = program_poses(program, machine, c_start_rad=c_start_rad)
+        poses = program_poses(program, machine, pole_start_rad=pole_start_rad)
     if poses.n_moves == 0:
         raise program_error(poses.program.source, None, "", "the program has no moves")
     classes = _move_classes(poses.program)

@@ -6,7 +6,7 @@
 * tip and rotary axes (TCP-on G-code): the tool axis from A, C, and the linear axes that put the
   tip there at those A, C (`linear_axes_mm`, exact: forward kinematics is affine in X, Y, Z);
 * tip and tool axis (APT): A and C from `inverse_kinematics_path` over those points, with branch
-  continuity, C unwinding and the pole rule, starting from ``c_start_rad``.
+  continuity, C unwinding and the pole rule, starting from ``pole_start_rad``.
 
 Every point is checked against the machine's travel; the error names the program point and its
 line. The frames follow `machine_sim.programs.frames`.
@@ -25,6 +25,7 @@ from machine_sim.machine.kinematics import (
     check_travel,
     forward_kinematics,
     inverse_kinematics_path,
+    linear_axes_mm,
 )
 from machine_sim.machine.model import Machine
 from machine_sim.programs.arcs import arc_points
@@ -32,50 +33,6 @@ from machine_sim.programs.frames import tool_frames
 from machine_sim.programs.program import Program, program_error
 
 __all__ = ["ProgramPoses", "linear_axes_mm", "program_poses"]
-
-# The closed form of `linear_axes_mm` must put the tip back to this (mm): float rounding over
-# a machine's size is ~1e-12 mm, a machine of another structure misses by millimetres.
-_AFFINE_ATOL_MM = 1e-7
-
-
-def _linear_map(machine: Machine, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Tip at X = Y = Z = 0 ``(..., 3)`` and d tip / d(X, Y, Z) ``(..., 3, 3)`` at the rotary
-    values of ``q0``: forward kinematics at four points (it is affine in the linear axes)."""
-    steps = np.zeros((4, *q0.shape))
-    steps[:] = q0
-    for i in range(3):
-        steps[i + 1, ..., i] += 1.0
-    tips = forward_kinematics(machine, steps)[0]
-    return tips[0], np.stack([tips[i + 1] - tips[0] for i in range(3)], axis=-1)
-
-
-def linear_axes_mm(
-    machine: Machine, tip_mm: np.ndarray, a_rad: np.ndarray, c_rad: np.ndarray
-) -> np.ndarray:
-    """X, Y, Z ``(..., 3)`` (mm) that put the tool tip at ``tip_mm`` (workpiece frame) with the
-    rotary axes at A, C: the inverse kinematics of the linear axes alone.
-
-    At fixed A, C forward kinematics is affine in X, Y, Z: ``tip = R xyz + tip(0, 0, 0, A, C)``.
-    On the AC trunnion R = Rz(-C) Rx(-A) (`forward_kinematics_matrix`), so ``xyz = Rx(A) Rz(C)
-    (tip - tip(0, 0, 0, A, C))``; the result is checked on one point, and a machine whose R is
-    another gets R from forward kinematics at four points and a 3x3 solve per point."""
-    tip = np.asarray(tip_mm, dtype=float)
-    a = np.asarray(a_rad, dtype=float)
-    c = np.asarray(c_rad, dtype=float)
-    q0 = np.zeros((*np.broadcast_shapes(tip.shape[:-1], a.shape, c.shape), 5))
-    q0[..., 3], q0[..., 4] = a, c
-    v = tip - forward_kinematics(machine, q0)[0]
-    cos_c, sin_c, cos_a, sin_a = np.cos(c), np.sin(c), np.cos(a), np.sin(a)
-    x = cos_c * v[..., 0] - sin_c * v[..., 1]  # Rz(C) v
-    y = sin_c * v[..., 0] + cos_c * v[..., 1]
-    xyz = np.stack((x, cos_a * y - sin_a * v[..., 2], sin_a * y + cos_a * v[..., 2]), axis=-1)
-    probe = np.concatenate((xyz.reshape(-1, 3)[:1], q0.reshape(-1, 5)[:1, 3:]), axis=1)
-    if len(probe) == 0 or np.allclose(
-        forward_kinematics(machine, probe)[0], tip.reshape(-1, 3)[:1], rtol=0, atol=_AFFINE_ATOL_MM
-    ):
-        return xyz
-    origin, jacobian = _linear_map(machine, q0)
-    return np.linalg.solve(jacobian, (tip - origin)[..., None])[..., 0]
 
 
 @dataclass(frozen=True, eq=False)
@@ -117,10 +74,12 @@ def _locate(program: Program, exc: UnreachablePoseError, points: np.ndarray) -> 
     exc.locate(program.source)
 
 
-def program_poses(program: Program, machine: Machine, *, c_start_rad: float = 0.0) -> ProgramPoses:
+def program_poses(
+    program: Program, machine: Machine, *, pole_start_rad: float = 0.0
+) -> ProgramPoses:
     """Complete every point of ``program`` on ``machine`` (module docstring).
 
-    ``c_start_rad`` picks C's turn count and branch for points given by their tool axis only
+    ``pole_start_rad`` picks C's turn count and branch for points given by their tool axis only
     (APT); G-code points keep the A and C they were programmed with."""
     q = np.array(program.q, dtype=float)
     tip = np.array(program.tip_mm, dtype=float)
@@ -136,7 +95,7 @@ def program_poses(program: Program, machine: Machine, *, c_start_rad: float = 0.
     if np.any(joint):
         tip[joint], axis[joint] = forward_kinematics(machine, q[joint])
     if np.any(rotary):
-        q[rotary, :3] = linear_axes_mm(machine, tip[rotary], q[rotary, 3], q[rotary, 4])
+        q[rotary, :3] = linear_axes_mm(machine, tip[rotary], q[rotary, 3:])
         axis[rotary] = forward_kinematics(machine, q[rotary])[1]
     checked = np.flatnonzero(joint | rotary)
     try:
@@ -145,7 +104,7 @@ def program_poses(program: Program, machine: Machine, *, c_start_rad: float = 0.
             points = np.flatnonzero(posed)
             checked = points
             q[points] = inverse_kinematics_path(
-                machine, tip[points], axis[points], c_start_rad=c_start_rad
+                machine, tip[points], axis[points], pole_start_rad=pole_start_rad
             )
     except UnreachablePoseError as exc:
         _locate(program, exc, checked)

@@ -126,26 +126,30 @@ def _passes(source: object, chord_tol_mm: float) -> list[tuple[np.ndarray, np.nd
 
 
 def _solve(
-    machine: Machine, passes: list[tuple[np.ndarray, np.ndarray, np.ndarray]], c_start_rad: float
+    machine: Machine,
+    passes: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+    pole_start_rad: float,
 ) -> tuple[list[np.ndarray], float]:
-    """Axis values of each pass, C continued from the pass before; the largest angle (deg)
-    between a given tool axis and the posted one (the pole rule's deviation)."""
-    qs, c_prev, worst = [], c_start_rad, 0.0
+    """Axis values of each pass, the pole axis continued from the pass before; the largest
+    angle (deg) between a given tool axis and the posted one (the pole rule's deviation)."""
+    qs, pole_prev, worst = [], pole_start_rad, 0.0
     for lam, tip, axis in passes:
         unit = axis / np.linalg.norm(axis, axis=1, keepdims=True)
-        q = inverse_kinematics_path(machine, tip, unit, c_start_rad=c_prev, path_parameter=lam)
+        q = inverse_kinematics_path(
+            machine, tip, unit, pole_start_rad=pole_prev, path_parameter=lam
+        )
         posted = forward_kinematics(machine, q)[1]
         worst = max(worst, float(np.degrees(np.max(great_circle_angle(posted, unit)))))
         qs.append(q)
-        c_prev = float(q[-1, 4])
+        pole_prev = float(q[-1, machine.pole_axis])
     return qs, worst
 
 
 def _retract(machine: Machine, tip: np.ndarray, q: np.ndarray, distance: float) -> np.ndarray:
-    """Axis values of the point ``distance`` up the tool axis from ``tip`` at the same A, C."""
+    """Axis values of the point ``distance`` up the tool axis from ``tip``, rotary axes held."""
     axis = forward_kinematics(machine, q)[1]
     up = tip + distance * axis
-    return np.r_[linear_axes_mm(machine, up, q[3], q[4]), q[3:]]
+    return np.r_[linear_axes_mm(machine, up, q[3:]), q[3:]]
 
 
 def _rows(
@@ -257,7 +261,7 @@ def post(
     dialect: str = "linuxcnc",
     tool: int = 1,
     retract_mm: float = 5.0,
-    c_start_rad: float = 0.0,
+    pole_start_rad: float = 0.0,
 ) -> str:
     """The program text of ``source`` (module docstring).
 
@@ -267,7 +271,7 @@ def post(
     become comment lines after the machine-sim line; ``tool`` is the H of Fanuc's G43.4."""
     _check_options(format, feed_mode, feed_mm_min, dialect)
     passes = _passes(source, chord_tol_mm)
-    qs, pole_dev_deg = _solve(machine, passes, c_start_rad)
+    qs, pole_dev_deg = _solve(machine, passes, pole_start_rad)
     rows = _rows(machine, passes, qs, retract_mm)
     tol = POST_TOLERANCE["tool_axis_deg_apt" if format == "apt" else "tool_axis_deg"]
     info: dict[str, object] = {"machine-sim post": f"format {format}, feed {feed_mode}"}
