@@ -191,7 +191,7 @@ def _parser() -> argparse.ArgumentParser:
     po = sub.add_parser(
         "post",
         help="write a scenario's precision poses (or its interpolated path) as a program",
-        description="The post-processor: TCP on, A and C from the machine's inverse "
+        description="The post-processor: TCP on, the rotary axes from the machine's inverse "
         "kinematics (branch continuity, C unwinding, the pole rule), deterministic output.",
     )
     po.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file")

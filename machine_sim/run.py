@@ -87,12 +87,18 @@ def model_path(name: str, where: str) -> Path:
     return candidate
 
 
-def _placed_surface(scenario: Scenario) -> BezierPatch:
+def part_offset_mm(scenario: Scenario, machine: Machine) -> np.ndarray:
+    """Where the part sits: ``[machine.part_offset_by_model_mm]`` for this model, else
+    ``[machine] part_offset_mm``; (3,) mm in the workpiece frame."""
+    ms = scenario.machine
+    return np.asarray(ms.part_offset_by_model_mm.get(machine.name, ms.part_offset_mm))
+
+
+def _placed_surface(scenario: Scenario, machine: Machine) -> BezierPatch:
     if scenario.surface is None:
         raise ScenarioError("no [surface]", context=(scenario.path,))
-    ms = scenario.machine
-    rotation = part_rotation(ms.part_rotation_deg)
-    return place_patch(scenario.surface.build(), rotation, np.asarray(ms.part_offset_mm))
+    rotation = part_rotation(scenario.machine.part_rotation_deg)
+    return place_patch(scenario.surface.build(), rotation, part_offset_mm(scenario, machine))
 
 
 def _precision_frames(pieces: Pieces, lead_rad: float, tilt_rad: float) -> np.ndarray:
@@ -113,18 +119,18 @@ def build_path(
         surface = None
         if scenario.surface is not None:
             with _located(path, "[surface]"):
-                surface = _placed_surface(scenario)
+                surface = _placed_surface(scenario, machine)
         program = _program_path(scenario, machine)
         return program, surface, np.asarray(program.poses.frames)
     if scenario.motion is not None:
         mo = scenario.motion
-        offset = np.asarray(ms.part_offset_mm) + np.asarray(mo.origin_mm)
+        offset = part_offset_mm(scenario, machine) + np.asarray(mo.origin_mm)
         with _located(path, "[motion]"):
             motion = build_motion(mo.poses, mo.kind, mo.scale, list(offset), path)
             motion = dataclasses.replace(motion, rotation=part_rotation(ms.part_rotation_deg))
             return motion, None, motion.frames()
     with _located(path, "[surface]"):
-        surface = _placed_surface(scenario)
+        surface = _placed_surface(scenario, machine)
     incline = {"lead_rad": np.radians(tp.lead_deg), "tilt_rad": np.radians(tp.tilt_deg)}
     if tp.method == "axis":
         with _located(path, "[toolpath] precision poses"):
@@ -458,7 +464,13 @@ def _report(
             programmed_time(path.poses).total_s if isinstance(path, ProgramPath) else None
         ),
     }
-    report["expectations"] = expectations(scenario.expect, report, scenario.path)
+    report["machine"] = {
+        "model": machine.name,
+        "axes": list(machine.axis_names),
+        "tool_length_mm": machine.tool_length_mm,
+    }
+    expect = scenario.expect.for_machine(machine.name)
+    report["expectations"] = expectations(expect, report, scenario.path)
     return report
 
 
@@ -472,7 +484,9 @@ def run_scenario(
     model_file = model_path(ms.model, scenario.path)
     if machine is None:
         with _located(scenario.path, f"[machine] model = {ms.model!r}"):
-            machine = load_machine(model_file)
+            machine = load_machine(model_file, tool_length_mm=ms.tool_length_mm)
+    elif ms.tool_length_mm is not None:
+        machine = machine.with_tool_length(ms.tool_length_mm)
     if ms.pole_tolerance_deg is not None:
         machine = machine.with_pole_half_angle(np.radians(ms.pole_tolerance_deg))
     dt_s = 1.0 / ms.servo_rate_hz
@@ -504,6 +518,8 @@ def run_scenario(
         precision_poses=frames,
         errors=errors,
         model_path=str(model_file),
+        axis_names=machine.axis_names,
+        tool_length_mm=machine.tool_length_mm,
         **sig,
     )
     return dataclasses.replace(result, report=_report(scenario, result, machine, timed, path))

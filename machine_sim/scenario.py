@@ -183,6 +183,20 @@ Threshold = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 LowerBound = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 
 
+class MachineExpect(Strict):
+    """``[expect.machine.<model>]``: any of `ExpectSpec`'s thresholds, for one model."""
+
+    max_interpolation_error_mm: Threshold | None = None
+    max_jerk_error_mm: Threshold | None = None
+    max_servo_error_mm: Threshold | None = None
+    max_total_error_mm: Threshold | None = None
+    max_orientation_error_deg: Threshold | None = None
+    max_cycle_time_s: Threshold | None = None
+    max_schedule_slowdown: Annotated[float, Field(ge=1.0, allow_inf_nan=False)] | None = None
+    max_command_limit_ratio: Threshold | None = None
+    min_jerk_error_mm: LowerBound | None = None
+
+
 class ExpectSpec(Strict):
     """``[expect]``: thresholds that decide the exit code (0 hold, 1 one fails)."""
 
@@ -206,6 +220,16 @@ class ExpectSpec(Strict):
     min_chord_error_mm: LowerBound | None = None
     max_axis_deviation_deg: Threshold | None = None
     min_interpolation_error_mm: LowerBound | None = None
+    # [expect.machine.<model>]: thresholds that replace the ones above when the scenario runs on
+    # that model (``--machine``, a sweep over machine.model): one part, each machine's bounds.
+    machine: dict[str, MachineExpect] = Field(default_factory=dict)
+
+    def for_machine(self, name: str) -> ExpectSpec:
+        """These expectations with ``[expect.machine.<name>]``'s thresholds in place."""
+        override = self.machine.get(name)
+        if override is None:
+            return self
+        return self.model_copy(update={k: getattr(override, k) for k in override.model_fields_set})
 
 
 class LimitsSpec(Strict):
@@ -237,6 +261,11 @@ class MachineSpec(Strict):
     # A retract beyond 1 m leaves every machine's Z travel.
     retract_mm: NonNegative = Field(5.0, le=1000.0)
     part_offset_mm: Vec3 = Field(default_factory=_zero3)
+    # [machine.part_offset_by_model_mm] <model> = [x, y, z]: where the part sits on that model
+    # instead (machines differ in travel: one scenario, each machine's setup).
+    part_offset_by_model_mm: dict[str, Vec3] = Field(default_factory=dict)
+    # The tool's length, gauge line to tip; default the model's own tool. 1 mm to 1 m.
+    tool_length_mm: Annotated[float, Field(ge=1.0, le=1000.0, allow_inf_nan=False)] | None = None
     # The part turned about the workpiece frame's X, then Y, then Z axis (before the offset):
     # a setup on a fixture at an angle.
     part_rotation_deg: Annotated[

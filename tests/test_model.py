@@ -20,7 +20,13 @@ from machine_sim.machine.limits import (
     LinearAxisLimits,
     RotaryAxisLimits,
 )
-from machine_sim.machine.model import DEFAULT_MODEL_PATH, MACHINE_AXES, Machine, load_machine
+from machine_sim.machine.model import (
+    DEFAULT_MODEL_PATH,
+    MACHINE_AXES,
+    MODEL_NAMES,
+    Machine,
+    load_machine,
+)
 
 MODEL_DIR = Path(__file__).resolve().parents[1] / "models"
 
@@ -464,3 +470,19 @@ def test_empty_or_binary_limits_file_raises(tmp_path, content, match):
 def test_limits_path_that_is_a_directory_raises(tmp_path):
     with pytest.raises(ScenarioError, match=r"is a directory; expected a machine limits file"):
         load_machine(_copy_model(tmp_path), limits_path=tmp_path)
+
+
+@pytest.mark.parametrize("name", MODEL_NAMES)
+def test_every_models_gains_are_tuned_to_its_own_inertias(name):
+    """The limits files say kp = m w^2 and kd = 2 zeta w m for 2 pi 25 Hz and zeta = 0.8 on the
+    model's axis inertias at q = 0 (typed to 3 significant digits: 0.5 %)."""
+    machine = load_machine(name)
+    data = mujoco.MjData(machine.model)
+    mujoco.mj_forward(machine.model, data)
+    full = np.zeros((machine.model.nv, machine.model.nv))
+    mujoco.mj_fullM(machine.model, data, full)
+    inertia = np.array([full[i, i] for i in machine.dof_adr])
+    omega = 2 * np.pi * 25.0
+    per_si = np.where(machine.is_linear, 1e3, 1.0)  # N/mm -> N/m
+    np.testing.assert_allclose(machine.kp * per_si, inertia * omega**2, rtol=5e-3, atol=0)
+    np.testing.assert_allclose(machine.kd * per_si, 2 * 0.8 * omega * inertia, rtol=5e-3, atol=0)

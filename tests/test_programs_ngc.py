@@ -297,7 +297,7 @@ def test_conventional_dialect_negates_the_rotary_words() -> None:
         ("G1 X1.2.3 F10\n", r"prog\.ngc: line 1: \.3F10: '\.' where a word"),
         ("G1 X F10\n", r"prog\.ngc: line 1: XF10: a letter without a number"),
         ("X1\n", r"prog\.ngc: line 1: axis words before any G0, G1, G2 or G3"),
-        ("G0 B5\n", r"prog\.ngc: line 1: B5: the AC trunnion has no B axis"),
+        ("G0 B5\n", r"prog\.ngc: line 1: B5: the machine has no B axis \(its axes are X Y Z A C\)"),
         ("G4 P1\n", r"prog\.ngc: line 1: G4: dwells are not supported"),
         ("G41 D1\n", r"prog\.ngc: line 1: .*(G41: cutter radius|D1)"),
         ("G1 X1 F10 P3\n", r"prog\.ngc: line 1: P3: supported only with G64"),

@@ -152,7 +152,7 @@ def write_recording(
     path : str or Path
         Output file; parent directories are created. Overwritten if it exists.
     machine : Machine, optional
-        The machine the run used; default ``load_machine(result.model_path or None)``.
+        The machine the run used; default the result's model with its tool length.
     max_points_per_strip : int, optional
         Longest line strip of a static tool path, in samples (>= 2).
     animation_rate_hz : float, optional
@@ -198,7 +198,7 @@ def write_recording(
         animation_rate_hz=animation_rate_hz,
     )
     if machine is None:
-        machine = load_machine(result.model_path or None)
+        machine = load_machine(result.model_path or None, tool_length_mm=result.tool_length_mm)
     with atomic_path(option, path) as temporary:
         rec = rr.RecordingStream(APPLICATION_ID, send_properties=False)
         try:

@@ -12,11 +12,11 @@ Supported (LinuxCNC's G-code reference is the source for each meaning):
   offset), G54-G59 with offsets given by the caller (X Y Z, added in the coordinates the words
   are in), G43 H / G49 with lengths from the caller's tool table (H0: none);
 * TCP: M428 on and M429 off (LinuxCNC's switchable kinematics), G43.4 on (with its H) and G49
-  off (the Fanuc spelling). With TCP on, X Y Z is the tool tip in the workpiece frame and A, C
-  the rotary axes; with TCP off, X Y Z A C are the machine's axis values (Z plus the tool
-  length). A tool length in force with TCP on has no effect: the tip is the model's tool's;
-* A B C in degrees; B must be 0 (the AC trunnion has no B axis); words are modal: a missing
-  axis word keeps the axis where it is;
+  off (the Fanuc spelling). With TCP on, X Y Z is the tool tip in the workpiece frame and the
+  rotary words the rotary axes; with TCP off, all five are the machine's axis values (Z plus
+  the tool length). A tool length in force with TCP on has no effect: the tip is the model's tool's;
+* A B C in degrees: the machine's two rotary axes (A and C without a machine); the third word
+  must be absent or 0; words are modal: a missing axis word keeps the axis where it is;
 * T, M6, S, M3 / M4 / M5, M7 / M8 / M9, M2 / M30, G17, G40, G64 P Q are accepted and listed as
   having no effect in the simulation; the program ends at M2 / M30.
 
@@ -66,11 +66,29 @@ class _Moves:
     """The move lines of a program and what each says, lengths mm, angles rad."""
 
     line: np.ndarray  # (M,)
-    words: np.ndarray  # (M, 5) X Y Z A C as programmed (NaN: not given)
+    words: np.ndarray  # (M, 5) X Y Z and the machine's two rotary words (NaN: not given)
     offset: np.ndarray  # (M, 5) added to an absolute word
     incremental: np.ndarray  # (M,)
     tcp: np.ndarray  # (M,)
     motion: np.ndarray  # (M,) 0, 10, 20, 30
+
+
+def _axes(machine: Machine | None) -> str:
+    """The axis letters of the words, in the order of ``q``: the machine's, or X Y Z A C."""
+    return "XYZAC" if machine is None else "".join(machine.axis_names)
+
+
+def _tool_axes(machine: Machine | None, points: np.ndarray) -> np.ndarray:
+    """Tool axes ``(P, 3)`` in the workpiece frame at the points' rotary values: the machine's
+    forward kinematics (the tool axis does not depend on X, Y, Z), or the AC trunnion's."""
+    if machine is None:
+        return tool_axis_of_ac(points[:, 3], points[:, 4])
+    known = np.all(np.isfinite(points[:, 3:]), axis=1)
+    q = np.zeros_like(points)
+    q[known, 3:] = points[known, 3:]
+    axis = forward_kinematics(machine, q)[1]
+    axis[~known] = np.nan
+    return axis
 
 
 def _offset_table(work_offsets_mm: Mapping[str, Sequence[float]] | None, source: str) -> np.ndarray:
@@ -91,19 +109,26 @@ def _offset_table(work_offsets_mm: Mapping[str, Sequence[float]] | None, source:
     return table
 
 
-def _move_lines(blocks: NgcBlocks, source: str) -> np.ndarray:
+def _move_lines(blocks: NgcBlocks, source: str, axes: str) -> np.ndarray:
     letters = blocks.letters
     lines = np.arange(len(blocks.motion))
     moving = np.zeros(len(lines), dtype=bool)
     for letter in AXIS_LETTERS:
         moving |= ~np.isnan(letters[letter])
     moving[0] = False
-    b = letters["B"]
-    if np.any(~np.isnan(b) & (b != 0.0)):
-        line = int(np.argmax(~np.isnan(b) & (b != 0.0)))
-        raise program_error(
-            source, line, f"B{b[line]:g}", "the AC trunnion has no B axis; B0 is accepted"
-        )
+    for letter in "ABC":
+        if letter in axes:
+            continue
+        word = letters[letter]
+        if np.any(~np.isnan(word) & (word != 0.0)):
+            line = int(np.argmax(~np.isnan(word) & (word != 0.0)))
+            raise program_error(
+                source,
+                line,
+                f"{letter}{word[line]:g}",
+                f"the machine has no {letter} axis (its axes are {' '.join(axes)}); "
+                f"{letter}0 is accepted",
+            )
     no_mode = moving & np.isnan(blocks.motion)
     if np.any(no_mode):
         raise program_error(
@@ -128,11 +153,13 @@ def _move_lines(blocks: NgcBlocks, source: str) -> np.ndarray:
     return lines[moving]
 
 
-def _moves(blocks: NgcBlocks, lines: np.ndarray, offsets: np.ndarray, direction: float) -> _Moves:
+def _moves(
+    blocks: NgcBlocks, lines: np.ndarray, offsets: np.ndarray, direction: float, axes: str
+) -> _Moves:
     letters = blocks.letters
     inch = blocks.inch[lines]
     scale = np.where(inch, MM_PER_INCH, 1.0)
-    words = np.stack([letters[c][lines] for c in "XYZAC"], axis=1)
+    words = np.stack([letters[c][lines] for c in axes], axis=1)
     words[:, :3] *= scale[:, None]
     words[:, 3:] = np.radians(words[:, 3:]) * direction
     tcp = blocks.tcp[lines]
@@ -194,7 +221,7 @@ def _run_positions(
         raise program_error(
             source,
             int(moves.line[row]),
-            "XYZAC"[axis],
+            _axes(machine)[axis],
             "not known after the switch of TCP (M428 / M429 / G43.4 / G49): give X, Y and Z "
             "on the first move after it, or read the program with a machine",
         )
@@ -341,8 +368,13 @@ def parse_ngc(
         tcp_at_start=tcp_at_start,
     )
     direction = 1.0 if dialect == "linuxcnc" else -1.0
+    axes = _axes(machine)
     moves = _moves(
-        blocks, _move_lines(blocks, source), _offset_table(work_offsets_mm, source), direction
+        blocks,
+        _move_lines(blocks, source, axes),
+        _offset_table(work_offsets_mm, source),
+        direction,
+        axes,
     )
     start = _start(start_q, tcp_at_start, machine, source)
     points = np.concatenate(([start], _run_positions(moves, start, tcp_at_start, machine, source)))
@@ -358,7 +390,7 @@ def parse_ngc(
         format="ngc",
         tcp=tcp,
         tip_mm=tip,
-        tool_axis=np.where(tcp[:, None], tool_axis_of_ac(points[:, 3], points[:, 4]), np.nan),
+        tool_axis=np.where(tcp[:, None], _tool_axes(machine, points), np.nan),
         q=q,
         kind=kind,
         feed=feed,

@@ -2,9 +2,10 @@
 written as a program for LinuxCNC, Fanuc or as APT CL data.
 
 * TCP on (M428 for LinuxCNC, G43.4 H for Fanuc): X Y Z is the tool tip in the workpiece frame,
-  A and C come from `inverse_kinematics_path` over each pass - branch continuity, C unwound
-  (it may pass ±360°), the pole rule near A = 0 - and are negated for
-  ``dialect="conventional"``. APT gets the tool axis as i, j, k (``MULTAX/ON``).
+  the machine's two rotary words (A C, B C, ...) come from `inverse_kinematics_path` over each
+  pass - branch continuity, the pole axis unwound (it may pass ±360°), the pole rule near the
+  pole - and are negated for ``dialect="conventional"``. APT gets the tool axis as i, j, k
+  (``MULTAX/ON``).
 * Feeds: G94 with F = ``feed_mm_min``, or G93 with F = 1 / (the move's time in minutes) at
   that tip feed (a purely rotary move at that many degrees per minute). APT: ``FEDRAT``, G94
   only.
@@ -195,15 +196,17 @@ def _comment_lines(header: Mapping[str, object], style: str) -> list[str]:
     return lines
 
 
-def _ngc_body(rows: _Rows, feed_mode: str, feed_mm_min: float, direction: float) -> list[str]:
+def _ngc_body(
+    rows: _Rows, feed_mode: str, feed_mm_min: float, direction: float, rotary: tuple[str, str]
+) -> list[str]:
     words_xyz = np.char.mod("%.4f", rows.tip)
     angles = np.char.mod("%.4f", np.degrees(rows.q[:, 3:]) * direction + 0.0)
     f_g93 = _g93_feeds(rows, feed_mm_min)
     out, previous, f_printed = [], None, False
     for i in range(len(rows.kind)):
         x, y, z = words_xyz[i]
-        a, c = angles[i]
-        words = f"X{x} Y{y} Z{z} A{a} C{c}"
+        r1, r2 = angles[i]
+        words = f"X{x} Y{y} Z{z} {rotary[0]}{r1} {rotary[1]}{r2}"
         if words == previous:
             continue  # the same pose to the printed precision: no move
         previous = words
@@ -285,11 +288,14 @@ def post(
         body = ["UNITS/MM", "MULTAX/ON", *_apt_body(rows, feed_mm_min), "FINI"]
         return "\n".join([*_comment_lines(info, "apt"), *body]) + "\n"
     direction = 1.0 if dialect == "linuxcnc" else -1.0
+    primed = " ".join(f"{name}'" for name in machine.axis_names[3:])
     info["rotary words"] = f"{dialect} directions" + (
-        " = the machine's A' C'" if dialect == "linuxcnc" else " = minus the machine's A' C'"
+        f" = the machine's {primed}"
+        if dialect == "linuxcnc"
+        else f" = minus the machine's {primed}"
     )
     on, off = ("M428", "M429") if format == "linuxcnc" else (f"G43.4 H{tool}", "G49")
     feed_line = "G93" if feed_mode == "G93" else "G94"
     head = ["%", *_comment_lines(info, "ngc"), f"G21 G90 {feed_line} G17 G40", on]
-    body = _ngc_body(rows, feed_mode, feed_mm_min, direction)
+    body = _ngc_body(rows, feed_mode, feed_mm_min, direction, machine.axis_names[3:])  # type: ignore[arg-type]
     return "\n".join([*head, *body, off, "M30", "%"]) + "\n"

@@ -63,6 +63,7 @@ PARAMETERS: dict[str, tuple[str, ...]] = {
     "direction": ("toolpath", "direction"),
     "quadratic_control": ("toolpath", "quadratic_control"),
     "samples": ("toolpath", "samples"),
+    "model": ("machine", "model"),
     "feed_mm_min": ("machine", "feed_mm_min"),
     "feed_scheduling": ("machine", "feed_scheduling"),
     "servo_rate_hz": ("machine", "servo_rate_hz"),
@@ -112,6 +113,7 @@ class Parameters(Strict):
     direction: Values[str] | None = None
     quadratic_control: Values[str] | None = None
     samples: Values[str] | None = None
+    model: Values[str] | None = None  # machine.model: packaged names or .xml paths
     feed_mm_min: Values[Finite] | None = None
     feed_scheduling: Values[bool] | None = None
     servo_rate_hz: Values[Finite] | None = None

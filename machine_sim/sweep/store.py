@@ -41,6 +41,7 @@ _STR_COLUMNS = {
     "direction",
     "quadratic_control",
     "samples",
+    "model",
     "finished_utc",
     "host",
     "python",

@@ -130,17 +130,19 @@ def _md_machine_cases(ok: list[dict[str, Any]]) -> list[str]:
         "",
         "## Cases (ranges in mm, cycle time in s)",
         "",
-        "| case | method | n | feed mm/min | e_I | e_J | e_S | e_T | orient. deg | cycle |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| case | machine | method | n | feed mm/min | e_I | e_J | e_S | e_T | orient. deg "
+        "| cycle |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in sorted(ok, key=lambda r: (r["label"], r["n"], r["feed_mm_min"])):
         ranges = " | ".join(
             f"{r[f'{s}_range']:.4f}"
             for s in ("e_interp_mm", "e_jerk_mm", "e_servo_mm", "e_total_mm")
         )
+        machine = Path(str(r.get("model") or "trunnion_ac")).stem
         lines.append(
-            f"| {r['case_id']} | {r['label']} | {r['n']} | {r['feed_mm_min']:g} | {ranges}"
-            f" | {r['e_orient_deg_range']:.4f} | {r['cycle_time_s']:.2f} |"
+            f"| {r['case_id']} | {machine} | {r['label']} | {r['n']} | {r['feed_mm_min']:g}"
+            f" | {ranges} | {r['e_orient_deg_range']:.4f} | {r['cycle_time_s']:.2f} |"
         )
     return lines
 
