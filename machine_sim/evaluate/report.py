@@ -12,6 +12,7 @@ from machine_sim.control.feasibility import KINDS
 from machine_sim.errors import ScenarioError
 from machine_sim.evaluate.metrics import error_stats
 from machine_sim.evaluate.results import RunResult
+from machine_sim.machine.kinematics import forward_kinematics, jacobian_condition
 from machine_sim.machine.model import Machine
 
 if TYPE_CHECKING:
@@ -28,10 +29,17 @@ __all__ = [
 ]
 
 POLE_HINT_FACTOR = 2.0
-"""When the samples that C's limits hold back near the pole make the cutting time more than
-this many times what it would be without them, the summary says so and names the remedies."""
-# Near the pole: the tool axis within this angle of the C axis (|A| below it on an AC table).
+"""When the samples that the pole axis's limits hold back near the pole make the cutting time
+more than this many times what it would be without them, the summary says so and names the
+remedies."""
+# Near the pole: the tool axis within this angle of the pole axis (|A| below it on an AC table).
 _NEAR_POLE_RAD = np.radians(10.0)
+# The Jacobian's condition number is evaluated on every this-many-th cutting sample (a 5x5 SVD
+# each): the servo rate samples the path far more finely than the condition changes.
+_CONDITION_STRIDE = 10
+# A condition number above this is a singular Jacobian to float64 (its smallest singular value
+# is rounding of the largest): the tool axis on the pole axis, where the pole angle is free.
+_SINGULAR_CONDITION = 1e12
 
 EXPECTATIONS = {
     "max_interpolation_error_mm": ("e_interp_mm", "max_abs", "<="),
@@ -111,10 +119,11 @@ def feed_summary(
         binding = {str(names[i]): float(counts[i] / len(labels)) for i in order[:6]}
     cutting_s = float(sum(tp.cycle_time_s for tp in timed))
     pole_s = 0.0
+    from_pole = _angle_from_pole_rad(result, machine)
     if sched:
-        near = np.abs(result.axes_cmd.q[:, 3]) < _NEAR_POLE_RAD
-        held = cut & near & (sched["binding_axis"] == 4) & (sched["limit_ratio"] > 0.9)
-        pole_s = float(held.sum() * result.dt_s)
+        near = from_pole < _NEAR_POLE_RAD
+        held = cut & near & (sched["binding_axis"] == machine.pole_axis)
+        pole_s = float((held & (sched["limit_ratio"] > 0.9)).sum() * result.dt_s)
     return {
         "planner": planner,
         "cutting_time_lower_bound_s": float(sum(tp.cycle_time_lower_bound_s for tp in timed)),
@@ -125,6 +134,45 @@ def feed_summary(
         "pole_time_s": pole_s,
         "pole_hint": cutting_s > POLE_HINT_FACTOR * max(cutting_s - pole_s, 1e-9),
         "pole_half_angle_deg": float(np.degrees(machine.pole_half_angle_rad)),
+        "pole_axis": machine.axis_names[machine.pole_axis],
+        **_conditioning(result, machine),
+    }
+
+
+def _angle_from_pole_rad(
+    result: RunResult, machine: Machine, tool_axis: np.ndarray | None = None
+) -> np.ndarray:
+    """Angle ``(...)`` between a tool axis (default the commanded one of every sample) and the
+    pole axis (either sense): the pole axis is the chain's leftmost rotary factor, so its
+    direction is fixed in the workpiece frame."""
+    u = machine.chain.direction[machine.chain.rotary_factors[0]]
+    k = result.tool_cmd.tool_axis if tool_axis is None else tool_axis
+    sine = np.linalg.norm(np.cross(k, u), axis=-1)
+    return np.arctan2(sine, np.abs(k @ u))
+
+
+def _conditioning(result: RunResult, machine: Machine) -> dict[str, Any]:
+    """The Jacobian's condition number along the cut at the commanded axes (tool-axis rows
+    scaled by the tool length): its largest value, and how close to the pole the tool axis of
+    those axes was there (inside the pole cone it is off the path's by the pole rule)."""
+    rows = np.flatnonzero(result.cutting)[::_CONDITION_STRIDE]
+    if rows.size == 0:
+        return {
+            "jacobian_condition_max": None,
+            "jacobian_singular": False,
+            "jacobian_condition_at_pole_deg": None,
+        }
+    q = result.axes_cmd.q[rows]
+    condition = jacobian_condition(machine, q)
+    worst = int(np.argmax(condition))
+    axis = forward_kinematics(machine, q[worst])[1]
+    singular = not condition[worst] < _SINGULAR_CONDITION
+    return {
+        "jacobian_condition_max": None if singular else float(condition[worst]),
+        "jacobian_singular": singular,
+        "jacobian_condition_at_pole_deg": float(
+            np.degrees(_angle_from_pole_rad(result, machine, axis))
+        ),
     }
 
 
@@ -207,10 +255,21 @@ def format_summary(report: Mapping[str, Any]) -> str:
             f"command within the limits: largest ratio to a limit {ratio:.4f} "
             f"({feed['stops']} stops, {feed['planner']} planner)"
         )
+    if feed.get("jacobian_condition_at_pole_deg") is not None:
+        worst = (
+            "the Jacobian is singular on the cut"
+            if feed["jacobian_singular"]
+            else f"Jacobian condition up to {feed['jacobian_condition_max']:.3g}"
+        )
+        lines.append(
+            f"kinematics: {worst} (the tool axis {feed['jacobian_condition_at_pole_deg']:.2f} "
+            f"deg from the {feed['pole_axis']} axis there)"
+        )
     if feed.get("pole_hint"):
         lines.append(
             f"the pole costs {feed['pole_time_s']:.1f} s of {report['cutting_time_s']:.1f} s: "
-            "C is held back near the pole; try [toolpath] lead_deg / tilt_deg, [machine] "
+            f"{feed.get('pole_axis', 'C')} is held back near the pole; try [toolpath] "
+            "lead_deg / tilt_deg, [machine] "
             'part_rotation_deg or [machine] pole_tolerance_deg (see the README, "The pole")'
         )
     for e in report["expectations"]:

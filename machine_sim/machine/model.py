@@ -205,8 +205,8 @@ def _stretch_tool_geom(
     """Move the tip end of the geom named ``tool`` (a cylinder or capsule along ``z_axis`` in
     ``body``) by ``shift_m`` along the axis; the spindle end stays. Other shapes stay as drawn."""
     geom = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "tool"))
-    shapes = (mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE)
-    if geom < 0 or int(model.geom_bodyid[geom]) != body or model.geom_type[geom] not in shapes:
+    shapes = {int(mujoco.mjtGeom.mjGEOM_CYLINDER), int(mujoco.mjtGeom.mjGEOM_CAPSULE)}
+    if geom < 0 or int(model.geom_bodyid[geom]) != body or int(model.geom_type[geom]) not in shapes:
         return
     if abs(abs(float(_quat_z(model.geom_quat[geom]) @ z_axis)) - 1.0) > 1e-9:
         return
@@ -215,9 +215,9 @@ def _stretch_tool_geom(
     top = model.geom_pos[geom] + half * z_axis
     model.geom_size[geom, 1] = new_half
     model.geom_pos[geom] = top - new_half * z_axis
-    model.geom_rbound[geom] = math.hypot(float(model.geom_size[geom, 0]), new_half) + float(
-        model.geom_size[geom, 0]
-    ) * (model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_CAPSULE)
+    radius = float(model.geom_size[geom, 0])
+    capsule = int(model.geom_type[geom]) == int(mujoco.mjtGeom.mjGEOM_CAPSULE)
+    model.geom_rbound[geom] = (new_half + radius) if capsule else math.hypot(radius, new_half)
 
 
 def model_file(name: str | Path | None) -> Path:
