@@ -165,6 +165,19 @@ def _program_path(scenario: Scenario, machine: Machine) -> ProgramPath:
             tcp_at_start=spec.tcp_at_start,
             machine=machine,
         )
+        if program.tool_offset_mm != 0.0:
+            if scenario.machine.tool_length_mm is not None:
+                raise ScenarioError(
+                    f"[machine] tool_length_mm = {scenario.machine.tool_length_mm:g} and the "
+                    f"program's G43 H (tool length {program.tool_offset_mm:+g} mm on the model's "
+                    "tool) both set the tool; expected one of them",
+                    context=(scenario.path,),
+                )
+            # G43 H: the tool of the table is in the spindle, by the same mechanism as
+            # [machine] tool_length_mm; the run follows this machine (`run_scenario`).
+            machine = machine.with_tool_length(
+                machine.model_tool_length_mm + program.tool_offset_mm
+            )
         poses = program_poses(program, machine)
         return program_path(poses, spec.mode, order=spec.order)
 
@@ -491,6 +504,8 @@ def run_scenario(
         machine = machine.with_pole_half_angle(np.radians(ms.pole_tolerance_deg))
     dt_s = 1.0 / ms.servo_rate_hz
     path, surface, frames = build_path(scenario, machine)
+    if isinstance(path, ProgramPath):
+        machine = path.poses.machine  # holding the program's tool (G43 H)
     _check_size(scenario, path)
     timed = time_passes(scenario, path, machine, dt_s)
     blocks = _blocks(scenario, timed, machine, dt_s, path)

@@ -182,3 +182,37 @@ def test_the_report_names_the_pole_axis_and_the_conditioning_near_it(tmp_path: P
     assert code == 0 and feed["pole_axis"] == "C" and not feed["jacobian_singular"]
     assert 100.0 < feed["jacobian_condition_max"] < 1e6
     assert feed["jacobian_condition_at_pole_deg"] == pytest.approx(2.0, abs=0.1)
+
+
+def test_g43_h_puts_the_tables_tool_in_the_spindle() -> None:
+    """TCP off, G43 H1 adds the tool's length to Z; the machine holds that longer tool, so the
+    tip lands where the same program without G43 puts the model's own tool."""
+    from machine_sim.programs import parse_ngc
+
+    body = "G0 X0 Y0 Z-300 A0 C0\nG1 X20 Y5 Z-310 A20 C30 F600\nG1 X-10 Y8 Z-305 A-15 C90\n"
+    machine = load_machine()
+    with_h = parse_ngc("G43 H1\n" + body, tool_table_mm={1: 30.0}, machine=machine)
+    without = parse_ngc(body, machine=machine)
+    assert with_h.tool_offset_mm == 30.0 and without.tool_offset_mm == 0.0
+    longer = machine.with_tool_length(machine.model_tool_length_mm + 30.0)
+    tips_h = program_poses(with_h, longer).tip_mm
+    tips = program_poses(without, machine).tip_mm
+    # Point 0 is the start, machine zero before any G43: there the longer tool reaches lower.
+    np.testing.assert_allclose(tips_h[1:], tips[1:], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(tips_h[0] - tips[0], [0.0, 0.0, -30.0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(with_h.q[1:, 2] - without.q[1:, 2], 30.0, rtol=0, atol=1e-12)
+
+
+def test_g43_h_sets_the_runs_tool_and_conflicts_with_tool_length_mm(tmp_path: Path) -> None:
+    (tmp_path / "p.ngc").write_text(
+        "G43.4 H1\nG0 X0 Y0 Z10 A0 C0\nG1 X20 Y0 Z10 A20 C30 F1200\nG1 X20 Y20 Z12 A10 C60\n"
+    )
+    text = '[program]\npath = "p.ngc"\nmode = "mi"\ntool_table_mm = { 1 = 30.0 }\n'
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(text)
+    result = run_scenario(parse_scenario(tomllib.loads(text), str(scenario)))
+    assert result.tool_length_mm == pytest.approx(130.0, abs=1e-12)
+    assert result.report["machine"]["tool_length_mm"] == pytest.approx(130.0, abs=1e-12)
+    scenario.write_text(text + "[machine]\ntool_length_mm = 120.0\n")
+    code = main(["run", str(scenario)])
+    assert code == 2

@@ -14,7 +14,9 @@ Supported (LinuxCNC's G-code reference is the source for each meaning):
 * TCP: M428 on and M429 off (LinuxCNC's switchable kinematics), G43.4 on (with its H) and G49
   off (the Fanuc spelling). With TCP on, X Y Z is the tool tip in the workpiece frame and the
   rotary words the rotary axes; with TCP off, all five are the machine's axis values (Z plus
-  the tool length). A tool length in force with TCP on has no effect: the tip is the model's tool's;
+  the tool length). The tool length in force (G43 / G43.4 H, from the caller's tool table,
+  relative to the model's own tool) is the tool the machine holds: `Program.tool_offset_mm`,
+  applied by `Machine.with_tool_length` as ``[machine] tool_length_mm`` is; one per program;
 * A B C in degrees: the machine's two rotary axes (A and C without a machine); the third word
   must be absent or 0; words are modal: a missing axis word keeps the axis where it is;
 * T, M6, S, M3 / M4 / M5, M7 / M8 / M9, M2 / M30, G17, G40, G64 P Q are accepted and listed as
@@ -89,6 +91,27 @@ def _tool_axes(machine: Machine | None, points: np.ndarray) -> np.ndarray:
     axis = forward_kinematics(machine, q)[1]
     axis[~known] = np.nan
     return axis
+
+
+def _tool_offset(blocks: NgcBlocks, moves: _Moves, source: str) -> float:
+    """The tool length (relative to the model's tool) the program's G43 / G43.4 H puts in
+    force: moves before it or after G49 run without compensation (the usual homing rapids), but
+    the simulation holds one tool, so a second, different length is refused where it starts."""
+    lengths = blocks.tool_length_mm[moves.line]
+    given = np.flatnonzero(lengths != 0.0)
+    if given.size == 0:
+        return 0.0
+    first = float(lengths[given[0]])
+    other = given[lengths[given] != first]
+    if other.size:
+        raise program_error(
+            source,
+            int(moves.line[other[0]]),
+            "G43",
+            f"the tool length changes from {first:g} to {lengths[other[0]]:g} mm here; the "
+            "simulation holds one tool per program: split the program at the tool change",
+        )
+    return first
 
 
 def _offset_table(work_offsets_mm: Mapping[str, Sequence[float]] | None, source: str) -> np.ndarray:
@@ -376,6 +399,11 @@ def parse_ngc(
         direction,
         axes,
     )
+    tool_offset_mm = _tool_offset(blocks, moves, source)
+    if machine is not None and tool_offset_mm != 0.0:
+        # The tool of the table is in the spindle: the kinematics that carry the position
+        # across a TCP switch are those of the machine holding it.
+        machine = machine.with_tool_length(machine.model_tool_length_mm + tool_offset_mm)
     start = _start(start_q, tcp_at_start, machine, source)
     points = np.concatenate(([start], _run_positions(moves, start, tcp_at_start, machine, source)))
     center, normal, angle = _arc_geometry(blocks, moves, points, source)
@@ -400,6 +428,7 @@ def parse_ngc(
         arc_angle_rad=angle,
         line=moves.line,
         no_effect=blocks.no_effect,
+        tool_offset_mm=tool_offset_mm,
     )
 
 

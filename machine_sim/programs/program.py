@@ -91,6 +91,10 @@ class Program:
         1-based line of the file each move comes from.
     no_effect : tuple of str
         Words accepted that have no effect in the simulation (``"M3"``, ``"S"``, ``"CUTTER"``).
+    tool_offset_mm : float
+        The tool length in force on the moves (G43 / G43.4 H from the tool table), relative to
+        the machine model's own tool: the run holds a tool that much longer
+        (`Machine.with_tool_length`, the mechanism of ``[machine] tool_length_mm``). 0 for APT.
     """
 
     source: str
@@ -107,6 +111,7 @@ class Program:
     arc_angle_rad: np.ndarray
     line: np.ndarray
     no_effect: tuple[str, ...] = ()
+    tool_offset_mm: float = 0.0
 
     def __post_init__(self) -> None:
         freeze_fields(self, ("tcp", "inverse_time"), bool)
