@@ -344,6 +344,22 @@ def _wrapped_distance(x: np.ndarray, y: np.ndarray | float) -> np.ndarray:
     return np.abs((x - y + np.pi) % _TWO_PI - np.pi)
 
 
+def _principal_distance(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """`_wrapped_distance` for angles both in (-pi, pi] (the raw solutions): min(|d|, 2 pi -
+    |d|), without the modulo."""
+    d = np.abs(x - y)
+    return np.minimum(d, _TWO_PI - d)
+
+
+def _unwrap(x: np.ndarray) -> np.ndarray:
+    """``np.unwrap(x, period=2 pi, axis=-1)`` for angles in (-pi, pi]: each step taken in
+    [-pi, pi), the turns added by a cumulative sum (one pass, no general-period bookkeeping)."""
+    turns = np.floor((np.diff(x, axis=-1) + np.pi) / _TWO_PI)
+    out = x.copy()
+    out[..., 1:] -= _TWO_PI * np.cumsum(turns, axis=-1)
+    return out
+
+
 def _branch_tracks(
     alpha2: np.ndarray, beta2: np.ndarray, held: np.ndarray, unwrap_beta: bool
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -360,23 +376,23 @@ def _branch_tracks(
     step = (slice(None), slice(1, None))
     back = (slice(None), slice(None, -1))
     same = (
-        _wrapped_distance(a[0][step], a[0][back])
-        + _wrapped_distance(b[0][step], b[0][back])
-        + _wrapped_distance(a[1][step], a[1][back])
-        + _wrapped_distance(b[1][step], b[1][back])
+        _principal_distance(a[0][step], a[0][back])
+        + _principal_distance(b[0][step], b[0][back])
+        + _principal_distance(a[1][step], a[1][back])
+        + _principal_distance(b[1][step], b[1][back])
     )
     cross = (
-        _wrapped_distance(a[1][step], a[0][back])
-        + _wrapped_distance(b[1][step], b[0][back])
-        + _wrapped_distance(a[0][step], a[1][back])
-        + _wrapped_distance(b[0][step], b[1][back])
+        _principal_distance(a[1][step], a[0][back])
+        + _principal_distance(b[1][step], b[0][back])
+        + _principal_distance(a[0][step], a[1][back])
+        + _principal_distance(b[0][step], b[1][back])
     )
     parity = np.pad(np.cumsum(cross < same, axis=-1) % 2 == 1, ((0, 0), (1, 0)))
     alpha = np.stack((np.where(parity, a[1], a[0]), np.where(parity, a[0], a[1])))
     beta = np.stack((np.where(parity, b[1], b[0]), np.where(parity, b[0], b[1])))
     return (
-        np.unwrap(alpha, period=_TWO_PI, axis=-1),
-        np.unwrap(beta, period=_TWO_PI, axis=-1) if unwrap_beta else beta,
+        _unwrap(alpha),
+        _unwrap(beta) if unwrap_beta else beta,
         np.where(parity, -1, 1),
     )
 
