@@ -62,6 +62,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         arrays=args.arrays,
         full_rate=args.full_rate,
         feed_plot=args.feed_plot,
+        test_plot=args.test_plot,
         quiet=args.quiet,
     )
 
@@ -169,6 +170,12 @@ def _parser() -> argparse.ArgumentParser:
         "--feed-plot",
         metavar="PNG",
         help="plot the tip feed along the path, coloured by the axis and limit that binds",
+    )
+    r.add_argument(
+        "--test-plot",
+        metavar="PNG",
+        help="a scenario with [circular_test]: the ballbar's polar plot of the radial deviation, "
+        "magnified, both directions overlaid",
     )
     r.add_argument("--quiet", action="store_true", help="no summary table or progress bar")
     r.set_defaults(func=_cmd_run)

@@ -18,7 +18,13 @@ from typing import Any
 import numpy as np
 
 from machine_sim._validate import read_toml
-from machine_sim.errors import MachineSimError, OutputPathError, ScenarioError, SimulationError
+from machine_sim.errors import (
+    FileKeyError,
+    MachineSimError,
+    OutputPathError,
+    ScenarioError,
+    SimulationError,
+)
 from machine_sim.evaluate.outputs import check_output_path, write_bytes_atomic, write_text_atomic
 from machine_sim.evaluate.report import format_summary
 from machine_sim.scenario import Scenario, load_scenario, parse_scenario
@@ -119,6 +125,7 @@ def run_command(
     arrays: str | None = None,
     full_rate: bool = False,
     feed_plot: str | None = None,
+    test_plot: str | None = None,
     quiet: bool = False,
 ) -> int:
     """``machine-sim run``: exit 0 when every expectation holds, 1 when one fails."""
@@ -127,13 +134,7 @@ def run_command(
     # Checked in the order the user named them (the report's default sits beside --rrd),
     # listed in the order a reader wants them.
     named = (("--rrd", rrd), ("--report", report_path), ("--arrays", arrays))
-    for option, out in (*named, ("--feed-plot", feed_plot)):
-        if out:
-            check_output_path(option, Path(out))
-    if arrays:
-        from machine_sim.evaluate.arrays import check_arrays_suffix  # noqa: PLC0415
-
-        check_arrays_suffix(Path(arrays))
+    _check_outputs(scenario, (*named, ("--feed-plot", feed_plot), ("--test-plot", test_plot)))
     show = not quiet
     t0 = time.perf_counter()
     from machine_sim.run import run_scenario  # noqa: PLC0415  (mujoco, ruckig: on demand)
@@ -164,6 +165,11 @@ def run_command(
         from machine_sim.evaluate.feed_plot import feed_plot as plot_feed  # noqa: PLC0415
 
         writers.append(("--feed-plot", lambda: plot_feed(result, Path(feed_plot))))
+    if test_plot and scenario.circular_test is not None:
+        from machine_sim.evaluate.circular_plot import circular_plot  # noqa: PLC0415
+
+        spec = scenario.circular_test
+        writers.append(("--test-plot", lambda: circular_plot(result, spec, Path(test_plot))))
     failed = _write_outputs(writers)
     if show:
         outputs = {
@@ -171,6 +177,7 @@ def run_command(
             "--arrays": arrays,
             "--rrd": rrd,
             "--feed-plot": feed_plot,
+            "--test-plot": test_plot,
         }
         _print_run(full, {k: v for k, v in outputs.items() if v}, failed)
     if failed:
@@ -187,6 +194,22 @@ def run_command(
     return EXIT_EXPECTATION if bad else EXIT_OK
 
 
+def _check_outputs(scenario: Scenario, outputs: tuple[tuple[str, str | None], ...]) -> None:
+    """Every output path writable before the run starts, in the order the user named them."""
+    given = dict(outputs)
+    if given.get("--test-plot") and scenario.circular_test is None:
+        raise FileKeyError(
+            scenario.path, "--test-plot", given["--test-plot"], "a scenario with [circular_test]"
+        )
+    for option, out in outputs:
+        if out:
+            check_output_path(option, Path(out))
+    if given.get("--arrays"):
+        from machine_sim.evaluate.arrays import check_arrays_suffix  # noqa: PLC0415
+
+        check_arrays_suffix(Path(str(given["--arrays"])))
+
+
 def _print_run(
     report: dict[str, Any], outputs: dict[str, str], failed: list[OutputPathError]
 ) -> None:
@@ -198,6 +221,7 @@ def _print_run(
         "--arrays": "arrays",
         "--rrd": "recording",
         "--feed-plot": "feed plot",
+        "--test-plot": "test plot",
     }
     for option, out in outputs.items():
         if option in not_written:

@@ -28,6 +28,7 @@ from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_referenc
 from machine_sim.control.links import link_move
 from machine_sim.control.servo import SimResult, simulate
 from machine_sim.errors import FileKeyError, MachineSimError, ScenarioError, UnreachablePoseError
+from machine_sim.evaluate.circular_test import circular_test
 from machine_sim.evaluate.error_split import split_errors
 from machine_sim.evaluate.report import axis_peaks, error_summary, expectations, feed_summary
 from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
@@ -46,7 +47,7 @@ from machine_sim.programs import (
     programmed_time,
     read_program,
 )
-from machine_sim.scenario import Scenario, program_file
+from machine_sim.scenario import CircularTestSpec, Scenario, program_file
 
 __all__ = ["MAX_SERVO_CYCLES", "build_path", "model_path", "run_scenario", "time_passes"]
 
@@ -446,6 +447,31 @@ def _program_errors(path: ProgramPath, sig: dict[str, Any]) -> dict[str, np.ndar
     return {"e_chord_mm": chord, "e_axis_dev_deg": axis_dev}
 
 
+def circular_test_figures(spec: CircularTestSpec, result: RunResult) -> dict[str, Any]:
+    """The ISO 230-4 figures of ``[circular_test]`` for each direction (the polar data left out:
+    `evaluate.circular_plot` recomputes it from the result)."""
+    runs = circular_test(
+        result.tool_sim.tip_mm,
+        result.tool_cmd.tip_mm,
+        result.dt_s,
+        centre_mm=np.asarray(spec.centre_mm),
+        radius_mm=spec.radius_mm,
+        plane=spec.plane,
+        feed_mm_min=spec.feed_mm_min,
+    )
+    if not runs:
+        raise ScenarioError(
+            f"[circular_test]: no sample of the command runs on the circle of radius "
+            f"{spec.radius_mm:g} mm about {list(spec.centre_mm)} in {spec.plane} at "
+            f"{spec.feed_mm_min:g} mm/min; expected the program's circle and feed"
+        )
+    figures = {
+        direction: {k: v for k, v in run.items() if k not in ("theta_rad", "dr_mm")}
+        for direction, run in runs.items()
+    }
+    return {"plane": spec.plane, "radius_mm": spec.radius_mm, **figures}
+
+
 def _report(
     scenario: Scenario,
     result: RunResult,
@@ -482,6 +508,8 @@ def _report(
         "axes": list(machine.axis_names),
         "tool_length_mm": machine.tool_length_mm,
     }
+    if scenario.circular_test is not None:
+        report["circular_test"] = circular_test_figures(scenario.circular_test, result)
     expect = scenario.expect.for_machine(machine.name)
     report["expectations"] = expectations(expect, report, scenario.path)
     return report

@@ -220,6 +220,10 @@ class ExpectSpec(Strict):
     min_chord_error_mm: LowerBound | None = None
     max_axis_deviation_deg: Threshold | None = None
     min_interpolation_error_mm: LowerBound | None = None
+    # The circular test's figures ([circular_test]), the worse of the two directions.
+    max_circular_deviation_mm: Threshold | None = None
+    max_radius_deviation_mm: Threshold | None = None
+    max_reversal_spike_mm: Threshold | None = None
     # [expect.machine.<model>]: thresholds that replace the ones above when the scenario runs on
     # that model (``--machine``, a sweep over machine.model): one part, each machine's bounds.
     machine: dict[str, MachineExpect] = Field(default_factory=dict)
@@ -336,6 +340,20 @@ class ProgramSpec(Strict):
         return table
 
 
+class CircularTestSpec(Strict):
+    """``[circular_test]``: measure the run as the ISO 230-4 circular test (a ballbar) would:
+    the simulated tip's radius about ``centre_mm`` in ``plane`` (`evaluate.circular_test`)."""
+
+    plane: Literal["XY", "YZ", "ZX"] = "XY"
+    centre_mm: Vec3
+    # A ballbar's length is 50 to 600 mm; smaller circles are run with a short bar or a grid.
+    radius_mm: Positive = Field(le=1000.0)
+    feed_mm_min: Positive = Field(le=120_000, description="the programmed feed on the circle")
+    magnification: NonNegative = Field(
+        0.0, description="polar plot: deviation scale (0: fit the largest to 20 % of R)"
+    )
+
+
 class Scenario(Strict):
     """A whole scenario file: a ``[surface]`` with a ``[toolpath]`` over it, or a ``[motion]``."""
 
@@ -348,6 +366,7 @@ class Scenario(Strict):
     table: TableSpec = Field(default_factory=TableSpec)
     machine: MachineSpec = Field(default_factory=MachineSpec)
     expect: ExpectSpec = Field(default_factory=ExpectSpec)
+    circular_test: CircularTestSpec | None = None
     path: str = Field("", exclude=True)
 
 

@@ -201,3 +201,20 @@ def test_general_path_ik_equals_the_ac_solver_with_a_forced_branch(branch):
     expected = ac_inverse_kinematics_path(machine, tip, axis, branch=branch)
     found = inverse_kinematics_path(chain, tip, axis, branch=branch)
     np.testing.assert_allclose(found, expected, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", MODEL_NAMES)
+def test_the_linear_axes_fast_path_equals_cramers_rule(name):
+    """Every packaged model has its slides side by side in the product, so `linear_axes` turns
+    the tip back through the rotations; the general Cramer solve (any factor order) must agree."""
+    from machine_sim.machine.general_ik import _linear_axes_cramer, linear_axes
+
+    chain = load_chain(name)
+    rng = np.random.default_rng(27)
+    q = rng.uniform(-3.0, 3.0, size=(500, 5))
+    tip = rng.uniform(-80.0, 80.0, size=(500, 3))
+    fast = np.stack(linear_axes(chain, q, tip), -1)
+    cramer = np.stack(_linear_axes_cramer(chain, q, tip), -1)
+    np.testing.assert_allclose(fast, cramer, rtol=0, atol=1e-9)
+    q[:, :3] = fast
+    np.testing.assert_allclose(tool_pose_vector(chain, q)[0], tip, rtol=0, atol=1e-9)

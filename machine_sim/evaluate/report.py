@@ -176,6 +176,26 @@ def _conditioning(result: RunResult, machine: Machine) -> dict[str, Any]:
     }
 
 
+def _circular_lines(test: Mapping[str, Any] | None) -> list[str]:
+    """The circular test's table: one row per direction, in µm and degrees."""
+    if not test:
+        return []
+    lines = [
+        f"circular test (ISO 230-4), R {test['radius_mm']:g} mm in {test['plane']}, in µm:",
+        "direction   circular dev.   radius dev.   ellipse (at deg)   reversal spike (max)",
+    ]
+    for name in ("ccw", "cw"):
+        if name in test:
+            r = test[name]
+            lines.append(
+                f"{name:<9}{1e3 * r['circular_deviation_mm']:>16.2f}"
+                f"{1e3 * r['radius_deviation_mm']:>14.2f}"
+                f"{1e3 * r['ellipse_amplitude_mm']:>10.2f} ({r['ellipse_axis_deg']:+6.1f})"
+                f"{1e3 * r['reversal_spike_max_mm']:>18.2f}"
+            )
+    return lines
+
+
 def _verdict(name: str, value: float, op: str, threshold: float) -> dict[str, Any]:
     ok = value <= threshold if op == "<=" else value >= threshold
     return {"name": name, "threshold": threshold, "value": value, "op": op, "ok": ok}
@@ -197,11 +217,31 @@ def expectations(expect: ExpectSpec, report: Mapping[str, Any], where: str) -> l
                 context=(where,),
             )
         out.append(_verdict(key, float(errs[series][stat]), op, threshold))
-    for key, value in _run_figures(report).items():
+    figures = _run_figures(report)
+    for key in ("max_circular_deviation_mm", "max_radius_deviation_mm", "max_reversal_spike_mm"):
+        if getattr(expect, key) is not None and key not in figures:
+            raise ScenarioError(
+                f"[expect] {key}: the scenario has no [circular_test] to measure it",
+                context=(where,),
+            )
+    for key, value in figures.items():
         threshold = getattr(expect, key)
         if threshold is not None:
             out.append(_verdict(key, value, "<=", threshold))
     return out
+
+
+def _circular_figures(report: Mapping[str, Any]) -> dict[str, float]:
+    """The circular test's figures that ``[expect]`` bounds, the worse direction of each."""
+    test = report.get("circular_test")
+    if not test:
+        return {}
+    runs = [test[d] for d in ("ccw", "cw") if d in test]
+    return {
+        "max_circular_deviation_mm": max(r["circular_deviation_mm"] for r in runs),
+        "max_radius_deviation_mm": max(abs(r["radius_deviation_mm"]) for r in runs),
+        "max_reversal_spike_mm": max(r["reversal_spike_max_mm"] for r in runs),
+    }
 
 
 def _run_figures(report: Mapping[str, Any]) -> dict[str, float]:
@@ -209,6 +249,7 @@ def _run_figures(report: Mapping[str, Any]) -> dict[str, float]:
     unscheduled = float(report["cutting_time_unscheduled_s"])
     ratio = (report.get("feed") or {}).get("command_limit_ratio_max")
     return {
+        **_circular_figures(report),
         "max_cycle_time_s": float(report["cycle_time_s"]),
         "max_schedule_slowdown": float(report["cutting_time_s"]) / max(unscheduled, 1e-12),
         "max_command_limit_ratio": float("inf") if ratio is None else float(ratio),
@@ -272,6 +313,7 @@ def format_summary(report: Mapping[str, Any]) -> str:
             "lead_deg / tilt_deg, [machine] "
             'part_rotation_deg or [machine] pole_tolerance_deg (see the README, "The pole")'
         )
+    lines += _circular_lines(report.get("circular_test"))
     for e in report["expectations"]:
         mark = "ok  " if e["ok"] else "FAIL"
         lines.append(
