@@ -13,7 +13,7 @@ import sys
 from collections.abc import Callable
 
 from g4 import G4Error
-from machine_sim.errors import InfeasibleScheduleError, MachineSimError
+from machine_sim.errors import FollowingErrorAlarm, InfeasibleScheduleError, MachineSimError
 
 __all__ = ["main"]
 
@@ -234,7 +234,8 @@ def main(argv: list[str] | None = None) -> int:
     func: Callable[[argparse.Namespace], int] = args.func
     try:
         return func(args)
-    except InfeasibleScheduleError as exc:
+    except (InfeasibleScheduleError, FollowingErrorAlarm) as exc:
+        # What the path or the servo does on this machine, not a malformed input: exit 1.
         print(f"machine-sim: {exc}", file=sys.stderr)
         return EXIT_INFEASIBLE
     except (MachineSimError, G4Error) as exc:

@@ -18,6 +18,7 @@ from typing import Any, Self
 __all__ = [
     "CycleError",
     "FileKeyError",
+    "FollowingErrorAlarm",
     "InfeasibleScheduleError",
     "MachineSimError",
     "OutputPathError",
@@ -149,6 +150,11 @@ class CycleError(SimulationError):
         if kept is not None:
             text += ("\n" if self.details else " ") + f"({kept} samples kept in .partial)"
         super().__init__(text, partial)
+
+
+class FollowingErrorAlarm(CycleError):
+    """The servo's following-error alarm tripped: a property of the run, not a malformed input,
+    so the run exits 1 (the partial results are kept, as for every `SimulationError`)."""
 
 
 class InfeasibleScheduleError(MachineSimError, RuntimeError):

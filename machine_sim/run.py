@@ -26,6 +26,7 @@ from machine_sim.control.feasibility import KINDS
 from machine_sim.control.feed import TimedPass, time_pass
 from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
 from machine_sim.control.links import link_move
+from machine_sim.control.sensing import IDEAL, ServoSettings
 from machine_sim.control.servo import SimResult, simulate
 from machine_sim.errors import FileKeyError, MachineSimError, ScenarioError, UnreachablePoseError
 from machine_sim.evaluate.circular_test import circular_test
@@ -47,7 +48,7 @@ from machine_sim.programs import (
     programmed_time,
     read_program,
 )
-from machine_sim.scenario import CircularTestSpec, Scenario, program_file
+from machine_sim.scenario import CircularTestSpec, Scenario, ServoSpec, program_file
 
 __all__ = ["MAX_SERVO_CYCLES", "build_path", "model_path", "run_scenario", "time_passes"]
 
@@ -371,12 +372,54 @@ class _Progress:
             bar.close()
 
 
+def servo_settings(spec: ServoSpec, machine: Machine, where: str) -> ServoSettings:
+    """``[servo]`` on ``machine``: per-axis tables named by the machine's axes, each with the
+    keys of its kind (linear ``_mm``, rotary ``_rev`` / ``_deg``)."""
+    resolution, limit = np.zeros(5), np.full(5, np.inf)
+    for name, axis in spec.axes.items():
+        if name not in machine.axis_names:
+            raise FileKeyError(
+                where, f"[servo.axes.{name}]", name, f"an axis of {machine.name}: "
+                + ", ".join(machine.axis_names),
+            )  # fmt: skip
+        k = machine.axis_names.index(name)
+        linear = bool(machine.is_linear[k])
+        wrong = (
+            ("encoder_counts_per_rev", "following_error_limit_deg")
+            if linear
+            else ("encoder_counts_per_mm", "following_error_limit_mm")
+        )
+        for key in wrong:
+            if getattr(axis, key) is not None:
+                kind = "linear" if linear else "rotary"
+                raise FileKeyError(
+                    where, f"[servo.axes.{name}] {key}", getattr(axis, key),
+                    f"the {'_mm' if linear else '_rev / _deg'} keys of a {kind} axis",
+                )  # fmt: skip
+        counts = axis.encoder_counts_per_mm if linear else axis.encoder_counts_per_rev
+        if counts is not None:
+            resolution[k] = 1.0 / counts if linear else 2.0 * np.pi / counts
+        bound = axis.following_error_limit_mm if linear else axis.following_error_limit_deg
+        if bound is not None:
+            limit[k] = bound if linear else np.radians(bound)
+    return ServoSettings(
+        resolution=resolution,
+        velocity_filter_hz=spec.velocity_filter_hz,
+        delay_cycles=spec.delay_cycles,
+        inertia_error=spec.inertia_error,
+        friction_error=spec.friction_error,
+        gravity_feed_forward=spec.gravity_feed_forward,
+        following_error_limit=limit,
+    )
+
+
 def _follow(
     blocks: list[_Block],
     machine: Machine,
     dt_s: float,
     limits_scale: tuple[float, float, float],
     progress: bool,
+    settings: ServoSettings = IDEAL,
 ) -> tuple[list[AxisReferences], list[SimResult]]:
     """ruckig references and the servo simulation, block by block."""
     refs_all: list[AxisReferences] = []
@@ -393,7 +436,9 @@ def _follow(
                 limits_scale=np.array(limits_scale)[:, None],
                 progress=bars.callback("ruckig"),
             )
-            sims_all.append(simulate(machine, refs, dt_s, progress=bars.callback("mujoco")))
+            sims_all.append(
+                simulate(machine, refs, dt_s, progress=bars.callback("mujoco"), settings=settings)
+            )
             refs_all.append(refs)
             bars.base += len(b)
     finally:
@@ -538,7 +583,10 @@ def run_scenario(
     timed = time_passes(scenario, path, machine, dt_s)
     blocks = _blocks(scenario, timed, machine, dt_s, path)
     with _located(scenario.path, "[machine]"):
-        refs_all, sims_all = _follow(blocks, machine, dt_s, _limits_scale(scenario), progress)
+        settings = servo_settings(scenario.servo, machine, scenario.path)
+        refs_all, sims_all = _follow(
+            blocks, machine, dt_s, _limits_scale(scenario), progress, settings
+        )
     sig = _signals(blocks, refs_all, sims_all, machine, dt_s)
     errors = split_errors(
         surface,

@@ -340,6 +340,37 @@ class ProgramSpec(Strict):
         return table
 
 
+class ServoAxisSpec(Strict):
+    """``[servo.axes.<axis>]``: one axis's encoder and following-error alarm. Linear axes take
+    the ``_mm`` keys, rotary axes the ``_rev`` / ``_deg`` ones."""
+
+    # 1 count per mm (coarse) to 1e7 (0.1 nm: beyond any linear scale).
+    encoder_counts_per_mm: Annotated[float, Field(ge=1.0, le=1e7, allow_inf_nan=False)] | None = (
+        None
+    )
+    encoder_counts_per_rev: Annotated[float, Field(ge=4.0, le=1e10, allow_inf_nan=False)] | None = (
+        None
+    )
+    following_error_limit_mm: (
+        Annotated[float, Field(gt=0.0, le=1000.0, allow_inf_nan=False)] | None
+    ) = None
+    following_error_limit_deg: (
+        Annotated[float, Field(gt=0.0, le=360.0, allow_inf_nan=False)] | None
+    ) = None
+
+
+class ServoSpec(Strict):
+    """``[servo]``: what the controller senses and assumes (`machine_sim.control.sensing`);
+    the defaults are the ideal controller."""
+
+    delay_cycles: int = Field(0, ge=0, le=100, description="servo cycles of computation delay")
+    velocity_filter_hz: NonNegative = Field(0.0, le=1e5, description="0: no filter")
+    inertia_error: float = Field(0.0, ge=-0.9, le=10.0, allow_inf_nan=False)
+    friction_error: float = Field(0.0, ge=-1.0, le=10.0, allow_inf_nan=False)
+    gravity_feed_forward: bool = True
+    axes: dict[str, ServoAxisSpec] = Field(default_factory=dict)
+
+
 class CircularTestSpec(Strict):
     """``[circular_test]``: measure the run as the ISO 230-4 circular test (a ballbar) would:
     the simulated tip's radius about ``centre_mm`` in ``plane`` (`evaluate.circular_test`)."""
@@ -367,6 +398,7 @@ class Scenario(Strict):
     machine: MachineSpec = Field(default_factory=MachineSpec)
     expect: ExpectSpec = Field(default_factory=ExpectSpec)
     circular_test: CircularTestSpec | None = None
+    servo: ServoSpec = Field(default_factory=ServoSpec)
     path: str = Field("", exclude=True)
 
 

@@ -61,7 +61,8 @@ from machine_sim.control._cycles import (
     nonfinite_state_error,
 )
 from machine_sim.control.jerk_limit import AxisReferences
-from machine_sim.errors import CycleError, MachineSimError
+from machine_sim.control.sensing import IDEAL, Sensor, ServoSettings
+from machine_sim.errors import CycleError, FollowingErrorAlarm, MachineSimError
 from machine_sim.machine.model import Machine
 
 __all__ = ["SimResult", "simulate"]
@@ -168,8 +169,12 @@ def simulate(
     dt_s: float = 1e-3,
     *,
     progress: Callable[[int, int], object] | None = None,
+    settings: ServoSettings = IDEAL,
 ) -> SimResult:
     """Simulate the servos tracking ``refs`` on the MuJoCo model and measure the tool pose.
+
+    ``settings`` (`machine_sim.control.sensing`) set what the controller senses and assumes;
+    the default, the ideal controller, runs the original loop bit for bit.
 
     Parameters
     ----------
@@ -208,7 +213,7 @@ def simulate(
     # First sample whose reference is not finite: simulate up to it, then report it.
     nonfinite = first_nonfinite_state(refs.q, refs.qd, refs.qdd)
     n_run = n if nonfinite is None else nonfinite[0]
-    loop = _ServoLoop(machine, refs, substeps, dt_s)
+    loop = _ServoLoop(machine, refs, substeps, dt_s, settings)
     loop.run(n_run, progress)
     if nonfinite is not None:
         states = (refs.q, refs.qd, refs.qdd)
@@ -234,7 +239,9 @@ class _ServoLaw(NamedTuple):
     clip_here: bool  # False where MuJoCo's own ctrlrange already is +-force_max
 
     @classmethod
-    def of(cls, machine: Machine, refs: AxisReferences) -> _ServoLaw:
+    def of(
+        cls, machine: Machine, refs: AxisReferences, settings: ServoSettings = IDEAL
+    ) -> _ServoLaw:
         model = machine.model
         si = machine.si_per_unit
         kp = machine.kp / si  # N/mm -> N/m, N s/mm -> N s/m; unchanged for rotary axes
@@ -259,12 +266,13 @@ class _ServoLaw(NamedTuple):
         )
         q_ref = refs.q * si
         qd_ref = refs.qd * si
-        base = (
-            kp * q_ref
-            + kd * qd_ref
-            + machine.ff_velocity * (damping * qd_ref + frictionloss * np.sign(qd_ref))
-        )
+        losses = damping * qd_ref + frictionloss * np.sign(qd_ref)
+        if settings.friction_error != 0.0:  # the nominal model's losses
+            losses = (1.0 + settings.friction_error) * losses
+        base = kp * q_ref + kd * qd_ref + machine.ff_velocity * losses
         acc_ff = machine.ff_acceleration * refs.qdd * si
+        if settings.inertia_error != 0.0:  # the nominal model's inertia
+            acc_ff = (1.0 + settings.inertia_error) * acc_ff
         gains = np.hstack((np.diag(-kp), np.diag(-kd)))
         return cls(q_ref, base, acc_ff, gains, m_diag_adr, ctrl_lo, ctrl_hi, clip_here)
 
@@ -274,10 +282,24 @@ class _ServoLoop:
 
     `run` steps the cycles; `result` turns the first ``m`` records into a `SimResult`."""
 
-    def __init__(self, machine: Machine, refs: AxisReferences, substeps: int, dt_s: float) -> None:
+    def __init__(
+        self,
+        machine: Machine,
+        refs: AxisReferences,
+        substeps: int,
+        dt_s: float,
+        settings: ServoSettings = IDEAL,
+    ) -> None:
         model = machine.model
         self.machine, self.refs, self.substeps, self.dt_s = machine, refs, substeps, dt_s
-        self.law = _ServoLaw.of(machine, refs)
+        self.settings = settings
+        self.law = _ServoLaw.of(machine, refs, settings)
+        self.sensor = (
+            None
+            if settings.exact_sensing and settings.gravity_feed_forward
+            else Sensor(settings, machine.si_per_unit, dt_s)
+        )
+        self.fe_limit_si = np.asarray(settings.following_error_limit) * machine.si_per_unit
         self.data = data = mujoco.MjData(model)
         self.index = qpos_i, qvel_i, ctrl_i = (
             _index(machine.qpos_adr),
@@ -316,7 +338,10 @@ class _ServoLoop:
         block = _CHECK_EVERY + 1
         for start in range(0, n_run, block):
             stop = min(start + block, n_run)
-            self._cycles(start, stop, progress)
+            if self.sensor is None:
+                self._cycles(start, stop, progress)
+            else:
+                self._sensed_cycles(start, stop, progress)
             self._check_block(start, stop)
             if progress is not None and stop % _REPORT_EVERY == 0:
                 progress(stop, n)
@@ -387,6 +412,39 @@ class _ServoLoop:
             if progress is not None and (i + 1) % _REPORT_EVERY == 0 and i + 1 < stop:
                 progress(i + 1, n)
 
+    def _sensed_cycles(
+        self, start: int, stop: int, progress: Callable[[int, int], object] | None
+    ) -> None:
+        """`_cycles` with the controller of `ServoSettings`: the law acts on the sensed state
+        (quantised, estimated, delayed) and compensates gravity only if told to. A plain loop
+        (not the views of the ideal one): the sensing costs more than the indexing."""
+        model, data, n = self.machine.model, self.data, len(self.refs)
+        sensor, gravity = self.sensor, self.settings.gravity_feed_forward
+        assert sensor is not None
+        qpos_i, qvel_i, ctrl_i = self.index
+        _, base, acc_ff, gains, m_diag_adr, ctrl_lo, ctrl_hi, _ = self.law
+        rest = self.substeps - 1
+        for i in range(start, stop):
+            if data.time < self.clock_floor[i]:
+                raise self._unstable(i - 1)
+            mujoco.mj_step1(model, data)
+            row = self.state[i]
+            row[:_N_AXES] = data.qpos[qpos_i]
+            row[_N_AXES:] = data.qvel[qvel_i]
+            self.site_pos[i] = data.site_xpos
+            self.site_mat[i] = data.site_xmat
+            u = gains @ sensor.measure(row) + base[i] + acc_ff[i] * data.M[m_diag_adr]
+            if gravity:
+                u += data.qfrc_bias[qvel_i]
+            self.u_raw[i] = u
+            data.ctrl[ctrl_i] = np.minimum(np.maximum(u, ctrl_lo), ctrl_hi)
+            mujoco.mj_step2(model, data)
+            self.qdd_si[i] = data.qacc[qvel_i]
+            if rest:
+                mujoco.mj_step(model, data, rest)
+            if progress is not None and (i + 1) % _REPORT_EVERY == 0 and i + 1 < stop:
+                progress(i + 1, n)
+
     def _check_block(self, start: int, stop: int) -> None:
         """Raise for the first cycle in ``[start, stop)`` that diverged or produced a NaN.
 
@@ -405,6 +463,7 @@ class _ServoLoop:
                 raise self._unstable(start + int(np.argwhere(bad)[0, 0]))
             raise self._unstable(start, stop - 1)
         if not bad.any():
+            self._check_alarm(start, error)
             return
         row, axis = (int(k) for k in np.argwhere(bad)[0])
         cycle = start + row
@@ -423,6 +482,27 @@ class _ServoLoop:
             cycle,
             cycle * self.dt_s,
             f"{what}; the simulation diverged",
+            axis=self.machine.axis_names[axis],
+            kept=cycle,
+            partial=self.result(cycle),
+        )
+
+    def _check_alarm(self, start: int, error: np.ndarray) -> None:
+        """The following-error alarm: the first cycle of the block where |reference - position|
+        of an axis exceeds its limit stops the run, as a controller's alarm does."""
+        over = np.abs(error) > self.fe_limit_si
+        if not over.any():
+            return
+        row, axis = (int(k) for k in np.argwhere(over)[0])
+        cycle = start + row
+        si, unit = self.machine.si_per_unit[axis], axis_unit(self.machine, axis)
+        raise FollowingErrorAlarm(
+            _STAGE,
+            cycle,
+            cycle * self.dt_s,
+            f"following error alarm: {float(error[row, axis] / si):+.6g} {unit} exceeds the "
+            f"limit {float(self.fe_limit_si[axis] / si):.6g} {unit} ([servo] following error "
+            "limit)",
             axis=self.machine.axis_names[axis],
             kept=cycle,
             partial=self.result(cycle),

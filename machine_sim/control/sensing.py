@@ -1,0 +1,133 @@
+"""What the servo controller senses and assumes: encoder quantisation, the velocity estimate,
+the computation delay, the nominal model of its feed-forward, and the following-error alarm.
+
+`ServoSettings` holds them per run (``[servo]`` of a scenario). Its default is the *ideal*
+controller of `machine_sim.control.servo`: exact position and velocity, no delay, feed-forward
+from the simulated model itself; `simulate` then runs its original loop, bit for bit.
+
+Otherwise, each servo cycle ``i`` the controller sees (per axis, SI):
+
+* position ``p_i = r round(q_i / r)`` with ``r`` the encoder's resolution (one count; 0 = exact);
+* velocity: the backward difference ``(p_i - p_{i-1}) / dt`` of those positions, through a
+  first-order low-pass of cut-off ``velocity_filter_hz`` (0: unfiltered), the usual estimator of
+  a position-only encoder; exact when neither quantisation nor a filter is set;
+* both ``delay_cycles`` cycles late (the computation and communication delay of a drive bus);
+
+and its feed-forward uses a nominal model: inertia ``(1 + inertia_error)`` times the true one,
+damping and Coulomb friction ``(1 + friction_error)`` times the true ones, and gravity
+compensation only with ``gravity_feed_forward``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from machine_sim._arrays import freeze_fields
+
+__all__ = ["IDEAL", "Sensor", "ServoSettings"]
+
+
+def _zeros() -> np.ndarray:
+    return np.zeros(5)
+
+
+def _infinite() -> np.ndarray:
+    return np.full(5, np.inf)
+
+
+@dataclass(frozen=True, eq=False)
+class ServoSettings:
+    """The controller's sensing and nominal model (module docstring).
+
+    Attributes
+    ----------
+    resolution : ndarray, shape (5,)
+        One encoder count per axis, mm (linear) or rad (rotary); 0 senses exactly.
+    velocity_filter_hz : float
+        Cut-off of the velocity estimate's first-order low-pass; 0 leaves it unfiltered.
+    delay_cycles : int
+        Servo cycles between sensing and applying the command computed from it.
+    inertia_error, friction_error : float
+        Relative error of the nominal model's inertia and drive losses (0: exact).
+    gravity_feed_forward : bool
+        Compensate gravity (MuJoCo's bias force) in the feed-forward.
+    following_error_limit : ndarray, shape (5,)
+        The alarm: the largest |reference - position| per axis (mm, rad); inf: no alarm.
+    """
+
+    resolution: np.ndarray = field(default_factory=_zeros)
+    velocity_filter_hz: float = 0.0
+    delay_cycles: int = 0
+    inertia_error: float = 0.0
+    friction_error: float = 0.0
+    gravity_feed_forward: bool = True
+    following_error_limit: np.ndarray = field(default_factory=_infinite)
+
+    def __post_init__(self) -> None:
+        freeze_fields(self, ("resolution", "following_error_limit"))
+
+    @property
+    def exact_sensing(self) -> bool:
+        """Position and velocity read exactly and at once (the ideal loop's sensing)."""
+        return (
+            not np.any(self.resolution > 0.0)
+            and self.velocity_filter_hz == 0.0
+            and self.delay_cycles == 0
+        )
+
+    @property
+    def ideal(self) -> bool:
+        """The ideal controller: exact sensing and the simulated model as the nominal one."""
+        return (
+            self.exact_sensing
+            and self.inertia_error == 0.0
+            and self.friction_error == 0.0
+            and self.gravity_feed_forward
+        )
+
+
+IDEAL = ServoSettings()
+"""The ideal controller: `simulate`'s default."""
+
+
+class Sensor:
+    """The measurement pipeline of `ServoSettings` for one run: call `measure` once per cycle
+    with the true state (SI); it returns the state the controller acts on this cycle."""
+
+    def __init__(self, settings: ServoSettings, si_per_unit: np.ndarray, dt_s: float) -> None:
+        self.resolution = np.asarray(settings.resolution) * si_per_unit
+        self.quantised = self.resolution > 0.0
+        self.estimate = bool(np.any(self.quantised)) or settings.velocity_filter_hz > 0.0
+        hz = settings.velocity_filter_hz
+        self.alpha = 1.0 if hz <= 0.0 else dt_s / (dt_s + 1.0 / (2.0 * np.pi * hz))
+        self.dt_s = dt_s
+        self.delay = int(settings.delay_cycles)
+        self.history: list[np.ndarray] = []
+        self.previous: np.ndarray | None = None
+        self.velocity = np.zeros(len(self.resolution))
+
+    def _sense(self, state: np.ndarray) -> np.ndarray:
+        n = len(self.resolution)
+        q, qd = state[:n], state[n:]
+        if np.any(self.quantised):
+            safe = np.where(self.quantised, self.resolution, 1.0)
+            q = np.where(self.quantised, safe * np.round(q / safe), q)
+        if self.estimate:
+            if self.previous is None:
+                self.velocity = qd.copy()  # started on the reference state: its velocity
+            else:
+                raw = (q - self.previous) / self.dt_s
+                self.velocity = self.velocity + self.alpha * (raw - self.velocity)
+            self.previous = q.copy()
+            qd = self.velocity
+        return np.concatenate((q, qd))
+
+    def measure(self, state: np.ndarray) -> np.ndarray:
+        """The sensed state (q, qd) the controller uses now: that of ``delay`` cycles ago
+        (before the first ones: the first sensed state)."""
+        self.history.append(self._sense(state))
+        if len(self.history) > self.delay + 1:
+            self.history.pop(0)
+        return self.history[0]

@@ -1,0 +1,139 @@
+"""The controller's sensing and nominal model ([servo]): the ideal limit, encoder quantisation,
+delay, model mismatch and the following-error alarm, on a small ballbar circle."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from machine_sim.cli import main
+from machine_sim.run import run_scenario
+from machine_sim.scenario import parse_scenario
+
+ROOT = Path(__file__).parents[1]
+RADIUS_MM = 10.0
+
+
+@pytest.fixture(scope="module")
+def small_circle(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The ballbar program and scenario of scenarios/ at R = 10 mm (a fifth of the time)."""
+    out = tmp_path_factory.mktemp("circle")
+    program = (ROOT / "scenarios" / "programs" / "ballbar_xy.ngc").read_text()
+    (out / "circle.ngc").write_text(program.replace("50", "10"))
+    scenario = (ROOT / "scenarios" / "ballbar_xy.toml").read_text()
+    scenario = scenario.replace('"programs/ballbar_xy.ngc"', '"circle.ngc"')
+    scenario = scenario.replace("radius_mm = 50.0", f"radius_mm = {RADIUS_MM}")
+    (out / "circle.toml").write_text(scenario)
+    return out / "circle.toml"
+
+
+def _run(scenario: Path, servo: dict):
+    data = tomllib.loads(scenario.read_text())
+    if servo:
+        data["servo"] = servo
+    return run_scenario(parse_scenario(data, str(scenario)))
+
+
+def _tracking_error(result) -> np.ndarray:
+    return result.axes_ref.q[:, :2] - result.axes_sim.q[:, :2]  # X, Y (mm)
+
+
+@pytest.fixture(scope="module")
+def ideal(small_circle: Path):
+    return _run(small_circle, {})
+
+
+def test_default_servo_settings_are_the_ideal_loop_bit_for_bit(small_circle, ideal) -> None:
+    explicit = _run(
+        small_circle,
+        {"delay_cycles": 0, "inertia_error": 0.0, "friction_error": 0.0, "axes": {}},
+    )
+    np.testing.assert_array_equal(explicit.axes_sim.q, ideal.axes_sim.q)
+
+
+def test_a_fine_encoder_without_delay_reproduces_the_ideal_servo(small_circle, ideal) -> None:
+    """1 nm counts: the sensed loop (quantised positions, velocity by backward difference)
+    tracks as the ideal one. What remains is the difference's half-cycle lag of the velocity,
+    largest at the stops, where the axes accelerate hardest: 1.3 um at most, 0.1 um RMS
+    (measured), against 14 um of servo error."""
+    counts = {"encoder_counts_per_mm": 1e6}
+    fine = _run(small_circle, {"axes": {"X": counts, "Y": counts}})
+    diff = _tracking_error(fine) - _tracking_error(ideal)
+    assert np.abs(diff).max() < 2e-3  # mm
+    assert diff.std() < 2e-4  # mm
+    assert fine.report["errors"]["e_servo_mm"]["max_abs"] == pytest.approx(
+        ideal.report["errors"]["e_servo_mm"]["max_abs"], abs=2e-3
+    )  # the largest contour error sits at a reversal, where the lag above is largest
+
+
+def test_an_encoder_count_adds_quantisation_noise_of_q_over_root_12(small_circle, ideal) -> None:
+    """10 um counts with a 200 Hz velocity filter: the tracking error gains noise of about
+    q / sqrt(12) = 2.89 um RMS on each moving axis."""
+    counts = {"encoder_counts_per_mm": 100.0}
+    coarse = _run(small_circle, {"axes": {"X": counts, "Y": counts}, "velocity_filter_hz": 200.0})
+    noise = (_tracking_error(coarse) - _tracking_error(ideal)).std(axis=0)
+    np.testing.assert_allclose(noise, 0.01 / np.sqrt(12.0), rtol=0.25)
+
+
+def test_a_computation_delay_adds_lag_in_proportion(small_circle, ideal) -> None:
+    lag = [
+        (_tracking_error(_run(small_circle, {"delay_cycles": d})) - _tracking_error(ideal)).std()
+        for d in (1, 3)
+    ]
+    assert lag[0] > 1e-3  # mm: one cycle of delay is visible
+    assert 2.5 < lag[1] / lag[0] < 3.5
+
+
+def test_an_inertia_mismatch_changes_the_tracking_and_gravity_off_is_nothing_on_x_y(
+    small_circle, ideal
+) -> None:
+    heavier = _run(small_circle, {"inertia_error": 0.5})
+    assert np.abs(_tracking_error(heavier) - _tracking_error(ideal)).max() > 1e-5
+    level = _run(small_circle, {"gravity_feed_forward": False})
+    np.testing.assert_allclose(_tracking_error(level), _tracking_error(ideal), rtol=0, atol=1e-12)
+
+
+def test_the_following_error_alarm_exits_1_naming_the_axis_and_keeps_the_partial_arrays(
+    small_circle: Path, tmp_path: Path, capsys
+) -> None:
+    scenario = tmp_path / "alarm.toml"
+    text = small_circle.read_text().replace("circle.ngc", str(small_circle.parent / "circle.ngc"))
+    scenario.write_text(
+        text + "\n[servo]\ndelay_cycles = 3\n[servo.axes.X]\nfollowing_error_limit_mm = 0.002\n"
+    )
+    report = tmp_path / "alarm.json"
+    code = main(["run", str(scenario), "--report", str(report)])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "axis X: following error alarm" in err and "exceeds the limit 0.002 mm" in err
+    assert (tmp_path / "alarm.partial.npz").exists()
+
+
+@pytest.mark.parametrize(
+    ("servo", "match"),
+    [
+        (
+            "[servo.axes.B]\nencoder_counts_per_rev = 1e6\n",
+            r"\[servo.axes.B\].*an axis of trunnion_ac",
+        ),
+        ("[servo.axes.X]\nencoder_counts_per_rev = 1e6\n", r"encoder_counts_per_rev.*linear axis"),
+        ("[servo.axes.C]\nfollowing_error_limit_mm = 1\n", r"following_error_limit_mm.*rotary"),
+        ("[servo]\ndelay_cycles = -1\n", r"\[servo\] delay_cycles = -1: expected"),
+        ("[servo]\nvelocity_filter = 100\n", r"\[servo\] velocity_filter: unknown key"),
+    ],
+)
+def test_bad_servo_settings_exit_2_naming_the_key(
+    small_circle: Path, tmp_path: Path, capsys, servo: str, match: str
+) -> None:
+    scenario = tmp_path / "bad.toml"
+    text = small_circle.read_text().replace("circle.ngc", str(small_circle.parent / "circle.ngc"))
+    scenario.write_text(text + "\n" + servo)
+    code = main(["run", str(scenario)])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err
+    import re
+
+    assert re.search(match, err), err
