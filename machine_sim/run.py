@@ -31,7 +31,13 @@ from machine_sim.control.servo import SimResult, simulate
 from machine_sim.errors import FileKeyError, MachineSimError, ScenarioError, UnreachablePoseError
 from machine_sim.evaluate.circular_test import circular_test
 from machine_sim.evaluate.error_split import split_errors
-from machine_sim.evaluate.report import axis_peaks, error_summary, expectations, feed_summary
+from machine_sim.evaluate.report import (
+    axis_peaks,
+    error_summary,
+    expectations,
+    feed_summary,
+    servo_summary,
+)
 from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
 from machine_sim.geometry.paper_motions import MotionPath, build_motion
 from machine_sim.geometry.placement import part_rotation, place_patch
@@ -463,7 +469,10 @@ def _signals(
     ref = AxisSignal(*(cat([getattr(r, k) for r in refs_all]) for k in ("q", "qd", "qdd", "jerk")))
     q_sim, qd_sim, qdd_sim = (cat([getattr(s, k) for s in sims_all]) for k in ("q", "qd", "qdd"))
     q_cmd = joined("q")
+    torque = cat([s.torque for s in sims_all])
     return {
+        "drive_effort": torque / np.asarray(machine.force_max),
+        "saturated": cat([s.saturated for s in sims_all]),
         "schedule": {k: joined(k) for k in _SCHEDULE_KEYS},
         # The tool axis the commanded machine axes give: off the path's inside the pole cone.
         "tool_axis_of_axes": forward_kinematics(machine, q_cmd)[1],
@@ -544,6 +553,7 @@ def _report(
         "errors": error_summary(result),
         "axes": axis_peaks(result, machine, _limits_scale(scenario)),
         "feed": feed_summary(result, timed, scenario.machine.feed_planner, machine),
+        "servo": servo_summary(result, machine, servo_settings(scenario.servo, machine, "")),
         "programmed_time_s": (
             programmed_time(path.poses).total_s if isinstance(path, ProgramPath) else None
         ),

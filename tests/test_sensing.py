@@ -137,3 +137,31 @@ def test_bad_servo_settings_exit_2_naming_the_key(
     import re
 
     assert re.search(match, err), err
+
+
+def test_saturating_drives_show_in_the_report_and_the_recording(
+    small_circle, ideal, tmp_path
+) -> None:
+    """X's drive cut to half the peak force the circle asks of it saturates; Y's does not."""
+    import dataclasses
+
+    from test_recording import Recording
+
+    from machine_sim.evaluate.recording import write_recording
+    from machine_sim.machine.model import load_machine
+    from machine_sim.scenario import load_scenario
+
+    machine = load_machine()
+    half = 0.5 * ideal.report["servo"]["axes"]["X"]["peak_drive_effort"]
+    weak = dataclasses.replace(machine, force_max=machine.force_max * np.r_[half, 1, 1, 1, 1])
+    result = run_scenario(load_scenario(small_circle), machine=weak)
+    axes = result.report["servo"]["axes"]
+    assert axes["X"]["saturated_cycles"] > 0 and axes["Y"]["saturated_cycles"] == 0
+    assert axes["X"]["peak_drive_effort"] == pytest.approx(1.0, abs=1e-12)
+    assert result.saturated is not None
+    assert int(result.saturated[:, 0].sum()) == axes["X"]["saturated_cycles"]
+    path = write_recording(result, tmp_path / "weak.rrd", machine=weak)
+    _, effort = Recording(path).series("axes/X/effort", "Scalars:scalars")
+    assert np.abs(effort).max() == pytest.approx(1.0, abs=1e-12)
+    _, following = Recording(path).series("axes/X/following_error", "Scalars:scalars")
+    assert np.abs(following).max() > 0.0

@@ -306,6 +306,7 @@ def _send_timeline(
     """Everything on ``sim_time``: the animation, the axis plots, the errors, cutting and pass."""
     _send_animation(rec, result, machine, decimation.frames(result.t_s))
     _send_axes(rec, result, machine, decimation)
+    _send_drives(rec, result, machine, decimation)
     for key, series in result.errors.items():
         _send_scalars(rec, f"errors/{_entity_part(key)}", result.t_s, series, decimation.series)
     for name, values in (("cutting", result.cutting), ("pass_index", result.pass_index)):
@@ -710,6 +711,29 @@ def _send_axes(
                 )
 
 
+def _send_drives(
+    rec: rr.RecordingStream, result: RunResult, machine: Machine, decimation: Decimation
+) -> None:
+    """Per axis: the drive effort (fraction of the drive's peak, ±1 saturated) and the
+    following error, reference minus simulated (mm, or deg for rotary axes)."""
+    following = result.axes_ref.q - result.axes_sim.q
+    for i, axis_name in enumerate(machine.axis_names):
+        linear = bool(machine.is_linear[i])
+        series = {
+            "following_error": (
+                following[:, i] if linear else np.degrees(following[:, i]),
+                "mm" if linear else "deg",
+            ),
+        }
+        if result.drive_effort is not None:
+            series["effort"] = (result.drive_effort[:, i], "fraction of peak")
+        for quantity, (values, unit) in series.items():
+            entity = f"axes/{axis_name}/{quantity}"
+            label = quantity.replace("_", " ")
+            rec.log(entity, rr.SeriesLines(names=f"{axis_name} {label} [{unit}]"), static=True)
+            _send_scalars(rec, entity, result.t_s, values, decimation.series)
+
+
 # --- layout -----------------------------------------------------------------------------------
 
 
@@ -721,7 +745,7 @@ def _blueprint(result: RunResult) -> rrb.Blueprint:
                 rrb.TimeSeriesView(
                     origin=f"axes/{axis_name}/{quantity}", name=f"{axis_name} {quantity}"
                 )
-                for quantity in AXIS_QUANTITIES
+                for quantity in (*AXIS_QUANTITIES, "following_error", "effort")
             ),
             name=f"axis {axis_name}",
         )

@@ -176,6 +176,62 @@ def _conditioning(result: RunResult, machine: Machine) -> dict[str, Any]:
     }
 
 
+def servo_summary(result: RunResult, machine: Machine, settings: Any) -> dict[str, Any]:
+    """Per axis: the following error (largest |reference - simulated| while cutting), the peak
+    drive effort against the drive's limit, the saturated cycles and the encoder's count; and
+    the controller's settings (`machine_sim.control.sensing.ServoSettings`)."""
+    cut = result.cutting
+    error = np.abs(result.axes_ref.q - result.axes_sim.q)
+    axes: dict[str, dict[str, Any]] = {}
+    for i, name in enumerate(machine.axis_names):
+        linear = bool(machine.is_linear[i])
+        scale = 1.0 if linear else float(np.degrees(1.0))
+        unit = "mm" if linear else "deg"
+        effort = result.drive_effort
+        saturated = result.saturated
+        axes[name] = {
+            "unit": unit,
+            "following_error_max": float(error[cut, i].max()) * scale if cut.any() else None,
+            "peak_drive_effort": float(np.abs(effort[:, i]).max()) if effort is not None else None,
+            "drive_limit": float(machine.force_max[i]),
+            "drive_limit_unit": "N" if linear else "N m",
+            "saturated_cycles": int(saturated[:, i].sum()) if saturated is not None else 0,
+            "encoder_count": float(settings.resolution[i]) * scale or None,
+        }
+    return {
+        "ideal": bool(settings.ideal),
+        "delay_cycles": int(settings.delay_cycles),
+        "velocity_filter_hz": float(settings.velocity_filter_hz),
+        "inertia_error": float(settings.inertia_error),
+        "friction_error": float(settings.friction_error),
+        "gravity_feed_forward": bool(settings.gravity_feed_forward),
+        "axes": axes,
+    }
+
+
+def _servo_lines(servo: Mapping[str, Any] | None) -> list[str]:
+    """Two lines: the drives' peak effort and saturation, and the following errors."""
+    if not servo:
+        return []
+    axes = servo["axes"]
+    effort = ", ".join(
+        f"{n} {100 * a['peak_drive_effort']:.0f} %"
+        for n, a in axes.items()
+        if a["peak_drive_effort"] is not None
+    )
+    saturated = {n: a["saturated_cycles"] for n, a in axes.items() if a["saturated_cycles"]}
+    said = ", ".join(f"{n} {c:,}" for n, c in saturated.items()) or "none"
+    lines = [f"drives: peak effort {effort}; saturated cycles: {said}"]
+    following = ", ".join(
+        f"{n} {a['following_error_max']:.4f} {a['unit']}"
+        for n, a in axes.items()
+        if a["following_error_max"] is not None
+    )
+    if following:
+        lines.append(f"following error (largest |ref - sim| while cutting): {following}")
+    return lines
+
+
 def _circular_lines(test: Mapping[str, Any] | None) -> list[str]:
     """The circular test's table: one row per direction, in µm and degrees."""
     if not test:
@@ -313,6 +369,7 @@ def format_summary(report: Mapping[str, Any]) -> str:
             "lead_deg / tilt_deg, [machine] "
             'part_rotation_deg or [machine] pole_tolerance_deg (see the README, "The pole")'
         )
+    lines += _servo_lines(report.get("servo"))
     lines += _circular_lines(report.get("circular_test"))
     for e in report["expectations"]:
         mark = "ok  " if e["ok"] else "FAIL"

@@ -93,9 +93,17 @@ class RunResult:
     # The feed schedule per sample: feed_mm_s (tip speed), limit_ratio (largest ratio of the
     # command to a limit), binding_axis and binding_kind (-1 on link moves); see control.feed.
     schedule: Mapping[str, np.ndarray] = field(default_factory=dict)
+    # The drives per sample (N, 5): the force or torque delivered as a fraction of the drive's
+    # peak (signed; ±1 where it saturated), and whether the servo asked for more.
+    drive_effort: np.ndarray | None = None
+    saturated: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         freeze_fields(self, ("t_s", "precision_poses"))
+        if self.drive_effort is not None:
+            freeze_fields(self, ("drive_effort",))
+        if self.saturated is not None:
+            freeze_fields(self, ("saturated",), bool)
         freeze_fields(self, ("cutting",), bool)
         freeze_fields(self, ("pass_index",), None)  # keeps the integer type
         errors = MappingProxyType({str(k): readonly(v) for k, v in self.errors.items()})
