@@ -102,6 +102,7 @@ def test_the_tip_feed_gives_every_move_its_programmed_time() -> None:
     feed = time.tip_feed_mm_min
     np.testing.assert_allclose(feed[1], 1000.0, rtol=1e-12)
     np.testing.assert_allclose(feed[2], np.pi * 10.0 * 2.0, rtol=1e-12)  # half circle in 1/2 min
-    assert feed[3] == np.max(feed[:3])  # the reorientation: not bound by the tip feed
+    # The reorientation about the tip: its rotary speed, deg/min (the planner reads it so).
+    np.testing.assert_allclose(feed[3], 600.0, rtol=1e-12)
     path = program_path(poses, "tcp")
     np.testing.assert_allclose(path.feed_mm_min(np.array([1.5, 2.5])), feed[1:3], rtol=0)

@@ -244,7 +244,7 @@ def test_a_failing_simulation_keeps_its_partial_results(tmp_path: Path, monkeypa
 
     real = run_module.simulate
 
-    def failing(machine, refs, dt_s, progress=None):
+    def failing(machine, refs, dt_s, progress=None, settings=None):
         sim = real(machine, refs, dt_s)
         raise SimulationError("servo simulation: cycle 100, axis X diverged", sim)
 

@@ -56,6 +56,9 @@ __all__ = [
 
 Planner = Literal["optimal", "heuristic"]
 _TINY = 1e-12  # a derivative below this (per unit σ^k) puts no bound on the rate
+# The tip stands still where it moves less than this per unit σ (mm): a piece is one move or
+# one interpolation span, so 1e-6 mm a piece is rounding of a point held in place.
+_STILL_TIP_MM = 1e-6
 # Step 2: the share of each axis's acceleration limit the phase-plane profile may use, and of
 # its jerk limit the path's own third derivative may take; the rest is left to the S-curve's
 # tangential jerk (about 2 η A / w = 2 η J with w = A / J) and the cross term 3 q'' σ̇ σ̈.
@@ -122,14 +125,26 @@ class _Segment:
     x: np.ndarray = field(default_factory=_empty)  # the planned σ̇²
 
 
+def _feed_rate(geo: PassGeometry) -> np.ndarray:
+    """What the feed bounds at each node, per unit σ: the tip's speed, or where the tip stands
+    still (a reorientation about it, as in an R-test) the rotary axes' speed in degrees, so
+    that F is then in deg/min, as LinuxCNC reads a move of the rotary axes alone."""
+    still = geo.tip_rate_mm < _STILL_TIP_MM
+    if not still.any():
+        return geo.tip_rate_mm
+    rotary_deg = np.degrees(np.linalg.norm(geo.q1[:, 3:], axis=1))  # axes X Y Z, then rotary
+    return np.where(still, rotary_deg, geo.tip_rate_mm)
+
+
 def _rate_caps(
     geo: PassGeometry, lim: Limits, feed_mm_s: float | np.ndarray, gamma: float
 ) -> np.ndarray:
     """The cap on σ̇² at every node from the feed, the velocity limits and, for ``gamma`` >
     0, the path's own jerk (step 2)."""
+    rate = _feed_rate(geo)
     with np.errstate(divide="ignore"):
         cap = ((lim.v / np.maximum(np.abs(geo.q1), _TINY)) ** 2).min(axis=1)
-        cap = np.minimum(cap, (feed_mm_s / np.maximum(geo.tip_rate_mm, _TINY)) ** 2)
+        cap = np.minimum(cap, (feed_mm_s / np.maximum(rate, _TINY)) ** 2)
         if gamma > 0:
             x_j = (gamma * lim.j / np.maximum(np.abs(geo.q3), _TINY)) ** (2.0 / 3.0)
             cap = np.minimum(cap, x_j.min(axis=1))

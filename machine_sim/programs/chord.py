@@ -155,13 +155,16 @@ class ProgrammedTime:
     def tip_feed_mm_min(self) -> np.ndarray:
         """The tip speed relative to the workpiece that gives each move its programmed time
         (mm/min): what a feed schedule along the tip's path must follow. A move that does not
-        move the tip (a reorientation) gets the largest of the others: the tip feed does not
-        bind it, the axis limits do."""
+        move the tip (a reorientation about it, as in an R-test) gets instead the rotary axes'
+        speed that gives its time, in deg/min: the feed planner reads F there as that
+        (`machine_sim.control.feed`); one that moves nothing gets the largest of the others."""
         with np.errstate(divide="ignore", invalid="ignore"):
             feed = self.tip_length_mm / self.time_s * 60.0
+            turning = self.rotary_deg / self.time_s * 60.0
         moving = (self.tip_length_mm > _STILL_MM) & np.isfinite(feed) & (feed > 0)
+        reorienting = ~moving & np.isfinite(turning) & (turning > 0)
         fill = float(np.max(feed[moving])) if np.any(moving) else 1000.0
-        return np.where(moving, feed, fill)
+        return np.where(moving, feed, np.where(reorienting, turning, fill))
 
     @property
     def total_s(self) -> float:
