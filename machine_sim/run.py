@@ -382,6 +382,7 @@ def servo_settings(spec: ServoSpec, machine: Machine, where: str) -> ServoSettin
     """``[servo]`` on ``machine``: per-axis tables named by the machine's axes, each with the
     keys of its kind (linear ``_mm``, rotary ``_rev`` / ``_deg``)."""
     resolution, limit = np.zeros(5), np.full(5, np.inf)
+    delay = np.full(5, spec.delay_cycles, dtype=int)
     for name, axis in spec.axes.items():
         if name not in machine.axis_names:
             raise FileKeyError(
@@ -405,13 +406,15 @@ def servo_settings(spec: ServoSpec, machine: Machine, where: str) -> ServoSettin
         counts = axis.encoder_counts_per_mm if linear else axis.encoder_counts_per_rev
         if counts is not None:
             resolution[k] = 1.0 / counts if linear else 2.0 * np.pi / counts
+        if axis.delay_cycles is not None:
+            delay[k] = axis.delay_cycles
         bound = axis.following_error_limit_mm if linear else axis.following_error_limit_deg
         if bound is not None:
             limit[k] = bound if linear else np.radians(bound)
     return ServoSettings(
         resolution=resolution,
         velocity_filter_hz=spec.velocity_filter_hz,
-        delay_cycles=spec.delay_cycles,
+        delay_cycles=delay,
         inertia_error=spec.inertia_error,
         friction_error=spec.friction_error,
         gravity_feed_forward=spec.gravity_feed_forward,

@@ -341,8 +341,8 @@ class ProgramSpec(Strict):
 
 
 class ServoAxisSpec(Strict):
-    """``[servo.axes.<axis>]``: one axis's encoder and following-error alarm. Linear axes take
-    the ``_mm`` keys, rotary axes the ``_rev`` / ``_deg`` ones."""
+    """``[servo.axes.<axis>]``: one axis's encoder, delay and following-error alarm. Linear
+    axes take the ``_mm`` keys, rotary axes the ``_rev`` / ``_deg`` ones."""
 
     # 1 count per mm (coarse) to 1e7 (0.1 nm: beyond any linear scale).
     encoder_counts_per_mm: Annotated[float, Field(ge=1.0, le=1e7, allow_inf_nan=False)] | None = (
@@ -357,6 +357,7 @@ class ServoAxisSpec(Strict):
     following_error_limit_deg: (
         Annotated[float, Field(gt=0.0, le=360.0, allow_inf_nan=False)] | None
     ) = None
+    delay_cycles: Annotated[int, Field(ge=0, le=100)] | None = None  # default: [servo]'s
 
 
 class ServoSpec(Strict):

@@ -11,7 +11,8 @@ Otherwise, each servo cycle ``i`` the controller sees (per axis, SI):
 * velocity: the backward difference ``(p_i - p_{i-1}) / dt`` of those positions, through a
   first-order low-pass of cut-off ``velocity_filter_hz`` (0: unfiltered), the usual estimator of
   a position-only encoder; exact when neither quantisation nor a filter is set;
-* both ``delay_cycles`` cycles late (the computation and communication delay of a drive bus);
+* both ``delay_cycles`` cycles late, per axis (the computation and communication delay of a
+  drive bus);
 
 and its feed-forward uses a nominal model: inertia ``(1 + inertia_error)`` times the true one,
 damping and Coulomb friction ``(1 + friction_error)`` times the true ones, and gravity
@@ -47,8 +48,8 @@ class ServoSettings:
         One encoder count per axis, mm (linear) or rad (rotary); 0 senses exactly.
     velocity_filter_hz : float
         Cut-off of the velocity estimate's first-order low-pass; 0 leaves it unfiltered.
-    delay_cycles : int
-        Servo cycles between sensing and applying the command computed from it.
+    delay_cycles : ndarray of int, shape (5,)
+        Servo cycles between sensing each axis and applying the command computed from it.
     inertia_error, friction_error : float
         Relative error of the nominal model's inertia and drive losses (0: exact).
     gravity_feed_forward : bool
@@ -59,7 +60,7 @@ class ServoSettings:
 
     resolution: np.ndarray = field(default_factory=_zeros)
     velocity_filter_hz: float = 0.0
-    delay_cycles: int = 0
+    delay_cycles: np.ndarray = field(default_factory=lambda: np.zeros(5, dtype=int))
     inertia_error: float = 0.0
     friction_error: float = 0.0
     gravity_feed_forward: bool = True
@@ -67,6 +68,7 @@ class ServoSettings:
 
     def __post_init__(self) -> None:
         freeze_fields(self, ("resolution", "following_error_limit"))
+        freeze_fields(self, ("delay_cycles",), np.int64)
 
     @property
     def exact_sensing(self) -> bool:
@@ -74,7 +76,7 @@ class ServoSettings:
         return (
             not np.any(self.resolution > 0.0)
             and self.velocity_filter_hz == 0.0
-            and self.delay_cycles == 0
+            and not np.any(self.delay_cycles > 0)
         )
 
     @property
@@ -103,7 +105,9 @@ class Sensor:
         hz = settings.velocity_filter_hz
         self.alpha = 1.0 if hz <= 0.0 else dt_s / (dt_s + 1.0 / (2.0 * np.pi * hz))
         self.dt_s = dt_s
-        self.delay = int(settings.delay_cycles)
+        self.delay = np.asarray(settings.delay_cycles, dtype=int)
+        self.depth = int(self.delay.max()) + 1
+        self.axes = np.arange(len(self.delay))
         self.history: list[np.ndarray] = []
         self.previous: np.ndarray | None = None
         self.velocity = np.zeros(len(self.resolution))
@@ -125,9 +129,14 @@ class Sensor:
         return np.concatenate((q, qd))
 
     def measure(self, state: np.ndarray) -> np.ndarray:
-        """The sensed state (q, qd) the controller uses now: that of ``delay`` cycles ago
-        (before the first ones: the first sensed state)."""
+        """The sensed state (q, qd) the controller uses now: each axis's of ``delay`` cycles
+        ago (before the first ones: the first sensed state)."""
         self.history.append(self._sense(state))
-        if len(self.history) > self.delay + 1:
+        if len(self.history) > self.depth:
             self.history.pop(0)
-        return self.history[0]
+        if self.depth == 1:
+            return self.history[0]
+        stack = np.asarray(self.history)  # (depth or fewer, 10), oldest first
+        back = np.maximum(len(self.history) - 1 - self.delay, 0)
+        n = len(self.delay)
+        return np.concatenate((stack[back, self.axes], stack[back, n + self.axes]))

@@ -200,7 +200,9 @@ def servo_summary(result: RunResult, machine: Machine, settings: Any) -> dict[st
         }
     return {
         "ideal": bool(settings.ideal),
-        "delay_cycles": int(settings.delay_cycles),
+        "delay_cycles": dict(
+            zip(machine.axis_names, (int(d) for d in settings.delay_cycles), strict=True)
+        ),
         "velocity_filter_hz": float(settings.velocity_filter_hz),
         "inertia_error": float(settings.inertia_error),
         "friction_error": float(settings.friction_error),
