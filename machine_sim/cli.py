@@ -174,8 +174,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--test-plot",
         metavar="PNG",
-        help="a scenario with [circular_test]: the ballbar's polar plot of the radial deviation, "
-        "magnified, both directions overlaid",
+        help="the plot of the scenario's standard test: with [circular_test] the ballbar's polar "
+        "plot, both directions overlaid; with [r_test] the tip's deviation against the angle",
     )
     r.add_argument("--quiet", action="store_true", help="no summary table or progress bar")
     r.set_defaults(func=_cmd_run)

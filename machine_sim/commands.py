@@ -165,11 +165,8 @@ def run_command(
         from machine_sim.evaluate.feed_plot import feed_plot as plot_feed  # noqa: PLC0415
 
         writers.append(("--feed-plot", lambda: plot_feed(result, Path(feed_plot))))
-    if test_plot and scenario.circular_test is not None:
-        from machine_sim.evaluate.circular_plot import circular_plot  # noqa: PLC0415
-
-        spec = scenario.circular_test
-        writers.append(("--test-plot", lambda: circular_plot(result, spec, Path(test_plot))))
+    if test_plot:
+        writers.append(("--test-plot", _test_plot_writer(scenario, result, Path(test_plot))))
     failed = _write_outputs(writers)
     if show:
         outputs = {
@@ -194,12 +191,29 @@ def run_command(
     return EXIT_EXPECTATION if bad else EXIT_OK
 
 
+def _test_plot_writer(scenario: Scenario, result: Any, path: Path) -> Callable[[], object]:
+    """The writer of ``--test-plot``: the plot of the standard test the scenario runs."""
+    if scenario.circular_test is not None:
+        from machine_sim.evaluate.circular_plot import circular_plot  # noqa: PLC0415
+
+        circle = scenario.circular_test
+        return lambda: circular_plot(result, circle, path)
+    from machine_sim.evaluate.r_test_plot import r_test_plot  # noqa: PLC0415
+
+    assert scenario.r_test is not None  # checked with the outputs
+    held = scenario.r_test
+    return lambda: r_test_plot(result, held, path)
+
+
 def _check_outputs(scenario: Scenario, outputs: tuple[tuple[str, str | None], ...]) -> None:
     """Every output path writable before the run starts, in the order the user named them."""
     given = dict(outputs)
-    if given.get("--test-plot") and scenario.circular_test is None:
+    if given.get("--test-plot") and scenario.circular_test is None and scenario.r_test is None:
         raise FileKeyError(
-            scenario.path, "--test-plot", given["--test-plot"], "a scenario with [circular_test]"
+            scenario.path,
+            "--test-plot",
+            given["--test-plot"],
+            "a scenario with [circular_test] or [r_test]",
         )
     for option, out in outputs:
         if out:

@@ -31,6 +31,7 @@ from machine_sim.control.servo import SimResult, simulate
 from machine_sim.errors import FileKeyError, MachineSimError, ScenarioError, UnreachablePoseError
 from machine_sim.evaluate.circular_test import circular_test
 from machine_sim.evaluate.error_split import split_errors
+from machine_sim.evaluate.r_test import r_test
 from machine_sim.evaluate.report import (
     axis_peaks,
     error_summary,
@@ -568,6 +569,22 @@ def _report(
     }
     if scenario.circular_test is not None:
         report["circular_test"] = circular_test_figures(scenario.circular_test, result)
+    if scenario.r_test is not None:
+        figures = r_test(
+            result.tool_sim.tip_mm,
+            result.axes_cmd.q,
+            result.axes_cmd.qd,
+            machine.axis_names,
+            np.asarray(scenario.r_test.point_mm),
+        )
+        if not figures["sweeps"]:
+            raise ScenarioError(
+                "[r_test]: no rotary axis sweeps in this run; expected a program or motion "
+                "that turns the rotary axes about the held point",
+                context=(scenario.path,),
+            )
+        del figures["deviation_mm"]
+        report["r_test"] = {"point_mm": list(scenario.r_test.point_mm), **figures}
     expect = scenario.expect.for_machine(machine.name)
     report["expectations"] = expectations(expect, report, scenario.path)
     return report

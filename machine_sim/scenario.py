@@ -224,6 +224,8 @@ class ExpectSpec(Strict):
     max_circular_deviation_mm: Threshold | None = None
     max_radius_deviation_mm: Threshold | None = None
     max_reversal_spike_mm: Threshold | None = None
+    # The R-test's ([r_test]): the largest |deviation| of the tip, any sweep and direction.
+    max_r_test_deviation_mm: Threshold | None = None
     # [expect.machine.<model>]: thresholds that replace the ones above when the scenario runs on
     # that model (``--machine``, a sweep over machine.model): one part, each machine's bounds.
     machine: dict[str, MachineExpect] = Field(default_factory=dict)
@@ -386,6 +388,13 @@ class CircularTestSpec(Strict):
     )
 
 
+class RTestSpec(Strict):
+    """``[r_test]``: measure the run as the R-test of ISO 10791-6: the simulated tip against
+    the point it is held at while the rotary axes sweep (`evaluate.r_test`)."""
+
+    point_mm: Vec3 = Field(description="the sphere's centre in the workpiece frame")
+
+
 class Scenario(Strict):
     """A whole scenario file: a ``[surface]`` with a ``[toolpath]`` over it, or a ``[motion]``."""
 
@@ -399,6 +408,7 @@ class Scenario(Strict):
     machine: MachineSpec = Field(default_factory=MachineSpec)
     expect: ExpectSpec = Field(default_factory=ExpectSpec)
     circular_test: CircularTestSpec | None = None
+    r_test: RTestSpec | None = None
     servo: ServoSpec = Field(default_factory=ServoSpec)
     path: str = Field("", exclude=True)
 

@@ -254,6 +254,21 @@ def _circular_lines(test: Mapping[str, Any] | None) -> list[str]:
     return lines
 
 
+def _r_test_lines(test: Mapping[str, Any] | None) -> list[str]:
+    """The R-test's table: one row per sweep, deviations in µm."""
+    if not test:
+        return []
+    lines = [
+        f"R-test (ISO 10791-6), tip held at {test['point_mm']} mm, largest |deviation| in µm:",
+        "sweep            speed deg/min        X        Y        Z",
+    ]
+    for s in test["sweeps"]:
+        dx, dy, dz = (1e3 * v for v in s["max_dev_mm"])
+        sweep = f"{s['axis']} {round(s['from_deg'])} to {round(s['to_deg'])}"
+        lines.append(f"{sweep:<17}{s['speed_deg_min']:>13.0f}{dx:>9.2f}{dy:>9.2f}{dz:>9.2f}")
+    return lines
+
+
 def _verdict(name: str, value: float, op: str, threshold: float) -> dict[str, Any]:
     ok = value <= threshold if op == "<=" else value >= threshold
     return {"name": name, "threshold": threshold, "value": value, "op": op, "ok": ok}
@@ -276,10 +291,16 @@ def expectations(expect: ExpectSpec, report: Mapping[str, Any], where: str) -> l
             )
         out.append(_verdict(key, float(errs[series][stat]), op, threshold))
     figures = _run_figures(report)
-    for key in ("max_circular_deviation_mm", "max_radius_deviation_mm", "max_reversal_spike_mm"):
+    tests = {
+        "max_circular_deviation_mm": "[circular_test]",
+        "max_radius_deviation_mm": "[circular_test]",
+        "max_reversal_spike_mm": "[circular_test]",
+        "max_r_test_deviation_mm": "[r_test]",
+    }
+    for key, section in tests.items():
         if getattr(expect, key) is not None and key not in figures:
             raise ScenarioError(
-                f"[expect] {key}: the scenario has no [circular_test] to measure it",
+                f"[expect] {key}: the scenario has no {section} to measure it",
                 context=(where,),
             )
     for key, value in figures.items():
@@ -302,12 +323,18 @@ def _circular_figures(report: Mapping[str, Any]) -> dict[str, float]:
     }
 
 
+def _r_test_figures(report: Mapping[str, Any]) -> dict[str, float]:
+    test = report.get("r_test")
+    return {"max_r_test_deviation_mm": max(test["max_dev_mm"])} if test else {}
+
+
 def _run_figures(report: Mapping[str, Any]) -> dict[str, float]:
     """The figures of a whole run that ``[expect]`` can bound from above."""
     unscheduled = float(report["cutting_time_unscheduled_s"])
     ratio = (report.get("feed") or {}).get("command_limit_ratio_max")
     return {
         **_circular_figures(report),
+        **_r_test_figures(report),
         "max_cycle_time_s": float(report["cycle_time_s"]),
         "max_schedule_slowdown": float(report["cutting_time_s"]) / max(unscheduled, 1e-12),
         "max_command_limit_ratio": float("inf") if ratio is None else float(ratio),
@@ -373,6 +400,7 @@ def format_summary(report: Mapping[str, Any]) -> str:
         )
     lines += _servo_lines(report.get("servo"))
     lines += _circular_lines(report.get("circular_test"))
+    lines += _r_test_lines(report.get("r_test"))
     for e in report["expectations"]:
         mark = "ok  " if e["ok"] else "FAIL"
         lines.append(
