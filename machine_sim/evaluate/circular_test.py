@@ -33,9 +33,10 @@ PLANES: Mapping[str, tuple[int, int]] = {"XY": (0, 1), "YZ": (1, 2), "ZX": (2, 0
 """Indices of the plane's first and second axes in the workpiece frame."""
 SPIKE_WINDOW_DEG = 5.0
 """Half-width of the window about a quadrant crossing where a reversal spike is looked for."""
-# The command counts as on the circle within this fraction of R, and at the programmed feed
-# within this fraction of it (the spline commands reproduce both to ~1e-6 on a steady arc).
-_ON_CIRCLE_RTOL = 1e-3
+# The command counts as on the circle within this fraction of R (an arc's command lies on it to
+# rounding; a straight move that touches the circle, such as a plunge along its tangent, leaves
+# it within a few samples), and at the programmed feed within this fraction of it.
+_ON_CIRCLE_RTOL = 1e-6
 _AT_FEED_RTOL = 0.01
 # The reference band for a spike: residuals between these angles (deg) from the crossing.
 _SPIKE_BASE_DEG = (10.0, 20.0)
