@@ -175,7 +175,8 @@ def _parser() -> argparse.ArgumentParser:
         "--test-plot",
         metavar="PNG",
         help="the plot of the scenario's standard test: with [circular_test] the ballbar's polar "
-        "plot, both directions overlaid; with [r_test] the tip's deviation against the angle",
+        "plot, both directions overlaid; with [r_test] the tip's deviation against the angle; "
+        "with [cone_frustum] the flank's deviation from the cone, polar",
     )
     r.add_argument("--quiet", action="store_true", help="no summary table or progress bar")
     r.set_defaults(func=_cmd_run)

@@ -198,6 +198,11 @@ def _test_plot_writer(scenario: Scenario, result: Any, path: Path) -> Callable[[
 
         circle = scenario.circular_test
         return lambda: circular_plot(result, circle, path)
+    if scenario.cone_frustum is not None:
+        from machine_sim.evaluate.cone_plot import cone_plot  # noqa: PLC0415
+
+        cone = scenario.cone_frustum
+        return lambda: cone_plot(result, cone, path)
     from machine_sim.evaluate.r_test_plot import r_test_plot  # noqa: PLC0415
 
     assert scenario.r_test is not None  # checked with the outputs
@@ -208,12 +213,13 @@ def _test_plot_writer(scenario: Scenario, result: Any, path: Path) -> Callable[[
 def _check_outputs(scenario: Scenario, outputs: tuple[tuple[str, str | None], ...]) -> None:
     """Every output path writable before the run starts, in the order the user named them."""
     given = dict(outputs)
-    if given.get("--test-plot") and scenario.circular_test is None and scenario.r_test is None:
+    tests = (scenario.circular_test, scenario.r_test, scenario.cone_frustum)
+    if given.get("--test-plot") and all(t is None for t in tests):
         raise FileKeyError(
             scenario.path,
             "--test-plot",
             given["--test-plot"],
-            "a scenario with [circular_test] or [r_test]",
+            "a scenario with [circular_test], [r_test] or [cone_frustum]",
         )
     for option, out in outputs:
         if out:

@@ -30,6 +30,7 @@ from machine_sim.control.sensing import IDEAL, ServoSettings
 from machine_sim.control.servo import SimResult, simulate
 from machine_sim.errors import FileKeyError, MachineSimError, ScenarioError, UnreachablePoseError
 from machine_sim.evaluate.circular_test import circular_test
+from machine_sim.evaluate.cone_frustum import cone_frustum
 from machine_sim.evaluate.error_split import split_errors
 from machine_sim.evaluate.r_test import r_test
 from machine_sim.evaluate.report import (
@@ -55,7 +56,13 @@ from machine_sim.programs import (
     programmed_time,
     read_program,
 )
-from machine_sim.scenario import CircularTestSpec, Scenario, ServoSpec, program_file
+from machine_sim.scenario import (
+    CircularTestSpec,
+    ConeFrustumSpec,
+    Scenario,
+    ServoSpec,
+    program_file,
+)
 
 __all__ = ["MAX_SERVO_CYCLES", "build_path", "model_path", "run_scenario", "time_passes"]
 
@@ -505,6 +512,28 @@ def _program_errors(path: ProgramPath, sig: dict[str, Any]) -> dict[str, np.ndar
     return {"e_chord_mm": chord, "e_axis_dev_deg": axis_dev}
 
 
+def cone_frustum_figures(spec: ConeFrustumSpec, result: RunResult) -> dict[str, Any]:
+    """The cone frustum's figures of ``[cone_frustum]`` (the polar data left out)."""
+    figures = cone_frustum(
+        result.tool_sim.tip_mm,
+        result.tool_sim.tool_axis,
+        result.cutting,
+        result.tool_cmd.tip_mm,
+        centre_mm=np.asarray(spec.centre_mm),
+        half_angle_deg=spec.half_angle_deg,
+        base_radius_mm=spec.base_radius_mm,
+        tool_radius_mm=spec.tool_radius_mm,
+        flank_length_mm=spec.flank_length_mm,
+    )
+    if not figures:
+        raise ScenarioError(
+            f"[cone_frustum]: no cutting sample has its tip at the base's height z = "
+            f"{spec.centre_mm[2]:g} mm; expected the program's turn around the cone there"
+        )
+    del figures["theta_rad"], figures["deviation_mm"]
+    return {"half_angle_deg": spec.half_angle_deg, **figures}
+
+
 def circular_test_figures(spec: CircularTestSpec, result: RunResult) -> dict[str, Any]:
     """The ISO 230-4 figures of ``[circular_test]`` for each direction (the polar data left out:
     `evaluate.circular_plot` recomputes it from the result)."""
@@ -569,6 +598,8 @@ def _report(
     }
     if scenario.circular_test is not None:
         report["circular_test"] = circular_test_figures(scenario.circular_test, result)
+    if scenario.cone_frustum is not None:
+        report["cone_frustum"] = cone_frustum_figures(scenario.cone_frustum, result)
     if scenario.r_test is not None:
         figures = r_test(
             result.tool_sim.tip_mm,

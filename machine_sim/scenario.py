@@ -226,6 +226,8 @@ class ExpectSpec(Strict):
     max_reversal_spike_mm: Threshold | None = None
     # The R-test's ([r_test]): the largest |deviation| of the tip, any sweep and direction.
     max_r_test_deviation_mm: Threshold | None = None
+    # The cone frustum's ([cone_frustum]): the flank's largest |deviation| from the cone.
+    max_cone_deviation_mm: Threshold | None = None
     # [expect.machine.<model>]: thresholds that replace the ones above when the scenario runs on
     # that model (``--machine``, a sweep over machine.model): one part, each machine's bounds.
     machine: dict[str, MachineExpect] = Field(default_factory=dict)
@@ -395,6 +397,17 @@ class RTestSpec(Strict):
     point_mm: Vec3 = Field(description="the sphere's centre in the workpiece frame")
 
 
+class ConeFrustumSpec(Strict):
+    """``[cone_frustum]``: measure the run as the cone frustum test (NAS 979): the simulated
+    tool's flank against the ideal cone (`evaluate.cone_frustum`)."""
+
+    centre_mm: Vec3 = Field(description="on the cone's axis (the workpiece's z), at the base")
+    half_angle_deg: float = Field(gt=0.0, lt=90.0, allow_inf_nan=False)
+    base_radius_mm: Positive = Field(le=1000.0)
+    tool_radius_mm: NonNegative = Field(le=100.0)
+    flank_length_mm: NonNegative = Field(20.0, le=500.0, description="up the tool from the tip")
+
+
 class Scenario(Strict):
     """A whole scenario file: a ``[surface]`` with a ``[toolpath]`` over it, or a ``[motion]``."""
 
@@ -409,6 +422,7 @@ class Scenario(Strict):
     expect: ExpectSpec = Field(default_factory=ExpectSpec)
     circular_test: CircularTestSpec | None = None
     r_test: RTestSpec | None = None
+    cone_frustum: ConeFrustumSpec | None = None
     servo: ServoSpec = Field(default_factory=ServoSpec)
     path: str = Field("", exclude=True)
 

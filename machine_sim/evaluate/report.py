@@ -254,6 +254,24 @@ def _circular_lines(test: Mapping[str, Any] | None) -> list[str]:
     return lines
 
 
+def _cone_lines(cone: Mapping[str, Any] | None) -> list[str]:
+    """The cone frustum's two rows (tip, top of the flank), in µm."""
+    if not cone:
+        return []
+    lines = [
+        f"cone frustum (NAS 979), {cone['half_angle_deg']:g} deg, flank deviation from the cone "
+        "in µm:",
+        "flank point    outside    inside     range",
+    ]
+    for name in ("tip", "top"):
+        c = cone[name]
+        lines.append(
+            f"{name:<12}{1e3 * c['max_outside_mm']:>10.2f}{1e3 * c['max_inside_mm']:>10.2f}"
+            f"{1e3 * c['range_mm']:>10.2f}"
+        )
+    return lines
+
+
 def _r_test_lines(test: Mapping[str, Any] | None) -> list[str]:
     """The R-test's table: one row per sweep, deviations in µm."""
     if not test:
@@ -296,6 +314,7 @@ def expectations(expect: ExpectSpec, report: Mapping[str, Any], where: str) -> l
         "max_radius_deviation_mm": "[circular_test]",
         "max_reversal_spike_mm": "[circular_test]",
         "max_r_test_deviation_mm": "[r_test]",
+        "max_cone_deviation_mm": "[cone_frustum]",
     }
     for key, section in tests.items():
         if getattr(expect, key) is not None and key not in figures:
@@ -325,7 +344,13 @@ def _circular_figures(report: Mapping[str, Any]) -> dict[str, float]:
 
 def _r_test_figures(report: Mapping[str, Any]) -> dict[str, float]:
     test = report.get("r_test")
-    return {"max_r_test_deviation_mm": max(test["max_dev_mm"])} if test else {}
+    out = {"max_r_test_deviation_mm": max(test["max_dev_mm"])} if test else {}
+    cone = report.get("cone_frustum")
+    if cone:
+        out["max_cone_deviation_mm"] = max(
+            max(cone[p]["max_outside_mm"], cone[p]["max_inside_mm"]) for p in ("tip", "top")
+        )
+    return out
 
 
 def _run_figures(report: Mapping[str, Any]) -> dict[str, float]:
@@ -401,6 +426,7 @@ def format_summary(report: Mapping[str, Any]) -> str:
     lines += _servo_lines(report.get("servo"))
     lines += _circular_lines(report.get("circular_test"))
     lines += _r_test_lines(report.get("r_test"))
+    lines += _cone_lines(report.get("cone_frustum"))
     for e in report["expectations"]:
         mark = "ok  " if e["ok"] else "FAIL"
         lines.append(
