@@ -361,7 +361,7 @@ def _unwrap(x: np.ndarray) -> np.ndarray:
 
 
 def _branch_tracks(
-    alpha2: np.ndarray, beta2: np.ndarray, held: np.ndarray, unwrap_beta: bool
+    alpha2: np.ndarray, beta2: np.ndarray, held: np.ndarray | None, unwrap_beta: bool
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Two continuous tracks through the solutions of the held samples (B, N).
 
@@ -371,8 +371,11 @@ def _branch_tracks(
     tilt axis of less than a turn is put in its window afterwards), and the branch (±1) of
     track 0.
     """
-    a = np.take_along_axis(alpha2, np.broadcast_to(held, alpha2.shape), axis=-1)
-    b = np.take_along_axis(beta2, np.broadcast_to(held, beta2.shape), axis=-1)
+    if held is None:  # every sample solved: each holds itself
+        a, b = alpha2, beta2
+    else:
+        a = np.take_along_axis(alpha2, np.broadcast_to(held, alpha2.shape), axis=-1)
+        b = np.take_along_axis(beta2, np.broadcast_to(held, beta2.shape), axis=-1)
     step = (slice(None), slice(1, None))
     back = (slice(None), slice(None, -1))
     same = (
@@ -614,10 +617,12 @@ def _solve_path(
     """α, β along (B, N) paths (tool axes ``axis`` (B, N, 3); ``solutions`` the two
     branches' α and β from `rotary_solutions`, (2, B, N) each)."""
     alpha2, beta2 = solutions
-    index = np.arange(lam.shape[-1])
-    before = np.maximum.accumulate(np.where(solved, index, -1), axis=-1)
     first = np.argmax(solved, axis=-1)
-    held = np.where(before < 0, first[:, None], before)
+    held = None
+    if not solved.all():
+        index = np.arange(lam.shape[-1])
+        before = np.maximum.accumulate(np.where(solved, index, -1), axis=-1)
+        held = np.where(before < 0, first[:, None], before)
     alpha, beta, branch0 = _branch_tracks(
         alpha2, beta2, held, bool(chain.continuous[chain.tilt_axis])
     )
