@@ -318,7 +318,7 @@ def inverse_kinematics(
     )
     alpha2, beta2 = _near(alpha2, near[0]), _near(beta2, near[1])
     u1 = chain.direction[chain.rotary_factors[0]]
-    pole = np.flatnonzero(np.linalg.norm(np.cross(axis, u1), axis=-1).ravel() < _EXACT_POLE_SIN)
+    pole = np.flatnonzero(_sine_to(axis, u1).ravel() < _EXACT_POLE_SIN)
     if pole.size:  # hold the pole axis at its near value; the best tilt for it
         flat_alpha, flat_beta = alpha2.reshape(len(branches), -1), beta2.reshape(len(branches), -1)
         held = np.broadcast_to(near[0], axis.shape[:-1]).ravel()[pole]
@@ -342,6 +342,21 @@ def inverse_kinematics(
 def _wrapped_distance(x: np.ndarray, y: np.ndarray | float) -> np.ndarray:
     """|x - y| modulo 2 pi, in [0, pi]."""
     return np.abs((x - y + np.pi) % _TWO_PI - np.pi)
+
+
+def _sine_to(axis: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """|k × u| for unit tool axes ``(..., 3)`` and the constant unit ``u``: the sine of the
+    angle between them, exact near 0 (no 1 - cos²), components that ``u`` zeroes skipped."""
+    k: Vec = (axis[..., 0], axis[..., 1], axis[..., 2])
+    w = [float(v) for v in u]
+    squares = np.zeros(axis.shape[:-1])
+    for i in range(3):
+        j, m = (i + 1) % 3, (i + 2) % 3
+        if w[j] == 0.0 and w[m] == 0.0:
+            continue
+        component = w[j] * k[m] - w[m] * k[j]
+        squares += component * component
+    return np.sqrt(squares)
 
 
 def _principal_distance(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -709,7 +724,7 @@ def inverse_kinematics_path(
     shape, n = axis.shape[:-1], axis.shape[-2]
     u1 = chain.direction[chain.rotary_factors[0]]
     cos_pole = np.abs(_pole_cosine(chain, axis))
-    sin_pole = np.linalg.norm(np.cross(axis, u1), axis=-1)
+    sin_pole = _sine_to(axis, u1)
     solved = (np.arctan2(sin_pole, cos_pole) >= h) & (sin_pole >= _EXACT_POLE_SIN)
     lam = as_path_parameter(path_parameter, shape)
     alpha, beta = _solve_path(
