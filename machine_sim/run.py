@@ -29,8 +29,8 @@ from machine_sim.control.links import link_move
 from machine_sim.control.sensing import IDEAL, ServoSettings
 from machine_sim.control.servo import SimResult, simulate
 from machine_sim.errors import FileKeyError, MachineSimError, ScenarioError, UnreachablePoseError
-from machine_sim.evaluate.circular_test import circular_test
-from machine_sim.evaluate.cone_frustum import cone_frustum
+from machine_sim.evaluate.circular_test import circular_test_of
+from machine_sim.evaluate.cone_frustum import cone_frustum_of
 from machine_sim.evaluate.error_split import split_errors
 from machine_sim.evaluate.r_test import r_test
 from machine_sim.evaluate.report import (
@@ -514,17 +514,7 @@ def _program_errors(path: ProgramPath, sig: dict[str, Any]) -> dict[str, np.ndar
 
 def cone_frustum_figures(spec: ConeFrustumSpec, result: RunResult) -> dict[str, Any]:
     """The cone frustum's figures of ``[cone_frustum]`` (the polar data left out)."""
-    figures = cone_frustum(
-        result.tool_sim.tip_mm,
-        result.tool_sim.tool_axis,
-        result.cutting,
-        result.tool_cmd.tip_mm,
-        centre_mm=np.asarray(spec.centre_mm),
-        half_angle_deg=spec.half_angle_deg,
-        base_radius_mm=spec.base_radius_mm,
-        tool_radius_mm=spec.tool_radius_mm,
-        flank_length_mm=spec.flank_length_mm,
-    )
+    figures = cone_frustum_of(result, spec)
     if not figures:
         raise ScenarioError(
             f"[cone_frustum]: no cutting sample has its tip at the base's height z = "
@@ -537,15 +527,7 @@ def cone_frustum_figures(spec: ConeFrustumSpec, result: RunResult) -> dict[str, 
 def circular_test_figures(spec: CircularTestSpec, result: RunResult) -> dict[str, Any]:
     """The ISO 230-4 figures of ``[circular_test]`` for each direction (the polar data left out:
     `evaluate.circular_plot` recomputes it from the result)."""
-    runs = circular_test(
-        result.tool_sim.tip_mm,
-        result.tool_cmd.tip_mm,
-        result.dt_s,
-        centre_mm=np.asarray(spec.centre_mm),
-        radius_mm=spec.radius_mm,
-        plane=spec.plane,
-        feed_mm_min=spec.feed_mm_min,
-    )
+    runs = circular_test_of(result, spec)
     if not runs:
         raise ScenarioError(
             f"[circular_test]: no sample of the command runs on the circle of radius "

@@ -184,25 +184,9 @@ LowerBound = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 
 
 class MachineExpect(Strict):
-    """``[expect.machine.<model>]``: any of `ExpectSpec`'s thresholds, for one model."""
+    """The thresholds of ``[expect]``; alone, ``[expect.machine.<model>]``: any of them, for
+    one model."""
 
-    max_interpolation_error_mm: Threshold | None = None
-    max_jerk_error_mm: Threshold | None = None
-    max_servo_error_mm: Threshold | None = None
-    max_total_error_mm: Threshold | None = None
-    max_orientation_error_deg: Threshold | None = None
-    max_cycle_time_s: Threshold | None = None
-    max_schedule_slowdown: Annotated[float, Field(ge=1.0, allow_inf_nan=False)] | None = None
-    max_command_limit_ratio: Threshold | None = None
-    min_jerk_error_mm: LowerBound | None = None
-
-
-class ExpectSpec(Strict):
-    """``[expect]``: thresholds that decide the exit code (0 hold, 1 one fails)."""
-
-    cell: list[Cell] = Field(default_factory=list)
-    cell_rtol: NonNegative = Field(0.002, le=1.0, description="relative tolerance of a cell")
-    cell_atol_mm: NonNegative = Field(1e-6, le=1.0, description="absolute tolerance of a cell")
     max_interpolation_error_mm: Threshold | None = None
     max_jerk_error_mm: Threshold | None = None
     max_servo_error_mm: Threshold | None = None
@@ -228,6 +212,14 @@ class ExpectSpec(Strict):
     max_r_test_deviation_mm: Threshold | None = None
     # The cone frustum's ([cone_frustum]): the flank's largest |deviation| from the cone.
     max_cone_deviation_mm: Threshold | None = None
+
+
+class ExpectSpec(MachineExpect):
+    """``[expect]``: thresholds that decide the exit code (0 hold, 1 one fails)."""
+
+    cell: list[Cell] = Field(default_factory=list)
+    cell_rtol: NonNegative = Field(0.002, le=1.0, description="relative tolerance of a cell")
+    cell_atol_mm: NonNegative = Field(1e-6, le=1.0, description="absolute tolerance of a cell")
     # [expect.machine.<model>]: thresholds that replace the ones above when the scenario runs on
     # that model (``--machine``, a sweep over machine.model): one part, each machine's bounds.
     machine: dict[str, MachineExpect] = Field(default_factory=dict)

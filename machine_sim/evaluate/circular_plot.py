@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from machine_sim.errors import MachineSimError
-from machine_sim.evaluate.circular_test import circular_test
+from machine_sim.evaluate.circular_test import circular_test_of
 from machine_sim.evaluate.outputs import atomic_path
 from machine_sim.evaluate.results import RunResult
 from machine_sim.scenario import CircularTestSpec
@@ -25,15 +25,7 @@ def circular_plot(
     result: RunResult, spec: CircularTestSpec, path: Path, *, option: str = "--test-plot"
 ) -> Path:
     """Write the polar plot of ``result``'s circular test as a PNG at ``path`` (atomically)."""
-    runs = circular_test(
-        result.tool_sim.tip_mm,
-        result.tool_cmd.tip_mm,
-        result.dt_s,
-        centre_mm=np.asarray(spec.centre_mm),
-        radius_mm=spec.radius_mm,
-        plane=spec.plane,
-        feed_mm_min=spec.feed_mm_min,
-    )
+    runs = circular_test_of(result, spec)
     if not runs:
         raise MachineSimError("[circular_test]: the run never follows the circle at its feed")
     import matplotlib  # noqa: PLC0415  (only when a plot is asked for)

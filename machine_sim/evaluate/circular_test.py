@@ -27,7 +27,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["PLANES", "SPIKE_WINDOW_DEG", "circular_test", "fit_ellipse"]
+from machine_sim.evaluate.results import RunResult
+
+__all__ = ["PLANES", "SPIKE_WINDOW_DEG", "circular_test", "circular_test_of", "fit_ellipse"]
 
 PLANES: Mapping[str, tuple[int, int]] = {"XY": (0, 1), "YZ": (1, 2), "ZX": (2, 0)}
 """Indices of the plane's first and second axes in the workpiece frame."""
@@ -144,3 +146,17 @@ def circular_test(
             "dr_mm": dr,
         }
     return out
+
+
+def circular_test_of(result: RunResult, spec: Any) -> dict[str, Any]:
+    """`circular_test` of a run, the circle given by a ``[circular_test]`` spec (plane,
+    centre_mm, radius_mm, feed_mm_min)."""
+    return circular_test(
+        result.tool_sim.tip_mm,
+        result.tool_cmd.tip_mm,
+        result.dt_s,
+        centre_mm=np.asarray(spec.centre_mm),
+        radius_mm=spec.radius_mm,
+        plane=spec.plane,
+        feed_mm_min=spec.feed_mm_min,
+    )

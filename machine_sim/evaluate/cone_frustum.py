@@ -18,7 +18,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["BASE_ATOL_MM", "cone_frustum"]
+from machine_sim.evaluate.results import RunResult
+
+__all__ = ["BASE_ATOL_MM", "cone_frustum", "cone_frustum_of"]
 
 BASE_ATOL_MM = 1e-3
 """The commanded tip is on the base's plane within this (mm): the interpolation keeps it there
@@ -64,3 +66,18 @@ def cone_frustum(
     out["deviation_mm"] = np.stack(deviations, axis=-1)
     out["range_mm"] = float(np.ptp(out["deviation_mm"]))
     return out
+
+
+def cone_frustum_of(result: RunResult, spec: Any) -> dict[str, Any]:
+    """`cone_frustum` of a run, the cone given by a ``[cone_frustum]`` spec."""
+    return cone_frustum(
+        result.tool_sim.tip_mm,
+        result.tool_sim.tool_axis,
+        result.cutting,
+        result.tool_cmd.tip_mm,
+        centre_mm=np.asarray(spec.centre_mm),
+        half_angle_deg=spec.half_angle_deg,
+        base_radius_mm=spec.base_radius_mm,
+        tool_radius_mm=spec.tool_radius_mm,
+        flank_length_mm=spec.flank_length_mm,
+    )

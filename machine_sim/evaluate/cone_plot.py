@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from machine_sim.errors import MachineSimError
-from machine_sim.evaluate.cone_frustum import cone_frustum
+from machine_sim.evaluate.cone_frustum import cone_frustum_of
 from machine_sim.evaluate.outputs import atomic_path
 from machine_sim.evaluate.results import RunResult
 from machine_sim.scenario import ConeFrustumSpec
@@ -23,17 +23,7 @@ def cone_plot(
     result: RunResult, spec: ConeFrustumSpec, path: Path, *, option: str = "--test-plot"
 ) -> Path:
     """Write the polar plot of ``result``'s cone frustum as a PNG at ``path`` (atomically)."""
-    figures = cone_frustum(
-        result.tool_sim.tip_mm,
-        result.tool_sim.tool_axis,
-        result.cutting,
-        result.tool_cmd.tip_mm,
-        centre_mm=np.asarray(spec.centre_mm),
-        half_angle_deg=spec.half_angle_deg,
-        base_radius_mm=spec.base_radius_mm,
-        tool_radius_mm=spec.tool_radius_mm,
-        flank_length_mm=spec.flank_length_mm,
-    )
+    figures = cone_frustum_of(result, spec)
     if not figures:
         raise MachineSimError("[cone_frustum]: the run never turns around the cone")
     import matplotlib  # noqa: PLC0415  (only when a plot is asked for)
