@@ -47,6 +47,7 @@ from machine_sim.geometry.surfaces import BezierPatch
 from machine_sim.geometry.toolpath import Pieces, build_pieces, precision_poses
 from machine_sim.machine.kinematics import forward_kinematics
 from machine_sim.machine.model import Machine, load_machine
+from machine_sim.machine.servo_schema import ServoSpec
 from machine_sim.programs import (
     ProgramPath,
     e_axis_dev_deg,
@@ -56,13 +57,7 @@ from machine_sim.programs import (
     programmed_time,
     read_program,
 )
-from machine_sim.scenario import (
-    CircularTestSpec,
-    ConeFrustumSpec,
-    Scenario,
-    ServoSpec,
-    program_file,
-)
+from machine_sim.scenario import CircularTestSpec, ConeFrustumSpec, Scenario, program_file
 
 __all__ = ["MAX_SERVO_CYCLES", "build_path", "model_path", "run_scenario", "time_passes"]
 
@@ -430,6 +425,11 @@ def servo_settings(spec: ServoSpec, machine: Machine, where: str) -> ServoSettin
     )
 
 
+def _servo_of(scenario: Scenario, machine: Machine) -> ServoSettings:
+    """The controller of a run: the scenario's ``[servo]`` over the machine file's."""
+    return servo_settings(scenario.servo.over(machine.servo_defaults), machine, scenario.path)
+
+
 def _follow(
     blocks: list[_Block],
     machine: Machine,
@@ -568,7 +568,11 @@ def _report(
         "errors": error_summary(result),
         "axes": axis_peaks(result, machine, _limits_scale(scenario)),
         "feed": feed_summary(result, timed, scenario.machine.feed_planner, machine),
-        "servo": servo_summary(result, machine, servo_settings(scenario.servo, machine, "")),
+        "servo": servo_summary(
+            result,
+            machine,
+            servo_settings(scenario.servo.over(machine.servo_defaults), machine, ""),
+        ),
         "programmed_time_s": (
             programmed_time(path.poses).total_s if isinstance(path, ProgramPath) else None
         ),
@@ -626,7 +630,9 @@ def run_scenario(
     timed = time_passes(scenario, path, machine, dt_s)
     blocks = _blocks(scenario, timed, machine, dt_s, path)
     with _located(scenario.path, "[machine]"):
-        settings = servo_settings(scenario.servo, machine, scenario.path)
+        settings = servo_settings(
+            scenario.servo.over(machine.servo_defaults), machine, scenario.path
+        )
         refs_all, sims_all = _follow(
             blocks, machine, dt_s, _limits_scale(scenario), progress, settings
         )

@@ -19,6 +19,7 @@ from machine_sim._validate import Finite, NonNegative, Positive, Strict, Vec3, r
 from machine_sim.errors import FileKeyError, MachineSimError, ScenarioError
 from machine_sim.geometry.surfaces import PAPER_SURFACES, BezierPatch
 from machine_sim.geometry.toolpath import ORDERS, parse_method_label
+from machine_sim.machine.servo_schema import ServoSpec
 
 __all__ = ["MAX_N", "ProgramSpec", "Scenario", "load_scenario", "parse_scenario", "program_file"]
 
@@ -334,38 +335,6 @@ class ProgramSpec(Strict):
         if bad:
             raise ValueError(f"expected tool numbers 1 to 9999 as keys; found {bad}")
         return table
-
-
-class ServoAxisSpec(Strict):
-    """``[servo.axes.<axis>]``: one axis's encoder, delay and following-error alarm. Linear
-    axes take the ``_mm`` keys, rotary axes the ``_rev`` / ``_deg`` ones."""
-
-    # 1 count per mm (coarse) to 1e7 (0.1 nm: beyond any linear scale).
-    encoder_counts_per_mm: Annotated[float, Field(ge=1.0, le=1e7, allow_inf_nan=False)] | None = (
-        None
-    )
-    encoder_counts_per_rev: Annotated[float, Field(ge=4.0, le=1e10, allow_inf_nan=False)] | None = (
-        None
-    )
-    following_error_limit_mm: (
-        Annotated[float, Field(gt=0.0, le=1000.0, allow_inf_nan=False)] | None
-    ) = None
-    following_error_limit_deg: (
-        Annotated[float, Field(gt=0.0, le=360.0, allow_inf_nan=False)] | None
-    ) = None
-    delay_cycles: Annotated[int, Field(ge=0, le=100)] | None = None  # default: [servo]'s
-
-
-class ServoSpec(Strict):
-    """``[servo]``: what the controller senses and assumes (`machine_sim.control.sensing`);
-    the defaults are the ideal controller."""
-
-    delay_cycles: int = Field(0, ge=0, le=100, description="servo cycles of computation delay")
-    velocity_filter_hz: NonNegative = Field(0.0, le=1e5, description="0: no filter")
-    inertia_error: float = Field(0.0, ge=-0.9, le=10.0, allow_inf_nan=False)
-    friction_error: float = Field(0.0, ge=-1.0, le=10.0, allow_inf_nan=False)
-    gravity_feed_forward: bool = True
-    axes: dict[str, ServoAxisSpec] = Field(default_factory=dict)
 
 
 class CircularTestSpec(Strict):

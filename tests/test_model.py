@@ -424,7 +424,7 @@ def test_limits_file_keys_are_the_schema(machine):
         ),
         (
             ('status = "assumed"', 'status = "assumed"\ngains = 1'),
-            r"gains: unknown key \(valid keys here: status, axes, kinematics\)",
+            r"gains: unknown key \(valid keys here: status, axes, kinematics, servo\)",
         ),
         (("[kinematics]", "[kinematics]\n[[x"), r"trunnion_ac\.toml: not valid TOML: "),
     ],

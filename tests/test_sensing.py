@@ -165,3 +165,29 @@ def test_saturating_drives_show_in_the_report_and_the_recording(
     assert np.abs(effort).max() == pytest.approx(1.0, abs=1e-12)
     _, following = Recording(path).series("axes/X/following_error", "Scalars:scalars")
     assert np.abs(following).max() > 0.0
+
+
+def test_the_machine_files_servo_is_the_default_and_a_scenario_overrides_it_key_by_key(
+    small_circle: Path, tmp_path: Path
+) -> None:
+    import shutil
+
+    from machine_sim.machine.model import load_machine
+
+    models = ROOT / "models"
+    model = tmp_path / "tuned.xml"
+    shutil.copy(models / "trunnion_ac.xml", model)
+    limits = (models / "trunnion_ac.toml").read_text()  # [servo] is its last table
+    limits = limits.replace("delay_cycles = 0\n", "delay_cycles = 2\n", 1)
+    limits += "\n[servo.axes.X]\nencoder_counts_per_mm = 1000.0\n"
+    model.with_suffix(".toml").write_text(limits)
+    machine = load_machine(model)
+    assert machine.servo_defaults.delay_cycles == 2
+    from machine_sim.machine.servo_schema import ServoSpec
+
+    merged = ServoSpec.model_validate({"delay_cycles": 0}).over(machine.servo_defaults)
+    assert merged.delay_cycles == 0 and merged.axes["X"].encoder_counts_per_mm == 1000.0
+    data = tomllib.loads(small_circle.read_text())
+    data["machine"] = {"model": str(model)}
+    report = run_scenario(parse_scenario(data, str(small_circle))).report["servo"]
+    assert report["delay_cycles"]["X"] == 2 and report["axes"]["X"]["encoder_count"] == 1e-3

@@ -22,6 +22,7 @@ from pydantic import AfterValidator, Field
 from machine_sim._arrays import MM_PER_M, readonly
 from machine_sim._validate import Finite, NonNegative, Positive, Strict, read_toml, validate
 from machine_sim.errors import ScenarioError
+from machine_sim.machine.servo_schema import ServoSpec
 
 __all__ = [
     "AxesLimits",
@@ -128,6 +129,8 @@ class LimitsFile(Strict):
     status: str | None = Field(None, description='provenance of the values, e.g. "assumed"')
     axes: AxesLimits
     kinematics: KinematicsSettings
+    # The controller's defaults for this machine; a scenario's [servo] overrides them.
+    servo: ServoSpec = Field(default_factory=ServoSpec)
 
 
 def read_limits(path: Path, axis_names: Sequence[str]) -> dict[str, Any]:
@@ -162,4 +165,5 @@ def read_limits(path: Path, axis_names: Sequence[str]) -> dict[str, Any]:
     rows = [getattr(limits.axes, name).in_internal_units() for name in axis_names]
     result: dict[str, Any] = {field: readonly([row[field] for row in rows]) for field in rows[0]}
     result["pole_half_angle_rad"] = math.radians(limits.kinematics.pole_half_angle_deg)
+    result["servo_defaults"] = limits.servo
     return result

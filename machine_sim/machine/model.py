@@ -23,7 +23,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import mujoco
@@ -35,6 +35,7 @@ from machine_sim._validate import read_input
 from machine_sim.errors import PoseInputError, ScenarioError
 from machine_sim.machine.chain import MODEL_NAMES, Chain, chain_from_model
 from machine_sim.machine.limits import read_limits
+from machine_sim.machine.servo_schema import ServoSpec
 
 __all__ = [
     "DEFAULT_MODEL_PATH",
@@ -105,6 +106,8 @@ class Machine:
         MuJoCo site ids of ``tool_tip`` and ``workpiece``.
     model_tool_length_mm : float
         The tool length the model file itself has.
+    servo_defaults : ServoSpec
+        The limits file's ``[servo]``: the controller a scenario's ``[servo]`` starts from.
     """
 
     model: mujoco.MjModel
@@ -131,6 +134,7 @@ class Machine:
     tool_site_id: int
     workpiece_site_id: int
     model_tool_length_mm: float
+    servo_defaults: ServoSpec = field(default_factory=ServoSpec)
 
     def __post_init__(self) -> None:
         freeze_array_fields(self)  # read-only, also when built by `dataclasses.replace`
