@@ -121,14 +121,6 @@ def test_axis_conventions_are_the_models_joints(chain):
     np.testing.assert_allclose(chain.tool_axis_home, [0, 0, 1], rtol=0, atol=1e-12)
 
 
-def test_tool_length_override_moves_the_tip_along_the_tool_axis(chain):
-    q = random_q(chain, np.random.default_rng(16), 10)
-    longer = chain.with_tool_length(chain.tool_length_mm + 25.0)
-    tip, axis = forward_kinematics(chain, q)
-    tip_long, _ = forward_kinematics(longer, q)
-    np.testing.assert_allclose(tip_long, tip - 25.0 * axis, rtol=0, atol=1e-9)
-
-
 def _edited_model(tmp_path: Path, old: str, new: str) -> Path:
     text = (MODELS / "trunnion_ac.xml").read_text()
     assert old in text

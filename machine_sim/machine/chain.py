@@ -32,7 +32,6 @@ needs it); the tests hold both to 1e-9 mm and 1e-12 rad.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -149,14 +148,6 @@ class Chain:
     def q_to_si(self, q: np.ndarray) -> np.ndarray:
         """Axis values (mm, rad) to MuJoCo joint values (m, rad), shape (..., 5)."""
         return np.asarray(q, dtype=float) * np.where(self.is_linear, 1.0 / MM_PER_M, 1.0)
-
-    def with_tool_length(self, tool_length_mm: float) -> Chain:
-        """The same machine with another tool: the tip moves along the tool axis."""
-        if not (math.isfinite(tool_length_mm) and tool_length_mm > 0.0):
-            raise PoseInputError(f"tool_length_mm = {tool_length_mm!r}: expected a length > 0")
-        home = self.tool_home.copy()
-        home[:3, 3] += (self.tool_length_mm - tool_length_mm) * home[:3, 2]
-        return dataclasses.replace(self, tool_home=home, tool_length_mm=float(tool_length_mm))
 
 
 # --- loading --------------------------------------------------------------------------------
