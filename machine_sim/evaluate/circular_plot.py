@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from machine_sim.errors import MachineSimError
+from machine_sim.evaluate._polar import frame, save
 from machine_sim.evaluate.circular_test import circular_test_of
-from machine_sim.evaluate.outputs import atomic_path
 from machine_sim.evaluate.results import RunResult
 from machine_sim.scenario import CircularTestSpec
 
@@ -55,18 +55,11 @@ def circular_plot(
                 f"spike {1e3 * run['reversal_spike_max_mm']:.1f} µm"
             ),
         )
-    ax.set_rmax(spec.radius_mm * (1.0 + 1.5 * _AUTO_FRACTION))
-    outer_um = 1e3 * 1.5 * _AUTO_FRACTION * spec.radius_mm / magnification
-    ax.set_rticks([])
+    outer_um = frame(ax, spec.radius_mm, _AUTO_FRACTION, magnification)
     ax.set_title(
         f"{result.scenario}: circular test, R {spec.radius_mm:g} mm in {spec.plane} at "
         f"{spec.feed_mm_min:g} mm/min\nradial deviation × {magnification:.3g}: the dashed "
         f"circle is R, the outer one R + {outer_um:.1f} µm",
         fontsize=10,
     )
-    ax.legend(loc="lower center", bbox_to_anchor=(0.5, -0.16), fontsize=8, frameon=False)
-    fig.tight_layout()
-    with atomic_path(option, path) as tmp:
-        fig.savefig(tmp, format="png", dpi=120)
-    plt.close(fig)
-    return path
+    return save(fig, ax, path, option, -0.16)

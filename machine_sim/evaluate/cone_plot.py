@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from machine_sim.errors import MachineSimError
+from machine_sim.evaluate._polar import frame, save
 from machine_sim.evaluate.cone_frustum import cone_frustum_of
-from machine_sim.evaluate.outputs import atomic_path
 from machine_sim.evaluate.results import RunResult
 from machine_sim.scenario import ConeFrustumSpec
 
@@ -50,18 +50,11 @@ def cone_plot(
             lw=0.9,
             label=f"flank at the {name}: {1e3 * c['range_mm']:.1f} µm range",
         )
-    ax.set_rmax(radius * (1.0 + 1.5 * _FRACTION))
-    ax.set_rticks([])
-    outer_um = 1e3 * 1.5 * _FRACTION * radius / magnification
+    outer_um = frame(ax, radius, _FRACTION, magnification)
     ax.set_title(
         f"{result.scenario}: cone frustum, {spec.half_angle_deg:g}° half-angle, "
         f"{result.method}\ndeviation from the cone × {magnification:.3g}: the dashed circle is "
         f"the cone, the outer one {outer_um:.1f} µm outside",
         fontsize=10,
     )
-    ax.legend(loc="lower center", bbox_to_anchor=(0.5, -0.14), fontsize=8, frameon=False)
-    fig.tight_layout()
-    with atomic_path(option, path) as tmp:
-        fig.savefig(tmp, format="png", dpi=120)
-    plt.close(fig)
-    return path
+    return save(fig, ax, path, option, -0.14)
