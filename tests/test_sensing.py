@@ -191,3 +191,23 @@ def test_the_machine_files_servo_is_the_default_and_a_scenario_overrides_it_key_
     data["machine"] = {"model": str(model)}
     report = run_scenario(parse_scenario(data, str(small_circle))).report["servo"]
     assert report["delay_cycles"]["X"] == 2 and report["axes"]["X"]["encoder_count"] == 1e-3
+
+
+def test_a_sweep_over_the_servo_plots_e_s_and_the_circular_deviation(
+    small_circle: Path, tmp_path: Path
+) -> None:
+    import json
+
+    sweep = tmp_path / "servo.toml"
+    sweep.write_text(
+        f'name = "servo"\nbase = "{small_circle}"\nstage = "machine"\n'
+        "[parameters]\ndelay_cycles = [0, 4]\n"
+    )
+    out = tmp_path / "out"
+    assert main(["sweep", str(sweep), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    by_delay = {r["delay_cycles"]: r for r in rows}
+    assert set(by_delay) == {0, 4} and all(r["status"] == "ok" for r in rows)
+    assert by_delay[4]["circular_deviation_mm"] > by_delay[0]["circular_deviation_mm"] > 0
+    assert by_delay[0]["case_id"] != by_delay[4]["case_id"]
+    assert (out / "servo.png").stat().st_size > 10_000

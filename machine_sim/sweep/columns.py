@@ -24,6 +24,7 @@ COLUMNS: tuple[str, ...] = (
     *(f"{s}_{k}" for s in SERIES for k in STATS),
     "cycle_time_s",
     "cutting_time_s",
+    "circular_deviation_mm",
     "wall_s",
     "finished_utc",
     "host",

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from machine_sim.errors import MachineSimError, ScenarioError
-from machine_sim.sweep.plots import plot_convergence
+from machine_sim.sweep.plots import plot_convergence, plot_servo
 from machine_sim.sweep.spec import Case, Sweep, load_sweep
 from machine_sim.sweep.store import ResultFiles, check_out_dir
 from machine_sim.sweep.summary import convergence_groups, write_summary
@@ -192,8 +192,10 @@ def run_sweep(
         if stale:
             log(f"  {stale} rows in {files.jsonl} are not cases of this sweep; not summarised")
         slopes = convergence_groups(sweep.stage, rows)
+        servo = plot_servo(sweep, rows, out / "servo.png")
         written = [
             plot_convergence(sweep, slopes, out / "convergence.png"),
+            *([servo] if servo else []),
             *write_summary(sweep, rows, slopes, out),
         ]
     finally:

@@ -38,10 +38,12 @@ from pydantic import AfterValidator, Field, field_validator
 from machine_sim._validate import Finite, Strict, read_toml, validate
 from machine_sim.errors import ScenarioError
 from machine_sim.geometry.toolpath import ORDERS
+from machine_sim.machine.servo_schema import ServoSpec
 from machine_sim.scenario import Scenario, SurfaceSpec, load_scenario, parse_scenario
 
 __all__ = [
     "PARAMETERS",
+    "SERVO_PARAMETERS",
     "STAGES",
     "Case",
     "Parameters",
@@ -71,10 +73,16 @@ PARAMETERS: dict[str, tuple[str, ...]] = {
     "velocity_scale": ("machine", "limits", "velocity_scale"),
     "acceleration_scale": ("machine", "limits", "acceleration_scale"),
     "jerk_scale": ("machine", "limits", "jerk_scale"),
+    "delay_cycles": ("servo", "delay_cycles"),
+    "velocity_filter_hz": ("servo", "velocity_filter_hz"),
+    "inertia_error": ("servo", "inertia_error"),
+    "friction_error": ("servo", "friction_error"),
 }
+SERVO_PARAMETERS = tuple(k for k, where in PARAMETERS.items() if where[0] == "servo")
+"""The parameters of the controller ([servo]): `sweep.plots.plot_servo` draws against them."""
 # Parameters that cannot change a stage's result: sweeping them only repeats cases, an error.
 _IRRELEVANT = {
-    "geometry": {k for k, p in PARAMETERS.items() if p[0] == "machine"},
+    "geometry": {k for k, p in PARAMETERS.items() if p[0] in ("machine", "servo")},
     "machine": {"samples"},  # the machine stage measures every servo sample
 }
 # Orders each method exists in; "axis" is straight lines in machine axes, linear only.
@@ -121,6 +129,10 @@ class Parameters(Strict):
     velocity_scale: Values[Finite] | None = None
     acceleration_scale: Values[Finite] | None = None
     jerk_scale: Values[Finite] | None = None
+    delay_cycles: Values[int] | None = None
+    velocity_filter_hz: Values[Finite] | None = None
+    inertia_error: Values[Finite] | None = None
+    friction_error: Values[Finite] | None = None
 
 
 class SweepFile(Strict):
@@ -198,6 +210,14 @@ def case_id(stage: str, sc: Scenario) -> str:
         ("surface", "toolpath") if stage == "geometry" else ("surface", "toolpath", "machine")
     )
     key = {"stage": stage, **{s: dump[s] for s in sections}}
+    if stage == "machine":
+        # What else a machine case reads, where the scenario has it (keys of a surface sweep
+        # are unchanged by sections it lacks or leaves at their defaults).
+        for s in ("motion", "program", "circular_test", "r_test", "cone_frustum"):
+            if dump.get(s) is not None:
+                key[s] = dump[s]
+        if dump["servo"] != ServoSpec().model_dump(mode="json"):
+            key["servo"] = dump["servo"]
     text = json.dumps(key, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -250,9 +270,9 @@ def _params(sc: Scenario) -> dict[str, Any]:
     for key, path in PARAMETERS.items():
         v: Any = dump
         for p in path:
-            v = v[p]
+            v = None if v is None else v[p]  # a section the scenario lacks ([surface])
         out[key] = v
-    if out["surface"] is None:
+    if out["surface"] is None and sc.surface is not None:
         out["surface"] = surface_of(sc).build().name
     return out
 
@@ -270,10 +290,16 @@ def load_sweep(path: str | Path) -> Sweep:
     spec = validate(SweepFile, data, str(p))
     base_path = _base_path(p, spec.base)
     base = _merge(read_toml(base_path, "scenario"), spec.set)
+    program = base.get("program")
+    if isinstance(program, dict) and isinstance(program.get("path"), str):
+        # Relative to the base scenario, wherever the sweep file is.
+        program["path"] = str(base_path.parent / program["path"])
     parse_scenario(base, where=f"{p}: [set]")
     # The order of the file, which is the order of the product.
     order = [k for k in data["parameters"] if getattr(spec.parameters, k) is not None]
     parameters = {k: tuple(getattr(spec.parameters, k)) for k in order}
+    if spec.stage == "geometry":  # the geometry stage measures tool paths on the surface
+        surface_of(parse_scenario(base, where=str(base_path)))
     _check_parameters(p, spec.stage, base, parameters)
     name = spec.name or p.stem
     cases, skipped = _expand(p, name, spec.stage, base, parameters)
@@ -285,7 +311,7 @@ def _base_path(p: Path, base: str) -> Path:
     base_path = (p.parent / base).resolve()
     if not base_path.is_file():
         raise ScenarioError(f"{p}: base = {base!r}: no such scenario file ({base_path})")
-    surface_of(load_scenario(base_path))  # the base must be valid: errors name the base file
+    load_scenario(base_path)  # the base must be valid: errors name the base file
     return base_path
 
 

@@ -28,7 +28,7 @@ from machine_sim.sweep.columns import COLUMNS, VERSIONED
 __all__ = ["ResultFiles", "check_out_dir"]
 
 # How each column reads back from the CSV; every other column is a float.
-_INT_COLUMNS = {"n", "order"}
+_INT_COLUMNS = {"n", "order", "delay_cycles"}
 _BOOL_COLUMNS = {"feed_scheduling"}
 _STR_COLUMNS = {
     "case_id",

@@ -136,7 +136,7 @@ def _md_machine_cases(ok: list[dict[str, Any]]) -> list[str]:
     ]
     for r in sorted(ok, key=lambda r: (r["label"], r["n"], r["feed_mm_min"])):
         ranges = " | ".join(
-            f"{r[f'{s}_range']:.4f}"
+            "n/a" if r.get(f"{s}_range") is None else f"{r[f'{s}_range']:.4f}"
             for s in ("e_interp_mm", "e_jerk_mm", "e_servo_mm", "e_total_mm")
         )
         machine = Path(str(r.get("model") or "trunnion_ac")).stem

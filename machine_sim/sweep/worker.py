@@ -77,10 +77,17 @@ def _machine(sc: Scenario) -> dict[str, Any]:
         "label": report["method"],
         "cycle_time_s": report["cycle_time_s"],
         "cutting_time_s": report["cutting_time_s"],
+        "circular_deviation_mm": None,
     }
+    test = report.get("circular_test")
+    if test:  # the ballbar's figure, the worse direction
+        row["circular_deviation_mm"] = max(
+            test[d]["circular_deviation_mm"] for d in ("ccw", "cw") if d in test
+        )
     for series in SERIES:
         for k in STATS:
-            row[f"{series}_{k}"] = report["errors"][series][k]
+            # None where the scenario has no such error (no design surface: no e_I).
+            row[f"{series}_{k}"] = (report["errors"].get(series) or {}).get(k)
     return row
 
 
