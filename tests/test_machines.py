@@ -216,3 +216,28 @@ def test_g43_h_sets_the_runs_tool_and_conflicts_with_tool_length_mm(tmp_path: Pa
     scenario.write_text(text + "[machine]\ntool_length_mm = 120.0\n")
     code = main(["run", str(scenario)])
     assert code == 2
+
+
+def test_a_bc_machine_is_recorded_with_its_own_axes_and_geoms(tmp_path: Path) -> None:
+    from test_recording import Recording
+
+    from machine_sim.evaluate.recording import write_recording
+
+    data = tomllib.loads((SCENARIOS / "five_machines.toml").read_text())
+    data["machine"]["model"] = "trunnion_bc"
+    data["toolpath"]["n"] = 3
+    result = run_scenario(parse_scenario(data, "five_machines_bc"))
+    assert result.axis_names == ("X", "Y", "Z", "B", "C")
+    rec = Recording(write_recording(result, tmp_path / "bc.rrd"))
+    _, b_sim = rec.series("axes/B/position/sim", "Scalars:scalars")
+    np.testing.assert_allclose(
+        b_sim[:, 0], np.degrees(result.axes_sim.q[:, 3]), rtol=0, atol=1e-4
+    )  # stored as float32 degrees
+    assert not any(e.startswith("axes/A/") for e in rec.temporal)
+    machine = load_machine("trunnion_bc")
+    drawn = {e.rsplit("/", 1)[-1] for e in rec.static if e.startswith("world/machine/")}
+    model = machine.model
+    cradle = int(model.jnt_bodyid[machine.joint_ids[3]])  # the body the B joint turns
+    on_cradle = {model.geom(g).name for g in range(model.ngeom) if model.geom_bodyid[g] == cradle}
+    assert on_cradle and on_cradle <= drawn  # B's cradle, drawn from the model's own geoms
+    assert "tool" in drawn
