@@ -422,6 +422,8 @@ def servo_settings(spec: ServoSpec, machine: Machine, where: str) -> ServoSettin
         friction_error=spec.friction_error,
         gravity_feed_forward=spec.gravity_feed_forward,
         following_error_limit=limit,
+        disturbance_n=np.asarray(spec.disturbance_n, dtype=float),
+        disturbance_hz=spec.disturbance_hz,
     )
 
 

@@ -211,3 +211,12 @@ def test_a_sweep_over_the_servo_plots_e_s_and_the_circular_deviation(
     assert by_delay[4]["circular_deviation_mm"] > by_delay[0]["circular_deviation_mm"] > 0
     assert by_delay[0]["case_id"] != by_delay[4]["case_id"]
     assert (out / "servo.png").stat().st_size > 10_000
+
+
+def test_a_cutting_force_at_tooth_passing_frequency_shakes_the_tip(small_circle, ideal) -> None:
+    """200 N in X and Y at 40 Hz (a 4-tooth cutter at 600 rpm), unknown to the controller:
+    the tracking error gains an oscillation near F / kp and the report still runs."""
+    shaken = _run(small_circle, {"disturbance_n": [200.0, 200.0, 0.0], "disturbance_hz": 40.0})
+    extra = (_tracking_error(shaken) - _tracking_error(ideal)).std(axis=0)
+    assert np.all(extra > 1e-3)  # mm: 200 N over kp (10-16 N/um) is 12-19 um in amplitude
+    assert shaken.report["servo"]["axes"]["X"]["peak_drive_effort"] > 0.0

@@ -67,3 +67,25 @@ def test_every_axis_steps_as_its_gains_say(name: str) -> None:
         assert np.abs(y - model_y).max() < 0.05, (name, machine.axis_names[k])
         assert _rise_time(t, y) == pytest.approx(_rise_time(t, model_y), rel=0.10)
         assert y.max() - 1.0 < 0.03  # damping ratio ~0.8: at most a few per cent overshoot
+
+
+def test_a_force_at_the_tool_tip_deflects_each_linear_axis_by_force_over_kp() -> None:
+    """A PD servo without integral action holds a constant force F with an error F / kp: the
+    static stiffness of each linear axis is its position gain (frictionless model, at rest)."""
+    from machine_sim.control.sensing import ServoSettings
+
+    machine = load_machine()
+    model = copy.deepcopy(machine.model)
+    model.dof_frictionloss[:] = 0.0
+    machine = dataclasses.replace(machine, model=model)
+    q0 = np.zeros(5)
+    q0[:3] = 0.5 * (machine.travel_min[:3] + machine.travel_max[:3])
+    q = np.tile(q0, (600, 1))
+    still = np.zeros_like(q)
+    refs = AxisReferences.from_arrays(q, still, still, DT_S)
+    for k in range(3):
+        force = np.zeros(3)
+        force[k] = 100.0  # N, along the machine axis
+        sim = simulate(machine, refs, DT_S, settings=ServoSettings(disturbance_n=force))
+        deflection = sim.q[-1, k] - q0[k]  # mm, settled after 0.6 s at 25 Hz
+        assert deflection == pytest.approx(100.0 / machine.kp[k], rel=0.02), machine.axis_names[k]

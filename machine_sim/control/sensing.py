@@ -17,6 +17,10 @@ Otherwise, each servo cycle ``i`` the controller sees (per axis, SI):
 and its feed-forward uses a nominal model: inertia ``(1 + inertia_error)`` times the true one,
 damping and Coulomb friction ``(1 + friction_error)`` times the true ones, and gravity
 compensation only with ``gravity_feed_forward``.
+
+A disturbance at the tool tip stands in for cutting: the force ``disturbance_N`` (machine frame)
+on the tool and its reaction on the workpiece, at the tip, constant or ``F cos(2 pi f t)`` at
+``disturbance_hz`` (a tooth-passing frequency); the controller does not know it.
 """
 
 from __future__ import annotations
@@ -56,6 +60,10 @@ class ServoSettings:
         Compensate gravity (MuJoCo's bias force) in the feed-forward.
     following_error_limit : ndarray, shape (5,)
         The alarm: the largest |reference - position| per axis (mm, rad); inf: no alarm.
+    disturbance_n : ndarray, shape (3,)
+        The force at the tool tip (N, machine frame; its reaction on the workpiece).
+    disturbance_hz : float
+        0: constant; else the force is ``disturbance_n cos(2 pi f t)``.
     """
 
     resolution: np.ndarray = field(default_factory=_zeros)
@@ -65,9 +73,11 @@ class ServoSettings:
     friction_error: float = 0.0
     gravity_feed_forward: bool = True
     following_error_limit: np.ndarray = field(default_factory=_infinite)
+    disturbance_n: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    disturbance_hz: float = 0.0
 
     def __post_init__(self) -> None:
-        freeze_fields(self, ("resolution", "following_error_limit"))
+        freeze_fields(self, ("resolution", "following_error_limit", "disturbance_n"))
         freeze_fields(self, ("delay_cycles",), np.int64)
 
     @property
@@ -78,6 +88,11 @@ class ServoSettings:
             and self.velocity_filter_hz == 0.0
             and not np.any(self.delay_cycles > 0)
         )
+
+    @property
+    def disturbed(self) -> bool:
+        """A force acts at the tool tip."""
+        return bool(np.any(self.disturbance_n != 0.0))
 
     @property
     def ideal(self) -> bool:

@@ -296,7 +296,7 @@ class _ServoLoop:
         self.law = _ServoLaw.of(machine, refs, settings)
         self.sensor = (
             None
-            if settings.exact_sensing and settings.gravity_feed_forward
+            if settings.exact_sensing and settings.gravity_feed_forward and not settings.disturbed
             else Sensor(settings, machine.si_per_unit, dt_s)
         )
         self.fe_limit_si = np.asarray(settings.following_error_limit) * machine.si_per_unit
@@ -424,10 +424,13 @@ class _ServoLoop:
         qpos_i, qvel_i, ctrl_i = self.index
         _, base, acc_ff, gains, m_diag_adr, ctrl_lo, ctrl_hi, _ = self.law
         rest = self.substeps - 1
+        disturbance = self._disturbance()
         for i in range(start, stop):
             if data.time < self.clock_floor[i]:
                 raise self._unstable(i - 1)
             mujoco.mj_step1(model, data)
+            if disturbance is not None:
+                disturbance(i)
             row = self.state[i]
             row[:_N_AXES] = data.qpos[qpos_i]
             row[_N_AXES:] = data.qvel[qvel_i]
@@ -444,6 +447,29 @@ class _ServoLoop:
                 mujoco.mj_step(model, data, rest)
             if progress is not None and (i + 1) % _REPORT_EVERY == 0 and i + 1 < stop:
                 progress(i + 1, n)
+
+    def _disturbance(self) -> Callable[[int], None] | None:
+        """The per-cycle update of the force at the tool tip (`ServoSettings`), or None. It
+        writes ``qfrc_applied`` after ``mj_step1`` (the tip's position is then current) and
+        the force is held over the cycle's substeps, as the drive command is."""
+        settings = self.settings
+        if not settings.disturbed:
+            return None
+        model, data = self.machine.model, self.data
+        tool = int(model.site_bodyid[self.machine.tool_site_id])
+        work = int(model.site_bodyid[self.machine.workpiece_site_id])
+        force0 = np.asarray(settings.disturbance_n, dtype=float)
+        omega = 2.0 * np.pi * settings.disturbance_hz
+        zero = np.zeros(3)
+
+        def apply(i: int) -> None:
+            force = force0 * (np.cos(omega * i * self.dt_s) if omega > 0.0 else 1.0)
+            point = data.site_xpos[self.machine.tool_site_id].copy()
+            data.qfrc_applied[:] = 0.0
+            mujoco.mj_applyFT(model, data, force, zero, point, tool, data.qfrc_applied)
+            mujoco.mj_applyFT(model, data, -force, zero, point, work, data.qfrc_applied)
+
+        return apply
 
     def _check_block(self, start: int, stop: int) -> None:
         """Raise for the first cycle in ``[start, stop)`` that diverged or produced a NaN.

@@ -45,6 +45,13 @@ class ServoSpec(Strict):
     inertia_error: float = Field(0.0, ge=-0.9, le=10.0, allow_inf_nan=False)
     friction_error: float = Field(0.0, ge=-1.0, le=10.0, allow_inf_nan=False)
     gravity_feed_forward: bool = True
+    # A force at the tool tip standing in for cutting (N, machine frame), constant or at a
+    # tooth-passing frequency; 100 kN is beyond any milling force.
+    disturbance_n: Annotated[
+        list[Annotated[float, Field(ge=-1e5, le=1e5, allow_inf_nan=False)]],
+        Field(min_length=3, max_length=3),
+    ] = Field(default_factory=lambda: [0.0, 0.0, 0.0])
+    disturbance_hz: NonNegative = Field(0.0, le=1e5, description="0: a constant force")
     axes: dict[str, ServoAxisSpec] = Field(default_factory=dict)
 
     def over(self, defaults: ServoSpec) -> ServoSpec:
