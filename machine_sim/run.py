@@ -32,7 +32,7 @@ from machine_sim.errors import FileKeyError, MachineSimError, ScenarioError, Unr
 from machine_sim.evaluate.circular_test import circular_test_of
 from machine_sim.evaluate.cone_frustum import cone_frustum_of
 from machine_sim.evaluate.error_split import split_errors
-from machine_sim.evaluate.r_test import r_test
+from machine_sim.evaluate.r_test import r_test_of
 from machine_sim.evaluate.report import (
     axis_peaks,
     error_summary,
@@ -549,6 +549,7 @@ def _report(
     machine: Machine,
     timed: list[TimedPass],
     path: PassPath,
+    settings: ServoSettings,
 ) -> dict[str, Any]:
     ms = scenario.machine
     report: dict[str, Any] = {
@@ -570,11 +571,7 @@ def _report(
         "errors": error_summary(result),
         "axes": axis_peaks(result, machine, _limits_scale(scenario)),
         "feed": feed_summary(result, timed, scenario.machine.feed_planner, machine),
-        "servo": servo_summary(
-            result,
-            machine,
-            servo_settings(scenario.servo.over(machine.servo_defaults), machine, ""),
-        ),
+        "servo": servo_summary(result, machine, settings),
         "programmed_time_s": (
             programmed_time(path.poses).total_s if isinstance(path, ProgramPath) else None
         ),
@@ -589,13 +586,7 @@ def _report(
     if scenario.cone_frustum is not None:
         report["cone_frustum"] = cone_frustum_figures(scenario.cone_frustum, result)
     if scenario.r_test is not None:
-        figures = r_test(
-            result.tool_sim.tip_mm,
-            result.axes_cmd.q,
-            result.axes_cmd.qd,
-            machine.axis_names,
-            np.asarray(scenario.r_test.point_mm),
-        )
+        figures = r_test_of(result, scenario.r_test)
         if not figures["sweeps"]:
             raise ScenarioError(
                 "[r_test]: no rotary axis sweeps in this run; expected a program or motion "
@@ -632,9 +623,7 @@ def run_scenario(
     timed = time_passes(scenario, path, machine, dt_s)
     blocks = _blocks(scenario, timed, machine, dt_s, path)
     with _located(scenario.path, "[machine]"):
-        settings = servo_settings(
-            scenario.servo.over(machine.servo_defaults), machine, scenario.path
-        )
+        settings = _servo_of(scenario, machine)
         refs_all, sims_all = _follow(
             blocks, machine, dt_s, _limits_scale(scenario), progress, settings
         )
@@ -664,4 +653,5 @@ def run_scenario(
         tool_length_mm=machine.tool_length_mm,
         **sig,
     )
-    return dataclasses.replace(result, report=_report(scenario, result, machine, timed, path))
+    report = _report(scenario, result, machine, timed, path, settings)
+    return dataclasses.replace(result, report=report)

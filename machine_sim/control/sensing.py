@@ -122,8 +122,10 @@ class Sensor:
         self.dt_s = dt_s
         self.delay = np.asarray(settings.delay_cycles, dtype=int)
         self.depth = int(self.delay.max()) + 1
-        self.axes = np.arange(len(self.delay))
-        self.history: list[np.ndarray] = []
+        n = len(self.delay)
+        self.columns = np.r_[np.arange(n), n + np.arange(n)]  # q then qd of each axis
+        self.ring = np.empty((self.depth, 2 * n))  # the last `depth` sensed states
+        self.count = 0
         self.previous: np.ndarray | None = None
         self.velocity = np.zeros(len(self.resolution))
 
@@ -146,12 +148,11 @@ class Sensor:
     def measure(self, state: np.ndarray) -> np.ndarray:
         """The sensed state (q, qd) the controller uses now: each axis's of ``delay`` cycles
         ago (before the first ones: the first sensed state)."""
-        self.history.append(self._sense(state))
-        if len(self.history) > self.depth:
-            self.history.pop(0)
+        sensed = self._sense(state)
         if self.depth == 1:
-            return self.history[0]
-        stack = np.asarray(self.history)  # (depth or fewer, 10), oldest first
-        back = np.maximum(len(self.history) - 1 - self.delay, 0)
-        n = len(self.delay)
-        return np.concatenate((stack[back, self.axes], stack[back, n + self.axes]))
+            return sensed
+        self.ring[self.count % self.depth] = sensed
+        # Each axis's sensed state of `delay` cycles ago; the first one before that.
+        back = np.maximum(self.count - self.delay, 0) % self.depth
+        self.count += 1
+        return self.ring[np.r_[back, back], self.columns]

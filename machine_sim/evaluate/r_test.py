@@ -16,7 +16,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["r_test"]
+from machine_sim.evaluate.results import RunResult
+
+__all__ = ["r_test", "r_test_of"]
 
 # A rotary axis turns where its commanded speed exceeds this (rad/s, 0.06 deg/s): far below
 # any sweep an R-test runs, far above the rounding of a held axis.
@@ -84,3 +86,14 @@ def r_test(
         )
     worst = np.max([s["max_dev_mm"] for s in sweeps], axis=0).tolist() if sweeps else None
     return {"sweeps": sweeps, "max_dev_mm": worst, "deviation_mm": deviation}
+
+
+def r_test_of(result: RunResult, spec: Any) -> dict[str, Any]:
+    """`r_test` of a run, the held point given by an ``[r_test]`` spec (``point_mm``)."""
+    return r_test(
+        result.tool_sim.tip_mm,
+        result.axes_cmd.q,
+        result.axes_cmd.qd,
+        result.axis_names,
+        np.asarray(spec.point_mm),
+    )

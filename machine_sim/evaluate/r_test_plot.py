@@ -9,7 +9,7 @@ import numpy as np
 
 from machine_sim.errors import MachineSimError
 from machine_sim.evaluate.outputs import atomic_path
-from machine_sim.evaluate.r_test import r_test
+from machine_sim.evaluate.r_test import r_test_of
 from machine_sim.evaluate.results import RunResult
 from machine_sim.scenario import RTestSpec
 
@@ -20,13 +20,7 @@ def r_test_plot(
     result: RunResult, spec: RTestSpec, path: Path, *, option: str = "--test-plot"
 ) -> Path:
     """Write the R-test plot of ``result`` as a PNG at ``path`` (atomically)."""
-    figures = r_test(
-        result.tool_sim.tip_mm,
-        result.axes_cmd.q,
-        result.axes_cmd.qd,
-        result.axis_names,
-        np.asarray(spec.point_mm),
-    )
+    figures = r_test_of(result, spec)
     if not figures["sweeps"]:
         raise MachineSimError("[r_test]: no rotary axis sweeps in this run")
     import matplotlib  # noqa: PLC0415  (only when a plot is asked for)

@@ -343,14 +343,18 @@ def _circular_figures(report: Mapping[str, Any]) -> dict[str, float]:
 
 
 def _r_test_figures(report: Mapping[str, Any]) -> dict[str, float]:
+    """The R-test's figure that ``[expect]`` bounds: the largest |deviation|, any axis."""
     test = report.get("r_test")
-    out = {"max_r_test_deviation_mm": max(test["max_dev_mm"])} if test else {}
+    return {"max_r_test_deviation_mm": max(test["max_dev_mm"])} if test else {}
+
+
+def _cone_figures(report: Mapping[str, Any]) -> dict[str, float]:
+    """The cone frustum's figure that ``[expect]`` bounds: the flank's largest |deviation|."""
     cone = report.get("cone_frustum")
-    if cone:
-        out["max_cone_deviation_mm"] = max(
-            max(cone[p]["max_outside_mm"], cone[p]["max_inside_mm"]) for p in ("tip", "top")
-        )
-    return out
+    if not cone:
+        return {}
+    worst = max(max(cone[p]["max_outside_mm"], cone[p]["max_inside_mm"]) for p in ("tip", "top"))
+    return {"max_cone_deviation_mm": worst}
 
 
 def _run_figures(report: Mapping[str, Any]) -> dict[str, float]:
@@ -360,6 +364,7 @@ def _run_figures(report: Mapping[str, Any]) -> dict[str, float]:
     return {
         **_circular_figures(report),
         **_r_test_figures(report),
+        **_cone_figures(report),
         "max_cycle_time_s": float(report["cycle_time_s"]),
         "max_schedule_slowdown": float(report["cutting_time_s"]) / max(unscheduled, 1e-12),
         "max_command_limit_ratio": float("inf") if ratio is None else float(ratio),
