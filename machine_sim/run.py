@@ -386,6 +386,10 @@ def servo_settings(spec: ServoSpec, machine: Machine, where: str) -> ServoSettin
     keys of its kind (linear ``_mm``, rotary ``_rev`` / ``_deg``)."""
     resolution, limit = np.zeros(5), np.full(5, np.inf)
     delay = np.full(5, spec.delay_cycles, dtype=int)
+    gain = np.full(5, spec.position_gain_per_s)
+    bandwidth = np.full(5, spec.velocity_bandwidth_hz)
+    corner = np.full(5, spec.velocity_integral_hz)
+    resonance, backlash = np.zeros(5), np.zeros(5)
     for name, axis in spec.axes.items():
         if name not in machine.axis_names:
             raise FileKeyError(
@@ -395,9 +399,9 @@ def servo_settings(spec: ServoSpec, machine: Machine, where: str) -> ServoSettin
         k = machine.axis_names.index(name)
         linear = bool(machine.is_linear[k])
         wrong = (
-            ("encoder_counts_per_rev", "following_error_limit_deg")
+            ("encoder_counts_per_rev", "following_error_limit_deg", "backlash_deg")
             if linear
-            else ("encoder_counts_per_mm", "following_error_limit_mm")
+            else ("encoder_counts_per_mm", "following_error_limit_mm", "backlash_mm")
         )
         for key in wrong:
             if getattr(axis, key) is not None:
@@ -414,6 +418,8 @@ def servo_settings(spec: ServoSpec, machine: Machine, where: str) -> ServoSettin
         bound = axis.following_error_limit_mm if linear else axis.following_error_limit_deg
         if bound is not None:
             limit[k] = bound if linear else np.radians(bound)
+        tuning = (gain, bandwidth, corner, resonance, backlash)
+        _cascade_axis(axis, k, linear, spec, where, name, tuning)
     return ServoSettings(
         resolution=resolution,
         velocity_filter_hz=spec.velocity_filter_hz,
@@ -424,12 +430,71 @@ def servo_settings(spec: ServoSpec, machine: Machine, where: str) -> ServoSettin
         following_error_limit=limit,
         disturbance_n=np.asarray(spec.disturbance_n, dtype=float),
         disturbance_hz=spec.disturbance_hz,
+        structure=spec.structure,
+        position_gain_per_s=gain,
+        velocity_bandwidth_hz=bandwidth,
+        velocity_integral_hz=corner,
+        current_bandwidth_hz=spec.current_bandwidth_hz,
+        velocity_feed_forward=_fraction(spec.velocity_feed_forward),
+        acceleration_feed_forward=_fraction(spec.acceleration_feed_forward),
+        friction_feed_forward=spec.friction_feed_forward,
+        resonance_hz=resonance,
+        resonance_damping_ratio=spec.resonance_damping_ratio,
+        backlash=backlash,
     )
 
 
+def _cascade_axis(
+    axis: Any,
+    k: int,
+    linear: bool,
+    spec: ServoSpec,
+    where: str,
+    name: str,
+    into: tuple[np.ndarray, ...],
+) -> None:
+    """One ``[servo.axes.<name>]``'s cascade tuning and drive mechanics into column ``k`` of
+    ``into`` (gain, bandwidth, corner, resonance, backlash)."""
+    gain, bandwidth, corner, resonance, backlash = into
+    for values, key in (
+        (gain, "position_gain_per_s"),
+        (bandwidth, "velocity_bandwidth_hz"),
+        (corner, "velocity_integral_hz"),
+        (resonance, "resonance_hz"),
+    ):
+        if getattr(axis, key) is not None:
+            values[k] = getattr(axis, key)
+    gap = axis.backlash_mm if linear else axis.backlash_deg
+    if gap is not None:
+        backlash[k] = gap if linear else np.radians(gap)
+    if spec.structure != "cascade":
+        for key in ("resonance_hz", "backlash_mm", "backlash_deg"):
+            if getattr(axis, key) is not None:
+                raise FileKeyError(
+                    where, f"[servo.axes.{name}] {key}", getattr(axis, key),
+                    '[servo] structure = "cascade": the drive mechanics are the cascade\'s '
+                    "(the ideal servo drives a rigid axis)",
+                )  # fmt: skip
+
+
+def _fraction(value: float | None) -> np.ndarray | None:
+    """A feed-forward fraction of ``[servo]`` on every axis (None: the machine file's)."""
+    return None if value is None else np.full(5, float(value))
+
+
 def _servo_of(scenario: Scenario, machine: Machine) -> ServoSettings:
-    """The controller of a run: the scenario's ``[servo]`` over the machine file's."""
-    return servo_settings(scenario.servo.over(machine.servo_defaults), machine, scenario.path)
+    """The controller of a run: the scenario's ``[servo]`` over the machine file's (its
+    ``[servo]``, or the ``[servo_presets.<name>]`` the scenario's ``preset`` names)."""
+    base, preset = machine.servo_defaults, scenario.servo.preset
+    if preset is not None:
+        if preset not in machine.servo_presets:
+            names = ", ".join(f'"{k}"' for k in machine.servo_presets) or "none"
+            raise FileKeyError(
+                scenario.path, "[servo] preset", preset,
+                f"a preset of {machine.name}'s limits file ([servo_presets.<name>]): {names}",
+            )  # fmt: skip
+        base = machine.servo_presets[preset].over(machine.servo_defaults)
+    return servo_settings(scenario.servo.over(base), machine, scenario.path)
 
 
 def _follow(
@@ -486,6 +551,7 @@ def _signals(
     return {
         "drive_effort": torque / np.asarray(machine.force_max),
         "saturated": cat([s.saturated for s in sims_all]),
+        "velocity_sensed": cat([s.qd_sensed for s in sims_all]),
         "schedule": {k: joined(k) for k in _SCHEDULE_KEYS},
         # The tool axis the commanded machine axes give: off the path's inside the pole cone.
         "tool_axis_of_axes": forward_kinematics(machine, q_cmd)[1],

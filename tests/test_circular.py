@@ -57,13 +57,25 @@ def _without(machine: Machine, *, damping: bool = True, friction: bool = True) -
     return dataclasses.replace(machine, model=model)
 
 
-def _ballbar(machine: Machine) -> dict:
-    return run_scenario(load_scenario(BALLBAR), machine=machine).report["circular_test"]
+def _ballbar(machine: Machine, servo: str = "", tmp_path: Path | None = None) -> dict:
+    """The ballbar scenario's circular test on ``machine``, with ``servo`` (TOML lines) as
+    its ``[servo]`` section."""
+    scenario = load_scenario(BALLBAR)
+    if servo:
+        assert tmp_path is not None
+        text = BALLBAR.read_text().replace(
+            'path = "programs/', f'path = "{BALLBAR.parent}/programs/'
+        )
+        path = tmp_path / "ballbar.toml"
+        path.write_text(text + "\n[servo]\n" + servo)
+        scenario = load_scenario(path)
+    return run_scenario(scenario, machine=machine).report["circular_test"]
 
 
 def test_a_gain_mismatch_without_velocity_feed_forward_draws_a_45_degree_ellipse() -> None:
-    """Velocity feed-forward off: each axis lags by v c / kp (c its viscous damping), so with
-    Ky = 2 Kx the circle becomes an ellipse along ±45° of half-amplitude (v/2)|1/Kx - 1/Ky|."""
+    """Ideal servo, velocity feed-forward off: each axis lags by v c / kp (c its viscous
+    damping), so with Ky = 2 Kx the circle becomes an ellipse along ±45° of half-amplitude
+    (v/2)|1/Kx - 1/Ky|."""
     base = _without(load_machine(), friction=False)
     kp, kd = np.array(base.kp), np.array(base.kd)
     kp[1], kd[1] = 2.0 * kp[1], np.sqrt(2.0) * kd[1]
@@ -78,16 +90,40 @@ def test_a_gain_mismatch_without_velocity_feed_forward_draws_a_45_degree_ellipse
         assert 0.5 * run["ellipse_amplitude_mm"] == pytest.approx(expected, rel=0.10)
 
 
-def test_reversal_spikes_are_friction_at_the_quadrant_crossings() -> None:
-    """Every quadrant crossing, where one axis reverses, spikes on the friction of the model;
-    the same machine without friction loss spikes far less."""
-    with_friction = _ballbar(load_machine())
-    frictionless = _ballbar(_without(load_machine(), friction=False))
+def test_the_cascade_with_kx_not_ky_draws_the_first_order_ellipse(tmp_path: Path) -> None:
+    """Cascade servo, velocity feed-forward off, position gains Kx = 30 /s, Ky = 60 /s: each
+    axis lags by v / K, the ellipse lies along ±45° (5°) with half-amplitude
+    (v/2)|1/Kx - 1/Ky| (10 %): the ballbar's textbook gain mismatch."""
+    kx, ky = 30.0, 60.0
+    servo = (
+        'structure = "cascade"\nvelocity_feed_forward = 0.0\n'
+        f"[servo.axes.X]\nposition_gain_per_s = {kx}\n[servo.axes.Y]\nposition_gain_per_s = {ky}\n"
+    )
+    test = _ballbar(_without(load_machine(), friction=False), servo, tmp_path)
+    expected = 0.5 * FEED_MM_S * abs(1.0 / kx - 1.0 / ky)
+    for direction, axis in (("ccw", 45.0), ("cw", -45.0)):
+        run = test[direction]
+        assert run["ellipse_axis_deg"] == pytest.approx(axis, abs=5.0)
+        assert 0.5 * run["ellipse_amplitude_mm"] == pytest.approx(expected, rel=0.10)
+
+
+def test_reversal_spikes_are_friction_and_friction_feed_forward_shrinks_them(
+    tmp_path: Path,
+) -> None:
+    """Cascade servo without friction feed-forward: every quadrant crossing, where one axis
+    reverses against its friction, spikes (the velocity loop's integral must turn the
+    friction over), far above a frictionless machine's. Feeding the friction law forward
+    shrinks every spike to less than half."""
+    cascade = 'structure = "cascade"\n'
+    bare = _ballbar(load_machine(), cascade + "friction_feed_forward = 0.0\n", tmp_path)
+    fed = _ballbar(load_machine(), cascade, tmp_path)
+    frictionless = _ballbar(_without(load_machine(), friction=False), cascade, tmp_path)
     for direction in ("ccw", "cw"):
-        spikes = with_friction[direction]["reversal_spikes_mm"]
+        spikes = bare[direction]["reversal_spikes_mm"]
         assert min(spikes.values()) > 1e-3  # X reverses at 90 and 270 deg, Y at 0 and 180
-        smooth = frictionless[direction]["reversal_spike_max_mm"]
-        assert smooth < 0.1 * max(spikes.values())
+        assert frictionless[direction]["reversal_spike_max_mm"] < 0.1 * min(spikes.values())
+        for crossing, spike in fed[direction]["reversal_spikes_mm"].items():
+            assert spike < 0.5 * spikes[crossing], (direction, crossing)
 
 
 def test_the_ballbar_scenario_prints_its_figures_and_writes_the_polar_plot(

@@ -93,7 +93,9 @@ def test_an_inertia_mismatch_changes_the_tracking_and_gravity_off_is_nothing_on_
     heavier = _run(small_circle, {"inertia_error": 0.5})
     assert np.abs(_tracking_error(heavier) - _tracking_error(ideal)).max() > 1e-5
     level = _run(small_circle, {"gravity_feed_forward": False})
-    np.testing.assert_allclose(_tracking_error(level), _tracking_error(ideal), rtol=0, atol=1e-12)
+    # X and Y are level: their bias force is the Coriolis terms of the moving table alone,
+    # which move them by picometres (measured 2e-11 mm).
+    np.testing.assert_allclose(_tracking_error(level), _tracking_error(ideal), rtol=0, atol=1e-9)
 
 
 def test_the_following_error_alarm_exits_1_naming_the_axis_and_keeps_the_partial_arrays(

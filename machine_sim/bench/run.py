@@ -3,11 +3,13 @@
 * the per-cycle floor measured in this run: one ``mj_step`` (per substep) and one
   ``ruckig.update`` per cycle, bare, against our motion and servo stages on the same smooth
   30 s command (`machine_sim.bench.run_floor`);
+* the servo structures per cycle on the same references (`machine_sim.bench.servo_cost`): the
+  ideal servo, the cascade, and the cascade with quantisation, a velocity filter and delay;
 * a whole scenario of about 30 s of machine time (``scenarios/machine_bicubic_mi.toml``):
   real-time factor (machine seconds per wall second) without and with the rerun recording.
 
 Targets (issue 5): real-time factor ≥ 50 without recording and ≥ 30 with it; per-cycle cost
-≤ 2× the floor.
+≤ 2× the floor. Issue 12: the quantised, delayed cascade ≤ 1.5× the ideal servo per cycle.
 """
 
 from __future__ import annotations
@@ -16,7 +18,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from machine_sim.bench.run_floor import format_floor, measure_floor
+from machine_sim.bench.run_floor import DT_S, format_floor, measure_floor, smooth_commands
+from machine_sim.bench.servo_cost import format_servo_cost, measure_servo_cost
+from machine_sim.control.jerk_limit import jerk_limited_references
 from machine_sim.evaluate.recording import write_recording
 from machine_sim.machine.model import load_machine
 from machine_sim.run import run_scenario
@@ -29,6 +33,9 @@ def run(quick: bool = False) -> int:
     machine = load_machine()
     figures = measure_floor(machine, n_cycles=5_000 if quick else 30_000)
     print(format_floor(figures))
+    q, qd, qdd = smooth_commands(3_000 if quick else 10_000)
+    refs = jerk_limited_references(machine, q, qd, qdd, DT_S)
+    print(format_servo_cost(measure_servo_cost(machine, refs)))
     scenario = load_scenario(SCENARIO)
     t0 = time.perf_counter()
     result = run_scenario(scenario, machine=machine)

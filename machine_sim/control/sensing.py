@@ -18,6 +18,11 @@ and its feed-forward uses a nominal model: inertia ``(1 + inertia_error)`` times
 damping and Coulomb friction ``(1 + friction_error)`` times the true ones, and gravity
 compensation only with ``gravity_feed_forward``.
 
+The loop's structure is ``ideal`` (PD with feed-forward at the servo rate,
+`machine_sim.control.servo`) or ``cascade`` (`machine_sim.control.cascade`: position P at the
+servo rate, velocity PI in the physics substeps, the current loop a first-order lag), whose
+gains and drive mechanics (two-mass compliance, backlash) are the ``cascade`` fields here.
+
 A disturbance at the tool tip stands in for cutting: the force ``disturbance_N`` (machine frame)
 on the tool and its reaction on the workpiece, at the tip, constant or ``F cos(2 pi f t)`` at
 ``disturbance_hz`` (a tooth-passing frequency); the controller does not know it.
@@ -64,6 +69,27 @@ class ServoSettings:
         The force at the tool tip (N, machine frame; its reaction on the workpiece).
     disturbance_hz : float
         0: constant; else the force is ``disturbance_n cos(2 pi f t)``.
+    structure : str
+        ``"ideal"`` or ``"cascade"``; the fields below act on the cascade only.
+    position_gain_per_s : ndarray, shape (5,)
+        Kv of the position loop, 1/s (velocity command per unit of position error).
+    velocity_bandwidth_hz, velocity_integral_hz : ndarray, shape (5,)
+        The velocity PI: crossover ``f_v`` on the nominal inertia (``kvp = J 2 pi f_v``) and the
+        PI corner ``f_i`` (``ki = kvp 2 pi f_i``; 0: P only).
+    current_bandwidth_hz : float
+        The current loop's first-order lag, Hz.
+    velocity_feed_forward, acceleration_feed_forward : ndarray or None, shape (5,)
+        Feed-forward fractions replacing the machine file's ``ff_velocity`` /
+        ``ff_acceleration``; None keeps the file's.
+    friction_feed_forward : float
+        Fraction of the nominal damping and Coulomb friction fed forward (cascade).
+    resonance_hz : ndarray, shape (5,)
+        Two-mass drive: the resonance of the motor (the joint's armature) against the axis
+        body through the transmission's spring-damper, Hz; 0: a rigid drive.
+    resonance_damping_ratio : float
+        The transmission's damping ratio.
+    backlash : ndarray, shape (5,)
+        The transmission's total backlash, mm / rad (0: none); needs a two-mass drive.
     """
 
     resolution: np.ndarray = field(default_factory=_zeros)
@@ -75,10 +101,38 @@ class ServoSettings:
     following_error_limit: np.ndarray = field(default_factory=_infinite)
     disturbance_n: np.ndarray = field(default_factory=lambda: np.zeros(3))
     disturbance_hz: float = 0.0
+    structure: str = "ideal"
+    position_gain_per_s: np.ndarray = field(default_factory=lambda: np.full(5, 40.0))
+    velocity_bandwidth_hz: np.ndarray = field(default_factory=lambda: np.full(5, 100.0))
+    velocity_integral_hz: np.ndarray = field(default_factory=lambda: np.full(5, 20.0))
+    current_bandwidth_hz: float = 1000.0
+    velocity_feed_forward: np.ndarray | None = None
+    acceleration_feed_forward: np.ndarray | None = None
+    friction_feed_forward: float = 1.0
+    resonance_hz: np.ndarray = field(default_factory=_zeros)
+    resonance_damping_ratio: float = 0.05
+    backlash: np.ndarray = field(default_factory=_zeros)
 
     def __post_init__(self) -> None:
         freeze_fields(self, ("resolution", "following_error_limit", "disturbance_n"))
+        freeze_fields(self, ("position_gain_per_s", "velocity_bandwidth_hz"))
+        freeze_fields(self, ("velocity_integral_hz", "resonance_hz", "backlash"))
         freeze_fields(self, ("delay_cycles",), np.int64)
+        for name in ("velocity_feed_forward", "acceleration_feed_forward"):
+            if getattr(self, name) is not None:
+                freeze_fields(self, (name,))
+        if self.structure not in ("ideal", "cascade"):
+            raise ValueError(f"structure = {self.structure!r}: expected 'ideal' or 'cascade'")
+
+    @property
+    def cascade(self) -> bool:
+        """The cascade structure (`machine_sim.control.cascade`)."""
+        return self.structure == "cascade"
+
+    @property
+    def compliant(self) -> np.ndarray:
+        """Per axis: a two-mass drive (a resonance, or backlash, is set)."""
+        return (np.asarray(self.resonance_hz) > 0.0) | (np.asarray(self.backlash) > 0.0)
 
     @property
     def exact_sensing(self) -> bool:
@@ -98,7 +152,10 @@ class ServoSettings:
     def ideal(self) -> bool:
         """The ideal controller: exact sensing and the simulated model as the nominal one."""
         return (
-            self.exact_sensing
+            not self.cascade
+            and self.velocity_feed_forward is None
+            and self.acceleration_feed_forward is None
+            and self.exact_sensing
             and self.inertia_error == 0.0
             and self.friction_error == 0.0
             and self.gravity_feed_forward

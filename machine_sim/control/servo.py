@@ -11,10 +11,12 @@ Per axis, in MuJoCo's SI units (N or N m), at the state ``q, qd`` of the start o
 
     u = kp (q_ref - q) + kd (qd_ref - qd)                          PD on the reference
         + ff_acceleration * M_axis(q) qdd_ref                      inertia feed-forward
-        + ff_velocity * (damping qd_ref + frictionloss sign(qd_ref))   drive-loss feed-forward
+        + ff_velocity * (damping qd_ref + f_friction(qd_ref))         drive-loss feed-forward
         + qfrc_bias(q, qd)                                         gravity (and Coriolis) comp.
     u = clip(u, -force_max, +force_max)
 
+``f_friction`` is the joint's Coulomb friction as MuJoCo simulates it (saturating above a slip
+velocity of ~0.25 mm/s; `machine_sim.control.friction`).
 ``M_axis`` is the axis' diagonal entry of the joint-space inertia matrix at the current pose
 (armature included), ``damping`` and ``frictionloss`` are the joint's viscous and Coulomb losses
 from the model, and ``qfrc_bias`` is MuJoCo's bias force (gravity plus Coriolis/centrifugal
@@ -60,6 +62,8 @@ from machine_sim.control._cycles import (
     first_nonfinite_state,
     nonfinite_state_error,
 )
+from machine_sim.control.cascade import Cascade, cascade_model
+from machine_sim.control.friction import friction_feed_forward, slip_velocity
 from machine_sim.control.jerk_limit import AxisReferences
 from machine_sim.control.sensing import IDEAL, Sensor, ServoSettings
 from machine_sim.errors import CycleError, FollowingErrorAlarm, MachineSimError
@@ -113,6 +117,9 @@ class SimResult:
         Measured tool axis (z of site ``tool_tip``) in the workpiece frame, unit vectors.
     saturated : ndarray of bool, shape (N, 5)
         True where the servo law asked for more than ``force_max`` and was clipped.
+    qd_sensed : ndarray, shape (N, 5)
+        The velocity the controller acted on at ``t_s`` (its estimate; ``qd`` for exact
+        sensing): the velocity loop's, of the motor on a two-mass drive, for the cascade.
     dt_s : float
         Servo period, s.
     """
@@ -127,10 +134,14 @@ class SimResult:
     saturated: np.ndarray
     dt_s: float
     axis_names: tuple[str, ...] = ("X", "Y", "Z", "A", "C")
+    qd_sensed: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         freeze_fields(self, ("t_s", "q", "qd", "qdd", "torque", "tool_tip_mm", "tool_axis"))
         freeze_fields(self, ("saturated",), dtype=None)
+        if self.qd_sensed is None:
+            object.__setattr__(self, "qd_sensed", self.qd)
+        freeze_fields(self, ("qd_sensed",))
 
     def __len__(self) -> int:
         return int(self.q.shape[0])
@@ -266,11 +277,18 @@ class _ServoLaw(NamedTuple):
         )
         q_ref = refs.q * si
         qd_ref = refs.qd * si
-        losses = damping * qd_ref + frictionloss * np.sign(qd_ref)
+        losses = damping * qd_ref + friction_feed_forward(
+            qd_ref, frictionloss, slip_velocity(model, dofs)
+        )
         if settings.friction_error != 0.0:  # the nominal model's losses
             losses = (1.0 + settings.friction_error) * losses
-        base = kp * q_ref + kd * qd_ref + machine.ff_velocity * losses
-        acc_ff = machine.ff_acceleration * refs.qdd * si
+        ff_v, ff_a = machine.ff_velocity, machine.ff_acceleration
+        if settings.velocity_feed_forward is not None:
+            ff_v = settings.velocity_feed_forward
+        if settings.acceleration_feed_forward is not None:
+            ff_a = settings.acceleration_feed_forward
+        base = kp * q_ref + kd * qd_ref + ff_v * losses
+        acc_ff = ff_a * refs.qdd * si
         if settings.inertia_error != 0.0:  # the nominal model's inertia
             acc_ff = (1.0 + settings.inertia_error) * acc_ff
         gains = np.hstack((np.diag(-kp), np.diag(-kd)))
@@ -290,16 +308,27 @@ class _ServoLoop:
         dt_s: float,
         settings: ServoSettings = IDEAL,
     ) -> None:
-        model = machine.model
+        self.model = model = cascade_model(machine, settings) if settings.cascade else machine.model
         self.machine, self.refs, self.substeps, self.dt_s = machine, refs, substeps, dt_s
         self.settings = settings
         self.law = _ServoLaw.of(machine, refs, settings)
+        self.cascade = (
+            Cascade(machine, model, refs, settings, substeps) if settings.cascade else None
+        )
         self.sensor = (
             None
-            if settings.exact_sensing and settings.gravity_feed_forward and not settings.disturbed
+            if (settings.exact_sensing and settings.gravity_feed_forward and not settings.disturbed)
+            or settings.cascade  # senses on its own
             else Sensor(settings, machine.si_per_unit, dt_s)
         )
         self.fe_limit_si = np.asarray(settings.following_error_limit) * machine.si_per_unit
+        # The cascade lags by (1 - ff_v) qd_ref / Kv without full velocity feed-forward: a lag,
+        # not a divergence; the bound grows by twice it (s, per axis).
+        self.lag_s = (
+            2.0 * np.clip(1.0 - self.cascade.ff_v, 0.0, None) / self.cascade.kv
+            if self.cascade is not None
+            else np.zeros(_N_AXES)
+        )
         self.data = data = mujoco.MjData(model)
         self.index = qpos_i, qvel_i, ctrl_i = (
             _index(machine.qpos_adr),
@@ -310,6 +339,7 @@ class _ServoLoop:
         self.state = np.empty((n, 2 * _N_AXES))  # q, qd in SI, at the start of each cycle
         self.qdd_si = np.empty((n, _N_AXES))
         self.u_raw = np.empty((n, _N_AXES))  # servo law before clipping
+        self.qd_sensed = np.full((n, _N_AXES), np.nan)  # SI; nan: exact (the state's)
         self.site_pos = np.empty((n, model.nsite, 3))
         self.site_mat = np.empty((n, model.nsite, 9))
         # Views into MjData stay valid for its lifetime: no per-cycle lookups or copies. They
@@ -338,7 +368,9 @@ class _ServoLoop:
         block = _CHECK_EVERY + 1
         for start in range(0, n_run, block):
             stop = min(start + block, n_run)
-            if self.sensor is None:
+            if self.cascade is not None:
+                self._cascade_cycles(start, stop, progress)
+            elif self.sensor is None:
                 self._cycles(start, stop, progress)
             else:
                 self._sensed_cycles(start, stop, progress)
@@ -354,7 +386,7 @@ class _ServoLoop:
         through views (consecutive addresses), since fancy indexing would copy on every access;
         the servo law is evaluated in place with ``out=`` for the same reason. Progress at the
         block's last cycle is reported by `run`, after the block's check."""
-        model, data, n = self.machine.model, self.data, len(self.refs)
+        model, data, n = self.model, self.data, len(self.refs)
         state, qdd_si, u_raw = self.state, self.qdd_si, self.u_raw
         site_pos, site_mat, clock_floor = self.site_pos, self.site_mat, self.clock_floor
         qpos, qvel, qacc, bias, mass, ctrl = (
@@ -418,7 +450,7 @@ class _ServoLoop:
         """`_cycles` with the controller of `ServoSettings`: the law acts on the sensed state
         (quantised, estimated, delayed) and compensates gravity only if told to. A plain loop
         (not the views of the ideal one): the sensing costs more than the indexing."""
-        model, data, n = self.machine.model, self.data, len(self.refs)
+        model, data, n = self.model, self.data, len(self.refs)
         sensor, gravity = self.sensor, self.settings.gravity_feed_forward
         assert sensor is not None
         qpos_i, qvel_i, ctrl_i = self.index
@@ -436,7 +468,9 @@ class _ServoLoop:
             row[_N_AXES:] = data.qvel[qvel_i]
             self.site_pos[i] = data.site_xpos
             self.site_mat[i] = data.site_xmat
-            u = gains @ sensor.measure(row) + base[i] + acc_ff[i] * data.M[m_diag_adr]
+            sensed = sensor.measure(row)
+            self.qd_sensed[i] = sensed[_N_AXES:]
+            u = gains @ sensed + base[i] + acc_ff[i] * data.M[m_diag_adr]
             if gravity:
                 u += data.qfrc_bias[qvel_i]
             self.u_raw[i] = u
@@ -448,6 +482,39 @@ class _ServoLoop:
             if progress is not None and (i + 1) % _REPORT_EVERY == 0 and i + 1 < stop:
                 progress(i + 1, n)
 
+    def _cascade_cycles(
+        self, start: int, stop: int, progress: Callable[[int, int], object] | None
+    ) -> None:
+        """`_cycles` with the cascade controller (`machine_sim.control.cascade`): the position
+        loop here on the sensed position, the velocity and current loops in its substeps."""
+        model, data, n = self.model, self.data, len(self.refs)
+        cascade = self.cascade
+        assert cascade is not None
+        qpos_i, qvel_i, _ = self.index
+        disturbance = self._disturbance()
+        step1 = mujoco.mj_step1
+        state, site_pos, site_mat = self.state, self.site_pos, self.site_mat
+        u_raw, qdd_si, qd_sensed = self.u_raw, self.qdd_si, self.qd_sensed
+        for i in range(start, stop):
+            if data.time < self.clock_floor[i]:
+                raise self._unstable(i - 1)
+            step1(model, data)
+            held = None
+            if disturbance is not None:
+                disturbance(i)
+                held = data.qfrc_applied.copy()
+            row = state[i]
+            row[:_N_AXES] = data.qpos[qpos_i]
+            row[_N_AXES:] = data.qvel[qvel_i]
+            site_pos[i] = data.site_xpos
+            site_mat[i] = data.site_xmat
+            if i == 0:
+                cascade.start(data)
+            u_raw[i], qdd_si[i] = cascade.cycle(i, data, held)
+            qd_sensed[i] = cascade.sensed_velocity
+            if progress is not None and (i + 1) % _REPORT_EVERY == 0 and i + 1 < stop:
+                progress(i + 1, n)
+
     def _disturbance(self) -> Callable[[int], None] | None:
         """The per-cycle update of the force at the tool tip (`ServoSettings`), or None. It
         writes ``qfrc_applied`` after ``mj_step1`` (the tip's position is then current) and
@@ -455,7 +522,7 @@ class _ServoLoop:
         settings = self.settings
         if not settings.disturbed:
             return None
-        model, data = self.machine.model, self.data
+        model, data = self.model, self.data
         tool = int(model.site_bodyid[self.machine.tool_site_id])
         work = int(model.site_bodyid[self.machine.workpiece_site_id])
         force0 = np.asarray(settings.disturbance_n, dtype=float)
@@ -481,7 +548,8 @@ class _ServoLoop:
         error = self.law.q_ref[start:stop] - self.state[start:stop, :_N_AXES]
         u_raw = self.u_raw[start:stop]
         # NaN compares False, so one test catches a NaN state, a NaN command and a diverged error.
-        bad = ~(np.abs(error) <= _DIVERGED_ERROR * si) | ~np.isfinite(u_raw)
+        bound = _DIVERGED_ERROR * si + self.lag_s * np.abs(self.refs.qd[start:stop] * si)
+        bad = ~(np.abs(error) <= bound) | ~np.isfinite(u_raw)
         if any(self.data.warning[w].number for w in _INSTABILITY_WARNINGS):
             # The first symptom (a reset shows as a jump back to the model's reference pose) if
             # recorded, else the whole block.
@@ -578,4 +646,8 @@ class _ServoLoop:
             saturated=(u < law.ctrl_lo) | (u > law.ctrl_hi),
             dt_s=float(self.dt_s),
             axis_names=self.machine.axis_names,
+            qd_sensed=np.where(
+                np.isnan(self.qd_sensed[:m]), self.state[:m, _N_AXES:], self.qd_sensed[:m]
+            )
+            / si,
         )

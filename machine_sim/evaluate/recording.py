@@ -727,9 +727,16 @@ def _send_drives(
         }
         if result.drive_effort is not None:
             series["effort"] = (result.drive_effort[:, i], "fraction of peak")
+        if result.velocity_sensed is not None:
+            unit = "mm/s" if linear else "deg/s"
+            scale = 1.0 if linear else float(np.degrees(1.0))
+            estimated = result.velocity_sensed[:, i] * scale
+            true = result.axes_sim.qd[:, i] * scale
+            series["velocity_estimate/estimated"] = (estimated, unit)
+            series["velocity_estimate/true"] = (true, unit)
         for quantity, (values, unit) in series.items():
             entity = f"axes/{axis_name}/{quantity}"
-            label = quantity.replace("_", " ")
+            label = quantity.replace("_", " ").replace("/", ": ")
             rec.log(entity, rr.SeriesLines(names=f"{axis_name} {label} [{unit}]"), static=True)
             _send_scalars(rec, entity, result.t_s, values, decimation.series)
 
@@ -745,7 +752,7 @@ def _blueprint(result: RunResult) -> rrb.Blueprint:
                 rrb.TimeSeriesView(
                     origin=f"axes/{axis_name}/{quantity}", name=f"{axis_name} {quantity}"
                 )
-                for quantity in (*AXIS_QUANTITIES, "following_error", "effort")
+                for quantity in (*AXIS_QUANTITIES, "following_error", "effort", "velocity_estimate")
             ),
             name=f"axis {axis_name}",
         )

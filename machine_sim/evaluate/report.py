@@ -10,6 +10,7 @@ import numpy as np
 
 from machine_sim.control.feasibility import KINDS
 from machine_sim.errors import ScenarioError
+from machine_sim.evaluate.following_error import split_following_error
 from machine_sim.evaluate.metrics import error_stats
 from machine_sim.evaluate.results import RunResult
 from machine_sim.machine.kinematics import forward_kinematics, jacobian_condition
@@ -198,8 +199,20 @@ def servo_summary(result: RunResult, machine: Machine, settings: Any) -> dict[st
             "saturated_cycles": int(saturated[:, i].sum()) if saturated is not None else 0,
             "encoder_count": float(settings.resolution[i]) * scale or None,
         }
+    along, contour = split_following_error(
+        result.tool_ref.tip_mm, result.tool_sim.tip_mm, result.dt_s
+    )
+    tip = {
+        "along_path_max_mm": float(np.abs(along[cut]).max()) if cut.any() else None,
+        "along_path_rms_mm": float(np.sqrt(np.mean(along[cut] ** 2))) if cut.any() else None,
+        "contour_max_mm": float(contour[cut].max()) if cut.any() else None,
+        "contour_rms_mm": float(np.sqrt(np.mean(contour[cut] ** 2))) if cut.any() else None,
+    }
     return {
         "ideal": bool(settings.ideal),
+        "structure": settings.structure,
+        **(_cascade_settings(settings, machine) if settings.cascade else {}),
+        "tip_following_error": tip,
         "delay_cycles": dict(
             zip(machine.axis_names, (int(d) for d in settings.delay_cycles), strict=True)
         ),
@@ -208,6 +221,25 @@ def servo_summary(result: RunResult, machine: Machine, settings: Any) -> dict[st
         "friction_error": float(settings.friction_error),
         "gravity_feed_forward": bool(settings.gravity_feed_forward),
         "axes": axes,
+    }
+
+
+def _cascade_settings(settings: Any, machine: Machine) -> dict[str, Any]:
+    """The cascade's tuning and drive mechanics as applied, per axis name."""
+
+    def per_axis(values: Any, scale: Any = 1.0) -> dict[str, float]:
+        scaled = np.asarray(values, dtype=float) * scale
+        return {n: float(v) for n, v in zip(machine.axis_names, scaled, strict=True)}
+
+    to_display = np.where(machine.is_linear, 1.0, np.degrees(1.0))  # mm, deg
+    return {
+        "position_gain_per_s": per_axis(settings.position_gain_per_s),
+        "velocity_bandwidth_hz": per_axis(settings.velocity_bandwidth_hz),
+        "velocity_integral_hz": per_axis(settings.velocity_integral_hz),
+        "current_bandwidth_hz": float(settings.current_bandwidth_hz),
+        "friction_feed_forward": float(settings.friction_feed_forward),
+        "resonance_hz": per_axis(settings.resonance_hz),
+        "backlash_mm_or_deg": per_axis(settings.backlash, to_display),
     }
 
 
@@ -231,6 +263,22 @@ def _servo_lines(servo: Mapping[str, Any] | None) -> list[str]:
     )
     if following:
         lines.append(f"following error (largest |ref - sim| while cutting): {following}")
+    tip = servo.get("tip_following_error") or {}
+    if tip.get("contour_max_mm") is not None:
+        lines.append(
+            f"tip following error while cutting: along the path {tip['along_path_max_mm']:.4f} mm"
+            f" (rms {tip['along_path_rms_mm']:.4f}), contour {tip['contour_max_mm']:.4f} mm"
+            f" (rms {tip['contour_rms_mm']:.4f})"
+        )
+    if servo.get("structure") == "cascade":
+        kv = servo["position_gain_per_s"]
+        lines.append(
+            "servo: cascade, Kv "
+            + ", ".join(f"{n} {v:g}" for n, v in kv.items())
+            + " /s; velocity PI "
+            + ", ".join(f"{n} {v:g}" for n, v in servo["velocity_bandwidth_hz"].items())
+            + f" Hz; current loop {servo['current_bandwidth_hz']:g} Hz"
+        )
     return lines
 
 

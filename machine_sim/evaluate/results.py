@@ -97,6 +97,9 @@ class RunResult:
     # peak (signed; ±1 where it saturated), and whether the servo asked for more.
     drive_effort: np.ndarray | None = None
     saturated: np.ndarray | None = None
+    # The velocity the controller acted on (N, 5), mm/s and rad/s: its estimate from the
+    # encoder (the simulated velocity itself for exact sensing).
+    velocity_sensed: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         freeze_fields(self, ("t_s", "precision_poses"))
@@ -104,6 +107,8 @@ class RunResult:
             freeze_fields(self, ("drive_effort",))
         if self.saturated is not None:
             freeze_fields(self, ("saturated",), bool)
+        if self.velocity_sensed is not None:
+            freeze_fields(self, ("velocity_sensed",))
         freeze_fields(self, ("cutting",), bool)
         freeze_fields(self, ("pass_index",), None)  # keeps the integer type
         errors = MappingProxyType({str(k): readonly(v) for k, v in self.errors.items()})

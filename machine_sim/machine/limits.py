@@ -131,6 +131,8 @@ class LimitsFile(Strict):
     kinematics: KinematicsSettings
     # The controller's defaults for this machine; a scenario's [servo] overrides them.
     servo: ServoSpec = Field(default_factory=ServoSpec)
+    # Named controllers a scenario may start from instead ([servo] preset = "<name>").
+    servo_presets: dict[str, ServoSpec] = Field(default_factory=dict)
 
 
 def read_limits(path: Path, axis_names: Sequence[str]) -> dict[str, Any]:
@@ -166,4 +168,5 @@ def read_limits(path: Path, axis_names: Sequence[str]) -> dict[str, Any]:
     result: dict[str, Any] = {field: readonly([row[field] for row in rows]) for field in rows[0]}
     result["pole_half_angle_rad"] = math.radians(limits.kinematics.pole_half_angle_deg)
     result["servo_defaults"] = limits.servo
+    result["servo_presets"] = dict(limits.servo_presets)
     return result

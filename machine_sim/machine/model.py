@@ -23,6 +23,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -108,6 +109,9 @@ class Machine:
         The tool length the model file itself has.
     servo_defaults : ServoSpec
         The limits file's ``[servo]``: the controller a scenario's ``[servo]`` starts from.
+    servo_presets : mapping of str to ServoSpec
+        The limits file's ``[servo_presets.<name>]``: controllers a scenario names with
+        ``[servo] preset`` to start from instead.
     """
 
     model: mujoco.MjModel
@@ -135,6 +139,7 @@ class Machine:
     workpiece_site_id: int
     model_tool_length_mm: float
     servo_defaults: ServoSpec = field(default_factory=ServoSpec)
+    servo_presets: Mapping[str, ServoSpec] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         freeze_array_fields(self)  # read-only, also when built by `dataclasses.replace`

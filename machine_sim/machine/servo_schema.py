@@ -7,13 +7,20 @@ defaults here are the ideal controller.
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import Field
 
 from machine_sim._validate import NonNegative, Strict
 
 __all__ = ["ServoAxisSpec", "ServoSpec"]
+
+
+# Kv of the position loop, 1/s: CNC drives run 15 to 100 (1 to 6 m/min per mm).
+_Gain = Annotated[float, Field(gt=0.0, le=1000.0, allow_inf_nan=False)]
+_Hz = Annotated[float, Field(gt=0.0, le=1e4, allow_inf_nan=False)]
+_Corner = Annotated[float, Field(ge=0.0, le=1e4, allow_inf_nan=False)]  # 0: no integral
+_Fraction = Annotated[float, Field(ge=0.0, le=2.0, allow_inf_nan=False)]
 
 
 class ServoAxisSpec(Strict):
@@ -34,6 +41,13 @@ class ServoAxisSpec(Strict):
         Annotated[float, Field(gt=0.0, le=360.0, allow_inf_nan=False)] | None
     ) = None
     delay_cycles: Annotated[int, Field(ge=0, le=100)] | None = None  # default: [servo]'s
+    # The cascade's per-axis tuning (default: [servo]'s) and drive mechanics.
+    position_gain_per_s: _Gain | None = None
+    velocity_bandwidth_hz: _Hz | None = None
+    velocity_integral_hz: _Corner | None = None
+    resonance_hz: _Hz | None = None
+    backlash_mm: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)] | None = None
+    backlash_deg: Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False)] | None = None
 
 
 class ServoSpec(Strict):
@@ -52,6 +66,21 @@ class ServoSpec(Strict):
         Field(min_length=3, max_length=3),
     ] = Field(default_factory=lambda: [0.0, 0.0, 0.0])
     disturbance_hz: NonNegative = Field(0.0, le=1e5, description="0: a constant force")
+    # A scenario's: start from the machine file's [servo_presets.<name>] instead of its [servo].
+    preset: str | None = Field(None, min_length=1, max_length=64)
+    structure: Literal["ideal", "cascade"] = "ideal"
+    # The cascade (machine_sim.control.cascade): its tuning on every axis, unless the axis's
+    # table sets its own.
+    position_gain_per_s: _Gain = 40.0
+    velocity_bandwidth_hz: _Hz = 100.0
+    velocity_integral_hz: _Corner = 20.0
+    current_bandwidth_hz: _Hz = 1000.0
+    # Feed-forward fractions over the machine file's ff_velocity / ff_acceleration (None:
+    # the file's), and of the nominal friction (the cascade's).
+    velocity_feed_forward: _Fraction | None = None
+    acceleration_feed_forward: _Fraction | None = None
+    friction_feed_forward: _Fraction = 1.0
+    resonance_damping_ratio: float = Field(0.05, ge=0.0, le=1.0, allow_inf_nan=False)
     axes: dict[str, ServoAxisSpec] = Field(default_factory=dict)
 
     def over(self, defaults: ServoSpec) -> ServoSpec:

@@ -1,0 +1,279 @@
+"""The cascade servo: position P at the servo rate, velocity PI in the physics substeps, the
+current loop as a first-order lag, and optionally a two-mass drive with backlash.
+
+This is the structure of a machine-tool drive (e.g. Ellis, *Control System Design Guide*, 4th
+ed., ch. 17; the "Kv factor" of CNC position loops). Per axis, in SI (m or rad, N or N m):
+
+Position loop, once per servo cycle ``i`` (period ``dt``), on the sensed position ``p``
+(quantised and ``delay_cycles`` late, `machine_sim.control.sensing`)::
+
+    v_cmd = Kv (q_ref - p) + ff_v qd_ref
+
+Feed-forward torque, once per cycle, from the nominal model (inertia ``(1 + inertia_error)``
+times the true one, losses ``(1 + friction_error)`` times the true ones; ``f_friction`` is the
+joint's friction law as MuJoCo simulates it, `machine_sim.control.friction`)::
+
+    u_ff = ff_a (1 + inertia_error) J(q) qdd_ref
+         + ff_f (1 + friction_error) (damping qd_ref + f_friction(qd_ref))
+         + qfrc_bias(q, qd)                         (only with gravity_feed_forward)
+
+Velocity loop, every physics substep ``h`` (the model's timestep), on the estimated velocity
+``w`` (exact, or the backward difference of the quantised position through a first-order
+low-pass; of the motor where the drive is two-mass)::
+
+    e = v_cmd - w
+    u_cmd = kvp e + I + u_ff,       I += ki e h   (not while u_cmd saturates the same way)
+    kvp = J0 (1 + inertia_error) 2 pi f_v,   ki = kvp 2 pi f_i
+
+with ``J0`` the axis's inertia at the start pose (a drive's gains are fixed). The current
+loop lags the clipped command by its bandwidth ``f_c``::
+
+    u += (clip(u_cmd, -force_max, force_max) - u) (1 - exp(-2 pi f_c h))
+
+Two-mass drive (``resonance_hz`` > 0 or backlash on an axis): the joint's armature (the
+reflected inertia of motor and screw, ``J_m``) is taken off the MuJoCo joint and becomes a
+motor state integrated here, driven by ``u`` and coupled to the axis body by a spring-damper
+across a backlash gap ``b``::
+
+    d = theta_m - q;   s = sign(d) max(|d| - b/2, 0)
+    f = k s + c (omega_m - qd) [|d| > b/2]        on the axis body (qfrc_applied)
+    J_m omega_m' = u - f                           (semi-implicit Euler at h)
+    k = w_r^2 / (1/J_m + 1/J_L),   c = 2 zeta w_r J_m J_L / (J_m + J_L),   w_r = 2 pi f_r
+
+``J_L`` the axis body's inertia at the start pose. The velocity loop then senses the motor,
+the position loop the axis (a linear scale or an angle encoder on the axis: a full closed
+loop). A rigid drive applies ``u`` through the model's actuator.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import mujoco
+import numpy as np
+
+from machine_sim.control import cascade_kernel as kernel
+from machine_sim.control.friction import friction_feed_forward, slip_velocity
+from machine_sim.control.jerk_limit import AxisReferences
+from machine_sim.control.sensing import ServoSettings
+from machine_sim.errors import MachineSimError
+from machine_sim.machine.model import Machine
+
+__all__ = ["Cascade", "cascade_model"]
+
+_N_AXES = 5
+# The velocity loop and the two-mass drive are sampled at the model's timestep h; a loop
+# crossover or a resonance above a tenth of that rate is not resolved by the discretisation
+# (1 kHz at h = 0.5 ms: 0.2 kHz allowed).
+_RATE_SHARE = 0.1
+
+
+def cascade_model(machine: Machine, settings: ServoSettings) -> mujoco.MjModel:
+    """The model the cascade simulates: the machine's, with the armature of every two-mass
+    axis taken off its joint (it becomes the motor state of `Cascade`)."""
+    if not settings.compliant.any():
+        return machine.model
+    model = copy.deepcopy(machine.model)
+    for k in np.flatnonzero(settings.compliant):
+        model.dof_armature[machine.dof_adr[k]] = 0.0
+    return model
+
+
+def _axis_inertia(model: mujoco.MjModel, machine: Machine, q0_si: np.ndarray) -> np.ndarray:
+    """Each axis's diagonal joint-space inertia (armature included) at ``q0_si``."""
+    data = mujoco.MjData(model)
+    data.qpos[list(machine.qpos_adr)] = q0_si
+    mujoco.mj_forward(model, data)
+    full = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, full)
+    dofs = list(machine.dof_adr)
+    return np.asarray(full[dofs, dofs], dtype=float)
+
+
+def _check_rates(machine: Machine, settings: ServoSettings, timestep_s: float) -> None:
+    top = _RATE_SHARE / timestep_s
+    for key, values in (
+        ("velocity_bandwidth_hz", settings.velocity_bandwidth_hz),
+        ("resonance_hz", settings.resonance_hz),
+    ):
+        for k, value in enumerate(np.asarray(values)):
+            if value > top:
+                raise MachineSimError(
+                    f"[servo] {key} = {value:g} on axis {machine.axis_names[k]}: expected at "
+                    f"most {top:g} Hz, a tenth of the {1.0 / timestep_s:g} Hz physics rate "
+                    "at which the velocity loop and the drive are sampled"
+                )
+
+
+def _reference_terms(
+    machine: Machine, refs: AxisReferences, settings: ServoSettings
+) -> tuple[np.ndarray, ...]:
+    """What depends only on the references, over the path (SI): the velocity feed-forward
+    fractions, ``q_ref``, ``ff_v qd_ref``, the nominal losses and ``ff_a qdd_ref`` (times the
+    inertia each cycle)."""
+    si, dofs = machine.si_per_unit, np.array(machine.dof_adr)
+    ff_v = machine.ff_velocity
+    if settings.velocity_feed_forward is not None:
+        ff_v = settings.velocity_feed_forward
+    ff_a = machine.ff_acceleration
+    if settings.acceleration_feed_forward is not None:
+        ff_a = settings.acceleration_feed_forward
+    qd_ref = refs.qd * si
+    model = machine.model
+    losses = model.dof_damping[dofs] * qd_ref + friction_feed_forward(
+        qd_ref, model.dof_frictionloss[dofs], slip_velocity(model, dofs)
+    )
+    scale = settings.friction_feed_forward * (1.0 + settings.friction_error)
+    acc_ff = ff_a * (1.0 + settings.inertia_error) * refs.qdd * si
+    return tuple(
+        np.ascontiguousarray(x, dtype=float)
+        for x in (ff_v, refs.q * si, ff_v * qd_ref, scale * losses, acc_ff)
+    )
+
+
+def _parameters(
+    machine: Machine, settings: ServoSettings, total: np.ndarray, motor: np.ndarray, h: float
+) -> np.ndarray:
+    """The kernel's parameter array (rows named in `machine_sim.control.cascade_kernel`):
+    gains from the nominal inertia, the current lag, the encoders and the two-mass drives'
+    stiffness and damping from their resonance and inertia split (module docstring)."""
+    si, two_pi = machine.si_per_unit, 2.0 * np.pi
+    compliant = np.asarray(settings.compliant)
+    kvp = (1.0 + settings.inertia_error) * total * two_pi * settings.velocity_bandwidth_hz
+    resolution = np.asarray(settings.resolution) * si
+    hz = settings.velocity_filter_hz
+    j_m = np.where(compliant, motor, 1.0)
+    j_l = np.where(compliant, total - motor, 1.0)
+    resonance = np.asarray(settings.resonance_hz)
+    w_r = two_pi * np.where(resonance > 0.0, resonance, _STIFF_HZ)
+    damping = 2.0 * settings.resonance_damping_ratio * w_r * j_m * j_l / (j_m + j_l)
+    p = np.zeros((kernel.N_PARAMS, _N_AXES))
+    p[kernel.KV] = settings.position_gain_per_s
+    p[kernel.KVP] = kvp
+    p[kernel.KI_H] = kvp * two_pi * np.asarray(settings.velocity_integral_hz) * h
+    p[kernel.CURRENT_ALPHA] = 1.0 - np.exp(-two_pi * settings.current_bandwidth_hz * h)
+    p[kernel.FORCE_MAX] = np.asarray(machine.force_max, dtype=float)
+    p[kernel.MOTOR_J] = motor
+    p[kernel.RESOLUTION] = resolution
+    p[kernel.COMPLIANT] = compliant
+    p[kernel.SPRING] = np.where(compliant, w_r**2 / (1.0 / j_m + 1.0 / j_l), 0.0)
+    p[kernel.SPRING_DAMPING] = np.where(compliant, damping, 0.0)
+    p[kernel.HALF_GAP] = 0.5 * np.asarray(settings.backlash) * si
+    p[kernel.INV_MOTOR] = np.where(compliant, 1.0 / j_m, 0.0)
+    p[kernel.FILTER_ALPHA] = 1.0 if hz <= 0.0 else h / (h + 1.0 / (two_pi * hz))
+    p[kernel.ESTIMATE] = float(bool(np.any(resolution > 0.0)) or hz > 0.0)
+    p[kernel.GRAVITY] = float(settings.gravity_feed_forward)
+    p[kernel.DELAY] = np.asarray(settings.delay_cycles, dtype=float)
+    return p
+
+
+class Cascade:
+    """One run's cascade controller (module docstring) over the whole reference path.
+
+    `start` sets its state on the first cycle; `cycle` runs one servo cycle: it senses the
+    positions (quantised, ``delay_cycles`` late), runs the position loop and the substeps on
+    ``data`` (whose `mj_step1` for the first substep the caller has done), and returns the
+    current command of that cycle with the largest magnitude per axis (N, N m) and the
+    accelerations of its first substep. The arithmetic is compiled
+    (`machine_sim.control.cascade_kernel`); this class holds its arrays."""
+
+    def __init__(
+        self,
+        machine: Machine,
+        model: mujoco.MjModel,
+        refs: AxisReferences,
+        settings: ServoSettings,
+        substeps: int,
+    ) -> None:
+        h = float(model.opt.timestep)
+        _check_rates(machine, settings, h)
+        dofs = np.array(machine.dof_adr)
+        self.machine, self.model, self.substeps, self.h = machine, model, substeps, h
+        compliant = np.asarray(settings.compliant)
+        self.any_compliant = bool(compliant.any())
+        # Inertia of each axis at the start pose: total (armature included) and its motor part.
+        total = _axis_inertia(machine.model, machine, refs.q[0] * machine.si_per_unit)
+        motor = np.where(compliant, machine.model.dof_armature[dofs], 0.0)
+        if np.any(compliant & (motor <= 0.0)):
+            k = int(np.flatnonzero(compliant & (motor <= 0.0))[0])
+            raise MachineSimError(
+                f"[servo.axes.{machine.axis_names[k]}]: a two-mass drive needs the joint's "
+                "armature (the motor's reflected inertia) > 0 in the model"
+            )
+        self.ff_v, self.q_ref, self.v_ff, self.u_losses, self.acc_ff = _reference_terms(
+            machine, refs, settings
+        )
+        self.kv = np.asarray(settings.position_gain_per_s, dtype=float)
+        self.m_diag_adr = np.ascontiguousarray((model.M_rowadr + model.M_rownnz - 1)[dofs])
+        self.dofs = dofs
+        self.qpos_adr = np.array(machine.qpos_adr)
+        self.actuators = np.array(machine.actuator_ids)
+        self.p = _parameters(machine, settings, total, motor, h)
+        self.s = np.zeros((kernel.N_STATES, _N_AXES))
+        self.ring = np.zeros((int(np.max(settings.delay_cycles)) + 1, _N_AXES))
+        self.held = np.zeros(model.nv)
+        self.count = 0
+
+    @property
+    def sensed_velocity(self) -> np.ndarray:
+        """The velocity loop's measurement at the last cycle's first substep (SI)."""
+        return self.s[kernel.SENSED_VELOCITY]
+
+    def start(self, data: mujoco.MjData) -> None:
+        """The state at the first cycle: the current at its feed-forward, the integral at
+        zero, the motors where their springs carry that current (at rest on the reference)."""
+        p, s = self.p, self.s
+        qpos = np.asarray(data.qpos[self.qpos_adr], dtype=float)
+        qvel = np.asarray(data.qvel[self.dofs], dtype=float)
+        inertia = data.M[self.m_diag_adr] + p[kernel.MOTOR_J]
+        u_ff = self.u_losses[0] + self.acc_ff[0] * inertia
+        if p[kernel.GRAVITY, 0] > 0.0:
+            u_ff = u_ff + data.qfrc_bias[self.dofs]
+        s[:] = 0.0
+        s[kernel.CURRENT] = np.clip(u_ff, -p[kernel.FORCE_MAX], p[kernel.FORCE_MAX])
+        compliant = p[kernel.COMPLIANT] > 0.0
+        offset = np.divide(
+            s[kernel.CURRENT], p[kernel.SPRING], out=np.zeros(_N_AXES), where=compliant
+        )
+        s[kernel.THETA_M] = np.where(
+            compliant, qpos + offset + np.sign(offset) * p[kernel.HALF_GAP], 0.0
+        )
+        s[kernel.OMEGA_M] = np.where(compliant, qvel, 0.0)
+        r = p[kernel.RESOLUTION]
+        encoder = np.where(compliant, s[kernel.THETA_M], qpos)
+        safe = np.where(r > 0.0, r, 1.0)
+        s[kernel.ENC_POSITION] = np.where(r > 0.0, safe * np.round(encoder / safe), encoder)
+        s[kernel.VELOCITY] = qvel
+        self.count = 0
+
+    def cycle(
+        self, i: int, data: mujoco.MjData, held: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Servo cycle ``i`` on ``data`` after the first substep's `mj_step1`; ``held`` the
+        generalised force of the disturbance on the joints this cycle (None: none)."""
+        model, h, p, s = self.model, self.h, self.p, self.s
+        qpos, qvel, ctrl, applied = data.qpos, data.qvel, data.ctrl, data.qfrc_applied
+        kernel.position_loop(
+            p, s, self.ring, self.count, qpos[self.qpos_adr], self.q_ref[i], self.v_ff[i],
+            self.u_losses[i], self.acc_ff[i], data.M, self.m_diag_adr, data.qfrc_bias, self.dofs,
+        )  # fmt: skip
+        self.count += 1
+        if held is not None:
+            self.held = held
+        hold = self.held
+        qacc = np.empty(_N_AXES)
+        for sub in range(self.substeps):
+            if sub:
+                mujoco.mj_step1(model, data)
+            kernel.velocity_loop(
+                p, s, h, sub == 0, qpos, qvel, ctrl, applied, hold,
+                self.qpos_adr, self.dofs, self.actuators, self.any_compliant,
+            )  # fmt: skip
+            mujoco.mj_step2(model, data)
+            if not sub:
+                qacc[:] = data.qacc[self.dofs]
+        return s[kernel.LARGEST].copy(), qacc
+
+
+# The transmission's stiffness when only backlash is set: a stiff screw (Hz).
+_STIFF_HZ = 150.0
