@@ -385,6 +385,10 @@ def servo_settings(spec: ServoSpec, machine: Machine, where: str) -> ServoSettin
     """``[servo]`` on ``machine``: per-axis tables named by the machine's axes, each with the
     keys of its kind (linear ``_mm``, rotary ``_rev`` / ``_deg``)."""
     resolution, limit = np.zeros(5), np.full(5, np.inf)
+    if spec.encoder_counts_per_mm is not None:
+        resolution[machine.is_linear] = 1.0 / spec.encoder_counts_per_mm
+    if spec.encoder_counts_per_rev is not None:
+        resolution[~machine.is_linear] = 2.0 * np.pi / spec.encoder_counts_per_rev
     delay = np.full(5, spec.delay_cycles, dtype=int)
     gain = np.full(5, spec.position_gain_per_s)
     bandwidth = np.full(5, spec.velocity_bandwidth_hz)

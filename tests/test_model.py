@@ -424,7 +424,8 @@ def test_limits_file_keys_are_the_schema(machine):
         ),
         (
             ('status = "assumed"', 'status = "assumed"\ngains = 1'),
-            r"gains: unknown key \(valid keys here: status, axes, kinematics, servo\)",
+            r"gains: unknown key \(valid keys here: status, axes, kinematics, servo, "
+            r"servo_presets\)",
         ),
         (("[kinematics]", "[kinematics]\n[[x"), r"trunnion_ac\.toml: not valid TOML: "),
     ],

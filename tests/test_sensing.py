@@ -3,6 +3,7 @@ delay, model mismatch and the following-error alarm, on a small ballbar circle."
 
 from __future__ import annotations
 
+import json
 import tomllib
 from pathlib import Path
 
@@ -222,3 +223,28 @@ def test_a_cutting_force_at_tooth_passing_frequency_shakes_the_tip(small_circle,
     extra = (_tracking_error(shaken) - _tracking_error(ideal)).std(axis=0)
     assert np.all(extra > 1e-3)  # mm: 200 N over kp (10-16 N/um) is 12-19 um in amplitude
     assert shaken.report["servo"]["axes"]["X"]["peak_drive_effort"] > 0.0
+
+
+def test_a_servo_sweep_plots_the_circle_against_kv_and_the_encoder(
+    small_circle: Path, tmp_path: Path
+) -> None:
+    """The cascade's Kv and the encoder resolution as sweep parameters: four cases on the small
+    circle; servo.png is written, each row has its circular deviation, and coarser counts
+    (10 um) deviate more than fine ones (0.1 nm) at either gain."""
+    from machine_sim.sweep import run_sweep
+
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(
+        f'base = "{small_circle}"\nstage = "machine"\n'
+        "[parameters]\nposition_gain_per_s = [30.0, 60.0]\nencoder_counts_per_mm = [1e7, 100.0]\n"
+        '[set]\nservo.structure = "cascade"\n'
+    )
+    out = tmp_path / "out"
+    result = run_sweep(sweep, out, workers=2, quiet=True, log=lambda _: None)
+    assert result.ran == 4
+    assert (out / "servo.png").stat().st_size > 10_000
+    rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    by = {(r["position_gain_per_s"], r["encoder_counts_per_mm"]): r for r in rows}
+    for kv in (30.0, 60.0):
+        fine, coarse = by[kv, 1e7], by[kv, 100.0]
+        assert coarse["circular_deviation_mm"] > 2.0 * fine["circular_deviation_mm"]

@@ -68,6 +68,13 @@ class ServoSpec(Strict):
     disturbance_hz: NonNegative = Field(0.0, le=1e5, description="0: a constant force")
     # A scenario's: start from the machine file's [servo_presets.<name>] instead of its [servo].
     preset: str | None = Field(None, min_length=1, max_length=64)
+    # Every linear / rotary axis's encoder, unless the axis's table sets its own (None: exact).
+    encoder_counts_per_mm: Annotated[float, Field(ge=1.0, le=1e7, allow_inf_nan=False)] | None = (
+        None
+    )
+    encoder_counts_per_rev: Annotated[float, Field(ge=4.0, le=1e10, allow_inf_nan=False)] | None = (
+        None
+    )
     structure: Literal["ideal", "cascade"] = "ideal"
     # The cascade (machine_sim.control.cascade): its tuning on every axis, unless the axis's
     # table sets its own.

@@ -77,6 +77,12 @@ PARAMETERS: dict[str, tuple[str, ...]] = {
     "velocity_filter_hz": ("servo", "velocity_filter_hz"),
     "inertia_error": ("servo", "inertia_error"),
     "friction_error": ("servo", "friction_error"),
+    "position_gain_per_s": ("servo", "position_gain_per_s"),
+    "velocity_bandwidth_hz": ("servo", "velocity_bandwidth_hz"),
+    "velocity_integral_hz": ("servo", "velocity_integral_hz"),
+    "encoder_counts_per_mm": ("servo", "encoder_counts_per_mm"),
+    "friction_feed_forward": ("servo", "friction_feed_forward"),
+    "structure": ("servo", "structure"),
 }
 SERVO_PARAMETERS = tuple(k for k, where in PARAMETERS.items() if where[0] == "servo")
 """The parameters of the controller ([servo]): `sweep.plots.plot_servo` draws against them."""
@@ -133,6 +139,12 @@ class Parameters(Strict):
     velocity_filter_hz: Values[Finite] | None = None
     inertia_error: Values[Finite] | None = None
     friction_error: Values[Finite] | None = None
+    position_gain_per_s: Values[Finite] | None = None
+    velocity_bandwidth_hz: Values[Finite] | None = None
+    velocity_integral_hz: Values[Finite] | None = None
+    encoder_counts_per_mm: Values[Finite] | None = None
+    friction_feed_forward: Values[Finite] | None = None
+    structure: Values[str] | None = None
 
 
 class SweepFile(Strict):
