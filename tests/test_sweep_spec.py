@@ -233,3 +233,14 @@ def test_the_shipped_sweep_files_read() -> None:
     machine = load_sweep(scenarios / "sweep_machine.toml")
     assert machine.stage == "machine"
     assert {c.params["direction"] for c in machine.cases} == {"u"}
+
+
+def test_every_text_parameter_reads_back_from_the_csv_as_text() -> None:
+    """A parameter whose values are strings (structure, model, ...) is a text column of the
+    store, so that results.csv reads back (a float column would fail on "cascade")."""
+    from machine_sim.sweep import store
+    from machine_sim.sweep.spec import Parameters
+
+    for name, field in Parameters.model_fields.items():
+        if "str" in str(field.annotation):
+            assert name in store._STR_COLUMNS, name

@@ -42,6 +42,7 @@ _STR_COLUMNS = {
     "quadratic_control",
     "samples",
     "model",
+    "structure",
     "finished_utc",
     "host",
     "python",
