@@ -37,6 +37,7 @@ from g4._interp import (
     slerp,
 )
 from g4._series import KMAX, KMIN
+from g4._spline import PoseSpline, cumulative_basis, interpolating_spline
 
 __all__ = [
     "KMAX",
@@ -44,16 +45,19 @@ __all__ = [
     "Element",
     "G4Error",
     "InterpolatingControls",
+    "PoseSpline",
     "QuadraticControl",
     "Screw",
     "bernstein",
     "bezier_additive",
     "compose_motions",
+    "cumulative_basis",
     "de_casteljau",
     "from_frame",
     "from_matrix",
     "identity",
     "interpolating_controls",
+    "interpolating_spline",
     "isclose",
     "parse",
     "point",

@@ -123,7 +123,7 @@ class ToolpathSpec(Strict):
     """``[toolpath]``: the grid, the interpolation method and how errors are sampled."""
 
     n: GridN = 5
-    method: Literal["ci", "mi", "axis"] = "mi"
+    method: Literal["ci", "mi", "spline", "axis"] = "mi"
     order: int = Field(2, ge=2, le=5)
     direction: Literal["u", "v", "both"] = "both"
     quadratic_control: Literal["additive", "solved"] = "additive"

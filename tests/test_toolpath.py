@@ -95,7 +95,8 @@ def test_method_labels_round_trip() -> None:
     ("kwargs", "match"),
     [
         ({"n": 0}, r"\[toolpath\] n = 0: expected a whole number ≥ 1"),
-        ({"method": "spline"}, r"method = 'spline': expected one of"),
+        ({"method": "nurbs"}, r"method = 'nurbs': expected one of"),
+        ({"method": "spline", "n": 2}, r"n = 2: the C² spline MI needs n >= 3"),
         ({"method": "ci", "order": 5}, r"order = 5 for method 'ci': expected one of \(2, 3\)"),
         ({"direction": "w"}, r"direction = 'w'"),
         ({"control": "guess"}, r"quadratic_control = 'guess'"),

@@ -16,6 +16,7 @@ BENCHMARKS = {
     "table": "the 48-cell paper reproduction; nearest-point search against scipy.optimize",
     "run": "real-time factor of a 30 s scenario and per-cycle cost against bare mj_step+ruckig",
     "sweep": "a 24-case geometry sweep on 1 and 2 workers and on a Dask LocalCluster",
+    "smooth": "the C² pose spline against linear MI: cycle time, error, cost of building",
 }
 
 

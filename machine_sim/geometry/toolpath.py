@@ -14,6 +14,8 @@ followed by the translation (`g4.from_frame`).
 Methods:
 * ``ci``, order 2: (1 − t) r0 + t r1.  Order 3: (1 − t)² r0 + 2t(1 − t) q + t² r2 with
   q = −½ r0 + 2 r1 − ½ r2 (§6, "Quadratic CI").
+* ``spline`` (order 4, beyond the paper): the C² cumulative B-spline of screws through every
+  precision pose of a line (`g4.interpolating_spline`); piece j is its segment j.
 * ``mi``, order 2: slerp, eq. (9). Order 3: de Casteljau slerp through [S0, Q, S2] with Q0 of
   eq. (19) used directly (``control = "additive"``, what the paper did) or Q solved from
   eq. (20) (``control = "solved"``). Orders 4 and 5: the de Casteljau motion through k
@@ -45,15 +47,20 @@ __all__ = [
     "precision_params",
 ]
 
-METHODS = ("ci", "mi")
-ORDERS = {"ci": (2, 3), "mi": (2, 3, 4, 5)}
+METHODS = ("ci", "mi", "spline")
+ORDERS = {"ci": (2, 3), "mi": (2, 3, 4, 5), "spline": (4,)}
 _ORDER_NAMES = {2: "linear", 3: "quadratic", 4: "cubic", 5: "quartic"}
+SPLINE_LABEL = "C² spline MI"
+"""The name of the C² pose spline (`g4.interpolating_spline`): beyond the paper."""
 Direction = Literal["u", "v", "both"]
 Control = Literal["additive", "solved"]
 
 
 def method_label(method: str, order: int) -> str:
-    """The paper's name of a method: ``("mi", 3)`` → ``"quadratic MI"``."""
+    """The paper's name of a method: ``("mi", 3)`` → ``"quadratic MI"``; the spline's is
+    `SPLINE_LABEL`."""
+    if method == "spline":
+        return SPLINE_LABEL
     return f"{_ORDER_NAMES[order]} {method.upper()}"
 
 
@@ -166,9 +173,12 @@ class Pieces:
     normals_ci: np.ndarray | None  # (L, n, k, 3) Bézier controls of the tool axis (ci)
     controls_mi: g4.Element | None  # (k, L, n) de Casteljau control poses (mi)
     control_residual_mm: float  # worst miss of a precision pose by the motion (mi, solved)
+    spline: g4.PoseSpline | None = None  # the C² spline of each line (spline)
 
     @property
     def label(self) -> str:
+        if self.spline is not None:
+            return SPLINE_LABEL
         eq20 = self.method == "mi" and self.order == 3 and self.control == "solved"
         return method_label(self.method, self.order) + (" (eq. 20)" if eq20 else "")
 
@@ -216,6 +226,9 @@ class Pieces:
             tip = np.einsum("nk,nkc->nc", b, self.controls_ci[line, j])
             ax = np.einsum("nk,nkc->nc", b, self.normals_ci[line, j])
             return tip, ax / np.linalg.norm(ax, axis=-1, keepdims=True), None
+        if self.spline is not None:
+            m = self.spline.matrices(np.full(sig.shape, line), np.clip(sig, 0.0, n))
+            return m[..., :3, 3], m[..., :3, 2], None
         if self.controls_mi is None:  # pragma: no cover - every Pieces has one or the other
             raise ScenarioError("pieces without controls")
         ctrl = g4.Element(self.controls_mi.coeffs[:, line, j])
@@ -224,9 +237,16 @@ class Pieces:
 
     def poses(self, t: np.ndarray, per_piece: bool = False) -> g4.Element:
         """The MI motion ``(L, n, ...)`` at piece parameters ``t`` (as in `evaluate`)."""
-        if self.controls_mi is None:
+        if self.controls_mi is None and self.spline is None:
             raise ScenarioError(f"{self.label} is a curve: it has no poses, only points")
         tt = self._t_full(t, per_piece)
+        if self.spline is not None:
+            n_lines, n = self.shape
+            shape = np.broadcast_shapes((n_lines, n, *([1] * (tt.ndim - 2))), tt.shape)
+            line = np.broadcast_to(np.arange(n_lines).reshape(-1, *([1] * (len(shape) - 1))), shape)
+            piece = np.broadcast_to(np.arange(n).reshape(1, -1, *([1] * (len(shape) - 2))), shape)
+            return self.spline.at(line, piece + np.broadcast_to(tt, shape))
+        assert self.controls_mi is not None
         c = self.controls_mi.coeffs  # (k, L, n, 16, K)
         ctrl = c.reshape(*c.shape[:3], *([1] * (tt.ndim - 2)), *c.shape[-2:])
         return g4.de_casteljau(g4.Element(ctrl), tt)
@@ -257,6 +277,8 @@ def build_pieces(
 ) -> Pieces:
     """The CI or MI pieces of order ``order`` on the n-grid of ``surface``; the tool axes of
     the precision poses inclined by ``lead_rad`` and ``tilt_rad`` (`precision_poses`)."""
+    if method == "spline":  # its order is the cubic's whatever a default says
+        return _spline_pieces(surface, n, direction, lead_rad, tilt_rad)
     check_method(method, order)
     if control not in ("additive", "solved"):
         raise ScenarioError(
@@ -295,4 +317,38 @@ def build_pieces(
         normals_ci=normals_ci,
         controls_mi=controls_mi,
         control_residual_mm=residual,
+    )
+
+
+def _spline_pieces(
+    surface: BezierPatch, n: int, direction: Direction, lead_rad: float, tilt_rad: float
+) -> Pieces:
+    """The C² spline through the n + 1 precision poses of each line, as ``n`` pieces a line
+    (piece j: σ in [j, j + 1]); the precision items of piece j are its two end poses."""
+    if n < 3:
+        raise ScenarioError(
+            f"[toolpath] n = {n}: the {SPLINE_LABEL} needs n >= 3 (its not-a-knot ends take "
+            "four poses a line)"
+        )
+    lines = grid_lines(n, direction)
+    knots = np.broadcast_to(np.arange(n + 1) / n, (len(lines.along), n + 1))
+    pts, normals, poses = precision_poses(
+        surface, lines, knots, lead_rad=lead_rad, tilt_rad=tilt_rad
+    )
+    spline = g4.interpolating_spline(poses)
+    ends = np.stack((np.arange(n), np.arange(1, n + 1)), axis=-1)  # (n, 2) knot indices
+    return Pieces(
+        surface=surface,
+        lines=lines,
+        method="spline",
+        order=4,
+        control="solved",
+        precision_s=precision_params(n, 2),
+        precision_points=pts[:, ends],
+        precision_normals=normals[:, ends],
+        controls_ci=None,
+        normals_ci=None,
+        controls_mi=None,
+        control_residual_mm=spline.residual,
+        spline=spline,
     )
