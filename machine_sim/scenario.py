@@ -124,7 +124,7 @@ class ToolpathSpec(Strict):
 
     n: GridN = 5
     method: Literal["ci", "mi", "spline", "axis"] = "mi"
-    order: int = Field(2, ge=2, le=5)
+    order: int = Field(2, ge=2, le=5, validate_default=True)
     direction: Literal["u", "v", "both"] = "both"
     quadratic_control: Literal["additive", "solved"] = "additive"
     samples: Literal["paper", "dense"] = "paper"
@@ -137,6 +137,8 @@ class ToolpathSpec(Strict):
     @classmethod
     def _order_for_method(cls, order: int, info: Any) -> int:
         method = info.data.get("method", "mi")
+        if method == "spline" and order == 2:
+            return 4  # the default order (or a base's linear one): the spline is a cubic
         valid = ORDERS.get(method, (2,))
         if order not in valid:
             raise ValueError(f"expected one of {valid} for method {method!r}")
@@ -306,7 +308,7 @@ class ProgramSpec(Strict):
     path: str = Field(min_length=1, description="the program file, relative to the scenario")
     format: Literal["ngc", "apt"] | None = None  # default: by the file's suffix
     mode: Literal["axis", "tcp", "vector", "mi"] = "tcp"
-    order: int = Field(2, ge=2, le=5)
+    order: int = Field(2, ge=2, le=5, validate_default=True)
     dialect: Literal["linuxcnc", "conventional"] = "linuxcnc"
     tcp_at_start: bool = False
     work_offsets_mm: dict[str, Vec3] = Field(default_factory=_no_offsets)

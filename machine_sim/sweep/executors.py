@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from machine_sim.errors import MachineSimError, ScenarioError
+from machine_sim.sweep.front import plot_front
 from machine_sim.sweep.plots import plot_convergence, plot_servo
 from machine_sim.sweep.spec import Case, Sweep, load_sweep
 from machine_sim.sweep.store import ResultFiles, check_out_dir
@@ -193,9 +194,11 @@ def run_sweep(
             log(f"  {stale} rows in {files.jsonl} are not cases of this sweep; not summarised")
         slopes = convergence_groups(sweep.stage, rows)
         servo = plot_servo(sweep, rows, out / "servo.png")
+        front = plot_front(sweep, rows, out / "front.png")
         written = [
             plot_convergence(sweep, slopes, out / "convergence.png"),
             *([servo] if servo else []),
+            *([front] if front else []),
             *write_summary(sweep, rows, slopes, out),
         ]
     finally:

@@ -238,6 +238,8 @@ def skip_reason(stage: str, method: str, order: int) -> str | None:
     """Why the combination (stage, method, order) does not exist, or None if it does."""
     if stage == "geometry" and method == "axis":
         return "method 'axis' (straight lines in machine axes) only exists on the machine stage"
+    if method == "spline" and order == 2:
+        return None  # a linear base's order: the spline is a cubic (`ToolpathSpec`)
     valid = _ORDERS.get(method)
     if valid is not None and order not in valid:
         names = ", ".join(str(k) for k in valid)

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from machine_sim.sweep.front import markdown_front, pareto_sets
 from machine_sim.sweep.spec import PARAMETERS, Sweep
 
 __all__ = ["MEASURE", "convergence_groups", "fit_slope", "format_p", "write_summary"]
@@ -141,7 +142,8 @@ def _md_machine_cases(ok: list[dict[str, Any]]) -> list[str]:
         )
         machine = Path(str(r.get("model") or "trunnion_ac")).stem
         lines.append(
-            f"| {r['case_id']} | {machine} | {r['label']} | {r['n']} | {r['feed_mm_min']:g}"
+            f"| {r['case_id']} | {machine} | {r.get('surface') or ''} | {r['label']} | {r['n']}"
+            f" | {r['feed_mm_min']:g}"
             f" | {ranges} | {r['e_orient_deg_range']:.4f} | {r['cycle_time_s']:.2f} |"
         )
     return lines
@@ -153,6 +155,7 @@ def _markdown(sweep: Sweep, rows: Sequence[dict[str, Any]], groups: list[dict[st
     lines = _md_head(sweep, rows, len(ok), len(failed)) + _md_slopes(groups)
     if sweep.stage == "machine" and ok:
         lines += _md_machine_cases(ok)
+        lines += markdown_front(ok)
     if failed:
         lines += ["", "## Failed cases", ""]
         lines += [
@@ -194,6 +197,7 @@ def _summary_json(
         "not_run": len(sweep.cases) - len(rows),
         "skipped": list(sweep.skipped),
         "slopes": groups,
+        "front": pareto_sets(rows) if sweep.stage == "machine" else [],
     }
 
 
