@@ -33,6 +33,7 @@ from g4._interp import (
     de_casteljau,
     interpolating_controls,
     isclose,
+    motion_product,
     quadratic_control,
     slerp,
 )
@@ -59,6 +60,7 @@ __all__ = [
     "interpolating_controls",
     "interpolating_spline",
     "isclose",
+    "motion_product",
     "parse",
     "point",
     "quadratic_control",

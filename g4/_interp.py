@@ -58,6 +58,16 @@ def _slerp_dq(
     return _dq.dq_mul(q0, p0, qt, pt)
 
 
+def motion_product(a: Element, b: Element) -> Element:
+    """The product of two motions taken as rigid-body transforms: ``(a * b).leading()``, in the
+    dual-quaternion kernel of `g4._dq` rather than the ε series, so many times faster. The
+    ε-series terms beyond the leading form, which vanish as ε → 0 and do not move points, are
+    not carried. Raises `G4Error` for an argument that is not a finite even element."""
+    qa, pa = a._leading("motion_product")
+    qb, pb = b._leading("motion_product")
+    return Element.from_leading(*_dq.dq_mul(qa, pa, qb, pb))
+
+
 def slerp(s0: Element, s1: Element, t: float | np.ndarray, *, shortest: bool = True) -> Element:
     """The slerp motion S(t) = S0 (S̄0 S1)^t of eq. (9).
 

@@ -155,6 +155,10 @@ def build_path(
             tp.order,
             direction=tp.direction,
             control=tp.quadratic_control,
+            corner_tolerance=(
+                scenario.machine.corner_tolerance_mm,
+                scenario.machine.corner_axis_tolerance_deg,
+            ),
             **incline,
         )
         return pieces, surface, _precision_frames(pieces, **incline)
@@ -486,6 +490,23 @@ def _fraction(value: float | None) -> np.ndarray | None:
     return None if value is None else np.full(5, float(value))
 
 
+def _corner_blends(path: PassPath) -> dict[str, Any] | None:
+    """What the blended corners used of their tolerances: per line, each interior joint's tip
+    deviation (mm), tool-axis deviation (deg) and half-width (pieces)."""
+    blends = getattr(path, "blends", None)
+    if blends is None:
+        return None
+    return {
+        "corners": int(blends.half_width.size),
+        "tip_deviation_max_mm": float(blends.tip_deviation_mm.max(initial=0.0)),
+        "axis_deviation_max_deg": float(blends.axis_deviation_deg.max(initial=0.0)),
+        "half_width_min": float(blends.half_width.min(initial=0.5)),
+        "tip_deviation_mm": blends.tip_deviation_mm.round(9).tolist(),
+        "axis_deviation_deg": blends.axis_deviation_deg.round(9).tolist(),
+        "half_width": blends.half_width.round(9).tolist(),
+    }
+
+
 def _servo_of(scenario: Scenario, machine: Machine) -> ServoSettings:
     """The controller of a run: the scenario's ``[servo]`` over the machine file's (its
     ``[servo]``, or the ``[servo_presets.<name>]`` the scenario's ``preset`` names)."""
@@ -645,6 +666,7 @@ def _report(
         "programmed_time_s": (
             programmed_time(path.poses).total_s if isinstance(path, ProgramPath) else None
         ),
+        "corner_blends": _corner_blends(path),
     }
     report["machine"] = {
         "model": machine.name,

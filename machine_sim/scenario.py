@@ -123,7 +123,7 @@ class ToolpathSpec(Strict):
     """``[toolpath]``: the grid, the interpolation method and how errors are sampled."""
 
     n: GridN = 5
-    method: Literal["ci", "mi", "spline", "axis"] = "mi"
+    method: Literal["ci", "mi", "spline", "blend", "axis"] = "mi"
     order: int = Field(2, ge=2, le=5, validate_default=True)
     direction: Literal["u", "v", "both"] = "both"
     quadratic_control: Literal["additive", "solved"] = "additive"
@@ -260,6 +260,8 @@ class MachineSpec(Strict):
     corner_tolerance_mm: Positive = Field(
         0.02, le=10.0, description="deviation allowed at the C0/C1 joints between pieces"
     )
+    # The tool axis's allowance at a blended corner ([toolpath] method = "blend"), degrees.
+    corner_axis_tolerance_deg: Positive = Field(0.5, le=10.0)
     link: Literal["retract", "separate"] = "retract"
     # A retract beyond 1 m leaves every machine's Z travel.
     retract_mm: NonNegative = Field(5.0, le=1000.0)

@@ -106,6 +106,10 @@ def _row(
         order,
         direction=scenario.toolpath.direction,
         control=control,  # type: ignore[arg-type]
+        corner_tolerance=(
+            scenario.machine.corner_tolerance_mm,
+            scenario.machine.corner_axis_tolerance_deg,
+        ),
     )
     err = interpolation_error(pieces, samples, clamp=clamp)  # type: ignore[arg-type]
     paper = {(c.method, c.n): c for c in scenario.expect.cell}

@@ -284,3 +284,17 @@ def test_composed_motion_takes_the_short_way_like_slerp() -> None:
     np.testing.assert_allclose(tilt, short, atol=1e-9)
     long_way = g4.compose_motions(-r, t=0.5, shortest=False).as_matrix()[1:3, 2]
     assert abs(np.degrees(np.arctan2(long_way[0], long_way[1]))) > 90.0
+
+
+def test_motion_product_is_the_leading_form_of_the_product() -> None:
+    """g4.motion_product composes motions in the dual-quaternion kernel: the same transform as
+    the geometric product, in leading form, on products of rotations and translations (seeded)."""
+    rng = np.random.default_rng(15)
+    for _ in range(20):
+        a = g4.rotation(
+            rng.uniform(-3, 3), rng.normal(size=3), rng.normal(size=3)
+        ) * g4.translation(rng.uniform(0, 5), rng.normal(size=3))
+        b = g4.rotation(rng.uniform(-3, 3), rng.normal(size=3), rng.normal(size=3))
+        fast, full = g4.motion_product(a, b), (a * b).leading()
+        np.testing.assert_allclose(fast.coeffs, full.coeffs, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(fast.as_matrix(), (a * b).as_matrix(), rtol=0, atol=1e-12)

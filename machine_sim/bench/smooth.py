@@ -38,7 +38,8 @@ def run(quick: bool = False) -> int:
     base = load_scenario(SCENARIO)
     spline = load_scenario(SCENARIO_DIR / "machine_bicubic_spline.toml")
     rows: dict[str, dict[str, Any]] = {}
-    for label, scenario in (("linear MI", base), ("C² spline MI", spline)):
+    blend = load_scenario(SCENARIO_DIR / "machine_bicubic_blend.toml")
+    for label, scenario in (("linear MI", base), ("C² spline MI", spline), ("blended", blend)):
         start = time.perf_counter()
         result = run_scenario(scenario)
         wall = time.perf_counter() - start
@@ -57,6 +58,7 @@ def run(quick: bool = False) -> int:
     repeats = 3 if quick else 7
     t_mi = best_of(repeats, lambda: build_pieces(surface, n, "mi", 2))
     t_spline = best_of(repeats, lambda: build_pieces(surface, n, "spline", 4))
+    t_blend = best_of(repeats, lambda: build_pieces(surface, n, "blend", 2))
     print(f"bicubic patch, n = {n}, F{base.machine.feed_mm_min:g}, the same planner:")
     print(
         f"  {'path':<14}{'cycle s':>9}{'cutting s':>11}{'max|e_T| mm':>13}"
@@ -67,15 +69,14 @@ def run(quick: bool = False) -> int:
             f"  {label:<14}{r['cycle_s']:>9.3f}{r['cutting_s']:>11.3f}{r['e_T']:>13.6f}"
             f"{r['e_I']:>13.6f}{r['stops'] if r['stops'] is not None else '':>7}"
         )
-    mi, sp = rows["linear MI"], rows["C² spline MI"]
-    print(
-        f"  cycle time, spline / linear MI   {sp['cycle_s'] / mi['cycle_s']:6.3f}"
-        f"   (target <= {TARGET_CYCLE_RATIO}); "
-        f"cutting alone {sp['cutting_s'] / mi['cutting_s']:.3f}"
-    )
-    print(f"  max |e_T|, spline / linear MI    {sp['e_T'] / mi['e_T']:6.3f}   (target <= 1)")
-    print(
-        f"  building the path: linear MI {1e3 * t_mi:.1f} ms, spline {1e3 * t_spline:.1f} ms, "
-        f"ratio {t_spline / t_mi:.2f}   (target <= {TARGET_BUILD_RATIO})"
-    )
+    mi = rows["linear MI"]
+    for label, build in (("C² spline MI", t_spline), ("blended", t_blend)):
+        r = rows[label]
+        print(
+            f"  {label}: cycle / linear MI's {r['cycle_s'] / mi['cycle_s']:.3f} (target <= "
+            f"{TARGET_CYCLE_RATIO}; cutting alone {r['cutting_s'] / mi['cutting_s']:.3f}), "
+            f"max |e_T| / linear MI's {r['e_T'] / mi['e_T']:.3f} (target <= 1), building "
+            f"{1e3 * build:.1f} ms = {build / t_mi:.1f}x linear MI's {1e3 * t_mi:.1f} ms "
+            f"(target <= {TARGET_BUILD_RATIO})"
+        )
     return 0

@@ -477,6 +477,14 @@ def format_summary(report: Mapping[str, Any]) -> str:
             'part_rotation_deg or [machine] pole_tolerance_deg (see the README, "The pole")'
         )
     lines += _servo_lines(report.get("servo"))
+    blends = report.get("corner_blends")
+    if blends:
+        lines.append(
+            f"blended corners: {blends['corners']}, the largest tip deviation used "
+            f"{blends['tip_deviation_max_mm']:.4f} mm, tool axis "
+            f"{blends['axis_deviation_max_deg']:.3f} deg, the narrowest blend "
+            f"{blends['half_width_min']:.3f} of a piece each side"
+        )
     lines += _circular_lines(report.get("circular_test"))
     lines += _r_test_lines(report.get("r_test"))
     lines += _cone_lines(report.get("cone_frustum"))

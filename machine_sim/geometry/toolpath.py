@@ -34,6 +34,7 @@ import numpy as np
 
 import g4
 from machine_sim.errors import ScenarioError
+from machine_sim.geometry.corner_blend import CornerBlends, blend_corners
 from machine_sim.geometry.surfaces import BezierPatch
 
 __all__ = [
@@ -47,11 +48,13 @@ __all__ = [
     "precision_params",
 ]
 
-METHODS = ("ci", "mi", "spline")
-ORDERS = {"ci": (2, 3), "mi": (2, 3, 4, 5), "spline": (4,)}
+METHODS = ("ci", "mi", "spline", "blend")
+ORDERS = {"ci": (2, 3), "mi": (2, 3, 4, 5), "spline": (4,), "blend": (2,)}
 _ORDER_NAMES = {2: "linear", 3: "quadratic", 4: "cubic", 5: "quartic"}
 SPLINE_LABEL = "C² spline MI"
 """The name of the C² pose spline (`g4.interpolating_spline`): beyond the paper."""
+BLEND_LABEL = "linear MI, blended corners"
+"""The name of linear MI with its corners blended (`machine_sim.geometry.corner_blend`)."""
 Direction = Literal["u", "v", "both"]
 Control = Literal["additive", "solved"]
 
@@ -61,6 +64,8 @@ def method_label(method: str, order: int) -> str:
     `SPLINE_LABEL`."""
     if method == "spline":
         return SPLINE_LABEL
+    if method == "blend":
+        return BLEND_LABEL
     return f"{_ORDER_NAMES[order]} {method.upper()}"
 
 
@@ -174,11 +179,14 @@ class Pieces:
     controls_mi: g4.Element | None  # (k, L, n) de Casteljau control poses (mi)
     control_residual_mm: float  # worst miss of a precision pose by the motion (mi, solved)
     spline: g4.PoseSpline | None = None  # the C² spline of each line (spline)
+    blends: CornerBlends | None = None  # linear MI with blended corners (blend)
 
     @property
     def label(self) -> str:
         if self.spline is not None:
             return SPLINE_LABEL
+        if self.blends is not None:
+            return BLEND_LABEL
         eq20 = self.method == "mi" and self.order == 3 and self.control == "solved"
         return method_label(self.method, self.order) + (" (eq. 20)" if eq20 else "")
 
@@ -229,6 +237,10 @@ class Pieces:
         if self.spline is not None:
             m = self.spline.matrices(np.full(sig.shape, line), np.clip(sig, 0.0, n))
             return m[..., :3, 3], m[..., :3, 2], None
+        if self.blends is not None:
+            m = self.blends.at(np.full(sig.size, line), sig.ravel()).as_matrix()
+            m = m.reshape(*sig.shape, 4, 4)
+            return m[..., :3, 3], m[..., :3, 2], None
         if self.controls_mi is None:  # pragma: no cover - every Pieces has one or the other
             raise ScenarioError("pieces without controls")
         ctrl = g4.Element(self.controls_mi.coeffs[:, line, j])
@@ -237,7 +249,7 @@ class Pieces:
 
     def poses(self, t: np.ndarray, per_piece: bool = False) -> g4.Element:
         """The MI motion ``(L, n, ...)`` at piece parameters ``t`` (as in `evaluate`)."""
-        if self.controls_mi is None and self.spline is None:
+        if self.controls_mi is None and self.spline is None and self.blends is None:
             raise ScenarioError(f"{self.label} is a curve: it has no poses, only points")
         tt = self._t_full(t, per_piece)
         if self.spline is not None:
@@ -246,6 +258,14 @@ class Pieces:
             line = np.broadcast_to(np.arange(n_lines).reshape(-1, *([1] * (len(shape) - 1))), shape)
             piece = np.broadcast_to(np.arange(n).reshape(1, -1, *([1] * (len(shape) - 2))), shape)
             return self.spline.at(line, piece + np.broadcast_to(tt, shape))
+        if self.blends is not None:
+            n_lines, n = self.shape
+            shape = np.broadcast_shapes((n_lines, n, *([1] * (tt.ndim - 2))), tt.shape)
+            line = np.broadcast_to(np.arange(n_lines).reshape(-1, *([1] * (len(shape) - 1))), shape)
+            piece = np.broadcast_to(np.arange(n).reshape(1, -1, *([1] * (len(shape) - 2))), shape)
+            sigma = piece + np.broadcast_to(tt, shape)
+            flat = self.blends.at(line.ravel(), sigma.ravel())
+            return g4.Element(np.asarray(flat.coeffs).reshape(*shape, *flat.coeffs.shape[-2:]))
         assert self.controls_mi is not None
         c = self.controls_mi.coeffs  # (k, L, n, 16, K)
         ctrl = c.reshape(*c.shape[:3], *([1] * (tt.ndim - 2)), *c.shape[-2:])
@@ -274,11 +294,15 @@ def build_pieces(
     control: Control = "additive",
     lead_rad: float = 0.0,
     tilt_rad: float = 0.0,
+    corner_tolerance: tuple[float, float] = (0.02, 0.5),
 ) -> Pieces:
     """The CI or MI pieces of order ``order`` on the n-grid of ``surface``; the tool axes of
-    the precision poses inclined by ``lead_rad`` and ``tilt_rad`` (`precision_poses`)."""
+    the precision poses inclined by ``lead_rad`` and ``tilt_rad`` (`precision_poses`).
+    ``corner_tolerance`` is (tip mm, tool axis deg) of the blended corners (``blend``)."""
     if method == "spline":  # its order is the cubic's whatever a default says
         return _spline_pieces(surface, n, direction, lead_rad, tilt_rad)
+    if method == "blend":
+        return _blended_pieces(surface, n, direction, lead_rad, tilt_rad, corner_tolerance)
     check_method(method, order)
     if control not in ("additive", "solved"):
         raise ScenarioError(
@@ -351,4 +375,40 @@ def _spline_pieces(
         controls_mi=None,
         control_residual_mm=spline.residual,
         spline=spline,
+    )
+
+
+def _blended_pieces(
+    surface: BezierPatch,
+    n: int,
+    direction: Direction,
+    lead_rad: float,
+    tilt_rad: float,
+    corner_tolerance: tuple[float, float],
+) -> Pieces:
+    """Linear MI through the n + 1 precision poses of each line, its interior corners blended
+    within ``corner_tolerance`` (`machine_sim.geometry.corner_blend`)."""
+    if n < 2:
+        raise ScenarioError(f"[toolpath] n = {n}: the {BLEND_LABEL} need n >= 2 (a corner)")
+    lines = grid_lines(n, direction)
+    knots = np.broadcast_to(np.arange(n + 1) / n, (len(lines.along), n + 1))
+    pts, normals, poses = precision_poses(
+        surface, lines, knots, lead_rad=lead_rad, tilt_rad=tilt_rad
+    )
+    blends = blend_corners(poses, *corner_tolerance)
+    ends = np.stack((np.arange(n), np.arange(1, n + 1)), axis=-1)
+    return Pieces(
+        surface=surface,
+        lines=lines,
+        method="blend",
+        order=2,
+        control="additive",
+        precision_s=precision_params(n, 2),
+        precision_points=pts[:, ends],
+        precision_normals=normals[:, ends],
+        controls_ci=None,
+        normals_ci=None,
+        controls_mi=None,
+        control_residual_mm=0.0,
+        blends=blends,
     )

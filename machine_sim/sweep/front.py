@@ -30,6 +30,18 @@ def _part_name(part: tuple[Any, ...]) -> str:
     return ", ".join(f"{k} {v}" for k, v in zip(_PART_KEYS, part, strict=True) if v is not None)
 
 
+def _varied(rows: Sequence[dict[str, Any]]) -> str:
+    """The parameter that tells a path kind's points apart: n if it varies, else the first
+    swept parameter that is not the path kind or the part (a program's jerk_scale, say)."""
+    from machine_sim.sweep.spec import PARAMETERS  # noqa: PLC0415
+
+    skip = {"method", "order", "mode", "label", *_PART_KEYS}
+    for key in ("n", *PARAMETERS):
+        if key not in skip and len({str(r.get(key)) for r in rows}) > 1:
+            return key
+    return "n"
+
+
 def _usable(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return [
         r
@@ -56,11 +68,13 @@ def pareto_sets(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                 for o in group
             )
         ]
+        key = _varied(group)
         cases = [
             {
                 "case_id": r["case_id"],
                 "label": r["label"],
                 "n": r.get("n"),
+                "point": f"{key} = {r.get(key)}",
                 TIME_KEY: r[TIME_KEY],
                 ERROR_KEY: r[ERROR_KEY],
             }
@@ -77,10 +91,11 @@ def markdown_front(rows: Sequence[dict[str, Any]]) -> list[str]:
         return []
     lines = ["", "## Front: cases no other is both faster and more accurate than", ""]
     for f in sets:
-        lines += [f"**{f['part']}**", "", "| case | path | n | cycle s | max \\|e_T\\| mm |"]
-        lines.append("|---|---|---:|---:|---:|")
+        lines += [f"**{f['part']}**", "", "| case | path | at | cycle s | max \\|e_T\\| mm |"]
+        lines.append("|---|---|---|---:|---:|")
         lines += [
-            f"| {c['case_id']} | {c['label']} | {c['n']} | {c[TIME_KEY]:.2f} | {c[ERROR_KEY]:.4f} |"
+            f"| {c['case_id']} | {c['label']} | {c['point']} | {c[TIME_KEY]:.2f} "
+            f"| {c[ERROR_KEY]:.4f} |"
             for c in f["cases"]
         ]
         lines.append("")
@@ -110,11 +125,12 @@ def plot_front(sweep: Any, rows: Sequence[dict[str, Any]], path: Path) -> Path |
         len(metrics), len(parts), figsize=(6.2 * len(parts), 4.2 * len(metrics)), squeeze=False
     )
     for col, (part, group) in enumerate(ordered):
+        varied = _varied(group)
         for row, (key, ylabel) in enumerate(metrics):
             ax = axes[row, col]
             for i, label in enumerate(labels):
                 pts = sorted(
-                    (r[TIME_KEY], 1e3 * r[key], r.get("n"), r["case_id"])
+                    (r[TIME_KEY], 1e3 * r[key], r.get(varied), r["case_id"])
                     for r in group
                     if r["label"] == label and r.get(key) is not None
                 )
@@ -122,10 +138,11 @@ def plot_front(sweep: Any, rows: Sequence[dict[str, Any]], path: Path) -> Path |
                     continue
                 xs, ys = [p[0] for p in pts], [p[1] for p in pts]
                 ax.plot(xs, ys, marker="o", color=f"C{i}", label=label)
-                for x, y, n, cid in pts:
+                for x, y, value, cid in pts:
                     ax.annotate(
-                        f"n={n}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7
-                    )
+                        f"{'n' if varied == 'n' else varied}={value}",
+                        (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7,
+                    )  # fmt: skip
                     if row == 0 and cid in on_front:
                         ax.plot(x, y, marker="o", ms=13, mfc="none", mec="k", mew=1.2)
             ax.set_yscale("log")

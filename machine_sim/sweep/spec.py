@@ -83,12 +83,13 @@ PARAMETERS: dict[str, tuple[str, ...]] = {
     "encoder_counts_per_mm": ("servo", "encoder_counts_per_mm"),
     "friction_feed_forward": ("servo", "friction_feed_forward"),
     "structure": ("servo", "structure"),
+    "mode": ("program", "mode"),
 }
 SERVO_PARAMETERS = tuple(k for k, where in PARAMETERS.items() if where[0] == "servo")
 """The parameters of the controller ([servo]): `sweep.plots.plot_servo` draws against them."""
 # Parameters that cannot change a stage's result: sweeping them only repeats cases, an error.
 _IRRELEVANT = {
-    "geometry": {k for k, p in PARAMETERS.items() if p[0] in ("machine", "servo")},
+    "geometry": {k for k, p in PARAMETERS.items() if p[0] in ("machine", "servo", "program")},
     "machine": {"samples"},  # the machine stage measures every servo sample
 }
 # Orders each method exists in; "axis" is straight lines in machine axes, linear only.
@@ -145,6 +146,7 @@ class Parameters(Strict):
     encoder_counts_per_mm: Values[Finite] | None = None
     friction_feed_forward: Values[Finite] | None = None
     structure: Values[str] | None = None
+    mode: Values[str] | None = None  # program.mode: a program's interpolation
 
 
 class SweepFile(Strict):

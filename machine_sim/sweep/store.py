@@ -43,6 +43,7 @@ _STR_COLUMNS = {
     "samples",
     "model",
     "structure",
+    "mode",
     "finished_utc",
     "host",
     "python",

@@ -63,6 +63,7 @@ def _geometry(sc: Scenario) -> dict[str, Any]:
         tp.order,
         direction=tp.direction,
         control=tp.quadratic_control,
+        corner_tolerance=(sc.machine.corner_tolerance_mm, sc.machine.corner_axis_tolerance_deg),
     )
     st = interpolation_error(pieces, tp.samples, clamp=surface.clamp).stats
     stats = {**st.as_dict(), "max_abs": max(st.max_neg, st.max_pos)}
