@@ -141,10 +141,11 @@ class CornerBlends:
         return int(self.poses.shape[1]) - 1
 
     def at(self, line: np.ndarray, sigma: np.ndarray) -> g4.Element:
-        """The blended path on lines ``line`` at path parameters ``sigma`` in [0, n] (both of
-        one 1-D shape)."""
-        line = np.asarray(line, dtype=int).ravel()
-        sig = np.clip(np.asarray(sigma, dtype=float).ravel(), 0.0, self.n)
+        """The blended path on lines ``line`` at path parameters ``sigma`` in [0, n], both of
+        one shape; an Element of that shape."""
+        shape = np.broadcast_shapes(np.shape(line), np.shape(sigma))
+        line = np.broadcast_to(np.asarray(line, dtype=int), shape).ravel()
+        sig = np.clip(np.broadcast_to(np.asarray(sigma, dtype=float), shape).ravel(), 0.0, self.n)
         c = _coeffs(self.poses)
         # Linear MI everywhere first: piece j = ⌊σ⌋.
         j = np.clip(np.floor(sig).astype(int), 0, self.n - 1)
@@ -159,7 +160,7 @@ class CornerBlends:
             w = (sig[inside] - k[inside] + lam[inside]) / (2.0 * lam[inside])
             ctrl = g4.Element(_coeffs(self.controls)[:, li, ki])
             out[inside] = _coeffs(g4.de_casteljau(ctrl, w))
-        return g4.Element(out)
+        return g4.Element(out.reshape(*shape, *out.shape[-2:]))
 
 
 def blend_corners(

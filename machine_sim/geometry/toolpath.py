@@ -238,8 +238,7 @@ class Pieces:
             m = self.spline.matrices(np.full(sig.shape, line), np.clip(sig, 0.0, n))
             return m[..., :3, 3], m[..., :3, 2], None
         if self.blends is not None:
-            m = self.blends.at(np.full(sig.size, line), sig.ravel()).as_matrix()
-            m = m.reshape(*sig.shape, 4, 4)
+            m = self.blends.at(np.full(sig.shape, line), sig).as_matrix()
             return m[..., :3, 3], m[..., :3, 2], None
         if self.controls_mi is None:  # pragma: no cover - every Pieces has one or the other
             raise ScenarioError("pieces without controls")
@@ -252,20 +251,13 @@ class Pieces:
         if self.controls_mi is None and self.spline is None and self.blends is None:
             raise ScenarioError(f"{self.label} is a curve: it has no poses, only points")
         tt = self._t_full(t, per_piece)
-        if self.spline is not None:
+        whole = self.spline if self.spline is not None else self.blends
+        if whole is not None:  # one motion along each whole line: σ = piece + t
             n_lines, n = self.shape
             shape = np.broadcast_shapes((n_lines, n, *([1] * (tt.ndim - 2))), tt.shape)
             line = np.broadcast_to(np.arange(n_lines).reshape(-1, *([1] * (len(shape) - 1))), shape)
             piece = np.broadcast_to(np.arange(n).reshape(1, -1, *([1] * (len(shape) - 2))), shape)
-            return self.spline.at(line, piece + np.broadcast_to(tt, shape))
-        if self.blends is not None:
-            n_lines, n = self.shape
-            shape = np.broadcast_shapes((n_lines, n, *([1] * (tt.ndim - 2))), tt.shape)
-            line = np.broadcast_to(np.arange(n_lines).reshape(-1, *([1] * (len(shape) - 1))), shape)
-            piece = np.broadcast_to(np.arange(n).reshape(1, -1, *([1] * (len(shape) - 2))), shape)
-            sigma = piece + np.broadcast_to(tt, shape)
-            flat = self.blends.at(line.ravel(), sigma.ravel())
-            return g4.Element(np.asarray(flat.coeffs).reshape(*shape, *flat.coeffs.shape[-2:]))
+            return whole.at(line, piece + np.broadcast_to(tt, shape))
         assert self.controls_mi is not None
         c = self.controls_mi.coeffs  # (k, L, n, 16, K)
         ctrl = c.reshape(*c.shape[:3], *([1] * (tt.ndim - 2)), *c.shape[-2:])
@@ -344,38 +336,60 @@ def build_pieces(
     )
 
 
-def _spline_pieces(
+def _knot_poses(
     surface: BezierPatch, n: int, direction: Direction, lead_rad: float, tilt_rad: float
-) -> Pieces:
-    """The C² spline through the n + 1 precision poses of each line, as ``n`` pieces a line
-    (piece j: σ in [j, j + 1]); the precision items of piece j are its two end poses."""
-    if n < 3:
-        raise ScenarioError(
-            f"[toolpath] n = {n}: the {SPLINE_LABEL} needs n >= 3 (its not-a-knot ends take "
-            "four poses a line)"
-        )
+) -> tuple[LineSet, np.ndarray, np.ndarray, g4.Element]:
+    """The n + 1 precision poses of every grid line: lines, points, tool axes, poses."""
     lines = grid_lines(n, direction)
     knots = np.broadcast_to(np.arange(n + 1) / n, (len(lines.along), n + 1))
     pts, normals, poses = precision_poses(
         surface, lines, knots, lead_rad=lead_rad, tilt_rad=tilt_rad
     )
-    spline = g4.interpolating_spline(poses)
+    return lines, pts, normals, poses
+
+
+def _whole_line_pieces(
+    surface: BezierPatch,
+    knot_poses: tuple[LineSet, np.ndarray, np.ndarray, g4.Element],
+    method: str,
+    order: int,
+    residual: float,
+    **motion: object,
+) -> Pieces:
+    """Pieces of a motion along each whole line (the spline, the blended corners): piece j is
+    σ in [j, j + 1], its precision items the two end poses."""
+    lines, pts, normals, _ = knot_poses
+    n = lines.n
     ends = np.stack((np.arange(n), np.arange(1, n + 1)), axis=-1)  # (n, 2) knot indices
     return Pieces(
         surface=surface,
         lines=lines,
-        method="spline",
-        order=4,
-        control="solved",
+        method=method,
+        order=order,
+        control="solved" if method == "spline" else "additive",
         precision_s=precision_params(n, 2),
         precision_points=pts[:, ends],
         precision_normals=normals[:, ends],
         controls_ci=None,
         normals_ci=None,
         controls_mi=None,
-        control_residual_mm=spline.residual,
-        spline=spline,
+        control_residual_mm=residual,
+        **motion,  # type: ignore[arg-type]
     )
+
+
+def _spline_pieces(
+    surface: BezierPatch, n: int, direction: Direction, lead_rad: float, tilt_rad: float
+) -> Pieces:
+    """The C² spline through the n + 1 precision poses of each line (`g4.interpolating_spline`)."""
+    if n < 3:
+        raise ScenarioError(
+            f"[toolpath] n = {n}: the {SPLINE_LABEL} needs n >= 3 (its not-a-knot ends take "
+            "four poses a line)"
+        )
+    knot_poses = _knot_poses(surface, n, direction, lead_rad, tilt_rad)
+    spline = g4.interpolating_spline(knot_poses[3])
+    return _whole_line_pieces(surface, knot_poses, "spline", 4, spline.residual, spline=spline)
 
 
 def _blended_pieces(
@@ -390,25 +404,6 @@ def _blended_pieces(
     within ``corner_tolerance`` (`machine_sim.geometry.corner_blend`)."""
     if n < 2:
         raise ScenarioError(f"[toolpath] n = {n}: the {BLEND_LABEL} need n >= 2 (a corner)")
-    lines = grid_lines(n, direction)
-    knots = np.broadcast_to(np.arange(n + 1) / n, (len(lines.along), n + 1))
-    pts, normals, poses = precision_poses(
-        surface, lines, knots, lead_rad=lead_rad, tilt_rad=tilt_rad
-    )
-    blends = blend_corners(poses, *corner_tolerance)
-    ends = np.stack((np.arange(n), np.arange(1, n + 1)), axis=-1)
-    return Pieces(
-        surface=surface,
-        lines=lines,
-        method="blend",
-        order=2,
-        control="additive",
-        precision_s=precision_params(n, 2),
-        precision_points=pts[:, ends],
-        precision_normals=normals[:, ends],
-        controls_ci=None,
-        normals_ci=None,
-        controls_mi=None,
-        control_residual_mm=0.0,
-        blends=blends,
-    )
+    knot_poses = _knot_poses(surface, n, direction, lead_rad, tilt_rad)
+    blends = blend_corners(knot_poses[3], *corner_tolerance)
+    return _whole_line_pieces(surface, knot_poses, "blend", 2, 0.0, blends=blends)
