@@ -74,7 +74,7 @@ CASES = [
     scenario("type-n", BICUBIC + '[toolpath]\nn = "five"\n', "[toolpath] n = 'five'"),
     scenario("type-feed", BICUBIC + '[machine]\nfeed_mm_min = "fast"\n', "feed_mm_min = 'fast'"),
     scenario("type-bool", BICUBIC + "clamp = 1\n", "[surface] clamp = 1"),
-    scenario("type-method", BICUBIC + '[toolpath]\nmethod = "spline"\n', "[toolpath] method"),
+    scenario("type-method", BICUBIC + '[toolpath]\nmethod = "nurbs"\n', "[toolpath] method"),
     scenario("type-order", BICUBIC + '[toolpath]\nmethod = "ci"\norder = 7\n', "order = 7"),
     # --- zero, negative, huge, inf, nan ------------------------------------------------------
     scenario("n-zero", BICUBIC + "[toolpath]\nn = 0\n", "[toolpath] n = 0"),

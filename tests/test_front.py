@@ -40,7 +40,7 @@ def test_the_front_is_the_set_no_case_dominates_on_each_part() -> None:
     sets = {f["part"].split(",")[0]: [c["case_id"] for c in f["cases"]] for f in pareto_sets(rows)}
     assert sets == {"surface bicubic": ["c", "a", "b"], "surface biquadratic": ["f"]}
     text = "\n".join(markdown_front(rows))
-    assert "| c | C² spline MI | 4 | 10.00 | 0.0210 |" in text and "| d |" not in text
+    assert "| c | C² spline MI | n = 4 | 10.00 | 0.0210 |" in text and "| d |" not in text
 
 
 def test_a_tie_is_on_the_front_and_a_failed_case_is_not() -> None:

@@ -127,8 +127,8 @@ def test_the_schema_has_a_field_for_every_parameter() -> None:
         ("[parameters]\nn = [0, 3]", r"sweep\.toml: \[parameters\] n: \[toolpath\] n = 0"),
         ("[parameters]\nn = [201]", r"sweep\.toml: \[parameters\] n: \[toolpath\] n = 201: .*200"),
         (
-            '[parameters]\nmethod = ["ci", "spline"]',
-            r"sweep\.toml: \[parameters\] method: .*'spline'",
+            '[parameters]\nmethod = ["ci", "nurbs"]',
+            r"sweep\.toml: \[parameters\] method: .*'nurbs'",
         ),
         (
             '[parameters]\nsurface = ["bicubic", "torus"]',
