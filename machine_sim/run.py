@@ -194,7 +194,11 @@ def _program_path(scenario: Scenario, machine: Machine) -> ProgramPath:
                 machine.model_tool_length_mm + program.tool_offset_mm
             )
         poses = program_poses(program, machine)
-        return program_path(poses, spec.mode, order=spec.order)
+        ms = scenario.machine
+        blend = (ms.corner_tolerance_mm, ms.corner_axis_tolerance_deg)
+        return program_path(
+            poses, spec.mode, order=spec.order, blend=blend if spec.blend_corners else None
+        )
 
 
 def _check_size(scenario: Scenario, path: PassPath) -> None:

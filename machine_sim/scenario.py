@@ -313,6 +313,9 @@ class ProgramSpec(Strict):
     order: int = Field(2, ge=2, le=5, validate_default=True)
     dialect: Literal["linuxcnc", "conventional"] = "linuxcnc"
     tcp_at_start: bool = False
+    # Mode mi of order 2: blend the corners between slerped moves within [machine]
+    # corner_tolerance_mm and corner_axis_tolerance_deg (machine_sim/geometry/corner_blend.py).
+    blend_corners: bool = False
     work_offsets_mm: dict[str, Vec3] = Field(default_factory=_no_offsets)
     tool_table_mm: dict[str, NonNegative] = Field(default_factory=_no_tools)
 

@@ -158,3 +158,49 @@ def test_the_blended_path_runs_on_the_machine_faster_within_every_limit() -> Non
     assert e_i <= 1.05 * mi["errors"]["e_interp_mm"]["max_abs"]
     corners = blended["corner_blends"]
     assert corners["corners"] == 24 and corners["tip_deviation_max_mm"] <= 0.02
+
+
+def test_a_program_blends_only_between_slerped_moves_and_within_tolerance() -> None:
+    """five_axis_demo in mode mi with blend_corners: a joint next to a rapid, an arc or a
+    TCP-off move keeps its corner (λ = 1e-9); every blended one is within 0.02 mm and 0.5 deg;
+    away from the blends the path is the unblended mi path."""
+    from pathlib import Path
+
+    from machine_sim.machine.model import load_machine
+    from machine_sim.programs.paths import program_path
+    from machine_sim.programs.read import read_program
+
+    machine = load_machine()
+    demo = Path(__file__).parents[1] / "scenarios" / "programs" / "five_axis_demo.ngc"
+    program = read_program(demo, machine=machine)
+    blended = program_path(program, "mi", machine, blend=(0.02, 0.5))
+    plain = program_path(program, "mi", machine)
+    blends = blended.blends
+    assert blends is not None
+    slerped = blended.move_class == 3
+    joints = slerped[:-1] & slerped[1:]
+    assert np.all(blends.half_width[0, ~joints] <= 1e-9)
+    assert blends.half_width[0, joints].min() > 1e-6
+    assert blends.tip_deviation_mm.max() <= 0.02 and blends.axis_deviation_deg.max() <= 0.5
+    lam = np.concatenate(([0.0], blends.half_width[0], [0.0]))
+    sigma = np.linspace(0.0, blended.poses.n_moves, 4001)
+    nearest = np.rint(sigma).astype(int)
+    away = np.abs(sigma - nearest) > lam[nearest] + 1e-9
+    got, want = blended.evaluate_line(0, sigma[away]), plain.evaluate_line(0, sigma[away])
+    np.testing.assert_allclose(got[0], want[0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(got[1], want[1], rtol=0, atol=1e-9)
+
+
+def test_blended_corners_outside_mode_mi_exit_2(tmp_path, capsys) -> None:
+    from pathlib import Path
+
+    from machine_sim.cli import main
+
+    src = Path(__file__).parents[1] / "scenarios" / "programs" / "five_axis_demo_mi_blend.toml"
+    text = src.read_text().replace('mode = "mi"', 'mode = "tcp"')
+    text = text.replace('"five_axis_demo.ngc"', f'"{src.parent / "five_axis_demo.ngc"}"')
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(text)
+    assert main(["run", str(scenario)]) == 2
+    err = capsys.readouterr().err
+    assert "blend_corners" in err and "mode = 'tcp'" in err and "expected mode = 'mi'" in err

@@ -40,6 +40,7 @@ __all__ = ["CornerBlends", "blend_corners"]
 _BISECTIONS = 10  # λ to 2^-10 of its range
 _W_SAMPLES = 33  # where the blend's nearest tip to the corner is looked for, then refined
 _AXIS_MARGIN = 0.98
+_NO_BLEND = 1e-9  # λ of a corner kept: the blend covers no sample of the path
 _REFINE = 24  # golden-section steps: the nearest w to 1e-5 of the sample spacing
 _LAMBDA_MAX = 0.5
 
@@ -164,9 +165,14 @@ class CornerBlends:
 
 
 def blend_corners(
-    poses: g4.Element, tip_tolerance_mm: float, axis_tolerance_deg: float
+    poses: g4.Element,
+    tip_tolerance_mm: float,
+    axis_tolerance_deg: float,
+    blendable: np.ndarray | None = None,
 ) -> CornerBlends:
-    """The blended corners of the linear MI path through ``poses`` ``(L, n + 1)``, n ≥ 2."""
+    """The blended corners of the linear MI path through ``poses`` ``(L, n + 1)``, n ≥ 2.
+    ``blendable`` ``(L, n − 1)``, optional, says which interior joints may be blended (a
+    program's joints between two slerped moves); the others keep their corner."""
     if poses.ndim != 2 or poses.shape[1] < 3:
         raise g4.G4Error(f"blend_corners needs poses (L, n + 1) with n >= 2; got {poses.shape}")
     # The §5 sign check along each line, so that each slerp takes the short way.
@@ -189,6 +195,8 @@ def blend_corners(
         tip, axis = _deviation(signed, np.maximum(mid, 1e-12), refine=0)
         ok = (tip <= tip_tolerance_mm) & (axis <= axis_tol)
         lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
-    lam = np.maximum(lo, 1e-9)  # a corner that fits no blend keeps a vanishing one
+    lam = np.maximum(lo, _NO_BLEND)  # a corner that fits no blend keeps a vanishing one
+    if blendable is not None:
+        lam = np.where(np.asarray(blendable, dtype=bool), lam, _NO_BLEND)
     tip, axis = _deviation(signed, lam)
     return CornerBlends(signed, lam, _controls(signed, lam), tip, np.degrees(axis))

@@ -14,7 +14,8 @@ axis     straight in X, Y, Z, A, C between the end points' axis values    return
 tcp      tip straight, A and C linear (LinuxCNC TCP, Fanuc G43.4)         returned
 vector   tip straight, tool axis on the great circle (TRAORI ORIVECT)    None: IK by the
 mi       G4 slerp of the two poses (eq. 9); order 3-5: the de Casteljau    pipeline
-         motion through consecutive poses (`_mi_pieces`)
+         motion through consecutive poses (`_mi_pieces`); with blend, the
+         corners between slerped moves blended (`corner_blend`)
 ======== ============================================================== ===================
 
 In every mode, rapids (G0, RAPID) and moves programmed with TCP off are straight in the
@@ -32,7 +33,8 @@ import numpy as np
 import g4
 from machine_sim._arrays import freeze_fields
 from machine_sim.errors import ScenarioError
-from machine_sim.geometry.toolpath import LineSet, method_label
+from machine_sim.geometry.corner_blend import CornerBlends, blend_corners
+from machine_sim.geometry.toolpath import BLEND_LABEL, LineSet, method_label
 from machine_sim.machine.kinematics import forward_kinematics
 from machine_sim.machine.model import Machine
 from machine_sim.programs._mi_pieces import MiPieces, build_mi_pieces
@@ -74,12 +76,15 @@ class ProgramPath:
     elements: g4.Element  # (P,) the poses as G4 elements
     mi: MiPieces | None = None
     method: str = field(default="program")
+    blends: CornerBlends | None = None  # mi with its corners blended (`corner_blend`)
 
     def __post_init__(self) -> None:
         freeze_fields(self, ("move_class",), None)
 
     @property
     def label(self) -> str:
+        if self.blends is not None:
+            return BLEND_LABEL
         return _LABELS.get(self.mode) or method_label("mi", self.order)
 
     @property
@@ -189,7 +194,9 @@ class ProgramPath:
         if self.mode == "vector":
             tip = joint_linear(*self._ends("tip_mm", move), t)
             return tip, great_circle(*self._ends("tool_axis", move), t), nan_q
-        if self.mi is None:
+        if self.blends is not None:
+            m = self.blends.at(np.zeros(len(move), int), move + t).as_matrix()
+        elif self.mi is None:
             m = g4.slerp(self.elements[move], self.elements[move + 1], t).as_matrix()
         else:
             m = self.mi.evaluate(move, t)
@@ -227,11 +234,15 @@ def program_path(
     order: int = 2,
     *,
     pole_start_rad: float = 0.0,
+    blend: tuple[float, float] | None = None,
 ) -> ProgramPath:
     """``program`` under interpolation ``mode`` (module docstring) on ``machine``.
 
     ``program`` may already be placed on the machine (`program_poses`); ``order`` is 2 except
-    for ``mi`` (2 to 5); ``pole_start_rad`` as in `program_poses`."""
+    for ``mi`` (2 to 5); ``pole_start_rad`` as in `program_poses`. ``blend`` (tip mm, tool
+    axis deg), for mode ``mi`` of order 2 only: blend the corners between consecutive slerped
+    moves within those tolerances (`machine_sim.geometry.corner_blend`); rapids, arcs and
+    TCP-off moves keep theirs."""
     if mode not in MODES:
         raise ScenarioError(f"[program] mode = {mode!r}: expected one of {', '.join(MODES)}")
     if order not in _ORDERS[mode]:
@@ -252,4 +263,15 @@ def program_path(
     elements = poses.elements()
     mi = build_mi_pieces(elements, classes == _MODE, order) if mode == "mi" and order > 2 else None
     lines = LineSet(poses.n_moves, np.array(["u"]), np.array([0.0]))
-    return ProgramPath(poses, mode, order, lines, classes, elements, mi)
+    blends = None
+    if blend is not None:
+        if mode != "mi" or order != 2:
+            raise ScenarioError(
+                f"[program] blend_corners = true with mode = {mode!r}, order = {order}: "
+                "expected mode = 'mi' of order 2 (the corners between slerped moves)"
+            )
+        if poses.n_moves >= 2:
+            slerped = classes == _MODE
+            joints = (slerped[:-1] & slerped[1:])[None]
+            blends = blend_corners(elements[None], *blend, blendable=joints)
+    return ProgramPath(poses, mode, order, lines, classes, elements, mi, blends=blends)
