@@ -64,8 +64,10 @@ __all__ = ["Cascade", "cascade_model"]
 _N_AXES = 5
 # The velocity loop and the two-mass drive are sampled at the model's timestep h; a loop
 # crossover or a resonance above a tenth of that rate is not resolved by the discretisation
-# (1 kHz at h = 0.5 ms: 0.2 kHz allowed).
+# (2 kHz at h = 0.5 ms: 200 Hz allowed).
 _RATE_SHARE = 0.1
+# The transmission's stiffness when only backlash is set: a stiff screw (Hz).
+_STIFF_HZ = 150.0
 
 
 def cascade_model(machine: Machine, settings: ServoSettings) -> mujoco.MjModel:
@@ -273,7 +275,3 @@ class Cascade:
             if not sub:
                 qacc[:] = data.qacc[self.dofs]
         return s[kernel.LARGEST].copy(), qacc
-
-
-# The transmission's stiffness when only backlash is set: a stiff screw (Hz).
-_STIFF_HZ = 150.0
