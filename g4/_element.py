@@ -64,6 +64,7 @@ _Q_MASK = np.zeros(N_BLADES * K)
 _Q_MASK[_Q_FLAT] = 1.0
 _P_MASK = np.zeros(N_BLADES * K)
 _P_MASK[_P_FLAT] = 1.0
+_CHECK_MASKS = np.stack((_Q_MASK, _P_MASK, _NOT_LEADING), axis=-1)  # (16 K, 3)
 
 
 class Screw(NamedTuple):
@@ -135,9 +136,18 @@ class Element:
         The caller guarantees q ≠ 0 everywhere (every kernel result has |q| > 0)."""
         shape = np.broadcast_shapes(q.shape, p.shape)[:-1]
         c = np.zeros((*shape, N_BLADES * K))
-        c[..., _Q_FLAT] = q
-        c[..., _P_FLAT] = p * _P_SIGNS
-        return cls._wrap(c.reshape(*shape, N_BLADES, K), leading_form=True)
+        # Column by column: several times faster than one fancy-indexed scatter.
+        for i in range(4):
+            c[..., _Q_FLAT[i]] = q[..., i]
+            c[..., _P_FLAT[i]] = p[..., i] * _P_SIGNS[i]
+        obj = cls._wrap(c.reshape(*shape, N_BLADES, K), leading_form=True)
+        # The kernel's own (q, p), read-only copies of what was stored: the next operation on
+        # this element reads them instead of gathering them back out of the coefficients.
+        qp = tuple(np.broadcast_to(x, (*shape, 4)).copy() for x in (q, p))
+        for x in qp:
+            x.flags.writeable = False
+        object.__setattr__(obj, "_qp", qp)
+        return obj
 
     # ---- array behaviour ---------------------------------------------------------------
     @property
@@ -283,15 +293,17 @@ class Element:
         negligible against the leading part. Higher powers (ε¹ on rotation blades) are allowed:
         they vanish as ε → 0.
         """
+        cached = self.__dict__.get("_qp")
+        if cached is not None:  # built by `from_leading`: its (q, p) as given
+            return cached
         flat = self.coeffs.reshape(*self.shape, N_BLADES * K)
         q = flat[..., _Q_FLAT]
         p = flat[..., _P_FLAT] * _P_SIGNS
         if self._leading_form:
             return q, p
-        sq = flat * flat
-        q_sq = sq @ _Q_MASK
-        good_sq = q_sq + sq @ _P_MASK
-        bad_sq = sq @ _NOT_LEADING
+        sizes = (flat * flat) @ _CHECK_MASKS  # one product: q's, p's and the rest's sizes²
+        q_sq, bad_sq = sizes[..., 0], sizes[..., 2]
+        good_sq = q_sq + sizes[..., 1]
         if np.any(bad_sq > _STRUCT_RTOL**2 * np.maximum(good_sq, 1e-300)) or np.any(q_sq == 0):
             self._leading_error(what, q, p)
         return q, p

@@ -4,8 +4,12 @@ Measured side by side in one run, printed as ratios (the machines are shared and
 
 * batched slerp of 100 000 pose pairs at random t against pytransform3d's
   ``dual_quaternions_sclerp`` on the same pairs (target: at least 2× its throughput);
+* the same slerp on the same poses built in other forms: by ``g4.rotation`` times
+  ``g4.translation`` (products carrying ε¹ terms) and as a product with the identity, against
+  pytransform3d and against the matrix-built elements (issue 15's targets: at least 3×
+  pytransform3d on every form, within 1.2× of the leading form);
 * applying one pose to 1 000 000 points against a numpy 4×4 matrix product on homogeneous
-  points (target: within 3× of it).
+  points (target: within 3× of it; issue 15's: 2×).
 
 Each timing is the best of several repeats, which is the least noisy estimate of the cost.
 """
@@ -43,6 +47,19 @@ def _random_matrices(rng: np.random.Generator, n: int) -> np.ndarray:
     return m
 
 
+def _rotation_built(m: np.ndarray) -> g4.Element:
+    """The poses of matrices ``m`` built as g4.rotation (about the origin, by the matrix's
+    screw-free axis-angle) times g4.translation: elements that are products, not leading."""
+    r = m[:, :3, :3]
+    angle = np.arccos(np.clip((np.trace(r, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
+    axis = np.stack((r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]), 1)
+    axis = axis / np.linalg.norm(axis, axis=1, keepdims=True)
+    t = m[:, :3, 3]
+    distance = np.linalg.norm(t, axis=1)
+    rotation = g4.rotation(angle, np.zeros_like(t), axis)
+    return rotation * g4.translation(distance, t / distance[:, None])
+
+
 def run(quick: bool = False) -> int:
     from pytransform3d import trajectories as ptr  # noqa: PLC0415 (a [bench] extra)
 
@@ -78,6 +95,29 @@ def run(quick: bool = False) -> int:
     print(f"  pytransform3d sclerp              {theirs * 1e3:9.2f} ms")
     print(f"  throughput ratio g4 / peer        {theirs / ours:9.2f}x   (target >= 2x)")
     print(f"  max |point difference|            {diff:9.2e}")
+    # The same poses in the other forms an element comes in: built by `rotation` and
+    # `translation` (products carrying ε¹ terms), and as a product with the identity.
+    rot, trans = _rotation_built(m0), _rotation_built(m1)
+    forms = {
+        "from_matrix": (s0, s1),
+        "rotation * translation": (rot, trans),
+        "product with identity": (s0 * g4.identity(), s1 * g4.identity()),
+    }
+    # Interleaved rounds, best of each: a noisy neighbour slows every form alike.
+    best = dict.fromkeys(forms, np.inf)
+    peer = np.inf
+    for _ in range(repeats):
+        for name, (a, b) in forms.items():
+            start = time.perf_counter()
+            g4.slerp(a, b, t)
+            best[name] = min(best[name], time.perf_counter() - start)
+        peer = min(peer, _best(lambda: ptr.dual_quaternions_sclerp(dq0, dq1, t), 1))
+    print("slerp by the form of its inputs (same poses, same t; interleaved rounds):")
+    for name, took in best.items():
+        print(
+            f"  {name:<26} {took * 1e3:9.2f} ms   {peer / took:5.2f}x pytransform3d   "
+            f"{took / best['from_matrix']:5.2f}x from_matrix's"
+        )
     print(f"apply one pose to {n_points:,} points")
     print(f"  Element.apply                     {apply_ours * 1e3:9.2f} ms")
     print(f"  numpy 4x4 @ homogeneous points    {apply_np * 1e3:9.2f} ms")

@@ -298,3 +298,27 @@ def test_motion_product_is_the_leading_form_of_the_product() -> None:
         fast, full = g4.motion_product(a, b), (a * b).leading()
         np.testing.assert_allclose(fast.coeffs, full.coeffs, rtol=0, atol=1e-12)
         np.testing.assert_allclose(fast.as_matrix(), (a * b).as_matrix(), rtol=0, atol=1e-12)
+
+
+def test_slerp_is_the_same_for_every_form_of_the_same_poses() -> None:
+    """The same poses from matrices (leading form), as rotation x translation products
+    (carrying ε¹ terms) and as products with the identity: slerp, power and apply agree."""
+    from g4.bench import _random_matrices, _rotation_built
+
+    rng = np.random.default_rng(16)
+    m0, m1 = _random_matrices(rng, 200), _random_matrices(rng, 200)
+    t = rng.uniform(size=200)
+    forms = [
+        (g4.from_matrix(m0), g4.from_matrix(m1)),
+        (_rotation_built(m0), _rotation_built(m1)),
+        (g4.from_matrix(m0) * g4.identity(), g4.from_matrix(m1) * g4.identity()),
+    ]
+    points = rng.normal(size=(200, 3))
+    want = g4.slerp(*forms[0], t)
+    for a, b in forms[1:]:
+        got = g4.slerp(a, b, t)
+        np.testing.assert_allclose(got.as_matrix(), want.as_matrix(), rtol=0, atol=1e-10)
+        np.testing.assert_allclose(a.apply(points), forms[0][0].apply(points), rtol=0, atol=1e-10)
+        np.testing.assert_allclose(
+            a.power(t).as_matrix(), forms[0][0].power(t).as_matrix(), rtol=0, atol=1e-10
+        )
