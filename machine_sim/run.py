@@ -22,6 +22,7 @@ import numpy as np
 from g4 import G4Error
 from machine_sim._paths import MODEL_DIR
 from machine_sim.control.axis_path import AxisPieces, build_axis_pieces
+from machine_sim.control.cascade import check_rates
 from machine_sim.control.feasibility import KINDS
 from machine_sim.control.feed import TimedPass, time_pass
 from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
@@ -523,7 +524,13 @@ def _servo_of(scenario: Scenario, machine: Machine) -> ServoSettings:
                 f"a preset of {machine.name}'s limits file ([servo_presets.<name>]): {names}",
             )  # fmt: skip
         base = machine.servo_presets[preset].over(machine.servo_defaults)
-    return servo_settings(scenario.servo.over(base), machine, scenario.path)
+    settings = servo_settings(scenario.servo.over(base), machine, scenario.path)
+    if settings.cascade:
+        try:
+            check_rates(machine, settings, float(machine.model.opt.timestep))
+        except MachineSimError as exc:
+            raise exc.locate(scenario.path) from None
+    return settings
 
 
 def _follow(
@@ -712,6 +719,7 @@ def run_scenario(
     if ms.pole_tolerance_deg is not None:
         machine = machine.with_pole_half_angle(np.radians(ms.pole_tolerance_deg))
     dt_s = 1.0 / ms.servo_rate_hz
+    settings = _servo_of(scenario, machine)  # before the path: a bad [servo] fails at once
     path, surface, frames = build_path(scenario, machine)
     if isinstance(path, ProgramPath):
         machine = path.poses.machine  # holding the program's tool (G43 H)
@@ -719,7 +727,6 @@ def run_scenario(
     timed = time_passes(scenario, path, machine, dt_s)
     blocks = _blocks(scenario, timed, machine, dt_s, path)
     with _located(scenario.path, "[machine]"):
-        settings = _servo_of(scenario, machine)
         refs_all, sims_all = _follow(
             blocks, machine, dt_s, _limits_scale(scenario), progress, settings
         )

@@ -59,7 +59,7 @@ from machine_sim.control.sensing import ServoSettings
 from machine_sim.errors import MachineSimError
 from machine_sim.machine.model import Machine
 
-__all__ = ["Cascade", "cascade_model"]
+__all__ = ["Cascade", "cascade_model", "check_rates"]
 
 _N_AXES = 5
 # The velocity loop and the two-mass drive are sampled at the model's timestep h; a loop
@@ -92,7 +92,8 @@ def _axis_inertia(model: mujoco.MjModel, machine: Machine, q0_si: np.ndarray) ->
     return np.asarray(full[dofs, dofs], dtype=float)
 
 
-def _check_rates(machine: Machine, settings: ServoSettings, timestep_s: float) -> None:
+def check_rates(machine: Machine, settings: ServoSettings, timestep_s: float) -> None:
+    """Refuse a velocity-loop crossover or a resonance the physics rate cannot resolve."""
     top = _RATE_SHARE / timestep_s
     for key, values in (
         ("velocity_bandwidth_hz", settings.velocity_bandwidth_hz),
@@ -188,7 +189,7 @@ class Cascade:
         substeps: int,
     ) -> None:
         h = float(model.opt.timestep)
-        _check_rates(machine, settings, h)
+        check_rates(machine, settings, h)
         dofs = np.array(machine.dof_adr)
         self.machine, self.model, self.substeps, self.h = machine, model, substeps, h
         compliant = np.asarray(settings.compliant)
