@@ -83,26 +83,26 @@ CASES = [
         "[servo] velocity_bandwidth_hz = 900",
         "axis X",
         "200 Hz",
-    ),  # fmt: skip
+    ),
     scenario(
         "servo-backlash-ideal",
         FAST + "[servo.axes.X]\nbacklash_mm = 0.01\n",
         "[servo.axes.X] backlash_mm = 0.01",
         'structure = "cascade"',
-    ),  # fmt: skip
+    ),
     scenario("servo-preset", FAST + '[servo]\npreset = "fast"\n', "[servo] preset = 'fast'"),
     scenario(
         "servo-resonance-nan",
         FAST + '[servo]\nstructure = "cascade"\n[servo.axes.Y]\nresonance_hz = nan\n',
         "[servo.axes.Y] resonance_hz = nan",
-    ),  # fmt: skip
+    ),
     scenario("spline-n", BICUBIC + '[toolpath]\nmethod = "spline"\nn = 2\n', "n = 2", "n >= 3"),
     scenario("spline-order", BICUBIC + '[toolpath]\nmethod = "spline"\norder = 3\n', "order = 3"),
     scenario(
         "blend-axis-tolerance",
         FAST + "[machine]\ncorner_axis_tolerance_deg = 0\n",
         "[machine] corner_axis_tolerance_deg = 0",
-    ),  # fmt: skip
+    ),
     # --- zero, negative, huge, inf, nan ------------------------------------------------------
     scenario("n-zero", BICUBIC + "[toolpath]\nn = 0\n", "[toolpath] n = 0"),
     scenario("n-huge", BICUBIC + "[toolpath]\nn = 100000\n", "[toolpath] n = 100000"),
