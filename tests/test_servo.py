@@ -206,3 +206,20 @@ def test_indexed_addresses_give_the_same_result_as_views(machine, monkeypatch):
     slow = simulate(machine, refs, DT_S)
     for name in ("q", "qd", "qdd", "torque", "tool_tip_mm", "tool_axis", "saturated"):
         np.testing.assert_array_equal(getattr(slow, name), getattr(fast, name), err_msg=name)
+
+
+def test_the_run_benchmark_attributes_a_run_to_its_stages() -> None:
+    """`bench.run_stages` on a short scenario: every stage is found and took time, and the
+    stages together are no more than the run itself."""
+    from pathlib import Path
+
+    from machine_sim.bench.run_stages import STAGES, stage_breakdown
+    from machine_sim.scenario import load_scenario
+
+    scenario = Path(__file__).parents[1] / "scenarios" / "pole_pass.toml"
+    figures = stage_breakdown(load_scenario(scenario))
+    seconds = figures["seconds"]
+    assert set(seconds) == set(STAGES)
+    for stage in ("feed timing and schedule", "jerk limits (ruckig)", "servo simulation (MuJoCo)"):
+        assert seconds[stage] > 0.0, stage
+    assert 0.0 < sum(seconds.values()) <= figures["run_s"] * (1 + 1e-9)

@@ -5,6 +5,7 @@
   30 s command (`machine_sim.bench.run_floor`);
 * the servo structures per cycle on the same references (`machine_sim.bench.servo_cost`): the
   ideal servo, the cascade, and the cascade with quantisation, a velocity filter and delay;
+* the stages of that scenario's run, profiled (`machine_sim.bench.run_stages`);
 * a whole scenario of about 30 s of machine time (``scenarios/machine_bicubic_mi.toml``):
   real-time factor (machine seconds per wall second) without and with the rerun recording.
 
@@ -19,6 +20,7 @@ import time
 from pathlib import Path
 
 from machine_sim.bench.run_floor import DT_S, format_floor, measure_floor, smooth_commands
+from machine_sim.bench.run_stages import format_stages, stage_breakdown
 from machine_sim.bench.servo_cost import format_servo_cost, measure_servo_cost
 from machine_sim.control.jerk_limit import jerk_limited_references
 from machine_sim.evaluate.recording import write_recording
@@ -53,4 +55,5 @@ def run(quick: bool = False) -> int:
     print(f"  real-time factor, no recording    {machine_s / t_run:8.1f}x   (target >= 50)")
     rtf_rec = machine_s / (t_run + t_rec)
     print(f"  real-time factor, with recording  {rtf_rec:8.1f}x   (target >= 30)")
+    print(format_stages(stage_breakdown(scenario)))
     return 0
