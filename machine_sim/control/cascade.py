@@ -53,7 +53,7 @@ import mujoco
 import numpy as np
 
 from machine_sim.control import cascade_kernel as kernel
-from machine_sim.control.friction import friction_feed_forward, slip_velocity
+from machine_sim.control.friction import drive_losses
 from machine_sim.control.jerk_limit import AxisReferences
 from machine_sim.control.sensing import ServoSettings
 from machine_sim.errors import MachineSimError
@@ -114,18 +114,10 @@ def _reference_terms(
     """What depends only on the references, over the path (SI): the velocity feed-forward
     fractions, ``q_ref``, ``ff_v qd_ref``, the nominal losses and ``ff_a qdd_ref`` (times the
     inertia each cycle)."""
-    si, dofs = machine.si_per_unit, np.array(machine.dof_adr)
-    ff_v = machine.ff_velocity
-    if settings.velocity_feed_forward is not None:
-        ff_v = settings.velocity_feed_forward
-    ff_a = machine.ff_acceleration
-    if settings.acceleration_feed_forward is not None:
-        ff_a = settings.acceleration_feed_forward
+    si = machine.si_per_unit
+    ff_v, ff_a = settings.fractions(machine.ff_velocity, machine.ff_acceleration)
     qd_ref = refs.qd * si
-    model = machine.model
-    losses = model.dof_damping[dofs] * qd_ref + friction_feed_forward(
-        qd_ref, model.dof_frictionloss[dofs], slip_velocity(model, dofs)
-    )
+    losses = drive_losses(machine.model, np.array(machine.dof_adr), qd_ref)
     scale = settings.friction_feed_forward * (1.0 + settings.friction_error)
     acc_ff = ff_a * (1.0 + settings.inertia_error) * refs.qdd * si
     return tuple(

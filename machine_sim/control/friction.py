@@ -23,7 +23,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-__all__ = ["friction_feed_forward", "slip_velocity"]
+__all__ = ["drive_losses", "friction_feed_forward", "slip_velocity"]
 
 
 def slip_velocity(model: mujoco.MjModel, dofs: np.ndarray) -> np.ndarray:
@@ -48,3 +48,12 @@ def friction_feed_forward(
     """The force that overcomes the friction law at velocity ``qd`` (..., n): ``frictionloss
     clip(qd / v_slip, -1, 1)`` in the model's units (N, N m)."""
     return frictionloss * np.clip(np.asarray(qd) / v_slip, -1.0, 1.0)
+
+
+def drive_losses(model: mujoco.MjModel, dofs: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """What the joints ``dofs`` lose at velocities ``qd`` (..., n), SI: their viscous damping
+    and the friction law (`friction_feed_forward`); the servos feed it forward."""
+    dofs = np.asarray(dofs, dtype=int)
+    return model.dof_damping[dofs] * qd + friction_feed_forward(
+        qd, model.dof_frictionloss[dofs], slip_velocity(model, dofs)
+    )

@@ -124,6 +124,19 @@ class ServoSettings:
         if self.structure not in ("ideal", "cascade"):
             raise ValueError(f"structure = {self.structure!r}: expected 'ideal' or 'cascade'")
 
+    def fractions(
+        self, ff_velocity: np.ndarray, ff_acceleration: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The velocity and acceleration feed-forward fractions in force: these settings'
+        where set, else the machine file's ``ff_velocity`` / ``ff_acceleration`` given."""
+        v = ff_velocity if self.velocity_feed_forward is None else self.velocity_feed_forward
+        a = (
+            ff_acceleration
+            if self.acceleration_feed_forward is None
+            else self.acceleration_feed_forward
+        )
+        return np.asarray(v, dtype=float), np.asarray(a, dtype=float)
+
     @property
     def cascade(self) -> bool:
         """The cascade structure (`machine_sim.control.cascade`)."""

@@ -63,7 +63,7 @@ from machine_sim.control._cycles import (
     nonfinite_state_error,
 )
 from machine_sim.control.cascade import Cascade, cascade_model
-from machine_sim.control.friction import friction_feed_forward, slip_velocity
+from machine_sim.control.friction import drive_losses
 from machine_sim.control.jerk_limit import AxisReferences
 from machine_sim.control.sensing import IDEAL, Sensor, ServoSettings
 from machine_sim.errors import CycleError, FollowingErrorAlarm, MachineSimError
@@ -258,8 +258,6 @@ class _ServoLaw(NamedTuple):
         kp = machine.kp / si  # N/mm -> N/m, N s/mm -> N s/m; unchanged for rotary axes
         kd = machine.kd / si
         dofs = np.array(machine.dof_adr)
-        damping = model.dof_damping[dofs]
-        frictionloss = model.dof_frictionloss[dofs]
         # Diagonal of the sparse (CSR, lower-triangular) inertia matrix data.M: last entry of
         # each row.
         m_diag_adr = (model.M_rowadr + model.M_rownnz - 1)[dofs]
@@ -277,16 +275,10 @@ class _ServoLaw(NamedTuple):
         )
         q_ref = refs.q * si
         qd_ref = refs.qd * si
-        losses = damping * qd_ref + friction_feed_forward(
-            qd_ref, frictionloss, slip_velocity(model, dofs)
-        )
+        losses = drive_losses(model, dofs, qd_ref)
         if settings.friction_error != 0.0:  # the nominal model's losses
             losses = (1.0 + settings.friction_error) * losses
-        ff_v, ff_a = machine.ff_velocity, machine.ff_acceleration
-        if settings.velocity_feed_forward is not None:
-            ff_v = settings.velocity_feed_forward
-        if settings.acceleration_feed_forward is not None:
-            ff_a = settings.acceleration_feed_forward
+        ff_v, ff_a = settings.fractions(machine.ff_velocity, machine.ff_acceleration)
         base = kp * q_ref + kd * qd_ref + ff_v * losses
         acc_ff = ff_a * refs.qdd * si
         if settings.inertia_error != 0.0:  # the nominal model's inertia
