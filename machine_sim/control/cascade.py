@@ -220,12 +220,9 @@ class Cascade:
         p, s = self.p, self.s
         qpos = np.asarray(data.qpos[self.qpos_adr], dtype=float)
         qvel = np.asarray(data.qvel[self.dofs], dtype=float)
-        inertia = data.M[self.m_diag_adr] + p[kernel.MOTOR_J]
-        u_ff = self.u_losses[0] + self.acc_ff[0] * inertia
-        if p[kernel.GRAVITY, 0] > 0.0:
-            u_ff = u_ff + data.qfrc_bias[self.dofs]
         s[:] = 0.0
-        s[kernel.CURRENT] = np.clip(u_ff, -p[kernel.FORCE_MAX], p[kernel.FORCE_MAX])
+        self._position_loop(0, data)  # cycle 0's feed-forward (cycle 0 repeats it as is)
+        s[kernel.CURRENT] = np.clip(s[kernel.U_FF], -p[kernel.FORCE_MAX], p[kernel.FORCE_MAX])
         compliant = p[kernel.COMPLIANT] > 0.0
         offset = np.divide(
             s[kernel.CURRENT], p[kernel.SPRING], out=np.zeros(_N_AXES), where=compliant
@@ -241,20 +238,22 @@ class Cascade:
         s[kernel.VELOCITY] = qvel
         self.count = 0
 
-    def cycle(
-        self, i: int, data: mujoco.MjData, held: np.ndarray | None
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Servo cycle ``i`` on ``data`` after the first substep's `mj_step1`; ``held`` the
-        generalised force of the disturbance on the joints this cycle (None: none)."""
+    def _position_loop(self, i: int, data: mujoco.MjData) -> None:
+        kernel.position_loop(
+            self.p, self.s, self.ring, self.count, data.qpos[self.qpos_adr], self.q_ref[i],
+            self.v_ff[i], self.u_losses[i], self.acc_ff[i], data.M, self.m_diag_adr,
+            data.qfrc_bias, self.dofs,
+        )  # fmt: skip
+
+    def cycle(self, i: int, data: mujoco.MjData, disturbed: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Servo cycle ``i`` on ``data`` after the first substep's `mj_step1`; ``disturbed``:
+        ``qfrc_applied`` holds this cycle's disturbance on the joints, to be held."""
         model, h, p, s = self.model, self.h, self.p, self.s
         qpos, qvel, ctrl, applied = data.qpos, data.qvel, data.ctrl, data.qfrc_applied
-        kernel.position_loop(
-            p, s, self.ring, self.count, qpos[self.qpos_adr], self.q_ref[i], self.v_ff[i],
-            self.u_losses[i], self.acc_ff[i], data.M, self.m_diag_adr, data.qfrc_bias, self.dofs,
-        )  # fmt: skip
+        self._position_loop(i, data)
         self.count += 1
-        if held is not None:
-            self.held = held
+        if disturbed:
+            np.copyto(self.held, applied)
         hold = self.held
         qacc = np.empty(_N_AXES)
         for sub in range(self.substeps):

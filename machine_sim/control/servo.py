@@ -491,10 +491,8 @@ class _ServoLoop:
             if data.time < self.clock_floor[i]:
                 raise self._unstable(i - 1)
             step1(model, data)
-            held = None
             if disturbance is not None:
                 disturbance(i)
-                held = data.qfrc_applied.copy()
             row = state[i]
             row[:_N_AXES] = data.qpos[qpos_i]
             row[_N_AXES:] = data.qvel[qvel_i]
@@ -502,7 +500,7 @@ class _ServoLoop:
             site_mat[i] = data.site_xmat
             if i == 0:
                 cascade.start(data)
-            u_raw[i], qdd_si[i] = cascade.cycle(i, data, held)
+            u_raw[i], qdd_si[i] = cascade.cycle(i, data, disturbance is not None)
             qd_sensed[i] = cascade.sensed_velocity
             if progress is not None and (i + 1) % _REPORT_EVERY == 0 and i + 1 < stop:
                 progress(i + 1, n)
