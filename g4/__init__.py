@@ -38,7 +38,7 @@ from g4._interp import (
     slerp,
 )
 from g4._series import KMAX, KMIN
-from g4._spline import PoseSpline, cumulative_basis, interpolating_spline
+from g4._spline import PoseSpline, continuous_signs, cumulative_basis, interpolating_spline
 
 __all__ = [
     "KMAX",
@@ -52,6 +52,7 @@ __all__ = [
     "bernstein",
     "bezier_additive",
     "compose_motions",
+    "continuous_signs",
     "cumulative_basis",
     "de_casteljau",
     "from_frame",

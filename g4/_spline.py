@@ -45,7 +45,13 @@ from g4 import _dq
 from g4._element import Element, _matrix_from_leading
 from g4._errors import G4Error
 
-__all__ = ["INTERPOLATION_TOL", "PoseSpline", "cumulative_basis", "interpolating_spline"]
+__all__ = [
+    "INTERPOLATION_TOL",
+    "PoseSpline",
+    "continuous_signs",
+    "cumulative_basis",
+    "interpolating_spline",
+]
 
 INTERPOLATION_TOL = 1e-10
 """The solved spline meets each pose to this: the distance of the frame origins (the poses'
@@ -80,9 +86,15 @@ def _rev(a: tuple[np.ndarray, np.ndarray]):
     return _dq.dq_conj(a[0], a[1])
 
 
+def continuous_signs(poses: Element) -> Element:
+    """The poses ``(L, m)`` with the sign check of §5 along axis 1, in leading form: each one
+    negated (the same transform) where the scalar part of P̄_{i−1} P_i, against the previous,
+    already signed one, is negative, so that every slerp between neighbours is the short one."""
+    return Element.from_leading(*_signed(*poses._leading("continuous_signs")))
+
+
 def _signed(q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The §5 sign check along axis 1: each pose negated where the scalar part of P̄_{i−1} P_i
-    (against the previous, already signed one) is negative."""
+    """`continuous_signs` on the kernel's (q, p)."""
     q, p = q.copy(), p.copy()
     for i in range(1, q.shape[1]):
         scalar = np.einsum("...i,...i->...", q[:, i - 1], q[:, i])  # of q̄_{i-1} q_i

@@ -30,6 +30,7 @@ bisection, all corners at once) keeping both within ``tip_tolerance_mm`` and
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -52,34 +53,45 @@ def _coeffs(x: g4.Element) -> np.ndarray:
 _mul = g4.motion_product  # motions composed in the dual-quaternion kernel
 
 
-def _controls(poses: g4.Element, lam: np.ndarray) -> g4.Element:
+class _Joints(NamedTuple):
+    """What every bisection step needs of the interior joints, computed once: the poses
+    before and at each joint, the slerps' relative screws into and out of it
+    (``E_{k−1}``, ``E_k``) and the joint poses' matrices; each of shape ``(L, n − 1)``."""
+
+    before: g4.Element
+    at: g4.Element
+    e_in: g4.Element
+    e_out: g4.Element
+    joint: np.ndarray
+
+    @classmethod
+    def of(cls, poses: g4.Element) -> _Joints:
+        c = _coeffs(poses)
+        before, at, after = g4.Element(c[:, :-2]), g4.Element(c[:, 1:-1]), g4.Element(c[:, 2:])
+        return cls(before, at, _mul(~before, at), _mul(~at, after), at.as_matrix())
+
+
+def _controls(joints: _Joints, lam: np.ndarray) -> g4.Element:
     """The six control poses ``(6, L, n − 1)`` of every interior joint for half-widths ``lam``
-    ``(L, n − 1)`` (module docstring); ``poses`` has shape ``(L, n + 1)``."""
-    c = _coeffs(poses)
-    before, at, after = g4.Element(c[:, :-2]), g4.Element(c[:, 1:-1]), g4.Element(c[:, 2:])
-    e_in = _mul(~before, at)  # E_{k−1}
-    e_out = _mul(~at, after)  # E_k
-    q0 = _mul(before, e_in.power(1.0 - lam))
-    q5 = _mul(at, e_out.power(lam))
+    ``(L, n − 1)`` (module docstring)."""
+    e_in, e_out = joints.e_in, joints.e_out
+    q0 = _mul(joints.before, e_in.power(1.0 - lam))
+    q5 = _mul(joints.at, e_out.power(lam))
     q1, q2 = _mul(q0, e_in.power(0.4 * lam)), _mul(q0, e_in.power(0.8 * lam))
     q4, q3 = _mul(q5, e_out.power(-0.4 * lam)), _mul(q5, e_out.power(-0.8 * lam))
     return g4.Element(np.stack([_coeffs(q) for q in (q0, q1, q2, q3, q4, q5)])).leading()
 
 
 def _deviation(
-    poses: g4.Element, lam: np.ndarray, refine: int = _REFINE
+    joints: _Joints, lam: np.ndarray, refine: int = _REFINE
 ) -> tuple[np.ndarray, np.ndarray]:
     """What each blend changes. The tip: the distance (mm) from the joint pose's tip to the
     blend's nearest tip, found on `_W_SAMPLES` values of w and then by ``refine``
     golden-section steps between the nearest sample's neighbours; it is a distance the blend
     attains, never less than the true nearest. The tool axis: the largest angle (rad) between
     the blend's and linear MI's at the same σ, on the samples."""
-    controls = _controls(poses, lam)
-    c = _coeffs(poses)
-    before, at_joint = g4.Element(c[:, :-2]), g4.Element(c[:, 1:-1])
-    e_in = _mul(~before, at_joint)
-    e_out = _mul(~at_joint, g4.Element(c[:, 2:]))
-    joint = at_joint.as_matrix()
+    controls = _controls(joints, lam)
+    before, at_joint, e_in, e_out, joint = joints
 
     def blend_at(w: np.ndarray) -> np.ndarray:
         return g4.de_casteljau(controls, w).as_matrix()
@@ -150,8 +162,8 @@ class CornerBlends:
         c = _coeffs(self.poses)
         # Linear MI everywhere first: piece j = ⌊σ⌋.
         j = np.clip(np.floor(sig).astype(int), 0, self.n - 1)
-        start, end = g4.Element(c[line, j]), g4.Element(c[line, j + 1])
-        out = _coeffs(_mul(start, _mul(~start, end).power(sig - j))).copy()
+        out = _coeffs(g4.slerp(g4.Element(c[line, j]), g4.Element(c[line, j + 1]), sig - j))
+        out = out.copy()
         # Then the blends: the nearest interior joint k, where |σ − k| < λ_k.
         k = np.clip(np.rint(sig).astype(int), 1, self.n - 1)
         lam = self.half_width[line, k - 1]
@@ -175,28 +187,23 @@ def blend_corners(
     program's joints between two slerped moves); the others keep their corner."""
     if poses.ndim != 2 or poses.shape[1] < 3:
         raise g4.G4Error(f"blend_corners needs poses (L, n + 1) with n >= 2; got {poses.shape}")
-    # The §5 sign check along each line, so that each slerp takes the short way.
-    c = _coeffs(poses.leading()).copy()
-    for i in range(1, c.shape[1]):
-        rel = _mul(~g4.Element(c[:, i - 1]), g4.Element(c[:, i]))
-        flip = rel.coefficient(0, 0) < 0.0
-        c[flip, i] = -c[flip, i]
-    signed = g4.Element(c).leading()
+    signed = g4.continuous_signs(poses)  # §5: each slerp takes the short way
+    joints = _Joints.of(signed)
     axis_tol = _AXIS_MARGIN * np.radians(axis_tolerance_deg)
-    shape = (c.shape[0], c.shape[1] - 2)
+    shape = (poses.shape[0], poses.shape[1] - 2)
     lo, hi = np.zeros(shape), np.full(shape, _LAMBDA_MAX)
     # The search measures on the samples alone: a distance the blend attains, never below the
     # nearest, so a λ it accepts is within the tip tolerance; the axis's largest angle on the
     # samples keeps `_AXIS_MARGIN` of its tolerance for what falls between them.
-    tip, axis = _deviation(signed, hi, refine=0)
+    tip, axis = _deviation(joints, hi, refine=0)
     lo = np.where((tip <= tip_tolerance_mm) & (axis <= axis_tol), hi, lo)  # the widest fits
     for _ in range(_BISECTIONS):
         mid = 0.5 * (lo + hi)
-        tip, axis = _deviation(signed, np.maximum(mid, 1e-12), refine=0)
+        tip, axis = _deviation(joints, np.maximum(mid, 1e-12), refine=0)
         ok = (tip <= tip_tolerance_mm) & (axis <= axis_tol)
         lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
     lam = np.maximum(lo, _NO_BLEND)  # a corner that fits no blend keeps a vanishing one
     if blendable is not None:
         lam = np.where(np.asarray(blendable, dtype=bool), lam, _NO_BLEND)
-    tip, axis = _deviation(signed, lam)
-    return CornerBlends(signed, lam, _controls(signed, lam), tip, np.degrees(axis))
+    tip, axis = _deviation(joints, lam)
+    return CornerBlends(signed, lam, _controls(joints, lam), tip, np.degrees(axis))
