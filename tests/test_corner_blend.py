@@ -141,17 +141,12 @@ def test_between_blends_the_path_is_linear_mi() -> None:
 def test_the_blended_path_runs_on_the_machine_faster_within_every_limit() -> None:
     """machine_bicubic_mi's poses with blended corners: every limit kept, the cycle shorter than
     linear MI's (measured 13.05 s against 15.92 s), e_I no worse than 1.05 times."""
-    import tomllib
     from pathlib import Path
 
-    from machine_sim.run import run_scenario
-    from machine_sim.scenario import parse_scenario
+    from utils import reports_with
 
     path = Path(__file__).parents[1] / "scenarios" / "machine_bicubic_mi.toml"
-    data = tomllib.loads(path.read_text())
-    mi = run_scenario(parse_scenario(data, str(path))).report
-    data["toolpath"]["method"] = "blend"
-    blended = run_scenario(parse_scenario(data, str(path))).report
+    mi, blended = reports_with(path, "toolpath", "method", "blend")
     assert blended["feed"]["command_limit_ratio_max"] <= 1.0 + 1e-6
     assert blended["cycle_time_s"] < mi["cycle_time_s"]
     e_i = blended["errors"]["e_interp_mm"]["max_abs"]

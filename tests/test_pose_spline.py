@@ -151,17 +151,12 @@ def test_the_spline_runs_on_the_machine_within_every_limit_on_a_random_part() ->
     """The flat random part of scenarios/flat_part.toml (rational, at the pole) by the spline:
     the feed planner keeps the command within every axis limit, the run meets flat_part's
     expectations, and the cycle is shorter than linear MI's (measured 8.9 s against 11.1 s)."""
-    import tomllib
     from pathlib import Path
 
-    from machine_sim.run import run_scenario
-    from machine_sim.scenario import parse_scenario
+    from utils import reports_with
 
     path = Path(__file__).parents[1] / "scenarios" / "flat_part.toml"
-    data = tomllib.loads(path.read_text())
-    mi = run_scenario(parse_scenario(data, str(path))).report
-    data["toolpath"]["method"] = "spline"
-    spline = run_scenario(parse_scenario(data, str(path))).report
+    mi, spline = reports_with(path, "toolpath", "method", "spline")
     assert spline["feed"]["command_limit_ratio_max"] <= 1.0 + 1e-6
     assert spline["expectations"] and all(e["ok"] for e in spline["expectations"])
     assert spline["cycle_time_s"] < mi["cycle_time_s"]

@@ -1,6 +1,9 @@
-"""Shared test helpers: seeded random poses and the one pose comparison that handles S / −S."""
+"""Shared test helpers: seeded random poses, the one pose comparison that handles S / −S, and
+a scenario run as written and with one key changed."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 
@@ -42,3 +45,16 @@ def random_elements(rng: np.random.Generator, n: int) -> g4.Element:
 def assert_poses_close(a: g4.Element, b: g4.Element, atol: float) -> None:
     """Poses equal as transforms: compares 4×4 matrices, so S, −S and λS all agree."""
     np.testing.assert_allclose(a.as_matrix(), b.as_matrix(), rtol=0, atol=atol)
+
+
+def reports_with(path: Path, section: str, key: str, value: object) -> tuple[dict, dict]:
+    """The reports of the scenario at ``path`` as written and with ``[section] key = value``."""
+    import tomllib
+
+    from machine_sim.run import run_scenario
+    from machine_sim.scenario import parse_scenario
+
+    data = tomllib.loads(path.read_text())
+    base = run_scenario(parse_scenario(data, str(path))).report
+    data[section][key] = value
+    return base, run_scenario(parse_scenario(data, str(path))).report
