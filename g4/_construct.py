@@ -65,7 +65,7 @@ def _unit(name: str, x: np.ndarray) -> np.ndarray:
 
 def identity(shape: tuple[int, ...] = ()) -> Element:
     """The identity transform 1, with batch ``shape``."""
-    return Element.scalar(np.ones(shape))
+    return Element.scalar(np.ones(shape))._reduced("identity")
 
 
 def point(xyz: np.ndarray, w: float | np.ndarray = 1.0) -> Element:
@@ -90,7 +90,7 @@ def translation(d: float | np.ndarray, direction: np.ndarray) -> Element:
     c = np.zeros((*shape, N_BLADES, K))
     c[..., 0, _P0] = 1.0
     c[..., 5:8, _P1] = 0.5 * dd[..., None] * u  # e0 e_m = e0m
-    return Element(c)
+    return Element(c)._reduced("translation")
 
 
 def rotation(
@@ -112,7 +112,7 @@ def rotation(
     axis_term = b + eps_e0 * (b ^ p)
     shape = np.broadcast_shapes(th.shape, axis_term.shape)
     half = 0.5 * np.broadcast_to(th, shape)
-    return Element.scalar(np.cos(half)) + axis_term.scale(np.sin(half))
+    return (Element.scalar(np.cos(half)) + axis_term.scale(np.sin(half)))._reduced("rotation")
 
 
 def _quat_from_matrix(r: np.ndarray) -> np.ndarray:

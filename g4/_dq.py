@@ -23,12 +23,16 @@ Exp and log are computed here in closed form:
 f and g are evaluated from their Taylor series below h = 0.1, where the closed forms lose
 digits to cancellation (f's numerator is ~h³/3); the series are truncated where the next term
 is below 1e-15 at h = 0.1, so both stay accurate to ~1e-15 near the identity.
+
+The arithmetic runs element by element in the compiled `g4._dq_kernel`; the functions here
+broadcast their arguments to contiguous rows, call it and give the batch shape back.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from g4 import _dq_kernel as _k
 from g4._errors import G4Error
 
 __all__ = [
@@ -37,44 +41,73 @@ __all__ = [
     "dq_log",
     "dq_mul",
     "dq_normalize",
+    "dq_power",
+    "dq_slerp",
     "qmul",
 ]
 
-# Below this rotation half-angle the series forms of f and g are used (see module docstring).
-_SERIES_BELOW = 0.1
+_CONJ = np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def _rows4(x: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """``x`` broadcast to ``(*shape, 4)`` as contiguous rows ``(N, 4)`` (a view when it is
+    one already)."""
+    if x.shape[:-1] != shape:
+        x = np.broadcast_to(x, (*shape, 4))
+    if x.dtype != np.float64 or not x.flags.c_contiguous:
+        x = np.ascontiguousarray(x, dtype=float)
+    return x.reshape(-1, 4)
+
+
+def _rows1(x: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    x = np.asarray(x)
+    if x.shape != shape:
+        x = np.broadcast_to(x, shape)
+    return np.ascontiguousarray(x, dtype=float).reshape(-1)
+
+
+def _batch(*quaternions: np.ndarray, scalars: tuple[np.ndarray, ...] = ()) -> tuple[int, ...]:
+    shapes = [np.shape(x)[:-1] for x in quaternions] + [np.shape(s) for s in scalars]
+    first = shapes[0]
+    if all(s == first for s in shapes):  # the common case, without numpy's general rule
+        return first
+    return np.broadcast_shapes(*shapes)
+
+
+def _full_turn(first: int, shape: tuple[int, ...]) -> None:
+    """Raise for the log of a full turn (scalar part −|S|, rotation through 2π), found first
+    at flat row ``first`` (≥ 0) of a batch of ``shape``."""
+    if first < 0:
+        return
+    where = f" at index {tuple(int(i) for i in np.unravel_index(first, shape))}" if shape else ""
+    raise G4Error(
+        f"log of a full turn (scalar part −|S|, rotation through 2π){where}: the screw axis is "
+        "undetermined; negate the element (the same transform) to take the short way"
+    )
 
 
 def qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of quaternions ``(..., 4)`` as (scalar, i, j, k).
-
-    The arithmetic runs on contiguous component arrays (one copy in, one out): on strided
-    columns of ``(N, 4)`` arrays it is several times slower.
-    """
-    shape = np.broadcast_shapes(a.shape, b.shape)
-    a0, a1, a2, a3 = np.ascontiguousarray(np.broadcast_to(a, shape).reshape(-1, 4).T)
-    b0, b1, b2, b3 = np.ascontiguousarray(np.broadcast_to(b, shape).reshape(-1, 4).T)
-    out = np.empty((4, a0.size))
-    np.subtract(a0 * b0 - a1 * b1, a2 * b2 + a3 * b3, out=out[0])
-    np.add(a0 * b1 + a1 * b0, a2 * b3 - a3 * b2, out=out[1])
-    np.add(a0 * b2 - a1 * b3, a2 * b0 + a3 * b1, out=out[2])
-    np.add(a0 * b3 + a1 * b2, a3 * b0 - a2 * b1, out=out[3])
-    return out.T.reshape(shape)
-
-
-def _conj(q: np.ndarray) -> np.ndarray:
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
+    """Hamilton product of quaternions ``(..., 4)`` as (scalar, i, j, k)."""
+    shape = _batch(a, b)
+    out = np.empty((*shape, 4))
+    _k.qmul_rows(_rows4(a, shape), _rows4(b, shape), out.reshape(-1, 4))
+    return out
 
 
 def dq_conj(q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The reverse S̄ (eq. under (5)): conjugates both parts; I is its own reverse."""
-    return _conj(q), _conj(p)
+    return q * _CONJ, p * _CONJ
 
 
 def dq_mul(
     q1: np.ndarray, p1: np.ndarray, q2: np.ndarray, p2: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """(q1 + I p1)(q2 + I p2) = q1 q2 + I (q1 p2 + p1 q2), dropping I² = ε → 0."""
-    return qmul(q1, q2), qmul(q1, p2) + qmul(p1, q2)
+    shape = _batch(q1, p1, q2, p2)
+    oq, op = np.empty((*shape, 4)), np.empty((*shape, 4))
+    a, b, c, e = (_rows4(x, shape) for x in (q1, p1, q2, p2))
+    _k.mul_rows(a, b, c, e, oq.reshape(-1, 4), op.reshape(-1, 4))
+    return oq, op
 
 
 def dq_normalize(
@@ -84,37 +117,18 @@ def dq_normalize(
 
     The caller guarantees |q| > 0.
     """
-    a = _norm(q)
+    a = np.sqrt(np.einsum("...i,...i->...", q, q))
     qr = q / a[..., None]
     b = np.einsum("...i,...i->...", p, qr)
     pr = (p - b[..., None] * qr) / a[..., None]
     return a, b, qr, pr
 
 
-def _norm(x: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.einsum("...i,...i->...", x, x))
-
-
-def _h_over_sin(h: np.ndarray) -> np.ndarray:
-    return 1.0 / np.sinc(h / np.pi)
-
-
-def _f(h: np.ndarray, s: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """f(h) = (sin h − h cos h) / sin³ h."""
-    h2 = h * h
-    series = 1 / 3 + h2 * (2 / 15 + h2 * (2 / 63 + h2 * (4 / 675 + h2 * (2 / 2079))))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        exact = (s - h * c) / (s * s * s)
-    return np.where(h < _SERIES_BELOW, series, exact)
-
-
-def _g(h: np.ndarray) -> np.ndarray:
-    """g(h) = (cos h − sin h / h) / h²."""
-    h2 = h * h
-    series = -1 / 3 + h2 * (1 / 30 + h2 * (-1 / 840 + h2 * (1 / 45360 - h2 / 3991680)))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        exact = (np.cos(h) - np.sinc(h / np.pi)) / h2
-    return np.where(h < _SERIES_BELOW, series, exact)
+def _log8(q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, tuple[int, ...]]:
+    shape = _batch(q, p)
+    out = np.empty((*shape, 8))
+    _full_turn(_k.log_rows(_rows4(q, shape), _rows4(p, shape), out.reshape(-1, 8)), shape)
+    return out, shape
 
 
 def dq_log(q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -123,41 +137,63 @@ def dq_log(q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
     ``ln a`` and ``b/a`` are the scalar and pseudo-scalar (I) parts of the log; ``A`` and ``B``
     are the pure-quaternion rotation and translation parts (eq. 18).
     """
-    a, b, qr, pr = dq_normalize(q, p)
-    c = qr[..., 0]
-    v = qr[..., 1:]
-    s = _norm(v)
-    # A full turn (q = −|q|): the rotation is the identity but its axis, and so the screw, is
-    # undetermined; f(h) below has a pole there. 1e-9 is far above round-off in s.
-    if np.any((c < 0) & (s < 1e-9)):
-        raise G4Error(
-            "log of a full turn (scalar part −|S|, rotation through 2π): the screw axis is "
-            "undetermined; negate the element (the same transform) to take the short way"
-        )
-    h = np.arctan2(s, c)
-    k = _h_over_sin(h)
-    p0 = pr[..., 0]
-    pv = pr[..., 1:]
-    coef = (c * np.einsum("...i,...i->...", v, pv) - s * s * p0) * _f(h, s, c)
-    rot = k[..., None] * v
-    tra = k[..., None] * pv + coef[..., None] * v
-    return np.log(a), b / a, rot, tra
+    out, _ = _log8(q, p)
+    return out[..., 0], out[..., 4], out[..., 1:4], out[..., 5:8]
+
+
+def dq_log8(q: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """`dq_log` as one array ``(..., 8)``: (ln a, A, b/a, B)."""
+    return _log8(q, p)[0]
+
+
+def dq_exp8(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`dq_exp` of logs ``(..., 8)`` laid out as `dq_log8` gives them."""
+    shape = np.shape(x)[:-1]
+    oq, op = np.empty((*shape, 4)), np.empty((*shape, 4))
+    rows = np.ascontiguousarray(x, dtype=float).reshape(-1, 8)
+    _k.exp_rows(rows, oq.reshape(-1, 4), op.reshape(-1, 4))
+    return oq, op
 
 
 def dq_exp(
     ln_a: np.ndarray, beta: np.ndarray, rot: np.ndarray, tra: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """exp(ln a + β I + A + I B) = a (1 + β I) exp(A + I B), returned as ``(q, p)``."""
-    h = _norm(rot)
-    sinc = np.sinc(h / np.pi)
-    ab = np.einsum("...i,...i->...", rot, tra)
-    shape = np.broadcast_shapes(h.shape, tra.shape[:-1], ln_a.shape, beta.shape)
-    scale = np.exp(ln_a)
-    q = np.empty((*shape, 4))
-    p = np.empty((*shape, 4))
-    q[..., 0] = scale * np.cos(h)
-    q[..., 1:] = (scale * sinc)[..., None] * rot
-    p[..., 0] = -scale * sinc * ab
-    p[..., 1:] = (scale * sinc)[..., None] * tra + (scale * _g(h) * ab)[..., None] * rot
-    p += beta[..., None] * q
-    return q, p
+    shape = np.broadcast_shapes(
+        np.shape(rot)[:-1], np.shape(tra)[:-1], *map(np.shape, (ln_a, beta))
+    )
+    x = np.empty((*shape, 8))
+    x[..., 0], x[..., 1:4], x[..., 4], x[..., 5:8] = ln_a, rot, beta, tra
+    return dq_exp8(x)
+
+
+def dq_power(q: np.ndarray, p: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(q + I p)^t = exp(t log(q + I p)) (§3); ``t`` broadcasts against the batch."""
+    shape = _batch(q, p, scalars=(t,))
+    oq, op = np.empty((*shape, 4)), np.empty((*shape, 4))
+    first = _k.power_rows(
+        _rows4(q, shape), _rows4(p, shape), _rows1(t, shape), oq.reshape(-1, 4), op.reshape(-1, 4)
+    )
+    _full_turn(first, shape)
+    return oq, op
+
+
+def dq_slerp(
+    q0: np.ndarray,
+    p0: np.ndarray,
+    q1: np.ndarray,
+    p1: np.ndarray,
+    t: np.ndarray,
+    shortest: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """S0 (S̄0 S1)^t (eq. 9), with the §5 sign check when ``shortest``: where the scalar part
+    of U = S̄0 S1 (cos ½θ) is negative the screw would turn the long way round (Figure 9), so
+    −S1, the same pose, is used."""
+    shape = _batch(q0, p0, q1, p1, scalars=(t,))
+    oq, op = np.empty((*shape, 4)), np.empty((*shape, 4))
+    a, b, c, e = (_rows4(x, shape) for x in (q0, p0, q1, p1))
+    first = _k.slerp_rows(
+        a, b, c, e, _rows1(t, shape), bool(shortest), oq.reshape(-1, 4), op.reshape(-1, 4)
+    )
+    _full_turn(first, shape)
+    return oq, op

@@ -31,6 +31,7 @@ from typing import NamedTuple
 import numpy as np
 
 from g4 import _dq
+from g4 import _dq_kernel as _kernel
 from g4._blades import GRADES, HAS_E0, N_BLADES
 from g4._errors import G4Error
 from g4._notation import format_coeffs
@@ -57,14 +58,10 @@ _NOT_LEADING_2D = np.zeros((N_BLADES, K))
 _NOT_LEADING_2D[_ODD, :] = 1.0
 _NOT_LEADING_2D[:, _PM1] = 1.0
 _NOT_LEADING_2D[HAS_E0, _P0] = 1.0
-_NOT_LEADING = _NOT_LEADING_2D.reshape(-1)
 _Q_FLAT = _Q_BLADES * K + _P0
 _P_FLAT = _P_BLADES * K + _P1
-_Q_MASK = np.zeros(N_BLADES * K)
-_Q_MASK[_Q_FLAT] = 1.0
-_P_MASK = np.zeros(N_BLADES * K)
-_P_MASK[_P_FLAT] = 1.0
-_CHECK_MASKS = np.stack((_Q_MASK, _P_MASK, _NOT_LEADING), axis=-1)  # (16 K, 3)
+_NOT_LEADING_SLOT = _NOT_LEADING_2D.reshape(-1) > 0.0
+_NO_SLOT = np.zeros_like(_NOT_LEADING_SLOT)
 
 
 class Screw(NamedTuple):
@@ -135,18 +132,17 @@ class Element:
 
         The caller guarantees q ≠ 0 everywhere (every kernel result has |q| > 0)."""
         shape = np.broadcast_shapes(q.shape, p.shape)[:-1]
-        c = np.zeros((*shape, N_BLADES * K))
-        # Column by column: several times faster than one fancy-indexed scatter.
-        for i in range(4):
-            c[..., _Q_FLAT[i]] = q[..., i]
-            c[..., _P_FLAT[i]] = p[..., i] * _P_SIGNS[i]
-        obj = cls._wrap(c.reshape(*shape, N_BLADES, K), leading_form=True)
+        qq, pp = (np.broadcast_to(x, (*shape, 4)).astype(float) for x in (q, p))
+        qp = (qq, pp)
+        c = np.empty((*shape, N_BLADES, K))
+        flat = c.reshape(-1, N_BLADES * K)
+        _kernel.write_leading(
+            qq.reshape(-1, 4), pp.reshape(-1, 4), _Q_FLAT, _P_FLAT, _P_SIGNS, flat
+        )
+        obj = cls._wrap(c, leading_form=True)
         # The kernel's own (q, p), read-only copies of what was stored: the next operation on
         # this element reads them instead of gathering them back out of the coefficients.
-        qp = tuple(np.broadcast_to(x, (*shape, 4)).copy() for x in (q, p))
-        for x in qp:
-            x.flags.writeable = False
-        object.__setattr__(obj, "_qp", qp)
+        _keep_leading(obj, qp)
         return obj
 
     # ---- array behaviour ---------------------------------------------------------------
@@ -168,11 +164,28 @@ class Element:
         if not self.shape:
             raise IndexError("a single Element cannot be indexed")
         sub = self.coeffs[index].copy()  # type: ignore[call-overload]
-        return Element._wrap(sub, leading_form=self._leading_form)
+        out = Element._wrap(sub, leading_form=self._leading_form)
+        kept = self.__dict__.get("_qp")
+        batch = index if isinstance(index, tuple) else (index,)
+        # The kept (q, p) have one trailing axis, the coefficients two: an index that reaches
+        # past the batch (an Ellipsis) would pick other things from each.
+        if (
+            kept is not None
+            and sub.shape[-2:] == (N_BLADES, K)
+            and not any(x is Ellipsis for x in batch)
+        ):
+            _keep_leading(out, (kept[0][index].copy(), kept[1][index].copy()))  # type: ignore[index]
+        return out
 
     def reshape(self, *shape: int) -> Element:
         c = self.coeffs.reshape(*shape, N_BLADES, K).copy()
-        return Element._wrap(c, leading_form=self._leading_form)
+        out = Element._wrap(c, leading_form=self._leading_form)
+        kept = self.__dict__.get("_qp")
+        if kept is not None:
+            _keep_leading(
+                out, (kept[0].reshape(*shape, 4).copy(), kept[1].reshape(*shape, 4).copy())
+            )
+        return out
 
     def coefficient(self, blade: int, power: int = 0) -> np.ndarray:
         """The coefficient of ε^power e_blade, shape ``self.shape``."""
@@ -193,7 +206,11 @@ class Element:
         return _as_element(other) - self
 
     def __neg__(self) -> Element:
-        return Element._wrap(-self.coeffs, leading_form=self._leading_form)
+        out = Element._wrap(-self.coeffs, leading_form=self._leading_form)
+        kept = self.__dict__.get("_qp")
+        if kept is not None:  # −S is the same kind of element as S
+            _keep_leading(out, (-kept[0], -kept[1]))
+        return out
 
     def scale(self, factor: float | np.ndarray | np.floating | np.integer) -> Element:
         """Multiply by real scalars; ``factor`` broadcasts over the batch shape."""
@@ -211,7 +228,14 @@ class Element:
     # ---- products ----------------------------------------------------------------------
     def product(self, other: Element) -> Element:
         """Geometric product (eqs. 2–4), broadcasting over batch shapes."""
-        return Element._wrap(product(self.coeffs, other.coeffs))
+        out = Element._wrap(product(self.coeffs, other.coeffs))
+        a, b = self.__dict__.get("_qp"), other.__dict__.get("_qp")
+        if a is not None and b is not None:
+            # Both are finite even elements with a rotation part (checked when kept): the
+            # leading part of their product is the product of their leading parts (the limit
+            # ε → 0 of a product of finite elements), so it is kept without a new check.
+            _keep_leading(out, _dq.dq_mul(a[0], a[1], b[0], b[1]))
+        return out
 
     def __mul__(self, other: object) -> Element:
         if isinstance(other, Element):
@@ -241,7 +265,11 @@ class Element:
 
     def reverse(self) -> Element:
         """Reverse (the bar of §2): grade g picks up the sign (−1)^(g(g−1)/2)."""
-        return Element._wrap(self.coeffs * _REVERSE_SIGN[:, None])
+        out = Element._wrap(self.coeffs * _REVERSE_SIGN[:, None])
+        kept = self.__dict__.get("_qp")
+        if kept is not None:  # the reverse of q + I p is q̄ + I p̄ (g4._dq)
+            _keep_leading(out, _dq.dq_conj(*kept))
+        return out
 
     def __invert__(self) -> Element:
         return self.reverse()
@@ -294,19 +322,19 @@ class Element:
         they vanish as ε → 0.
         """
         cached = self.__dict__.get("_qp")
-        if cached is not None:  # built by `from_leading`: its (q, p) as given
+        if cached is not None:  # built by `from_leading`, or checked before: its (q, p)
             return cached
-        flat = self.coeffs.reshape(*self.shape, N_BLADES * K)
-        q = flat[..., _Q_FLAT]
-        p = flat[..., _P_FLAT] * _P_SIGNS
-        if self._leading_form:
-            return q, p
-        sizes = (flat * flat) @ _CHECK_MASKS  # one product: q's, p's and the rest's sizes²
-        q_sq, bad_sq = sizes[..., 0], sizes[..., 2]
-        good_sq = q_sq + sizes[..., 1]
-        if np.any(bad_sq > _STRUCT_RTOL**2 * np.maximum(good_sq, 1e-300)) or np.any(q_sq == 0):
+        flat = self.coeffs.reshape(-1, N_BLADES * K)
+        qp = (np.empty((flat.shape[0], 4)), np.empty((flat.shape[0], 4)))
+        bad = _NOT_LEADING_SLOT if not self._leading_form else _NO_SLOT
+        first = _kernel.leading_rows(
+            flat, _Q_FLAT, _P_FLAT, _P_SIGNS, bad, _STRUCT_RTOL**2, qp[0], qp[1]
+        )
+        q, p = qp[0].reshape(*self.shape, 4), qp[1].reshape(*self.shape, 4)
+        if first >= 0:
             self._leading_error(what, q, p)
-        return q, p
+        # The element is immutable: the reduction is kept for its next operation.
+        return _keep_leading(self, (q, p))
 
     def _leading_error(self, what: str, q: np.ndarray, p: np.ndarray) -> None:
         c = self.coeffs
@@ -333,6 +361,13 @@ class Element:
         else:
             found = "an element with no rotation part (1, e12, e13, e23 all zero)"
         raise G4Error(f"{what} is undefined for {found}{where}: it is not a rigid transform")
+
+    def _reduced(self, what: str) -> Element:
+        """This element with its leading (q, p) checked and kept (see `_leading`): for
+        constructors whose results are rigid transforms, so that their first operation is as
+        fast as the next."""
+        self._leading(what)
+        return self
 
     def leading(self) -> Element:
         """The leading-order part as ε → 0: rotation blades at ε⁰, e0-blades at ε¹ — the
@@ -375,17 +410,18 @@ class Element:
     def as_matrix(self) -> np.ndarray:
         """The 4×4 homogeneous matrix ``(..., 4, 4)`` of p ↦ S̄pS (eq. 8) as ε → 0.
 
-        Columns come from the algebra: the images S̄ e0 S of the origin and S̄ e_m S of the
-        three directions, read at ε⁰ and divided by the weight of the image of e0. The map is
-        linear in p, so ``apply`` with this matrix is eq. (8) on every point.
+        In closed form from the leading part (`_matrix_from_leading`): the terms beyond it
+        (ε¹ on rotation blades, a pseudo-scalar factor) do not move points, and the closed form
+        equals the algebra's images of the origin and the axes (`_as_matrix_algebra`) on every
+        form of element (tested). The map is linear in p, so ``apply`` with this matrix is
+        eq. (8) on every point.
         """
-        q, p = self._leading("as_matrix")
-        if self._leading_form:
-            return _matrix_from_leading(q, p)
-        return self._as_matrix_algebra()
+        return _matrix_from_leading(*self._leading("as_matrix"))
 
     def _as_matrix_algebra(self) -> np.ndarray:
-        """`as_matrix` through the algebra's products, for any finite even element."""
+        """`as_matrix` through the algebra's products, for any finite even element: columns
+        from the images S̄ e0 S of the origin and S̄ e_m S of the three directions, read at ε⁰
+        and divided by the weight of the image of e0 (eq. 8). The reference of `as_matrix`."""
         basis = np.zeros((4, N_BLADES, K))
         for m in range(4):
             basis[m, 1 + m, _P0] = 1.0  # e0, e1, e2, e3
@@ -413,8 +449,9 @@ class Element:
             raise G4Error("apply: points contain NaN or infinity")
         m = self.as_matrix()
         if m.ndim == 2:
-            out = pts @ m[:3, :3].T
-            out += m[:3, 3]
+            out = np.empty(pts.shape)
+            rows = np.ascontiguousarray(pts).reshape(-1, 3)
+            _kernel.apply_matrix(m, rows, out.reshape(-1, 3))
             return out
         return np.einsum("...ij,...j->...i", m[..., :3, :3], pts) + m[..., :3, 3]
 
@@ -491,6 +528,14 @@ class Element:
         raise TypeError("the truth value of an Element is ambiguous; use g4.isclose")
 
 
+def _keep_leading(obj: Element, qp: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Keep ``(q, p)`` on ``obj``, read-only, for its next operation; returns them."""
+    for x in qp:
+        x.flags.writeable = False
+    object.__setattr__(obj, "_qp", qp)
+    return qp
+
+
 def _matrix_from_leading(q: np.ndarray, p: np.ndarray) -> np.ndarray:
     """The matrix of S = q + I p in closed form, equal to `Element._as_matrix_algebra` (tested).
 
@@ -521,8 +566,7 @@ def _matrix_from_leading(q: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 def power_leading(q: np.ndarray, p: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(q + I p)^t in the leading-order kernel; ``t`` broadcasts against the batch."""
-    ln_a, beta, rot, tra = _dq.dq_log(q, p)
-    return _dq.dq_exp(t * ln_a, t * beta, t[..., None] * rot, t[..., None] * tra)
+    return _dq.dq_power(q, p, t)
 
 
 def _pack_log(ln_a: np.ndarray, beta: np.ndarray, rot: np.ndarray, tra: np.ndarray) -> Element:

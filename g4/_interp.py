@@ -15,7 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from g4 import _dq
-from g4._element import Element, power_leading
+from g4._element import Element
 from g4._errors import G4Error
 
 __all__ = [
@@ -39,25 +39,6 @@ def _t(t: float | np.ndarray) -> np.ndarray:
     return tt
 
 
-def _slerp_dq(
-    q0: np.ndarray,
-    p0: np.ndarray,
-    q1: np.ndarray,
-    p1: np.ndarray,
-    t: np.ndarray,
-    shortest: bool,
-) -> tuple[np.ndarray, np.ndarray]:
-    """S0 (S̄0 S1)^t in the kernel, with the §5 sign check when ``shortest``."""
-    qu, pu = _dq.dq_mul(*_dq.dq_conj(q0, p0), q1, p1)
-    if shortest:
-        # §5: the scalar part of U = S̄0 S1 is cos ½θ; if it is negative the screw would turn
-        # the long way round (Figure 9), so use −S1, the same pose.
-        sign = np.where(qu[..., :1] < 0, -1.0, 1.0)
-        qu, pu = qu * sign, pu * sign
-    qt, pt = power_leading(qu, pu, t)
-    return _dq.dq_mul(q0, p0, qt, pt)
-
-
 def motion_product(a: Element, b: Element) -> Element:
     """The product of two motions taken as rigid-body transforms: ``(a * b).leading()``, in the
     dual-quaternion kernel of `g4._dq` rather than the ε series, so many times faster. The
@@ -77,7 +58,7 @@ def slerp(s0: Element, s1: Element, t: float | np.ndarray, *, shortest: bool = T
     """
     q0, p0 = s0._leading("slerp")
     q1, p1 = s1._leading("slerp")
-    q, p = _slerp_dq(q0, p0, q1, p1, _t(t), shortest)
+    q, p = _dq.dq_slerp(q0, p0, q1, p1, _t(t), shortest)
     return Element.from_leading(q, p)
 
 
@@ -91,9 +72,9 @@ def _stack_controls(controls: Element | Sequence[Element], what: str) -> tuple[n
         if len(items) < 2:
             raise G4Error(f"{what} needs at least 2 control poses; got {len(items)}")
         shape = np.broadcast_shapes(*(c.shape for c in items))
-        stacked = Element._wrap(
-            np.stack([np.broadcast_to(c.coeffs, (*shape, *c.coeffs.shape[-2:])) for c in items])
-        )
+        # Each item's own leading (q, p), kept from its construction or an earlier operation.
+        qp = [c._leading(what) for c in items]
+        return tuple(np.stack([np.broadcast_to(x[j], (*shape, 4)) for x in qp]) for j in (0, 1))
     return stacked._leading(what)
 
 
@@ -114,7 +95,7 @@ def de_casteljau(
     p = np.broadcast_to(p, (p.shape[0], *batch, 4))
     tt = np.broadcast_to(tt, batch)
     while q.shape[0] > 1:
-        q, p = _slerp_dq(q[:-1], p[:-1], q[1:], p[1:], tt, shortest)
+        q, p = _dq.dq_slerp(q[:-1], p[:-1], q[1:], p[1:], tt, shortest)
     return Element.from_leading(q[0], p[0])
 
 
@@ -189,7 +170,7 @@ def _motion_at_interior(
     qs = np.broadcast_to(qc[:, None], (k, k - 2, *qc.shape[1:]))
     ps = np.broadcast_to(pc[:, None], (k, k - 2, *pc.shape[1:]))
     while qs.shape[0] > 1:
-        qs, ps = _slerp_dq(qs[:-1], ps[:-1], qs[1:], ps[1:], t_b, True)
+        qs, ps = _dq.dq_slerp(qs[:-1], ps[:-1], qs[1:], ps[1:], t_b, True)
     return qs[0], ps[0]
 
 

@@ -67,15 +67,9 @@ def cumulative_basis(u: np.ndarray) -> np.ndarray:
     return np.stack(((5 + 3 * u - 3 * u2 + u3) / 6, (1 + 3 * u + 3 * u2 - 2 * u3) / 6, u3 / 6), -1)
 
 
-# Screws ("logs") as 8-vectors (ln a, A, β, B) of `g4._dq.dq_log`, so that the linear steps of
+# Screws ("logs") as 8-vectors (ln a, A, β, B) of `g4._dq.dq_log8`, so that the linear steps of
 # the solve act on one array.
-def _log8(q: np.ndarray, p: np.ndarray) -> np.ndarray:
-    ln_a, beta, rot, tra = _dq.dq_log(q, p)
-    return np.concatenate((ln_a[..., None], rot, beta[..., None], tra), axis=-1)
-
-
-def _exp8(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    return _dq.dq_exp(x[..., 0], x[..., 4], x[..., 1:4], x[..., 5:8])
+_log8, _exp8 = _dq.dq_log8, _dq.dq_exp8
 
 
 def _mul(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]):

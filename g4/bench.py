@@ -9,7 +9,9 @@ Measured side by side in one run, printed as ratios (the machines are shared and
   pytransform3d and against the matrix-built elements (issue 15's targets: at least 3×
   pytransform3d on every form, within 1.2× of the leading form);
 * applying one pose to 1 000 000 points against a numpy 4×4 matrix product on homogeneous
-  points (target: within 3× of it; issue 15's: 2×).
+  points (target: within 3× of it; issue 15's: 2×);
+* slerp, de Casteljau, power, log and apply (one pose per point) on every input form, first
+  on a new element and again on the same one.
 
 Each timing is the best of several repeats, which is the least noisy estimate of the cost.
 """
@@ -60,6 +62,84 @@ def _rotation_built(m: np.ndarray) -> g4.Element:
     return rotation * g4.translation(distance, t / distance[:, None])
 
 
+def _operations(t: np.ndarray, pts: np.ndarray) -> dict[str, Callable[..., object]]:
+    """The operations timed on every input form, each on two elements of the same poses."""
+    return {
+        "slerp": lambda a, b: g4.slerp(a, b, t),
+        "de_casteljau": lambda a, b: g4.de_casteljau([a, b, a], t),
+        "power": lambda a, b: a.power(t),
+        "log": lambda a, b: a.log(),
+        "apply": lambda a, b: a.apply(pts),
+    }
+
+
+def _print_forms(
+    m0: np.ndarray,
+    m1: np.ndarray,
+    t: np.ndarray,
+    pts: np.ndarray,
+    repeats: int,
+    peer_slerp: Callable[[], object],
+) -> None:
+    """Each operation on the same poses in the forms an element comes in: as `from_matrix`
+    builds it (the leading form); built by `rotation` and `translation` (products carrying ε¹
+    terms); as a product with the identity; and the rotation-built coefficients wrapped anew
+    by ``g4.Element(coeffs)``, as user data arrives. The constructors and the product keep the
+    leading (q, p) of a rigid transform with the element (immutable); an element from raw
+    coefficients is checked and reduced by its first operation, which keeps the reduction. So
+    each operation is timed on an element no operation has touched ("first": for the raw
+    form a new one every round) and again on the same one ("again"). Rounds are interleaved,
+    best of each: a noisy neighbour slows all alike."""
+    rot = (_rotation_built(m0), _rotation_built(m1))
+    built = {
+        "from_matrix": (g4.from_matrix(m0), g4.from_matrix(m1)),
+        "rotation * translation": rot,
+        "product with identity": (
+            g4.from_matrix(m0) * g4.identity(),
+            g4.from_matrix(m1) * g4.identity(),
+        ),
+    }
+    raw = "from raw coefficients"
+
+    def pair(form: str) -> tuple[g4.Element, g4.Element]:
+        if form == raw:
+            return g4.Element(rot[0].coeffs), g4.Element(rot[1].coeffs)
+        return built[form]
+
+    forms = [*built, raw]
+    ops = _operations(t, pts)
+    first = {(f, o): np.inf for f in forms for o in ops}
+    again = dict(first)
+    peer = np.inf
+    for _ in range(repeats):
+        for form in forms:
+            for name, op in ops.items():
+                a, b = pair(form)
+                start = time.perf_counter()
+                op(a, b)
+                first[form, name] = min(first[form, name], time.perf_counter() - start)
+                start = time.perf_counter()
+                op(a, b)
+                again[form, name] = min(again[form, name], time.perf_counter() - start)
+        peer = min(peer, _best(peer_slerp, 1))
+    print(
+        f"by the form of the inputs ({len(t):,} poses; ms; x = time / from_matrix's; "
+        "targets: within 1.2x, slerp >= 3x pytransform3d):"
+    )
+    print(f"  {'operation':<13}{'form':<24}{'first':>9}{'x':>7}{'again':>9}{'x':>7}")
+    for name in ops:
+        ref = again["from_matrix", name]
+        for form in forms:
+            f, g = first[form, name], again[form, name]
+            print(f"  {name:<13}{form:<24}{f * 1e3:9.2f}{f / ref:7.2f}{g * 1e3:9.2f}{g / ref:7.2f}")
+    for form in forms:
+        f, g = first[form, "slerp"], again[form, "slerp"]
+        print(
+            f"  slerp, {form}: {peer / f:.2f}x pytransform3d's throughput on the first call, "
+            f"{peer / g:.2f}x again"
+        )
+
+
 def run(quick: bool = False) -> int:
     from pytransform3d import trajectories as ptr  # noqa: PLC0415 (a [bench] extra)
 
@@ -95,33 +175,14 @@ def run(quick: bool = False) -> int:
     print(f"  pytransform3d sclerp              {theirs * 1e3:9.2f} ms")
     print(f"  throughput ratio g4 / peer        {theirs / ours:9.2f}x   (target >= 2x)")
     print(f"  max |point difference|            {diff:9.2e}")
-    # The same poses in the other forms an element comes in: built by `rotation` and
-    # `translation` (products carrying ε¹ terms), and as a product with the identity.
-    rot, trans = _rotation_built(m0), _rotation_built(m1)
-    forms = {
-        "from_matrix": (s0, s1),
-        "rotation * translation": (rot, trans),
-        "product with identity": (s0 * g4.identity(), s1 * g4.identity()),
-    }
-    # Interleaved rounds, best of each: a noisy neighbour slows every form alike.
-    best = dict.fromkeys(forms, np.inf)
-    peer = np.inf
-    for _ in range(repeats):
-        for name, (a, b) in forms.items():
-            start = time.perf_counter()
-            g4.slerp(a, b, t)
-            best[name] = min(best[name], time.perf_counter() - start)
-        peer = min(peer, _best(lambda: ptr.dual_quaternions_sclerp(dq0, dq1, t), 1))
-    print("slerp by the form of its inputs (same poses, same t; interleaved rounds):")
-    for name, took in best.items():
-        print(
-            f"  {name:<26} {took * 1e3:9.2f} ms   {peer / took:5.2f}x pytransform3d   "
-            f"{took / best['from_matrix']:5.2f}x from_matrix's"
-        )
+    _print_forms(m0, m1, t, pts, repeats, lambda: ptr.dual_quaternions_sclerp(dq0, dq1, t))
     print(f"apply one pose to {n_points:,} points")
     print(f"  Element.apply                     {apply_ours * 1e3:9.2f} ms")
     print(f"  numpy 4x4 @ homogeneous points    {apply_np * 1e3:9.2f} ms")
-    print(f"  time ratio g4 / numpy             {apply_ours / apply_np:9.2f}x   (target <= 3x)")
+    print(
+        f"  time ratio g4 / numpy             {apply_ours / apply_np:9.2f}x   "
+        "(target <= 3x; issue 15: 2x)"
+    )
     print(f"  max |point difference|            {apply_diff:9.2e}")
     return 0
 

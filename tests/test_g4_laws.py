@@ -268,11 +268,17 @@ def test_additive_start_is_eq19() -> None:
 
 
 def test_closed_form_matrix_equals_the_algebra(rng: np.random.Generator) -> None:
-    """Elements in leading form get their matrix in closed form; it must equal eq. (8)."""
+    """Every element gets its matrix in closed form from its leading part; it must equal
+    eq. (8) through the algebra's products, also for elements that are not in leading form
+    (products of rotations and translations carry ε¹ terms; a pseudo-scalar factor)."""
     s = random_poses(rng, 50)
-    scaled = (s * (g4.Element.scalar(1.3) + g4.Element.blade(15, 0.7, 1))).leading()
+    factor = g4.Element.scalar(1.3) + g4.Element.blade(15, 0.7, 1)
+    scaled = (s * factor).leading()
     moved = g4.slerp(s, scaled[::-1], rng.uniform(size=50))
-    for e in (s, scaled, moved):
+    built = g4.rotation(
+        rng.uniform(-3.0, 3.0, 50), rng.normal(size=(50, 3)), rng.normal(size=(50, 3))
+    ) * g4.translation(rng.uniform(-50.0, 50.0, 50), rng.normal(size=(50, 3)))
+    for e in (s, scaled, moved, built, built * built[::-1], s * g4.identity(), factor * built):
         np.testing.assert_allclose(e.as_matrix(), e._as_matrix_algebra(), rtol=0, atol=1e-12)
 
 
@@ -300,25 +306,57 @@ def test_motion_product_is_the_leading_form_of_the_product() -> None:
         np.testing.assert_allclose(fast.as_matrix(), (a * b).as_matrix(), rtol=0, atol=1e-12)
 
 
-def test_slerp_is_the_same_for_every_form_of_the_same_poses() -> None:
+def test_every_operation_is_the_same_for_every_form_of_the_same_poses() -> None:
     """The same poses from matrices (leading form), as rotation x translation products
-    (carrying ε¹ terms) and as products with the identity: slerp, power and apply agree."""
+    (carrying ε¹ terms), as products with the identity and wrapped anew from the products' raw
+    coefficients (reduced on first use): slerp, de Casteljau, power, log and apply agree, on
+    the first operation of each element and on the next."""
     from g4.bench import _random_matrices, _rotation_built
 
     rng = np.random.default_rng(16)
     m0, m1 = _random_matrices(rng, 200), _random_matrices(rng, 200)
     t = rng.uniform(size=200)
-    forms = [
-        (g4.from_matrix(m0), g4.from_matrix(m1)),
-        (_rotation_built(m0), _rotation_built(m1)),
-        (g4.from_matrix(m0) * g4.identity(), g4.from_matrix(m1) * g4.identity()),
-    ]
+    rot = (_rotation_built(m0), _rotation_built(m1))
+    forms = {
+        "matrix": (g4.from_matrix(m0), g4.from_matrix(m1)),
+        "rotation * translation": rot,
+        "identity": (g4.from_matrix(m0) * g4.identity(), g4.from_matrix(m1) * g4.identity()),
+        "raw": (g4.Element(rot[0].coeffs), g4.Element(rot[1].coeffs)),
+    }
     points = rng.normal(size=(200, 3))
-    want = g4.slerp(*forms[0], t)
-    for a, b in forms[1:]:
-        got = g4.slerp(a, b, t)
-        np.testing.assert_allclose(got.as_matrix(), want.as_matrix(), rtol=0, atol=1e-10)
-        np.testing.assert_allclose(a.apply(points), forms[0][0].apply(points), rtol=0, atol=1e-10)
-        np.testing.assert_allclose(
-            a.power(t).as_matrix(), forms[0][0].power(t).as_matrix(), rtol=0, atol=1e-10
-        )
+
+    def results(a: g4.Element, b: g4.Element) -> list[np.ndarray]:
+        return [
+            g4.slerp(a, b, t).as_matrix(),
+            g4.de_casteljau([a, b, a], t).as_matrix(),
+            a.power(t).as_matrix(),
+            a.log().coeffs,
+            a.apply(points),
+        ]
+
+    want = results(*forms["matrix"])
+    for name, (a, b) in forms.items():
+        for _ in range(2):  # the first operation on the element, then again
+            for got, ref in zip(results(a, b), want, strict=True):
+                np.testing.assert_allclose(got, ref, rtol=0, atol=1e-10, err_msg=name)
+
+
+def test_kept_leading_parts_are_those_of_the_coefficients(rng: np.random.Generator) -> None:
+    """What the constructors, the product, the reverse, −S, indexing and reshape keep of an
+    element's leading part equals the reduction of its coefficients, and a kept part is what
+    the next operation reads (it stays after a slerp, untouched)."""
+    a = g4.rotation(
+        rng.uniform(-3, 3, 30), rng.normal(size=(30, 3)), rng.normal(size=(30, 3))
+    ) * g4.translation(rng.uniform(0, 5, 30), rng.normal(size=(30, 3)))
+    b = g4.rotation(rng.uniform(-3, 3, 30), rng.normal(size=(30, 3)), rng.normal(size=(30, 3)))
+    picked = a[np.array([1, 1, 4])]
+    for e in (a, b, a * b, ~a, -b, (a * b)[3:9], picked, a.reshape(5, 6), g4.identity() * a):
+        kept = e.__dict__.get("_qp")
+        assert kept is not None
+        fresh = g4.Element(e.coeffs)._leading("test")
+        for x, y in zip(kept, fresh, strict=True):
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)
+            assert not x.flags.writeable
+    before = a.__dict__["_qp"]
+    g4.slerp(a, b, 0.5)
+    assert a.__dict__["_qp"] is before
