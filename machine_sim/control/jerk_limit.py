@@ -245,7 +245,7 @@ class _AxisLimiter:
         axis: int,
         name: str,
         limits_si: tuple[float, float, float],
-        cols: tuple[list[list[float]], list[list[float]], list[list[float]]],
+        cols: tuple[list[float], list[float], list[float]],
         dt_s: float,
         failure: Callable[[int, int, RuckigFailure], CycleError],
     ) -> None:
@@ -257,33 +257,30 @@ class _AxisLimiter:
         self.inp.max_velocity = [limits_si[0]]
         self.inp.max_acceleration = [limits_si[1]]
         self.inp.max_jerk = [limits_si[2]]
-        self.inp.current_position = cols[0][0]
-        self.inp.current_velocity = cols[1][0]
-        self.inp.current_acceleration = cols[2][0]
+        self.place(0)
         self.last_rendezvous = -1  # the sample the axis last aimed to rejoin the command at
 
     def place(self, i: int) -> None:
         """Put the axis on its commanded state at sample i."""
         inp, cols = self.inp, self.cols
-        inp.current_position = cols[0][i]
-        inp.current_velocity = cols[1][i]
-        inp.current_acceleration = cols[2][i]
+        inp.current_position = [cols[0][i]]
+        inp.current_velocity = [cols[1][i]]
+        inp.current_acceleration = [cols[2][i]]
 
     def _plan(self, i: int, target: int, strict: bool) -> bool:
         """Plan from the state at sample i − 1 to the commanded state at ``target`` in
         (target − i + 1) cycles; True if ruckig can arrive exactly on time. With ``strict`` a
         ruckig error is the run's error; otherwise it only means "not on time"."""
         inp, cols = self.inp, self.cols
-        if cols[0][target][0] == inp.current_position[0]:
+        if cols[0][target] == inp.current_position[0]:
             # ruckig 0.19.4 crashes (segfault, not an exception) on a target at exactly the
             # current position with a non-trivial state, e.g. p = -0.372002, v = ±0.0256,
             # a = -1.6: one unit in the last place (~1e-16 m) away it plans normally.
-            nudged = float(np.nextafter(cols[0][target][0], np.inf))
-            inp.target_position = [nudged]
+            inp.target_position = [float(np.nextafter(cols[0][target], np.inf))]
         else:
-            inp.target_position = cols[0][target]
-        inp.target_velocity = cols[1][target]
-        inp.target_acceleration = cols[2][target]
+            inp.target_position = [cols[0][target]]
+        inp.target_velocity = [cols[1][target]]
+        inp.target_acceleration = [cols[2][target]]
         horizon = (target - i + 1) * self.dt_s
         inp.minimum_duration = horizon
         try:
@@ -533,19 +530,16 @@ class _Tracker:
         p_si = q_cmd * si
         v_si, a_si, self.clamped = _clamp_targets(qd_cmd * si, qdd_cmd * si, v_max, a_max, j_max)
         self.targets_si = p_si, v_si, a_si
-        # Python lists: assigning a list to a ruckig vector property is the cheapest per-cycle path.
-        self.target_lists = p_si.tolist(), v_si.tolist(), a_si.tolist()
         # Reference 0 is the command (start on the path with a matching state; a start velocity
         # or acceleration outside the limits is clamped like every target). If sample 0 is not
         # finite there is nothing to start from, and the partial results are empty.
         self.ref = np.zeros((3, n, _N_AXES))  # position, velocity, acceleration (SI)
         if n_run > 0:
             self.ref[:, 0] = p_si[0], v_si[0], a_si[0]
-        # One single-axis ruckig per axis (module docstring). Per-axis columns of targets, as
-        # one-element lists that ruckig takes without conversion cost.
-        p_cols = [[[x] for x in p_si[:, k].tolist()] for k in range(_N_AXES)]
-        v_cols = [[[x] for x in v_si[:, k].tolist()] for k in range(_N_AXES)]
-        a_cols = [[[x] for x in a_si[:, k].tolist()] for k in range(_N_AXES)]
+        # One single-axis ruckig per axis (module docstring). Per-axis columns of targets as
+        # Python floats, wrapped in a one-element list only for the cycles that ask ruckig (a
+        # list per sample up front was hundreds of thousands of objects for the collector).
+        p_cols, v_cols, a_cols = (x.T.tolist() for x in (p_si, v_si, a_si))
         self.limiters = [
             _AxisLimiter(
                 k,
@@ -615,7 +609,7 @@ class _Tracker:
         """The error for ruckig failing on ``axis`` in ``cycle``, with the axis's current and
         target state; the references of the cycles before are kept."""
         current = tuple(self.ref[j, cycle - 1].tolist() for j in range(3))
-        target = tuple(values[cycle] for values in self.target_lists)
+        target = tuple(values[cycle].tolist() for values in self.targets_si)
         return CycleError(
             _STAGE,
             cycle,
