@@ -17,8 +17,8 @@ forward with the largest u, backward with the smallest, each capped by the MVC a
 given caps. With η = 1 and no other cap, its time is the velocity-and-acceleration optimum,
 which no jerk-limited timing can beat: the lower bound the feed report shows.
 
-The loops run over the fine nodes of one segment (hundreds), in plain floats: numpy calls on
-five-element arrays would cost more than the arithmetic.
+The loops run over the fine nodes of one segment, node by node and compiled (numba): numpy
+calls on five-element arrays would cost more than the arithmetic.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 __all__ = ["acceleration_mvc", "phase_plane_profile", "traversal_time"]
 
@@ -33,12 +34,15 @@ _TINY = 1e-12  # a derivative below this (per mm^k) puts no bound on the speed
 _MVC_ITERATIONS = 60  # bisection halvings of x: 2^-60 of the bracket, far below round-off
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
 def _u_interval(
-    q1: list[float], q2: list[float], a_lim: list[float], x: float
+    q1: np.ndarray, q2: np.ndarray, a_lim: np.ndarray, i: int, x: float
 ) -> tuple[float, float]:
-    """The interval of u = s̈ that keeps every axis's acceleration within its limit at x."""
+    """The interval of u = s̈ that keeps every axis's acceleration within its limit at x, at
+    node i."""
     lo, hi = -math.inf, math.inf
-    for d1, d2, a in zip(q1, q2, a_lim, strict=True):
+    for k in range(q1.shape[1]):
+        d1, d2, a = q1[i, k], q2[i, k], a_lim[i, k]
         if abs(d1) <= _TINY:
             continue  # |q'' x| ≤ a is a bound on x alone: the MVC holds it
         b0 = (-a - d2 * x) / d1
@@ -50,35 +54,56 @@ def _u_interval(
     return lo, hi
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def _mvc(q1: np.ndarray, q2: np.ndarray, a_lim: np.ndarray, x_hi: np.ndarray) -> np.ndarray:
+    """`acceleration_mvc`, node by node."""
+    m, n_axes = q1.shape
+    out = np.empty(m)
+    for i in range(m):
+        hi = x_hi[i]
+        for k in range(n_axes):  # axes that do not move along the path bound x directly
+            if abs(q1[i, k]) <= _TINY:
+                hi = min(hi, a_lim[i, k] / max(abs(q2[i, k]), _TINY))
+        lo_u, hi_u = _u_interval(q1, q2, a_lim, i, hi)
+        if lo_u <= hi_u:
+            out[i] = hi
+            continue
+        lo, top = 0.0, hi
+        for _ in range(_MVC_ITERATIONS):
+            mid = 0.5 * (lo + top)
+            lo_u, hi_u = _u_interval(q1, q2, a_lim, i, mid)
+            if lo_u <= hi_u:
+                lo = mid
+            else:
+                top = mid
+        out[i] = lo
+    return out
+
+
 def acceleration_mvc(
     q1: np.ndarray, q2: np.ndarray, a_lim: np.ndarray, x_hi: np.ndarray
 ) -> np.ndarray:
     """The largest x ≤ ``x_hi`` (M,) at each node where the acceleration limits ``a_lim``
-    (M, 5) leave some u; q1, q2 are (M, 5). Vectorised bisection: the feasible x form an
-    interval [0, x_mvc] because the constraints are linear in (u, x) and hold at x = 0."""
-    small = np.abs(q1) <= _TINY
-    # Axes that do not move along the path bound x directly.
-    with np.errstate(divide="ignore"):
-        direct = np.where(small, a_lim / np.maximum(np.abs(q2), _TINY), np.inf).min(axis=1)
-    hi = np.minimum(x_hi, direct)
-    safe_q1 = np.where(small, 1.0, q1)
+    (M, 5) leave some u; q1, q2 are (M, 5). Bisection: the feasible x form an interval
+    [0, x_mvc] because the constraints are linear in (u, x) and hold at x = 0."""
+    q1, q2, a_lim = (np.ascontiguousarray(v, dtype=float) for v in (q1, q2, a_lim))
+    x_hi = np.ascontiguousarray(np.broadcast_to(x_hi, q1.shape[:1]), dtype=float)
+    return _mvc(q1, q2, a_lim, x_hi)
 
-    def meets(x: np.ndarray) -> np.ndarray:
-        b0 = (-a_lim - q2 * x[:, None]) / safe_q1
-        b1 = (a_lim - q2 * x[:, None]) / safe_q1
-        lo_k = np.where(small, -np.inf, np.minimum(b0, b1))
-        hi_k = np.where(small, np.inf, np.maximum(b0, b1))
-        return lo_k.max(axis=1) <= hi_k.min(axis=1)
 
-    ok = meets(hi)
-    lo = np.zeros_like(hi)
-    top = hi.copy()
-    for _ in range(_MVC_ITERATIONS):
-        mid = 0.5 * (lo + top)
-        good = meets(mid)
-        lo = np.where(good, mid, lo)
-        top = np.where(good, top, mid)
-    return np.where(ok, hi, lo)
+@njit(cache=True, nogil=True, error_model="numpy")
+def _forward_backward(
+    s: np.ndarray, q1: np.ndarray, q2: np.ndarray, a_lim: np.ndarray, x: np.ndarray
+) -> None:
+    """The forward (largest acceleration) and backward (largest deceleration) integrations,
+    in place on the capped x."""
+    m = x.shape[0]
+    for i in range(m - 1):
+        _, hi = _u_interval(q1, q2, a_lim, i, x[i])
+        x[i + 1] = min(x[i + 1], max(0.0, x[i] + 2.0 * (s[i + 1] - s[i]) * hi))
+    for i in range(m - 1, 0, -1):
+        lo, _ = _u_interval(q1, q2, a_lim, i, x[i])
+        x[i - 1] = min(x[i - 1], max(0.0, x[i] - 2.0 * (s[i] - s[i - 1]) * lo))
 
 
 def phase_plane_profile(
@@ -87,19 +112,11 @@ def phase_plane_profile(
     """x = ṡ² (M,) at the nodes ``s`` (M,), from rest to rest, time-optimal under the caps
     ``x_cap`` (M,) and the acceleration limits ``a_lim`` (M, 5) (η A per node), for the path
     derivatives ``q1``, ``q2`` (M, 5)."""
-    cap = np.minimum(x_cap, acceleration_mvc(q1, q2, a_lim, x_cap))
-    cap[0] = cap[-1] = 0.0
-    ds = np.diff(s).tolist()
-    d1, d2, al = q1.tolist(), q2.tolist(), a_lim.tolist()
-    x = cap.tolist()
-    m = len(x)
-    for i in range(m - 1):  # forward: the largest acceleration
-        _, hi = _u_interval(d1[i], d2[i], al[i], x[i])
-        x[i + 1] = min(x[i + 1], max(0.0, x[i] + 2.0 * ds[i] * hi))
-    for i in range(m - 1, 0, -1):  # backward: the largest deceleration
-        lo, _ = _u_interval(d1[i], d2[i], al[i], x[i])
-        x[i - 1] = min(x[i - 1], max(0.0, x[i] - 2.0 * ds[i - 1] * lo))
-    return np.asarray(x)
+    q1, q2, a_lim = (np.ascontiguousarray(v, dtype=float) for v in (q1, q2, a_lim))
+    x = np.minimum(x_cap, acceleration_mvc(q1, q2, a_lim, x_cap))
+    x[0] = x[-1] = 0.0
+    _forward_backward(np.ascontiguousarray(s, dtype=float), q1, q2, a_lim, x)
+    return x
 
 
 def traversal_time(s: np.ndarray, x: np.ndarray) -> np.ndarray:
