@@ -198,6 +198,28 @@ def test_pushed_off_points_come_back_inside(name):
         np.testing.assert_allclose(patch.signed_distance(points, clamp=clamp), d, atol=1e-13)
 
 
+@pytest.mark.parametrize("patch", [*PAPER_SURFACES.values(), "random"])
+def test_a_start_from_nearby_feet_finds_the_same_feet(patch):
+    """``start_uv`` (the feet of nearby points, as the error split gives the simulated tip the
+    commanded tip's) finds the feet the grid start finds, on both patches and a seeded random
+    rational one; a start of the wrong shape or not finite is refused."""
+    rng = np.random.default_rng(61)
+    if patch == "random":
+        patch = _random_patch(rng, 3, 2)
+    uv, d, points = _pushed_off(patch, rng, 0.05, 0.95, 0.2)
+    near = points + rng.normal(scale=0.02e-3, size=points.shape)  # 20 µm away
+    for clamp in (False, True):
+        dist, feet = patch.signed_distance_and_uv(points, clamp=clamp)
+        np.testing.assert_allclose(dist, d, atol=1e-12)
+        np.testing.assert_allclose(feet, uv, atol=1e-12)
+        warm = patch.signed_distance(near, clamp=clamp, start_uv=feet)
+        np.testing.assert_allclose(warm, patch.signed_distance(near, clamp=clamp), atol=1e-13)
+    with pytest.raises(SurfaceError, match="start_uv"):
+        patch.nearest(points, start_uv=uv[:10])
+    with pytest.raises(SurfaceError, match="start_uv"):
+        patch.nearest(points[:1], start_uv=[[np.nan, 0.5]])
+
+
 @pytest.mark.parametrize("name", SURFACE_NAMES)
 def test_pushed_off_points_come_back_just_outside(name):
     patch = PAPER_SURFACES[name]

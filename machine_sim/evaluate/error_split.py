@@ -57,8 +57,10 @@ def split_errors(
     out["lag_mm"][c] = arc_length_by_group(tip_cmd, groups) - foot
     out["e_servo_mm"][c], _ = contour_error(tip_sim, tip_ref, groups)
     if surface is not None:
-        out["e_interp_mm"][c] = surface.signed_distance(tip_cmd, clamp=clamp)
-        out["e_total_mm"][c] = surface.signed_distance(tip_sim, clamp=clamp)
+        out["e_interp_mm"][c], uv_cmd = surface.signed_distance_and_uv(tip_cmd, clamp=clamp)
+        # The simulated tip is within the servo error of the commanded one: its foot is found
+        # from the commanded tip's, in a Newton step or two instead of from the grid.
+        out["e_total_mm"][c] = surface.signed_distance(tip_sim, clamp=clamp, start_uv=uv_cmd)
     else:
         out["e_total_mm"][c], _ = contour_error(tip_sim, tip_cmd, groups)
     out["e_orient_deg"][c] = angle_between_deg(tool_cmd.tool_axis[c], tool_sim.tool_axis[c])

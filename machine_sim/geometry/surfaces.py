@@ -21,7 +21,6 @@ paper's error tables need (tool points near a boundary have their foot just outs
 from __future__ import annotations
 
 import functools
-import math
 import types
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -31,6 +30,13 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from machine_sim.errors import SurfaceError
+from machine_sim.geometry.patch_kernel import (
+    CONVERGED,
+    POLE,
+    binomial_table,
+    nearest_newton,
+    patch_jet,
+)
 
 __all__ = [
     "NORMAL_SIN_MIN",
@@ -64,6 +70,7 @@ _TINY_STEP = 1e-8
 _ARMIJO = 1e-4  # sufficient-decrease constant of the backtracking line search (Nocedal–Wright)
 _MAX_HALVINGS = 30  # 0.5 · 2⁻³⁰ < _TINY_STEP, so every line search ends
 _MAX_ITER = 100
+_LOOPS = (_MAX_HALVINGS, _MAX_ITER)
 # The coarse start grid has this many parameter values per direction (spacing 1/24): finer than
 # any bulge of the paper's patches, so the best grid point is in the basin of the nearest foot.
 _GRID_SIZE = 25
@@ -94,63 +101,6 @@ def _check_control_points(values: ArrayLike, coords: int, kind: str) -> NDArray[
             f"{array.shape[0]} row(s) and {array.shape[1]} column(s), at least 2 of each needed"
         )
     return _check_finite_array(f"{kind} control points", array)
-
-
-@functools.lru_cache(maxsize=32)
-def _binomials(degree: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Exponents i and binomials C(n, i) of the degree-n Bernstein basis, read-only."""
-    exponents = np.arange(degree + 1, dtype=float)
-    binom = np.array([math.comb(degree, k) for k in range(degree + 1)], dtype=float)
-    for table in (exponents, binom):
-        table.setflags(write=False)
-    return exponents, binom
-
-
-@functools.lru_cache(maxsize=32)
-def _difference_matrices(degree: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """``D1`` (n, n+1) and ``D2`` (n−1, n+1): the Bernstein bases of degree n−1 and n−2 times
-    these give the first and second derivatives of the degree-n basis, from
-    d/dt B_i^n = n (B_{i-1}^{n-1} − B_i^{n-1}) applied once and twice."""
-    n = degree
-    d1 = np.zeros((max(n, 0), n + 1))
-    rows = np.arange(n)
-    d1[rows, rows], d1[rows, rows + 1] = -n, n
-    d2 = np.zeros((max(n - 1, 0), n + 1))
-    rows = np.arange(max(n - 1, 0))
-    d2[rows, rows], d2[rows, rows + 1], d2[rows, rows + 2] = 1.0, -2.0, 1.0
-    d2 *= n * (n - 1)
-    for table in (d1, d2):
-        table.setflags(write=False)
-    return d1, d2
-
-
-def _bernstein(degree: int, t: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Bernstein basis B_i^n(t), (N, n+1), for any real t (the polynomials continued)."""
-    if degree < 0:
-        return np.zeros((t.size, 0))
-    exponents, binom = _binomials(degree)
-    tc = t[:, None]
-    return binom * tc**exponents * (1.0 - tc) ** (degree - exponents)
-
-
-def _bernstein_jet(degree: int, t: NDArray[np.float64], order: int) -> NDArray[np.float64]:
-    """Bernstein basis of ``degree`` and its derivatives up to ``order`` (1 or 2) at ``t``.
-
-    Parameters
-    ----------
-    degree : int
-    t : (N,) array, any real values.
-    order : int
-
-    Returns
-    -------
-    (order+1, N, degree+1) array: B_i, B_i' (and B_i'').
-    """
-    d1, d2 = _difference_matrices(degree)
-    jet = [_bernstein(degree, t), _bernstein(degree - 1, t) @ d1]
-    if order >= 2:
-        jet.append(_bernstein(degree - 2, t) @ d2)
-    return np.stack(jet)
 
 
 class NearestPoints(NamedTuple):
@@ -225,40 +175,27 @@ class BezierPatch:
         (N, 3). Where the weight H_W vanishes (a pole) this raises `SurfaceError`, or with
         ``poles="nan"`` gives NaN there (the line search then rejects the trial point).
         """
-        bu = _bernstein_jet(self.degree_u, u, order)  # (order+1, N, nu+1)
-        bv = _bernstein_jet(self.degree_v, v, order)  # (order+1, N, nv+1)
-        # rows[a] = Σ_i B_i^(a)(u) P[j, i]  (a matrix product), then H_ab = Σ_j B_j^(b)(v) rows[a]
-        nv1, nu1, _ = self.control_points_h.shape
-        by_column = self.control_points_h.transpose(1, 0, 2).reshape(nu1, nv1 * 4)
-        rows = (bu @ by_column).reshape(order + 1, -1, nv1, 4)
-
-        def h(a: int, b: int) -> NDArray[np.float64]:
-            return np.einsum("nj,njk->nk", bv[b], rows[a])
-
-        h00, h10, h01 = h(0, 0), h(1, 0), h(0, 1)
-        w = h00[:, 3:]
+        u = np.ascontiguousarray(u, dtype=float)
+        v = np.ascontiguousarray(v, dtype=float)
+        out = np.empty((3 * order, u.size, 3))
+        w = np.empty(u.size)
+        patch_jet(self.control_points_h, u, v, order, self._binomials, out, w)
         w_scale = np.abs(self.control_points_h[..., 3]).max()
-        pole = w[:, 0] <= _WEIGHT_RTOL * w_scale
-        if poles == "nan":
-            w = np.where(pole[:, None], np.nan, w)
-        elif pole.any():
-            k = int(np.flatnonzero(pole)[0])
-            raise SurfaceError(
-                f"{self.name}: weight H_W = {w[k, 0]:.3g} <= 0 at (u, v) = ({u[k]:.6g}, "
-                f"{v[k]:.6g}): a pole of the rational patch ({int(pole.sum())} such points)"
-            )
-        r = h00[:, :3] / w
-        # quotient rule: w r = X  ⇒  w r_u + w_u r = X_u
-        r_u = (h10[:, :3] - h10[:, 3:] * r) / w
-        r_v = (h01[:, :3] - h01[:, 3:] * r) / w
-        if order == 1:
-            return [r, r_u, r_v]
-        h20, h11, h02 = h(2, 0), h(1, 1), h(0, 2)
-        # differentiate again: w r_uu + 2 w_u r_u + w_uu r = X_uu, etc.
-        r_uu = (h20[:, :3] - 2 * h10[:, 3:] * r_u - h20[:, 3:] * r) / w
-        r_uv = (h11[:, :3] - h10[:, 3:] * r_v - h01[:, 3:] * r_u - h11[:, 3:] * r) / w
-        r_vv = (h02[:, :3] - 2 * h01[:, 3:] * r_v - h02[:, 3:] * r) / w
-        return [r, r_u, r_v, r_uu, r_uv, r_vv]
+        pole = w <= _WEIGHT_RTOL * w_scale
+        if pole.any():
+            if poles != "nan":
+                k = int(np.flatnonzero(pole)[0])
+                raise SurfaceError(
+                    f"{self.name}: weight H_W = {w[k]:.3g} <= 0 at (u, v) = ({u[k]:.6g}, "
+                    f"{v[k]:.6g}): a pole of the rational patch ({int(pole.sum())} such points)"
+                )
+            out[:, pole] = np.nan
+        return list(out)
+
+    @functools.cached_property
+    def _binomials(self) -> NDArray[np.float64]:
+        """C(m, i) up to the larger degree, for `patch_jet`."""
+        return binomial_table(max(self.degree_u, self.degree_v))
 
     def _evaluate(self, u: ArrayLike, v: ArrayLike, order: int) -> list[NDArray[np.float64]]:
         u_arr = _check_finite_array("u", u)
@@ -348,7 +285,9 @@ class BezierPatch:
             raise SurfaceError(f"points_mm: expected shape (..., 3), found shape {points.shape}")
         return points
 
-    def nearest(self, points_mm: ArrayLike, clamp: bool = False) -> NearestPoints:
+    def nearest(
+        self, points_mm: ArrayLike, clamp: bool = False, start_uv: ArrayLike | None = None
+    ) -> NearestPoints:
         """Nearest surface point to each point, by vectorised Newton from a grid start.
 
         Newton's method on f(u, v) = ½|r(u, v) − p|² with the exact gradient
@@ -365,6 +304,10 @@ class BezierPatch:
             False (default): search the patch's polynomials continued beyond [0, 1]², as the
             paper's §6 error measure needs. True: the trimmed patch, by projected Newton
             (variables at a bound whose gradient points outward are held there).
+        start_uv : (..., 2) array_like, optional
+            Where Newton starts instead of the grid: the feet of points known to lie near
+            these (a simulated tip near its commanded one). The global-nearest argument of the
+            grid start then rests on those feet.
 
         Returns
         -------
@@ -377,13 +320,28 @@ class BezierPatch:
             NaN input, a pole met by the continued patch, or no convergence in 100 iterations.
         """
         points = self._check_points(points_mm)
+        uv, foot, _, _ = self._nearest_jet(points, clamp, start_uv)
+        return NearestPoints(uv, foot)
+
+    def _nearest_jet(
+        self, points: NDArray[np.float64], clamp: bool, start_uv: ArrayLike | None
+    ) -> tuple[NDArray[np.float64], ...]:
+        """`nearest` of checked points, with the tangents there: (uv, r, r_u, r_v)."""
         flat = points.reshape(-1, 3)
-        uv0 = self.start_guesses(flat)
+        if start_uv is None:
+            uv0 = self.start_guesses(flat)
+        else:
+            uv0 = np.asarray(start_uv, dtype=float).reshape(-1, 2)
+            if uv0.shape != (len(flat), 2) or not np.all(np.isfinite(uv0)):
+                raise SurfaceError(
+                    f"start_uv: expected finite parameters of shape {(*points.shape[:-1], 2)}, "
+                    f"found {np.shape(start_uv)}"
+                )
         bound = 1.0 if clamp else np.inf
         uv = self._newton(flat, uv0, lower=0.0 if clamp else -np.inf, upper=bound)
-        foot = self._jet(uv[:, 0], uv[:, 1], 1)[0]
+        r, r_u, r_v = self._jet(uv[:, 0], uv[:, 1], 1)
         lead = points.shape[:-1]
-        return NearestPoints(uv.reshape((*lead, 2)), foot.reshape((*lead, 3)))
+        return uv.reshape((*lead, 2)), *(x.reshape((*lead, 3)) for x in (r, r_u, r_v))
 
     def _newton(
         self,
@@ -392,51 +350,20 @@ class BezierPatch:
         lower: float,
         upper: float,
     ) -> NDArray[np.float64]:
-        """(Projected) Newton on ½|r − p|² for flat (N, 3) points from (N, 2) starts."""
-        uv = uv0.copy()
-        todo = np.arange(len(points))
-        for _ in range(_MAX_ITER):
-            if todo.size == 0:
-                return uv
-            p, x = points[todo], uv[todo]
-            r, r_u, r_v, r_uu, r_uv, r_vv = self._jet(x[:, 0], x[:, 1], 2)
-            d = r - p
-            f0 = 0.5 * np.einsum("nk,nk->n", d, d)
-            jac = np.stack([r_u, r_v], axis=1)  # (n, 2, 3)
-            grad = np.einsum("nak,nk->na", jac, d)
-            gauss_newton = np.einsum("nak,nbk->nab", jac, jac)
-            second = np.stack(
-                [np.stack([r_uu, r_uv], axis=1), np.stack([r_uv, r_vv], axis=1)], axis=1
-            )
-            hess = gauss_newton + np.einsum("nabk,nk->nab", second, d)
-            # projected Newton (Bertsekas 1982): a variable on a bound with the gradient pushing
-            # outwards is held; its row and column of the Hessian become the identity
-            held = ((x <= lower) & (grad > 0)) | ((x >= upper) & (grad < 0))
-            free = ~held
-            grad_free = np.where(free, grad, 0.0)
-            mask = free[:, :, None] & free[:, None, :]
-            eye = np.broadcast_to(np.eye(2), hess.shape) * held[:, :, None]
-            hess = np.where(mask, hess, 0.0) + eye
-            gauss_newton = np.where(mask, gauss_newton, 0.0) + eye
-            positive = (hess[:, 0, 0] > 0) & (np.linalg.det(hess) > 0)
-            model = np.where(positive[:, None, None], hess, gauss_newton)
-            step = -np.linalg.solve(model, grad_free[:, :, None])[:, :, 0]
-            length = np.abs(step).max(axis=1)
-            step *= np.minimum(1.0, _MAX_STEP / np.maximum(length, 1e-300))[:, None]
-
-            # gradient zero to within its rounding: eps times |r_a| (|d| + |r|)
-            grad_noise = (
-                _GRAD_ROUNDING
-                * np.linalg.norm(jac, axis=2)
-                * (np.linalg.norm(d, axis=1) + np.linalg.norm(r, axis=1))[:, None]
-            )
-            stalled = np.all(np.abs(grad_free) <= grad_noise, axis=1)
-
-            x_new = self._line_search(p, x, step, grad_free, f0, lower=lower, upper=upper)
-            moved = np.abs(x_new - x).max(axis=1)
-            uv[todo] = x_new
-            done = stalled | (moved <= _STEP_TOL)
-            todo = todo[~done]
+        """(Projected) Newton on ½|r − p|² for flat (N, 3) points from (N, 2) starts, point
+        by point in `patch_kernel.nearest_newton`."""
+        uv = np.ascontiguousarray(uv0, dtype=float).copy()
+        status = np.empty(len(points), dtype=np.int64)
+        w_pole = _WEIGHT_RTOL * np.abs(self.control_points_h[..., 3]).max()
+        tol = np.array(
+            [w_pole, _STEP_TOL, _GRAD_ROUNDING, _MAX_STEP, _TINY_STEP, _ARMIJO, *_LOOPS],
+            dtype=float,
+        )
+        flat = np.ascontiguousarray(points, dtype=float)
+        nearest_newton(self.control_points_h, self._binomials, flat, uv, lower, upper, tol, status)
+        if np.any(status == POLE):
+            self._jet(uv[status == POLE, 0], uv[status == POLE, 1], 1)  # raises, naming it
+        todo = np.flatnonzero(status != CONVERGED)
         if todo.size:
             k = int(todo[0])
             raise SurfaceError(
@@ -446,44 +373,15 @@ class BezierPatch:
             )
         return uv
 
-    def _line_search(
-        self,
-        p: NDArray[np.float64],
-        x: NDArray[np.float64],
-        step: NDArray[np.float64],
-        grad: NDArray[np.float64],
-        f0: NDArray[np.float64],
-        *,
-        lower: float,
-        upper: float,
+    def signed_distance(
+        self, points_mm: ArrayLike, clamp: bool = False, start_uv: ArrayLike | None = None
     ) -> NDArray[np.float64]:
-        """Backtracking along the projected arc clip(x + α step), α = 1, ½, ¼, … (Armijo)."""
-        x_new = x.copy()
-        alpha = 1.0
-        pending = np.arange(len(x))
-        for _ in range(_MAX_HALVINGS + 1):
-            trial = np.clip(x[pending] + alpha * step[pending], lower, upper)
-            delta = trial - x[pending]
-            d = self._jet(trial[:, 0], trial[:, 1], 1, poles="nan")[0] - p[pending]
-            f_trial = 0.5 * np.einsum("nk,nk->n", d, d)  # NaN beyond a pole: never accepted
-            slope = np.einsum("na,na->n", grad[pending], delta)
-            ok = (f_trial <= f0[pending] + _ARMIJO * slope) | (
-                (np.abs(delta).max(axis=1) <= _TINY_STEP) & np.isfinite(f_trial)
-            )
-            x_new[pending[ok]] = trial[ok]
-            pending = pending[~ok]
-            if pending.size == 0:
-                break
-            alpha *= 0.5
-        return x_new
-
-    def signed_distance(self, points_mm: ArrayLike, clamp: bool = False) -> NDArray[np.float64]:
         """Distance to the nearest surface point, positive on the side of r_u × r_v.
 
         Parameters
         ----------
         points_mm : (..., 3) array_like
-        clamp : bool
+        clamp, start_uv
             As in `nearest`.
 
         Returns
@@ -491,13 +389,19 @@ class BezierPatch:
         (...) array, mm: ±|p − r| with the sign of (p − r)·n, + when that is zero (a point
         beyond a boundary edge, in the tangent plane there, with ``clamp=True``).
         """
+        return self.signed_distance_and_uv(points_mm, clamp, start_uv)[0]
+
+    def signed_distance_and_uv(
+        self, points_mm: ArrayLike, clamp: bool = False, start_uv: ArrayLike | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """`signed_distance` and the parameters (..., 2) of the nearest points, which can
+        start the search for points near these (``start_uv``)."""
         points = self._check_points(points_mm)
-        uv, foot = self.nearest(points, clamp=clamp)
-        _, r_u, r_v = self._evaluate(uv[..., 0], uv[..., 1], 1)
+        uv, foot, r_u, r_v = self._nearest_jet(points, clamp, start_uv)
         n = self._unit_normal(r_u, r_v, (uv[..., 0], uv[..., 1]))
         offset = points - foot
         side = np.where(np.einsum("...k,...k->...", offset, n) >= 0, 1.0, -1.0)
-        return side * np.linalg.norm(offset, axis=-1)
+        return side * np.linalg.norm(offset, axis=-1), uv
 
 
 # -- the paper's two patches, exactly as printed ---------------------------------------------
