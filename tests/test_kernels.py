@@ -1,0 +1,224 @@
+"""The compiled kernels against the numpy and plain-Python code they replaced
+(`reference_kernels`): the patch's jet and nearest points, the phase-plane timing, g4's
+dual-quaternion kernel; on seeded random inputs, and on every machine scenario's own feed
+timing and interpolation error. Tolerances are stated per quantity: the kernels do the same
+arithmetic element by element, so they agree to round-off."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import reference_kernels as ref
+from test_run import MACHINE_SCENARIOS
+
+import g4
+from g4 import _dq
+from machine_sim.control import feed, topp
+from machine_sim.errors import SurfaceError
+from machine_sim.geometry.surfaces import PAPER_SURFACES, BezierPatch
+from machine_sim.machine.model import load_machine
+from machine_sim.run import build_path, model_path, time_passes
+from machine_sim.scenario import load_scenario
+
+ROOT = Path(__file__).parents[1]
+
+
+def _part(rng: np.random.Generator, kind: str, nu: int, nv: int) -> BezierPatch:
+    """A seeded patch of degree (nu, nv): flat, tilted, wavy, or rational and wavy."""
+    i, j = np.meshgrid(np.arange(nu + 1), np.arange(nv + 1), indexing="xy")
+    x, y = 10.0 * i / nu, 8.0 * j / nv
+    z = {
+        "flat": np.zeros_like(x),
+        "tilted": 0.3 * x - 0.2 * y,
+        "wavy": rng.uniform(-2.0, 2.0, x.shape),
+        "rational": rng.uniform(-2.0, 2.0, x.shape),
+    }[kind]
+    w = rng.uniform(0.5, 2.0, x.shape) if kind == "rational" else np.ones_like(x)
+    xyz = np.stack([x, y, z], axis=-1)
+    return BezierPatch.from_homogeneous(np.concatenate([xyz * w[..., None], w[..., None]], -1))
+
+
+PARTS = [
+    (kind, nu, nv)
+    for kind in ("flat", "tilted", "wavy", "rational")
+    for nu, nv in ((1, 1), (2, 3), (3, 3), (4, 2))
+]
+
+
+@pytest.mark.parametrize(("kind", "nu", "nv"), PARTS)
+def test_patch_jet_equals_the_numpy_jet(kind: str, nu: int, nv: int) -> None:
+    rng = np.random.default_rng(150 + nu * 10 + nv)
+    patch = _part(rng, kind, nu, nv)
+    u, v = rng.uniform(-0.3, 1.3, 500), rng.uniform(-0.3, 1.3, 500)
+    for order in (1, 2):
+        # Continued beyond [0, 1]² a rational patch's weight may vanish: NaN there in both.
+        got = patch._jet(u, v, order, poles="nan")
+        want = ref.jet(patch, u, v, order, poles="nan")
+        for g, w in zip(got, want, strict=True):
+            # round-off of sums of products of O(10) values and their derivatives
+            scale = max(1.0, np.nanmax(np.abs(w)))
+            np.testing.assert_allclose(g, w, rtol=0, atol=1e-11 * scale, equal_nan=True)
+
+
+@pytest.mark.parametrize("patch", [*PAPER_SURFACES, *(f"{k}-{a}{b}" for k, a, b in PARTS)])
+def test_nearest_points_equal_the_numpy_newton(patch: str) -> None:
+    """Both searches from the same grid starts, trimmed and continued, on points near the
+    surface and far from it: the same feet."""
+    rng = np.random.default_rng(160 + len(patch))
+    if patch in PAPER_SURFACES:
+        surface = PAPER_SURFACES[patch]
+    else:
+        kind, degrees = patch.split("-")
+        surface = _part(rng, kind, int(degrees[0]), int(degrees[1]))
+    uv = rng.uniform(0.0, 1.0, (300, 2))
+    r, r_u, r_v = surface._jet(uv[:, 0], uv[:, 1], 1)
+    normal = np.cross(r_u, r_v)
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    points = r + rng.uniform(-0.5, 0.5, (300, 1)) * normal + rng.normal(scale=0.05, size=r.shape)
+    start = surface.start_guesses(points)
+    for lower, upper in ((-np.inf, np.inf), (0.0, 1.0)):
+        got = surface._newton(points, start, lower, upper)
+        want = ref.newton(surface, points, start, lower, upper)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+        foot_got = surface._jet(got[:, 0], got[:, 1], 1)[0]
+        foot_want = surface._jet(want[:, 0], want[:, 1], 1)[0]
+        dist = np.linalg.norm(points - foot_got, axis=1)
+        np.testing.assert_allclose(dist, np.linalg.norm(points - foot_want, axis=1), atol=1e-12)
+
+
+def test_a_pole_on_the_search_is_named_by_both() -> None:
+    surface = BezierPatch.from_homogeneous(
+        [[[0, 0, 0, 1], [1, 0, 0, -1]], [[0, 1, 0, 1], [1, 1, 0, 1]]]
+    )
+    points = np.array([[0.5, 0.2, 0.0]])
+    start = np.array([[0.5, 0.0]])  # w = (1 − 2u)(1 − v) + v vanishes there
+    with pytest.raises(SurfaceError, match="pole"):
+        ref.newton(surface, points, start, -np.inf, np.inf)
+    with pytest.raises(SurfaceError, match="pole"):
+        surface._newton(points, start, -np.inf, np.inf)
+
+
+def test_phase_plane_equals_the_plain_loops() -> None:
+    """The maximum-velocity curve and the forward–backward profile, on seeded random paths
+    (with axes that do not move and caps that bind): equal to round-off."""
+    rng = np.random.default_rng(170)
+    for _ in range(20):
+        m = int(rng.integers(5, 400))
+        s = np.cumsum(rng.uniform(0.01, 0.5, m))
+        q1 = rng.normal(size=(m, 5)) * (rng.uniform(size=(m, 5)) > 0.2)
+        q2 = rng.normal(size=(m, 5)) * 10.0
+        a_lim = rng.uniform(0.5, 5.0, (m, 5))
+        x_cap = rng.uniform(0.0, 50.0, m)
+        np.testing.assert_allclose(
+            topp.acceleration_mvc(q1, q2, a_lim, x_cap),
+            ref.acceleration_mvc(q1, q2, a_lim, x_cap),
+            rtol=1e-12,
+            atol=0,
+        )
+        np.testing.assert_allclose(
+            topp.phase_plane_profile(s, q1, q2, a_lim, x_cap),
+            ref.phase_plane_profile(s, q1, q2, a_lim, x_cap),
+            rtol=1e-12,
+            atol=1e-12,
+        )
+
+
+def _leading(rng: np.random.Generator, n: int, scale: float = 1.0) -> tuple[np.ndarray, ...]:
+    """Random non-unit even elements (q, p) with rotations up to ``scale`` rad."""
+    axis = rng.normal(size=(n, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    half = 0.5 * rng.uniform(-scale, scale, n)
+    q = np.concatenate([np.cos(half)[:, None], np.sin(half)[:, None] * axis], 1)
+    q *= rng.uniform(0.5, 2.0, (n, 1))
+    return q, rng.normal(scale=20.0, size=(n, 4))
+
+
+@pytest.mark.parametrize("scale", [1e-6, 0.15, 3.0])  # the series region, its edge, far out
+def test_dual_quaternion_kernel_equals_the_numpy_kernel(scale: float) -> None:
+    rng = np.random.default_rng(180)
+    q0, p0 = _leading(rng, 400, scale)
+    q1, p1 = _leading(rng, 400, scale)
+    t = rng.uniform(-0.5, 1.5, 400)
+    for got, want in (
+        (_dq.qmul(q0, q1), ref.qmul(q0, q1)),
+        (_dq.dq_mul(q0, p0, q1, p1), ref.dq_mul(q0, p0, q1, p1)),
+        (_dq.dq_log(q0, p0), ref.dq_log(q0, p0)),
+        (_dq.dq_exp(*ref.dq_log(q0, p0)), ref.dq_exp(*ref.dq_log(q0, p0))),
+        (
+            _dq.dq_power(q0, p0, t),
+            ref.dq_exp(*(x * (t if x.ndim == 1 else t[:, None]) for x in ref.dq_log(q0, p0))),
+        ),
+        (_dq.dq_slerp(q0, p0, q1, p1, t, True), ref.slerp(q0, p0, q1, p1, t, True)),
+        (_dq.dq_slerp(q0, p0, q1, p1, t, False), ref.slerp(q0, p0, q1, p1, t, False)),
+    ):
+        parts = (got, want) if isinstance(got, tuple) else ((got,), (want,))
+        for g, w in zip(*parts, strict=True):
+            np.testing.assert_allclose(g, w, rtol=0, atol=1e-12 * max(1.0, np.abs(w).max()))
+
+
+def test_a_full_turn_is_refused_by_both_naming_the_index() -> None:
+    q = np.array([[1.0, 0.0, 0.0, 0.0], [-1.0, 0.0, 0.0, 0.0]])
+    p = np.zeros((2, 4))
+    with pytest.raises(g4.G4Error, match="full turn"):
+        ref.dq_log(q, p)
+    with pytest.raises(g4.G4Error, match=r"full turn.*at index \(1,\)"):
+        _dq.dq_log(q, p)
+
+
+@pytest.fixture(scope="module")
+def timed_both_ways() -> dict[str, tuple[list, list, object]]:
+    """Every machine scenario's feed timing with the compiled phase plane and with the plain
+    loops, and its design surface."""
+    out = {}
+    mp = pytest.MonkeyPatch()
+    try:
+        for name in MACHINE_SCENARIOS:
+            scenario = load_scenario(ROOT / "scenarios" / name)
+            ms = scenario.machine
+            machine = load_machine(
+                model_path(ms.model, scenario.path), tool_length_mm=ms.tool_length_mm
+            )
+            if ms.pole_tolerance_deg is not None:
+                machine = machine.with_pole_half_angle(np.radians(ms.pole_tolerance_deg))
+            path, surface, _ = build_path(scenario, machine)
+            machine = getattr(getattr(path, "poses", None), "machine", machine)
+            dt_s = 1.0 / ms.servo_rate_hz
+            fast = time_passes(scenario, path, machine, dt_s, lower_bound=False)
+            mp.setattr(feed, "phase_plane_profile", ref.phase_plane_profile)
+            slow = time_passes(scenario, path, machine, dt_s, lower_bound=False)
+            mp.undo()
+            out[name] = (fast, slow, surface)
+    finally:
+        mp.undo()
+    return out
+
+
+@pytest.mark.parametrize("name", MACHINE_SCENARIOS)
+def test_every_machine_scenario_is_timed_and_measured_as_before(
+    timed_both_ways: dict[str, tuple[list, list, object]], name: str
+) -> None:
+    """The same commanded axes (1e-9 mm or rad, 1e-6 of the velocity and acceleration) and
+    cycle count from the compiled timing as from the plain loops; and the same interpolation
+    error of the commanded tips from the compiled nearest-point search as from the numpy one
+    (1e-12 mm)."""
+    fast, slow, surface = timed_both_ways[name]
+    assert len(fast) == len(slow)
+    for a, b in zip(fast, slow, strict=True):
+        assert a.q.shape == b.q.shape
+        np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-9)
+        for x, y in ((a.qd, b.qd), (a.qdd, b.qdd)):
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-6 * max(1.0, np.abs(y).max()))
+    if isinstance(surface, BezierPatch):
+        tips = np.concatenate([p.tip_mm for p in fast])
+        start = surface.start_guesses(tips)
+        got = surface._newton(tips, start, -np.inf, np.inf)
+        want = ref.newton(surface, tips, start, -np.inf, np.inf)
+        feet = [surface._jet(x[:, 0], x[:, 1], 1)[0] for x in (got, want)]
+        np.testing.assert_allclose(
+            np.linalg.norm(tips - feet[0], axis=1),
+            np.linalg.norm(tips - feet[1], axis=1),
+            rtol=0,
+            atol=1e-12,
+        )
