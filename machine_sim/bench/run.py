@@ -7,7 +7,9 @@
   ideal servo, the cascade, and the cascade with quantisation, a velocity filter and delay;
 * the stages of that scenario's run, profiled (`machine_sim.bench.run_stages`);
 * a whole scenario of about 30 s of machine time (``scenarios/machine_bicubic_mi.toml``):
-  real-time factor (machine seconds per wall second) without and with the rerun recording.
+  real-time factor (machine seconds per wall second) without and with the rerun recording, and
+  the whole run against MuJoCo's own stepping: ``mujoco.rollout`` over the same number of
+  physics steps, in C (issue 15: at most 3x).
 
 Targets (issue 5): real-time factor ≥ 50 without recording and ≥ 30 with it; per-cycle cost
 ≤ 2× the floor. Issue 12: the quantised, delayed cascade ≤ 1.5× the ideal servo per cycle.
@@ -19,7 +21,13 @@ import tempfile
 import time
 from pathlib import Path
 
-from machine_sim.bench.run_floor import DT_S, format_floor, measure_floor, smooth_commands
+from machine_sim.bench.run_floor import (
+    DT_S,
+    format_floor,
+    measure_floor,
+    rollout_floor,
+    smooth_commands,
+)
 from machine_sim.bench.run_stages import format_stages, stage_breakdown
 from machine_sim.bench.servo_cost import format_servo_cost, measure_servo_cost
 from machine_sim.control.jerk_limit import jerk_limited_references
@@ -53,6 +61,12 @@ def run(quick: bool = False) -> int:
     print(f"  run (interpolation … errors)      {t_run:8.2f} s   {1e6 * t_run / n:7.1f} us/cycle")
     print(f"  recording ({size_mb:.0f} MB)              {t_rec:8.2f} s")
     print(f"  real-time factor, no recording    {machine_s / t_run:8.1f}x   (target >= 50)")
+    n_steps = n * round(result.dt_s / machine.model.opt.timestep)
+    t_floor = rollout_floor(machine, n_steps)
+    print(
+        f"  MuJoCo alone, mujoco.rollout of the same {n_steps:,} physics steps {t_floor:.3f} s: "
+        f"the run is {t_run / t_floor:.1f}x that (target <= 3)"
+    )
     rtf_rec = machine_s / (t_run + t_rec)
     print(f"  real-time factor, with recording  {rtf_rec:8.1f}x   (target >= 30)")
     print(format_stages(stage_breakdown(scenario)))

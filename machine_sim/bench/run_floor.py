@@ -165,3 +165,24 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+def rollout_floor(machine: Machine, n_steps: int, repeats: int = 3) -> float:
+    """Seconds for MuJoCo alone to take ``n_steps`` physics steps of the machine's model:
+    ``mujoco.rollout`` from the home state, controls held at zero, in C from end to end (best
+    of ``repeats``). The floor a whole run is compared with."""
+    from mujoco import rollout  # noqa: PLC0415 (only the benchmark needs it)
+
+    model = machine.model
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, state0, spec)
+    control = np.zeros((1, n_steps, model.nu))
+    best = np.inf
+    for _ in range(repeats):
+        start = time.perf_counter()
+        rollout.rollout(model, data, state0[None], control)
+        best = min(best, time.perf_counter() - start)
+    return best
