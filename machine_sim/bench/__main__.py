@@ -15,7 +15,7 @@ BENCHMARKS = {
     "kinematics": "vectorised IK against a per-pose loop; the general chain IK on every model",
     "table": "the 48-cell paper reproduction; nearest-point search against scipy.optimize",
     "run": "real-time factor of a 30 s scenario and per-cycle cost against bare mj_step+ruckig",
-    "sweep": "a 24-case geometry sweep on 1 and 2 workers and on a Dask LocalCluster",
+    "sweep": "machine and geometry sweeps on 1 and 2 workers and Dask, median of 3 runs",
     "smooth": "the C² pose spline against linear MI: cycle time, error, cost of building",
 }
 

@@ -1,22 +1,29 @@
-"""``python -m machine_sim.bench sweep``: one 24-case geometry sweep on three executors.
+"""``python -m machine_sim.bench sweep``: sweeps on three executors, median of 3 runs each.
 
-The same sweep (the paper's bicubic patch; linear and quadratic CI, linear to quartic MI;
-n = 6, 8, 10, 12) runs on a local pool of 1 process, a local pool of 2, and a 2-worker Dask
-``LocalCluster`` on 127.0.0.1, each into a fresh results directory, timed end to end (reading
-the file, starting the workers, every case, writing rows and the summary).
+Two sweeps, each on a local pool of 1 process, a local pool of 2 and a 2-worker Dask
+``LocalCluster`` on 127.0.0.1, each run into a fresh results directory and timed end to end
+(reading the file, starting the workers, every case, writing rows and the summary):
 
-The cases use dense sampling (64 samples a piece, then golden-section refinement of each
-piece's extremes), about 0.5-3 s each, so that the fixed costs (starting processes, importing
-numpy and scipy in each worker, about 1 s, pickling tasks, fsync of each row, the plot) are
-small beside the work and the ratios measure the executors. With the paper's sampling a case
-takes milliseconds and a sweep of 24 is all overhead. Targets on a 2-core machine: 2 workers
-≥ 1.7× faster than 1, and Dask within 15 % of the local pool of 2.
+* **machine**: 8 cases on the machine (``scenarios/machine_bicubic_mi.toml``: linear CI and
+  MI at n = 4 … 7, feed timing, ruckig, MuJoCo servos, errors), about 1 s each;
+* **geometry**: 24 cases of the paper's bicubic patch (linear and quadratic CI, linear to
+  quartic MI; n = 6, 8, 10, 12) with dense sampling, 0.3-3 s each.
+
+Runs are interleaved (round r runs every executor once, in alternating order), so a noisy
+neighbour slows all alike, and the median of 3 is printed with the spread. "case s" is the sum
+of the cases' own times: if the wall time of 2 workers is more than half of 1 worker's while
+its case time is the same, the loss is in starting the workers and handing out the cases; if
+the case time grows, the workers run the cases slower.
+
+Targets (issue 15), on a 2-core machine: 2 workers at least 1.85x as fast as 1, Dask within
+1.15x of the local pool of 2; and the machine cases a minute on 2 workers.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -24,9 +31,9 @@ from pathlib import Path
 from machine_sim.sweep import run_sweep
 from machine_sim.table import SCENARIO_DIR
 
-_SWEEP = """\
-name = "bench_sweep"
-base = "{base}"
+_GEOMETRY = """\
+name = "bench_sweep_geometry"
+base = "{scenarios}/paper_bicubic.toml"
 stage = "geometry"
 
 [set]
@@ -38,8 +45,27 @@ method = ["ci", "mi"]
 order = [2, 3, 4, 5]
 """
 
+_MACHINE = """\
+name = "bench_sweep_machine"
+base = "{scenarios}/machine_bicubic_mi.toml"
+stage = "machine"
+
+[parameters]
+n = {n}
+method = ["ci", "mi"]
+"""
+
+_EXECUTORS: list[tuple[str, int, str | None]] = [
+    ("local pool, 1 worker", 1, None),
+    ("local pool, 2 workers", 2, None),
+    ("Dask LocalCluster, 2 workers", 2, "local"),
+]
+TARGET_TWO = 1.85
+TARGET_DASK = 1.15
+
 
 def _time(path: Path, out: Path, workers: int, dask: str | None) -> tuple[float, float, int]:
+    """Wall seconds of one sweep run, the sum of its cases' own seconds, and its cases."""
     t0 = time.perf_counter()
     o = run_sweep(path, out, workers=workers, dask=dask, quiet=True, log=lambda _: None)
     wall = time.perf_counter() - t0
@@ -49,60 +75,71 @@ def _time(path: Path, out: Path, workers: int, dask: str | None) -> tuple[float,
     return wall, sum(r["wall_s"] for r in rows), len(rows)
 
 
+def _measure(
+    text: str, tmp: Path, executors: list[tuple[str, int, str | None]], rounds: int
+) -> dict[str, list[tuple[float, float, int]]]:
+    path = tmp / f"{len(list(tmp.iterdir()))}.toml"
+    path.write_text(text)
+    runs: dict[str, list[tuple[float, float, int]]] = {label: [] for label, _, _ in executors}
+    for r in range(rounds):
+        for label, workers, dask in executors if r % 2 == 0 else executors[::-1]:
+            out = tmp / f"{path.stem}_{r}_{workers}_{dask}"
+            runs[label].append(_time(path, out, workers, dask))
+    return runs
+
+
+def _median(runs: list[tuple[float, float, int]], k: int) -> float:
+    return statistics.median(r[k] for r in runs)
+
+
+def _report(title: str, runs: dict[str, list[tuple[float, float, int]]], machine: bool) -> None:
+    n_runs = len(next(iter(runs.values())))
+    cases = next(iter(runs.values()))[0][2]
+    print(f"{title}: {cases} cases, median of {n_runs} run(s)")
+    print(f"  {'executor':<30}{'wall s':>9}{'spread':>14}{'case s':>9}{'speed-up':>10}")
+    one = _median(runs["local pool, 1 worker"], 0)
+    for label, rs in runs.items():
+        walls = [r[0] for r in rs]
+        spread = f"{min(walls):.2f}-{max(walls):.2f}"
+        wall = _median(rs, 0)
+        print(f"  {label:<30}{wall:9.2f}{spread:>14}{_median(rs, 1):9.2f}{one / wall:9.2f}x")
+    two = _median(runs["local pool, 2 workers"], 0)
+    verdict = "met" if one / two >= TARGET_TWO else "NOT met"
+    print(f"  2 workers against 1: {one / two:.2f}x (target >= {TARGET_TWO}x: {verdict})")
+    if "Dask LocalCluster, 2 workers" in runs:
+        ratio = _median(runs["Dask LocalCluster, 2 workers"], 0) / two
+        verdict = "met" if ratio <= TARGET_DASK else "NOT met"
+        print(
+            f"  Dask against the local pool of 2: {ratio:.2f}x its time, cluster start "
+            f"included (target <= {TARGET_DASK}x: {verdict})"
+        )
+    if machine:
+        print(f"  machine cases a minute on 2 workers: {60.0 * cases / two:.1f}")
+
+
 def run(quick: bool = False) -> int:
     try:
         import distributed  # noqa: F401, PLC0415
 
-        have_dask = True
+        executors = _EXECUTORS
     except ImportError:
-        have_dask = False
-    runs: list[tuple[str, int, str | None]] = [
-        ("local pool, 1 worker", 1, None),
-        ("local pool, 2 workers", 2, None),
-    ]
-    if have_dask:
-        runs.append(("Dask LocalCluster, 2 workers", 2, "local"))
-    # Rounds in alternating order, best of each: other processes on a shared machine slow
-    # whichever run they overlap, and the minimum is the least disturbed.
-    rounds = 1 if quick else 2
-    order = [runs if r % 2 == 0 else runs[::-1] for r in range(rounds)]
+        executors = _EXECUTORS[:2]
+        print("Dask: not installed (pip install 'machine-sim[dask]'); skipped")
+    rounds = 1 if quick else 3
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    best: dict[str, tuple[float, float, int]] = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "bench_sweep.toml"
-        path.write_text(
-            _SWEEP.format(
-                base=SCENARIO_DIR / "paper_bicubic.toml",
-                samples="paper" if quick else "dense",
-                n="[5, 7, 10, 14]" if quick else "[6, 8, 10, 12]",
-            )
-        )
-        for r, round_runs in enumerate(order):
-            for label, workers, dask in round_runs:
-                res = _time(path, Path(tmp) / f"out{r}_{workers}_{dask}", workers, dask)
-                if label not in best or res[0] < best[label][0]:
-                    best[label] = res
-    cases = best["local pool, 1 worker"][2]
     print(
-        f"geometry sweep: {cases} cases, {'paper' if quick else 'dense'} sampling, "
-        f"best of {rounds} round(s); load average before: {load:.2f}"
-        f"{' (--quick: overheads dominate, ratios not meaningful)' if quick else ''}"
+        f"load average before: {load:.2f}"
+        f"{'; --quick: one run each, ratios not meaningful' if quick else ''}"
     )
-    print(f"  {'executor':<30}{'wall s':>9}{'case s':>9}{'speed-up':>10}")
-    one = best["local pool, 1 worker"][0]
-    for label, (wall, case_s, _) in best.items():
-        print(f"  {label:<30}{wall:9.2f}{case_s:9.2f}{one / wall:9.2f}×")
-    two = best["local pool, 2 workers"][0]
-    verdict = "ok" if one / two >= 1.7 else "MISSED"
-    print(f"  2 workers against 1: {one / two:.2f}× (target ≥ 1.7×: {verdict})")
-    if not have_dask:
-        print("  Dask: not installed (pip install 'machine-sim[dask]'); skipped")
-    else:
-        ratio = best["Dask LocalCluster, 2 workers"][0] / two
-        verdict = "ok" if ratio <= 1.15 else "MISSED"
-        print(
-            f"  Dask against the local pool of 2: {ratio:.2f}× its time, cluster start "
-            f"included (target ≤ 1.15×: {verdict})"
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
+        machine = _MACHINE.format(scenarios=SCENARIO_DIR, n="[4, 5]" if quick else "[4, 5, 6, 7]")
+        _report("machine sweep", _measure(machine, tmp, executors, rounds), machine=True)
+        geometry = _GEOMETRY.format(
+            scenarios=SCENARIO_DIR,
+            samples="paper" if quick else "dense",
+            n="[5, 7]" if quick else "[6, 8, 10, 12]",
         )
+        _report("geometry sweep", _measure(geometry, tmp, executors, rounds), machine=False)
     print("  case s: the sum of the cases' own times; wall includes starting the workers.")
     return 0

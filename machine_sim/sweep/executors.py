@@ -36,6 +36,24 @@ __all__ = [
     "run_sweep",
 ]
 
+# Each worker is one core's worth of work: numerical libraries that start a thread per core
+# in every worker (OpenBLAS, OpenMP, MKL, numba's pool) would have the workers' threads
+# compete for the same cores. Dask's nanny sets the first three for its workers already.
+_ONE_THREAD = {
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+    "NUMBA_NUM_THREADS": "1",
+}
+# What a worker imports before its first case: numpy, scipy, MuJoCo, ruckig and the compiled
+# kernels of the pipeline (about 1.5 s a worker), once in the forkserver instead.
+_PRELOAD = [
+    "machine_sim.evaluate.metrics",
+    "machine_sim.geometry.toolpath",
+    "machine_sim.run",
+    "machine_sim.sweep.worker",
+]
+
 CaseFn = Callable[[dict[str, Any]], dict[str, Any]]
 """What a worker runs for one task (`run_case`); picklable, so a module-level function."""
 _DASK_SCHEMES = ("tcp://", "tls://", "ucx://", "inproc://")
@@ -79,20 +97,34 @@ def open_executor(workers: int | None, dask: str | None) -> Iterator[tuple[cf.Ex
 
 
 @contextlib.contextmanager
+def _worker_environment() -> Iterator[None]:
+    """`_ONE_THREAD` in the environment the workers start with (read by the libraries when
+    a worker imports them); the parent's own environment as it was afterwards."""
+    saved = {k: os.environ.get(k) for k in _ONE_THREAD}
+    os.environ.update(_ONE_THREAD)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+@contextlib.contextmanager
 def _process_pool(n: int) -> Iterator[cf.Executor]:
     methods = multiprocessing.get_all_start_methods()
     ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
     if ctx.get_start_method() == "forkserver":
-        # Workers fork from a server that has imported numpy, scipy and the pipeline once,
-        # instead of each importing them on its first case (about 1 s a worker).
-        ctx.set_forkserver_preload(
-            [
-                "machine_sim.evaluate.metrics",
-                "machine_sim.geometry.toolpath",
-                "machine_sim.sweep.worker",
-            ]
-        )
-    pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx)
+        # Workers fork from a server that has imported the pipeline once, instead of each
+        # importing it on its first case.
+        ctx.set_forkserver_preload(_PRELOAD)
+    with _worker_environment():
+        pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx)
+        # Start the workers (and the forkserver) now, inside the environment.
+        for f in [pool.submit(os.getpid) for _ in range(n)]:
+            f.result()
     try:
         yield pool
     finally:
@@ -107,15 +139,22 @@ def _dask(n: int, dask: str) -> Iterator[tuple[cf.Executor, str]]:
         raise MachineSimError(
             "--dask needs dask.distributed: pip install 'machine-sim[dask]'"
         ) from None
+    from dask import config as dask_config  # noqa: PLC0415 (with distributed)
+
     cluster = None
     if dask == "local":
-        cluster = LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-        )
+        # The workers' statistical profiler samples every thread's stack every 10 ms, holding
+        # the GIL, which slowed the cases (pure-Python loops) by up to a third; it is for the
+        # dashboard, which is off. The workers get this config from their nannies.
+        with _worker_environment(), dask_config.set({"distributed.worker.profile.enabled": False}):
+            cluster = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+                preload=_PRELOAD,
+            )
         client = Client(cluster)
         what = f"Dask LocalCluster of {n} on 127.0.0.1"
     else:
