@@ -4,8 +4,8 @@ Two sweeps, each on a local pool of 1 process, a local pool of 2 and a 2-worker 
 ``LocalCluster`` on 127.0.0.1, each run into a fresh results directory and timed end to end
 (reading the file, starting the workers, every case, writing rows and the summary):
 
-* **machine**: 8 cases on the machine (``scenarios/machine_bicubic_mi.toml``: linear CI and
-  MI at n = 4 … 7, feed timing, ruckig, MuJoCo servos, errors), about 1 s each;
+* **machine**: 16 cases on the machine (``scenarios/machine_bicubic_mi.toml``: linear CI and
+  MI at n = 4 … 11, feed timing, ruckig, MuJoCo servos, errors), 0.5-2 s each;
 * **geometry**: 24 cases of the paper's bicubic patch (linear and quadratic CI, linear to
   quartic MI; n = 6, 8, 10, 12) with dense sampling, 0.3-3 s each.
 
@@ -133,7 +133,9 @@ def run(quick: bool = False) -> int:
     )
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
-        machine = _MACHINE.format(scenarios=SCENARIO_DIR, n="[4, 5]" if quick else "[4, 5, 6, 7]")
+        machine = _MACHINE.format(
+            scenarios=SCENARIO_DIR, n="[4, 5]" if quick else "[4, 5, 6, 7, 8, 9, 10, 11]"
+        )
         _report("machine sweep", _measure(machine, tmp, executors, rounds), machine=True)
         geometry = _GEOMETRY.format(
             scenarios=SCENARIO_DIR,

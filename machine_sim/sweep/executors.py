@@ -131,6 +131,30 @@ def _process_pool(n: int) -> Iterator[cf.Executor]:
         pool.shutdown(wait=False, cancel_futures=True)
 
 
+def _dask_worker_config() -> dict[str, object]:
+    """What a local Dask worker is told, against a worker's defaults that slowed the cases
+    by 15-35 % on 2 cores (measured: the cases' own times, against the local pool's):
+
+    * the statistical profiler (every thread's stack every 10 ms, holding the GIL) is off:
+      it feeds the dashboard, which is off;
+    * the event-loop tick (20 ms), the system monitor (500 ms) and the memory monitor
+      (100 ms, in the worker and its nanny) wake every second or so instead: each wake-up
+      takes the GIL or a core from the case;
+    * the worker processes fork from the forkserver that has the pipeline imported
+      (`_PRELOAD`), as the local pool's do, instead of each spawning and importing it.
+    """
+    config: dict[str, object] = {
+        "distributed.worker.profile.enabled": False,
+        "distributed.admin.tick.interval": "2s",
+        "distributed.admin.system-monitor.interval": "5s",
+        "distributed.worker.memory.monitor-interval": "2s",
+    }
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        multiprocessing.get_context("forkserver").set_forkserver_preload(_PRELOAD)
+        config["distributed.worker.multiprocessing-method"] = "forkserver"
+    return config
+
+
 @contextlib.contextmanager
 def _dask(n: int, dask: str) -> Iterator[tuple[cf.Executor, str]]:
     try:
@@ -143,10 +167,7 @@ def _dask(n: int, dask: str) -> Iterator[tuple[cf.Executor, str]]:
 
     cluster = None
     if dask == "local":
-        # The workers' statistical profiler samples every thread's stack every 10 ms, holding
-        # the GIL, which slowed the cases (pure-Python loops) by up to a third; it is for the
-        # dashboard, which is off. The workers get this config from their nannies.
-        with _worker_environment(), dask_config.set({"distributed.worker.profile.enabled": False}):
+        with _worker_environment(), dask_config.set(_dask_worker_config()):
             cluster = LocalCluster(
                 n_workers=n,
                 threads_per_worker=1,
