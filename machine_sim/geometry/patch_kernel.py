@@ -1,7 +1,8 @@
 """A rational Bézier patch's point and derivatives, point by point, compiled (numba).
 
 The arithmetic of `machine_sim.geometry.surfaces.BezierPatch._jet`: the Bernstein bases of
-degree n, n − 1 and n − 2 at u and v (``C(n, i) tⁱ (1 − t)ⁿ⁻ⁱ``), their derivatives from
+degree n, n − 1 and n − 2 at u and v (``C(n, i) tⁱ (1 − t)ⁿ⁻ⁱ``, by the recurrence of degrees
+rather than powers), their derivatives from
 ``d/dt Bᵢⁿ = n (Bᵢ₋₁ⁿ⁻¹ − Bᵢⁿ⁻¹)`` applied once and twice, the homogeneous sums
 ``H_ab = Σ_j Σ_i B_j^(b)(v) B_i^(a)(u) P_ji`` and the quotient rule for the cartesian
 derivatives. In numpy these were a dozen temporaries of width 3 and 4 per call, several times
@@ -15,39 +16,41 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["CONVERGED", "NOT_CONVERGED", "POLE", "binomial_table", "nearest_newton", "patch_jet"]
+__all__ = ["CONVERGED", "NOT_CONVERGED", "POLE", "nearest_newton", "patch_jet"]
 
-
-def binomial_table(degree: int) -> np.ndarray:
-    """``C(m, i)`` for m, i ≤ ``degree``, shape ``(degree + 1, degree + 1)``."""
-    table = np.zeros((degree + 1, degree + 1))
-    for m in range(degree + 1):
-        for i in range(m + 1):
-            table[m, i] = math.comb(m, i)
-    return table
+# The derivative orders (in u, in v) of H00, H10, H01, H20, H11, H02.
+_A_OF = np.array([0, 1, 0, 2, 1, 0])
+_B_OF = np.array([0, 0, 1, 0, 1, 2])
 
 
 @njit(cache=True, nogil=True)
-def _bernstein(m: int, t: float, binom: np.ndarray, i: int) -> float:
-    return binom[m, i] * t**i * (1.0 - t) ** (m - i)
-
-
-@njit(cache=True, nogil=True)
-def _basis_jet(n: int, t: float, order: int, binom: np.ndarray, out: np.ndarray) -> None:
-    """B, B' (and B'') of degree n at t into ``out`` (3, n + 1)."""
+def _basis_jet(n: int, t: float, order: int, work: np.ndarray, out: np.ndarray) -> None:
+    """B, B' (and B'') of degree n at t into ``out`` (3, n + 1). The bases of degree 0 … n
+    come from the recurrence B_i^m = (1 − t) B_i^(m−1) + t B_(i−1)^(m−1) in ``work``
+    (n + 1,), so no power is taken; degree n − 1 and n − 2 give the derivatives."""
     out[:, :] = 0.0
+    s = 1.0 - t
+    for m in range(n + 1):
+        if m == 0:
+            work[0] = 1.0
+        else:
+            work[m] = t * work[m - 1]
+            for i in range(m - 1, 0, -1):
+                work[i] = s * work[i] + t * work[i - 1]
+            work[0] = s * work[0]
+        if m == n - 1:
+            for r in range(n):
+                b = n * work[r]
+                out[1, r] -= b
+                out[1, r + 1] += b
+        elif m == n - 2 and order >= 2:
+            for r in range(n - 1):
+                c = n * (n - 1) * work[r]
+                out[2, r] += c
+                out[2, r + 1] -= 2.0 * c
+                out[2, r + 2] += c
     for i in range(n + 1):
-        out[0, i] = _bernstein(n, t, binom, i)
-    for r in range(n):
-        b = n * _bernstein(n - 1, t, binom, r)
-        out[1, r] -= b
-        out[1, r + 1] += b
-    if order >= 2:
-        for r in range(n - 1):
-            c = n * (n - 1) * _bernstein(n - 2, t, binom, r)
-            out[2, r] += c
-            out[2, r + 1] -= 2.0 * c
-            out[2, r + 2] += c
+        out[0, i] = work[i]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -56,7 +59,7 @@ def _jet_at(
     u: float,
     v: float,
     order: int,
-    binom: np.ndarray,
+    work: np.ndarray,
     bu: np.ndarray,
     bv: np.ndarray,
     h: np.ndarray,
@@ -66,20 +69,24 @@ def _jet_at(
     r_uv, r_vv (rows of 3); returns the homogeneous weight H_W. ``bu``, ``bv``, ``h`` are
     scratch arrays (3, nu + 1), (3, nv + 1), (6, 4)."""
     nv1, nu1 = points_h.shape[0], points_h.shape[1]
-    _basis_jet(nu1 - 1, u, order, binom, bu)
-    _basis_jet(nv1 - 1, v, order, binom, bv)
+    _basis_jet(nu1 - 1, u, order, work, bu)
+    _basis_jet(nv1 - 1, v, order, work, bv)
     n_h = 3 if order == 1 else 6
-    for m in range(n_h):  # H00, H10, H01, H20, H11, H02
-        a = (0, 1, 0, 2, 1, 0)[m]
-        b = (0, 0, 1, 0, 1, 2)[m]
-        for c in range(4):
-            acc = 0.0
-            for j in range(nv1):
-                row = 0.0
-                for i in range(nu1):
-                    row += bu[a, i] * points_h[j, i, c]
-                acc += bv[b, j] * row
-            h[m, c] = acc
+    h[:, :] = 0.0
+    for j in range(nv1):
+        for i in range(nu1):
+            p0, p1, p2, p3 = (
+                points_h[j, i, 0],
+                points_h[j, i, 1],
+                points_h[j, i, 2],
+                points_h[j, i, 3],
+            )
+            for m in range(n_h):  # H00, H10, H01, H20, H11, H02
+                c = bv[_B_OF[m], j] * bu[_A_OF[m], i]
+                h[m, 0] += c * p0
+                h[m, 1] += c * p1
+                h[m, 2] += c * p2
+                h[m, 3] += c * p3
     w = h[0, 3]
     for c in range(3):
         r = h[0, c] / w
@@ -101,7 +108,7 @@ def patch_jet(
     u: np.ndarray,
     v: np.ndarray,
     order: int,
-    binom: np.ndarray,
+    work: np.ndarray,
     out: np.ndarray,
     weight: np.ndarray,
 ) -> None:
@@ -113,7 +120,7 @@ def patch_jet(
     h = np.zeros((6, 4))
     row = np.zeros((6, 3))
     for k in range(u.shape[0]):
-        weight[k] = _jet_at(points_h, u[k], v[k], order, binom, bu, bv, h, row)
+        weight[k] = _jet_at(points_h, u[k], v[k], order, work, bu, bv, h, row)
         for m in range(3 * order):
             for c in range(3):
                 out[m, k, c] = row[m, c]
@@ -169,7 +176,7 @@ def _newton_step(
 @njit(cache=True, nogil=True, error_model="numpy")
 def _line_search(
     points_h: np.ndarray,
-    binom: np.ndarray,
+    work: np.ndarray,
     p: np.ndarray,
     x: tuple[float, float, float, float, float, float, float],
     bounds: tuple[float, float],
@@ -188,7 +195,7 @@ def _line_search(
         t1 = min(max(x1 + alpha * s1, lower), upper)
         e0, e1 = t0 - x0, t1 - x1
         f_trial = math.nan
-        if _jet_at(points_h, t0, t1, 1, binom, bu, bv, h, jet) > w_pole:  # else beyond a pole
+        if _jet_at(points_h, t0, t1, 1, work, bu, bv, h, jet) > w_pole:  # else beyond a pole
             q0, q1, q2 = jet[0, 0] - p[0], jet[0, 1] - p[1], jet[0, 2] - p[2]
             f_trial = 0.5 * (q0 * q0 + q1 * q1 + q2 * q2)
         if f_trial <= f0 + armijo * (g0 * e0 + g1 * e1) or (
@@ -202,7 +209,7 @@ def _line_search(
 @njit(cache=True, nogil=True, error_model="numpy")
 def nearest_newton(
     points_h: np.ndarray,
-    binom: np.ndarray,
+    work: np.ndarray,
     points: np.ndarray,
     uv: np.ndarray,
     lower: float,
@@ -227,14 +234,14 @@ def nearest_newton(
         x0, x1 = uv[k, 0], uv[k, 1]
         status[k] = NOT_CONVERGED
         for _ in range(iterations):
-            if not _jet_at(points_h, x0, x1, 2, binom, bu, bv, h, jet) > w_pole:
+            if not _jet_at(points_h, x0, x1, 2, work, bu, bv, h, jet) > w_pole:
                 status[k] = POLE
                 break
             s0, s1, g0, g1, f0, stalled = _newton_step(
                 jet, p, x0, x1, lower, upper, max_step, grad_rounding
             )
             new0, new1 = _line_search(
-                points_h, binom, p, (x0, x1, s0, s1, g0, g1, f0), (lower, upper), tol, scratch
+                points_h, work, p, (x0, x1, s0, s1, g0, g1, f0), (lower, upper), tol, scratch
             )
             moved = max(abs(new0 - x0), abs(new1 - x1))
             x0, x1 = new0, new1

@@ -33,7 +33,6 @@ from machine_sim.errors import SurfaceError
 from machine_sim.geometry.patch_kernel import (
     CONVERGED,
     POLE,
-    binomial_table,
     nearest_newton,
     patch_jet,
 )
@@ -179,7 +178,7 @@ class BezierPatch:
         v = np.ascontiguousarray(v, dtype=float)
         out = np.empty((3 * order, u.size, 3))
         w = np.empty(u.size)
-        patch_jet(self.control_points_h, u, v, order, self._binomials, out, w)
+        patch_jet(self.control_points_h, u, v, order, self._work(), out, w)
         w_scale = np.abs(self.control_points_h[..., 3]).max()
         pole = w <= _WEIGHT_RTOL * w_scale
         if pole.any():
@@ -192,10 +191,9 @@ class BezierPatch:
             out[:, pole] = np.nan
         return list(out)
 
-    @functools.cached_property
-    def _binomials(self) -> NDArray[np.float64]:
-        """C(m, i) up to the larger degree, for `patch_jet`."""
-        return binomial_table(max(self.degree_u, self.degree_v))
+    def _work(self) -> NDArray[np.float64]:
+        """Scratch for the kernels' Bernstein recurrence: one value per degree."""
+        return np.empty(max(self.degree_u, self.degree_v) + 1)
 
     def _evaluate(self, u: ArrayLike, v: ArrayLike, order: int) -> list[NDArray[np.float64]]:
         u_arr = _check_finite_array("u", u)
@@ -360,7 +358,7 @@ class BezierPatch:
             dtype=float,
         )
         flat = np.ascontiguousarray(points, dtype=float)
-        nearest_newton(self.control_points_h, self._binomials, flat, uv, lower, upper, tol, status)
+        nearest_newton(self.control_points_h, self._work(), flat, uv, lower, upper, tol, status)
         if np.any(status == POLE):
             self._jet(uv[status == POLE, 0], uv[status == POLE, 1], 1)  # raises, naming it
         todo = np.flatnonzero(status != CONVERGED)
