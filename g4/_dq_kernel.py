@@ -272,3 +272,162 @@ def apply_matrix(m: np.ndarray, points: np.ndarray, out: np.ndarray) -> None:
         out[i, 0] = r00 * x + r01 * y + r02 * z + t0
         out[i, 1] = r10 * x + r11 * y + r12 * z + t1
         out[i, 2] = r20 * x + r21 * y + r22 * z + t2
+
+
+# -- the interpolating spline's solve (g4._spline), on 8-vectors (q, p) and logs
+# (ln a, A, β, B) --------------------------------------------------------------------------
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _mul8(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    r = _qmul(a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3])
+    u = _qmul(a[0], a[1], a[2], a[3], b[4], b[5], b[6], b[7])
+    v = _qmul(a[4], a[5], a[6], a[7], b[0], b[1], b[2], b[3])
+    for k in range(4):
+        out[k] = r[k]
+        out[4 + k] = u[k] + v[k]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _rev_mul8(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """ā b."""
+    c = np.empty(8)
+    c[0], c[4] = a[0], a[4]
+    for k in range(1, 4):
+        c[k], c[4 + k] = -a[k], -a[4 + k]
+    _mul8(c, b, out)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _log_into(x: np.ndarray, out: np.ndarray) -> None:
+    r = _log(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7])
+    out[0], out[1], out[2], out[3] = r[0], r[2], r[3], r[4]
+    out[4], out[5], out[6], out[7] = r[1], r[5], r[6], r[7]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _exp_into(y: np.ndarray, scale: float, out: np.ndarray) -> None:
+    """exp(scale · y) for a log y laid out (ln a, A, β, B)."""
+    r = _exp(
+        scale * y[0],
+        scale * y[4],
+        scale * y[1],
+        scale * y[2],
+        scale * y[3],
+        scale * y[5],
+        scale * y[6],
+        scale * y[7],
+    )
+    for k in range(8):
+        out[k] = r[k]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _outer8(c: np.ndarray, k0: int, k1: int, k2: int, k3: int, out: np.ndarray) -> None:
+    """The not-a-knot outer control beyond ``c[k0]``: C_k0 exp(−6 ξ_1 + 4 ξ_2 − ξ_3),
+    ξ_j = log(C̄_k0 C_kj) (g4._spline._outer)."""
+    rel = np.empty(8)
+    xi = np.empty(8)
+    acc = np.zeros(8)
+    for kj, w in ((k1, -6.0), (k2, 4.0), (k3, -1.0)):
+        _rev_mul8(c[k0], c[kj], rel)
+        _log_into(rel, xi)
+        for m in range(8):
+            acc[m] += w * xi[m]
+    _exp_into(acc, 1.0, rel)
+    _mul8(c[k0], rel, out)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _pad_and_logs(c: np.ndarray, padded: np.ndarray, logs: np.ndarray) -> None:
+    """C_{−1} … C_{n+1} (the not-a-knot ends) and log(C̄_{k−1} C_k) at k ≥ 1."""
+    n1 = c.shape[0]
+    for i in range(n1):
+        padded[i + 1] = c[i]
+    _outer8(c, 0, 1, 2, 3, padded[0])
+    _outer8(c, n1 - 1, n1 - 2, n1 - 3, n1 - 4, padded[n1 + 1])
+    rel = np.empty(8)
+    logs[0] = 0.0
+    for k in range(1, n1 + 2):
+        _rev_mul8(padded[k - 1], padded[k], rel)
+        _log_into(rel, logs[k])
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _origin(x: np.ndarray) -> tuple[float, float, float]:
+    """Where q + I p takes the origin: 2 vec(q̄ p) / |q|² with the signs (−, +, −) of the
+    kernel's translation slots (`g4._element._matrix_from_leading`)."""
+    n2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2] + x[3] * x[3]
+    r = _qmul(x[0], -x[1], -x[2], -x[3], x[4], x[5], x[6], x[7])
+    return -2.0 * r[1] / n2, 2.0 * r[2] / n2, -2.0 * r[3] / n2
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _knot_miss(padded: np.ndarray, logs: np.ndarray, target: np.ndarray) -> float:
+    """The largest distance between a knot's S_i(0) and its pose, origin to origin."""
+    value, part, step = np.empty(8), np.empty(8), np.empty(8)
+    worst = 0.0
+    for i in range(target.shape[0]):
+        _exp_into(logs[i + 1], 5.0 / 6.0, step)
+        _mul8(padded[i], step, part)
+        _exp_into(logs[i + 2], 1.0 / 6.0, step)
+        _mul8(part, step, value)
+        a, b = _origin(value), _origin(target[i])
+        worst = max(worst, math.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2))
+    return worst
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def spline_solve(
+    target: np.ndarray,
+    spread: np.ndarray,
+    rot_tol: float,
+    tra_tol: float,
+    max_steps: int,
+    padded_out: np.ndarray,
+    logs_out: np.ndarray,
+) -> tuple[int, float]:
+    """The control poses of the interpolating cumulative B-spline of each line (the solve of
+    `g4._spline.interpolating_spline`, line by line): ``target`` (L, n + 1, 8) as (q, p);
+    ``padded_out`` (L, n + 3, 8) receives C_{−1} … C_{n+1}, ``logs_out`` (L, n + 3, 8) the
+    relative logs. Returns the most Newton-like steps a line took and the largest distance of
+    a knot's spline pose from its target (origins)."""
+    n_lines, n1 = target.shape[0], target.shape[1]
+    most = 0
+    miss = 0.0
+    c = np.empty((n1, 8))
+    r = np.empty((n1, 8))
+    value = np.empty(8)
+    part = np.empty(8)
+    step = np.empty(8)
+    for line in range(n_lines):
+        padded, logs = padded_out[line], logs_out[line]
+        c[:, :] = target[line]
+        steps = 0
+        for steps in range(1, max_steps + 1):  # noqa: B007
+            _pad_and_logs(c, padded, logs)
+            worst_rot, worst_tra = 0.0, 0.0
+            for i in range(n1):  # S_i(0) = C_{i−1} D_i^{5/6} D_{i+1}^{1/6}, and its miss
+                _exp_into(logs[i + 1], 5.0 / 6.0, step)
+                _mul8(padded[i], step, part)
+                _exp_into(logs[i + 2], 1.0 / 6.0, step)
+                _mul8(part, step, value)
+                _rev_mul8(value, target[line, i], part)
+                _log_into(part, r[i])
+                for m in range(1, 4):
+                    worst_rot = max(worst_rot, abs(r[i, m]))
+                    worst_tra = max(worst_tra, abs(r[i, 4 + m]))
+            if worst_rot <= rot_tol and worst_tra <= tra_tol:
+                break
+            for i in range(n1):  # C_i ← C_i exp(δ_i), δ = the Euclidean inverse · residuals
+                for m in range(8):
+                    acc = 0.0
+                    for j in range(n1):
+                        acc += spread[i, j] * r[j, m]
+                    step[m] = acc
+                _exp_into(step, 1.0, part)
+                _mul8(c[i].copy(), part, c[i])
+        _pad_and_logs(c, padded, logs)
+        most = max(most, steps)
+        miss = max(miss, _knot_miss(padded, logs, target[line]))
+    return most, miss

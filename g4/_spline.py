@@ -26,10 +26,13 @@ Interpolation. At a knot, ``S_i(0) = C_{i−1} D_i^{5/6} D_{i+1}^{1/6}``, the gr
 precision poses of a line come from Newton-like steps: the residual screws
 ``r_i = log(S̄_i(0) P_i)`` are distributed by the Euclidean system's tridiagonal inverse
 (rows 1/6, 4/6, 1/6) and applied as ``C_i ← C_i exp(δ_i)``, until every pose is met to
-`INTERPOLATION_TOL_MM` (a few steps). The ends are not-a-knot: the outer control poses make the
-third derivative continuous across the first and last interior knots (`_outer`). Natural ends
-(zero end acceleration) would cost the whole spline its order: their O(h²) error at the ends,
-measured at 3.9 um on the bicubic patch at n = 5 against linear MI's 2.0 um.
+`INTERPOLATION_TOL_MM` (a dozen steps; compiled, line by line, in
+`g4._dq_kernel.spline_solve`). The ends are not-a-knot: the outer control poses make the third
+derivative continuous across the first and last interior knots, ``ξ_out = −6 ξ_1 + 4 ξ_2 − ξ_3``
+in the screw coordinates ``ξ_j = log(C̄_k0 C_kj)`` about the end pose (the Euclidean
+4 C_0 − 6 C_1 + 4 C_2 − C_3; `g4._dq_kernel._outer8`). Natural ends (zero end acceleration)
+would cost the whole spline its order: their O(h²) error at the ends, measured at 3.9 um on the
+bicubic patch at n = 5 against linear MI's 2.0 um.
 
 The signs of §5 are kept: each precision pose is negated where needed so that neighbouring poses
 have a non-negative scalar part of ``P̄_{i−1} P_i`` (the shortest screw between them).
@@ -42,6 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from g4 import _dq
+from g4 import _dq_kernel as _kernel
 from g4._element import Element, _matrix_from_leading
 from g4._errors import G4Error
 
@@ -74,10 +78,6 @@ _log8, _exp8 = _dq.dq_log8, _dq.dq_exp8
 
 def _mul(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]):
     return _dq.dq_mul(a[0], a[1], b[0], b[1])
-
-
-def _rev(a: tuple[np.ndarray, np.ndarray]):
-    return _dq.dq_conj(a[0], a[1])
 
 
 def continuous_signs(poses: Element) -> Element:
@@ -153,43 +153,6 @@ class PoseSpline:
         return _matrix_from_leading(*self._at(line, np.asarray(sigma, dtype=float)))
 
 
-def _outer(q: np.ndarray, p: np.ndarray, k: tuple[int, int, int, int]):
-    """The outer control pose beyond control ``k[0]`` by the not-a-knot condition: equal
-    third derivatives on the end segment and its neighbour, i.e. a zero fourth difference of
-    C_out, C_k0 … C_k3, taken in the screw coordinates ``ξ_j = log(C̄_k0 C_kj)`` about the end
-    pose: ``ξ_out = −6 ξ_1 + 4 ξ_2 − ξ_3`` (the Euclidean 4 C_0 − 6 C_1 + 4 C_2 − C_3)."""
-    end = (q[:, k[0]], p[:, k[0]])
-    inv = _rev(end)
-    xi = [_log8(*_mul(inv, (q[:, j], p[:, j]))) for j in k[1:]]
-    return _mul(end, _exp8(-6.0 * xi[0] + 4.0 * xi[1] - xi[2]))
-
-
-def _padded(q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """C_0 … C_n with the outer control poses C_{−1} and C_{n+1} of the not-a-knot ends."""
-    n1 = q.shape[1]
-    fq, fp = _outer(q, p, (0, 1, 2, 3))
-    lq, lp = _outer(q, p, (n1 - 1, n1 - 2, n1 - 3, n1 - 4))
-    return (
-        np.concatenate((fq[:, None], q, lq[:, None]), axis=1),
-        np.concatenate((fp[:, None], p, lp[:, None]), axis=1),
-    )
-
-
-def _relative_logs(q: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """``log(C̄_{k−1} C_k)`` of neighbouring padded controls at index k ≥ 1; zeros at 0."""
-    prev = _rev((q[:, :-1], p[:, :-1]))
-    logs = _log8(*_mul(prev, (q[:, 1:], p[:, 1:])))
-    return np.concatenate((np.zeros_like(logs[:, :1]), logs), axis=1)
-
-
-def _knot_values(q: np.ndarray, p: np.ndarray, logs: np.ndarray):
-    """``S_i(0) = C_{i−1} D_i^{5/6} D_{i+1}^{1/6}`` for i = 0 … n of every line."""
-    n1 = q.shape[1] - 2
-    out = (q[:, :n1], p[:, :n1])
-    out = _mul(out, _exp8(logs[:, 1 : n1 + 1] * (5.0 / 6.0)))
-    return _mul(out, _exp8(logs[:, 2 : n1 + 2] * (1.0 / 6.0)))
-
-
 def _knot_system_inverse(n1: int) -> np.ndarray:
     """Inverse of the Euclidean knot system: interior rows (1, 4, 1) / 6; with the not-a-knot
     ends S_0 = (8 C_0 − 5 C_1 + 4 C_2 − C_3) / 6 and its mirror at the last knot."""
@@ -199,14 +162,6 @@ def _knot_system_inverse(n1: int) -> np.ndarray:
     for i in range(1, n1 - 1):
         t[i, i - 1 : i + 2] = (1.0 / 6.0, 4.0 / 6.0, 1.0 / 6.0)
     return np.linalg.inv(t)
-
-
-def _miss(a, b) -> tuple[float, float]:
-    """The largest origin distance and rotation difference (Frobenius) between poses."""
-    ma, mb = _matrix_from_leading(*a), _matrix_from_leading(*b)
-    tip = np.linalg.norm(ma[..., :3, 3] - mb[..., :3, 3], axis=-1)
-    rot = np.linalg.norm(ma[..., :3, :3] - mb[..., :3, :3], axis=(-2, -1))
-    return float(np.max(tip)), float(np.max(rot))
 
 
 def interpolating_spline(poses: Element) -> PoseSpline:
@@ -223,23 +178,21 @@ def interpolating_spline(poses: Element) -> PoseSpline:
     target = _signed(tq, tp)
     n1 = int(poses.shape[1])
     spread = _knot_system_inverse(n1)
-    q, p = target
-    steps = 0
-    for steps in range(1, _MAX_STEPS + 1):  # noqa: B007 (the count is reported)
-        pq, pp = _padded(q, p)
-        logs = _relative_logs(pq, pp)
-        values = _knot_values(pq, pp, logs)
-        r = _log8(*_mul(_rev(values), target))  # (L, n + 1, 8), in each knot's frame
-        # The residual screw at the knot's own frame: |A| is half the rotation angle, 2|B|
-        # about the origin's displacement; a tenth of the tolerances on both is met with room.
-        if (
-            np.abs(r[..., 1:4]).max() <= 0.1 * _ROTATION_TOL
-            and np.abs(r[..., 5:8]).max() <= 0.1 * INTERPOLATION_TOL
-        ):
-            break
-        delta = np.einsum("ij,ljc->lic", spread, r)
-        q, p = _mul((q, p), _exp8(delta))
-    pq, pp = _padded(q, p)
-    logs = _relative_logs(pq, pp)
-    residual, _ = _miss(_knot_values(pq, pp, logs), target)
-    return PoseSpline(pq, pp, logs, residual, steps)
+    n_lines = target[0].shape[0]
+    padded = np.empty((n_lines, n1 + 2, 8))
+    logs = np.empty((n_lines, n1 + 2, 8))
+    # Newton-like steps, line by line, compiled (g4._dq_kernel.spline_solve): the residual
+    # screws r_i = log(S̄_i(0) P_i) at each knot's own frame (|A| is half the rotation angle,
+    # 2|B| about the origin's displacement; a tenth of the tolerances on both is met with
+    # room) are distributed by the Euclidean system's inverse and applied as C_i exp(δ_i).
+    steps, residual = _kernel.spline_solve(
+        np.ascontiguousarray(np.concatenate(target, axis=-1)),
+        spread,
+        0.1 * _ROTATION_TOL,
+        0.1 * INTERPOLATION_TOL,
+        _MAX_STEPS,
+        padded,
+        logs,
+    )
+    pq, pp = np.ascontiguousarray(padded[..., :4]), np.ascontiguousarray(padded[..., 4:])
+    return PoseSpline(pq, pp, logs, float(residual), int(steps))

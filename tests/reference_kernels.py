@@ -427,3 +427,73 @@ def slerp(q0, p0, q1, p1, t, shortest=True):
     ln_a, beta, rot, tra = dq_log(qu, pu)
     qt, pt = dq_exp(t * ln_a, t * beta, t[..., None] * rot, t[..., None] * tra)
     return dq_mul(q0, p0, qt, pt)
+
+
+# -- the interpolating spline's solve (g4/_spline.py), in numpy ------------------------------
+
+
+def _log8(q, p):
+    ln_a, beta, rot, tra = dq_log(q, p)
+    return np.concatenate((ln_a[..., None], rot, beta[..., None], tra), axis=-1)
+
+
+def _exp8(x):
+    return dq_exp(x[..., 0], x[..., 4], x[..., 1:4], x[..., 5:8])
+
+
+def _mul(a, b):
+    return dq_mul(a[0], a[1], b[0], b[1])
+
+
+def _rev(a):
+    return dq_conj(a[0], a[1])
+
+
+def _outer(q: np.ndarray, p: np.ndarray, k: tuple[int, int, int, int]):
+    """The outer control pose beyond control ``k[0]`` by the not-a-knot condition: equal
+    third derivatives on the end segment and its neighbour, i.e. a zero fourth difference of
+    C_out, C_k0 … C_k3, taken in the screw coordinates ``ξ_j = log(C̄_k0 C_kj)`` about the end
+    pose: ``ξ_out = −6 ξ_1 + 4 ξ_2 − ξ_3`` (the Euclidean 4 C_0 − 6 C_1 + 4 C_2 − C_3)."""
+    end = (q[:, k[0]], p[:, k[0]])
+    inv = _rev(end)
+    xi = [_log8(*_mul(inv, (q[:, j], p[:, j]))) for j in k[1:]]
+    return _mul(end, _exp8(-6.0 * xi[0] + 4.0 * xi[1] - xi[2]))
+
+
+def _padded(q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """C_0 … C_n with the outer control poses C_{−1} and C_{n+1} of the not-a-knot ends."""
+    n1 = q.shape[1]
+    fq, fp = _outer(q, p, (0, 1, 2, 3))
+    lq, lp = _outer(q, p, (n1 - 1, n1 - 2, n1 - 3, n1 - 4))
+    return (
+        np.concatenate((fq[:, None], q, lq[:, None]), axis=1),
+        np.concatenate((fp[:, None], p, lp[:, None]), axis=1),
+    )
+
+
+def _relative_logs(q: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """``log(C̄_{k−1} C_k)`` of neighbouring padded controls at index k ≥ 1; zeros at 0."""
+    prev = _rev((q[:, :-1], p[:, :-1]))
+    logs = _log8(*_mul(prev, (q[:, 1:], p[:, 1:])))
+    return np.concatenate((np.zeros_like(logs[:, :1]), logs), axis=1)
+
+
+def _knot_values(q: np.ndarray, p: np.ndarray, logs: np.ndarray):
+    """``S_i(0) = C_{i−1} D_i^{5/6} D_{i+1}^{1/6}`` for i = 0 … n of every line."""
+    n1 = q.shape[1] - 2
+    out = (q[:, :n1], p[:, :n1])
+    out = _mul(out, _exp8(logs[:, 1 : n1 + 1] * (5.0 / 6.0)))
+    return _mul(out, _exp8(logs[:, 2 : n1 + 2] * (1.0 / 6.0)))
+
+
+def spline_controls(target, spread, rot_tol, tra_tol, max_steps=60):
+    """The padded control poses (q, p) of the interpolating spline, solved as before."""
+    q, p = target
+    for _ in range(max_steps):
+        pq, pp = _padded(q, p)
+        logs = _relative_logs(pq, pp)
+        r = _log8(*_mul(_rev(_knot_values(pq, pp, logs)), target))
+        if np.abs(r[..., 1:4]).max() <= rot_tol and np.abs(r[..., 5:8]).max() <= tra_tol:
+            break
+        q, p = _mul((q, p), _exp8(np.einsum("ij,ljc->lic", spread, r)))
+    return _padded(q, p)

@@ -158,6 +158,37 @@ def test_dual_quaternion_kernel_equals_the_numpy_kernel(scale: float) -> None:
             np.testing.assert_allclose(g, w, rtol=0, atol=1e-12 * max(1.0, np.abs(w).max()))
 
 
+@pytest.mark.parametrize("surface", ["bicubic", "biquadratic", "wavy"])
+def test_the_spline_solve_equals_the_numpy_solve(surface: str) -> None:
+    """The compiled solve's control poses against the numpy solve's, on the paper's patches
+    and a seeded wavy rational one (n = 5 and 9): the same transforms to 1e-9 mm and 1e-11
+    (both stop once the knots are met to a tenth of 1e-10 mm and 1e-13; a control's scale and
+    pseudo-scalar part, which move no point, are not held to that and differ by ~1e-7)."""
+    from g4 import _spline
+    from machine_sim.geometry.toolpath import _knot_poses
+
+    rng = np.random.default_rng(190)
+    patch = PAPER_SURFACES.get(surface) or _part(rng, "rational", 3, 3)
+    for n in (5, 9):
+        poses = _knot_poses(patch, n, "both", 0.0, 0.0)[3]
+        spline = g4.interpolating_spline(poses)
+        q0, p0 = poses._leading("test")
+        _, _, tq, tp = _dq.dq_normalize(q0, p0)
+        target = _spline._signed(tq, tp)
+        spread = _spline._knot_system_inverse(n + 1)
+        want = ref.spline_controls(target, spread, 0.1 * _spline._ROTATION_TOL, 1e-11)
+        got_m = g4.Element.from_leading(spline.q, spline.p).as_matrix()
+        want_m = g4.Element.from_leading(*want).as_matrix()
+        np.testing.assert_allclose(got_m[..., :3, :3], want_m[..., :3, :3], rtol=0, atol=1e-11)
+        np.testing.assert_allclose(got_m[..., :3, 3], want_m[..., :3, 3], rtol=0, atol=1e-9)
+        # The residual it reports is the knots' miss, measured here in numpy.
+        values = ref._knot_values(spline.q, spline.p, spline.log_relative)
+        miss = (
+            g4.Element.from_leading(*values).as_matrix()[..., :3, 3] - poses.as_matrix()[..., :3, 3]
+        )
+        assert spline.residual == pytest.approx(np.linalg.norm(miss, axis=-1).max(), abs=1e-12)
+
+
 def test_a_full_turn_is_refused_by_both_naming_the_index() -> None:
     q = np.array([[1.0, 0.0, 0.0, 0.0], [-1.0, 0.0, 0.0, 0.0]])
     p = np.zeros((2, 4))
