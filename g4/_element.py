@@ -231,10 +231,13 @@ class Element:
         out = Element._wrap(product(self.coeffs, other.coeffs))
         a, b = self.__dict__.get("_qp"), other.__dict__.get("_qp")
         if a is not None and b is not None:
-            # Both are finite even elements with a rotation part (checked when kept): the
-            # leading part of their product is the product of their leading parts (the limit
-            # ε → 0 of a product of finite elements), so it is kept without a new check.
-            _keep_leading(out, _dq.dq_mul(a[0], a[1], b[0], b[1]))
+            # Both are finite even elements (checked when kept, or built so): the leading
+            # part of their product is the product of their leading parts (the limit ε → 0 of
+            # a product of finite elements), so it is kept without a new check, unless its
+            # rotation part vanishes somewhere (a log's, say), which the check must name.
+            q, p = _dq.dq_mul(a[0], a[1], b[0], b[1])
+            if np.all(np.einsum("...i,...i->...", q, q) > 0.0):
+                _keep_leading(out, (q, p))
         return out
 
     def __mul__(self, other: object) -> Element:

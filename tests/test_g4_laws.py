@@ -360,3 +360,9 @@ def test_kept_leading_parts_are_those_of_the_coefficients(rng: np.random.Generat
     before = a.__dict__["_qp"]
     g4.slerp(a, b, 0.5)
     assert a.__dict__["_qp"] is before
+    # A product whose rotation part vanishes (a log of the identity has none) keeps nothing,
+    # so the check still refuses it, naming what it is.
+    zero = g4.identity().log() * b[0]
+    assert "_qp" not in zero.__dict__
+    with pytest.raises(g4.G4Error, match="not a rigid transform"):
+        zero.log()
