@@ -244,6 +244,32 @@ def leading_rows(
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def scan_rows(
+    flat: np.ndarray,
+    q_slot: np.ndarray,
+    p_slot: np.ndarray,
+    p_sign: np.ndarray,
+    bad_slot: np.ndarray,
+    rtol_sq: float,
+    oq: np.ndarray,
+    op: np.ndarray,
+) -> tuple[int, int]:
+    """`leading_rows` and the finiteness of every coefficient, in one pass: the first row
+    that is not in leading form (or −1) and the first row with a NaN or an infinity (or −1)."""
+    first_nonfinite = -1
+    for i in range(flat.shape[0]):
+        for j in range(flat.shape[1]):
+            if not math.isfinite(flat[i, j]):
+                first_nonfinite = i
+                break
+        if first_nonfinite >= 0:
+            break
+    if first_nonfinite >= 0:
+        return -1, first_nonfinite
+    return leading_rows(flat, q_slot, p_slot, p_sign, bad_slot, rtol_sq, oq, op), -1
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def write_leading(
     q: np.ndarray,
     p: np.ndarray,

@@ -96,10 +96,19 @@ class Element:
             )
         if c is self.coeffs and c.flags.writeable:
             c = c.copy()
-        if not np.all(np.isfinite(c)):
+        # One pass over the coefficients: finite, and (kept for the element's first
+        # operation) whether it is a rigid transform in the kernel's terms (`_leading`).
+        flat = np.ascontiguousarray(c).reshape(-1, N_BLADES * K)
+        q, p = np.empty((flat.shape[0], 4)), np.empty((flat.shape[0], 4))
+        not_leading, nonfinite = _kernel.scan_rows(
+            flat, _Q_FLAT, _P_FLAT, _P_SIGNS, _NOT_LEADING_SLOT, _STRUCT_RTOL**2, q, p
+        )
+        if nonfinite >= 0:
             raise G4Error("Element coefficients contain NaN or infinity")
         c.flags.writeable = False
         object.__setattr__(self, "coeffs", c)
+        if not_leading < 0:
+            _keep_leading(self, (q.reshape(*c.shape[:-2], 4), p.reshape(*c.shape[:-2], 4)))
 
     @classmethod
     def _wrap(cls, coeffs: np.ndarray, leading_form: bool = False) -> Element:

@@ -85,11 +85,12 @@ def _print_forms(
     builds it (the leading form); built by `rotation` and `translation` (products carrying ε¹
     terms); as a product with the identity; and the rotation-built coefficients wrapped anew
     by ``g4.Element(coeffs)``, as user data arrives. The constructors and the product keep the
-    leading (q, p) of a rigid transform with the element (immutable); an element from raw
-    coefficients is checked and reduced by its first operation, which keeps the reduction. So
-    each operation is timed on an element no operation has touched ("first": for the raw
-    form a new one every round) and again on the same one ("again"). Rounds are interleaved,
-    best of each: a noisy neighbour slows all alike."""
+    leading (q, p) of a rigid transform with the element (immutable); ``g4.Element(coeffs)``
+    finds it in the pass that checks the coefficients are finite. So each operation is timed
+    once ("first": for the raw form on elements wrapped anew each round) and again on the same
+    elements ("again"); and the construction from raw coefficients against
+    the work it did before it kept anything (the finiteness check and the copy). Rounds are
+    interleaved, best of each: a noisy neighbour slows all alike."""
     rot = (_rotation_built(m0), _rotation_built(m1))
     built = {
         "from_matrix": (g4.from_matrix(m0), g4.from_matrix(m1)),
@@ -113,8 +114,11 @@ def _print_forms(
     peer = np.inf
     for _ in range(repeats):
         for form in forms:
+            # New elements each round (for the raw form: wrapped anew from the coefficients);
+            # a new pair for every operation would time the allocator's churn of 77 MB of
+            # coefficients more than the operation.
+            a, b = pair(form)
             for name, op in ops.items():
-                a, b = pair(form)
                 start = time.perf_counter()
                 op(a, b)
                 first[form, name] = min(first[form, name], time.perf_counter() - start)
@@ -132,6 +136,20 @@ def _print_forms(
         for form in forms:
             f, g = first[form, name], again[form, name]
             print(f"  {name:<13}{form:<24}{f * 1e3:9.2f}{f / ref:7.2f}{g * 1e3:9.2f}{g / ref:7.2f}")
+    coeffs = rot[0].coeffs
+    build, check = np.inf, np.inf
+    for _ in range(repeats):
+        start = time.perf_counter()
+        g4.Element(coeffs)
+        build = min(build, time.perf_counter() - start)
+        start = time.perf_counter()
+        if np.all(np.isfinite(coeffs)):
+            coeffs.copy()
+        check = min(check, time.perf_counter() - start)
+    print(
+        f"  g4.Element(coeffs) of {len(t):,} poses {build * 1e3:.2f} ms, against "
+        f"{check * 1e3:.2f} ms for its finiteness check and copy alone ({build / check:.2f}x)"
+    )
     for form in forms:
         f, g = first[form, "slerp"], again[form, "slerp"]
         print(

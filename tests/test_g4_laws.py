@@ -360,6 +360,16 @@ def test_kept_leading_parts_are_those_of_the_coefficients(rng: np.random.Generat
     before = a.__dict__["_qp"]
     g4.slerp(a, b, 0.5)
     assert a.__dict__["_qp"] is before
+    # Wrapped anew from coefficients, a rigid transform is found so in the constructor's
+    # pass over them; a point (odd) or a multiple of ω is not, and its operations still fail.
+    raw = g4.Element(np.array((a * b).coeffs))
+    for x, y in zip(raw.__dict__["_qp"], g4.motion_product(a, b)._leading("test"), strict=True):
+        np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)
+    for odd in (g4.point([1.0, 2.0, 3.0]), g4.Element.blade(15, 2.0, 1)):
+        plain = g4.Element(np.array(odd.coeffs))
+        assert "_qp" not in plain.__dict__
+        with pytest.raises(g4.G4Error, match=r"not a rigid transform|even element"):
+            plain.log()
     # A product whose rotation part vanishes (a log of the identity has none) keeps nothing,
     # so the check still refuses it, naming what it is.
     zero = g4.identity().log() * b[0]
