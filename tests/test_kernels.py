@@ -233,7 +233,7 @@ def test_every_machine_scenario_is_timed_and_measured_as_before(
     """The same commanded axes (1e-9 mm or rad, 1e-6 of the velocity and acceleration) and
     cycle count from the compiled timing as from the plain loops; and the same interpolation
     error of the commanded tips from the compiled nearest-point search as from the numpy one
-    (1e-12 mm)."""
+    (1e-12 mm, and 1e-12 of the distance)."""
     fast, slow, surface = timed_both_ways[name]
     assert len(fast) == len(slow)
     for a, b in zip(fast, slow, strict=True):
@@ -250,6 +250,6 @@ def test_every_machine_scenario_is_timed_and_measured_as_before(
         np.testing.assert_allclose(
             np.linalg.norm(tips - feet[0], axis=1),
             np.linalg.norm(tips - feet[1], axis=1),
-            rtol=0,
+            rtol=1e-12,  # tips of approach moves lie 80 mm off a program's part
             atol=1e-12,
         )

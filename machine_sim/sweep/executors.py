@@ -150,7 +150,8 @@ def _dask_worker_config() -> dict[str, object]:
         "distributed.worker.memory.monitor-interval": "2s",
     }
     if "forkserver" in multiprocessing.get_all_start_methods():
-        multiprocessing.get_context("forkserver").set_forkserver_preload(_PRELOAD)
+        # With distributed itself, which each worker would otherwise import on its own.
+        multiprocessing.get_context("forkserver").set_forkserver_preload([*_PRELOAD, "distributed"])
         config["distributed.worker.multiprocessing-method"] = "forkserver"
     return config
 
