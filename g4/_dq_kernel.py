@@ -254,8 +254,9 @@ def scan_rows(
     oq: np.ndarray,
     op: np.ndarray,
 ) -> tuple[int, int]:
-    """`leading_rows` and the finiteness of every coefficient, in one pass: the first row
-    that is not in leading form (or −1) and the first row with a NaN or an infinity (or −1)."""
+    """The finiteness of every coefficient, then (if all are finite) `leading_rows`, in one
+    call: the first row that is not in leading form (or −1) and the first row with a NaN or an
+    infinity (or −1)."""
     first_nonfinite = -1
     for i in range(flat.shape[0]):
         for j in range(flat.shape[1]):

@@ -96,7 +96,7 @@ class Element:
             )
         if c is self.coeffs and c.flags.writeable:
             c = c.copy()
-        # One pass over the coefficients: finite, and (kept for the element's first
+        # One compiled call over the coefficients: finite, and (kept for the element's first
         # operation) whether it is a rigid transform in the kernel's terms (`_leading`).
         flat = np.ascontiguousarray(c).reshape(-1, N_BLADES * K)
         q, p = np.empty((flat.shape[0], 4)), np.empty((flat.shape[0], 4))
