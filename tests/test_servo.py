@@ -198,8 +198,9 @@ def test_result_is_read_only_and_progress_is_reported(machine):
 
 
 def test_indexed_addresses_give_the_same_result_as_views(machine, monkeypatch):
-    """A model whose axes' MuJoCo addresses are not consecutive is stepped through fancy
-    indexing instead of views (the kernel's slow branch); the samples are the same."""
+    """Axes' MuJoCo addresses given as index arrays instead of slices (a model whose
+    addresses are not consecutive): the loops that index MjData with them give the same
+    samples."""
     refs = sinusoid_refs(machine, 300)
     fast = simulate(machine, refs, DT_S)
     monkeypatch.setattr(servo, "_index", np.array)

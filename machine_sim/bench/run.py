@@ -9,7 +9,8 @@
 * a whole scenario of about 30 s of machine time (``scenarios/machine_bicubic_mi.toml``):
   real-time factor (machine seconds per wall second) without and with the rerun recording, and
   the whole run against MuJoCo's own stepping: ``mujoco.rollout`` over the same number of
-  physics steps, in C (issue 15: at most 3x).
+  physics steps, in C (issue 15: at most 3x), and the same steps called from Python cycle by
+  cycle, the floor of any servo law evaluated in Python.
 
 Targets (issue 5): real-time factor ≥ 50 without recording and ≥ 30 with it; per-cycle cost
 ≤ 2× the floor. Issue 12: the quantised, delayed cascade ≤ 1.5× the ideal servo per cycle.
@@ -21,10 +22,13 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from machine_sim.bench.run_floor import (
     DT_S,
     format_floor,
     measure_floor,
+    python_stepping_floor,
     rollout_floor,
     smooth_commands,
 )
@@ -47,9 +51,14 @@ def run(quick: bool = False) -> int:
     refs = jerk_limited_references(machine, q, qd, qdd, DT_S)
     print(format_servo_cost(measure_servo_cost(machine, refs)))
     scenario = load_scenario(SCENARIO)
-    t0 = time.perf_counter()
+    # A first run compiles (or loads from cache) the numba kernels, which recompile after a
+    # source edit; the figure is the best of the timed runs after it.
     result = run_scenario(scenario, machine=machine)
-    t_run = time.perf_counter() - t0
+    t_run = np.inf
+    for _ in range(1 if quick else 3):
+        t0 = time.perf_counter()
+        result = run_scenario(scenario, machine=machine)
+        t_run = min(t_run, time.perf_counter() - t0)
     with tempfile.TemporaryDirectory() as tmp:
         t1 = time.perf_counter()
         path = write_recording(result, Path(tmp) / "run.rrd", machine=machine)
@@ -66,6 +75,13 @@ def run(quick: bool = False) -> int:
     print(
         f"  MuJoCo alone, mujoco.rollout of the same {n_steps:,} physics steps {t_floor:.3f} s: "
         f"the run is {t_run / t_floor:.1f}x that (target <= 3)"
+    )
+    substeps = round(result.dt_s / machine.model.opt.timestep)
+    t_python = python_stepping_floor(machine, n, substeps)
+    print(
+        f"  the same steps called from Python cycle by cycle (mj_step1, mj_step2, mj_step): "
+        f"{t_python:.3f} s, {t_python / t_floor:.2f}x rollout's: the floor of a servo law "
+        "evaluated in Python"
     )
     rtf_rec = machine_s / (t_run + t_rec)
     print(f"  real-time factor, with recording  {rtf_rec:8.1f}x   (target >= 30)")

@@ -186,3 +186,26 @@ def rollout_floor(machine: Machine, n_steps: int, repeats: int = 3) -> float:
         rollout.rollout(model, data, state0[None], control)
         best = min(best, time.perf_counter() - start)
     return best
+
+
+def python_stepping_floor(
+    machine: Machine, n_cycles: int, substeps: int, repeats: int = 3
+) -> float:
+    """Seconds for the same physics steps called from Python cycle by cycle, as a servo law
+    evaluated in Python must call them (``mj_step1``, ``mj_step2``, then ``mj_step`` of the
+    remaining substeps), with nothing else in the loop (best of ``repeats``)."""
+    model = machine.model
+    data = mujoco.MjData(model)
+    step1, step2, step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
+    rest = substeps - 1
+    best = np.inf
+    for _ in range(repeats):
+        mujoco.mj_resetData(model, data)
+        start = time.perf_counter()
+        for _ in range(n_cycles):
+            step1(model, data)
+            step2(model, data)
+            if rest:
+                step(model, data, rest)
+        best = min(best, time.perf_counter() - start)
+    return best

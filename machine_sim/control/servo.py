@@ -66,6 +66,7 @@ from machine_sim.control.cascade import Cascade, cascade_model
 from machine_sim.control.friction import drive_losses
 from machine_sim.control.jerk_limit import AxisReferences
 from machine_sim.control.sensing import IDEAL, Sensor, ServoSettings
+from machine_sim.control.servo_kernel import ideal_cycle
 from machine_sim.errors import CycleError, FollowingErrorAlarm, MachineSimError
 from machine_sim.machine.model import Machine
 
@@ -321,8 +322,8 @@ class _ServoLoop:
             if self.cascade is not None
             else np.zeros(_N_AXES)
         )
-        self.data = data = mujoco.MjData(model)
-        self.index = qpos_i, qvel_i, ctrl_i = (
+        self.data = mujoco.MjData(model)
+        self.index = (
             _index(machine.qpos_adr),
             _index(machine.dof_adr),
             _index(machine.actuator_ids),
@@ -334,17 +335,6 @@ class _ServoLoop:
         self.qd_sensed = np.full((n, _N_AXES), np.nan)  # SI; nan: exact (the state's)
         self.site_pos = np.empty((n, model.nsite, 3))
         self.site_mat = np.empty((n, model.nsite, 9))
-        # Views into MjData stay valid for its lifetime: no per-cycle lookups or copies. They
-        # are views where the axes' addresses are consecutive (every model we ship); otherwise
-        # these are unused copies and the cycles index MjData instead.
-        self.use_views = all(isinstance(k, slice) for k in self.index)
-        self.views = (
-            data.qpos[qpos_i],
-            data.qvel[qvel_i],
-            data.qacc[qvel_i],
-            data.qfrc_bias[qvel_i],
-            data.ctrl[ctrl_i],
-        )
         # MuJoCo resets the data (time back to 0) when the state blows up; before cycle i the
         # clock must read i * dt_s, so anything below (i - 1/2) dt_s means a reset.
         self.clock_floor = ((np.arange(n) - 0.5) * dt_s).tolist()
@@ -374,63 +364,42 @@ class _ServoLoop:
         """Step cycles ``start`` to ``stop`` − 1: the per-cycle kernel.
 
         This is the hot path (one servo-law evaluation and ``substeps`` MuJoCo steps a cycle),
-        kept in one function with its state in locals. Its fast branch reads and writes MjData
-        through views (consecutive addresses), since fancy indexing would copy on every access;
-        the servo law is evaluated in place with ``out=`` for the same reason. Progress at the
-        block's last cycle is reported by `run`, after the block's check."""
+        kept in one function with its state in locals. The records, the law and the drives'
+        commands of a cycle are one compiled call (`servo_kernel.ideal_cycle`), reading and
+        writing MjData's arrays at the axes' addresses: ten numpy calls on five-element arrays
+        cost more than the physics. Progress at the block's last cycle is reported by `run`,
+        after the block's check."""
         model, data, n = self.model, self.data, len(self.refs)
-        state, qdd_si, u_raw = self.state, self.qdd_si, self.u_raw
-        site_pos, site_mat, clock_floor = self.site_pos, self.site_mat, self.clock_floor
-        qpos, qvel, qacc, bias, mass, ctrl = (
+        _, base, acc_ff, gains, m_diag_adr, ctrl_lo, ctrl_hi, clip_here = self.law
+        # MjData's arrays, views valid for its lifetime; the axes' addresses as integers.
+        mj = (
             data.qpos,
             data.qvel,
-            data.qacc,
             data.qfrc_bias,
             data.M,
             data.ctrl,
+            data.site_xpos,
+            data.site_xmat,
         )
-        site_xpos, site_xmat = data.site_xpos, data.site_xmat
-        qpos_i, qvel_i, ctrl_i = self.index
-        views = self.use_views
-        qpos_v, qvel_v, qacc_v, bias_v, ctrl_v = self.views
-        _, base, acc_ff, gains, m_diag_adr, ctrl_lo, ctrl_hi, clip_here = self.law
+        m = self.machine
+        qpos_a, dof_a, act_a, diag_a = (
+            np.ascontiguousarray(x, dtype=np.int64)
+            for x in (m.qpos_adr, m.dof_adr, m.actuator_ids, m_diag_adr)
+        )
+        index = (qpos_a, dof_a, act_a, diag_a)
+        law = (gains, base, acc_ff, ctrl_lo, ctrl_hi, bool(clip_here))
+        out = (self.state, self.u_raw, self.site_pos, self.site_mat)
+        qdd_si, clock_floor, qacc = self.qdd_si, self.clock_floor, data.qacc
+        qvel_i = self.index[1]
         step1, step2, step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
-        dot, multiply, maximum, minimum = np.dot, np.multiply, np.maximum, np.minimum
-        ff = np.empty(_N_AXES)
         rest = self.substeps - 1
         for i in range(start, stop):
             if data.time < clock_floor[i]:
                 raise self._unstable(i - 1)
             step1(model, data)  # kinematics, inertia and bias at the state of t_i
-            row = state[i]
-            if views:
-                row[:_N_AXES] = qpos_v
-                row[_N_AXES:] = qvel_v
-            else:
-                row[:_N_AXES] = qpos[qpos_i]
-                row[_N_AXES:] = qvel[qvel_i]
-            site_pos[i] = site_xpos
-            site_mat[i] = site_xmat
-            # Servo law (module docstring), in place.
-            u = u_raw[i]
-            dot(gains, row, out=u)
-            u += base[i]
-            multiply(acc_ff[i], mass[m_diag_adr], out=ff)
-            u += ff
-            if views:
-                u += bias_v
-                if clip_here:
-                    maximum(u, ctrl_lo, out=ctrl_v)
-                    minimum(ctrl_v, ctrl_hi, out=ctrl_v)
-                else:
-                    ctrl_v[:] = u
-                step2(model, data)
-                qdd_si[i] = qacc_v
-            else:
-                u += bias[qvel_i]
-                ctrl[ctrl_i] = minimum(maximum(u, ctrl_lo), ctrl_hi)
-                step2(model, data)
-                qdd_si[i] = qacc[qvel_i]
+            ideal_cycle(i, mj, index, law, out)  # the servo law (module docstring)
+            step2(model, data)
+            qdd_si[i] = qacc[qvel_i]
             if rest:
                 step(model, data, rest)
             if progress is not None and (i + 1) % _REPORT_EVERY == 0 and i + 1 < stop:
@@ -440,8 +409,8 @@ class _ServoLoop:
         self, start: int, stop: int, progress: Callable[[int, int], object] | None
     ) -> None:
         """`_cycles` with the controller of `ServoSettings`: the law acts on the sensed state
-        (quantised, estimated, delayed) and compensates gravity only if told to. A plain loop
-        (not the views of the ideal one): the sensing costs more than the indexing."""
+        (quantised, estimated, delayed) and compensates gravity only if told to. A plain loop:
+        the sensing costs more than the indexing."""
         model, data, n = self.model, self.data, len(self.refs)
         sensor, gravity = self.sensor, self.settings.gravity_feed_forward
         assert sensor is not None

@@ -1,0 +1,55 @@
+"""The ideal servo law's per-cycle arithmetic, compiled (numba).
+
+The law is `machine_sim.control.servo`'s (its module docstring): from the state at the start
+of cycle i, ``u = G [q; qd] + base_i + acc_ff_i M_kk(q) + bias(q, qd)``, clipped to the
+drive's peak. In numpy it was ten calls on five-element arrays a cycle, costing more than
+MuJoCo's two physics steps beside it; here it is one call, in the same order of operations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+N_AXES = 5
+
+
+@njit(cache=True, nogil=True)
+def ideal_cycle(
+    i: int,
+    mj: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    index: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    law: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool],
+    out: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+) -> None:
+    """Cycle i after ``mj_step1``: record the state and the sites, evaluate the law, write
+    the drives' commands.
+
+    ``mj`` is MjData's (qpos, qvel, qfrc_bias, M, ctrl, site_xpos, site_xmat); ``index`` the
+    axes' (qpos, dof, actuator) addresses and M's diagonal addresses; ``law`` the gains
+    (5, 10), base (N, 5), acc_ff (N, 5), the drive's bounds and whether to clip; ``out`` the
+    records state (N, 10), u_raw (N, 5), site_pos (N, S, 3) and site_mat (N, S, 9)."""
+    qpos, qvel, bias, mass, ctrl, site_xpos, site_xmat = mj
+    qpos_i, qvel_i, ctrl_i, m_diag_adr = index
+    gains, base, acc_ff, lo, hi, clip = law
+    state, u_raw, site_pos, site_mat = out
+    row = state[i]
+    for k in range(N_AXES):
+        row[k] = qpos[qpos_i[k]]
+        row[N_AXES + k] = qvel[qvel_i[k]]
+    site_pos[i] = site_xpos
+    site_mat[i] = site_xmat
+    for k in range(N_AXES):
+        u = 0.0
+        for j in range(2 * N_AXES):
+            u += gains[k, j] * row[j]
+        u = u + base[i, k]
+        u = u + acc_ff[i, k] * mass[m_diag_adr[k]]
+        u = u + bias[qvel_i[k]]
+        u_raw[i, k] = u
+        if clip:  # comparisons, so that a NaN passes to the divergence check as numpy's did
+            if u < lo[k]:
+                u = lo[k]
+            elif u > hi[k]:
+                u = hi[k]
+        ctrl[ctrl_i[k]] = u
