@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from machine_sim.control import servo
+from machine_sim.control import mujoco_c, servo
 from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
 from machine_sim.control.servo import SimResult, simulate
 from machine_sim.errors import CycleError, MachineSimError
@@ -207,6 +207,66 @@ def test_indexed_addresses_give_the_same_result_as_views(machine, monkeypatch):
     slow = simulate(machine, refs, DT_S)
     for name in ("q", "qd", "qdd", "torque", "tool_tip_mm", "tool_axis", "saturated"):
         np.testing.assert_array_equal(getattr(slow, name), getattr(fast, name), err_msg=name)
+
+
+def test_mujoco_c_steps_this_platform():
+    """`mujoco_c` finds MuJoCo's C library and the data's clock here, so the compiled loop is
+    the one the other tests run; the view follows ``data.time`` through a step."""
+    assert mujoco_c.stepping() is not None
+    model = load_machine().model
+    data = mujoco.MjData(model)
+    clock = mujoco_c.clock_view(data)
+    assert clock is not None
+    mujoco.mj_step(model, data, 3)
+    assert clock[0] == data.time == pytest.approx(3 * model.opt.timestep, rel=1e-12)
+
+
+def _both_loops(monkeypatch, machine, refs):
+    """`simulate` with the ideal loop compiled (MuJoCo's steps in C) and stepped from Python:
+    [(outcome, progress calls)] for each, the outcome a result or the error it raised."""
+    outcomes = []
+    for compiled in (True, False):
+        monkeypatch.setattr(servo, "_COMPILED_LOOP", compiled)
+        calls: list[tuple[int, int]] = []
+        try:
+            outcome = simulate(machine, refs, DT_S, progress=lambda i, n, c=calls: c.append((i, n)))
+        except CycleError as error:
+            outcome = error
+        outcomes.append((outcome, calls))
+    return outcomes
+
+
+def test_the_compiled_loop_gives_the_python_loops_samples(machine, monkeypatch):
+    """Every record of the ideal loop, bit for bit, with its drives clipped and not, and its
+    progress calls."""
+    refs = sinusoid_refs(machine, 2500)
+    weak = dataclasses.replace(machine, force_max=np.array([1100.0, 12e3, 15e3, 2500.0, 600.0]))
+    for m in (machine, weak):
+        (fast, fast_calls), (slow, slow_calls) = _both_loops(monkeypatch, m, refs)
+        assert fast_calls == slow_calls == [(1000, 2500), (2000, 2500), (2500, 2500)]
+        for name in ("q", "qd", "qdd", "torque", "tool_tip_mm", "tool_axis", "saturated"):
+            np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
+    assert fast.saturated.any()
+
+
+def test_the_compiled_loop_stops_where_the_python_loop_does(machine, tmp_path, monkeypatch):
+    """MuJoCo's reset (seen on the clock) and a diverging servo stop both loops at the same
+    cycle, with the same message and partial samples."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo's MUJOCO_LOG.TXT
+    n = 100
+    qd = np.zeros((n, 5))
+    qd[0, 4] = 1e11
+    blown = AxisReferences.from_arrays(np.tile(POSE, (n, 1)), qd, np.zeros((n, 5)), DT_S)
+    held = hold_refs(600)
+    q = np.array(held.q)
+    q[100:, 0] += 0.01
+    stepped = AxisReferences.from_arrays(q, held.qd, held.qdd, DT_S)
+    wild = unclamped(machine, kp=machine.kp * 10, kd=machine.kd * 10)
+    for m, refs in ((machine, blown), (wild, stepped)):
+        (fast, _), (slow, _) = _both_loops(monkeypatch, m, refs)
+        assert isinstance(fast, CycleError) and isinstance(slow, CycleError)
+        assert (str(fast), fast.cycle, fast.kept) == (str(slow), slow.cycle, slow.kept)
+        np.testing.assert_array_equal(fast.partial.q, slow.partial.q)
 
 
 def test_the_run_benchmark_attributes_a_run_to_its_stages() -> None:

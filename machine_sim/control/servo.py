@@ -56,6 +56,7 @@ import mujoco
 import numpy as np
 
 from machine_sim._arrays import MM_PER_M, freeze_fields
+from machine_sim.control import mujoco_c
 from machine_sim.control._cycles import (
     axis_unit,
     checked_period,
@@ -66,7 +67,7 @@ from machine_sim.control.cascade import Cascade, cascade_model
 from machine_sim.control.friction import drive_losses
 from machine_sim.control.jerk_limit import AxisReferences
 from machine_sim.control.sensing import IDEAL, Sensor, ServoSettings
-from machine_sim.control.servo_kernel import ideal_cycle
+from machine_sim.control.servo_kernel import ideal_block, ideal_cycle
 from machine_sim.errors import CycleError, FollowingErrorAlarm, MachineSimError
 from machine_sim.machine.model import Machine
 
@@ -95,6 +96,7 @@ _REPORT_EVERY = 1000  # cycles between progress calls: ~40 ms of work, a smooth 
 # Cycles between vectorised divergence checks: a diverging servo grows by orders of magnitude
 # within a few cycles, so at most 64 ms of machine time are simulated past the failure.
 _CHECK_EVERY = 64
+_COMPILED_LOOP = True  # step the ideal loop in C where MuJoCo's library is found (tests: False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -338,6 +340,14 @@ class _ServoLoop:
         # MuJoCo resets the data (time back to 0) when the state blows up; before cycle i the
         # clock must read i * dt_s, so anything below (i - 1/2) dt_s means a reset.
         self.clock_floor = ((np.arange(n) - 0.5) * dt_s).tolist()
+        self.kernel_args: tuple | None = None
+        # The ideal loop in one compiled call, MuJoCo's steps in C (`mujoco_c`), if at hand.
+        steps, clock = mujoco_c.stepping(), mujoco_c.clock_view(self.data)
+        self.compiled = (
+            (steps, (model._address, self.data._address), clock, np.asarray(self.clock_floor))
+            if steps is not None and clock is not None and _COMPILED_LOOP
+            else None
+        )
 
     def run(self, n_run: int, progress: Callable[[int, int], object] | None) -> None:
         """Start on the reference state, then step cycles 0 to ``n_run`` − 1 in blocks,
@@ -363,34 +373,33 @@ class _ServoLoop:
     def _cycles(self, start: int, stop: int, progress: Callable[[int, int], object] | None) -> None:
         """Step cycles ``start`` to ``stop`` − 1: the per-cycle kernel.
 
-        This is the hot path (one servo-law evaluation and ``substeps`` MuJoCo steps a cycle),
-        kept in one function with its state in locals. The records, the law and the drives'
-        commands of a cycle are one compiled call (`servo_kernel.ideal_cycle`), reading and
-        writing MjData's arrays at the axes' addresses: ten numpy calls on five-element arrays
-        cost more than the physics. Progress at the block's last cycle is reported by `run`,
-        after the block's check."""
+        This is the hot path (one servo-law evaluation and ``substeps`` MuJoCo steps a cycle).
+        The records, the law and the drives' commands of a cycle are one compiled call
+        (`servo_kernel.ideal_cycle`), reading and writing MjData's arrays at the axes'
+        addresses: ten numpy calls on five-element arrays cost more than the physics. Where
+        MuJoCo's C library is at hand (`mujoco_c`), the whole block is one compiled call
+        (`servo_kernel.ideal_block`) that calls MuJoCo's steps in C; otherwise the cycles step
+        from Python, with the same results. Progress at the block's last cycle is reported by
+        `run`, after the block's check."""
+        mj, index, law, out, qacc_out = self._kernel_args()
+        if self.compiled is not None:
+            steps, addresses, clock, floor_s = self.compiled
+            i = start
+            while i < stop:  # chunks that end where progress is due
+                chunk = min(stop, (i // _REPORT_EVERY + 1) * _REPORT_EVERY)
+                cycles = (i, chunk, self.substeps - 1)
+                reached = ideal_block(
+                    steps, addresses, clock, cycles, mj, index, law, out, qacc_out, floor_s
+                )
+                if reached < chunk:
+                    raise self._unstable(reached - 1)
+                i = chunk
+                if progress is not None and i % _REPORT_EVERY == 0 and i < stop:
+                    progress(i, len(self.refs))
+            return
         model, data, n = self.model, self.data, len(self.refs)
-        _, base, acc_ff, gains, m_diag_adr, ctrl_lo, ctrl_hi, clip_here = self.law
-        # MjData's arrays, views valid for its lifetime; the axes' addresses as integers.
-        mj = (
-            data.qpos,
-            data.qvel,
-            data.qfrc_bias,
-            data.M,
-            data.ctrl,
-            data.site_xpos,
-            data.site_xmat,
-        )
-        m = self.machine
-        qpos_a, dof_a, act_a, diag_a = (
-            np.ascontiguousarray(x, dtype=np.int64)
-            for x in (m.qpos_adr, m.dof_adr, m.actuator_ids, m_diag_adr)
-        )
-        index = (qpos_a, dof_a, act_a, diag_a)
-        law = (gains, base, acc_ff, ctrl_lo, ctrl_hi, bool(clip_here))
-        out = (self.state, self.u_raw, self.site_pos, self.site_mat)
-        qdd_si, clock_floor, qacc = self.qdd_si, self.clock_floor, data.qacc
-        qvel_i = self.index[1]
+        qacc, qdd_si = qacc_out
+        clock_floor, qvel_i = self.clock_floor, self.index[1]
         step1, step2, step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
         rest = self.substeps - 1
         for i in range(start, stop):
@@ -404,6 +413,30 @@ class _ServoLoop:
                 step(model, data, rest)
             if progress is not None and (i + 1) % _REPORT_EVERY == 0 and i + 1 < stop:
                 progress(i + 1, n)
+
+    def _kernel_args(self) -> tuple:
+        """The ideal kernels' arrays (`servo_kernel`): MjData's arrays (views valid for its
+        lifetime), the axes' addresses as integers, the law, the records."""
+        if self.kernel_args is None:
+            data, m = self.data, self.machine
+            _, base, acc_ff, gains, m_diag_adr, ctrl_lo, ctrl_hi, clip_here = self.law
+            mj = (
+                data.qpos,
+                data.qvel,
+                data.qfrc_bias,
+                data.M,
+                data.ctrl,
+                data.site_xpos,
+                data.site_xmat,
+            )
+            index = tuple(
+                np.ascontiguousarray(x, dtype=np.int64)
+                for x in (m.qpos_adr, m.dof_adr, m.actuator_ids, m_diag_adr)
+            )
+            law = (gains, base, acc_ff, ctrl_lo, ctrl_hi, bool(clip_here))
+            out = (self.state, self.u_raw, self.site_pos, self.site_mat)
+            self.kernel_args = (mj, index, law, out, (data.qacc, self.qdd_si))
+        return self.kernel_args
 
     def _sensed_cycles(
         self, start: int, stop: int, progress: Callable[[int, int], object] | None

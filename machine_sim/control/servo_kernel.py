@@ -53,3 +53,41 @@ def ideal_cycle(
             elif u > hi[k]:
                 u = hi[k]
         ctrl[ctrl_i[k]] = u
+
+
+@njit(cache=True)
+def ideal_block(
+    steps: tuple,  # (mj_step1, mj_step2, mj_step), ctypes functions of (model, data) addresses
+    addresses: tuple[int, int],
+    clock: np.ndarray,
+    cycles: tuple[int, int, int],
+    mj: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    index: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    law: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool],
+    out: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    qacc_out: tuple[np.ndarray, np.ndarray],
+    clock_floor: np.ndarray,
+) -> int:
+    """Cycles ``start`` to ``stop`` − 1 of the ideal loop, MuJoCo's steps called in C: per
+    cycle ``mj_step1``, `ideal_cycle`, ``mj_step2``, the axes' qacc into ``qdd_si[i]``, then
+    ``mj_step`` of the remaining substeps. ``cycles`` is (start, stop, remaining substeps);
+    ``clock`` is a view on ``mjData.time``; ``qacc_out`` is (MjData's qacc, qdd_si).
+
+    Returns ``stop``, or the first cycle whose clock reads below ``clock_floor`` (MuJoCo reset
+    the data in the cycle before it), as the Python loop checks."""
+    step1, step2, step = steps
+    model, data = addresses
+    start, stop, rest = cycles
+    qacc, qdd_si = qacc_out
+    qvel_i = index[1]
+    for i in range(start, stop):
+        if clock[0] < clock_floor[i]:
+            return i
+        step1(model, data)
+        ideal_cycle(i, mj, index, law, out)
+        step2(model, data)
+        for k in range(N_AXES):
+            qdd_si[i, k] = qacc[qvel_i[k]]
+        for _ in range(rest):
+            step(model, data)
+    return stop
