@@ -143,14 +143,23 @@ _NEIGHBOURS = 16
 
 def _local_nearest(tree: object, pts: np.ndarray, own: np.ndarray, n_path: int) -> np.ndarray:
     """Index of the nearest path sample of each point; among samples about as near, the one
-    nearest the point's own index ``own`` (points and path are sampled on one timeline)."""
+    nearest the point's own index ``own`` (points and path are sampled on one timeline).
+
+    Two nearest first: a point whose second is farther than the nearest by more than
+    ``_SAME_DISTANCE_MM`` has its answer (most points, at servo-rate spacing); only the rest
+    are asked for ``_NEIGHBOURS``. The answers are those of asking every point for all."""
     k = min(_NEIGHBOURS, n_path)
-    d, idx = tree.query(pts, k=k)  # type: ignore[attr-defined]
     if k == 1:
-        return np.asarray(idx)
-    near = d <= d[:, :1] + _SAME_DISTANCE_MM
-    gap = np.where(near, np.abs(idx - own[:, None]), np.iinfo(np.int64).max)
-    return idx[np.arange(len(pts)), gap.argmin(axis=1)]
+        return np.asarray(tree.query(pts, k=1)[1])  # type: ignore[attr-defined]
+    d2, idx2 = tree.query(pts, k=2)  # type: ignore[attr-defined]
+    nearest = np.array(idx2[:, 0])
+    tied = np.flatnonzero(d2[:, 1] <= d2[:, 0] + _SAME_DISTANCE_MM)
+    if tied.size:
+        d, idx = tree.query(pts[tied], k=k)  # type: ignore[attr-defined]
+        near = d <= d[:, :1] + _SAME_DISTANCE_MM
+        gap = np.where(near, np.abs(idx - own[tied, None]), np.iinfo(np.int64).max)
+        nearest[tied] = idx[np.arange(len(tied)), gap.argmin(axis=1)]
+    return nearest
 
 
 def contour_error(
