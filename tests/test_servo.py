@@ -284,3 +284,20 @@ def test_the_run_benchmark_attributes_a_run_to_its_stages() -> None:
     for stage in ("feed timing and schedule", "jerk limits (ruckig)", "servo simulation (MuJoCo)"):
         assert seconds[stage] > 0.0, stage
     assert 0.0 < sum(seconds.values()) <= figures["run_s"] * (1 + 1e-9)
+
+
+def test_the_run_benchmarks_floor_replays_the_runs_own_steps() -> None:
+    """`bench.run_floor.rollout_replay`: ``mujoco.rollout`` of a run's drive commands from its
+    first state retraces its simulated axes (to the round-off of the effort fractions it
+    reads them back from), so the floor times the same physics steps."""
+    from pathlib import Path
+
+    from machine_sim.bench.run_floor import rollout_replay
+    from machine_sim.run import run_scenario
+    from machine_sim.scenario import load_scenario
+
+    scenario = load_scenario(Path(__file__).parents[1] / "scenarios" / "pole_pass.toml")
+    result = run_scenario(scenario)
+    seconds, departure = rollout_replay(load_machine(), result, repeats=1)
+    assert seconds > 0.0
+    assert departure <= 1e-9  # mm and rad

@@ -9,8 +9,8 @@
 * a whole scenario of about 30 s of machine time (``scenarios/machine_bicubic_mi.toml``):
   real-time factor (machine seconds per wall second) without and with the rerun recording, and
   the whole run against MuJoCo's own stepping: ``mujoco.rollout`` over the same number of
-  physics steps, in C (issue 15: at most 3x), and the same steps called from Python cycle by
-  cycle, the floor of any servo law evaluated in Python.
+  physics steps, in C (issue 15: at most 3x): the run's own steps (its drive commands replayed
+  from its first state), and as many steps of the machine at rest.
 
 Targets (issue 5): real-time factor ≥ 50 without recording and ≥ 30 with it; per-cycle cost
 ≤ 2× the floor. Issue 12: the quantised, delayed cascade ≤ 1.5× the ideal servo per cycle.
@@ -28,8 +28,8 @@ from machine_sim.bench.run_floor import (
     DT_S,
     format_floor,
     measure_floor,
-    python_stepping_floor,
     rollout_floor,
+    rollout_replay,
     smooth_commands,
 )
 from machine_sim.bench.run_stages import format_stages, stage_breakdown
@@ -71,17 +71,18 @@ def run(quick: bool = False) -> int:
     print(f"  recording ({size_mb:.0f} MB)              {t_rec:8.2f} s")
     print(f"  real-time factor, no recording    {machine_s / t_run:8.1f}x   (target >= 50)")
     n_steps = n * round(result.dt_s / machine.model.opt.timestep)
-    t_floor = rollout_floor(machine, n_steps)
+    t_replay, departure = rollout_replay(machine, result)
     print(
-        f"  MuJoCo alone, mujoco.rollout of the same {n_steps:,} physics steps {t_floor:.3f} s: "
-        f"the run is {t_run / t_floor:.1f}x that (target <= 3)"
+        f"  MuJoCo alone, mujoco.rollout of the run's own {n_steps:,} physics steps (its drive "
+        f"commands replayed; it departs from the run by {departure:.1e}) {t_replay:.3f} s: "
+        f"the run is {t_run / t_replay:.2f}x that (target <= 3)"
     )
-    substeps = round(result.dt_s / machine.model.opt.timestep)
-    t_python = python_stepping_floor(machine, n, substeps)
+    t_rest = rollout_floor(machine, n_steps)
     print(
-        f"  the same steps called from Python cycle by cycle (mj_step1, mj_step2, mj_step): "
-        f"{t_python:.3f} s, {t_python / t_floor:.2f}x rollout's: the floor of a servo law "
-        "evaluated in Python"
+        f"  as many steps from the home state with the controls at zero {t_rest:.3f} s "
+        f"(the run's steps cost {t_replay / t_rest:.2f}x these: with the drives off most axes "
+        "stand still and the constraint solver has less to do): "
+        f"the run is {t_run / t_rest:.2f}x that"
     )
     rtf_rec = machine_s / (t_run + t_rec)
     print(f"  real-time factor, with recording  {rtf_rec:8.1f}x   (target >= 30)")

@@ -23,6 +23,7 @@ import ruckig
 
 from machine_sim.control.jerk_limit import jerk_limited_references
 from machine_sim.control.servo import simulate
+from machine_sim.evaluate.results import RunResult
 from machine_sim.machine.model import Machine, load_machine
 
 __all__ = ["measure_floor", "smooth_commands"]
@@ -188,24 +189,40 @@ def rollout_floor(machine: Machine, n_steps: int, repeats: int = 3) -> float:
     return best
 
 
-def python_stepping_floor(
-    machine: Machine, n_cycles: int, substeps: int, repeats: int = 3
-) -> float:
-    """Seconds for the same physics steps called from Python cycle by cycle, as a servo law
-    evaluated in Python must call them (``mj_step1``, ``mj_step2``, then ``mj_step`` of the
-    remaining substeps), with nothing else in the loop (best of ``repeats``)."""
+def rollout_replay(machine: Machine, result: RunResult, repeats: int = 3) -> tuple[float, float]:
+    """MuJoCo alone taking the run's own physics steps: ``mujoco.rollout`` from the run's first
+    simulated state, its drive commands replayed (each held over the cycle's substeps), in C
+    from end to end (best of ``repeats``). Unlike `rollout_floor`'s machine left with its
+    drives off (most axes standing still), the constraint solver works on the run's motion:
+    these are the physics steps the run takes, and the fair floor for it.
+
+    Returns (seconds, the replay's largest departure from the run's simulated axes, in the
+    axes' units: 0 up to the round-off of the commands' effort fractions)."""
+    from mujoco import rollout  # noqa: PLC0415 (only the benchmark needs it)
+
     model = machine.model
+    if result.drive_effort is None:
+        raise ValueError("rollout_replay: the run kept no drive commands")
+    substeps = round(result.dt_s / model.opt.timestep)
+    si = machine.si_per_unit
+    qpos_i, dof_i, act_i = (
+        np.asarray(a) for a in (machine.qpos_adr, machine.dof_adr, machine.actuator_ids)
+    )
     data = mujoco.MjData(model)
-    step1, step2, step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
-    rest = substeps - 1
-    best = np.inf
+    data.qpos[qpos_i] = result.axes_sim.q[0] * si
+    data.qvel[dof_i] = result.axes_sim.qd[0] * si
+    mujoco.mj_forward(model, data)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, state0, spec)
+    ctrl = np.zeros((len(result.t_s), model.nu))
+    ctrl[:, act_i] = np.asarray(result.drive_effort) * np.asarray(machine.force_max)
+    control = np.repeat(ctrl, substeps, axis=0)[None]
+    best, states = np.inf, np.empty(0)
     for _ in range(repeats):
-        mujoco.mj_resetData(model, data)
         start = time.perf_counter()
-        for _ in range(n_cycles):
-            step1(model, data)
-            step2(model, data)
-            if rest:
-                step(model, data, rest)
+        states, _ = rollout.rollout(model, data, state0[None], control)
         best = min(best, time.perf_counter() - start)
-    return best
+    q_end = states[0][substeps - 1 :: substeps][:, 1 + qpos_i] / si  # after each cycle
+    departure = float(np.abs(q_end[:-1] - result.axes_sim.q[1:]).max()) if len(q_end) > 1 else 0.0
+    return best, departure
