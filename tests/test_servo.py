@@ -249,6 +249,37 @@ def test_the_compiled_loop_gives_the_python_loops_samples(machine, monkeypatch):
     assert fast.saturated.any()
 
 
+@pytest.mark.parametrize("mechanics", ["rigid", "two-mass with backlash"])
+def test_the_compiled_cascade_gives_the_python_cascades_samples(machine, monkeypatch, mechanics):
+    """The cascade with 1 µm counts, a filtered velocity estimate, delays of 1 and 2 cycles
+    and (one case) a two-mass X with backlash: compiled blocks and the Python cycles record
+    the same samples bit for bit, with the same progress."""
+    from machine_sim.control.sensing import ServoSettings
+
+    compliant = mechanics != "rigid"
+    settings = ServoSettings(
+        structure="cascade",
+        resolution=np.array([1e-3, 1e-3, 1e-3, 1e-5, 1e-5]),
+        velocity_filter_hz=800.0,
+        delay_cycles=np.array([1, 1, 2, 1, 2]),
+        resonance_hz=np.array([150.0 if compliant else 0.0, 0, 0, 0, 0]),
+        backlash=np.array([0.005 if compliant else 0.0, 0, 0, 0, 0]),
+    )
+    refs = sinusoid_refs(machine, 2200)
+    outcomes = []
+    for compiled in (True, False):
+        monkeypatch.setattr(servo, "_COMPILED_LOOP", compiled)
+        calls: list[tuple[int, int]] = []
+        sim = simulate(
+            machine, refs, DT_S, settings=settings, progress=lambda i, n, c=calls: c.append((i, n))
+        )
+        outcomes.append((sim, calls))
+    (fast, fast_calls), (slow, slow_calls) = outcomes
+    assert fast_calls == slow_calls == [(1000, 2200), (2000, 2200), (2200, 2200)]
+    for name in ("q", "qd", "qdd", "torque", "tool_tip_mm", "tool_axis", "qd_sensed"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
+
+
 def test_the_compiled_loop_stops_where_the_python_loop_does(machine, tmp_path, monkeypatch):
     """MuJoCo's reset (seen on the clock) and a diverging servo stop both loops at the same
     cycle, with the same message and partial samples."""

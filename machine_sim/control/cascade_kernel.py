@@ -127,3 +127,67 @@ def velocity_loop(
             s[THETA_M, k] += h * s[OMEGA_M, k]
         else:
             ctrl[actuators[k]] = s[CURRENT, k]
+
+
+@njit(cache=True)
+def cascade_block(
+    steps: tuple,  # (mj_step1, mj_step2, mj_step), ctypes functions of (model, data) addresses
+    addresses: tuple[int, int],
+    clock: np.ndarray,
+    cycles: tuple[int, int, int, int],
+    mj: tuple,
+    index: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    law: tuple,
+    records: tuple,
+    clock_floor: np.ndarray,
+) -> tuple[int, int]:
+    """Cycles ``start`` to ``stop`` − 1 of the cascade (no disturbance), MuJoCo's steps
+    called in C, in the order of `Cascade.cycle` and the servo loop's Python cycle: per cycle
+    ``mj_step1``, the records, `position_loop`, then per substep (``mj_step1`` after the
+    first) `velocity_loop` and ``mj_step2``.
+
+    ``cycles`` is (start, stop, substeps, the cascade's cycle count); ``mj`` MjData's (qpos,
+    qvel, qfrc_bias, M, ctrl, site_xpos, site_xmat, qacc, qfrc_applied); ``index`` the axes'
+    (qpos, dof, actuator) addresses and M's diagonal; ``law`` the cascade's (p, s, ring, held,
+    q_ref, v_ff, u_losses, acc_ff, h, any_compliant); ``records`` (state, u_raw, qdd_si,
+    qd_sensed, site_pos, site_mat). Returns (``stop`` or the first cycle whose clock reads
+    below ``clock_floor``, the count after the last cycle run)."""
+    step1, step2, _ = steps
+    model, data = addresses
+    start, stop, substeps, count = cycles
+    qpos, qvel, bias, mass, ctrl, site_xpos, site_xmat, qacc, applied = mj
+    qpos_adr, dofs, actuators, m_diag_adr = index
+    p, s, ring, held, q_ref, v_ff, u_losses, acc_ff, h, any_compliant = law
+    state, u_raw, qdd_si, qd_sensed, site_pos, site_mat = records
+    n_axes = dofs.shape[0]
+    q_si = np.empty(n_axes)
+    for i in range(start, stop):
+        if clock[0] < clock_floor[i]:
+            return i, count
+        step1(model, data)
+        for k in range(n_axes):
+            q_si[k] = qpos[qpos_adr[k]]
+            state[i, k] = q_si[k]
+            state[i, n_axes + k] = qvel[dofs[k]]
+        site_pos[i] = site_xpos
+        site_mat[i] = site_xmat
+        position_loop(
+            p, s, ring, count, q_si, q_ref[i], v_ff[i], u_losses[i], acc_ff[i], mass,
+            m_diag_adr, bias, dofs,
+        )  # fmt: skip
+        count += 1
+        for sub in range(substeps):
+            if sub:
+                step1(model, data)
+            velocity_loop(
+                p, s, h, sub == 0, qpos, qvel, ctrl, applied, held, qpos_adr, dofs,
+                actuators, any_compliant,
+            )  # fmt: skip
+            step2(model, data)
+            if sub == 0:
+                for k in range(n_axes):
+                    qdd_si[i, k] = qacc[dofs[k]]
+        for k in range(n_axes):
+            u_raw[i, k] = s[LARGEST, k]
+            qd_sensed[i, k] = s[SENSED_VELOCITY, k]
+    return stop, count

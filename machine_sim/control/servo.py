@@ -64,6 +64,7 @@ from machine_sim.control._cycles import (
     nonfinite_state_error,
 )
 from machine_sim.control.cascade import Cascade, cascade_model
+from machine_sim.control.cascade_kernel import cascade_block
 from machine_sim.control.friction import drive_losses
 from machine_sim.control.jerk_limit import AxisReferences
 from machine_sim.control.sensing import IDEAL, Sensor, ServoSettings
@@ -480,12 +481,74 @@ class _ServoLoop:
         self, start: int, stop: int, progress: Callable[[int, int], object] | None
     ) -> None:
         """`_cycles` with the cascade controller (`machine_sim.control.cascade`): the position
-        loop here on the sensed position, the velocity and current loops in its substeps."""
-        model, data, n = self.model, self.data, len(self.refs)
+        loop here on the sensed position, the velocity and current loops in its substeps.
+        Without a disturbance and with MuJoCo's C library at hand, the cycles after the first
+        are compiled blocks (`_cascade_blocks`); otherwise they step from Python."""
         cascade = self.cascade
         assert cascade is not None
-        qpos_i, qvel_i, _ = self.index
         disturbance = self._disturbance()
+        if self.compiled is not None and disturbance is None:
+            if start == 0 and stop > 0:  # the first cycle starts the cascade's state
+                self._cascade_cycles_python(0, 1, cascade, None)
+                start = 1
+            self._cascade_blocks(start, stop, progress)
+            return
+        self._cascade_cycles_python(start, stop, cascade, disturbance, progress)
+
+    def _cascade_blocks(
+        self, start: int, stop: int, progress: Callable[[int, int], object] | None
+    ) -> None:
+        """`_cascade_cycles` without a disturbance, as one compiled call a chunk
+        (`cascade_kernel.cascade_block`, MuJoCo's steps in C): the same records bit for bit."""
+        cascade, data, m = self.cascade, self.data, self.machine
+        assert cascade is not None and self.compiled is not None
+        steps, addresses, clock, floor_s = self.compiled
+        mj = (
+            data.qpos, data.qvel, data.qfrc_bias, data.M, data.ctrl, data.site_xpos,
+            data.site_xmat, data.qacc, data.qfrc_applied,
+        )  # fmt: skip
+        qpos_a, dof_a, act_a, diag_a = (
+            np.ascontiguousarray(x, dtype=np.int64)
+            for x in (m.qpos_adr, m.dof_adr, m.actuator_ids, cascade.m_diag_adr)
+        )
+        index = (qpos_a, dof_a, act_a, diag_a)
+        law = (
+            cascade.p, cascade.s, cascade.ring, cascade.held, cascade.q_ref, cascade.v_ff,
+            cascade.u_losses, cascade.acc_ff, cascade.h, cascade.any_compliant,
+        )  # fmt: skip
+        records = (
+            self.state,
+            self.u_raw,
+            self.qdd_si,
+            self.qd_sensed,
+            self.site_pos,
+            self.site_mat,
+        )
+        i = start
+        while i < stop:  # chunks that end where progress is due
+            chunk = min(stop, (i // _REPORT_EVERY + 1) * _REPORT_EVERY)
+            cycles = (i, chunk, self.substeps, cascade.count)
+            reached, cascade.count = cascade_block(
+                steps, addresses, clock, cycles, mj, index, law, records, floor_s
+            )
+            if reached < chunk:
+                raise self._unstable(reached - 1)
+            i = chunk
+            if progress is not None and i % _REPORT_EVERY == 0 and i < stop:
+                progress(i, len(self.refs))
+
+    def _cascade_cycles_python(
+        self,
+        start: int,
+        stop: int,
+        cascade: Cascade,
+        disturbance: Callable[[int], None] | None,
+        progress: Callable[[int, int], object] | None = None,
+    ) -> None:
+        """`_cascade_cycles` stepped from Python: a disturbance, the first cycle, or no C
+        library at hand."""
+        model, data, n = self.model, self.data, len(self.refs)
+        qpos_i, qvel_i, _ = self.index
         step1 = mujoco.mj_step1
         state, site_pos, site_mat = self.state, self.site_pos, self.site_mat
         u_raw, qdd_si, qd_sensed = self.u_raw, self.qdd_si, self.qd_sensed
