@@ -67,7 +67,7 @@ def test_every_corner_stays_within_its_tolerances(
             assert blends.axis_deviation_deg[line, k - 1] == pytest.approx(
                 angle.max(), rel=0.02, abs=1e-6
             )
-            # To the construction's golden-section resolution (0.618^24 of a w sample).
+            # To the construction's resolution (its grids narrow to 1e-7 of w).
             assert reported == pytest.approx(best.fun, rel=0.02, abs=5e-7)
             assert reported >= best.fun - 1e-7  # a distance it attains (to scipy's resolution)
 

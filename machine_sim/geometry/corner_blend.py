@@ -22,9 +22,20 @@ outgoing slerp. So the path is C² in σ at both junctions, and C^∞ inside.
 
 The tolerance. The deviation used at a corner is how far the blend cuts it: the distance from
 the joint pose's tip to the nearest tip of the blend; and how far it turns the tool from linear
-MI's: the largest angle between their tool axes at the same σ. λ is the largest in (0, ½] (by
-bisection, all corners at once) keeping both within ``tip_tolerance_mm`` and
-``axis_tolerance_deg``; `CornerBlends` records what each corner used.
+MI's: the largest angle between their tool axes at the same σ. λ is (nearly) the largest in
+(0, ½] keeping both within ``tip_tolerance_mm`` and ``axis_tolerance_deg``; `CornerBlends`
+records what each corner used.
+
+Finding λ. Where the legs are straight (the slerps' tips on lines, their tool axes turning at
+constant rates), the blend is the Euclidean Bézier of its control tips and scales with λ about
+the corner: with δ the change of the legs' tip velocity (and of the axis's rate) across the
+joint, per unit σ, the blend at w = ½ is (3/16) λ δ from the corner, and that is its largest
+departure from linear MI at the same σ (the control points sit at ±(1, 0.6, 0.2) λ along the
+legs: Σ C(5, i) 2⁻⁵ |p_i| = 3/8, less the polyline's 0). So λ₀ = min(½, tol / ((3/16) |δ|))
+for each tolerance. The legs of a screw motion are not straight, so λ₀ is only the first
+guess: each round measures the blend at λ on the samples and scales λ by 0.99 / (the largest
+fraction of a tolerance used), keeping the widest λ measured within both; a corner still over
+after `_ROUNDS` is bisected as before. Three rounds are typical, against eleven bisections.
 """
 
 from __future__ import annotations
@@ -38,11 +49,14 @@ import g4
 
 __all__ = ["CornerBlends", "blend_corners"]
 
-_BISECTIONS = 10  # λ to 2^-10 of its range
+_BISECTIONS = 10  # λ to 2^-10 of its range, where the scaling rounds did not settle a corner
+_ROUNDS = 4  # λ scaled by what the blend measures: settles in two or three
+_AIM = 0.99  # of the tightest tolerance, the fraction a scaled λ aims at
+_GOOD = 0.95  # a corner using less than this of its tightest tolerance (and λ < ½) is widened
 _W_SAMPLES = 33  # where the blend's nearest tip to the corner is looked for, then refined
 _AXIS_MARGIN = 0.98
 _NO_BLEND = 1e-9  # λ of a corner kept: the blend covers no sample of the path
-_REFINE = 24  # golden-section steps: the nearest w to 1e-5 of the sample spacing
+_REFINE = 4  # parabola steps from the nearest sample to the nearest w (step 1/32 → 1/16384)
 _LAMBDA_MAX = 0.5
 
 
@@ -63,12 +77,19 @@ class _Joints(NamedTuple):
     e_in: g4.Element
     e_out: g4.Element
     joint: np.ndarray
+    turn: np.ndarray  # (L, n − 1, 2): |δ| of the tip (mm) and of the tool axis (rad), per σ
 
     @classmethod
     def of(cls, poses: g4.Element) -> _Joints:
         c = _coeffs(poses)
         before, at, after = g4.Element(c[:, :-2]), g4.Element(c[:, 1:-1]), g4.Element(c[:, 2:])
-        return cls(before, at, _mul(~before, at), _mul(~at, after), at.as_matrix())
+        m = poses.as_matrix()
+        tip, axis = m[..., :3, 3], m[..., :3, 2]
+        # The change across each joint of the legs' chords (tip) and axis turns, per unit σ.
+        turn = np.stack(
+            [np.linalg.norm(np.diff(x, n=2, axis=1), axis=-1) for x in (tip, axis)], axis=-1
+        )
+        return cls(before, at, _mul(~before, at), _mul(~at, after), m[:, 1:-1], turn)
 
 
 def _controls(joints: _Joints, lam: np.ndarray) -> g4.Element:
@@ -82,22 +103,31 @@ def _controls(joints: _Joints, lam: np.ndarray) -> g4.Element:
     return g4.Element(np.stack([_coeffs(q) for q in (q0, q1, q2, q3, q4, q5)])).leading()
 
 
-def _deviation(
-    joints: _Joints, lam: np.ndarray, refine: int = _REFINE
-) -> tuple[np.ndarray, np.ndarray]:
-    """What each blend changes. The tip: the distance (mm) from the joint pose's tip to the
-    blend's nearest tip, found on `_W_SAMPLES` values of w and then by ``refine``
-    golden-section steps between the nearest sample's neighbours; it is a distance the blend
-    attains, never less than the true nearest. The tool axis: the largest angle (rad) between
-    the blend's and linear MI's at the same σ, on the samples."""
+class _Measure(NamedTuple):
+    """What a blend changes, on the samples (`_measure`), each ``(L, n − 1)``: the tip's
+    nearest distance to the joint's (mm), the tool axis's largest angle from linear MI's at
+    the same σ (rad), and the w of the nearest sample."""
+
+    tip: np.ndarray
+    axis: np.ndarray
+    w_near: np.ndarray
+
+    def where(self, take: np.ndarray, other: _Measure) -> _Measure:
+        return _Measure(*(np.where(take, a, b) for a, b in zip(self, other, strict=True)))
+
+
+def _blend_tips(controls: g4.Element, w: np.ndarray) -> np.ndarray:
+    return np.asarray(g4.de_casteljau(controls, w).as_matrix())[..., :3, 3]
+
+
+def _measure(joints: _Joints, lam: np.ndarray) -> _Measure:
+    """What each blend of half-width ``lam`` changes, on `_W_SAMPLES` values of w: a tip
+    distance the blend attains (never less than the nearest), and the axis's largest angle
+    on the samples."""
     controls = _controls(joints, lam)
-    before, at_joint, e_in, e_out, joint = joints
-
-    def blend_at(w: np.ndarray) -> np.ndarray:
-        return g4.de_casteljau(controls, w).as_matrix()
-
+    before, at_joint, e_in, e_out, joint, _ = joints
     grid = np.linspace(0.0, 1.0, _W_SAMPLES).reshape(-1, 1, 1)
-    m = blend_at(grid)
+    m = g4.de_casteljau(controls, grid).as_matrix()
     distance = np.linalg.norm(m[..., :3, 3] - joint[..., :3, 3], axis=-1)
     # Linear MI at the same σ = k − λ + 2λw: piece k − 1 before the joint, piece k after.
     offset = (2.0 * grid - 1.0) * lam  # σ − k
@@ -105,25 +135,31 @@ def _deviation(
     mi_out = _mul(at_joint, e_out.power(np.clip(offset, 0.0, 1.0))).as_matrix()
     mi_axis = np.where((offset < 0.0)[..., None], mi_in[..., :3, 2], mi_out[..., :3, 2])
     cos = np.clip(np.einsum("...i,...i->...", m[..., :3, 2], mi_axis), -1.0, 1.0)
-    axis = np.arccos(cos).max(axis=0)
     nearest = np.argmin(distance, axis=0)
-    tip = np.min(distance, axis=0)
-    if refine:
-        step = 1.0 / (_W_SAMPLES - 1)
-        flat = grid.ravel()
-        a = np.clip(flat[nearest] - step, 0.0, 1.0)
-        b = np.clip(flat[nearest] + step, 0.0, 1.0)
-        ratio = (np.sqrt(5.0) - 1.0) / 2.0
+    return _Measure(distance.min(axis=0), np.arccos(cos).max(axis=0), grid.ravel()[nearest])
 
-        def dist(w: np.ndarray) -> np.ndarray:
-            return np.linalg.norm(blend_at(w)[..., :3, 3] - joint[..., :3, 3], axis=-1)
 
-        for _ in range(refine):
-            u, v = b - ratio * (b - a), a + ratio * (b - a)
-            closer = dist(u) < dist(v)
-            a, b = np.where(closer, a, u), np.where(closer, v, b)
-        tip = np.minimum(tip, dist(0.5 * (a + b)))
-    return tip, axis
+def _refine_tip(joints: _Joints, controls: g4.Element, measured: _Measure) -> np.ndarray:
+    """The tip's nearest distance to the joint's, refined from the nearest sample: `_REFINE`
+    steps, each the vertex of the parabola through the squared distance at w − h, w, w + h
+    (the squared distance is smooth, and a parabola near its minimum even where the blend
+    nearly passes the corner and the distance is a V), h an eighth of the last step's. The
+    least distance evaluated: one the blend attains, never less than the true nearest.
+    ``controls``: the blends' (`_controls`)."""
+    joint_tip = joints.joint[..., :3, 3]
+    tip, w, h = measured.tip, measured.w_near, 1.0 / (_W_SAMPLES - 1)
+    steps = np.array([-1.0, 0.0, 1.0]).reshape(-1, 1, 1)
+    for _ in range(_REFINE):
+        ws = np.clip(w + steps * h, 0.0, 1.0)
+        f = np.sum((_blend_tips(controls, ws) - joint_tip) ** 2, axis=-1)
+        tip = np.minimum(tip, np.sqrt(f.min(axis=0)))
+        curvature = f[0] - 2.0 * f[1] + f[2]
+        safe = np.where(curvature > 0.0, curvature, 1.0)
+        least = np.take_along_axis(ws, np.argmin(f, axis=0)[None], 0)[0]
+        vertex = np.where(curvature > 0.0, w + 0.5 * h * (f[0] - f[2]) / safe, least)
+        w, h = np.clip(vertex, np.maximum(w - h, 0.0), np.minimum(w + h, 1.0)), h / 8.0
+    last = np.linalg.norm(_blend_tips(controls, w[None]) - joint_tip, axis=-1)[0]
+    return np.minimum(tip, last)
 
 
 @dataclass(frozen=True)
@@ -176,6 +212,49 @@ class CornerBlends:
         return g4.Element(out.reshape(*shape, *out.shape[-2:]))
 
 
+def _scaled_search(joints: _Joints, tip_tol: float, axis_tol: float) -> tuple[np.ndarray, _Measure]:
+    """λ of every corner (module docstring, "Finding λ"), the widest measured within both
+    tolerances, and what it measured. The search measures on the samples alone: a tip
+    distance the blend attains, never below the nearest, so a λ it accepts is within the tip
+    tolerance; the axis's largest angle on the samples keeps `_AXIS_MARGIN` of its tolerance
+    for what falls between them. A corner that fits no blend has λ = 0."""
+    tol = np.array([tip_tol, axis_tol])
+    with np.errstate(divide="ignore"):
+        lam = np.min(np.minimum(_LAMBDA_MAX, tol / (3.0 / 16.0 * joints.turn)), axis=-1)
+    lam = np.maximum(lam, 1e-12)
+    best = np.zeros_like(lam)  # the widest λ measured within both tolerances
+    failed = np.full_like(lam, np.inf)  # the narrowest measured outside them
+    kept: _Measure | None = None
+    settled = False
+    for _ in range(_ROUNDS):
+        measured = _measure(joints, lam)
+        used = np.maximum(measured.tip / tip_tol, measured.axis / axis_tol)
+        ok = used <= 1.0
+        wider = ok & (lam > best)
+        kept = measured if kept is None else measured.where(wider, kept)
+        best = np.where(wider, lam, best)
+        failed = np.where(ok, failed, np.minimum(failed, lam))
+        scaled = np.minimum(_LAMBDA_MAX, lam * _AIM / np.maximum(used, 1e-300))
+        scaled = np.where(scaled < failed, scaled, 0.5 * (best + failed))  # never back over
+        again = (~ok | ((used < _GOOD) & (lam < _LAMBDA_MAX))) & (scaled > best)
+        if not again.any():
+            settled = True
+            break
+        lam = np.where(again, np.maximum(scaled, 1e-12), lam)
+    assert kept is not None
+    if settled or (best > 0.0).all():
+        return best, kept
+    # A corner the rounds did not settle: bisection between what was measured either side.
+    lo, hi = best, np.where(best > 0.0, best, np.minimum(failed, _LAMBDA_MAX))
+    for _ in range(_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        measured = _measure(joints, np.maximum(mid, 1e-12))
+        fits = (measured.tip <= tip_tol) & (measured.axis <= axis_tol)
+        kept = measured.where(fits & (mid > lo), kept)
+        lo, hi = np.where(fits, mid, lo), np.where(fits, hi, mid)
+    return lo, kept
+
+
 def blend_corners(
     poses: g4.Element,
     tip_tolerance_mm: float,
@@ -190,20 +269,12 @@ def blend_corners(
     signed = g4.continuous_signs(poses)  # §5: each slerp takes the short way
     joints = _Joints.of(signed)
     axis_tol = _AXIS_MARGIN * np.radians(axis_tolerance_deg)
-    shape = (poses.shape[0], poses.shape[1] - 2)
-    lo, hi = np.zeros(shape), np.full(shape, _LAMBDA_MAX)
-    # The search measures on the samples alone: a distance the blend attains, never below the
-    # nearest, so a λ it accepts is within the tip tolerance; the axis's largest angle on the
-    # samples keeps `_AXIS_MARGIN` of its tolerance for what falls between them.
-    tip, axis = _deviation(joints, hi, refine=0)
-    lo = np.where((tip <= tip_tolerance_mm) & (axis <= axis_tol), hi, lo)  # the widest fits
-    for _ in range(_BISECTIONS):
-        mid = 0.5 * (lo + hi)
-        tip, axis = _deviation(joints, np.maximum(mid, 1e-12), refine=0)
-        ok = (tip <= tip_tolerance_mm) & (axis <= axis_tol)
-        lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
-    lam = np.maximum(lo, _NO_BLEND)  # a corner that fits no blend keeps a vanishing one
+    found, measured = _scaled_search(joints, tip_tolerance_mm, axis_tol)
+    lam = np.maximum(found, _NO_BLEND)  # a corner that fits no blend keeps a vanishing one
     if blendable is not None:
         lam = np.where(np.asarray(blendable, dtype=bool), lam, _NO_BLEND)
-    tip, axis = _deviation(joints, lam)
-    return CornerBlends(signed, lam, _controls(joints, lam), tip, np.degrees(axis))
+    if np.any(lam != found):  # a corner kept: measure the vanishing blend it has
+        measured = measured.where(lam == found, _measure(joints, lam))
+    controls = _controls(joints, lam)
+    tip = _refine_tip(joints, controls, measured)
+    return CornerBlends(signed, lam, controls, tip, np.degrees(measured.axis))
