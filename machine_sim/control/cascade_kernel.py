@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from machine_sim.control.servo_kernel import copy_sites
+
 # Rows of the parameter array p.
 KV, KVP, KI_H, CURRENT_ALPHA, FORCE_MAX, MOTOR_J, RESOLUTION, COMPLIANT = range(8)
 SPRING, SPRING_DAMPING, HALF_GAP, INV_MOTOR, FILTER_ALPHA, ESTIMATE, GRAVITY = range(8, 15)
@@ -169,8 +171,7 @@ def cascade_block(
             q_si[k] = qpos[qpos_adr[k]]
             state[i, k] = q_si[k]
             state[i, n_axes + k] = qvel[dofs[k]]
-        site_pos[i] = site_xpos
-        site_mat[i] = site_xmat
+        copy_sites(i, site_xpos, site_xmat, site_pos, site_mat)
         position_loop(
             p, s, ring, count, q_si, q_ref[i], v_ff[i], u_losses[i], acc_ff[i], mass,
             m_diag_adr, bias, dofs,

@@ -15,6 +15,19 @@ N_AXES = 5
 
 
 @njit(cache=True, nogil=True)
+def copy_sites(
+    i: int, xpos: np.ndarray, xmat: np.ndarray, site_pos: np.ndarray, site_mat: np.ndarray
+) -> None:
+    """The sites' frames into record i, element by element: an array assignment would compile
+    numba's shape-mismatch error with its string formatting, seconds on first use."""
+    for s in range(xpos.shape[0]):
+        for j in range(3):
+            site_pos[i, s, j] = xpos[s, j]
+        for j in range(9):
+            site_mat[i, s, j] = xmat[s, j]
+
+
+@njit(cache=True, nogil=True)
 def ideal_cycle(
     i: int,
     mj: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
@@ -37,8 +50,7 @@ def ideal_cycle(
     for k in range(N_AXES):
         row[k] = qpos[qpos_i[k]]
         row[N_AXES + k] = qvel[qvel_i[k]]
-    site_pos[i] = site_xpos
-    site_mat[i] = site_xmat
+    copy_sites(i, site_xpos, site_xmat, site_pos, site_mat)
     for k in range(N_AXES):
         u = 0.0
         for j in range(2 * N_AXES):
