@@ -86,5 +86,6 @@ def run(quick: bool = False) -> int:
     )
     rtf_rec = machine_s / (t_run + t_rec)
     print(f"  real-time factor, with recording  {rtf_rec:8.1f}x   (target >= 30)")
+    stage_breakdown(scenario)  # the first profiled run in a process pays for first calls
     print(format_stages(stage_breakdown(scenario)))
     return 0
