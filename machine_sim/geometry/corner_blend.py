@@ -91,6 +91,11 @@ class _Joints(NamedTuple):
         )
         return cls(before, at, _mul(~before, at), _mul(~at, after), m[:, 1:-1], turn)
 
+    def subset(self, mask: np.ndarray) -> _Joints:
+        """The joints where ``mask`` (L, n − 1) holds, flat."""
+        before, at, e_in, e_out, joint, turn = self
+        return _Joints(before[mask], at[mask], e_in[mask], e_out[mask], joint[mask], turn[mask])
+
 
 def _controls(joints: _Joints, lam: np.ndarray) -> g4.Element:
     """The six control poses ``(6, L, n − 1)`` of every interior joint for half-widths ``lam``
@@ -115,6 +120,13 @@ class _Measure(NamedTuple):
     def where(self, take: np.ndarray, other: _Measure) -> _Measure:
         return _Measure(*(np.where(take, a, b) for a, b in zip(self, other, strict=True)))
 
+    def put(self, mask: np.ndarray, sub: _Measure) -> _Measure:
+        """These measures with the corners where ``mask`` holds replaced by ``sub`` (flat)."""
+        out = _Measure(*(a.copy() for a in self))
+        for a, b in zip(out, sub, strict=True):
+            a[mask] = b
+        return out
+
 
 def _blend_tips(controls: g4.Element, w: np.ndarray) -> np.ndarray:
     return np.asarray(g4.de_casteljau(controls, w).as_matrix())[..., :3, 3]
@@ -126,7 +138,7 @@ def _measure(joints: _Joints, lam: np.ndarray) -> _Measure:
     on the samples."""
     controls = _controls(joints, lam)
     before, at_joint, e_in, e_out, joint, _ = joints
-    grid = np.linspace(0.0, 1.0, _W_SAMPLES).reshape(-1, 1, 1)
+    grid = np.linspace(0.0, 1.0, _W_SAMPLES).reshape((-1,) + (1,) * lam.ndim)
     m = g4.de_casteljau(controls, grid).as_matrix()
     distance = np.linalg.norm(m[..., :3, 3] - joint[..., :3, 3], axis=-1)
     # Linear MI at the same σ = k − λ + 2λw: piece k − 1 before the joint, piece k after.
@@ -148,7 +160,7 @@ def _refine_tip(joints: _Joints, controls: g4.Element, measured: _Measure) -> np
     ``controls``: the blends' (`_controls`)."""
     joint_tip = joints.joint[..., :3, 3]
     tip, w, h = measured.tip, measured.w_near, 1.0 / (_W_SAMPLES - 1)
-    steps = np.array([-1.0, 0.0, 1.0]).reshape(-1, 1, 1)
+    steps = np.array([-1.0, 0.0, 1.0]).reshape((-1,) + (1,) * tip.ndim)
     for _ in range(_REFINE):
         ws = np.clip(w + steps * h, 0.0, 1.0)
         f = np.sum((_blend_tips(controls, ws) - joint_tip) ** 2, axis=-1)
@@ -224,14 +236,14 @@ def _scaled_search(joints: _Joints, tip_tol: float, axis_tol: float) -> tuple[np
     lam = np.maximum(lam, 1e-12)
     best = np.zeros_like(lam)  # the widest λ measured within both tolerances
     failed = np.full_like(lam, np.inf)  # the narrowest measured outside them
-    kept: _Measure | None = None
+    measured = _measure(joints, lam)
+    kept = measured
     settled = False
-    for _ in range(_ROUNDS):
-        measured = _measure(joints, lam)
+    for round_ in range(_ROUNDS):
         used = np.maximum(measured.tip / tip_tol, measured.axis / axis_tol)
         ok = used <= 1.0
         wider = ok & (lam > best)
-        kept = measured if kept is None else measured.where(wider, kept)
+        kept = measured.where(wider, kept)
         best = np.where(wider, lam, best)
         failed = np.where(ok, failed, np.minimum(failed, lam))
         scaled = np.minimum(_LAMBDA_MAX, lam * _AIM / np.maximum(used, 1e-300))
@@ -240,8 +252,11 @@ def _scaled_search(joints: _Joints, tip_tol: float, axis_tol: float) -> tuple[np
         if not again.any():
             settled = True
             break
+        if round_ == _ROUNDS - 1:
+            break
+        # Only the corners still moving are measured again.
         lam = np.where(again, np.maximum(scaled, 1e-12), lam)
-    assert kept is not None
+        measured = measured.put(again, _measure(joints.subset(again), lam[again]))
     if settled or (best > 0.0).all():
         return best, kept
     # A corner the rounds did not settle: bisection between what was measured either side.
