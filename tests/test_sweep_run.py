@@ -54,6 +54,8 @@ def test_local_pool_and_dask_local_give_identical_rows(tmp_path: Path) -> None:
     local = run_sweep(path, tmp_path / "local", workers=2, quiet=True, log=lambda _: None)
     dask = run_sweep(path, tmp_path / "dask", workers=2, dask="local", quiet=True, log=print)
     assert local.ran == dask.ran == 10
+    # The time of the plots and summary after the last case is kept (the benchmark reads it).
+    assert 0.0 < local.summary_s and 0.0 < dask.summary_s
     a = {r["case_id"]: r for r in _jsonl(tmp_path / "local")}
     b = {r["case_id"]: r for r in _jsonl(tmp_path / "dask")}
     assert a.keys() == b.keys()

@@ -61,26 +61,29 @@ _EXECUTORS: list[tuple[str, int, str | None]] = [
     ("Dask LocalCluster, 2 workers", 2, "local"),
 ]
 TARGET_TWO = 1.85
+# One sweep run: wall s, the cases' own s, the cases, the summary's s after the last case.
+_Run = tuple[float, float, int, float]
 TARGET_DASK = 1.15
 
 
-def _time(path: Path, out: Path, workers: int, dask: str | None) -> tuple[float, float, int]:
-    """Wall seconds of one sweep run, the sum of its cases' own seconds, and its cases."""
+def _time(path: Path, out: Path, workers: int, dask: str | None) -> _Run:
+    """Wall seconds of one sweep run, the sum of its cases' own seconds, its cases, and the
+    seconds of its plots and summary after the last case."""
     t0 = time.perf_counter()
     o = run_sweep(path, out, workers=workers, dask=dask, quiet=True, log=lambda _: None)
     wall = time.perf_counter() - t0
     if o.failed or o.lost or len(o.rows) != len(o.sweep.cases):
         raise RuntimeError(f"benchmark sweep did not finish cleanly: {o.failed} {o.lost}")
     rows = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
-    return wall, sum(r["wall_s"] for r in rows), len(rows)
+    return wall, sum(r["wall_s"] for r in rows), len(rows), o.summary_s
 
 
 def _measure(
     text: str, tmp: Path, executors: list[tuple[str, int, str | None]], rounds: int
-) -> dict[str, list[tuple[float, float, int]]]:
+) -> dict[str, list[_Run]]:
     path = tmp / f"{len(list(tmp.iterdir()))}.toml"
     path.write_text(text)
-    runs: dict[str, list[tuple[float, float, int]]] = {label: [] for label, _, _ in executors}
+    runs: dict[str, list[_Run]] = {label: [] for label, _, _ in executors}
     for r in range(rounds):
         for label, workers, dask in executors if r % 2 == 0 else executors[::-1]:
             out = tmp / f"{path.stem}_{r}_{workers}_{dask}"
@@ -88,24 +91,34 @@ def _measure(
     return runs
 
 
-def _median(runs: list[tuple[float, float, int]], k: int) -> float:
+def _median(runs: list[_Run], k: int) -> float:
     return statistics.median(r[k] for r in runs)
 
 
-def _report(title: str, runs: dict[str, list[tuple[float, float, int]]], machine: bool) -> None:
+def _report(title: str, runs: dict[str, list[_Run]], machine: bool) -> None:
     n_runs = len(next(iter(runs.values())))
     cases = next(iter(runs.values()))[0][2]
     print(f"{title}: {cases} cases, median of {n_runs} run(s)")
-    print(f"  {'executor':<30}{'wall s':>9}{'spread':>14}{'case s':>9}{'speed-up':>10}")
+    print(
+        f"  {'executor':<30}{'wall s':>9}{'spread':>14}{'case s':>9}{'summary s':>11}"
+        f"{'speed-up':>10}"
+    )
     one = _median(runs["local pool, 1 worker"], 0)
     for label, rs in runs.items():
         walls = [r[0] for r in rs]
         spread = f"{min(walls):.2f}-{max(walls):.2f}"
         wall = _median(rs, 0)
-        print(f"  {label:<30}{wall:9.2f}{spread:>14}{_median(rs, 1):9.2f}{one / wall:9.2f}x")
+        print(
+            f"  {label:<30}{wall:9.2f}{spread:>14}{_median(rs, 1):9.2f}{_median(rs, 3):11.2f}"
+            f"{one / wall:9.2f}x"
+        )
     two = _median(runs["local pool, 2 workers"], 0)
     verdict = "met" if one / two >= TARGET_TWO else "NOT met"
     print(f"  2 workers against 1: {one / two:.2f}x (target >= {TARGET_TWO}x: {verdict})")
+    # Without the plots and summary, written once after the last case by the parent.
+    one_c = _median([(r[0] - r[3], *r[1:]) for r in runs["local pool, 1 worker"]], 0)
+    two_c = _median([(r[0] - r[3], *r[1:]) for r in runs["local pool, 2 workers"]], 0)
+    print(f"  the same without the summary after the last case: {one_c / two_c:.2f}x")
     if "Dask LocalCluster, 2 workers" in runs:
         ratio = _median(runs["Dask LocalCluster, 2 workers"], 0) / two
         verdict = "met" if ratio <= TARGET_DASK else "NOT met"
@@ -143,5 +156,8 @@ def run(quick: bool = False) -> int:
             n="[5, 7]" if quick else "[6, 8, 10, 12]",
         )
         _report("geometry sweep", _measure(geometry, tmp, executors, rounds), machine=False)
-    print("  case s: the sum of the cases' own times; wall includes starting the workers.")
+    print(
+        "  case s: the sum of the cases' own times; wall includes starting the workers; "
+        "summary s: the plots and summary files, written after the last case."
+    )
     return 0

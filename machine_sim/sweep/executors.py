@@ -14,6 +14,7 @@ import contextlib
 import multiprocessing
 import os
 import sys
+import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -208,6 +209,7 @@ class SweepOutcome:
     rows: tuple[dict[str, Any], ...] = ()
     slopes: tuple[dict[str, Any], ...] = ()
     files: tuple[Path, ...] = ()
+    summary_s: float = 0.0  # writing the plots and the summary after the last case
 
 
 def _cost(case: Case) -> float:
@@ -253,6 +255,7 @@ def run_sweep(
         stale = len(files.rows) - len(rows)
         if stale:
             log(f"  {stale} rows in {files.jsonl} are not cases of this sweep; not summarised")
+        summary_start = time.perf_counter()
         slopes = convergence_groups(sweep.stage, rows)
         servo = plot_servo(sweep, rows, out / "servo.png")
         front = plot_front(sweep, rows, out / "front.png")
@@ -262,6 +265,7 @@ def run_sweep(
             *([front] if front else []),
             *write_summary(sweep, rows, slopes, out),
         ]
+        summary_s = time.perf_counter() - summary_start
     finally:
         files.close()
     return SweepOutcome(
@@ -273,6 +277,7 @@ def run_sweep(
         rows=tuple(rows),
         slopes=tuple(slopes),
         files=tuple(written),
+        summary_s=summary_s,
     )
 
 
