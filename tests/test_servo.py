@@ -280,6 +280,29 @@ def test_the_compiled_cascade_gives_the_python_cascades_samples(machine, monkeyp
         np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
 
 
+def test_the_loop_steps_in_c_only_while_mujocos_memory_leaves_room(machine, monkeypatch):
+    """MuJoCo's fatal errors would end the process inside a compiled loop, so the blocks step
+    in C only after a first block from Python, and only while the arena and stack have used
+    at most `_C_STEPPING_MEMORY_SHARE` of the data's memory; the samples are the same."""
+    refs = sinusoid_refs(machine, 400)
+    starts: list[int] = []
+    compiled_block = servo.ideal_block
+
+    def counted(steps, addresses, clock, cycles, *rest):
+        starts.append(cycles[0])
+        return compiled_block(steps, addresses, clock, cycles, *rest)
+
+    monkeypatch.setattr(servo, "ideal_block", counted)
+    roomy = simulate(machine, refs, DT_S)
+    assert starts and min(starts) == servo._CHECK_EVERY + 1  # the first block from Python
+    starts.clear()
+    monkeypatch.setattr(servo, "_C_STEPPING_MEMORY_SHARE", 0.0)  # no room: Python throughout
+    tight = simulate(machine, refs, DT_S)
+    assert starts == []
+    for name in ("q", "qd", "qdd", "torque", "tool_tip_mm"):
+        np.testing.assert_array_equal(getattr(roomy, name), getattr(tight, name), err_msg=name)
+
+
 def test_the_compiled_loop_stops_where_the_python_loop_does(machine, tmp_path, monkeypatch):
     """MuJoCo's reset (seen on the clock) and a diverging servo stop both loops at the same
     cycle, with the same message and partial samples."""

@@ -6,6 +6,13 @@ does, and the loop runs at ``mujoco.rollout``'s speed. The kernel also reads the
 (``mjData.time``, to see MuJoCo's reset after a blow-up), which the bindings give only as a
 Python float: `clock_view` finds the field's address once per process.
 
+MuJoCo's fatal errors (``mju_error``: in stepping, a stack overflow in the data's arena) are
+turned into Python exceptions by the bindings only inside their own calls; called here, MuJoCo
+prints the error and ends the process. The servo loops therefore step in C only while MuJoCo's
+memory use leaves ample room (`machine_sim.control.servo`), as it does on any machine we ship
+by four orders of magnitude; its warnings (instabilities, a full constraint arena) are printed
+as usual and seen by the loops' checks.
+
 Everything here is optional: where the library or the field cannot be found (another
 platform, another layout), `stepping` and `clock_view` return None and the servo loop steps
 from Python instead, with the same results.

@@ -98,6 +98,10 @@ _REPORT_EVERY = 1000  # cycles between progress calls: ~40 ms of work, a smooth 
 # within a few cycles, so at most 64 ms of machine time are simulated past the failure.
 _CHECK_EVERY = 64
 _COMPILED_LOOP = True  # step the ideal loop in C where MuJoCo's library is found (tests: False)
+# MuJoCo's fatal errors (a stack overflow in its arena) are caught by the bindings only inside
+# their own calls; inside a compiled loop MuJoCo would end the process. The loops step in C
+# only while the arena and stack have used at most this share of the data's memory so far.
+_C_STEPPING_MEMORY_SHARE = 0.5
 
 
 @dataclass(frozen=True, eq=False)
@@ -378,12 +382,14 @@ class _ServoLoop:
         The records, the law and the drives' commands of a cycle are one compiled call
         (`servo_kernel.ideal_cycle`), reading and writing MjData's arrays at the axes'
         addresses: ten numpy calls on five-element arrays cost more than the physics. Where
-        MuJoCo's C library is at hand (`mujoco_c`), the whole block is one compiled call
-        (`servo_kernel.ideal_block`) that calls MuJoCo's steps in C; otherwise the cycles step
-        from Python, with the same results. Progress at the block's last cycle is reported by
+        MuJoCo's C library is at hand (`mujoco_c`), every block after the first is one compiled
+        call (`servo_kernel.ideal_block`) that calls MuJoCo's steps in C while MuJoCo's memory
+        use leaves room (`_in_c`); otherwise the cycles step from Python, with the same
+        results. Progress at the block's last cycle is reported by
         `run`, after the block's check."""
         mj, index, law, out, qacc_out = self._kernel_args()
-        if self.compiled is not None:
+        if self._in_c(start):
+            assert self.compiled is not None
             steps, addresses, clock, floor_s = self.compiled
             i = start
             while i < stop:  # chunks that end where progress is due
@@ -414,6 +420,16 @@ class _ServoLoop:
                 step(model, data, rest)
             if progress is not None and (i + 1) % _REPORT_EVERY == 0 and i + 1 < stop:
                 progress(i + 1, n)
+
+    def _in_c(self, start: int) -> bool:
+        """Whether the block from cycle ``start`` steps in C: MuJoCo's library is at hand, the
+        first block has stepped from Python (the cascade's state starts there, and MuJoCo's
+        memory use is seen), and that use leaves room (`_C_STEPPING_MEMORY_SHARE`)."""
+        if self.compiled is None or start == 0:
+            return False
+        data = self.data
+        used = int(data.maxuse_stack) + int(data.maxuse_arena)
+        return used <= _C_STEPPING_MEMORY_SHARE * int(data.narena)
 
     def _kernel_args(self) -> tuple:
         """The ideal kernels' arrays (`servo_kernel`): MjData's arrays (views valid for its
@@ -482,15 +498,12 @@ class _ServoLoop:
     ) -> None:
         """`_cycles` with the cascade controller (`machine_sim.control.cascade`): the position
         loop here on the sensed position, the velocity and current loops in its substeps.
-        Without a disturbance and with MuJoCo's C library at hand, the cycles after the first
-        are compiled blocks (`_cascade_blocks`); otherwise they step from Python."""
+        Without a disturbance, the blocks after the first are compiled (`_cascade_blocks`)
+        where `_in_c` allows; otherwise they step from Python."""
         cascade = self.cascade
         assert cascade is not None
         disturbance = self._disturbance()
-        if self.compiled is not None and disturbance is None:
-            if start == 0 and stop > 0:  # the first cycle starts the cascade's state
-                self._cascade_cycles_python(0, 1, cascade, None)
-                start = 1
+        if disturbance is None and self._in_c(start):
             self._cascade_blocks(start, stop, progress)
             return
         self._cascade_cycles_python(start, stop, cascade, disturbance, progress)
