@@ -191,8 +191,10 @@ def rollout_floor(machine: Machine, n_steps: int, repeats: int = 3) -> float:
 
 def rollout_replay(machine: Machine, result: RunResult, repeats: int = 3) -> tuple[float, float]:
     """MuJoCo alone taking the run's own physics steps: ``mujoco.rollout`` from the run's first
-    simulated state, its drive commands replayed (each held over the cycle's substeps), in C
-    from end to end (best of ``repeats``). Unlike `rollout_floor`'s machine left with its
+    simulated state, its drive commands replayed (each held over the cycle's substeps, as the
+    ideal servo holds them: a cascade changes its command every substep, and a run in several
+    blocks restarts each, so their replays depart), in C from end to end (best of
+    ``repeats``). Unlike `rollout_floor`'s machine left with its
     drives off (most axes standing still), the constraint solver works on the run's motion:
     these are the physics steps the run takes, and the fair floor for it.
 
