@@ -97,7 +97,7 @@ _REPORT_EVERY = 1000  # cycles between progress calls: ~40 ms of work, a smooth 
 # Cycles between vectorised divergence checks: a diverging servo grows by orders of magnitude
 # within a few cycles, so at most 64 ms of machine time are simulated past the failure.
 _CHECK_EVERY = 64
-_COMPILED_LOOP = True  # step the ideal loop in C where MuJoCo's library is found (tests: False)
+_COMPILED_LOOP = True  # step the servo loops in C where MuJoCo's library is found (tests: False)
 # MuJoCo's fatal errors (a stack overflow in its arena) are caught by the bindings only inside
 # their own calls; inside a compiled loop MuJoCo would end the process. The loops step in C
 # only while the arena and stack have used at most this share of the data's memory so far.
@@ -346,7 +346,7 @@ class _ServoLoop:
         # clock must read i * dt_s, so anything below (i - 1/2) dt_s means a reset.
         self.clock_floor = ((np.arange(n) - 0.5) * dt_s).tolist()
         self.kernel_args: tuple | None = None
-        # The ideal loop in one compiled call, MuJoCo's steps in C (`mujoco_c`), if at hand.
+        # The loops' blocks as compiled calls, MuJoCo's steps in C (`mujoco_c`), if at hand.
         steps, clock = mujoco_c.stepping(), mujoco_c.clock_view(self.data)
         self.compiled = (
             (steps, (model._address, self.data._address), clock, np.asarray(self.clock_floor))
@@ -385,24 +385,22 @@ class _ServoLoop:
         MuJoCo's C library is at hand (`mujoco_c`), every block after the first is one compiled
         call (`servo_kernel.ideal_block`) that calls MuJoCo's steps in C while MuJoCo's memory
         use leaves room (`_in_c`); otherwise the cycles step from Python, with the same
-        results. Progress at the block's last cycle is reported by
-        `run`, after the block's check."""
+        results. Progress at the block's last cycle is reported by `run`, after the block's
+        check."""
         mj, index, law, out, qacc_out = self._kernel_args()
         if self._in_c(start):
             assert self.compiled is not None
             steps, addresses, clock, floor_s = self.compiled
-            i = start
-            while i < stop:  # chunks that end where progress is due
-                chunk = min(stop, (i // _REPORT_EVERY + 1) * _REPORT_EVERY)
+
+            def block(i: int, chunk: int) -> int:
                 cycles = (i, chunk, self.substeps - 1)
-                reached = ideal_block(
-                    steps, addresses, clock, cycles, mj, index, law, out, qacc_out, floor_s
+                return int(
+                    ideal_block(
+                        steps, addresses, clock, cycles, mj, index, law, out, qacc_out, floor_s
+                    )
                 )
-                if reached < chunk:
-                    raise self._unstable(reached - 1)
-                i = chunk
-                if progress is not None and i % _REPORT_EVERY == 0 and i < stop:
-                    progress(i, len(self.refs))
+
+            self._chunks(start, stop, progress, block)
             return
         model, data, n = self.model, self.data, len(self.refs)
         qacc, qdd_si = qacc_out
@@ -537,13 +535,31 @@ class _ServoLoop:
             self.site_pos,
             self.site_mat,
         )
-        i = start
-        while i < stop:  # chunks that end where progress is due
-            chunk = min(stop, (i // _REPORT_EVERY + 1) * _REPORT_EVERY)
+
+        def block(i: int, chunk: int) -> int:
+            assert cascade is not None
             cycles = (i, chunk, self.substeps, cascade.count)
             reached, cascade.count = cascade_block(
                 steps, addresses, clock, cycles, mj, index, law, records, floor_s
             )
+            return int(reached)
+
+        self._chunks(start, stop, progress, block)
+
+    def _chunks(
+        self,
+        start: int,
+        stop: int,
+        progress: Callable[[int, int], object] | None,
+        block: Callable[[int, int], int],
+    ) -> None:
+        """Cycles ``start`` to ``stop`` − 1 as compiled calls ``block(i, chunk)`` that end
+        where progress is due; each returns the cycle it reached, short of ``chunk`` where
+        MuJoCo reset the data (the cycle before it is named)."""
+        i = start
+        while i < stop:
+            chunk = min(stop, (i // _REPORT_EVERY + 1) * _REPORT_EVERY)
+            reached = block(i, chunk)
             if reached < chunk:
                 raise self._unstable(reached - 1)
             i = chunk
