@@ -511,3 +511,51 @@ def local_nearest(tree: object, pts: np.ndarray, own: np.ndarray, n_path: int) -
     near = d <= d[:, :1] + 1e-3
     gap = np.where(near, np.abs(idx - own[:, None]), np.iinfo(np.int64).max)
     return idx[np.arange(len(pts)), gap.argmin(axis=1)]
+
+
+# -- the sensor: quantisation, velocity estimate, delay ---------------------------------------
+
+
+class Sensor:
+    """`sensing.Sensor` as it was, in numpy (its `measure` once per cycle on the true state)."""
+
+    def __init__(self, settings, si_per_unit: np.ndarray, dt_s: float) -> None:
+        self.resolution = np.asarray(settings.resolution) * si_per_unit
+        self.quantised = self.resolution > 0.0
+        self.estimate = bool(np.any(self.quantised)) or settings.velocity_filter_hz > 0.0
+        hz = settings.velocity_filter_hz
+        self.alpha = 1.0 if hz <= 0.0 else dt_s / (dt_s + 1.0 / (2.0 * np.pi * hz))
+        self.dt_s = dt_s
+        self.delay = np.asarray(settings.delay_cycles, dtype=int)
+        self.depth = int(self.delay.max()) + 1
+        n = len(self.delay)
+        self.columns = np.r_[np.arange(n), n + np.arange(n)]
+        self.ring = np.empty((self.depth, 2 * n))
+        self.count = 0
+        self.previous: np.ndarray | None = None
+        self.velocity = np.zeros(len(self.resolution))
+
+    def _sense(self, state: np.ndarray) -> np.ndarray:
+        n = len(self.resolution)
+        q, qd = state[:n], state[n:]
+        if np.any(self.quantised):
+            safe = np.where(self.quantised, self.resolution, 1.0)
+            q = np.where(self.quantised, safe * np.round(q / safe), q)
+        if self.estimate:
+            if self.previous is None:
+                self.velocity = qd.copy()
+            else:
+                raw = (q - self.previous) / self.dt_s
+                self.velocity = self.velocity + self.alpha * (raw - self.velocity)
+            self.previous = q.copy()
+            qd = self.velocity
+        return np.concatenate((q, qd))
+
+    def measure(self, state: np.ndarray) -> np.ndarray:
+        sensed = self._sense(state)
+        if self.depth == 1:
+            return sensed
+        self.ring[self.count % self.depth] = sensed
+        back = np.maximum(self.count - self.delay, 0) % self.depth
+        self.count += 1
+        return self.ring[np.r_[back, back], self.columns]

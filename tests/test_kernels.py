@@ -148,6 +148,34 @@ def test_the_contour_errors_nearest_sample_is_the_sixteen_neighbour_answer(seed:
     assert (ours != own).any()  # the lap and the dwell make the choice matter
 
 
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_sensor_equals_the_numpy_sensor(seed: int) -> None:
+    """`sensing.Sensor` (its compiled `sense`) against the numpy sensor it replaced, on a
+    seeded random walk of states, with counts (states at exact half counts included), a
+    filtered estimate and per-axis delays; and without any of them but a delay."""
+    from machine_sim.control.sensing import Sensor, ServoSettings
+
+    rng = np.random.default_rng(seed)
+    si = np.array([1e-3, 1e-3, 1e-3, 1.0, 1.0])
+    cases = [
+        ServoSettings(
+            resolution=np.array([1e-3, 1e-3, 5e-4, 1e-5, 2e-5]),
+            velocity_filter_hz=800.0,
+            delay_cycles=np.array([1, 0, 2, 1, 3]),
+        ),
+        ServoSettings(delay_cycles=np.array([2, 0, 1, 0, 3])),
+        ServoSettings(velocity_filter_hz=300.0),
+    ]
+    for settings in cases:
+        ours, theirs = Sensor(settings, si, 1e-3), ref.Sensor(settings, si, 1e-3)
+        state = np.zeros(10)
+        for k in range(300):
+            state = state + rng.normal(scale=1e-6, size=10)
+            if k % 50 == 7:  # exactly half a count on X: numpy's rounding to even
+                state[0] = 2.5e-6
+            np.testing.assert_array_equal(ours.measure(state), theirs.measure(state.copy()))
+
+
 def _leading(rng: np.random.Generator, n: int, scale: float = 1.0) -> tuple[np.ndarray, ...]:
     """Random non-unit even elements (q, p) with rotations up to ``scale`` rad."""
     axis = rng.normal(size=(n, 3))

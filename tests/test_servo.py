@@ -303,6 +303,27 @@ def test_the_loop_steps_in_c_only_while_mujocos_memory_leaves_room(machine, monk
         np.testing.assert_array_equal(getattr(roomy, name), getattr(tight, name), err_msg=name)
 
 
+def test_the_compiled_sensed_loop_gives_the_python_loops_samples(machine, monkeypatch):
+    """The ideal law on a sensed state (counts, a filtered estimate, delays; gravity not fed
+    forward): compiled blocks and the Python cycles record the same samples bit for bit."""
+    from machine_sim.control.sensing import ServoSettings
+
+    settings = ServoSettings(
+        resolution=np.array([1e-3, 1e-3, 1e-3, 1e-5, 1e-5]),
+        velocity_filter_hz=800.0,
+        delay_cycles=np.array([1, 1, 2, 1, 2]),
+        gravity_feed_forward=False,
+    )
+    refs = sinusoid_refs(machine, 2200)
+    outcomes = []
+    for compiled in (True, False):
+        monkeypatch.setattr(servo, "_COMPILED_LOOP", compiled)
+        outcomes.append(simulate(machine, refs, DT_S, settings=settings))
+    fast, slow = outcomes
+    for name in ("q", "qd", "qdd", "torque", "tool_tip_mm", "tool_axis", "qd_sensed"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
+
+
 def test_the_compiled_loop_stops_where_the_python_loop_does(machine, tmp_path, monkeypatch):
     """MuJoCo's reset (seen on the clock) and a diverging servo stop both loops at the same
     cycle, with the same message and partial samples."""

@@ -3,11 +3,13 @@
 The ideal servo (PD with feed-forward at the servo rate), the cascade with exact sensing, and
 the cascade as a machine has it: encoders quantising position (0.1 um linear, 2^24 counts per
 revolution rotary), a velocity estimate through a 500 Hz filter, one cycle of computation
-delay. Target (issue 12): the realistic cascade costs at most 1.5x the ideal servo per cycle.
+delay; and the ideal law acting on that sensed state. Target (issue 12): the realistic cascade
+costs at most 1.5x the ideal servo per cycle.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -34,6 +36,7 @@ def measure_servo_cost(machine: Machine, refs: AxisReferences, repeats: int = 3)
     ideal servo's, interleaved so that a noisy neighbour hits all alike."""
     cases = {
         "ideal": IDEAL,
+        "ideal, quantised, delayed": dataclasses.replace(REALISTIC, structure="ideal"),
         "cascade": ServoSettings(structure="cascade"),
         "cascade, quantised, delayed": REALISTIC,
     }

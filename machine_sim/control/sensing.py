@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from machine_sim._arrays import freeze_fields
+from machine_sim.control.servo_kernel import sense
 
 __all__ = ["IDEAL", "Sensor", "ServoSettings"]
 
@@ -181,48 +182,33 @@ IDEAL = ServoSettings()
 
 class Sensor:
     """The measurement pipeline of `ServoSettings` for one run: call `measure` once per cycle
-    with the true state (SI); it returns the state the controller acts on this cycle."""
+    with the true state (SI); it returns the state the controller acts on this cycle. The
+    arithmetic is compiled (`machine_sim.control.servo_kernel.sense`, which the servo loop
+    calls with `state`); this class holds its arrays."""
 
     def __init__(self, settings: ServoSettings, si_per_unit: np.ndarray, dt_s: float) -> None:
-        self.resolution = np.asarray(settings.resolution) * si_per_unit
-        self.quantised = self.resolution > 0.0
-        self.estimate = bool(np.any(self.quantised)) or settings.velocity_filter_hz > 0.0
+        resolution = np.ascontiguousarray(np.asarray(settings.resolution) * si_per_unit, float)
+        estimate = bool(np.any(resolution > 0.0)) or settings.velocity_filter_hz > 0.0
         hz = settings.velocity_filter_hz
-        self.alpha = 1.0 if hz <= 0.0 else dt_s / (dt_s + 1.0 / (2.0 * np.pi * hz))
-        self.dt_s = dt_s
-        self.delay = np.asarray(settings.delay_cycles, dtype=int)
-        self.depth = int(self.delay.max()) + 1
-        n = len(self.delay)
-        self.columns = np.r_[np.arange(n), n + np.arange(n)]  # q then qd of each axis
-        self.ring = np.empty((self.depth, 2 * n))  # the last `depth` sensed states
-        self.count = 0
-        self.previous: np.ndarray | None = None
-        self.velocity = np.zeros(len(self.resolution))
-
-    def _sense(self, state: np.ndarray) -> np.ndarray:
-        n = len(self.resolution)
-        q, qd = state[:n], state[n:]
-        if np.any(self.quantised):
-            safe = np.where(self.quantised, self.resolution, 1.0)
-            q = np.where(self.quantised, safe * np.round(q / safe), q)
-        if self.estimate:
-            if self.previous is None:
-                self.velocity = qd.copy()  # started on the reference state: its velocity
-            else:
-                raw = (q - self.previous) / self.dt_s
-                self.velocity = self.velocity + self.alpha * (raw - self.velocity)
-            self.previous = q.copy()
-            qd = self.velocity
-        return np.concatenate((q, qd))
+        alpha = 1.0 if hz <= 0.0 else dt_s / (dt_s + 1.0 / (2.0 * np.pi * hz))
+        delay = np.ascontiguousarray(settings.delay_cycles, dtype=np.int64)
+        n = len(delay)
+        self.state = (
+            resolution,
+            estimate,
+            float(alpha),
+            float(dt_s),
+            delay,
+            np.zeros((int(delay.max()) + 1, 2 * n)),  # the last `depth` sensed states
+            np.zeros(2, dtype=np.int64),  # the cycle count; whether a position was sensed
+            np.zeros(n),  # the velocity estimate
+            np.zeros(n),  # the last sensed positions
+        )
+        self.scratch = np.zeros((2, 2 * n))
 
     def measure(self, state: np.ndarray) -> np.ndarray:
         """The sensed state (q, qd) the controller uses now: each axis's of ``delay`` cycles
         ago (before the first ones: the first sensed state)."""
-        sensed = self._sense(state)
-        if self.depth == 1:
-            return sensed
-        self.ring[self.count % self.depth] = sensed
-        # Each axis's sensed state of `delay` cycles ago; the first one before that.
-        back = np.maximum(self.count - self.delay, 0) % self.depth
-        self.count += 1
-        return self.ring[np.r_[back, back], self.columns]
+        out = np.empty(len(self.scratch[0]))
+        sense(np.ascontiguousarray(state, dtype=float), self.state, self.scratch[0], out)
+        return out

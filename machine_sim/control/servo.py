@@ -68,7 +68,7 @@ from machine_sim.control.cascade_kernel import cascade_block
 from machine_sim.control.friction import drive_losses
 from machine_sim.control.jerk_limit import AxisReferences
 from machine_sim.control.sensing import IDEAL, Sensor, ServoSettings
-from machine_sim.control.servo_kernel import ideal_block, ideal_cycle
+from machine_sim.control.servo_kernel import ideal_block, ideal_cycle, sensed_block, sensed_cycle
 from machine_sim.errors import CycleError, FollowingErrorAlarm, MachineSimError
 from machine_sim.machine.model import Machine
 
@@ -457,35 +457,40 @@ class _ServoLoop:
         self, start: int, stop: int, progress: Callable[[int, int], object] | None
     ) -> None:
         """`_cycles` with the controller of `ServoSettings`: the law acts on the sensed state
-        (quantised, estimated, delayed) and compensates gravity only if told to. A plain loop:
-        the sensing costs more than the indexing."""
+        (quantised, estimated, delayed) and compensates gravity only if told to; one compiled
+        call a cycle (`servo_kernel.sensed_cycle`), and without a disturbance a compiled block
+        (`servo_kernel.sensed_block`, MuJoCo's steps in C) where `_in_c` allows."""
         model, data, n = self.model, self.data, len(self.refs)
-        sensor, gravity = self.sensor, self.settings.gravity_feed_forward
+        sensor = self.sensor
         assert sensor is not None
-        qpos_i, qvel_i, ctrl_i = self.index
-        _, base, acc_ff, gains, m_diag_adr, ctrl_lo, ctrl_hi, _ = self.law
-        rest = self.substeps - 1
+        mj, index, _, out, qacc_out = self._kernel_args()
+        _, base, acc_ff, gains, _, ctrl_lo, ctrl_hi, _ = self.law
+        law = (gains, base, acc_ff, ctrl_lo, ctrl_hi, bool(self.settings.gravity_feed_forward))
+        state, u_raw, site_pos, site_mat = out
+        records = (state, u_raw, site_pos, site_mat, self.qd_sensed, sensor.scratch)
         disturbance = self._disturbance()
+        if disturbance is None and self._in_c(start):
+            assert self.compiled is not None
+            steps, addresses, clock, floor_s = self.compiled
+            args = (mj, index, law, sensor.state, records)
+
+            def block(i: int, chunk: int) -> int:
+                cycles = (i, chunk, self.substeps - 1)
+                return int(sensed_block(steps, addresses, clock, cycles, args, qacc_out, floor_s))
+
+            self._chunks(start, stop, progress, block)
+            return
+        qacc, qdd_si = qacc_out
+        qvel_i, rest = self.index[1], self.substeps - 1
         for i in range(start, stop):
             if data.time < self.clock_floor[i]:
                 raise self._unstable(i - 1)
             mujoco.mj_step1(model, data)
             if disturbance is not None:
                 disturbance(i)
-            row = self.state[i]
-            row[:_N_AXES] = data.qpos[qpos_i]
-            row[_N_AXES:] = data.qvel[qvel_i]
-            self.site_pos[i] = data.site_xpos
-            self.site_mat[i] = data.site_xmat
-            sensed = sensor.measure(row)
-            self.qd_sensed[i] = sensed[_N_AXES:]
-            u = gains @ sensed + base[i] + acc_ff[i] * data.M[m_diag_adr]
-            if gravity:
-                u += data.qfrc_bias[qvel_i]
-            self.u_raw[i] = u
-            data.ctrl[ctrl_i] = np.minimum(np.maximum(u, ctrl_lo), ctrl_hi)
+            sensed_cycle(i, mj, index, law, sensor.state, records)
             mujoco.mj_step2(model, data)
-            self.qdd_si[i] = data.qacc[qvel_i]
+            qdd_si[i] = qacc[qvel_i]
             if rest:
                 mujoco.mj_step(model, data, rest)
             if progress is not None and (i + 1) % _REPORT_EVERY == 0 and i + 1 < stop:

@@ -103,3 +103,117 @@ def ideal_block(
         for _ in range(rest):
             step(model, data)
     return stop
+
+
+@njit(cache=True, nogil=True)
+def sense(row: np.ndarray, sensor: tuple, now: np.ndarray, out: np.ndarray) -> None:
+    """The state the controller acts on (`sensing.Sensor`) from the true state ``row``
+    (q, qd; 10,) into ``out`` (10,), ``now`` a scratch row: each position quantised to its
+    encoder's count (``r rint(q / r)``, numpy's rounding), the velocity estimated from the
+    quantised positions by a first-order filter (from the true velocity on the first call),
+    and each axis's sensed state taken ``delay`` cycles back in the ring.
+
+    ``sensor`` is (resolution (5,), estimate, alpha, dt_s, delay (5,), ring (depth, 10),
+    counters (2,): the cycle count and whether a position was sensed before, velocity (5,),
+    previous (5,))."""
+    resolution, estimate, alpha, dt_s, delay, ring, counters, velocity, previous = sensor
+    for k in range(N_AXES):
+        q = row[k]
+        r = resolution[k]
+        if r > 0.0:
+            q = r * np.rint(q / r)
+        qd = row[N_AXES + k]
+        if estimate:
+            if counters[1]:
+                raw = (q - previous[k]) / dt_s
+                velocity[k] = velocity[k] + alpha * (raw - velocity[k])
+            else:
+                velocity[k] = qd  # started on the reference state: its velocity
+            previous[k] = q
+            qd = velocity[k]
+        now[k] = q
+        now[N_AXES + k] = qd
+    counters[1] = 1
+    depth = ring.shape[0]
+    if depth == 1:
+        for j in range(2 * N_AXES):
+            out[j] = now[j]
+        return
+    count = counters[0]
+    for j in range(2 * N_AXES):
+        ring[count % depth, j] = now[j]
+    for k in range(N_AXES):
+        back = max(count - delay[k], 0) % depth  # the first sensed state before that
+        out[k] = ring[back, k]
+        out[N_AXES + k] = ring[back, N_AXES + k]
+    counters[0] = count + 1
+
+
+@njit(cache=True, nogil=True)
+def sensed_cycle(
+    i: int,
+    mj: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    index: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    law: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool],
+    sensor: tuple,
+    out: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+) -> None:
+    """`ideal_cycle` with the law on the sensed state (`sense`): gravity compensated only if
+    ``law[5]`` says so, the command always clipped. ``out`` is (state, u_raw, site_pos,
+    site_mat, qd_sensed, scratch (2, 10))."""
+    qpos, qvel, bias, mass, ctrl, site_xpos, site_xmat = mj
+    qpos_i, qvel_i, ctrl_i, m_diag_adr = index
+    gains, base, acc_ff, lo, hi, gravity = law
+    state, u_raw, site_pos, site_mat, qd_sensed, scratch = out
+    row = state[i]
+    for k in range(N_AXES):
+        row[k] = qpos[qpos_i[k]]
+        row[N_AXES + k] = qvel[qvel_i[k]]
+    copy_sites(i, site_xpos, site_xmat, site_pos, site_mat)
+    sensed = scratch[1]
+    sense(row, sensor, scratch[0], sensed)
+    for k in range(N_AXES):
+        qd_sensed[i, k] = sensed[N_AXES + k]
+        u = 0.0
+        for j in range(2 * N_AXES):
+            u += gains[k, j] * sensed[j]
+        u = u + base[i, k]
+        u = u + acc_ff[i, k] * mass[m_diag_adr[k]]
+        if gravity:
+            u = u + bias[qvel_i[k]]
+        u_raw[i, k] = u
+        if u < lo[k]:  # comparisons, so that a NaN passes to the divergence check
+            u = lo[k]
+        elif u > hi[k]:
+            u = hi[k]
+        ctrl[ctrl_i[k]] = u
+
+
+@njit(cache=True)
+def sensed_block(
+    steps: tuple,
+    addresses: tuple[int, int],
+    clock: np.ndarray,
+    cycles: tuple[int, int, int],
+    args: tuple,
+    qacc_out: tuple[np.ndarray, np.ndarray],
+    clock_floor: np.ndarray,
+) -> int:
+    """`ideal_block` with `sensed_cycle` (``args`` its (mj, index, law, sensor, out))."""
+    step1, step2, step = steps
+    model, data = addresses
+    start, stop, rest = cycles
+    mj, index, law, sensor, out = args
+    qacc, qdd_si = qacc_out
+    qvel_i = index[1]
+    for i in range(start, stop):
+        if clock[0] < clock_floor[i]:
+            return i
+        step1(model, data)
+        sensed_cycle(i, mj, index, law, sensor, out)
+        step2(model, data)
+        for k in range(N_AXES):
+            qdd_si[i, k] = qacc[qvel_i[k]]
+        for _ in range(rest):
+            step(model, data)
+    return stop
