@@ -44,16 +44,62 @@ def _write(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
     return p
 
 
+# Per machine scenario, what `reports` found comparing its servo simulated both ways.
+BOTH_WAYS: dict[str, list[str]] = {}
+
+
+def _simulate_both_ways(name: str):
+    """`simulate` that runs the servo loops twice, MuJoCo's steps called in C from the
+    compiled loops and from Python, and records under ``name`` every array that differs."""
+    from machine_sim.control import servo
+    from machine_sim.control.servo import simulate
+
+    def both_ways(*args, **kwargs):
+        results = []
+        for compiled in (True, False):
+            servo._COMPILED_LOOP = compiled
+            try:
+                results.append(simulate(*args, **{**kwargs, "progress": None}))
+            finally:
+                servo._COMPILED_LOOP = True
+        fast, slow = results
+        differ = BOTH_WAYS.setdefault(name, [])
+        for field in dataclasses.fields(fast):
+            a, b = getattr(fast, field.name), getattr(slow, field.name)
+            same = np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b
+            if not same:
+                differ.append(field.name)
+        return fast
+
+    return both_ways
+
+
 @pytest.fixture(scope="module")
 def reports(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
-    """Every machine scenario in scenarios/, run once through the command line."""
+    """Every machine scenario in scenarios/, run once through the command line; its servo is
+    simulated both ways (`_simulate_both_ways`, read by the test of that name)."""
+    from machine_sim import run
+
     out = tmp_path_factory.mktemp("reports")
     got = {}
-    for name in MACHINE_SCENARIOS:
-        report = out / f"{name.replace('/', '_')}.json"
-        code = main(["run", str(ROOT / "scenarios" / name), "--quiet", "--report", str(report)])
-        got[name] = {"exit": code, **json.loads(report.read_text())}
+    with pytest.MonkeyPatch.context() as mp:
+        for name in MACHINE_SCENARIOS:
+            mp.setattr(run, "simulate", _simulate_both_ways(name))
+            report = out / f"{name.replace('/', '_')}.json"
+            scenario = str(ROOT / "scenarios" / name)
+            code = main(["run", scenario, "--quiet", "--report", str(report)])
+            got[name] = {"exit": code, **json.loads(report.read_text())}
     return got
+
+
+def test_every_machine_scenario_simulates_the_same_in_c_and_from_python(
+    reports: dict[str, dict],
+) -> None:
+    """Every machine scenario's servo (ideal, sensed, cascade, disturbed; programs and the
+    machine tests), simulated with MuJoCo's steps called in C from the compiled loops and from
+    Python: every array of every simulation the same, bit for bit."""
+    assert set(BOTH_WAYS) == set(MACHINE_SCENARIOS) == set(reports)
+    assert {name: d for name, d in BOTH_WAYS.items() if d} == {}
 
 
 @pytest.mark.parametrize("name", MACHINE_SCENARIOS)

@@ -376,39 +376,3 @@ def test_the_run_benchmarks_floor_replays_the_runs_own_steps() -> None:
     seconds, departure = rollout_replay(load_machine(), result, repeats=1)
     assert seconds > 0.0
     assert departure <= 1e-9  # mm and rad
-
-
-def test_every_machine_scenario_simulates_the_same_in_c_and_from_python(monkeypatch) -> None:
-    """Every machine scenario of `scenarios/`, its servo simulated both ways (MuJoCo's steps
-    called in C from the compiled loops, and from Python): every array of every simulation the
-    same, bit for bit, whatever the servo (ideal, sensed, cascade, disturbed)."""
-    from pathlib import Path
-
-    from test_run import MACHINE_SCENARIOS
-
-    from machine_sim import run
-    from machine_sim.scenario import load_scenario
-
-    compared: list[str] = []
-
-    def both_ways(*args, **kwargs):
-        results = []
-        for compiled in (True, False):
-            monkeypatch.setattr(servo, "_COMPILED_LOOP", compiled)
-            results.append(simulate(*args, **{**kwargs, "progress": None}))
-        monkeypatch.setattr(servo, "_COMPILED_LOOP", True)
-        fast, slow = results
-        for field in dataclasses.fields(fast):
-            a, b = getattr(fast, field.name), getattr(slow, field.name)
-            if isinstance(a, np.ndarray):
-                np.testing.assert_array_equal(a, b, err_msg=f"{compared[-1]}: {field.name}")
-            else:
-                assert a == b, f"{compared[-1]}: {field.name}"
-        return fast
-
-    monkeypatch.setattr(run, "simulate", both_ways)
-    root = Path(__file__).parents[1] / "scenarios"
-    for name in MACHINE_SCENARIOS:
-        compared.append(name)
-        run.run_scenario(load_scenario(root / name))
-    assert len(compared) == len(MACHINE_SCENARIOS) > 20
