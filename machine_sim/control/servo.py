@@ -68,7 +68,13 @@ from machine_sim.control.cascade_kernel import cascade_block
 from machine_sim.control.friction import drive_losses
 from machine_sim.control.jerk_limit import AxisReferences
 from machine_sim.control.sensing import IDEAL, Sensor, ServoSettings
-from machine_sim.control.servo_kernel import ideal_block, ideal_cycle, sensed_block, sensed_cycle
+from machine_sim.control.servo_kernel import (
+    block_clear,
+    ideal_block,
+    ideal_cycle,
+    sensed_block,
+    sensed_cycle,
+)
 from machine_sim.errors import CycleError, FollowingErrorAlarm, MachineSimError
 from machine_sim.machine.model import Machine
 
@@ -346,6 +352,17 @@ class _ServoLoop:
         # clock must read i * dt_s, so anything below (i - 1/2) dt_s means a reset.
         self.clock_floor = ((np.arange(n) - 0.5) * dt_s).tolist()
         self.kernel_args: tuple | None = None
+        si = np.ascontiguousarray(machine.si_per_unit, dtype=float)
+        self.check_args = (
+            self.law.q_ref,
+            np.ascontiguousarray(refs.qd, dtype=float),
+            self.state,
+            self.u_raw,
+            si,
+            _DIVERGED_ERROR * si,
+            np.ascontiguousarray(self.lag_s, dtype=float),
+            np.ascontiguousarray(self.fe_limit_si, dtype=float),
+        )
         # The loops' blocks as compiled calls, MuJoCo's steps in C (`mujoco_c`), if at hand.
         steps, clock = mujoco_c.stepping(), mujoco_c.clock_view(self.data)
         self.compiled = (
@@ -634,6 +651,10 @@ class _ServoLoop:
         puts the model back to its reference pose) is reported for the block as a whole.
         """
         si = self.machine.si_per_unit
+        if not any(self.data.warning[w].number for w in _INSTABILITY_WARNINGS) and block_clear(
+            (start, stop), *self.check_args
+        ):
+            return  # the common case, found in one compiled pass (the same tests as below)
         error = self.law.q_ref[start:stop] - self.state[start:stop, :_N_AXES]
         u_raw = self.u_raw[start:stop]
         # NaN compares False, so one test catches a NaN state, a NaN command and a diverged error.

@@ -8,6 +8,8 @@ MuJoCo's two physics steps beside it; here it is one call, in the same order of 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -217,3 +219,31 @@ def sensed_block(
         for _ in range(rest):
             step(model, data)
     return stop
+
+
+@njit(cache=True, nogil=True)
+def block_clear(
+    cycles: tuple[int, int],
+    q_ref: np.ndarray,
+    qd_ref: np.ndarray,
+    state: np.ndarray,
+    u_raw: np.ndarray,
+    si: np.ndarray,
+    diverged_si: np.ndarray,
+    lag_s: np.ndarray,
+    alarm_si: np.ndarray,
+) -> bool:
+    """Whether cycles ``start`` to ``stop`` − 1 pass the servo loop's block check with
+    nothing to report: every tracking error within its divergence bound
+    ``diverged_si + lag_s |qd_ref si|`` and its following-error limit ``alarm_si``, every
+    command finite. The same operations as the check's numpy, so a False sends the block to
+    it and a True is what it would find."""
+    start, stop = cycles
+    for i in range(start, stop):
+        for k in range(N_AXES):
+            error = abs(q_ref[i, k] - state[i, k])
+            if not error <= diverged_si[k] + lag_s[k] * abs(qd_ref[i, k] * si[k]):
+                return False
+            if error > alarm_si[k] or not math.isfinite(u_raw[i, k]):
+                return False
+    return True
