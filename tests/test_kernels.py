@@ -176,6 +176,43 @@ def test_the_sensor_equals_the_numpy_sensor(seed: int) -> None:
             np.testing.assert_array_equal(ours.measure(state), theirs.measure(state.copy()))
 
 
+def test_the_compiled_block_check_says_clear_exactly_where_the_numpy_check_does() -> None:
+    """`servo_kernel.block_clear` against the servo loop's numpy tests (divergence bound with
+    its lag term, following-error limit, finite command) on seeded blocks whose errors sit on,
+    just inside and just outside the bounds, and with a NaN or an infinite command."""
+    from machine_sim.control.servo_kernel import block_clear
+
+    rng = np.random.default_rng(12)
+    si = np.array([1e-3, 1e-3, 1e-3, 1.0, 1.0])
+    diverged = np.array([10.0, 10.0, 10.0, 0.1, 0.1]) * si
+    lag = np.array([0.0, 0.01, 0.0, 0.02, 0.0])
+    alarm = np.array([np.inf, 0.004, np.inf, 0.05, np.inf])
+    verdicts = set()
+    for _ in range(400):
+        n = 65
+        q_ref = rng.normal(size=(n, 5))
+        qd_ref = rng.normal(size=(n, 5))
+        bound = diverged + lag * np.abs(qd_ref * si)
+        scale = rng.choice([0.5, 1.0, 1.0 + 1e-15, 2.0])
+        error = bound * scale * rng.uniform(0.0, 1.0, size=(n, 5)) ** 8
+        if rng.uniform() < 0.2:  # an error on its bound (to the rounding of q_ref - error)
+            i, k = rng.integers(n), rng.integers(5)
+            error[i, k] = bound[i, k]
+        state = np.zeros((n, 10))
+        state[:, :5] = q_ref - error
+        u_raw = rng.normal(size=(n, 5))
+        if rng.uniform() < 0.1:
+            u_raw[rng.integers(n), rng.integers(5)] = rng.choice([np.nan, np.inf])
+        e = q_ref - state[:, :5]
+        numpy_clear = not (
+            (~(np.abs(e) <= bound) | ~np.isfinite(u_raw)).any() or (np.abs(e) > alarm).any()
+        )
+        ours = block_clear((0, n), q_ref, qd_ref, state, u_raw, si, diverged, lag, alarm)
+        assert ours == numpy_clear
+        verdicts.add(ours)
+    assert verdicts == {True, False}
+
+
 def _leading(rng: np.random.Generator, n: int, scale: float = 1.0) -> tuple[np.ndarray, ...]:
     """Random non-unit even elements (q, p) with rotations up to ``scale`` rad."""
     axis = rng.normal(size=(n, 3))
