@@ -14,6 +14,13 @@ import numpy as np
 from numba import njit
 
 N_AXES = 5
+# MjData's (qpos, qvel, qfrc_bias, M, ctrl, site_xpos, site_xmat).
+MjArrays = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+# The axes' (qpos, dof, actuator) addresses and M's diagonal addresses.
+AxisIndex = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+# The gains (5, 10), base (N, 5), acc_ff (N, 5), the drive's bounds and a flag (the ideal law's
+# clip, the sensed law's gravity feed-forward).
+LawArrays = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]
 
 
 @njit(cache=True, nogil=True)
@@ -32,9 +39,9 @@ def copy_sites(
 @njit(cache=True, nogil=True)
 def ideal_cycle(
     i: int,
-    mj: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-    index: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-    law: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool],
+    mj: MjArrays,
+    index: AxisIndex,
+    law: LawArrays,
     out: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
 ) -> None:
     """Cycle i after ``mj_step1``: record the state and the sites, evaluate the law, write
@@ -69,15 +76,36 @@ def ideal_cycle(
         ctrl[ctrl_i[k]] = u
 
 
+@njit(cache=True, nogil=True)
+def _finish_cycle(
+    steps: tuple,
+    addresses: tuple[int, int],
+    cycle: tuple[int, int],
+    qacc_out: tuple[np.ndarray, np.ndarray],
+    qvel_i: np.ndarray,
+) -> None:
+    """The rest of cycle i after its law: ``mj_step2``, the axes' qacc into ``qdd_si[i]``,
+    then ``mj_step`` of the remaining substeps (``cycle`` is (i, remaining substeps))."""
+    _, step2, step = steps
+    model, data = addresses
+    i, rest = cycle
+    qacc, qdd_si = qacc_out
+    step2(model, data)
+    for k in range(N_AXES):
+        qdd_si[i, k] = qacc[qvel_i[k]]
+    for _ in range(rest):
+        step(model, data)
+
+
 @njit(cache=True)
 def ideal_block(
     steps: tuple,  # (mj_step1, mj_step2, mj_step), ctypes functions of (model, data) addresses
     addresses: tuple[int, int],
     clock: np.ndarray,
     cycles: tuple[int, int, int],
-    mj: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-    index: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-    law: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool],
+    mj: MjArrays,
+    index: AxisIndex,
+    law: LawArrays,
     out: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     qacc_out: tuple[np.ndarray, np.ndarray],
     clock_floor: np.ndarray,
@@ -89,21 +117,13 @@ def ideal_block(
 
     Returns ``stop``, or the first cycle whose clock reads below ``clock_floor`` (MuJoCo reset
     the data in the cycle before it), as the Python loop checks."""
-    step1, step2, step = steps
-    model, data = addresses
     start, stop, rest = cycles
-    qacc, qdd_si = qacc_out
-    qvel_i = index[1]
     for i in range(start, stop):
         if clock[0] < clock_floor[i]:
             return i
-        step1(model, data)
+        steps[0](addresses[0], addresses[1])  # mj_step1
         ideal_cycle(i, mj, index, law, out)
-        step2(model, data)
-        for k in range(N_AXES):
-            qdd_si[i, k] = qacc[qvel_i[k]]
-        for _ in range(rest):
-            step(model, data)
+        _finish_cycle(steps, addresses, (i, rest), qacc_out, index[1])
     return stop
 
 
@@ -154,9 +174,9 @@ def sense(row: np.ndarray, sensor: tuple, now: np.ndarray, out: np.ndarray) -> N
 @njit(cache=True, nogil=True)
 def sensed_cycle(
     i: int,
-    mj: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-    index: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-    law: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool],
+    mj: MjArrays,
+    index: AxisIndex,
+    law: LawArrays,
     sensor: tuple,
     out: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
 ) -> None:
@@ -202,22 +222,14 @@ def sensed_block(
     clock_floor: np.ndarray,
 ) -> int:
     """`ideal_block` with `sensed_cycle` (``args`` its (mj, index, law, sensor, out))."""
-    step1, step2, step = steps
-    model, data = addresses
     start, stop, rest = cycles
     mj, index, law, sensor, out = args
-    qacc, qdd_si = qacc_out
-    qvel_i = index[1]
     for i in range(start, stop):
         if clock[0] < clock_floor[i]:
             return i
-        step1(model, data)
+        steps[0](addresses[0], addresses[1])  # mj_step1
         sensed_cycle(i, mj, index, law, sensor, out)
-        step2(model, data)
-        for k in range(N_AXES):
-            qdd_si[i, k] = qacc[qvel_i[k]]
-        for _ in range(rest):
-            step(model, data)
+        _finish_cycle(steps, addresses, (i, rest), qacc_out, index[1])
     return stop
 
 
