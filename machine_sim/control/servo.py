@@ -180,6 +180,15 @@ def _substeps(model: mujoco.MjModel, dt_s: float) -> int:
     return int(substeps)
 
 
+def _int_addresses(machine: Machine, m_diag_adr: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The axes' (qpos, dof, actuator) addresses and M's diagonal addresses as the compiled
+    kernels take them: contiguous int64 arrays."""
+    return tuple(
+        np.ascontiguousarray(x, dtype=np.int64)
+        for x in (machine.qpos_adr, machine.dof_adr, machine.actuator_ids, m_diag_adr)
+    )
+
+
 def _index(values: tuple[int, ...]) -> slice | np.ndarray:
     """A slice when the MuJoCo addresses are consecutive (a view, cheaper), else an index."""
     first = values[0]
@@ -352,6 +361,7 @@ class _ServoLoop:
         # clock must read i * dt_s, so anything below (i - 1/2) dt_s means a reset.
         self.clock_floor = ((np.arange(n) - 0.5) * dt_s).tolist()
         self.kernel_args: tuple | None = None
+        self.cascade_args: tuple | None = None
         si = np.ascontiguousarray(machine.si_per_unit, dtype=float)
         self.check_args = (
             self.law.q_ref,
@@ -461,10 +471,7 @@ class _ServoLoop:
                 data.site_xpos,
                 data.site_xmat,
             )
-            index = tuple(
-                np.ascontiguousarray(x, dtype=np.int64)
-                for x in (m.qpos_adr, m.dof_adr, m.actuator_ids, m_diag_adr)
-            )
+            index = _int_addresses(m, m_diag_adr)
             law = (gains, base, acc_ff, ctrl_lo, ctrl_hi, bool(clip_here))
             out = (self.state, self.u_raw, self.site_pos, self.site_mat)
             self.kernel_args = (mj, index, law, out, (data.qacc, self.qdd_si))
@@ -533,30 +540,25 @@ class _ServoLoop:
     ) -> None:
         """`_cascade_cycles` without a disturbance, as one compiled call a chunk
         (`cascade_kernel.cascade_block`, MuJoCo's steps in C): the same records bit for bit."""
-        cascade, data, m = self.cascade, self.data, self.machine
+        cascade, data = self.cascade, self.data
         assert cascade is not None and self.compiled is not None
         steps, addresses, clock, floor_s = self.compiled
-        mj = (
-            data.qpos, data.qvel, data.qfrc_bias, data.M, data.ctrl, data.site_xpos,
-            data.site_xmat, data.qacc, data.qfrc_applied,
-        )  # fmt: skip
-        qpos_a, dof_a, act_a, diag_a = (
-            np.ascontiguousarray(x, dtype=np.int64)
-            for x in (m.qpos_adr, m.dof_adr, m.actuator_ids, cascade.m_diag_adr)
-        )
-        index = (qpos_a, dof_a, act_a, diag_a)
-        law = (
-            cascade.p, cascade.s, cascade.ring, cascade.held, cascade.q_ref, cascade.v_ff,
-            cascade.u_losses, cascade.acc_ff, cascade.h, cascade.any_compliant,
-        )  # fmt: skip
-        records = (
-            self.state,
-            self.u_raw,
-            self.qdd_si,
-            self.qd_sensed,
-            self.site_pos,
-            self.site_mat,
-        )
+        if self.cascade_args is None:  # the same arrays for every block
+            mj = (
+                data.qpos, data.qvel, data.qfrc_bias, data.M, data.ctrl, data.site_xpos,
+                data.site_xmat, data.qacc, data.qfrc_applied,
+            )  # fmt: skip
+            law = (
+                cascade.p, cascade.s, cascade.ring, cascade.held, cascade.q_ref, cascade.v_ff,
+                cascade.u_losses, cascade.acc_ff, cascade.h, cascade.any_compliant,
+            )  # fmt: skip
+            records = (
+                self.state, self.u_raw, self.qdd_si, self.qd_sensed, self.site_pos,
+                self.site_mat,
+            )  # fmt: skip
+            index = _int_addresses(self.machine, cascade.m_diag_adr)
+            self.cascade_args = (mj, index, law, records)
+        mj, index, law, records = self.cascade_args
 
         def block(i: int, chunk: int) -> int:
             assert cascade is not None
@@ -596,8 +598,8 @@ class _ServoLoop:
         disturbance: Callable[[int], None] | None,
         progress: Callable[[int, int], object] | None = None,
     ) -> None:
-        """`_cascade_cycles` stepped from Python: a disturbance, the first cycle, or no C
-        library at hand."""
+        """`_cascade_cycles` stepped from Python: under a disturbance, in the first block, or
+        where `_in_c` says no."""
         model, data, n = self.model, self.data, len(self.refs)
         qpos_i, qvel_i, _ = self.index
         step1 = mujoco.mj_step1
@@ -650,11 +652,11 @@ class _ServoLoop:
         A MuJoCo instability warning without a recorded symptom (a reset inside ``mj_step1``
         puts the model back to its reference pose) is reported for the block as a whole.
         """
-        si = self.machine.si_per_unit
         if not any(self.data.warning[w].number for w in _INSTABILITY_WARNINGS) and block_clear(
             (start, stop), *self.check_args
         ):
             return  # the common case, found in one compiled pass (the same tests as below)
+        si = self.machine.si_per_unit
         error = self.law.q_ref[start:stop] - self.state[start:stop, :_N_AXES]
         u_raw = self.u_raw[start:stop]
         # NaN compares False, so one test catches a NaN state, a NaN command and a diverged error.
