@@ -1,9 +1,12 @@
-"""The ideal servo law's per-cycle arithmetic, compiled (numba).
+"""The ideal servo law's per-cycle arithmetic and its loops, compiled (numba).
 
 The law is `machine_sim.control.servo`'s (its module docstring): from the state at the start
 of cycle i, ``u = G [q; qd] + base_i + acc_ff_i M_kk(q) + bias(q, qd)``, clipped to the
-drive's peak. In numpy it was ten calls on five-element arrays a cycle, costing more than
-MuJoCo's two physics steps beside it; here it is one call, in the same order of operations.
+drive's peak; on a sensed state (`sense`) as `ServoSettings` says. In numpy it was ten calls
+on five-element arrays a cycle, costing more than MuJoCo's two physics steps beside it; here
+a cycle is one call (`ideal_cycle`, `sensed_cycle`), and a block of cycles with MuJoCo's steps
+called in C (`mujoco_c`) is one call too (`ideal_block`, `sensed_block`). The servo loop's
+block check has its compiled common case here (`block_clear`).
 """
 
 from __future__ import annotations
@@ -37,6 +40,46 @@ def copy_sites(
 
 
 @njit(cache=True, nogil=True)
+def _record(i: int, mj: MjArrays, index: AxisIndex, state: np.ndarray, sites: tuple) -> None:
+    """Record i of the axes' state (q, qd in SI) and of the sites' frames."""
+    qpos, qvel, _, _, _, site_xpos, site_xmat = mj
+    qpos_i, qvel_i, _, _ = index
+    for k in range(N_AXES):
+        state[i, k] = qpos[qpos_i[k]]
+        state[i, N_AXES + k] = qvel[qvel_i[k]]
+    copy_sites(i, site_xpos, site_xmat, sites[0], sites[1])
+
+
+@njit(cache=True, nogil=True)
+def _command(
+    i: int, x: np.ndarray, mj: MjArrays, index: AxisIndex, law: LawArrays, flags: tuple
+) -> None:
+    """The law on the state ``x`` (10,) at cycle i into ``u_raw[i]`` and the drives' commands:
+    ``G x + base_i + acc_ff_i M_kk``, plus the bias force if ``flags`` (bias, clip, u_raw)
+    says so, clipped to the drive's bounds if it says so (by comparisons, so that a NaN passes
+    to the divergence check as numpy's did)."""
+    _, _, bias, mass, ctrl, _, _ = mj
+    _, qvel_i, ctrl_i, m_diag_adr = index
+    gains, base, acc_ff, lo, hi, _ = law
+    add_bias, clip, u_raw = flags
+    for k in range(N_AXES):
+        u = 0.0
+        for j in range(2 * N_AXES):
+            u += gains[k, j] * x[j]
+        u = u + base[i, k]
+        u = u + acc_ff[i, k] * mass[m_diag_adr[k]]
+        if add_bias:
+            u = u + bias[qvel_i[k]]
+        u_raw[i, k] = u
+        if clip:
+            if u < lo[k]:
+                u = lo[k]
+            elif u > hi[k]:
+                u = hi[k]
+        ctrl[ctrl_i[k]] = u
+
+
+@njit(cache=True, nogil=True)
 def ideal_cycle(
     i: int,
     mj: MjArrays,
@@ -51,29 +94,9 @@ def ideal_cycle(
     axes' (qpos, dof, actuator) addresses and M's diagonal addresses; ``law`` the gains
     (5, 10), base (N, 5), acc_ff (N, 5), the drive's bounds and whether to clip; ``out`` the
     records state (N, 10), u_raw (N, 5), site_pos (N, S, 3) and site_mat (N, S, 9)."""
-    qpos, qvel, bias, mass, ctrl, site_xpos, site_xmat = mj
-    qpos_i, qvel_i, ctrl_i, m_diag_adr = index
-    gains, base, acc_ff, lo, hi, clip = law
     state, u_raw, site_pos, site_mat = out
-    row = state[i]
-    for k in range(N_AXES):
-        row[k] = qpos[qpos_i[k]]
-        row[N_AXES + k] = qvel[qvel_i[k]]
-    copy_sites(i, site_xpos, site_xmat, site_pos, site_mat)
-    for k in range(N_AXES):
-        u = 0.0
-        for j in range(2 * N_AXES):
-            u += gains[k, j] * row[j]
-        u = u + base[i, k]
-        u = u + acc_ff[i, k] * mass[m_diag_adr[k]]
-        u = u + bias[qvel_i[k]]
-        u_raw[i, k] = u
-        if clip:  # comparisons, so that a NaN passes to the divergence check as numpy's did
-            if u < lo[k]:
-                u = lo[k]
-            elif u > hi[k]:
-                u = hi[k]
-        ctrl[ctrl_i[k]] = u
+    _record(i, mj, index, state, (site_pos, site_mat))
+    _command(i, state[i], mj, index, law, (True, law[5], u_raw))
 
 
 @njit(cache=True, nogil=True)
@@ -183,32 +206,13 @@ def sensed_cycle(
     """`ideal_cycle` with the law on the sensed state (`sense`): gravity compensated only if
     ``law[5]`` says so, the command always clipped. ``out`` is (state, u_raw, site_pos,
     site_mat, qd_sensed, scratch (2, 10))."""
-    qpos, qvel, bias, mass, ctrl, site_xpos, site_xmat = mj
-    qpos_i, qvel_i, ctrl_i, m_diag_adr = index
-    gains, base, acc_ff, lo, hi, gravity = law
     state, u_raw, site_pos, site_mat, qd_sensed, scratch = out
-    row = state[i]
-    for k in range(N_AXES):
-        row[k] = qpos[qpos_i[k]]
-        row[N_AXES + k] = qvel[qvel_i[k]]
-    copy_sites(i, site_xpos, site_xmat, site_pos, site_mat)
+    _record(i, mj, index, state, (site_pos, site_mat))
     sensed = scratch[1]
-    sense(row, sensor, scratch[0], sensed)
+    sense(state[i], sensor, scratch[0], sensed)
     for k in range(N_AXES):
         qd_sensed[i, k] = sensed[N_AXES + k]
-        u = 0.0
-        for j in range(2 * N_AXES):
-            u += gains[k, j] * sensed[j]
-        u = u + base[i, k]
-        u = u + acc_ff[i, k] * mass[m_diag_adr[k]]
-        if gravity:
-            u = u + bias[qvel_i[k]]
-        u_raw[i, k] = u
-        if u < lo[k]:  # comparisons, so that a NaN passes to the divergence check
-            u = lo[k]
-        elif u > hi[k]:
-            u = hi[k]
-        ctrl[ctrl_i[k]] = u
+    _command(i, sensed, mj, index, law, (law[5], True, u_raw))
 
 
 @njit(cache=True)
