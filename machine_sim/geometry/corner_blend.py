@@ -35,7 +35,8 @@ legs: Σ C(5, i) 2⁻⁵ |p_i| = 3/8, less the polyline's 0). So λ₀ = min(½,
 for each tolerance. The legs of a screw motion are not straight, so λ₀ is only the first
 guess: each round measures the blend at λ on the samples and scales λ by 0.99 / (the largest
 fraction of a tolerance used), keeping the widest λ measured within both; a corner still over
-after `_ROUNDS` is bisected as before. Three rounds are typical, against eleven bisections.
+after `_ROUNDS` is bisected as before. Two or three rounds are typical, against eleven
+bisections.
 """
 
 from __future__ import annotations
@@ -238,7 +239,6 @@ def _scaled_search(joints: _Joints, tip_tol: float, axis_tol: float) -> tuple[np
     failed = np.full_like(lam, np.inf)  # the narrowest measured outside them
     measured = _measure(joints, lam)
     kept = measured
-    settled = False
     for round_ in range(_ROUNDS):
         used = np.maximum(measured.tip / tip_tol, measured.axis / axis_tol)
         ok = used <= 1.0
@@ -249,15 +249,12 @@ def _scaled_search(joints: _Joints, tip_tol: float, axis_tol: float) -> tuple[np
         scaled = np.minimum(_LAMBDA_MAX, lam * _AIM / np.maximum(used, 1e-300))
         scaled = np.where(scaled < failed, scaled, 0.5 * (best + failed))  # never back over
         again = (~ok | ((used < _GOOD) & (lam < _LAMBDA_MAX))) & (scaled > best)
-        if not again.any():
-            settled = True
-            break
-        if round_ == _ROUNDS - 1:
+        if not again.any() or round_ == _ROUNDS - 1:
             break
         # Only the corners still moving are measured again.
         lam = np.where(again, np.maximum(scaled, 1e-12), lam)
         measured = measured.put(again, _measure(joints.subset(again), lam[again]))
-    if settled or (best > 0.0).all():
+    if (best > 0.0).all():  # every corner measured within its tolerances at some λ
         return best, kept
     # A corner the rounds did not settle: bisection between what was measured either side.
     lo, hi = best, np.where(best > 0.0, best, np.minimum(failed, _LAMBDA_MAX))
