@@ -194,9 +194,9 @@ def rollout_replay(machine: Machine, result: RunResult, repeats: int = 3) -> tup
     simulated state, its drive commands replayed (each held over the cycle's substeps, as the
     ideal servo holds them: a cascade changes its command every substep, and a run in several
     blocks restarts each, so their replays depart), in C from end to end (best of
-    ``repeats``). Unlike `rollout_floor`'s machine left with its
-    drives off (most axes standing still), the constraint solver works on the run's motion:
-    these are the physics steps the run takes, and the fair floor for it.
+    ``repeats``). Unlike `rollout_floor`'s machine left with its drives off (most axes
+    standing still), the constraint solver works on the run's motion: these are the physics
+    steps the run takes, and the fair floor for it.
 
     Returns (seconds, the replay's largest departure from the run's simulated axes, in the
     axes' units: 0 up to the round-off of the commands' effort fractions)."""

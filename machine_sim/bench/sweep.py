@@ -61,9 +61,9 @@ _EXECUTORS: list[tuple[str, int, str | None]] = [
     ("Dask LocalCluster, 2 workers", 2, "local"),
 ]
 TARGET_TWO = 1.85
+TARGET_DASK = 1.15
 # One sweep run: wall s, the cases' own s, the cases, the summary's s after the last case.
 _Run = tuple[float, float, int, float]
-TARGET_DASK = 1.15
 
 
 def _time(path: Path, out: Path, workers: int, dask: str | None) -> _Run:
