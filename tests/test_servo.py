@@ -221,15 +221,18 @@ def test_mujoco_c_steps_this_platform():
     assert clock[0] == data.time == pytest.approx(3 * model.opt.timestep, rel=1e-12)
 
 
-def _both_loops(monkeypatch, machine, refs):
-    """`simulate` with the ideal loop compiled (MuJoCo's steps in C) and stepped from Python:
+def _both_loops(monkeypatch, machine, refs, settings=None):
+    """`simulate` with the loops compiled (MuJoCo's steps in C) and stepped from Python:
     [(outcome, progress calls)] for each, the outcome a result or the error it raised."""
     outcomes = []
+    extra = {} if settings is None else {"settings": settings}
     for compiled in (True, False):
         monkeypatch.setattr(servo, "_COMPILED_LOOP", compiled)
         calls: list[tuple[int, int]] = []
         try:
-            outcome = simulate(machine, refs, DT_S, progress=lambda i, n, c=calls: c.append((i, n)))
+            outcome = simulate(
+                machine, refs, DT_S, progress=lambda i, n, c=calls: c.append((i, n)), **extra
+            )
         except CycleError as error:
             outcome = error
         outcomes.append((outcome, calls))
@@ -266,15 +269,7 @@ def test_the_compiled_cascade_gives_the_python_cascades_samples(machine, monkeyp
         backlash=np.array([0.005 if compliant else 0.0, 0, 0, 0, 0]),
     )
     refs = sinusoid_refs(machine, 2200)
-    outcomes = []
-    for compiled in (True, False):
-        monkeypatch.setattr(servo, "_COMPILED_LOOP", compiled)
-        calls: list[tuple[int, int]] = []
-        sim = simulate(
-            machine, refs, DT_S, settings=settings, progress=lambda i, n, c=calls: c.append((i, n))
-        )
-        outcomes.append((sim, calls))
-    (fast, fast_calls), (slow, slow_calls) = outcomes
+    (fast, fast_calls), (slow, slow_calls) = _both_loops(monkeypatch, machine, refs, settings)
     assert fast_calls == slow_calls == [(1000, 2200), (2000, 2200), (2200, 2200)]
     for name in ("q", "qd", "qdd", "torque", "tool_tip_mm", "tool_axis", "qd_sensed"):
         np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
@@ -315,11 +310,7 @@ def test_the_compiled_sensed_loop_gives_the_python_loops_samples(machine, monkey
         gravity_feed_forward=False,
     )
     refs = sinusoid_refs(machine, 2200)
-    outcomes = []
-    for compiled in (True, False):
-        monkeypatch.setattr(servo, "_COMPILED_LOOP", compiled)
-        outcomes.append(simulate(machine, refs, DT_S, settings=settings))
-    fast, slow = outcomes
+    (fast, _), (slow, _) = _both_loops(monkeypatch, machine, refs, settings)
     for name in ("q", "qd", "qdd", "torque", "tool_tip_mm", "tool_axis", "qd_sensed"):
         np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
 
