@@ -18,12 +18,13 @@ from numba import njit
 
 __all__ = ["CONVERGED", "NOT_CONVERGED", "POLE", "nearest_newton", "patch_jet"]
 
-# The derivative orders (in u, in v) of H00, H10, H01, H20, H11, H02.
-_A_OF = np.array([0, 1, 0, 2, 1, 0])
-_B_OF = np.array([0, 0, 1, 0, 1, 2])
+# LLVM may fuse a product and a sum into one FMA (one rounding instead of two): it halves the
+# jet's arithmetic. No other fast-math licence (NaN and infinity keep their meaning, sums keep
+# their order).
+_CONTRACT = {"contract"}
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=_CONTRACT)
 def _basis_jet(n: int, t: float, order: int, work: np.ndarray, out: np.ndarray) -> None:
     """B, B' (and B'') of degree n at t into ``out`` (3, n + 1). The bases of degree 0 … n
     come from the recurrence B_i^m = (1 − t) B_i^(m−1) + t B_(i−1)^(m−1) in ``work``
@@ -53,7 +54,16 @@ def _basis_jet(n: int, t: float, order: int, work: np.ndarray, out: np.ndarray) 
         out[0, i] = work[i]
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, inline="always", fastmath=_CONTRACT)
+def _add_row(h: np.ndarray, m: int, c: float, x: float, y: float, z: float, w: float) -> None:
+    """h[m] += c (x, y, z, w)."""
+    h[m, 0] += c * x
+    h[m, 1] += c * y
+    h[m, 2] += c * z
+    h[m, 3] += c * w
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_CONTRACT)
 def _jet_at(
     points_h: np.ndarray,
     u: float,
@@ -71,9 +81,14 @@ def _jet_at(
     nv1, nu1 = points_h.shape[0], points_h.shape[1]
     _basis_jet(nu1 - 1, u, order, work, bu)
     _basis_jet(nv1 - 1, v, order, work, bv)
-    n_h = 3 if order == 1 else 6
+    # Row by row: S_a = Σ_i B_i^(a)(u) P_ji (a = 0 … order, 4 coordinates each), then
+    # H_ab += B_j^(b)(v) S_a, so each control point is read once and the sums over i are
+    # shared by the three v-derivatives.
     h[:, :] = 0.0
     for j in range(nv1):
+        s00 = s01 = s02 = s03 = 0.0
+        s10 = s11 = s12 = s13 = 0.0
+        s20 = s21 = s22 = s23 = 0.0
         for i in range(nu1):
             p0, p1, p2, p3 = (
                 points_h[j, i, 0],
@@ -81,28 +96,46 @@ def _jet_at(
                 points_h[j, i, 2],
                 points_h[j, i, 3],
             )
-            for m in range(n_h):  # H00, H10, H01, H20, H11, H02
-                c = bv[_B_OF[m], j] * bu[_A_OF[m], i]
-                h[m, 0] += c * p0
-                h[m, 1] += c * p1
-                h[m, 2] += c * p2
-                h[m, 3] += c * p3
+            b0, b1, b2 = bu[0, i], bu[1, i], bu[2, i]
+            s00 += b0 * p0
+            s01 += b0 * p1
+            s02 += b0 * p2
+            s03 += b0 * p3
+            s10 += b1 * p0
+            s11 += b1 * p1
+            s12 += b1 * p2
+            s13 += b1 * p3
+            s20 += b2 * p0  # zero unless order 2: _basis_jet clears the row
+            s21 += b2 * p1
+            s22 += b2 * p2
+            s23 += b2 * p3
+        c0, c1 = bv[0, j], bv[1, j]
+        _add_row(h, 0, c0, s00, s01, s02, s03)  # H00
+        _add_row(h, 1, c0, s10, s11, s12, s13)  # H10
+        _add_row(h, 2, c1, s00, s01, s02, s03)  # H01
+        if order >= 2:
+            c2 = bv[2, j]
+            _add_row(h, 3, c0, s20, s21, s22, s23)  # H20
+            _add_row(h, 4, c1, s10, s11, s12, s13)  # H11
+            _add_row(h, 5, c2, s00, s01, s02, s03)  # H02
     w = h[0, 3]
+    inv_w = 1.0 / w
+    w_u, w_v = h[1, 3], h[2, 3]
     for c in range(3):
-        r = h[0, c] / w
+        r = h[0, c] * inv_w
         # quotient rule: w r = X  ⇒  w r_u + w_u r = X_u
-        r_u = (h[1, c] - h[1, 3] * r) / w
-        r_v = (h[2, c] - h[2, 3] * r) / w
+        r_u = (h[1, c] - w_u * r) * inv_w
+        r_v = (h[2, c] - w_v * r) * inv_w
         out[0, c], out[1, c], out[2, c] = r, r_u, r_v
         if order >= 2:
             # differentiate again: w r_uu + 2 w_u r_u + w_uu r = X_uu, etc.
-            out[3, c] = (h[3, c] - 2.0 * h[1, 3] * r_u - h[3, 3] * r) / w
-            out[4, c] = (h[4, c] - h[1, 3] * r_v - h[2, 3] * r_u - h[4, 3] * r) / w
-            out[5, c] = (h[5, c] - 2.0 * h[2, 3] * r_v - h[5, 3] * r) / w
+            out[3, c] = (h[3, c] - 2.0 * w_u * r_u - h[3, 3] * r) * inv_w
+            out[4, c] = (h[4, c] - w_u * r_v - w_v * r_u - h[4, 3] * r) * inv_w
+            out[5, c] = (h[5, c] - 2.0 * w_v * r_v - h[5, 3] * r) * inv_w
     return w
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_CONTRACT)
 def patch_jet(
     points_h: np.ndarray,
     u: np.ndarray,
@@ -130,7 +163,7 @@ def patch_jet(
 CONVERGED, POLE, NOT_CONVERGED = 0, 1, 2
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_CONTRACT)
 def _newton_step(
     jet: np.ndarray,
     p: np.ndarray,
@@ -173,7 +206,7 @@ def _newton_step(
     return s0 * cut, s1 * cut, g0, g1, f0, stalled
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_CONTRACT)
 def _line_search(
     points_h: np.ndarray,
     work: np.ndarray,
@@ -206,7 +239,7 @@ def _line_search(
     return x0, x1
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", fastmath=_CONTRACT)
 def nearest_newton(
     points_h: np.ndarray,
     work: np.ndarray,
@@ -240,9 +273,17 @@ def nearest_newton(
             s0, s1, g0, g1, f0, stalled = _newton_step(
                 jet, p, x0, x1, lower, upper, max_step, grad_rounding
             )
-            new0, new1 = _line_search(
-                points_h, work, p, (x0, x1, s0, s1, g0, g1, f0), (lower, upper), tol, scratch
-            )
+            if not stalled and max(abs(s0), abs(s1)) <= min(step_tol, tol[4]):
+                # The line search would take this step whole (it is below its tiny step)
+                # unless the trial point's weight fell below the pole's, within 1e-13 of
+                # here: the last step, without the jet the search would spend on it (the
+                # caller's jet at the result still names a pole).
+                new0 = min(max(x0 + s0, lower), upper)
+                new1 = min(max(x1 + s1, lower), upper)
+            else:
+                new0, new1 = _line_search(
+                    points_h, work, p, (x0, x1, s0, s1, g0, g1, f0), (lower, upper), tol, scratch
+                )
             moved = max(abs(new0 - x0), abs(new1 - x1))
             x0, x1 = new0, new1
             if stalled or moved <= step_tol:
