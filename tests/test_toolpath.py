@@ -7,6 +7,7 @@ import pytest
 
 from machine_sim.errors import ScenarioError, SurfaceError
 from machine_sim.evaluate.metrics import interpolation_error
+from machine_sim.geometry.random_parts import random_part
 from machine_sim.geometry.surfaces import BezierPatch, paper_surface
 from machine_sim.geometry.toolpath import build_pieces, method_label, parse_method_label
 
@@ -84,6 +85,42 @@ def test_dense_sampling_finds_at_least_the_paper_extremes() -> None:
     dense = interpolation_error(pieces, samples="dense").stats
     assert dense.max_neg >= paper.max_neg - 1e-15
     assert dense.max_pos >= paper.max_pos - 1e-15
+
+
+@pytest.mark.parametrize("clamp", [False, True])
+@pytest.mark.parametrize(
+    ("part", "method", "order"),
+    [
+        ("bicubic", "ci", 2),
+        ("bicubic", "mi", 2),
+        ("biquadratic", "mi", 3),
+        ("wavy", "mi", 2),
+        ("wavy", "ci", 3),
+        ("tilted", "mi", 4),
+        ("flat", "ci", 2),
+    ],
+)
+def test_dense_extremes_are_those_of_a_fine_sampling(
+    part: str, method: str, order: int, clamp: bool
+) -> None:
+    """Each piece's refined extremes (golden-section search from the extreme of 64 samples,
+    each search warm-started from its neighbour's foot) against 2049 samples a piece, every
+    one searched from the grid start. Between samples Δt apart, the fine sampling can fall
+    short of a smooth extreme by at most |d''| Δt² / 8; the tolerance is twice that, with
+    |d''| the piece's largest second difference, plus rounding."""
+    patch = paper_surface(part) if part in ("bicubic", "biquadratic") else random_part(11, part)
+    pieces = build_pieces(patch, 4, method, order)
+    ext = interpolation_error(pieces, samples="dense", clamp=clamp).extremes_mm  # (L, n, 2)
+    assert ext is not None
+    t = np.linspace(0.0, 1.0, 2049)
+    pts, _ = pieces.evaluate(t)
+    fine = patch.signed_distance(pts, clamp=clamp)  # (L, n, 2049)
+    dt = t[1] - t[0]
+    d2 = np.abs(np.diff(fine, 2, axis=-1)).max(axis=-1) / dt**2
+    tol = 2.0 * d2 * dt**2 / 8 + 1e-13
+    assert np.all(np.abs(ext[..., 0] - fine.max(axis=-1)) <= tol)
+    assert np.all(np.abs(ext[..., 1] - fine.min(axis=-1)) <= tol)
+    assert np.ptp(fine) > 1e-4  # not a comparison of zeros
 
 
 def test_method_labels_round_trip() -> None:

@@ -76,9 +76,16 @@ class InterpolationError:
             freeze_fields(self, ("extremes_mm",))
 
 
-def _distance(pieces: Pieces, t: np.ndarray, clamp: bool, per_piece: bool = False) -> np.ndarray:
+def _distance(
+    pieces: Pieces,
+    t: np.ndarray,
+    clamp: bool,
+    per_piece: bool = False,
+    start_uv: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Signed distances of the tool points at ``t`` and the parameters of their feet."""
     pts, _ = pieces.evaluate(t, per_piece=per_piece)
-    return pieces.surface.signed_distance(pts, clamp=clamp)
+    return pieces.surface.signed_distance_and_uv(pts, clamp=clamp, start_uv=start_uv)
 
 
 def interpolation_error(
@@ -91,45 +98,67 @@ def interpolation_error(
     n = pieces.lines.n
     if samples == "paper":
         t = np.linspace(0.0, 1.0, n + 1)
-        d = _distance(pieces, t, clamp)
+        d, _ = _distance(pieces, t, clamp)
         return InterpolationError(t, d, error_stats(d))
     if samples != "dense":
         raise ScenarioError(f"[toolpath] samples = {samples!r}: expected 'paper' or 'dense'")
     t = np.linspace(0.0, 1.0, _DENSE_SAMPLES + 1)
-    d = _distance(pieces, t, clamp)
+    d, uv = _distance(pieces, t, clamp)
     extremes = []
     for sign in (1.0, -1.0):
         k = np.argmax(sign * d, axis=-1)  # (L, n)
         lo = t[np.maximum(k - 1, 0)]
         hi = t[np.minimum(k + 1, len(t) - 1)]
-        extremes.append(_golden_max(pieces, lo, hi, sign, clamp))
+        feet = np.take_along_axis(uv, k[..., None, None], axis=-2)[..., 0, :]  # (L, n, 2)
+        extremes.append(_golden_max(pieces, (lo, hi), feet, sign, clamp))
     ext = np.stack(extremes, axis=-1)  # (L, n, 2)
     all_d = np.concatenate((d.reshape(-1), ext.reshape(-1)))
     return InterpolationError(t, d, error_stats(all_d), ext)
 
 
 def _golden_max(
-    pieces: Pieces, lo: np.ndarray, hi: np.ndarray, sign: float, clamp: bool
+    pieces: Pieces,
+    bracket: tuple[np.ndarray, np.ndarray],
+    feet: np.ndarray,
+    sign: float,
+    clamp: bool,
 ) -> np.ndarray:
-    """Maximise sign·d(t) on [lo, hi] for every piece at once; returns d at the maximiser."""
+    """Maximise sign·d(t) on [lo, hi] (``bracket``) for every piece at once; returns d at the
+    maximiser. ``feet`` (L, n, 2): the surface parameters of the nearest point of a tool point
+    in the bracket (its extreme sample's), where the nearest-point search starts.
+
+    Golden-section search: each step keeps one interior point and its distance and evaluates
+    one new point a piece, whose nearest-point search starts from the foot of the interior
+    point next to it (at most a bracket away, and closer each step)."""
     inv_phi = (np.sqrt(5.0) - 1.0) / 2.0
-    a, b = lo.copy(), hi.copy()
+    a, b = bracket[0].copy(), bracket[1].copy()
     c = b - inv_phi * (b - a)
     e = a + inv_phi * (b - a)
-
-    def f(tt: np.ndarray) -> np.ndarray:
-        return sign * _distance(pieces, tt, clamp, per_piece=True)
-
-    fc, fe = f(c), f(e)
+    fc, uv_c = _distance(pieces, c, clamp, per_piece=True, start_uv=feet)
+    fe, uv_e = _distance(pieces, e, clamp, per_piece=True, start_uv=feet)
+    fc, fe = sign * fc, sign * fe
     for _ in range(_GOLDEN_ITERATIONS):
-        left = fc > fe
+        left = fc > fe  # the maximum lies in [a, e]: e ← c, and a new c
         b = np.where(left, e, b)
         a = np.where(left, a, c)
-        c_new = b - inv_phi * (b - a)
-        e_new = a + inv_phi * (b - a)
-        # One of the two interior points could be reused; evaluating both keeps it vectorised.
-        c, e = c_new, e_new
-        fc, fe = f(c), f(e)
+        kept_t, kept_f, kept_uv = (
+            np.where(left, c, e),
+            np.where(left, fc, fe),
+            np.where(left[..., None], uv_c, uv_e),
+        )
+        new_t = np.where(left, b - inv_phi * (b - a), a + inv_phi * (b - a))
+        new_f, new_uv = _distance(pieces, new_t, clamp, per_piece=True, start_uv=kept_uv)
+        new_f = sign * new_f
+        c, fc, uv_c = (
+            np.where(left, new_t, kept_t),
+            np.where(left, new_f, kept_f),
+            np.where(left[..., None], new_uv, kept_uv),
+        )
+        e, fe, uv_e = (
+            np.where(left, kept_t, new_t),
+            np.where(left, kept_f, new_f),
+            np.where(left[..., None], kept_uv, new_uv),
+        )
     best = np.maximum(fc, fe)
     return sign * best
 
