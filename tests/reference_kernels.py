@@ -296,6 +296,19 @@ def phase_plane_profile(
     return np.asarray(x)
 
 
+def speed_profile(s: np.ndarray, v_lim: np.ndarray, a_t: np.ndarray) -> np.ndarray:
+    """`feed_heuristic._profile` as it was: the forward–backward speed profile from rest to
+    rest under ``v_lim`` and the tangential accelerations ``a_t``, in a Python loop."""
+    v = v_lim.copy()
+    v[0] = v[-1] = 0.0
+    ds = np.diff(s)
+    for i in range(len(s) - 1):
+        v[i + 1] = min(v[i + 1], np.sqrt(v[i] ** 2 + 2 * a_t[i] * ds[i]))
+    for i in range(len(s) - 1, 0, -1):
+        v[i - 1] = min(v[i - 1], np.sqrt(v[i] ** 2 + 2 * a_t[i - 1] * ds[i - 1]))
+    return v
+
+
 # -- the dual-quaternion kernel (g4/_dq.py) ---------------------------------------------------
 
 

@@ -15,7 +15,7 @@ from test_run import MACHINE_SCENARIOS
 
 import g4
 from g4 import _dq
-from machine_sim.control import feed, topp
+from machine_sim.control import feed, feed_heuristic, topp
 from machine_sim.errors import SurfaceError
 from machine_sim.geometry.surfaces import PAPER_SURFACES, BezierPatch
 from machine_sim.machine.model import load_machine
@@ -122,6 +122,24 @@ def test_phase_plane_equals_the_plain_loops() -> None:
             ref.phase_plane_profile(s, q1, q2, a_lim, x_cap),
             rtol=1e-12,
             atol=1e-12,
+        )
+
+
+def test_the_feed_at_the_programmed_speed_equals_the_plain_loop() -> None:
+    """`feed_heuristic._profile` (compiled) against the Python loop it replaced, on seeded
+    passes with stretches where the tip does not move and caps that bind: equal but for a
+    bit or two of the last place (seen: 1.8e-15 on 9.04)."""
+    rng = np.random.default_rng(171)
+    for _ in range(20):
+        m = int(rng.integers(2, 3000))
+        s = np.cumsum(rng.uniform(0.0, 0.5, m) * (rng.uniform(size=m) > 0.1))
+        v_lim = rng.uniform(0.5, 60.0, m)
+        a_t = rng.uniform(10.0, 2000.0, m)
+        np.testing.assert_allclose(
+            feed_heuristic._profile(s, v_lim, a_t),
+            ref.speed_profile(s, v_lim, a_t),
+            rtol=1e-15,
+            atol=0,
         )
 
 

@@ -17,7 +17,10 @@ corner, leaving ruckig to cut it. `machine_sim.control.feed` explains the planne
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 from scipy.ndimage import minimum_filter1d
 
 from machine_sim.control.pass_geometry import PassGeometry, fine_per_piece
@@ -105,14 +108,20 @@ def _speed_limit(
 
 def _profile(s: np.ndarray, v_lim: np.ndarray, a_t: np.ndarray) -> np.ndarray:
     """Forward–backward speed profile from rest to rest under v_lim and a_t (step 2)."""
-    v = v_lim.copy()
+    v = np.array(v_lim, dtype=float)
     v[0] = v[-1] = 0.0
-    ds = np.diff(s)
-    for i in range(len(s) - 1):  # fine samples of one pass, not servo samples
-        v[i + 1] = min(v[i + 1], np.sqrt(v[i] ** 2 + 2 * a_t[i] * ds[i]))
-    for i in range(len(s) - 1, 0, -1):
-        v[i - 1] = min(v[i - 1], np.sqrt(v[i] ** 2 + 2 * a_t[i - 1] * ds[i - 1]))
+    _forward_backward(np.diff(s), np.ascontiguousarray(a_t, dtype=float), v)
     return v
+
+
+@njit(cache=True, nogil=True)
+def _forward_backward(ds: np.ndarray, a_t: np.ndarray, v: np.ndarray) -> None:
+    """The two passes of `_profile` over the fine samples of one pass, in place:
+    v_{i+1} ≤ √(v_i² + 2 a_i Δs_i) forward, then the same backward."""
+    for i in range(len(ds)):
+        v[i + 1] = min(v[i + 1], math.sqrt(v[i] * v[i] + 2.0 * a_t[i] * ds[i]))
+    for i in range(len(ds), 0, -1):
+        v[i - 1] = min(v[i - 1], math.sqrt(v[i] * v[i] + 2.0 * a_t[i - 1] * ds[i - 1]))
 
 
 def _time_of(s: np.ndarray, v: np.ndarray) -> np.ndarray:
