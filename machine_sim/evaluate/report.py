@@ -114,10 +114,15 @@ def feed_summary(
     binding: dict[str, float] = {}
     if sched:
         axis, kind = sched["binding_axis"][cut], sched["binding_kind"][cut]
-        labels = [f"{machine.axis_names[a]} {KINDS[k]}" for a, k in zip(axis, kind, strict=True)]
-        names, counts = np.unique(labels, return_counts=True)
-        order = np.argsort(-counts)
-        binding = {str(names[i]): float(counts[i] / len(labels)) for i in order[:6]}
+        # One code per (axis, kind), counted as integers; labelled only for the largest six.
+        codes, counts = np.unique(axis * len(KINDS) + kind, return_counts=True)
+        order = np.argsort(-counts, kind="stable")
+        binding = {
+            f"{machine.axis_names[codes[i] // len(KINDS)]} {KINDS[codes[i] % len(KINDS)]}": float(
+                counts[i] / len(axis)
+            )
+            for i in order[:6]
+        }
     cutting_s = float(sum(tp.cycle_time_s for tp in timed))
     pole_s = 0.0
     from_pole = _angle_from_pole_rad(result, machine)
