@@ -22,6 +22,7 @@ from test_sweep_spec import BASE, SMALL, write_sweep
 
 from machine_sim.errors import OutputPathError
 from machine_sim.sweep import COLUMNS, ResultFiles, load_sweep, main_sweep, run_case, run_sweep
+from machine_sim.sweep.warm import STAGE_VARIABLE
 
 NUMERIC = [c for c in COLUMNS if c.startswith("e_") or c in ("n", "order")]
 
@@ -90,20 +91,28 @@ def test_interrupted_sweep_resumes_with_every_case_once(tmp_path: Path) -> None:
 
 
 def test_ctrl_c_on_the_command_line_leaves_consistent_files(tmp_path: Path) -> None:
-    # Dense sampling makes each case take about a second, so the signal lands mid-sweep.
+    # Quadratic and cubic MI, densely sampled at n = 12 … 18: 0.2-0.5 s a case, so the
+    # signal lands mid-sweep (it is sent after two rows, with six cases, about 2 s, to go).
     path = write_sweep(
         tmp_path,
-        'n = [6, 7, 8, 9]\nmethod = ["ci", "mi"]',
+        'n = [12, 14, 16, 18]\nmethod = ["mi"]\norder = [3, 4]',
         extra='[set]\ntoolpath.samples = "dense"',
     )
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "machine_sim.cli", "sweep", str(path), "--out", str(out)]
-    proc = subprocess.Popen(
-        [*cmd, "--workers", "1", "--quiet"],
-        start_new_session=True,  # its own process group, as a terminal's foreground job
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-    )
+    # A background job of a non-interactive shell (CI started with `&`) ignores SIGINT, and
+    # a child would inherit that; a handler is reset to the default across exec, so the sweep
+    # starts with Ctrl-C's default, as in a terminal, however this test was started.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        proc = subprocess.Popen(
+            [*cmd, "--workers", "1", "--quiet"],
+            start_new_session=True,  # its own process group, as a terminal's foreground job
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+        )
+    finally:
+        signal.signal(signal.SIGINT, previous)
     jsonl = out / "results.jsonl"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and proc.poll() is None:
@@ -285,3 +294,32 @@ def test_bad_executor_options_are_refused_before_any_work(tmp_path: Path) -> Non
     with pytest.raises(ScenarioError, match=r"--dask 'localhost': expected 'local' or an"):
         run_sweep(path, out, dask="localhost", quiet=True, log=print)
     assert not out.exists()
+
+
+_LOADED = (
+    "import os, sys\n"
+    "{env}"
+    "import machine_sim.sweep.warm\n"
+    "from machine_sim.geometry.patch_kernel import nearest_newton\n"
+    "from g4._dq_kernel import slerp_rows\n"
+    "print(len(nearest_newton.signatures), len(slerp_rows.signatures),\n"
+    "      int({var!r} in os.environ))\n"
+)
+
+
+@pytest.mark.parametrize(("stage", "warmed"), [("geometry", True), ("machine", True), ("", False)])
+def test_the_forkservers_preload_warms_the_kernels_of_the_stage(stage: str, warmed: bool) -> None:
+    """Importing `machine_sim.sweep.warm` with the stage in the environment (as the sweep's
+    forkserver does) leaves the kernels a case calls loaded; without it, the import does
+    nothing (the parent imports it too). The variable is gone after it."""
+    env = f"os.environ[{STAGE_VARIABLE!r}] = {stage!r}\n" if stage else ""
+    out = subprocess.run(
+        [sys.executable, "-c", _LOADED.format(env=env, var=STAGE_VARIABLE)],
+        capture_output=True,
+        text=True,
+        check=True,
+        env={k: v for k, v in os.environ.items() if k != STAGE_VARIABLE},
+    ).stdout.split()
+    kernels, left = out[:2], out[2]
+    assert [int(x) > 0 for x in kernels] == [warmed, warmed]
+    assert left == "0"  # read once: the workers forked from it do not warm again

@@ -26,6 +26,7 @@ from machine_sim.sweep.plots import plot_convergence, plot_servo
 from machine_sim.sweep.spec import Case, Sweep, load_sweep
 from machine_sim.sweep.store import ResultFiles, check_out_dir
 from machine_sim.sweep.summary import convergence_groups, write_summary
+from machine_sim.sweep.warm import STAGE_VARIABLE
 from machine_sim.sweep.worker import run_case
 
 __all__ = [
@@ -53,6 +54,7 @@ _PRELOAD = [
     "machine_sim.geometry.toolpath",
     "machine_sim.run",
     "machine_sim.sweep.worker",
+    "machine_sim.sweep.warm",  # a tiny case of the stage, run once there (`warm`)
 ]
 
 CaseFn = Callable[[dict[str, Any]], dict[str, Any]]
@@ -77,7 +79,9 @@ def check_executor(workers: int | None, dask: str | None) -> None:
 
 
 @contextlib.contextmanager
-def open_executor(workers: int | None, dask: str | None) -> Iterator[tuple[cf.Executor, str]]:
+def open_executor(
+    workers: int | None, dask: str | None, stage: str = ""
+) -> Iterator[tuple[cf.Executor, str]]:
     """The executor every case goes through, and a description of it.
 
     * ``dask=None``: a local `ProcessPoolExecutor` of ``workers`` processes (default: the
@@ -86,23 +90,28 @@ def open_executor(workers: int | None, dask: str | None) -> Iterator[tuple[cf.Ex
     * ``dask="local"``: a Dask ``LocalCluster`` of ``workers`` single-threaded worker
       processes on 127.0.0.1, no dashboard; shut down on exit.
     * ``dask="tcp://host:port"``: an existing Dask scheduler; ``workers`` is not used.
+
+    ``stage`` ("geometry", "machine"): the forkserver the local workers fork from runs a tiny
+    case of it first (`machine_sim.sweep.warm`), if this process has not started one yet.
     """
     check_executor(workers, dask)
     n = workers or default_workers()
     if dask is None:
-        with _process_pool(n) as pool:
+        with _process_pool(n, stage) as pool:
             yield pool, f"local process pool of {n}"
     else:
-        with _dask(n, dask) as (executor, what):
+        with _dask(n, dask, stage) as (executor, what):
             yield executor, what
 
 
 @contextlib.contextmanager
-def _worker_environment() -> Iterator[None]:
+def _worker_environment(stage: str) -> Iterator[None]:
     """`_ONE_THREAD` in the environment the workers start with (read by the libraries when
-    a worker imports them); the parent's own environment as it was afterwards."""
-    saved = {k: os.environ.get(k) for k in _ONE_THREAD}
-    os.environ.update(_ONE_THREAD)
+    a worker imports them), and the stage to warm; the parent's own environment as it was
+    afterwards."""
+    settings = {**_ONE_THREAD, STAGE_VARIABLE: stage}
+    saved = {k: os.environ.get(k) for k in settings}
+    os.environ.update(settings)
     try:
         yield
     finally:
@@ -114,14 +123,14 @@ def _worker_environment() -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def _process_pool(n: int) -> Iterator[cf.Executor]:
+def _process_pool(n: int, stage: str) -> Iterator[cf.Executor]:
     methods = multiprocessing.get_all_start_methods()
     ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
     if ctx.get_start_method() == "forkserver":
         # Workers fork from a server that has imported the pipeline once, instead of each
         # importing it on its first case.
         ctx.set_forkserver_preload(_PRELOAD)
-    with _worker_environment():
+    with _worker_environment(stage):
         pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx)
         # Start the workers (and the forkserver) now, inside the environment.
         for f in [pool.submit(os.getpid) for _ in range(n)]:
@@ -158,7 +167,7 @@ def _dask_worker_config() -> dict[str, object]:
 
 
 @contextlib.contextmanager
-def _dask(n: int, dask: str) -> Iterator[tuple[cf.Executor, str]]:
+def _dask(n: int, dask: str, stage: str) -> Iterator[tuple[cf.Executor, str]]:
     try:
         from distributed import Client, LocalCluster  # noqa: PLC0415
     except ImportError:
@@ -169,7 +178,7 @@ def _dask(n: int, dask: str) -> Iterator[tuple[cf.Executor, str]]:
 
     cluster = None
     if dask == "local":
-        with _worker_environment(), dask_config.set(_dask_worker_config()):
+        with _worker_environment(stage), dask_config.set(_dask_worker_config()):
             cluster = LocalCluster(
                 n_workers=n,
                 threads_per_worker=1,
@@ -311,7 +320,7 @@ def _execute(
     todo = sorted(todo, key=_cost, reverse=True)
     ran, failed = 0, 0
     lost: list[tuple[str, str]] = []
-    with open_executor(workers, dask) as (executor, what):
+    with open_executor(workers, dask, sweep.stage) as (executor, what):
         log(f"  running {len(todo)} on a {what}")
         futures = {executor.submit(case_fn, c.task(sweep)): c for c in todo}
         bar = tqdm(

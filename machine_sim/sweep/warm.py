@@ -1,0 +1,51 @@
+"""Warm the sweep's workers before they fork: one tiny case of the sweep's stage.
+
+A worker's first case builds numba's typing context and loads each compiled kernel from its
+cache: 0.5-1 s, against 0.05-0.7 s for a whole geometry case. Every worker paid it again, at
+the same time as the others, so a 2-worker sweep spent it twice. The local pool's workers
+(and a Dask ``LocalCluster``'s) fork from a forkserver, which preloads modules by importing
+them; importing this one there runs a tiny case of the stage `STAGE_VARIABLE` names, so
+every worker forked from it starts with the kernels loaded, once for all of them.
+
+Warming only saves time: an exception here is ignored, and the case that meets the same
+error in a worker reports it as usual. The variable is removed once read, so the workers (and
+anything they start) do not warm again. A process's forkserver is started once, by its first
+pool: a later sweep of another stage forks from the server its first one warmed.
+"""
+
+from __future__ import annotations
+
+import os
+
+from machine_sim._paths import SCENARIO_DIR
+
+__all__ = ["STAGE_VARIABLE", "warm"]
+
+STAGE_VARIABLE = "MACHINE_SIM_WARM_STAGE"
+
+
+def warm(stage: str) -> None:
+    """Run a tiny case of ``stage`` ("geometry" or "machine"); anything else does nothing."""
+    if stage not in ("geometry", "machine"):
+        return
+    from machine_sim.scenario import load_scenario  # noqa: PLC0415
+    from machine_sim.sweep import worker  # noqa: PLC0415
+
+    worker._versions()  # the source hash every row carries
+    if stage == "geometry":
+        sc = load_scenario(SCENARIO_DIR / "paper_bicubic.toml")
+        for method, order in (("mi", 3), ("ci", 2)):
+            tp = sc.toolpath.model_copy(
+                update={"n": 2, "method": method, "order": order, "samples": "dense"}
+            )
+            worker._geometry(sc.model_copy(update={"toolpath": tp}))
+    else:
+        sc = load_scenario(SCENARIO_DIR / "machine_bicubic_mi.toml")
+        tp = sc.toolpath.model_copy(update={"n": 2})
+        worker._machine(sc.model_copy(update={"toolpath": tp}))
+
+
+try:  # only where the variable is set: the forkserver the sweep starts
+    warm(os.environ.pop(STAGE_VARIABLE, ""))
+except Exception:  # an optimisation: the worker meets any such error itself
+    pass
