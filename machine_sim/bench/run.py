@@ -54,11 +54,17 @@ def run(quick: bool = False) -> int:
     # A first run compiles (or loads from cache) the numba kernels, which recompile after a
     # source edit; the figure is the best of the timed runs after it.
     result = run_scenario(scenario, machine=machine)
-    t_run = np.inf
-    for _ in range(1 if quick else 3):
+    n_steps = len(result.t_s) * round(result.dt_s / machine.model.opt.timestep)
+    # Round by round, the run and both floors one after the other, each the best of its
+    # rounds: a stall of this shared host then costs one sample, not one whole measure.
+    t_run = t_replay = t_rest = np.inf
+    for _ in range(1 if quick else 5):
         t0 = time.perf_counter()
         result = run_scenario(scenario, machine=machine)
         t_run = min(t_run, time.perf_counter() - t0)
+        replay_s, departure = rollout_replay(machine, result, repeats=1)
+        t_replay = min(t_replay, replay_s)
+        t_rest = min(t_rest, rollout_floor(machine, n_steps, repeats=1))
     with tempfile.TemporaryDirectory() as tmp:
         t1 = time.perf_counter()
         path = write_recording(result, Path(tmp) / "run.rrd", machine=machine)
@@ -70,14 +76,11 @@ def run(quick: bool = False) -> int:
     print(f"  run (interpolation … errors)      {t_run:8.2f} s   {1e6 * t_run / n:7.1f} us/cycle")
     print(f"  recording ({size_mb:.0f} MB)              {t_rec:8.2f} s")
     print(f"  real-time factor, no recording    {machine_s / t_run:8.1f}x   (target >= 50)")
-    n_steps = n * round(result.dt_s / machine.model.opt.timestep)
-    t_replay, departure = rollout_replay(machine, result)
     print(
         f"  MuJoCo alone, mujoco.rollout of the run's own {n_steps:,} physics steps (its drive "
         f"commands replayed; it departs from the run by {departure:.1e}) {t_replay:.3f} s: "
         f"the run is {t_run / t_replay:.2f}x that (target <= 3)"
     )
-    t_rest = rollout_floor(machine, n_steps)
     print(
         f"  as many steps from the home state with the controls at zero {t_rest:.3f} s "
         f"(the run's steps cost {t_replay / t_rest:.2f}x these: with the drives off most axes "

@@ -6,8 +6,11 @@ Two sweeps, each on a local pool of 1 process, a local pool of 2 and a 2-worker 
 
 * **machine**: 16 cases on the machine (``scenarios/machine_bicubic_mi.toml``: linear CI and
   MI at n = 4 … 11, feed timing, ruckig, MuJoCo servos, errors), 0.5-2 s each;
-* **geometry**: 24 cases of the paper's bicubic patch (linear and quadratic CI, linear to
-  quartic MI; n = 6, 8, 10, 12) with dense sampling, 0.3-3 s each.
+* **geometry**: 36 cases of the paper's bicubic patch (linear and quadratic CI, linear to
+  quartic MI; n = 6, 8, … 16) with dense sampling, 0.05-0.6 s each: about 7 s on one
+  worker, as the first 24 of them took before the dense search was made twice as fast, so
+  that starting the workers and writing the summary stay the small parts of the sweep they
+  are in a real one.
 
 Runs are interleaved (round r runs every executor once, in alternating order), so a noisy
 neighbour slows all alike, and the median of 3 is printed with the spread. "case s" is the sum
@@ -28,7 +31,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from machine_sim.sweep import run_sweep
+from machine_sim.sweep import load_sweep, open_executor, run_sweep
 from machine_sim.table import SCENARIO_DIR
 
 _GEOMETRY = """\
@@ -83,6 +86,11 @@ def _measure(
 ) -> dict[str, list[_Run]]:
     path = tmp / f"{len(list(tmp.iterdir()))}.toml"
     path.write_text(text)
+    # Untimed: start the forkserver the pools fork from (once per process: it imports the
+    # pipeline and warms the first sweep's stage, whose kernels include most of the other's),
+    # so no timed run pays for it.
+    with open_executor(1, None, load_sweep(path).stage):
+        pass
     runs: dict[str, list[_Run]] = {label: [] for label, _, _ in executors}
     for r in range(rounds):
         for label, workers, dask in executors if r % 2 == 0 else executors[::-1]:
@@ -116,8 +124,8 @@ def _report(title: str, runs: dict[str, list[_Run]], machine: bool) -> None:
     verdict = "met" if one / two >= TARGET_TWO else "NOT met"
     print(f"  2 workers against 1: {one / two:.2f}x (target >= {TARGET_TWO}x: {verdict})")
     # Without the plots and summary, written once after the last case by the parent.
-    one_c = _median([(r[0] - r[3], *r[1:]) for r in runs["local pool, 1 worker"]], 0)
-    two_c = _median([(r[0] - r[3], *r[1:]) for r in runs["local pool, 2 workers"]], 0)
+    one_c = statistics.median(r[0] - r[3] for r in runs["local pool, 1 worker"])
+    two_c = statistics.median(r[0] - r[3] for r in runs["local pool, 2 workers"])
     print(f"  the same without the summary after the last case: {one_c / two_c:.2f}x")
     if "Dask LocalCluster, 2 workers" in runs:
         ratio = _median(runs["Dask LocalCluster, 2 workers"], 0) / two
@@ -153,7 +161,7 @@ def run(quick: bool = False) -> int:
         geometry = _GEOMETRY.format(
             scenarios=SCENARIO_DIR,
             samples="paper" if quick else "dense",
-            n="[5, 7]" if quick else "[6, 8, 10, 12]",
+            n="[5, 7]" if quick else "[6, 8, 10, 12, 14, 16]",
         )
         _report("geometry sweep", _measure(geometry, tmp, executors, rounds), machine=False)
     print(
