@@ -113,6 +113,7 @@ def plot_front(sweep: Any, rows: Sequence[dict[str, Any]], path: Path) -> Path |
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # noqa: PLC0415
+    from matplotlib.ticker import LogFormatter  # noqa: PLC0415
 
     parts: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
     for r in usable:
@@ -146,6 +147,12 @@ def plot_front(sweep: Any, rows: Sequence[dict[str, Any]], path: Path) -> Path |
                     if row == 0 and cid in on_front:
                         ax.plot(x, y, marker="o", ms=13, mfc="none", mec="k", mew=1.2)
             ax.set_yscale("log")
+            # Plain numbers (0.5, 1, 2, 5 µm) on the same ticks as 10^k would be: the
+            # default labels are mathtext, whose parsing was a third of the plot's time.
+            ax.yaxis.set_major_formatter(LogFormatter())
+            ax.yaxis.set_minor_formatter(
+                LogFormatter(labelOnlyBase=False, minor_thresholds=(2, 0.5))
+            )
             ax.set_xlabel("cycle time (s)")
             ax.set_ylabel(ylabel)
             ax.grid(True, which="both", alpha=0.3)
