@@ -7,6 +7,7 @@ well under a minute; the machine stage is exercised by `tests/test_run.py`.
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import csv
 import json
 import os
@@ -22,6 +23,7 @@ from test_sweep_spec import BASE, SMALL, write_sweep
 
 from machine_sim.errors import OutputPathError
 from machine_sim.sweep import COLUMNS, ResultFiles, load_sweep, main_sweep, run_case, run_sweep
+from machine_sim.sweep.executors import _draw_plots
 from machine_sim.sweep.warm import STAGE_VARIABLE
 
 NUMERIC = [c for c in COLUMNS if c.startswith("e_") or c in ("n", "order")]
@@ -64,6 +66,30 @@ def test_local_pool_and_dask_local_give_identical_rows(tmp_path: Path) -> None:
         # The same code on the same inputs: equal to the last bit, not just close.
         assert {k: row.get(k) for k in NUMERIC} == {k: b[cid].get(k) for k in NUMERIC}
         assert row["status"] == b[cid]["status"] == "ok"
+
+
+class _LosesEveryTask(cf.Executor):
+    """An executor whose every task is lost with its worker."""
+
+    def submit(self, fn: Any, /, *args: Any, **kwargs: Any) -> cf.Future[Any]:
+        future: cf.Future[Any] = cf.Future()
+        future.set_exception(RuntimeError("worker lost"))
+        return future
+
+
+def test_plots_the_workers_could_not_draw_are_drawn_in_the_parent(tmp_path: Path) -> None:
+    """The summary's plots go to the workers; one that comes back lost is drawn here, and
+    the same files are written as with no executor at all."""
+    path = write_sweep(tmp_path, SMALL)
+    done = run_sweep(path, tmp_path / "out", workers=1, quiet=True, log=lambda _: None)
+    rows, slopes = list(done.rows), list(done.slopes)
+    for d in ("here", "lost"):
+        (tmp_path / d).mkdir()
+    here = _draw_plots(None, done.sweep, rows, slopes, tmp_path / "here")
+    lost = _draw_plots(_LosesEveryTask(), done.sweep, rows, slopes, tmp_path / "lost")
+    assert [p.name for p in lost] == [p.name for p in here] == ["convergence.png"]
+    assert [p.name for p in done.files[:1]] == ["convergence.png"]
+    assert all(p.stat().st_size > 10_000 for p in lost)
 
 
 def test_interrupted_sweep_resumes_with_every_case_once(tmp_path: Path) -> None:
@@ -303,15 +329,16 @@ _LOADED = (
     "from machine_sim.geometry.patch_kernel import nearest_newton\n"
     "from g4._dq_kernel import slerp_rows\n"
     "print(len(nearest_newton.signatures), len(slerp_rows.signatures),\n"
-    "      int({var!r} in os.environ))\n"
+    "      int({var!r} in os.environ), int('matplotlib.pyplot' in sys.modules))\n"
 )
 
 
 @pytest.mark.parametrize(("stage", "warmed"), [("geometry", True), ("machine", True), ("", False)])
 def test_the_forkservers_preload_warms_the_kernels_of_the_stage(stage: str, warmed: bool) -> None:
     """Importing `machine_sim.sweep.warm` with the stage in the environment (as the sweep's
-    forkserver does) leaves the kernels a case calls loaded; without it, the import does
-    nothing (the parent imports it too). The variable is gone after it."""
+    forkserver does) leaves the kernels a case calls, and pyplot for the summary's plots,
+    loaded; without it, the import does nothing (the parent imports it too). The variable is
+    gone after it."""
     env = f"os.environ[{STAGE_VARIABLE!r}] = {stage!r}\n" if stage else ""
     out = subprocess.run(
         [sys.executable, "-c", _LOADED.format(env=env, var=STAGE_VARIABLE)],
@@ -320,6 +347,42 @@ def test_the_forkservers_preload_warms_the_kernels_of_the_stage(stage: str, warm
         check=True,
         env={k: v for k, v in os.environ.items() if k != STAGE_VARIABLE},
     ).stdout.split()
-    kernels, left = out[:2], out[2]
+    kernels, left, pyplot = out[:2], out[2], out[3]
     assert [int(x) > 0 for x in kernels] == [warmed, warmed]
+    assert pyplot == str(int(warmed))
     assert left == "0"  # read once: the workers forked from it do not warm again
+
+
+_DASK_WORKERS = """
+import os, sys
+from machine_sim.sweep import open_executor
+
+def probe():
+    from machine_sim.sweep import warm
+    with open("/proc/self/environ", "rb") as f:  # what glibc read when the process began
+        started_with = f.read().split(b"\\0")
+    trim = any(v.startswith(b"MALLOC_TRIM_THRESHOLD_=") for v in started_with)
+    return warm.warmed_in is not None and warm.warmed_in != os.getpid(), trim
+
+if __name__ == "__main__":
+    with open_executor(2, "local", "geometry") as (executor, _):
+        print(*[executor.submit(probe).result() for _ in range(2)])
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc and forkserver: Linux")
+def test_dask_local_workers_fork_from_the_warmed_forkserver_without_the_trim_variable(
+    tmp_path: Path,
+) -> None:
+    """A Dask LocalCluster's workers fork from the forkserver that imported the pipeline and
+    warmed the stage (not one with distributed's own preload, from which each worker
+    imported and warmed on its own, 1 s a cluster start), and started without the nanny's
+    ``MALLOC_TRIM_THRESHOLD_`` (with it a machine case ran 10-20 % slower). In a fresh
+    process: a process has one forkserver, and this one's may have started already."""
+    pytest.importorskip("distributed")
+    script = tmp_path / "probe.py"
+    script.write_text(_DASK_WORKERS)
+    out = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, check=True, timeout=120
+    ).stdout.split()
+    assert out == ["(True,", "False)", "(True,", "False)"]

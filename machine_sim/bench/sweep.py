@@ -86,10 +86,12 @@ def _measure(
 ) -> dict[str, list[_Run]]:
     path = tmp / f"{len(list(tmp.iterdir()))}.toml"
     path.write_text(text)
-    # Untimed: start the forkserver the pools fork from (once per process: it imports the
-    # pipeline and warms the first sweep's stage, whose kernels include most of the other's),
-    # so no timed run pays for it.
-    with open_executor(1, None, load_sweep(path).stage):
+    # Untimed: start the forkserver every executor's workers fork from (once per process: it
+    # imports the pipeline and warms the first sweep's stage, whose kernels include most of
+    # the other's), so no timed run pays for it. Where Dask is timed, through a 1-worker
+    # cluster, so the server has distributed imported too, as a Dask sweep's own server has.
+    dask = "local" if any(d for _, _, d in executors) else None
+    with open_executor(1, dask, load_sweep(path).stage):
         pass
     runs: dict[str, list[_Run]] = {label: [] for label, _, _ in executors}
     for r in range(rounds):

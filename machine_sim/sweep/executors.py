@@ -150,20 +150,46 @@ def _dask_worker_config() -> dict[str, object]:
     * the event-loop tick (20 ms), the system monitor (500 ms) and the memory monitor
       (100 ms, in the worker and its nanny) wake every second or so instead: each wake-up
       takes the GIL or a core from the case;
+    * the nanny does not put ``MALLOC_TRIM_THRESHOLD_=65536`` in the environment it starts
+      the worker (or the forkserver) in: a fixed trim threshold also fixes glibc's mmap
+      threshold, so every numpy temporary over 128 KiB is mapped and unmapped afresh, and a
+      machine case ran 10-20 % slower with it (0.27-0.30 s against 0.24-0.25 s). It returns
+      memory to the system sooner, which matters for workers holding gigabytes between
+      tasks; a case holds tens of megabytes, and only while it runs;
     * the worker processes fork from the forkserver that has the pipeline imported
-      (`_PRELOAD`), as the local pool's do, instead of each spawning and importing it.
+      (`_PRELOAD`), as the local pool's do (`_forkserver_for_dask`).
     """
     config: dict[str, object] = {
         "distributed.worker.profile.enabled": False,
         "distributed.admin.tick.interval": "2s",
         "distributed.admin.system-monitor.interval": "5s",
         "distributed.worker.memory.monitor-interval": "2s",
+        # None unsets a variable of the nanny's pre-spawn environment (distributed's docs).
+        "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
     }
     if "forkserver" in multiprocessing.get_all_start_methods():
-        # With distributed itself, which each worker would otherwise import on its own.
-        multiprocessing.get_context("forkserver").set_forkserver_preload([*_PRELOAD, "distributed"])
         config["distributed.worker.multiprocessing-method"] = "forkserver"
     return config
+
+
+def _forkserver_for_dask() -> None:
+    """Within `_dask_worker_config`: the forkserver's preload is `_PRELOAD` and distributed.
+
+    distributed sets the forkserver's preload itself the first time it asks for its start
+    context (`distributed.utils.get_mp_context`: distributed and the packages it knows), over
+    whatever was set before. The workers then forked from a server without the pipeline and
+    each imported it and warmed its kernels on its own: a 2-worker cluster took about 1 s to
+    start instead of 0.25 s. Asking for the context first and setting the preload after keeps
+    ours (set_forkserver_preload only records the list until the server starts)."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return
+    try:
+        from distributed.utils import get_mp_context  # noqa: PLC0415
+
+        get_mp_context()
+    except ImportError:  # a distributed without it: the start method is all it reads
+        pass
+    multiprocessing.get_context("forkserver").set_forkserver_preload([*_PRELOAD, "distributed"])
 
 
 @contextlib.contextmanager
@@ -179,6 +205,7 @@ def _dask(n: int, dask: str, stage: str) -> Iterator[tuple[cf.Executor, str]]:
     cluster = None
     if dask == "local":
         with _worker_environment(stage), dask_config.set(_dask_worker_config()):
+            _forkserver_for_dask()
             cluster = LocalCluster(
                 n_workers=n,
                 threads_per_worker=1,
@@ -196,7 +223,9 @@ def _dask(n: int, dask: str, stage: str) -> Iterator[tuple[cf.Executor, str]]:
             raise MachineSimError(f"--dask {dask}: cannot reach the scheduler: {exc}") from None
         n_workers = len(client.scheduler_info().get("workers", {}))
         what = f"Dask cluster at {dask} ({n_workers} workers)"
-    executor = client.get_executor()
+    # pure=False: a task is not hashed into a key (tokenising a plot's rows took 22 ms of the
+    # parent's time a plot) and two equal tasks are two runs, as in the local pool.
+    executor = client.get_executor(pure=False)
     try:
         yield executor, what
     finally:
@@ -257,24 +286,22 @@ def run_sweep(
         _log_plan(sweep, resumed, files, log)
         ran = 0
         lost: list[tuple[str, str]] = []
-        if todo:
-            ran, lost = _execute(sweep, todo, files, resumed, workers, dask, quiet, case_fn, log)
-        ids = {c.case_id for c in sweep.cases}
-        rows = [r for cid, r in files.rows.items() if cid in ids]
-        stale = len(files.rows) - len(rows)
-        if stale:
-            log(f"  {stale} rows in {files.jsonl} are not cases of this sweep; not summarised")
-        summary_start = time.perf_counter()
-        slopes = convergence_groups(sweep.stage, rows)
-        servo = plot_servo(sweep, rows, out / "servo.png")
-        front = plot_front(sweep, rows, out / "front.png")
-        written = [
-            plot_convergence(sweep, slopes, out / "convergence.png"),
-            *([servo] if servo else []),
-            *([front] if front else []),
-            *write_summary(sweep, rows, slopes, out),
-        ]
-        summary_s = time.perf_counter() - summary_start
+        with contextlib.ExitStack() as stack:
+            executor: cf.Executor | None = None
+            if todo:
+                executor, what = stack.enter_context(open_executor(workers, dask, sweep.stage))
+                log(f"  running {len(todo)} on a {what}")
+                ran, lost = _execute(executor, sweep, todo, files, resumed, quiet, case_fn, log)
+            ids = {c.case_id for c in sweep.cases}
+            rows = [r for cid, r in files.rows.items() if cid in ids]
+            stale = len(files.rows) - len(rows)
+            if stale:
+                log(f"  {stale} rows in {files.jsonl} are not cases of this sweep; not summarised")
+            summary_start = time.perf_counter()
+            slopes = convergence_groups(sweep.stage, rows)
+            plots = _draw_plots(executor, sweep, rows, slopes, out)
+            written = [*plots, *write_summary(sweep, rows, slopes, out)]
+            summary_s = time.perf_counter() - summary_start
     finally:
         files.close()
     return SweepOutcome(
@@ -290,6 +317,38 @@ def run_sweep(
     )
 
 
+def _draw_plots(
+    executor: cf.Executor | None,
+    sweep: Sweep,
+    rows: list[dict[str, Any]],
+    slopes: list[dict[str, Any]],
+    out: Path,
+) -> list[Path]:
+    """The summary's plots (convergence, and servo and front where the sweep has them),
+    drawn at once in the executor's workers when one is open: they are idle after the last
+    case, and their forkserver has matplotlib imported and its fonts loaded (`_PRELOAD`,
+    `machine_sim.sweep.warm`). A plot a worker could not draw (it was lost, or the cluster
+    lacks matplotlib) is drawn here instead, where its error, if it has one, is raised."""
+    jobs: list[tuple[Callable[..., Path | None], tuple[Any, ...]]] = [
+        (plot_front, (sweep, rows, out / "front.png")),
+        (plot_convergence, (sweep, slopes, out / "convergence.png")),
+        (plot_servo, (sweep, rows, out / "servo.png")),
+    ]
+    drawn: list[Path | None] = []
+    if executor is None:
+        drawn = [fn(*args) for fn, args in jobs]
+    else:
+        futures = [executor.submit(fn, *args) for fn, args in jobs]
+        for fut, (fn, args) in zip(futures, jobs, strict=True):
+            try:
+                drawn.append(fut.result())
+            except Exception:
+                drawn.append(fn(*args))
+    # The order the files are listed in: convergence first.
+    convergence, front, servo = drawn[1], drawn[0], drawn[2]
+    return [p for p in (convergence, servo, front) if p is not None]
+
+
 def _log_plan(sweep: Sweep, resumed: int, files: ResultFiles, log: Callable[[str], None]) -> None:
     log(
         f"sweep {sweep.name} ({sweep.stage}): {len(sweep.cases)} cases, "
@@ -303,54 +362,51 @@ def _log_plan(sweep: Sweep, resumed: int, files: ResultFiles, log: Callable[[str
 
 
 def _execute(
+    executor: cf.Executor,
     sweep: Sweep,
     todo: list[Case],
     files: ResultFiles,
     resumed: int,
-    workers: int | None,
-    dask: str | None,
     quiet: bool,
     case_fn: CaseFn,
     log: Callable[[str], None],
 ) -> tuple[int, list[tuple[str, str]]]:
-    """Run ``todo`` and append each row as it finishes; the number of rows written and the
-    cases lost with their worker (retried on a rerun)."""
+    """Run ``todo`` on ``executor`` and append each row as it finishes; the number of rows
+    written and the cases lost with their worker (retried on a rerun)."""
     from tqdm import tqdm  # noqa: PLC0415
 
     todo = sorted(todo, key=_cost, reverse=True)
     ran, failed = 0, 0
     lost: list[tuple[str, str]] = []
-    with open_executor(workers, dask, sweep.stage) as (executor, what):
-        log(f"  running {len(todo)} on a {what}")
-        futures = {executor.submit(case_fn, c.task(sweep)): c for c in todo}
-        bar = tqdm(
-            total=len(todo),
-            unit="case",
-            disable=quiet or not sys.stderr.isatty(),
-            dynamic_ncols=True,
+    futures = {executor.submit(case_fn, c.task(sweep)): c for c in todo}
+    bar = tqdm(
+        total=len(todo),
+        unit="case",
+        disable=quiet or not sys.stderr.isatty(),
+        dynamic_ncols=True,
+    )
+    try:
+        for fut in cf.as_completed(futures):
+            try:
+                row = fut.result()
+            except Exception as exc:  # the worker, not the case: retried on a rerun
+                lost.append((futures[fut].case_id, f"{type(exc).__name__}: {exc}"))
+            else:
+                files.append(row)
+                ran += 1
+                if row.get("status") != "ok":
+                    failed += 1
+                    bar.set_postfix(failed=failed)
+            bar.update()
+    except KeyboardInterrupt:
+        bar.close()
+        log(
+            f"interrupted: {resumed + ran} of {len(sweep.cases)} cases are in "
+            f"{files.jsonl}; rerun the same command to resume"
         )
-        try:
-            for fut in cf.as_completed(futures):
-                try:
-                    row = fut.result()
-                except Exception as exc:  # the worker, not the case: retried on a rerun
-                    lost.append((futures[fut].case_id, f"{type(exc).__name__}: {exc}"))
-                else:
-                    files.append(row)
-                    ran += 1
-                    if row.get("status") != "ok":
-                        failed += 1
-                        bar.set_postfix(failed=failed)
-                bar.update()
-        except KeyboardInterrupt:
-            bar.close()
-            log(
-                f"interrupted: {resumed + ran} of {len(sweep.cases)} cases are in "
-                f"{files.jsonl}; rerun the same command to resume"
-            )
-            raise
-        finally:
-            for fut in futures:
-                fut.cancel()
-            bar.close()
+        raise
+    finally:
+        for fut in futures:
+            fut.cancel()
+        bar.close()
     return ran, lost
