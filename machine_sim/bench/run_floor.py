@@ -34,6 +34,7 @@ DT_S = 1e-3
 _AMPLITUDE = np.array([100.0, 80.0, 60.0, 0.5, 1.0])  # mm, mm, mm, rad, rad
 _FREQUENCY_HZ = np.array([0.5, 0.4, 0.3, 0.2, 0.25])
 _CENTRE = np.array([0.0, 0.0, -275.0, 0.0, 0.0])  # middle of Z travel [-550, 0] mm
+_WARM_CYCLES = 2_000  # an untimed run first, long enough to reach the loop stepped in C
 
 
 def smooth_commands(n_cycles: int, dt_s: float = DT_S) -> tuple[np.ndarray, ...]:
@@ -103,6 +104,11 @@ def measure_floor(machine: Machine | None = None, n_cycles: int = 30_000) -> dic
     machine = load_machine() if machine is None else machine
     q, qd, qdd = smooth_commands(n_cycles)
     machine_time_s = n_cycles * DT_S
+
+    # Untimed first: our stages' numba kernels compile, or load from their cache, on their
+    # first call in a process (seconds after an install); the figures are the steady cost.
+    warm = min(n_cycles, _WARM_CYCLES)
+    simulate(machine, jerk_limited_references(machine, q[:warm], qd[:warm], qdd[:warm], DT_S), DT_S)
 
     floor_ruckig_s = _floor_ruckig(machine, q, qd, qdd, DT_S)
     floor_mujoco_s = _floor_mujoco(machine, n_cycles, DT_S)
