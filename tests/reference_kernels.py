@@ -225,6 +225,7 @@ def _line_search(
 
 _TINY = 1e-12  # a derivative below this (per mm^k) puts no bound on the speed
 _MVC_ITERATIONS = 60  # bisection halvings of x: 2^-60 of the bracket, far below round-off
+_STEP_SHARE = 0.5  # κ of the phase plane's node steps (machine_sim/control/topp.py)
 
 
 def _u_interval(
@@ -287,6 +288,22 @@ def phase_plane_profile(
     d1, d2, al = q1.tolist(), q2.tolist(), a_lim.tolist()
     x = cap.tolist()
     m = len(x)
+
+    def steps_within(i: int, xi: float) -> bool:  # one step keeps (1 − κ) of x, either way
+        lo, hi = _u_interval(d1[i], d2[i], al[i], xi)
+        return (
+            lo <= hi
+            and hi >= -_STEP_SHARE * xi / (2.0 * ds[i])
+            and (lo <= _STEP_SHARE * xi / (2.0 * ds[i - 1]))
+        )
+
+    for i in range(1, m - 1):
+        if not steps_within(i, x[i]):
+            bottom, top = 0.0, x[i]
+            for _ in range(_MVC_ITERATIONS):
+                mid = 0.5 * (bottom + top)
+                bottom, top = (mid, top) if steps_within(i, mid) else (bottom, mid)
+            x[i] = bottom
     for i in range(m - 1):  # forward: the largest acceleration
         _, hi = _u_interval(d1[i], d2[i], al[i], x[i])
         x[i + 1] = min(x[i + 1], max(0.0, x[i] + 2.0 * ds[i] * hi))

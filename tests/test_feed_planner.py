@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import reference_kernels as ref
 
+from machine_sim.control import topp
 from machine_sim.control.axis_path import build_axis_pieces
 from machine_sim.control.feasibility import FEASIBLE_RTOL, limit_ratios
 from machine_sim.control.feed import TimedPass, time_pass
@@ -125,6 +127,31 @@ def test_the_mvc_is_where_the_acceleration_intervals_stop_meeting():
     # On the diagonal both axes share the centripetal load: x |cos 45°| / R = A.
     assert mvc[50] == pytest.approx(a_max * radius / np.cos(np.pi / 4), rel=1e-9)
     assert np.all(mvc >= a_max * radius * (1 - 1e-9))
+
+
+def test_an_axis_reversing_beside_a_stop_does_not_stall_the_profile():
+    """C reverses (q'_C = 0) between two fine nodes just before a stop while q''_C x exceeds
+    its limit: at the MVC only a large deceleration keeps C within it, and one forward step at
+    that deceleration would take ṡ² below zero. The plain forward-backward then brings two
+    nodes to rest (an infinite time: seen in a program with jittering rotary words); the
+    profile keeps every interior node moving, within the MVC, as the plain loops do."""
+    m = 33
+    s = np.linspace(0.0, 1.0, m)
+    q1, q2 = np.zeros((m, 5)), np.zeros((m, 5))
+    q2[:, 4] = 0.05
+    q1[:, 4] = 0.05 * (s - 0.934)  # C's rate through zero between nodes 29 and 30
+    q1[:, 1], q2[:, 1] = 0.2, 0.4  # Y sweeps on
+    a_lim = np.tile([870.0, 870.0, 870.0, 6.0, 6.0], (m, 1))
+    cap = np.full(m, 170.0)
+    mvc = acceleration_mvc(q1, q2, a_lim, cap)
+    plain = mvc.copy()
+    plain[0] = plain[-1] = 0.0
+    topp._forward_backward(s, q1, q2, a_lim, plain)  # without the step rule: teeth
+    assert np.isinf(traversal_time(s, plain)[-1])
+    x = phase_plane_profile(s, q1, q2, a_lim, cap)
+    assert np.all(x[1:-1] > 0.0) and np.all(x <= mvc * (1 + 1e-12))
+    assert np.isfinite(traversal_time(s, x)[-1])
+    np.testing.assert_allclose(x, ref.phase_plane_profile(s, q1, q2, a_lim, cap), rtol=1e-12)
 
 
 def test_limit_ratios_of_a_known_cubic():

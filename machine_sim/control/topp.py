@@ -17,6 +17,17 @@ forward with the largest u, backward with the smallest, each capped by the MVC a
 given caps. With η = 1 and no other cap, its time is the velocity-and-acceleration optimum,
 which no jerk-limited timing can beat: the lower bound the feed report shows.
 
+Near a zero-inertia point (an axis reversing, q'_k → 0 while q''_k is not) the MVC can admit
+an x at which only a large |u| keeps that axis within its limit: in continuous time it holds
+for an instant, but a step of Δs to the next node at that u takes x from the node below zero,
+and the forward pass would stop the tool there (a stall: two nodes at rest). So each interior
+node also keeps x where one step at some admissible u changes x by at most `_STEP_SHARE` of it,
+forward (u = the largest) and backward (u = the smallest): hi ≥ −κ x / 2Δs⁺ and
+lo ≤ κ x / 2Δs⁻. The set of such x is again an interval [0, X] (linear constraints in (u, x),
+all holding at x = 0), found by bisection; where u = 0 is admissible, as almost everywhere, it
+changes nothing. With it no interior node is brought to rest: the forward step keeps at least
+(1 − κ) of x, and the backward step as much.
+
 The loops run over the fine nodes of one segment, node by node and compiled (numba): numpy
 calls on five-element arrays would cost more than the arithmetic.
 """
@@ -32,6 +43,7 @@ __all__ = ["acceleration_mvc", "phase_plane_profile", "traversal_time"]
 
 _TINY = 1e-12  # a derivative below this (per mm^k) puts no bound on the speed
 _MVC_ITERATIONS = 60  # bisection halvings of x: 2^-60 of the bracket, far below round-off
+_STEP_SHARE = 0.5  # κ: the share of x one node step may take away at an admissible u
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -92,6 +104,42 @@ def acceleration_mvc(
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def _steps_within(
+    q1: np.ndarray,
+    q2: np.ndarray,
+    a_lim: np.ndarray,
+    i: int,
+    x: float,
+    ds_next: float,
+    ds_prev: float,
+) -> bool:
+    """Whether x at node i admits some u and one step either way keeps (1 − κ) of it (module
+    docstring)."""
+    lo, hi = _u_interval(q1, q2, a_lim, i, x)
+    kx = _STEP_SHARE * x
+    return lo <= hi and 2.0 * ds_next * hi + kx >= 0.0 and kx - 2.0 * ds_prev * lo >= 0.0
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _step_caps(
+    s: np.ndarray, q1: np.ndarray, q2: np.ndarray, a_lim: np.ndarray, x: np.ndarray
+) -> None:
+    """Lower each interior node's x, in place, to the largest that `_steps_within` admits."""
+    for i in range(1, x.shape[0] - 1):
+        ds_next, ds_prev = s[i + 1] - s[i], s[i] - s[i - 1]
+        if _steps_within(q1, q2, a_lim, i, x[i], ds_next, ds_prev):
+            continue
+        lo, top = 0.0, x[i]
+        for _ in range(_MVC_ITERATIONS):
+            mid = 0.5 * (lo + top)
+            if _steps_within(q1, q2, a_lim, i, mid, ds_next, ds_prev):
+                lo = mid
+            else:
+                top = mid
+        x[i] = lo
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def _forward_backward(
     s: np.ndarray, q1: np.ndarray, q2: np.ndarray, a_lim: np.ndarray, x: np.ndarray
 ) -> None:
@@ -115,7 +163,9 @@ def phase_plane_profile(
     q1, q2, a_lim = (np.ascontiguousarray(v, dtype=float) for v in (q1, q2, a_lim))
     x = np.minimum(x_cap, acceleration_mvc(q1, q2, a_lim, x_cap))
     x[0] = x[-1] = 0.0
-    _forward_backward(np.ascontiguousarray(s, dtype=float), q1, q2, a_lim, x)
+    s = np.ascontiguousarray(s, dtype=float)
+    _step_caps(s, q1, q2, a_lim, x)
+    _forward_backward(s, q1, q2, a_lim, x)
     return x
 
 
