@@ -186,6 +186,53 @@ def test_a_program_blends_only_between_slerped_moves_and_within_tolerance() -> N
     np.testing.assert_allclose(got[1], want[1], rtol=0, atol=1e-9)
 
 
+# Short moves across a part with the rotary words jittering by about half a degree, as a
+# CAM system's tool-axis smoothing can leave them: C reverses inside most moves, beside a
+# corner's stop. (machine-sim's own test program.)
+_JITTERING_C = """G90 G21 G94
+G0 Z-300.
+M428
+G0 X-18.5328 Y2.0073 Z10 A5.0827 C9.5866
+G1 Z2.6216 F2000
+G1 X-18.5195 Y2.2074 Z2.6211 A5.1270 C9.6676
+G1 X-18.5062 Y2.4075 Z2.6207 A5.1713 C8.6883
+G1 X-18.4928 Y2.6075 Z2.6205 A5.2155 C9.2795
+G1 X-18.4795 Y2.8076 Z2.6204 A5.2597 C9.2805
+G1 X-18.4662 Y3.0077 Z2.6204 A5.3038 C9.7043
+G1 X-18.4528 Y3.2077 Z2.6205 A5.3479 C8.9421
+G1 X-18.4395 Y3.4078 Z2.6208 A5.3919 C10.0595
+G1 X-18.4261 Y3.6079 Z2.6212 A5.4359 C10.1085
+G1 X-18.4128 Y3.8079 Z2.6217 A5.4798 C9.4790
+G1 X-18.3995 Y4.0080 Z2.6223 A5.5236 C9.6573
+G1 X-18.3861 Y4.2081 Z2.6231 A5.5674 C9.7916
+G1 X-18.3728 Y4.4081 Z2.6241 A5.6112 C10.1261
+G1 X-18.3595 Y4.6082 Z2.6251 A5.6549 C10.3864
+G1 X-18.3461 Y4.8083 Z2.6263 A5.6985 C10.8895
+G0 Z20
+M30
+"""
+
+
+def test_a_program_with_jittering_rotary_words_runs_blended_within_every_limit(tmp_path) -> None:
+    """Blended, this program once stopped with "the speed profile stalls": C's reversal beside
+    a stop (`machine_sim.control.topp`, the step rule). Now it runs, blended and not, within
+    every limit, its corners within their tolerances."""
+    from machine_sim.run import run_scenario
+    from machine_sim.scenario import parse_scenario
+
+    program = tmp_path / "jitter.ngc"
+    program.write_text(_JITTERING_C)
+    reports = {}
+    for blend in (False, True):
+        table = {"program": {"path": str(program), "mode": "mi", "blend_corners": blend}}
+        reports[blend] = run_scenario(parse_scenario(table, str(program))).report
+    for report in reports.values():
+        assert np.isfinite(report["cycle_time_s"])
+        assert report["feed"]["command_limit_ratio_max"] <= 1.0 + 1e-6
+    corners = reports[True]["corner_blends"]
+    assert corners["corners"] == 17 and corners["tip_deviation_max_mm"] <= 0.02
+
+
 def test_blended_corners_outside_mode_mi_exit_2(tmp_path, capsys) -> None:
     from pathlib import Path
 
