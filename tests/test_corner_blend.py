@@ -72,6 +72,23 @@ def test_every_corner_stays_within_its_tolerances(
             assert reported >= best.fun - 1e-7  # a distance it attains (to scipy's resolution)
 
 
+def test_matrices_in_chunks_equal_the_elements_matrices(monkeypatch) -> None:
+    """`CornerBlends.matrices` evaluates a few samples at a time (a program's servo samples
+    at once held gigabytes): the same matrices as `at`, across chunk edges."""
+    import machine_sim.geometry.corner_blend as cb
+
+    poses = _poses(SURFACES["wavy"](), 6)
+    blends = blend_corners(poses, 0.02, 0.5)
+    rng = np.random.default_rng(21)
+    line = rng.integers(0, poses.shape[0], 1000)
+    sigma = rng.uniform(0.0, 6.0, 1000)
+    want = blends.at(line, sigma).as_matrix()
+    monkeypatch.setattr(cb, "_CHUNK", 77)
+    np.testing.assert_array_equal(blends.matrices(line, sigma), want)
+    grid = blends.matrices(line.reshape(10, 100), sigma.reshape(10, 100))
+    np.testing.assert_array_equal(grid, want.reshape(10, 100, 4, 4))
+
+
 @pytest.mark.parametrize("name", SURFACES)
 def test_a_tighter_tolerance_never_widens_a_blend(name: str) -> None:
     poses = _poses(SURFACES[name](), 6)

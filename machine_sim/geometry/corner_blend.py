@@ -59,6 +59,7 @@ _AXIS_MARGIN = 0.98
 _NO_BLEND = 1e-9  # λ of a corner kept: the blend covers no sample of the path
 _REFINE = 4  # parabola steps from the nearest sample to the nearest w (step 1/32 → 1/16384)
 _LAMBDA_MAX = 0.5
+_CHUNK = 16_384  # samples `CornerBlends.matrices` evaluates at a time
 
 
 def _coeffs(x: g4.Element) -> np.ndarray:
@@ -223,6 +224,19 @@ class CornerBlends:
             ctrl = g4.Element(_coeffs(self.controls)[:, li, ki])
             out[inside] = _coeffs(g4.de_casteljau(ctrl, w))
         return g4.Element(out.reshape(*shape, *out.shape[-2:]))
+
+    def matrices(self, line: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        """`at` as 4×4 homogeneous matrices ``(..., 4, 4)``, `_CHUNK` samples at a time: a G4
+        element is 48 coefficients and a blend's six controls gathered per sample six of them,
+        so a program's servo-rate samples at once would hold gigabytes."""
+        shape = np.broadcast_shapes(np.shape(line), np.shape(sigma))
+        line = np.broadcast_to(np.asarray(line, dtype=int), shape).ravel()
+        sig = np.broadcast_to(np.asarray(sigma, dtype=float), shape).ravel()
+        out = np.empty((line.size, 4, 4))
+        for start in range(0, line.size, _CHUNK):
+            part = slice(start, start + _CHUNK)
+            out[part] = self.at(line[part], sig[part]).as_matrix()
+        return out.reshape(*shape, 4, 4)
 
 
 def _scaled_search(joints: _Joints, tip_tol: float, axis_tol: float) -> tuple[np.ndarray, _Measure]:

@@ -238,7 +238,7 @@ class Pieces:
             m = self.spline.matrices(np.full(sig.shape, line), np.clip(sig, 0.0, n))
             return m[..., :3, 3], m[..., :3, 2], None
         if self.blends is not None:
-            m = self.blends.at(np.full(sig.shape, line), sig).as_matrix()
+            m = self.blends.matrices(np.full(sig.shape, line), sig)
             return m[..., :3, 3], m[..., :3, 2], None
         if self.controls_mi is None:  # pragma: no cover - every Pieces has one or the other
             raise ScenarioError("pieces without controls")

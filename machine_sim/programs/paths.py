@@ -195,7 +195,7 @@ class ProgramPath:
             tip = joint_linear(*self._ends("tip_mm", move), t)
             return tip, great_circle(*self._ends("tool_axis", move), t), nan_q
         if self.blends is not None:
-            m = self.blends.at(np.zeros(len(move), int), move + t).as_matrix()
+            m = self.blends.matrices(np.zeros(len(move), int), move + t)
         elif self.mi is None:
             m = g4.slerp(self.elements[move], self.elements[move + 1], t).as_matrix()
         else:
