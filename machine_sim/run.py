@@ -27,6 +27,7 @@ from machine_sim.control.feasibility import KINDS
 from machine_sim.control.feed import TimedPass, time_pass
 from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
 from machine_sim.control.links import link_move
+from machine_sim.control.pass_geometry import fine_per_piece
 from machine_sim.control.sensing import IDEAL, ServoSettings
 from machine_sim.control.servo import SimResult, simulate
 from machine_sim.errors import FileKeyError, MachineSimError, ScenarioError, UnreachablePoseError
@@ -239,6 +240,13 @@ def _limits_scale(scenario: Scenario) -> tuple[float, float, float]:
     return (lim.velocity_scale, lim.acceleration_scale, lim.jerk_scale)
 
 
+def _smooth_joints(path: PassPath, line: int) -> np.ndarray | None:
+    """The joints of pass ``line`` the schedule may pass as C² (`Pieces.smooth_joints`)."""
+    if isinstance(path, Pieces | ProgramPath):
+        return path.smooth_joints(line, fine_per_piece(path.lines.n))
+    return None
+
+
 def time_passes(
     scenario: Scenario, path: PassPath, machine: Machine, dt_s: float, *, lower_bound: bool = True
 ) -> list[TimedPass]:
@@ -263,6 +271,7 @@ def time_passes(
                     limits_scale=_limits_scale(scenario),
                     planner=ms.feed_planner,
                     lower_bound=lower_bound,
+                    smooth_joints=_smooth_joints(path, line),
                 )
             except UnreachablePoseError as exc:
                 exc.message += (

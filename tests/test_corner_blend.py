@@ -172,6 +172,37 @@ def test_the_blended_path_runs_on_the_machine_faster_within_every_limit() -> Non
     assert corners["corners"] == 24 and corners["tip_deviation_max_mm"] <= 0.02
 
 
+@pytest.mark.parametrize("kind", ["wavy", "tilted"])
+def test_the_schedule_stops_only_where_no_blend_rounds_the_corner(kind: str) -> None:
+    """On seeded random parts the schedule passes every joint a blend resolves (λ at least
+    two fine samples) without a stop, and the spline's every joint: each pass stops at its
+    ends only, where linear MI stops at every joint too; and both run faster than linear MI
+    within every limit. One-sided differences at the joints had read narrow blends as
+    corners (measured on the wavy part: 33 stops and 22.02 s against linear MI's 20.83 s)."""
+    from machine_sim.control.pass_geometry import fine_per_piece
+    from machine_sim.run import run_scenario
+    from machine_sim.scenario import parse_scenario
+
+    part = random_part(12, kind)
+    reports = {}
+    for method in ("mi", "blend", "spline"):
+        table = {
+            "surface": {"control_points_h": np.asarray(part.control_points_h).tolist()},
+            "toolpath": {"n": 5, "method": method, "direction": "u"},
+            "machine": {"feed_mm_min": 3000},
+        }
+        reports[method] = run_scenario(parse_scenario(table, f"{kind}_{method}.toml")).report
+    passes, joints = 6, 4
+    assert reports["mi"]["feed"]["stops"] == passes * (joints + 2)
+    blends = reports["blend"]["corner_blends"]
+    narrow = int(np.sum(np.asarray(blends["half_width"]) < 2 / fine_per_piece(5)))
+    assert reports["blend"]["feed"]["stops"] == 2 * passes + narrow
+    assert reports["spline"]["feed"]["stops"] == 2 * passes
+    for method in ("blend", "spline"):
+        assert reports[method]["feed"]["command_limit_ratio_max"] <= 1.0 + 1e-6
+        assert reports[method]["cycle_time_s"] < reports["mi"]["cycle_time_s"]
+
+
 def test_a_program_blends_only_between_slerped_moves_and_within_tolerance() -> None:
     """five_axis_demo in mode mi with blend_corners: a joint next to a rapid, an arc or a
     TCP-off move keeps its corner (λ = 1e-9); every blended one is within 0.02 mm and 0.5 deg;

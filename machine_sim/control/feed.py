@@ -362,11 +362,14 @@ def time_pass(
     pole_start_rad: float = 0.0,
     limits_scale: tuple[float, float, float] = (1.0, 1.0, 1.0),
     lower_bound: bool = True,
+    smooth_joints: np.ndarray | None = None,
 ) -> TimedPass:
     """Time one pass (see the module docstring). Returns its servo-rate samples.
 
     ``feed_mm_min`` is one feed or a function of σ (a program's F, move by move). With
-    ``lower_bound`` false the lower bound is NaN (benchmarks time the planning alone)."""
+    ``lower_bound`` false the lower bound is NaN (benchmarks time the planning alone).
+    ``smooth_joints`` (n − 1,), optional: the joints across which the path is C²
+    (`machine_sim.control.pass_geometry`), which need no stop."""
     feed = _feed_at_nodes(feed_mm_min, n_pieces)
     lim = Limits.of(machine, limits_scale)
     geo = sample_pass(
@@ -377,6 +380,7 @@ def time_pass(
         feed_mm_s=feed,
         j_max=lim.j,
         dt_s=dt_s,
+        smooth_joints=smooth_joints,
     )
     plan = _Planner(path, geo, machine, lim, feed, dt_s)
 

@@ -17,6 +17,13 @@ velocity step at any rate σ̇ > 0, Δq'·σ̇ in one servo cycle; a jump Δq'' 
 it only while |Δq'_k| σ̇ ≤ J_k dt² and |Δq''_k| σ̇² ≤ J_k dt: at any feed worth the name a
 stop. Rounding such a corner within a tolerance is the path's business (a blend), not the
 schedule's: `stop_nodes` lists every joint the schedule must stop at.
+
+Smooth joints. Where the path is C² across a joint by construction (the C² spline; a blended
+corner whose blend the fine grid resolves), the caller says so (``smooth_joints``) and the
+derivatives there are differences across the joint, as inside a piece: the joint is no
+longer the edge of two one-sided stencils, whose estimates of one smooth motion differ and,
+inside a narrow blend where the third derivative is large, read as jumps that would stop the
+pass at a corner the blend has already rounded.
 """
 
 from __future__ import annotations
@@ -91,10 +98,16 @@ class PassGeometry:
 
 
 def _piece_derivatives(
-    sigma: np.ndarray, values: np.ndarray, n_pieces: int, order: int
+    sigma: np.ndarray,
+    values: np.ndarray,
+    n_pieces: int,
+    order: int,
+    smooth_joints: np.ndarray | None = None,
 ) -> list[np.ndarray]:
     """d^k values / dσ^k ``(n, F + 1, c)`` within each piece, k = 1 … ``order``, from
-    second-order differences on the piece's uniform grid; ``values`` is ``(M, c)``."""
+    second-order differences on the piece's uniform grid; ``values`` is ``(M, c)``. Across a
+    joint where ``smooth_joints`` (n − 1,) holds, the grid runs on into the next piece (module
+    docstring), and both pieces take the same values at the joint."""
     f = fine_per_piece(n_pieces)
     d = np.stack([values[j * f : (j + 1) * f + 1] for j in range(n_pieces)])
     h = float(sigma[1] - sigma[0])
@@ -102,6 +115,17 @@ def _piece_derivatives(
     for _ in range(order):
         d = np.gradient(d, h, axis=1, edge_order=2)
         out.append(d)
+    if smooth_joints is None or not np.any(smooth_joints):
+        return out
+    # Runs of pieces joined smoothly, each differenced on its own contiguous grid.
+    cuts = np.flatnonzero(~np.asarray(smooth_joints, dtype=bool)) + 1
+    for a, b in itertools.pairwise([0, *cuts.tolist(), n_pieces]):
+        if b - a < 2:
+            continue
+        run = values[a * f : b * f + 1]
+        for k in range(order):
+            run = np.gradient(run, h, axis=0, edge_order=2)
+            out[k][a:b] = np.stack([run[i * f : (i + 1) * f + 1] for i in range(b - a)])
     return out
 
 
@@ -131,9 +155,11 @@ def sample_pass(
     feed_mm_s: float | np.ndarray,
     j_max: np.ndarray,
     dt_s: float,
+    smooth_joints: np.ndarray | None = None,
 ) -> PassGeometry:
     """The fine samples of a pass, its derivatives and its stops (module docstring).
-    ``feed_mm_s`` is one feed, or one per node of `fine_sigma` (a program's F per move)."""
+    ``feed_mm_s`` is one feed, or one per node of `fine_sigma` (a program's F per move);
+    ``smooth_joints`` (n − 1,), optional, the joints across which the path is C²."""
     sigma = fine_sigma(n_pieces)
     f = fine_per_piece(n_pieces)
     tip, tool_axis, q = path(sigma)
@@ -147,8 +173,8 @@ def sample_pass(
             "feed timing: the tool tip does not move in this pass (zero length); a pure "
             "reorientation about the tip cannot be timed by tip feed: give it a translation"
         )
-    p1, p2, p3 = _piece_derivatives(sigma, q, n_pieces, 3)
-    (r1,) = _piece_derivatives(sigma, tip, n_pieces, 1)
+    p1, p2, p3 = _piece_derivatives(sigma, q, n_pieces, 3, smooth_joints)
+    (r1,) = _piece_derivatives(sigma, tip, n_pieces, 1, smooth_joints)
     rate = _nodes(np.linalg.norm(r1, axis=-1))
     stops = [0, len(sigma) - 1]
     if n_pieces > 1:

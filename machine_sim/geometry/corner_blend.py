@@ -59,6 +59,7 @@ _AXIS_MARGIN = 0.98
 _NO_BLEND = 1e-9  # λ of a corner kept: the blend covers no sample of the path
 _REFINE = 4  # parabola steps from the nearest sample to the nearest w (step 1/32 → 1/16384)
 _LAMBDA_MAX = 0.5
+_RESOLVED_STEPS = 2  # fine samples each side a blend must span for the schedule to pass it
 _CHUNK = 16_384  # samples `CornerBlends.matrices` evaluates at a time
 
 
@@ -224,6 +225,13 @@ class CornerBlends:
             ctrl = g4.Element(_coeffs(self.controls)[:, li, ki])
             out[inside] = _coeffs(g4.de_casteljau(ctrl, w))
         return g4.Element(out.reshape(*shape, *out.shape[-2:]))
+
+    def smooth_joints(self, line: int, per_piece: int) -> np.ndarray:
+        """Which interior joints ``(n − 1,)`` of ``line`` a schedule sampled ``per_piece``
+        times a piece may pass as C²: those blended over at least `_RESOLVED_STEPS` samples
+        each side. The path is C² across every blend, but a narrower one is a corner at the
+        grid's resolution, and the schedule stops there as at an unblended one."""
+        return self.half_width[line] >= _RESOLVED_STEPS / per_piece
 
     def matrices(self, line: np.ndarray, sigma: np.ndarray) -> np.ndarray:
         """`at` as 4×4 homogeneous matrices ``(..., 4, 4)``, `_CHUNK` samples at a time: a G4

@@ -246,6 +246,16 @@ class Pieces:
         m = g4.de_casteljau(ctrl, t).as_matrix()
         return m[:, :3, 3], m[:, :3, 2], None
 
+    def smooth_joints(self, line: int, per_piece: int) -> np.ndarray | None:
+        """The interior joints ``(n − 1,)`` of ``line`` across which the path is C² at a
+        schedule's ``per_piece`` samples a piece: every one of the spline's, the blends' wide
+        enough ones (`CornerBlends.smooth_joints`); None for pieces that meet at corners."""
+        if self.spline is not None:
+            return np.ones(self.shape[1] - 1, dtype=bool)
+        if self.blends is not None:
+            return self.blends.smooth_joints(line, per_piece)
+        return None
+
     def poses(self, t: np.ndarray, per_piece: bool = False) -> g4.Element:
         """The MI motion ``(L, n, ...)`` at piece parameters ``t`` (as in `evaluate`)."""
         if self.controls_mi is None and self.spline is None and self.blends is None:

@@ -150,6 +150,11 @@ class ProgramPath:
 
     # --- one kernel per class of move; each returns tip, axis, q (NaN where not defined) ---
 
+    def smooth_joints(self, line: int, per_piece: int) -> np.ndarray | None:
+        """The joints between moves across which the path is C² at a schedule's ``per_piece``
+        samples a move: the blended ones (`CornerBlends.smooth_joints`); None unblended."""
+        return None if self.blends is None else self.blends.smooth_joints(line, per_piece)
+
     def _ends(self, name: str, move: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         values = getattr(self.poses, name)
         return values[move], values[move + 1]
