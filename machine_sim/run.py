@@ -15,7 +15,7 @@ import dataclasses
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -64,6 +64,7 @@ from machine_sim.scenario import CircularTestSpec, ConeFrustumSpec, Scenario, pr
 __all__ = ["MAX_SERVO_CYCLES", "build_path", "model_path", "run_scenario", "time_passes"]
 
 PassPath = Pieces | AxisPieces | MotionPath | ProgramPath
+PathWithBlends = TypeVar("PathWithBlends", Pieces, ProgramPath)
 
 MAX_SERVO_CYCLES = 4_000_000
 """The most servo cycles one run may plan: 66 minutes of machine time at 1 kHz. Each cycle
@@ -133,7 +134,7 @@ def build_path(
         if scenario.surface is not None:
             with _located(path, "[surface]"):
                 surface = _placed_surface(scenario, machine)
-        program = _program_path(scenario, machine)
+        program = _resolved_blends(_program_path(scenario, machine))
         return program, surface, np.asarray(program.poses.frames)
     if scenario.motion is not None:
         mo = scenario.motion
@@ -163,7 +164,16 @@ def build_path(
             ),
             **incline,
         )
+        pieces = _resolved_blends(pieces)
         return pieces, surface, _precision_frames(pieces, **incline)
+
+
+def _resolved_blends(path: PathWithBlends) -> PathWithBlends:
+    """The path with each blend the schedule's fine grid cannot resolve given back its corner
+    (`CornerBlends.resolved`)."""
+    if path.blends is None:
+        return path
+    return dataclasses.replace(path, blends=path.blends.resolved(fine_per_piece(path.lines.n)))
 
 
 def _program_path(scenario: Scenario, machine: Machine) -> ProgramPath:

@@ -172,6 +172,39 @@ def test_the_blended_path_runs_on_the_machine_faster_within_every_limit() -> Non
     assert corners["corners"] == 24 and corners["tip_deviation_max_mm"] <= 0.02
 
 
+def test_a_blend_the_schedule_cannot_resolve_gives_back_its_corner() -> None:
+    """`CornerBlends.resolved`: on the demo program's blends, those narrower than two fine
+    samples of 32 a move keep their corner (λ = 1e-9, deviations at rounding), the
+    others are untouched, and the path is linear MI at the kept corners' joints."""
+    from pathlib import Path
+
+    from machine_sim.machine.model import load_machine
+    from machine_sim.programs.paths import program_path
+    from machine_sim.programs.read import read_program
+
+    machine = load_machine()
+    demo = Path(__file__).parents[1] / "scenarios" / "programs" / "five_axis_demo.ngc"
+    program = program_path(read_program(demo, machine=machine), "mi", machine, blend=(0.02, 0.5))
+    blends = program.blends
+    assert blends is not None
+    narrow = (blends.half_width > 1e-9) & (blends.half_width < 2 / 32)
+    assert narrow.any() and (~narrow & (blends.half_width > 1e-9)).any()
+    resolved = blends.resolved(32)
+    assert np.all(resolved.half_width[narrow] == 1e-9)
+    np.testing.assert_array_equal(resolved.half_width[~narrow], blends.half_width[~narrow])
+    assert resolved.tip_deviation_mm[narrow].max() < 1e-6
+    # arccos of a unit dot product at rounding is √(2 × 2.2e-16) rad, 1.2e-6 deg.
+    assert resolved.axis_deviation_deg[narrow].max() < 1e-5
+    np.testing.assert_array_equal(
+        resolved.tip_deviation_mm[~narrow], blends.tip_deviation_mm[~narrow]
+    )
+    k = np.flatnonzero(narrow[0]) + 1.0  # the joints, at σ = k
+    got = resolved.matrices(np.zeros(k.size, int), k)
+    # A blend of λ = 1e-9 departs from its joint by about λ |δ|, |δ| a few mm per move.
+    np.testing.assert_allclose(got, program.poses.frames[k.astype(int)], atol=1e-7)
+    assert resolved.resolved(32) is resolved  # nothing left to give back
+
+
 @pytest.mark.parametrize("kind", ["wavy", "tilted"])
 def test_the_schedule_stops_only_where_no_blend_rounds_the_corner(kind: str) -> None:
     """On seeded random parts the schedule passes every joint a blend resolves (λ at least
