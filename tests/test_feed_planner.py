@@ -186,3 +186,34 @@ def test_limits_scale_the_machine_file():
     lim = Limits.of(machine, (0.5, 2.0, 3.0))
     np.testing.assert_allclose(lim.v, 0.5 * machine.velocity_max, rtol=0, atol=0)
     np.testing.assert_allclose(lim.j, 3.0 * machine.jerk_max, rtol=0, atol=0)
+
+
+def test_the_lowering_factors_equal_the_dense_table() -> None:
+    """`_Planner._factors` finds each over-limit sample's nodes as a run of the sorted nodes;
+    on seeded segments (samples on nodes exactly at the reach included) it gives the factors
+    of the (nodes × samples) table it replaced, bit for bit."""
+    from types import SimpleNamespace
+
+    from machine_sim.control import feed
+
+    rng = np.random.default_rng(285)
+    for trial in range(60):
+        m = int(rng.integers(3, 2000))
+        s = np.linspace(0.0, rng.uniform(0.01, 50.0), m)
+        seg = SimpleNamespace(s=s, x=rng.uniform(0.0, 100.0, m))
+        plan = SimpleNamespace(width=int(rng.integers(1, 200)), dt_s=1e-3)
+        reach = float(np.sqrt(seg.x.max())) * plan.width * plan.dt_s + float(s[1] - s[0])
+        n_bad = int(rng.integers(1, 300))
+        s_bad = np.sort(rng.uniform(0.0, s[-1], n_bad))
+        if trial % 2:  # on a node, or exactly the reach away from one
+            s_bad = s[rng.integers(0, m, n_bad)] + rng.integers(-1, 2, n_bad) * (
+                reach - (s[1] - s[0])
+            )
+        r = rng.uniform(0.5, 3.0, (n_bad, 3))
+        want_x = np.minimum((feed._TARGET / r[:, 0]) ** 2, feed._TARGET / r[:, 1])
+        want_x = np.minimum(np.minimum(want_x, (feed._TARGET / r[:, 2]) ** (2.0 / 3.0)), 1.0)
+        want_e = np.minimum(1.0, np.minimum(feed._TARGET / r[:, 1], feed._TARGET / r[:, 2]))
+        near = np.abs(s[:, None] - s_bad[None, :]) <= reach
+        fx, fe = feed._Planner._factors(plan, seg, s_bad, r)  # type: ignore[arg-type]
+        np.testing.assert_array_equal(fx, np.where(near, want_x[None, :], 1.0).min(axis=1))
+        np.testing.assert_array_equal(fe, np.where(near, want_e[None, :], 1.0).min(axis=1))

@@ -295,9 +295,19 @@ class _Planner:
         # A sample's plan reaches as far as the S-curve averages: what σ covers in w cycles.
         spacing = float(seg.s[1] - seg.s[0])
         reach = float(np.sqrt(seg.x.max())) * self.width * self.dt_s + spacing
-        near = np.abs(seg.s[:, None] - s_bad[None, :]) <= reach  # (nodes, bad)
-        fx = np.where(near, want_x[None, :], 1.0).min(axis=1)
-        fe = np.where(near, want_e[None, :], 1.0).min(axis=1)
+        # The nodes within reach of each sample, as (node, sample) pairs: the nodes are sorted,
+        # so each sample's are one run of them (found with a margin, then held to the exact
+        # test |s − s_bad| ≤ reach), not a (nodes × samples) table.
+        margin = reach + 4.0 * np.spacing(max(float(seg.s[-1]), 1.0))
+        lo = np.searchsorted(seg.s, s_bad - margin, side="left")
+        count = np.searchsorted(seg.s, s_bad + margin, side="right") - lo
+        sample = np.repeat(np.arange(len(s_bad)), count)
+        node = np.repeat(lo - np.cumsum(count) + count, count) + np.arange(int(count.sum()))
+        within = np.abs(seg.s[node] - s_bad[sample]) <= reach
+        node, sample = node[within], sample[within]
+        fx, fe = np.ones(len(seg.s)), np.ones(len(seg.s))
+        np.minimum.at(fx, node, want_x[sample])
+        np.minimum.at(fe, node, want_e[sample])
         return fx, fe
 
 
