@@ -262,8 +262,22 @@ class CornerBlends:
         out = np.empty((line.size, 4, 4))
         for start in range(0, line.size, _CHUNK):
             part = slice(start, start + _CHUNK)
-            out[part] = self.at(line[part], sig[part]).as_matrix()
+            out[part] = self._matrices(line[part], np.clip(sig[part], 0.0, self.n))
         return out.reshape(*shape, 4, 4)
+
+    def _matrices(self, line: np.ndarray, sig: np.ndarray) -> np.ndarray:
+        """`at`'s arithmetic on flat ``line``, ``sig`` (clipped), straight to matrices: the
+        indexed elements keep their leading form, so nothing is scanned or copied out again."""
+        j = np.clip(np.floor(sig).astype(int), 0, self.n - 1)
+        out = g4.slerp(self.poses[line, j], self.poses[line, j + 1], sig - j).as_matrix()
+        k = np.clip(np.rint(sig).astype(int), 1, self.n - 1)
+        lam = self.half_width[line, k - 1]
+        inside = np.abs(sig - k) < lam
+        if inside.any():
+            w = (sig[inside] - k[inside] + lam[inside]) / (2.0 * lam[inside])
+            ctrl = self.controls[:, line[inside], k[inside] - 1]
+            out[inside] = g4.de_casteljau(ctrl, w).as_matrix()
+        return out
 
 
 def _scaled_search(joints: _Joints, tip_tol: float, axis_tol: float) -> tuple[np.ndarray, _Measure]:
