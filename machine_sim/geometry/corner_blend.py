@@ -204,25 +204,38 @@ class CornerBlends:
     def n(self) -> int:
         return int(self.poses.shape[1]) - 1
 
-    def at(self, line: np.ndarray, sigma: np.ndarray) -> g4.Element:
-        """The blended path on lines ``line`` at path parameters ``sigma`` in [0, n], both of
-        one shape; an Element of that shape."""
+    def _flat(
+        self, line: np.ndarray, sigma: np.ndarray
+    ) -> tuple[tuple[int, ...], np.ndarray, np.ndarray]:
+        """``line`` and ``sigma`` broadcast together: their shape, and both flat, σ clipped
+        to [0, n]."""
         shape = np.broadcast_shapes(np.shape(line), np.shape(sigma))
-        line = np.broadcast_to(np.asarray(line, dtype=int), shape).ravel()
-        sig = np.clip(np.broadcast_to(np.asarray(sigma, dtype=float), shape).ravel(), 0.0, self.n)
-        c = _coeffs(self.poses)
-        # Linear MI everywhere first: piece j = ⌊σ⌋.
+        flat_line = np.broadcast_to(np.asarray(line, dtype=int), shape).ravel()
+        sig = np.broadcast_to(np.asarray(sigma, dtype=float), shape).ravel()
+        return shape, flat_line, np.clip(sig, 0.0, self.n)
+
+    def _locate(self, line: np.ndarray, sig: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Where flat ``sig`` lies: the linear MI piece j = ⌊σ⌋ of each, which of them lie in
+        the blend of their nearest interior joint k (|σ − k| < λ_k), and for those the joint's
+        index k − 1 and the blend's parameter w."""
         j = np.clip(np.floor(sig).astype(int), 0, self.n - 1)
-        out = _coeffs(g4.slerp(g4.Element(c[line, j]), g4.Element(c[line, j + 1]), sig - j))
-        out = out.copy()
-        # Then the blends: the nearest interior joint k, where |σ − k| < λ_k.
         k = np.clip(np.rint(sig).astype(int), 1, self.n - 1)
         lam = self.half_width[line, k - 1]
         inside = np.abs(sig - k) < lam
+        w = (sig[inside] - k[inside] + lam[inside]) / (2.0 * lam[inside])
+        return j, inside, k[inside] - 1, w
+
+    def at(self, line: np.ndarray, sigma: np.ndarray) -> g4.Element:
+        """The blended path on lines ``line`` at path parameters ``sigma`` in [0, n], both of
+        one shape; an Element of that shape."""
+        shape, line, sig = self._flat(line, sigma)
+        j, inside, joint, w = self._locate(line, sig)
+        c = _coeffs(self.poses)
+        # Linear MI everywhere first, then the blends.
+        out = _coeffs(g4.slerp(g4.Element(c[line, j]), g4.Element(c[line, j + 1]), sig - j))
+        out = out.copy()
         if inside.any():
-            li, ki = line[inside], k[inside] - 1
-            w = (sig[inside] - k[inside] + lam[inside]) / (2.0 * lam[inside])
-            ctrl = g4.Element(_coeffs(self.controls)[:, li, ki])
+            ctrl = g4.Element(_coeffs(self.controls)[:, line[inside], joint])
             out[inside] = _coeffs(g4.de_casteljau(ctrl, w))
         return g4.Element(out.reshape(*shape, *out.shape[-2:]))
 
@@ -232,50 +245,49 @@ class CornerBlends:
         stops at such a joint either way; a blend there adds its curvature, which the fine
         grid does not see and the servo-rate check then slows for around it, so the kept
         corner is the quicker and the surer (on the demo program 25.20 s against 27.61 s)."""
-        narrow = (self.half_width < _RESOLVED_STEPS / per_piece) & (self.half_width > _NO_BLEND)
+        narrow = ~self._resolvable(per_piece) & (self.half_width > _NO_BLEND)
         if not narrow.any():
             return self
         joints = _Joints.of(self.poses)
         lam = np.where(narrow, _NO_BLEND, self.half_width)
         controls = _controls(joints, lam)
-        measured = _measure(joints.subset(narrow), lam[narrow])
-        kept = _controls(joints.subset(narrow), lam[narrow])
+        kept = joints.subset(narrow)
+        measured = _measure(kept, lam[narrow])
         tip, axis = self.tip_deviation_mm.copy(), self.axis_deviation_deg.copy()
-        tip[narrow] = _refine_tip(joints.subset(narrow), kept, measured)
+        tip[narrow] = _refine_tip(kept, controls[:, narrow], measured)
         axis[narrow] = np.degrees(measured.axis)
         return CornerBlends(self.poses, lam, controls, tip, axis)
+
+    def _resolvable(self, per_piece: int) -> np.ndarray:
+        """Which joints are blended over at least `_RESOLVED_STEPS` of ``per_piece`` samples
+        a piece each side."""
+        return self.half_width >= _RESOLVED_STEPS / per_piece
 
     def smooth_joints(self, line: int, per_piece: int) -> np.ndarray:
         """Which interior joints ``(n − 1,)`` of ``line`` a schedule sampled ``per_piece``
         times a piece may pass as C²: those blended over at least `_RESOLVED_STEPS` samples
         each side. The path is C² across every blend, but a narrower one is a corner at the
         grid's resolution, and the schedule stops there as at an unblended one."""
-        return self.half_width[line] >= _RESOLVED_STEPS / per_piece
+        return self._resolvable(per_piece)[line]
 
     def matrices(self, line: np.ndarray, sigma: np.ndarray) -> np.ndarray:
         """`at` as 4×4 homogeneous matrices ``(..., 4, 4)``, `_CHUNK` samples at a time: a G4
         element is 48 coefficients and a blend's six controls gathered per sample six of them,
         so a program's servo-rate samples at once would hold gigabytes."""
-        shape = np.broadcast_shapes(np.shape(line), np.shape(sigma))
-        line = np.broadcast_to(np.asarray(line, dtype=int), shape).ravel()
-        sig = np.broadcast_to(np.asarray(sigma, dtype=float), shape).ravel()
+        shape, line, sig = self._flat(line, sigma)
         out = np.empty((line.size, 4, 4))
         for start in range(0, line.size, _CHUNK):
             part = slice(start, start + _CHUNK)
-            out[part] = self._matrices(line[part], np.clip(sig[part], 0.0, self.n))
+            out[part] = self._matrices(line[part], sig[part])
         return out.reshape(*shape, 4, 4)
 
     def _matrices(self, line: np.ndarray, sig: np.ndarray) -> np.ndarray:
-        """`at`'s arithmetic on flat ``line``, ``sig`` (clipped), straight to matrices: the
-        indexed elements keep their leading form, so nothing is scanned or copied out again."""
-        j = np.clip(np.floor(sig).astype(int), 0, self.n - 1)
+        """`at`'s arithmetic on flat ``line``, ``sig``, straight to matrices: the indexed
+        elements keep their leading form, so nothing is scanned or copied out again."""
+        j, inside, joint, w = self._locate(line, sig)
         out = g4.slerp(self.poses[line, j], self.poses[line, j + 1], sig - j).as_matrix()
-        k = np.clip(np.rint(sig).astype(int), 1, self.n - 1)
-        lam = self.half_width[line, k - 1]
-        inside = np.abs(sig - k) < lam
         if inside.any():
-            w = (sig[inside] - k[inside] + lam[inside]) / (2.0 * lam[inside])
-            ctrl = self.controls[:, line[inside], k[inside] - 1]
+            ctrl = self.controls[:, line[inside], joint]
             out[inside] = g4.de_casteljau(ctrl, w).as_matrix()
         return out
 
