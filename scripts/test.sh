@@ -7,7 +7,8 @@ python -m ruff check .
 python -m ruff format --check .
 python -m mypy
 set +e
-python -m pytest "$@"
+# Both cores: worksteal balances the long servo tests across the workers.
+python -m pytest -n 2 --dist worksteal "$@"
 status=$?
 set -e
 if [ "$status" -eq 5 ]; then
