@@ -529,20 +529,6 @@ def spline_controls(target, spread, rot_tol, tra_tol, max_steps=60):
     return _padded(q, p)
 
 
-# -- the contour error's nearest path sample ----------------------------------------------
-
-
-def local_nearest(tree: object, pts: np.ndarray, own: np.ndarray, n_path: int) -> np.ndarray:
-    """`metrics._local_nearest` as it was: every point asked for 16 neighbours."""
-    k = min(16, n_path)
-    d, idx = tree.query(pts, k=k)  # type: ignore[attr-defined]
-    if k == 1:
-        return np.asarray(idx)
-    near = d <= d[:, :1] + 1e-3
-    gap = np.where(near, np.abs(idx - own[:, None]), np.iinfo(np.int64).max)
-    return idx[np.arange(len(pts)), gap.argmin(axis=1)]
-
-
 # -- the sensor: quantisation, velocity estimate, delay ---------------------------------------
 
 

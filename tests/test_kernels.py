@@ -143,29 +143,6 @@ def test_the_feed_at_the_programmed_speed_equals_the_plain_loop() -> None:
         )
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_the_contour_errors_nearest_sample_is_the_sixteen_neighbour_answer(seed: int) -> None:
-    """`metrics._local_nearest` asks most points for two neighbours; on a seeded path with
-    dwells (many samples within 1 µm), a second lap over the first and exact repeats, its
-    answers are those of asking every point for sixteen."""
-    from scipy.spatial import cKDTree
-
-    from machine_sim.evaluate import metrics
-
-    rng = np.random.default_rng(seed)
-    t = np.concatenate((np.linspace(0, 1, 800), np.full(300, 1.0), np.linspace(1, 2, 700)))
-    t = np.concatenate((t, t[:900]))  # a second lap over the first half
-    path = np.stack((np.cos(np.pi * t), np.sin(np.pi * t), 0.01 * t), axis=1) * 50.0
-    path[1000:1100] += rng.normal(scale=2e-4, size=(100, 3))  # a dwell that jitters by 0.2 µm
-    points = path + rng.normal(scale=5e-3, size=path.shape)
-    points[::97] = path[::97]  # exactly on a sample, ties with its repeats
-    own = np.arange(len(points))
-    tree = cKDTree(path)
-    ours = metrics._local_nearest(tree, points, own, len(path))
-    np.testing.assert_array_equal(ours, ref.local_nearest(tree, points, own, len(path)))
-    assert (ours != own).any()  # the lap and the dwell make the choice matter
-
-
 @pytest.mark.parametrize("seed", [0, 1])
 def test_the_sensor_equals_the_numpy_sensor(seed: int) -> None:
     """`sensing.Sensor` (its compiled `sense`) against the numpy sensor it replaced, on a

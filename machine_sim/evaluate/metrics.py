@@ -16,6 +16,7 @@ from machine_sim.errors import ScenarioError
 from machine_sim.geometry.toolpath import Pieces
 
 __all__ = [
+    "CONTOUR_WINDOW_MM",
     "ErrorStats",
     "InterpolationError",
     "angle_between_deg",
@@ -163,36 +164,21 @@ def _golden_max(
     return sign * best
 
 
-# Path samples within this distance (mm) of the nearest count as equally near: where a path
-# comes back to where it was (a full circle, a second pass over a spot), the foot is then the
-# one nearest in time, so the lag along the path does not jump by a lap.
-_SAME_DISTANCE_MM = 1e-3
-_NEIGHBOURS = 16
-
-
-def _local_nearest(tree: object, pts: np.ndarray, own: np.ndarray, n_path: int) -> np.ndarray:
-    """Index of the nearest path sample of each point; among samples about as near, the one
-    nearest the point's own index ``own`` (points and path are sampled on one timeline).
-
-    Two nearest first: a point whose second is farther than the nearest by more than
-    ``_SAME_DISTANCE_MM`` has its answer (most points, at servo-rate spacing); only the rest
-    are asked for ``_NEIGHBOURS``. The answers are those of asking every point for all."""
-    k = min(_NEIGHBOURS, n_path)
-    if k == 1:
-        return np.asarray(tree.query(pts, k=1)[1])  # type: ignore[attr-defined]
-    d2, idx2 = tree.query(pts, k=2)  # type: ignore[attr-defined]
-    nearest = np.array(idx2[:, 0])
-    tied = np.flatnonzero(d2[:, 1] <= d2[:, 0] + _SAME_DISTANCE_MM)
-    if tied.size:
-        d, idx = tree.query(pts[tied], k=k)  # type: ignore[attr-defined]
-        near = d <= d[:, :1] + _SAME_DISTANCE_MM
-        gap = np.where(near, np.abs(idx - own[tied, None]), np.iinfo(np.int64).max)
-        nearest[tied] = idx[np.arange(len(tied)), gap.argmin(axis=1)]
-    return nearest
+# The window of the contour error: a point's foot is searched on the path within this arc
+# length (mm) either side of where the path is at the point's own time. Wide enough for any real
+# lag: 20 mm is the following error of a 10 m/min feed on a position loop of Kv = 8 /s, softer
+# than any machine tool's (Kv 20-80 /s; Altintas, "Manufacturing Automation", 2nd ed., ch. 6).
+# Narrow enough that a path coming back over itself after more than 20 mm of travel is not
+# matched there: a full circle of circumference above 20 mm (radius above 3.2 mm; a ballbar's
+# is 50 mm or more) is never matched a lap off.
+CONTOUR_WINDOW_MM = 20.0
 
 
 def contour_error(
-    points_mm: np.ndarray, path_mm: np.ndarray, groups: np.ndarray | None = None
+    points_mm: np.ndarray,
+    path_mm: np.ndarray,
+    groups: np.ndarray | None = None,
+    window_mm: float = CONTOUR_WINDOW_MM,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Distance of each point to the nearest point of a sampled path curve, and the arc length
     along the path at that foot point.
@@ -202,14 +188,25 @@ def contour_error(
     its own group (its own pass). The path is taken as the polyline through its samples; at
     servo-rate spacing (≈ feed·dt) its chord error is far below the errors measured.
 
+    Where points and path share one timeline (``N == M``, or ``groups``), point i's foot is
+    the nearest point of the polyline within ``window_mm`` of arc length either side of path
+    sample i (`CONTOUR_WINDOW_MM`: a lag larger than that is no real servo's, and a path that
+    comes back over itself further along than that is not matched there). Otherwise the
+    whole path is searched. The distance is exact: that of trying every segment in the window
+    (`contour_kernel`). Between feet equally near (to 1e-12 mm, a dwell's repeated samples),
+    the one nearest sample i in arc length wins.
+
     Returns ``(distance_mm (N,), foot_arc_mm (N,))``; the arc length restarts in each group.
     """
-    from scipy.spatial import cKDTree  # noqa: PLC0415
+    from machine_sim.evaluate.contour_kernel import windowed_nearest  # noqa: PLC0415
 
+    if not window_mm > 0.0:
+        raise ScenarioError(f"contour error window_mm = {window_mm!r}: expected a length > 0")
     pts = np.asarray(points_mm, dtype=float)
     path = np.asarray(path_mm, dtype=float)
+    timed = groups is not None or len(pts) == len(path)
     labels = np.zeros(len(path), dtype=int) if groups is None else np.asarray(groups)
-    point_labels = np.zeros(len(pts), dtype=int) if groups is None else labels
+    point_labels = labels if timed else np.zeros(len(pts), dtype=int)
     dist = np.full(len(pts), np.nan)
     foot = np.full(len(pts), np.nan)
     for g in np.unique(labels):
@@ -217,26 +214,23 @@ def contour_error(
         sel_pts = np.flatnonzero(point_labels == g)
         if sel_path.size == 0 or sel_pts.size == 0:
             continue
-        poly = path[sel_path]
+        poly = np.ascontiguousarray(path[sel_path])
         arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))))
         if len(poly) == 1:
             dist[sel_pts] = np.linalg.norm(pts[sel_pts] - poly[0], axis=1)
             foot[sel_pts] = 0.0
             continue
-        k = _local_nearest(cKDTree(poly), pts[sel_pts], sel_pts - sel_pts[0], len(poly))
-        best_d = np.full(len(sel_pts), np.inf)
-        best_s = np.zeros(len(sel_pts))
-        for a in (np.maximum(k - 1, 0), np.minimum(k, len(poly) - 2)):  # the two segments at k
-            p0, p1 = poly[a], poly[a + 1]
-            seg = p1 - p0
-            length2 = np.maximum(np.einsum("ij,ij->i", seg, seg), 1e-300)
-            u = np.clip(np.einsum("ij,ij->i", pts[sel_pts] - p0, seg) / length2, 0.0, 1.0)
-            d = np.linalg.norm(pts[sel_pts] - (p0 + u[:, None] * seg), axis=1)
-            better = d < best_d
-            best_d = np.where(better, d, best_d)
-            best_s = np.where(better, arc[a] + u * (arc[a + 1] - arc[a]), best_s)
-        dist[sel_pts] = best_d
-        foot[sel_pts] = best_s
+        if timed:
+            guess = sel_pts - sel_pts[0]
+            lo, hi = arc[guess] - window_mm, arc[guess] + window_mm
+        else:
+            from scipy.spatial import cKDTree  # noqa: PLC0415
+
+            guess = np.asarray(cKDTree(poly).query(pts[sel_pts], k=1)[1])
+            lo, hi = np.full(len(sel_pts), -np.inf), np.full(len(sel_pts), np.inf)
+        dist[sel_pts], foot[sel_pts] = windowed_nearest(
+            np.ascontiguousarray(pts[sel_pts]), poly, arc, lo, hi, guess.astype(np.int64)
+        )
     return dist, foot
 
 
