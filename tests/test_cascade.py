@@ -27,10 +27,12 @@ NO_FF = {
 
 
 def _frictionless(name: str = "trunnion_ac") -> Machine:
+    """The machine without friction: MuJoCo's joints (``friction_model = "mujoco"``, so the
+    MJCF damping stays the viscous term) with their ``frictionloss`` at 0."""
     machine = load_machine(name)
     model = copy.deepcopy(machine.model)
     model.dof_frictionloss[:] = 0.0
-    return dataclasses.replace(machine, model=model)
+    return dataclasses.replace(machine, model=model, friction_model="mujoco")
 
 
 def _mid(machine: Machine) -> np.ndarray:

@@ -48,13 +48,14 @@ def test_a_perfect_circle_has_no_deviation() -> None:
 
 
 def _without(machine: Machine, *, damping: bool = True, friction: bool = True) -> Machine:
-    """The machine with its joints' damping and / or friction loss taken out of the model."""
+    """The machine with its joints' damping and / or friction loss taken out of the model (on
+    MuJoCo's joints, ``friction_model = "mujoco"``, whose damping and frictionloss these are)."""
     model = copy.deepcopy(machine.model)
     if not damping:
         model.dof_damping[:] = 0.0
     if not friction:
         model.dof_frictionloss[:] = 0.0
-    return dataclasses.replace(machine, model=model)
+    return dataclasses.replace(machine, model=model, friction_model="mujoco")
 
 
 def _ballbar(machine: Machine, servo: str = "", tmp_path: Path | None = None) -> dict:

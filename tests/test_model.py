@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from machine_sim.errors import ScenarioError
+from machine_sim.machine.friction_params import LinearFriction, RotaryFriction
 from machine_sim.machine.limits import (
     AxesLimits,
     LimitsFile,
@@ -349,7 +350,7 @@ def test_a_tilt_axis_of_any_direction_loads_and_follows_mujoco(tmp_path):
 def test_limits_schema_covers_every_axis_and_unit():
     assert tuple(AxesLimits.model_fields) == ("X", "Y", "Z", "A", "B", "C")
     for table in (LinearAxisLimits, RotaryAxisLimits):
-        assert list(table.UNITS) == list(table.model_fields)
+        assert [*table.UNITS, "friction"] == list(table.model_fields)
 
 
 def test_limits_file_keys_are_the_schema(machine):
@@ -359,6 +360,42 @@ def test_limits_file_keys_are_the_schema(machine):
     for name in machine.axis_names:
         table = LinearAxisLimits if name in ("X", "Y", "Z") else RotaryAxisLimits
         assert set(document["axes"][name]) == set(table.model_fields)
+        friction = LinearFriction if name in ("X", "Y", "Z") else RotaryFriction
+        assert set(document["axes"][name]["friction"]) == set(friction.model_fields)
+
+
+def test_friction_model_mujoco_accepts_a_zero_bristle(tmp_path):
+    """Under friction_model = "mujoco" the tables are not simulated: a zero bristle loads."""
+    path = _copy_model(
+        tmp_path,
+        toml_edit=lambda toml: _replace_once(
+            _replace_once(toml, 'friction_model = "lugre"', 'friction_model = "mujoco"'),
+            "bristle_stiffness_N_per_m = 2e+08",
+            "bristle_stiffness_N_per_m = 0.0",
+        ),
+    )
+    machine = load_machine(path)
+    assert machine.friction_model == "mujoco"
+    assert machine.friction is not None and machine.friction.stiffness[2] == 0.0
+
+
+def test_packaged_friction_is_the_assumed_rule(machine):
+    """trunnion_ac's tables are the assumptions their comment states (Coulomb = frictionloss,
+    static 1.2 x, viscous = damping, 1 um / 10 urad pre-sliding, critical bristle damping)."""
+    f = machine.friction
+    dofs = list(machine.dof_adr)
+    np.testing.assert_allclose(f.coulomb, machine.model.dof_frictionloss[dofs], rtol=0, atol=0)
+    np.testing.assert_allclose(f.static, 1.2 * f.coulomb, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(f.viscous, machine.model.dof_damping[dofs], rtol=0, atol=0)
+    deflection = np.where(machine.is_linear, 1e-6, 1e-5)
+    np.testing.assert_allclose(f.coulomb / f.stiffness, deflection, rtol=1e-12, atol=0)
+    data = mujoco.MjData(machine.model)
+    mujoco.mj_forward(machine.model, data)
+    full = np.zeros((machine.model.nv, machine.model.nv))
+    mujoco.mj_fullM(machine.model, data, full)
+    inertia = full[dofs, dofs]
+    # Written to three significant figures: within half a unit of the third.
+    np.testing.assert_allclose(f.damping, 2.0 * np.sqrt(f.stiffness * inertia), rtol=5e-3)
 
 
 @pytest.mark.parametrize(
@@ -368,7 +405,7 @@ def test_limits_file_keys_are_the_schema(machine):
             ("[axes.C]\n", "[axes.C]\nvelocity_rpm = 50.0\n"),
             r"\[axes\.C\] velocity_rpm: unknown key \(valid keys here: velocity_deg_s, "
             r"acceleration_deg_s2, jerk_deg_s3, kp_N_m_per_rad, kd_N_m_s_per_rad, ff_velocity, "
-            r"ff_acceleration\)",
+            r"ff_acceleration, friction\)",
         ),
         (
             ("[axes.X]\nvelocity_mm_s", "[axes.X]\nvelocity_deg_s"),
@@ -404,11 +441,11 @@ def test_limits_file_keys_are_the_schema(machine):
             r"\[axes\.X\] ff_velocity = nan: expected a finite number",
         ),
         (
-            ("[axes.C]", "[axes.W]"),
+            (("[axes.C]", "[axes.W]"), ("[axes.C.friction]", "[axes.W.friction]")),
             r"\[axes\] W: unknown key \(valid keys here: X, Y, Z, A, B, C\)",
         ),
         (
-            ("[axes.C]", "[axes.B]"),
+            (("[axes.C]", "[axes.B]"), ("[axes.C.friction]", "[axes.B.friction]")),
             r"missing \[axes\.C\]; \[axes\.B\] is not an axis of the model; expected one table "
             r"per axis of the model: \[axes\.X\], \[axes\.Y\], \[axes\.Z\], \[axes\.A\], "
             r"\[axes\.C\]",
@@ -424,10 +461,45 @@ def test_limits_file_keys_are_the_schema(machine):
         ),
         (
             ('status = "assumed"', 'status = "assumed"\ngains = 1'),
-            r"gains: unknown key \(valid keys here: status, axes, kinematics, servo, "
-            r"servo_presets\)",
+            r"gains: unknown key \(valid keys here: status, friction_model, axes, kinematics, "
+            r"servo, servo_presets\)",
         ),
         (("[kinematics]", "[kinematics]\n[[x"), r"trunnion_ac\.toml: not valid TOML: "),
+        # The friction tables (machine_sim/machine/friction_params.py).
+        (
+            ("[axes.Y.friction]\ncoulomb_N = 150.0", "[axes.Y.friction]\ncoulomb_N = -150.0"),
+            r"\[axes\.Y\.friction\] coulomb_N = -150\.0: expected greater than or equal to 0",
+        ),
+        (
+            ("[axes.Z.friction]\ncoulomb_N = 200.0", "[axes.Z.friction]\ncoulomb_N = nan"),
+            r"\[axes\.Z\.friction\] coulomb_N = nan: expected a finite number",
+        ),
+        (
+            ("static_N_m = 6.0", "static_N_m = 4.0"),
+            r"\[axes\.C\.friction\]: static_N_m = 4 is below coulomb_N_m = 5: expected the "
+            r"static friction level at or above the Coulomb level",
+        ),
+        (
+            ("bristle_stiffness_N_per_m = 2e+08", "bristle_stiffness_N_per_m = 0.0"),
+            r"\[axes\.Z\.friction\] bristle_stiffness_N_per_m = 0: expected > 0 under "
+            r"friction_model = \"lugre\"",
+        ),
+        (
+            ("bristle_stiffness_N_m_per_rad = 1.5e+06", "bristle_stiffness_N_m_per_rad = 1e9"),
+            r"\[axes\.A\.friction\] bristle_stiffness_N_m_per_rad = 1e\+09: expected at most "
+            r"4\.8\d+e\+06: the bristle mode",
+        ),
+        (
+            (
+                "stribeck_velocity_deg_s = 1.0\nbristle_stiffness_N_m_per_rad = 1.5e+06",
+                "stribeck_velocity_deg_s = 0.0\nbristle_stiffness_N_m_per_rad = 1.5e+06",
+            ),
+            r"\[axes\.A\.friction\] stribeck_velocity_deg_s = 0\.0: expected greater than 0",
+        ),
+        (
+            ('friction_model = "lugre"', 'friction_model = "gms"'),
+            r"friction_model = 'gms': expected 'lugre' or 'mujoco'",
+        ),
     ],
     ids=[
         "unknown-key",
@@ -446,10 +518,24 @@ def test_limits_file_keys_are_the_schema(machine):
         "pole-0",
         "unknown-top-level",
         "not-toml",
+        "negative-coulomb",
+        "nan-coulomb",
+        "static-below-coulomb",
+        "zero-bristle-lugre",
+        "bristle-too-stiff",
+        "zero-stribeck",
+        "unknown-friction-model",
     ],
 )
 def test_bad_limits_file_names_file_key_value_and_expectation(tmp_path, edit, match):
-    path = _copy_model(tmp_path, toml_edit=lambda toml: _replace_once(toml, *edit))
+    edits = edit if isinstance(edit[0], tuple) else (edit,)
+
+    def apply(toml: str) -> str:
+        for old, new in edits:
+            toml = _replace_once(toml, old, new)
+        return toml
+
+    path = _copy_model(tmp_path, toml_edit=apply)
     with pytest.raises(ScenarioError, match=match) as caught:
         load_machine(path)
     for line in str(caught.value).splitlines():

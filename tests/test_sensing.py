@@ -3,6 +3,7 @@ delay, model mismatch and the following-error alarm, on a small ballbar circle."
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import tomllib
 from pathlib import Path
@@ -11,6 +12,7 @@ import numpy as np
 import pytest
 
 from machine_sim.cli import main
+from machine_sim.machine.model import Machine, load_machine
 from machine_sim.run import run_scenario
 from machine_sim.scenario import parse_scenario
 
@@ -31,11 +33,11 @@ def small_circle(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out / "circle.toml"
 
 
-def _run(scenario: Path, servo: dict):
+def _run(scenario: Path, servo: dict, machine: Machine | None = None):
     data = tomllib.loads(scenario.read_text())
     if servo:
         data["servo"] = servo
-    return run_scenario(parse_scenario(data, str(scenario)))
+    return run_scenario(parse_scenario(data, str(scenario)), machine=machine)
 
 
 def _tracking_error(result) -> np.ndarray:
@@ -70,11 +72,17 @@ def test_a_fine_encoder_without_delay_reproduces_the_ideal_servo(small_circle, i
     )  # the largest contour error sits at a reversal, where the lag above is largest
 
 
-def test_an_encoder_count_adds_quantisation_noise_of_q_over_root_12(small_circle, ideal) -> None:
+def test_an_encoder_count_adds_quantisation_noise_of_q_over_root_12(small_circle) -> None:
     """10 um counts with a 200 Hz velocity filter: the tracking error gains noise of about
-    q / sqrt(12) = 2.89 um RMS on each moving axis."""
+    q / sqrt(12) = 2.89 um RMS on each moving axis. On MuJoCo's friction (``friction_model =
+    "mujoco"``), as the figure was measured: under LuGre the quantised law feeds the nominal
+    friction along the reference while the ideal one feeds the plant's own forward, so their
+    difference (2.0 um RMS there) is not quantisation alone."""
+    machine = dataclasses.replace(load_machine(), friction_model="mujoco")
     counts = {"encoder_counts_per_mm": 100.0}
-    coarse = _run(small_circle, {"axes": {"X": counts, "Y": counts}, "velocity_filter_hz": 200.0})
+    servo = {"axes": {"X": counts, "Y": counts}, "velocity_filter_hz": 200.0}
+    coarse = _run(small_circle, servo, machine)
+    ideal = _run(small_circle, {}, machine)
     noise = (_tracking_error(coarse) - _tracking_error(ideal)).std(axis=0)
     np.testing.assert_allclose(noise, 0.01 / np.sqrt(12.0), rtol=0.25)
 

@@ -64,21 +64,25 @@ def test_starts_from_the_reference_state(tracked):
     assert len(sim) == len(refs) == 4000
 
 
-def test_tracking_error_of_a_smooth_reference_is_pinned(tracked):
-    """Servo error with the model's gains (25 Hz, zeta 0.8) on the 4 s sinusoid path.
+def test_tracking_error_of_a_smooth_reference_is_pinned(machine, tracked):
+    """Servo error with the model's gains (25 Hz, zeta 0.8) on the 4 s sinusoid path, under
+    the packaged LuGre friction, which the ideal law feeds forward exactly.
 
-    Two parts, both understood:
-    - MuJoCo's semi-implicit Euler at h = 0.5 ms advances position with the end-of-step
-      velocity, a velocity bias of ~a h / 2 that the servo rejects with an error of
-      ~(kd / kp) a h / 2 = 2.5 um per m/s² (it halves when h halves);
-    - at each velocity reversal the Coulomb-friction feed-forward flips with sign(qd_ref)
-      before the axis itself reverses: a quadrant glitch of ~7 um on X, Y, Z.
-    Observed max |e| (mm, rad): 7.2e-3, 8.0e-3, 6.3e-3, 3.7e-5, 6.8e-5.
+    What is left is MuJoCo's semi-implicit Euler at h = 0.5 ms: it advances position with the
+    end-of-step velocity, a velocity bias of ~a h / 2 that the servo rejects with an error of
+    ~(kd / kp) a h / 2 = 2.5 um per m/s² (it halves when h halves). The sinusoids' peak
+    accelerations a = A w² give it per axis, to within 10 % (the first-order estimate; observed
+    max |e| 0.91-0.97 of it: 2.44e-3, 1.23e-3, 5.1e-4 mm, 1.9e-6, 5.7e-6 rad)
+    (under MuJoCo's frictionloss, before the LuGre model, 7.2e-3, 8.0e-3, 6.3e-3 mm, 3.7e-5,
+    6.8e-5 rad: a quadrant glitch at each reversal, the soft constraint's).
     """
     refs, sim = tracked
     error = np.abs(sim.q - refs.q).max(axis=0)
-    np.testing.assert_allclose(error[:3], [7.2e-3, 8.0e-3, 6.3e-3], rtol=0, atol=1.5e-3)
-    np.testing.assert_allclose(error[3:], [3.7e-5, 6.8e-5], rtol=0, atol=2e-5)
+    h = machine.model.opt.timestep
+    amplitude = np.array([100.0, 80.0, 60.0, 0.5, 1.0])  # `sinusoid_refs`
+    a_peak = amplitude * (2 * np.pi * np.array([0.5, 0.4, 0.3, 0.2, 0.25])) ** 2
+    bias = machine.kd / machine.kp * a_peak * h / 2.0
+    np.testing.assert_allclose(error, bias, rtol=0.10, atol=0)
     assert not sim.saturated.any()
 
 
@@ -281,13 +285,15 @@ def test_the_loop_steps_in_c_only_while_mujocos_memory_leaves_room(machine, monk
     at most `_C_STEPPING_MEMORY_SHARE` of the data's memory; the samples are the same."""
     refs = sinusoid_refs(machine, 400)
     starts: list[int] = []
-    compiled_block = servo.ideal_block
+    # Under LuGre friction (the packaged machines') the blocks are `ideal_friction_block`.
+    name = "ideal_friction_block" if machine.friction_model == "lugre" else "ideal_block"
+    compiled_block = getattr(servo, name)
 
     def counted(steps, addresses, clock, cycles, *rest):
         starts.append(cycles[0])
         return compiled_block(steps, addresses, clock, cycles, *rest)
 
-    monkeypatch.setattr(servo, "ideal_block", counted)
+    monkeypatch.setattr(servo, name, counted)
     roomy = simulate(machine, refs, DT_S)
     assert starts and min(starts) == servo._CHECK_EVERY + 1  # the first block from Python
     starts.clear()
@@ -355,7 +361,9 @@ def test_the_run_benchmark_attributes_a_run_to_its_stages() -> None:
 def test_the_run_benchmarks_floor_replays_the_runs_own_steps() -> None:
     """`bench.run_floor.rollout_replay`: ``mujoco.rollout`` of a run's drive commands from its
     first state retraces its simulated axes (to the round-off of the effort fractions it
-    reads them back from), so the floor times the same physics steps."""
+    reads them back from), so the floor times the same physics steps. On MuJoCo's friction
+    (``friction_model = "mujoco"``): LuGre's force and its exact feed-forward change every
+    substep, which a replay of held commands cannot retrace."""
     from pathlib import Path
 
     from machine_sim.bench.run_floor import rollout_replay
@@ -363,7 +371,8 @@ def test_the_run_benchmarks_floor_replays_the_runs_own_steps() -> None:
     from machine_sim.scenario import load_scenario
 
     scenario = load_scenario(Path(__file__).parents[1] / "scenarios" / "pole_pass.toml")
-    result = run_scenario(scenario)
-    seconds, departure = rollout_replay(load_machine(), result, repeats=1)
+    machine = dataclasses.replace(load_machine(), friction_model="mujoco")
+    result = run_scenario(scenario, machine=machine)
+    seconds, departure = rollout_replay(machine, result, repeats=1)
     assert seconds > 0.0
     assert departure <= 1e-9  # mm and rad

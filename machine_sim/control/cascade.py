@@ -55,6 +55,7 @@ import numpy as np
 from machine_sim.control import cascade_kernel as kernel
 from machine_sim.control.friction import drive_losses
 from machine_sim.control.jerk_limit import AxisReferences
+from machine_sim.control.lugre import drive_losses_lugre, friction_substep
 from machine_sim.control.sensing import ServoSettings
 from machine_sim.errors import MachineSimError
 from machine_sim.machine.model import Machine
@@ -117,7 +118,10 @@ def _reference_terms(
     si = machine.si_per_unit
     ff_v, ff_a = settings.fractions(machine.ff_velocity, machine.ff_acceleration)
     qd_ref = refs.qd * si
-    losses = drive_losses(machine.model, np.array(machine.dof_adr), qd_ref)
+    if machine.friction_model == "lugre":  # the nominal friction along the reference
+        losses = drive_losses_lugre(machine, qd_ref, refs.dt_s, exact=False)
+    else:
+        losses = drive_losses(machine.model, np.array(machine.dof_adr), qd_ref)
     scale = settings.friction_feed_forward * (1.0 + settings.friction_error)
     acc_ff = ff_a * (1.0 + settings.inertia_error) * refs.qdd * si
     return tuple(
@@ -200,9 +204,9 @@ class Cascade:
         )
         self.kv = np.asarray(settings.position_gain_per_s, dtype=float)
         self.m_diag_adr = np.ascontiguousarray((model.M_rowadr + model.M_rownnz - 1)[dofs])
-        self.dofs = dofs
+        self.dofs = np.ascontiguousarray(dofs, dtype=np.int64)
         self.qpos_adr = np.array(machine.qpos_adr)
-        self.actuators = np.array(machine.actuator_ids)
+        self.actuators = np.ascontiguousarray(machine.actuator_ids, dtype=np.int64)
         self.p = _parameters(machine, settings, total, motor, h)
         self.s = np.zeros((kernel.N_STATES, _N_AXES))
         self.ring = np.zeros((int(np.max(settings.delay_cycles)) + 1, _N_AXES))
@@ -245,9 +249,13 @@ class Cascade:
             data.qfrc_bias, self.dofs,
         )  # fmt: skip
 
-    def cycle(self, i: int, data: mujoco.MjData, disturbed: bool) -> tuple[np.ndarray, np.ndarray]:
+    def cycle(
+        self, i: int, data: mujoco.MjData, disturbed: bool, friction: tuple | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Servo cycle ``i`` on ``data`` after the first substep's `mj_step1`; ``disturbed``:
-        ``qfrc_applied`` holds this cycle's disturbance on the joints, to be held."""
+        ``qfrc_applied`` holds this cycle's disturbance on the joints, to be held;
+        ``friction``: the LuGre arrays (`machine_sim.control.lugre.Friction.args`) to apply
+        each substep after the velocity loop, or None."""
         model, h, p, s = self.model, self.h, self.p, self.s
         qpos, qvel, ctrl, applied = data.qpos, data.qvel, data.ctrl, data.qfrc_applied
         self._position_loop(i, data)
@@ -255,14 +263,18 @@ class Cascade:
         if disturbed:
             np.copyto(self.held, applied)
         hold = self.held
+        reset = self.any_compliant or friction is not None
+        findex = (self.dofs, self.actuators)
         qacc = np.empty(_N_AXES)
         for sub in range(self.substeps):
             if sub:
                 mujoco.mj_step1(model, data)
             kernel.velocity_loop(
                 p, s, h, sub == 0, qpos, qvel, ctrl, applied, hold,
-                self.qpos_adr, self.dofs, self.actuators, self.any_compliant,
+                self.qpos_adr, self.dofs, self.actuators, reset,
             )  # fmt: skip
+            if friction is not None:
+                friction_substep(friction, qvel, applied, ctrl, findex)
             mujoco.mj_step2(model, data)
             if not sub:
                 qacc[:] = data.qacc[self.dofs]

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from machine_sim.control.lugre import friction_substep
 from machine_sim.control.servo_kernel import copy_sites
 
 # Rows of the parameter array p.
@@ -82,7 +83,9 @@ def velocity_loop(
     any_compliant: bool,
 ) -> None:
     """One physics substep of the velocity PI, the current lag and the two-mass drives;
-    writes the command (``ctrl``, and ``qfrc_applied`` for two-mass axes) for `mj_step2`."""
+    writes the command (``ctrl``, and ``qfrc_applied`` for two-mass axes) for `mj_step2`.
+    With ``any_compliant`` (a two-mass axis, or LuGre friction to apply after it) the
+    substep first sets ``qfrc_applied`` to ``held``."""
     if any_compliant:
         qfrc_applied[:] = held
     for k in range(dofs.shape[0]):
@@ -142,6 +145,7 @@ def cascade_block(
     law: tuple,
     records: tuple,
     clock_floor: np.ndarray,
+    friction: tuple,
 ) -> tuple[int, int]:
     """Cycles ``start`` to ``stop`` − 1 of the cascade (no disturbance), MuJoCo's steps
     called in C, in the order of `Cascade.cycle` and the servo loop's Python cycle: per cycle
@@ -152,8 +156,11 @@ def cascade_block(
     qvel, qfrc_bias, M, ctrl, site_xpos, site_xmat, qacc, qfrc_applied); ``index`` the axes'
     (qpos, dof, actuator) addresses and M's diagonal; ``law`` the cascade's (p, s, ring, held,
     q_ref, v_ff, u_losses, acc_ff, h, any_compliant); ``records`` (state, u_raw, qdd_si,
-    qd_sensed, site_pos, site_mat). Returns (``stop`` or the first cycle whose clock reads
-    below ``clock_floor``, the count after the last cycle run)."""
+    qd_sensed, site_pos, site_mat); ``friction`` (on, fr, (dofs, actuators)): under LuGre
+    friction (on) every substep applies its force after `velocity_loop`
+    (`lugre.friction_substep`; ``velocity_loop`` has reset ``qfrc_applied``). Returns
+    (``stop`` or the first cycle whose clock reads below ``clock_floor``, the count after the
+    last cycle run)."""
     step1, step2, _ = steps
     model, data = addresses
     start, stop, substeps, count = cycles
@@ -161,6 +168,8 @@ def cascade_block(
     qpos_adr, dofs, actuators, m_diag_adr = index
     p, s, ring, held, q_ref, v_ff, u_losses, acc_ff, h, any_compliant = law
     state, u_raw, qdd_si, qd_sensed, site_pos, site_mat = records
+    lugre, fr, findex = friction
+    reset = any_compliant or lugre
     n_axes = dofs.shape[0]
     q_si = np.empty(n_axes)
     for i in range(start, stop):
@@ -182,8 +191,10 @@ def cascade_block(
                 step1(model, data)
             velocity_loop(
                 p, s, h, sub == 0, qpos, qvel, ctrl, applied, held, qpos_adr, dofs,
-                actuators, any_compliant,
+                actuators, reset,
             )  # fmt: skip
+            if lugre:
+                friction_substep(fr, qvel, applied, ctrl, findex)
             step2(model, data)
             if sub == 0:
                 for k in range(n_axes):

@@ -67,13 +67,22 @@ from machine_sim.control.cascade import Cascade, cascade_model
 from machine_sim.control.cascade_kernel import cascade_block
 from machine_sim.control.friction import drive_losses
 from machine_sim.control.jerk_limit import AxisReferences
+from machine_sim.control.lugre import (
+    Friction,
+    drive_losses_lugre,
+    friction_substep,
+    idle_friction,
+    plant_model,
+)
 from machine_sim.control.sensing import IDEAL, Sensor, ServoSettings
 from machine_sim.control.servo_kernel import (
     block_clear,
     ideal_block,
     ideal_cycle,
+    ideal_friction_block,
     sensed_block,
     sensed_cycle,
+    sensed_friction_block,
 )
 from machine_sim.errors import CycleError, FollowingErrorAlarm, MachineSimError
 from machine_sim.machine.model import Machine
@@ -298,16 +307,39 @@ class _ServoLaw(NamedTuple):
         )
         q_ref = refs.q * si
         qd_ref = refs.qd * si
-        losses = drive_losses(model, dofs, qd_ref)
+        lugre = machine.friction_model == "lugre"
+        if lugre:
+            losses = drive_losses_lugre(machine, qd_ref, refs.dt_s, exact_friction(settings))
+        else:
+            losses = drive_losses(model, dofs, qd_ref)
         if settings.friction_error != 0.0:  # the nominal model's losses
             losses = (1.0 + settings.friction_error) * losses
         ff_v, ff_a = settings.fractions(machine.ff_velocity, machine.ff_acceleration)
         base = kp * q_ref + kd * qd_ref + ff_v * losses
-        acc_ff = ff_a * refs.qdd * si
+        acc_ff = ff_a * (held_acceleration(refs) if lugre else refs.qdd) * si
         if settings.inertia_error != 0.0:  # the nominal model's inertia
             acc_ff = (1.0 + settings.inertia_error) * acc_ff
         gains = np.hstack((np.diag(-kp), np.diag(-kd)))
         return cls(q_ref, base, acc_ff, gains, m_diag_adr, ctrl_lo, ctrl_hi, clip_here)
+
+
+def held_acceleration(refs: AxisReferences) -> np.ndarray:
+    """The acceleration a command held over cycle i must give (N, 5): the reference's mean
+    over the cycle, ``(qd_ref[i+1] - qd_ref[i]) / dt`` (``qdd_ref + jerk dt / 2`` on a
+    jerk-limited reference), so that the zero-order hold does not lag the inertia
+    feed-forward by half a cycle (M jerk dt / 2: 8 N on Z at 50 m/s³, 1 µm over kp); the last
+    cycle's is its ``qdd_ref``."""
+    qdd = np.array(refs.qdd, dtype=float)
+    qdd[:-1] = np.diff(refs.qd, axis=0) / refs.dt_s
+    return qdd
+
+
+def exact_friction(settings: ServoSettings) -> bool:
+    """Whether the law feeds the plant's own LuGre friction forward each physics substep
+    (`machine_sim.control.lugre.friction_substep`): the PD law on an exactly sensed state
+    knows the plant's bristles as well as its position. A law on a quantised, filtered or
+    late state, and the cascade, feed the nominal friction along the reference instead."""
+    return not settings.cascade and settings.exact_sensing
 
 
 class _ServoLoop:
@@ -323,7 +355,8 @@ class _ServoLoop:
         dt_s: float,
         settings: ServoSettings = IDEAL,
     ) -> None:
-        self.model = model = cascade_model(machine, settings) if settings.cascade else machine.model
+        model = cascade_model(machine, settings) if settings.cascade else machine.model
+        self.model = model = plant_model(machine, model)
         self.machine, self.refs, self.substeps, self.dt_s = machine, refs, substeps, dt_s
         self.settings = settings
         self.law = _ServoLaw.of(machine, refs, settings)
@@ -345,6 +378,8 @@ class _ServoLoop:
             else np.zeros(_N_AXES)
         )
         self.data = mujoco.MjData(model)
+        lugre = machine.friction_model == "lugre"
+        self.friction = self._friction(machine, settings, refs) if lugre else None
         self.index = (
             _index(machine.qpos_adr),
             _index(machine.dof_adr),
@@ -381,6 +416,31 @@ class _ServoLoop:
             else None
         )
 
+    def _friction(
+        self, machine: Machine, settings: ServoSettings, refs: AxisReferences
+    ) -> Friction:
+        """The run's LuGre friction (`machine_sim.control.lugre`): the exact feed-forward at
+        ``ff_v (1 + friction_error)`` where the law knows the plant's state
+        (`exact_friction`), none otherwise (the reference's nominal friction is in the law's
+        base); the cascade resets ``qfrc_applied`` in its own substep."""
+        law = self.law
+        ff_v, _ = settings.fractions(machine.ff_velocity, machine.ff_acceleration)
+        feed = (
+            ff_v * (1.0 + settings.friction_error)
+            if exact_friction(settings)
+            else np.zeros(_N_AXES)
+        )
+        assert machine.friction is not None
+        return Friction(
+            machine.friction,
+            self.model.nv,
+            float(self.model.opt.timestep),
+            refs.qd[0] * machine.si_per_unit,
+            np.broadcast_to(feed, (_N_AXES,)),
+            (law.ctrl_lo, law.ctrl_hi, law.clip_here),
+            reset=not settings.cascade,
+        )
+
     def run(self, n_run: int, progress: Callable[[int, int], object] | None) -> None:
         """Start on the reference state, then step cycles 0 to ``n_run`` − 1 in blocks,
         checking each block for divergence."""
@@ -414,6 +474,9 @@ class _ServoLoop:
         use leaves room (`_in_c`); otherwise the cycles step from Python, with the same
         results. Progress at the block's last cycle is reported by `run`, after the block's
         check."""
+        if self.friction is not None:
+            self._friction_cycles(start, stop, progress, sensed=False)
+            return
         mj, index, law, out, qacc_out = self._kernel_args()
         if self._in_c(start):
             assert self.compiled is not None
@@ -484,6 +547,9 @@ class _ServoLoop:
         (quantised, estimated, delayed) and compensates gravity only if told to; one compiled
         call a cycle (`servo_kernel.sensed_cycle`), and without a disturbance a compiled block
         (`servo_kernel.sensed_block`, MuJoCo's steps in C) where `_in_c` allows."""
+        if self.friction is not None:
+            self._friction_cycles(start, stop, progress, sensed=True)
+            return
         model, data, n = self.model, self.data, len(self.refs)
         sensor = self.sensor
         assert sensor is not None
@@ -517,6 +583,108 @@ class _ServoLoop:
             qdd_si[i] = qacc[qvel_i]
             if rest:
                 mujoco.mj_step(model, data, rest)
+            if progress is not None and (i + 1) % _REPORT_EVERY == 0 and i + 1 < stop:
+                progress(i + 1, n)
+
+    def _friction_cycles(
+        self,
+        start: int,
+        stop: int,
+        progress: Callable[[int, int], object] | None,
+        *,
+        sensed: bool,
+    ) -> None:
+        """`_cycles` (or `_sensed_cycles`) under LuGre friction: the law once a cycle, then
+        every physics substep the friction force and, where the law knows it, its exact
+        feed-forward (`servo_kernel.friction_rest`). Compiled blocks (MuJoCo's steps in C)
+        where `_in_c` allows and no disturbance acts; otherwise from Python, with the same
+        kernels."""
+        friction = self.friction
+        assert friction is not None
+        data = self.data
+        mj, index, law, out, qacc_out = self._kernel_args()
+        qacc, qdd_si = qacc_out
+        fmj = (data.qvel, data.qfrc_applied, data.ctrl, qacc)
+        findex = (index[1], index[2])
+        records = (self.u_raw, qdd_si)
+        bundle = (fmj, friction.args, findex, records)
+        disturbance = self._disturbance() if sensed else None
+        sensor_state: tuple = ()
+        if sensed:
+            sensor = self.sensor
+            assert sensor is not None
+            sensor_state = sensor.state
+            _, base, acc_ff, gains, _, ctrl_lo, ctrl_hi, _ = self.law
+            flag = bool(self.settings.gravity_feed_forward)
+            law = (gains, base, acc_ff, ctrl_lo, ctrl_hi, flag)
+            state, u_raw, site_pos, site_mat = out
+            sensed_out = (state, u_raw, site_pos, site_mat, self.qd_sensed, sensor.scratch)
+        if disturbance is None and self._in_c(start):
+            assert self.compiled is not None
+            steps, addresses, clock, floor_s = self.compiled
+
+            def block(i: int, chunk: int) -> int:
+                cycles = (i, chunk, self.substeps)
+                if sensed:
+                    args = (mj, index, law, sensor_state, sensed_out)
+                    return int(
+                        sensed_friction_block(
+                            steps, addresses, clock, cycles, args, bundle, floor_s
+                        )
+                    )
+                return int(
+                    ideal_friction_block(
+                        steps, addresses, clock, cycles, (mj, index, law, out), bundle, floor_s
+                    )
+                )
+
+            self._chunks(start, stop, progress, block)
+            return
+
+        def law_cycle(i: int) -> None:
+            if sensed:
+                sensed_cycle(i, mj, index, law, sensor_state, sensed_out)
+            else:
+                ideal_cycle(i, mj, index, law, out)
+
+        self._friction_python(start, stop, progress, law_cycle, disturbance, findex)
+
+    def _friction_python(
+        self,
+        start: int,
+        stop: int,
+        progress: Callable[[int, int], object] | None,
+        law_cycle: Callable[[int], None],
+        disturbance: Callable[[int], None] | None,
+        findex: tuple[np.ndarray, np.ndarray],
+    ) -> None:
+        """`_friction_cycles` from Python: per cycle ``mj_step1``, the disturbance (held by
+        the friction's substeps), the law (``law_cycle``), then the substeps as
+        `servo_kernel.friction_rest` steps them."""
+        friction = self.friction
+        assert friction is not None
+        model, data, n = self.model, self.data, len(self.refs)
+        qacc, qdd_si = data.qacc, self.qdd_si
+        fr, u, feed, force = friction.args, friction.u, friction.feed, friction.force
+        qvel_i = self.index[1]
+        for i in range(start, stop):
+            if data.time < self.clock_floor[i]:
+                raise self._unstable(i - 1)
+            mujoco.mj_step1(model, data)
+            if disturbance is not None:
+                disturbance(i)
+                np.copyto(friction.held, data.qfrc_applied)
+            law_cycle(i)
+            u[:] = self.u_raw[i]
+            for sub in range(self.substeps):
+                if sub:
+                    mujoco.mj_step1(model, data)
+                friction_substep(fr, data.qvel, data.qfrc_applied, data.ctrl, findex)
+                if sub == 0:
+                    self.u_raw[i] = u + feed * force
+                mujoco.mj_step2(model, data)
+                if sub == 0:
+                    qdd_si[i] = qacc[qvel_i]
             if progress is not None and (i + 1) % _REPORT_EVERY == 0 and i + 1 < stop:
                 progress(i + 1, n)
 
@@ -557,14 +725,21 @@ class _ServoLoop:
                 self.site_mat,
             )  # fmt: skip
             index = _int_addresses(self.machine, cascade.m_diag_adr)
-            self.cascade_args = (mj, index, law, records)
-        mj, index, law, records = self.cascade_args
+            on = self.friction is not None
+            plant = (
+                self.friction
+                if self.friction is not None
+                else idle_friction(_N_AXES, self.model.nv)
+            )
+            fr = plant.args
+            self.cascade_args = (mj, index, law, records, (on, fr, (index[1], index[2])))
+        mj, index, law, records, friction = self.cascade_args
 
         def block(i: int, chunk: int) -> int:
             assert cascade is not None
             cycles = (i, chunk, self.substeps, cascade.count)
             reached, cascade.count = cascade_block(
-                steps, addresses, clock, cycles, mj, index, law, records, floor_s
+                steps, addresses, clock, cycles, mj, index, law, records, floor_s, friction
             )
             return int(reached)
 
@@ -618,7 +793,8 @@ class _ServoLoop:
             site_mat[i] = data.site_xmat
             if i == 0:
                 cascade.start(data)
-            u_raw[i], qdd_si[i] = cascade.cycle(i, data, disturbance is not None)
+            fr = None if self.friction is None else self.friction.args
+            u_raw[i], qdd_si[i] = cascade.cycle(i, data, disturbance is not None, fr)
             qd_sensed[i] = cascade.sensed_velocity
             if progress is not None and (i + 1) % _REPORT_EVERY == 0 and i + 1 < stop:
                 progress(i + 1, n)

@@ -16,6 +16,8 @@ import math
 import numpy as np
 from numba import njit
 
+from machine_sim.control.lugre import friction_substep
+
 N_AXES = 5
 # MjData's (qpos, qvel, qfrc_bias, M, ctrl, site_xpos, site_xmat).
 MjArrays = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
@@ -263,3 +265,90 @@ def block_clear(
             if error > alarm_si[k] or not math.isfinite(u_raw[i, k]):
                 return False
     return True
+
+
+@njit(cache=True, nogil=True)
+def friction_rest(
+    steps: tuple,
+    addresses: tuple[int, int],
+    cycle: tuple[int, int],
+    fmj: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    fr: tuple,
+    findex: tuple[np.ndarray, np.ndarray],
+    records: tuple[np.ndarray, np.ndarray],
+) -> None:
+    """The substeps of cycle i after its law under LuGre friction (`machine_sim.control.lugre`):
+    each substep (``mj_step1`` after the first) the friction force and its exact feed-forward
+    (`lugre.friction_substep`) and ``mj_step2``; the first substep's feed-forward joins
+    ``u_raw[i]`` and its qacc ``qdd_si[i]``. ``cycle`` is (i, substeps); ``fmj`` MjData's
+    (qvel, qfrc_applied, ctrl, qacc); ``findex`` the axes' (dof, actuator) addresses;
+    ``records`` (u_raw, qdd_si)."""
+    step1, step2, _ = steps
+    model, data = addresses
+    i, substeps = cycle
+    qvel, applied, ctrl, qacc = fmj
+    u_raw, qdd_si = records
+    dofs = findex[0]
+    force, feed, u = fr[4], fr[5], fr[6]
+    for k in range(N_AXES):
+        u[k] = u_raw[i, k]
+    for sub in range(substeps):
+        if sub:
+            step1(model, data)
+        friction_substep(fr, qvel, applied, ctrl, findex)
+        if sub == 0:
+            for k in range(N_AXES):
+                u_raw[i, k] = u[k] + feed[k] * force[k]
+        step2(model, data)
+        if sub == 0:
+            for k in range(N_AXES):
+                qdd_si[i, k] = qacc[dofs[k]]
+
+
+@njit(cache=True)
+def ideal_friction_block(
+    steps: tuple,
+    addresses: tuple[int, int],
+    clock: np.ndarray,
+    cycles: tuple[int, int, int],
+    args: tuple,
+    friction: tuple,
+    clock_floor: np.ndarray,
+) -> int:
+    """`ideal_block` under LuGre friction: per cycle ``mj_step1``, `ideal_cycle`, then
+    `friction_rest` (``cycles`` is (start, stop, substeps); ``args`` (mj, index, law, out);
+    ``friction`` (fmj, fr, findex, (u_raw, qdd_si)))."""
+    start, stop, substeps = cycles
+    mj, index, law, out = args
+    fmj, fr, findex, records = friction
+    for i in range(start, stop):
+        if clock[0] < clock_floor[i]:
+            return i
+        steps[0](addresses[0], addresses[1])  # mj_step1
+        ideal_cycle(i, mj, index, law, out)
+        friction_rest(steps, addresses, (i, substeps), fmj, fr, findex, records)
+    return stop
+
+
+@njit(cache=True)
+def sensed_friction_block(
+    steps: tuple,
+    addresses: tuple[int, int],
+    clock: np.ndarray,
+    cycles: tuple[int, int, int],
+    args: tuple,
+    friction: tuple,
+    clock_floor: np.ndarray,
+) -> int:
+    """`sensed_block` under LuGre friction (`ideal_friction_block` with `sensed_cycle`;
+    ``args`` its (mj, index, law, sensor, out))."""
+    start, stop, substeps = cycles
+    mj, index, law, sensor, out = args
+    fmj, fr, findex, records = friction
+    for i in range(start, stop):
+        if clock[0] < clock_floor[i]:
+            return i
+        steps[0](addresses[0], addresses[1])  # mj_step1
+        sensed_cycle(i, mj, index, law, sensor, out)
+        friction_rest(steps, addresses, (i, substeps), fmj, fr, findex, records)
+    return stop

@@ -15,13 +15,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Annotated, Any, ClassVar
+from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import AfterValidator, Field
 
 from machine_sim._arrays import MM_PER_M, readonly
 from machine_sim._validate import Finite, NonNegative, Positive, Strict, read_toml, validate
 from machine_sim.errors import ScenarioError
+from machine_sim.machine.friction_params import LinearFriction, RotaryFriction
 from machine_sim.machine.servo_schema import ServoSpec
 
 __all__ = [
@@ -79,6 +80,8 @@ class LinearAxisLimits(_AxisLimits):
     kd_N_s_per_m: Positive
     ff_velocity: NonNegative
     ff_acceleration: NonNegative
+    # The feed drive's friction (`machine_sim.machine.friction_params`); None: assumed.
+    friction: LinearFriction | None = None
 
 
 class RotaryAxisLimits(_AxisLimits):
@@ -101,6 +104,7 @@ class RotaryAxisLimits(_AxisLimits):
     kd_N_m_s_per_rad: Positive
     ff_velocity: NonNegative
     ff_acceleration: NonNegative
+    friction: RotaryFriction | None = None
 
 
 class AxesLimits(Strict):
@@ -127,6 +131,8 @@ class LimitsFile(Strict):
     """A whole limits file. Travel limits are not here: they are the model's joint ranges."""
 
     status: str | None = Field(None, description='provenance of the values, e.g. "assumed"')
+    # The plant's friction: the axes' LuGre tables, or MuJoCo's frictionloss constraint.
+    friction_model: Literal["lugre", "mujoco"] = "lugre"
     axes: AxesLimits
     kinematics: KinematicsSettings
     # The controller's defaults for this machine; a scenario's [servo] overrides them.
@@ -169,4 +175,6 @@ def read_limits(path: Path, axis_names: Sequence[str]) -> dict[str, Any]:
     result["pole_half_angle_rad"] = math.radians(limits.kinematics.pole_half_angle_deg)
     result["servo_defaults"] = limits.servo
     result["servo_presets"] = dict(limits.servo_presets)
+    result["friction_model"] = limits.friction_model
+    result["friction_tables"] = tuple(getattr(limits.axes, name).friction for name in axis_names)
     return result

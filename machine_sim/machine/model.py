@@ -35,6 +35,7 @@ from machine_sim._paths import MODEL_DIR
 from machine_sim._validate import read_input
 from machine_sim.errors import PoseInputError, ScenarioError
 from machine_sim.machine.chain import MODEL_NAMES, Chain, chain_from_model
+from machine_sim.machine.friction_params import FrictionParams, axis_friction
 from machine_sim.machine.limits import read_limits
 from machine_sim.machine.servo_schema import ServoSpec
 
@@ -112,6 +113,14 @@ class Machine:
     servo_presets : mapping of str to ServoSpec
         The limits file's ``[servo_presets.<name>]``: controllers a scenario names with
         ``[servo] preset`` to start from instead.
+    friction_model : str
+        The plant's friction: ``"lugre"`` (`friction`, a force in the physics substeps,
+        `machine_sim.control.lugre`) or ``"mujoco"`` (the joints' ``frictionloss`` and
+        ``damping``); the limits file's ``friction_model``.
+    friction : FrictionParams or None
+        The feed drives' LuGre friction (`machine_sim.machine.friction_params`): the limits
+        file's ``[axes.<axis>.friction]``, else assumed from the joint's ``frictionloss`` and
+        ``damping``; None: no LuGre parameters (``friction_model = "mujoco"`` only).
     """
 
     model: mujoco.MjModel
@@ -140,6 +149,8 @@ class Machine:
     model_tool_length_mm: float
     servo_defaults: ServoSpec = field(default_factory=ServoSpec)
     servo_presets: Mapping[str, ServoSpec] = field(default_factory=dict)
+    friction_model: str = "mujoco"
+    friction: FrictionParams | None = None
 
     def __post_init__(self) -> None:
         freeze_array_fields(self)  # read-only, also when built by `dataclasses.replace`
@@ -281,6 +292,8 @@ def load_machine(
     chain = chain_from_model(model, model_path, math.radians(0.5))
     limits = read_limits(limits_file, chain.axis_names)
     chain = dataclasses.replace(chain, pole_half_angle_rad=limits.pop("pole_half_angle_rad"))
+    tables = limits.pop("friction_tables")
+    lugre = limits["friction_model"] == "lugre"
     joint_ids = chain.joint_ids
     actuator_ids = tuple(
         _axis_actuator(model, model_path, name, j, chain.axis_names)
@@ -305,6 +318,7 @@ def load_machine(
         tool_site_id=site_ids["tool_tip"],
         workpiece_site_id=site_ids["workpiece"],
         model_tool_length_mm=chain.tool_length_mm,
+        friction=axis_friction(model, chain, tables, str(limits_file), lugre),
         **limits,
     )
     if tool_length_mm is not None:
