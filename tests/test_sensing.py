@@ -49,6 +49,21 @@ def ideal(small_circle: Path):
     return _run(small_circle, {})
 
 
+@pytest.fixture(scope="module")
+def frictionloss() -> Machine:
+    """The packaged machine on MuJoCo's friction (``friction_model = "mujoco"``): there the
+    ideal and the sensed laws feed the same friction forward, so their difference is the
+    sensing alone. Under LuGre the ideal law feeds the plant's own friction forward and a
+    sensed one the nominal law along the reference (2.4 um apart at the circle's reversals
+    with 1 nm counts)."""
+    return dataclasses.replace(load_machine(), friction_model="mujoco")
+
+
+@pytest.fixture(scope="module")
+def ideal_frictionloss(small_circle: Path, frictionloss: Machine):
+    return _run(small_circle, {}, frictionloss)
+
+
 def test_default_servo_settings_are_the_ideal_loop_bit_for_bit(small_circle, ideal) -> None:
     explicit = _run(
         small_circle,
@@ -57,13 +72,16 @@ def test_default_servo_settings_are_the_ideal_loop_bit_for_bit(small_circle, ide
     np.testing.assert_array_equal(explicit.axes_sim.q, ideal.axes_sim.q)
 
 
-def test_a_fine_encoder_without_delay_reproduces_the_ideal_servo(small_circle, ideal) -> None:
+def test_a_fine_encoder_without_delay_reproduces_the_ideal_servo(
+    small_circle, frictionloss, ideal_frictionloss
+) -> None:
     """1 nm counts: the sensed loop (quantised positions, velocity by backward difference)
     tracks as the ideal one. What remains is the difference's half-cycle lag of the velocity,
     largest at the stops, where the axes accelerate hardest: 1.3 um at most, 0.1 um RMS
-    (measured), against 14 um of servo error."""
+    (measured), against 14 um of servo error. On MuJoCo's friction (`frictionloss`)."""
+    ideal = ideal_frictionloss
     counts = {"encoder_counts_per_mm": 1e6}
-    fine = _run(small_circle, {"axes": {"X": counts, "Y": counts}})
+    fine = _run(small_circle, {"axes": {"X": counts, "Y": counts}}, frictionloss)
     diff = _tracking_error(fine) - _tracking_error(ideal)
     assert np.abs(diff).max() < 2e-3  # mm
     assert diff.std() < 2e-4  # mm
@@ -72,17 +90,16 @@ def test_a_fine_encoder_without_delay_reproduces_the_ideal_servo(small_circle, i
     )  # the largest contour error sits at a reversal, where the lag above is largest
 
 
-def test_an_encoder_count_adds_quantisation_noise_of_q_over_root_12(small_circle) -> None:
+def test_an_encoder_count_adds_quantisation_noise_of_q_over_root_12(
+    small_circle, frictionloss, ideal_frictionloss
+) -> None:
     """10 um counts with a 200 Hz velocity filter: the tracking error gains noise of about
-    q / sqrt(12) = 2.89 um RMS on each moving axis. On MuJoCo's friction (``friction_model =
-    "mujoco"``), as the figure was measured: under LuGre the quantised law feeds the nominal
-    friction along the reference while the ideal one feeds the plant's own forward, so their
-    difference (2.0 um RMS there) is not quantisation alone."""
-    machine = dataclasses.replace(load_machine(), friction_model="mujoco")
+    q / sqrt(12) = 2.89 um RMS on each moving axis. On MuJoCo's friction (`frictionloss`):
+    under LuGre the difference also holds the two laws' friction feed-forward (2.0 um RMS)."""
     counts = {"encoder_counts_per_mm": 100.0}
     servo = {"axes": {"X": counts, "Y": counts}, "velocity_filter_hz": 200.0}
-    coarse = _run(small_circle, servo, machine)
-    ideal = _run(small_circle, {}, machine)
+    coarse = _run(small_circle, servo, frictionloss)
+    ideal = ideal_frictionloss
     noise = (_tracking_error(coarse) - _tracking_error(ideal)).std(axis=0)
     np.testing.assert_allclose(noise, 0.01 / np.sqrt(12.0), rtol=0.25)
 

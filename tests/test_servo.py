@@ -68,13 +68,15 @@ def test_tracking_error_of_a_smooth_reference_is_pinned(machine, tracked):
     """Servo error with the model's gains (25 Hz, zeta 0.8) on the 4 s sinusoid path, under
     the packaged LuGre friction, which the ideal law feeds forward exactly.
 
-    What is left is MuJoCo's semi-implicit Euler at h = 0.5 ms: it advances position with the
-    end-of-step velocity, a velocity bias of ~a h / 2 that the servo rejects with an error of
-    ~(kd / kp) a h / 2 = 2.5 um per m/s² (it halves when h halves). The sinusoids' peak
-    accelerations a = A w² give it per axis, to within 10 % (the first-order estimate; observed
-    max |e| 0.91-0.97 of it: 2.44e-3, 1.23e-3, 5.1e-4 mm, 1.9e-6, 5.7e-6 rad)
-    (under MuJoCo's frictionloss, before the LuGre model, 7.2e-3, 8.0e-3, 6.3e-3 mm, 3.7e-5,
-    6.8e-5 rad: a quadrant glitch at each reversal, the soft constraint's).
+    MuJoCo's semi-implicit Euler at h = 0.5 ms advances position with the end-of-step
+    velocity, so a plant on the reference holds qd - qdd h / 2; a law comparing it with qd
+    would push against that bias, an error of ~(kd / kp) a h / 2 = 2.5 um per m/s² (2.5, 1.3,
+    0.54 um on X, Y, Z here). The ideal law compares with the stepped velocity
+    (`servo.stepped_velocity`), and what is left is below 25 % of that bias on every axis:
+    observed max |e| 8.2e-5, 1.75e-4, 1.08e-4 mm, 3.2e-7, 5.5e-7 rad (the law held over the
+    cycle's two substeps; not analysed further). Under MuJoCo's frictionloss, before the
+    LuGre model, it was 7.2e-3, 8.0e-3, 6.3e-3 mm, 3.7e-5, 6.8e-5 rad: a quadrant glitch at
+    each reversal, the soft constraint's.
     """
     refs, sim = tracked
     error = np.abs(sim.q - refs.q).max(axis=0)
@@ -82,7 +84,9 @@ def test_tracking_error_of_a_smooth_reference_is_pinned(machine, tracked):
     amplitude = np.array([100.0, 80.0, 60.0, 0.5, 1.0])  # `sinusoid_refs`
     a_peak = amplitude * (2 * np.pi * np.array([0.5, 0.4, 0.3, 0.2, 0.25])) ** 2
     bias = machine.kd / machine.kp * a_peak * h / 2.0
-    np.testing.assert_allclose(error, bias, rtol=0.10, atol=0)
+    assert np.all(error < 0.25 * bias), error / bias
+    observed = [8.17e-5, 1.753e-4, 1.083e-4, 3.16e-7, 5.54e-7]
+    np.testing.assert_allclose(error, observed, rtol=0.05, atol=0)
     assert not sim.saturated.any()
 
 

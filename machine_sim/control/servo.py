@@ -315,7 +315,10 @@ class _ServoLaw(NamedTuple):
         if settings.friction_error != 0.0:  # the nominal model's losses
             losses = (1.0 + settings.friction_error) * losses
         ff_v, ff_a = settings.fractions(machine.ff_velocity, machine.ff_acceleration)
-        base = kp * q_ref + kd * qd_ref + ff_v * losses
+        qd_law = qd_ref
+        if lugre and exact_friction(settings):  # the plant's velocity state, exactly known
+            qd_law = stepped_velocity(refs, float(model.opt.timestep)) * si
+        base = kp * q_ref + kd * qd_law + ff_v * losses
         acc_ff = ff_a * (held_acceleration(refs) if lugre else refs.qdd) * si
         if settings.inertia_error != 0.0:  # the nominal model's inertia
             acc_ff = (1.0 + settings.inertia_error) * acc_ff
@@ -332,6 +335,16 @@ def held_acceleration(refs: AxisReferences) -> np.ndarray:
     qdd = np.array(refs.qdd, dtype=float)
     qdd[:-1] = np.diff(refs.qd, axis=0) / refs.dt_s
     return qdd
+
+
+def stepped_velocity(refs: AxisReferences, h_s: float) -> np.ndarray:
+    """The velocity state MuJoCo's semi-implicit Euler holds on the reference (N, 5), at the
+    physics step ``h_s``: it advances the position with the step's end velocity, so a plant
+    on the reference samples carries ``(q(t) - q(t - h)) / h = qd_ref - qdd_ref h / 2`` as its
+    velocity. The ideal law's derivative term compares the plant with this, not with
+    ``qd_ref``: otherwise it pushes against the integrator's bias, an error of
+    ``(kd / kp) qdd h / 2`` (2.5 um per m/s² at 25 Hz, zeta 0.8, h = 0.5 ms)."""
+    return np.asarray(refs.qd, dtype=float) - 0.5 * h_s * np.asarray(refs.qdd, dtype=float)
 
 
 def exact_friction(settings: ServoSettings) -> bool:
