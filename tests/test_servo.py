@@ -56,10 +56,13 @@ def tracked(machine):
     return refs, simulate(machine, refs, DT_S)
 
 
-def test_starts_from_the_reference_state(tracked):
+def test_starts_from_the_reference_state(machine, tracked):
+    """On the reference's first position, at the velocity a plant on the reference holds under
+    MuJoCo's semi-implicit Euler (the ideal law under LuGre): qd - qdd h / 2."""
     refs, sim = tracked
+    h = machine.model.opt.timestep
     np.testing.assert_allclose(sim.q[0], refs.q[0], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(sim.qd[0], refs.qd[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sim.qd[0], refs.qd[0] - 0.5 * h * refs.qdd[0], rtol=0, atol=1e-12)
     np.testing.assert_allclose(sim.t_s, refs.t_s, rtol=0, atol=0)
     assert len(sim) == len(refs) == 4000
 
@@ -71,12 +74,14 @@ def test_tracking_error_of_a_smooth_reference_is_pinned(machine, tracked):
     MuJoCo's semi-implicit Euler at h = 0.5 ms advances position with the end-of-step
     velocity, so a plant on the reference holds qd - qdd h / 2; a law comparing it with qd
     would push against that bias, an error of ~(kd / kp) a h / 2 = 2.5 um per m/s² (2.5, 1.3,
-    0.54 um on X, Y, Z here). The ideal law compares with the stepped velocity
-    (`servo.stepped_velocity`), and what is left is below 25 % of that bias on every axis:
-    observed max |e| 8.2e-5, 1.75e-4, 1.08e-4 mm, 3.2e-7, 5.5e-7 rad (the law held over the
-    cycle's two substeps; not analysed further). Under MuJoCo's frictionloss, before the
-    LuGre model, it was 7.2e-3, 8.0e-3, 6.3e-3 mm, 3.7e-5, 6.8e-5 rad: a quadrant glitch at
-    each reversal, the soft constraint's.
+    0.54 um on X, Y, Z here). The ideal law starts the plant on and compares it with the
+    stepped velocity and feeds forward its mean acceleration over the cycle
+    (`servo.stepped_velocity`, `servo.held_acceleration`); what is left is nanometres on the
+    linear axes (0.1-0.2 % of that bias) and 13 % of it on A (0.25 urad; not traced: the law
+    feeds forward the inertia's diagonal only, and A and C are coupled through the table).
+    Observed max |e| 2.53e-6, 1.91e-6, 1.10e-6 mm, 2.54e-7, 1.79e-8 rad. Under MuJoCo's
+    frictionloss, before the LuGre model, it was 7.2e-3, 8.0e-3, 6.3e-3 mm, 3.7e-5, 6.8e-5
+    rad: a quadrant glitch at each reversal, the soft constraint's.
     """
     refs, sim = tracked
     error = np.abs(sim.q - refs.q).max(axis=0)
@@ -84,8 +89,8 @@ def test_tracking_error_of_a_smooth_reference_is_pinned(machine, tracked):
     amplitude = np.array([100.0, 80.0, 60.0, 0.5, 1.0])  # `sinusoid_refs`
     a_peak = amplitude * (2 * np.pi * np.array([0.5, 0.4, 0.3, 0.2, 0.25])) ** 2
     bias = machine.kd / machine.kp * a_peak * h / 2.0
-    assert np.all(error < 0.25 * bias), error / bias
-    observed = [8.17e-5, 1.753e-4, 1.083e-4, 3.16e-7, 5.54e-7]
+    assert np.all(error < 0.15 * bias), error / bias
+    observed = [2.53e-6, 1.91e-6, 1.10e-6, 2.54e-7, 1.79e-8]
     np.testing.assert_allclose(error, observed, rtol=0.05, atol=0)
     assert not sim.saturated.any()
 

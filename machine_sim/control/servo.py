@@ -306,34 +306,43 @@ class _ServoLaw(NamedTuple):
             and np.array_equal(model.actuator_ctrlrange[actuators, 1], ctrl_hi)
         )
         q_ref = refs.q * si
-        qd_ref = refs.qd * si
+        qd_ref = qd_law = qd_damped = refs.qd * si
         lugre = machine.friction_model == "lugre"
+        exact = lugre and exact_friction(settings)
+        acc = (held_acceleration(refs) if lugre else refs.qdd) * si
+        if exact:  # the plant's velocity state on the reference, exactly known
+            h = float(model.opt.timestep)
+            qd_law = stepped_velocity(refs, h) * si
+            acc = held_acceleration(refs, qd_law / si) * si
+            # The implicit damping acts on each substep's end velocity: over the cycle's n
+            # substeps their mean is the stepped velocity plus (n + 1) h / 2 of acceleration.
+            qd_damped = qd_law + 0.5 * (round(refs.dt_s / h) + 1) * h * acc
         if lugre:
-            losses = drive_losses_lugre(machine, qd_ref, refs.dt_s, exact_friction(settings))
+            losses = drive_losses_lugre(machine, qd_damped, refs.dt_s, exact)
         else:
             losses = drive_losses(model, dofs, qd_ref)
         if settings.friction_error != 0.0:  # the nominal model's losses
             losses = (1.0 + settings.friction_error) * losses
         ff_v, ff_a = settings.fractions(machine.ff_velocity, machine.ff_acceleration)
-        qd_law = qd_ref
-        if lugre and exact_friction(settings):  # the plant's velocity state, exactly known
-            qd_law = stepped_velocity(refs, float(model.opt.timestep)) * si
         base = kp * q_ref + kd * qd_law + ff_v * losses
-        acc_ff = ff_a * (held_acceleration(refs) if lugre else refs.qdd) * si
+        acc_ff = ff_a * acc
         if settings.inertia_error != 0.0:  # the nominal model's inertia
             acc_ff = (1.0 + settings.inertia_error) * acc_ff
         gains = np.hstack((np.diag(-kp), np.diag(-kd)))
         return cls(q_ref, base, acc_ff, gains, m_diag_adr, ctrl_lo, ctrl_hi, clip_here)
 
 
-def held_acceleration(refs: AxisReferences) -> np.ndarray:
-    """The acceleration a command held over cycle i must give (N, 5): the reference's mean
-    over the cycle, ``(qd_ref[i+1] - qd_ref[i]) / dt`` (``qdd_ref + jerk dt / 2`` on a
-    jerk-limited reference), so that the zero-order hold does not lag the inertia
-    feed-forward by half a cycle (M jerk dt / 2: 8 N on Z at 50 m/s³, 1 µm over kp); the last
-    cycle's is its ``qdd_ref``."""
+def held_acceleration(refs: AxisReferences, qd: np.ndarray | None = None) -> np.ndarray:
+    """The acceleration a command held over cycle i must give (N, 5): the mean over the cycle
+    of the velocity ``qd`` (the reference's by default), ``(qd[i+1] - qd[i]) / dt``
+    (``qdd_ref + jerk dt / 2`` on a jerk-limited reference), so that the zero-order hold does
+    not lag the inertia feed-forward by half a cycle (M jerk dt / 2: 8 N on Z at 50 m/s³,
+    1 µm over kp); the last cycle's is its ``qdd_ref``. With ``qd`` the plant's stepped
+    velocity (`stepped_velocity`) it is the acceleration that keeps the plant's integrator on
+    the reference: ``qdd_ref + jerk (dt - h) / 2`` (without it, 4 N on Z at 50 m/s³)."""
+    velocity = np.asarray(refs.qd if qd is None else qd, dtype=float)
     qdd = np.array(refs.qdd, dtype=float)
-    qdd[:-1] = np.diff(refs.qd, axis=0) / refs.dt_s
+    qdd[:-1] = np.diff(velocity, axis=0) / refs.dt_s
     return qdd
 
 
@@ -455,13 +464,17 @@ class _ServoLoop:
         )
 
     def run(self, n_run: int, progress: Callable[[int, int], object] | None) -> None:
-        """Start on the reference state, then step cycles 0 to ``n_run`` − 1 in blocks,
-        checking each block for divergence."""
+        """Start on the reference state (the ideal law under LuGre: its velocity as the
+        plant's integrator holds it, `stepped_velocity`), then step cycles 0 to ``n_run`` − 1
+        in blocks, checking each block for divergence."""
         n = len(self.refs)
         if n_run > 0:
             qpos_i, qvel_i, _ = self.index
             self.data.qpos[qpos_i] = self.law.q_ref[0]
-            self.data.qvel[qvel_i] = self.refs.qd[0] * self.machine.si_per_unit
+            qd0 = self.refs.qd[0]
+            if self.machine.friction_model == "lugre" and exact_friction(self.settings):
+                qd0 = qd0 - 0.5 * self.model.opt.timestep * self.refs.qdd[0]
+            self.data.qvel[qvel_i] = qd0 * self.machine.si_per_unit
         block = _CHECK_EVERY + 1
         for start in range(0, n_run, block):
             stop = min(start + block, n_run)
