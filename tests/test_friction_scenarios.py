@@ -58,6 +58,20 @@ def test_the_ideal_servo_is_the_limit_on_every_machine_and_program_scenario(path
     assert _max_servo_error_mm(result) <= 1e-3
 
 
+@pytest.mark.parametrize(
+    "model", ["trunnion_bc", "nutating_b45", "head_table_bc", "head_head"]
+)  # trunnion_ac is five_machines' own, above
+def test_the_ideal_servo_is_the_limit_on_every_machine(model: str) -> None:
+    """five_machines on each packaged machine: the inertia feed-forward is the axes' full
+    joint-space block (`servo.inertia_addresses`), so an axis carried by another (nutating_b45's
+    B and C, a head's A on Y) is fed the coupling too: max e_S <= 1 um (before, 12.9 um on
+    nutating_b45 and 55-58 um on the heads, whose rotary errors reach the tip on a 260 mm
+    arm)."""
+    scenario = load_scenario(SCENARIOS / "five_machines.toml")
+    result = run_scenario(scenario, machine=load_machine(model))
+    assert _max_servo_error_mm(result) <= 1e-3
+
+
 def test_weak_gains_raise_the_servo_error_tenfold_and_leave_e_i_e_j_bit_for_bit() -> None:
     """25 Hz -> 5 Hz at the same damping ratio (kp / 25, kd / 5): the servo error is the
     controller's again, at least 10x the ideal's; interpolation and jerk-limit errors are

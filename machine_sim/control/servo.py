@@ -189,12 +189,13 @@ def _substeps(model: mujoco.MjModel, dt_s: float) -> int:
     return int(substeps)
 
 
-def _int_addresses(machine: Machine, m_diag_adr: np.ndarray) -> tuple[np.ndarray, ...]:
-    """The axes' (qpos, dof, actuator) addresses and M's diagonal addresses as the compiled
-    kernels take them: contiguous int64 arrays."""
+def _int_addresses(machine: Machine, m_adr: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The axes' (qpos, dof, actuator) addresses and M's addresses (the law's (5, 5)
+    `inertia_addresses`, the cascade's diagonal) as the compiled kernels take them:
+    contiguous int64 arrays."""
     return tuple(
         np.ascontiguousarray(x, dtype=np.int64)
-        for x in (machine.qpos_adr, machine.dof_adr, machine.actuator_ids, m_diag_adr)
+        for x in (machine.qpos_adr, machine.dof_adr, machine.actuator_ids, m_adr)
     )
 
 
@@ -276,7 +277,7 @@ class _ServoLaw(NamedTuple):
     base: np.ndarray  # (N, 5) kp q_ref + kd qd_ref + the drive-loss feed-forward
     acc_ff: np.ndarray  # (N, 5) ff_acceleration qdd_ref
     gains: np.ndarray  # (5, 10): -kp q - kd qd = gains @ (q, qd)
-    m_diag_adr: np.ndarray  # (5,) addresses of the axes' diagonal entries in data.M
+    m_adr: np.ndarray  # (5, 5) addresses of M[axis k, axis j] in data.M, -1: not fed forward
     ctrl_lo: np.ndarray  # (5,) -force_max
     ctrl_hi: np.ndarray  # (5,) +force_max
     clip_here: bool  # False where MuJoCo's own ctrlrange already is +-force_max
@@ -293,6 +294,8 @@ class _ServoLaw(NamedTuple):
         # Diagonal of the sparse (CSR, lower-triangular) inertia matrix data.M: last entry of
         # each row.
         m_diag_adr = (model.M_rowadr + model.M_rownnz - 1)[dofs]
+        lugre = machine.friction_model == "lugre"
+        m_adr = inertia_addresses(model, dofs, coupled=lugre)
         # The drive limit is +-force_max. MuJoCo already clamps ctrl to ctrlrange when the
         # actuator is ctrl-limited; when that range is exactly +-force_max (as `load_machine`
         # reads it) the clamp is left to MuJoCo, otherwise it is done here (a replaced
@@ -307,7 +310,6 @@ class _ServoLaw(NamedTuple):
         )
         q_ref = refs.q * si
         qd_ref = qd_law = qd_damped = refs.qd * si
-        lugre = machine.friction_model == "lugre"
         exact = lugre and exact_friction(settings)
         acc = (held_acceleration(refs) if lugre else refs.qdd) * si
         if exact:  # the plant's velocity state on the reference, exactly known
@@ -329,7 +331,30 @@ class _ServoLaw(NamedTuple):
         if settings.inertia_error != 0.0:  # the nominal model's inertia
             acc_ff = (1.0 + settings.inertia_error) * acc_ff
         gains = np.hstack((np.diag(-kp), np.diag(-kd)))
-        return cls(q_ref, base, acc_ff, gains, m_diag_adr, ctrl_lo, ctrl_hi, clip_here)
+        assert np.array_equal(np.diag(m_adr), m_diag_adr)
+        return cls(q_ref, base, acc_ff, gains, m_adr, ctrl_lo, ctrl_hi, clip_here)
+
+
+def inertia_addresses(model: mujoco.MjModel, dofs: np.ndarray, coupled: bool) -> np.ndarray:
+    """(5, 5) addresses in MjData's sparse M (CSR, lower-triangular, by row) of the axes'
+    joint-space inertia ``M[dof_k, dof_j]``; -1 where the entry is structurally zero, and
+    off the diagonal unless ``coupled``. The inertia feed-forward is ``sum_j M_kj acc_j``:
+    with ``coupled`` (under LuGre) the full axes' block, so that an axis carried by another
+    (a nutating B under C, a head's A on Y: off-diagonal terms up to 4x the diagonal) gets
+    the force the other's acceleration asks of it; otherwise its diagonal, as before."""
+    n = len(dofs)
+    out = np.full((n, n), -1, dtype=np.int64)
+    for k in range(n):
+        for j in range(n):
+            if not coupled and j != k:
+                continue
+            row, col = max(dofs[k], dofs[j]), min(dofs[k], dofs[j])
+            start = int(model.M_rowadr[row])
+            cols = model.M_colind[start : start + int(model.M_rownnz[row])]
+            hit = np.flatnonzero(cols == col)
+            if hit.size:
+                out[k, j] = start + int(hit[0])
+    return out
 
 
 def held_acceleration(refs: AxisReferences, qd: np.ndarray | None = None) -> np.ndarray:
@@ -550,7 +575,7 @@ class _ServoLoop:
         lifetime), the axes' addresses as integers, the law, the records."""
         if self.kernel_args is None:
             data, m = self.data, self.machine
-            _, base, acc_ff, gains, m_diag_adr, ctrl_lo, ctrl_hi, clip_here = self.law
+            _, base, acc_ff, gains, m_adr, ctrl_lo, ctrl_hi, clip_here = self.law
             mj = (
                 data.qpos,
                 data.qvel,
@@ -560,7 +585,7 @@ class _ServoLoop:
                 data.site_xpos,
                 data.site_xmat,
             )
-            index = _int_addresses(m, m_diag_adr)
+            index = _int_addresses(m, m_adr)
             law = (gains, base, acc_ff, ctrl_lo, ctrl_hi, bool(clip_here))
             out = (self.state, self.u_raw, self.site_pos, self.site_mat)
             self.kernel_args = (mj, index, law, out, (data.qacc, self.qdd_si))

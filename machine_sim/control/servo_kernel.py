@@ -57,11 +57,12 @@ def _command(
     i: int, x: np.ndarray, mj: MjArrays, index: AxisIndex, law: LawArrays, flags: tuple
 ) -> None:
     """The law on the state ``x`` (10,) at cycle i into ``u_raw[i]`` and the drives' commands:
-    ``G x + base_i + acc_ff_i M_kk``, plus the bias force if ``flags`` (bias, clip, u_raw)
+    ``G x + base_i + sum_j M_kj acc_ff_ij`` (``index[3]`` the (5, 5) addresses of M's
+    entries, -1 where not fed forward), plus the bias force if ``flags`` (bias, clip, u_raw)
     says so, clipped to the drive's bounds if it says so (by comparisons, so that a NaN passes
     to the divergence check as numpy's did)."""
     _, _, bias, mass, ctrl, _, _ = mj
-    _, qvel_i, ctrl_i, m_diag_adr = index
+    _, qvel_i, ctrl_i, m_adr = index
     gains, base, acc_ff, lo, hi, _ = law
     add_bias, clip, u_raw = flags
     for k in range(N_AXES):
@@ -69,7 +70,9 @@ def _command(
         for j in range(2 * N_AXES):
             u += gains[k, j] * x[j]
         u = u + base[i, k]
-        u = u + acc_ff[i, k] * mass[m_diag_adr[k]]
+        for j in range(N_AXES):  # sum_j M_kj acc_j over the entries fed forward (m_adr >= 0)
+            if m_adr[k, j] >= 0:
+                u = u + acc_ff[i, j] * mass[m_adr[k, j]]
         if add_bias:
             u = u + bias[qvel_i[k]]
         u_raw[i, k] = u
