@@ -110,18 +110,23 @@ def test_the_realistic_ballbar_shows_quadrant_glitches_that_friction_feed_forwar
 ) -> None:
     """The realistic cascade (its nominal friction 20 % short) on the ballbar circle: a spike
     at each of the four quadrant crossings, both ways round, where an axis reverses against
-    its friction. First-order reasoning (the velocity loop's integral takes up the friction
-    step 2 Fc that the feed-forward misses): the glitch grows with the friction step, so
-    twice the friction gives a larger spike at every crossing, and the full nominal
-    feed-forward gives a smaller one than none at every crossing."""
+    its friction. First-order reasoning (the velocity loop takes up the friction step 2 Fc
+    that the feed-forward misses, the glitch about that step over the loop's stiffness): twice
+    the friction gives a larger spike at every crossing, a stiffer velocity loop (150 Hz
+    instead of the preset's 100 Hz) a smaller one, and the full nominal feed-forward a smaller
+    one than none (measured without feed-forward 2.0-7.5 um, at 150 Hz 1.2-6.1 um)."""
     machine = load_machine()
     fed = _spikes(_ballbar(machine, tmp_path))
     bare = _spikes(_ballbar(machine, tmp_path, "friction_feed_forward = 0.0\n"))
     assert machine.friction is not None
     doubled_machine = dataclasses.replace(machine, friction=machine.friction.scaled(2.0))
     doubled = _spikes(_ballbar(doubled_machine, tmp_path, "friction_feed_forward = 0.0\n"))
+    stiffer = _spikes(
+        _ballbar(machine, tmp_path, "friction_feed_forward = 0.0\nvelocity_bandwidth_hz = 150.0\n")
+    )
     assert len(bare) == 8  # 4 crossings x 2 directions
     for key, spike in bare.items():
         assert spike > 0.5e-3, key  # a glitch, not noise (mm)
         assert fed[key] < spike, key
         assert doubled[key] > 1.3 * spike, key
+        assert stiffer[key] < spike, key
