@@ -130,3 +130,13 @@ def test_the_realistic_ballbar_shows_quadrant_glitches_that_friction_feed_forwar
         assert fed[key] < spike, key
         assert doubled[key] > 1.3 * spike, key
         assert stiffer[key] < spike, key
+
+
+def test_friction_model_mujoco_keeps_the_frictionloss_constraint() -> None:
+    """``friction_model = "mujoco"``: the joints' frictionloss soft constraint as before the
+    LuGre model, and the ideal law as it was (diagonal inertia, no integrator terms): the main
+    job's max e_S is the 20.18 um it was (README, commit 1e22f69), Z's overshoot at the passes'
+    starts."""
+    machine = dataclasses.replace(load_machine(), friction_model="mujoco")
+    result = run_scenario(load_scenario(MAIN), machine=machine)
+    assert _max_servo_error_mm(result) == pytest.approx(0.020183, abs=5e-7)
