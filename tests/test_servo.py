@@ -56,29 +56,42 @@ def tracked(machine):
     return refs, simulate(machine, refs, DT_S)
 
 
-def test_starts_from_the_reference_state(tracked):
+def test_starts_from_the_reference_state(machine, tracked):
+    """On the reference's first position, at the velocity a plant on the reference holds under
+    MuJoCo's semi-implicit Euler (the ideal law under LuGre): qd - qdd h / 2."""
     refs, sim = tracked
+    h = machine.model.opt.timestep
     np.testing.assert_allclose(sim.q[0], refs.q[0], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(sim.qd[0], refs.qd[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sim.qd[0], refs.qd[0] - 0.5 * h * refs.qdd[0], rtol=0, atol=1e-12)
     np.testing.assert_allclose(sim.t_s, refs.t_s, rtol=0, atol=0)
     assert len(sim) == len(refs) == 4000
 
 
-def test_tracking_error_of_a_smooth_reference_is_pinned(tracked):
-    """Servo error with the model's gains (25 Hz, zeta 0.8) on the 4 s sinusoid path.
+def test_tracking_error_of_a_smooth_reference_is_pinned(machine, tracked):
+    """Servo error with the model's gains (25 Hz, zeta 0.8) on the 4 s sinusoid path, under
+    the packaged LuGre friction, which the ideal law feeds forward exactly.
 
-    Two parts, both understood:
-    - MuJoCo's semi-implicit Euler at h = 0.5 ms advances position with the end-of-step
-      velocity, a velocity bias of ~a h / 2 that the servo rejects with an error of
-      ~(kd / kp) a h / 2 = 2.5 um per m/s² (it halves when h halves);
-    - at each velocity reversal the Coulomb-friction feed-forward flips with sign(qd_ref)
-      before the axis itself reverses: a quadrant glitch of ~7 um on X, Y, Z.
-    Observed max |e| (mm, rad): 7.2e-3, 8.0e-3, 6.3e-3, 3.7e-5, 6.8e-5.
+    MuJoCo's semi-implicit Euler at h = 0.5 ms advances position with the end-of-step
+    velocity, so a plant on the reference holds qd - qdd h / 2; a law comparing it with qd
+    would push against that bias, an error of ~(kd / kp) a h / 2 = 2.5 um per m/s² (2.5, 1.3,
+    0.54 um on X, Y, Z here). The ideal law starts the plant on and compares it with the
+    stepped velocity and feeds forward its mean acceleration over the cycle
+    (`servo.stepped_velocity`, `servo.held_acceleration`); what is left is nanometres on the
+    linear axes (0.1-0.2 % of that bias) and 13 % of it on A (0.25 urad; not traced: the law
+    feeds forward the inertia's diagonal only, and A and C are coupled through the table).
+    Observed max |e| 2.53e-6, 1.91e-6, 1.10e-6 mm, 2.54e-7, 1.79e-8 rad. Under MuJoCo's
+    frictionloss, before the LuGre model, it was 7.2e-3, 8.0e-3, 6.3e-3 mm, 3.7e-5, 6.8e-5
+    rad: a quadrant glitch at each reversal, the soft constraint's.
     """
     refs, sim = tracked
     error = np.abs(sim.q - refs.q).max(axis=0)
-    np.testing.assert_allclose(error[:3], [7.2e-3, 8.0e-3, 6.3e-3], rtol=0, atol=1.5e-3)
-    np.testing.assert_allclose(error[3:], [3.7e-5, 6.8e-5], rtol=0, atol=2e-5)
+    h = machine.model.opt.timestep
+    amplitude = np.array([100.0, 80.0, 60.0, 0.5, 1.0])  # `sinusoid_refs`
+    a_peak = amplitude * (2 * np.pi * np.array([0.5, 0.4, 0.3, 0.2, 0.25])) ** 2
+    bias = machine.kd / machine.kp * a_peak * h / 2.0
+    assert np.all(error < 0.15 * bias), error / bias
+    observed = [2.53e-6, 1.91e-6, 1.10e-6, 2.54e-7, 1.79e-8]
+    np.testing.assert_allclose(error, observed, rtol=0.05, atol=0)
     assert not sim.saturated.any()
 
 
@@ -281,13 +294,15 @@ def test_the_loop_steps_in_c_only_while_mujocos_memory_leaves_room(machine, monk
     at most `_C_STEPPING_MEMORY_SHARE` of the data's memory; the samples are the same."""
     refs = sinusoid_refs(machine, 400)
     starts: list[int] = []
-    compiled_block = servo.ideal_block
+    # Under LuGre friction (the packaged machines') the blocks are `ideal_friction_block`.
+    name = "ideal_friction_block" if machine.friction_model == "lugre" else "ideal_block"
+    compiled_block = getattr(servo, name)
 
     def counted(steps, addresses, clock, cycles, *rest):
         starts.append(cycles[0])
         return compiled_block(steps, addresses, clock, cycles, *rest)
 
-    monkeypatch.setattr(servo, "ideal_block", counted)
+    monkeypatch.setattr(servo, name, counted)
     roomy = simulate(machine, refs, DT_S)
     assert starts and min(starts) == servo._CHECK_EVERY + 1  # the first block from Python
     starts.clear()
@@ -355,7 +370,9 @@ def test_the_run_benchmark_attributes_a_run_to_its_stages() -> None:
 def test_the_run_benchmarks_floor_replays_the_runs_own_steps() -> None:
     """`bench.run_floor.rollout_replay`: ``mujoco.rollout`` of a run's drive commands from its
     first state retraces its simulated axes (to the round-off of the effort fractions it
-    reads them back from), so the floor times the same physics steps."""
+    reads them back from), so the floor times the same physics steps. On MuJoCo's friction
+    (``friction_model = "mujoco"``): LuGre's force and its exact feed-forward change every
+    substep, which a replay of held commands cannot retrace."""
     from pathlib import Path
 
     from machine_sim.bench.run_floor import rollout_replay
@@ -363,7 +380,8 @@ def test_the_run_benchmarks_floor_replays_the_runs_own_steps() -> None:
     from machine_sim.scenario import load_scenario
 
     scenario = load_scenario(Path(__file__).parents[1] / "scenarios" / "pole_pass.toml")
-    result = run_scenario(scenario)
-    seconds, departure = rollout_replay(load_machine(), result, repeats=1)
+    machine = dataclasses.replace(load_machine(), friction_model="mujoco")
+    result = run_scenario(scenario, machine=machine)
+    seconds, departure = rollout_replay(machine, result, repeats=1)
     assert seconds > 0.0
     assert departure <= 1e-9  # mm and rad
