@@ -21,7 +21,16 @@ from machine_sim.geometry.surfaces import PAPER_SURFACES, BezierPatch
 from machine_sim.geometry.toolpath import ORDERS, parse_method_label
 from machine_sim.machine.servo_schema import ServoSpec
 
-__all__ = ["MAX_N", "ProgramSpec", "Scenario", "load_scenario", "parse_scenario", "program_file"]
+__all__ = [
+    "MAX_N",
+    "STAGES",
+    "ProgramSpec",
+    "Scenario",
+    "StockSpec",
+    "load_scenario",
+    "parse_scenario",
+    "program_file",
+]
 
 PAPER_METHODS = ["linear CI", "linear MI", "quadratic CI", "quadratic MI"]
 MAX_N = 200
@@ -215,6 +224,12 @@ class MachineExpect(Strict):
     max_r_test_deviation_mm: Threshold | None = None
     # The cone frustum's ([cone_frustum]): the flank's largest |deviation| from the cone.
     max_cone_deviation_mm: Threshold | None = None
+    # The machined surface's ([tool] and [stock]; the last of [stock] stages, normally "sim"):
+    # the deepest gouge below the design surface, the most material left on the cut part,
+    # and the highest scallop between passes.
+    max_gouge_mm: Threshold | None = None
+    max_excess_mm: Threshold | None = None
+    max_scallop_mm: Threshold | None = None
 
 
 class ExpectSpec(MachineExpect):
@@ -376,6 +391,46 @@ class ConeFrustumSpec(Strict):
     flank_length_mm: NonNegative = Field(20.0, le=500.0, description="up the tool from the tip")
 
 
+def _sim_only() -> list[str]:
+    return ["sim"]
+
+
+STAGES: tuple[str, ...] = ("cmd", "ref", "sim")
+"""The tool poses a cut can sweep, in the pipeline's order: commanded, ruckig's references and
+the simulated machine's (the same names as `evaluate.results.SIGNALS`)."""
+
+
+class StockSpec(Strict):
+    """``[stock]``: the material the cutter removes (`machine_sim.evaluate.cut`).
+
+    The stock is the design surface raised by ``allowance_mm``, measured by needles along the
+    design normals (point-vector / N-buffer) spaced ``resolution_mm`` apart on the surface."""
+
+    # 0.05 mm: a fifth of a 0.25 mm finishing scallop, and the benchmark's figure (issue 22).
+    # A 60 x 60 mm part then has 1.44 M needles (about 90 MB); CI scenarios use 0.2-0.5 mm.
+    # Below 1 µm the needles of even a 1 mm² part pass the memory check's bound.
+    resolution_mm: Positive = Field(0.05, ge=0.001, le=10.0)
+    # The finishing allowance: the stock's top above the design surface. A needle the cutter
+    # never comes within this of is "uncut"; a scallop higher than it reads as uncut.
+    allowance_mm: Positive = Field(0.5, le=100.0)
+    # How deep below the design surface a gouge is still measured (deeper reads as this).
+    below_mm: Positive = Field(1.0, le=100.0)
+    # Which tool poses to sweep: the machined part is "sim"; all three split the surface error
+    # into interpolation (cmd), jerk limit (ref - cmd) and servo (sim - ref).
+    stages: list[Literal["cmd", "ref", "sim"]] = Field(
+        default_factory=_sim_only, min_length=1, max_length=3
+    )
+    # false: no cut even with a [tool] (the point errors alone, faster).
+    cut: bool = True
+
+    @field_validator("stages")
+    @classmethod
+    def _stages_once(cls, stages: list[str]) -> list[str]:
+        if len(set(stages)) != len(stages):
+            raise ValueError(f"expected each of {', '.join(STAGES)} at most once")
+        return [s for s in STAGES if s in stages]
+
+
 class Scenario(Strict):
     """A whole scenario file: a ``[surface]`` with a ``[toolpath]`` over it, or a ``[motion]``."""
 
@@ -392,6 +447,7 @@ class Scenario(Strict):
     r_test: RTestSpec | None = None
     cone_frustum: ConeFrustumSpec | None = None
     servo: ServoSpec = Field(default_factory=ServoSpec)
+    stock: StockSpec = Field(default_factory=StockSpec)
     path: str = Field("", exclude=True)
 
 
