@@ -1,0 +1,260 @@
+"""Point-vector (N-buffer) material removal: needles on the design surface, cut back by the
+real cutter swept through the tool poses (docs/material_removal.md).
+
+A *needle* stands on a design-surface point ``base`` along the unit design normal ``n`` (out
+of the material). Its remaining material height s runs from ``above_mm`` (the stock's top:
+the allowance) down to ``-below_mm`` (the deepest gouge still measured); each cutter
+instance that the needle line ``base + s n`` meets lowers s to the line's entry into the
+cutter solid (the exact ray–cutter intersection of `machine_sim.evaluate._cut_ray`). What is
+left is the signed deviation of the machined surface: + excess, − gouge.
+
+The sweep is continuous in the sense of the sub-step rule `instance_step_mm`: between two
+poses the cutter is placed often enough that no cutter point moves more than that step. A
+uniform grid of the needles' base points (cell ≈ cutter radius + needle reach) gives each
+instance only the needles near its axis segment.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from machine_sim.errors import SurfaceError
+from machine_sim.evaluate._cut_ray import needle_entries, sweep_kernel
+from machine_sim.geometry.cutter import Cutter
+from machine_sim.geometry.surfaces import BezierPatch
+
+__all__ = [
+    "Needles",
+    "Sweep",
+    "cut_needles",
+    "entry_heights",
+    "instance_step_mm",
+    "needles_on_patch",
+    "sweep_needles",
+]
+
+# The chordal height tolerance of discrete instances, as a fraction of the resolution: a
+# corner of radius r between instances a step δ apart leaves a cusp δ² / (8 r) along the path.
+_CHORD_FRACTION = 0.1
+# Arc lengths of the patch are estimated on this many parameter lines each way.
+_LENGTH_SAMPLES = 33
+# The index has at most this many cells per needle (a small cutter on a large part would
+# otherwise ask for a huge, nearly empty 3-D grid); the cell grows to keep to it.
+_CELLS_PER_NEEDLE = 8
+
+
+def _frozen(values: ArrayLike, name: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
+    array = np.array(values, dtype=float)
+    if array.shape != shape:
+        raise SurfaceError(f"needles: {name}: expected shape {shape}, found {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise SurfaceError(f"needles: {name}: expected finite numbers, found NaN or inf")
+    array.setflags(write=False)
+    return array
+
+
+def _positive(name: str, value: float) -> float:
+    number = float(value)
+    if not (math.isfinite(number) and number > 0.0):
+        raise SurfaceError(f"needles: {name} = {value!r}: expected a length > 0 mm")
+    return number
+
+
+@dataclass(frozen=True, eq=False)
+class Needles:
+    """Point-vector needles on a design surface, in the workpiece frame (read-only arrays).
+
+    ``base_mm`` (N, 3) surface points, ``normal`` (N, 3) unit design normals out of the
+    material, ``area_mm2`` (N,) the surface area each needle stands for, ``above_mm`` the
+    stock allowance above the surface, ``below_mm`` the deepest gouge measured. When the
+    needles form a parameter grid, ``grid_shape`` is (nu, nv) and needle k sits at
+    ``uv[k]``, so ``height.reshape(grid_shape)`` is the map indexed [i_u, j_v]."""
+
+    base_mm: NDArray[np.float64]
+    normal: NDArray[np.float64]
+    area_mm2: NDArray[np.float64]
+    above_mm: float
+    below_mm: float
+    grid_shape: tuple[int, int] | None = None
+    uv: NDArray[np.float64] | None = None
+
+    def __post_init__(self) -> None:
+        n = np.shape(self.base_mm)[0] if np.ndim(self.base_mm) == 2 else -1
+        set_ = object.__setattr__
+        set_(self, "base_mm", _frozen(self.base_mm, "base_mm", (max(n, 0), 3)))
+        set_(self, "normal", _frozen(self.normal, "normal", (n, 3)))
+        set_(self, "area_mm2", _frozen(self.area_mm2, "area_mm2", (n,)))
+        size = np.linalg.norm(self.normal, axis=-1)
+        if n and np.max(np.abs(size - 1.0)) > 1e-9:
+            k = int(np.argmax(np.abs(size - 1.0)))
+            raise SurfaceError(f"needles: normal[{k}] has length {size[k]:.12g}: expected 1")
+        if np.any(self.area_mm2 < 0.0):
+            raise SurfaceError("needles: area_mm2: expected areas >= 0 mm²")
+        set_(self, "above_mm", _positive("above_mm", self.above_mm))
+        set_(self, "below_mm", _positive("below_mm", self.below_mm))
+        if self.grid_shape is not None:
+            shape = (int(self.grid_shape[0]), int(self.grid_shape[1]))
+            if shape[0] * shape[1] != n:
+                raise SurfaceError(f"needles: grid_shape {shape}: expected {n} needles")
+            set_(self, "grid_shape", shape)
+        if self.uv is not None:
+            set_(self, "uv", _frozen(self.uv, "uv", (n, 2)))
+
+    def __len__(self) -> int:
+        return int(self.base_mm.shape[0])
+
+    def stock_height(self) -> NDArray[np.float64]:
+        """A fresh, writable height array: every needle at the stock's top."""
+        return np.full(len(self), self.above_mm)
+
+
+def needles_on_patch(
+    patch: BezierPatch,
+    resolution_mm: float,
+    above_mm: float,
+    below_mm: float,
+    uv_box: tuple[float, float, float, float] | None = None,
+) -> Needles:
+    """Needles at the centres of a (u, v) grid on ``patch`` over ``uv_box`` = (u0, u1, v0, v1)
+    (default the whole patch), at most ``resolution_mm`` apart in arc length along the
+    longest parameter line each way. Each stands for |r_u × r_v| Δu Δv of area (the midpoint
+    rule, exact to O(Δ²)); its normal is the patch's r_u × r_v, unit."""
+    res = _positive("resolution_mm", resolution_mm)
+    u0, u1, v0, v1 = (0.0, 1.0, 0.0, 1.0) if uv_box is None else map(float, uv_box)
+    if not (u1 > u0 and v1 > v0):
+        raise SurfaceError(f"uv_box = {uv_box!r}: expected u0 < u1 and v0 < v1")
+    t = np.linspace(0.0, 1.0, _LENGTH_SAMPLES)
+    uu, vv = np.meshgrid(u0 + (u1 - u0) * t, v0 + (v1 - v0) * t, indexing="ij")
+    r = patch.position(uu, vv)
+    length_u = np.linalg.norm(np.diff(r, axis=0), axis=-1).sum(axis=0).max()
+    length_v = np.linalg.norm(np.diff(r, axis=1), axis=-1).sum(axis=1).max()
+    nu, nv = (max(2, math.ceil(length / res)) for length in (length_u, length_v))
+    du, dv = (u1 - u0) / nu, (v1 - v0) / nv
+    uu, vv = np.meshgrid(
+        u0 + du * (np.arange(nu) + 0.5), v0 + dv * (np.arange(nv) + 0.5), indexing="ij"
+    )
+    base, r_u, r_v = patch.derivatives(uu.ravel(), vv.ravel())
+    normal = patch.normal(uu.ravel(), vv.ravel())
+    area = np.linalg.norm(np.cross(r_u, r_v), axis=-1) * du * dv
+    uv = np.stack([uu.ravel(), vv.ravel()], axis=-1)
+    return Needles(base, normal, area, above_mm, below_mm, (nu, nv), uv)
+
+
+def instance_step_mm(cutter: Cutter, resolution_mm: float) -> float:
+    """The most any cutter point may move between two cutter instances.
+
+    Discrete instances a step δ apart along the path leave a cusp δ² / (8 r) behind a corner
+    of radius r (a ball's r = R; the chordal error of a circle). The step keeps that cusp to
+    a tenth of the resolution, δ = sqrt(0.8 r res), but never takes it below the resolution
+    itself (a flat end's sharp edge, r → 0, leaves a sawtooth of at most δ/2 at a lead
+    angle, so there the resolution bounds it). Tied to sqrt(res) rather than to res, the
+    instance count of a densely sampled path does not grow as the needles get finer."""
+    res = _positive("resolution_mm", resolution_mm)
+    return max(res, math.sqrt(8.0 * _CHORD_FRACTION * cutter.corner_radius_mm * res))
+
+
+class Sweep(NamedTuple):
+    """What `sweep_needles` did: the heights, the cutter instances placed and the needle–
+    cutter ray tests made (the quick distance rejections not counted)."""
+
+    height_mm: NDArray[np.float64]
+    instances: int
+    ray_tests: int
+
+
+def _index(base: NDArray[np.float64], cell: float) -> tuple[NDArray[np.float64], ...]:
+    """A uniform grid of the base points: (origin x, y, z, cell), dims, CSR start, order."""
+    low = base.min(axis=0) if len(base) else np.zeros(3)
+    extent = (base.max(axis=0) - low) if len(base) else np.zeros(3)
+    while np.prod(np.floor(extent / cell) + 1) > max(1000, _CELLS_PER_NEEDLE * len(base)):
+        cell *= 1.5
+    dims = (np.floor(extent / cell) + 1).astype(np.int64)
+    ijk = np.minimum(np.floor((base - low) / cell).astype(np.int64), dims - 1)
+    ids = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]
+    order = np.argsort(ids, kind="stable").astype(np.int64)
+    start = np.searchsorted(ids[order], np.arange(int(np.prod(dims)) + 1)).astype(np.int64)
+    return np.array([*low, cell]), dims, start, order
+
+
+def _poses(tip_mm: ArrayLike, axis: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    tip = np.ascontiguousarray(tip_mm, dtype=float)
+    a = np.ascontiguousarray(axis, dtype=float)
+    if tip.ndim != 2 or tip.shape[1] != 3 or a.shape != tip.shape:
+        raise SurfaceError(
+            f"cut: expected tip_mm and axis of shape (M, 3), found {tip.shape}, {a.shape}"
+        )
+    bad = ~(np.all(np.isfinite(tip), axis=1) & np.all(np.isfinite(a), axis=1))
+    if bad.any():
+        raise SurfaceError(f"cut: pose {int(np.argmax(bad))}: expected a finite tip and axis")
+    size = np.linalg.norm(a, axis=1)
+    if np.any(np.abs(size - 1.0) > 1e-6):
+        k = int(np.argmax(np.abs(size - 1.0)))
+        raise SurfaceError(f"cut: pose {k}: axis of length {size[k]:.9g}: expected a unit vector")
+    return tip, a / size[:, None]
+
+
+def sweep_needles(
+    needles: Needles,
+    tip_mm: ArrayLike,
+    axis: ArrayLike,
+    cutter: Cutter,
+    resolution_mm: float,
+    step_mm: float | None = None,
+    height_mm: NDArray[np.float64] | None = None,
+) -> Sweep:
+    """Sweep ``cutter`` through the M consecutive poses (``tip_mm``, unit ``axis``: (M, 3),
+    workpiece frame) and cut the needles. ``step_mm`` overrides `instance_step_mm`;
+    ``height_mm`` continues from an earlier window's heights (it is not changed)."""
+    tip, a = _poses(tip_mm, axis)
+    step = (
+        instance_step_mm(cutter, resolution_mm)
+        if step_mm is None
+        else _positive("step_mm", step_mm)
+    )
+    height = needles.stock_height() if height_mm is None else np.array(height_mm, dtype=float)
+    if height.shape != (len(needles),):
+        raise SurfaceError(
+            f"cut: height_mm: expected shape ({len(needles)},), found {height.shape}"
+        )
+    if len(tip) == 0 or len(needles) == 0:
+        return Sweep(height, 0, 0)
+    sizes = np.array(cutter.kernel_args(), dtype=float)
+    reach = max(needles.above_mm, needles.below_mm)
+    grid, dims, start, order = _index(needles.base_mm, sizes[0] + reach)
+    counts = sweep_kernel(
+        tip, a, sizes, step, needles.base_mm, needles.normal, height,
+        -needles.below_mm, reach, grid, dims, start, order,
+    )  # fmt: skip
+    return Sweep(height, int(counts[0]), int(counts[1]))
+
+
+def cut_needles(
+    needles: Needles,
+    tip_mm: ArrayLike,
+    axis: ArrayLike,
+    cutter: Cutter,
+    resolution_mm: float,
+    step_mm: float | None = None,
+) -> NDArray[np.float64]:
+    """The remaining material height (N,) along each needle, in [-below_mm, above_mm]
+    (+ excess, − gouge, relative to the design surface) after sweeping ``cutter`` through
+    the poses; see `sweep_needles`."""
+    return sweep_needles(needles, tip_mm, axis, cutter, resolution_mm, step_mm).height_mm
+
+
+def entry_heights(
+    needles: Needles, tip_mm: ArrayLike, axis: ArrayLike, cutter: Cutter
+) -> NDArray[np.float64]:
+    """Each needle's entry s into ONE cutter instance, tested against every needle with no
+    index and no sub-steps; +inf where the needle segment [-below, above) misses it."""
+    tip, a = _poses(np.reshape(tip_mm, (1, 3)), np.reshape(axis, (1, 3)))
+    out = np.empty(len(needles))
+    hi = needles.stock_height()
+    sizes = np.array(cutter.kernel_args(), dtype=float)
+    needle_entries(needles.base_mm, needles.normal, tip[0], a[0], sizes, -needles.below_mm, hi, out)
+    return out
