@@ -149,7 +149,7 @@ class Cutter:
             index = tuple(int(i) for i in np.argwhere(bad)[0])
             raise PoseInputError(
                 f"pose {index[0] if len(index) == 1 else index}: the tool axis makes "
-                f"{math.degrees(math.acos(float(np.clip(cos_na[index], -1, 1)))):.6g} deg "
+                f"{math.degrees(math.acos(float(np.clip(cos_na[..., 0][index], -1, 1)))):.6g} deg "
                 "with the surface normal: expected under 90 deg, so that the cutter's "
                 "bottom can touch the surface"
             )
