@@ -17,6 +17,7 @@ from pydantic import Field, field_validator, model_validator
 
 from machine_sim._validate import Finite, NonNegative, Positive, Strict, Vec3, read_toml, validate
 from machine_sim.errors import FileKeyError, MachineSimError, ScenarioError
+from machine_sim.geometry.cutter import Cutter
 from machine_sim.geometry.surfaces import PAPER_SURFACES, BezierPatch
 from machine_sim.geometry.toolpath import ORDERS, parse_method_label
 from machine_sim.machine.servo_schema import ServoSpec
@@ -141,6 +142,46 @@ class ToolpathSpec(Strict):
     # paper's poses are 0 and 0. Beyond 60° a flat-end tool no longer cuts with its end.
     lead_deg: Finite = Field(0.0, ge=-60.0, le=60.0)
     tilt_deg: Finite = Field(0.0, ge=-60.0, le=60.0)
+    # What the precision poses put on the surface: the cutter's contact point ("cutter", the
+    # tip offset by the [tool]'s shape: docs/cutter_contact.md) or the tip itself ("tip", the
+    # paper's). Default "cutter" with a [tool], "tip" without.
+    contact: Literal["cutter", "tip"] | None = None
+    # The lines: the paper's isoparametric grid of n, or a finishing raster at a constant
+    # step-over (machine_sim/geometry/raster.py).
+    pattern: Literal["grid", "raster"] = "grid"
+    # The raster's distance between passes and between poses along a pass, in arc length on
+    # the surface; 1 µm to 100 mm.
+    stepover_mm: Annotated[float, Field(ge=1e-3, le=100.0, allow_inf_nan=False)] | None = None
+    pose_spacing_mm: Annotated[float, Field(ge=1e-3, le=100.0, allow_inf_nan=False)] | None = None
+    poses_per_line: Annotated[int, Field(ge=2, le=MAX_N + 1)] | None = None
+    raster: Literal["zigzag", "oneway"] = "zigzag"
+    raster_direction: Literal["u", "v"] = "u"
+
+    @model_validator(mode="after")
+    def _raster_keys(self) -> ToolpathSpec:
+        raster_keys = ("stepover_mm", "pose_spacing_mm", "poses_per_line")
+        if self.pattern == "grid":
+            given = [k for k in (*raster_keys, "raster", "raster_direction")
+                     if k in self.model_fields_set]  # fmt: skip
+            if given:
+                raise ValueError(
+                    f'{", ".join(given)}: a raster\'s keys; expected pattern = "raster" '
+                    '(pattern = "grid" is the paper\'s lines of n)'
+                )
+            return self
+        if self.stepover_mm is None:
+            raise ValueError('pattern = "raster" needs stepover_mm (the distance between passes)')
+        if (self.pose_spacing_mm is None) == (self.poses_per_line is None):
+            raise ValueError(
+                'pattern = "raster" needs exactly one of pose_spacing_mm (arc length between '
+                "poses) and poses_per_line"
+            )
+        if "n" in self.model_fields_set or "direction" in self.model_fields_set:
+            raise ValueError(
+                'pattern = "raster": n and direction are the grid\'s; the raster takes '
+                "stepover_mm, pose_spacing_mm or poses_per_line and raster_direction"
+            )
+        return self
 
     @field_validator("order")
     @classmethod
@@ -391,7 +432,10 @@ class ConeFrustumSpec(Strict):
     flank_length_mm: NonNegative = Field(20.0, le=500.0, description="up the tool from the tip")
 
 
-def _sim_only() -> list[str]:
+Stage = Literal["cmd", "ref", "sim"]
+
+
+def _sim_only() -> list[Stage]:
     return ["sim"]
 
 
@@ -417,9 +461,7 @@ class StockSpec(Strict):
     below_mm: Positive = Field(1.0, le=100.0)
     # Which tool poses to sweep: the machined part is "sim"; all three split the surface error
     # into interpolation (cmd), jerk limit (ref - cmd) and servo (sim - ref).
-    stages: list[Literal["cmd", "ref", "sim"]] = Field(
-        default_factory=_sim_only, min_length=1, max_length=3
-    )
+    stages: list[Stage] = Field(default_factory=_sim_only, min_length=1, max_length=3)
     # false: no cut even with a [tool] (the point errors alone, faster).
     cut: bool = True
 
@@ -429,6 +471,32 @@ class StockSpec(Strict):
         if len(set(stages)) != len(stages):
             raise ValueError(f"expected each of {', '.join(STAGES)} at most once")
         return [s for s in STAGES if s in stages]
+
+
+class ToolSpec(Strict):
+    """``[tool]``: the cutter (`machine_sim.geometry.cutter.Cutter`): ``shape``, its diameter,
+    the corner radius of a bull-nose (a ball's is D/2, a flat end's 0) and its flute length
+    (default 3 D)."""
+
+    shape: Literal["ball", "flat", "bull"]
+    # 0.1 mm micro end mills to 100 mm face mills.
+    diameter_mm: Positive = Field(ge=0.1, le=100.0)
+    corner_radius_mm: NonNegative | None = None
+    flute_length_mm: Positive | None = Field(None, le=1000.0)
+
+    @model_validator(mode="after")
+    def _sizes(self) -> ToolSpec:
+        self.cutter()
+        return self
+
+    def cutter(self) -> Cutter:
+        """The cutter; its checks (`Cutter.of`) raise ValueError naming the key."""
+        try:
+            return Cutter.of(
+                self.shape, self.diameter_mm, self.corner_radius_mm, self.flute_length_mm
+            )
+        except ScenarioError as exc:
+            raise ValueError(exc.message) from None
 
 
 class Scenario(Strict):
@@ -448,7 +516,19 @@ class Scenario(Strict):
     cone_frustum: ConeFrustumSpec | None = None
     servo: ServoSpec = Field(default_factory=ServoSpec)
     stock: StockSpec = Field(default_factory=StockSpec)
+    tool: ToolSpec | None = None
     path: str = Field("", exclude=True)
+
+    def cutter(self) -> Cutter | None:
+        """The ``[tool]``'s cutter, or None without one."""
+        return None if self.tool is None else self.tool.cutter()
+
+    @property
+    def contact(self) -> Literal["cutter", "tip"]:
+        """``[toolpath] contact``, its default "cutter" with a ``[tool]``, "tip" without."""
+        if self.toolpath.contact is not None:
+            return self.toolpath.contact
+        return "tip" if self.tool is None else "cutter"
 
 
 def _check_cells(scenario: Scenario, where: str) -> None:
@@ -479,6 +559,25 @@ def _check_program_file(program: ProgramSpec, where: str) -> None:
         raise FileKeyError(where, "[program] path", program.path, f"a program file ({path})")
 
 
+def _check_contact(scenario: Scenario, where: str) -> None:
+    """``contact = "cutter"`` needs a ``[tool]`` and a tool path over a ``[surface]``: a
+    program's moves are already cutter locations (CL data), never offset again."""
+    contact = scenario.toolpath.contact
+    if contact == "cutter" and scenario.tool is None:
+        raise FileKeyError(
+            where, "[toolpath] contact", contact, 'a [tool] to offset by, or contact = "tip"'
+        )
+    if contact is not None and scenario.program is not None:
+        raise FileKeyError(
+            where, "[toolpath] contact", contact,
+            "no contact with a [program]: its moves are cutter locations already (CL data)",
+        )  # fmt: skip
+    if scenario.toolpath.pattern == "raster" and scenario.surface is None:
+        raise FileKeyError(
+            where, "[toolpath] pattern", "raster", "a [surface] to raster (a program has its own)"
+        )
+
+
 def parse_scenario(data: dict[str, Any], where: str = "<scenario>") -> Scenario:
     """Validate a scenario given as a dict (as read from TOML)."""
     scenario = validate(Scenario, data, where, path=where)
@@ -490,6 +589,7 @@ def parse_scenario(data: dict[str, Any], where: str = "<scenario>") -> Scenario:
             f"its design surface); found {', '.join(f'[{k}]' for k in given) or 'none'}",
             context=(where,),
         )
+    _check_contact(scenario, where)
     if scenario.program is not None:
         _check_program_file(scenario.program, where)
     if scenario.motion is not None:
