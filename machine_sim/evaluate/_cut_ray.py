@@ -29,7 +29,7 @@ linearly and is stopped after 64 steps (2⁻⁶⁴ of the first gap).
 
 The shank above the flute length is not part of the solid: it is the same cylinder in shape,
 but a contact above L is a holder or shank collision, not a cut, and the spatial index stays
-bounded by L (docs/material_removal.md).
+bounded by L (docs/cut_method.md).
 """
 
 from __future__ import annotations
@@ -185,18 +185,39 @@ def _cut_instance(
 
 
 @njit(cache=True, nogil=True)
+def _parts(tip: np.ndarray, axis: np.ndarray, i: int, rule: np.ndarray, arm: float) -> int:
+    """How many cutter instances between poses i and i + 1 (``rule`` = resolution, height
+    tolerance, chordal steps of the corner and of the cylinder; cut_kernel.sub_step_rule).
+
+    Enough that (1) no cutter point moves more than the resolution from one instance to
+    the next: a point at distance rho <= ``arm`` from the tip moves by at most
+    |Δtip| + rho |Δaxis| (|Δaxis| the chord of the axis's turn); and (2) the cusps the
+    discrete instances leave along the path stay within the height tolerance: δ² / (8 r)
+    behind a round corner of radius r, and behind a flat end's sharp edge the axial motion
+    |Δtip·a| and the cylinder's δ² / (8 R)."""
+    res, tol, chord_r, chord_big = rule[0], rule[1], rule[2], rule[3]
+    dx, dy, dz = tip[i + 1, 0] - tip[i, 0], tip[i + 1, 1] - tip[i, 1], tip[i + 1, 2] - tip[i, 2]
+    moved = math.sqrt(dx * dx + dy * dy + dz * dz)
+    need = (moved + arm * math.sqrt(_sq(axis, i, i + 1))) / res
+    if chord_r > 0.0:
+        need = max(need, moved / chord_r)
+    else:
+        axial = abs(_dot(dx, dy, dz, axis[i, 0], axis[i, 1], axis[i, 2]))
+        need = max(need, moved / chord_big, axial / tol)
+    return max(1, math.ceil(need))
+
+
+@njit(cache=True, nogil=True)
 def sweep_kernel(
-    tip: np.ndarray, axis: np.ndarray, sizes: np.ndarray, step: float, base: np.ndarray,
+    tip: np.ndarray, axis: np.ndarray, sizes: np.ndarray, rule: np.ndarray, base: np.ndarray,
     normal: np.ndarray, height: np.ndarray, lo: float, reach: float, grid: np.ndarray,
     dims: np.ndarray, start: np.ndarray, order: np.ndarray,
 ) -> np.ndarray:  # fmt: skip
     """Sweep the cutter through the poses (``tip``, ``axis``: (M, 3)) into ``height``.
 
-    Between poses i and i + 1 the instance count is ceil(bound / ``step``) with bound =
-    |Δtip| + sqrt(L² + R²) |Δaxis|, the most any cutter point moves (a point at distance
-    ρ from the tip moves by at most |Δtip| + ρ |Δaxis| under a turn of the axis by the chord
-    |Δaxis|); the tip is interpolated linearly and the axis normalised. Returns (instances,
-    ray tests)."""
+    Between poses i and i + 1 `_parts` instances are placed, the tip interpolated linearly
+    and the axis normalised (every point of the cutter is within sqrt(L² + R²) of the
+    tip). Returns (instances, ray tests)."""
     arm = math.sqrt(sizes[2] * sizes[2] + sizes[0] * sizes[0])
     t = np.empty(3)
     a = np.empty(3)
@@ -204,11 +225,7 @@ def sweep_kernel(
     counts = np.zeros(2, np.int64)
     m = tip.shape[0]
     for i in range(m):
-        parts = 1
-        if i + 1 < m:
-            dt = math.sqrt(_sq(tip, i, i + 1))
-            da = math.sqrt(_sq(axis, i, i + 1))
-            parts = max(1, math.ceil((dt + arm * da) / step))
+        parts = _parts(tip, axis, i, rule, arm) if i + 1 < m else 1
         for p in range(parts):
             w = p / parts
             for j in range(3):

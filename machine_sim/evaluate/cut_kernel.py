@@ -1,5 +1,5 @@
 """Point-vector (N-buffer) material removal: needles on the design surface, cut back by the
-real cutter swept through the tool poses (docs/material_removal.md).
+real cutter swept through the tool poses (docs/cut_method.md).
 
 A *needle* stands on a design-surface point ``base`` along the unit design normal ``n`` (out
 of the material). Its remaining material height s runs from ``above_mm`` (the stock's top:
@@ -8,8 +8,9 @@ instance that the needle line ``base + s n`` meets lowers s to the line's entry 
 cutter solid (the exact ray–cutter intersection of `machine_sim.evaluate._cut_ray`). What is
 left is the signed deviation of the machined surface: + excess, − gouge.
 
-The sweep is continuous in the sense of the sub-step rule `instance_step_mm`: between two
-poses the cutter is placed often enough that no cutter point moves more than that step. A
+The sweep is continuous in the sense of the sub-step rule `sub_step_rule`: between two poses
+the cutter is placed often enough that no cutter point moves more than the resolution and
+the cusps left between instances stay within a height tolerance (1 µm by default). A
 uniform grid of the needles' base points (cell ≈ cutter radius + needle reach) gives each
 instance only the needles near its axis segment.
 """
@@ -29,18 +30,19 @@ from machine_sim.geometry.cutter import Cutter
 from machine_sim.geometry.surfaces import BezierPatch
 
 __all__ = [
+    "HEIGHT_TOL_MM",
     "Needles",
     "Sweep",
     "cut_needles",
     "entry_heights",
-    "instance_step_mm",
     "needles_on_patch",
+    "sub_step_rule",
     "sweep_needles",
 ]
 
-# The chordal height tolerance of discrete instances, as a fraction of the resolution: a
-# corner of radius r between instances a step δ apart leaves a cusp δ² / (8 r) along the path.
-_CHORD_FRACTION = 0.1
+# The default height tolerance of the sweep between cutter instances (sub_step_rule): 1 µm,
+# a tenth of a typical finishing tolerance and below the servo errors the cut is to show.
+HEIGHT_TOL_MM = 1e-3
 # Arc lengths of the patch are estimated on this many parameter lines each way.
 _LENGTH_SAMPLES = 33
 # The index has at most this many cells per needle (a small cutter on a large part would
@@ -145,17 +147,33 @@ def needles_on_patch(
     return Needles(base, normal, area, above_mm, below_mm, (nu, nv), uv)
 
 
-def instance_step_mm(cutter: Cutter, resolution_mm: float) -> float:
-    """The most any cutter point may move between two cutter instances.
+def sub_step_rule(
+    cutter: Cutter, resolution_mm: float, height_tol_mm: float = HEIGHT_TOL_MM
+) -> NDArray[np.float64]:
+    """The sub-step rule of the sweep: (resolution, height tolerance, chordal step of the
+    corner, chordal step of the cylinder), mm; the kernel's `_parts` applies it.
 
-    Discrete instances a step δ apart along the path leave a cusp δ² / (8 r) behind a corner
-    of radius r (a ball's r = R; the chordal error of a circle). The step keeps that cusp to
-    a tenth of the resolution, δ = sqrt(0.8 r res), but never takes it below the resolution
-    itself (a flat end's sharp edge, r → 0, leaves a sawtooth of at most δ/2 at a lead
-    angle, so there the resolution bounds it). Tied to sqrt(res) rather than to res, the
-    instance count of a densely sampled path does not grow as the needles get finer."""
+    Between two poses the cutter is placed often enough that
+
+    1. no cutter point moves more than the resolution from one instance to the next (the
+       issue's rule: the swept volume resolved as finely as the needles sample it), and
+    2. the cusps that discrete instances leave along the path stay within
+       ``height_tol_mm``: about δ² / (8 r) behind a round corner of radius r (the chordal
+       error of a circle; a ball's r = R), so steps of sqrt(8 r tol); but behind a flat
+       end's sharp bottom edge at a lead angle λ its bottom face rises by up to the axial
+       motion |δ·a| = δ sin λ, so there axial steps of tol (and the cylinder's
+       sqrt(8 R tol)).
+
+    For a ball or a bull cutter at resolutions under sqrt(8 r tol) (0.155 mm for r = 3 mm
+    and 1 µm) rule 1 decides; for a flat end at a lead angle, rule 2. The tolerance is a
+    height, fixed in mm: on a path sampled more densely than the resolution (a servo
+    run's samples) neither rule adds instances, so the cost is quadratic in
+    1/resolution for a fixed surface (docs/cut_method.md)."""
     res = _positive("resolution_mm", resolution_mm)
-    return max(res, math.sqrt(8.0 * _CHORD_FRACTION * cutter.corner_radius_mm * res))
+    tol = _positive("height_tol_mm", height_tol_mm)
+    chord_r = math.sqrt(8.0 * cutter.corner_radius_mm * tol)
+    chord_big = math.sqrt(8.0 * cutter.radius_mm * tol)
+    return np.array([res, tol, chord_r, chord_big])
 
 
 class Sweep(NamedTuple):
@@ -167,7 +185,9 @@ class Sweep(NamedTuple):
     ray_tests: int
 
 
-def _index(base: NDArray[np.float64], cell: float) -> tuple[NDArray[np.float64], ...]:
+def _index(
+    base: NDArray[np.float64], cell: float
+) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
     """A uniform grid of the base points: (origin x, y, z, cell), dims, CSR start, order."""
     low = base.min(axis=0) if len(base) else np.zeros(3)
     extent = (base.max(axis=0) - low) if len(base) else np.zeros(3)
@@ -204,18 +224,14 @@ def sweep_needles(
     axis: ArrayLike,
     cutter: Cutter,
     resolution_mm: float,
-    step_mm: float | None = None,
+    height_tol_mm: float = HEIGHT_TOL_MM,
     height_mm: NDArray[np.float64] | None = None,
 ) -> Sweep:
     """Sweep ``cutter`` through the M consecutive poses (``tip_mm``, unit ``axis``: (M, 3),
-    workpiece frame) and cut the needles. ``step_mm`` overrides `instance_step_mm`;
+    workpiece frame) and cut the needles, sub-stepped by `sub_step_rule`;
     ``height_mm`` continues from an earlier window's heights (it is not changed)."""
     tip, a = _poses(tip_mm, axis)
-    step = (
-        instance_step_mm(cutter, resolution_mm)
-        if step_mm is None
-        else _positive("step_mm", step_mm)
-    )
+    rule = sub_step_rule(cutter, resolution_mm, height_tol_mm)
     height = needles.stock_height() if height_mm is None else np.array(height_mm, dtype=float)
     if height.shape != (len(needles),):
         raise SurfaceError(
@@ -227,7 +243,7 @@ def sweep_needles(
     reach = max(needles.above_mm, needles.below_mm)
     grid, dims, start, order = _index(needles.base_mm, sizes[0] + reach)
     counts = sweep_kernel(
-        tip, a, sizes, step, needles.base_mm, needles.normal, height,
+        tip, a, sizes, rule, needles.base_mm, needles.normal, height,
         -needles.below_mm, reach, grid, dims, start, order,
     )  # fmt: skip
     return Sweep(height, int(counts[0]), int(counts[1]))
@@ -239,12 +255,12 @@ def cut_needles(
     axis: ArrayLike,
     cutter: Cutter,
     resolution_mm: float,
-    step_mm: float | None = None,
+    height_tol_mm: float = HEIGHT_TOL_MM,
 ) -> NDArray[np.float64]:
     """The remaining material height (N,) along each needle, in [-below_mm, above_mm]
     (+ excess, − gouge, relative to the design surface) after sweeping ``cutter`` through
     the poses; see `sweep_needles`."""
-    return sweep_needles(needles, tip_mm, axis, cutter, resolution_mm, step_mm).height_mm
+    return sweep_needles(needles, tip_mm, axis, cutter, resolution_mm, height_tol_mm).height_mm
 
 
 def entry_heights(
