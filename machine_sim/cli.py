@@ -31,6 +31,7 @@ examples:
   machine-sim table my_surface.toml         the same table for your own scenario
   machine-sim run scenarios/machine_bicubic_mi.toml --rrd out/run.rrd
   machine-sim run scenarios/pole_pass.toml --arrays out/pole.parquet
+  machine-sim run scenarios/finish_bicubic_bull.toml --surface-plot out/bull.png
   machine-sim sweep scenarios/sweep_convergence.toml --out out/sweep
   machine-sim run scenarios/programs/five_axis_demo.ngc --mode vector
   machine-sim compare scenarios/programs/five_axis_demo.ngc --plot out/modes.png
@@ -63,6 +64,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         full_rate=args.full_rate,
         feed_plot=args.feed_plot,
         test_plot=args.test_plot,
+        surface_plot=args.surface_plot,
+        surface_out=args.surface_out,
         quiet=args.quiet,
     )
 
@@ -177,6 +180,18 @@ def _parser() -> argparse.ArgumentParser:
         help="the plot of the scenario's standard test: with [circular_test] the ballbar's polar "
         "plot, both directions overlaid; with [r_test] the tip's deviation against the angle; "
         "with [cone_frustum] the flank's deviation from the cone, polar",
+    )
+    r.add_argument(
+        "--surface-plot",
+        metavar="PNG",
+        help="with a [tool]: the machined surface's deviation from the design surface as a CMM "
+        "colour map, one panel per [stock] stage (red + excess, blue - gouge, grey uncut, µm)",
+    )
+    r.add_argument(
+        "--surface-out",
+        metavar="FILE",
+        help="with a [tool]: the simulated machine's machined surface as a mesh, .stl or .ply "
+        "(the PLY carries each vertex's deviation and colour)",
     )
     r.add_argument("--quiet", action="store_true", help="no summary table or progress bar")
     r.set_defaults(func=_cmd_run)

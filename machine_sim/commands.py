@@ -126,6 +126,8 @@ def run_command(
     full_rate: bool = False,
     feed_plot: str | None = None,
     test_plot: str | None = None,
+    surface_plot: str | None = None,
+    surface_out: str | None = None,
     quiet: bool = False,
 ) -> int:
     """``machine-sim run``: exit 0 when every expectation holds, 1 when one fails."""
@@ -134,7 +136,9 @@ def run_command(
     # Checked in the order the user named them (the report's default sits beside --rrd),
     # listed in the order a reader wants them.
     named = (("--rrd", rrd), ("--report", report_path), ("--arrays", arrays))
-    _check_outputs(scenario, (*named, ("--feed-plot", feed_plot), ("--test-plot", test_plot)))
+    surface = (("--surface-plot", surface_plot), ("--surface-out", surface_out))
+    plots = (("--feed-plot", feed_plot), ("--test-plot", test_plot), *surface)
+    _check_outputs(scenario, (*named, *plots))
     show = not quiet
     t0 = time.perf_counter()
     from machine_sim.run import run_scenario  # noqa: PLC0415  (mujoco, ruckig: on demand)
@@ -157,6 +161,7 @@ def run_command(
         from machine_sim.evaluate.arrays import write_arrays  # noqa: PLC0415
 
         writers.append(("--arrays", lambda: write_arrays(result, Path(arrays))))
+    writers += _cut_writers(result.cut, arrays, surface_plot, surface_out)
     if rrd:
         from machine_sim.evaluate.recording import write_recording  # noqa: PLC0415
 
@@ -175,7 +180,13 @@ def run_command(
             "--rrd": rrd,
             "--feed-plot": feed_plot,
             "--test-plot": test_plot,
+            "--surface-plot": surface_plot,
+            "--surface-out": surface_out,
         }
+        if arrays and result.cut is not None:
+            from machine_sim.evaluate.cut_outputs import cut_arrays_path  # noqa: PLC0415
+
+            outputs["--arrays (needles)"] = str(cut_arrays_path(arrays))
         _print_run(full, {k: v for k, v in outputs.items() if v}, failed)
     if failed:
         raise MachineSimError(
@@ -189,6 +200,28 @@ def run_command(
             file=sys.stderr,
         )
     return EXIT_EXPECTATION if bad else EXIT_OK
+
+
+def _cut_writers(
+    cut: Any, arrays: str | None, surface_plot: str | None, surface_out: str | None
+) -> list[tuple[str, Callable[[], object]]]:
+    """The writers of the machined surface's outputs (none without a cut)."""
+    if cut is None:
+        return []
+    from machine_sim.evaluate import cut_outputs  # noqa: PLC0415  (numba: on demand)
+
+    writers: list[tuple[str, Callable[[], object]]] = []
+    if arrays:
+        needles = cut_outputs.cut_arrays_path(arrays)
+        writers.append(("--arrays", lambda: cut_outputs.write_cut_arrays(cut, needles)))
+    if surface_plot:
+        from machine_sim.evaluate.cut_plot import surface_plot as plot  # noqa: PLC0415
+
+        writers.append(("--surface-plot", lambda: plot(cut, Path(surface_plot))))
+    if surface_out:
+        mesh = Path(surface_out)
+        writers.append(("--surface-out", lambda: cut_outputs.write_surface_mesh(cut, mesh)))
+    return writers
 
 
 def _test_plot_writer(scenario: Scenario, result: Any, path: Path) -> Callable[[], object]:
@@ -221,6 +254,21 @@ def _check_outputs(scenario: Scenario, outputs: tuple[tuple[str, str | None], ..
             given["--test-plot"],
             "a scenario with [circular_test], [r_test] or [cone_frustum]",
         )
+    if (given.get("--surface-plot") or given.get("--surface-out")) and not _cuts(scenario):
+        option = "--surface-plot" if given.get("--surface-plot") else "--surface-out"
+        raise FileKeyError(
+            scenario.path,
+            option,
+            given[option],
+            "a scenario that cuts: a [tool] on a [surface], with [stock] cut = true",
+        )
+    if given.get("--surface-out"):
+        suffix = Path(str(given["--surface-out"])).suffix.lower()
+        if suffix not in (".stl", ".ply"):
+            found = f"suffix {suffix!r}" if suffix else "no suffix"
+            raise OutputPathError(
+                "--surface-out", str(given["--surface-out"]), f"{found}: expected .stl or .ply"
+            )
     for option, out in outputs:
         if out:
             check_output_path(option, Path(out))
@@ -228,6 +276,11 @@ def _check_outputs(scenario: Scenario, outputs: tuple[tuple[str, str | None], ..
         from machine_sim.evaluate.arrays import check_arrays_suffix  # noqa: PLC0415
 
         check_arrays_suffix(Path(str(given["--arrays"])))
+
+
+def _cuts(scenario: Scenario) -> bool:
+    """Whether the run will cut: a [tool] on a design surface, [stock] cut on."""
+    return scenario.cutter() is not None and scenario.surface is not None and scenario.stock.cut
 
 
 def _print_run(
@@ -242,9 +295,12 @@ def _print_run(
         "--rrd": "recording",
         "--feed-plot": "feed plot",
         "--test-plot": "test plot",
+        "--surface-plot": "surface plot",
+        "--surface-out": "machined surface",
+        "--arrays (needles)": "needles",
     }
     for option, out in outputs.items():
-        if option in not_written:
+        if option.split(" ")[0] in not_written:  # "--arrays (needles)" with "--arrays"
             continue
         hint = f"  (open it with: rerun {out})" if option == "--rrd" else ""
         print(f"{names[option]}: {out}{hint}")

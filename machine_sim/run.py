@@ -43,6 +43,7 @@ from machine_sim.evaluate.report import (
     servo_summary,
 )
 from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
+from machine_sim.geometry.cutter import Cutter
 from machine_sim.geometry.paper_motions import MotionPath, build_motion
 from machine_sim.geometry.placement import part_rotation, place_patch
 from machine_sim.geometry.surfaces import BezierPatch
@@ -717,6 +718,7 @@ def _report(
             )
         del figures["deviation_mm"]
         report["r_test"] = {"point_mm": list(scenario.r_test.point_mm), **figures}
+    report["cut"] = result.cut.as_dict() if result.cut is not None else _no_cut(scenario, result)
     expect = scenario.expect.for_machine(machine.name)
     report["expectations"] = expectations(expect, report, scenario.path)
     return report
@@ -743,6 +745,7 @@ def run_scenario(
     if isinstance(path, ProgramPath):
         machine = path.poses.machine  # holding the program's tool (G43 H)
     _check_size(scenario, path)
+    cutter = _cutter_of(scenario, surface)  # a [stock] too fine for memory fails here
     timed = time_passes(scenario, path, machine, dt_s)
     blocks = _blocks(scenario, timed, machine, dt_s, path)
     with _located(scenario.path, "[machine]"):
@@ -775,5 +778,43 @@ def run_scenario(
         tool_length_mm=machine.tool_length_mm,
         **sig,
     )
+    if cutter is not None:
+        from machine_sim.evaluate.cut import cut_run  # noqa: PLC0415  (numba: on demand)
+
+        stock = scenario.stock
+        with _located(scenario.path, "[stock]"):
+            cut = cut_run(
+                result,
+                cutter,
+                resolution_mm=stock.resolution_mm,
+                allowance_mm=stock.allowance_mm,
+                below_mm=stock.below_mm,
+                stages=stock.stages,
+            )
+        result = dataclasses.replace(result, cut=cut)
     report = _report(scenario, result, machine, timed, path, settings)
     return dataclasses.replace(result, report=report)
+
+
+def _cutter_of(scenario: Scenario, surface: BezierPatch | None) -> Cutter | None:
+    """The cutter to sweep after the run (None: no cut), its stock checked against memory."""
+    cutter = scenario.cutter()
+    if cutter is None or surface is None or not scenario.stock.cut:
+        return None
+    from machine_sim.evaluate.cut import check_stock  # noqa: PLC0415  (numba: on demand)
+
+    with _located(scenario.path, "[stock]"):
+        check_stock(surface, scenario.stock.resolution_mm)
+    return cutter
+
+
+def _no_cut(scenario: Scenario, result: RunResult) -> dict[str, str] | None:
+    """Why a scenario with a ``[tool]`` cuts nothing (None: no [tool], or it cut)."""
+    if result.cut is not None or scenario.cutter() is None:
+        return None
+    if not scenario.stock.cut:
+        return {"skipped": "[stock] cut = false"}
+    return {
+        "skipped": "no design surface to measure the machined part against (a [program] "
+        "without a [surface]); the point errors are the program's chord errors"
+    }

@@ -26,9 +26,14 @@ Entity layout
                                        on sim_time at the animation rate
     world/workpiece/surface            Mesh3D of the design surface (static)
     world/workpiece/poses              Arrows3D x/y/z of every precision pose (static)
+    world/workpiece/machined/<stage>   Mesh3D of the machined surface of each swept stage, its
+                                       vertices coloured by the deviation (static; with a cut)
     world/workpiece/path/{cmd,ref,sim} LineStrips3D of the whole tool-tip path (static)
     world/workpiece/tool/{cmd,ref,sim}/tip   Points3D: current tool tip (sim_time, animation rate)
     world/workpiece/tool/{cmd,ref,sim}/axis  Arrows3D: current tool axis (sim_time, animation rate)
+    world/workpiece/tool/sim/cutter    Mesh3D of the cutter's real shape (static, its own frame:
+                                       tip at the origin, axis +z) on the simulated tool pose's
+                                       Transform3D (sim_time, animation rate; with a cut)
     axes/<X|Y|Z|A|C>/<position|velocity|acceleration|jerk>/<cmd|ref|sim>
                                        Scalars on sim_time (every sample, or min/max decimated)
     errors/<key>                       Scalars on sim_time, one per errors key (same rates)
@@ -115,6 +120,9 @@ _SURFACE_COLOR = (170, 190, 215, 255)
 _PATH_RADIUS = -1.5
 _POSE_ARROW_RADIUS = -1.0
 _TOOL_POINT_RADIUS = -5.0
+# The cutter's mesh: steel grey, a little transparent so that the machined surface under it
+# stays visible.
+_CUTTER_COLOR = (150, 155, 165, 200)
 _ENTITY_PART = re.compile(r"[^A-Za-z0-9_\-]")
 
 RATE_GROUPS: dict[str, tuple[str, str]] = {
@@ -289,6 +297,46 @@ def _log_static(
     )
     _log_machine_geometry(rec, machine.model)
     _log_workpiece_static(rec, result, surface_resolution, pose_axis_length_mm)
+    if result.cut is not None:
+        _log_machined(rec, result)
+
+
+# The machined surface's mesh keeps at most this many needles a side (every k-th needle of
+# the grid): 512² vertices are what a viewer turns smoothly; --surface-out has every needle.
+_MACHINED_SIDE = 512
+
+
+def _log_machined(rec: rr.RecordingStream, result: RunResult) -> None:
+    """Static, in the workpiece frame: each stage's machined surface as a mesh coloured as
+    the surface plot (red excess, blue gouge, grey uncut), on the shared scale."""
+    from machine_sim.evaluate.cut_outputs import (  # noqa: PLC0415  (only with a cut)
+        deviation_colours,
+        deviation_limit_mm,
+        machined_points,
+        mesh_faces,
+    )
+
+    cut = result.cut
+    shape = None if cut is None else cut.needles.grid_shape
+    if cut is None or shape is None:
+        return
+    step = max(1, math.ceil(max(shape) / _MACHINED_SIDE))
+    index = np.arange(shape[0] * shape[1]).reshape(shape)[::step, ::step]
+    kept = index.ravel()
+    faces = mesh_faces(index.shape)  # type: ignore[arg-type]
+    limit = deviation_limit_mm(cut)
+    for stage, stage_cut in cut.stages.items():
+        height = stage_cut.height_mm[kept]
+        rec.log(
+            f"world/workpiece/machined/{stage}",
+            rr.Mesh3D(
+                vertex_positions=machined_points(cut, stage)[kept],
+                vertex_colors=deviation_colours(height, limit, cut.needles.above_mm),
+                triangle_indices=faces,
+                face_rendering="DoubleSided",
+            ),
+            static=True,
+        )
 
 
 def _json_default(value: object) -> object:
@@ -680,6 +728,48 @@ def _send_animation(
                 vectors=np.asarray(tool.tool_axis, dtype=float)[frames] * axis_length_mm,
             ),
         )
+    if result.cut is not None:
+        _send_cutter(rec, result, frames, times)
+
+
+def _z_to(axis: np.ndarray) -> np.ndarray:
+    """Quaternions (x, y, z, w) (M, 4) of the shortest rotations taking +z to the unit
+    ``axis`` (M, 3): (z × a, 1 + z·a), normalised; a turn about x where a = -z."""
+    a = np.asarray(axis, dtype=float)
+    q = np.stack([-a[:, 1], a[:, 0], np.zeros(len(a)), 1.0 + a[:, 2]], axis=-1)
+    size = np.linalg.norm(q, axis=1, keepdims=True)
+    q = np.where(size > 1e-12, q / np.where(size > 1e-12, size, 1.0), [1.0, 0.0, 0.0, 0.0])
+    return q
+
+
+def _send_cutter(
+    rec: rr.RecordingStream, result: RunResult, frames: np.ndarray, times: rr.TimeColumn
+) -> None:
+    """The cutter as its real shape (`cut_outputs.cutter_mesh`: ball, flat or bull nose of its
+    radii and flute length), static in its own frame, carried on the simulated tool pose at
+    the animation frames (the tip at the entity's origin, the axis its +z)."""
+    from machine_sim.evaluate.cut_outputs import cutter_mesh  # noqa: PLC0415  (with a cut)
+
+    assert result.cut is not None
+    vertices, triangles = cutter_mesh(result.cut.cutter)
+    entity = "world/workpiece/tool/sim/cutter"
+    rec.log(
+        entity,
+        rr.Mesh3D(
+            vertex_positions=vertices,
+            triangle_indices=triangles,
+            albedo_factor=_CUTTER_COLOR,
+        ),
+        static=True,
+    )
+    rec.send_columns(
+        entity,
+        indexes=[times],
+        columns=rr.Transform3D.columns(
+            translation=np.asarray(result.tool_sim.tip_mm, dtype=float)[frames],
+            quaternion=_z_to(np.asarray(result.tool_sim.tool_axis, dtype=float)[frames]),
+        ),
+    )
 
 
 def _send_axes(

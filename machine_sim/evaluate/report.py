@@ -10,6 +10,7 @@ import numpy as np
 
 from machine_sim.control.feasibility import KINDS
 from machine_sim.errors import ScenarioError
+from machine_sim.evaluate.cut_report import CUT_EXPECTATIONS, cut_figures, cut_lines
 from machine_sim.evaluate.following_error import split_following_error
 from machine_sim.evaluate.metrics import error_stats
 from machine_sim.evaluate.results import RunResult
@@ -368,6 +369,7 @@ def expectations(expect: ExpectSpec, report: Mapping[str, Any], where: str) -> l
         "max_reversal_spike_mm": "[circular_test]",
         "max_r_test_deviation_mm": "[r_test]",
         "max_cone_deviation_mm": "[cone_frustum]",
+        **dict.fromkeys(CUT_EXPECTATIONS, "cut ([tool] on a design surface, [stock] cut)"),
     }
     for key, section in tests.items():
         if getattr(expect, key) is not None and key not in figures:
@@ -418,6 +420,7 @@ def _run_figures(report: Mapping[str, Any]) -> dict[str, float]:
         **_circular_figures(report),
         **_r_test_figures(report),
         **_cone_figures(report),
+        **cut_figures(report.get("cut")),
         "max_cycle_time_s": float(report["cycle_time_s"]),
         "max_schedule_slowdown": float(report["cutting_time_s"]) / max(unscheduled, 1e-12),
         "max_command_limit_ratio": float("inf") if ratio is None else float(ratio),
@@ -493,6 +496,7 @@ def format_summary(report: Mapping[str, Any]) -> str:
     lines += _circular_lines(report.get("circular_test"))
     lines += _r_test_lines(report.get("r_test"))
     lines += _cone_lines(report.get("cone_frustum"))
+    lines += cut_lines(report.get("cut"))
     for e in report["expectations"]:
         mark = "ok  " if e["ok"] else "FAIL"
         lines.append(

@@ -25,12 +25,16 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from machine_sim._arrays import freeze_fields, readonly
 from machine_sim.errors import MachineSimError
 from machine_sim.geometry.surfaces import BezierPatch
+
+if TYPE_CHECKING:
+    from machine_sim.evaluate.cut import CutResult
 
 __all__ = ["AXIS_FIELDS", "SIGNALS", "AxisSignal", "RunResult", "ToolSignal"]
 
@@ -100,6 +104,8 @@ class RunResult:
     # The velocity the controller acted on (N, 5), mm/s and rad/s: its estimate from the
     # encoder (the simulated velocity itself for exact sensing).
     velocity_sensed: np.ndarray | None = None
+    # The machined surface (`evaluate.cut`): with a [tool] on a design surface, else None.
+    cut: CutResult | None = None
 
     def __post_init__(self) -> None:
         freeze_fields(self, ("t_s", "precision_poses"))
