@@ -9,10 +9,19 @@ import math
 import numpy as np
 import pytest
 
+import g4
 from machine_sim.errors import PoseInputError, ScenarioError
 from machine_sim.geometry.cutter import SHAPES, Cutter
 from machine_sim.geometry.random_parts import random_part
-from machine_sim.geometry.toolpath import inclined_axis
+from machine_sim.geometry.raster import raster_lines
+from machine_sim.geometry.surfaces import BezierPatch
+from machine_sim.geometry.toolpath import (
+    build_pieces,
+    contact_poses,
+    grid_lines,
+    inclined_axis,
+    precision_poses,
+)
 
 # -- sizes and their checks ------------------------------------------------------------------
 
@@ -271,3 +280,167 @@ def test_axis_past_the_tangent_plane_is_refused() -> None:
     a = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
     with pytest.raises(PoseInputError, match=r"pose 2: the tool axis makes 90 deg"):
         Cutter.of("bull", 6.0, 1.0).tip_from_contact(cc, n, a)
+
+
+# -- CL poses: precision_poses(..., cutter=) on grids and rasters -------------------------------
+
+
+def _line_poses(kind: str, seed: int, cutter: Cutter | None, raster: bool) -> tuple:
+    """Precision poses of the 5-grid (or a 4 mm raster) of a seeded part at a seeded lead and
+    tilt: the part, the CC points, design normals, tips and tool axes (P, 3), and the frames."""
+    rng = np.random.default_rng(100 + seed)
+    part = random_part(seed, kind)  # type: ignore[arg-type]
+    lead = np.radians(rng.choice([-1.0, 1.0]) * rng.uniform(MIN_LEAD_DEG, MAX_ANGLE_DEG))
+    tilt = np.radians(rng.uniform(-MAX_ANGLE_DEG, MAX_ANGLE_DEG))
+    lines = raster_lines(part, 4.0, pose_spacing_mm=3.0) if raster else grid_lines(5)
+    s = np.broadcast_to(np.linspace(0.0, 1.0, lines.n + 1), (len(lines.along), lines.n + 1))
+    c = contact_poses(part, lines, s, lead_rad=lead, tilt_rad=tilt, cutter=cutter)
+    tip, axis, poses = precision_poses(part, lines, s, lead_rad=lead, tilt_rad=tilt, cutter=cutter)
+    np.testing.assert_array_equal(tip, c.tip_mm)
+    np.testing.assert_array_equal(axis, c.axis)
+    frames = poses.as_matrix().reshape(-1, 4, 4)
+    flat = [x.reshape(-1, 3) for x in (c.contact_mm, c.normal, c.tip_mm, c.axis)]
+    return part, *flat, frames
+
+
+@pytest.mark.parametrize("raster", [False, True], ids=["grid", "raster"])
+@pytest.mark.parametrize("cutter", CUTTERS, ids=lambda c: c.label)
+@pytest.mark.parametrize("kind", KINDS)
+def test_cl_poses_touch_at_their_contact_points(cutter: Cutter, kind: str, raster: bool) -> None:
+    """Precision poses made with a cutter (grid and raster, seeded lead and tilt): each pose's
+    origin is its tip, its z the tool axis; the CC point lies on the design surface and on the
+    cutter's lower surface to 1e-9 mm, and 2160 sampled cutter points a pose are on or above
+    the patch (-1e-9 mm)."""
+    for seed in SEEDS:
+        part, cc, n, tip, axis, frames = _line_poses(kind, seed, cutter, raster)
+        np.testing.assert_allclose(frames[:, :3, 3], tip, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(frames[:, :3, 2], axis, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(part.signed_distance(cc), 0.0, atol=CONTACT_ATOL_MM)
+        np.testing.assert_allclose(np.linalg.norm(n, axis=-1), 1.0, atol=1e-12)
+        h, rho = _cutter_coordinates(cc, tip, axis)
+        lower = _lower_surface_distance(h, rho, cutter)
+        np.testing.assert_allclose(lower, 0.0, atol=CONTACT_ATOL_MM)
+        d = part.signed_distance(_sample_cutter(cutter, tip, axis))
+        assert d.min() >= -PENETRATION_ATOL_MM, f"seed {seed}: penetrates by {-d.min():.3g} mm"
+
+
+@pytest.mark.parametrize("raster", [False, True], ids=["grid", "raster"])
+def test_tip_contact_is_the_surface_point_bit_for_bit(raster: bool) -> None:
+    """Without a cutter the poses are today's: origin the surface point, z the (inclined)
+    normal, x the motion, recomputed here from the patch alone."""
+    part, cc, n, tip, _, frames = _line_poses("wavy", 3, None, raster)
+    np.testing.assert_array_equal(tip, cc)
+    lines = raster_lines(part, 4.0, pose_spacing_mm=3.0) if raster else grid_lines(5)
+    s = np.broadcast_to(np.linspace(0.0, 1.0, lines.n + 1), (len(lines.along), lines.n + 1))
+    uv = lines.uv(s)
+    r, r_u, r_v = part.derivatives(uv[..., 0], uv[..., 1])
+    np.testing.assert_array_equal(cc, r.reshape(-1, 3))
+    np.testing.assert_array_equal(n, part.normal(uv[..., 0], uv[..., 1]).reshape(-1, 3))
+    if not raster:  # the grid's motion is r_u on lines along u, r_v on lines along v
+        x = np.where((lines.along == "u")[:, None, None], r_u, r_v)
+        rng = np.random.default_rng(103)
+        lead = np.radians(rng.choice([-1.0, 1.0]) * rng.uniform(MIN_LEAD_DEG, MAX_ANGLE_DEG))
+        tilt = np.radians(rng.uniform(-MAX_ANGLE_DEG, MAX_ANGLE_DEG))
+        z = inclined_axis(part.normal(uv[..., 0], uv[..., 1]), x, lead, tilt)
+        np.testing.assert_array_equal(frames, g4.from_frame(r, x, z).as_matrix().reshape(-1, 4, 4))
+
+
+@pytest.mark.parametrize("method", [("ci", 2), ("ci", 3), ("mi", 2), ("mi", 3), ("mi", 5),
+                                    ("spline", 4), ("blend", 2)])  # fmt: skip
+def test_pieces_carry_the_contact_points(method: tuple[str, int]) -> None:
+    """build_pieces with a cutter: the precision points are the CL tips, the contact points
+    and normals the CC points and design normals; each piece meets its precision poses (MI of
+    order 3 with solved controls, eq. 20: the additive ones of eq. 19 miss the middle one)."""
+    part = random_part(11, "wavy")
+    bull = Cutter.of("bull", 2.0, 0.4)
+    kw = {"lead_rad": np.radians(10.0), "control": "solved"}
+    pieces = build_pieces(part, 4, *method, cutter=bull, **kw)  # type: ignore[arg-type]
+    tip_pieces = build_pieces(part, 4, *method, **kw)  # type: ignore[arg-type]
+    assert pieces.cutter == bull and tip_pieces.cutter is None
+    assert pieces.contact_points is not None and pieces.contact_normals is not None
+    np.testing.assert_array_equal(pieces.contact_points, tip_pieces.precision_points)
+    np.testing.assert_array_equal(tip_pieces.contact_points, tip_pieces.precision_points)
+    np.testing.assert_allclose(
+        pieces.precision_points,
+        bull.tip_from_contact(
+            pieces.contact_points, pieces.contact_normals, pieces.precision_normals
+        ),
+        rtol=0,
+        atol=1e-12,
+    )
+    if method[0] != "blend":  # a blend leaves its corner poses by its tolerance
+        k = pieces.order if method[0] in ("ci", "mi") else 2
+        t = np.arange(k) / (k - 1)
+        pts, _ = pieces.evaluate(t)
+        np.testing.assert_allclose(pts, pieces.precision_points, rtol=0, atol=1e-9)
+
+
+# -- point errors with a cutter: its clearance, not the tip's distance ----------------------
+
+
+def test_clearance_is_zero_at_cl_poses_and_the_offset_on_a_plane() -> None:
+    """Clearance of CL poses: 0 (1e-9 mm) on curved parts for every shape; a cutter moved by
+    δ along the normal of a tilted plane clears it by δ exactly; a ball by δ on any part."""
+    for cutter in CUTTERS:
+        for kind in KINDS:
+            part, cc, n, tip, axis, _ = _line_poses(kind, 3, cutter, False)
+            gap, uv = cutter.clearance_mm(part, tip, axis)
+            np.testing.assert_allclose(gap, 0.0, atol=CONTACT_ATOL_MM)
+            np.testing.assert_allclose(part.position(uv[:, 0], uv[:, 1]), cc, atol=1e-6)
+    grid = np.linspace(0, 1, 4)
+    xy = np.stack(np.meshgrid(grid * 40.0, grid * 30.0, indexing="ij"), -1)
+    plane = BezierPatch.from_cartesian(np.concatenate((xy, 0.3 * xy[..., :1]), axis=-1))
+    rng = np.random.default_rng(7)
+    uv = rng.uniform(0.2, 0.8, (30, 2))
+    cc, r_u, _ = plane.derivatives(uv[:, 0], uv[:, 1])
+    n = plane.normal(uv[:, 0], uv[:, 1])
+    axis = inclined_axis(n, r_u, np.radians(rng.uniform(5, 30, (30, 1))), 0.2)
+    delta = rng.uniform(-0.2, 0.2, (30, 1))
+    for cutter in CUTTERS:
+        tip = cutter.tip_from_contact(cc, n, axis) + delta * n
+        np.testing.assert_allclose(cutter.clearance_mm(plane, tip, axis)[0], delta[:, 0], atol=1e-9)
+    ball = CUTTERS[0]
+    part, cc, n, tip, axis, _ = _line_poses("wavy", 11, ball, False)
+    gap = ball.clearance_mm(part, tip + 0.05 * n, axis)[0]
+    np.testing.assert_allclose(gap, 0.05, atol=1e-9)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_clearance_is_the_cutters_least_distance(kind: str) -> None:
+    """Perturbed CL poses (tips moved by up to 0.05 mm, seed 5) of a D2 and a D10 flat end and
+    bull nose at leads of 1, 3 and 10 deg (where the fixed point n -> f -> c diverges for
+    the D10): the clearance is the least signed distance of the tip and of 1440 sampled
+    points of the corner circle, minus r, to 1e-9 mm above and the sampling's bound
+    (R - r) (pi / 1440)^2 below."""
+    rng = np.random.default_rng(5)
+    part = random_part(3, kind)  # type: ignore[arg-type]
+    lines = grid_lines(5)
+    s = np.broadcast_to(np.linspace(0.0, 1.0, 6), (len(lines.along), 6))
+    theta = np.linspace(0.0, 2.0 * np.pi, 1440, endpoint=False)
+    for cutter in (Cutter.of("flat", 2.0), Cutter.of("bull", 2.0, 0.4),
+                   Cutter.of("flat", 10.0), Cutter.of("bull", 10.0, 1.0)):  # fmt: skip
+        big_r, r = cutter.radius_mm, cutter.corner_radius_mm
+        for lead_deg in (1.0, 3.0, 10.0):
+            c = contact_poses(part, lines, s, lead_rad=np.radians(lead_deg), tilt_rad=0.05,
+                              cutter=cutter)  # fmt: skip
+            tip, axis = c.tip_mm.reshape(-1, 3), c.axis.reshape(-1, 3)
+            tip = tip + rng.uniform(-0.05, 0.05, tip.shape)
+            # the middle poses: the D10's circle stays where the patch's extension is defined
+            inner = np.all(np.abs(lines.uv(s).reshape(-1, 2) - 0.5) <= 0.3, axis=-1)
+            tip, axis = tip[inner], axis[inner]
+            gap, _ = cutter.clearance_mm(part, tip, axis)
+            helper = np.where(np.abs(axis[:, :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+            e1 = np.cross(helper, axis)
+            e1 /= np.linalg.norm(e1, axis=-1, keepdims=True)
+            e2 = np.cross(axis, e1)
+            ring = (tip + r * axis)[:, None] + (big_r - r) * (
+                np.cos(theta)[None, :, None] * e1[:, None]
+                + np.sin(theta)[None, :, None] * e2[:, None]
+            )
+            brute = np.minimum(
+                part.signed_distance(ring).min(axis=1) - r, part.signed_distance(tip)
+            )
+            label = f"{cutter.label} lead {lead_deg}"
+            assert np.all(gap <= brute + 1e-9), f"{label}: {np.max(gap - brute):.3g} mm above"
+            bound = (big_r - r) * (np.pi / len(theta)) ** 2
+            assert np.all(gap >= brute - bound), f"{label}: {np.max(brute - gap):.3g} mm below"

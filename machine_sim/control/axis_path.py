@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from machine_sim._arrays import freeze_fields
+from machine_sim.geometry.cutter import Cutter
 from machine_sim.geometry.surfaces import BezierPatch
 from machine_sim.geometry.toolpath import (
     Direction,
@@ -37,7 +38,7 @@ class AxisPieces:
     lines: LineSet
     machine: Machine
     q_precision: np.ndarray
-    precision_points: np.ndarray  # (L, n + 1, 3)
+    precision_points: np.ndarray  # (L, n + 1, 3) the tips (the CL points with a cutter)
     precision_frames: np.ndarray  # (L, n + 1, 4, 4)
     method: str = "axis"
     order: int = 2
@@ -71,13 +72,19 @@ def build_axis_pieces(
     direction: Direction = "both",
     lead_rad: float = 0.0,
     tilt_rad: float = 0.0,
+    cutter: Cutter | None = None,
+    lines: LineSet | None = None,
 ) -> AxisPieces:
-    """Precision poses at the grid points of every line (tool axes inclined by lead and tilt),
-    solved for the axes with continuity."""
-    lines = grid_lines(n, direction)
+    """Precision poses at the grid points of every line (tool axes inclined by lead and tilt;
+    with a ``cutter`` its CL poses, `precision_poses`), solved for the axes with continuity.
+    ``lines`` replaces the grid of ``n`` and ``direction`` (a raster's)."""
+    if lines is None:
+        lines = grid_lines(n, direction)
+    n = lines.n
     s = np.broadcast_to(precision_params(n, 2)[:, 0], (len(lines.along), n)).copy()
     s = np.concatenate((s, np.ones((len(lines.along), 1))), axis=1)  # the n + 1 grid points
-    pts, _, poses = precision_poses(surface, lines, s, lead_rad=lead_rad, tilt_rad=tilt_rad)
+    incline = {"lead_rad": lead_rad, "tilt_rad": tilt_rad}
+    pts, _, poses = precision_poses(surface, lines, s, cutter=cutter, **incline)
     frames = poses.as_matrix()
     q = inverse_kinematics_path(machine, frames)
     return AxisPieces(surface, lines, machine, q, pts, frames)

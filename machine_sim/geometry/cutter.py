@@ -36,11 +36,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from machine_sim.errors import PoseInputError, ScenarioError
+
+if TYPE_CHECKING:
+    from machine_sim.geometry.surfaces import BezierPatch
 
 __all__ = ["SHAPES", "Cutter", "CutterShape"]
 
@@ -54,6 +57,14 @@ _PARALLEL = 1e-12
 # The contact must be on the cutter's lower side: the tool axis may not lean past the
 # surface's tangent plane (n·a > 0). 1e-9 keeps a pose 1e-9 rad short of that.
 _MIN_COS = 1e-9
+# The clearance's search for the corner circle's lowest point (`Cutter.clearance_mm`): 16
+# samples of the circle (a lowest sample within 11.25 deg of the lowest point), then at most 16
+# secant steps within a sample spacing of it, stopped once no point moves 1e-13 mm; where
+# h''(θ) is not above 1e-9 mm/rad² (the circle level with the surface) the search stops.
+_CIRCLE_SAMPLES = 16
+_CLEARANCE_STEPS = 16
+_CLEARANCE_ATOL_MM = 1e-13
+_FLAT_CURVATURE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -153,15 +164,99 @@ class Cutter:
                 "with the surface normal: expected under 90 deg, so that the cutter's "
                 "bottom can touch the surface"
             )
-        n_perp = n - cos_na * a
-        size = np.linalg.norm(n_perp, axis=-1, keepdims=True)
-        f = np.where(size > _PARALLEL, n_perp / np.where(size > _PARALLEL, size, 1.0), 0.0)
+        f = _lean(n, a, cos_na)
         big_r, r = self.radius_mm, self.corner_radius_mm
         return cc + r * n + (big_r - r) * f - r * a
+
+    def clearance_mm(
+        self,
+        surface: BezierPatch,
+        tip_mm: np.ndarray,
+        axis: np.ndarray,
+        *,
+        clamp: bool = False,
+        start_uv: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The cutter's signed clearance to ``surface`` near its contact ``(...)`` mm (+ clear
+        of it, − into it) with tips ``(..., 3)`` and unit axes, and the surface parameters
+        ``(..., 2)`` of the contact (docs/cutter_contact.md, "Point errors with a cutter").
+
+        The clearance is the least of two distances: the tip's, and the corner torus's, the
+        least signed distance h(θ) of its centre circle c(θ) = O + (R − r)(cos θ e1 + sin θ e2)
+        minus r (O = tip + r a). h is sampled at `_CIRCLE_SAMPLES` angles, and its least
+        sample refined by Newton-secant steps on h'(θ) = (R − r) n·t (n the surface normal at
+        c's foot, t the circle's unit tangent; the first step with a plane's h''), kept
+        within a sample spacing of it. Every point tried is a point of the cutter, and the
+        least distance met is kept. For a ball
+        (R = r) it is exact: the centre's distance minus r. For a bull and a flat end it is
+        the clearance of the tip and of the whole corner circle (a flat bottom bridging a
+        convex bump between them is not seen; the cut, `machine_sim.evaluate.cut`, sees it).
+        At a CL pose of `tip_from_contact` it is 0."""
+        tip = np.asarray(tip_mm, dtype=float)
+        a = np.asarray(axis, dtype=float)
+        big_r, r = self.radius_mm, self.corner_radius_mm
+        centre = tip + r * a
+        d, uv = surface.signed_distance_and_uv(centre, clamp, start_uv)
+        if big_r == r:
+            return d - r, uv
+        best, best_uv = surface.signed_distance_and_uv(tip, clamp, uv)
+        e1, e2 = _perpendiculars(a)
+        k = _CIRCLE_SAMPLES
+        spacing = 2.0 * np.pi / k
+        theta_k = np.arange(k) * spacing  # (K,)
+
+        def circle(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            """Points of the corner circle at ``theta`` and its radial unit vectors there."""
+            t = theta[..., None]
+            radial = np.cos(t) * e1 + np.sin(t) * e2
+            return centre + (big_r - r) * radial, radial
+
+        rim, _ = circle(np.moveaxis(np.broadcast_to(theta_k, (*d.shape, k)), -1, 0))  # (K, ..., 3)
+        h_k, uv_k = surface.signed_distance_and_uv(rim, clamp, np.broadcast_to(uv, (k, *uv.shape)))
+        low = np.argmin(h_k, axis=0)  # (...)
+        theta = theta_k[low]
+        uv = np.take_along_axis(uv_k, low[None, ..., None], axis=0)[0]
+        lo, hi = theta - spacing, theta + spacing
+        theta_old = slope_old = None
+        for _ in range(_CLEARANCE_STEPS):
+            point, radial = circle(theta)
+            h, uv = surface.signed_distance_and_uv(point, clamp, uv)
+            closer = h - r < best
+            best = np.where(closer, h - r, best)
+            best_uv = np.where(closer[..., None], uv, best_uv)
+            n = surface.normal(uv[..., 0], uv[..., 1])
+            tangent = np.cross(a, radial)
+            slope = (big_r - r) * np.sum(n * tangent, axis=-1)  # h'(θ): ∇h = n
+            if theta_old is None or slope_old is None:  # h''(θ) of a plane to start the secant
+                curve = -(big_r - r) * np.sum(n * radial, axis=-1)
+            else:
+                curve = (slope - slope_old) / np.where(theta != theta_old, theta - theta_old, 1.0)
+            usable = curve > _FLAT_CURVATURE
+            step = np.where(usable, -slope / np.where(usable, curve, 1.0), 0.0)
+            new = np.clip(theta + step, lo, hi)
+            if float(np.max(np.abs(new - theta), initial=0.0)) * (big_r - r) < _CLEARANCE_ATOL_MM:
+                break
+            theta_old, slope_old, theta = theta, slope, new
+        return best, best_uv
 
     def kernel_args(self) -> tuple[float, float, float]:
         """``(R, r, flute length)`` in mm: all a compiled kernel needs of any cutter."""
         return self.radius_mm, self.corner_radius_mm, self.flute_length_mm
+
+
+def _perpendiculars(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit vectors e1, e2 ``(..., 3)`` with (e1, e2, a) right-handed and orthonormal."""
+    helper = np.where(np.abs(a[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    e1 = np.cross(helper, a)
+    e1 /= np.linalg.norm(e1, axis=-1, keepdims=True)
+    return e1, np.cross(a, e1)
+
+
+def _lean(n: np.ndarray, a: np.ndarray, cos_na: np.ndarray) -> np.ndarray:
+    """f: the unit component of ``n`` normal to ``a`` (0 where n is parallel to a)."""
+    n_perp = n - cos_na * a
+    size = np.linalg.norm(n_perp, axis=-1, keepdims=True)
+    return np.where(size > _PARALLEL, n_perp / np.where(size > _PARALLEL, size, 1.0), 0.0)
 
 
 def _finite(key: str, value: float) -> float:

@@ -23,6 +23,11 @@ Methods:
 
 The tool axis of a CI path, which the curve itself does not carry, is the precision normals
 interpolated the same way as the points and normalised, as a 5-axis CAM system would send it.
+
+Cutter contact (docs/cutter_contact.md). With a ``cutter`` the surface point is the cutter-contact
+(CC) point and the pose's origin is the cutter location (CL) that touches the surface there,
+`Cutter.tip_from_contact`; every method then interpolates CL poses. Without one (``contact =
+"tip"``, the paper's) the origin is the surface point itself, bit for bit as before.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ import numpy as np
 import g4
 from machine_sim.errors import ScenarioError
 from machine_sim.geometry.corner_blend import CornerBlends, blend_corners
+from machine_sim.geometry.cutter import Cutter
 from machine_sim.geometry.surfaces import BezierPatch
 
 __all__ = [
@@ -42,6 +48,7 @@ __all__ = [
     "ORDERS",
     "Pieces",
     "build_pieces",
+    "contact_poses",
     "inclined_axis",
     "method_label",
     "parse_method_label",
@@ -102,6 +109,12 @@ class LineSet:
         v = np.where(along_u, lev, s)
         return np.stack((u, v), axis=-1)
 
+    def motion(self, r_u: np.ndarray, r_v: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """The direction of motion ``(L, ..., 3)`` at line parameters ``s`` ``(L, ...)`` from the
+        surface's partial derivatives there: r_u on lines along u, r_v on lines along v."""
+        along_u = (self.along == "u").reshape(-1, *([1] * (s.ndim - 1)), 1)
+        return np.where(along_u, r_u, r_v)
+
 
 def grid_lines(n: int, direction: Direction = "both") -> LineSet:
     """The 2(n + 1) isoparametric lines of §6 (or the n + 1 of one direction)."""
@@ -140,6 +153,40 @@ def inclined_axis(
     return ct * sl * x_hat + st * y_hat + ct * cl * normal
 
 
+@dataclass(frozen=True)
+class ContactPoses:
+    """Precision poses at their contact points, every array ``(L, ..., 3)``: the CC points on
+    the surface and its unit normals there, the pose origins (the tips: the CC points
+    themselves without a cutter, the CL points with one) and the unit tool axes; ``poses``
+    the tool frames (``Element`` of shape ``(L, ...)``)."""
+
+    contact_mm: np.ndarray
+    normal: np.ndarray
+    tip_mm: np.ndarray
+    axis: np.ndarray
+    poses: g4.Element
+
+
+def contact_poses(
+    surface: BezierPatch,
+    lines: LineSet,
+    s: np.ndarray,
+    *,
+    lead_rad: float = 0.0,
+    tilt_rad: float = 0.0,
+    cutter: Cutter | None = None,
+) -> ContactPoses:
+    """The precision poses at line parameters ``s`` ``(L, ...)`` with their CC points and
+    design normals (`precision_poses`, which returns the poses alone)."""
+    uv = lines.uv(s)
+    r, r_u, r_v = surface.derivatives(uv[..., 0], uv[..., 1])
+    normal = surface.normal(uv[..., 0], uv[..., 1])
+    x = lines.motion(r_u, r_v, s)
+    z = inclined_axis(normal, x, lead_rad, tilt_rad) if lead_rad or tilt_rad else normal
+    tip = r if cutter is None else cutter.tip_from_contact(r, normal, z)
+    return ContactPoses(r, normal, tip, z, g4.from_frame(tip, x, z))
+
+
 def precision_poses(
     surface: BezierPatch,
     lines: LineSet,
@@ -147,19 +194,16 @@ def precision_poses(
     *,
     lead_rad: float = 0.0,
     tilt_rad: float = 0.0,
+    cutter: Cutter | None = None,
 ) -> tuple[np.ndarray, np.ndarray, g4.Element]:
-    """Points ``(L, ..., 3)``, unit tool axes and poses (``Element`` of shape ``(L, ...)``)
-    at line parameters ``s`` of shape ``(L, ...)``. The tool axis is the surface normal, or
-    with ``lead_rad`` / ``tilt_rad`` inclined from it (`inclined_axis`); local x stays along
-    the motion, made orthogonal to the tool axis."""
-    uv = lines.uv(s)
-    r, r_u, r_v = surface.derivatives(uv[..., 0], uv[..., 1])
-    z = surface.normal(uv[..., 0], uv[..., 1])
-    along_u = (lines.along == "u").reshape(-1, *([1] * (s.ndim - 1)), 1)
-    x = np.where(along_u, r_u, r_v)
-    if lead_rad or tilt_rad:
-        z = inclined_axis(z, x, lead_rad, tilt_rad)
-    return r, z, g4.from_frame(r, x, z)
+    """Pose origins ``(L, ..., 3)``, unit tool axes and poses (``Element`` of shape
+    ``(L, ...)``) at line parameters ``s`` of shape ``(L, ...)``. The tool axis is the
+    surface normal, or with ``lead_rad`` / ``tilt_rad`` inclined from it (`inclined_axis`);
+    local x stays along the motion, made orthogonal to the tool axis. The origin is the
+    surface point, or with a ``cutter`` the CL point that touches the surface there
+    (`Cutter.tip_from_contact`; `contact_poses` keeps the CC points too)."""
+    c = contact_poses(surface, lines, s, lead_rad=lead_rad, tilt_rad=tilt_rad, cutter=cutter)
+    return c.tip_mm, c.axis, c.poses
 
 
 @dataclass(frozen=True)
@@ -180,6 +224,11 @@ class Pieces:
     control_residual_mm: float  # worst miss of a precision pose by the motion (mi, solved)
     spline: g4.PoseSpline | None = None  # the C² spline of each line (spline)
     blends: CornerBlends | None = None  # linear MI with blended corners (blend)
+    # The CC points on the design surface and its unit normals there, (L, n, k, 3): with
+    # contact = "tip" (no cutter) the precision points themselves and the untilted normals.
+    contact_points: np.ndarray | None = None
+    contact_normals: np.ndarray | None = None
+    cutter: Cutter | None = None  # the cutter the precision poses are CL poses of
 
     @property
     def label(self) -> str:
@@ -297,24 +346,32 @@ def build_pieces(
     lead_rad: float = 0.0,
     tilt_rad: float = 0.0,
     corner_tolerance: tuple[float, float] = (0.02, 0.5),
+    cutter: Cutter | None = None,
+    lines: LineSet | None = None,
 ) -> Pieces:
     """The CI or MI pieces of order ``order`` on the n-grid of ``surface``; the tool axes of
-    the precision poses inclined by ``lead_rad`` and ``tilt_rad`` (`precision_poses`).
-    ``corner_tolerance`` is (tip mm, tool axis deg) of the blended corners (``blend``)."""
+    the precision poses inclined by ``lead_rad`` and ``tilt_rad`` (`precision_poses`), their
+    origins the CL points of ``cutter`` (None: the surface points).
+    ``corner_tolerance`` is (tip mm, tool axis deg) of the blended corners (``blend``).
+    ``lines`` replaces the grid (``n`` and ``direction`` then unused): a raster's
+    (`machine_sim.geometry.raster`)."""
+    if lines is None:
+        lines = grid_lines(n, direction)
+    at = _At(surface, lines, lead_rad, tilt_rad, cutter)
     if method == "spline":  # its order is the cubic's whatever a default says
-        return _spline_pieces(surface, n, direction, lead_rad, tilt_rad)
+        return _spline_pieces(at)
     if method == "blend":
-        return _blended_pieces(surface, n, direction, lead_rad, tilt_rad, corner_tolerance)
+        return _blended_pieces(at, corner_tolerance)
     check_method(method, order)
     if control not in ("additive", "solved"):
         raise ScenarioError(
             f"[toolpath] quadratic_control = {control!r}: expected 'additive' (eq. 19) "
             "or 'solved' (eq. 20)"
         )
-    lines = grid_lines(n, direction)
-    s = precision_params(n, order)
+    s = precision_params(lines.n, order)
     s_l = np.broadcast_to(s, (len(lines.along), *s.shape))
-    pts, normals, poses = precision_poses(surface, lines, s_l, lead_rad=lead_rad, tilt_rad=tilt_rad)
+    c = at.poses(s_l)
+    pts, normals, poses = c.tip_mm, c.axis, c.poses
     controls_ci = normals_ci = None
     controls_mi = None
     residual = 0.0
@@ -343,24 +400,35 @@ def build_pieces(
         normals_ci=normals_ci,
         controls_mi=controls_mi,
         control_residual_mm=residual,
+        contact_points=c.contact_mm,
+        contact_normals=c.normal,
+        cutter=at.cutter,
     )
 
 
-def _knot_poses(
-    surface: BezierPatch, n: int, direction: Direction, lead_rad: float, tilt_rad: float
-) -> tuple[LineSet, np.ndarray, np.ndarray, g4.Element]:
-    """The n + 1 precision poses of every grid line: lines, points, tool axes, poses."""
-    lines = grid_lines(n, direction)
-    knots = np.broadcast_to(np.arange(n + 1) / n, (len(lines.along), n + 1))
-    pts, normals, poses = precision_poses(
-        surface, lines, knots, lead_rad=lead_rad, tilt_rad=tilt_rad
-    )
-    return lines, pts, normals, poses
+@dataclass(frozen=True)
+class _At:
+    """Where the precision poses are: the surface, its lines, the incline and the cutter."""
+
+    surface: BezierPatch
+    lines: LineSet
+    lead_rad: float
+    tilt_rad: float
+    cutter: Cutter | None
+
+    def poses(self, s: np.ndarray) -> ContactPoses:
+        incline = {"lead_rad": self.lead_rad, "tilt_rad": self.tilt_rad}
+        return contact_poses(self.surface, self.lines, s, cutter=self.cutter, **incline)
+
+    def knots(self) -> ContactPoses:
+        """The n + 1 precision poses of every line."""
+        n = self.lines.n
+        return self.poses(np.broadcast_to(np.arange(n + 1) / n, (len(self.lines.along), n + 1)))
 
 
 def _whole_line_pieces(
-    surface: BezierPatch,
-    knot_poses: tuple[LineSet, np.ndarray, np.ndarray, g4.Element],
+    at: _At,
+    knots: ContactPoses,
     method: str,
     order: int,
     residual: float,
@@ -368,7 +436,7 @@ def _whole_line_pieces(
 ) -> Pieces:
     """Pieces of a motion along each whole line (the spline, the blended corners): piece j is
     σ in [j, j + 1], its precision items the two end poses."""
-    lines, pts, normals, _ = knot_poses
+    lines, surface = at.lines, at.surface
     n = lines.n
     ends = np.stack((np.arange(n), np.arange(1, n + 1)), axis=-1)  # (n, 2) knot indices
     return Pieces(
@@ -378,42 +446,38 @@ def _whole_line_pieces(
         order=order,
         control="solved" if method == "spline" else "additive",
         precision_s=precision_params(n, 2),
-        precision_points=pts[:, ends],
-        precision_normals=normals[:, ends],
+        precision_points=knots.tip_mm[:, ends],
+        precision_normals=knots.axis[:, ends],
         controls_ci=None,
         normals_ci=None,
         controls_mi=None,
         control_residual_mm=residual,
+        contact_points=knots.contact_mm[:, ends],
+        contact_normals=knots.normal[:, ends],
+        cutter=at.cutter,
         **motion,  # type: ignore[arg-type]
     )
 
 
-def _spline_pieces(
-    surface: BezierPatch, n: int, direction: Direction, lead_rad: float, tilt_rad: float
-) -> Pieces:
+def _spline_pieces(at: _At) -> Pieces:
     """The C² spline through the n + 1 precision poses of each line (`g4.interpolating_spline`)."""
+    n = at.lines.n
     if n < 3:
         raise ScenarioError(
             f"[toolpath] n = {n}: the {SPLINE_LABEL} needs n >= 3 (its not-a-knot ends take "
             "four poses a line)"
         )
-    knot_poses = _knot_poses(surface, n, direction, lead_rad, tilt_rad)
-    spline = g4.interpolating_spline(knot_poses[3])
-    return _whole_line_pieces(surface, knot_poses, "spline", 4, spline.residual, spline=spline)
+    knots = at.knots()
+    spline = g4.interpolating_spline(knots.poses)
+    return _whole_line_pieces(at, knots, "spline", 4, spline.residual, spline=spline)
 
 
-def _blended_pieces(
-    surface: BezierPatch,
-    n: int,
-    direction: Direction,
-    lead_rad: float,
-    tilt_rad: float,
-    corner_tolerance: tuple[float, float],
-) -> Pieces:
+def _blended_pieces(at: _At, corner_tolerance: tuple[float, float]) -> Pieces:
     """Linear MI through the n + 1 precision poses of each line, its interior corners blended
     within ``corner_tolerance`` (`machine_sim.geometry.corner_blend`)."""
+    n = at.lines.n
     if n < 2:
         raise ScenarioError(f"[toolpath] n = {n}: the {BLEND_LABEL} need n >= 2 (a corner)")
-    knot_poses = _knot_poses(surface, n, direction, lead_rad, tilt_rad)
-    blends = blend_corners(knot_poses[3], *corner_tolerance)
-    return _whole_line_pieces(surface, knot_poses, "blend", 2, 0.0, blends=blends)
+    knots = at.knots()
+    blends = blend_corners(knots.poses, *corner_tolerance)
+    return _whole_line_pieces(at, knots, "blend", 2, 0.0, blends=blends)
