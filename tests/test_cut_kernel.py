@@ -392,3 +392,89 @@ def test_sub_step_rule_and_bad_input() -> None:
         sweep_needles(needles, np.zeros((1, 3)), [[0, 0, 2.0]], ball, 0.1)
     with pytest.raises(SurfaceError, match=r"height_mm: expected shape \(100,\)"):
         sweep_needles(needles, np.zeros((1, 3)), [UP], ball, 0.1, height_mm=np.zeros(3))
+
+
+# -- the screen (`_cut_ray._clearance`) and the sleeping needles ------------------------------
+
+
+def profile_distance(h: np.ndarray, rho: np.ndarray, cutter: Cutter) -> np.ndarray:
+    """The distance from meridian points (h, rho) to the cutter's profile region, by brute
+    force: 0 inside, else the nearest of 4001 points along the region's boundary (bottom,
+    corner arc, flank, top), so within about the boundary's sampling step (~L / 1000)."""
+    big_r, r, top = cutter.radius_mm, cutter.corner_radius_mm, cutter.flute_length_mm
+    c = big_r - r
+    t = np.linspace(0.0, 1.0, 1000)
+    arc = np.linspace(-math.pi / 2, 0.0, 1000)
+    boundary = np.concatenate([
+        np.stack([np.zeros_like(t), c * t], axis=1),  # the flat bottom
+        np.stack([r + r * np.sin(arc), c + r * np.cos(arc)], axis=1),  # the corner
+        np.stack([r + (top - r) * t, np.full_like(t, big_r)], axis=1),  # the flank
+        np.stack([np.full_like(t, top), big_r * t], axis=1),  # the top face
+        [[top, 0.0]],
+    ])  # fmt: skip
+    gap = np.min(
+        np.hypot(h[:, None] - boundary[None, :, 0], rho[:, None] - boundary[None, :, 1]), 1
+    )
+    with np.errstate(invalid="ignore"):
+        inside = (h >= 0) & (h <= top) & (rho <= np.nan_to_num(cutter.profile_radius(h), nan=-1))
+    return np.where(inside, 0.0, gap)
+
+
+@pytest.mark.parametrize("cutter", CUTTERS, ids=lambda c: c.label)
+def test_clearance_is_a_lower_bound_on_the_distance(cutter: Cutter) -> None:
+    """Seeded random needle segments near a cutter: wherever the screen's clearance b is
+    positive, every point of the segment (sampled every 2e-3 mm) is at least b from the
+    cutter, less the brute force's own sampling error; and the screen passes on every needle
+    the exact entry says meets the segment. It also screens out a good share."""
+    from machine_sim.evaluate._cut_ray import _clearance
+
+    rng = np.random.default_rng(7)
+    count, lo = 400, -1.0
+    big_r, r, top = cutter.kernel_args()
+    axis = np.array([0.2, -0.1, 1.0])
+    axis /= np.linalg.norm(axis)
+    base = rng.uniform(-1.3, 1.3, (count, 3)) * [big_r, big_r, 2.5] + [0.0, 0.0, 1.5]
+    normal = rng.normal(size=(count, 3)) + np.array([0.0, 0.0, -1.5])
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    hi = rng.uniform(-0.5, 1.0, count)
+    bound = np.array([
+        _clearance(*base[k], *normal[k], *axis, big_r, r, top, lo, hi[k]) for k in range(count)
+    ])  # fmt: skip
+    entry = np.array([
+        entry_heights(Needles(base[k:k + 1], normal[k:k + 1], [1.0], hi[k] + 2.0, -lo),
+                      np.zeros(3), axis, cutter)[0]
+        for k in range(count)
+    ])  # fmt: skip
+    meets = entry < hi
+    assert meets.sum() > 20 and np.all(bound[meets] <= 0.0)
+    clear = bound > 0.0
+    assert clear.sum() > count // 4
+    s = np.linspace(0.0, 1.0, 801)
+    sampling = 2.0 * top / 999  # the brute force's boundary step, generously
+    for k in np.flatnonzero(clear):
+        p = base[k] + (lo + s[:, None] * (hi[k] - lo)) * normal[k]
+        h = p @ axis
+        rho = np.linalg.norm(p - h[:, None] * axis, axis=1)
+        assert profile_distance(h, rho, cutter).min() >= bound[k] - sampling
+
+
+@pytest.mark.parametrize("cutter", CUTTERS, ids=lambda c: c.label)
+def test_screened_sweep_is_the_unscreened_one_bit_for_bit(cutter: Cutter) -> None:
+    """A seeded wandering path with a turning axis over a convex cylinder: the screened
+    sweep (sleeping needles, `_clearance`) leaves the heights of ray-testing every needle
+    near every instance, bit for bit, with far fewer ray tests."""
+    rng = np.random.default_rng(11)
+    needles = needles_on_patch(cylinder(20.0, 10.0, convex=True), 0.1, 0.5, 1.0)
+    count = 400
+    angle = math.pi / 2 + np.cumsum(rng.normal(scale=0.004, size=count))
+    x = 2.0 + np.cumsum(np.abs(rng.normal(scale=0.03, size=count)))
+    radial = np.stack([np.zeros(count), np.cos(angle), np.sin(angle)], axis=1)
+    axis = radial + rng.normal(scale=0.05, size=(count, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    dip = 0.05 * np.sin(np.linspace(0.0, 6.0, count))  # into the surface and out of it
+    tip = radial * (20.0 - dip)[:, None] + np.stack([x, 0 * x, 0 * x], axis=1)
+    screened = sweep_needles(needles, tip, axis, cutter, 0.1)
+    every = sweep_needles(needles, tip, axis, cutter, 0.1, screen=False)
+    np.testing.assert_array_equal(screened.height_mm, every.height_mm)
+    assert np.sum(every.height_mm < 0.5) > 500
+    assert screened.ray_tests * 3 < every.ray_tests and every.screened == 0

@@ -27,6 +27,17 @@ torus quartic, without forming the quartic (whose coefficients lose half the dig
 tangent ray). The step tolerance is 1e-13 mm; a graze, where the root is double, converges
 linearly and is stopped after 64 steps (2⁻⁶⁴ of the first gap).
 
+The sweep (`sweep_kernel`) does not ray-test every needle near every cutter instance:
+`_clearance` bounds a needle segment's distance to the instance from below (the convexity
+of K again), and a needle that far away sleeps until the cutter can have moved that far
+(every cutter point moves at most |Δtip| + sqrt(L² + R²) |Δaxis| from one instance to the
+next). The instances are cut in blocks of `_BLOCK`, each block backwards: a cutter
+advancing into the stock cuts each needle under its leading edge deeper at every instance,
+so the block's last instance is ray-tested first and the others then find the needle
+already below them (screened, not tested). A needle keeps the lowest of its entries, so
+neither the order nor the screen changes a height: the result is bit for bit that of
+testing every needle at every instance in order (tests/test_cut_kernel.py).
+
 The shank above the flute length is not part of the solid: it is the same cylinder in shape,
 but a contact above L is a holder or shank collision, not a cut, and the spatial index stays
 bounded by L (docs/cut_method.md).
@@ -44,6 +55,11 @@ __all__ = ["needle_entries", "sweep_kernel"]
 _NEWTON_STEP_MM = 1e-13  # the last Newton step; the error after it is ~step² / curvature
 _NEWTON_MAX = 64  # a graze (double root) halves its gap each step: 2⁻⁶⁴ of it is left
 _NO_ENTRY = math.inf
+# The screen passes a needle this close to the cutter on to the exact entry (rounding).
+_SCREEN_MARGIN_MM = 1e-9
+# The sweep cuts its instances in blocks of this many, each block backwards (sweep_kernel).
+_BLOCK = 16
+_HALF_DIAGONAL = 0.5 * math.sqrt(3.0) * (1.0 + 1e-12)  # of a unit cube, rounded up
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -53,15 +69,16 @@ def _dot(x0: float, x1: float, x2: float, y0: float, y1: float, y2: float) -> fl
 
 @njit(cache=True, nogil=True)
 def _entry(
-    d: np.ndarray, n: np.ndarray, a: np.ndarray, big_r: float, r: float, top: float,
-    lo: float, hi: float,
+    dx: float, dy: float, dz: float, nx: float, ny: float, nz: float, ax: float, ay: float,
+    az: float, big_r: float, r: float, top: float, lo: float, hi: float,
 ) -> float:  # fmt: skip
     """The lowest s in [lo, hi) where the line ``tip + d + s n`` is inside the cutter of
-    axis ``a`` and sizes (R, r, L = ``top``); +inf where there is none."""
-    h0 = _dot(d[0], d[1], d[2], a[0], a[1], a[2])
-    nh = _dot(n[0], n[1], n[2], a[0], a[1], a[2])
-    q0x, q0y, q0z = d[0] - h0 * a[0], d[1] - h0 * a[1], d[2] - h0 * a[2]
-    qnx, qny, qnz = n[0] - nh * a[0], n[1] - nh * a[1], n[2] - nh * a[2]
+    axis ``a`` and sizes (R, r, L = ``top``); +inf where there is none. (Scalars, not
+    array rows: a row view passed to a compiled call costs reference counting.)"""
+    h0 = _dot(dx, dy, dz, ax, ay, az)
+    nh = _dot(nx, ny, nz, ax, ay, az)
+    q0x, q0y, q0z = dx - h0 * ax, dy - h0 * ay, dz - h0 * az
+    qnx, qny, qnz = nx - nh * ax, ny - nh * ay, nz - nh * az
     # Every point of K has 0 <= h <= L and rho <= R: cut [lo, hi] to that slab and cylinder.
     if nh > 0.0:
         lo, hi = max(lo, -h0 / nh), min(hi, (top - h0) / nh)
@@ -92,9 +109,34 @@ def _entry(
         best = (r - h0) / nh
     if r <= 0.0 or best == lo:
         return best  # a flat end's M is its bottom disc, inside C
-    return min(
-        best, _entry_m(h0, nh, q0x, q0y, q0z, qnx, qny, qnz, big_r - r, r, lo, min(hi, best))
-    )
+    if big_r - r <= 0.0:  # a ball: M is the sphere of centre tip + r a
+        m = _entry_ball(h0 - r, nh, q0x, q0y, q0z, qnx, qny, qnz, r, lo, hi)
+    else:
+        m = _entry_m(h0, nh, q0x, q0y, q0z, qnx, qny, qnz, big_r - r, r, lo, min(hi, best))
+    return min(best, m)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _entry_ball(
+    w0: float, nh: float, q0x: float, q0y: float, q0z: float, qnx: float, qny: float,
+    qnz: float, r: float, lo: float, hi: float,
+) -> float:  # fmt: skip
+    """The first s in [lo, hi) inside the sphere of radius r about the centre, the line
+    being (w0 + s nh) a + q0 + s qn relative to it: |p(s)|² = r² is s² + 2 b s + k = 0 (a
+    unit needle), its roots by Vieta's stable pair; +inf where the line misses."""
+    b = w0 * nh + _dot(q0x, q0y, q0z, qnx, qny, qnz)
+    k = w0 * w0 + _dot(q0x, q0y, q0z, q0x, q0y, q0z) - r * r
+    disc = b * b - k
+    if disc < 0.0:
+        return _NO_ENTRY
+    root = -(b + math.copysign(math.sqrt(disc), b))
+    if root == 0.0:
+        s1 = s2 = 0.0
+    else:
+        s1, s2 = min(root, k / root), max(root, k / root)
+    if s2 < lo or s1 >= hi:
+        return _NO_ENTRY
+    return max(s1, lo)
 
 
 @njit(cache=True, nogil=True)
@@ -130,31 +172,150 @@ def _entry_m(
 
 
 @njit(cache=True, nogil=True)
+def _clearance(
+    dx: float, dy: float, dz: float, nx: float, ny: float, nz: float, ax: float, ay: float,
+    az: float, big_r: float, r: float, top: float, lo: float, hi: float,
+) -> float:  # fmt: skip
+    """A lower bound on the distance from the needle segment ``tip + d + s n``, s in
+    [lo, hi], to the cutter K; <= 0 where the segment may meet K (test it with `_entry`).
+
+    f(s) = dist(p(s), K) is convex in s (K is convex), so below the top point p(hi)
+    f(s) >= f(hi) - f'(hi) (hi - s): over the segment f >= f(hi) when f'(hi) <= 0 (the
+    distance grows down the needle), else f >= f(hi) - f'(hi) (hi - lo). K is a solid of
+    revolution, so f(hi) and its gradient come from the meridian plane (height h, radius
+    rho) of p(hi): the distance to the profile region {0 <= h <= L, rho <= R, the corner
+    disc of centre (h, rho) = (r, c) and radius r below h = r}. `_SCREEN_MARGIN_MM` is
+    taken off for rounding."""
+    px, py, pz = dx + hi * nx, dy + hi * ny, dz + hi * nz
+    h = _dot(px, py, pz, ax, ay, az)
+    qx, qy, qz = px - h * ax, py - h * ay, pz - h * az
+    rho = math.sqrt(qx * qx + qy * qy + qz * qz)
+    c = big_r - r
+    gr = 0.0
+    if rho <= c:  # under the flat bottom (or the ball's axis)
+        if h < 0.0:
+            dist, gh = -h, -1.0
+        elif h > top:
+            dist, gh = h - top, 1.0
+        else:
+            return 0.0
+    elif h < r:  # beside the corner: the distance to its disc
+        eh, er = h - r, rho - c
+        e = math.sqrt(eh * eh + er * er)
+        if e <= r:
+            return 0.0
+        dist, gh, gr = e - r, eh / e, er / e
+    elif h <= top:  # beside the flutes' cylinder
+        if rho <= big_r:
+            return 0.0
+        dist, gh, gr = rho - big_r, 0.0, 1.0
+    elif rho <= big_r:  # above the top face
+        dist, gh = h - top, 1.0
+    else:  # beyond the top rim
+        eh, er = h - top, rho - big_r
+        e = math.sqrt(eh * eh + er * er)
+        dist, gh, gr = e, eh / e, er / e
+    slope = gh * _dot(nx, ny, nz, ax, ay, az)
+    if gr != 0.0:
+        slope += gr * _dot(qx, qy, qz, nx, ny, nz) / rho
+    if slope > 0.0:
+        dist -= slope * (hi - lo)
+    return dist - _SCREEN_MARGIN_MM
+
+
+@njit(cache=True, nogil=True)
 def needle_entries(
     base: np.ndarray, normal: np.ndarray, tip: np.ndarray, axis: np.ndarray,
     sizes: np.ndarray, lo: float, hi: np.ndarray, out: np.ndarray,
 ) -> None:  # fmt: skip
     """For every needle k, ``out[k]`` = the entry s into one cutter (``sizes`` = R, r, L) in
     [lo, hi[k]), +inf where none: every needle tested, no index (for tests and checks)."""
-    d = np.empty(3)
+    ax, ay, az = axis[0], axis[1], axis[2]
     for k in range(base.shape[0]):
-        for j in range(3):
-            d[j] = base[k, j] - tip[j]
-        out[k] = _entry(d, normal[k], axis, sizes[0], sizes[1], sizes[2], lo, hi[k])
+        out[k] = _entry(
+            base[k, 0] - tip[0], base[k, 1] - tip[1], base[k, 2] - tip[2], normal[k, 0],
+            normal[k, 1], normal[k, 2], ax, ay, az, sizes[0], sizes[1], sizes[2], lo, hi[k],
+        )  # fmt: skip
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _segment_gap(
+    grid: np.ndarray, ix: int, iy: int, iz: int, tip: np.ndarray, ax: float, ay: float,
+    az: float, top: float,
+) -> float:  # fmt: skip
+    """A lower bound on the distance from the points of cell (ix, iy, iz) to the axis
+    segment [tip, tip + L a]: its centre's distance minus the half diagonal."""
+    cell = grid[3]
+    dx = grid[0] + (ix + 0.5) * cell - tip[0]
+    dy = grid[1] + (iy + 0.5) * cell - tip[1]
+    dz = grid[2] + (iz + 0.5) * cell - tip[2]
+    t = min(max(_dot(dx, dy, dz, ax, ay, az), 0.0), top)
+    ex, ey, ez = dx - t * ax, dy - t * ay, dz - t * az
+    return math.sqrt(ex * ex + ey * ey + ez * ez) - _HALF_DIAGONAL * cell
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _cut_cell(
+    k0: int, k1: int, tip: np.ndarray, a: np.ndarray, sizes: np.ndarray, base: np.ndarray,
+    normal: np.ndarray, height: np.ndarray, lo: float, radius: float, screen: bool,
+    counts: np.ndarray, moved: float, wake: np.ndarray,
+) -> float:  # fmt: skip
+    """Cut needles k0 to k1 - 1 (one cell) by one instance (`_cut_instance`); returns the
+    earliest wake among them (+inf without ``screen``)."""
+    big_r, r, top = sizes[0], sizes[1], sizes[2]
+    ax, ay, az = a[0], a[1], a[2]
+    earliest = math.inf
+    for k in range(k0, k1):
+        if screen and wake[k] > moved:
+            earliest = min(earliest, wake[k])
+            continue
+        dx, dy, dz = base[k, 0] - tip[0], base[k, 1] - tip[1], base[k, 2] - tip[2]
+        # quick reject: the base's distance to the axis segment
+        t = min(max(_dot(dx, dy, dz, ax, ay, az), 0.0), top)
+        ex, ey, ez = dx - t * ax, dy - t * ay, dz - t * az
+        e2 = ex * ex + ey * ey + ez * ez
+        if e2 > radius * radius:
+            if screen:
+                wake[k] = moved + (math.sqrt(e2) - radius)
+                earliest = min(earliest, wake[k])
+            continue
+        nx, ny, nz, hi = normal[k, 0], normal[k, 1], normal[k, 2], height[k]
+        if screen:
+            counts[2] += 1
+            gap = _clearance(dx, dy, dz, nx, ny, nz, ax, ay, az, big_r, r, top, lo, hi)
+            wake[k] = moved + max(gap, 0.0)
+            earliest = min(earliest, wake[k])
+            if gap > 0.0:
+                continue
+        counts[1] += 1
+        s = _entry(dx, dy, dz, nx, ny, nz, ax, ay, az, big_r, r, top, lo, hi)
+        height[k] = min(hi, s)
+    return earliest
 
 
 @njit(cache=True, nogil=True)
 def _cut_instance(
     tip: np.ndarray, a: np.ndarray, sizes: np.ndarray, base: np.ndarray, normal: np.ndarray,
     height: np.ndarray, lo: float, reach: float, grid: np.ndarray, dims: np.ndarray,
-    start: np.ndarray, order: np.ndarray, d: np.ndarray,
-) -> int:  # fmt: skip
-    """Cut every needle near one cutter instance; returns the number of ray tests made.
+    start: np.ndarray, screen: bool, counts: np.ndarray, moved: float, wake: np.ndarray,
+    cell_wake: np.ndarray,
+) -> None:  # fmt: skip
+    """Cut every needle near one cutter instance; adds the needles screened (`_clearance`)
+    and the ray tests made (`_entry`) to ``counts[2]`` and ``counts[1]``.
 
-    ``grid`` = (origin x, y, z, cell size); ``start``/``order`` the needles of each cell
-    (CSR). The instance lies within R of its axis segment [tip, tip + L a]; a needle can
-    meet it only if its base is within R + ``reach`` (the needle's longest half) of it."""
+    ``grid`` = (origin x, y, z, cell size); the needles are sorted by cell, cell c holding
+    needles ``start[c]`` to ``start[c + 1] - 1`` (CSR: each cell's needles are contiguous
+    in memory). The instance lies within R of its axis segment [tip, tip + L a]; a needle can
+    meet it only if its base is within R + ``reach`` (the needle's longest half) of it.
+
+    With ``screen``, a needle found at least a distance b from the instance (the axis
+    segment's reach, or `_clearance`) is not looked at again until the cutter has moved b:
+    ``moved`` is the path's running bound on how far any cutter point has moved
+    (`sweep_kernel`), and the needle sleeps until ``wake[k]`` = moved + b, a cell until the
+    earliest of its needles (``cell_wake``). Its segment only shortens meanwhile, so the
+    bound holds: the heights are those of testing every needle (``screen`` = False)."""
     big_r, top = sizes[0], sizes[2]
+    ax, ay, az = a[0], a[1], a[2]
     radius = big_r + reach
     cell = grid[3]
     lo_c = np.empty(3, np.int64)
@@ -164,24 +325,23 @@ def _cut_instance(
         low, high = min(tip[j], end) - radius, max(tip[j], end) + radius
         lo_c[j] = max(0, math.floor((low - grid[j]) / cell))
         hi_c[j] = min(dims[j] - 1, math.floor((high - grid[j]) / cell))
-    tests = 0
     for ix in range(lo_c[0], hi_c[0] + 1):
         for iy in range(lo_c[1], hi_c[1] + 1):
             for iz in range(lo_c[2], hi_c[2] + 1):
                 c = (ix * dims[1] + iy) * dims[2] + iz
-                for m in range(start[c], start[c + 1]):
-                    k = order[m]
-                    for j in range(3):
-                        d[j] = base[k, j] - tip[j]
-                    # quick reject: the base's distance to the axis segment
-                    t = min(max(_dot(d[0], d[1], d[2], a[0], a[1], a[2]), 0.0), top)
-                    ex, ey, ez = d[0] - t * a[0], d[1] - t * a[1], d[2] - t * a[2]
-                    if ex * ex + ey * ey + ez * ez > radius * radius:
+                if start[c] == start[c + 1] or (screen and cell_wake[c] > moved):
+                    continue
+                if screen:  # the cell's ball (centre, half diagonal) against the reach
+                    gap = _segment_gap(grid, ix, iy, iz, tip, ax, ay, az, top) - radius
+                    if gap > 0.0:
+                        cell_wake[c] = moved + gap
                         continue
-                    tests += 1
-                    s = _entry(d, normal[k], a, big_r, sizes[1], top, lo, height[k])
-                    height[k] = min(height[k], s)
-    return tests
+                earliest = _cut_cell(
+                    start[c], start[c + 1], tip, a, sizes, base, normal, height, lo, radius,
+                    screen, counts, moved, wake,
+                )  # fmt: skip
+                if screen:
+                    cell_wake[c] = earliest
 
 
 @njit(cache=True, nogil=True)
@@ -207,37 +367,77 @@ def _parts(tip: np.ndarray, axis: np.ndarray, i: int, rule: np.ndarray, arm: flo
     return max(1, math.ceil(need))
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _advance(
+    motion: np.ndarray, last: np.ndarray, t: np.ndarray, a: np.ndarray, arm: float
+) -> None:  # fmt: skip
+    """Add to the running bound ``motion[0]`` how far any cutter point moves from the
+    instance ``last`` (tip, axis) to (``t``, ``a``), compensated in ``motion[1]``."""
+    dt = math.sqrt((t[0] - last[0]) ** 2 + (t[1] - last[1]) ** 2 + (t[2] - last[2]) ** 2)
+    da = math.sqrt((a[0] - last[3]) ** 2 + (a[1] - last[4]) ** 2 + (a[2] - last[5]) ** 2)
+    step = dt + arm * da - motion[1]
+    total = motion[0] + step
+    motion[1] = (total - motion[0]) - step
+    motion[0] = total
+
+
 @njit(cache=True, nogil=True)
 def sweep_kernel(
     tip: np.ndarray, axis: np.ndarray, sizes: np.ndarray, rule: np.ndarray, base: np.ndarray,
     normal: np.ndarray, height: np.ndarray, lo: float, reach: float, grid: np.ndarray,
-    dims: np.ndarray, start: np.ndarray, order: np.ndarray,
+    dims: np.ndarray, start: np.ndarray, screen: bool,
 ) -> np.ndarray:  # fmt: skip
     """Sweep the cutter through the poses (``tip``, ``axis``: (M, 3)) into ``height``.
 
     Between poses i and i + 1 `_parts` instances are placed, the tip interpolated linearly
-    and the axis normalised (every point of the cutter is within sqrt(L² + R²) of the
-    tip). Returns (instances, ray tests)."""
+    and the axis normalised. From one instance to the next no cutter point moves more than
+    |Δtip| + sqrt(L² + R²) |Δaxis| (the cutter is a solid of revolution: the turn taking
+    a to a' moves a point at distance rho from the tip by at most rho |a' - a|); the running
+    sum of that bound (compensated, so that its rounding stays ~1e-12 mm) is what
+    ``screen`` lets needles sleep against (`_cut_instance`). The instances are cut in
+    blocks of `_BLOCK`, each backwards (module docstring); the bound is summed in the order
+    they are cut. ``screen`` = False ray-tests every candidate, the same heights (the
+    benchmark's baseline). Returns (instances, ray tests, screened)."""
     arm = math.sqrt(sizes[2] * sizes[2] + sizes[0] * sizes[0])
-    t = np.empty(3)
-    a = np.empty(3)
-    d = np.empty(3)
-    counts = np.zeros(2, np.int64)
+    block_t = np.empty((_BLOCK, 3))
+    block_a = np.empty((_BLOCK, 3))
+    last = np.empty(6)  # the previous instance cut: tip, axis
+    counts = np.zeros(3, np.int64)
+    wake = np.zeros(base.shape[0])
+    cell_wake = np.zeros(start.shape[0] - 1)
+    motion = np.zeros(2)  # the running motion bound and its Kahan compensation
     m = tip.shape[0]
+    filled = 0
     for i in range(m):
         parts = _parts(tip, axis, i, rule, arm) if i + 1 < m else 1
         for p in range(parts):
             w = p / parts
             for j in range(3):
-                t[j] = tip[i, j] + (w * (tip[i + 1, j] - tip[i, j]) if w > 0.0 else 0.0)
-                a[j] = axis[i, j] + (w * (axis[i + 1, j] - axis[i, j]) if w > 0.0 else 0.0)
-            size = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
-            for j in range(3):
-                a[j] /= size
-            counts[0] += 1
-            counts[1] += _cut_instance(
-                t, a, sizes, base, normal, height, lo, reach, grid, dims, start, order, d
+                block_t[filled, j] = tip[i, j] + (
+                    w * (tip[i + 1, j] - tip[i, j]) if w > 0.0 else 0.0
+                )
+                block_a[filled, j] = axis[i, j] + (
+                    w * (axis[i + 1, j] - axis[i, j]) if w > 0.0 else 0.0
+                )
+            size = math.sqrt(
+                block_a[filled, 0] ** 2 + block_a[filled, 1] ** 2 + block_a[filled, 2] ** 2
             )
+            for j in range(3):
+                block_a[filled, j] /= size
+            filled += 1
+            if filled == _BLOCK or (i + 1 == m and p + 1 == parts):
+                for b in range(filled - 1, -1, -1):  # the block backwards (docstring)
+                    t, a = block_t[b], block_a[b]
+                    if counts[0] > 0:
+                        _advance(motion, last, t, a, arm)
+                    for j in range(3):
+                        last[j], last[3 + j] = t[j], a[j]
+                    counts[0] += 1
+                    _cut_instance(
+                        t, a, sizes, base, normal, height, lo, reach, grid, dims, start,
+                        screen, counts, motion[0], wake, cell_wake,
+                    )  # fmt: skip
+                filled = 0
     return counts
 
 

@@ -11,8 +11,10 @@ left is the signed deviation of the machined surface: + excess, − gouge.
 The sweep is continuous in the sense of the sub-step rule `sub_step_rule`: between two poses
 the cutter is placed often enough that no cutter point moves more than the resolution and
 the cusps left between instances stay within a height tolerance (1 µm by default). A
-uniform grid of the needles' base points (cell ≈ cutter radius + needle reach) gives each
-instance only the needles near its axis segment.
+uniform grid of the needles' base points (cells a quarter of the cutter radius + needle
+reach) gives each instance only the needles near its axis segment, and a screen lets the
+needles an instance cannot reach sleep until the cutter has moved far enough to reach them,
+without changing any height (`machine_sim.evaluate._cut_ray`).
 """
 
 from __future__ import annotations
@@ -45,6 +47,9 @@ __all__ = [
 HEIGHT_TOL_MM = 1e-3
 # Arc lengths of the patch are estimated on this many parameter lines each way.
 _LENGTH_SAMPLES = 33
+# The index's cell, as a fraction of the reach of a cutter instance (R + the needle's longest
+# half): the instance visits the cells its reach's bounding box overlaps.
+_CELL_FRACTION = 0.25
 # The index has at most this many cells per needle (a small cutter on a large part would
 # otherwise ask for a huge, nearly empty 3-D grid); the cell grows to keep to it.
 _CELLS_PER_NEEDLE = 8
@@ -177,12 +182,14 @@ def sub_step_rule(
 
 
 class Sweep(NamedTuple):
-    """What `sweep_needles` did: the heights, the cutter instances placed and the needle–
-    cutter ray tests made (the quick distance rejections not counted)."""
+    """What `sweep_needles` did: the heights, the cutter instances placed, the needle–cutter
+    ray tests made and the needles screened before them (`_cut_ray._misses`; the quick
+    distance rejections to the axis are not counted)."""
 
     height_mm: NDArray[np.float64]
     instances: int
     ray_tests: int
+    screened: int = 0
 
 
 def _index(
@@ -226,10 +233,14 @@ def sweep_needles(
     resolution_mm: float,
     height_tol_mm: float = HEIGHT_TOL_MM,
     height_mm: NDArray[np.float64] | None = None,
+    *,
+    screen: bool = True,
 ) -> Sweep:
     """Sweep ``cutter`` through the M consecutive poses (``tip_mm``, unit ``axis``: (M, 3),
     workpiece frame) and cut the needles, sub-stepped by `sub_step_rule`;
-    ``height_mm`` continues from an earlier window's heights (it is not changed)."""
+    ``height_mm`` continues from an earlier window's heights (it is not changed).
+    ``screen = False`` ray-tests every needle near each instance instead of screening
+    them first: the same heights, bit for bit, slower (the benchmark's baseline)."""
     tip, a = _poses(tip_mm, axis)
     rule = sub_step_rule(cutter, resolution_mm, height_tol_mm)
     height = needles.stock_height() if height_mm is None else np.array(height_mm, dtype=float)
@@ -241,12 +252,15 @@ def sweep_needles(
         return Sweep(height, 0, 0)
     sizes = np.array(cutter.kernel_args(), dtype=float)
     reach = max(needles.above_mm, needles.below_mm)
-    grid, dims, start, order = _index(needles.base_mm, sizes[0] + reach)
+    grid, dims, start, order = _index(needles.base_mm, _CELL_FRACTION * (sizes[0] + reach))
+    # the kernel walks each cell's needles in memory order: sorted copies, scattered back
+    sorted_height = height[order]
     counts = sweep_kernel(
-        tip, a, sizes, rule, needles.base_mm, needles.normal, height,
-        -needles.below_mm, reach, grid, dims, start, order,
+        tip, a, sizes, rule, needles.base_mm[order], needles.normal[order], sorted_height,
+        -needles.below_mm, reach, grid, dims, start, screen,
     )  # fmt: skip
-    return Sweep(height, int(counts[0]), int(counts[1]))
+    height[order] = sorted_height
+    return Sweep(height, int(counts[0]), int(counts[1]), int(counts[2]))
 
 
 def cut_needles(
