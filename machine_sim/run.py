@@ -46,8 +46,9 @@ from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
 from machine_sim.geometry.cutter import Cutter
 from machine_sim.geometry.paper_motions import MotionPath, build_motion
 from machine_sim.geometry.placement import part_rotation, place_patch
+from machine_sim.geometry.raster import raster_lines
 from machine_sim.geometry.surfaces import BezierPatch
-from machine_sim.geometry.toolpath import Pieces, build_pieces, precision_poses
+from machine_sim.geometry.toolpath import LineSet, Pieces, build_pieces, precision_poses
 from machine_sim.machine.kinematics import forward_kinematics
 from machine_sim.machine.model import Machine, load_machine
 from machine_sim.machine.servo_schema import ServoSpec
@@ -117,11 +118,35 @@ def _placed_surface(scenario: Scenario, machine: Machine) -> BezierPatch:
 
 
 def _precision_frames(pieces: Pieces, lead_rad: float, tilt_rad: float) -> np.ndarray:
+    """The n + 1 precision poses of every line ``(P, 4, 4)``: CL poses with the pieces' cutter."""
     n = pieces.lines.n
     s = np.broadcast_to(np.arange(n + 1) / n, (len(pieces.lines.along), n + 1))
-    incline = {"lead_rad": lead_rad, "tilt_rad": tilt_rad}
-    _, _, poses = precision_poses(pieces.surface, pieces.lines, s, **incline)
+    _, _, poses = precision_poses(
+        pieces.surface, pieces.lines, s, lead_rad=lead_rad, tilt_rad=tilt_rad, cutter=pieces.cutter
+    )
     return poses.as_matrix().reshape(-1, 4, 4)
+
+
+def _contact_cutter(scenario: Scenario) -> Cutter | None:
+    """The cutter the precision poses are CL poses of: the ``[tool]``'s with ``contact =
+    "cutter"`` (its default), None with ``contact = "tip"`` or without a ``[tool]``."""
+    return scenario.cutter() if scenario.contact == "cutter" else None
+
+
+def _lines(scenario: Scenario, surface: BezierPatch) -> LineSet | None:
+    """The raster's lines with ``[toolpath] pattern = "raster"`` (None: the grid of n)."""
+    tp = scenario.toolpath
+    if tp.pattern != "raster":
+        return None
+    assert tp.stepover_mm is not None
+    return raster_lines(
+        surface,
+        tp.stepover_mm,
+        pose_spacing_mm=tp.pose_spacing_mm,
+        poses_per_line=tp.poses_per_line,
+        zigzag=tp.raster == "zigzag",
+        along=tp.raster_direction,
+    )
 
 
 def build_path(
@@ -147,9 +172,15 @@ def build_path(
     with _located(path, "[surface]"):
         surface = _placed_surface(scenario, machine)
     incline = {"lead_rad": np.radians(tp.lead_deg), "tilt_rad": np.radians(tp.tilt_deg)}
+    with _located(path, "[toolpath]"):
+        lines = _lines(scenario, surface)
+    cutter = _contact_cutter(scenario)
     if tp.method == "axis":
         with _located(path, "[toolpath] precision poses"):
-            axis = build_axis_pieces(surface, tp.n, machine, direction=tp.direction, **incline)
+            axis = build_axis_pieces(
+                surface, tp.n, machine, direction=tp.direction, cutter=cutter, lines=lines,
+                **incline,
+            )  # fmt: skip
         return axis, surface, axis.precision_frames.reshape(-1, 4, 4)
     with _located(path, "[toolpath]"):
         pieces = build_pieces(
@@ -163,6 +194,8 @@ def build_path(
                 scenario.machine.corner_tolerance_mm,
                 scenario.machine.corner_axis_tolerance_deg,
             ),
+            cutter=cutter,
+            lines=lines,
             **incline,
         )
         pieces = _resolved_blends(pieces)
@@ -665,6 +698,15 @@ def circular_test_figures(spec: CircularTestSpec, result: RunResult) -> dict[str
     return {"plane": spec.plane, "radius_mm": spec.radius_mm, **figures}
 
 
+def _pieces_a_line(scenario: Scenario, path: PassPath) -> int | None:
+    """The report's n: the pieces a line of the grid, or of a raster's passes (from its
+    step-over and pose spacing); None for a program or a motion."""
+    if scenario.surface is None or scenario.program is not None:
+        return None
+    lines = getattr(path, "lines", None)
+    return int(lines.n) if lines is not None else scenario.toolpath.n
+
+
 def _report(
     scenario: Scenario,
     result: RunResult,
@@ -678,9 +720,7 @@ def _report(
         "scenario": scenario.name,
         "file": scenario.path,
         "method": result.method,
-        "n": scenario.toolpath.n
-        if scenario.surface is not None and scenario.program is None
-        else None,
+        "n": _pieces_a_line(scenario, path),
         "feed_mm_min": ms.feed_mm_min,
         "feed_scheduling": ms.feed_scheduling,
         "servo_rate_hz": ms.servo_rate_hz,
@@ -762,6 +802,7 @@ def run_scenario(
         sig["tool_sim"],
         tool_axis_of_axes=sig.pop("tool_axis_of_axes"),
         clamp=scenario.surface is not None and scenario.surface.clamp,
+        cutter=_contact_cutter(scenario),  # CL poses: the cutter's clearance, not the tip's
     )
     if isinstance(path, ProgramPath):
         errors |= _program_errors(path, sig)

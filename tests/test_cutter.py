@@ -411,7 +411,9 @@ def test_clearance_is_the_cutters_least_distance(kind: str) -> None:
     bull nose at leads of 1, 3 and 10 deg (where the fixed point n -> f -> c diverges for
     the D10): the clearance is the least signed distance of the tip and of 1440 sampled
     points of the corner circle, minus r, to 1e-9 mm above and the sampling's bound
-    (R - r) (pi / 1440)^2 below."""
+    (R - r) dθ² / 8 below ((R - r) dθ at the patch's edge). Circle points over no part of
+    the patch (feet beyond its uv square: the D10 reaches past the edges) do not count,
+    here as in the clearance."""
     rng = np.random.default_rng(5)
     part = random_part(3, kind)  # type: ignore[arg-type]
     lines = grid_lines(5)
@@ -437,10 +439,14 @@ def test_clearance_is_the_cutters_least_distance(kind: str) -> None:
                 np.cos(theta)[None, :, None] * e1[:, None]
                 + np.sin(theta)[None, :, None] * e2[:, None]
             )
-            brute = np.minimum(
-                part.signed_distance(ring).min(axis=1) - r, part.signed_distance(tip)
-            )
+            d_ring, uv_ring = part.signed_distance_and_uv(ring)
+            over = np.all((uv_ring >= -1e-3) & (uv_ring <= 1 + 1e-3), axis=-1)
+            ring_min = np.where(over, d_ring, np.inf).min(axis=1)
+            brute = np.minimum(ring_min - r, part.signed_distance(tip))
             label = f"{cutter.label} lead {lead_deg}"
             assert np.all(gap <= brute + 1e-9), f"{label}: {np.max(gap - brute):.3g} mm above"
-            bound = (big_r - r) * (np.pi / len(theta)) ** 2
+            # between samples h is off by (R - r) dθ² / 8 at most, and where the circle
+            # leaves the patch its last sample over it by up to |h'| dθ <= (R - r) dθ
+            dtheta = 2.0 * np.pi / len(theta)
+            bound = (big_r - r) * np.where(over.all(axis=1), dtheta**2 / 8, dtheta)
             assert np.all(gap >= brute - bound), f"{label}: {np.max(brute - gap):.3g} mm below"

@@ -5,11 +5,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from machine_sim.cli import main
 from machine_sim.errors import ScenarioError
 from machine_sim.geometry.cutter import Cutter
+from machine_sim.geometry.raster import raster_lines
+from machine_sim.run import run_scenario
 from machine_sim.scenario import load_scenario
 
 _SURFACE = '[surface]\npaper = "bicubic"\n'
@@ -137,3 +140,86 @@ def test_raster_keys(tmp_path: Path) -> None:
         None,
     )
     assert (tp.raster, tp.raster_direction) == ("oneway", "v")
+
+
+# -- the wiring: a [tool] makes the run's precision poses CL poses, its errors clearances --------
+
+_RASTER_RUN = """
+name = "raster_cl"
+[surface]
+paper = "bicubic"
+scale = 3.0            # an 18 x 18 mm part
+[toolpath]
+pattern = "raster"
+stepover_mm = 6.0
+pose_spacing_mm = 3.0
+method = "mi"
+order = 2
+lead_deg = 5.0
+{contact}
+[machine]
+feed_mm_min = 3000
+part_offset_mm = [-9.0, -9.0, 0.0]
+[tool]
+shape = "bull"
+diameter_mm = 4.0
+corner_radius_mm = 1.0
+[stock]
+cut = false
+"""
+
+
+@pytest.fixture(scope="module")
+def raster_runs(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """The raster scenario run with contact = "cutter" (its default) and "tip"."""
+    out = {}
+    for contact in ("cutter", "tip"):
+        path = tmp_path_factory.mktemp(contact) / "raster_cl.toml"
+        path.write_text(_RASTER_RUN.format(contact=f'contact = "{contact}"'))
+        out[contact] = run_scenario(load_scenario(path))
+    return out
+
+
+def test_a_raster_run_uses_cl_poses_and_measures_the_cutter(raster_runs: dict) -> None:
+    """The run's precision poses are the raster's (5 passes of 8 poses on the 18 mm part) and,
+    with contact = "cutter", CL poses: the bull touches the placed surface at every one of
+    them (clearance <= 1e-9 mm, and 0 to 1e-9 mm at most), while with contact = "tip" its
+    corner dips into it by about
+    (R - r) sin(lead) + r (1 - cos(lead)) = 0.091 mm on a plane. The interpolation error is
+    the commanded cutter's clearance with contact = "cutter", the tip's distance with "tip"
+    (today's): within 5 um of 0 on both (the chords of linear MI between poses 3 mm apart)."""
+    bull = Cutter.of("bull", 4.0, 1.0)
+    lead = np.radians(5.0)
+    dip = (2.0 - 1.0) * np.sin(lead) + 1.0 * (1.0 - np.cos(lead))
+    gaps = {}
+    for contact, result in raster_runs.items():
+        frames = result.precision_poses
+        raster = raster_lines(result.surface, 6.0, pose_spacing_mm=3.0)
+        assert (len(raster.along), raster.n + 1) == (5, 8)
+        assert frames.shape == (5 * 8, 4, 4)
+        cc = raster.uv(np.broadcast_to(np.arange(8) / 7, (5, 8))).reshape(-1, 2)
+        cc_mm = result.surface.position(cc[:, 0], cc[:, 1])
+        n = result.surface.normal(cc[:, 0], cc[:, 1])
+        expected = (
+            bull.tip_from_contact(cc_mm, n, frames[:, :3, 2]) if contact == "cutter" else cc_mm
+        )
+        np.testing.assert_allclose(frames[:, :3, 3], expected, rtol=0, atol=1e-9)
+        gap, _ = bull.clearance_mm(result.surface, frames[:, :3, 3], frames[:, :3, 2], clamp=True)
+        gaps[contact] = gap
+        e = result.errors["e_interp_mm"][result.cutting]
+        assert np.all(np.isfinite(e))
+        if contact == "cutter":
+            # It touches at its CC point: never clear of the part. Near the edge pass 0 the
+            # part is concave across the pass and the corner dips ~1 um into it beside the
+            # contact (a brute-force sampling of the torus finds the same; see docs).
+            assert gap.max() <= 1e-9 and np.median(np.abs(gap)) < 1e-9, gap
+            assert gap.min() > -2e-3, gap.min()
+            assert np.abs(e).max() < 5e-3, f"cutter: |e_interp| {np.abs(e).max():.3g} mm"
+        else:
+            # every pose but those whose dipping corner is beyond the patch's edge (the ends
+            # of passes: there the tip itself, on the surface, is the lowest point over it)
+            assert np.all(gap <= 1e-9) and gap.min() > -1.5 * dip, gap
+            assert np.mean(gap < -0.8 * dip) > 0.8, gap
+            # contact = "tip" keeps today's errors: the tip's distance (its chords, microns)
+            assert np.abs(e).max() < 5e-3, f"tip: |e_interp| {np.abs(e).max():.3g} mm"
+    assert gaps["tip"].mean() < gaps["cutter"].mean() - 0.8 * dip

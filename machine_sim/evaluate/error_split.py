@@ -9,6 +9,7 @@ import numpy as np
 
 from machine_sim.evaluate.metrics import angle_between_deg, arc_length_by_group, contour_error
 from machine_sim.evaluate.results import ToolSignal
+from machine_sim.geometry.cutter import Cutter
 from machine_sim.geometry.surfaces import BezierPatch
 
 __all__ = ["ERROR_KEYS", "split_errors"]
@@ -35,6 +36,7 @@ def split_errors(
     *,
     tool_axis_of_axes: np.ndarray | None = None,
     clamp: bool,
+    cutter: Cutter | None = None,
 ) -> dict[str, np.ndarray]:
     """Every error series ``(N,)``: interpolation (commanded tip against the design surface),
     jerk limit and servo (contour errors against the path one stage up), total (simulated tip
@@ -44,7 +46,11 @@ def split_errors(
 
     Without a design surface (a §4 motion) the commanded motion is exact: the interpolation
     error is undefined (NaN) and the total error is the simulated tip's contour error against
-    the commanded path."""
+    the commanded path.
+
+    With a ``cutter`` (CL poses) the interpolation and total errors are the cutter's signed
+    clearance to the surface near its contact (`Cutter.clearance_mm`: for a ball its centre's
+    distance minus r), not the tip's distance, which is the CL offset itself."""
     n = len(cutting)
     out = {k: np.full(n, np.nan) for k in ERROR_KEYS}
     c = np.flatnonzero(cutting)
@@ -56,7 +62,13 @@ def split_errors(
     out["e_jerk_mm"][c] = e_j
     out["lag_mm"][c] = arc_length_by_group(tip_cmd, groups) - foot
     out["e_servo_mm"][c], _ = contour_error(tip_sim, tip_ref, groups)
-    if surface is not None:
+    if surface is not None and cutter is not None:
+        axis_cmd, axis_sim = tool_cmd.tool_axis[c], tool_sim.tool_axis[c]
+        out["e_interp_mm"][c], uv_cmd = cutter.clearance_mm(surface, tip_cmd, axis_cmd, clamp=clamp)
+        out["e_total_mm"][c], _ = cutter.clearance_mm(
+            surface, tip_sim, axis_sim, clamp=clamp, start_uv=uv_cmd
+        )
+    elif surface is not None:
         out["e_interp_mm"][c], uv_cmd = surface.signed_distance_and_uv(tip_cmd, clamp=clamp)
         # The simulated tip is within the servo error of the commanded one: its foot is found
         # from the commanded tip's, in a Newton step or two instead of from the grid.

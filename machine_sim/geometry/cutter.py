@@ -58,13 +58,24 @@ _PARALLEL = 1e-12
 # surface's tangent plane (n·a > 0). 1e-9 keeps a pose 1e-9 rad short of that.
 _MIN_COS = 1e-9
 # The clearance's search for the corner circle's lowest point (`Cutter.clearance_mm`): 16
-# samples of the circle (a lowest sample within 11.25 deg of the lowest point), then at most 16
-# secant steps within a sample spacing of it, stopped once no point moves 1e-13 mm; where
-# h''(θ) is not above 1e-9 mm/rad² (the circle level with the surface) the search stops.
+# samples of the circle (a lowest sample within 11.25 deg of the lowest point), then at most
+# 24 secant steps (or halvings, at the patch's edge) within a sample spacing of it, stopped
+# once no point moves 1e-13 mm; where h''(θ) is not above 1e-9 mm/rad² (the circle level
+# with the surface) the search stops.
 _CIRCLE_SAMPLES = 16
-_CLEARANCE_STEPS = 16
+_CLEARANCE_STEPS = 24
 _CLEARANCE_ATOL_MM = 1e-13
 _FLAT_CURVATURE = 1e-9
+# A cutter point counts towards the clearance where its foot is within 1e-3 of the patch's uv
+# square. A contact on an edge or at a corner lands there to Newton's tolerance, and between
+# poses the interpolated motion lets it drift past the edge by the chord error (microns, a
+# few 1e-4 of an 18 mm part); the extension within 1e-3 of an edge is the patch's smooth
+# continuation, off its tangent continuation by |r_uu| (1e-3)² / 2 (1e-5 mm at |r_uu| = 20 mm).
+_UV_EDGE = 1e-3
+# Where the corner circle crosses the patch's edge: at most 16 false-position (Illinois) steps,
+# stopped once the crossing is bracketed to 1e-9 mm along the circle.
+_EDGE_STEPS = 16
+_EDGE_ATOL_MM = 1e-9
 
 
 @dataclass(frozen=True)
@@ -183,65 +194,198 @@ class Cutter:
 
         The clearance is the least of two distances: the tip's, and the corner torus's, the
         least signed distance h(θ) of its centre circle c(θ) = O + (R − r)(cos θ e1 + sin θ e2)
-        minus r (O = tip + r a). h is sampled at `_CIRCLE_SAMPLES` angles, and its least
-        sample refined by Newton-secant steps on h'(θ) = (R − r) n·t (n the surface normal at
-        c's foot, t the circle's unit tangent; the first step with a plane's h''), kept
-        within a sample spacing of it. Every point tried is a point of the cutter, and the
-        least distance met is kept. For a ball
-        (R = r) it is exact: the centre's distance minus r. For a bull and a flat end it is
-        the clearance of the tip and of the whole corner circle (a flat bottom bridging a
-        convex bump between them is not seen; the cut, `machine_sim.evaluate.cut`, sees it).
-        At a CL pose of `tip_from_contact` it is 0."""
+        minus r (O = tip + r a). h is sampled at `_CIRCLE_SAMPLES` angles; two samples (the
+        least over the patch, and the least of all) are refined by Newton-secant steps on
+        h'(θ) = (R − r) n·t (n the surface normal at c's foot, t the circle's unit tangent;
+        the first step with a plane's h''), kept within a sample spacing of each, and where
+        the circle crosses the patch's edge the crossing is found by false position. Every
+        point tried is a point of the cutter; the least distance met is kept, of the points
+        over the patch (their feet on the untrimmed surface within its uv square, to
+        `_UV_EDGE`: beyond an edge there is no design surface to gouge, and the patch's
+        polynomial extension there is not the part; ``clamp`` applies to the tip's and the
+        centre's distances, as for a tip's error).
+
+        For a ball (R = r) it is exact: the centre's distance minus r. For a bull and a flat
+        end it is the clearance of the tip and of the corner circle, to features of h wider
+        than the samples' 22.5 deg (a flat bottom bridging a convex bump between them is not
+        seen, nor a wave on the part shorter than that across the cutter; the cut,
+        `machine_sim.evaluate.cut`, sees both). At a CL pose of `tip_from_contact` it is 0."""
         tip = np.asarray(tip_mm, dtype=float)
         a = np.asarray(axis, dtype=float)
-        big_r, r = self.radius_mm, self.corner_radius_mm
-        centre = tip + r * a
-        d, uv = surface.signed_distance_and_uv(centre, clamp, start_uv)
-        if big_r == r:
+        r = self.corner_radius_mm
+        d, uv = surface.signed_distance_and_uv(tip + r * a, clamp, start_uv)
+        if self.radius_mm == r:
             return d - r, uv
-        best, best_uv = surface.signed_distance_and_uv(tip, clamp, uv)
-        e1, e2 = _perpendiculars(a)
-        k = _CIRCLE_SAMPLES
-        spacing = 2.0 * np.pi / k
-        theta_k = np.arange(k) * spacing  # (K,)
-
-        def circle(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            """Points of the corner circle at ``theta`` and its radial unit vectors there."""
-            t = theta[..., None]
-            radial = np.cos(t) * e1 + np.sin(t) * e2
-            return centre + (big_r - r) * radial, radial
-
-        rim, _ = circle(np.moveaxis(np.broadcast_to(theta_k, (*d.shape, k)), -1, 0))  # (K, ..., 3)
-        h_k, uv_k = surface.signed_distance_and_uv(rim, clamp, np.broadcast_to(uv, (k, *uv.shape)))
-        low = np.argmin(h_k, axis=0)  # (...)
-        theta = theta_k[low]
-        uv = np.take_along_axis(uv_k, low[None, ..., None], axis=0)[0]
-        lo, hi = theta - spacing, theta + spacing
-        theta_old = slope_old = None
-        for _ in range(_CLEARANCE_STEPS):
-            point, radial = circle(theta)
-            h, uv = surface.signed_distance_and_uv(point, clamp, uv)
-            closer = h - r < best
-            best = np.where(closer, h - r, best)
-            best_uv = np.where(closer[..., None], uv, best_uv)
-            n = surface.normal(uv[..., 0], uv[..., 1])
-            tangent = np.cross(a, radial)
-            slope = (big_r - r) * np.sum(n * tangent, axis=-1)  # h'(θ): ∇h = n
-            if theta_old is None or slope_old is None:  # h''(θ) of a plane to start the secant
-                curve = -(big_r - r) * np.sum(n * radial, axis=-1)
-            else:
-                curve = (slope - slope_old) / np.where(theta != theta_old, theta - theta_old, 1.0)
-            usable = curve > _FLAT_CURVATURE
-            step = np.where(usable, -slope / np.where(usable, curve, 1.0), 0.0)
-            new = np.clip(theta + step, lo, hi)
-            if float(np.max(np.abs(new - theta), initial=0.0)) * (big_r - r) < _CLEARANCE_ATOL_MM:
-                break
-            theta_old, slope_old, theta = theta, slope, new
-        return best, best_uv
+        lead = tip.shape[:-1]
+        tip, a = tip.reshape(-1, 3), np.broadcast_to(a, tip.shape).reshape(-1, 3)
+        best, best_uv = surface.signed_distance_and_uv(tip, clamp, uv.reshape(-1, 2))
+        ring = _CornerCircle(surface, tip + r * a, a, *_perpendiculars(a), self.radius_mm - r, r)
+        best, best_uv = ring.least(best, best_uv)
+        return best.reshape(lead), best_uv.reshape((*lead, 2))
 
     def kernel_args(self) -> tuple[float, float, float]:
         """``(R, r, flute length)`` in mm: all a compiled kernel needs of any cutter."""
         return self.radius_mm, self.corner_radius_mm, self.flute_length_mm
+
+
+@dataclass(frozen=True)
+class _CornerCircle:
+    """The corner circles of P cutter poses on ``surface``: centres O ``(P, 3)``, axes and
+    in-plane unit vectors e1, e2, radius R − r (``rho``) and the corner radius r; h(θ) is
+    the signed distance of c(θ) = O + rho (cos θ e1 + sin θ e2) (`Cutter.clearance_mm`)."""
+
+    surface: BezierPatch
+    centre: np.ndarray
+    axis: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
+    rho: float
+    r: float
+
+    def at(self, theta: np.ndarray, rows: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+        """Points c(θ) and radial unit vectors ``(..., P', 3)`` (``rows`` picks poses)."""
+        t = theta[..., None]
+        e1, e2, centre = (x if rows is None else x[rows] for x in (self.e1, self.e2, self.centre))
+        radial = np.cos(t) * e1 + np.sin(t) * e2
+        return centre + self.rho * radial, radial
+
+    def slope(
+        self, theta: np.ndarray, uv: np.ndarray, rows: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """h'(θ) = rho n·t (∇h = n at c's foot ``uv``) and a plane's h''(θ) = −rho n·radial."""
+        n = self.surface.normal(uv[..., 0], uv[..., 1])
+        radial = self.at(theta, rows)[1]
+        tangent = np.cross(self.axis if rows is None else self.axis[rows], radial)
+        return self.rho * np.sum(n * tangent, -1), -self.rho * np.sum(n * radial, -1)
+
+    def least(self, best: np.ndarray, best_uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``best`` ``(P,)`` lowered by h − r over the patch: samples, edge crossings, and
+        the searches from the least sample over the patch and the least of all."""
+        k = _CIRCLE_SAMPLES
+        theta_k = np.arange(k) * (2.0 * np.pi / k)  # (K,)
+        rim = self.at(np.broadcast_to(theta_k[:, None], (k, len(best))))[0]  # (K, P, 3)
+        h_k, uv_k = self.surface.signed_distance_and_uv(
+            rim, False, np.broadcast_to(best_uv, (k, *best_uv.shape))
+        )
+        over = _over_patch(uv_k)
+        sample_gap = np.where(over, h_k - self.r, np.inf)
+        best, best_uv = _least(best, best_uv, sample_gap, uv_k)
+        best, best_uv = self.edge_crossings(theta_k, (h_k, uv_k, over), best, best_uv)
+        # Two starts: the least sample over the patch, whose search stays over it (a step
+        # leaving it is halved), and the least of all (near an edge the contact's
+        # neighbours fall beyond it; that search crosses back to the contact).
+        low = np.stack((np.argmin(sample_gap, axis=0), np.argmin(h_k, axis=0)))  # (2, P)
+        uv = np.take_along_axis(uv_k, low[..., None], axis=0)
+        return self.search(theta_k[low], uv, 2.0 * np.pi / k, best, best_uv)
+
+    def search(
+        self,
+        theta: np.ndarray,
+        uv: np.ndarray,
+        spacing: float,
+        best: np.ndarray,
+        best_uv: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Newton-secant steps on h' from ``theta`` ``(2, P)`` within ``spacing`` of it; the
+        first row's steps that leave the patch are halved. Poses drop out of the steps once
+        both rows have converged (their step moves no point `_CLEARANCE_ATOL_MM`)."""
+        stays = np.array([[True], [False]])
+        lo, hi = theta - spacing, theta + spacing
+        slope, curve = self.slope(theta, uv)
+        step = np.where(curve > _FLAT_CURVATURE, -slope / np.where(curve > 0, curve, 1.0), 0.0)
+        act = np.arange(theta.shape[1])  # the poses still searching
+        for _ in range(_CLEARANCE_STEPS):
+            keep = np.max(np.abs(step), axis=0) * self.rho >= _CLEARANCE_ATOL_MM
+            act, theta, slope, step, uv, lo, hi = (
+                x[:, keep] if x.ndim > 1 else x[keep] for x in (act, theta, slope, step, uv, lo, hi)
+            )
+            if len(act) == 0:
+                break
+            trial = np.clip(theta + step, lo, hi)
+            point = self.at(trial, act)[0]
+            h, uv_t = self.surface.signed_distance_and_uv(point, False, uv)
+            over_t = _over_patch(uv_t)
+            gap = np.where(over_t, h - self.r, np.inf)
+            best[act], best_uv[act] = _least(best[act], best_uv[act], gap, uv_t)
+            slope_t, plane = self.slope(trial, uv_t, act)
+            moved = trial != theta
+            curve = np.where(moved, (slope_t - slope) / np.where(moved, trial - theta, 1.0), plane)
+            accept = over_t | ~stays
+            usable = curve > _FLAT_CURVATURE
+            newton = np.where(usable, -slope_t / np.where(usable, curve, 1.0), 0.0)
+            step = np.where(accept, newton, 0.5 * (trial - theta))
+            theta = np.where(accept, trial, theta)
+            slope = np.where(accept, slope_t, slope)
+            uv = np.where(accept[..., None], uv_t, uv)
+        return best, best_uv
+
+    def edge_crossings(
+        self,
+        theta_k: np.ndarray,
+        samples: tuple[np.ndarray, np.ndarray, np.ndarray],
+        best: np.ndarray,
+        best_uv: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``best`` lowered by the circle's points where it crosses the patch's edge (between
+        neighbouring samples ``(K, P)``, one over the patch and one not): the point over it,
+        bracketed by false position (`_EDGE_STEPS`). Near an edge the lowest point over
+        the patch is often there, at the end of the arc over it."""
+        h_k, uv_k, over = samples  # (K, P) distances, feet, whether over the patch
+        k = len(theta_k)
+        j, p = np.nonzero(over != np.roll(over, -1, axis=0))  # samples j and j + 1 (mod K)
+        if len(j) == 0:
+            return best, best_uv
+        first_over = over[j, p]
+        inside = theta_k[j] + np.where(first_over, 0.0, 2.0 * np.pi / k)
+        outside = theta_k[j] + np.where(first_over, 2.0 * np.pi / k, 0.0)
+        j_in, j_out = np.where(first_over, j, (j + 1) % k), np.where(first_over, (j + 1) % k, j)
+        uv, h_in = uv_k[j_in, p], h_k[j_in, p]
+        f_in, f_out = _past_edge(uv), _past_edge(uv_k[j_out, p])  # <= 0 over, > 0 beyond
+        side = np.zeros(len(j))  # Illinois: which end was kept last (-1 inside, +1 outside)
+        for _ in range(_EDGE_STEPS):
+            # false position on the foot's distance past the edge, halving a stuck end's value
+            mid = inside + (outside - inside) * f_in / np.where(f_in != f_out, f_in - f_out, 1.0)
+            mid = np.where(np.isfinite(mid), mid, 0.5 * (inside + outside))
+            h_mid, uv_mid = self.surface.signed_distance_and_uv(self.at(mid, p)[0], False, uv)
+            f_mid = _past_edge(uv_mid)
+            is_over = f_mid <= 0.0
+            h_in = np.where(is_over, h_mid, h_in)
+            inside, f_in = np.where(is_over, mid, inside), np.where(is_over, f_mid, f_in)
+            outside, f_out = np.where(is_over, outside, mid), np.where(is_over, f_out, f_mid)
+            f_out = np.where(is_over & (side > 0), 0.5 * f_out, f_out)
+            f_in = np.where(~is_over & (side < 0), 0.5 * f_in, f_in)
+            side = np.where(is_over, 1.0, -1.0)
+            uv = np.where(is_over[:, None], uv_mid, uv)
+            if float(np.max(np.abs(outside - inside), initial=0.0)) * self.rho < _EDGE_ATOL_MM:
+                break
+        gap = h_in - self.r  # the last point found over the patch
+        out, out_uv = best.copy(), best_uv.copy()
+        np.minimum.at(out, p, gap)
+        lowered = (out[p] == gap) & (gap < best[p])
+        out_uv[p[lowered]] = uv[lowered]
+        return out, out_uv
+
+
+def _least(
+    best: np.ndarray, best_uv: np.ndarray, gap: np.ndarray, uv: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``best`` ``(...)`` and its ``best_uv`` lowered to the least of ``gap`` ``(K, ...)``."""
+    pick = np.argmin(gap, axis=0)[None]
+    least = np.take_along_axis(gap, pick, axis=0)[0]
+    closer = least < best
+    least_uv = np.take_along_axis(uv, pick[..., None], axis=0)[0]
+    return np.where(closer, least, best), np.where(closer[..., None], least_uv, best_uv)
+
+
+def _past_edge(uv: np.ndarray) -> np.ndarray:
+    """How far parameters ``(..., 2)`` lie past the patch's square, less `_UV_EDGE` (> 0:
+    beyond it; a piecewise smooth function for the false position at an edge)."""
+    return np.max(np.concatenate((-uv, uv - 1.0), axis=-1), axis=-1) - _UV_EDGE
+
+
+def _over_patch(uv: np.ndarray) -> np.ndarray:
+    """Whether parameters ``(..., 2)`` lie in the patch's square (within `_UV_EDGE`)."""
+    return np.all((uv >= -_UV_EDGE) & (uv <= 1.0 + _UV_EDGE), axis=-1)
 
 
 def _perpendiculars(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
