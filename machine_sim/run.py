@@ -61,6 +61,7 @@ from machine_sim.programs import (
     programmed_time,
     read_program,
 )
+from machine_sim.programs.tooling import program_cutter
 from machine_sim.scenario import CircularTestSpec, ConeFrustumSpec, Scenario, program_file
 
 __all__ = ["MAX_SERVO_CYCLES", "build_path", "model_path", "run_scenario", "time_passes"]
@@ -221,7 +222,7 @@ def _program_path(scenario: Scenario, machine: Machine) -> ProgramPath:
             file,
             spec.format,
             work_offsets_mm=spec.work_offsets_mm,
-            tool_table_mm={int(k): v for k, v in spec.tool_table_mm.items()},
+            tool_table_mm=spec.tool_lengths_mm(),
             dialect=spec.dialect,
             tcp_at_start=spec.tcp_at_start,
             machine=machine,
@@ -239,6 +240,12 @@ def _program_path(scenario: Scenario, machine: Machine) -> ProgramPath:
             machine = machine.with_tool_length(
                 machine.model_tool_length_mm + program.tool_offset_mm
             )
+    with _located(scenario.path, "[tool]"):
+        # A [tool] must be the cutter the program names (CUTTER, or its tool table entry);
+        # the program's points are CL data either way, never offset again.
+        cutter = program_cutter(program, spec.tool_cutters(), scenario.cutter())
+    program = dataclasses.replace(program, cutter=cutter)
+    with _located(scenario.path, "[program]"):
         poses = program_poses(program, machine)
         ms = scenario.machine
         blend = (ms.corner_tolerance_mm, ms.corner_axis_tolerance_deg)

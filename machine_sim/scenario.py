@@ -353,8 +353,34 @@ def _no_offsets() -> dict[str, list[float]]:
     return {}
 
 
-def _no_tools() -> dict[str, float]:
+def _no_tools() -> dict[str, float | ToolTableEntry]:
     return {}
+
+
+class ToolTableEntry(Strict):
+    """A G-code tool of ``[program] tool_table_mm`` with its cutter: ``length_mm`` (for G43 H,
+    relative to the machine model's tool, as a bare number is), ``diameter_mm``,
+    ``corner_radius_mm`` (0: a flat end, the default; D/2: a ball; between: a bull nose) and
+    ``flute_length_mm`` (default 3 D)."""
+
+    length_mm: NonNegative
+    diameter_mm: Positive = Field(ge=0.1, le=100.0)
+    corner_radius_mm: NonNegative = 0.0
+    flute_length_mm: Positive | None = Field(None, le=1000.0)
+
+    @model_validator(mode="after")
+    def _sizes(self) -> ToolTableEntry:
+        self.cutter()
+        return self
+
+    def cutter(self) -> Cutter:
+        """The tool's cutter (shape from the corner radius); ValueError naming the key."""
+        d, r = self.diameter_mm, self.corner_radius_mm
+        shape = "flat" if r == 0.0 else "ball" if abs(r - d / 2.0) <= 1e-9 * d else "bull"
+        try:
+            return Cutter.of(shape, d, r if shape == "bull" else None, self.flute_length_mm)
+        except ScenarioError as exc:
+            raise ValueError(exc.message) from None
 
 
 _WORK_OFFSETS = ("G54", "G55", "G56", "G57", "G58", "G59")
@@ -373,7 +399,8 @@ class ProgramSpec(Strict):
     # corner_tolerance_mm and corner_axis_tolerance_deg (machine_sim/geometry/corner_blend.py).
     blend_corners: bool = False
     work_offsets_mm: dict[str, Vec3] = Field(default_factory=_no_offsets)
-    tool_table_mm: dict[str, NonNegative] = Field(default_factory=_no_tools)
+    # Tool number -> its length (mm), or a table with its cutter too (`ToolTableEntry`).
+    tool_table_mm: dict[str, NonNegative | ToolTableEntry] = Field(default_factory=_no_tools)
 
     @field_validator("order")
     @classmethod
@@ -393,11 +420,28 @@ class ProgramSpec(Strict):
 
     @field_validator("tool_table_mm")
     @classmethod
-    def _tool_numbers(cls, table: dict[str, float]) -> dict[str, float]:
+    def _tool_numbers(
+        cls, table: dict[str, float | ToolTableEntry]
+    ) -> dict[str, float | ToolTableEntry]:
         bad = [k for k in table if not (k.isdigit() and 0 < int(k) < 10_000)]
         if bad:
             raise ValueError(f"expected tool numbers 1 to 9999 as keys; found {bad}")
         return table
+
+    def tool_lengths_mm(self) -> dict[int, float]:
+        """Tool number -> length (mm) of the tool table, for G43 H."""
+        return {
+            int(k): v.length_mm if isinstance(v, ToolTableEntry) else float(v)
+            for k, v in self.tool_table_mm.items()
+        }
+
+    def tool_cutters(self) -> dict[int, Cutter]:
+        """Tool number -> cutter, for the tools the table gives a diameter."""
+        return {
+            int(k): v.cutter()
+            for k, v in self.tool_table_mm.items()
+            if isinstance(v, ToolTableEntry)
+        }
 
 
 class CircularTestSpec(Strict):

@@ -44,7 +44,8 @@ def test_basic_statements() -> None:
     np.testing.assert_allclose(p.feed[1:], [600.0, 600.0, 254.0], atol=ATOL)
     assert p.line.tolist() == [8, 10, 12, 14]
     assert p.tcp.all() and np.isnan(p.q).all()
-    assert p.no_effect == ("CUTTER", "FINI", "PARTNO")
+    assert p.no_effect == ("FINI", "PARTNO")
+    assert p.cutter is not None and p.cutter.label == "bull D10 r2"  # CUTTER/10.0,2.0
 
 
 def test_inches_and_the_first_goto_as_start() -> None:

@@ -12,7 +12,9 @@ from machine_sim.cli import main
 from machine_sim.errors import ScenarioError
 from machine_sim.geometry.cutter import Cutter
 from machine_sim.geometry.raster import raster_lines
-from machine_sim.run import run_scenario
+from machine_sim.machine.model import load_machine
+from machine_sim.programs.apt import parse_apt
+from machine_sim.run import build_path, run_scenario
 from machine_sim.scenario import load_scenario
 
 _SURFACE = '[surface]\npaper = "bicubic"\n'
@@ -223,3 +225,114 @@ def test_a_raster_run_uses_cl_poses_and_measures_the_cutter(raster_runs: dict) -
             # contact = "tip" keeps today's errors: the tip's distance (its chords, microns)
             assert np.abs(e).max() < 5e-3, f"tip: |e_interp| {np.abs(e).max():.3g} mm"
     assert gaps["tip"].mean() < gaps["cutter"].mean() - 0.8 * dip
+
+
+# -- programs: APT CUTTER and the G-code tool table name the cutter; a [tool] must agree -------
+
+_APT = """UNITS/MM
+MULTAX/ON
+{cutter}
+FROM/0,0,20,0,0,1
+FEDRAT/1000,MMPM
+GOTO/0,0,2,0,0,1
+GOTO/10,0,2,0,0,1
+GOTO/10,10,2,0,0,1
+FINI
+"""
+_NGC = "G21 G90 G94\nT{tool} M6\nG43.4 H{tool}\nG1 X0 Y0 Z2 A0 C0 F1000\nX10\nY10\nM2\n"
+
+
+@pytest.mark.parametrize(
+    ("statement", "label"),
+    [
+        ("CUTTER/6", "flat D6"),
+        ("CUTTER/6, 3", "ball D6"),
+        ("CUTTER/10.0, 2.0, 0, 0, 0, 0, 40", "bull D10 r2"),
+        ("UNITS/INCHES\nCUTTER/0.25, 0.125", "ball D6.35"),
+    ],
+)
+def test_apt_cutter_names_the_cutter(statement: str, label: str) -> None:
+    text = _APT.format(cutter=statement)
+    if statement.startswith("UNITS"):
+        text = text.replace("UNITS/MM\n", "", 1)
+    program = parse_apt(text)
+    assert program.cutter is not None and program.cutter.label == label
+    assert "CUTTER" not in program.no_effect
+    if "40" in statement:
+        assert program.cutter.flute_length_mm == 40.0  # h, the height
+
+
+@pytest.mark.parametrize(
+    ("statement", "match"),
+    [
+        ("CUTTER/6, 4", r"line 3: CUTTER/6, 4: corner_radius_mm = 4\.0: expected 0 < r < D/2 = 3"),
+        ("CUTTER/0", r"line 3: CUTTER/0: diameter_mm = 0\.0: expected a size > 0 mm"),
+        ("CUTTER/6, 1, 0, 0, 5", r"CUTTER/6, 1, 0, 0, 5: e, f, a, b \(a tapered or offset"),
+        ("CUTTER/6, x", r"CUTTER: expected numbers separated by commas, found '6, x'"),
+        ("CUTTER/6\nCUTTER/8", r"line 4: CUTTER/8: a second cutter \(flat D8\) after flat D6 on"),
+    ],
+)
+def test_bad_apt_cutter_is_named(statement: str, match: str) -> None:
+    with pytest.raises(ScenarioError, match=match):
+        parse_apt(_APT.format(cutter=statement), "p.cl")
+
+
+def _program_scenario(tmp_path: Path, program: str, name: str, tool: str, table: str = "") -> Path:
+    (tmp_path / name).write_text(program)
+    return _write(
+        tmp_path,
+        f'name = "prog"\n[program]\npath = "{name}"\nmode = "tcp"\n{table}{tool}',
+    )
+
+
+def test_a_tool_that_disagrees_with_the_program_exits_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """APT CUTTER/6, 1 (bull D6 r1) under a [tool] ball D6: exit 2 before any work, naming the
+    file, the [tool]'s sizes and the program's cutter; the same for a G-code tool table entry."""
+    apt = _APT.format(cutter="CUTTER/6, 1")
+    ball = '[tool]\nshape = "ball"\ndiameter_mm = 6\n'
+    path = _program_scenario(tmp_path, apt, "p.cl", ball)
+    assert main(["run", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "s.toml" in err and "[tool] diameter_mm = 6, corner_radius_mm = 3 (ball D6)" in err
+    assert "names bull D6 r1 (its CUTTER)" in err
+    table = "[program.tool_table_mm.4]\nlength_mm = 0\ndiameter_mm = 8\ncorner_radius_mm = 1\n"
+    path = _program_scenario(tmp_path, _NGC.format(tool=4), "p.ngc", ball, table)
+    assert main(["run", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "names bull D8 r1 (tool 4 of [program] tool_table_mm)" in err
+
+
+def test_the_program_names_the_runs_cutter(tmp_path: Path) -> None:
+    """Without a [tool] the program's cutter is the run's (on its ProgramPath); with an agreeing
+    [tool] (flute length aside) the [tool]'s; a bare tool-table number names no cutter."""
+    machine = load_machine()
+    apt = _APT.format(cutter="CUTTER/6, 1")
+    bull = '[tool]\nshape = "bull"\ndiameter_mm = 6\ncorner_radius_mm = 1\nflute_length_mm = 30\n'
+    for tool, expected in (
+        ("", Cutter.of("bull", 6.0, 1.0)),
+        (bull, Cutter("bull", 3.0, 1.0, 30.0)),
+    ):
+        path, _, _ = build_path(
+            load_scenario(_program_scenario(tmp_path, apt, "p.cl", tool)), machine
+        )
+        assert path.poses.program.cutter == expected  # type: ignore[union-attr]
+    table = "[program.tool_table_mm.4]\nlength_mm = 0\ndiameter_mm = 8\ncorner_radius_mm = 4\n"
+    scenario = load_scenario(_program_scenario(tmp_path, _NGC.format(tool=4), "p.ngc", "", table))
+    assert scenario.program is not None and scenario.program.tool_lengths_mm() == {4: 0.0}
+    path, _, _ = build_path(scenario, machine)
+    assert path.poses.program.cutter == Cutter.of("ball", 8.0)  # type: ignore[union-attr]
+    assert path.poses.program.tool_numbers == (4,)  # type: ignore[union-attr]
+    bare = "[program.tool_table_mm]\n4 = 0.0\n"
+    path, _, _ = build_path(
+        load_scenario(_program_scenario(tmp_path, _NGC.format(tool=4), "p.ngc", "", bare)), machine
+    )
+    assert path.poses.program.cutter is None  # type: ignore[union-attr]
+
+
+def test_bad_tool_table_entries_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = "[program.tool_table_mm.4]\nlength_mm = 0\ndiameter_mm = 8\ncorner_radius_mm = 5\n"
+    path = _program_scenario(tmp_path, _NGC.format(tool=4), "p.ngc", "", bad)
+    assert main(["run", str(path)]) == 2
+    assert "corner_radius_mm = 5.0: expected 0 < r < D/2 = 4 mm" in capsys.readouterr().err

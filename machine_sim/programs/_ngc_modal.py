@@ -159,6 +159,7 @@ class NgcBlocks:
     inch: np.ndarray  # G20
     coord: np.ndarray  # 0 for G54 ... 5 for G59
     tool_length_mm: np.ndarray
+    tool_number: np.ndarray  # the tool in force: G43 H (or T) while on, else the T selected
     tcp: np.ndarray
     feed: np.ndarray  # mm/min (G94) or 1/min (G93); NaN where not set
     end_line: int  # first M2 / M30, or the last line
@@ -168,6 +169,18 @@ class NgcBlocks:
 def _flag(column: np.ndarray, on: int, off: int, initial: bool) -> np.ndarray:
     state = np.where(column == on, 1.0, np.where(column == off, 0.0, np.nan))
     return ffill(state, float(initial)).astype(bool)
+
+
+def _tool_numbers(g: dict[str, np.ndarray], letters: dict[str, np.ndarray]) -> np.ndarray:
+    """The tool in force per line: the H (or selected T) of the G43 / G43.4 in force, else
+    the last T selected (NaN before any); H0 and T0 read as no tool (NaN)."""
+    selected = ffill(letters["T"], np.nan)
+    on = np.isin(g["tool"], (430, 434))
+    number = np.where(np.isnan(letters["H"]), selected, letters["H"])
+    given = np.where(on, number, np.where(g["tool"] == 490, -1.0, np.nan))
+    compensated = ffill(given, -1.0)  # -1: no G43 in force
+    tool = np.where(compensated >= 0.0, compensated, selected)
+    return np.where(tool > 0.0, tool, np.nan)
 
 
 def _tool_lengths(
@@ -284,6 +297,7 @@ def blocks_of(
         inch=inch,
         coord=((ffill(g["coord"], 540.0) - 540.0) / 10.0).astype(np.int64),
         tool_length_mm=_tool_lengths(g, letters, tool_table_mm, source),
+        tool_number=_tool_numbers(g, letters),
         tcp=ffill(tcp_event, float(tcp_at_start)).astype(bool),
         feed=_feeds(letters, inverse_time, inch),
         end_line=end_line,

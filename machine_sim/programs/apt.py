@@ -12,7 +12,12 @@ Statements, one a line (a line ending in ``$`` continues on the next; ``$$`` sta
   unit, that of ``UNITS``.
 * ``UNITS/MM | INCHES``: lengths and feeds in inch are turned into mm.
 * ``MULTAX[/ON | /OFF]``: 5-axis GOTOs on (``MULTAX`` alone means on) or off.
-* ``CUTTER``, ``PARTNO``, ``FINI``, ``LOADTL``, ``SPINDL``, ``COOLNT``, ``PPRINT``, ``INSERT``,
+* ``CUTTER/d[, r[, e, f, a, b, h]]`` (ISO 3592's seven parameters): the cutter, `Program.cutter`.
+  d is the diameter, r the corner radius (0 or absent: a flat end; d/2: a ball; between: a bull
+  nose), h the height, taken as the flute length when given (> 0). e, f, a and b (a tapered or
+  offset cutter's) must be 0. Lengths follow ``UNITS``. A second CUTTER that names another
+  cutter is refused: the simulation holds one tool per program.
+* ``PARTNO``, ``FINI``, ``LOADTL``, ``SPINDL``, ``COOLNT``, ``PPRINT``, ``INSERT``,
   ``MACHIN``, ``CLPRNT``, ``INTOL``, ``OUTTOL``, ``TOLER``, ``END``: accepted, no effect in the
   simulation; the program ends at ``FINI``.
 
@@ -30,16 +35,18 @@ from pathlib import Path
 import numpy as np
 
 from machine_sim._validate import read_input
+from machine_sim.errors import ScenarioError
+from machine_sim.geometry.cutter import Cutter
 from machine_sim.programs.program import Program, program_error
 
 __all__ = ["SUPPORTED_APT", "parse_apt", "read_apt"]
 
 MM_PER_INCH = 25.4
 _NO_EFFECT = (
-    "CUTTER", "PARTNO", "FINI", "LOADTL", "SPINDL", "COOLNT", "PPRINT", "INSERT", "MACHIN",
+    "PARTNO", "FINI", "LOADTL", "SPINDL", "COOLNT", "PPRINT", "INSERT", "MACHIN",
     "CLPRNT", "INTOL", "OUTTOL", "TOLER", "END",
 )  # fmt: skip
-_MOTION = ("GOTO", "FROM", "RAPID", "FEDRAT", "UNITS", "MULTAX")
+_MOTION = ("GOTO", "FROM", "RAPID", "FEDRAT", "UNITS", "MULTAX", "CUTTER")
 SUPPORTED_APT = " ".join((*_MOTION, *_NO_EFFECT))
 _WHY_NOT = {
     "CIRCLE": "arcs (CIRCLE) are not supported: export arcs as GOTO points",
@@ -69,6 +76,8 @@ class _State:
     feeds: list[float] = field(default_factory=list)
     lines: list[int] = field(default_factory=list)
     no_effect: set[str] = field(default_factory=set)
+    cutter: Cutter | None = None
+    cutter_line: int = 0
 
 
 def _statements(text: str) -> list[tuple[int, str]]:
@@ -148,6 +157,35 @@ def _fedrat(state: _State, args: str, line: int, source: str) -> None:
     state.feed_mm_min = values[0] * (MM_PER_INCH if inch else 1.0)
 
 
+def _cutter(state: _State, args: str, line: int, source: str) -> None:
+    """``CUTTER/d[, r[, e, f, a, b, h]]``: the program's cutter (module docstring)."""
+    values = _numbers(args, line, "CUTTER", source)
+    word = f"CUTTER/{args.strip()}"
+    if not 1 <= len(values) <= 7:
+        raise program_error(source, line, word, "expected CUTTER/d[, r[, e, f, a, b, h]]")
+    scale = MM_PER_INCH if state.inch else 1.0
+    d, r, e, f, alpha, beta, h = (*values, *[0.0] * (7 - len(values)))
+    if any(v != 0.0 for v in (e, f, alpha, beta)):
+        raise program_error(
+            source, line, word, "e, f, a, b (a tapered or offset cutter) are not supported: "
+            "expected 0 (ball, flat and bull-nose cutters only)"
+        )  # fmt: skip
+    d, r, h = d * scale, r * scale, h * scale
+    shape = "flat" if r == 0.0 else "ball" if abs(r - d / 2.0) <= 1e-9 * max(d, 1.0) else "bull"
+    try:
+        cutter = Cutter.of(shape, d, r if shape == "bull" else None, h if h > 0.0 else None)
+    except ScenarioError as exc:
+        raise program_error(source, line, word, exc.message) from None
+    if state.cutter is not None and cutter != state.cutter:
+        raise program_error(
+            source, line, word, f"a second cutter ({cutter.label}) after {state.cutter.label} "
+            f"on line {state.cutter_line}: the simulation holds one tool per program; split "
+            "the program at the tool change"
+        )  # fmt: skip
+    if state.cutter is None:
+        state.cutter, state.cutter_line = cutter, line
+
+
 def _setting(state: _State, word: str, args: str, line: int, source: str) -> None:
     value = args.strip().upper()
     if word == "UNITS" and value in ("MM", "INCHES"):
@@ -183,6 +221,8 @@ def _statement(state: _State, line: int, text: str, source: str) -> bool:
         _fedrat(state, args, line, source)
     elif word in ("UNITS", "MULTAX", "RAPID"):
         _setting(state, word, args, line, source)
+    elif word == "CUTTER":
+        _cutter(state, args, line, source)
     elif word in _NO_EFFECT or word == "REMARK":
         state.no_effect.add(word)
         return word != "FINI"
@@ -218,6 +258,7 @@ def parse_apt(text: str, source: str = "<text>") -> Program:
         arc_angle_rad=np.full(m, np.nan),
         line=np.array(state.lines, dtype=np.int64),
         no_effect=tuple(sorted(state.no_effect)),
+        cutter=state.cutter,
     )
 
 

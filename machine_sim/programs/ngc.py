@@ -93,6 +93,14 @@ def _tool_axes(machine: Machine | None, points: np.ndarray) -> np.ndarray:
     return axis
 
 
+def _tools_in_force(blocks: NgcBlocks, moves: _Moves) -> tuple[int, ...]:
+    """The tools in force on the moves (`NgcBlocks.tool_number`), in order of first use."""
+    numbers = blocks.tool_number[moves.line]
+    used = numbers[np.isfinite(numbers)].astype(int)
+    _, first = np.unique(used, return_index=True)
+    return tuple(int(t) for t in used[np.sort(first)])
+
+
 def _tool_offset(blocks: NgcBlocks, moves: _Moves, source: str) -> float:
     """The tool length (relative to the model's tool) the program's G43 / G43.4 H puts in
     force: moves before it or after G49 run without compensation (the usual homing rapids), but
@@ -429,6 +437,7 @@ def parse_ngc(
         line=moves.line,
         no_effect=blocks.no_effect,
         tool_offset_mm=tool_offset_mm,
+        tool_numbers=_tools_in_force(blocks, moves),
     )
 
 

@@ -28,6 +28,7 @@ import numpy as np
 
 from machine_sim._arrays import freeze_fields
 from machine_sim.errors import ScenarioError
+from machine_sim.geometry.cutter import Cutter
 
 __all__ = [
     "MOVE_KINDS",
@@ -90,11 +91,17 @@ class Program:
     line : ndarray of int, shape (M,)
         1-based line of the file each move comes from.
     no_effect : tuple of str
-        Words accepted that have no effect in the simulation (``"M3"``, ``"S"``, ``"CUTTER"``).
+        Words accepted that have no effect in the simulation (``"M3"``, ``"S"``, ``"PARTNO"``).
     tool_offset_mm : float
         The tool length in force on the moves (G43 / G43.4 H from the tool table), relative to
         the machine model's own tool: the run holds a tool that much longer
         (`Machine.with_tool_length`, the mechanism of ``[machine] tool_length_mm``). 0 for APT.
+    cutter : Cutter or None
+        The cutter the program names: APT ``CUTTER/d, r, ...``; for G-code the scenario's tool
+        table entry of the tool in force (`machine_sim.programs.tooling`). None: not named.
+    tool_numbers : tuple of int
+        G-code: the tools in force on the moves (G43 H, or the T selected), in order of first
+        use; () for APT and for G-code that selects none.
     """
 
     source: str
@@ -112,6 +119,8 @@ class Program:
     line: np.ndarray
     no_effect: tuple[str, ...] = ()
     tool_offset_mm: float = 0.0
+    cutter: Cutter | None = None
+    tool_numbers: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         freeze_fields(self, ("tcp", "inverse_time"), bool)
