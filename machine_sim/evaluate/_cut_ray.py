@@ -31,12 +31,13 @@ The sweep (`sweep_kernel`) does not ray-test every needle near every cutter inst
 `_clearance` bounds a needle segment's distance to the instance from below (the convexity
 of K again), and a needle that far away sleeps until the cutter can have moved that far
 (every cutter point moves at most |Δtip| + sqrt(L² + R²) |Δaxis| from one instance to the
-next). The instances are cut in blocks of `_BLOCK`, each block backwards: a cutter
-advancing into the stock cuts each needle under its leading edge deeper at every instance,
-so the block's last instance is ray-tested first and the others then find the needle
-already below them (screened, not tested). A needle keeps the lowest of its entries, so
-neither the order nor the screen changes a height: the result is bit for bit that of
-testing every needle at every instance in order (tests/test_cut_kernel.py).
+next, and the path coordinate sums that bound). The instances are cut in blocks of
+`_BLOCK`, each block backwards: a cutter advancing into the stock cuts each needle under
+its leading edge deeper at every instance, so the block's last instance is ray-tested first
+and the others then find the needle already below them (screened, not tested). A needle
+keeps the lowest of its entries, so neither the order nor the screen changes a height: the
+result is bit for bit that of testing every needle at every instance in order
+(tests/test_cut_kernel.py).
 
 The shank above the flute length is not part of the solid: it is the same cylinder in shape,
 but a contact above L is a holder or shank collision, not a cut, and the spatial index stays
@@ -259,15 +260,15 @@ def _cut_cell(
     k0: int, k1: int, tip: np.ndarray, a: np.ndarray, sizes: np.ndarray, base: np.ndarray,
     normal: np.ndarray, height: np.ndarray, lo: float, radius: float, screen: bool,
     counts: np.ndarray, moved: float, wake: np.ndarray,
-) -> float:  # fmt: skip
+) -> tuple[float, float]:  # fmt: skip
     """Cut needles k0 to k1 - 1 (one cell) by one instance (`_cut_instance`); returns the
-    earliest wake among them (+inf without ``screen``)."""
+    interval of the path coordinate over which all of them sleep (empty: some are awake)."""
     big_r, r, top = sizes[0], sizes[1], sizes[2]
     ax, ay, az = a[0], a[1], a[2]
-    earliest = math.inf
+    sleep_lo, sleep_hi = -math.inf, math.inf
     for k in range(k0, k1):
-        if screen and wake[k] > moved:
-            earliest = min(earliest, wake[k])
+        if screen and wake[k, 0] < moved < wake[k, 1]:
+            sleep_lo, sleep_hi = max(sleep_lo, wake[k, 0]), min(sleep_hi, wake[k, 1])
             continue
         dx, dy, dz = base[k, 0] - tip[0], base[k, 1] - tip[1], base[k, 2] - tip[2]
         # quick reject: the base's distance to the axis segment
@@ -276,44 +277,49 @@ def _cut_cell(
         e2 = ex * ex + ey * ey + ez * ez
         if e2 > radius * radius:
             if screen:
-                wake[k] = moved + (math.sqrt(e2) - radius)
-                earliest = min(earliest, wake[k])
+                gap = math.sqrt(e2) - radius
+                wake[k, 0], wake[k, 1] = moved - gap, moved + gap
+                sleep_lo, sleep_hi = max(sleep_lo, wake[k, 0]), min(sleep_hi, wake[k, 1])
             continue
         nx, ny, nz, hi = normal[k, 0], normal[k, 1], normal[k, 2], height[k]
         if screen:
             counts[2] += 1
             gap = _clearance(dx, dy, dz, nx, ny, nz, ax, ay, az, big_r, r, top, lo, hi)
-            wake[k] = moved + max(gap, 0.0)
-            earliest = min(earliest, wake[k])
+            sure = max(gap, 0.0)
+            wake[k, 0], wake[k, 1] = moved - sure, moved + sure
+            sleep_lo, sleep_hi = max(sleep_lo, wake[k, 0]), min(sleep_hi, wake[k, 1])
             if gap > 0.0:
                 continue
         counts[1] += 1
         s = _entry(dx, dy, dz, nx, ny, nz, ax, ay, az, big_r, r, top, lo, hi)
         height[k] = min(hi, s)
-    return earliest
+    return sleep_lo, sleep_hi
 
 
 @njit(cache=True, nogil=True)
 def _cut_instance(
     tip: np.ndarray, a: np.ndarray, sizes: np.ndarray, base: np.ndarray, normal: np.ndarray,
     height: np.ndarray, lo: float, reach: float, grid: np.ndarray, dims: np.ndarray,
-    start: np.ndarray, screen: bool, counts: np.ndarray, moved: float, wake: np.ndarray,
-    cell_wake: np.ndarray,
+    start: np.ndarray, columns: np.ndarray, screen: bool, counts: np.ndarray, moved: float,
+    wake: np.ndarray, cell_wake: np.ndarray,
 ) -> None:  # fmt: skip
     """Cut every needle near one cutter instance; adds the needles screened (`_clearance`)
     and the ray tests made (`_entry`) to ``counts[2]`` and ``counts[1]``.
 
     ``grid`` = (origin x, y, z, cell size); the needles are sorted by cell, cell c holding
     needles ``start[c]`` to ``start[c + 1] - 1`` (CSR: each cell's needles are contiguous
-    in memory). The instance lies within R of its axis segment [tip, tip + L a]; a needle can
+    in memory); ``columns[ix * ny + iy]`` is the first and last iz of a non-empty cell in
+    that column, so that the cells of a surface's thin shell are all that is looked up. The
+    instance lies within R of its axis segment [tip, tip + L a]; a needle can
     meet it only if its base is within R + ``reach`` (the needle's longest half) of it.
 
     With ``screen``, a needle found at least a distance b from the instance (the axis
-    segment's reach, or `_clearance`) is not looked at again until the cutter has moved b:
-    ``moved`` is the path's running bound on how far any cutter point has moved
-    (`sweep_kernel`), and the needle sleeps until ``wake[k]`` = moved + b, a cell until the
-    earliest of its needles (``cell_wake``). Its segment only shortens meanwhile, so the
-    bound holds: the heights are those of testing every needle (``screen`` = False)."""
+    segment's reach, or `_clearance`) is not looked at again by an instance less than b
+    away: ``moved`` is the instance's path coordinate P (`sweep_kernel`: no cutter point
+    moves more than |P' - P| between two instances), and the needle sleeps while P' is in
+    ``wake[k]`` = (P - b, P + b), a cell while P' is in the intersection of its needles'
+    intervals (``cell_wake``). A needle's segment only shortens meanwhile, so the bound
+    holds: the heights are those of testing every needle (``screen`` = False)."""
     big_r, top = sizes[0], sizes[2]
     ax, ay, az = a[0], a[1], a[2]
     radius = big_r + reach
@@ -327,21 +333,25 @@ def _cut_instance(
         hi_c[j] = min(dims[j] - 1, math.floor((high - grid[j]) / cell))
     for ix in range(lo_c[0], hi_c[0] + 1):
         for iy in range(lo_c[1], hi_c[1] + 1):
-            for iz in range(lo_c[2], hi_c[2] + 1):
-                c = (ix * dims[1] + iy) * dims[2] + iz
-                if start[c] == start[c + 1] or (screen and cell_wake[c] > moved):
+            column = ix * dims[1] + iy
+            z0, z1 = max(lo_c[2], columns[column, 0]), min(hi_c[2], columns[column, 1])
+            for iz in range(z0, z1 + 1):
+                c = column * dims[2] + iz
+                if start[c] == start[c + 1] or (
+                    screen and cell_wake[c, 0] < moved < cell_wake[c, 1]
+                ):
                     continue
                 if screen:  # the cell's ball (centre, half diagonal) against the reach
                     gap = _segment_gap(grid, ix, iy, iz, tip, ax, ay, az, top) - radius
                     if gap > 0.0:
-                        cell_wake[c] = moved + gap
+                        cell_wake[c, 0], cell_wake[c, 1] = moved - gap, moved + gap
                         continue
-                earliest = _cut_cell(
+                asleep = _cut_cell(
                     start[c], start[c + 1], tip, a, sizes, base, normal, height, lo, radius,
                     screen, counts, moved, wake,
                 )  # fmt: skip
                 if screen:
-                    cell_wake[c] = earliest
+                    cell_wake[c, 0], cell_wake[c, 1] = asleep
 
 
 @njit(cache=True, nogil=True)
@@ -385,7 +395,7 @@ def _advance(
 def sweep_kernel(
     tip: np.ndarray, axis: np.ndarray, sizes: np.ndarray, rule: np.ndarray, base: np.ndarray,
     normal: np.ndarray, height: np.ndarray, lo: float, reach: float, grid: np.ndarray,
-    dims: np.ndarray, start: np.ndarray, screen: bool,
+    dims: np.ndarray, start: np.ndarray, columns: np.ndarray, screen: bool,
 ) -> np.ndarray:  # fmt: skip
     """Sweep the cutter through the poses (``tip``, ``axis``: (M, 3)) into ``height``.
 
@@ -394,17 +404,19 @@ def sweep_kernel(
     |Δtip| + sqrt(L² + R²) |Δaxis| (the cutter is a solid of revolution: the turn taking
     a to a' moves a point at distance rho from the tip by at most rho |a' - a|); the running
     sum of that bound (compensated, so that its rounding stays ~1e-12 mm) is what
-    ``screen`` lets needles sleep against (`_cut_instance`). The instances are cut in
-    blocks of `_BLOCK`, each backwards (module docstring); the bound is summed in the order
-    they are cut. ``screen`` = False ray-tests every candidate, the same heights (the
-    benchmark's baseline). Returns (instances, ray tests, screened)."""
+    the path coordinate P that ``screen`` lets needles sleep against (`_cut_instance`): no
+    cutter point moves more than |P_j - P_i| between instances i and j. The instances are
+    cut in blocks of `_BLOCK`, each backwards (module docstring). ``screen`` = False
+    ray-tests every candidate, the same heights (the benchmark's baseline). Returns
+    (instances, ray tests, screened)."""
     arm = math.sqrt(sizes[2] * sizes[2] + sizes[0] * sizes[0])
     block_t = np.empty((_BLOCK, 3))
     block_a = np.empty((_BLOCK, 3))
-    last = np.empty(6)  # the previous instance cut: tip, axis
+    last = np.empty(6)  # the previous instance along the path: tip, axis
     counts = np.zeros(3, np.int64)
-    wake = np.zeros(base.shape[0])
-    cell_wake = np.zeros(start.shape[0] - 1)
+    wake = np.zeros((base.shape[0], 2))
+    cell_wake = np.zeros((start.shape[0] - 1, 2))
+    block_p = np.empty(_BLOCK)
     motion = np.zeros(2)  # the running motion bound and its Kahan compensation
     m = tip.shape[0]
     filled = 0
@@ -424,18 +436,19 @@ def sweep_kernel(
             )
             for j in range(3):
                 block_a[filled, j] /= size
+            t, a = block_t[filled], block_a[filled]
+            if i + p > 0:
+                _advance(motion, last, t, a, arm)
+            for j in range(3):
+                last[j], last[3 + j] = t[j], a[j]
+            block_p[filled] = motion[0]
             filled += 1
             if filled == _BLOCK or (i + 1 == m and p + 1 == parts):
                 for b in range(filled - 1, -1, -1):  # the block backwards (docstring)
-                    t, a = block_t[b], block_a[b]
-                    if counts[0] > 0:
-                        _advance(motion, last, t, a, arm)
-                    for j in range(3):
-                        last[j], last[3 + j] = t[j], a[j]
                     counts[0] += 1
                     _cut_instance(
-                        t, a, sizes, base, normal, height, lo, reach, grid, dims, start,
-                        screen, counts, motion[0], wake, cell_wake,
+                        block_t[b], block_a[b], sizes, base, normal, height, lo, reach, grid,
+                        dims, start, columns, screen, counts, block_p[b], wake, cell_wake,
                     )  # fmt: skip
                 filled = 0
     return counts

@@ -195,7 +195,8 @@ class Sweep(NamedTuple):
 def _index(
     base: NDArray[np.float64], cell: float
 ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
-    """A uniform grid of the base points: (origin x, y, z, cell), dims, CSR start, order."""
+    """A uniform grid of the base points: (origin x, y, z, cell), dims, CSR start, order
+    (`_columns` adds each column's occupied cells)."""
     low = base.min(axis=0) if len(base) else np.zeros(3)
     extent = (base.max(axis=0) - low) if len(base) else np.zeros(3)
     while np.prod(np.floor(extent / cell) + 1) > max(1000, _CELLS_PER_NEEDLE * len(base)):
@@ -206,6 +207,15 @@ def _index(
     order = np.argsort(ids, kind="stable").astype(np.int64)
     start = np.searchsorted(ids[order], np.arange(int(np.prod(dims)) + 1)).astype(np.int64)
     return np.array([*low, cell]), dims, start, order
+
+
+def _columns(dims: NDArray[np.int64], start: NDArray[np.int64]) -> NDArray[np.int64]:
+    """For each (ix, iy) column of the grid, the first and the last iz of a cell holding
+    needles ((nz, -1) for an empty column): the cells a sweep looks up."""
+    full = (np.diff(start) > 0).reshape(int(dims[0] * dims[1]), int(dims[2]))
+    first = np.where(full.any(axis=1), np.argmax(full, axis=1), dims[2])
+    last = np.where(full.any(axis=1), dims[2] - 1 - np.argmax(full[:, ::-1], axis=1), -1)
+    return np.ascontiguousarray(np.stack([first, last], axis=1), dtype=np.int64)
 
 
 def _poses(tip_mm: ArrayLike, axis: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -257,7 +267,7 @@ def sweep_needles(
     sorted_height = height[order]
     counts = sweep_kernel(
         tip, a, sizes, rule, needles.base_mm[order], needles.normal[order], sorted_height,
-        -needles.below_mm, reach, grid, dims, start, screen,
+        -needles.below_mm, reach, grid, dims, start, _columns(dims, start), screen,
     )  # fmt: skip
     height[order] = sorted_height
     return Sweep(height, int(counts[0]), int(counts[1]), int(counts[2]))
