@@ -75,6 +75,9 @@ _UV_EDGE = 1e-3
 # Where the corner circle crosses the patch's edge: at most 16 false-position (Illinois) steps,
 # stopped once the crossing is bracketed to 1e-9 mm along the circle.
 _EDGE_STEPS = 16
+# The samples' searches start within 0.5 of the patch's square in (u, v): a tangent-plane step
+# from a foot near an edge can land far beyond it, where the extension folds.
+_START_REACH = 0.5
 _EDGE_ATOL_MM = 1e-9
 
 
@@ -264,9 +267,7 @@ class _CornerCircle:
         k = _CIRCLE_SAMPLES
         theta_k = np.arange(k) * (2.0 * np.pi / k)  # (K,)
         rim = self.at(np.broadcast_to(theta_k[:, None], (k, len(best))))[0]  # (K, P, 3)
-        h_k, uv_k = self.surface.signed_distance_and_uv(
-            rim, False, np.broadcast_to(best_uv, (k, *best_uv.shape))
-        )
+        h_k, uv_k = self.surface.signed_distance_and_uv(rim, False, self._starts(rim, best_uv))
         over = _over_patch(uv_k)
         sample_gap = np.where(over, h_k - self.r, np.inf)
         best, best_uv = _least(best, best_uv, sample_gap, uv_k)
@@ -277,6 +278,21 @@ class _CornerCircle:
         low = np.stack((np.argmin(sample_gap, axis=0), np.argmin(h_k, axis=0)))  # (2, P)
         uv = np.take_along_axis(uv_k, low[..., None], axis=0)
         return self.search(theta_k[low], uv, 2.0 * np.pi / k, best, best_uv)
+
+    def _starts(self, points: np.ndarray, uv: np.ndarray) -> np.ndarray:
+        """Starts ``(K, P, 2)`` of the nearest-point search for ``points`` ``(K, P, 3)`` near
+        the feet ``uv`` ``(P, 2)``: one Gauss-Newton step on the tangent plane there (the
+        feet of circle points a cutter radius away, in a Newton step or two fewer)."""
+        r, r_u, r_v = self.surface.derivatives(uv[:, 0], uv[:, 1])
+        d = points - r
+        g11, g12, g22 = (np.sum(x * y, -1) for x, y in ((r_u, r_u), (r_u, r_v), (r_v, r_v)))
+        b1, b2 = np.sum(d * r_u, -1), np.sum(d * r_v, -1)
+        det = g11 * g22 - g12 * g12
+        ok = det > 0.0
+        det = np.where(ok, det, 1.0)
+        du = np.where(ok, (g22 * b1 - g12 * b2) / det, 0.0)
+        dv = np.where(ok, (g11 * b2 - g12 * b1) / det, 0.0)
+        return np.clip(uv + np.stack((du, dv), axis=-1), -_START_REACH, 1.0 + _START_REACH)
 
     def search(
         self,
