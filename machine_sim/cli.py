@@ -11,6 +11,7 @@ import argparse
 import os
 import sys
 from collections.abc import Callable
+from typing import Any
 
 from g4 import G4Error
 from machine_sim.errors import FollowingErrorAlarm, InfeasibleScheduleError, MachineSimError
@@ -35,6 +36,7 @@ examples:
   machine-sim sweep scenarios/sweep_convergence.toml --out out/sweep
   machine-sim run scenarios/programs/five_axis_demo.ngc --mode vector
   machine-sim compare scenarios/programs/five_axis_demo.ngc --plot out/modes.png
+  machine-sim cut-table scenarios/finish_table.toml --parts bicubic,wavy:7 --markdown
   machine-sim post scenarios/machine_bicubic_mi.toml --out out/bicubic.ngc
 
 exit codes: 0 every expectation holds; 1 one failed (named); 2 bad input (the file, key and
@@ -66,6 +68,23 @@ def _cmd_run(args: argparse.Namespace) -> int:
         test_plot=args.test_plot,
         surface_plot=args.surface_plot,
         surface_out=args.surface_out,
+        quiet=args.quiet,
+    )
+
+
+def _cmd_cut_table(args: argparse.Namespace) -> int:
+    from machine_sim.commands import cut_table_command  # noqa: PLC0415
+
+    def listed(text: str | None) -> list[str] | None:
+        return [x.strip() for x in text.split(",") if x.strip()] if text else None
+
+    return cut_table_command(
+        args.scenario,
+        parts=listed(args.parts),
+        cutters=listed(args.cutters),
+        methods=listed(args.methods),
+        json_file=args.json,
+        markdown=args.markdown,
         quiet=args.quiet,
     )
 
@@ -105,6 +124,54 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         fail_on_error=args.fail_on_error,
         quiet=args.quiet,
     )
+
+
+def _add_cut_table(sub: Any) -> None:
+    """The ``cut-table`` subcommand."""
+    ct = sub.add_parser(
+        "cut-table",
+        help="the machined surface of CI against MI, for ball, flat and bull-nose cutters",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="""\
+What a CMM would see after a finish pass: for every part x cutter x method, the scenario is
+run on the simulated machine and its real cutter is swept through the poses twice, along the
+commanded path alone (the interpolation's surface) and along the simulated machine's poses.
+Each row gives the deepest gouge (cut below the design surface), the most excess material
+left and the highest scallop between passes, in µm, and the cycle time.
+
+  parts    the scenario's own [surface] ("own"), the paper's two patches ("bicubic",
+           "biquadratic": at the own part's scale if that is a paper patch, else 60 mm;
+           placed as the machine_* scenarios place them) and seeded random parts 40 x 30 mm
+           ("wavy:7", "tilted:3", "flat:1": kind and seed)
+  cutters  ball, flat end and bull nose, all of the [tool]'s diameter (the bull's corner
+           radius is the [tool]'s, else D/5), at the [toolpath]'s lead angle (5 deg if it has
+           none: a flat end at no lead cuts with its whole bottom, not its edge)
+  methods  CI and MI of each order at EQUAL POSE COUNTS on the same raster passes: order k
+           uses n / (k - 1) pieces of k poses, so every method interpolates the same n + 1
+           precision poses a pass (an order k - 1 does not divide n is left out)
+
+The scenario needs a [surface], a [tool] and [toolpath] pattern = "raster"; its [stock]
+sets the needles' resolution (a coarse one, 0.1-0.2 mm, keeps a full table to minutes).
+The machine, servo and feed are the scenario's. --markdown prints the table for the README.""",
+        epilog="example: machine-sim cut-table scenarios/finish_table.toml "
+        '--parts own,wavy:7 --methods "linear CI,linear MI" --markdown',
+    )
+    ct.add_argument("scenario", metavar="SCENARIO", help="scenario TOML file with a [tool]")
+    ct.add_argument(
+        "--parts",
+        help="comma-separated: own, bicubic, biquadratic, <flat|tilted|wavy>:<seed> "
+        "(default bicubic,biquadratic,wavy:7,tilted:3)",
+    )
+    ct.add_argument("--cutters", help="comma-separated among ball,flat,bull (default all)")
+    ct.add_argument(
+        "--methods",
+        help="comma-separated method names (default linear CI,quadratic CI,linear MI,"
+        "quadratic MI; also cubic MI, quartic MI)",
+    )
+    ct.add_argument("--markdown", action="store_true", help="print a markdown table")
+    ct.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
+    ct.add_argument("--quiet", action="store_true", help="no progress bar")
+    ct.set_defaults(func=_cmd_cut_table)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -211,6 +278,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--plot", metavar="PNG", help="write the side-by-side plot")
     c.set_defaults(func=_cmd_compare)
 
+    _add_cut_table(sub)
     po = sub.add_parser(
         "post",
         help="write a scenario's precision poses (or its interpolated path) as a program",

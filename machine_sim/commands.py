@@ -34,6 +34,7 @@ __all__ = [
     "EXIT_EXPECTATION",
     "EXIT_OK",
     "compare_command",
+    "cut_table_command",
     "load_input",
     "post_command",
     "run_command",
@@ -351,6 +352,55 @@ def table_command(
             file=sys.stderr,
         )
     return EXIT_EXPECTATION if failed else EXIT_OK
+
+
+def cut_table_command(
+    scenario_file: str | Path,
+    *,
+    parts: Sequence[str] | None = None,
+    cutters: Sequence[str] | None = None,
+    methods: Sequence[str] | None = None,
+    json_file: str | None = None,
+    markdown: bool = False,
+    quiet: bool = False,
+) -> int:
+    """``machine-sim cut-table``: the machined surface of CI against MI for each cutter."""
+    from machine_sim import cut_table as ct  # noqa: PLC0415
+
+    if json_file:
+        check_output_path("--json", Path(json_file))
+    done: list[Any] = []
+
+    def keep(row: Any) -> None:
+        """Each row to --json as it comes: a long table's rows survive a later failure."""
+        done.append(row)
+        if json_file:
+            text = json.dumps([r.as_json() for r in done], indent=2)
+            write_text_atomic("--json", Path(json_file), text)
+
+    rows = ct.cut_table(
+        scenario_file,
+        parts=parts or ct.DEFAULT_PARTS,
+        cutters=cutters or ct.CUTTERS,
+        methods=methods or ct.DEFAULT_METHODS,
+        progress=not quiet and sys.stderr.isatty(),
+        on_row=keep,
+    )
+    title = (
+        f"{Path(scenario_file).name}: the machined surface (max gouge, max excess, highest "
+        "scallop, µm), commanded path and simulated machine, at equal pose counts"
+    )
+    print(ct.format_cut_table(title, rows, markdown=markdown))
+    if json_file:
+        print(f"wrote {json_file}")
+    failed = [r for r in rows if r.error is not None]
+    if failed:
+        first = failed[0]
+        raise MachineSimError(
+            f"{len(failed)} of {len(rows)} cases failed (their rows say why); the first, "
+            f"{first.part}, {first.cutter}, {first.method}: {first.error}"
+        )
+    return EXIT_OK
 
 
 def _table_plots(scenario: Scenario, rows: list[Any], out: Path) -> None:

@@ -236,6 +236,9 @@ def test_the_needles_are_written_beside_the_arrays(outputs: dict[str, Path], res
     needles = cut_arrays_path(outputs["arrays"])
     columns, metadata = read_arrays(needles), read_metadata(needles)
     assert metadata["cutter"] == "bull D4 r1"
+    assert metadata["cutter_mm"] == {
+        "shape": "bull", "diameter_mm": 4.0, "corner_radius_mm": 1.0, "flute_length_mm": 12.0
+    }  # fmt: skip
     for stage in ("cmd", "ref", "sim"):
         np.testing.assert_array_equal(
             columns[f"height_{stage}_mm"], result.cut.stages[stage].height_mm
