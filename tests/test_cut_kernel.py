@@ -478,3 +478,22 @@ def test_screened_sweep_is_the_unscreened_one_bit_for_bit(cutter: Cutter) -> Non
     np.testing.assert_array_equal(screened.height_mm, every.height_mm)
     assert np.sum(every.height_mm < 0.5) > 500
     assert screened.ray_tests * 3 < every.ray_tests and every.screened == 0
+
+
+def test_standing_still_is_one_instance() -> None:
+    """A pass that stops for 500 servo samples (the same pose, then creeping by 1e-5 mm a
+    sample) places the stop's instances once, the stop's creep within the height
+    tolerance; the heights are those of the pass without the stop to that tolerance."""
+    needles = needles_on_patch(plane(0.0, 10.0, 0.0, 4.0), 0.1, 0.5, 0.5)
+    cutter = Cutter.of("bull", 4.0, 1.0)
+    moving = line(np.array([1.0, 2.0, -0.05]), np.array([9.0, 2.0, -0.05]), 161)  # 0.05 mm
+    stop = np.repeat(moving[80:81], 500, axis=0) + np.arange(500)[:, None] * [1e-5, 0, 0]
+    after = moving[81:] + np.array([5e-3, 0.0, 0.0])
+    with_stop = np.concatenate([moving[:80], stop, after])
+    without = np.concatenate([moving[:80], stop[[0, -1]], after])
+    a = sweep_needles(needles, with_stop, np.tile(UP, (len(with_stop), 1)), cutter, 0.1)
+    b = sweep_needles(needles, without, np.tile(UP, (len(without), 1)), cutter, 0.1)
+    # the creep of 5e-3 mm over the stop is placed once a height tolerance (1e-3 mm)
+    assert a.instances <= b.instances + 5e-3 / HEIGHT_TOL_MM + 1
+    np.testing.assert_allclose(a.height_mm, b.height_mm, rtol=0.0, atol=HEIGHT_TOL_MM)
+    assert np.sum(a.height_mm < 0.5) > 1000

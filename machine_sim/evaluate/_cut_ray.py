@@ -383,12 +383,18 @@ def _advance(
 ) -> None:  # fmt: skip
     """Add to the running bound ``motion[0]`` how far any cutter point moves from the
     instance ``last`` (tip, axis) to (``t``, ``a``), compensated in ``motion[1]``."""
-    dt = math.sqrt((t[0] - last[0]) ** 2 + (t[1] - last[1]) ** 2 + (t[2] - last[2]) ** 2)
-    da = math.sqrt((a[0] - last[3]) ** 2 + (a[1] - last[4]) ** 2 + (a[2] - last[5]) ** 2)
-    step = dt + arm * da - motion[1]
+    step = _moved(last, t, a, arm) - motion[1]
     total = motion[0] + step
     motion[1] = (total - motion[0]) - step
     motion[0] = total
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _moved(last: np.ndarray, t: np.ndarray, a: np.ndarray, arm: float) -> float:
+    """How far any cutter point moves from the instance ``last`` (tip, axis) to (t, a)."""
+    dt = math.sqrt((t[0] - last[0]) ** 2 + (t[1] - last[1]) ** 2 + (t[2] - last[2]) ** 2)
+    da = math.sqrt((a[0] - last[3]) ** 2 + (a[1] - last[4]) ** 2 + (a[2] - last[5]) ** 2)
+    return dt + arm * da
 
 
 @njit(cache=True, nogil=True)
@@ -400,15 +406,17 @@ def sweep_kernel(
     """Sweep the cutter through the poses (``tip``, ``axis``: (M, 3)) into ``height``.
 
     Between poses i and i + 1 `_parts` instances are placed, the tip interpolated linearly
-    and the axis normalised. From one instance to the next no cutter point moves more than
-    |Δtip| + sqrt(L² + R²) |Δaxis| (the cutter is a solid of revolution: the turn taking
-    a to a' moves a point at distance rho from the tip by at most rho |a' - a|); the running
-    sum of that bound (compensated, so that its rounding stays ~1e-12 mm) is what
-    the path coordinate P that ``screen`` lets needles sleep against (`_cut_instance`): no
-    cutter point moves more than |P_j - P_i| between instances i and j. The instances are
-    cut in blocks of `_BLOCK`, each backwards (module docstring). ``screen`` = False
-    ray-tests every candidate, the same heights (the benchmark's baseline). Returns
-    (instances, ray tests, screened)."""
+    and the axis normalised; an instance within the height tolerance (``rule[1]``, every
+    cutter point moved less than it) of the last one placed is left out, but never the
+    path's last (a machine standing still at a stop is one instance, not hundreds). From one
+    instance to the next no cutter point moves more than |Δtip| + sqrt(L² + R²) |Δaxis| (the
+    cutter is a solid of revolution: the turn taking a to a' moves a point at distance rho
+    from the tip by at most rho |a' - a|); the running sum of that bound (compensated, so
+    that its rounding stays ~1e-12 mm) is the path coordinate P that ``screen`` lets
+    needles sleep against (`_cut_instance`): no cutter point moves more than |P_j - P_i|
+    between instances i and j. The instances are cut in blocks of `_BLOCK`, each backwards
+    (module docstring). ``screen`` = False ray-tests every candidate, the same heights (the
+    benchmark's baseline). Returns (instances, ray tests, screened)."""
     arm = math.sqrt(sizes[2] * sizes[2] + sizes[0] * sizes[0])
     block_t = np.empty((_BLOCK, 3))
     block_a = np.empty((_BLOCK, 3))
@@ -437,13 +445,16 @@ def sweep_kernel(
             for j in range(3):
                 block_a[filled, j] /= size
             t, a = block_t[filled], block_a[filled]
+            final = i + 1 == m and p + 1 == parts
             if i + p > 0:
+                if not final and _moved(last, t, a, arm) < rule[1]:
+                    continue  # within the height tolerance of the last instance placed
                 _advance(motion, last, t, a, arm)
             for j in range(3):
                 last[j], last[3 + j] = t[j], a[j]
             block_p[filled] = motion[0]
             filled += 1
-            if filled == _BLOCK or (i + 1 == m and p + 1 == parts):
+            if filled == _BLOCK or final:
                 for b in range(filled - 1, -1, -1):  # the block backwards (docstring)
                     counts[0] += 1
                     _cut_instance(
