@@ -192,8 +192,8 @@ def run(quick: bool = False) -> int:
     print(
         f"  cost against 1/resolution: exponent {fit:.2f} (least squares over "
         f"{resolutions[0]:g}-{resolutions[-1]:g} mm; target <= {TARGET_EXPONENT:g}): "
-        f"{'ok' if ok_exp else 'MISSED'}; {last:.2f} between the two finest, where the "
-        f"needles' arrays ({final.needles * _BYTES_SWEPT / 2**20:.0f} MiB) outgrow the caches"
+        f"{'ok' if ok_exp else 'MISSED'}; {last:.2f} between the two finest (the needles' "
+        f"arrays {final.needles * _BYTES_SWEPT / 2**20:.0f} MiB)"
     )
     assert result.surface is not None
     needles = needles_on_patch(result.surface, RESOLUTION_MM, ALLOWANCE_MM, BELOW_MM)
