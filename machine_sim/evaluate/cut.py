@@ -6,9 +6,10 @@ stock's top ``allowance_mm`` above it. The cutter is swept through every servo s
 stage's tool poses (link moves included: a machine that dips on a link cuts the part too), and
 each needle keeps the height s of the material left on it: + excess, − gouge.
 
-A stage is one of the run's tool signals (`evaluate.results.SIGNALS`): ``cmd`` the commanded
-path, ``ref`` ruckig's references, ``sim`` the simulated machine. With all three the surface
-error splits as the point error does (DESIGN.md, "Errors, kept apart"), needle by needle:
+A stage is one of the run's tool signals (`scenario.STAGES`, the names of
+`evaluate.results.SIGNALS`): ``cmd`` the commanded path, ``ref`` ruckig's references, ``sim``
+the simulated machine. With all three the surface error splits as the point error does
+(DESIGN.md, "Errors, kept apart"), needle by needle:
 
     interpolation  s_cmd            (the commanded path against the design surface)
     jerk limit     s_ref − s_cmd    (what the jerk limits change in the machined surface)
@@ -24,7 +25,7 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -37,9 +38,9 @@ from machine_sim.evaluate.cut_stats import (
     patch_area_mm2,
     surface_deviation,
 )
-from machine_sim.evaluate.results import SIGNALS, RunResult
 from machine_sim.geometry.cutter import Cutter
 from machine_sim.geometry.surfaces import BezierPatch
+from machine_sim.scenario import STAGES as SIGNALS
 
 __all__ = ["SPLIT", "CutResult", "StageCut", "check_stock", "cut_run", "split_stats"]
 
@@ -49,6 +50,29 @@ SPLIT: tuple[tuple[str, str | None, str], ...] = (
     ("servo", "ref", "sim"),
 )
 """The surface error's parts: (name, stage subtracted or None, stage)."""
+
+
+class _Tool(Protocol):
+    """A stage's tool poses: `evaluate.results.ToolSignal`."""
+
+    @property
+    def tip_mm(self) -> np.ndarray: ...
+    @property
+    def tool_axis(self) -> np.ndarray: ...
+
+
+class _Run(Protocol):
+    """What the cut reads of a run: `evaluate.results.RunResult` (which holds the cut, so this
+    module does not import it)."""
+
+    @property
+    def surface(self) -> BezierPatch | None: ...
+    @property
+    def tool_cmd(self) -> _Tool: ...
+    @property
+    def tool_ref(self) -> _Tool: ...
+    @property
+    def tool_sim(self) -> _Tool: ...
 
 
 @dataclass(frozen=True, eq=False)
@@ -141,7 +165,7 @@ def split_stats(part_mm: np.ndarray, mask: np.ndarray) -> dict[str, float | None
 
 
 def cut_run(
-    result: RunResult,
+    result: _Run,
     cutter: Cutter,
     *,
     resolution_mm: float,
