@@ -21,7 +21,9 @@ with a bull-nose cutter D10 r2 at a lead of 5 deg on the machine. In the same pr
 ``--quick``: a 6 mm step-over and 0.4-0.1 mm (a smoke run; the 0.05 mm target is not
 checked).
 
-The kernel is compiled (or loaded from numba's cache) on a few poses before any timing.
+The kernel is compiled (or loaded from numba's cache) on a few poses before any timing. The
+run is timed once: on a fresh checkout its own compiled kernels are built during it (numba
+caches them), which flatters the ratio; run the benchmark a second time for the figure.
 CPU seconds are the process's (`time.process_time`): on a shared machine they are the
 steadier figure, and the ratio is printed for both.
 """
