@@ -450,3 +450,27 @@ def test_clearance_is_the_cutters_least_distance(kind: str) -> None:
             dtheta = 2.0 * np.pi / len(theta)
             bound = (big_r - r) * np.where(over.all(axis=1), dtheta**2 / 8, dtheta)
             assert np.all(gap >= brute - bound), f"{label}: {np.max(brute - gap):.3g} mm below"
+
+
+def test_clearance_reports_the_angle_of_its_least_point() -> None:
+    """`Cutter.clearance`'s angle: the corner circle's point at it is at the reported distance
+    (+ r) from the patch, its foot the reported uv; a ball has none (NaN)."""
+    for cutter in CUTTERS:
+        part, _, _, tip, axis, _ = _line_poses("wavy", 11, cutter, True)
+        c = cutter.clearance(part, tip + 1e-3 * axis, axis)
+        if cutter.shape == "ball":
+            assert np.isnan(c.theta_rad).all()
+            continue
+        on = np.isfinite(c.theta_rad)
+        assert on.mean() > 0.9  # the corner, not the tip, is nearly always the lowest
+        helper = np.where(np.abs(axis[:, :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+        e1 = np.cross(helper, axis)
+        e1 /= np.linalg.norm(e1, axis=-1, keepdims=True)
+        e2 = np.cross(axis, e1)
+        t = c.theta_rad[on, None]
+        ring = (tip + 1e-3 * axis + cutter.corner_radius_mm * axis)[on] + (
+            cutter.radius_mm - cutter.corner_radius_mm
+        ) * (np.cos(t) * e1[on] + np.sin(t) * e2[on])
+        d, uv = part.signed_distance_and_uv(ring, start_uv=c.uv[on])
+        np.testing.assert_allclose(d - cutter.corner_radius_mm, c.gap_mm[on], atol=1e-12)
+        np.testing.assert_allclose(uv, c.uv[on], atol=1e-9)

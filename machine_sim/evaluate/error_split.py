@@ -64,10 +64,13 @@ def split_errors(
     out["e_servo_mm"][c], _ = contour_error(tip_sim, tip_ref, groups)
     if surface is not None and cutter is not None:
         axis_cmd, axis_sim = tool_cmd.tool_axis[c], tool_sim.tool_axis[c]
-        out["e_interp_mm"][c], uv_cmd = cutter.clearance_mm(surface, tip_cmd, axis_cmd, clamp=clamp)
-        out["e_total_mm"][c], _ = cutter.clearance_mm(
-            surface, tip_sim, axis_sim, clamp=clamp, start_uv=uv_cmd
-        )
+        gap_cmd = cutter.clearance(surface, tip_cmd, axis_cmd, clamp=clamp)
+        out["e_interp_mm"][c] = gap_cmd.gap_mm
+        # Searched afresh, not from the commanded cutter's least point: near a contact another
+        # part of the corner can dip lower once the pose moves by microns.
+        out["e_total_mm"][c] = cutter.clearance(
+            surface, tip_sim, axis_sim, clamp=clamp, start_uv=gap_cmd.uv
+        ).gap_mm
     elif surface is not None:
         out["e_interp_mm"][c], uv_cmd = surface.signed_distance_and_uv(tip_cmd, clamp=clamp)
         # The simulated tip is within the servo error of the commanded one: its foot is found

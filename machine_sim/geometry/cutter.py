@@ -45,7 +45,7 @@ from machine_sim.errors import PoseInputError, ScenarioError
 if TYPE_CHECKING:
     from machine_sim.geometry.surfaces import BezierPatch
 
-__all__ = ["SHAPES", "Cutter", "CutterShape"]
+__all__ = ["SHAPES", "Clearance", "Cutter", "CutterShape"]
 
 CutterShape = Literal["ball", "flat", "bull"]
 SHAPES: tuple[CutterShape, ...] = ("ball", "flat", "bull")
@@ -79,6 +79,17 @@ _EDGE_STEPS = 16
 # from a foot near an edge can land far beyond it, where the extension folds.
 _START_REACH = 0.5
 _EDGE_ATOL_MM = 1e-9
+
+
+@dataclass(frozen=True)
+class Clearance:
+    """`Cutter.clearance` of ``(...)`` poses: the signed clearance (mm; + clear, − into the
+    part), the surface parameters of the least point's foot ``(..., 2)``, and the angle of
+    that point on the corner circle (rad; NaN where the tip is the least point)."""
+
+    gap_mm: np.ndarray
+    uv: np.ndarray
+    theta_rad: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -191,6 +202,19 @@ class Cutter:
         clamp: bool = False,
         start_uv: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
+        """`clearance`'s ``(gap_mm, uv)``."""
+        c = self.clearance(surface, tip_mm, axis, clamp=clamp, start_uv=start_uv)
+        return c.gap_mm, c.uv
+
+    def clearance(
+        self,
+        surface: BezierPatch,
+        tip_mm: np.ndarray,
+        axis: np.ndarray,
+        *,
+        clamp: bool = False,
+        start_uv: np.ndarray | None = None,
+    ) -> Clearance:
         """The cutter's signed clearance to ``surface`` near its contact ``(...)`` mm (+ clear
         of it, − into it) with tips ``(..., 3)`` and unit axes, and the surface parameters
         ``(..., 2)`` of the contact (docs/cutter_contact.md, "Point errors with a cutter").
@@ -217,14 +241,16 @@ class Cutter:
         a = np.asarray(axis, dtype=float)
         r = self.corner_radius_mm
         d, uv = surface.signed_distance_and_uv(tip + r * a, clamp, start_uv)
-        if self.radius_mm == r:
-            return d - r, uv
         lead = tip.shape[:-1]
+        if self.radius_mm == r:
+            return Clearance(d - r, uv, np.full(lead, np.nan))
         tip, a = tip.reshape(-1, 3), np.broadcast_to(a, tip.shape).reshape(-1, 3)
         best, best_uv = surface.signed_distance_and_uv(tip, clamp, uv.reshape(-1, 2))
         ring = _CornerCircle(surface, tip + r * a, a, *_perpendiculars(a), self.radius_mm - r, r)
-        best, best_uv = ring.least(best, best_uv)
-        return best.reshape(lead), best_uv.reshape((*lead, 2))
+        # (u, v, θ) of each pose's least point; θ NaN: the tip
+        at = np.concatenate((best_uv, np.full((len(best), 1), np.nan)), axis=-1)
+        best, at = ring.least(best, at)
+        return Clearance(best.reshape(lead), at[:, :2].reshape((*lead, 2)), at[:, 2].reshape(lead))
 
     def kernel_args(self) -> tuple[float, float, float]:
         """``(R, r, flute length)`` in mm: all a compiled kernel needs of any cutter."""
@@ -261,28 +287,30 @@ class _CornerCircle:
         tangent = np.cross(self.axis if rows is None else self.axis[rows], radial)
         return self.rho * np.sum(n * tangent, -1), -self.rho * np.sum(n * radial, -1)
 
-    def least(self, best: np.ndarray, best_uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def least(self, best: np.ndarray, best_at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``best`` ``(P,)`` lowered by h − r over the patch: samples, edge crossings, and
         the searches from the least sample over the patch and the least of all."""
         k = _CIRCLE_SAMPLES
         theta_k = np.arange(k) * (2.0 * np.pi / k)  # (K,)
-        rim = self.at(np.broadcast_to(theta_k[:, None], (k, len(best))))[0]  # (K, P, 3)
-        h_k, uv_k = self.surface.signed_distance_and_uv(rim, False, self._starts(rim, best_uv))
+        theta_kp = np.broadcast_to(theta_k[:, None], (k, len(best)))
+        rim = self.at(theta_kp)[0]  # (K, P, 3)
+        h_k, uv_k = self.surface.signed_distance_and_uv(rim, False, self._starts(rim, best_at))
         over = _over_patch(uv_k)
         sample_gap = np.where(over, h_k - self.r, np.inf)
-        best, best_uv = _least(best, best_uv, sample_gap, uv_k)
-        best, best_uv = self.edge_crossings(theta_k, (h_k, uv_k, over), best, best_uv)
+        best, best_at = _least(best, best_at, sample_gap, _with(uv_k, theta_kp))
+        best, best_at = self.edge_crossings(theta_k, (h_k, uv_k, over), best, best_at)
         # Two starts: the least sample over the patch, whose search stays over it (a step
         # leaving it is halved), and the least of all (near an edge the contact's
         # neighbours fall beyond it; that search crosses back to the contact).
         low = np.stack((np.argmin(sample_gap, axis=0), np.argmin(h_k, axis=0)))  # (2, P)
         uv = np.take_along_axis(uv_k, low[..., None], axis=0)
-        return self.search(theta_k[low], uv, 2.0 * np.pi / k, best, best_uv)
+        return self.search(theta_k[low], uv, 2.0 * np.pi / k, best, best_at)
 
-    def _starts(self, points: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    def _starts(self, points: np.ndarray, at: np.ndarray) -> np.ndarray:
         """Starts ``(K, P, 2)`` of the nearest-point search for ``points`` ``(K, P, 3)`` near
         the feet ``uv`` ``(P, 2)``: one Gauss-Newton step on the tangent plane there (the
         feet of circle points a cutter radius away, in a Newton step or two fewer)."""
+        uv = at[:, :2]
         r, r_u, r_v = self.surface.derivatives(uv[:, 0], uv[:, 1])
         d = points - r
         g11, g12, g22 = (np.sum(x * y, -1) for x, y in ((r_u, r_u), (r_u, r_v), (r_v, r_v)))
@@ -300,7 +328,7 @@ class _CornerCircle:
         uv: np.ndarray,
         spacing: float,
         best: np.ndarray,
-        best_uv: np.ndarray,
+        best_at: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Newton-secant steps on h' from ``theta`` ``(2, P)`` within ``spacing`` of it; the
         first row's steps that leave the patch are halved. Poses drop out of the steps once
@@ -322,7 +350,7 @@ class _CornerCircle:
             h, uv_t = self.surface.signed_distance_and_uv(point, False, uv)
             over_t = _over_patch(uv_t)
             gap = np.where(over_t, h - self.r, np.inf)
-            best[act], best_uv[act] = _least(best[act], best_uv[act], gap, uv_t)
+            best[act], best_at[act] = _least(best[act], best_at[act], gap, _with(uv_t, trial))
             slope_t, plane = self.slope(trial, uv_t, act)
             moved = trial != theta
             curve = np.where(moved, (slope_t - slope) / np.where(moved, trial - theta, 1.0), plane)
@@ -333,14 +361,14 @@ class _CornerCircle:
             theta = np.where(accept, trial, theta)
             slope = np.where(accept, slope_t, slope)
             uv = np.where(accept[..., None], uv_t, uv)
-        return best, best_uv
+        return best, best_at
 
     def edge_crossings(
         self,
         theta_k: np.ndarray,
         samples: tuple[np.ndarray, np.ndarray, np.ndarray],
         best: np.ndarray,
-        best_uv: np.ndarray,
+        best_at: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """``best`` lowered by the circle's points where it crosses the patch's edge (between
         neighbouring samples ``(K, P)``, one over the patch and one not): the point over it,
@@ -350,7 +378,7 @@ class _CornerCircle:
         k = len(theta_k)
         j, p = np.nonzero(over != np.roll(over, -1, axis=0))  # samples j and j + 1 (mod K)
         if len(j) == 0:
-            return best, best_uv
+            return best, best_at
         first_over = over[j, p]
         inside = theta_k[j] + np.where(first_over, 0.0, 2.0 * np.pi / k)
         outside = theta_k[j] + np.where(first_over, 2.0 * np.pi / k, 0.0)
@@ -375,17 +403,23 @@ class _CornerCircle:
             if float(np.max(np.abs(outside - inside), initial=0.0)) * self.rho < _EDGE_ATOL_MM:
                 break
         gap = h_in - self.r  # the last point found over the patch
-        out, out_uv = best.copy(), best_uv.copy()
+        out, out_at = best.copy(), best_at.copy()
         np.minimum.at(out, p, gap)
         lowered = (out[p] == gap) & (gap < best[p])
-        out_uv[p[lowered]] = uv[lowered]
-        return out, out_uv
+        out_at[p[lowered]] = _with(uv, inside)[lowered]
+        return out, out_at
+
+
+def _with(uv: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """``(..., 3)``: surface parameters ``(..., 2)`` and circle angles ``(...)`` side by side."""
+    return np.concatenate((uv, np.broadcast_to(theta, uv.shape[:-1])[..., None]), axis=-1)
 
 
 def _least(
     best: np.ndarray, best_uv: np.ndarray, gap: np.ndarray, uv: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``best`` ``(...)`` and its ``best_uv`` lowered to the least of ``gap`` ``(K, ...)``."""
+    """``best`` ``(...)`` and its ``best_uv`` (any trailing size: (u, v, θ) here) lowered to
+    the least of ``gap`` ``(K, ...)`` with theirs ``uv`` ``(K, ..., C)``."""
     pick = np.argmin(gap, axis=0)[None]
     least = np.take_along_axis(gap, pick, axis=0)[0]
     closer = least < best
