@@ -271,18 +271,13 @@ def _cut_cell(
             sleep_lo, sleep_hi = max(sleep_lo, wake[k, 0]), min(sleep_hi, wake[k, 1])
             continue
         dx, dy, dz = base[k, 0] - tip[0], base[k, 1] - tip[1], base[k, 2] - tip[2]
-        # quick reject: the base's distance to the axis segment
-        t = min(max(_dot(dx, dy, dz, ax, ay, az), 0.0), top)
-        ex, ey, ez = dx - t * ax, dy - t * ay, dz - t * az
-        e2 = ex * ex + ey * ey + ez * ez
-        if e2 > radius * radius:
-            if screen:
-                gap = math.sqrt(e2) - radius
-                wake[k, 0], wake[k, 1] = moved - gap, moved + gap
-                sleep_lo, sleep_hi = max(sleep_lo, wake[k, 0]), min(sleep_hi, wake[k, 1])
-            continue
+        if not screen:  # quick reject: the base's distance to the axis segment
+            t = min(max(_dot(dx, dy, dz, ax, ay, az), 0.0), top)
+            ex, ey, ez = dx - t * ax, dy - t * ay, dz - t * az
+            if ex * ex + ey * ey + ez * ez > radius * radius:
+                continue
         nx, ny, nz, hi = normal[k, 0], normal[k, 1], normal[k, 2], height[k]
-        if screen:
+        if screen:  # the clearance bounds every needle's distance, near or far
             counts[2] += 1
             gap = _clearance(dx, dy, dz, nx, ny, nz, ax, ay, az, big_r, r, top, lo, hi)
             sure = max(gap, 0.0)
@@ -313,13 +308,13 @@ def _cut_instance(
     instance lies within R of its axis segment [tip, tip + L a]; a needle can
     meet it only if its base is within R + ``reach`` (the needle's longest half) of it.
 
-    With ``screen``, a needle found at least a distance b from the instance (the axis
-    segment's reach, or `_clearance`) is not looked at again by an instance less than b
-    away: ``moved`` is the instance's path coordinate P (`sweep_kernel`: no cutter point
-    moves more than |P' - P| between two instances), and the needle sleeps while P' is in
-    ``wake[k]`` = (P - b, P + b), a cell while P' is in the intersection of its needles'
-    intervals (``cell_wake``). A needle's segment only shortens meanwhile, so the bound
-    holds: the heights are those of testing every needle (``screen`` = False)."""
+    With ``screen``, a needle found at least a distance b from the instance (`_clearance`; a
+    cell: its ball against the axis segment's reach) is not looked at again by an instance
+    less than b away: ``moved`` is the instance's path coordinate P (`sweep_kernel`: no
+    cutter point moves more than |P' - P| between two instances), and the needle sleeps
+    while P' is in ``wake[k]`` = (P - b, P + b), a cell while P' is in the intersection of
+    its needles' intervals (``cell_wake``). A needle's segment only shortens meanwhile, so
+    the bound holds: the heights are those of testing every needle (``screen`` = False)."""
     big_r, top = sizes[0], sizes[2]
     ax, ay, az = a[0], a[1], a[2]
     radius = big_r + reach
