@@ -474,3 +474,23 @@ def test_clearance_reports_the_angle_of_its_least_point() -> None:
         d, uv = part.signed_distance_and_uv(ring, start_uv=c.uv[on])
         np.testing.assert_allclose(d - cutter.corner_radius_mm, c.gap_mm[on], atol=1e-12)
         np.testing.assert_allclose(uv, c.uv[on], atol=1e-9)
+
+
+def test_a_wide_cutter_beyond_the_patch_is_measured_not_refused() -> None:
+    """A D10 flat end and a D20 r2 bull rastered over a seeded wavy part (40 x 30 mm) at 3 deg
+    lead reach far past its edges, where the nearest-point search need not converge (strict:
+    SurfaceError: the clearance raised it for both, tips 1 um off CL, before). Those are left out:
+    every pose gets a finite clearance, <= 1e-9 mm at the CL poses of the middle of the part
+    (a wide cutter gouges the waves beside its contact there, by up to 0.12 mm).
+    (At a few edge and corner poses the search over the short arc left over the patch can
+    miss the contact and over-state the clearance: docs/cutter_contact.md.)"""
+    part = random_part(3, "wavy")
+    raster = raster_lines(part, 2.0, pose_spacing_mm=1.0)
+    s = np.broadcast_to(np.linspace(0, 1, raster.n + 1), (len(raster.along), raster.n + 1))
+    inner = np.all(np.abs(raster.uv(s).reshape(-1, 2) - 0.5) <= 0.25, axis=-1)
+    for cutter in (Cutter.of("flat", 10.0), Cutter.of("bull", 20.0, 2.0)):
+        c = contact_poses(part, raster, s, lead_rad=np.radians(3.0), cutter=cutter)
+        gap = cutter.clearance_mm(part, c.tip_mm.reshape(-1, 3), c.axis.reshape(-1, 3))[0]
+        assert np.isfinite(gap).all()
+        # a CL pose touches: never clear of the part (it may gouge beside the contact)
+        assert gap[inner].max() <= CONTACT_ATOL_MM, gap[inner].max()

@@ -236,20 +236,32 @@ class Cutter:
         end it is the clearance of the tip and of the corner circle, to features of h wider
         than the samples' 22.5 deg (a flat bottom bridging a convex bump between them is not
         seen, nor a wave on the part shorter than that across the cutter; the cut,
-        `machine_sim.evaluate.cut`, sees both). At a CL pose of `tip_from_contact` it is 0."""
+        `machine_sim.evaluate.cut`, sees both). At a CL pose of `tip_from_contact` it is 0.
+
+        Far beyond a small patch the nearest-point search need not converge (the extension
+        folds, or a rational patch meets a pole): such cutter points do not count, and a pose
+        none of whose points is found over the patch (a cutter wider than the part) gets NaN."""
         tip = np.asarray(tip_mm, dtype=float)
         a = np.asarray(axis, dtype=float)
         r = self.corner_radius_mm
-        d, uv = surface.signed_distance_and_uv(tip + r * a, clamp, start_uv)
         lead = tip.shape[:-1]
         if self.radius_mm == r:
+            d, uv = surface.signed_distance_and_uv(tip + r * a, clamp, start_uv)
             return Clearance(d - r, uv, np.full(lead, np.nan))
         tip, a = tip.reshape(-1, 3), np.broadcast_to(a, tip.shape).reshape(-1, 3)
-        best, best_uv = surface.signed_distance_and_uv(tip, clamp, uv.reshape(-1, 2))
+        start = None if start_uv is None else np.asarray(start_uv, dtype=float).reshape(-1, 2)
+        # A wide cutter's tip can lie far beyond a small patch's edge, where the search for
+        # its foot need not converge: it then does not count (+inf), its corner still does.
+        best, best_uv = surface.signed_distance_and_uv(tip, clamp, start, strict=False)
+        lost = np.isnan(best)
+        if lost.any():
+            best = np.where(lost, np.inf, best)
+            best_uv = np.where(lost[:, None], 0.5, best_uv)
         ring = _CornerCircle(surface, tip + r * a, a, *_perpendiculars(a), self.radius_mm - r, r)
         # (u, v, θ) of each pose's least point; θ NaN: the tip
         at = np.concatenate((best_uv, np.full((len(best), 1), np.nan)), axis=-1)
         best, at = ring.least(best, at)
+        best = np.where(np.isfinite(best), best, np.nan)  # no point of it over the patch found
         return Clearance(best.reshape(lead), at[:, :2].reshape((*lead, 2)), at[:, 2].reshape(lead))
 
     def kernel_args(self) -> tuple[float, float, float]:
@@ -282,7 +294,9 @@ class _CornerCircle:
         self, theta: np.ndarray, uv: np.ndarray, rows: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """h'(θ) = rho n·t (∇h = n at c's foot ``uv``) and a plane's h''(θ) = −rho n·radial."""
-        n = self.surface.normal(uv[..., 0], uv[..., 1])
+        lost = np.isnan(uv[..., 0])  # a foot not found: its slope is NaN
+        safe = np.where(lost[..., None], 0.5, uv)
+        n = np.where(lost[..., None], np.nan, self.surface.normal(safe[..., 0], safe[..., 1]))
         radial = self.at(theta, rows)[1]
         tangent = np.cross(self.axis if rows is None else self.axis[rows], radial)
         return self.rho * np.sum(n * tangent, -1), -self.rho * np.sum(n * radial, -1)
@@ -294,7 +308,9 @@ class _CornerCircle:
         theta_k = np.arange(k) * (2.0 * np.pi / k)  # (K,)
         theta_kp = np.broadcast_to(theta_k[:, None], (k, len(best)))
         rim = self.at(theta_kp)[0]  # (K, P, 3)
-        h_k, uv_k = self.surface.signed_distance_and_uv(rim, False, self._starts(rim, best_at))
+        h_k, uv_k = self.surface.signed_distance_and_uv(
+            rim, False, self._starts(rim, best_at), strict=False
+        )
         over = _over_patch(uv_k)
         sample_gap = np.where(over, h_k - self.r, np.inf)
         best, best_at = _least(best, best_at, sample_gap, _with(uv_k, theta_kp))
@@ -302,7 +318,11 @@ class _CornerCircle:
         # Two starts: the least sample over the patch, whose search stays over it (a step
         # leaving it is halved), and the least of all (near an edge the contact's
         # neighbours fall beyond it; that search crosses back to the contact).
-        low = np.stack((np.argmin(sample_gap, axis=0), np.argmin(h_k, axis=0)))  # (2, P)
+        found = np.isfinite(h_k)  # the searches that converged (far beyond an edge some don't)
+        low = np.stack(
+            (np.argmin(sample_gap, axis=0), np.argmin(np.where(found, h_k, np.inf), axis=0))
+        )  # (2, P)
+        uv_k = np.where(found[..., None], uv_k, best_at[:, :2])  # finite starts
         uv = np.take_along_axis(uv_k, low[..., None], axis=0)
         return self.search(theta_k[low], uv, 2.0 * np.pi / k, best, best_at)
 
@@ -347,14 +367,14 @@ class _CornerCircle:
                 break
             trial = np.clip(theta + step, lo, hi)
             point = self.at(trial, act)[0]
-            h, uv_t = self.surface.signed_distance_and_uv(point, False, uv)
+            h, uv_t = self.surface.signed_distance_and_uv(point, False, uv, strict=False)
             over_t = _over_patch(uv_t)
             gap = np.where(over_t, h - self.r, np.inf)
             best[act], best_at[act] = _least(best[act], best_at[act], gap, _with(uv_t, trial))
             slope_t, plane = self.slope(trial, uv_t, act)
             moved = trial != theta
             curve = np.where(moved, (slope_t - slope) / np.where(moved, trial - theta, 1.0), plane)
-            accept = over_t | ~stays
+            accept = (over_t | ~stays) & np.isfinite(h)
             usable = curve > _FLAT_CURVATURE
             newton = np.where(usable, -slope_t / np.where(usable, curve, 1.0), 0.0)
             step = np.where(accept, newton, 0.5 * (trial - theta))
@@ -390,7 +410,9 @@ class _CornerCircle:
             # false position on the foot's distance past the edge, halving a stuck end's value
             mid = inside + (outside - inside) * f_in / np.where(f_in != f_out, f_in - f_out, 1.0)
             mid = np.where(np.isfinite(mid), mid, 0.5 * (inside + outside))
-            h_mid, uv_mid = self.surface.signed_distance_and_uv(self.at(mid, p)[0], False, uv)
+            h_mid, uv_mid = self.surface.signed_distance_and_uv(
+                self.at(mid, p)[0], False, uv, strict=False
+            )
             f_mid = _past_edge(uv_mid)
             is_over = f_mid <= 0.0
             h_in = np.where(is_over, h_mid, h_in)

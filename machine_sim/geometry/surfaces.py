@@ -322,7 +322,11 @@ class BezierPatch:
         return NearestPoints(uv, foot)
 
     def _nearest_jet(
-        self, points: NDArray[np.float64], clamp: bool, start_uv: ArrayLike | None
+        self,
+        points: NDArray[np.float64],
+        clamp: bool,
+        start_uv: ArrayLike | None,
+        strict: bool = True,
     ) -> tuple[NDArray[np.float64], ...]:
         """`nearest` of checked points, with the tangents there: (uv, r, r_u, r_v)."""
         flat = points.reshape(-1, 3)
@@ -336,8 +340,11 @@ class BezierPatch:
                     f"found {np.shape(start_uv)}"
                 )
         bound = 1.0 if clamp else np.inf
-        uv = self._newton(flat, uv0, lower=0.0 if clamp else -np.inf, upper=bound)
-        r, r_u, r_v = self._jet(uv[:, 0], uv[:, 1], 1)
+        uv = self._newton(flat, uv0, lower=0.0 if clamp else -np.inf, upper=bound, strict=strict)
+        # Not strict: where the search failed (uv NaN) the jet is the patch centre's, a
+        # finite placeholder that the NaN parameters mark.
+        safe = np.where(np.isnan(uv), 0.5, uv)
+        r, r_u, r_v = self._jet(safe[:, 0], safe[:, 1], 1)
         lead = points.shape[:-1]
         return uv.reshape((*lead, 2)), *(x.reshape((*lead, 3)) for x in (r, r_u, r_v))
 
@@ -347,9 +354,11 @@ class BezierPatch:
         uv0: NDArray[np.float64],
         lower: float,
         upper: float,
+        strict: bool = True,
     ) -> NDArray[np.float64]:
         """(Projected) Newton on ½|r − p|² for flat (N, 3) points from (N, 2) starts, point
-        by point in `patch_kernel.nearest_newton`."""
+        by point in `patch_kernel.nearest_newton`. Not ``strict``: a point that does not
+        converge (or meets a pole) gets NaN parameters instead of an error."""
         uv = np.ascontiguousarray(uv0, dtype=float).copy()
         status = np.empty(len(points), dtype=np.int64)
         w_pole = _WEIGHT_RTOL * np.abs(self.control_points_h[..., 3]).max()
@@ -359,6 +368,8 @@ class BezierPatch:
         )
         flat = np.ascontiguousarray(points, dtype=float)
         nearest_newton(self.control_points_h, self._work(), flat, uv, lower, upper, tol, status)
+        if not strict:
+            return np.where((status == CONVERGED)[:, None], uv, np.nan)
         if np.any(status == POLE):
             self._jet(uv[status == POLE, 0], uv[status == POLE, 1], 1)  # raises, naming it
         todo = np.flatnonzero(status != CONVERGED)
@@ -390,16 +401,26 @@ class BezierPatch:
         return self.signed_distance_and_uv(points_mm, clamp, start_uv)[0]
 
     def signed_distance_and_uv(
-        self, points_mm: ArrayLike, clamp: bool = False, start_uv: ArrayLike | None = None
+        self,
+        points_mm: ArrayLike,
+        clamp: bool = False,
+        start_uv: ArrayLike | None = None,
+        *,
+        strict: bool = True,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """`signed_distance` and the parameters (..., 2) of the nearest points, which can
-        start the search for points near these (``start_uv``)."""
+        start the search for points near these (``start_uv``). Not ``strict``: points whose
+        search does not converge (far beyond the patch, where its extension folds or meets a
+        pole) get NaN distance and parameters instead of a `SurfaceError`."""
         points = self._check_points(points_mm)
-        uv, foot, r_u, r_v = self._nearest_jet(points, clamp, start_uv)
-        n = self._unit_normal(r_u, r_v, (uv[..., 0], uv[..., 1]))
+        uv, foot, r_u, r_v = self._nearest_jet(points, clamp, start_uv, strict)
+        failed = np.isnan(uv[..., 0])
+        safe = np.where(failed[..., None], 0.5, uv)
+        n = self._unit_normal(r_u, r_v, (safe[..., 0], safe[..., 1]))
         offset = points - foot
         side = np.where(np.einsum("...k,...k->...", offset, n) >= 0, 1.0, -1.0)
-        return side * np.linalg.norm(offset, axis=-1), uv
+        d = side * np.linalg.norm(offset, axis=-1)
+        return np.where(failed, np.nan, d), uv
 
 
 # -- the paper's two patches, exactly as printed ---------------------------------------------
