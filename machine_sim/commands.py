@@ -206,9 +206,21 @@ def run_command(
 def _cut_writers(
     cut: Any, arrays: str | None, surface_plot: str | None, surface_out: str | None
 ) -> list[tuple[str, Callable[[], object]]]:
-    """The writers of the machined surface's outputs (none without a cut)."""
+    """The writers of the machined surface's outputs (without a cut, a failure for each one
+    asked for: a [program] on a [surface] that names no cutter)."""
     if cut is None:
-        return []
+
+        def refuse(option: str, out: str) -> Callable[[], object]:
+            def fail() -> None:
+                raise OutputPathError(
+                    option, out, "the program names no cutter (CUTTER, or a [program] "
+                    "tool_table_mm entry with diameter_mm) and the scenario has no [tool]",
+                )  # fmt: skip
+
+            return fail
+
+        asked = (("--surface-plot", surface_plot), ("--surface-out", surface_out))
+        return [(option, refuse(option, out)) for option, out in asked if out]
     from machine_sim.evaluate import cut_outputs  # noqa: PLC0415  (numba: on demand)
 
     writers: list[tuple[str, Callable[[], object]]] = []
@@ -261,7 +273,8 @@ def _check_outputs(scenario: Scenario, outputs: tuple[tuple[str, str | None], ..
             scenario.path,
             option,
             given[option],
-            "a scenario that cuts: a [tool] on a [surface], with [stock] cut = true",
+            "a scenario that cuts: a [tool] (or a program naming its cutter) on a "
+            "[surface], with [stock] cut = true",
         )
     if given.get("--surface-out"):
         suffix = Path(str(given["--surface-out"])).suffix.lower()
@@ -280,8 +293,10 @@ def _check_outputs(scenario: Scenario, outputs: tuple[tuple[str, str | None], ..
 
 
 def _cuts(scenario: Scenario) -> bool:
-    """Whether the run will cut: a [tool] on a design surface, [stock] cut on."""
-    return scenario.cutter() is not None and scenario.surface is not None and scenario.stock.cut
+    """Whether the run may cut: a [tool] (or a [program], which may name its cutter) on a
+    design surface, [stock] cut on."""
+    named = scenario.cutter() is not None or scenario.program is not None
+    return named and scenario.surface is not None and scenario.stock.cut
 
 
 def _print_run(

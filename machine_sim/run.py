@@ -792,7 +792,7 @@ def run_scenario(
     if isinstance(path, ProgramPath):
         machine = path.poses.machine  # holding the program's tool (G43 H)
     _check_size(scenario, path)
-    cutter = _cutter_of(scenario, surface)  # a [stock] too fine for memory fails here
+    cutter = _cutter_of(scenario, surface, path)  # a [stock] too fine for memory fails here
     timed = time_passes(scenario, path, machine, dt_s)
     blocks = _blocks(scenario, timed, machine, dt_s, path)
     with _located(scenario.path, "[machine]"):
@@ -844,9 +844,19 @@ def run_scenario(
     return dataclasses.replace(result, report=report)
 
 
-def _cutter_of(scenario: Scenario, surface: BezierPatch | None) -> Cutter | None:
+def _run_cutter(scenario: Scenario, path: PassPath | None) -> Cutter | None:
+    """The run's cutter: the ``[tool]``'s, or the one a program names (APT ``CUTTER``, or its
+    G-code tool's entry in ``[program] tool_table_mm``; `programs.tooling.program_cutter`)."""
+    if isinstance(path, ProgramPath):
+        return path.poses.program.cutter
+    return scenario.cutter()
+
+
+def _cutter_of(
+    scenario: Scenario, surface: BezierPatch | None, path: PassPath | None = None
+) -> Cutter | None:
     """The cutter to sweep after the run (None: no cut), its stock checked against memory."""
-    cutter = scenario.cutter()
+    cutter = _run_cutter(scenario, path)
     if cutter is None or surface is None or not scenario.stock.cut:
         return None
     from machine_sim.evaluate.cut import check_stock  # noqa: PLC0415  (numba: on demand)

@@ -354,3 +354,24 @@ def test_a_result_without_a_surface_cannot_be_cut(result) -> None:
     bare = dataclasses.replace(result, surface=None)
     with pytest.raises(MachineSimError, match="needs a design surface"):
         cut_run(bare, result.cut.cutter, resolution_mm=0.2, allowance_mm=0.5, below_mm=1.0)
+
+
+def test_a_program_on_a_surface_cuts_with_the_cutter_it_names(tmp_path: Path) -> None:
+    """No [tool]: the G-code program's tool (T1 of [program] tool_table_mm, a D6 ball) is the
+    cutter swept through the run (the program's points are CL data, never offset again)."""
+    root = Path(__file__).parents[1] / "scenarios" / "programs"
+    program = (root / "bicubic_mi.ngc").read_text()
+    head = "G21 G90 G94 G17 G40\n"
+    assert program.count(head) == 1
+    (tmp_path / "prog.ngc").write_text(program.replace(head, head + "T1 M6\n"))
+    text = (
+        'name = "prog_cut"\n[program]\npath = "prog.ngc"\nmode = "mi"\n'
+        "[program.tool_table_mm]\n"
+        "1 = { length_mm = 0.0, diameter_mm = 6.0, corner_radius_mm = 3.0 }\n"
+        '[surface]\npaper = "bicubic"\nscale = 10.0\n'
+        "[machine]\npart_offset_mm = [-30.0, -30.0, 0.0]\n[stock]\nresolution_mm = 0.5\n"
+    )
+    result = run_scenario(load_scenario(_write(tmp_path, text, "prog.toml")))
+    assert result.cut is not None and result.cut.cutter == Cutter.of("ball", 6.0)
+    assert result.report["cut"]["cutter"]["label"] == "ball D6"
+    assert result.cut.stages["sim"].deviation.needles_cut > 1000
