@@ -34,6 +34,7 @@ __all__ = [
     "EXIT_EXPECTATION",
     "EXIT_OK",
     "compare_command",
+    "cut_table_command",
     "load_input",
     "post_command",
     "run_command",
@@ -126,6 +127,8 @@ def run_command(
     full_rate: bool = False,
     feed_plot: str | None = None,
     test_plot: str | None = None,
+    surface_plot: str | None = None,
+    surface_out: str | None = None,
     quiet: bool = False,
 ) -> int:
     """``machine-sim run``: exit 0 when every expectation holds, 1 when one fails."""
@@ -134,7 +137,9 @@ def run_command(
     # Checked in the order the user named them (the report's default sits beside --rrd),
     # listed in the order a reader wants them.
     named = (("--rrd", rrd), ("--report", report_path), ("--arrays", arrays))
-    _check_outputs(scenario, (*named, ("--feed-plot", feed_plot), ("--test-plot", test_plot)))
+    surface = (("--surface-plot", surface_plot), ("--surface-out", surface_out))
+    plots = (("--feed-plot", feed_plot), ("--test-plot", test_plot), *surface)
+    _check_outputs(scenario, (*named, *plots))
     show = not quiet
     t0 = time.perf_counter()
     from machine_sim.run import run_scenario  # noqa: PLC0415  (mujoco, ruckig: on demand)
@@ -157,6 +162,7 @@ def run_command(
         from machine_sim.evaluate.arrays import write_arrays  # noqa: PLC0415
 
         writers.append(("--arrays", lambda: write_arrays(result, Path(arrays))))
+    writers += _cut_writers(result.cut, arrays, surface_plot, surface_out)
     if rrd:
         from machine_sim.evaluate.recording import write_recording  # noqa: PLC0415
 
@@ -175,7 +181,13 @@ def run_command(
             "--rrd": rrd,
             "--feed-plot": feed_plot,
             "--test-plot": test_plot,
+            "--surface-plot": surface_plot,
+            "--surface-out": surface_out,
         }
+        if arrays and result.cut is not None:
+            from machine_sim.evaluate.cut_outputs import cut_arrays_path  # noqa: PLC0415
+
+            outputs["--arrays (needles)"] = str(cut_arrays_path(arrays))
         _print_run(full, {k: v for k, v in outputs.items() if v}, failed)
     if failed:
         raise MachineSimError(
@@ -189,6 +201,40 @@ def run_command(
             file=sys.stderr,
         )
     return EXIT_EXPECTATION if bad else EXIT_OK
+
+
+def _cut_writers(
+    cut: Any, arrays: str | None, surface_plot: str | None, surface_out: str | None
+) -> list[tuple[str, Callable[[], object]]]:
+    """The writers of the machined surface's outputs (without a cut, a failure for each one
+    asked for: a [program] on a [surface] that names no cutter)."""
+    if cut is None:
+
+        def refuse(option: str, out: str) -> Callable[[], object]:
+            def fail() -> None:
+                raise OutputPathError(
+                    option, out, "the program names no cutter (CUTTER, or a [program] "
+                    "tool_table_mm entry with diameter_mm) and the scenario has no [tool]",
+                )  # fmt: skip
+
+            return fail
+
+        asked = (("--surface-plot", surface_plot), ("--surface-out", surface_out))
+        return [(option, refuse(option, out)) for option, out in asked if out]
+    from machine_sim.evaluate import cut_outputs  # noqa: PLC0415  (numba: on demand)
+
+    writers: list[tuple[str, Callable[[], object]]] = []
+    if arrays:
+        needles = cut_outputs.cut_arrays_path(arrays)
+        writers.append(("--arrays", lambda: cut_outputs.write_cut_arrays(cut, needles)))
+    if surface_plot:
+        from machine_sim.evaluate.cut_plot import surface_plot as plot  # noqa: PLC0415
+
+        writers.append(("--surface-plot", lambda: plot(cut, Path(surface_plot))))
+    if surface_out:
+        mesh = Path(surface_out)
+        writers.append(("--surface-out", lambda: cut_outputs.write_surface_mesh(cut, mesh)))
+    return writers
 
 
 def _test_plot_writer(scenario: Scenario, result: Any, path: Path) -> Callable[[], object]:
@@ -221,6 +267,22 @@ def _check_outputs(scenario: Scenario, outputs: tuple[tuple[str, str | None], ..
             given["--test-plot"],
             "a scenario with [circular_test], [r_test] or [cone_frustum]",
         )
+    if (given.get("--surface-plot") or given.get("--surface-out")) and not _cuts(scenario):
+        option = "--surface-plot" if given.get("--surface-plot") else "--surface-out"
+        raise FileKeyError(
+            scenario.path,
+            option,
+            given[option],
+            "a scenario that cuts: a [tool] (or a program naming its cutter) on a "
+            "[surface], with [stock] cut = true",
+        )
+    if given.get("--surface-out"):
+        suffix = Path(str(given["--surface-out"])).suffix.lower()
+        if suffix not in (".stl", ".ply"):
+            found = f"suffix {suffix!r}" if suffix else "no suffix"
+            raise OutputPathError(
+                "--surface-out", str(given["--surface-out"]), f"{found}: expected .stl or .ply"
+            )
     for option, out in outputs:
         if out:
             check_output_path(option, Path(out))
@@ -228,6 +290,13 @@ def _check_outputs(scenario: Scenario, outputs: tuple[tuple[str, str | None], ..
         from machine_sim.evaluate.arrays import check_arrays_suffix  # noqa: PLC0415
 
         check_arrays_suffix(Path(str(given["--arrays"])))
+
+
+def _cuts(scenario: Scenario) -> bool:
+    """Whether the run may cut: a [tool] (or a [program], which may name its cutter) on a
+    design surface, [stock] cut on."""
+    named = scenario.cutter() is not None or scenario.program is not None
+    return named and scenario.surface is not None and scenario.stock.cut
 
 
 def _print_run(
@@ -242,9 +311,12 @@ def _print_run(
         "--rrd": "recording",
         "--feed-plot": "feed plot",
         "--test-plot": "test plot",
+        "--surface-plot": "surface plot",
+        "--surface-out": "machined surface",
+        "--arrays (needles)": "needles",
     }
     for option, out in outputs.items():
-        if option in not_written:
+        if option.split(" ")[0] in not_written:  # "--arrays (needles)" with "--arrays"
             continue
         hint = f"  (open it with: rerun {out})" if option == "--rrd" else ""
         print(f"{names[option]}: {out}{hint}")
@@ -295,6 +367,55 @@ def table_command(
             file=sys.stderr,
         )
     return EXIT_EXPECTATION if failed else EXIT_OK
+
+
+def cut_table_command(
+    scenario_file: str | Path,
+    *,
+    parts: Sequence[str] | None = None,
+    cutters: Sequence[str] | None = None,
+    methods: Sequence[str] | None = None,
+    json_file: str | None = None,
+    markdown: bool = False,
+    quiet: bool = False,
+) -> int:
+    """``machine-sim cut-table``: the machined surface of CI against MI for each cutter."""
+    from machine_sim import cut_table as ct  # noqa: PLC0415
+
+    if json_file:
+        check_output_path("--json", Path(json_file))
+    done: list[Any] = []
+
+    def keep(row: Any) -> None:
+        """Each row to --json as it comes: a long table's rows survive a later failure."""
+        done.append(row)
+        if json_file:
+            text = json.dumps([r.as_json() for r in done], indent=2)
+            write_text_atomic("--json", Path(json_file), text)
+
+    rows = ct.cut_table(
+        scenario_file,
+        parts=parts or ct.DEFAULT_PARTS,
+        cutters=cutters or ct.CUTTERS,
+        methods=methods or ct.DEFAULT_METHODS,
+        progress=not quiet and sys.stderr.isatty(),
+        on_row=keep,
+    )
+    title = (
+        f"{Path(scenario_file).name}: the machined surface (max gouge, max excess, highest "
+        "scallop, µm), commanded path and simulated machine, at equal pose counts"
+    )
+    print(ct.format_cut_table(title, rows, markdown=markdown))
+    if json_file:
+        print(f"wrote {json_file}")
+    failed = [r for r in rows if r.error is not None]
+    if failed:
+        first = failed[0]
+        raise MachineSimError(
+            f"{len(failed)} of {len(rows)} cases failed (their rows say why); the first, "
+            f"{first.part}, {first.cutter}, {first.method}: {first.error}"
+        )
+    return EXIT_OK
 
 
 def _table_plots(scenario: Scenario, rows: list[Any], out: Path) -> None:

@@ -43,10 +43,12 @@ from machine_sim.evaluate.report import (
     servo_summary,
 )
 from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
+from machine_sim.geometry.cutter import Cutter
 from machine_sim.geometry.paper_motions import MotionPath, build_motion
 from machine_sim.geometry.placement import part_rotation, place_patch
+from machine_sim.geometry.raster import raster_lines
 from machine_sim.geometry.surfaces import BezierPatch
-from machine_sim.geometry.toolpath import Pieces, build_pieces, precision_poses
+from machine_sim.geometry.toolpath import LineSet, Pieces, build_pieces, precision_poses
 from machine_sim.machine.kinematics import forward_kinematics
 from machine_sim.machine.model import Machine, load_machine
 from machine_sim.machine.servo_schema import ServoSpec
@@ -59,6 +61,7 @@ from machine_sim.programs import (
     programmed_time,
     read_program,
 )
+from machine_sim.programs.tooling import program_cutter
 from machine_sim.scenario import CircularTestSpec, ConeFrustumSpec, Scenario, program_file
 
 __all__ = ["MAX_SERVO_CYCLES", "build_path", "model_path", "run_scenario", "time_passes"]
@@ -116,11 +119,35 @@ def _placed_surface(scenario: Scenario, machine: Machine) -> BezierPatch:
 
 
 def _precision_frames(pieces: Pieces, lead_rad: float, tilt_rad: float) -> np.ndarray:
+    """The n + 1 precision poses of every line ``(P, 4, 4)``: CL poses with the pieces' cutter."""
     n = pieces.lines.n
     s = np.broadcast_to(np.arange(n + 1) / n, (len(pieces.lines.along), n + 1))
-    incline = {"lead_rad": lead_rad, "tilt_rad": tilt_rad}
-    _, _, poses = precision_poses(pieces.surface, pieces.lines, s, **incline)
+    _, _, poses = precision_poses(
+        pieces.surface, pieces.lines, s, lead_rad=lead_rad, tilt_rad=tilt_rad, cutter=pieces.cutter
+    )
     return poses.as_matrix().reshape(-1, 4, 4)
+
+
+def _contact_cutter(scenario: Scenario) -> Cutter | None:
+    """The cutter the precision poses are CL poses of: the ``[tool]``'s with ``contact =
+    "cutter"`` (its default), None with ``contact = "tip"`` or without a ``[tool]``."""
+    return scenario.cutter() if scenario.contact == "cutter" else None
+
+
+def _lines(scenario: Scenario, surface: BezierPatch) -> LineSet | None:
+    """The raster's lines with ``[toolpath] pattern = "raster"`` (None: the grid of n)."""
+    tp = scenario.toolpath
+    if tp.pattern != "raster":
+        return None
+    assert tp.stepover_mm is not None
+    return raster_lines(
+        surface,
+        tp.stepover_mm,
+        pose_spacing_mm=tp.pose_spacing_mm,
+        poses_per_line=tp.poses_per_line,
+        zigzag=tp.raster == "zigzag",
+        along=tp.raster_direction,
+    )
 
 
 def build_path(
@@ -146,9 +173,15 @@ def build_path(
     with _located(path, "[surface]"):
         surface = _placed_surface(scenario, machine)
     incline = {"lead_rad": np.radians(tp.lead_deg), "tilt_rad": np.radians(tp.tilt_deg)}
+    with _located(path, "[toolpath]"):
+        lines = _lines(scenario, surface)
+    cutter = _contact_cutter(scenario)
     if tp.method == "axis":
         with _located(path, "[toolpath] precision poses"):
-            axis = build_axis_pieces(surface, tp.n, machine, direction=tp.direction, **incline)
+            axis = build_axis_pieces(
+                surface, tp.n, machine, direction=tp.direction, cutter=cutter, lines=lines,
+                **incline,
+            )  # fmt: skip
         return axis, surface, axis.precision_frames.reshape(-1, 4, 4)
     with _located(path, "[toolpath]"):
         pieces = build_pieces(
@@ -162,6 +195,8 @@ def build_path(
                 scenario.machine.corner_tolerance_mm,
                 scenario.machine.corner_axis_tolerance_deg,
             ),
+            cutter=cutter,
+            lines=lines,
             **incline,
         )
         pieces = _resolved_blends(pieces)
@@ -187,7 +222,7 @@ def _program_path(scenario: Scenario, machine: Machine) -> ProgramPath:
             file,
             spec.format,
             work_offsets_mm=spec.work_offsets_mm,
-            tool_table_mm={int(k): v for k, v in spec.tool_table_mm.items()},
+            tool_table_mm=spec.tool_lengths_mm(),
             dialect=spec.dialect,
             tcp_at_start=spec.tcp_at_start,
             machine=machine,
@@ -205,6 +240,12 @@ def _program_path(scenario: Scenario, machine: Machine) -> ProgramPath:
             machine = machine.with_tool_length(
                 machine.model_tool_length_mm + program.tool_offset_mm
             )
+    with _located(scenario.path, "[tool]"):
+        # A [tool] must be the cutter the program names (CUTTER, or its tool table entry);
+        # the program's points are CL data either way, never offset again.
+        cutter = program_cutter(program, spec.tool_cutters(), scenario.cutter())
+    program = dataclasses.replace(program, cutter=cutter)
+    with _located(scenario.path, "[program]"):
         poses = program_poses(program, machine)
         ms = scenario.machine
         blend = (ms.corner_tolerance_mm, ms.corner_axis_tolerance_deg)
@@ -664,6 +705,15 @@ def circular_test_figures(spec: CircularTestSpec, result: RunResult) -> dict[str
     return {"plane": spec.plane, "radius_mm": spec.radius_mm, **figures}
 
 
+def _pieces_a_line(scenario: Scenario, path: PassPath) -> int | None:
+    """The report's n: the pieces a line of the grid, or of a raster's passes (from its
+    step-over and pose spacing); None for a program or a motion."""
+    if scenario.surface is None or scenario.program is not None:
+        return None
+    lines = getattr(path, "lines", None)
+    return int(lines.n) if lines is not None else scenario.toolpath.n
+
+
 def _report(
     scenario: Scenario,
     result: RunResult,
@@ -677,9 +727,7 @@ def _report(
         "scenario": scenario.name,
         "file": scenario.path,
         "method": result.method,
-        "n": scenario.toolpath.n
-        if scenario.surface is not None and scenario.program is None
-        else None,
+        "n": _pieces_a_line(scenario, path),
         "feed_mm_min": ms.feed_mm_min,
         "feed_scheduling": ms.feed_scheduling,
         "servo_rate_hz": ms.servo_rate_hz,
@@ -717,6 +765,7 @@ def _report(
             )
         del figures["deviation_mm"]
         report["r_test"] = {"point_mm": list(scenario.r_test.point_mm), **figures}
+    report["cut"] = result.cut.as_dict() if result.cut is not None else _no_cut(scenario, result)
     expect = scenario.expect.for_machine(machine.name)
     report["expectations"] = expectations(expect, report, scenario.path)
     return report
@@ -743,6 +792,7 @@ def run_scenario(
     if isinstance(path, ProgramPath):
         machine = path.poses.machine  # holding the program's tool (G43 H)
     _check_size(scenario, path)
+    cutter = _cutter_of(scenario, surface, path)  # a [stock] too fine for memory fails here
     timed = time_passes(scenario, path, machine, dt_s)
     blocks = _blocks(scenario, timed, machine, dt_s, path)
     with _located(scenario.path, "[machine]"):
@@ -759,6 +809,7 @@ def run_scenario(
         sig["tool_sim"],
         tool_axis_of_axes=sig.pop("tool_axis_of_axes"),
         clamp=scenario.surface is not None and scenario.surface.clamp,
+        cutter=_contact_cutter(scenario),  # CL poses: the cutter's clearance, not the tip's
     )
     if isinstance(path, ProgramPath):
         errors |= _program_errors(path, sig)
@@ -775,5 +826,53 @@ def run_scenario(
         tool_length_mm=machine.tool_length_mm,
         **sig,
     )
+    if cutter is not None:
+        from machine_sim.evaluate.cut import cut_run  # noqa: PLC0415  (numba: on demand)
+
+        stock = scenario.stock
+        with _located(scenario.path, "[stock]"):
+            cut = cut_run(
+                result,
+                cutter,
+                resolution_mm=stock.resolution_mm,
+                allowance_mm=stock.allowance_mm,
+                below_mm=stock.below_mm,
+                stages=stock.stages,
+            )
+        result = dataclasses.replace(result, cut=cut)
     report = _report(scenario, result, machine, timed, path, settings)
     return dataclasses.replace(result, report=report)
+
+
+def _run_cutter(scenario: Scenario, path: PassPath | None) -> Cutter | None:
+    """The run's cutter: the ``[tool]``'s, or the one a program names (APT ``CUTTER``, or its
+    G-code tool's entry in ``[program] tool_table_mm``; `programs.tooling.program_cutter`)."""
+    if isinstance(path, ProgramPath):
+        return path.poses.program.cutter
+    return scenario.cutter()
+
+
+def _cutter_of(
+    scenario: Scenario, surface: BezierPatch | None, path: PassPath | None = None
+) -> Cutter | None:
+    """The cutter to sweep after the run (None: no cut), its stock checked against memory."""
+    cutter = _run_cutter(scenario, path)
+    if cutter is None or surface is None or not scenario.stock.cut:
+        return None
+    from machine_sim.evaluate.cut import check_stock  # noqa: PLC0415  (numba: on demand)
+
+    with _located(scenario.path, "[stock]"):
+        check_stock(surface, scenario.stock.resolution_mm)
+    return cutter
+
+
+def _no_cut(scenario: Scenario, result: RunResult) -> dict[str, str] | None:
+    """Why a scenario with a ``[tool]`` cuts nothing (None: no [tool], or it cut)."""
+    if result.cut is not None or scenario.cutter() is None:
+        return None
+    if not scenario.stock.cut:
+        return {"skipped": "[stock] cut = false"}
+    return {
+        "skipped": "no design surface to measure the machined part against (a [program] "
+        "without a [surface]); the point errors are the program's chord errors"
+    }

@@ -17,11 +17,21 @@ from pydantic import Field, field_validator, model_validator
 
 from machine_sim._validate import Finite, NonNegative, Positive, Strict, Vec3, read_toml, validate
 from machine_sim.errors import FileKeyError, MachineSimError, ScenarioError
+from machine_sim.geometry.cutter import Cutter
 from machine_sim.geometry.surfaces import PAPER_SURFACES, BezierPatch
 from machine_sim.geometry.toolpath import ORDERS, parse_method_label
 from machine_sim.machine.servo_schema import ServoSpec
 
-__all__ = ["MAX_N", "ProgramSpec", "Scenario", "load_scenario", "parse_scenario", "program_file"]
+__all__ = [
+    "MAX_N",
+    "STAGES",
+    "ProgramSpec",
+    "Scenario",
+    "StockSpec",
+    "load_scenario",
+    "parse_scenario",
+    "program_file",
+]
 
 PAPER_METHODS = ["linear CI", "linear MI", "quadratic CI", "quadratic MI"]
 MAX_N = 200
@@ -132,6 +142,46 @@ class ToolpathSpec(Strict):
     # paper's poses are 0 and 0. Beyond 60° a flat-end tool no longer cuts with its end.
     lead_deg: Finite = Field(0.0, ge=-60.0, le=60.0)
     tilt_deg: Finite = Field(0.0, ge=-60.0, le=60.0)
+    # What the precision poses put on the surface: the cutter's contact point ("cutter", the
+    # tip offset by the [tool]'s shape: docs/cutter_contact.md) or the tip itself ("tip", the
+    # paper's). Default "cutter" with a [tool], "tip" without.
+    contact: Literal["cutter", "tip"] | None = None
+    # The lines: the paper's isoparametric grid of n, or a finishing raster at a constant
+    # step-over (machine_sim/geometry/raster.py).
+    pattern: Literal["grid", "raster"] = "grid"
+    # The raster's distance between passes and between poses along a pass, in arc length on
+    # the surface; 1 µm to 100 mm.
+    stepover_mm: Annotated[float, Field(ge=1e-3, le=100.0, allow_inf_nan=False)] | None = None
+    pose_spacing_mm: Annotated[float, Field(ge=1e-3, le=100.0, allow_inf_nan=False)] | None = None
+    poses_per_line: Annotated[int, Field(ge=2, le=MAX_N + 1)] | None = None
+    raster: Literal["zigzag", "oneway"] = "zigzag"
+    raster_direction: Literal["u", "v"] = "u"
+
+    @model_validator(mode="after")
+    def _raster_keys(self) -> ToolpathSpec:
+        raster_keys = ("stepover_mm", "pose_spacing_mm", "poses_per_line")
+        if self.pattern == "grid":
+            given = [k for k in (*raster_keys, "raster", "raster_direction")
+                     if k in self.model_fields_set]  # fmt: skip
+            if given:
+                raise ValueError(
+                    f'{", ".join(given)}: a raster\'s keys; expected pattern = "raster" '
+                    '(pattern = "grid" is the paper\'s lines of n)'
+                )
+            return self
+        if self.stepover_mm is None:
+            raise ValueError('pattern = "raster" needs stepover_mm (the distance between passes)')
+        if (self.pose_spacing_mm is None) == (self.poses_per_line is None):
+            raise ValueError(
+                'pattern = "raster" needs exactly one of pose_spacing_mm (arc length between '
+                "poses) and poses_per_line"
+            )
+        if "n" in self.model_fields_set or "direction" in self.model_fields_set:
+            raise ValueError(
+                'pattern = "raster": n and direction are the grid\'s; the raster takes '
+                "stepover_mm, pose_spacing_mm or poses_per_line and raster_direction"
+            )
+        return self
 
     @field_validator("order")
     @classmethod
@@ -215,6 +265,12 @@ class MachineExpect(Strict):
     max_r_test_deviation_mm: Threshold | None = None
     # The cone frustum's ([cone_frustum]): the flank's largest |deviation| from the cone.
     max_cone_deviation_mm: Threshold | None = None
+    # The machined surface's ([tool] and [stock]; the last of [stock] stages, normally "sim"):
+    # the deepest gouge below the design surface, the most material left on the cut part,
+    # and the highest scallop between passes.
+    max_gouge_mm: Threshold | None = None
+    max_excess_mm: Threshold | None = None
+    max_scallop_mm: Threshold | None = None
 
 
 class ExpectSpec(MachineExpect):
@@ -297,8 +353,34 @@ def _no_offsets() -> dict[str, list[float]]:
     return {}
 
 
-def _no_tools() -> dict[str, float]:
+def _no_tools() -> dict[str, float | ToolTableEntry]:
     return {}
+
+
+class ToolTableEntry(Strict):
+    """A G-code tool of ``[program] tool_table_mm`` with its cutter: ``length_mm`` (for G43 H,
+    relative to the machine model's tool, as a bare number is), ``diameter_mm``,
+    ``corner_radius_mm`` (0: a flat end, the default; D/2: a ball; between: a bull nose) and
+    ``flute_length_mm`` (default 3 D)."""
+
+    length_mm: NonNegative
+    diameter_mm: Positive = Field(ge=0.1, le=100.0)
+    corner_radius_mm: NonNegative = 0.0
+    flute_length_mm: Positive | None = Field(None, le=1000.0)
+
+    @model_validator(mode="after")
+    def _sizes(self) -> ToolTableEntry:
+        self.cutter()
+        return self
+
+    def cutter(self) -> Cutter:
+        """The tool's cutter (shape from the corner radius); ValueError naming the key."""
+        d, r = self.diameter_mm, self.corner_radius_mm
+        shape = "flat" if r == 0.0 else "ball" if abs(r - d / 2.0) <= 1e-9 * d else "bull"
+        try:
+            return Cutter.of(shape, d, r if shape == "bull" else None, self.flute_length_mm)
+        except ScenarioError as exc:
+            raise ValueError(exc.message) from None
 
 
 _WORK_OFFSETS = ("G54", "G55", "G56", "G57", "G58", "G59")
@@ -317,7 +399,8 @@ class ProgramSpec(Strict):
     # corner_tolerance_mm and corner_axis_tolerance_deg (machine_sim/geometry/corner_blend.py).
     blend_corners: bool = False
     work_offsets_mm: dict[str, Vec3] = Field(default_factory=_no_offsets)
-    tool_table_mm: dict[str, NonNegative] = Field(default_factory=_no_tools)
+    # Tool number -> its length (mm), or a table with its cutter too (`ToolTableEntry`).
+    tool_table_mm: dict[str, NonNegative | ToolTableEntry] = Field(default_factory=_no_tools)
 
     @field_validator("order")
     @classmethod
@@ -337,11 +420,28 @@ class ProgramSpec(Strict):
 
     @field_validator("tool_table_mm")
     @classmethod
-    def _tool_numbers(cls, table: dict[str, float]) -> dict[str, float]:
+    def _tool_numbers(
+        cls, table: dict[str, float | ToolTableEntry]
+    ) -> dict[str, float | ToolTableEntry]:
         bad = [k for k in table if not (k.isdigit() and 0 < int(k) < 10_000)]
         if bad:
             raise ValueError(f"expected tool numbers 1 to 9999 as keys; found {bad}")
         return table
+
+    def tool_lengths_mm(self) -> dict[int, float]:
+        """Tool number -> length (mm) of the tool table, for G43 H."""
+        return {
+            int(k): v.length_mm if isinstance(v, ToolTableEntry) else float(v)
+            for k, v in self.tool_table_mm.items()
+        }
+
+    def tool_cutters(self) -> dict[int, Cutter]:
+        """Tool number -> cutter, for the tools the table gives a diameter."""
+        return {
+            int(k): v.cutter()
+            for k, v in self.tool_table_mm.items()
+            if isinstance(v, ToolTableEntry)
+        }
 
 
 class CircularTestSpec(Strict):
@@ -376,6 +476,73 @@ class ConeFrustumSpec(Strict):
     flank_length_mm: NonNegative = Field(20.0, le=500.0, description="up the tool from the tip")
 
 
+Stage = Literal["cmd", "ref", "sim"]
+
+
+def _sim_only() -> list[Stage]:
+    return ["sim"]
+
+
+STAGES: tuple[str, ...] = ("cmd", "ref", "sim")
+"""The tool poses a cut can sweep, in the pipeline's order: commanded, ruckig's references and
+the simulated machine's (the same names as `evaluate.results.SIGNALS`)."""
+
+
+class StockSpec(Strict):
+    """``[stock]``: the material the cutter removes (`machine_sim.evaluate.cut`).
+
+    The stock is the design surface raised by ``allowance_mm``, measured by needles along the
+    design normals (point-vector / N-buffer) spaced ``resolution_mm`` apart on the surface."""
+
+    # 0.05 mm: a fifth of a 0.25 mm finishing scallop, and the benchmark's figure (issue 22).
+    # A 60 x 60 mm part then has 1.44 M needles (about 90 MB); CI scenarios use 0.2-0.5 mm.
+    # Below 1 µm the needles of even a 1 mm² part pass the memory check's bound.
+    resolution_mm: Positive = Field(0.05, ge=0.001, le=10.0)
+    # The finishing allowance: the stock's top above the design surface. A needle the cutter
+    # never comes within this of is "uncut"; a scallop higher than it reads as uncut.
+    allowance_mm: Positive = Field(0.5, le=100.0)
+    # How deep below the design surface a gouge is still measured (deeper reads as this).
+    below_mm: Positive = Field(1.0, le=100.0)
+    # Which tool poses to sweep: the machined part is "sim"; all three split the surface error
+    # into interpolation (cmd), jerk limit (ref - cmd) and servo (sim - ref).
+    stages: list[Stage] = Field(default_factory=_sim_only, min_length=1, max_length=3)
+    # false: no cut even with a [tool] (the point errors alone, faster).
+    cut: bool = True
+
+    @field_validator("stages")
+    @classmethod
+    def _stages_once(cls, stages: list[str]) -> list[str]:
+        if len(set(stages)) != len(stages):
+            raise ValueError(f"expected each of {', '.join(STAGES)} at most once")
+        return [s for s in STAGES if s in stages]
+
+
+class ToolSpec(Strict):
+    """``[tool]``: the cutter (`machine_sim.geometry.cutter.Cutter`): ``shape``, its diameter,
+    the corner radius of a bull-nose (a ball's is D/2, a flat end's 0) and its flute length
+    (default 3 D)."""
+
+    shape: Literal["ball", "flat", "bull"]
+    # 0.1 mm micro end mills to 100 mm face mills.
+    diameter_mm: Positive = Field(ge=0.1, le=100.0)
+    corner_radius_mm: NonNegative | None = None
+    flute_length_mm: Positive | None = Field(None, le=1000.0)
+
+    @model_validator(mode="after")
+    def _sizes(self) -> ToolSpec:
+        self.cutter()
+        return self
+
+    def cutter(self) -> Cutter:
+        """The cutter; its checks (`Cutter.of`) raise ValueError naming the key."""
+        try:
+            return Cutter.of(
+                self.shape, self.diameter_mm, self.corner_radius_mm, self.flute_length_mm
+            )
+        except ScenarioError as exc:
+            raise ValueError(exc.message) from None
+
+
 class Scenario(Strict):
     """A whole scenario file: a ``[surface]`` with a ``[toolpath]`` over it, or a ``[motion]``."""
 
@@ -392,7 +559,20 @@ class Scenario(Strict):
     r_test: RTestSpec | None = None
     cone_frustum: ConeFrustumSpec | None = None
     servo: ServoSpec = Field(default_factory=ServoSpec)
+    stock: StockSpec = Field(default_factory=StockSpec)
+    tool: ToolSpec | None = None
     path: str = Field("", exclude=True)
+
+    def cutter(self) -> Cutter | None:
+        """The ``[tool]``'s cutter, or None without one."""
+        return None if self.tool is None else self.tool.cutter()
+
+    @property
+    def contact(self) -> Literal["cutter", "tip"]:
+        """``[toolpath] contact``, its default "cutter" with a ``[tool]``, "tip" without."""
+        if self.toolpath.contact is not None:
+            return self.toolpath.contact
+        return "tip" if self.tool is None else "cutter"
 
 
 def _check_cells(scenario: Scenario, where: str) -> None:
@@ -423,6 +603,25 @@ def _check_program_file(program: ProgramSpec, where: str) -> None:
         raise FileKeyError(where, "[program] path", program.path, f"a program file ({path})")
 
 
+def _check_contact(scenario: Scenario, where: str) -> None:
+    """``contact = "cutter"`` needs a ``[tool]`` and a tool path over a ``[surface]``: a
+    program's moves are already cutter locations (CL data), never offset again."""
+    contact = scenario.toolpath.contact
+    if contact == "cutter" and scenario.tool is None:
+        raise FileKeyError(
+            where, "[toolpath] contact", contact, 'a [tool] to offset by, or contact = "tip"'
+        )
+    if contact is not None and scenario.program is not None:
+        raise FileKeyError(
+            where, "[toolpath] contact", contact,
+            "no contact with a [program]: its moves are cutter locations already (CL data)",
+        )  # fmt: skip
+    if scenario.toolpath.pattern == "raster" and scenario.surface is None:
+        raise FileKeyError(
+            where, "[toolpath] pattern", "raster", "a [surface] to raster (a program has its own)"
+        )
+
+
 def parse_scenario(data: dict[str, Any], where: str = "<scenario>") -> Scenario:
     """Validate a scenario given as a dict (as read from TOML)."""
     scenario = validate(Scenario, data, where, path=where)
@@ -434,6 +633,7 @@ def parse_scenario(data: dict[str, Any], where: str = "<scenario>") -> Scenario:
             f"its design surface); found {', '.join(f'[{k}]' for k in given) or 'none'}",
             context=(where,),
         )
+    _check_contact(scenario, where)
     if scenario.program is not None:
         _check_program_file(scenario.program, where)
     if scenario.motion is not None:
