@@ -52,6 +52,11 @@ def smooth_in_time(
     for the speed ``v_f`` at the times ``t_f`` of a profile from rest to rest."""
     n_t = int(np.ceil(t_f[-1] / dt_s)) + 1
     v_t = np.interp(np.arange(n_t) * dt_s, t_f, v_f)
+    if not np.any(v_t > 0.0):
+        # A profile over within one cycle (a move of nothing but round-off, as a zero-length
+        # rapid at a program's end): its samples see none of it. One cycle's pulse, averaged
+        # like any other, covers the length in w + 1 cycles instead of none.
+        v_t = np.array([0.0, 1.0])
     v_s = np.convolve(np.concatenate((v_t, [0.0])), np.ones(width) / width)
     s_t = np.concatenate(([0.0], np.cumsum(0.5 * (v_s[1:] + v_s[:-1]) * dt_s)))
     s_t *= length / s_t[-1]  # exact end point despite the trapezoid rule
