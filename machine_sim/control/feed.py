@@ -38,6 +38,7 @@ from machine_sim._arrays import freeze_fields
 from machine_sim.control.feasibility import FEASIBLE_RTOL, KINDS, LimitRatios, limit_ratios
 from machine_sim.control.feed_heuristic import heuristic_arc_length, unscheduled_time_s
 from machine_sim.control.pass_geometry import PassFunction, PassGeometry, fine_sigma, sample_pass
+from machine_sim.control.rapid import joint_straight, rapid_sigma
 from machine_sim.control.timing import Limits, smooth_in_time, spline_commands
 from machine_sim.control.topp import phase_plane_profile, traversal_time
 from machine_sim.errors import InfeasibleScheduleError, ScenarioError
@@ -123,6 +124,9 @@ class _Segment:
     x_cap: np.ndarray  # cap on σ̇² (1/s²)
     eta: np.ndarray  # share of each axis's acceleration limit
     x: np.ndarray = field(default_factory=_empty)  # the planned σ̇²
+    rapid: bool = False  # a rapid straight in joint space: timed by `rapid_sigma`
+    # The share of the velocity, acceleration and jerk limits a rapid is planned at.
+    rapid_scale: np.ndarray = field(default_factory=lambda: np.ones(3))
 
 
 def _feed_rate(geo: PassGeometry) -> np.ndarray:
@@ -152,7 +156,8 @@ def _rate_caps(
 
 
 def lower_bound_s(geo: PassGeometry, lim: Limits, feed_mm_s: float | np.ndarray) -> float:
-    """The velocity-and-acceleration optimum between the pass's stops (module docstring)."""
+    """The velocity-and-acceleration optimum between the pass's stops (module docstring);
+    a rapid's nodes take feed ∞ (only the joints bound them)."""
     cap = _rate_caps(geo, lim, feed_mm_s, 0.0)
     total = 0.0
     for sl in geo.segments():
@@ -187,6 +192,7 @@ class _Planner:
         lim: Limits,
         feed_mm_s: float | np.ndarray,
         dt_s: float,
+        rapid_nodes: np.ndarray | None = None,
     ) -> None:
         self.path, self.geo, self.machine, self.lim, self.dt_s = path, geo, machine, lim, dt_s
         self.width = max(1, round(float(np.max(lim.a / lim.j)) / dt_s))
@@ -195,7 +201,12 @@ class _Planner:
         for sl in geo.segments():
             s = geo.sigma[sl] - geo.sigma[sl.start]
             eta = np.full(len(s), _ETA)
-            self.segments.append(_Segment(sl, s, geo.q1[sl], geo.q2[sl], cap[sl].copy(), eta))
+            seg = _Segment(sl, s, geo.q1[sl], geo.q2[sl], cap[sl].copy(), eta)
+            # A segment of rapids alone (its end node belongs to the move after), straight in
+            # joint space: the joints' own time-optimal profile (`machine_sim.control.rapid`).
+            if rapid_nodes is not None and bool(np.all(rapid_nodes[sl][:-1])):
+                seg.rapid = joint_straight(geo.q[sl])
+            self.segments.append(seg)
 
     def _plan(self, seg: _Segment) -> None:
         a_lim = seg.eta[:, None] * self.lim.a
@@ -218,6 +229,15 @@ class _Planner:
         starts: list[int] = []
         offset, n = 0.0, 0
         for seg in self.segments:
+            if seg.rapid:
+                sigma = self._rapid_sigma(seg) + offset
+                if parts:
+                    sigma = sigma[1:]
+                starts.append(max(n - 1, 0))
+                parts.append(sigma)
+                n += len(sigma)
+                offset = float(sigma[-1])
+                continue
             if not len(seg.x):
                 self._plan(seg)  # planned on first use: the heuristic never needs it
             t = traversal_time(seg.s, seg.x)
@@ -235,6 +255,13 @@ class _Planner:
             n += len(sigma)
             offset = float(sigma[-1])
         return np.concatenate(parts), np.array(starts)
+
+    def _rapid_sigma(self, seg: _Segment) -> np.ndarray:
+        nodes = self.geo.q[seg.nodes]
+        span = float(seg.s[-1])
+        return rapid_sigma(
+            span, nodes[-1] - nodes[0], self.lim.as_tuple(), self.dt_s, seg.rapid_scale
+        )
 
     def command(self) -> _Command:
         """Steps 3–4: the servo samples, the pass evaluated there, the spline commands."""
@@ -271,6 +298,15 @@ class _Planner:
             mine = bad[(bad >= first) & (bad <= last)]
             if len(mine) == 0:
                 continue
+            if seg.rapid:
+                # Each of the rapid's limits lowered by what its worst sample asks of it.
+                r = worst[mine].max(axis=0)
+                over = r > 1.0 + FEASIBLE_RTOL
+                new_scale = np.where(over, seg.rapid_scale * _TARGET / r, seg.rapid_scale)
+                new_scale = np.maximum(new_scale, _ETA_FLOOR)
+                lowered_any |= bool(np.any(new_scale < seg.rapid_scale * (1.0 - 1e-9)))
+                seg.rapid_scale = new_scale
+                continue
             s_bad = np.clip(cmd.sigma[mine] - cmd.sigma[first], 0.0, float(seg.s[-1]))
             fx, fe = self._factors(seg, s_bad, worst[mine])
             floor = (FEED_FLOOR_MM_S / np.maximum(self.geo.tip_rate_mm[seg.nodes], _TINY)) ** 2
@@ -289,6 +325,7 @@ class _Planner:
 
         A ratio r of velocity scales with σ̇, of acceleration with σ̇² (and η), of jerk with
         σ̇³ (and η σ̇): each asks for TARGET / r of its own measure."""
+        r = np.maximum(r, _TINY)  # a ratio of 0 (an axis at rest) asks for nothing
         want_x = np.minimum((_TARGET / r[:, 0]) ** 2, _TARGET / r[:, 1])
         want_x = np.minimum(np.minimum(want_x, (_TARGET / r[:, 2]) ** (2.0 / 3.0)), 1.0)
         want_e = np.minimum(1.0, np.minimum(_TARGET / r[:, 1], _TARGET / r[:, 2]))
@@ -373,14 +410,21 @@ def time_pass(
     limits_scale: tuple[float, float, float] = (1.0, 1.0, 1.0),
     lower_bound: bool = True,
     smooth_joints: np.ndarray | None = None,
+    rapid: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> TimedPass:
     """Time one pass (see the module docstring). Returns its servo-rate samples.
 
     ``feed_mm_min`` is one feed or a function of σ (a program's F, move by move). With
     ``lower_bound`` false the lower bound is NaN (benchmarks time the planning alone).
     ``smooth_joints`` (n − 1,), optional: the joints across which the path is C²
-    (`machine_sim.control.pass_geometry`), which need no stop."""
+    (`machine_sim.control.pass_geometry`), which need no stop. ``rapid``, optional: which
+    path parameters lie in a rapid (a program's G0): the optimal planner times those by the
+    joints' limits alone, not by ``feed_mm_min`` (`machine_sim.control.rapid`)."""
     feed = _feed_at_nodes(feed_mm_min, n_pieces)
+    rapid_nodes = None
+    if rapid is not None:
+        rapid_nodes = np.asarray(rapid(fine_sigma(n_pieces)), dtype=bool)
+    joint_feed = feed if rapid_nodes is None else np.where(rapid_nodes, np.inf, feed)
     lim = Limits.of(machine, limits_scale)
     geo = sample_pass(
         path,
@@ -392,7 +436,7 @@ def time_pass(
         dt_s=dt_s,
         smooth_joints=smooth_joints,
     )
-    plan = _Planner(path, geo, machine, lim, feed, dt_s)
+    plan = _Planner(path, geo, machine, lim, joint_feed, dt_s, rapid_nodes)
 
     def heuristic(scheduled: bool) -> tuple[_Command, LimitRatios]:
         s_t = heuristic_arc_length(
@@ -431,7 +475,7 @@ def time_pass(
         length_mm=geo.length_mm,
         cycle_time_s=float(t_s[-1]),
         cycle_time_unscheduled_s=unscheduled_time_s(machine, geo, feed, lim, plan.width, dt_s),
-        cycle_time_lower_bound_s=lower_bound_s(geo, lim, feed) if lower_bound else np.nan,
+        cycle_time_lower_bound_s=lower_bound_s(geo, lim, joint_feed) if lower_bound else np.nan,
         stops=len(geo.stop_nodes),
         rounds=rounds,
     )
