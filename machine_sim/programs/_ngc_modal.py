@@ -1,10 +1,10 @@
 """RS274NGC words to blocks: the value of every letter on every line, and the modal state of
-every line (motion mode, plane, G90/G91, G93/G94, G20/G21, work offset, tool length, TCP, F),
-each forward-filled over the whole program at once.
+every line (motion mode, plane, G90/G91, G93/G94, G20/G21, work offset, tool length, TCP, path
+control G61 / G61.1 / G64 P Q, F), each forward-filled over the whole program at once.
 
 Within a line the settings take effect before its motion, in the order of execution of
 LinuxCNC's G-code reference ("Order of Execution"): F, T, M6, M3-M9, G17-G19, G20/G21,
-G40, G43/G49, G54-G59, G64, G90/G91, G93/G94, then G53 and the motion.
+G40, G43/G49, G54-G59, G61/G61.1/G64, G90/G91, G93/G94, then G53 and the motion.
 """
 
 from __future__ import annotations
@@ -16,9 +16,18 @@ import numpy as np
 
 from machine_sim.programs._ffill import ffill
 from machine_sim.programs._ngc_text import NgcWords
-from machine_sim.programs.program import program_error
+from machine_sim.programs.program import PATH_MODE_UNSET, program_error
 
-__all__ = ["AXIS_LETTERS", "NgcBlocks", "blocks_of"]
+__all__ = [
+    "AXIS_LETTERS",
+    "MAX_PATH_TOLERANCE_MM",
+    "MM_PER_INCH",
+    "PATH_MODES",
+    "NgcBlocks",
+    "blocks_of",
+]
+
+MM_PER_INCH = 25.4
 
 AXIS_LETTERS = "XYZABC"
 _VALUE_LETTERS = "XYZABCIJKRFTSHPQ"
@@ -32,7 +41,7 @@ _G_GROUP = {
     430: "tool", 434: "tool", 490: "tool",
     530: "machine",
     540: "coord", 550: "coord", 560: "coord", 570: "coord", 580: "coord", 590: "coord",
-    640: "path",
+    610: "path", 611: "path", 640: "path",
     900: "distance", 910: "distance",
     930: "feed_mode", 940: "feed_mode",
 }  # fmt: skip
@@ -42,7 +51,14 @@ _M_GROUP = {
     7: "coolant", 8: "coolant", 9: "coolant",
     428: "tcp", 429: "tcp",
 }  # fmt: skip
-SUPPORTED_G = "G0 G1 G2 G3 G17 G18 G19 G20 G21 G40 G43 G43.4 G49 G53 G54-G59 G64 G90 G91 G93 G94"
+SUPPORTED_G = (
+    "G0 G1 G2 G3 G17 G18 G19 G20 G21 G40 G43 G43.4 G49 G53 G54-G59 G61 G61.1 G64 G90 G91 G93 G94"
+)
+# The path control modes (LinuxCNC's modal group 13) by G code times 10, as a move carries it.
+PATH_MODES = {610: "exact_path", 611: "exact_stop", 640: "blend"}
+# The largest path tolerance read as meant (mm): a G64 P or Q above it is a typing error or a
+# unit mix-up (inch programs give P in inch), not a controller setting.
+MAX_PATH_TOLERANCE_MM = 10.0
 SUPPORTED_M = "M2 M3 M4 M5 M6 M7 M8 M9 M30 M428 M429"
 # Why a G code is refused, by family (times 10, as `_G_GROUP`).
 _G_WHY_NOT = (
@@ -161,6 +177,9 @@ class NgcBlocks:
     tool_length_mm: np.ndarray
     tcp: np.ndarray
     feed: np.ndarray  # mm/min (G94) or 1/min (G93); NaN where not set
+    path_mode: np.ndarray  # str: a value of PATH_MODES or PATH_MODE_UNSET
+    path_tolerance_mm: np.ndarray  # G64 P in force (mm); NaN without P or outside G64
+    naive_cam_tolerance_mm: np.ndarray  # G64 Q in force (mm; P where no Q); NaN likewise
     end_line: int  # first M2 / M30, or the last line
     no_effect: tuple[str, ...]
 
@@ -215,6 +234,53 @@ def _feeds(
     return np.where(np.isfinite(feed), feed, np.nan)
 
 
+def _path_control(
+    g: dict[str, np.ndarray], letters: dict[str, np.ndarray], inch: np.ndarray, source: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The path control mode, G64 P and G64 Q in force per line (LinuxCNC's G-code reference,
+    "G61, G61.1 Exact Path", "G64 Path Blending"): modal until the next G61, G61.1 or G64. P is
+    the blending tolerance; Q the naive CAM detector's, P where Q is not given. G64 without P
+    is LinuxCNC's "best possible speed": the mode "blend" with no tolerance (NaN). Lengths in
+    the line's units become mm."""
+    code = g["path"]
+    scale = np.where(inch, MM_PER_INCH, 1.0)
+    p, q = letters["P"] * scale, letters["Q"] * scale
+    q_alone = (code == 640) & np.isnan(p) & ~np.isnan(q)
+    if np.any(q_alone):
+        line = int(np.argmax(q_alone))
+        raise program_error(
+            source, line, f"Q{letters['Q'][line]:g}", "G64 Q needs P (the blending tolerance)"
+        )
+    for letter, value, zero_ok in (("P", p, False), ("Q", q, True)):
+        given = (code == 640) & ~np.isnan(value)
+        low = value < 0.0 if zero_ok else value <= 0.0
+        bad = given & (low | (value > MAX_PATH_TOLERANCE_MM))
+        if np.any(bad):
+            line = int(np.argmax(bad))
+            floor = "at least 0 (0: no collinear moves merged)" if zero_ok else "greater than 0"
+            raise program_error(
+                source,
+                line,
+                f"{letter}{letters[letter][line]:g}",
+                f"G64 {letter} = {value[line]:g} mm: expected a tolerance {floor} and at most "
+                f"{MAX_PATH_TOLERANCE_MM:g} mm (G64 without P: the best speed)",
+            )
+    q = np.where(np.isnan(q), p, q)
+
+    def in_force(value: np.ndarray) -> np.ndarray:
+        # Every path line sets it (G61, G61.1 and a G64 without P to none: -inf through the
+        # forward fill), lines without a path word keep it.
+        set_here = np.where(code == 640, np.nan_to_num(value, nan=-np.inf), -np.inf)
+        filled = ffill(np.where(np.isnan(code), np.nan, set_here), -np.inf)
+        return np.where(np.isfinite(filled), filled, np.nan)
+
+    mode_code = ffill(code, 0.0)
+    mode = np.full(len(code), PATH_MODE_UNSET, dtype=object)
+    for c, name in PATH_MODES.items():
+        mode[mode_code == c] = name
+    return mode.astype(str), in_force(p), in_force(q)
+
+
 def _no_effect(words: NgcWords, g: dict[str, np.ndarray], present_m: np.ndarray) -> tuple[str, ...]:
     names = [f"M{int(c)}" for c in present_m if _M_GROUP[int(c)] not in ("tcp",)]
     for letter in "TS":
@@ -223,7 +289,7 @@ def _no_effect(words: NgcWords, g: dict[str, np.ndarray], present_m: np.ndarray)
     if np.any(g["cutter"] == 400):
         names.append("G40")
     if np.any(g["path"] == 640):
-        names.append("G64")
+        names.append("G64")  # read (Program.path_mode, path_tolerance_mm), not yet applied
     if np.any(g["plane"] == 170) and not np.any(np.isin(g["plane"], (180, 190))):
         names.append("G17")  # the default plane: setting it changes nothing
     return tuple(sorted(set(names), key=lambda s: (s[0], len(s), s)))
@@ -274,6 +340,7 @@ def blocks_of(
     both = (m["tcp"] == 428) & (g["tool"] == 490) | (m["tcp"] == 429) & (g["tool"] == 434)
     if np.any(both):
         raise program_error(source, int(np.argmax(both)), "M428/M429", "contradicts G43.4/G49")
+    path_mode, path_p_mm, path_q_mm = _path_control(g, letters, inch, source)
     return NgcBlocks(
         letters=letters,
         motion=ffill(g["motion"], np.nan),
@@ -286,6 +353,9 @@ def blocks_of(
         tool_length_mm=_tool_lengths(g, letters, tool_table_mm, source),
         tcp=ffill(tcp_event, float(tcp_at_start)).astype(bool),
         feed=_feeds(letters, inverse_time, inch),
+        path_mode=path_mode,
+        path_tolerance_mm=path_p_mm,
+        naive_cam_tolerance_mm=path_q_mm,
         end_line=end_line,
         no_effect=_no_effect(words, g, m["present"]),
     )

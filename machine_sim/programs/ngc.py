@@ -19,8 +19,15 @@ Supported (LinuxCNC's G-code reference is the source for each meaning):
   applied by `Machine.with_tool_length` as ``[machine] tool_length_mm`` is; one per program;
 * A B C in degrees: the machine's two rotary axes (A and C without a machine); the third word
   must be absent or 0; words are modal: a missing axis word keeps the axis where it is;
-* T, M6, S, M3 / M4 / M5, M7 / M8 / M9, M2 / M30, G17, G40, G64 P Q are accepted and listed as
-  having no effect in the simulation; the program ends at M2 / M30.
+* path control, LinuxCNC's modal group 13 ("G61, G61.1 Exact Path", "G64 Path Blending"):
+  G61 (exact path), G61.1 (exact stop) and G64 P Q (blend within P; the naive CAM detector
+  within Q, which is P when not given; G64 without P is "best speed"), each move carrying the
+  mode and tolerances in force (`Program.path_mode`, ``path_tolerance_mm``,
+  ``naive_cam_tolerance_mm``); P in (0, 10] mm, Q in [0, 10] mm (0: no moves merged) in the
+  line's units, and no Q without P, else the error names the line, the word and its value;
+* T, M6, S, M3 / M4 / M5, M7 / M8 / M9, M2 / M30, G17, G40 are accepted and listed as having
+  no effect in the simulation, and so is G64 until the planner blends by it; the program ends
+  at M2 / M30.
 
 Directions: with ``dialect="linuxcnc"`` the rotary words are this machine's A′, C′ (LinuxCNC's
 table-rotary-tilting kinematics with its default directions); ``dialect="conventional"``
@@ -46,7 +53,7 @@ from machine_sim.errors import ScenarioError
 from machine_sim.machine.kinematics import forward_kinematics
 from machine_sim.machine.model import Machine
 from machine_sim.programs._ffill import last_set_index
-from machine_sim.programs._ngc_modal import AXIS_LETTERS, NgcBlocks, blocks_of
+from machine_sim.programs._ngc_modal import AXIS_LETTERS, MM_PER_INCH, NgcBlocks, blocks_of
 from machine_sim.programs._ngc_text import read_words
 from machine_sim.programs.arcs import PLANES, arc_center_from_radius, arc_sweep
 from machine_sim.programs.poses import linear_axes_mm
@@ -55,7 +62,6 @@ from machine_sim.programs.program import Program, program_error, tool_axis_of_ac
 __all__ = ["DIALECTS", "parse_ngc", "read_ngc"]
 
 DIALECTS = ("linuxcnc", "conventional")
-MM_PER_INCH = 25.4
 _WORK_OFFSETS = ("G54", "G55", "G56", "G57", "G58", "G59")
 # An arc's end radius may differ from its start radius by this much (mm) or this share of the
 # radius, whichever is larger: CAM systems print end points and centres to 3 or 4 decimals.
@@ -429,6 +435,9 @@ def parse_ngc(
         line=moves.line,
         no_effect=blocks.no_effect,
         tool_offset_mm=tool_offset_mm,
+        path_mode=blocks.path_mode[moves.line],
+        path_tolerance_mm=blocks.path_tolerance_mm[moves.line],
+        naive_cam_tolerance_mm=blocks.naive_cam_tolerance_mm[moves.line],
     )
 
 

@@ -22,7 +22,7 @@ the move takes ``1 / feed`` minutes). Rapids have NaN feed: they run at the mach
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -31,6 +31,8 @@ from machine_sim.errors import ScenarioError
 
 __all__ = [
     "MOVE_KINDS",
+    "PATH_MODE_NAMES",
+    "PATH_MODE_UNSET",
     "Program",
     "program_error",
     "tool_axis_of_ac",
@@ -38,6 +40,9 @@ __all__ = [
 
 MOVE_KINDS = ("rapid", "feed", "arc")
 """The kinds of a move: G0 / APT RAPID, G1 / GOTO at FEDRAT, G2 / G3."""
+PATH_MODE_UNSET = "unset"
+PATH_MODE_NAMES = ("exact_path", "exact_stop", "blend", PATH_MODE_UNSET)
+"""The path control modes of a move (`Program.path_mode`): G61, G61.1, G64, none given."""
 
 
 def program_error(source: str, line: int | None, word: str, what: str) -> ScenarioError:
@@ -95,6 +100,18 @@ class Program:
         The tool length in force on the moves (G43 / G43.4 H from the tool table), relative to
         the machine model's own tool: the run holds a tool that much longer
         (`Machine.with_tool_length`, the mechanism of ``[machine] tool_length_mm``). 0 for APT.
+    path_mode : ndarray of str, shape (M,)
+        The path control mode in force on each move (LinuxCNC's G-code reference, "G61, G61.1
+        Exact Path" and "G64 Path Blending"; modal): ``"exact_path"`` (G61: stop where the
+        path has a corner), ``"exact_stop"`` (G61.1: stop at the end of every move),
+        ``"blend"`` (G64, with or without P) or ``"unset"`` (none given: the scenario's
+        setting applies). Default all ``"unset"`` (APT).
+    path_tolerance_mm : ndarray, shape (M,)
+        G64 P in force on each move (mm): how far the path may leave a corner; NaN under
+        G61 / G61.1, unset, or a G64 without P (LinuxCNC: the best speed). Default all NaN.
+    naive_cam_tolerance_mm : ndarray, shape (M,)
+        G64 Q in force (mm), LinuxCNC's naive CAM detector (moves within Q of collinear are
+        run as one), P where the G64 gave no Q; NaN where P is. Default all NaN.
     """
 
     source: str
@@ -112,16 +129,37 @@ class Program:
     line: np.ndarray
     no_effect: tuple[str, ...] = ()
     tool_offset_mm: float = 0.0
+    path_mode: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
+    path_tolerance_mm: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    naive_cam_tolerance_mm: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def __post_init__(self) -> None:
+        m = len(self.kind)
+        # Not given (APT, older callers): the program says nothing about its corners.
+        for name, fill in (
+            ("path_mode", PATH_MODE_UNSET),
+            ("path_tolerance_mm", np.nan),
+            ("naive_cam_tolerance_mm", np.nan),
+        ):
+            if len(getattr(self, name)) == 0 and m:
+                object.__setattr__(self, name, np.full(m, fill))
         freeze_fields(self, ("tcp", "inverse_time"), bool)
-        freeze_fields(self, ("kind",), None)
+        freeze_fields(self, ("kind", "path_mode"), None)
         freeze_fields(self, ("line",), np.int64)
         freeze_fields(
             self,
-            ("tip_mm", "tool_axis", "q", "feed", "arc_center_mm", "arc_normal", "arc_angle_rad"),
+            (
+                "tip_mm",
+                "tool_axis",
+                "q",
+                "feed",
+                "arc_center_mm",
+                "arc_normal",
+                "arc_angle_rad",
+                "path_tolerance_mm",
+                "naive_cam_tolerance_mm",
+            ),
         )
-        m = len(self.kind)
         shapes = {
             "tcp": (m + 1,),
             "tip_mm": (m + 1, 3),
@@ -133,6 +171,9 @@ class Program:
             "arc_normal": (m, 3),
             "arc_angle_rad": (m,),
             "line": (m,),
+            "path_mode": (m,),
+            "path_tolerance_mm": (m,),
+            "naive_cam_tolerance_mm": (m,),
         }
         for name, shape in shapes.items():
             if getattr(self, name).shape != shape:
@@ -141,6 +182,13 @@ class Program:
                     f"for {m} moves",
                     context=(self.source,),
                 )
+        bad_mode = ~np.isin(self.path_mode, PATH_MODE_NAMES)
+        if np.any(bad_mode):
+            raise ScenarioError(
+                f"Program.path_mode: {self.path_mode[bad_mode][0]!r}; expected one of "
+                f"{PATH_MODE_NAMES}",
+                context=(self.source,),
+            )
         bad = ~np.isin(self.kind, MOVE_KINDS)
         if np.any(bad):
             raise ScenarioError(
