@@ -20,7 +20,7 @@ def test_each_move_carries_the_mode_and_tolerances_in_force() -> None:
         "G64 P0.05 Q0.01\n"  # 2: blend, P and Q
         "X2\n"  # 3
         "G61 X3\n"  # 4: exact path on its own line's move
-        "G64 X4\n"  # 5: best speed: no tolerance
+        "G64 X4\n"  # 5: best speed: no bound (P = inf, no Q)
         "G64 P0.02 X5\n"  # 6: Q takes P
         "G0 Y1\n"  # 7: a rapid carries the mode too
         "G61.1 G1 X6\n"  # 8: exact stop
@@ -39,9 +39,9 @@ def test_each_move_carries_the_mode_and_tolerances_in_force() -> None:
         "exact_stop",
         "blend",
     ]
-    nan = np.nan
+    nan, inf = np.nan, np.inf
     np.testing.assert_allclose(
-        p.path_tolerance_mm, [nan, 0.05, nan, nan, 0.02, 0.02, nan, nan, 0.0254], atol=ATOL_MM
+        p.path_tolerance_mm, [nan, 0.05, nan, inf, 0.02, 0.02, nan, nan, 0.0254], atol=ATOL_MM
     )
     np.testing.assert_allclose(
         p.naive_cam_tolerance_mm,

@@ -178,8 +178,8 @@ class NgcBlocks:
     tcp: np.ndarray
     feed: np.ndarray  # mm/min (G94) or 1/min (G93); NaN where not set
     path_mode: np.ndarray  # str: a value of PATH_MODES or PATH_MODE_UNSET
-    path_tolerance_mm: np.ndarray  # G64 P in force (mm); NaN without P or outside G64
-    naive_cam_tolerance_mm: np.ndarray  # G64 Q in force (mm; P where no Q); NaN likewise
+    path_tolerance_mm: np.ndarray  # G64 P in force (mm); +inf without P, NaN outside G64
+    naive_cam_tolerance_mm: np.ndarray  # G64 Q in force (mm; P where no Q); NaN without P
     end_line: int  # first M2 / M30, or the last line
     no_effect: tuple[str, ...]
 
@@ -240,8 +240,8 @@ def _path_control(
     """The path control mode, G64 P and G64 Q in force per line (LinuxCNC's G-code reference,
     "G61, G61.1 Exact Path", "G64 Path Blending"): modal until the next G61, G61.1 or G64. P is
     the blending tolerance; Q the naive CAM detector's, P where Q is not given. G64 without P
-    is LinuxCNC's "best possible speed": the mode "blend" with no tolerance (NaN). Lengths in
-    the line's units become mm."""
+    is LinuxCNC's "best possible speed": the mode "blend" with P = +inf and no Q (NaN). Lengths
+    in the line's units become mm."""
     code = g["path"]
     scale = np.where(inch, MM_PER_INCH, 1.0)
     p, q = letters["P"] * scale, letters["Q"] * scale
@@ -266,13 +266,14 @@ def _path_control(
                 f"{MAX_PATH_TOLERANCE_MM:g} mm (G64 without P: the best speed)",
             )
     q = np.where(np.isnan(q), p, q)
+    p = np.where(np.isnan(p), np.inf, p)  # G64 without P: no bound on the deviation
 
     def in_force(value: np.ndarray) -> np.ndarray:
-        # Every path line sets it (G61, G61.1 and a G64 without P to none: -inf through the
-        # forward fill), lines without a path word keep it.
-        set_here = np.where(code == 640, np.nan_to_num(value, nan=-np.inf), -np.inf)
+        # Every path line sets it (G61 and G61.1 to none: -inf through the forward fill),
+        # lines without a path word keep it.
+        set_here = np.where(code == 640, np.nan_to_num(value, nan=-np.inf, posinf=np.inf), -np.inf)
         filled = ffill(np.where(np.isnan(code), np.nan, set_here), -np.inf)
-        return np.where(np.isfinite(filled), filled, np.nan)
+        return np.where(filled == -np.inf, np.nan, filled)
 
     mode_code = ffill(code, 0.0)
     mode = np.full(len(code), PATH_MODE_UNSET, dtype=object)

@@ -21,8 +21,8 @@ Supported (LinuxCNC's G-code reference is the source for each meaning):
   must be absent or 0; words are modal: a missing axis word keeps the axis where it is;
 * path control, LinuxCNC's modal group 13 ("G61, G61.1 Exact Path", "G64 Path Blending"):
   G61 (exact path), G61.1 (exact stop) and G64 P Q (blend within P; the naive CAM detector
-  within Q, which is P when not given; G64 without P is "best speed"), each move carrying the
-  mode and tolerances in force (`Program.path_mode`, ``path_tolerance_mm``,
+  within Q, which is P when not given; G64 without P is "best speed", P = +inf), each move
+  carrying the mode and tolerances in force (`Program.path_mode`, ``path_tolerance_mm``,
   ``naive_cam_tolerance_mm``); P in (0, 10] mm, Q in [0, 10] mm (0: no moves merged) in the
   line's units, and no Q without P, else the error names the line, the word and its value;
 * T, M6, S, M3 / M4 / M5, M7 / M8 / M9, M2 / M30, G17, G40 are accepted and listed as having

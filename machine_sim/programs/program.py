@@ -107,11 +107,12 @@ class Program:
         ``"blend"`` (G64, with or without P) or ``"unset"`` (none given: the scenario's
         setting applies). Default all ``"unset"`` (APT).
     path_tolerance_mm : ndarray, shape (M,)
-        G64 P in force on each move (mm): how far the path may leave a corner; NaN under
-        G61 / G61.1, unset, or a G64 without P (LinuxCNC: the best speed). Default all NaN.
+        G64 P in force on each move (mm): how far the path may leave a corner; +inf under a
+        G64 without P (LinuxCNC: the best speed, no bound); NaN under G61 / G61.1 or unset
+        (the move ends in an exact stop, or the scenario decides). Default all NaN.
     naive_cam_tolerance_mm : ndarray, shape (M,)
         G64 Q in force (mm), LinuxCNC's naive CAM detector (moves within Q of collinear are
-        run as one), P where the G64 gave no Q; NaN where P is. Default all NaN.
+        run as one), P where the G64 gave no Q; NaN where P is NaN or +inf. Default all NaN.
     """
 
     source: str
