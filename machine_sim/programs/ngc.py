@@ -8,9 +8,16 @@ Supported (LinuxCNC's G-code reference is the source for each meaning):
 * G90 / G91, G20 / G21 (lengths, I J K, R and F in inch become mm), G93 (inverse time: the move
   takes 1/F minutes, F on every feed line) / G94 (F in length per minute, a new F after a change
   of feed mode), modal F;
-* G53 for one G0 / G1 block in machine coordinates (the machine's axis values, no work or tool
-  offset), G54-G59 with offsets given by the caller (X Y Z, added in the coordinates the words
-  are in), G43 H / G49 with lengths from the caller's tool table (H0: none);
+* G53 for one G0 / G1 block in machine coordinates, as LinuxCNC reads it (G-code reference,
+  "G53 Move in Machine Coordinates"; its TCP kinematics, ``trtfuncs.c``): the words are
+  coordinates of the active kinematics without the work offset (G54-G59) and the tool length
+  offset (G43 / G43.4 H). With TCP off, those are the machine's axis values. With TCP on, they
+  are world coordinates: the tip of the machine's own tool (the model's, without the G43
+  length) in the workpiece frame with no work offset, the rotary words the axis values; the
+  tool of the table then stands its extra length L back along the tool axis, tip = p − L k.
+  An axis word a G53 line leaves out keeps the tip's coordinate where it is;
+* G54-G59 with offsets given by the caller (X Y Z, added in the coordinates the words are
+  in), G43 H / G49 with lengths from the caller's tool table (H0: none);
 * TCP: M428 on and M429 off (LinuxCNC's switchable kinematics), G43.4 on (with its H) and G49
   off (the Fanuc spelling). With TCP on, X Y Z is the tool tip in the workpiece frame and the
   rotary words the rotary axes; with TCP off, all five are the machine's axis values (Z plus
@@ -41,6 +48,7 @@ give X, Y and Z. Anything else - parameters, O-words, canned cycles, unknown wor
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -412,6 +420,17 @@ def parse_ngc(
         machine = machine.with_tool_length(machine.model_tool_length_mm + tool_offset_mm)
     start = _start(start_q, tcp_at_start, machine, source)
     points = np.concatenate(([start], _run_positions(moves, start, tcp_at_start, machine, source)))
+    world = moves.tcp & blocks.machine_coords[moves.line] & (blocks.tool_length_mm[moves.line] != 0)
+    if np.any(world):
+        # G53 under TCP (module docstring): the tool of the table stands L back from the world
+        # point along the tool axis at the line's rotary values, which X Y Z do not change.
+        offset = moves.offset.copy()
+        k = _tool_axes(machine, points[1:][world])
+        offset[world, :3] = -blocks.tool_length_mm[moves.line][world, None] * k
+        moves = dataclasses.replace(moves, offset=offset)
+        points = np.concatenate(
+            ([start], _run_positions(moves, start, tcp_at_start, machine, source))
+        )
     center, normal, angle = _arc_geometry(blocks, moves, points, source)
     feed, inverse = _feeds(blocks, moves, source)
     kind = np.array(["rapid", "feed", "arc", "arc"])[(moves.motion / 10).astype(np.int64)]
