@@ -20,9 +20,11 @@ if TYPE_CHECKING:
     from machine_sim.scenario import ExpectSpec
 
 __all__ = [
+    "BINDING_RATIO",
     "EXPECTATIONS",
     "POLE_HINT_FACTOR",
     "axis_peaks",
+    "binding_shares",
     "error_summary",
     "expectations",
     "feed_summary",
@@ -33,6 +35,13 @@ POLE_HINT_FACTOR = 2.0
 """When the samples that the pole axis's limits hold back near the pole make the cutting time
 more than this many times what it would be without them, the summary says so and names the
 remedies."""
+BINDING_RATIO = 0.9
+"""A sample binds on a joint limit only when its largest ratio to one reaches this (issue 23:
+a sample at 3 % of X's velocity limit is not bound by it)."""
+# Below this largest ratio to any limit a sample is at rest (rounding of a command at rest).
+_AT_REST_RATIO = 1e-9
+# The labels of a share: the six commonest (axis, limit) pairs, then "feed" and "none".
+_BINDING_LABELS = 6
 # Near the pole: the tool axis within this angle of the pole axis (|A| below it on an AC table).
 _NEAR_POLE_RAD = np.radians(10.0)
 # The Jacobian's condition number is evaluated on every this-many-th cutting sample (a 5x5 SVD
@@ -103,6 +112,32 @@ def axis_peaks(
     return axes
 
 
+def binding_shares(
+    ratio: np.ndarray, axis: np.ndarray, kind: np.ndarray, axis_names: Sequence[str]
+) -> dict[str, float]:
+    """What binds each sample, as shares of the samples ``(N,)``: ``"X velocity"`` where the
+    sample's largest ratio to a limit (``ratio``, of ``axis`` and ``kind``) is at least
+    `BINDING_RATIO`; ``"feed"`` where it moves with every axis below that (the programmed
+    feed, or the planner's ramp to it, sets the pace); ``"none"`` at rest (every ratio 0) or
+    unknown (NaN: a link move). The six commonest (axis, limit) labels, then feed and none."""
+    ratio = np.asarray(ratio, dtype=float)
+    n = len(ratio)
+    if n == 0:
+        return {}
+    bound = ratio >= BINDING_RATIO
+    moving = ~bound & (ratio > _AT_REST_RATIO)  # NaN compares false: "none"
+    # One code per (axis, kind), counted as integers; labelled only for the commonest.
+    codes, counts = np.unique(axis[bound] * len(KINDS) + kind[bound], return_counts=True)
+    order = np.argsort(-counts, kind="stable")
+    shares = {
+        f"{axis_names[codes[i] // len(KINDS)]} {KINDS[codes[i] % len(KINDS)]}": float(counts[i] / n)
+        for i in order[:_BINDING_LABELS]
+    }
+    shares["feed"] = float(np.count_nonzero(moving) / n)
+    shares["none"] = float(np.count_nonzero(~bound & ~moving) / n)
+    return shares
+
+
 def feed_summary(
     result: RunResult, timed: Sequence[Any], planner: str, machine: Machine
 ) -> dict[str, Any]:
@@ -113,16 +148,12 @@ def feed_summary(
     sched = result.schedule
     binding: dict[str, float] = {}
     if sched:
-        axis, kind = sched["binding_axis"][cut], sched["binding_kind"][cut]
-        # One code per (axis, kind), counted as integers; labelled only for the largest six.
-        codes, counts = np.unique(axis * len(KINDS) + kind, return_counts=True)
-        order = np.argsort(-counts, kind="stable")
-        binding = {
-            f"{machine.axis_names[codes[i] // len(KINDS)]} {KINDS[codes[i] % len(KINDS)]}": float(
-                counts[i] / len(axis)
-            )
-            for i in order[:6]
-        }
+        binding = binding_shares(
+            sched["limit_ratio"][cut],
+            sched["binding_axis"][cut],
+            sched["binding_kind"][cut],
+            machine.axis_names,
+        )
     cutting_s = float(sum(tp.cycle_time_s for tp in timed))
     pole_s = 0.0
     from_pole = _angle_from_pole_rad(result, machine)
