@@ -309,7 +309,9 @@ class _Planner:
                 continue
             s_bad = np.clip(cmd.sigma[mine] - cmd.sigma[first], 0.0, float(seg.s[-1]))
             fx, fe = self._factors(seg, s_bad, worst[mine])
-            floor = (FEED_FLOOR_MM_S / np.maximum(self.geo.tip_rate_mm[seg.nodes], _TINY)) ** 2
+            # The floor in what the feed bounds: 1 mm/min of the tip, or 1 deg/min of the
+            # rotary axes where the tip stands still (a TCP move of the rotary axes alone).
+            floor = (FEED_FLOOR_MM_S / np.maximum(_feed_rate(self.geo)[seg.nodes], _TINY)) ** 2
             new_cap = np.maximum(np.minimum(seg.x_cap, seg.x * fx), np.minimum(floor, seg.x_cap))
             new_eta = np.maximum(seg.eta * fe, _ETA_FLOOR)
             lowered_any |= bool(np.any(new_cap < seg.x_cap * (1.0 - 1e-9)))
