@@ -35,31 +35,50 @@ legs: Σ C(5, i) 2⁻⁵ |p_i| = 3/8, less the polyline's 0). So λ₀ = min(½,
 for each tolerance. The legs of a screw motion are not straight, so λ₀ is only the first
 guess: each round measures the blend at λ on the samples and scales λ by 0.99 / (the largest
 fraction of a tolerance used), keeping the widest λ measured within both; a corner still over
-after `_ROUNDS` is bisected as before. Two or three rounds are typical, against eleven
+after `_ROUNDS` is bisected as before.
+
+One search, two kinds of leg. `scaled_search` and `refine_tip` take the corners (anything
+with the joints' ``turn`` and a ``subset``) and a ``measure`` of the blends at λ; mode ``mi``
+passes its G4 blends (`_measure`), the modes that interpolate in coordinates (axis, tcp,
+vector) their blends in a chart where both legs are straight
+(`machine_sim.programs.mode_blend`): the same control points, the same tolerances, the same
+search. Two or three rounds are typical, against eleven
 bisections.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
 import g4
 
-__all__ = ["CornerBlends", "blend_corners"]
+__all__ = [
+    "AXIS_MARGIN",
+    "LAMBDA_MAX",
+    "NO_BLEND",
+    "RESOLVED_STEPS",
+    "W_SAMPLES",
+    "CornerBlends",
+    "Measure",
+    "blend_corners",
+    "refine_tip",
+    "scaled_search",
+]
 
 _BISECTIONS = 10  # λ to 2^-10 of its range, where the scaling rounds did not settle a corner
 _ROUNDS = 4  # λ scaled by what the blend measures: settles in two or three
 _AIM = 0.99  # of the tightest tolerance, the fraction a scaled λ aims at
 _GOOD = 0.95  # a corner using less than this of its tightest tolerance (and λ < ½) is widened
-_W_SAMPLES = 33  # where the blend's nearest tip to the corner is looked for, then refined
-_AXIS_MARGIN = 0.98
-_NO_BLEND = 1e-9  # λ of a corner kept: the blend covers no sample of the path
+W_SAMPLES = 33  # where the blend's nearest tip to the corner is looked for, then refined
+AXIS_MARGIN = 0.98
+NO_BLEND = 1e-9  # λ of a corner kept: the blend covers no sample of the path
 _REFINE = 4  # parabola steps from the nearest sample to the nearest w (step 1/32 → 1/16384)
-_LAMBDA_MAX = 0.5
-_RESOLVED_STEPS = 2  # fine samples each side a blend must span for the schedule to pass it
+LAMBDA_MAX = 0.5
+RESOLVED_STEPS = 2  # fine samples each side a blend must span for the schedule to pass it
 _CHUNK = 16_384  # samples `CornerBlends.matrices` evaluates at a time
 
 
@@ -111,7 +130,17 @@ def _controls(joints: _Joints, lam: np.ndarray) -> g4.Element:
     return g4.Element(np.stack([_coeffs(q) for q in (q0, q1, q2, q3, q4, q5)])).leading()
 
 
-class _Measure(NamedTuple):
+class _Searched(Protocol):
+    """What `scaled_search` needs of the corners: each one's turn ``(…, 2)`` (|δ| of the tip,
+    mm, and of the tool axis, rad, per unit σ) and a subset of them."""
+
+    @property
+    def turn(self) -> np.ndarray: ...
+
+    def subset(self, mask: np.ndarray) -> Any: ...
+
+
+class Measure(NamedTuple):
     """What a blend changes, on the samples (`_measure`), each ``(L, n − 1)``: the tip's
     nearest distance to the joint's (mm), the tool axis's largest angle from linear MI's at
     the same σ (rad), and the w of the nearest sample."""
@@ -120,12 +149,12 @@ class _Measure(NamedTuple):
     axis: np.ndarray
     w_near: np.ndarray
 
-    def where(self, take: np.ndarray, other: _Measure) -> _Measure:
-        return _Measure(*(np.where(take, a, b) for a, b in zip(self, other, strict=True)))
+    def where(self, take: np.ndarray, other: Measure) -> Measure:
+        return Measure(*(np.where(take, a, b) for a, b in zip(self, other, strict=True)))
 
-    def put(self, mask: np.ndarray, sub: _Measure) -> _Measure:
+    def put(self, mask: np.ndarray, sub: Measure) -> Measure:
         """These measures with the corners where ``mask`` holds replaced by ``sub`` (flat)."""
-        out = _Measure(*(a.copy() for a in self))
+        out = Measure(*(a.copy() for a in self))
         for a, b in zip(out, sub, strict=True):
             a[mask] = b
         return out
@@ -135,13 +164,13 @@ def _blend_tips(controls: g4.Element, w: np.ndarray) -> np.ndarray:
     return np.asarray(g4.de_casteljau(controls, w).as_matrix())[..., :3, 3]
 
 
-def _measure(joints: _Joints, lam: np.ndarray) -> _Measure:
-    """What each blend of half-width ``lam`` changes, on `_W_SAMPLES` values of w: a tip
+def _measure(joints: _Joints, lam: np.ndarray) -> Measure:
+    """What each blend of half-width ``lam`` changes, on `W_SAMPLES` values of w: a tip
     distance the blend attains (never less than the nearest), and the axis's largest angle
     on the samples."""
     controls = _controls(joints, lam)
     before, at_joint, e_in, e_out, joint, _ = joints
-    grid = np.linspace(0.0, 1.0, _W_SAMPLES).reshape((-1,) + (1,) * lam.ndim)
+    grid = np.linspace(0.0, 1.0, W_SAMPLES).reshape((-1,) + (1,) * lam.ndim)
     m = g4.de_casteljau(controls, grid).as_matrix()
     distance = np.linalg.norm(m[..., :3, 3] - joint[..., :3, 3], axis=-1)
     # Linear MI at the same σ = k − λ + 2λw: piece k − 1 before the joint, piece k after.
@@ -151,30 +180,38 @@ def _measure(joints: _Joints, lam: np.ndarray) -> _Measure:
     mi_axis = np.where((offset < 0.0)[..., None], mi_in[..., :3, 2], mi_out[..., :3, 2])
     cos = np.clip(np.einsum("...i,...i->...", m[..., :3, 2], mi_axis), -1.0, 1.0)
     nearest = np.argmin(distance, axis=0)
-    return _Measure(distance.min(axis=0), np.arccos(cos).max(axis=0), grid.ravel()[nearest])
+    return Measure(distance.min(axis=0), np.arccos(cos).max(axis=0), grid.ravel()[nearest])
 
 
-def _refine_tip(joints: _Joints, controls: g4.Element, measured: _Measure) -> np.ndarray:
+def refine_tip(
+    joint_tip: np.ndarray, tips_at: Callable[[np.ndarray], np.ndarray], measured: Measure
+) -> np.ndarray:
     """The tip's nearest distance to the joint's, refined from the nearest sample: `_REFINE`
     steps, each the vertex of the parabola through the squared distance at w − h, w, w + h
     (the squared distance is smooth, and a parabola near its minimum even where the blend
     nearly passes the corner and the distance is a V), h an eighth of the last step's. The
     least distance evaluated: one the blend attains, never less than the true nearest.
-    ``controls``: the blends' (`_controls`)."""
-    joint_tip = joints.joint[..., :3, 3]
-    tip, w, h = measured.tip, measured.w_near, 1.0 / (_W_SAMPLES - 1)
+    ``joint_tip`` ``(…, 3)``: the corners' tips; ``tips_at(ws)`` the blends' tips ``(S, …, 3)``
+    at parameters ``ws`` ``(S, …)`` (the G4 blends' here, `machine_sim.programs.mode_blend`'s
+    in a chart)."""
+    tip, w, h = measured.tip, measured.w_near, 1.0 / (W_SAMPLES - 1)
     steps = np.array([-1.0, 0.0, 1.0]).reshape((-1,) + (1,) * tip.ndim)
     for _ in range(_REFINE):
         ws = np.clip(w + steps * h, 0.0, 1.0)
-        f = np.sum((_blend_tips(controls, ws) - joint_tip) ** 2, axis=-1)
+        f = np.sum((tips_at(ws) - joint_tip) ** 2, axis=-1)
         tip = np.minimum(tip, np.sqrt(f.min(axis=0)))
         curvature = f[0] - 2.0 * f[1] + f[2]
         safe = np.where(curvature > 0.0, curvature, 1.0)
         least = np.take_along_axis(ws, np.argmin(f, axis=0)[None], 0)[0]
         vertex = np.where(curvature > 0.0, w + 0.5 * h * (f[0] - f[2]) / safe, least)
         w, h = np.clip(vertex, np.maximum(w - h, 0.0), np.minimum(w + h, 1.0)), h / 8.0
-    last = np.linalg.norm(_blend_tips(controls, w[None]) - joint_tip, axis=-1)[0]
+    last = np.linalg.norm(tips_at(w[None]) - joint_tip, axis=-1)[0]
     return np.minimum(tip, last)
+
+
+def _refine_tip(joints: _Joints, controls: g4.Element, measured: Measure) -> np.ndarray:
+    """`refine_tip` of the G4 blends with ``controls`` (`_controls`)."""
+    return refine_tip(joints.joint[..., :3, 3], lambda ws: _blend_tips(controls, ws), measured)
 
 
 @dataclass(frozen=True)
@@ -241,15 +278,15 @@ class CornerBlends:
 
     def resolved(self, per_piece: int) -> CornerBlends:
         """These blends with each one narrower than a schedule sampled ``per_piece`` times a
-        piece resolves (`smooth_joints`) given back its corner (λ = `_NO_BLEND`). The schedule
+        piece resolves (`smooth_joints`) given back its corner (λ = `NO_BLEND`). The schedule
         stops at such a joint either way; a blend there adds its curvature, which the fine
         grid does not see and the servo-rate check then slows for around it, so the kept
         corner is the quicker and the surer (on the demo program 25.20 s against 27.61 s)."""
-        narrow = ~self._resolvable(per_piece) & (self.half_width > _NO_BLEND)
+        narrow = ~self._resolvable(per_piece) & (self.half_width > NO_BLEND)
         if not narrow.any():
             return self
         joints = _Joints.of(self.poses)
-        lam = np.where(narrow, _NO_BLEND, self.half_width)
+        lam = np.where(narrow, NO_BLEND, self.half_width)
         controls = _controls(joints, lam)
         kept = joints.subset(narrow)
         measured = _measure(kept, lam[narrow])
@@ -259,13 +296,13 @@ class CornerBlends:
         return CornerBlends(self.poses, lam, controls, tip, axis)
 
     def _resolvable(self, per_piece: int) -> np.ndarray:
-        """Which joints are blended over at least `_RESOLVED_STEPS` of ``per_piece`` samples
+        """Which joints are blended over at least `RESOLVED_STEPS` of ``per_piece`` samples
         a piece each side."""
-        return self.half_width >= _RESOLVED_STEPS / per_piece
+        return self.half_width >= RESOLVED_STEPS / per_piece
 
     def smooth_joints(self, line: int, per_piece: int) -> np.ndarray:
         """Which interior joints ``(n − 1,)`` of ``line`` a schedule sampled ``per_piece``
-        times a piece may pass as C²: those blended over at least `_RESOLVED_STEPS` samples
+        times a piece may pass as C²: those blended over at least `RESOLVED_STEPS` samples
         each side. The path is C² across every blend, but a narrower one is a corner at the
         grid's resolution, and the schedule stops there as at an unblended one."""
         return self._resolvable(per_piece)[line]
@@ -292,19 +329,26 @@ class CornerBlends:
         return out
 
 
-def _scaled_search(joints: _Joints, tip_tol: float, axis_tol: float) -> tuple[np.ndarray, _Measure]:
+def scaled_search(
+    joints: _Searched,
+    tip_tol: float | np.ndarray,
+    axis_tol: float | np.ndarray,
+    measure: Callable[[Any, np.ndarray], Measure],
+) -> tuple[np.ndarray, Measure]:
     """λ of every corner (module docstring, "Finding λ"), the widest measured within both
     tolerances, and what it measured. The search measures on the samples alone: a tip
     distance the blend attains, never below the nearest, so a λ it accepts is within the tip
-    tolerance; the axis's largest angle on the samples keeps `_AXIS_MARGIN` of its tolerance
-    for what falls between them. A corner that fits no blend has λ = 0."""
-    tol = np.array([tip_tol, axis_tol])
+    tolerance; the axis's largest angle on the samples keeps `AXIS_MARGIN` of its tolerance
+    for what falls between them. A corner that fits no blend has λ = 0. The tolerances are
+    one for all corners or one per corner (the shape of ``joints.turn[..., 0]``); ``measure``
+    of the corners (or a ``subset``) at their λ."""
+    tol = np.stack(np.broadcast_arrays(np.asarray(tip_tol), np.asarray(axis_tol)), axis=-1)
     with np.errstate(divide="ignore"):
-        lam = np.min(np.minimum(_LAMBDA_MAX, tol / (3.0 / 16.0 * joints.turn)), axis=-1)
+        lam = np.min(np.minimum(LAMBDA_MAX, tol / (3.0 / 16.0 * joints.turn)), axis=-1)
     lam = np.maximum(lam, 1e-12)
     best = np.zeros_like(lam)  # the widest λ measured within both tolerances
     failed = np.full_like(lam, np.inf)  # the narrowest measured outside them
-    measured = _measure(joints, lam)
+    measured = measure(joints, lam)
     kept = measured
     for round_ in range(_ROUNDS):
         used = np.maximum(measured.tip / tip_tol, measured.axis / axis_tol)
@@ -313,21 +357,21 @@ def _scaled_search(joints: _Joints, tip_tol: float, axis_tol: float) -> tuple[np
         kept = measured.where(wider, kept)
         best = np.where(wider, lam, best)
         failed = np.where(ok, failed, np.minimum(failed, lam))
-        scaled = np.minimum(_LAMBDA_MAX, lam * _AIM / np.maximum(used, 1e-300))
+        scaled = np.minimum(LAMBDA_MAX, lam * _AIM / np.maximum(used, 1e-300))
         scaled = np.where(scaled < failed, scaled, 0.5 * (best + failed))  # never back over
-        again = (~ok | ((used < _GOOD) & (lam < _LAMBDA_MAX))) & (scaled > best)
+        again = (~ok | ((used < _GOOD) & (lam < LAMBDA_MAX))) & (scaled > best)
         if not again.any() or round_ == _ROUNDS - 1:
             break
         # Only the corners still moving are measured again.
         lam = np.where(again, np.maximum(scaled, 1e-12), lam)
-        measured = measured.put(again, _measure(joints.subset(again), lam[again]))
+        measured = measured.put(again, measure(joints.subset(again), lam[again]))
     if (best > 0.0).all():  # every corner measured within its tolerances at some λ
         return best, kept
     # A corner the rounds did not settle: bisection between what was measured either side.
-    lo, hi = best, np.where(best > 0.0, best, np.minimum(failed, _LAMBDA_MAX))
+    lo, hi = best, np.where(best > 0.0, best, np.minimum(failed, LAMBDA_MAX))
     for _ in range(_BISECTIONS):
         mid = 0.5 * (lo + hi)
-        measured = _measure(joints, np.maximum(mid, 1e-12))
+        measured = measure(joints, np.maximum(mid, 1e-12))
         fits = (measured.tip <= tip_tol) & (measured.axis <= axis_tol)
         kept = measured.where(fits & (mid > lo), kept)
         lo, hi = np.where(fits, mid, lo), np.where(fits, hi, mid)
@@ -336,7 +380,7 @@ def _scaled_search(joints: _Joints, tip_tol: float, axis_tol: float) -> tuple[np
 
 def blend_corners(
     poses: g4.Element,
-    tip_tolerance_mm: float,
+    tip_tolerance_mm: float | np.ndarray,
     axis_tolerance_deg: float,
     blendable: np.ndarray | None = None,
 ) -> CornerBlends:
@@ -347,11 +391,11 @@ def blend_corners(
         raise g4.G4Error(f"blend_corners needs poses (L, n + 1) with n >= 2; got {poses.shape}")
     signed = g4.continuous_signs(poses)  # §5: each slerp takes the short way
     joints = _Joints.of(signed)
-    axis_tol = _AXIS_MARGIN * np.radians(axis_tolerance_deg)
-    found, measured = _scaled_search(joints, tip_tolerance_mm, axis_tol)
-    lam = np.maximum(found, _NO_BLEND)  # a corner that fits no blend keeps a vanishing one
+    axis_tol = AXIS_MARGIN * np.radians(axis_tolerance_deg)
+    found, measured = scaled_search(joints, tip_tolerance_mm, axis_tol, _measure)
+    lam = np.maximum(found, NO_BLEND)  # a corner that fits no blend keeps a vanishing one
     if blendable is not None:
-        lam = np.where(np.asarray(blendable, dtype=bool), lam, _NO_BLEND)
+        lam = np.where(np.asarray(blendable, dtype=bool), lam, NO_BLEND)
     if np.any(lam != found):  # a corner kept: measure the vanishing blend it has
         measured = measured.where(lam == found, _measure(joints, lam))
     controls = _controls(joints, lam)
