@@ -43,6 +43,7 @@ from machine_sim.evaluate.report import (
     servo_summary,
 )
 from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
+from machine_sim.geometry.corner_blend import NO_BLEND, RESOLVED_STEPS
 from machine_sim.geometry.paper_motions import MotionPath, build_motion
 from machine_sim.geometry.placement import part_rotation, place_patch
 from machine_sim.geometry.surfaces import BezierPatch
@@ -59,7 +60,20 @@ from machine_sim.programs import (
     programmed_time,
     read_program,
 )
-from machine_sim.scenario import CircularTestSpec, ConeFrustumSpec, Scenario, program_file
+from machine_sim.programs.mode_blend import BEST_SPEED_TOLERANCE_MM, KEPT_REASONS
+from machine_sim.programs.program import PATH_MODE_UNSET, Program
+from machine_sim.scenario import (
+    CircularTestSpec,
+    ConeFrustumSpec,
+    ProgramSpec,
+    Scenario,
+    program_file,
+)
+
+# The most pieces a program's move is cut into for its blends to be resolved (`_subdivided`),
+# and the most fine samples of the schedule that may take: each piece multiplies them.
+_MAX_PIECES_A_MOVE = 16
+_MAX_FINE_SAMPLES = 2**19
 
 __all__ = ["MAX_SERVO_CYCLES", "build_path", "model_path", "run_scenario", "time_passes"]
 
@@ -170,10 +184,38 @@ def build_path(
 
 def _resolved_blends(path: PathWithBlends) -> PathWithBlends:
     """The path with each blend the schedule's fine grid cannot resolve given back its corner
-    (`CornerBlends.resolved`)."""
+    (`CornerBlends.resolved`); a program's moves first cut into as many pieces (up to
+    `_MAX_PIECES_A_MOVE`) as its narrowest blend needs to be resolved."""
+    if isinstance(path, ProgramPath):
+        path = _subdivided(path)
+        per_move = fine_per_piece(path.lines.n) * path.sub
+        if path.mode_blends is not None:
+            blends = path.mode_blends.resolved(per_move)
+            return dataclasses.replace(path, mode_blends=blends, corner_reason=blends.reason)
+        if path.blends is not None:
+            return dataclasses.replace(path, blends=path.blends.resolved(per_move))
+        return path
     if path.blends is None:
         return path
     return dataclasses.replace(path, blends=path.blends.resolved(fine_per_piece(path.lines.n)))
+
+
+def _subdivided(path: ProgramPath) -> ProgramPath:
+    """``path`` cut into the fewest pieces a move (at most `_MAX_PIECES_A_MOVE`) at which the
+    fine grid resolves every blend it can resolve at that most (`CornerBlends.resolved`): a
+    blend of a long move is a small share of it. No blend: one piece a move, as before."""
+    blends = path.mode_blends if path.mode_blends is not None else path.blends
+    if blends is None or path.sub != 1:
+        return path
+    lam = np.ravel(blends.half_width)
+    finest = fine_per_piece(path.n_moves * _MAX_PIECES_A_MOVE) * _MAX_PIECES_A_MOVE
+    lam = lam[lam >= RESOLVED_STEPS / finest]
+    for sub in range(1, _MAX_PIECES_A_MOVE + 1):
+        if lam.size == 0 or lam.min() >= RESOLVED_STEPS / (
+            fine_per_piece(path.n_moves * sub) * sub
+        ):
+            return path.subdivided(sub) if sub > 1 else path
+    return path.subdivided(_MAX_PIECES_A_MOVE)
 
 
 def _program_path(scenario: Scenario, machine: Machine) -> ProgramPath:
@@ -209,8 +251,37 @@ def _program_path(scenario: Scenario, machine: Machine) -> ProgramPath:
         ms = scenario.machine
         blend = (ms.corner_tolerance_mm, ms.corner_axis_tolerance_deg)
         return program_path(
-            poses, spec.mode, order=spec.order, blend=blend if spec.blend_corners else None
+            poses,
+            spec.mode,
+            order=spec.order,
+            blend=blend if spec.blend_corners else None,
+            path_tolerance=path_tolerance(spec, program),
         )
+
+
+def path_tolerance(spec: ProgramSpec, program: Program) -> tuple[np.ndarray, float] | None:
+    """The path tolerance of each move ``(M,)`` (mm; NaN: the move ends in an exact stop) and
+    the tool axis's (deg), or None where neither the program nor ``[program]
+    path_tolerance_mm`` asks for one: every corner an exact stop, bit for bit as before.
+
+    By the move's `Program.path_mode`: G64 P blends within P; G64 without P (LinuxCNC's "best
+    speed") within ``path_tolerance_mm``, or `BEST_SPEED_TOLERANCE_MM` without it; G61 and
+    G61.1 stop; a move no G61 / G61.1 / G64 governs yet takes ``path_tolerance_mm`` (none: a
+    stop). None as well with ``exact_stops`` or ``blend_corners``."""
+    if spec.exact_stops or spec.blend_corners:
+        return None  # blend_corners: mode mi's corners within [machine] corner_tolerance_mm
+    mode, own = program.path_mode, program.path_tolerance_mm
+    key = spec.path_tolerance_mm
+    unset = np.nan if key is None else key
+    best = BEST_SPEED_TOLERANCE_MM if key is None else key
+    tol = np.select(
+        [mode == "blend", mode == PATH_MODE_UNSET],
+        [np.where(np.isnan(own), best, own), np.full(len(own), unset)],
+        np.nan,
+    )
+    if not np.isfinite(tol).any():
+        return None
+    return tol, spec.path_axis_tolerance_deg
 
 
 def _check_size(scenario: Scenario, path: PassPath) -> None:
@@ -282,6 +353,7 @@ def time_passes(
                     planner=ms.feed_planner,
                     lower_bound=lower_bound,
                     smooth_joints=_smooth_joints(path, line),
+                    rapid=path.rapid if isinstance(path, ProgramPath) else None,
                 )
             except UnreachablePoseError as exc:
                 exc.message += (
@@ -516,10 +588,22 @@ def _fraction(value: float | None) -> np.ndarray | None:
 
 def _corner_blends(path: PassPath) -> dict[str, Any] | None:
     """What the blended corners used of their tolerances: per line, each interior joint's tip
-    deviation (mm), tool-axis deviation (deg) and half-width (pieces)."""
+    deviation (mm), tool-axis deviation (deg) and half-width (pieces); for a program with a
+    path tolerance, how many corners blended and how many kept their stop, by reason."""
     blends = getattr(path, "blends", None)
+    if isinstance(path, ProgramPath) and path.mode_blends is not None:
+        blends = path.mode_blends
     if blends is None:
+        if isinstance(path, ProgramPath) and path.corner_reason is not None:
+            return {"corners": 0, "kept": _kept(path.corner_reason)}
         return None
+    kept: dict[str, Any] = {}
+    if isinstance(path, ProgramPath) and path.corner_reason is not None:
+        lam = np.ravel(blends.half_width)
+        reason = np.where(
+            (path.corner_reason == "") & (lam <= NO_BLEND), "narrow", path.corner_reason
+        )
+        kept = {"corners": int(np.sum(reason == "")), "kept": _kept(reason)}
     return {
         "corners": int(blends.half_width.size),
         "tip_deviation_max_mm": float(blends.tip_deviation_mm.max(initial=0.0)),
@@ -528,7 +612,13 @@ def _corner_blends(path: PassPath) -> dict[str, Any] | None:
         "tip_deviation_mm": blends.tip_deviation_mm.round(9).tolist(),
         "axis_deviation_deg": blends.axis_deviation_deg.round(9).tolist(),
         "half_width": blends.half_width.round(9).tolist(),
+        **kept,
     }
+
+
+def _kept(reason: np.ndarray) -> dict[str, int]:
+    """How many corners keep their exact stop, by reason (`mode_blend.KEPT_REASONS`)."""
+    return {str(r): int(np.sum(reason == r)) for r in KEPT_REASONS if r and np.any(reason == r)}
 
 
 def _servo_of(scenario: Scenario, machine: Machine) -> ServoSettings:
@@ -627,7 +717,7 @@ def _program_errors(path: ProgramPath, sig: dict[str, Any]) -> dict[str, np.ndar
     """A program's chord error and tool-axis deviation against what it programmed (NaN where
     the tool does not cut): not the interpolation error of a surface, and named so."""
     cut = np.flatnonzero(sig["cutting"])
-    sigma = sig["schedule"]["sigma"][cut]
+    sigma = path.move_sigma(sig["schedule"]["sigma"][cut])
     n = len(sig["cutting"])
     chord, axis_dev = np.full(n, np.nan), np.full(n, np.nan)
     chord[cut] = e_chord_mm(path.poses, sig["tool_cmd"].tip_mm[cut], sigma)

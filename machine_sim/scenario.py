@@ -316,6 +316,15 @@ class ProgramSpec(Strict):
     # Mode mi of order 2: blend the corners between slerped moves within [machine]
     # corner_tolerance_mm and corner_axis_tolerance_deg (machine_sim/geometry/corner_blend.py).
     blend_corners: bool = False
+    # Every mode: blend the corners between straight feed moves within this deviation from the
+    # programmed corner (mm; LinuxCNC's G64 P), the tool axis within path_axis_tolerance_deg,
+    # where the program gives no G64 P of its own (machine_sim/programs/mode_blend.py).
+    # Default None: the corners are exact stops unless the program blends them.
+    path_tolerance_mm: Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)] | None = None
+    path_axis_tolerance_deg: Annotated[float, Field(gt=0.0, le=10.0, allow_inf_nan=False)] = 0.5
+    # Every corner an exact stop whatever the program's G64 says (as under G61.1 throughout):
+    # the baseline a blended run is compared with.
+    exact_stops: bool = False
     work_offsets_mm: dict[str, Vec3] = Field(default_factory=_no_offsets)
     tool_table_mm: dict[str, NonNegative] = Field(default_factory=_no_tools)
 

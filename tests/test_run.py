@@ -376,16 +376,17 @@ def test_random_parts_run_on_the_machine_with_no_jerk_limit_error(kind: str, see
 
 def test_a_program_runs_directly_in_each_mode_and_compares(tmp_path: Path, capsys) -> None:
     """`machine-sim run PROGRAM --mode M` and `machine-sim compare PROGRAM`: the modes side by
-    side; tcp and vector keep the tip on the programmed polyline, axis leaves it."""
+    side; tcp and vector keep the tip on the programmed polyline (within the program's G64
+    P0.01 + 1 µm at the corners it blends), axis leaves it."""
     program = ROOT / "scenarios" / "programs" / "five_axis_demo.ngc"
     report = tmp_path / "r.json"
     assert main(["run", str(program), "--mode", "vector", "--quiet", "--report", str(report)]) == 0
-    assert json.loads(report.read_text())["errors"]["e_chord_mm"]["max_abs"] < 1e-6
+    assert json.loads(report.read_text())["errors"]["e_chord_mm"]["max_abs"] <= 0.011
     table, plot = tmp_path / "modes.json", tmp_path / "modes.png"
     args = ["compare", str(program), "--modes", "axis,tcp", "--json", str(table)]
     assert main([*args, "--plot", str(plot)]) == 0
     rows = json.loads(table.read_text())
-    assert rows["tcp"]["e_chord_mm"] < 1e-6
+    assert rows["tcp"]["e_chord_mm"] <= 0.011
     assert rows["axis"]["e_chord_mm"] > 1.0
     assert plot.stat().st_size > 10_000
     assert "every mode on one machine" in capsys.readouterr().out

@@ -182,7 +182,10 @@ def sample_pass(
         joint = f * np.arange(1, n_pieces)
         # A joint that the feed would pass faster than its jumps allow is a stop.
         feed_at_joint = np.broadcast_to(feed_mm_s, sigma.shape)[joint]
-        slow = _joint_rate(jump1, jump2, j_max, dt_s) * rate[joint] < feed_at_joint
+        # A joint with no jump where the tip stands still (inside a rotary-only move cut into
+        # pieces) gives ∞ · 0 = NaN: no bound, not a stop.
+        with np.errstate(invalid="ignore"):
+            slow = _joint_rate(jump1, jump2, j_max, dt_s) * rate[joint] < feed_at_joint
         stops += [int(k) for k in joint[slow]]
     q1, q2, q3 = (_nodes(d) for d in (p1, p2, p3))
     return PassGeometry(sigma, tip, tool_axis, q, s, q1, q2, q3, rate, np.array(sorted(stops)))

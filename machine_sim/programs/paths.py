@@ -26,6 +26,7 @@ tcp, on the great circle in vector and mi), in the linear axes with TCP off (A, 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -46,6 +47,12 @@ from machine_sim.programs.interpolate import (
     joint_linear,
     tcp_linear,
 )
+from machine_sim.programs.mode_blend import (
+    CHARTS,
+    ModeBlends,
+    blend_mode_corners,
+    corner_reasons,
+)
 from machine_sim.programs.poses import ProgramPoses, linear_axes_mm, program_poses
 from machine_sim.programs.program import Program, program_error
 
@@ -60,6 +67,8 @@ _LABELS = {
 }
 # How each move is interpolated (module docstring).
 _JOINT, _JOINT_ARC, _ARC, _MODE = 0, 1, 2, 3
+# The chart each mode's straight moves blend in (`mode_blend`); TCP-off moves in "q".
+_CHART = {"axis": CHARTS.index("q"), "tcp": CHARTS.index("tcp"), "vector": CHARTS.index("vector")}
 # The great circle between tool axes this close to antipodal (rad from pi) is not defined.
 _ANTIPODAL = 1e-6
 
@@ -77,6 +86,13 @@ class ProgramPath:
     mi: MiPieces | None = None
     method: str = field(default="program")
     blends: CornerBlends | None = None  # mi with its corners blended (`corner_blend`)
+    # axis, tcp, vector with their corners blended within the path tolerance (`mode_blend`)
+    mode_blends: ModeBlends | None = None
+    # (M − 1,) why each corner keeps its exact stop, "" where it may blend (`corner_reasons`);
+    # None where no path tolerance was asked for.
+    corner_reason: np.ndarray | None = None
+    # Pieces a move: σ runs over [0, M · sub], move j over [j, j + 1] · sub (`subdivided`).
+    sub: int = 1
 
     def __post_init__(self) -> None:
         freeze_fields(self, ("move_class",), None)
@@ -85,6 +101,8 @@ class ProgramPath:
     def label(self) -> str:
         if self.blends is not None:
             return BLEND_LABEL
+        if self.mode_blends is not None:
+            return f"{_LABELS[self.mode]}, corners blended"
         return _LABELS.get(self.mode) or method_label("mi", self.order)
 
     @property
@@ -95,10 +113,26 @@ class ProgramPath:
     def program(self) -> Program:
         return self.poses.program
 
+    @property
+    def n_moves(self) -> int:
+        return self.program.n_moves
+
+    def move_sigma(self, sigma: np.ndarray) -> np.ndarray:
+        """The moves' parameter ``(N,)`` (move j = ⌊s⌋ at t = s − j, s in [0, M]) of path
+        parameters ``sigma``: σ / `sub`."""
+        return np.asarray(sigma, dtype=float).reshape(-1) / self.sub
+
     def move_index(self, sigma: np.ndarray) -> np.ndarray:
-        """The move ``(N,)`` each path parameter falls in (move j = ⌊σ⌋, the last at σ = M)."""
-        sig = np.asarray(sigma, dtype=float).reshape(-1)
-        return np.clip(np.floor(sig).astype(np.int64), 0, self.lines.n - 1)
+        """The move ``(N,)`` each path parameter falls in (move j = ⌊σ / sub⌋, the last at
+        σ = M · sub)."""
+        sig = self.move_sigma(sigma)
+        return np.clip(np.floor(sig).astype(np.int64), 0, self.n_moves - 1)
+
+    def subdivided(self, sub: int) -> ProgramPath:
+        """This path with ``sub`` pieces a move, for a schedule whose fine grid (so many
+        samples a piece) must resolve narrow blends: the same path, σ scaled by ``sub``."""
+        lines = LineSet(self.n_moves * sub, np.array(["u"]), np.array([0.0]))
+        return dataclasses.replace(self, lines=lines, sub=sub)
 
     def cutting(self, sigma: np.ndarray) -> np.ndarray:
         """``(N,)`` True where σ is in a move that cuts: not a rapid, not programmed with TCP
@@ -120,6 +154,11 @@ class ProgramPath:
         time = programmed_time(self.poses, rapid_mm_min=rapid_mm_min, rapid_deg_min=rapid_deg_min)
         return time.tip_feed_mm_min[self.move_index(sigma)]
 
+    def rapid(self, sigma: np.ndarray) -> np.ndarray:
+        """``(N,)`` True where σ is in a rapid (G0, RAPID): the planner times those by the
+        joints' limits, not by a feed (`machine_sim.control.rapid`)."""
+        return np.asarray(self.program.is_rapid[self.move_index(sigma)])
+
     @property
     def returns_axis_values(self) -> bool:
         """True where `evaluate_line` returns axis values (axis, tcp)."""
@@ -131,8 +170,8 @@ class ProgramPath:
         """Tip, tool axis ``(N, 3)`` in the workpiece frame and axis values ``(N, 5)`` (or None)
         at path parameters ``sigma`` (N,) in [0, M]."""
         del line  # a program is one pass
-        sig = np.asarray(sigma, dtype=float).reshape(-1)
-        move = self.move_index(sig)
+        sig = self.move_sigma(sigma)
+        move = self.move_index(sigma)
         t = np.clip(sig - move, 0.0, 1.0)
         tip, axis = np.zeros((len(sig), 3)), np.zeros((len(sig), 3))
         q = np.full((len(sig), 5), np.nan)
@@ -146,14 +185,29 @@ class ProgramPath:
             rows = np.flatnonzero(kind == cls)
             if len(rows):
                 tip[rows], axis[rows], q[rows] = kernel(move[rows], t[rows])
+        if self.mode_blends is not None:
+            rows, tip_b, axis_b, q_b = self.mode_blends.evaluate(sig)
+            tip[rows], axis[rows], q[rows] = tip_b, axis_b, q_b
         return tip, axis, (q if self.returns_axis_values else None)
 
     # --- one kernel per class of move; each returns tip, axis, q (NaN where not defined) ---
 
     def smooth_joints(self, line: int, per_piece: int) -> np.ndarray | None:
         """The joints between moves across which the path is C² at a schedule's ``per_piece``
-        samples a move: the blended ones (`CornerBlends.smooth_joints`); None unblended."""
-        return None if self.blends is None else self.blends.smooth_joints(line, per_piece)
+        samples a piece: the blended ones (`CornerBlends.smooth_joints`,
+        `ModeBlends.smooth_joints`) and, with `sub` pieces a move, the joints inside moves;
+        None unblended."""
+        if self.mode_blends is not None:
+            corners = self.mode_blends.smooth_joints(line, per_piece * self.sub)
+        elif self.blends is not None:
+            corners = self.blends.smooth_joints(line, per_piece * self.sub)
+        else:
+            return None
+        if self.sub == 1:
+            return corners
+        smooth = np.ones(self.lines.n - 1, dtype=bool)
+        smooth[self.sub - 1 :: self.sub] = corners
+        return smooth
 
     def _ends(self, name: str, move: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         values = getattr(self.poses, name)
@@ -240,6 +294,7 @@ def program_path(
     *,
     pole_start_rad: float = 0.0,
     blend: tuple[float, float] | None = None,
+    path_tolerance: tuple[float | np.ndarray, float] | None = None,
 ) -> ProgramPath:
     """``program`` under interpolation ``mode`` (module docstring) on ``machine``.
 
@@ -247,7 +302,11 @@ def program_path(
     for ``mi`` (2 to 5); ``pole_start_rad`` as in `program_poses`. ``blend`` (tip mm, tool
     axis deg), for mode ``mi`` of order 2 only: blend the corners between consecutive slerped
     moves within those tolerances (`machine_sim.geometry.corner_blend`); rapids, arcs and
-    TCP-off moves keep theirs."""
+    TCP-off moves keep theirs.
+
+    ``path_tolerance`` (tip mm, one or one per move ``(M,)``, NaN where a move ends in an exact
+    stop; tool axis deg), in every mode (mi of order 2): blend the corners between straight
+    feed moves of one kind within them (`_blend`)."""
     if mode not in MODES:
         raise ScenarioError(f"[program] mode = {mode!r}: expected one of {', '.join(MODES)}")
     if order not in _ORDERS[mode]:
@@ -279,4 +338,65 @@ def program_path(
             slerped = classes == _MODE
             joints = (slerped[:-1] & slerped[1:])[None]
             blends = blend_corners(elements[None], *blend, blendable=joints)
-    return ProgramPath(poses, mode, order, lines, classes, elements, mi, blends=blends)
+    path = ProgramPath(poses, mode, order, lines, classes, elements, mi, blends=blends)
+    if path_tolerance is None:
+        return path
+    if blend is not None or order != 2:
+        raise ScenarioError(
+            f"[program] path_tolerance_mm with mode = {mode!r}, order = {order}"
+            + (", blend_corners = true" if blend is not None else "")
+            + ": expected order 2 and no blend_corners (path_tolerance_mm blends the corners)"
+        )
+    return _blend(path, *path_tolerance)
+
+
+def _blend(path: ProgramPath, tip_mm: float | np.ndarray, axis_deg: float) -> ProgramPath:
+    """``path`` with its corners blended within the path tolerance (`program_path`).
+
+    A corner between moves j − 1 and j blends where move j − 1 does (a tolerance, not NaN) and
+    both are straight feed moves interpolated alike, within the smaller of the two moves'
+    tolerances: LinuxCNC's planner blends where the segment ending at the corner is in G64,
+    within the smaller tolerance of the two. Rapids, arcs, TCP and G93 / G94 switches keep
+    their corners (`mode_blend.corner_reasons`)."""
+    prog, poses, classes = path.program, path.poses, path.move_class
+    m = prog.n_moves
+    tol = np.broadcast_to(np.asarray(tip_mm, dtype=float), (m,))
+    reason = corner_reasons(
+        rapid=prog.is_rapid,
+        arc=prog.is_arc,
+        tcp=prog.tcp[1:],
+        inverse_time=prog.inverse_time,
+        tolerance_mm=tol,
+    )
+    if m < 2:
+        return dataclasses.replace(path, corner_reason=reason)
+    corner_tol = np.fmin(tol[:-1], tol[1:])
+    if path.mode == "mi":
+        slerped = (classes[:-1] == _MODE) & (classes[1:] == _MODE)
+        blendable = (reason == "") & slerped
+        reason = np.where((reason == "") & ~slerped, "exact stop", reason)
+        if not blendable.any():
+            return dataclasses.replace(path, corner_reason=reason)
+        blends = blend_corners(
+            path.elements[None],
+            np.where(blendable, corner_tol, 1.0)[None],
+            axis_deg,
+            blendable=blendable[None],
+        )
+        return dataclasses.replace(path, blends=blends, corner_reason=reason)
+    joint = (classes[:-1] == _JOINT) & (classes[1:] == _JOINT)
+    modal = (classes[:-1] == _MODE) & (classes[1:] == _MODE)
+    chart = np.where(joint, _CHART["axis"], np.where(modal, _CHART[path.mode], 0))
+    mode_blends = blend_mode_corners(
+        path.machine,
+        poses.tip_mm,
+        poses.tool_axis,
+        poses.q,
+        chart,
+        reason,
+        corner_tol,
+        axis_deg,
+    )
+    if mode_blends is None:
+        return dataclasses.replace(path, corner_reason=reason)
+    return dataclasses.replace(path, mode_blends=mode_blends, corner_reason=mode_blends.reason)
