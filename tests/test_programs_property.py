@@ -26,6 +26,7 @@ from machine_sim.run import build_path, time_passes
 from machine_sim.scenario import parse_scenario
 
 N_PROGRAMS = 200
+N_OTHER_MODES = 20  # programs in each of modes axis, vector and mi (other seeds)
 DT_S = 1e-3
 # An error a user can act on names the program's line ("line 12") or the move it is in.
 _NAMES_A_LINE = re.compile(r"\bline \d+|\bmove \d+")
@@ -36,9 +37,9 @@ def machine():
     return load_machine()
 
 
-def _outcome(file: Path, machine) -> tuple[str, str]:
-    """("ok", cycle) or ("error", message) for one program, mode tcp; anything else raises."""
-    scenario = parse_scenario({"program": {"path": str(file), "mode": "tcp"}}, str(file))
+def _outcome(file: Path, machine, mode: str = "tcp") -> tuple[str, str]:
+    """("ok", cycle) or ("error", message) for one program; anything else raises."""
+    scenario = parse_scenario({"program": {"path": str(file), "mode": mode}}, str(file))
     try:
         path, _, _ = build_path(scenario, machine)
         held = path.poses.machine  # with the program's tool
@@ -87,6 +88,15 @@ def test_every_generated_program_ends_in_a_result_or_a_clear_error(tmp_path, mac
     assert not unclear, unclear[:3]
     # The programs are valid and within the machine's travel: nearly all of them run.
     assert len(errors) <= N_PROGRAMS // 20, errors[:3]
+
+
+@pytest.mark.parametrize("mode", ["axis", "vector", "mi"])
+def test_generated_programs_run_in_the_other_modes(tmp_path, machine, mode) -> None:
+    for seed in range(N_PROGRAMS, N_PROGRAMS + N_OTHER_MODES):
+        file = tmp_path / f"seed{seed}.ngc"
+        file.write_text(property_program(seed))
+        kind, message = _outcome(file, machine, mode)
+        assert kind == "ok" or _NAMES_A_LINE.search(message), (seed, message)
 
 
 # A bad line a CAM program could hold, put among a generated program's moves: each must be an
