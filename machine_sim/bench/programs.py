@@ -4,7 +4,9 @@
   tokenising of the same text in the same run (`machine_sim.bench.program_reading`; target ≥ 3×);
 * a 4 500-move program replayed through the whole testbed (feed schedule, IK, ruckig, MuJoCo,
   errors) and recorded: real-time factor, peak memory and recording size (targets: ≥ 20× real
-  time, under 2 GiB, a recording under 200 MB).
+  time, under 2 GiB, a recording under 200 MB);
+* 1 000 generated programs of CAM's awkward shapes, each read, built and planned: how many end
+  in a result, a clear error, a traceback (`machine_sim.bench.program_property`).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from machine_sim.bench.program_property import run as run_property
 from machine_sim.bench.program_reading import make_program
 from machine_sim.bench.program_reading import run as run_reading
 from machine_sim.evaluate.recording import write_recording
@@ -44,4 +47,5 @@ def run(quick: bool = False) -> int:
     print(f"  run {wall:.1f} s: {machine_s / wall:.1f}x real time (target >= 20)")
     print(f"  recording {t_rec:.1f} s, {size_mb:.0f} MB (target < 200 MB)")
     print(f"  peak memory of this process {_peak_rss_gib():.2f} GiB (target < 2 GiB)")
+    run_property(quick=quick)
     return 0
