@@ -11,7 +11,7 @@ import importlib
 
 BENCHMARKS = {
     "feed": "the feed planner against the first release's schedule and the lower bound",
-    "programs": "reading 100 000 lines against gcodeparser; a 4 500-move replay; 1 000 CAM shapes",
+    "programs": "reading vs gcodeparser; a 4 500-move replay; 1 000 CAM shapes; blending",
     "kinematics": "vectorised IK against a per-pose loop; the general chain IK on every model",
     "table": "the 48-cell paper reproduction; nearest-point search against scipy.optimize",
     "run": "real-time factor of a 30 s scenario and per-cycle cost against bare mj_step+ruckig",

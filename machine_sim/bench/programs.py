@@ -5,6 +5,10 @@
 * a 4 500-move program replayed through the whole testbed (feed schedule, IK, ruckig, MuJoCo,
   errors) and recorded: real-time factor, peak memory and recording size (targets: ≥ 20× real
   time, under 2 GiB, a recording under 200 MB);
+* corners blended within G64 P against exact stops, on ``five_axis_demo.ngc`` and a long
+  generated finishing program, at the AC trunnion's limits and at LinuxCNC-like ones
+  (`machine_sim.bench.program_blending`: cycle against the programmed time, the speed-up, the
+  largest ratio to a joint limit);
 * 1 000 generated programs of CAM's awkward shapes, each read, built and planned: how many end
   in a result, a clear error, a traceback (`machine_sim.bench.program_property`).
 """
@@ -16,6 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from machine_sim.bench.program_blending import run as run_blending
 from machine_sim.bench.program_property import run as run_property
 from machine_sim.bench.program_reading import make_program
 from machine_sim.bench.program_reading import run as run_reading
@@ -47,5 +52,6 @@ def run(quick: bool = False) -> int:
     print(f"  run {wall:.1f} s: {machine_s / wall:.1f}x real time (target >= 20)")
     print(f"  recording {t_rec:.1f} s, {size_mb:.0f} MB (target < 200 MB)")
     print(f"  peak memory of this process {_peak_rss_gib():.2f} GiB (target < 2 GiB)")
+    run_blending(quick=quick)
     run_property(quick=quick)
     return 0
