@@ -45,7 +45,8 @@ def test_the_hand_written_program_shows_what_it_promises(ngc) -> None:
     a_deg = np.degrees(ngc.q[:, 3])
     near_pole = tcp_cut & (np.abs(a_deg) < 1.0)
     assert near_pole.sum() >= 2 and np.ptp(np.sign(a_deg[near_pole])) == 2  # through A = 0
-    assert {"M3", "M6", "S", "T", "G64"} <= set(prog.no_effect)
+    assert {"M3", "M6", "S", "T"} <= set(prog.no_effect)
+    assert "G64" not in prog.no_effect  # its P0.01 blends the corners
     # The chamfer in G93 at 1200 mm/min, one move at half the speed.
     feed = programmed_time(ngc).feed_mm_min[prog.inverse_time]
     np.testing.assert_allclose(np.sort(feed)[1:], 1200.0, rtol=1e-4)

@@ -33,7 +33,7 @@ Supported (LinuxCNC's G-code reference is the source for each meaning):
   ``naive_cam_tolerance_mm``); P in (0, 10] mm, Q in [0, 10] mm (0: no moves merged) in the
   line's units, and no Q without P, else the error names the line, the word and its value;
 * T, M6, S, M3 / M4 / M5, M7 / M8 / M9, M2 / M30, G17, G40 are accepted and listed as having
-  no effect in the simulation, and so is G64 until the planner blends by it; the program ends
+  no effect in the simulation, and so is G64's Q until moves are merged by it; the program ends
   at M2 / M30.
 
 Directions: with ``dialect="linuxcnc"`` the rotary words are this machine's A′, C′ (LinuxCNC's
