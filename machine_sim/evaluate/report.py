@@ -138,6 +138,23 @@ def binding_shares(
     return shares
 
 
+def _corner_blend_line(blends: dict[str, Any]) -> str:
+    """The summary's line on corners: how many blended, what their deviations used and, for a
+    program, how many kept their exact stop and why (the report's ``corner_blends``)."""
+    line = f"blended corners: {blends['corners']}"
+    if "tip_deviation_max_mm" in blends:
+        line += (
+            f", the largest tip deviation used {blends['tip_deviation_max_mm']:.4f} mm, tool "
+            f"axis {blends['axis_deviation_max_deg']:.3f} deg, the narrowest blend "
+            f"{blends['half_width_min']:.3f} of a piece each side"
+        )
+    kept = blends.get("kept")
+    if kept is not None:
+        why = ", ".join(f"{reason} {n}" for reason, n in kept.items())
+        line += f"; kept as exact stops: {sum(kept.values())}" + (f" ({why})" if why else "")
+    return line
+
+
 def feed_summary(
     result: RunResult, timed: Sequence[Any], planner: str, machine: Machine
 ) -> dict[str, Any]:
@@ -515,12 +532,7 @@ def format_summary(report: Mapping[str, Any]) -> str:
     lines += _servo_lines(report.get("servo"))
     blends = report.get("corner_blends")
     if blends:
-        lines.append(
-            f"blended corners: {blends['corners']}, the largest tip deviation used "
-            f"{blends['tip_deviation_max_mm']:.4f} mm, tool axis "
-            f"{blends['axis_deviation_max_deg']:.3f} deg, the narrowest blend "
-            f"{blends['half_width_min']:.3f} of a piece each side"
-        )
+        lines.append(_corner_blend_line(blends))
     lines += _circular_lines(report.get("circular_test"))
     lines += _r_test_lines(report.get("r_test"))
     lines += _cone_lines(report.get("cone_frustum"))
