@@ -69,7 +69,8 @@ def plan_program(file: Path, model: str, *, exact_stops: bool) -> dict[str, Any]
 
 
 def run(quick: bool = False) -> None:
-    n_moves = 500 if quick else 5000
+    text = finishing_program(500 if quick else 5000, seed=0)
+    n_moves = text.count("\nG1 X")  # whole rows: a few more than asked
     print(f"blending (mode tcp, planner's cycle; finishing program of {n_moves} moves):")
     print(
         f"  {'program':<16} {'machine':<21} {'programmed':>10} {'exact':>9} {'blended':>9} "
@@ -77,7 +78,7 @@ def run(quick: bool = False) -> None:
     )
     with tempfile.TemporaryDirectory() as tmp:
         with_long = Path(tmp) / "finishing.ngc"
-        with_long.write_text(finishing_program(n_moves, seed=0))
+        with_long.write_text(text)
         for label, file in (("five_axis_demo", DEMO), (f"finishing {n_moves}", with_long)):
             for model in MACHINES:
                 exact = plan_program(file, model, exact_stops=True)
