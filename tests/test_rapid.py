@@ -18,6 +18,8 @@ from machine_sim.control.rapid import RAPID_LIMIT_FRACTION, rapid_sigma
 from machine_sim.control.timing import Limits
 from machine_sim.machine.model import load_machine
 from machine_sim.programs import parse_ngc, program_path, program_poses
+from machine_sim.run import build_path, model_path, time_passes
+from machine_sim.scenario import parse_scenario
 
 DT_S = 1e-3
 WITHIN = 0.02  # the issue's target: a rapid's time within 2 % of the joint-limited optimum
@@ -125,3 +127,30 @@ def test_a_short_rapid_takes_the_optimum_plus_the_averaging_cycles(machine) -> N
     zero = np.zeros((len(sigma), 5))
     ratio = limit_ratios(sigma[:, None] * dq, zero, zero, DT_S, lim.as_tuple()).ratio
     assert float(ratio.max()) <= 1.0 + FEASIBLE_RTOL
+
+
+@pytest.mark.parametrize("model", ["trunnion_ac", "trunnion_ac_linuxcnc"])
+def test_a_runs_rapids_take_the_optimum_among_blended_moves(tmp_path, model) -> None:
+    """The whole path a run takes (`run.build_path`, `run.time_passes`: the program's rapids
+    flagged by `ProgramPath.rapid`, its G1 corners blended within G64 P0.05), on the AC
+    trunnion and at the LinuxCNC-like limits: each G0 within 2 % + 1 cycle of its optimum."""
+    file = tmp_path / "rapids.ngc"
+    file.write_text("G64 P0.05\n" + RAPIDS.replace("G1 X30 F1000\n", "G1 X30 F1000\nG1 Y0\n"))
+    machine = load_machine(model_path(model, str(file)))
+    scenario = parse_scenario({"program": {"path": str(file)}, "machine": {"model": model}}, "x")
+    path, _, _ = build_path(scenario, machine)
+    tp = time_passes(scenario, path, machine, DT_S, lower_bound=False)[0]
+    lim = Limits.of(machine, (1.0, 1.0, 1.0))
+    assert float(limit_ratios(tp.q, tp.qd, tp.qdd, DT_S, lim.as_tuple()).ratio.max()) <= (
+        1.0 + FEASIBLE_RTOL
+    )
+    move = path.move_index(tp.sigma)  # type: ignore[union-attr]
+    poses = path.poses  # type: ignore[union-attr]
+    rapids = np.flatnonzero(poses.program.is_rapid)
+    assert len(rapids) == 4
+    reason = path.corner_reason  # type: ignore[union-attr]
+    assert np.count_nonzero(reason == "") >= 1 and np.count_nonzero(reason == "rapid") >= 4
+    for j in rapids:
+        took = np.count_nonzero(move == j) * DT_S
+        best = joint_line_optimum_s(machine, poses.q[j + 1] - poses.q[j])
+        assert best - DT_S <= took <= best * (1.0 + WITHIN) + DT_S, (model, j, took, best)
