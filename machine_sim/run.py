@@ -354,6 +354,10 @@ def time_passes(
                     lower_bound=lower_bound,
                     smooth_joints=_smooth_joints(path, line),
                     rapid=path.rapid if isinstance(path, ProgramPath) else None,
+                    # A program blended within its path tolerance in mode axis, tcp or vector:
+                    # the S-curve averages the tip's speed (`time_pass`). Mode mi and a program
+                    # without blends: bit for bit as before.
+                    smooth_by_feed=isinstance(path, ProgramPath) and path.mode_blends is not None,
                 )
             except UnreachablePoseError as exc:
                 exc.message += (

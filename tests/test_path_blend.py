@@ -155,6 +155,7 @@ def _time(path, machine):
         lower_bound=False,
         smooth_joints=path.smooth_joints(0, fine_per_piece(path.lines.n)),
         rapid=path.rapid,
+        smooth_by_feed=path.mode_blends is not None,
     )
 
 

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from machine_sim._arrays import freeze_fields
 from machine_sim.control.feasibility import FEASIBLE_RTOL, KINDS, LimitRatios, limit_ratios
@@ -70,6 +71,7 @@ _GAMMA = 0.3
 _TARGET = 0.97
 _MAX_ROUNDS = 60
 _DIFFERENCE_SPAN = 3  # samples a third difference reaches back
+_RATE_FLOOR = 1e-6  # of a segment's largest feed rate, added where the tip stands still (step 3)
 _ETA_FLOOR = 0.02  # below 2 % of its acceleration limit an axis is at rest for all purposes
 FEED_FLOOR_MM_S = 1.0 / 60.0
 """The slowest feed the planner goes down to, 1 mm/min (the smallest F a controller takes):
@@ -140,6 +142,20 @@ def _feed_rate(geo: PassGeometry) -> np.ndarray:
     return np.where(still, rotary_deg, geo.tip_rate_mm)
 
 
+def _smoothing_rate(geo: PassGeometry, nodes: slice) -> np.ndarray:
+    """The rate per unit σ ``(K,)`` at the nodes of one segment of the length the S-curve
+    averages with `_Planner.smooth_by_feed`: hypot(tip mm, rotary axes deg · 1 mm/deg), so the
+    tip's length where the rotary axes barely turn, their degrees where the tip stands still
+    (as F reads them then, `_feed_rate`), and smooth through a blend from one to the other.
+    The end node holds the next piece's values (`PassGeometry`): it takes the one before's.
+    A zero-length move has no rate: `_RATE_FLOOR` of the segment's largest keeps the length
+    strictly increasing in σ."""
+    rotary_deg = np.degrees(np.linalg.norm(geo.q1[nodes, 3:], axis=1))
+    rate = np.hypot(geo.tip_rate_mm[nodes], rotary_deg)
+    rate[-1] = rate[-2]
+    return rate + _RATE_FLOOR * max(float(rate.max()), _TINY)
+
+
 def _rate_caps(
     geo: PassGeometry, lim: Limits, feed_mm_s: float | np.ndarray, gamma: float
 ) -> np.ndarray:
@@ -193,8 +209,10 @@ class _Planner:
         feed_mm_s: float | np.ndarray,
         dt_s: float,
         rapid_nodes: np.ndarray | None = None,
+        smooth_by_feed: bool = False,
     ) -> None:
         self.path, self.geo, self.machine, self.lim, self.dt_s = path, geo, machine, lim, dt_s
+        self.smooth_by_feed = smooth_by_feed
         self.width = max(1, round(float(np.max(lim.a / lim.j)) / dt_s))
         cap = _rate_caps(geo, lim, feed_mm_s, _GAMMA)
         self.segments = []
@@ -245,9 +263,8 @@ class _Planner:
                 raise ScenarioError(
                     "feed timing: the speed profile stalls (zero speed inside a pass)"
                 )
-            span = float(seg.s[-1])
             width = self._width(seg)
-            sigma = smooth_in_time(t, np.sqrt(seg.x), self.dt_s, width, span) + offset
+            sigma = self._smoothed(seg, t, width) + offset
             if parts:
                 sigma = sigma[1:]  # the stop is the last sample of the segment before
             starts.append(max(n - 1, 0))
@@ -255,6 +272,29 @@ class _Planner:
             n += len(sigma)
             offset = float(sigma[-1])
         return np.concatenate(parts), np.array(starts)
+
+    def _smoothed(self, seg: _Segment, t: np.ndarray, width: int) -> np.ndarray:
+        """Step 3 for one segment: σ at the servo samples of its profile ``seg.x`` at times
+        ``t``, the S-curve averaging σ̇ in time, or with `smooth_by_feed` the speed of what the
+        feed bounds (`_feed_rate`: the tip's, in mm) and σ of that length by a cubic spline.
+
+        A program's σ runs one move a unit: moves of different lengths give the tip different
+        rates r' per σ, which change across each blend within a few milliseconds at the feed.
+        Averaged in σ over the S-curve's width (up to 0.1 s, several such moves), σ̇ no longer
+        follows r': the tip speed r' σ̇ then swings above and below the feed, and the axes'
+        jerk with it. Averaged in the feed's own length, the speed stays within the feed and
+        the axes' motion is the path's geometry at that speed."""
+        if not self.smooth_by_feed:
+            return smooth_in_time(t, np.sqrt(seg.x), self.dt_s, width, float(seg.s[-1]))
+        rate = _smoothing_rate(self.geo, seg.nodes)
+        length = np.concatenate(([0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(seg.s))))
+        u_t = smooth_in_time(t, rate * np.sqrt(seg.x), self.dt_s, width, float(length[-1]))
+        sigma = CubicSpline(length, seg.s)(u_t)
+        sigma[0], sigma[-1] = 0.0, float(seg.s[-1])
+        if np.all(np.diff(sigma) > 0.0):
+            return sigma
+        # The spline overshot between two nodes (a rate that jumps): piecewise linear there.
+        return np.interp(u_t, length, seg.s)
 
     def _rapid_sigma(self, seg: _Segment) -> np.ndarray:
         nodes = self.geo.q[seg.nodes]
@@ -413,6 +453,7 @@ def time_pass(
     lower_bound: bool = True,
     smooth_joints: np.ndarray | None = None,
     rapid: Callable[[np.ndarray], np.ndarray] | None = None,
+    smooth_by_feed: bool = False,
 ) -> TimedPass:
     """Time one pass (see the module docstring). Returns its servo-rate samples.
 
@@ -421,7 +462,9 @@ def time_pass(
     ``smooth_joints`` (n − 1,), optional: the joints across which the path is C²
     (`machine_sim.control.pass_geometry`), which need no stop. ``rapid``, optional: which
     path parameters lie in a rapid (a program's G0): the optimal planner times those by the
-    joints' limits alone, not by ``feed_mm_min`` (`machine_sim.control.rapid`)."""
+    joints' limits alone, not by ``feed_mm_min`` (`machine_sim.control.rapid`).
+    ``smooth_by_feed``: the S-curve averages the tip's speed, not σ̇ (`_Planner._smoothed`;
+    a program, whose σ runs one move a unit)."""
     feed = _feed_at_nodes(feed_mm_min, n_pieces)
     rapid_nodes = None
     if rapid is not None:
@@ -438,7 +481,7 @@ def time_pass(
         dt_s=dt_s,
         smooth_joints=smooth_joints,
     )
-    plan = _Planner(path, geo, machine, lim, joint_feed, dt_s, rapid_nodes)
+    plan = _Planner(path, geo, machine, lim, joint_feed, dt_s, rapid_nodes, smooth_by_feed)
 
     def heuristic(scheduled: bool) -> tuple[_Command, LimitRatios]:
         s_t = heuristic_arc_length(

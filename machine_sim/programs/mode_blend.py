@@ -42,7 +42,8 @@ module's `_measure`, and the nearest tip refined by `refine_tip`.
 Which corners blend (`corner_reasons`): a corner between two straight feed moves of one kind
 whose first move blends (a path tolerance in force, not an exact stop). Kept, and why: a
 rapid either side, an exact stop (G61 / G61.1, or no tolerance), an arc either side, a TCP
-switch, a G93 / G94 switch, or a zero-length move either side.
+switch, a G93 / G94 switch, a zero-length move either side, or moves of uneven length
+(`_UNEVEN`).
 """
 
 from __future__ import annotations
@@ -91,9 +92,18 @@ KEPT_REASONS = (
     "feed mode switch",
     "zero-length move",
     "narrow",
+    "uneven moves",
 )
 """Why a corner keeps its exact stop ("" where it blends; "narrow" where the fine grid of the
-feed planner could not resolve the blend that fits, `ModeBlends.resolved`)."""
+feed planner could not resolve the blend that fits, `ModeBlends.resolved`; "uneven moves"
+where one move's rate is more than `_UNEVEN` times the other's)."""
+# A corner between moves whose rates in the chart (per unit σ, one move a unit) differ by more
+# than this keeps its stop: the blend spans λ of each move, so the short move's side is a
+# sliver of the long one's, and the rate changes by that factor within it. On a finishing
+# raster's plunge (9.4 mm at F600 into 0.4 mm moves) such a blend crawled for 3-5 s where the
+# stop takes 0.15 s; 8 kept the raster's own corners (0.2-1 mm moves) blended and sped the
+# 200-move program from 25.8 s to 17.0 s (2, 4: 23.6, 17.7 s).
+_UNEVEN = 8.0
 _STILL = 1e-9  # a leg shorter than this in its chart (mm or rad per σ) is a zero-length move
 _SMALL_ANGLE = 1e-8  # below it, sin θ / θ and θ / sin θ are 1 to within 1e-17
 
@@ -330,6 +340,9 @@ def blend_mode_corners(
             x[rows - 1], a[rows - 1], b[rows - 1] = p[:, 1], p[:, 1] - p[:, 0], p[:, 2] - p[:, 1]
     still = (np.linalg.norm(a, axis=1) < _STILL) | (np.linalg.norm(b, axis=1) < _STILL)
     reason[(reason == "") & still] = "zero-length move"
+    la, lb = np.linalg.norm(a, axis=1), np.linalg.norm(b, axis=1)
+    uneven = np.maximum(la, lb) > _UNEVEN * np.maximum(np.minimum(la, lb), 1e-300)
+    reason[(reason == "") & uneven] = "uneven moves"
     blend = (reason == "") & (chart != _NONE)
     reason[(reason == "") & ~blend] = "exact stop"
     if not blend.any():
