@@ -157,16 +157,23 @@ def _smoothing_rate(geo: PassGeometry, nodes: slice) -> np.ndarray:
 
 
 def _rate_caps(
-    geo: PassGeometry, lim: Limits, feed_mm_s: float | np.ndarray, gamma: float
+    geo: PassGeometry,
+    lim: Limits,
+    feed_mm_s: float | np.ndarray,
+    gamma: float,
+    at_feed: bool = False,
 ) -> np.ndarray:
     """The cap on σ̇² at every node from the feed, the velocity limits and, for ``gamma`` >
-    0, the path's own jerk (step 2)."""
+    0, the path's own jerk (step 2): of q''' in σ, or with ``at_feed`` of the motion at
+    a constant tip speed (`PassGeometry.q3_at_feed`, free of the parameter's own changes of
+    rate)."""
     rate = _feed_rate(geo)
     with np.errstate(divide="ignore"):
         cap = ((lim.v / np.maximum(np.abs(geo.q1), _TINY)) ** 2).min(axis=1)
         cap = np.minimum(cap, (feed_mm_s / np.maximum(rate, _TINY)) ** 2)
         if gamma > 0:
-            x_j = (gamma * lim.j / np.maximum(np.abs(geo.q3), _TINY)) ** (2.0 / 3.0)
+            q3 = geo.q3_at_feed if at_feed else geo.q3
+            x_j = (gamma * lim.j / np.maximum(np.abs(q3), _TINY)) ** (2.0 / 3.0)
             cap = np.minimum(cap, x_j.min(axis=1))
     return cap
 
@@ -214,7 +221,7 @@ class _Planner:
         self.path, self.geo, self.machine, self.lim, self.dt_s = path, geo, machine, lim, dt_s
         self.smooth_by_feed = smooth_by_feed
         self.width = max(1, round(float(np.max(lim.a / lim.j)) / dt_s))
-        cap = _rate_caps(geo, lim, feed_mm_s, _GAMMA)
+        cap = _rate_caps(geo, lim, feed_mm_s, _GAMMA, at_feed=smooth_by_feed)
         self.segments = []
         for sl in geo.segments():
             s = geo.sigma[sl] - geo.sigma[sl.start]
@@ -463,8 +470,9 @@ def time_pass(
     (`machine_sim.control.pass_geometry`), which need no stop. ``rapid``, optional: which
     path parameters lie in a rapid (a program's G0): the optimal planner times those by the
     joints' limits alone, not by ``feed_mm_min`` (`machine_sim.control.rapid`).
-    ``smooth_by_feed``: the S-curve averages the tip's speed, not σ̇ (`_Planner._smoothed`;
-    a program, whose σ runs one move a unit)."""
+    ``smooth_by_feed``: the S-curve averages the tip's speed, not σ̇ (`_Planner._smoothed`),
+    and the path's jerk caps the rate at a constant tip speed (`_rate_caps`): for a program,
+    whose σ runs one move a unit."""
     feed = _feed_at_nodes(feed_mm_min, n_pieces)
     rapid_nodes = None
     if rapid is not None:

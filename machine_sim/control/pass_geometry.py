@@ -49,6 +49,8 @@ PassFunction = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray |
 # as C's swing out of the pole cone.
 _FINE_MIN_PER_PIECE = 32
 _FINE_MIN_PER_PASS = 512
+# The tip stands still where it moves less than this per unit σ (mm; feed.py's _STILL_TIP_MM).
+_STILL_RATE_MM = 1e-6
 # The share of each axis's jerk limit a joint's jumps may take in one cycle (module docstring).
 _JOINT_JERK_SHARE = 0.5
 
@@ -82,10 +84,13 @@ class PassGeometry:
     q3: np.ndarray
     tip_rate_mm: np.ndarray
     stop_nodes: np.ndarray
+    # d³q/dσ³ of the motion at a constant tip speed r' σ̇ (`_jerk_at_feed`); q3 where the tip
+    # stands still.
+    q3_at_feed: np.ndarray
 
     def __post_init__(self) -> None:
         names = ("sigma", "tip_mm", "tool_axis", "q", "s_mm", "q1", "q2", "q3", "tip_rate_mm")
-        freeze_fields(self, names)
+        freeze_fields(self, (*names, "q3_at_feed"))
         freeze_fields(self, ("stop_nodes",), None)
 
     @property
@@ -174,7 +179,7 @@ def sample_pass(
             "reorientation about the tip cannot be timed by tip feed: give it a translation"
         )
     p1, p2, p3 = _piece_derivatives(sigma, q, n_pieces, 3, smooth_joints)
-    (r1,) = _piece_derivatives(sigma, tip, n_pieces, 1, smooth_joints)
+    r1, r2, r3 = _piece_derivatives(sigma, tip, n_pieces, 3, smooth_joints)
     rate = _nodes(np.linalg.norm(r1, axis=-1))
     stops = [0, len(sigma) - 1]
     if n_pieces > 1:
@@ -188,4 +193,35 @@ def sample_pass(
             slow = _joint_rate(jump1, jump2, j_max, dt_s) * rate[joint] < feed_at_joint
         stops += [int(k) for k in joint[slow]]
     q1, q2, q3 = (_nodes(d) for d in (p1, p2, p3))
-    return PassGeometry(sigma, tip, tool_axis, q, s, q1, q2, q3, rate, np.array(sorted(stops)))
+    at_feed = _jerk_at_feed(q1, q2, q3, *(_nodes(d) for d in (r1, r2, r3)))
+    stop_nodes = np.array(sorted(stops))
+    return PassGeometry(sigma, tip, tool_axis, q, s, q1, q2, q3, rate, stop_nodes, at_feed)
+
+
+def _jerk_at_feed(
+    q1: np.ndarray,
+    q2: np.ndarray,
+    q3: np.ndarray,
+    r1: np.ndarray,
+    r2: np.ndarray,
+    r3: np.ndarray,
+) -> np.ndarray:
+    """d³q/dσ³ ``(M, 5)`` of the motion at a constant tip speed, in units of σ. With s the
+    tip's arc length, s1 = |r1|, s2 = r1·r2 / s1 and s3 = (|r2|² + r1·r3 − s2²) / s1 its
+    derivatives in σ (r1, r2, r3 the tip's), and u = s2 / s1, w = s3 / s1:
+
+        q_sss s1³ = q3 − 3 (q2 − q1 u) u − q1 w,
+
+    and the axes' jerk at tip speed ṡ = v is q_sss v³, that times σ̇³ at σ̇ = v / s1. It is the
+    path's own jerk whatever its parameter: a program's σ runs one move a unit, so moves of
+    different lengths give q3 a parametric part (the rate s1 changes across each blend)
+    that the motion at the feed does not have. Where the tip stands still (s1 below
+    `_STILL_RATE_MM`), q3 itself."""
+    s1 = np.linalg.norm(r1, axis=-1)
+    moving = s1 >= _STILL_RATE_MM
+    safe = np.where(moving, s1, 1.0)
+    s2 = np.sum(r1 * r2, axis=-1) / safe
+    s3 = (np.sum(r2 * r2, axis=-1) + np.sum(r1 * r3, axis=-1) - s2**2) / safe
+    u, w = (s2 / safe)[:, None], (s3 / safe)[:, None]
+    out = q3 - 3.0 * (q2 - q1 * u) * u - q1 * w
+    return np.where(moving[:, None], out, q3)
