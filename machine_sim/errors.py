@@ -161,6 +161,9 @@ class InfeasibleScheduleError(MachineSimError, RuntimeError):
     """No feed above the floor keeps the commanded path within the axis limits somewhere: a
     property of the path and the machine, not a malformed input, so the run exits 1.
 
+    ``sigma``, optional: the pass's path parameter at that sample, from which a program's run
+    names the move and the line (`machine_sim.run.time_passes`).
+
     >>> e = InfeasibleScheduleError(120, "C", "jerk", 1.8, 349.1, "rad/s³", 0.0167)
     >>> str(e).startswith("feed schedule: sample 120, axis C: the jerk is 1.8 times its limit")
     True
@@ -175,9 +178,12 @@ class InfeasibleScheduleError(MachineSimError, RuntimeError):
         limit: float,
         unit: str,
         floor_mm_s: float,
+        *,
+        sigma: float | None = None,
     ) -> None:
         self.sample, self.axis, self.kind, self.ratio = sample, axis, kind, ratio
         self.limit, self.unit, self.floor_mm_s = limit, unit, floor_mm_s
+        self.sigma = sigma
         super().__init__(
             f"feed schedule: sample {sample}, axis {axis}: the {kind} is {ratio:.3g} times its "
             f"limit {limit:.6g} {unit} even at the floor feed {floor_mm_s:.3g} mm/s"

@@ -30,7 +30,13 @@ from machine_sim.control.links import link_move
 from machine_sim.control.pass_geometry import fine_per_piece
 from machine_sim.control.sensing import IDEAL, ServoSettings
 from machine_sim.control.servo import SimResult, simulate
-from machine_sim.errors import FileKeyError, MachineSimError, ScenarioError, UnreachablePoseError
+from machine_sim.errors import (
+    FileKeyError,
+    InfeasibleScheduleError,
+    MachineSimError,
+    ScenarioError,
+    UnreachablePoseError,
+)
 from machine_sim.evaluate.circular_test import circular_test_of
 from machine_sim.evaluate.cone_frustum import cone_frustum_of
 from machine_sim.evaluate.error_split import split_errors
@@ -364,6 +370,11 @@ def time_passes(
                     " — move the part with [machine] part_offset_mm or scale it with "
                     "[surface] scale"
                 )
+                raise
+            except InfeasibleScheduleError as exc:
+                if isinstance(path, ProgramPath) and exc.sigma is not None:
+                    move = int(path.move_index(np.array([exc.sigma]))[0])
+                    exc.locate(f"line {int(path.program.line[move])} (move {move})")
                 raise
         pole_prev = float(tp.q[-1, machine.pole_axis])
         timed.append(tp)

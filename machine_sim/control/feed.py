@@ -71,6 +71,10 @@ _GAMMA = 0.3
 _TARGET = 0.97
 _MAX_ROUNDS = 60
 _DIFFERENCE_SPAN = 3  # samples a third difference reaches back
+# Where two blends meet (λ = ½ each side of a short move) the path's third derivative flips
+# sign, and differences across the flip read it as nought: the jerk cap takes the largest
+# within this many fine nodes either side (the stencils of three differences reach three).
+_JERK_REACH = 4
 _RATE_FLOOR = 1e-6  # of a segment's largest feed rate, added where the tip stands still (step 3)
 _ETA_FLOOR = 0.02  # below 2 % of its acceleration limit an axis is at rest for all purposes
 FEED_FLOOR_MM_S = 1.0 / 60.0
@@ -156,6 +160,13 @@ def _smoothing_rate(geo: PassGeometry, nodes: slice) -> np.ndarray:
     return rate + _RATE_FLOOR * max(float(rate.max()), _TINY)
 
 
+def _dilated(values: np.ndarray, reach: int) -> np.ndarray:
+    """The largest of ``values`` ``(M, c)`` within ``reach`` nodes either side of each."""
+    padded = np.pad(values, ((reach, reach), (0, 0)), mode="edge")
+    windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * reach + 1, axis=0)
+    return windows.max(axis=-1)
+
+
 def _rate_caps(
     geo: PassGeometry,
     lim: Limits,
@@ -172,8 +183,10 @@ def _rate_caps(
         cap = ((lim.v / np.maximum(np.abs(geo.q1), _TINY)) ** 2).min(axis=1)
         cap = np.minimum(cap, (feed_mm_s / np.maximum(rate, _TINY)) ** 2)
         if gamma > 0:
-            q3 = geo.q3_at_feed if at_feed else geo.q3
-            x_j = (gamma * lim.j / np.maximum(np.abs(q3), _TINY)) ** (2.0 / 3.0)
+            q3 = np.abs(geo.q3_at_feed) if at_feed else np.abs(geo.q3)
+            if at_feed:
+                q3 = _dilated(q3, _JERK_REACH)
+            x_j = (gamma * lim.j / np.maximum(q3, _TINY)) ** (2.0 / 3.0)
             cap = np.minimum(cap, x_j.min(axis=1))
     return cap
 
@@ -397,7 +410,11 @@ class _Planner:
         return fx, fe
 
 
-def _infeasible(ratios: LimitRatios, machine: Machine, lim: Limits) -> InfeasibleScheduleError:
+def _infeasible(
+    ratios: LimitRatios, machine: Machine, lim: Limits, sigma: np.ndarray
+) -> InfeasibleScheduleError:
+    """The error at the worst sample, with its path parameter (``sigma``: the samples' σ), so
+    that a program's run can name the move and line (`run.time_passes`)."""
     i, k, d = (int(x) for x in np.unravel_index(ratios.ratio.argmax(), ratios.ratio.shape))
     unit = ("mm" if machine.is_linear[k] else "rad") + ("/s", "/s²", "/s³")[d]
     limit = float(lim.as_tuple()[d][k])
@@ -409,6 +426,7 @@ def _infeasible(ratios: LimitRatios, machine: Machine, lim: Limits) -> Infeasibl
         limit,
         unit,
         FEED_FLOOR_MM_S,
+        sigma=float(sigma[i]),
     )
 
 
@@ -422,7 +440,7 @@ def _feasible_command(planner: _Planner) -> tuple[_Command, LimitRatios, int]:
             return cmd, ratios, rounds
         if not planner.lower_around(cmd, ratios):
             break
-    raise _infeasible(ratios, planner.machine, lim)
+    raise _infeasible(ratios, planner.machine, lim, cmd.sigma)
 
 
 FeedFunction = Callable[[np.ndarray], np.ndarray]
