@@ -5,7 +5,7 @@ on), in mode tcp, through the path a run takes before its servo loop (`run.build
 `run.time_passes`). Counted: programs that end in a timed result, in a clear error (a
 `MachineSimError` or `G4Error` naming the line or move, as the command prints it, exit 1 or 2)
 and in anything else (a traceback: the target is none). CPU seconds per program are printed
-for reference.
+for reference, and the first five errors.
 """
 
 from __future__ import annotations
@@ -50,8 +50,7 @@ def run(quick: bool = False) -> None:
             except (MachineSimError, G4Error) as exc:
                 clear = _NAMES_A_LINE.search(str(exc)) is not None
                 counts["clear error" if clear else "unclear error"] += 1
-                if not clear:
-                    first_bad.append(f"seed {seed}: {exc}")
+                first_bad.append(f"seed {seed}: {exc}")
             except Exception:
                 counts["traceback"] += 1
                 first_bad.append(f"seed {seed}: {traceback.format_exc(limit=3)}")
@@ -59,5 +58,5 @@ def run(quick: bool = False) -> None:
     print(f"generated programs (mode tcp, seeds {FIRST_SEED} to {FIRST_SEED + n - 1}):")
     print("  " + ", ".join(f"{k} {v}" for k, v in counts.items()) + " (target: no traceback)")
     print(f"  {cpu / n:.2f} s CPU a program")
-    for line in first_bad[:3]:
+    for line in first_bad[:5]:  # errors of either kind, then tracebacks, as they came
         print("  " + line.replace("\n", "\n  "))
