@@ -245,3 +245,26 @@ def test_unblended_demo_runs_within_the_limits(machine) -> None:
         path, tp = _timed(_scenario(mode, exact_stops=True), machine)
         assert path.corner_reason is None and path.mode_blends is None
         assert _fd_ratio(path.poses.machine, tp.q) <= 1.0 + LIMIT_RTOL, mode
+
+
+def test_a_finishing_raster_runs_through_its_blends_within_the_feed(machine, tmp_path) -> None:
+    """A CAM finishing raster of 0.2-1 mm moves under G64 P0.01 (`finishing_program`), mode
+    tcp: the tip never faster than F (the S-curve averages the speed along the path, not σ̇),
+    the command within every limit, and the cycle well under the exact stops' (16.4 s against
+    40.9 s when written)."""
+    from machine_sim.programs.generate import finishing_program
+
+    program = tmp_path / "finishing.ngc"
+    program.write_text(finishing_program(60, seed=3), encoding="utf-8")
+    cycles = {}
+    for exact in (False, True):
+        path, tp = _timed(_scenario("tcp", program, exact_stops=exact), machine)
+        m = path.poses.machine
+        tip = forward_kinematics(m, tp.q)[0]
+        speed = np.linalg.norm(np.diff(tip, axis=0), axis=1) / DT_S
+        feed = path.feed_mm_min(tp.sigma[1:]) / 60.0
+        cut = ~path.rapid(tp.sigma[1:])
+        assert (speed[cut] / feed[cut]).max() <= 1.0 + LIMIT_RTOL
+        assert _fd_ratio(m, tp.q) <= 1.0 + LIMIT_RTOL
+        cycles[exact] = tp.cycle_time_s
+    assert cycles[False] < 0.6 * cycles[True]
