@@ -360,6 +360,7 @@ def time_passes(
                     lower_bound=lower_bound,
                     smooth_joints=_smooth_joints(path, line),
                     rapid=path.rapid if isinstance(path, ProgramPath) else None,
+                    stop_joints=path.stop_joints() if isinstance(path, ProgramPath) else None,
                     # A program blended within its path tolerance in mode axis, tcp or vector:
                     # the S-curve averages the tip's speed (`time_pass`). Mode mi and a program
                     # without blends: bit for bit as before.

@@ -268,3 +268,42 @@ def test_a_finishing_raster_runs_through_its_blends_within_the_feed(machine, tmp
         assert _fd_ratio(m, tp.q) <= 1.0 + LIMIT_RTOL
         cycles[exact] = tp.cycle_time_s
     assert cycles[False] < 0.6 * cycles[True]
+
+
+COLLINEAR = """G21 G90 G94 G17
+G54
+G0 Z-300.
+M428
+G0 X0 Y0 Z10 A0 C0
+G1 Z5 F600
+{mode}
+G1 X10 F1200
+G1 X20
+G1 X30
+G0 Z20
+M429
+M30
+"""
+
+
+@pytest.mark.parametrize("mode", ["tcp", "axis"])
+def test_g61_1_stops_at_every_move_end_and_g61_passes_collinear_ones(
+    mode, machine, tmp_path
+) -> None:
+    """G61.1 (exact stop): the tip at rest where each of three collinear moves ends; G61
+    (exact path): through those junctions at the feed (LinuxCNC's G-code reference, "G61,
+    G61.1 Exact Path and Exact Stop")."""
+    speeds = {}
+    for word in ("G61", "G61.1"):
+        program = tmp_path / f"{word}.ngc"
+        program.write_text(COLLINEAR.format(mode=word), encoding="utf-8")
+        path, tp = _timed(_scenario(mode, program), machine)
+        tip = forward_kinematics(path.poses.machine, tp.q)[0]
+        speed = np.r_[0.0, np.linalg.norm(np.diff(tip, axis=0), axis=1) / DT_S]
+        sigma = path.move_sigma(tp.sigma)
+        # The junctions X10 and X20: moves 3 | 4 and 4 | 5 (after a retract, the approach and
+        # the plunge).
+        speeds[word] = [float(speed[np.argmin(np.abs(sigma - k))]) for k in (4, 5)]
+        assert _fd_ratio(path.poses.machine, tp.q) <= 1.0 + LIMIT_RTOL
+    assert max(speeds["G61.1"]) < 0.5  # mm/s: at rest within a servo cycle's sampling
+    assert min(speeds["G61"]) > 19.0  # F1200 = 20 mm/s through the collinear junctions

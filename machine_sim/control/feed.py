@@ -479,6 +479,7 @@ def time_pass(
     smooth_joints: np.ndarray | None = None,
     rapid: Callable[[np.ndarray], np.ndarray] | None = None,
     smooth_by_feed: bool = False,
+    stop_joints: np.ndarray | None = None,
 ) -> TimedPass:
     """Time one pass (see the module docstring). Returns its servo-rate samples.
 
@@ -490,7 +491,8 @@ def time_pass(
     joints' limits alone, not by ``feed_mm_min`` (`machine_sim.control.rapid`).
     ``smooth_by_feed``: the S-curve averages the tip's speed, not σ̇ (`_Planner._smoothed`),
     and the path's jerk caps the rate at a constant tip speed (`_rate_caps`): for a program,
-    whose σ runs one move a unit."""
+    whose σ runs one move a unit. ``stop_joints`` (n − 1,), optional: joints the pass stops at
+    whatever its shape (a program's moves ending under G61.1)."""
     feed = _feed_at_nodes(feed_mm_min, n_pieces)
     rapid_nodes = None
     if rapid is not None:
@@ -506,6 +508,7 @@ def time_pass(
         j_max=lim.j,
         dt_s=dt_s,
         smooth_joints=smooth_joints,
+        stop_joints=stop_joints,
     )
     plan = _Planner(path, geo, machine, lim, joint_feed, dt_s, rapid_nodes, smooth_by_feed)
 

@@ -161,10 +161,13 @@ def sample_pass(
     j_max: np.ndarray,
     dt_s: float,
     smooth_joints: np.ndarray | None = None,
+    stop_joints: np.ndarray | None = None,
 ) -> PassGeometry:
     """The fine samples of a pass, its derivatives and its stops (module docstring).
     ``feed_mm_s`` is one feed, or one per node of `fine_sigma` (a program's F per move);
-    ``smooth_joints`` (n − 1,), optional, the joints across which the path is C²."""
+    ``smooth_joints`` (n − 1,), optional, the joints across which the path is C²;
+    ``stop_joints`` (n − 1,), optional, joints the pass stops at whatever its shape there (a
+    program's move ending under G61.1)."""
     sigma = fine_sigma(n_pieces)
     f = fine_per_piece(n_pieces)
     tip, tool_axis, q = path(sigma)
@@ -191,6 +194,8 @@ def sample_pass(
         # pieces) gives ∞ · 0 = NaN: no bound, not a stop.
         with np.errstate(invalid="ignore"):
             slow = _joint_rate(jump1, jump2, j_max, dt_s) * rate[joint] < feed_at_joint
+        if stop_joints is not None:
+            slow |= np.asarray(stop_joints, dtype=bool)
         stops += [int(k) for k in joint[slow]]
     q1, q2, q3 = (_nodes(d) for d in (p1, p2, p3))
     at_feed = _jerk_at_feed(q1, q2, q3, *(_nodes(d) for d in (r1, r2, r3)))

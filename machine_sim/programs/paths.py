@@ -209,6 +209,18 @@ class ProgramPath:
         smooth[self.sub - 1 :: self.sub] = corners
         return smooth
 
+    def stop_joints(self) -> np.ndarray | None:
+        """The joints between pieces ``(n − 1,)`` at which the schedule must stop whatever the
+        path's shape: the end of every move under G61.1 (LinuxCNC's "exact stop": "movement
+        will stop at the end of each programmed segment", collinear or not; G61 passes a
+        collinear junction). None where no move is under G61.1."""
+        exact = self.program.path_mode[:-1] == "exact_stop"
+        if not exact.any():
+            return None
+        out = np.zeros(self.lines.n - 1, dtype=bool)
+        out[self.sub - 1 :: self.sub] = exact
+        return out
+
     def _ends(self, name: str, move: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         values = getattr(self.poses, name)
         return values[move], values[move + 1]
