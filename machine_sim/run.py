@@ -67,6 +67,7 @@ from machine_sim.programs import (
     read_program,
 )
 from machine_sim.programs.mode_blend import BEST_SPEED_TOLERANCE_MM, KEPT_REASONS
+from machine_sim.programs.naive_cam import merge_runs
 from machine_sim.programs.program import PATH_MODE_UNSET, Program
 from machine_sim.scenario import (
     CircularTestSpec,
@@ -253,16 +254,21 @@ def _program_path(scenario: Scenario, machine: Machine) -> ProgramPath:
             machine = machine.with_tool_length(
                 machine.model_tool_length_mm + program.tool_offset_mm
             )
+        merged = 0
+        if not (spec.exact_stops or spec.blend_corners):
+            # G64 Q: nearly collinear runs of moves become one move before blending.
+            program, merged = merge_runs(program)
         poses = program_poses(program, machine)
         ms = scenario.machine
         blend = (ms.corner_tolerance_mm, ms.corner_axis_tolerance_deg)
-        return program_path(
+        path = program_path(
             poses,
             spec.mode,
             order=spec.order,
             blend=blend if spec.blend_corners else None,
             path_tolerance=path_tolerance(spec, program),
         )
+        return dataclasses.replace(path, merged_moves=merged) if merged else path
 
 
 def path_tolerance(spec: ProgramSpec, program: Program) -> tuple[np.ndarray, float] | None:
@@ -609,9 +615,10 @@ def _corner_blends(path: PassPath) -> dict[str, Any] | None:
     blends = getattr(path, "blends", None)
     if isinstance(path, ProgramPath) and path.mode_blends is not None:
         blends = path.mode_blends
+    merged = {"merged_moves": path.merged_moves} if isinstance(path, ProgramPath) else {}
     if blends is None:
         if isinstance(path, ProgramPath) and path.corner_reason is not None:
-            return {"corners": 0, "kept": _kept(path.corner_reason)}
+            return {"corners": 0, "kept": _kept(path.corner_reason), **merged}
         return None
     kept: dict[str, Any] = {}
     if isinstance(path, ProgramPath) and path.corner_reason is not None:
@@ -629,6 +636,7 @@ def _corner_blends(path: PassPath) -> dict[str, Any] | None:
         "axis_deviation_deg": blends.axis_deviation_deg.round(9).tolist(),
         "half_width": blends.half_width.round(9).tolist(),
         **kept,
+        **merged,
     }
 
 

@@ -121,10 +121,10 @@ def test_comments_percent_and_block_delete() -> None:
 def test_program_ends_at_m30_and_lists_the_words_without_effect() -> None:
     p = parse_ngc("G17 G40 G64 P0.01 T1 M6\nS9000 M3 M8\nG1 X1 F10\nM5 M9\nM30\nG81 X5\n")
     assert p.n_moves == 1
-    # G64 P blends: it has an effect; its Q does not yet.
+    # G64 P blends and its Q merges collinear runs (programs/naive_cam.py): both have an effect.
     assert p.no_effect == ("G17", "G40", "M3", "M5", "M6", "M8", "M9", "M30", "S", "T")
     q = parse_ngc("G64 P0.01 Q0.005\nG1 X1 F10\nM30\n")
-    assert q.no_effect == ("G64 Q", "M30")
+    assert q.no_effect == ("M30",)
 
 
 def test_program_arrays_are_read_only() -> None:

@@ -152,6 +152,8 @@ def _corner_blend_line(blends: dict[str, Any]) -> str:
     if kept is not None:
         why = ", ".join(f"{reason} {n}" for reason, n in kept.items())
         line += f"; kept as exact stops: {sum(kept.values())}" + (f" ({why})" if why else "")
+    if blends.get("merged_moves"):
+        line += f"; moves merged by G64 Q: {blends['merged_moves']}"
     return line
 
 

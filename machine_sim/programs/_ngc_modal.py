@@ -289,10 +289,7 @@ def _no_effect(words: NgcWords, g: dict[str, np.ndarray], present_m: np.ndarray)
             names.append(letter)
     if np.any(g["cutter"] == 400):
         names.append("G40")
-    if np.any(words.letter == ord("Q")):
-        # G64 P blends (programs/mode_blend.py); Q, the naive CAM detector, is read
-        # (Program.naive_cam_tolerance_mm) but no moves are merged by it yet.
-        names.append("G64 Q")
+    # G64 P blends (programs/mode_blend.py), G64 Q merges runs (programs/naive_cam.py).
     if np.any(g["plane"] == 170) and not np.any(np.isin(g["plane"], (180, 190))):
         names.append("G17")  # the default plane: setting it changes nothing
     return tuple(sorted(set(names), key=lambda s: (s[0], len(s), s)))

@@ -91,6 +91,8 @@ class ProgramPath:
     # (M − 1,) why each corner keeps its exact stop, "" where it may blend (`corner_reasons`);
     # None where no path tolerance was asked for.
     corner_reason: np.ndarray | None = None
+    # Moves merged away by G64 Q's naive CAM detector before blending (`naive_cam`).
+    merged_moves: int = 0
     # Pieces a move: σ runs over [0, M · sub], move j over [j, j + 1] · sub (`subdivided`).
     sub: int = 1
 
