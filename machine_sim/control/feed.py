@@ -33,11 +33,13 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from machine_sim._arrays import freeze_fields
 from machine_sim.control.feasibility import FEASIBLE_RTOL, KINDS, LimitRatios, limit_ratios
 from machine_sim.control.feed_heuristic import heuristic_arc_length, unscheduled_time_s
 from machine_sim.control.pass_geometry import PassFunction, PassGeometry, fine_sigma, sample_pass
+from machine_sim.control.rapid import joint_straight, rapid_sigma
 from machine_sim.control.timing import Limits, smooth_in_time, spline_commands
 from machine_sim.control.topp import phase_plane_profile, traversal_time
 from machine_sim.errors import InfeasibleScheduleError, ScenarioError
@@ -69,6 +71,11 @@ _GAMMA = 0.3
 _TARGET = 0.97
 _MAX_ROUNDS = 60
 _DIFFERENCE_SPAN = 3  # samples a third difference reaches back
+# Where two blends meet (λ = ½ each side of a short move) the path's third derivative flips
+# sign, and differences across the flip read it as nought: the jerk cap takes the largest
+# within this many fine nodes either side (the stencils of three differences reach three).
+_JERK_REACH = 4
+_RATE_FLOOR = 1e-6  # of a segment's largest feed rate, added where the tip stands still (step 3)
 _ETA_FLOOR = 0.02  # below 2 % of its acceleration limit an axis is at rest for all purposes
 FEED_FLOOR_MM_S = 1.0 / 60.0
 """The slowest feed the planner goes down to, 1 mm/min (the smallest F a controller takes):
@@ -123,6 +130,9 @@ class _Segment:
     x_cap: np.ndarray  # cap on σ̇² (1/s²)
     eta: np.ndarray  # share of each axis's acceleration limit
     x: np.ndarray = field(default_factory=_empty)  # the planned σ̇²
+    rapid: bool = False  # a rapid straight in joint space: timed by `rapid_sigma`
+    # The share of the velocity, acceleration and jerk limits a rapid is planned at.
+    rapid_scale: np.ndarray = field(default_factory=lambda: np.ones(3))
 
 
 def _feed_rate(geo: PassGeometry) -> np.ndarray:
@@ -136,23 +146,54 @@ def _feed_rate(geo: PassGeometry) -> np.ndarray:
     return np.where(still, rotary_deg, geo.tip_rate_mm)
 
 
+def _smoothing_rate(geo: PassGeometry, nodes: slice) -> np.ndarray:
+    """The rate per unit σ ``(K,)`` at the nodes of one segment of the length the S-curve
+    averages with `_Planner.smooth_by_feed`: hypot(tip mm, rotary axes deg · 1 mm/deg), so the
+    tip's length where the rotary axes barely turn, their degrees where the tip stands still
+    (as F reads them then, `_feed_rate`), and smooth through a blend from one to the other.
+    The end node holds the next piece's values (`PassGeometry`): it takes the one before's.
+    A zero-length move has no rate: `_RATE_FLOOR` of the segment's largest keeps the length
+    strictly increasing in σ."""
+    rotary_deg = np.degrees(np.linalg.norm(geo.q1[nodes, 3:], axis=1))
+    rate = np.hypot(geo.tip_rate_mm[nodes], rotary_deg)
+    rate[-1] = rate[-2]
+    return rate + _RATE_FLOOR * max(float(rate.max()), _TINY)
+
+
+def _dilated(values: np.ndarray, reach: int) -> np.ndarray:
+    """The largest of ``values`` ``(M, c)`` within ``reach`` nodes either side of each."""
+    padded = np.pad(values, ((reach, reach), (0, 0)), mode="edge")
+    windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * reach + 1, axis=0)
+    return windows.max(axis=-1)
+
+
 def _rate_caps(
-    geo: PassGeometry, lim: Limits, feed_mm_s: float | np.ndarray, gamma: float
+    geo: PassGeometry,
+    lim: Limits,
+    feed_mm_s: float | np.ndarray,
+    gamma: float,
+    at_feed: bool = False,
 ) -> np.ndarray:
     """The cap on σ̇² at every node from the feed, the velocity limits and, for ``gamma`` >
-    0, the path's own jerk (step 2)."""
+    0, the path's own jerk (step 2): of q''' in σ, or with ``at_feed`` of the motion at
+    a constant tip speed (`PassGeometry.q3_at_feed`, free of the parameter's own changes of
+    rate)."""
     rate = _feed_rate(geo)
     with np.errstate(divide="ignore"):
         cap = ((lim.v / np.maximum(np.abs(geo.q1), _TINY)) ** 2).min(axis=1)
         cap = np.minimum(cap, (feed_mm_s / np.maximum(rate, _TINY)) ** 2)
         if gamma > 0:
-            x_j = (gamma * lim.j / np.maximum(np.abs(geo.q3), _TINY)) ** (2.0 / 3.0)
+            q3 = np.abs(geo.q3_at_feed) if at_feed else np.abs(geo.q3)
+            if at_feed:
+                q3 = _dilated(q3, _JERK_REACH)
+            x_j = (gamma * lim.j / np.maximum(q3, _TINY)) ** (2.0 / 3.0)
             cap = np.minimum(cap, x_j.min(axis=1))
     return cap
 
 
 def lower_bound_s(geo: PassGeometry, lim: Limits, feed_mm_s: float | np.ndarray) -> float:
-    """The velocity-and-acceleration optimum between the pass's stops (module docstring)."""
+    """The velocity-and-acceleration optimum between the pass's stops (module docstring);
+    a rapid's nodes take feed ∞ (only the joints bound them)."""
     cap = _rate_caps(geo, lim, feed_mm_s, 0.0)
     total = 0.0
     for sl in geo.segments():
@@ -187,15 +228,23 @@ class _Planner:
         lim: Limits,
         feed_mm_s: float | np.ndarray,
         dt_s: float,
+        rapid_nodes: np.ndarray | None = None,
+        smooth_by_feed: bool = False,
     ) -> None:
         self.path, self.geo, self.machine, self.lim, self.dt_s = path, geo, machine, lim, dt_s
+        self.smooth_by_feed = smooth_by_feed
         self.width = max(1, round(float(np.max(lim.a / lim.j)) / dt_s))
-        cap = _rate_caps(geo, lim, feed_mm_s, _GAMMA)
+        cap = _rate_caps(geo, lim, feed_mm_s, _GAMMA, at_feed=smooth_by_feed)
         self.segments = []
         for sl in geo.segments():
             s = geo.sigma[sl] - geo.sigma[sl.start]
             eta = np.full(len(s), _ETA)
-            self.segments.append(_Segment(sl, s, geo.q1[sl], geo.q2[sl], cap[sl].copy(), eta))
+            seg = _Segment(sl, s, geo.q1[sl], geo.q2[sl], cap[sl].copy(), eta)
+            # A segment of rapids alone (its end node belongs to the move after), straight in
+            # joint space: the joints' own time-optimal profile (`machine_sim.control.rapid`).
+            if rapid_nodes is not None and bool(np.all(rapid_nodes[sl][:-1])):
+                seg.rapid = joint_straight(geo.q[sl])
+            self.segments.append(seg)
 
     def _plan(self, seg: _Segment) -> None:
         a_lim = seg.eta[:, None] * self.lim.a
@@ -218,6 +267,15 @@ class _Planner:
         starts: list[int] = []
         offset, n = 0.0, 0
         for seg in self.segments:
+            if seg.rapid:
+                sigma = self._rapid_sigma(seg) + offset
+                if parts:
+                    sigma = sigma[1:]
+                starts.append(max(n - 1, 0))
+                parts.append(sigma)
+                n += len(sigma)
+                offset = float(sigma[-1])
+                continue
             if not len(seg.x):
                 self._plan(seg)  # planned on first use: the heuristic never needs it
             t = traversal_time(seg.s, seg.x)
@@ -225,9 +283,8 @@ class _Planner:
                 raise ScenarioError(
                     "feed timing: the speed profile stalls (zero speed inside a pass)"
                 )
-            span = float(seg.s[-1])
             width = self._width(seg)
-            sigma = smooth_in_time(t, np.sqrt(seg.x), self.dt_s, width, span) + offset
+            sigma = self._smoothed(seg, t, width) + offset
             if parts:
                 sigma = sigma[1:]  # the stop is the last sample of the segment before
             starts.append(max(n - 1, 0))
@@ -235,6 +292,36 @@ class _Planner:
             n += len(sigma)
             offset = float(sigma[-1])
         return np.concatenate(parts), np.array(starts)
+
+    def _smoothed(self, seg: _Segment, t: np.ndarray, width: int) -> np.ndarray:
+        """Step 3 for one segment: σ at the servo samples of its profile ``seg.x`` at times
+        ``t``, the S-curve averaging σ̇ in time, or with `smooth_by_feed` the speed of what the
+        feed bounds (`_feed_rate`: the tip's, in mm) and σ of that length by a cubic spline.
+
+        A program's σ runs one move a unit: moves of different lengths give the tip different
+        rates r' per σ, which change across each blend within a few milliseconds at the feed.
+        Averaged in σ over the S-curve's width (up to 0.1 s, several such moves), σ̇ no longer
+        follows r': the tip speed r' σ̇ then swings above and below the feed, and the axes'
+        jerk with it. Averaged in the feed's own length, the speed stays within the feed and
+        the axes' motion is the path's geometry at that speed."""
+        if not self.smooth_by_feed:
+            return smooth_in_time(t, np.sqrt(seg.x), self.dt_s, width, float(seg.s[-1]))
+        rate = _smoothing_rate(self.geo, seg.nodes)
+        length = np.concatenate(([0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(seg.s))))
+        u_t = smooth_in_time(t, rate * np.sqrt(seg.x), self.dt_s, width, float(length[-1]))
+        sigma = CubicSpline(length, seg.s)(u_t)
+        sigma[0], sigma[-1] = 0.0, float(seg.s[-1])
+        if np.all(np.diff(sigma) > 0.0):
+            return sigma
+        # The spline overshot between two nodes (a rate that jumps): piecewise linear there.
+        return np.interp(u_t, length, seg.s)
+
+    def _rapid_sigma(self, seg: _Segment) -> np.ndarray:
+        nodes = self.geo.q[seg.nodes]
+        span = float(seg.s[-1])
+        return rapid_sigma(
+            span, nodes[-1] - nodes[0], self.lim.as_tuple(), self.dt_s, seg.rapid_scale
+        )
 
     def command(self) -> _Command:
         """Steps 3–4: the servo samples, the pass evaluated there, the spline commands."""
@@ -271,9 +358,20 @@ class _Planner:
             mine = bad[(bad >= first) & (bad <= last)]
             if len(mine) == 0:
                 continue
+            if seg.rapid:
+                # Each of the rapid's limits lowered by what its worst sample asks of it.
+                r = worst[mine].max(axis=0)
+                over = r > 1.0 + FEASIBLE_RTOL
+                new_scale = np.where(over, seg.rapid_scale * _TARGET / r, seg.rapid_scale)
+                new_scale = np.maximum(new_scale, _ETA_FLOOR)
+                lowered_any |= bool(np.any(new_scale < seg.rapid_scale * (1.0 - 1e-9)))
+                seg.rapid_scale = new_scale
+                continue
             s_bad = np.clip(cmd.sigma[mine] - cmd.sigma[first], 0.0, float(seg.s[-1]))
             fx, fe = self._factors(seg, s_bad, worst[mine])
-            floor = (FEED_FLOOR_MM_S / np.maximum(self.geo.tip_rate_mm[seg.nodes], _TINY)) ** 2
+            # The floor in what the feed bounds: 1 mm/min of the tip, or 1 deg/min of the
+            # rotary axes where the tip stands still (a TCP move of the rotary axes alone).
+            floor = (FEED_FLOOR_MM_S / np.maximum(_feed_rate(self.geo)[seg.nodes], _TINY)) ** 2
             new_cap = np.maximum(np.minimum(seg.x_cap, seg.x * fx), np.minimum(floor, seg.x_cap))
             new_eta = np.maximum(seg.eta * fe, _ETA_FLOOR)
             lowered_any |= bool(np.any(new_cap < seg.x_cap * (1.0 - 1e-9)))
@@ -289,6 +387,7 @@ class _Planner:
 
         A ratio r of velocity scales with σ̇, of acceleration with σ̇² (and η), of jerk with
         σ̇³ (and η σ̇): each asks for TARGET / r of its own measure."""
+        r = np.maximum(r, _TINY)  # a ratio of 0 (an axis at rest) asks for nothing
         want_x = np.minimum((_TARGET / r[:, 0]) ** 2, _TARGET / r[:, 1])
         want_x = np.minimum(np.minimum(want_x, (_TARGET / r[:, 2]) ** (2.0 / 3.0)), 1.0)
         want_e = np.minimum(1.0, np.minimum(_TARGET / r[:, 1], _TARGET / r[:, 2]))
@@ -311,7 +410,11 @@ class _Planner:
         return fx, fe
 
 
-def _infeasible(ratios: LimitRatios, machine: Machine, lim: Limits) -> InfeasibleScheduleError:
+def _infeasible(
+    ratios: LimitRatios, machine: Machine, lim: Limits, sigma: np.ndarray
+) -> InfeasibleScheduleError:
+    """The error at the worst sample, with its path parameter (``sigma``: the samples' σ), so
+    that a program's run can name the move and line (`run.time_passes`)."""
     i, k, d = (int(x) for x in np.unravel_index(ratios.ratio.argmax(), ratios.ratio.shape))
     unit = ("mm" if machine.is_linear[k] else "rad") + ("/s", "/s²", "/s³")[d]
     limit = float(lim.as_tuple()[d][k])
@@ -323,6 +426,7 @@ def _infeasible(ratios: LimitRatios, machine: Machine, lim: Limits) -> Infeasibl
         limit,
         unit,
         FEED_FLOOR_MM_S,
+        sigma=float(sigma[i]),
     )
 
 
@@ -336,7 +440,7 @@ def _feasible_command(planner: _Planner) -> tuple[_Command, LimitRatios, int]:
             return cmd, ratios, rounds
         if not planner.lower_around(cmd, ratios):
             break
-    raise _infeasible(ratios, planner.machine, lim)
+    raise _infeasible(ratios, planner.machine, lim, cmd.sigma)
 
 
 FeedFunction = Callable[[np.ndarray], np.ndarray]
@@ -373,14 +477,27 @@ def time_pass(
     limits_scale: tuple[float, float, float] = (1.0, 1.0, 1.0),
     lower_bound: bool = True,
     smooth_joints: np.ndarray | None = None,
+    rapid: Callable[[np.ndarray], np.ndarray] | None = None,
+    smooth_by_feed: bool = False,
+    stop_joints: np.ndarray | None = None,
 ) -> TimedPass:
     """Time one pass (see the module docstring). Returns its servo-rate samples.
 
     ``feed_mm_min`` is one feed or a function of σ (a program's F, move by move). With
     ``lower_bound`` false the lower bound is NaN (benchmarks time the planning alone).
     ``smooth_joints`` (n − 1,), optional: the joints across which the path is C²
-    (`machine_sim.control.pass_geometry`), which need no stop."""
+    (`machine_sim.control.pass_geometry`), which need no stop. ``rapid``, optional: which
+    path parameters lie in a rapid (a program's G0): the optimal planner times those by the
+    joints' limits alone, not by ``feed_mm_min`` (`machine_sim.control.rapid`).
+    ``smooth_by_feed``: the S-curve averages the tip's speed, not σ̇ (`_Planner._smoothed`),
+    and the path's jerk caps the rate at a constant tip speed (`_rate_caps`): for a program,
+    whose σ runs one move a unit. ``stop_joints`` (n − 1,), optional: joints the pass stops at
+    whatever its shape (a program's moves ending under G61.1)."""
     feed = _feed_at_nodes(feed_mm_min, n_pieces)
+    rapid_nodes = None
+    if rapid is not None:
+        rapid_nodes = np.asarray(rapid(fine_sigma(n_pieces)), dtype=bool)
+    joint_feed = feed if rapid_nodes is None else np.where(rapid_nodes, np.inf, feed)
     lim = Limits.of(machine, limits_scale)
     geo = sample_pass(
         path,
@@ -391,8 +508,9 @@ def time_pass(
         j_max=lim.j,
         dt_s=dt_s,
         smooth_joints=smooth_joints,
+        stop_joints=stop_joints,
     )
-    plan = _Planner(path, geo, machine, lim, feed, dt_s)
+    plan = _Planner(path, geo, machine, lim, joint_feed, dt_s, rapid_nodes, smooth_by_feed)
 
     def heuristic(scheduled: bool) -> tuple[_Command, LimitRatios]:
         s_t = heuristic_arc_length(
@@ -431,7 +549,7 @@ def time_pass(
         length_mm=geo.length_mm,
         cycle_time_s=float(t_s[-1]),
         cycle_time_unscheduled_s=unscheduled_time_s(machine, geo, feed, lim, plan.width, dt_s),
-        cycle_time_lower_bound_s=lower_bound_s(geo, lim, feed) if lower_bound else np.nan,
+        cycle_time_lower_bound_s=lower_bound_s(geo, lim, joint_feed) if lower_bound else np.nan,
         stops=len(geo.stop_nodes),
         rounds=rounds,
     )

@@ -8,9 +8,16 @@ Supported (LinuxCNC's G-code reference is the source for each meaning):
 * G90 / G91, G20 / G21 (lengths, I J K, R and F in inch become mm), G93 (inverse time: the move
   takes 1/F minutes, F on every feed line) / G94 (F in length per minute, a new F after a change
   of feed mode), modal F;
-* G53 for one G0 / G1 block in machine coordinates (the machine's axis values, no work or tool
-  offset), G54-G59 with offsets given by the caller (X Y Z, added in the coordinates the words
-  are in), G43 H / G49 with lengths from the caller's tool table (H0: none);
+* G53 for one G0 / G1 block in machine coordinates, as LinuxCNC reads it (G-code reference,
+  "G53 Move in Machine Coordinates"; its TCP kinematics, ``trtfuncs.c``): the words are
+  coordinates of the active kinematics without the work offset (G54-G59) and the tool length
+  offset (G43 / G43.4 H). With TCP off, those are the machine's axis values. With TCP on, they
+  are world coordinates: the tip of the machine's own tool (the model's, without the G43
+  length) in the workpiece frame with no work offset, the rotary words the axis values; the
+  tool of the table then stands its extra length L back along the tool axis, tip = p − L k.
+  An axis word a G53 line leaves out keeps the tip's coordinate where it is;
+* G54-G59 with offsets given by the caller (X Y Z, added in the coordinates the words are
+  in), G43 H / G49 with lengths from the caller's tool table (H0: none);
 * TCP: M428 on and M429 off (LinuxCNC's switchable kinematics), G43.4 on (with its H) and G49
   off (the Fanuc spelling). With TCP on, X Y Z is the tool tip in the workpiece frame and the
   rotary words the rotary axes; with TCP off, all five are the machine's axis values (Z plus
@@ -19,8 +26,15 @@ Supported (LinuxCNC's G-code reference is the source for each meaning):
   applied by `Machine.with_tool_length` as ``[machine] tool_length_mm`` is; one per program;
 * A B C in degrees: the machine's two rotary axes (A and C without a machine); the third word
   must be absent or 0; words are modal: a missing axis word keeps the axis where it is;
-* T, M6, S, M3 / M4 / M5, M7 / M8 / M9, M2 / M30, G17, G40, G64 P Q are accepted and listed as
-  having no effect in the simulation; the program ends at M2 / M30.
+* path control, LinuxCNC's modal group 13 ("G61, G61.1 Exact Path", "G64 Path Blending"):
+  G61 (exact path), G61.1 (exact stop) and G64 P Q (blend within P; the naive CAM detector
+  within Q, which is P when not given; G64 without P is "best speed", P = +inf), each move
+  carrying the mode and tolerances in force (`Program.path_mode`, ``path_tolerance_mm``,
+  ``naive_cam_tolerance_mm``); P in (0, 10] mm, Q in [0, 10] mm (0: no moves merged) in the
+  line's units, and no Q without P, else the error names the line, the word and its value;
+* T, M6, S, M3 / M4 / M5, M7 / M8 / M9, M2 / M30, G17, G40 are accepted and listed as having
+  no effect in the simulation, and so is G64's Q until moves are merged by it; the program ends
+  at M2 / M30.
 
 Directions: with ``dialect="linuxcnc"`` the rotary words are this machine's A′, C′ (LinuxCNC's
 table-rotary-tilting kinematics with its default directions); ``dialect="conventional"``
@@ -34,6 +48,7 @@ give X, Y and Z. Anything else - parameters, O-words, canned cycles, unknown wor
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -46,7 +61,7 @@ from machine_sim.errors import ScenarioError
 from machine_sim.machine.kinematics import forward_kinematics
 from machine_sim.machine.model import Machine
 from machine_sim.programs._ffill import last_set_index
-from machine_sim.programs._ngc_modal import AXIS_LETTERS, NgcBlocks, blocks_of
+from machine_sim.programs._ngc_modal import AXIS_LETTERS, MM_PER_INCH, NgcBlocks, blocks_of
 from machine_sim.programs._ngc_text import read_words
 from machine_sim.programs.arcs import PLANES, arc_center_from_radius, arc_sweep
 from machine_sim.programs.poses import linear_axes_mm
@@ -55,7 +70,6 @@ from machine_sim.programs.program import Program, program_error, tool_axis_of_ac
 __all__ = ["DIALECTS", "parse_ngc", "read_ngc"]
 
 DIALECTS = ("linuxcnc", "conventional")
-MM_PER_INCH = 25.4
 _WORK_OFFSETS = ("G54", "G55", "G56", "G57", "G58", "G59")
 # An arc's end radius may differ from its start radius by this much (mm) or this share of the
 # radius, whichever is larger: CAM systems print end points and centres to 3 or 4 decimals.
@@ -414,6 +428,17 @@ def parse_ngc(
         machine = machine.with_tool_length(machine.model_tool_length_mm + tool_offset_mm)
     start = _start(start_q, tcp_at_start, machine, source)
     points = np.concatenate(([start], _run_positions(moves, start, tcp_at_start, machine, source)))
+    world = moves.tcp & blocks.machine_coords[moves.line] & (blocks.tool_length_mm[moves.line] != 0)
+    if np.any(world):
+        # G53 under TCP (module docstring): the tool of the table stands L back from the world
+        # point along the tool axis at the line's rotary values, which X Y Z do not change.
+        offset = moves.offset.copy()
+        k = _tool_axes(machine, points[1:][world])
+        offset[world, :3] = -blocks.tool_length_mm[moves.line][world, None] * k
+        moves = dataclasses.replace(moves, offset=offset)
+        points = np.concatenate(
+            ([start], _run_positions(moves, start, tcp_at_start, machine, source))
+        )
     center, normal, angle = _arc_geometry(blocks, moves, points, source)
     feed, inverse = _feeds(blocks, moves, source)
     kind = np.array(["rapid", "feed", "arc", "arc"])[(moves.motion / 10).astype(np.int64)]
@@ -438,6 +463,9 @@ def parse_ngc(
         no_effect=blocks.no_effect,
         tool_offset_mm=tool_offset_mm,
         tool_numbers=_tools_in_force(blocks, moves),
+        path_mode=blocks.path_mode[moves.line],
+        path_tolerance_mm=blocks.path_tolerance_mm[moves.line],
+        naive_cam_tolerance_mm=blocks.naive_cam_tolerance_mm[moves.line],
     )
 
 
