@@ -244,6 +244,9 @@ def test_the_needles_are_written_beside_the_arrays(outputs: dict[str, Path], res
             columns[f"height_{stage}_mm"], result.cut.stages[stage].height_mm
         )
     np.testing.assert_array_equal(columns["base_x_mm"], result.cut.needles.base_mm[:, 0])
+    # The run's own arrays name the cutter too.
+    run_cutter = read_metadata(outputs["arrays"])["cutter"]
+    assert run_cutter["label"] == "bull D4 r1" and run_cutter["corner_radius_mm"] == 1.0
 
 
 def test_the_recording_holds_the_machined_surface_and_the_cutter(

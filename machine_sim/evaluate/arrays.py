@@ -26,8 +26,8 @@ A unit ``1`` is dimensionless.
 
 The format follows the suffix: ``.parquet`` (pyarrow; the units are also each field's
 ``unit`` metadata) or ``.npz`` (NumPy, read without pickle). Both hold the metadata of
-`read_metadata`: the scenario, method, sample period, model and every column's unit. The file
-is written atomically: whole, or not at all.
+`read_metadata`: the scenario, method, sample period, model, the cutter (with a cut; else None)
+and every column's unit. The file is written atomically: whole, or not at all.
 """
 
 from __future__ import annotations
@@ -163,6 +163,8 @@ def write_arrays(result: RunResult, path: str | Path, *, option: str = "--arrays
         "method": result.method,
         "dt_s": result.dt_s,
         "model_path": result.model_path,
+        # The cutter swept for the machined surface (the report's cut.cutter), else None.
+        "cutter": None if result.cut is None else result.cut.as_dict()["cutter"],
         "units": units,
     }
     with atomic_path(option, path) as temporary:
