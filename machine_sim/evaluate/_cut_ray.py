@@ -190,37 +190,41 @@ def _clearance(
     px, py, pz = dx + hi * nx, dy + hi * ny, dz + hi * nz
     h = _dot(px, py, pz, ax, ay, az)
     qx, qy, qz = px - h * ax, py - h * ay, pz - h * az
-    rho = math.sqrt(qx * qx + qy * qy + qz * qz)
+    rho2 = _dot(qx, qy, qz, qx, qy, qz)
     c = big_r - r
-    gr = 0.0
-    if rho <= c:  # under the flat bottom (or the ball's axis)
+    nh = _dot(nx, ny, nz, ax, ay, az)
+    # dist and its slope along n, the slope as num / den (den > 0: one division, and
+    # only where the slope is positive and so used)
+    if rho2 <= c * c:  # under the flat bottom (or the ball's axis)
         if h < 0.0:
-            dist, gh = -h, -1.0
+            dist, num = -h, -nh
         elif h > top:
-            dist, gh = h - top, 1.0
+            dist, num = h - top, nh
         else:
             return 0.0
-    elif h < r:  # beside the corner: the distance to its disc
-        eh, er = h - r, rho - c
-        e = math.sqrt(eh * eh + er * er)
-        if e <= r:
-            return 0.0
-        dist, gh, gr = e - r, eh / e, er / e
-    elif h <= top:  # beside the flutes' cylinder
-        if rho <= big_r:
-            return 0.0
-        dist, gh, gr = rho - big_r, 0.0, 1.0
-    elif rho <= big_r:  # above the top face
-        dist, gh = h - top, 1.0
-    else:  # beyond the top rim
-        eh, er = h - top, rho - big_r
-        e = math.sqrt(eh * eh + er * er)
-        dist, gh, gr = e, eh / e, er / e
-    slope = gh * _dot(nx, ny, nz, ax, ay, az)
-    if gr != 0.0:
-        slope += gr * _dot(qx, qy, qz, nx, ny, nz) / rho
-    if slope > 0.0:
-        dist -= slope * (hi - lo)
+        den = 1.0
+    else:
+        rho = math.sqrt(rho2)
+        qn = _dot(qx, qy, qz, nx, ny, nz)
+        if h < r:  # beside the corner: the distance to its disc
+            eh, er = h - r, rho - c
+            e2 = eh * eh + er * er
+            if e2 <= r * r:
+                return 0.0
+            e = math.sqrt(e2)
+            dist, num, den = e - r, eh * nh * rho + er * qn, e * rho
+        elif h <= top:  # beside the flutes' cylinder
+            if rho <= big_r:
+                return 0.0
+            dist, num, den = rho - big_r, qn, rho
+        elif rho <= big_r:  # above the top face
+            dist, num, den = h - top, nh, 1.0
+        else:  # beyond the top rim
+            eh, er = h - top, rho - big_r
+            e = math.sqrt(eh * eh + er * er)
+            dist, num, den = e, eh * nh * rho + er * qn, e * rho
+    if num > 0.0:
+        dist -= num / den * (hi - lo)
     return dist - _SCREEN_MARGIN_MM
 
 
@@ -265,12 +269,14 @@ def _cut_cell(
     interval of the path coordinate over which all of them sleep (empty: some are awake)."""
     big_r, r, top = sizes[0], sizes[1], sizes[2]
     ax, ay, az = a[0], a[1], a[2]
+    tx, ty, tz = tip[0], tip[1], tip[2]  # locals: the writes to height[] may alias arrays
     sleep_lo, sleep_hi = -math.inf, math.inf
+    screened, tested = 0, 0  # counted here, added to ``counts`` once
     for k in range(k0, k1):
         if screen and wake[k, 0] < moved < wake[k, 1]:
             sleep_lo, sleep_hi = max(sleep_lo, wake[k, 0]), min(sleep_hi, wake[k, 1])
             continue
-        dx, dy, dz = base[k, 0] - tip[0], base[k, 1] - tip[1], base[k, 2] - tip[2]
+        dx, dy, dz = base[k, 0] - tx, base[k, 1] - ty, base[k, 2] - tz
         if not screen:  # quick reject: the base's distance to the axis segment
             t = min(max(_dot(dx, dy, dz, ax, ay, az), 0.0), top)
             ex, ey, ez = dx - t * ax, dy - t * ay, dz - t * az
@@ -278,16 +284,18 @@ def _cut_cell(
                 continue
         nx, ny, nz, hi = normal[k, 0], normal[k, 1], normal[k, 2], height[k]
         if screen:  # the clearance bounds every needle's distance, near or far
-            counts[2] += 1
+            screened += 1
             gap = _clearance(dx, dy, dz, nx, ny, nz, ax, ay, az, big_r, r, top, lo, hi)
             sure = max(gap, 0.0)
             wake[k, 0], wake[k, 1] = moved - sure, moved + sure
             sleep_lo, sleep_hi = max(sleep_lo, wake[k, 0]), min(sleep_hi, wake[k, 1])
             if gap > 0.0:
                 continue
-        counts[1] += 1
+        tested += 1
         s = _entry(dx, dy, dz, nx, ny, nz, ax, ay, az, big_r, r, top, lo, hi)
         height[k] = min(hi, s)
+    counts[1] += tested
+    counts[2] += screened
     return sleep_lo, sleep_hi
 
 
