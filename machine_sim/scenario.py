@@ -161,8 +161,12 @@ class ToolpathSpec(Strict):
     def _raster_keys(self) -> ToolpathSpec:
         raster_keys = ("stepover_mm", "pose_spacing_mm", "poses_per_line")
         if self.pattern == "grid":
+            # A key counts as given where it is set to other than its default: a whole dump
+            # of a scenario (a sweep's case) sets every key, to its default.
+            fields = type(self).model_fields
             given = [k for k in (*raster_keys, "raster", "raster_direction")
-                     if k in self.model_fields_set]  # fmt: skip
+                     if k in self.model_fields_set
+                     and getattr(self, k) != fields[k].default]  # fmt: skip
             if given:
                 raise ValueError(
                     f'{", ".join(given)}: a raster\'s keys; expected pattern = "raster" '

@@ -248,12 +248,12 @@ def test_the_spline_solve_equals_the_numpy_solve(surface: str) -> None:
     (both stop once the knots are met to a tenth of 1e-10 mm and 1e-13; a control's scale and
     pseudo-scalar part, which move no point, are not held to that and differ by ~1e-7)."""
     from g4 import _spline
-    from machine_sim.geometry.toolpath import _knot_poses
+    from machine_sim.geometry.toolpath import _At, grid_lines
 
     rng = np.random.default_rng(190)
     patch = PAPER_SURFACES.get(surface) or _part(rng, "rational", 3, 3)
     for n in (5, 9):
-        poses = _knot_poses(patch, n, "both", 0.0, 0.0)[3]
+        poses = _At(patch, grid_lines(n, "both"), 0.0, 0.0, None).knots().poses
         spline = g4.interpolating_spline(poses)
         q0, p0 = poses._leading("test")
         _, _, tq, tp = _dq.dq_normalize(q0, p0)
