@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["finishing_program", "property_program"]
+__all__ = ["finishing_program", "five_axis_words", "property_program", "tcp_program"]
 
 # The tip stays in this box on the part (mm) and the tilt within this range (deg): within the
 # AC trunnion's travel with TCP on (A ±120 deg, Z down to -550 mm) with room to spare.
@@ -40,6 +40,29 @@ def _num(value: float) -> str:
     """A word's value to 4 decimals, ``-0.0000`` printed as ``0.0000``."""
     text = f"{value:.4f}"
     return "0.0000" if text == "-0.0000" else text
+
+
+def five_axis_words(
+    x: np.ndarray, y: np.ndarray, z: np.ndarray, a: np.ndarray, c: np.ndarray
+) -> list[str]:
+    """``X.. Y.. Z.. A.. C..`` for each point, to 4 decimals (mm, deg)."""
+    return [
+        f"X{_num(xi)} Y{_num(yi)} Z{_num(zi)} A{_num(ai)} C{_num(ci)}"
+        for xi, yi, zi, ai, ci in zip(x, y, z, a, c, strict=True)
+    ]
+
+
+def tcp_program(comment: str, body: list[str], *, tolerance_mm: float) -> str:
+    """A program around ``body``: metric, absolute, G94 (``body`` may switch to G93), under
+    ``G64 P<tolerance_mm>``, a machine Z clear of the part, then TCP on (M428) until the end."""
+    header = [
+        f"({comment})",
+        "G21 G90 G94 G17",
+        f"G64 P{_num(tolerance_mm)}",
+        "G0 Z-300.",
+        "M428",
+    ]
+    return "\n".join([*header, *body, "M429", "M30"]) + "\n"
 
 
 @dataclass
@@ -263,13 +286,7 @@ def finishing_program(n_moves: int = 5000, *, seed: int = 0, tolerance_mm: float
     width = 2.0 * _BOX_MM
     per_row = round(width / _FINISH_STEP_MM)
     n_rows = max(2, -(-n_moves // per_row))
-    lines = [
-        f"(machine-sim finishing program, {n_rows} rows of {per_row} moves, seed {seed})",
-        "G21 G90 G94 G17",
-        f"G64 P{_num(tolerance_mm)}",
-        "G0 Z-300.",
-        "M428",
-    ]
+    lines: list[str] = []
     clear = _Z_RANGE_MM[1] + 5.0
     for row in range(n_rows):
         y = -_BOX_MM + width * (row + rng.uniform(-0.1, 0.1) * (0 < row < n_rows - 1)) / (
@@ -288,11 +305,10 @@ def finishing_program(n_moves: int = 5000, *, seed: int = 0, tolerance_mm: float
         lines.append(f"G0 X{_num(x[0])} Y{_num(y)} Z{_num(clear)} A{_num(a[0])} C{_num(c[0])}")
         lines.append(f"G1 Z{_num(z[0])} F{_num(600.0)}")
         moves = [
-            f"G1 X{_num(xi)} Y{_num(y)} Z{_num(zi)} A{_num(ai)} C{_num(ci)}"
-            for xi, zi, ai, ci in zip(x[1:], z[1:], a[1:], c[1:], strict=True)
+            "G1 " + w for w in five_axis_words(x[1:], np.full(per_row, y), z[1:], a[1:], c[1:])
         ]
         moves[0] += f" F{_num(_FINISH_FEED_MM_MIN)}"
         lines.extend(moves)
         lines.append(f"G0 Z{_num(clear)}")
-    lines += ["M429", "M30"]
-    return "\n".join(lines) + "\n"
+    comment = f"machine-sim finishing program, {n_rows} rows of {per_row} moves, seed {seed}"
+    return tcp_program(comment, lines, tolerance_mm=tolerance_mm)
