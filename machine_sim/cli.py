@@ -101,6 +101,30 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     )
 
 
+def _cmd_generate(args: argparse.Namespace) -> int:
+    from pathlib import Path  # noqa: PLC0415
+
+    from machine_sim.programs.standard import write_long_program  # noqa: PLC0415
+
+    if not args.minutes > 0 or args.minutes == float("inf"):
+        print(
+            f"machine-sim: error: --minutes {args.minutes:g}: expected a finite number of "
+            "minutes > 0",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
+    out = Path(args.out)
+    try:
+        n_moves = write_long_program(
+            out, args.minutes, args.seed, kind=args.kind, tolerance_mm=args.tolerance_mm
+        )
+    except OSError as err:
+        print(f"machine-sim: error: --out {out}: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"wrote {out}: {n_moves} feed moves, {args.minutes:g} min programmed")
+    return EXIT_OK
+
+
 def _cmd_post(args: argparse.Namespace) -> int:
     from machine_sim.commands import post_command  # noqa: PLC0415
 
@@ -172,6 +196,44 @@ The machine, servo and feed are the scenario's. --markdown prints the table for 
     ct.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
     ct.add_argument("--quiet", action="store_true", help="no progress bar")
     ct.set_defaults(func=_cmd_cut_table)
+
+
+def _add_generate(sub: Any) -> None:
+    g = sub.add_parser(
+        "generate",
+        help="write a generated program (a production-length finishing program)",
+        description="Write a generated program to a file.",
+    )
+    gsub = g.add_subparsers(dest="program", required=True, metavar="PROGRAM")
+    long = gsub.add_parser(
+        "long",
+        help="a production-length 5-axis finishing program (TCP, G93)",
+        description=(
+            "A zigzag finishing raster over a seeded random part, posted for the AC trunnion "
+            "with TCP (M428) and G93 inverse-time feeds, whose feed moves take MINUTES of "
+            "programmed time (rows, then passes, make the length; the feed, about 1200 "
+            "mm/min, is set to hit the minutes). Example: machine-sim generate long "
+            "--minutes 120 --seed 1 --out out/long.ngc, then: machine-sim run out/long.ngc "
+            "--mode tcp. Runs above 66 minutes are refused by the pipeline today "
+            "(MAX_SERVO_CYCLES)."
+        ),
+    )
+    long.add_argument("--minutes", type=float, required=True, help="programmed time, min (> 0)")
+    long.add_argument("--seed", type=int, default=0, help="the part's and passes' seed (0)")
+    long.add_argument(
+        "--kind",
+        choices=("flat", "tilted", "wavy"),
+        default="tilted",
+        help=(
+            "the random part (tilted: the tool axis stays 18 deg or more off the pole; on wavy "
+            "parts it passes near the pole, where C whirls)"
+        ),
+    )
+    long.add_argument(
+        "--tolerance-mm", type=float, default=0.01, help="the G64 P path tolerance, mm (0.01)"
+    )
+    long.add_argument("--out", required=True, help="the .ngc file to write")
+    long.set_defaults(func=_cmd_generate)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -296,6 +358,8 @@ def _parser() -> argparse.ArgumentParser:
         "precision poses)",
     )
     po.set_defaults(func=_cmd_post)
+
+    _add_generate(sub)
 
     s = sub.add_parser(
         "sweep",

@@ -12,10 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from machine_sim.cli import main
 from machine_sim.errors import ScenarioError
 from machine_sim.machine.model import load_machine
 from machine_sim.programs import parse_ngc, program_poses, programmed_time
-from machine_sim.programs.standard import long_finishing_program, main
+from machine_sim.programs.standard import long_finishing_program
 
 ROOT = Path(__file__).parents[1]
 COMMITTED = ROOT / "scenarios" / "programs" / "long_finish.ngc"
@@ -91,16 +92,16 @@ def test_the_command_line_writes_the_program_and_exits_2_on_bad_minutes(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "sub" / "long.ngc"
-    assert main(["long", "--minutes", "0.5", "--seed", "3", "--out", str(out)]) == 0
+    assert main(["generate", "long", "--minutes", "0.5", "--seed", "3", "--out", str(out)]) == 0
     assert out.read_text(encoding="utf-8") == long_finishing_program(0.5, 3)
-    assert main(["long", "--minutes", "-1", "--out", str(out)]) == 2
+    assert main(["generate", "long", "--minutes", "-1", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "--minutes" in err and "-1" in err and "Traceback" not in err
 
 
 def test_python_m_shows_help() -> None:
     done = subprocess.run(
-        [sys.executable, "-m", "machine_sim.programs.standard", "long", "--help"],
+        [sys.executable, "-m", "machine_sim.cli", "generate", "long", "--help"],
         capture_output=True,
         text=True,
         check=False,

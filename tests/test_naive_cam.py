@@ -10,9 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from utils import time_program_pass
 
-from machine_sim.control.feed import time_pass
-from machine_sim.control.pass_geometry import fine_per_piece
 from machine_sim.machine.kinematics import forward_kinematics
 from machine_sim.machine.model import load_machine
 from machine_sim.programs import parse_ngc, program_path, program_poses
@@ -65,21 +64,6 @@ def _fd_ratio(machine, q: np.ndarray) -> float:
     return max(
         float((np.abs(np.diff(q, n=k, axis=0)) / DT_S**k / lim).max())
         for k, lim in zip((1, 2, 3), lims, strict=True)
-    )
-
-
-def _time(path, machine):
-    """The path timed as `time_passes` times a program's one pass (test_path_blend)."""
-    return time_pass(
-        lambda s: path.evaluate_line(0, s),
-        path.lines.n,
-        machine,
-        path.feed_mm_min,
-        DT_S,
-        lower_bound=False,
-        smooth_joints=path.smooth_joints(0, fine_per_piece(path.lines.n)),
-        rapid=path.rapid,
-        smooth_by_feed=path.mode_blends is not None,
     )
 
 
@@ -147,7 +131,7 @@ def test_q0_reproduces_the_unmerged_run_bit_for_bit(machine, tmp_path: Path) -> 
     direct_path = program_path(
         program_poses(prog, machine), "tcp", path_tolerance=path_tolerance(spec, prog)
     )
-    direct = _time(direct_path, direct_path.poses.machine)
+    direct = time_program_pass(direct_path, direct_path.poses.machine, DT_S)
     np.testing.assert_array_equal(tp.q, direct.q)
     np.testing.assert_array_equal(tp.sigma, direct.sigma)
 

@@ -10,9 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from utils import time_program_pass
 
-from machine_sim.control.feed import time_pass
-from machine_sim.control.pass_geometry import fine_per_piece
 from machine_sim.machine.kinematics import forward_kinematics
 from machine_sim.machine.model import load_machine
 from machine_sim.programs import parse_ngc, program_path, program_poses, read_program
@@ -138,25 +137,10 @@ def test_g61_reproduces_the_exact_stops_bit_for_bit(machine, tmp_path: Path) -> 
     assert path.corner_reason is None and path.mode_blends is None and path.sub == 1
     _, forced = _timed(_scenario("tcp", exact_stops=True), machine)
     plain = program_path(program_poses(read_program(NGC, machine=machine), machine), "tcp")
-    direct = _time(plain, plain.poses.machine)
+    direct = time_program_pass(plain, plain.poses.machine, DT_S)
     for tp in (stopped, forced):
         np.testing.assert_array_equal(tp.q, direct.q)
         np.testing.assert_array_equal(tp.sigma, direct.sigma)
-
-
-def _time(path, machine):
-    """The path timed as `time_passes` times a program's one pass."""
-    return time_pass(
-        lambda s: path.evaluate_line(0, s),
-        path.lines.n,
-        machine,
-        path.feed_mm_min,
-        DT_S,
-        lower_bound=False,
-        smooth_joints=path.smooth_joints(0, fine_per_piece(path.lines.n)),
-        rapid=path.rapid,
-        smooth_by_feed=path.mode_blends is not None,
-    )
 
 
 def _in_blend(path, sigma: np.ndarray) -> np.ndarray:
@@ -200,7 +184,7 @@ def test_seeded_programs_blend_within_each_moves_tolerance(mode: str, seed: int,
     poses = program_poses(prog, machine)
     tol = prog.path_tolerance_mm
     path = _resolved_blends(program_path(poses, mode, path_tolerance=(tol, AXIS_DEG)))
-    tp = _time(path, machine)
+    tp = time_program_pass(path, machine, DT_S)
     reason = path.corner_reason
     assert reason is not None
     assert np.sum(reason == "") >= 10

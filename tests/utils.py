@@ -58,3 +58,23 @@ def reports_with(path: Path, section: str, key: str, value: object) -> tuple[dic
     base = run_scenario(parse_scenario(data, str(path))).report
     data[section][key] = value
     return base, run_scenario(parse_scenario(data, str(path))).report
+
+
+def time_program_pass(path, machine, dt_s: float = 1e-3):
+    """A program path's one pass timed as `machine_sim.run.time_passes` times it: the
+    smooth joints at the planner's fine grid, the rapids, and the speed averaged along the
+    path where the moves' corners are blended in coordinates."""
+    from machine_sim.control.feed import time_pass
+    from machine_sim.control.pass_geometry import fine_per_piece
+
+    return time_pass(
+        lambda s: path.evaluate_line(0, s),
+        path.lines.n,
+        machine,
+        path.feed_mm_min,
+        dt_s,
+        lower_bound=False,
+        smooth_joints=path.smooth_joints(0, fine_per_piece(path.lines.n)),
+        rapid=path.rapid,
+        smooth_by_feed=path.mode_blends is not None,
+    )

@@ -7,24 +7,22 @@ copied).
 * `long_finishing_program`: a 5-axis finishing program of a chosen number of minutes (issue 25):
   a zigzag raster over a seeded random part (`machine_sim.geometry.random_parts`), posted for
   the AC trunnion with TCP (M428) and G93 inverse-time feeds. Write one with
-  ``python -m machine_sim.programs.standard long --minutes 120 --seed 1 --out out/long.ngc``
+  ``machine-sim generate long --minutes 120 --seed 1 --out out/long.ngc``
   (``--help`` for the options). ``scenarios/programs/long_finish.ngc`` is a 1-minute one (seed 1).
 """
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 
-from machine_sim.errors import MachineSimError, ScenarioError
+from machine_sim.errors import ScenarioError
 from machine_sim.geometry.random_parts import PartKind, random_part
 from machine_sim.programs.generate import _num, five_axis_words, tcp_program
 
-__all__ = ["cone_frustum_cl", "long_finishing_program", "main"]
+__all__ = ["cone_frustum_cl", "long_finishing_program", "write_long_program"]
 
 # The long finishing program's defaults: a 6 mm ball-end cutter at about 1 200 mm/min along
 # rows of 48 moves (about 0.85 mm each on the 40 mm part), 20 deg of side tilt (towards +y: C
@@ -180,63 +178,17 @@ def long_finishing_program(
     return tcp_program(comment, body, tolerance_mm=tolerance_mm)
 
 
-def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="python -m machine_sim.programs.standard",
-        description="Write a generated program to a file.",
-    )
-    sub = parser.add_subparsers(dest="program", required=True, metavar="PROGRAM")
-    long = sub.add_parser(
-        "long",
-        help="a production-length 5-axis finishing program (TCP, G93)",
-        description=(
-            "A zigzag finishing raster over a seeded random part, posted for the AC trunnion "
-            "with TCP (M428) and G93 inverse-time feeds, whose feed moves take MINUTES of "
-            "programmed time (rows, then passes, make the length; the feed, about 1200 "
-            "mm/min, is set to hit the minutes). Example: python -m "
-            "machine_sim.programs.standard long --minutes 120 --seed 1 --out out/long.ngc, "
-            "then: machine-sim run out/long.ngc --mode tcp. Runs above 66 minutes are "
-            "refused by the pipeline today (MAX_SERVO_CYCLES)."
-        ),
-    )
-    long.add_argument("--minutes", type=float, required=True, help="programmed time, min (> 0)")
-    long.add_argument("--seed", type=int, default=0, help="the part's and passes' seed (0)")
-    long.add_argument(
-        "--kind",
-        choices=("flat", "tilted", "wavy"),
-        default="tilted",
-        help=(
-            "the random part (tilted: the tool axis stays 18 deg or more off the pole; on wavy "
-            "parts it passes near the pole, where C whirls)"
-        ),
-    )
-    long.add_argument(
-        "--tolerance-mm", type=float, default=0.01, help="the G64 P path tolerance, mm (0.01)"
-    )
-    long.add_argument("--out", type=Path, required=True, help="the .ngc file to write")
-    return parser
-
-
-def main(argv: list[str] | None = None) -> int:
-    """The command line (``--help``); exit 2 naming the option for a bad value."""
-    args = _parser().parse_args(argv)
-    try:
-        text = long_finishing_program(
-            args.minutes, args.seed, kind=args.kind, tolerance_mm=args.tolerance_mm
-        )
-    except MachineSimError as err:
-        print(f"error: --minutes: {err}", file=sys.stderr)
-        return 2
-    try:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text, encoding="utf-8")
-    except OSError as err:
-        print(f"error: --out {args.out}: {err}", file=sys.stderr)
-        return 2
-    n_moves = text.count("\nG1 ")
-    print(f"wrote {args.out}: {n_moves} feed moves, {args.minutes:g} min programmed")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+def write_long_program(
+    path: Path,
+    minutes: float,
+    seed: int = 0,
+    *,
+    kind: PartKind = "tilted",
+    tolerance_mm: float = 0.01,
+) -> int:
+    """Write `long_finishing_program` to ``path`` (its folder made); the number of feed moves.
+    ``machine-sim generate long`` is its command line."""
+    text = long_finishing_program(minutes, seed, kind=kind, tolerance_mm=tolerance_mm)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text, encoding="utf-8")
+    return text.count("\nG1 ")
