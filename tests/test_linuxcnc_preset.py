@@ -77,3 +77,12 @@ def test_a_program_at_the_preset_is_held_to_its_limits(preset) -> None:
     assert 0.95 * 20.0 <= float(np.abs(tp.qd[:, 0]).max()) <= 20.0 * (1.0 + FEASIBLE_RTOL)
     c_peak = float(np.abs(tp.qd[:, 4]).max())
     assert 0.95 * np.radians(30.0) <= c_peak <= np.radians(30.0) * (1.0 + FEASIBLE_RTOL)
+
+
+def test_the_preset_loads_by_its_bare_name_from_python() -> None:
+    """``load_machine("trunnion_ac_linuxcnc")`` finds the packaged preset as scenarios and
+    ``--machine`` do; its limits are the preset's, its chain trunnion_ac's."""
+    preset = load_machine("trunnion_ac_linuxcnc")
+    base = load_machine("trunnion_ac")
+    np.testing.assert_allclose(preset.velocity_max[:3], 20.0, rtol=0, atol=1e-12)
+    assert preset.chain.axis_names == base.chain.axis_names

@@ -241,11 +241,12 @@ def _stretch_tool_geom(
 
 
 def model_file(name: str | Path | None) -> Path:
-    """The MJCF file for ``name``: a packaged model's name (`MODEL_NAMES`) or a path."""
+    """The MJCF file for ``name``: a packaged model's name (`MODEL_NAMES`, or a packaged limits
+    preset such as ``trunnion_ac_linuxcnc``: any ``models/<name>.xml``) or a path."""
     if name is None:
         return DEFAULT_MODEL_PATH
     path = Path(name)
-    if path.suffix == "" and str(name) in MODEL_NAMES:
+    if path.suffix == "" and (MODEL_DIR / f"{name}.xml").is_file():
         return MODEL_DIR / f"{name}.xml"
     return path
 
