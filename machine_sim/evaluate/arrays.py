@@ -164,7 +164,9 @@ def write_arrays(result: RunResult, path: str | Path, *, option: str = "--arrays
         "dt_s": result.dt_s,
         "model_path": result.model_path,
         # The cutter swept for the machined surface (the report's cut.cutter), else None.
-        "cutter": None if result.cut is None else result.cut.as_dict()["cutter"],
+        "cutter": None
+        if result.cut is None
+        else {"label": result.cut.cutter.label, **result.cut.cutter.sizes()},
         "units": units,
     }
     with atomic_path(option, path) as temporary:

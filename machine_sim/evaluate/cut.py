@@ -132,13 +132,7 @@ class CutResult:
         """The report's ``cut`` section (plain JSON)."""
         needles = self.needles
         return {
-            "cutter": {
-                "label": self.cutter.label,
-                "shape": self.cutter.shape,
-                "diameter_mm": self.cutter.diameter_mm,
-                "corner_radius_mm": self.cutter.corner_radius_mm,
-                "flute_length_mm": self.cutter.flute_length_mm,
-            },
+            "cutter": {"label": self.cutter.label, **self.cutter.sizes()},
             "needles": len(needles.base_mm),
             "resolution_mm": self.resolution_mm,
             "allowance_mm": needles.above_mm,

@@ -159,12 +159,7 @@ def write_cut_arrays(cut: CutResult, path: str | Path, *, option: str = "--array
     metadata: dict[str, Any] = {
         "format": CUT_FORMAT,
         "cutter": cut.cutter.label,
-        "cutter_mm": {
-            "shape": cut.cutter.shape,
-            "diameter_mm": cut.cutter.diameter_mm,
-            "corner_radius_mm": cut.cutter.corner_radius_mm,
-            "flute_length_mm": cut.cutter.flute_length_mm,
-        },
+        "cutter_mm": cut.cutter.sizes(),
         "resolution_mm": cut.resolution_mm,
         "allowance_mm": cut.needles.above_mm,
         "below_mm": cut.needles.below_mm,

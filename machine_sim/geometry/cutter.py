@@ -158,6 +158,15 @@ class Cutter:
         text = f"{self.shape} D{self.diameter_mm:g}"
         return f"{text} r{self.corner_radius_mm:g}" if self.shape == "bull" else text
 
+    def sizes(self) -> dict[str, str | float]:
+        """The cutter as a tool table states it (plain JSON): shape and sizes in mm."""
+        return {
+            "shape": self.shape,
+            "diameter_mm": self.diameter_mm,
+            "corner_radius_mm": self.corner_radius_mm,
+            "flute_length_mm": self.flute_length_mm,
+        }
+
     def profile_radius(self, height_mm: np.ndarray) -> np.ndarray:
         """The cutter's radius at ``height_mm`` above the tip along its axis (any shape):
         (R - r) + sqrt(r² - (r - h)²) in the corner (h < r), R above it up to the flute
