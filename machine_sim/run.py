@@ -22,7 +22,6 @@ import numpy as np
 from g4 import G4Error
 from machine_sim._paths import MODEL_DIR
 from machine_sim.control.axis_path import AxisPieces, build_axis_pieces
-from machine_sim.control.cascade import check_rates
 from machine_sim.control.feasibility import KINDS
 from machine_sim.control.feed import TimedPass, time_pass
 from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
@@ -30,6 +29,7 @@ from machine_sim.control.links import link_move
 from machine_sim.control.pass_geometry import fine_per_piece
 from machine_sim.control.sensing import IDEAL, ServoSettings
 from machine_sim.control.servo import SimResult, simulate
+from machine_sim.control.servo_config import scenario_servo
 from machine_sim.errors import (
     FileKeyError,
     InfeasibleScheduleError,
@@ -37,10 +37,7 @@ from machine_sim.errors import (
     ScenarioError,
     UnreachablePoseError,
 )
-from machine_sim.evaluate.circular_test import circular_test_of
-from machine_sim.evaluate.cone_frustum import cone_frustum_of
 from machine_sim.evaluate.error_split import split_errors
-from machine_sim.evaluate.r_test import r_test_of
 from machine_sim.evaluate.report import (
     axis_peaks,
     error_summary,
@@ -49,6 +46,11 @@ from machine_sim.evaluate.report import (
     servo_summary,
 )
 from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
+from machine_sim.evaluate.standard_figures import (
+    circular_test_figures,
+    cone_frustum_figures,
+    r_test_figures,
+)
 from machine_sim.geometry.corner_blend import NO_BLEND, RESOLVED_STEPS
 from machine_sim.geometry.cutter import Cutter
 from machine_sim.geometry.paper_motions import MotionPath, build_motion
@@ -58,7 +60,6 @@ from machine_sim.geometry.surfaces import BezierPatch
 from machine_sim.geometry.toolpath import LineSet, Pieces, build_pieces, precision_poses
 from machine_sim.machine.kinematics import forward_kinematics
 from machine_sim.machine.model import Machine, load_machine
-from machine_sim.machine.servo_schema import ServoSpec
 from machine_sim.programs import (
     ProgramPath,
     e_axis_dev_deg,
@@ -73,8 +74,6 @@ from machine_sim.programs.naive_cam import merge_runs
 from machine_sim.programs.program import PATH_MODE_UNSET, Program
 from machine_sim.programs.tooling import program_cutter
 from machine_sim.scenario import (
-    CircularTestSpec,
-    ConeFrustumSpec,
     ProgramSpec,
     Scenario,
     program_file,
@@ -544,111 +543,6 @@ class _Progress:
             bar.close()
 
 
-def servo_settings(spec: ServoSpec, machine: Machine, where: str) -> ServoSettings:
-    """``[servo]`` on ``machine``: per-axis tables named by the machine's axes, each with the
-    keys of its kind (linear ``_mm``, rotary ``_rev`` / ``_deg``)."""
-    resolution, limit = np.zeros(5), np.full(5, np.inf)
-    if spec.encoder_counts_per_mm is not None:
-        resolution[machine.is_linear] = 1.0 / spec.encoder_counts_per_mm
-    if spec.encoder_counts_per_rev is not None:
-        resolution[~machine.is_linear] = 2.0 * np.pi / spec.encoder_counts_per_rev
-    delay = np.full(5, spec.delay_cycles, dtype=int)
-    gain = np.full(5, spec.position_gain_per_s)
-    bandwidth = np.full(5, spec.velocity_bandwidth_hz)
-    corner = np.full(5, spec.velocity_integral_hz)
-    resonance, backlash = np.zeros(5), np.zeros(5)
-    for name, axis in spec.axes.items():
-        if name not in machine.axis_names:
-            raise FileKeyError(
-                where, f"[servo.axes.{name}]", name, f"an axis of {machine.name}: "
-                + ", ".join(machine.axis_names),
-            )  # fmt: skip
-        k = machine.axis_names.index(name)
-        linear = bool(machine.is_linear[k])
-        wrong = (
-            ("encoder_counts_per_rev", "following_error_limit_deg", "backlash_deg")
-            if linear
-            else ("encoder_counts_per_mm", "following_error_limit_mm", "backlash_mm")
-        )
-        for key in wrong:
-            if getattr(axis, key) is not None:
-                kind = "linear" if linear else "rotary"
-                raise FileKeyError(
-                    where, f"[servo.axes.{name}] {key}", getattr(axis, key),
-                    f"the {'_mm' if linear else '_rev / _deg'} keys of a {kind} axis",
-                )  # fmt: skip
-        counts = axis.encoder_counts_per_mm if linear else axis.encoder_counts_per_rev
-        if counts is not None:
-            resolution[k] = 1.0 / counts if linear else 2.0 * np.pi / counts
-        if axis.delay_cycles is not None:
-            delay[k] = axis.delay_cycles
-        bound = axis.following_error_limit_mm if linear else axis.following_error_limit_deg
-        if bound is not None:
-            limit[k] = bound if linear else np.radians(bound)
-        tuning = (gain, bandwidth, corner, resonance, backlash)
-        _cascade_axis(axis, k, linear, spec, where, name, tuning)
-    return ServoSettings(
-        resolution=resolution,
-        velocity_filter_hz=spec.velocity_filter_hz,
-        delay_cycles=delay,
-        inertia_error=spec.inertia_error,
-        friction_error=spec.friction_error,
-        gravity_feed_forward=spec.gravity_feed_forward,
-        following_error_limit=limit,
-        disturbance_n=np.asarray(spec.disturbance_n, dtype=float),
-        disturbance_hz=spec.disturbance_hz,
-        structure=spec.structure,
-        position_gain_per_s=gain,
-        velocity_bandwidth_hz=bandwidth,
-        velocity_integral_hz=corner,
-        current_bandwidth_hz=spec.current_bandwidth_hz,
-        velocity_feed_forward=_fraction(spec.velocity_feed_forward),
-        acceleration_feed_forward=_fraction(spec.acceleration_feed_forward),
-        friction_feed_forward=spec.friction_feed_forward,
-        resonance_hz=resonance,
-        resonance_damping_ratio=spec.resonance_damping_ratio,
-        backlash=backlash,
-    )
-
-
-def _cascade_axis(
-    axis: Any,
-    k: int,
-    linear: bool,
-    spec: ServoSpec,
-    where: str,
-    name: str,
-    into: tuple[np.ndarray, ...],
-) -> None:
-    """One ``[servo.axes.<name>]``'s cascade tuning and drive mechanics into column ``k`` of
-    ``into`` (gain, bandwidth, corner, resonance, backlash)."""
-    gain, bandwidth, corner, resonance, backlash = into
-    for values, key in (
-        (gain, "position_gain_per_s"),
-        (bandwidth, "velocity_bandwidth_hz"),
-        (corner, "velocity_integral_hz"),
-        (resonance, "resonance_hz"),
-    ):
-        if getattr(axis, key) is not None:
-            values[k] = getattr(axis, key)
-    gap = axis.backlash_mm if linear else axis.backlash_deg
-    if gap is not None:
-        backlash[k] = gap if linear else np.radians(gap)
-    if spec.structure != "cascade":
-        for key in ("resonance_hz", "backlash_mm", "backlash_deg"):
-            if getattr(axis, key) is not None:
-                raise FileKeyError(
-                    where, f"[servo.axes.{name}] {key}", getattr(axis, key),
-                    '[servo] structure = "cascade": the drive mechanics are the cascade\'s '
-                    "(the ideal servo drives a rigid axis)",
-                )  # fmt: skip
-
-
-def _fraction(value: float | None) -> np.ndarray | None:
-    """A feed-forward fraction of ``[servo]`` on every axis (None: the machine file's)."""
-    return None if value is None else np.full(5, float(value))
-
-
 def _corner_blends(path: PassPath) -> dict[str, Any] | None:
     """What the blended corners used of their tolerances: per line, each interior joint's tip
     deviation (mm), tool-axis deviation (deg) and half-width (pieces); for a program with a
@@ -684,27 +578,6 @@ def _corner_blends(path: PassPath) -> dict[str, Any] | None:
 def _kept(reason: np.ndarray) -> dict[str, int]:
     """How many corners keep their exact stop, by reason (`mode_blend.KEPT_REASONS`)."""
     return {str(r): int(np.sum(reason == r)) for r in KEPT_REASONS if r and np.any(reason == r)}
-
-
-def _servo_of(scenario: Scenario, machine: Machine) -> ServoSettings:
-    """The controller of a run: the scenario's ``[servo]`` over the machine file's (its
-    ``[servo]``, or the ``[servo_presets.<name>]`` the scenario's ``preset`` names)."""
-    base, preset = machine.servo_defaults, scenario.servo.preset
-    if preset is not None:
-        if preset not in machine.servo_presets:
-            names = ", ".join(f'"{k}"' for k in machine.servo_presets) or "none"
-            raise FileKeyError(
-                scenario.path, "[servo] preset", preset,
-                f"a preset of {machine.name}'s limits file ([servo_presets.<name>]): {names}",
-            )  # fmt: skip
-        base = machine.servo_presets[preset].over(machine.servo_defaults)
-    settings = servo_settings(scenario.servo.over(base), machine, scenario.path)
-    if settings.cascade:
-        try:
-            check_rates(machine, settings, float(machine.model.opt.timestep))
-        except MachineSimError as exc:
-            raise exc.locate(scenario.path) from None
-    return settings
 
 
 def _follow(
@@ -790,35 +663,6 @@ def _program_errors(path: ProgramPath, sig: dict[str, Any]) -> dict[str, np.ndar
     return {"e_chord_mm": chord, "e_axis_dev_deg": axis_dev}
 
 
-def cone_frustum_figures(spec: ConeFrustumSpec, result: RunResult) -> dict[str, Any]:
-    """The cone frustum's figures of ``[cone_frustum]`` (the polar data left out)."""
-    figures = cone_frustum_of(result, spec)
-    if not figures:
-        raise ScenarioError(
-            f"[cone_frustum]: no cutting sample has its tip at the base's height z = "
-            f"{spec.centre_mm[2]:g} mm; expected the program's turn around the cone there"
-        )
-    del figures["theta_rad"], figures["deviation_mm"]
-    return {"half_angle_deg": spec.half_angle_deg, **figures}
-
-
-def circular_test_figures(spec: CircularTestSpec, result: RunResult) -> dict[str, Any]:
-    """The ISO 230-4 figures of ``[circular_test]`` for each direction (the polar data left out:
-    `evaluate.circular_plot` recomputes it from the result)."""
-    runs = circular_test_of(result, spec)
-    if not runs:
-        raise ScenarioError(
-            f"[circular_test]: no sample of the command runs on the circle of radius "
-            f"{spec.radius_mm:g} mm about {list(spec.centre_mm)} in {spec.plane} at "
-            f"{spec.feed_mm_min:g} mm/min; expected the program's circle and feed"
-        )
-    figures = {
-        direction: {k: v for k, v in run.items() if k not in ("theta_rad", "dr_mm")}
-        for direction, run in runs.items()
-    }
-    return {"plane": spec.plane, "radius_mm": spec.radius_mm, **figures}
-
-
 def _pieces_a_line(scenario: Scenario, path: PassPath) -> int | None:
     """The report's n: the pieces a line of the grid, or of a raster's passes (from its
     step-over and pose spacing); None for a program or a motion."""
@@ -870,15 +714,7 @@ def _report(
     if scenario.cone_frustum is not None:
         report["cone_frustum"] = cone_frustum_figures(scenario.cone_frustum, result)
     if scenario.r_test is not None:
-        figures = r_test_of(result, scenario.r_test)
-        if not figures["sweeps"]:
-            raise ScenarioError(
-                "[r_test]: no rotary axis sweeps in this run; expected a program or motion "
-                "that turns the rotary axes about the held point",
-                context=(scenario.path,),
-            )
-        del figures["deviation_mm"]
-        report["r_test"] = {"point_mm": list(scenario.r_test.point_mm), **figures}
+        report["r_test"] = r_test_figures(scenario.r_test, result, scenario.path)
     report["cut"] = result.cut.as_dict() if result.cut is not None else _no_cut(scenario, result)
     expect = scenario.expect.for_machine(machine.name)
     report["expectations"] = expectations(expect, report, scenario.path)
@@ -901,7 +737,7 @@ def run_scenario(
     if ms.pole_tolerance_deg is not None:
         machine = machine.with_pole_half_angle(np.radians(ms.pole_tolerance_deg))
     dt_s = 1.0 / ms.servo_rate_hz
-    settings = _servo_of(scenario, machine)  # before the path: a bad [servo] fails at once
+    settings = scenario_servo(scenario, machine)  # before the path: a bad [servo] fails at once
     path, surface, frames = build_path(scenario, machine)
     if isinstance(path, ProgramPath):
         machine = path.poses.machine  # holding the program's tool (G43 H)
