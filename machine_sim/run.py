@@ -13,7 +13,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -24,11 +23,9 @@ from machine_sim._paths import MODEL_DIR
 from machine_sim.control.axis_path import AxisPieces, build_axis_pieces
 from machine_sim.control.feasibility import KINDS
 from machine_sim.control.feed import TimedPass, time_pass
-from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
 from machine_sim.control.links import link_move
 from machine_sim.control.pass_geometry import fine_per_piece
-from machine_sim.control.sensing import IDEAL, ServoSettings
-from machine_sim.control.servo import SimResult, simulate
+from machine_sim.control.sensing import ServoSettings
 from machine_sim.control.servo_config import scenario_servo
 from machine_sim.errors import (
     FileKeyError,
@@ -37,7 +34,6 @@ from machine_sim.errors import (
     ScenarioError,
     UnreachablePoseError,
 )
-from machine_sim.evaluate.error_split import split_errors
 from machine_sim.evaluate.report import (
     axis_peaks,
     error_summary,
@@ -45,7 +41,7 @@ from machine_sim.evaluate.report import (
     feed_summary,
     servo_summary,
 )
-from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
+from machine_sim.evaluate.results import RunResult
 from machine_sim.evaluate.standard_figures import (
     circular_test_figures,
     cone_frustum_figures,
@@ -78,6 +74,16 @@ from machine_sim.scenario import (
     Scenario,
     program_file,
 )
+from machine_sim.window import (
+    DEFAULT_WINDOW_CYCLES,
+    BlockCommand,
+    FollowSettings,
+    KeepSignals,
+    WindowSignals,
+    check_window_cycles,
+    follow_blocks,
+    window_errors,
+)
 
 # The most pieces a program's move is cut into for its blends to be resolved (`_subdivided`),
 # and the most fine samples of the schedule that may take: each piece multiplies them.
@@ -88,6 +94,8 @@ __all__ = ["MAX_SERVO_CYCLES", "build_path", "model_path", "run_scenario", "time
 
 PassPath = Pieces | AxisPieces | MotionPath | ProgramPath
 PathWithBlends = TypeVar("PathWithBlends", Pieces, ProgramPath)
+
+_PROGRESS_MIN_S = 10.0  # machine seconds: a shorter run shows no progress bar
 
 MAX_SERVO_CYCLES = 4_000_000
 """The most servo cycles one run may plan: 66 minutes of machine time at 1 kHz. Each cycle
@@ -435,30 +443,18 @@ def time_passes(
     return timed
 
 
-@dataclass
-class _Block:
-    """Commanded samples that the servos follow without a restart."""
-
-    parts: dict[str, list[np.ndarray]] = field(default_factory=dict)
-
-    def add(self, pass_index: int, cutting: np.ndarray | None = None, **series: np.ndarray) -> None:
-        """Append a segment; ``pass_index`` −1 marks a link move (not cutting), and
-        ``cutting`` which samples of a pass cut (default all: a program's rapids do not)."""
-        n = len(series["q"])
-        cut = np.full(n, pass_index >= 0) if cutting is None else np.asarray(cutting, dtype=bool)
-        series = {**series, "cutting": cut}
-        series["pass_index"] = np.full(n, pass_index)
-        for key, values in series.items():
-            self.parts.setdefault(key, []).append(values)
-
-    def cat(self, key: str) -> np.ndarray:
-        return np.concatenate(self.parts[key])
-
-    def __len__(self) -> int:
-        return sum(len(q) for q in self.parts.get("q", []))
-
-
-_SCHEDULE_KEYS = ("feed_mm_s", "limit_ratio", "binding_axis", "binding_kind", "sigma")
+_PASS_FIELDS = {
+    "q": "q",
+    "qd": "qd",
+    "qdd": "qdd",
+    "tip": "tip_mm",
+    "tool_axis": "tool_axis",
+    "feed_mm_s": "feed_mm_s",
+    "limit_ratio": "limit_ratio",
+    "binding_axis": "binding_axis",
+    "binding_kind": "binding_kind",
+    "sigma": "sigma",
+}
 
 
 def _link_schedule(tip_mm: np.ndarray, dt_s: float) -> dict[str, np.ndarray]:
@@ -474,73 +470,82 @@ def _link_schedule(tip_mm: np.ndarray, dt_s: float) -> dict[str, np.ndarray]:
     }
 
 
+def _pass_take(
+    tp: TimedPass, index: int, path: PassPath
+) -> Callable[[int, int], dict[str, np.ndarray]]:
+    """Samples [a, b) of a timed pass as command series (`window.COMMAND_KEYS`): from its
+    compact plan where it has one (`TimedPass.window`), else sliced."""
+
+    def take(a: int, b: int) -> dict[str, np.ndarray]:
+        source = tp.window(a, b) if hasattr(tp, "window") else None
+        out = {
+            key: (getattr(source, name) if source is not None else getattr(tp, name)[a:b])
+            for key, name in _PASS_FIELDS.items()
+        }
+        n = len(out["q"])
+        out["cutting"] = (
+            np.asarray(path.cutting(out["sigma"]), dtype=bool)
+            if isinstance(path, ProgramPath)
+            else np.ones(n, dtype=bool)
+        )
+        out["pass_index"] = np.full(n, index)
+        return out
+
+    return take
+
+
 def _blocks(
     scenario: Scenario, timed: list[TimedPass], machine: Machine, dt_s: float, path: PassPath
-) -> list[_Block]:
+) -> list[BlockCommand]:
     """The passes joined by link moves into blocks (one block unless ``link = "separate"``)."""
-    blocks: list[_Block] = []
-    block = _Block()
+    blocks: list[BlockCommand] = []
+    block = BlockCommand()
     for i, tp in enumerate(timed):
         if i > 0 and scenario.machine.link == "separate":
             blocks.append(block)
-            block = _Block()
+            block = BlockCommand()
         elif i > 0:
             with _located(scenario.path, f"link move before pass {i}"):
                 q, qd, qdd = link_move(
                     machine, timed[i - 1].q[-1], tp.q[0], scenario.machine.retract_mm, dt_s
                 )
             tip, tool_axis = forward_kinematics(machine, q)
-            block.add(
-                -1, q=q, qd=qd, qdd=qdd, tip=tip, tool_axis=tool_axis, **_link_schedule(tip, dt_s)
-            )
-        block.add(
-            i,
-            cutting=path.cutting(tp.sigma) if isinstance(path, ProgramPath) else None,
-            q=tp.q,
-            qd=tp.qd,
-            qdd=tp.qdd,
-            tip=tp.tip_mm,
-            tool_axis=tp.tool_axis,
-            feed_mm_s=tp.feed_mm_s,
-            limit_ratio=tp.limit_ratio,
-            binding_axis=tp.binding_axis,
-            binding_kind=tp.binding_kind,
-            sigma=tp.sigma,
-        )
+            n = len(q)
+            block.add_arrays(
+                {
+                    "q": q, "qd": qd, "qdd": qdd, "tip": tip, "tool_axis": tool_axis,
+                    **_link_schedule(tip, dt_s),
+                    "cutting": np.zeros(n, dtype=bool), "pass_index": np.full(n, -1),
+                }
+            )  # fmt: skip
+        block.add(len(tp.sigma), _pass_take(tp, i, path))
     blocks.append(block)
     return blocks
 
 
 class _Progress:
-    """A tqdm bar per stage over all servo cycles of the run (none when disabled)."""
+    """One bar over the run's machine time, with the time done and an ETA (none when
+    disabled, or for a run shorter than `_PROGRESS_MIN_S`)."""
 
-    def __init__(self, total: int, enabled: bool) -> None:
-        self.total, self.enabled = total, enabled
-        self.bars: dict[str, Any] = {}
-        self.base = 0
+    def __init__(self, total: int, dt_s: float, enabled: bool) -> None:
+        self.bar: Any = None
+        self.dt_s = dt_s
+        if enabled and total * dt_s >= _PROGRESS_MIN_S:
+            from tqdm import tqdm  # noqa: PLC0415  (only on a terminal)
 
-    def callback(self, stage: str) -> Callable[[int, int], None] | None:
-        if not self.enabled:
-            return None
-        from tqdm import tqdm  # noqa: PLC0415  (only on a terminal)
+            self.bar = tqdm(
+                total=round(total * dt_s, 3), desc="machine time", unit="s", leave=False,
+                bar_format="{desc}: {n:.0f}/{total:.0f} s {bar} {elapsed}<{remaining}, {rate_fmt}",
+            )  # fmt: skip
 
-        bar = self.bars.get(stage)
-        if bar is None:
-            bar = tqdm(total=self.total, desc=stage, unit="cycle", unit_scale=True, leave=False)
-            self.bars[stage] = bar
-        base = self.base
-        step = max(1, self.total // 200)
-
-        def update(i: int, n: int) -> None:
-            if i % step == 0 or i == n - 1:
-                bar.n = base + i + 1
-                bar.refresh()
-
-        return update
+    def update(self, samples: int) -> None:
+        if self.bar is not None:
+            self.bar.n = round(samples * self.dt_s, 3)
+            self.bar.refresh()
 
     def close(self) -> None:
-        for bar in self.bars.values():
-            bar.close()
+        if self.bar is not None:
+            self.bar.close()
 
 
 def _corner_blends(path: PassPath) -> dict[str, Any] | None:
@@ -580,87 +585,37 @@ def _kept(reason: np.ndarray) -> dict[str, int]:
     return {str(r): int(np.sum(reason == r)) for r in KEPT_REASONS if r and np.any(reason == r)}
 
 
-def _follow(
-    blocks: list[_Block],
-    machine: Machine,
-    dt_s: float,
-    limits_scale: tuple[float, float, float],
-    progress: bool,
-    settings: ServoSettings = IDEAL,
-) -> tuple[list[AxisReferences], list[SimResult]]:
-    """ruckig references and the servo simulation, block by block."""
-    refs_all: list[AxisReferences] = []
-    sims_all: list[SimResult] = []
-    bars = _Progress(sum(len(b) for b in blocks), progress)
-    try:
-        for b in blocks:
-            refs = jerk_limited_references(
-                machine,
-                b.cat("q"),
-                b.cat("qd"),
-                b.cat("qdd"),
-                dt_s,
-                limits_scale=np.array(limits_scale)[:, None],
-                progress=bars.callback("ruckig"),
-            )
-            sims_all.append(
-                simulate(machine, refs, dt_s, progress=bars.callback("mujoco"), settings=settings)
-            )
-            refs_all.append(refs)
-            bars.base += len(b)
-    finally:
-        bars.close()
-    return refs_all, sims_all
-
-
-def _signals(
-    blocks: list[_Block],
-    refs_all: list[AxisReferences],
-    sims_all: list[SimResult],
-    machine: Machine,
-    dt_s: float,
-) -> dict[str, Any]:
-    """The whole run's axis and tool signals on one timeline."""
-    cat = np.concatenate
-
-    def joined(key: str) -> np.ndarray:
-        return cat([b.cat(key) for b in blocks])
-
-    qdd_cmd = joined("qdd")
-    ref = AxisSignal(*(cat([getattr(r, k) for r in refs_all]) for k in ("q", "qd", "qdd", "jerk")))
-    q_sim, qd_sim, qdd_sim = (cat([getattr(s, k) for s in sims_all]) for k in ("q", "qd", "qdd"))
-    q_cmd = joined("q")
-    torque = cat([s.torque for s in sims_all])
-    return {
-        "drive_effort": torque / np.asarray(machine.force_max),
-        "saturated": cat([s.saturated for s in sims_all]),
-        "velocity_sensed": cat([s.qd_sensed for s in sims_all]),
-        "schedule": {k: joined(k) for k in _SCHEDULE_KEYS},
-        # The tool axis the commanded machine axes give: off the path's inside the pole cone.
-        "tool_axis_of_axes": forward_kinematics(machine, q_cmd)[1],
-        "cutting": joined("cutting"),
-        "pass_index": joined("pass_index"),
-        "axes_cmd": AxisSignal(q_cmd, joined("qd"), qdd_cmd, np.gradient(qdd_cmd, dt_s, axis=0)),
-        "axes_ref": ref,
-        "axes_sim": AxisSignal(q_sim, qd_sim, qdd_sim, np.gradient(qdd_sim, dt_s, axis=0)),
-        "tool_cmd": ToolSignal(joined("tip"), joined("tool_axis")),
-        "tool_ref": ToolSignal(*forward_kinematics(machine, ref.q)),
-        "tool_sim": ToolSignal(
-            cat([s.tool_tip_mm for s in sims_all]), cat([s.tool_axis for s in sims_all])
-        ),
-    }
-
-
-def _program_errors(path: ProgramPath, sig: dict[str, Any]) -> dict[str, np.ndarray]:
+def _program_errors(path: ProgramPath, cmd: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """A program's chord error and tool-axis deviation against what it programmed (NaN where
     the tool does not cut): not the interpolation error of a surface, and named so."""
-    cut = np.flatnonzero(sig["cutting"])
-    sigma = path.move_sigma(sig["schedule"]["sigma"][cut])
-    n = len(sig["cutting"])
+    cut = np.flatnonzero(cmd["cutting"])
+    sigma = path.move_sigma(cmd["sigma"][cut])
+    n = len(cmd["cutting"])
     chord, axis_dev = np.full(n, np.nan), np.full(n, np.nan)
-    chord[cut] = e_chord_mm(path.poses, sig["tool_cmd"].tip_mm[cut], sigma)
-    axis_dev[cut] = e_axis_dev_deg(path.poses, sig["tool_cmd"].tool_axis[cut], sigma)
+    chord[cut] = e_chord_mm(path.poses, cmd["tip"][cut], sigma)
+    axis_dev[cut] = e_axis_dev_deg(path.poses, cmd["tool_axis"][cut], sigma)
     return {"e_chord_mm": chord, "e_axis_dev_deg": axis_dev}
+
+
+def _window_errors(
+    scenario: Scenario, surface: BezierPatch | None, machine: Machine, path: PassPath
+) -> Callable[[WindowSignals], dict[str, np.ndarray]]:
+    """The errors of a stretch of samples: the split (`split_errors`) and, for a program, its
+    chord error and tool-axis deviation."""
+    split = window_errors(
+        surface,
+        clamp=scenario.surface is not None and scenario.surface.clamp,
+        cutter=_contact_cutter(scenario),  # CL poses: the cutter's clearance, not the tip's
+        machine=machine,
+    )
+
+    def errors(w: WindowSignals) -> dict[str, np.ndarray]:
+        out = split(w)
+        if isinstance(path, ProgramPath):
+            out |= _program_errors(path, w.cmd)
+        return out
+
+    return errors
 
 
 def _pieces_a_line(scenario: Scenario, path: PassPath) -> int | None:
@@ -722,11 +677,18 @@ def _report(
 
 
 def run_scenario(
-    scenario: Scenario, *, progress: bool = False, machine: Machine | None = None
+    scenario: Scenario,
+    *,
+    progress: bool = False,
+    machine: Machine | None = None,
+    window_cycles: int = DEFAULT_WINDOW_CYCLES,
 ) -> RunResult:
     """Run one scenario end to end and return everything it computed.
 
-    ``machine`` replaces the scenario's model (tests use it for a machine with other gains)."""
+    ``machine`` replaces the scenario's model (tests use it for a machine with other gains).
+    ``window_cycles``: the servo samples the stages after the feed timing take at a time
+    (`machine_sim.window`); the result does not depend on it beyond rounding."""
+    window_cycles = check_window_cycles(window_cycles, "window_cycles")
     ms = scenario.machine
     model_file = model_path(ms.model, scenario.path)
     if machine is None:
@@ -745,24 +707,22 @@ def run_scenario(
     cutter = _cutter_of(scenario, surface, path)  # a [stock] too fine for memory fails here
     timed = time_passes(scenario, path, machine, dt_s)
     blocks = _blocks(scenario, timed, machine, dt_s, path)
-    with _located(scenario.path, "[machine]"):
-        refs_all, sims_all = _follow(
-            blocks, machine, dt_s, _limits_scale(scenario), progress, settings
-        )
-    sig = _signals(blocks, refs_all, sims_all, machine, dt_s)
-    errors = split_errors(
-        surface,
-        sig["cutting"],
-        sig["pass_index"],
-        sig["tool_cmd"],
-        sig["tool_ref"],
-        sig["tool_sim"],
-        tool_axis_of_axes=sig.pop("tool_axis_of_axes"),
-        clamp=scenario.surface is not None and scenario.surface.clamp,
-        cutter=_contact_cutter(scenario),  # CL poses: the cutter's clearance, not the tip's
+    keep = KeepSignals(np.asarray(machine.force_max, dtype=float))
+    follow = FollowSettings(
+        machine,
+        dt_s,
+        np.array(_limits_scale(scenario))[:, None],
+        settings,
+        window_cycles=window_cycles,
+        errors=_window_errors(scenario, surface, machine, path),
     )
-    if isinstance(path, ProgramPath):
-        errors |= _program_errors(path, sig)
+    bar = _Progress(sum(b.n for b in blocks), dt_s, progress)
+    try:
+        with _located(scenario.path, "[machine]"):
+            follow_blocks(blocks, follow, [keep], bar.update)
+    finally:
+        bar.close()
+    sig, errors = keep.joined()
     result = RunResult(
         scenario=scenario.name,
         method=path.label,

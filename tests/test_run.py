@@ -78,13 +78,13 @@ def _simulate_both_ways(name: str):
 def reports(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
     """Every machine scenario in scenarios/, run once through the command line; its servo is
     simulated both ways (`_simulate_both_ways`, read by the test of that name)."""
-    from machine_sim import run
+    from machine_sim import window
 
     out = tmp_path_factory.mktemp("reports")
     got = {}
     with pytest.MonkeyPatch.context() as mp:
         for name in MACHINE_SCENARIOS:
-            mp.setattr(run, "simulate", _simulate_both_ways(name))
+            mp.setattr(window, "simulate", _simulate_both_ways(name))
             report = out / f"{name.replace('/', '_')}.json"
             scenario = str(ROOT / "scenarios" / name)
             code = main(["run", scenario, "--quiet", "--report", str(report)])
@@ -285,12 +285,12 @@ def test_motion_scenario_has_no_interpolation_error(tmp_path: Path) -> None:
 def test_a_failing_simulation_keeps_its_partial_results(tmp_path: Path, monkeypatch, capsys):
     """A stage that fails (here the servo simulation, made to raise half way) exits 2 with
     the cycle named, and what it computed is saved beside the report."""
-    import machine_sim.run as run_module
+    import machine_sim.window as run_module
     from machine_sim.errors import SimulationError
 
     real = run_module.simulate
 
-    def failing(machine, refs, dt_s, progress=None, settings=None):
+    def failing(machine, refs, dt_s, progress=None, settings=None, **window):
         sim = real(machine, refs, dt_s)
         raise SimulationError("servo simulation: cycle 100, axis X diverged", sim)
 

@@ -125,8 +125,6 @@ def _fraction(value: float | None) -> np.ndarray | None:
     return None if value is None else np.full(5, float(value))
 
 
-
-
 def scenario_servo(scenario: Scenario, machine: Machine) -> ServoSettings:
     """The controller of a run: the scenario's ``[servo]`` over the machine file's (its
     ``[servo]``, or the ``[servo_presets.<name>]`` the scenario's ``preset`` names)."""

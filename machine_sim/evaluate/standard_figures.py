@@ -45,8 +45,6 @@ def circular_test_figures(spec: CircularTestSpec, result: RunResult) -> dict[str
     return {"plane": spec.plane, "radius_mm": spec.radius_mm, **figures}
 
 
-
-
 def r_test_figures(spec: RTestSpec, result: RunResult, where: str) -> dict[str, Any]:
     """The R-test's figures of ``[r_test]`` (the deviation series left out)."""
     figures = r_test_of(result, spec)

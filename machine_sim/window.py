@@ -1,0 +1,499 @@
+"""The run in windows of servo samples (DESIGN.md, "The data flow"; issue 25).
+
+The stages after the feed timing run one window of consecutive servo samples at a time, and
+each carries its state to the next, so that a program of hours is followed in memory bounded
+by the window, not by the program:
+
+1. the command of the window's samples (`BlockCommand`: the timed passes and link moves of a
+   block, sliced; a compact plan evaluates them on demand);
+2. ruckig's references (`jerk_limited_references`), from the state the window before left
+   (its look-ahead reads `lookahead` commands past the window);
+3. the servo simulation (`simulate`), from the MuJoCo and controller state the window before
+   left;
+4. the errors (`split_errors`) of the samples whose context is complete: the contour errors
+   search the path `CONTOUR_WINDOW_MM` of arc length either side of each sample, so a sample's
+   errors are measured once the stages have run that far past it. The rolling `_Signals`
+   buffer keeps what the next window's errors still need and drops the rest;
+5. each finished stretch goes to the sinks (`WindowSink`): the report's online statistics,
+   and, when an output asks for every sample, the whole-run arrays.
+
+A block shorter than a window is one window: the stages see exactly what the all-at-once run
+gave them. Split into windows, the result equals it within rounding (tests/test_window.py):
+the causal stages carry their whole state; the contour search is given its full context.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
+from machine_sim.control.sensing import IDEAL, ServoSettings
+from machine_sim.control.servo import SimResult, simulate
+from machine_sim.errors import MachineSimError
+from machine_sim.evaluate.error_split import split_errors
+from machine_sim.evaluate.metrics import CONTOUR_WINDOW_MM
+from machine_sim.evaluate.results import AxisSignal, ToolSignal
+from machine_sim.machine.kinematics import forward_kinematics
+from machine_sim.machine.model import Machine
+
+__all__ = [
+    "DEFAULT_WINDOW_CYCLES",
+    "BlockCommand",
+    "WindowSignals",
+    "WindowSink",
+    "check_window_cycles",
+    "follow_blocks",
+]
+
+DEFAULT_WINDOW_CYCLES = 1 << 16
+"""Servo samples a window: 65.5 s of machine time at 1 kHz, about 120 MB of signals while the
+stages run; shorter runs are one window."""
+
+# The per-sample command series of a block, in the order `BlockCommand.take` returns them.
+COMMAND_KEYS = (
+    "q",
+    "qd",
+    "qdd",
+    "tip",
+    "tool_axis",
+    "feed_mm_s",
+    "limit_ratio",
+    "binding_axis",
+    "binding_kind",
+    "sigma",
+    "cutting",
+    "pass_index",
+)
+_SCHEDULE_KEYS = ("feed_mm_s", "limit_ratio", "binding_axis", "binding_kind", "sigma")
+# Samples kept either side of a stretch beyond the arc-length context: central differences
+# (jerk, the tip's velocity for the following error) reach one sample.
+_EDGE = 2
+# A stretch whose context has not filled after this many windows (a dwell: the tool at rest
+# for minutes) is measured with what there is; its contour search then sees the path up to
+# that far, which at rest is the path itself.
+_MAX_WINDOWS_BUFFERED = 4
+
+
+def check_window_cycles(value: object, flag: str = "--window-cycles") -> int:
+    """A window size from the command line or a caller: a whole number of samples >= 2."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 2:
+        raise MachineSimError(
+            f"{flag} = {value!r}: expected a whole number of servo cycles >= 2 "
+            f"(default {DEFAULT_WINDOW_CYCLES:,})"
+        )
+    return int(value)
+
+
+@dataclass
+class _Part:
+    start: int  # first sample of the part in its block
+    n: int
+    take: Callable[[int, int], dict[str, np.ndarray]]  # the part's samples [a, b)
+
+
+@dataclass
+class BlockCommand:
+    """The commanded samples a block's servos follow without a restart: timed passes and the
+    link moves between them, concatenated, each sliced on demand."""
+
+    parts: list[_Part] = field(default_factory=list)
+
+    @property
+    def n(self) -> int:
+        return sum(p.n for p in self.parts)
+
+    def add(self, n: int, take: Callable[[int, int], dict[str, np.ndarray]]) -> None:
+        self.parts.append(_Part(self.n, n, take))
+
+    def add_arrays(self, series: dict[str, np.ndarray]) -> None:
+        """A part held whole (a link move: short)."""
+        n = len(series["q"])
+        self.add(n, lambda a, b: {k: v[a:b] for k, v in series.items()})
+
+    def take(self, i0: int, i1: int) -> dict[str, np.ndarray]:
+        """The command series of samples [i0, i1) of the block (`COMMAND_KEYS`)."""
+        pieces: list[dict[str, np.ndarray]] = []
+        for p in self.parts:
+            a, b = max(i0, p.start), min(i1, p.start + p.n)
+            if a < b:
+                pieces.append(p.take(a - p.start, b - p.start))
+        if len(pieces) == 1:
+            return pieces[0]
+        return {k: np.concatenate([s[k] for s in pieces]) for k in COMMAND_KEYS}
+
+
+@dataclass
+class WindowSignals:
+    """Every per-sample signal of a stretch of samples, ``offset`` the first's index in the
+    run, ``owned`` the samples the stretch reports (the others are context either side)."""
+
+    offset: int
+    owned: slice
+    cmd: dict[str, np.ndarray]
+    refs: AxisReferences
+    sim: SimResult
+    axes_cmd: AxisSignal
+    axes_sim: AxisSignal
+    tool_ref: ToolSignal
+    errors: dict[str, np.ndarray]
+
+    def __len__(self) -> int:
+        return len(self.cmd["q"])
+
+    def series(self) -> dict[str, Any]:
+        """The `RunResult` fields of the stretch (its ``**sig`` part and errors)."""
+        c = self.cmd
+        return {
+            "drive_effort": None,  # set by the caller: it knows the drive limits
+            "saturated": self.sim.saturated,
+            "velocity_sensed": self.sim.qd_sensed,
+            "schedule": {k: c[k] for k in _SCHEDULE_KEYS},
+            "cutting": c["cutting"],
+            "pass_index": c["pass_index"],
+            "axes_cmd": self.axes_cmd,
+            "axes_ref": AxisSignal(self.refs.q, self.refs.qd, self.refs.qdd, self.refs.jerk),
+            "axes_sim": self.axes_sim,
+            "tool_cmd": ToolSignal(c["tip"], c["tool_axis"]),
+            "tool_ref": self.tool_ref,
+            "tool_sim": ToolSignal(self.sim.tool_tip_mm, self.sim.tool_axis),
+        }
+
+
+class WindowSink(Protocol):
+    def window(self, signals: WindowSignals) -> None: ...
+
+
+ErrorFunction = Callable[..., dict[str, np.ndarray]]
+
+
+def _accepts(function: Callable[..., Any], name: str) -> bool:
+    return name in inspect.signature(function).parameters
+
+
+@dataclass
+class _Buffer:
+    """The rolling signals of a block: from sample ``start`` to what the stages produced."""
+
+    start: int = 0
+    cmd: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    ref: list[AxisReferences] = field(default_factory=list)
+    sim: list[SimResult] = field(default_factory=list)
+    joined: dict[str, Any] | None = None
+
+    def append(self, cmd: dict[str, np.ndarray], refs: AxisReferences, sim: SimResult) -> None:
+        for k, v in cmd.items():
+            self.cmd.setdefault(k, []).append(v)
+        self.ref.append(refs)
+        self.sim.append(sim)
+        self.joined = None
+
+    def arrays(self) -> dict[str, Any]:
+        """The buffer joined (cached until the next append or drop)."""
+        if self.joined is None:
+            self.joined = {
+                "cmd": {k: _cat(v) for k, v in self.cmd.items()},
+                "ref": _cat_refs(self.ref),
+                "sim": _cat_sims(self.sim),
+            }
+            # Keep the joined arrays as the buffer's one part: joined once, sliced after.
+            self.cmd = {k: [v] for k, v in self.joined["cmd"].items()}
+            self.ref, self.sim = [self.joined["ref"]], [self.joined["sim"]]
+        return self.joined
+
+    def drop_before(self, index: int) -> None:
+        """Forget the samples before ``index`` (a block sample index)."""
+        k = index - self.start
+        if k <= 0:
+            return
+        j = self.arrays()
+        self.cmd = {key: [v[k:]] for key, v in j["cmd"].items()}
+        self.ref = [_slice_refs(j["ref"], k, None)]
+        self.sim = [_slice_sim(j["sim"], k, None)]
+        self.start = index
+        self.joined = None
+
+
+def _cat(parts: Sequence[np.ndarray]) -> np.ndarray:
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+
+_REF_FIELDS = ("q", "qd", "qdd", "jerk", "target_clamped")
+_SIM_FIELDS = ("q", "qd", "qdd", "torque", "tool_tip_mm", "tool_axis", "saturated", "qd_sensed")
+
+
+def _cat_refs(parts: Sequence[AxisReferences]) -> AxisReferences:
+    if len(parts) == 1:
+        return parts[0]
+    f = {k: np.concatenate([getattr(p, k) for p in parts]) for k in _REF_FIELDS}
+    return AxisReferences(t_s=np.arange(len(f["q"])) * parts[0].dt_s, dt_s=parts[0].dt_s, **f)
+
+
+def _slice_refs(r: AxisReferences, a: int | None, b: int | None) -> AxisReferences:
+    f = {k: getattr(r, k)[a:b] for k in _REF_FIELDS}
+    return AxisReferences(t_s=np.arange(len(f["q"])) * r.dt_s, dt_s=r.dt_s, **f)
+
+
+def _cat_sims(parts: Sequence[SimResult]) -> SimResult:
+    if len(parts) == 1:
+        return parts[0]
+    f = {k: np.concatenate([getattr(p, k) for p in parts]) for k in _SIM_FIELDS}
+    return SimResult(
+        t_s=np.arange(len(f["q"])) * parts[0].dt_s,
+        dt_s=parts[0].dt_s,
+        axis_names=parts[0].axis_names,
+        **f,
+    )
+
+
+def _slice_sim(s: SimResult, a: int | None, b: int | None) -> SimResult:
+    f = {k: getattr(s, k)[a:b] for k in _SIM_FIELDS}
+    return SimResult(t_s=np.arange(len(f["q"])) * s.dt_s, dt_s=s.dt_s, axis_names=s.axis_names, **f)
+
+
+def _arc(tip_mm: np.ndarray) -> np.ndarray:
+    return np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(tip_mm, axis=0), axis=1))))
+
+
+def _context_end(arcs: Sequence[np.ndarray], done: int) -> int:
+    """The end (exclusive, a buffer index) of the samples from ``done`` on whose forward
+    context is complete: `CONTOUR_WINDOW_MM` of every path after them in the buffer, one more
+    sample for the segment the window's edge cuts, and `_EDGE` samples for differences."""
+    end = len(arcs[0]) - _EDGE
+    for arc in arcs:
+        end = min(end, int(np.searchsorted(arc, arc[-1] - CONTOUR_WINDOW_MM, side="left")) - 1)
+    return max(end, done)
+
+
+def _context_start(arcs: Sequence[np.ndarray], done: int) -> int:
+    """The first buffer index that the samples from ``done`` on still need: the backward
+    counterpart of `_context_end`."""
+    start = max(done - _EDGE, 0)
+    if done >= len(arcs[0]):
+        return start
+    for arc in arcs:
+        first = int(np.searchsorted(arc, arc[done] - CONTOUR_WINDOW_MM, side="left")) - 1
+        start = min(start, max(first, 0))
+    return start
+
+
+@dataclass
+class FollowSettings:
+    """What the stages after the feed timing need of the run."""
+
+    machine: Machine
+    dt_s: float
+    limits_scale: np.ndarray  # (3, 1): velocity, acceleration, jerk
+    settings: ServoSettings = IDEAL
+    window_cycles: int = DEFAULT_WINDOW_CYCLES
+    errors: ErrorFunction | None = None  # (signals dict) -> error series of the stretch
+
+
+def _windows(n: int, size: int) -> Iterator[tuple[int, int]]:
+    for i0 in range(0, n, size):
+        yield i0, min(n, i0 + size)
+
+
+def _stage_windows(size: int, n: int, carry_ok: bool) -> int:
+    """The stages' window: the block whole where a stage cannot carry its state."""
+    return size if carry_ok else max(n, 1)
+
+
+def follow_blocks(
+    blocks: Sequence[BlockCommand],
+    fs: FollowSettings,
+    sinks: Sequence[WindowSink],
+    progress: Callable[[int], None] | None = None,
+) -> int:
+    """Follow every block window by window; each finished stretch goes to every sink.
+    ``progress(samples)`` after each window. Returns the run's sample count."""
+    carry_ok = _accepts(jerk_limited_references, "carry") and _accepts(simulate, "carry")
+    offset = 0
+    for block in blocks:
+        _follow_block(block, fs, sinks, offset, carry_ok, progress)
+        offset += block.n
+    return offset
+
+
+def _follow_block(
+    block: BlockCommand,
+    fs: FollowSettings,
+    sinks: Sequence[WindowSink],
+    offset: int,
+    carry_ok: bool,
+    progress: Callable[[int], None] | None,
+) -> None:
+    n = block.n
+    size = _stage_windows(fs.window_cycles, n, carry_ok)
+    lookahead = int(getattr(_jerk_module(), "JERK_LOOKAHEAD_CYCLES", 0)) if carry_ok else 0
+    buf = _Buffer()
+    jerk_carry: Any = None
+    servo_carry: Any = None
+    done = 0  # block samples before `done` have gone to the sinks
+    waiting = 0  # windows produced since the last stretch went out
+    for i0, i1 in _windows(n, size):
+        cmd = block.take(i0, min(n, i1 + lookahead))
+        if carry_ok:
+            refs = jerk_limited_references(
+                fs.machine, cmd["q"], cmd["qd"], cmd["qdd"], fs.dt_s,
+                limits_scale=fs.limits_scale, carry=jerk_carry, n_out=i1 - i0,
+                cycle_offset=offset + i0,
+            )  # fmt: skip
+            jerk_carry = refs.carry
+            sim = simulate(
+                fs.machine, refs, fs.dt_s, settings=fs.settings, carry=servo_carry,
+                cycle_offset=offset + i0,
+            )  # fmt: skip
+            servo_carry = sim.carry
+        else:
+            refs = jerk_limited_references(
+                fs.machine, cmd["q"], cmd["qd"], cmd["qdd"], fs.dt_s, limits_scale=fs.limits_scale
+            )
+            sim = simulate(fs.machine, refs, fs.dt_s, settings=fs.settings)
+        buf.append({k: v[: i1 - i0] for k, v in cmd.items()}, refs, sim)
+        waiting += 1
+        j = buf.arrays()
+        arcs = (
+            _arc(j["cmd"]["tip"]),
+            _arc(forward_kinematics(fs.machine, j["ref"].q)[0]),
+        )
+        local_done = done - buf.start
+        if i1 == n:
+            end = len(arcs[0])
+        else:
+            end = _context_end(arcs, local_done)
+            if end <= local_done:
+                if waiting < _MAX_WINDOWS_BUFFERED:
+                    continue  # at rest: wait for the path to move on
+                end = len(arcs[0]) - _EDGE
+        start = _context_start(arcs, local_done)
+        stretch = _stretch(buf, fs, start, len(arcs[0]), slice(local_done - start, end - start))
+        stretch.offset = offset + buf.start + start
+        for sink in sinks:
+            sink.window(stretch)
+        done = buf.start + end
+        waiting = 0
+        if progress is not None:
+            progress(offset + done)
+        if i1 < n:
+            buf.drop_before(buf.start + _context_start(arcs, end))
+
+
+def _jerk_module() -> Any:
+    from machine_sim.control import jerk_limit  # noqa: PLC0415
+
+    return jerk_limit
+
+
+def _stretch(buf: _Buffer, fs: FollowSettings, lo: int, hi: int, owned: slice) -> WindowSignals:
+    """Samples [lo, hi) of the buffer as a stretch with its errors."""
+    j = buf.arrays()
+    cmd = {k: v[lo:hi] for k, v in j["cmd"].items()}
+    refs = _slice_refs(j["ref"], lo, hi)
+    sim = _slice_sim(j["sim"], lo, hi)
+    dt = fs.dt_s
+    # The jerk by central differences over the stretch, its first and last samples one-sided:
+    # at the run's ends as the all-at-once run has them, elsewhere outside what it owns.
+    axes_cmd = AxisSignal(cmd["q"], cmd["qd"], cmd["qdd"], _gradient(cmd["qdd"], dt))
+    axes_sim = AxisSignal(sim.q, sim.qd, sim.qdd, _gradient(sim.qdd, dt))
+    tool_ref = ToolSignal(*forward_kinematics(fs.machine, refs.q))
+    out = WindowSignals(0, owned, cmd, refs, sim, axes_cmd, axes_sim, tool_ref, {})
+    if fs.errors is not None:
+        out.errors = fs.errors(out)
+    return out
+
+
+def _gradient(values: np.ndarray, dt_s: float) -> np.ndarray:
+    if len(values) < 2:
+        return np.zeros_like(values)
+    return np.gradient(values, dt_s, axis=0)
+
+
+def window_errors(
+    surface: Any, clamp: bool, cutter: Any, machine: Machine
+) -> Callable[[WindowSignals], dict[str, np.ndarray]]:
+    """The error split of a stretch (`split_errors`), every sample of it."""
+
+    def errors(w: WindowSignals) -> dict[str, np.ndarray]:
+        c = w.cmd
+        return split_errors(
+            surface,
+            c["cutting"],
+            c["pass_index"],
+            ToolSignal(c["tip"], c["tool_axis"]),
+            w.tool_ref,
+            ToolSignal(w.sim.tool_tip_mm, w.sim.tool_axis),
+            tool_axis_of_axes=forward_kinematics(machine, c["q"])[1],
+            clamp=clamp,
+            cutter=cutter,
+        )
+
+    return errors
+
+
+@dataclass
+class KeepSignals:
+    """The sink that keeps every sample: the owned part of each stretch, joined at the end
+    into the whole run's signals (what `RunResult` holds), for the outputs that need every
+    sample (a recording, --arrays, the plots, the cut, the standard tests)."""
+
+    force_max: np.ndarray
+    parts: list[dict[str, Any]] = field(default_factory=list)
+
+    def window(self, signals: WindowSignals) -> None:
+        own = signals.owned
+        series = signals.series()
+        part: dict[str, Any] = {}
+        for key, value in series.items():
+            part[key] = _owned(value, own)
+        part["errors"] = {k: v[own] for k, v in signals.errors.items()}
+        part["drive_effort"] = signals.sim.torque[own] / self.force_max
+        self.parts.append(part)
+
+    def joined(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """The run's signals (`RunResult` fields) and its error series."""
+        if not self.parts:
+            raise MachineSimError("the run produced no samples")
+        sig = _join([{k: v for k, v in p.items() if k != "errors"} for p in self.parts])
+        errors = {
+            k: np.concatenate([p["errors"][k] for p in self.parts]) for k in self.parts[0]["errors"]
+        }
+        return sig, errors
+
+
+def _owned(value: Any, own: slice) -> Any:
+    if value is None:
+        return None
+    if isinstance(value, np.ndarray):
+        return value[own]
+    if isinstance(value, dict):
+        return {k: v[own] for k, v in value.items()}
+    if isinstance(value, AxisSignal):
+        return AxisSignal(value.q[own], value.qd[own], value.qdd[own], value.jerk[own])
+    if isinstance(value, ToolSignal):
+        return ToolSignal(value.tip_mm[own], value.tool_axis[own])
+    raise TypeError(type(value))
+
+
+def _join(parts: list[dict[str, Any]]) -> dict[str, Any]:
+    first = parts[0]
+    out: dict[str, Any] = {}
+    for key, value in first.items():
+        values = [p[key] for p in parts]
+        if isinstance(value, np.ndarray):
+            out[key] = _cat(values)
+        elif isinstance(value, dict):
+            out[key] = {k: _cat([v[k] for v in values]) for k in value}
+        elif isinstance(value, AxisSignal):
+            out[key] = AxisSignal(
+                *(_cat([getattr(v, f) for v in values]) for f in ("q", "qd", "qdd", "jerk"))
+            )
+        elif isinstance(value, ToolSignal):
+            out[key] = ToolSignal(
+                _cat([v.tip_mm for v in values]), _cat([v.tool_axis for v in values])
+            )
+    return out
