@@ -44,6 +44,17 @@ value named) or a stage that could not go on (the cycle and axis named, partial 
 """
 
 
+def _whole_at_least_2(text: str) -> int:
+    """An argparse type: a whole number >= 2 (a bad one exits 2 naming the flag and value)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a whole number >= 2") from None
+    if value < 2:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a whole number >= 2")
+    return value
+
+
 def _cmd_table(args: argparse.Namespace) -> int:
     from machine_sim.commands import table_command  # noqa: PLC0415
 
@@ -69,6 +80,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         surface_plot=args.surface_plot,
         surface_out=args.surface_out,
         quiet=args.quiet,
+        window_cycles=args.window_cycles,
     )
 
 
@@ -214,8 +226,8 @@ def _add_generate(sub: Any) -> None:
             "programmed time (rows, then passes, make the length; the feed, about 1200 "
             "mm/min, is set to hit the minutes). Example: machine-sim generate long "
             "--minutes 120 --seed 1 --out out/long.ngc, then: machine-sim run out/long.ngc "
-            "--mode tcp. Runs above 66 minutes are refused by the pipeline today "
-            "(MAX_SERVO_CYCLES)."
+            "--mode tcp (a run without --rrd or --arrays keeps its report only, in memory "
+            "bounded by its window)."
         ),
     )
     long.add_argument("--minutes", type=float, required=True, help="programmed time, min (> 0)")
@@ -321,6 +333,14 @@ def _parser() -> argparse.ArgumentParser:
         metavar="FILE",
         help="with a [tool]: the simulated machine's machined surface as a mesh, .stl or .ply "
         "(the PLY carries each vertex's deviation and colour)",
+    )
+    r.add_argument(
+        "--window-cycles",
+        type=_whole_at_least_2,
+        metavar="N",
+        help="servo cycles the stages after the feed timing take at a time (default 65536, "
+        "65.5 s at 1 kHz): a long program runs in memory bounded by the window; without "
+        "--rrd, --arrays or a plot only the report is kept. The results do not depend on it",
     )
     r.add_argument("--quiet", action="store_true", help="no summary table or progress bar")
     r.set_defaults(func=_cmd_run)

@@ -130,6 +130,7 @@ def run_command(
     surface_plot: str | None = None,
     surface_out: str | None = None,
     quiet: bool = False,
+    window_cycles: int | None = None,
 ) -> int:
     """``machine-sim run``: exit 0 when every expectation holds, 1 when one fails."""
     scenario = load_input(scenario_file, mode=mode, order=order, machine=machine)
@@ -143,9 +144,15 @@ def run_command(
     show = not quiet
     t0 = time.perf_counter()
     from machine_sim.run import run_scenario  # noqa: PLC0415  (mujoco, ruckig: on demand)
+    from machine_sim.window import DEFAULT_WINDOW_CYCLES  # noqa: PLC0415
 
     try:
-        result = run_scenario(scenario, progress=show and sys.stderr.isatty())
+        result = run_scenario(
+            scenario,
+            progress=show and sys.stderr.isatty(),
+            keep_for=tuple(flag for flag, value in (*named[::2], *plots) if value),
+            window_cycles=DEFAULT_WINDOW_CYCLES if window_cycles is None else window_cycles,
+        )
     except SimulationError as exc:
         base = Path(report_path or arrays or f"{scenario.name}.json")
         raise _keep_partial(scenario, exc, base) from None

@@ -41,7 +41,7 @@ from machine_sim.evaluate.report import (
     feed_summary,
     servo_summary,
 )
-from machine_sim.evaluate.results import RunResult
+from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
 from machine_sim.evaluate.standard_figures import (
     circular_test_figures,
     cone_frustum_figures,
@@ -90,18 +90,41 @@ from machine_sim.window import (
 _MAX_PIECES_A_MOVE = 16
 _MAX_FINE_SAMPLES = 2**19
 
-__all__ = ["MAX_SERVO_CYCLES", "build_path", "model_path", "run_scenario", "time_passes"]
+__all__ = [
+    "KEPT_BYTES_PER_CYCLE",
+    "PLAN_BYTES_PER_CYCLE",
+    "build_path",
+    "model_path",
+    "run_scenario",
+    "time_passes",
+]
 
 PassPath = Pieces | AxisPieces | MotionPath | ProgramPath
 PathWithBlends = TypeVar("PathWithBlends", Pieces, ProgramPath)
 
 _PROGRESS_MIN_S = 10.0  # machine seconds: a shorter run shows no progress bar
 
-MAX_SERVO_CYCLES = 4_000_000
-"""The most servo cycles one run may plan: 66 minutes of machine time at 1 kHz. Each cycle
-holds about 90 float64 values in the result and a few hundred bytes more while the stages
-run, so the bound keeps a run within a few GiB; a run estimated above it is refused before
-any stage allocates."""
+PLAN_BYTES_PER_CYCLE = 64
+"""What the feed timing holds per servo cycle of a run it plans (the path parameter at every
+sample and the planner's per-sample work), the bound on any run's length by memory."""
+KEPT_BYTES_PER_CYCLE = 1800
+"""What one servo cycle costs when every sample is kept (the result's ~90 float64 series and
+the copies the outputs make of them): for a recording, full-rate arrays, a plot, the cut or
+a standard test. A run that keeps only its report holds a window's worth."""
+_MEMORY_SHARE = 0.75  # of the machine's physical memory a run may plan to hold
+
+
+def memory_budget_bytes() -> float:
+    """The memory a run may plan to hold: `_MEMORY_SHARE` of this machine's physical memory."""
+    import os  # noqa: PLC0415
+
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # not a POSIX system: assume 8 GiB
+        total = 8 * 1024**3
+    return _MEMORY_SHARE * float(total)
+
+
 # The estimate samples each piece at this many points: the chord length it gives is a lower
 # bound of the arc length, so an estimate over the bound is certainly over it.
 _ESTIMATE_SAMPLES_PER_PIECE = 8
@@ -344,36 +367,59 @@ def path_tolerance(spec: ProgramSpec, program: Program) -> tuple[np.ndarray, flo
     return tol, spec.path_axis_tolerance_deg
 
 
-def _check_size(scenario: Scenario, path: PassPath) -> None:
-    """Refuse a run whose cutting alone would take more than `MAX_SERVO_CYCLES` at the
-    commanded feed, before any stage allocates per-cycle arrays."""
+def _size_error(
+    where: str, cycles: float, dt_s: float, keep_for: tuple[str, ...], advice: str
+) -> ScenarioError | None:
+    """The error for a run of at least ``cycles`` servo cycles that would not fit in memory
+    (None if it fits): its plan, and with ``keep_for`` (the outputs that need every sample)
+    every sample, against `memory_budget_bytes`."""
+    per_cycle = PLAN_BYTES_PER_CYCLE + (KEPT_BYTES_PER_CYCLE if keep_for else 0)
+    need, budget = cycles * per_cycle, memory_budget_bytes()
+    if need <= budget:
+        return None
+    hours = cycles * dt_s / 3600.0
+    held = f"keeping every sample for {', '.join(keep_for)}" if keep_for else "its plan"
+    drop = (
+        f"leave out {', '.join(keep_for)} (the report alone is kept in windows) or "
+        if keep_for
+        else ""
+    )
+    return ScenarioError(
+        f"{where}: at least {cycles:,.0f} servo cycles ({hours:,.1f} h of machine time); "
+        f"{held} needs about {need / 1024**3:,.1f} GiB, expected at most "
+        f"{budget / 1024**3:,.1f} GiB ({_MEMORY_SHARE:.0%} of this machine's memory): "
+        f"{drop}{advice}"
+    )
+
+
+def _check_size(scenario: Scenario, path: PassPath, keep_for: tuple[str, ...]) -> None:
+    """Refuse, before any stage allocates, a run that would not fit in memory (`_size_error`):
+    its servo cycles estimated from below, by the programmed time or the chord length at the
+    commanded feed."""
     ms = scenario.machine
+    dt_s = 1.0 / ms.servo_rate_hz
     if isinstance(path, ProgramPath):
         seconds = programmed_time(path.poses).total_s
-        cycles = seconds * ms.servo_rate_hz
-        if cycles > MAX_SERVO_CYCLES:
-            raise ScenarioError(
-                f"[program] path = {scenario.program.path!r}: its F words ask for "  # type: ignore[union-attr]
-                f"{seconds:,.0f} s, at least {cycles:,.0f} servo cycles at servo_rate_hz = "
-                f"{ms.servo_rate_hz:g}; expected at most {MAX_SERVO_CYCLES:,}: split the program",
-                context=(scenario.path,),
-            )
-        return
-    n = path.lines.n
-    sigma = np.linspace(0.0, n, _ESTIMATE_SAMPLES_PER_PIECE * n + 1)
-    length_mm = 0.0
-    for line in range(len(path.lines.along)):
-        tip = path.evaluate_line(line, sigma)[0]
-        length_mm += float(np.linalg.norm(np.diff(tip, axis=0), axis=1).sum())
-    cycles = length_mm / (ms.feed_mm_min / 60.0) * ms.servo_rate_hz
-    if cycles > MAX_SERVO_CYCLES:
-        raise ScenarioError(
-            f"[machine] feed_mm_min = {ms.feed_mm_min:g}, servo_rate_hz = {ms.servo_rate_hz:g}: "
-            f"the {length_mm:.1f} mm of cutting would take at least {cycles:,.0f} servo cycles "
-            f"(about {cycles * 1e3 / 1024**3:.1f} GiB); expected at most {MAX_SERVO_CYCLES:,}: "
-            "raise feed_mm_min, lower servo_rate_hz or cut fewer passes",
-            context=(scenario.path,),
+        where = f"[program] path = {scenario.program.path!r}: its F words ask for {seconds:,.0f} s"  # type: ignore[union-attr]
+        error = _size_error(where, seconds * ms.servo_rate_hz, dt_s, keep_for, "split the program")
+    else:
+        n = path.lines.n
+        sigma = np.linspace(0.0, n, _ESTIMATE_SAMPLES_PER_PIECE * n + 1)
+        length_mm = 0.0
+        for line in range(len(path.lines.along)):
+            tip = path.evaluate_line(line, sigma)[0]
+            length_mm += float(np.linalg.norm(np.diff(tip, axis=0), axis=1).sum())
+        cycles = length_mm / (ms.feed_mm_min / 60.0) * ms.servo_rate_hz
+        where = (
+            f"[machine] feed_mm_min = {ms.feed_mm_min:g}, servo_rate_hz = "
+            f"{ms.servo_rate_hz:g}: the {length_mm:.1f} mm of cutting would take"
         )
+        error = _size_error(
+            where, cycles, dt_s, keep_for,
+            "raise feed_mm_min, lower servo_rate_hz or cut fewer passes",
+        )  # fmt: skip
+    if error is not None:
+        raise error.locate(scenario.path)
 
 
 def _limits_scale(scenario: Scenario) -> tuple[float, float, float]:
@@ -389,7 +435,13 @@ def _smooth_joints(path: PassPath, line: int) -> np.ndarray | None:
 
 
 def time_passes(
-    scenario: Scenario, path: PassPath, machine: Machine, dt_s: float, *, lower_bound: bool = True
+    scenario: Scenario,
+    path: PassPath,
+    machine: Machine,
+    dt_s: float,
+    *,
+    lower_bound: bool = True,
+    keep_for: tuple[str, ...] = (),
 ) -> list[TimedPass]:
     """Each pass timed by feed (and scheduled), the pole axis continued from the pass before (with
     ``lower_bound`` false, without computing the lower bound: benchmarks time the plan)."""
@@ -433,13 +485,14 @@ def time_passes(
                 raise
         pole_prev = float(tp.q[-1, machine.pole_axis])
         timed.append(tp)
-        if sum(len(t.q) for t in timed) > MAX_SERVO_CYCLES:
-            raise ScenarioError(
-                f"the scheduled passes 0 to {line} already take more than {MAX_SERVO_CYCLES:,} "
-                "servo cycles: the feed schedule slows far below [machine] feed_mm_min here; "
-                "see the README's section on the pole",
-                context=(scenario.path,),
-            )
+        error = _size_error(
+            f"the scheduled passes 0 to {line} take",
+            sum(len(t.sigma) for t in timed), dt_s, keep_for,
+            "the feed schedule slows far below [machine] feed_mm_min here (see the README's "
+            "section on the pole), or the program is longer than this machine can hold",
+        )  # fmt: skip
+        if error is not None:
+            raise error.locate(scenario.path)
     return timed
 
 
@@ -633,8 +686,12 @@ def _report(
     machine: Machine,
     timed: list[TimedPass],
     path: PassPath,
-    settings: ServoSettings,
+    n_samples: int,
+    parts: dict[str, Any],
 ) -> dict[str, Any]:
+    """The run's report; ``parts`` are its per-sample statistics (`_whole_parts`, or the
+    online summary's), ``result`` the run (its arrays only read by the standard tests and
+    the cut, which keep every sample)."""
     ms = scenario.machine
     report: dict[str, Any] = {
         "scenario": scenario.name,
@@ -645,15 +702,12 @@ def _report(
         "feed_scheduling": ms.feed_scheduling,
         "servo_rate_hz": ms.servo_rate_hz,
         "limits_scale": dict(zip(KINDS, _limits_scale(scenario), strict=True)),
-        "samples": len(result.t_s),
+        "samples": n_samples,
         "passes": len(timed),
-        "cycle_time_s": float(result.t_s[-1] + result.dt_s),
+        "cycle_time_s": float(n_samples * result.dt_s),
         "cutting_time_s": float(sum(tp.cycle_time_s for tp in timed)),
         "cutting_time_unscheduled_s": float(sum(tp.cycle_time_unscheduled_s for tp in timed)),
-        "errors": error_summary(result),
-        "axes": axis_peaks(result, machine, _limits_scale(scenario)),
-        "feed": feed_summary(result, timed, scenario.machine.feed_planner, machine),
-        "servo": servo_summary(result, machine, settings),
+        **parts,
         "programmed_time_s": (
             programmed_time(path.poses).total_s if isinstance(path, ProgramPath) else None
         ),
@@ -682,12 +736,17 @@ def run_scenario(
     progress: bool = False,
     machine: Machine | None = None,
     window_cycles: int = DEFAULT_WINDOW_CYCLES,
+    keep_for: tuple[str, ...] | None = None,
 ) -> RunResult:
     """Run one scenario end to end and return everything it computed.
 
     ``machine`` replaces the scenario's model (tests use it for a machine with other gains).
     ``window_cycles``: the servo samples the stages after the feed timing take at a time
-    (`machine_sim.window`); the result does not depend on it beyond rounding."""
+    (`machine_sim.window`); the result does not depend on it beyond rounding.
+    ``keep_for``: the outputs that need every sample, named for the memory check (default:
+    this result's arrays); empty, the run keeps only its report (a long program: memory
+    bounded by the window) and the result's per-sample arrays are empty. A cut or a
+    standard test keeps every sample whatever it says."""
     window_cycles = check_window_cycles(window_cycles, "window_cycles")
     ms = scenario.machine
     model_file = model_path(ms.model, scenario.path)
@@ -703,11 +762,26 @@ def run_scenario(
     path, surface, frames = build_path(scenario, machine)
     if isinstance(path, ProgramPath):
         machine = path.poses.machine  # holding the program's tool (G43 H)
-    _check_size(scenario, path)
     cutter = _cutter_of(scenario, surface, path)  # a [stock] too fine for memory fails here
-    timed = time_passes(scenario, path, machine, dt_s)
+    keep_for = _kept_for(scenario, cutter, keep_for)
+    _check_size(scenario, path, keep_for)
+    timed = time_passes(scenario, path, machine, dt_s, keep_for=keep_for)
     blocks = _blocks(scenario, timed, machine, dt_s, path)
-    keep = KeepSignals(np.asarray(machine.force_max, dtype=float))
+    result_fields: dict[str, Any] = {
+        "scenario": scenario.name,
+        "method": path.label,
+        "dt_s": dt_s,
+        "surface": surface,
+        "precision_poses": frames,
+        "model_path": str(model_file),
+        "axis_names": machine.axis_names,
+        "tool_length_mm": machine.tool_length_mm,
+    }
+    summary = None if keep_for else _online_summary(machine, settings, result_fields)
+    keep = None
+    if keep_for or summary is None:
+        keep = KeepSignals(np.asarray(machine.force_max, dtype=float))
+    sinks = [s for s in (keep, summary) if s is not None]
     follow = FollowSettings(
         machine,
         dt_s,
@@ -719,22 +793,12 @@ def run_scenario(
     bar = _Progress(sum(b.n for b in blocks), dt_s, progress)
     try:
         with _located(scenario.path, "[machine]"):
-            follow_blocks(blocks, follow, [keep], bar.update)
+            n_samples = follow_blocks(blocks, follow, sinks, bar.update)
     finally:
         bar.close()
-    sig, errors = keep.joined()
+    sig, errors = keep.joined() if keep is not None else _no_signals()
     result = RunResult(
-        scenario=scenario.name,
-        method=path.label,
-        dt_s=dt_s,
-        t_s=np.arange(len(sig["cutting"])) * dt_s,
-        surface=surface,
-        precision_poses=frames,
-        errors=errors,
-        model_path=str(model_file),
-        axis_names=machine.axis_names,
-        tool_length_mm=machine.tool_length_mm,
-        **sig,
+        t_s=np.arange(len(sig["cutting"])) * dt_s, errors=errors, **result_fields, **sig
     )
     if cutter is not None:
         from machine_sim.evaluate.cut import cut_run  # noqa: PLC0415  (numba: on demand)
@@ -750,8 +814,69 @@ def run_scenario(
                 stages=stock.stages,
             )
         result = dataclasses.replace(result, cut=cut)
-    report = _report(scenario, result, machine, timed, path, settings)
+    if summary is not None:
+        parts = summary.parts(timed, ms.feed_planner, machine, _limits_scale(scenario), settings)
+    else:
+        parts = _whole_parts(
+            result, timed, ms.feed_planner, machine, _limits_scale(scenario), settings
+        )
+    report = _report(scenario, result, machine, timed, path, n_samples, parts)
     return dataclasses.replace(result, report=report)
+
+
+def _whole_parts(
+    result: RunResult,
+    timed: list[TimedPass],
+    planner: str,
+    machine: Machine,
+    limits_scale: tuple[float, float, float],
+    settings: ServoSettings,
+) -> dict[str, Any]:
+    """The report's per-sample statistics from the whole run's arrays."""
+    return {
+        "errors": error_summary(result),
+        "axes": axis_peaks(result, machine, limits_scale),
+        "feed": feed_summary(result, timed, planner, machine),
+        "servo": servo_summary(result, machine, settings),
+    }
+
+
+def _kept_for(
+    scenario: Scenario, cutter: Cutter | None, keep_for: tuple[str, ...] | None
+) -> tuple[str, ...]:
+    """What keeps every sample of the run: the outputs asked for, and the scenario's cut and
+    standard tests, which read the whole run."""
+    named = ("run_scenario's result",) if keep_for is None else tuple(keep_for)
+    sections = (
+        ("[stock] (the cut)", cutter is not None),
+        ("[circular_test]", scenario.circular_test is not None),
+        ("[cone_frustum]", scenario.cone_frustum is not None),
+        ("[r_test]", scenario.r_test is not None),
+    )
+    return named + tuple(name for name, present in sections if present)
+
+
+def _online_summary(machine: Machine, settings: ServoSettings, fields: dict[str, Any]) -> Any:
+    """The sink that keeps the report's statistics online (`evaluate.online`), or None
+    where that form is not available (every sample is kept instead)."""
+    try:
+        from machine_sim.evaluate.online import SummarySink  # noqa: PLC0415
+    except ImportError:
+        return None
+    return SummarySink(machine, settings, fields)
+
+
+def _no_signals() -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """The per-sample fields of a result that kept only its report: no samples."""
+    z3, z5 = np.zeros((0, 3)), np.zeros((0, 5))
+    axes = AxisSignal(z5, z5, z5, z5)
+    tool = ToolSignal(z3, z3)
+    sig = {
+        "cutting": np.zeros(0, dtype=bool), "pass_index": np.zeros(0, dtype=int),
+        "tool_cmd": tool, "tool_ref": tool, "tool_sim": tool,
+        "axes_cmd": axes, "axes_ref": axes, "axes_sim": axes,
+    }  # fmt: skip
+    return sig, {}
 
 
 def _run_cutter(scenario: Scenario, path: PassPath | None) -> Cutter | None:

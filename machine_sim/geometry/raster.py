@@ -49,8 +49,9 @@ __all__ = ["MAX_RASTER_POSES", "RasterLines", "raster_lines"]
 _ALONG = 513
 _CROSS = 513
 MAX_RASTER_POSES = 250_000
-"""The most precision poses a raster may have (passes × poses a pass): a run far past the
-servo-cycle bound (`machine_sim.run.MAX_SERVO_CYCLES`) at any feed the machines reach."""
+"""The most precision poses a raster may have (passes × poses a pass): a run far past what a
+run can hold in memory (`machine_sim.run.PLAN_BYTES_PER_CYCLE`) at any feed the machines
+reach."""
 
 
 @dataclass(frozen=True)
