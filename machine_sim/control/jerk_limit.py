@@ -57,6 +57,19 @@ What this stage does not do
 - ruckig does not enforce travel limits; the references' travel is checked here after the run
   (overshoot at a corner can leave the travel although the commands do not).
 
+Windows
+-------
+A long run is followed window by window (``carry``, ``n_out``): each call returns the references
+of its first ``n_out`` commands and the tracker's state after them, a `JerkCarry` (each axis's
+ruckig state, its on-path flag and its last rendezvous, and the last target, from which the next
+window's first step is tested). The next call continues from it, so that the windows' references
+joined are those of one call over all the commands, bit for bit. The commands past ``n_out`` are
+look-ahead: the rendezvous search reads commands ahead of the cycle (observed at most 1023
+samples on the scenarios of ``scenarios/``, ``fast_pass``), and where no later command can be
+reached it aims at the block's last one. That reach has no bound, so the call does not guess: if
+the search must read past the commands given (and they do not end the block, ``block_end``) it
+raises `JerkLookaheadShort`, and the caller passes more (`jerk_limited_window` does so).
+
 Units: the public arrays are mm and rad (mm/s, rad/s, ...); ruckig works in SI (m, rad), as it
 is tuned for values of order one.
 """
@@ -86,7 +99,14 @@ from machine_sim.control.feasibility import KINDS
 from machine_sim.errors import CycleError, MachineSimError
 from machine_sim.machine.model import Machine
 
-__all__ = ["AxisReferences", "jerk_limited_references"]
+__all__ = [
+    "JERK_LOOKAHEAD_CYCLES",
+    "AxisReferences",
+    "JerkCarry",
+    "JerkLookaheadShort",
+    "jerk_limited_references",
+    "jerk_limited_window",
+]
 
 _N_AXES = 5  # X, Y, Z and two rotary axes
 _STAGE = "jerk limiter"  # the stage named in its errors
@@ -100,6 +120,65 @@ _CLAMP_MARGIN = 1e-12
 # reports durations to ~1e-15 relative.
 _ON_TIME = 1e-9
 _PROGRESS_EVERY = 1000  # cycles between progress calls: a smooth bar at little cost
+# Command samples a window should be given past its last output sample: twice the farthest the
+# rendezvous search read on the scenarios of scenarios/ (1023 samples, fast_pass, whose commands
+# are not feasible). A search that must read farther raises `JerkLookaheadShort`.
+JERK_LOOKAHEAD_CYCLES = 2048
+
+
+class JerkLookaheadShort(RuntimeError):
+    """The rendezvous search of a window must read a command past those given: call again with
+    at least ``needed`` command samples past the window's ``n_out`` (``given`` were), from the
+    same carry. Not a user error: the windowed pipeline's signal to pass more look-ahead."""
+
+    def __init__(self, cycle: int, needed: int, given: int) -> None:
+        self.cycle, self.needed, self.given = cycle, needed, given
+        super().__init__(
+            f"jerk limiter: cycle {cycle}: the rendezvous search reads {needed} command samples "
+            f"past the window, {given} given; pass more look-ahead"
+        )
+
+
+class _ReadsPast(Exception):
+    """Raised inside the tracker: cycle ``cycle`` must read the command at local ``sample``,
+    beyond those given."""
+
+    def __init__(self, cycle: int, sample: int) -> None:
+        super().__init__(cycle, sample)
+        self.cycle, self.sample = cycle, sample
+
+
+@dataclass(frozen=True, eq=False)
+class JerkCarry:
+    """The jerk limiter's state after a window's last output sample: the next window continues
+    from it as one call over all the commands would (`jerk_limited_references`, ``carry``).
+
+    Attributes
+    ----------
+    cycle : int
+        The cycle the next window starts at (its ``cycle_offset``): one past the last output.
+    state_si : ndarray, shape (3, 5)
+        Reference position, velocity and acceleration at cycle ``cycle - 1``, SI (m, rad, m/s,
+        ...): the state each axis's ruckig plans its next cycle from.
+    target_si : ndarray, shape (3, 5)
+        ruckig's target at cycle ``cycle - 1`` (the command, its velocity and acceleration
+        clamped), SI: the next window's first commanded step is tested from it.
+    on_path : ndarray of bool, shape (5,)
+        Which axes follow their command exactly (copied, not asked of ruckig).
+    rendezvous : ndarray of int, shape (5,)
+        Each axis's last rendezvous cycle if it lies after ``cycle`` (its next search tries it
+        first), else −1.
+    """
+
+    cycle: int
+    state_si: np.ndarray
+    target_si: np.ndarray
+    on_path: np.ndarray
+    rendezvous: np.ndarray
+
+    def __post_init__(self) -> None:
+        freeze_fields(self, ("state_si", "target_si"))
+        freeze_fields(self, ("on_path", "rendezvous"), dtype=None)
 
 
 @dataclass(frozen=True, eq=False)
@@ -116,12 +195,16 @@ class AxisReferences:
         Reference position, velocity and acceleration at the samples (mm, mm/s, mm/s², rad, ...).
     jerk : ndarray, shape (N, 5)
         Mean jerk over the cycle ending at each sample, ``(qdd[i] - qdd[i-1]) / dt_s``; 0 at
-        sample 0, which no cycle precedes. Never above the jerk limit in magnitude.
+        the first sample of a run, which no cycle precedes (a window continuing a carry has
+        the cycle's real jerk there). Never above the jerk limit in magnitude.
     target_clamped : ndarray of bool, shape (N, 5)
         True where the commanded velocity or acceleration of that sample was outside the limits
         and was clamped before it became ruckig's target.
     dt_s : float
         Servo period, s.
+    carry : JerkCarry or None
+        The limiter's state after the last sample, from which a next window continues; None
+        for references not made by the limiter or cut short by an error.
     """
 
     t_s: np.ndarray
@@ -131,6 +214,7 @@ class AxisReferences:
     jerk: np.ndarray
     target_clamped: np.ndarray
     dt_s: float
+    carry: JerkCarry | None = None
 
     @classmethod
     def from_arrays(
@@ -140,6 +224,10 @@ class AxisReferences:
         qdd: np.ndarray,
         dt_s: float,
         target_clamped: np.ndarray | None = None,
+        *,
+        cycle_offset: int = 0,
+        qdd_before: np.ndarray | None = None,
+        carry: JerkCarry | None = None,
     ) -> AxisReferences:
         """References from position, velocity, acceleration ``(N, 5)``; jerk by differences.
 
@@ -151,23 +239,35 @@ class AxisReferences:
             Servo period, s.
         target_clamped : array_like of bool, shape (N, 5), optional
             Default all False.
+        cycle_offset : int
+            The cycle of the first sample: ``t_s = (cycle_offset + i) * dt_s``.
+        qdd_before : array_like, shape (5,), optional
+            The acceleration of the sample before the first (a window's): ``jerk[0]`` is the
+            difference to it; without it ``jerk[0]`` is 0.
+        carry : JerkCarry, optional
+            The limiter's state after the last sample.
         """
         q, qd, qdd = (np.asarray(a, dtype=float) for a in (q, qd, qdd))
         jerk = np.zeros_like(qdd)
-        jerk[1:] = np.diff(qdd, axis=0) / dt_s
+        if qdd_before is None:
+            jerk[1:] = np.diff(qdd, axis=0) / dt_s
+        elif len(qdd):
+            before = np.asarray(qdd_before, dtype=float).reshape(1, _N_AXES)
+            jerk[:] = np.diff(np.concatenate((before, qdd)), axis=0) / dt_s
         clamped = (
             np.zeros(q.shape, dtype=bool)
             if target_clamped is None
             else np.array(target_clamped, dtype=bool)
         )
         return cls(
-            t_s=np.arange(q.shape[0]) * dt_s,
+            t_s=np.arange(cycle_offset, cycle_offset + q.shape[0]) * dt_s,
             q=q,
             qd=qd,
             qdd=qdd,
             jerk=jerk,
             target_clamped=clamped,
             dt_s=float(dt_s),
+            carry=carry,
         )
 
     def __post_init__(self) -> None:
@@ -248,8 +348,12 @@ class _AxisLimiter:
         cols: tuple[list[float], list[float], list[float]],
         dt_s: float,
         failure: Callable[[int, int, RuckigFailure], CycleError],
+        block_end: bool,
     ) -> None:
         self.axis, self.cols, self.dt_s, self.failure = axis, cols, dt_s, failure
+        # True if the last command in ``cols`` is the block's last: the search may stop there.
+        # Otherwise reading past it raises `_ReadsPast` (the window needs more look-ahead).
+        self.block_end = block_end
         self.names = (name,)  # the name of ruckig's DoF 0 in its messages
         self.otg = ruckig.Ruckig(1)
         self.traj = ruckig.Trajectory(1)
@@ -332,6 +436,8 @@ class _AxisLimiter:
         bad, stride = i, 1
         hint = self.last_rendezvous
         if hint > i:
+            if hint > last:  # a hint from a window given more look-ahead than this one
+                raise _ReadsPast(i, hint)
             if self._plan(i, hint, strict=False):
                 if not self._plan(i, hint - 1, strict=False):
                     return hint
@@ -339,10 +445,16 @@ class _AxisLimiter:
                 return self._bisect(i, bad, good)
             bad = hint
         while True:
-            target = min(last, bad + stride)
+            target = bad + stride
+            if target > last:
+                if not self.block_end:
+                    raise _ReadsPast(i, target)
+                target = last
             if self._plan(i, target, strict=False):
                 return self._bisect(i, bad, target)
             if target == last:
+                if not self.block_end:
+                    raise _ReadsPast(i, target + 2 * stride)  # where the doubling goes next
                 return -1
             bad, stride = target, 2 * stride
 
@@ -445,6 +557,10 @@ def jerk_limited_references(
     *,
     limits_scale: float | np.ndarray | None = None,
     progress: Callable[[int, int], object] | None = None,
+    carry: JerkCarry | None = None,
+    n_out: int | None = None,
+    block_end: bool | None = None,
+    cycle_offset: int = 0,
 ) -> AxisReferences:
     """Track commanded axis states with ruckig, one servo cycle ahead, within the axis limits.
 
@@ -454,7 +570,8 @@ def jerk_limited_references(
         Supplies the velocity, acceleration and jerk limits and the travel.
     q_cmd, qd_cmd, qdd_cmd : array_like, shape (N, 5)
         Commanded axis positions, velocities and accelerations at the servo period
-        (mm, mm/s, mm/s² for X, Y, Z; rad, rad/s, rad/s² for A, C). N >= 1.
+        (mm, mm/s, mm/s² for X, Y, Z; rad, rad/s, rad/s² for A, C). N >= 1. In a window: from
+        its first sample on, with look-ahead past ``n_out``.
     dt_s : float
         Servo period, s (default 1 kHz).
     limits_scale : float or array_like, optional
@@ -462,34 +579,120 @@ def jerk_limited_references(
         jerk; columns X, Y, Z, A, C. A number scales all, ``(5,)`` scales per axis, ``(3, 1)``
         per kind (e.g. ``[[1], [1], [0.1]]`` tightens only jerk).
     progress : callable, optional
-        Called as ``progress(i, n)`` every 1000 cycles and once at the end, for a progress bar.
+        Called as ``progress(i, n)`` every 1000 cycles and once at the end, for a progress bar
+        (``n`` the samples returned, ``i`` counted from the first).
+    carry : JerkCarry, optional
+        The state after the window before (its references' ``carry``): reference 0 is the
+        tracker's step from it, not the command. Default: start on the command.
+    n_out : int, optional
+        Return the references of the first ``n_out`` commands only (1 <= n_out <= N); the
+        commands after them are look-ahead for the rendezvous search (`JERK_LOOKAHEAD_CYCLES`).
+        Default all N.
+    block_end : bool, optional
+        Whether the last command given is the last of the block the servos follow (the search
+        may aim there, as a call over the whole block does). Default: True without ``n_out``,
+        False with it.
+    cycle_offset : int
+        The cycle of the first command (with a carry: ``carry.cycle``); ``t_s`` and the errors
+        count from it.
 
     Returns
     -------
     AxisReferences
-        ``q[0], qd[0], qdd[0]`` equal the commands; later samples equal them to ~1e-10 mm
-        wherever the commands keep within the limits.
+        Without a carry ``q[0], qd[0], qdd[0]`` equal the commands; later samples equal them
+        to ~1e-10 mm wherever the commands keep within the limits. ``carry`` holds the state
+        after the last sample. Windows joined equal one call over all their commands, bit for
+        bit (module docstring).
 
     Raises
     ------
     MachineSimError
-        Inputs of the wrong shape, a bad ``dt_s`` or ``limits_scale``.
+        Inputs of the wrong shape, a bad ``dt_s``, ``limits_scale``, ``n_out``,
+        ``cycle_offset`` or a carry of another cycle.
     CycleError
         A command is NaN or infinite, ruckig raises or returns an error, or the references leave
-        the travel; the message names the cycle, the axis and the values, and ``partial`` holds
-        the `AxisReferences` computed up to (not including) the failing cycle.
+        the travel; the message names the cycle (counted from ``cycle_offset``), the axis and the
+        values, and ``partial`` holds the `AxisReferences` computed up to (not including) the
+        failing cycle.
+    JerkLookaheadShort
+        The rendezvous search must read past the commands given (only with ``block_end``
+        False): call again with more look-ahead.
     """
     commands, dt_s = _checked_commands(q_cmd, qd_cmd, qdd_cmd, dt_s)
     n = commands[0].shape[0]
-    tracker = _Tracker(machine, commands, dt_s, _axis_limits(machine, limits_scale))
-    tracker.run(progress)
-    refs = tracker.partial(tracker.n_run)
-    if tracker.nonfinite is not None:
-        raise nonfinite_state_error(_STAGE, "cmd", commands, tracker.nonfinite, machine, dt_s, refs)
+    ends = n_out is None if block_end is None else bool(block_end)
+    n_out = _checked_window(n, n_out, carry, cycle_offset)
+    window = _Window(n_out, ends, carry, int(cycle_offset))
+    tracker = _Tracker(machine, commands, dt_s, _axis_limits(machine, limits_scale), window)
+    try:
+        tracker.run(progress)
+    except _ReadsPast as short:
+        raise JerkLookaheadShort(
+            cycle_offset + short.cycle, short.sample + 1 - n_out, n - n_out
+        ) from None
+    refs = tracker.partial(tracker.n_loop, with_carry=True)
+    if tracker.nonfinite is not None and tracker.nonfinite[0] < n_out:
+        raise _shifted(
+            nonfinite_state_error(_STAGE, "cmd", commands, tracker.nonfinite, machine, dt_s, refs),
+            cycle_offset,
+            dt_s,
+        )
     if progress is not None:
-        progress(n, n)
-    _check_reference_travel(machine, refs)
+        progress(n_out, n_out)
+    _check_reference_travel(machine, refs, cycle_offset)
     return refs
+
+
+def jerk_limited_window(
+    machine: Machine,
+    commands: Callable[[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]],
+    i0: int,
+    i1: int,
+    n_block: int,
+    dt_s: float = 1e-3,
+    *,
+    carry: JerkCarry | None = None,
+    limits_scale: float | np.ndarray | None = None,
+    progress: Callable[[int, int], object] | None = None,
+    lookahead: int = JERK_LOOKAHEAD_CYCLES,
+    cycle_offset: int = 0,
+) -> AxisReferences:
+    """The references of samples ``[i0, i1)`` of a block of ``n_block``, with as much look-ahead
+    as the rendezvous search reads: `jerk_limited_references` over ``commands(i0, e)``,
+    ``e = min(i1 + lookahead, n_block)``, called again with the look-ahead doubled (at least
+    what it asked for) while it raises `JerkLookaheadShort`.
+
+    ``commands(a, b)`` returns the commanded ``q, qd, qdd`` ``(b - a, 5)`` of block samples
+    ``[a, b)``; ``carry`` is the state after sample ``i0 - 1`` (None for ``i0 = 0``);
+    ``cycle_offset`` is the block's first cycle in the run (errors and ``t_s`` count from it).
+    """
+    if not 0 <= i0 < i1 <= n_block:
+        raise MachineSimError(
+            f"window [{i0}, {i1}) of a block of {n_block} samples; expected 0 <= i0 < i1 <= n_block"
+        )
+    if lookahead < 0:
+        raise MachineSimError(f"lookahead = {lookahead!r}: expected a number of cycles >= 0")
+    while True:
+        end = min(i1 + lookahead, n_block)
+        q, qd, qdd = commands(i0, end)
+        try:
+            return jerk_limited_references(
+                machine,
+                q,
+                qd,
+                qdd,
+                dt_s,
+                limits_scale=limits_scale,
+                progress=progress,
+                carry=carry,
+                n_out=i1 - i0,
+                block_end=end == n_block,
+                cycle_offset=cycle_offset + i0,
+            )
+        except JerkLookaheadShort as short:
+            if end == n_block:  # not reached: the whole block's commands were given
+                raise
+            lookahead = max(2 * lookahead, short.needed, 1)
 
 
 def _checked_commands(
@@ -505,11 +708,41 @@ def _checked_commands(
     return (q_cmd, qd_cmd, qdd_cmd), checked_period(dt_s)
 
 
+def _checked_window(n: int, n_out: int | None, carry: JerkCarry | None, cycle_offset: int) -> int:
+    """``n_out`` (default ``n``) once it, ``cycle_offset`` and the carry are seen to fit."""
+    if not isinstance(cycle_offset, int | np.integer) or cycle_offset < 0:
+        raise MachineSimError(f"cycle_offset = {cycle_offset!r}: expected an integer cycle >= 0")
+    if carry is not None and carry.cycle != cycle_offset:
+        raise MachineSimError(
+            f"carry: the state before cycle {carry.cycle}, but this window starts at cycle "
+            f"{cycle_offset} (cycle_offset); expected the carry of the window just before"
+        )
+    if n_out is None:
+        return n
+    if not isinstance(n_out, int | np.integer) or not 1 <= n_out <= n:
+        raise MachineSimError(
+            f"n_out = {n_out!r}: expected an integer from 1 to {n}, the commands given"
+        )
+    return int(n_out)
+
+
+@dataclass(frozen=True)
+class _Window:
+    """Which part of the commands a call follows: the first ``n_out``, from ``carry`` (or on
+    the command), at cycle ``offset``; ``block_end`` if the commands end the block."""
+
+    n_out: int
+    block_end: bool
+    carry: JerkCarry | None
+    offset: int
+
+
 class _Tracker:
     """One run of the limiter: the targets in SI, one `_AxisLimiter` per axis, the references.
 
     The commands are followed up to (not including) the first sample that is not finite,
-    ``nonfinite`` (sample, axis), or to the end if there is none: ``n_run`` samples.
+    ``nonfinite`` (sample, axis), or to the end if there is none: ``n_run`` samples, of which the
+    first ``n_loop`` (at most the window's ``n_out``) are output; the rest is look-ahead.
     """
 
     def __init__(
@@ -518,27 +751,33 @@ class _Tracker:
         commands: tuple[np.ndarray, np.ndarray, np.ndarray],
         dt_s: float,
         limits: np.ndarray,
+        window: _Window,
     ) -> None:
         q_cmd, qd_cmd, qdd_cmd = commands
         n = q_cmd.shape[0]
         self.n, self.dt_s, self.axis_names = n, dt_s, machine.axis_names
+        self.window = window
         self.si = si = machine.si_per_unit  # m/mm for X, Y, Z; 1 for A, C
         v_max, a_max, j_max = limits * si
         # First cycle whose command is not finite: run up to it, then report it (keeping the rest).
         self.nonfinite = first_nonfinite_state(q_cmd, qd_cmd, qdd_cmd)
         self.n_run = n_run = n if self.nonfinite is None else self.nonfinite[0]
+        self.n_loop = n_loop = min(n_run, window.n_out)
         p_si = q_cmd * si
         v_si, a_si, self.clamped = _clamp_targets(qd_cmd * si, qdd_cmd * si, v_max, a_max, j_max)
         self.targets_si = p_si, v_si, a_si
         # Reference 0 is the command (start on the path with a matching state; a start velocity
-        # or acceleration outside the limits is clamped like every target). If sample 0 is not
-        # finite there is nothing to start from, and the partial results are empty.
-        self.ref = np.zeros((3, n, _N_AXES))  # position, velocity, acceleration (SI)
-        if n_run > 0:
+        # or acceleration outside the limits is clamped like every target), or the step from a
+        # window's carry. If sample 0 is not finite there is nothing to start from, and the
+        # partial results are empty.
+        self.ref = np.zeros((3, window.n_out, _N_AXES))  # position, velocity, acceleration (SI)
+        carry = window.carry
+        if n_run > 0 and carry is None:
             self.ref[:, 0] = p_si[0], v_si[0], a_si[0]
         # One single-axis ruckig per axis (module docstring). Per-axis columns of targets as
         # Python floats, wrapped in a one-element list only for the cycles that ask ruckig (a
         # list per sample up front was hundreds of thousands of objects for the collector).
+        # Past a sample that is not finite the search never reads: the block ends there.
         p_cols, v_cols, a_cols = (x.T.tolist() for x in (p_si, v_si, a_si))
         self.limiters = [
             _AxisLimiter(
@@ -548,40 +787,62 @@ class _Tracker:
                 (p_cols[k], v_cols[k], a_cols[k]),
                 dt_s,
                 self.failure,
+                window.block_end or self.nonfinite is not None,
             )
             for k in range(_N_AXES)
         ]
         # Where an axis is on its command and the command's next cycle is itself a feasible
         # constant-jerk step, ruckig's answer is that commanded state (to ~1e-13 m: tested), so
         # it is copied without asking ruckig; whole stretches of such cycles are copied at once.
-        self.step_ok = _feasible_steps(
-            p_si[:n_run], v_si[:n_run], a_si[:n_run], v_max, a_max, j_max, dt_s
-        )
+        # A window's first step starts at the carried target.
+        if carry is None:
+            self.step_ok = _feasible_steps(
+                p_si[:n_loop], v_si[:n_loop], a_si[:n_loop], v_max, a_max, j_max, dt_s
+            )
+        else:
+            p_w, v_w, a_w = (
+                np.concatenate((carry.target_si[j, None], x[:n_loop]))
+                for j, x in enumerate(self.targets_si)
+            )
+            self.step_ok = _feasible_steps(p_w, v_w, a_w, v_max, a_max, j_max, dt_s)[1:]
+            for k, lim in enumerate(self.limiters):
+                state = carry.state_si[:, k].tolist()
+                lim.inp.current_position, lim.inp.current_velocity = state[:1], state[1:2]
+                lim.inp.current_acceleration = state[2:]
+                rendezvous = int(carry.rendezvous[k])
+                lim.last_rendezvous = rendezvous - window.offset if rendezvous >= 0 else -1
 
     def run(self, progress: Callable[[int, int], object] | None) -> None:
-        """Fill the references of samples 1 to ``n_run`` − 1: the per-cycle loop.
+        """Fill the references of samples 1 (0 after a carry) to ``n_loop`` − 1: the per-cycle
+        loop.
 
         This is the hot path, kept in one function with its state in locals. Its fast branch
         copies a stretch of feasible commanded steps at once (``step_ok``, while every axis is on
         its command); only the other cycles ask ruckig, axis by axis."""
         ref, (p_si, v_si, a_si) = self.ref, self.targets_si
-        limiters, step_ok, n_run, n = self.limiters, self.step_ok, self.n_run, self.n
-        on_path = np.ones(_N_AXES, dtype=bool)
+        limiters, step_ok, n_loop, n_out = (
+            self.limiters,
+            self.step_ok,
+            self.n_loop,
+            self.window.n_out,
+        )
+        carry = self.window.carry
+        on_path = np.ones(_N_AXES, dtype=bool) if carry is None else carry.on_path.copy()
         blocked = np.flatnonzero(~step_ok.all(axis=1))  # cycles where some axis needs ruckig
-        last = n_run - 1
-        i = 1
+        last = self.n_run - 1  # the last command the rendezvous search may aim at
+        i = 1 if carry is None else 0
         next_progress = _PROGRESS_EVERY
-        while i < n_run:
+        while i < n_loop:
             if on_path.all():
                 # Copy up to the first cycle at which some axis's step is not feasible.
                 at = int(np.searchsorted(blocked, i))
-                j = n_run if at == len(blocked) else int(blocked[at])
+                j = n_loop if at == len(blocked) else int(blocked[at])
                 ref[:, i:j] = p_si[i:j], v_si[i:j], a_si[i:j]
                 if j > i:
                     for lim in limiters:
                         lim.place(j - 1)
                 i = j
-                if i >= n_run:
+                if i >= n_loop:
                     break
             for k, lim in enumerate(limiters):
                 if on_path[k] and step_ok[i, k]:
@@ -594,26 +855,53 @@ class _Tracker:
                 if on_path[k]:
                     lim.place(i)
             if progress is not None and i >= next_progress:
-                progress(i, n)
+                progress(i, n_out)
                 next_progress = i + _PROGRESS_EVERY
             i += 1
+        self.on_path = on_path
 
-    def partial(self, m: int) -> AxisReferences:
-        """The references of the first ``m`` samples, in mm / rad units."""
-        ref, si = self.ref, self.si
+    def carry_out(self) -> JerkCarry:
+        """The state after the last output sample (once `run` has filled them all)."""
+        m, offset = self.window.n_out, self.window.offset
+        # A rendezvous at or before the next cycle is never tried again (`_earliest`): -1.
+        hints = [lim.last_rendezvous + offset for lim in self.limiters]
+        return JerkCarry(
+            cycle=offset + m,
+            state_si=self.ref[:, m - 1],
+            target_si=np.stack([x[m - 1] for x in self.targets_si]),
+            on_path=self.on_path,
+            rendezvous=np.array([h if h > offset + m else -1 for h in hints], dtype=np.int64),
+        )
+
+    def partial(self, m: int, with_carry: bool = False) -> AxisReferences:
+        """The references of the first ``m`` samples, in mm / rad units; ``with_carry``: the
+        carry after them (only for all ``n_out``, the state of cut-short results is not kept)."""
+        ref, si, window = self.ref, self.si, self.window
+        carry = window.carry
+        full = with_carry and m == window.n_out
         return AxisReferences.from_arrays(
-            ref[0, :m] / si, ref[1, :m] / si, ref[2, :m] / si, self.dt_s, self.clamped[:m]
+            ref[0, :m] / si,
+            ref[1, :m] / si,
+            ref[2, :m] / si,
+            self.dt_s,
+            self.clamped[:m],
+            cycle_offset=window.offset,
+            qdd_before=None if carry is None else carry.state_si[2] / si,
+            carry=self.carry_out() if full else None,
         )
 
     def failure(self, cycle: int, axis: int, said: RuckigFailure) -> CycleError:
-        """The error for ruckig failing on ``axis`` in ``cycle``, with the axis's current and
-        target state; the references of the cycles before are kept."""
-        current = tuple(self.ref[j, cycle - 1].tolist() for j in range(3))
+        """The error for ruckig failing on ``axis`` in ``cycle`` (of this window), with the
+        axis's current and target state; the references of the cycles before are kept."""
+        carry = self.window.carry
+        before = self.ref[:, cycle - 1] if cycle > 0 or carry is None else carry.state_si
+        current = tuple(before[j].tolist() for j in range(3))
         target = tuple(values[cycle].tolist() for values in self.targets_si)
+        at = self.window.offset + cycle
         return CycleError(
             _STAGE,
-            cycle,
-            cycle * self.dt_s,
+            at,
+            at * self.dt_s,
             said.what,
             axis=self.axis_names[axis],
             details=(
@@ -626,8 +914,26 @@ class _Tracker:
         )
 
 
-def _check_reference_travel(machine: Machine, refs: AxisReferences) -> None:
-    """Raise `CycleError` (with all references attached) if a reference leaves the travel."""
+def _shifted(error: CycleError, offset: int, dt_s: float) -> CycleError:
+    """``error`` of a window's own cycle count, renamed to the run's cycle (offset added)."""
+    if offset == 0:
+        return error
+    at = error.cycle + offset
+    return CycleError(
+        error.stage,
+        at,
+        at * dt_s,
+        error.what,
+        axis=error.axis,
+        details=error.details,
+        kept=error.kept,
+        partial=error.partial,
+    )
+
+
+def _check_reference_travel(machine: Machine, refs: AxisReferences, offset: int = 0) -> None:
+    """Raise `CycleError` (with all references attached) if a reference leaves the travel;
+    ``offset``: the cycle of the first sample."""
     below = refs.q < machine.travel_min - _TRAVEL_ATOL
     above = refs.q > machine.travel_max + _TRAVEL_ATOL
     outside = below | above
@@ -639,7 +945,7 @@ def _check_reference_travel(machine: Machine, refs: AxisReferences) -> None:
     unit = axis_unit(machine, axis)
     raise CycleError(
         _STAGE,
-        cycle,
+        offset + cycle,
         float(refs.t_s[cycle]),
         f"the reference {value:.9g} {unit} leaves the travel limit {limit:.9g} {unit} "
         f"({int(outside.sum())} samples outside; ruckig does not enforce travel: the command "
