@@ -372,3 +372,96 @@ def test_the_carry_is_a_value(machine):
     same = carry
     assert carry == same
     assert carry != dataclasses.replace(carry)
+
+
+# --- the compiled per-sample preparation equals the numpy expressions it replaced --------------
+
+
+def _clamp_targets_numpy(v, a, v_max, a_max, j_max):
+    """`jerk_limit._clamp_targets` as it was written in numpy (before the kernel)."""
+    inside = 1.0 - 1e-12
+    a_cap = np.minimum(a_max, np.sqrt(2.0 * j_max * v_max)) * inside
+    a_t = np.clip(a, -a_cap, a_cap)
+    reach = a_t * a_t / (2.0 * j_max)
+    v_hi = v_max * inside - np.where(a_t < 0.0, reach, 0.0)
+    v_lo = -v_max * inside + np.where(a_t > 0.0, reach, 0.0)
+    v_t = np.clip(v, v_lo, v_hi)
+    clamped = (v_t != v) | (a_t != a)
+    clamped &= np.isfinite(v) & np.isfinite(a)
+    return v_t, a_t, clamped
+
+
+def _feasible_steps_numpy(p, v, a, v_max, a_max, j_max, dt_s):
+    """`jerk_limit._feasible_steps` as it was written in numpy (before the kernel)."""
+    ok = np.zeros(p.shape, dtype=bool)
+    if len(p) < 2:
+        return ok
+    j = (a[1:] - a[:-1]) / dt_s
+    p_pred = p[:-1] + v[:-1] * dt_s + a[:-1] * dt_s**2 / 2 + j * dt_s**3 / 6
+    v_pred = v[:-1] + a[:-1] * dt_s + j * dt_s**2 / 2
+    j_eff = (
+        np.abs(j) + 6.0 * np.abs(p[1:] - p_pred) / dt_s**3 + 2.0 * np.abs(v[1:] - v_pred) / dt_s**2
+    )
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_ext = np.where(j != 0, -a[:-1] / j, -1.0)
+    inside = (t_ext > 0) & (t_ext < dt_s)
+    v_ext = np.where(inside, v[:-1] + a[:-1] * t_ext + j * t_ext**2 / 2, v[1:])
+    margin = 1.0 - 1e-6
+    ok[1:] = (
+        (np.abs(v[1:]) <= v_max * margin)
+        & (np.abs(v_ext) <= v_max * margin)
+        & (np.abs(a[1:]) <= a_max * margin)
+        & (j_eff <= j_max * margin)
+    )
+    return ok
+
+
+def _si_limits(machine):
+    limits = np.stack((machine.velocity_max, machine.acceleration_max, machine.jerk_max))
+    return limits * TIGHT * machine.si_per_unit
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_clamp_kernel_equals_the_numpy_expressions(machine, seed):
+    rng = np.random.default_rng(seed)
+    v_max, a_max, j_max = _si_limits(machine)
+    n = 20000
+    v = rng.uniform(-1.6, 1.6, (n, 5)) * v_max
+    a = rng.uniform(-1.6, 1.6, (n, 5)) * a_max
+    # Edges: exactly at the limits, zeros of both signs, NaN and inf.
+    edges = [v_max, -v_max, 0.0, -0.0, np.nan, np.inf, -np.inf]
+    for k, value in enumerate(edges):
+        v[k :: 3 * len(edges)] = value
+        a[k + len(edges) :: 3 * len(edges)] = np.broadcast_to(value, 5) * (a_max / v_max)
+    got = motion._clamp_targets(v, a, v_max, a_max, j_max)
+    want = _clamp_targets_numpy(v, a, v_max, a_max, j_max)
+    for g, w in zip(got, want, strict=True):
+        assert same_bits(g, w)
+    assert 0.2 < want[2].mean() < 0.9  # both clamped and untouched entries
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_feasible_steps_kernel_equals_the_numpy_expressions(machine, seed):
+    rng = np.random.default_rng(seed)
+    v_max, a_max, j_max = _si_limits(machine)
+    si = machine.si_per_unit
+    # Constant-jerk steps at jerks about the limit (feasible or not by a hair), then noise.
+    n = 4000
+    jerk = rng.uniform(-1.2, 1.2, (n, 5)) * j_max
+    a = np.cumsum(jerk, axis=0) * DT_S * 0.02
+    v = np.cumsum(a, axis=0) * DT_S
+    p = np.cumsum(v, axis=0) * DT_S
+    q, qd, qdd = random_smooth(rng, n, SPAN)
+    shares = []
+    for p_, v_, a_ in ((p, v, a), (q * si, qd * si, qdd * si)):
+        noisy = [
+            x + rng.normal(0, 1e-9, x.shape) * (rng.random(x.shape) < 0.1) for x in (p_, v_, a_)
+        ]
+        for cols in ((p_, v_, a_), noisy):
+            got = motion._feasible_steps(*cols, v_max, a_max, j_max, DT_S)
+            want = _feasible_steps_numpy(*cols, v_max, a_max, j_max, DT_S)
+            assert same_bits(got, want)
+            shares.append(want[1:].mean())
+    # Both kinds of step in every set (observed shares printed on failure).
+    assert all(0.05 < share < 0.95 for share in shares), shares
+    assert not motion._feasible_steps(p[:1], v[:1], a[:1], v_max, a_max, j_max, DT_S).any()

@@ -76,6 +76,8 @@ is tuned for values of order one.
 
 from __future__ import annotations
 
+import functools
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -89,6 +91,7 @@ from machine_sim.control._cycles import (
     first_nonfinite_state,
     nonfinite_state_error,
 )
+from machine_sim.control._jerk_steps import clamp_targets, feasible_steps
 from machine_sim.control._ruckig import (
     OK_RESULTS,
     RuckigFailure,
@@ -323,16 +326,14 @@ def _clamp_targets(
     also kept below ``sqrt(2 j_max v_max)`` so that the velocity interval is never empty.
     NaN passes through unchanged (it is reported by the caller).
     """
+    # Entries already inside keep their exact value (as np.clip returns them): the kernel
+    # evaluates a_t = clip(a, -a_cap, a_cap), reach = a_t² / (2 j_max), v_t = clip(v,
+    # -v_max + [a_t > 0] reach, v_max - [a_t < 0] reach), all limits times `inside`.
     inside = 1.0 - _CLAMP_MARGIN
     a_cap = np.minimum(a_max, np.sqrt(2.0 * j_max * v_max)) * inside
-    a_t = np.clip(a, -a_cap, a_cap)
-    reach = a_t * a_t / (2.0 * j_max)
-    v_hi = v_max * inside - np.where(a_t < 0.0, reach, 0.0)
-    v_lo = -v_max * inside + np.where(a_t > 0.0, reach, 0.0)
-    v_t = np.clip(v, v_lo, v_hi)
-    clamped = (v_t != v) | (a_t != a)
-    clamped &= np.isfinite(v) & np.isfinite(a)
-    # Entries already inside keep their exact value (np.clip returns them unchanged).
+    v_t, a_t, clamped = clamp_targets(
+        np.ascontiguousarray(v), np.ascontiguousarray(a), a_cap, v_max * inside, 2.0 * j_max
+    )
     return v_t, a_t, clamped
 
 
@@ -345,13 +346,13 @@ class _AxisLimiter:
         axis: int,
         name: str,
         limits_si: tuple[float, float, float],
-        cols: tuple[list[float], list[float], list[float]],
+        targets: tuple[np.ndarray, np.ndarray, np.ndarray],
         dt_s: float,
         failure: Callable[[int, int, RuckigFailure], CycleError],
         block_end: bool,
     ) -> None:
-        self.axis, self.cols, self.dt_s, self.failure = axis, cols, dt_s, failure
-        # True if the last command in ``cols`` is the block's last: the search may stop there.
+        self.axis, self.targets, self.dt_s, self.failure = axis, targets, dt_s, failure
+        # True if the last target is the block's last command: the search may stop there.
         # Otherwise reading past it raises `_ReadsPast` (the window needs more look-ahead).
         self.block_end = block_end
         self.names = (name,)  # the name of ruckig's DoF 0 in its messages
@@ -364,12 +365,20 @@ class _AxisLimiter:
         self.place(0)
         self.last_rendezvous = -1  # the sample the axis last aimed to rejoin the command at
 
+    @functools.cached_property
+    def cols(self) -> tuple[list[float], list[float], list[float]]:
+        """The axis's targets (SI) as lists of Python floats, for the plans: built once, on the
+        first cycle that asks ruckig (most windows never do, and a list of every sample up
+        front cost more than the rest of the stage)."""
+        p, v, a = (x.tolist() for x in self.targets)
+        return p, v, a
+
     def place(self, i: int) -> None:
         """Put the axis on its commanded state at sample i."""
-        inp, cols = self.inp, self.cols
-        inp.current_position = [cols[0][i]]
-        inp.current_velocity = [cols[1][i]]
-        inp.current_acceleration = [cols[2][i]]
+        inp, (p, v, a) = self.inp, self.targets
+        inp.current_position = [float(p[i])]
+        inp.current_velocity = [float(v[i])]
+        inp.current_acceleration = [float(a[i])]
 
     def _plan(self, i: int, target: int, strict: bool) -> bool:
         """Plan from the state at sample i − 1 to the commanded state at ``target`` in
@@ -503,33 +512,28 @@ def _feasible_steps(
     position and velocity, and |v| (also at its extreme inside the cycle) and |a| must stay
     within the limits.
     """
-    ok = np.zeros(p.shape, dtype=bool)
-    if len(p) < 2:
-        return ok
-    j = (a[1:] - a[:-1]) / dt_s
-    p_pred = p[:-1] + v[:-1] * dt_s + a[:-1] * dt_s**2 / 2 + j * dt_s**3 / 6
-    v_pred = v[:-1] + a[:-1] * dt_s + j * dt_s**2 / 2
-    # What the step misses in position and velocity has to be made up with jerk: a position
-    # residual r costs about 6 r / dt³, a velocity residual 2 r / dt². Counted into the jerk,
-    # a step is only copied if ruckig could reach its end state within the jerk limit.
-    j_eff = (
-        np.abs(j) + 6.0 * np.abs(p[1:] - p_pred) / dt_s**3 + 2.0 * np.abs(v[1:] - v_pred) / dt_s**2
-    )
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t_ext = np.where(j != 0, -a[:-1] / j, -1.0)
-    inside = (t_ext > 0) & (t_ext < dt_s)
-    v_ext = np.where(inside, v[:-1] + a[:-1] * t_ext + j * t_ext**2 / 2, v[1:])
-    # A hair inside the limits, so that a step copied right after ruckig has brought the axis
-    # back (to within `_on_command`'s tolerance) stays within them too.
+    # The kernel evaluates, for each step:
+    #   j = (a_i - a_(i-1)) / dt, and the end state of one cycle of that jerk, p_pred, v_pred;
+    #   j_eff = |j| + 6 |p_i - p_pred| / dt³ + 2 |v_i - v_pred| / dt²: what the step misses in
+    #     position and velocity has to be made up with jerk (a position residual r costs about
+    #     6 r / dt³, a velocity residual 2 r / dt²), so a step is only copied if ruckig could
+    #     reach its end state within the jerk limit;
+    #   v_ext, the velocity at the acceleration's zero inside the cycle (if any), else v_i;
+    # and tests |v_i|, |v_ext|, |a_i| and j_eff against the limits times `margin`: a hair
+    # inside them, so that a step copied right after ruckig has brought the axis back (to
+    # within `_on_command`'s tolerance) stays within them too.
     margin = 1.0 - 1e-6
-    within = (
-        (np.abs(v[1:]) <= v_max * margin)
-        & (np.abs(v_ext) <= v_max * margin)
-        & (np.abs(a[1:]) <= a_max * margin)
-        & (j_eff <= j_max * margin)
+    return feasible_steps(
+        np.ascontiguousarray(p),
+        np.ascontiguousarray(v),
+        np.ascontiguousarray(a),
+        v_max * margin,
+        a_max * margin,
+        j_max * margin,
+        dt_s,
+        dt_s**2,
+        dt_s**3,
     )
-    ok[1:] = within
-    return ok
 
 
 def _on_command(p: float, v: float, a: float, pc: float, vc: float, ac: float) -> bool:
@@ -760,7 +764,7 @@ class _Tracker:
         self.si = si = machine.si_per_unit  # m/mm for X, Y, Z; 1 for A, C
         v_max, a_max, j_max = limits * si
         # First cycle whose command is not finite: run up to it, then report it (keeping the rest).
-        self.nonfinite = first_nonfinite_state(q_cmd, qd_cmd, qdd_cmd)
+        self.nonfinite = _first_nonfinite_command(q_cmd, qd_cmd, qdd_cmd)
         self.n_run = n_run = n if self.nonfinite is None else self.nonfinite[0]
         self.n_loop = n_loop = min(n_run, window.n_out)
         p_si = q_cmd * si
@@ -774,17 +778,14 @@ class _Tracker:
         carry = window.carry
         if n_run > 0 and carry is None:
             self.ref[:, 0] = p_si[0], v_si[0], a_si[0]
-        # One single-axis ruckig per axis (module docstring). Per-axis columns of targets as
-        # Python floats, wrapped in a one-element list only for the cycles that ask ruckig (a
-        # list per sample up front was hundreds of thousands of objects for the collector).
+        # One single-axis ruckig per axis (module docstring), with its columns of targets.
         # Past a sample that is not finite the search never reads: the block ends there.
-        p_cols, v_cols, a_cols = (x.T.tolist() for x in (p_si, v_si, a_si))
         self.limiters = [
             _AxisLimiter(
                 k,
                 machine.axis_names[k],
                 (float(v_max[k]), float(a_max[k]), float(j_max[k])),
-                (p_cols[k], v_cols[k], a_cols[k]),
+                (p_si[:, k], v_si[:, k], a_si[:, k]),
                 dt_s,
                 self.failure,
                 window.block_end or self.nonfinite is not None,
@@ -837,7 +838,7 @@ class _Tracker:
                 # Copy up to the first cycle at which some axis's step is not feasible.
                 at = int(np.searchsorted(blocked, i))
                 j = n_loop if at == len(blocked) else int(blocked[at])
-                ref[:, i:j] = p_si[i:j], v_si[i:j], a_si[i:j]
+                ref[0, i:j], ref[1, i:j], ref[2, i:j] = p_si[i:j], v_si[i:j], a_si[i:j]
                 if j > i:
                     for lim in limiters:
                         lim.place(j - 1)
@@ -912,6 +913,17 @@ class _Tracker:
             kept=cycle,
             partial=self.partial(cycle),
         )
+
+
+def _first_nonfinite_command(
+    q: np.ndarray, qd: np.ndarray, qdd: np.ndarray
+) -> tuple[int, int] | None:
+    """`first_nonfinite_state`, after a quick test: a finite sum of all the commands means
+    every one is finite (a NaN or inf makes it NaN or inf; an overflow of finite values only
+    sends it to the full search, which is exact)."""
+    if math.isfinite(float(q.sum()) + float(qd.sum()) + float(qdd.sum())):
+        return None
+    return first_nonfinite_state(q, qd, qdd)
 
 
 def _shifted(error: CycleError, offset: int, dt_s: float) -> CycleError:
