@@ -48,6 +48,7 @@ loop). A rigid drive applies ``u`` through the model's actuator.
 from __future__ import annotations
 
 import copy
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -55,12 +56,12 @@ import numpy as np
 from machine_sim.control import cascade_kernel as kernel
 from machine_sim.control.friction import drive_losses
 from machine_sim.control.jerk_limit import AxisReferences
-from machine_sim.control.lugre import drive_losses_lugre, friction_substep
+from machine_sim.control.lugre import drive_losses_lugre, friction_substep, initial_bristle
 from machine_sim.control.sensing import ServoSettings
 from machine_sim.errors import MachineSimError
 from machine_sim.machine.model import Machine
 
-__all__ = ["Cascade", "cascade_model", "check_rates"]
+__all__ = ["Cascade", "CascadeState", "cascade_model", "check_rates"]
 
 _N_AXES = 5
 # The velocity loop and the two-mass drive are sampled at the model's timestep h; a loop
@@ -110,23 +111,28 @@ def check_rates(machine: Machine, settings: ServoSettings, timestep_s: float) ->
 
 
 def _reference_terms(
-    machine: Machine, refs: AxisReferences, settings: ServoSettings
+    machine: Machine,
+    refs: AxisReferences,
+    settings: ServoSettings,
+    n_out: int,
+    bristle: np.ndarray | None,
 ) -> tuple[np.ndarray, ...]:
-    """What depends only on the references, over the path (SI): the velocity feed-forward
-    fractions, ``q_ref``, ``ff_v qd_ref``, the nominal losses and ``ff_a qdd_ref`` (times the
-    inertia each cycle)."""
+    """What depends only on the references, over their first ``n_out`` samples (SI): the
+    velocity feed-forward fractions, ``q_ref``, ``ff_v qd_ref``, the nominal losses and
+    ``ff_a qdd_ref`` (times the inertia each cycle). Under LuGre the nominal friction is
+    integrated from ``bristle``, advanced in place (`lugre.reference_friction`)."""
     si = machine.si_per_unit
     ff_v, ff_a = settings.fractions(machine.ff_velocity, machine.ff_acceleration)
-    qd_ref = refs.qd * si
+    qd_ref = refs.qd[:n_out] * si
     if machine.friction_model == "lugre":  # the nominal friction along the reference
-        losses = drive_losses_lugre(machine, qd_ref, refs.dt_s, exact=False)
+        losses = drive_losses_lugre(machine, qd_ref, refs.dt_s, exact=False, bristle=bristle)
     else:
         losses = drive_losses(machine.model, np.array(machine.dof_adr), qd_ref)
     scale = settings.friction_feed_forward * (1.0 + settings.friction_error)
-    acc_ff = ff_a * (1.0 + settings.inertia_error) * refs.qdd * si
+    acc_ff = ff_a * (1.0 + settings.inertia_error) * refs.qdd[:n_out] * si
     return tuple(
         np.ascontiguousarray(x, dtype=float)
-        for x in (ff_v, refs.q * si, ff_v * qd_ref, scale * losses, acc_ff)
+        for x in (ff_v, refs.q[:n_out] * si, ff_v * qd_ref, scale * losses, acc_ff)
     )
 
 
@@ -166,6 +172,20 @@ def _parameters(
     return p
 
 
+class CascadeState(NamedTuple):
+    """What a `Cascade` carries from one window of cycles to the next (its own copies): the
+    parameters (the gains come from the inertia at the run's first pose), the states, the
+    position delay line, the force held at the joints, the cycle count, and the nominal
+    friction's bristle along the reference (LuGre; else None)."""
+
+    p: np.ndarray
+    s: np.ndarray
+    ring: np.ndarray
+    held: np.ndarray
+    cycles: int
+    bristle: np.ndarray | None
+
+
 class Cascade:
     """One run's cascade controller (module docstring) over the whole reference path.
 
@@ -174,7 +194,11 @@ class Cascade:
     ``data`` (whose `mj_step1` for the first substep the caller has done), and returns the
     current command of that cycle with the largest magnitude per axis (N, N m) and the
     accelerations of its first substep. The arithmetic is compiled
-    (`machine_sim.control.cascade_kernel`); this class holds its arrays."""
+    (`machine_sim.control.cascade_kernel`); this class holds its arrays.
+
+    Over a window of cycles: ``n_out`` (default all) of ``refs``'s samples are the window's,
+    and ``carried`` (`state` of the cascade of the window before) continues that cascade;
+    then `start` is not called."""
 
     def __init__(
         self,
@@ -183,6 +207,8 @@ class Cascade:
         refs: AxisReferences,
         settings: ServoSettings,
         substeps: int,
+        n_out: int | None = None,
+        carried: CascadeState | None = None,
     ) -> None:
         h = float(model.opt.timestep)
         check_rates(machine, settings, h)
@@ -190,28 +216,48 @@ class Cascade:
         self.machine, self.model, self.substeps, self.h = machine, model, substeps, h
         compliant = np.asarray(settings.compliant)
         self.any_compliant = bool(compliant.any())
-        # Inertia of each axis at the start pose: total (armature included) and its motor part.
-        total = _axis_inertia(machine.model, machine, refs.q[0] * machine.si_per_unit)
-        motor = np.where(compliant, machine.model.dof_armature[dofs], 0.0)
-        if np.any(compliant & (motor <= 0.0)):
-            k = int(np.flatnonzero(compliant & (motor <= 0.0))[0])
-            raise MachineSimError(
-                f"[servo.axes.{machine.axis_names[k]}]: a two-mass drive needs the joint's "
-                "armature (the motor's reflected inertia) > 0 in the model"
+        n_out = len(refs) if n_out is None else n_out
+        lugre = machine.friction_model == "lugre"
+        if carried is None:
+            # Inertia of each axis at the start pose: total (armature included), motor part.
+            total = _axis_inertia(machine.model, machine, refs.q[0] * machine.si_per_unit)
+            motor = np.where(compliant, machine.model.dof_armature[dofs], 0.0)
+            if np.any(compliant & (motor <= 0.0)):
+                k = int(np.flatnonzero(compliant & (motor <= 0.0))[0])
+                raise MachineSimError(
+                    f"[servo.axes.{machine.axis_names[k]}]: a two-mass drive needs the joint's "
+                    "armature (the motor's reflected inertia) > 0 in the model"
+                )
+            assert machine.friction is not None or not lugre
+            self.bristle = (
+                initial_bristle(machine.friction, refs.qd[0] * machine.si_per_unit)
+                if lugre and machine.friction is not None
+                else None
             )
+            self.p = _parameters(machine, settings, total, motor, h)
+            self.s = np.zeros((kernel.N_STATES, _N_AXES))
+            self.ring = np.zeros((int(np.max(settings.delay_cycles)) + 1, _N_AXES))
+            self.held = np.zeros(model.nv)
+            self.count = 0
+        else:
+            self.p, self.s, self.ring, self.held = (np.array(x, dtype=float) for x in carried[:4])
+            self.count = int(carried.cycles)
+            self.bristle = None if carried.bristle is None else np.array(carried.bristle)
         self.ff_v, self.q_ref, self.v_ff, self.u_losses, self.acc_ff = _reference_terms(
-            machine, refs, settings
+            machine, refs, settings, n_out, self.bristle
         )
         self.kv = np.asarray(settings.position_gain_per_s, dtype=float)
         self.m_diag_adr = np.ascontiguousarray((model.M_rowadr + model.M_rownnz - 1)[dofs])
         self.dofs = np.ascontiguousarray(dofs, dtype=np.int64)
         self.qpos_adr = np.array(machine.qpos_adr)
         self.actuators = np.ascontiguousarray(machine.actuator_ids, dtype=np.int64)
-        self.p = _parameters(machine, settings, total, motor, h)
-        self.s = np.zeros((kernel.N_STATES, _N_AXES))
-        self.ring = np.zeros((int(np.max(settings.delay_cycles)) + 1, _N_AXES))
-        self.held = np.zeros(model.nv)
-        self.count = 0
+
+    def state(self) -> CascadeState:
+        """A copy of what the next window's cascade continues from (`CascadeState`)."""
+        bristle = None if self.bristle is None else self.bristle.copy()
+        return CascadeState(
+            self.p.copy(), self.s.copy(), self.ring.copy(), self.held.copy(), self.count, bristle
+        )
 
     @property
     def sensed_velocity(self) -> np.ndarray:

@@ -46,6 +46,7 @@ __all__ = [
     "drive_losses_lugre",
     "friction_substep",
     "idle_friction",
+    "initial_bristle",
     "lugre_step",
     "plant_model",
     "reference_friction",
@@ -135,28 +136,48 @@ def initial_bristle(params: FrictionParams, v0: np.ndarray) -> np.ndarray:
     return np.divide(force, sigma0, out=np.zeros(len(sigma0)), where=sigma0 > 0.0)
 
 
-def reference_friction(params: FrictionParams, qd_ref_si: np.ndarray, dt_s: float) -> np.ndarray:
+def reference_friction(
+    params: FrictionParams,
+    qd_ref_si: np.ndarray,
+    dt_s: float,
+    bristle: np.ndarray | None = None,
+) -> np.ndarray:
     """The friction ``σ0 z + σ1 dz/dt`` of ``params`` along the reference velocities
     ``qd_ref_si`` (N, 5), integrated cycle by cycle (`lugre_step`, step ``dt_s``) from the
     steady bristle of the first: a nominal model's feed-forward, which knows the reference
-    and not the plant's state (the cascade's, the sensed law's). Without the viscous term."""
+    and not the plant's state (the cascade's, the sensed law's). Without the viscous term.
+
+    ``bristle`` (5,), optional: the nominal bristle before the first sample (a window's
+    carried state) instead of the steady one; it is advanced in place to the bristle after
+    the last sample, so that windows integrated one after another give the forces of the
+    whole path bit for bit."""
     qd = np.ascontiguousarray(qd_ref_si, dtype=float)
-    z = initial_bristle(params, qd[0])
+    if bristle is None:
+        z = initial_bristle(params, qd[0])
+    else:
+        if not (bristle.flags.c_contiguous and bristle.dtype == np.float64):
+            raise ValueError("bristle: expected a contiguous float64 array, advanced in place")
+        z = bristle
     return _reference_forces(rows_of(params), z, qd, float(dt_s))
 
 
 def drive_losses_lugre(
-    machine: Machine, qd_ref_si: np.ndarray, dt_s: float, exact: bool
+    machine: Machine,
+    qd_ref_si: np.ndarray,
+    dt_s: float,
+    exact: bool,
+    bristle: np.ndarray | None = None,
 ) -> np.ndarray:
     """What a feed-forward from the references makes up under LuGre friction (N, 5), SI:
     the viscous ``σ2 qd_ref`` and, unless the law feeds the plant's own friction forward each
-    substep (``exact``, `friction_substep`), the nominal `reference_friction`."""
+    substep (``exact``, `friction_substep`), the nominal `reference_friction` (from
+    ``bristle``, advanced in place, where given)."""
     params = machine.friction
     assert params is not None
     qd = np.asarray(qd_ref_si, dtype=float)
     losses = params.viscous * qd
     if not exact:
-        losses = losses + reference_friction(params, qd, dt_s)
+        losses = losses + reference_friction(params, qd, dt_s, bristle)
     return losses
 
 

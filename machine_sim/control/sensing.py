@@ -206,6 +206,19 @@ class Sensor:
         )
         self.scratch = np.zeros((2, 2 * n))
 
+    def memory(self) -> tuple[np.ndarray, ...]:
+        """A copy of what the pipeline carries from one cycle to the next: the delay line,
+        the counters, the velocity estimate and the last sensed positions (`restore` puts it
+        back, to continue in the next window of cycles)."""
+        ring, counters, velocity, previous = self.state[5:9]
+        return tuple(np.array(a) for a in (ring, counters, velocity, previous))
+
+    def restore(self, memory: tuple[np.ndarray, ...]) -> None:
+        """Continue from ``memory`` (`memory` of the previous window's sensor), in place."""
+        ring, counters, velocity, previous = self.state[5:9]
+        for mine, carried in zip((ring, counters, velocity, previous), memory, strict=True):
+            mine[...] = carried
+
     def measure(self, state: np.ndarray) -> np.ndarray:
         """The sensed state (q, qd) the controller uses now: each axis's of ``delay`` cycles
         ago (before the first ones: the first sensed state)."""

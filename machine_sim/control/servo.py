@@ -47,6 +47,7 @@ instability warning stops the run with a `CycleError` naming the cycle and axis;
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -63,7 +64,7 @@ from machine_sim.control._cycles import (
     first_nonfinite_state,
     nonfinite_state_error,
 )
-from machine_sim.control.cascade import Cascade, cascade_model
+from machine_sim.control.cascade import Cascade, CascadeState, cascade_model
 from machine_sim.control.cascade_kernel import cascade_block
 from machine_sim.control.friction import drive_losses
 from machine_sim.control.jerk_limit import AxisReferences
@@ -72,6 +73,7 @@ from machine_sim.control.lugre import (
     drive_losses_lugre,
     friction_substep,
     idle_friction,
+    initial_bristle,
     plant_model,
 )
 from machine_sim.control.sensing import IDEAL, Sensor, ServoSettings
@@ -87,7 +89,7 @@ from machine_sim.control.servo_kernel import (
 from machine_sim.errors import CycleError, FollowingErrorAlarm, MachineSimError
 from machine_sim.machine.model import Machine
 
-__all__ = ["SimResult", "simulate"]
+__all__ = ["SERVO_MARGIN_CYCLES", "ServoCarry", "SimResult", "simulate"]
 
 _N_AXES = 5  # X, Y, Z and two rotary axes
 _STAGE = "servo simulation"  # the stage named in its errors
@@ -117,6 +119,50 @@ _COMPILED_LOOP = True  # step the servo loops in C where MuJoCo's library is fou
 # their own calls; inside a compiled loop MuJoCo would end the process. The loops step in C
 # only while the arena and stack have used at most this share of the data's memory so far.
 _C_STEPPING_MEMORY_SHARE = 0.5
+# Reference samples past a window that a window's simulation reads: the held acceleration of
+# its last cycle is (qd_ref[i + 1] - qd_ref[i]) / dt (`held_acceleration`); nothing reads
+# further ahead, and nothing before the window (the states carry).
+SERVO_MARGIN_CYCLES = 1
+
+
+@dataclass(frozen=True, eq=False)
+class ServoCarry:
+    """The servo simulation's state after the last cycle of a window, from which `simulate`
+    continues with the next window (``carry=``) as if it had never stopped.
+
+    Everything the loop keeps from one cycle to the next: MuJoCo's data (its whole state:
+    positions, velocities, the solver's warm start, the drive commands and applied forces held,
+    the clock, and its memory use, which decides where the loop steps in C), the plant model
+    stepped, and the controller's states. `simulate` works on copies, so a carry can be used
+    again (a window retried).
+
+    Attributes
+    ----------
+    cycle : int
+        The global index of the next cycle: the window's ``cycle_offset`` plus its length.
+    data : mujoco.MjData
+        The data after the window's last cycle (the state at the start of ``cycle``).
+    model : mujoco.MjModel
+        The plant model the loop steps (the cascade's and LuGre's copies); not to be changed.
+    law_bristle : ndarray or None
+        The nominal LuGre bristle (5,) along the reference of the law's feed-forward, where
+        it integrates one (`lugre.reference_friction`), else None.
+    plant_friction : (ndarray, ndarray) or None
+        Under LuGre: the plant's bristles (5,) and the force held at the joints (nv,).
+    sensor : tuple of ndarray or None
+        The sensed law's measurement state: delay line, counters, velocity estimate, last
+        sensed positions (`sensing.Sensor`).
+    cascade : CascadeState or None
+        The cascade controller's state.
+    """
+
+    cycle: int
+    data: mujoco.MjData
+    model: mujoco.MjModel
+    law_bristle: np.ndarray | None
+    plant_friction: tuple[np.ndarray, np.ndarray] | None
+    sensor: tuple[np.ndarray, ...] | None
+    cascade: CascadeState | None
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,6 +191,9 @@ class SimResult:
         sensing): the velocity loop's, of the motor on a two-mass drive, for the cascade.
     dt_s : float
         Servo period, s.
+    carry : ServoCarry or None
+        The state after the last sample, to continue the simulation with the next window
+        (`simulate`'s ``carry``); None on a partial result.
     """
 
     t_s: np.ndarray
@@ -158,6 +207,7 @@ class SimResult:
     dt_s: float
     axis_names: tuple[str, ...] = ("X", "Y", "Z", "A", "C")
     qd_sensed: np.ndarray | None = None
+    carry: ServoCarry | None = None
 
     def __post_init__(self) -> None:
         freeze_fields(self, ("t_s", "q", "qd", "qdd", "torque", "tool_tip_mm", "tool_axis"))
@@ -214,11 +264,19 @@ def simulate(
     *,
     progress: Callable[[int, int], object] | None = None,
     settings: ServoSettings = IDEAL,
+    carry: ServoCarry | None = None,
+    n_out: int | None = None,
+    cycle_offset: int = 0,
 ) -> SimResult:
     """Simulate the servos tracking ``refs`` on the MuJoCo model and measure the tool pose.
 
     ``settings`` (`machine_sim.control.sensing`) set what the controller senses and assumes;
     the default, the ideal controller, runs the original loop bit for bit.
+
+    In windows: ``refs`` holds the window's samples from its first, global cycle
+    ``cycle_offset``, followed by `SERVO_MARGIN_CYCLES` samples of look-ahead (none after the
+    last window); ``n_out`` says how many are the window's; ``carry`` is the previous window's
+    `SimResult.carry`. The windows' results, concatenated, are the whole run's bit for bit.
 
     Parameters
     ----------
@@ -230,42 +288,97 @@ def simulate(
         Servo period, s; must equal ``refs.dt_s`` and be a whole multiple of the model's
         timestep.
     progress : callable, optional
-        Called as ``progress(i, n)`` every 1000 cycles and once at the end.
+        Called as ``progress(i, n)`` every 1000 cycles and once at the end (``i`` counted
+        in the window, ``n`` its cycles).
+    carry : ServoCarry, optional
+        The state to continue from (the previous window's); None starts on the reference
+        state.
+    n_out : int, optional
+        The window's cycles: the first ``n_out`` samples of ``refs`` (default all); the
+        samples after are look-ahead.
+    cycle_offset : int
+        The global index of the window's first cycle (``carry.cycle`` where carried): the
+        cycle that errors name, and the clock's (and a disturbance's) time.
 
     Returns
     -------
     SimResult
-        Starts from the reference state: ``q[0] = refs.q[0]``, ``qd[0] = refs.qd[0]``.
+        ``n_out`` samples. Without a carry it starts from the reference state:
+        ``q[0] = refs.q[0]``, ``qd[0] = refs.qd[0]``. ``carry`` holds the state after it.
 
     Raises
     ------
     MachineSimError
-        ``dt_s`` differs from the references' period or is not a multiple of the timestep.
+        ``dt_s`` differs from the references' period or is not a multiple of the timestep;
+        ``n_out`` or ``cycle_offset`` out of range, or not the carry's.
     CycleError
         The simulation produced a non-finite value, diverged from the references or made MuJoCo
-        warn of instability; names the cycle and axis. ``partial`` holds the `SimResult` of the
-        cycles before.
+        warn of instability; names the (global) cycle and axis. ``partial`` holds the
+        `SimResult` of the window's cycles before.
     """
     substeps = _substeps(machine.model, dt_s)
     if not math.isclose(refs.dt_s, dt_s, rel_tol=_SUBSTEP_RTOL, abs_tol=0.0):
         raise MachineSimError(
             f"dt_s = {dt_s!r} s but the references were computed at dt_s = {refs.dt_s!r} s"
         )
-    n = len(refs)
-    if n < 1:
-        raise MachineSimError("refs: no samples; expected N >= 1 reference states")
-    # First sample whose reference is not finite: simulate up to it, then report it.
-    nonfinite = first_nonfinite_state(refs.q, refs.qd, refs.qdd)
+    n = _window_length(refs, n_out, carry, cycle_offset)
+    # First sample whose reference is not finite: simulate up to it, then report it. (A
+    # look-ahead sample's is the next window's to report; the last cycle's command reads it.)
+    nonfinite = first_nonfinite_state(refs.q[:n], refs.qd[:n], refs.qdd[:n])
     n_run = n if nonfinite is None else nonfinite[0]
-    loop = _ServoLoop(machine, refs, substeps, dt_s, settings)
-    loop.run(n_run, progress)
-    if nonfinite is not None:
-        states = (refs.q, refs.qd, refs.qdd)
-        partial = loop.result(n_run)
-        raise nonfinite_state_error(_STAGE, "ref", states, nonfinite, machine, dt_s, partial)
+    loop = _ServoLoop(machine, refs, substeps, dt_s, settings, (n, cycle_offset, carry))
+    try:
+        loop.run(n_run, progress)
+        if nonfinite is not None:
+            states = (refs.q, refs.qd, refs.qdd)
+            partial = loop.result(n_run)
+            raise nonfinite_state_error(_STAGE, "ref", states, nonfinite, machine, dt_s, partial)
+    except CycleError as error:
+        raise _global(error, cycle_offset, dt_s) from None
     if progress is not None:
         progress(n, n)
-    return loop.result(n)
+    return loop.result(n, carry=True)
+
+
+def _window_length(
+    refs: AxisReferences, n_out: int | None, carry: ServoCarry | None, cycle_offset: int
+) -> int:
+    """The window's cycles (``n_out``, default all of ``refs``), checked with its offset."""
+    n = len(refs) if n_out is None else n_out
+    if len(refs) < 1:
+        raise MachineSimError("refs: no samples; expected N >= 1 reference states")
+    if not (isinstance(n, int | np.integer) and 1 <= n <= len(refs)):
+        raise MachineSimError(
+            f"n_out = {n_out!r}: expected a whole number of cycles from 1 to the "
+            f"{len(refs)} reference samples given"
+        )
+    if not (isinstance(cycle_offset, int | np.integer) and cycle_offset >= 0):
+        raise MachineSimError(f"cycle_offset = {cycle_offset!r}: expected a cycle index >= 0")
+    if carry is not None and carry.cycle != cycle_offset:
+        raise MachineSimError(
+            f"cycle_offset = {cycle_offset!r}, but the carry is the state before cycle "
+            f"{carry.cycle}: expected the window to start where the carry's ended"
+        )
+    return int(n)
+
+
+def _global(error: CycleError, offset: int, dt_s: float) -> CycleError:
+    """``error`` of a window's loop (cycles counted in the window) naming the global cycles;
+    itself for the window at 0. ``kept`` still counts the window's samples in ``partial``."""
+    if offset == 0:
+        return error
+    end = None if error.cycle_end is None else error.cycle_end + offset
+    return type(error)(
+        error.stage,
+        error.cycle + offset,
+        (error.cycle + offset) * dt_s,
+        error.what,
+        axis=error.axis,
+        cycle_end=end,
+        details=error.details,
+        kept=error.kept,
+        partial=error.partial,
+    )
 
 
 class _ServoLaw(NamedTuple):
@@ -284,8 +397,17 @@ class _ServoLaw(NamedTuple):
 
     @classmethod
     def of(
-        cls, machine: Machine, refs: AxisReferences, settings: ServoSettings = IDEAL
+        cls,
+        machine: Machine,
+        refs: AxisReferences,
+        settings: ServoSettings = IDEAL,
+        n_out: int | None = None,
+        bristle: np.ndarray | None = None,
     ) -> _ServoLaw:
+        """The law over the first ``n_out`` samples of ``refs`` (default all; the samples
+        after are look-ahead: the held acceleration of the last one reads the next velocity),
+        the nominal LuGre friction integrated from ``bristle`` (advanced in place) if given."""
+        n_out = len(refs) if n_out is None else n_out
         model = machine.model
         si = machine.si_per_unit
         kp = machine.kp / si  # N/mm -> N/m, N s/mm -> N s/m; unchanged for rotary axes
@@ -308,19 +430,20 @@ class _ServoLaw(NamedTuple):
             and np.array_equal(model.actuator_ctrlrange[actuators, 0], ctrl_lo)
             and np.array_equal(model.actuator_ctrlrange[actuators, 1], ctrl_hi)
         )
-        q_ref = refs.q * si
-        qd_ref = qd_law = qd_damped = refs.qd * si
+        q_ref = refs.q[:n_out] * si
+        qd_ref = qd_law = qd_damped = refs.qd[:n_out] * si
         exact = lugre and exact_friction(settings)
-        acc = (held_acceleration(refs) if lugre else refs.qdd) * si
+        acc = (held_acceleration(refs)[:n_out] if lugre else refs.qdd[:n_out]) * si
         if exact:  # the plant's velocity state on the reference, exactly known
             h = float(model.opt.timestep)
-            qd_law = stepped_velocity(refs, h) * si
-            acc = held_acceleration(refs, qd_law / si) * si
+            qd_stepped = stepped_velocity(refs, h) * si  # the look-ahead's too
+            acc = held_acceleration(refs, qd_stepped / si)[:n_out] * si
+            qd_law = qd_stepped[:n_out]
             # The implicit damping acts on each substep's end velocity: over the cycle's n
             # substeps their mean is the stepped velocity plus (n + 1) h / 2 of acceleration.
             qd_damped = qd_law + 0.5 * (round(refs.dt_s / h) + 1) * h * acc
         if lugre:
-            losses = drive_losses_lugre(machine, qd_damped, refs.dt_s, exact)
+            losses = drive_losses_lugre(machine, qd_damped, refs.dt_s, exact, bristle)
         else:
             losses = drive_losses(model, dofs, qd_ref)
         if settings.friction_error != 0.0:  # the nominal model's losses
@@ -392,7 +515,10 @@ def exact_friction(settings: ServoSettings) -> bool:
 class _ServoLoop:
     """One simulation: the MuJoCo data, the servo law, the per-cycle records and their checks.
 
-    `run` steps the cycles; `result` turns the first ``m`` records into a `SimResult`."""
+    `run` steps the cycles; `result` turns the first ``m`` records into a `SimResult`.
+
+    ``window`` is (its cycles n, the global index of its first, the carry to continue from or
+    None): the loop simulates the first n samples of ``refs``."""
 
     def __init__(
         self,
@@ -401,14 +527,31 @@ class _ServoLoop:
         substeps: int,
         dt_s: float,
         settings: ServoSettings = IDEAL,
+        window: tuple[int, int, ServoCarry | None] | None = None,
     ) -> None:
-        model = cascade_model(machine, settings) if settings.cascade else machine.model
-        self.model = model = plant_model(machine, model)
+        n, self.offset, carry = (len(refs), 0, None) if window is None else window
+        self.n, self.fresh = n, carry is None
+        lugre = machine.friction_model == "lugre"
+        if carry is None:
+            model = cascade_model(machine, settings) if settings.cascade else machine.model
+            model = plant_model(machine, model)
+        else:
+            model = carry.model
+        self.model = model
         self.machine, self.refs, self.substeps, self.dt_s = machine, refs, substeps, dt_s
         self.settings = settings
-        self.law = _ServoLaw.of(machine, refs, settings)
+        # The nominal friction's bristle along the reference, where the law integrates one.
+        self.law_bristle = (
+            None
+            if not lugre or exact_friction(settings)
+            else _carried_bristle(machine, refs, None if carry is None else carry.law_bristle)
+        )
+        self.law = _ServoLaw.of(machine, refs, settings, n, self.law_bristle)
+        carried_cascade = None if carry is None else carry.cascade
         self.cascade = (
-            Cascade(machine, model, refs, settings, substeps) if settings.cascade else None
+            Cascade(machine, model, refs, settings, substeps, n, carried_cascade)
+            if settings.cascade
+            else None
         )
         self.sensor = (
             None
@@ -416,6 +559,7 @@ class _ServoLoop:
             or settings.cascade  # senses on its own
             else Sensor(settings, machine.si_per_unit, dt_s)
         )
+        _check_carry(carry, self)
         self.fe_limit_si = np.asarray(settings.following_error_limit) * machine.si_per_unit
         # The cascade lags by (1 - ff_v) qd_ref / Kv without full velocity feed-forward: a lag,
         # not a divergence; the bound grows by twice it (s, per axis).
@@ -424,15 +568,17 @@ class _ServoLoop:
             if self.cascade is not None
             else np.zeros(_N_AXES)
         )
-        self.data = mujoco.MjData(model)
-        lugre = machine.friction_model == "lugre"
+        self.data = mujoco.MjData(model) if carry is None else copy.copy(carry.data)
+        if carry is None and self.offset:  # the clock of a run started at a later cycle
+            self.data.time = self.offset * dt_s
         self.friction = self._friction(machine, settings, refs) if lugre else None
+        if carry is not None:
+            _restore(carry, self.friction, self.sensor)
         self.index = (
             _index(machine.qpos_adr),
             _index(machine.dof_adr),
             _index(machine.actuator_ids),
         )
-        n = len(refs)
         self.state = np.empty((n, 2 * _N_AXES))  # q, qd in SI, at the start of each cycle
         self.qdd_si = np.empty((n, _N_AXES))
         self.u_raw = np.empty((n, _N_AXES))  # servo law before clipping
@@ -441,7 +587,7 @@ class _ServoLoop:
         self.site_mat = np.empty((n, model.nsite, 9))
         # MuJoCo resets the data (time back to 0) when the state blows up; before cycle i the
         # clock must read i * dt_s, so anything below (i - 1/2) dt_s means a reset.
-        self.clock_floor = ((np.arange(n) - 0.5) * dt_s).tolist()
+        self.clock_floor = ((np.arange(self.offset, self.offset + n) - 0.5) * dt_s).tolist()
         self.kernel_args: tuple | None = None
         self.cascade_args: tuple | None = None
         si = np.ascontiguousarray(machine.si_per_unit, dtype=float)
@@ -491,9 +637,10 @@ class _ServoLoop:
     def run(self, n_run: int, progress: Callable[[int, int], object] | None) -> None:
         """Start on the reference state (the ideal law under LuGre: its velocity as the
         plant's integrator holds it, `stepped_velocity`), then step cycles 0 to ``n_run`` − 1
-        in blocks, checking each block for divergence."""
-        n = len(self.refs)
-        if n_run > 0:
+        in blocks, checking each block for divergence. A carried window continues from the
+        carried state, in blocks on the whole run's grid."""
+        n = self.n
+        if n_run > 0 and self.fresh:
             qpos_i, qvel_i, _ = self.index
             self.data.qpos[qpos_i] = self.law.q_ref[0]
             qd0 = self.refs.qd[0]
@@ -501,8 +648,9 @@ class _ServoLoop:
                 qd0 = qd0 - 0.5 * self.model.opt.timestep * self.refs.qdd[0]
             self.data.qvel[qvel_i] = qd0 * self.machine.si_per_unit
         block = _CHECK_EVERY + 1
-        for start in range(0, n_run, block):
-            stop = min(start + block, n_run)
+        start = 0
+        while start < n_run:
+            stop = min(start + block - (start + self.offset) % block, n_run)
             if self.cascade is not None:
                 self._cascade_cycles(start, stop, progress)
             elif self.sensor is None:
@@ -512,6 +660,7 @@ class _ServoLoop:
             self._check_block(start, stop)
             if progress is not None and stop % _REPORT_EVERY == 0:
                 progress(stop, n)
+            start = stop
 
     def _cycles(self, start: int, stop: int, progress: Callable[[int, int], object] | None) -> None:
         """Step cycles ``start`` to ``stop`` − 1: the per-cycle kernel.
@@ -543,7 +692,7 @@ class _ServoLoop:
 
             self._chunks(start, stop, progress, block)
             return
-        model, data, n = self.model, self.data, len(self.refs)
+        model, data, n = self.model, self.data, self.n
         qacc, qdd_si = qacc_out
         clock_floor, qvel_i = self.clock_floor, self.index[1]
         step1, step2, step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
@@ -564,7 +713,7 @@ class _ServoLoop:
         """Whether the block from cycle ``start`` steps in C: MuJoCo's library is at hand, the
         first block has stepped from Python (the cascade's state starts there, and MuJoCo's
         memory use is seen), and that use leaves room (`_C_STEPPING_MEMORY_SHARE`)."""
-        if self.compiled is None or start == 0:
+        if self.compiled is None or (start == 0 and self.fresh):
             return False
         data = self.data
         used = int(data.maxuse_stack) + int(data.maxuse_arena)
@@ -601,7 +750,7 @@ class _ServoLoop:
         if self.friction is not None:
             self._friction_cycles(start, stop, progress, sensed=True)
             return
-        model, data, n = self.model, self.data, len(self.refs)
+        model, data, n = self.model, self.data, self.n
         sensor = self.sensor
         assert sensor is not None
         mj, index, _, out, qacc_out = self._kernel_args()
@@ -714,7 +863,7 @@ class _ServoLoop:
         `servo_kernel.friction_rest` steps them."""
         friction = self.friction
         assert friction is not None
-        model, data, n = self.model, self.data, len(self.refs)
+        model, data, n = self.model, self.data, self.n
         qacc, qdd_si = data.qacc, self.qdd_si
         fr, u, feed, force = friction.args, friction.u, friction.feed, friction.force
         qvel_i = self.index[1]
@@ -814,7 +963,7 @@ class _ServoLoop:
                 raise self._unstable(reached - 1)
             i = chunk
             if progress is not None and i % _REPORT_EVERY == 0 and i < stop:
-                progress(i, len(self.refs))
+                progress(i, self.n)
 
     def _cascade_cycles_python(
         self,
@@ -826,7 +975,7 @@ class _ServoLoop:
     ) -> None:
         """`_cascade_cycles` stepped from Python: under a disturbance, in the first block, or
         where `_in_c` says no."""
-        model, data, n = self.model, self.data, len(self.refs)
+        model, data, n = self.model, self.data, self.n
         qpos_i, qvel_i, _ = self.index
         step1 = mujoco.mj_step1
         state, site_pos, site_mat = self.state, self.site_pos, self.site_mat
@@ -842,7 +991,7 @@ class _ServoLoop:
             row[_N_AXES:] = data.qvel[qvel_i]
             site_pos[i] = data.site_xpos
             site_mat[i] = data.site_xmat
-            if i == 0:
+            if i == 0 and self.fresh:
                 cascade.start(data)
             fr = None if self.friction is None else self.friction.args
             u_raw[i], qdd_si[i] = cascade.cycle(i, data, disturbance is not None, fr)
@@ -865,7 +1014,8 @@ class _ServoLoop:
         zero = np.zeros(3)
 
         def apply(i: int) -> None:
-            force = force0 * (np.cos(omega * i * self.dt_s) if omega > 0.0 else 1.0)
+            cycle = self.offset + i  # the run's cycle: its time
+            force = force0 * (np.cos(omega * cycle * self.dt_s) if omega > 0.0 else 1.0)
             point = data.site_xpos[self.machine.tool_site_id].copy()
             data.qfrc_applied[:] = 0.0
             mujoco.mj_applyFT(model, data, force, zero, point, tool, data.qfrc_applied)
@@ -961,8 +1111,25 @@ class _ServoLoop:
             partial=self.result(cycle),
         )
 
-    def result(self, m: int) -> SimResult:
-        """The first ``m`` samples as a `SimResult`: SI to mm / rad, tool pose to the workpiece."""
+    def carry(self) -> ServoCarry:
+        """The state after the last cycle stepped, for the next window (`ServoCarry`). It
+        takes this loop's data (the loop is done with it); the next window steps a copy."""
+        friction, sensor, cascade = self.friction, self.sensor, self.cascade
+        return ServoCarry(
+            cycle=self.offset + self.n,
+            data=self.data,
+            model=self.model,
+            law_bristle=None if self.law_bristle is None else self.law_bristle.copy(),
+            plant_friction=(
+                None if friction is None else (friction.z.copy(), friction.held.copy())
+            ),
+            sensor=(None if sensor is None else sensor.memory()),
+            cascade=None if cascade is None else cascade.state(),
+        )
+
+    def result(self, m: int, carry: bool = False) -> SimResult:
+        """The first ``m`` samples as a `SimResult`: SI to mm / rad, tool pose to the workpiece;
+        with ``carry``, all the window's, with the state after them (`carry`)."""
         m = max(m, 0)
         machine, law = self.machine, self.law
         si = machine.si_per_unit
@@ -989,4 +1156,49 @@ class _ServoLoop:
                 np.isnan(self.qd_sensed[:m]), self.state[:m, _N_AXES:], self.qd_sensed[:m]
             )
             / si,
+            carry=self.carry() if carry else None,
         )
+
+
+def _carried_bristle(
+    machine: Machine, refs: AxisReferences, carried: np.ndarray | None
+) -> np.ndarray:
+    """The law's nominal LuGre bristle to integrate from (`lugre.reference_friction`): a copy
+    of the carried one, or at the run's start the steady bristle of the first reference
+    velocity, as the whole run's integration starts."""
+    if carried is not None:
+        return np.array(carried, dtype=float)
+    assert machine.friction is not None
+    return np.ascontiguousarray(
+        initial_bristle(machine.friction, refs.qd[0] * machine.si_per_unit), dtype=float
+    )
+
+
+def _check_carry(carry: ServoCarry | None, loop: _ServoLoop) -> None:
+    """Refuse a carry from a simulation of another kind (structure, sensing, friction)."""
+    if carry is None:
+        return
+    found = (carry.cascade, carry.sensor, carry.plant_friction)
+    wanted = (loop.cascade, loop.sensor, loop.machine.friction_model == "lugre" or None)
+    if [x is None for x in found] != [x is None for x in wanted]:
+        found_kinds = tuple(x is not None for x in found)
+        raise MachineSimError(
+            "carry: the state of another kind of servo simulation (cascade, sensed law, LuGre "
+            f"friction: {found_kinds}); expected one of these settings and machine"
+        )
+    if carry.model.nv != loop.machine.model.nv:
+        raise MachineSimError(
+            f"carry: the state of a model with {carry.model.nv} degrees of freedom; expected "
+            f"this machine's {loop.machine.model.nv}"
+        )
+
+
+def _restore(carry: ServoCarry, friction: Friction | None, sensor: Sensor | None) -> None:
+    """Put the carried plant friction and sensor states into this window's arrays (in place:
+    the kernels hold views of them)."""
+    if friction is not None and carry.plant_friction is not None:
+        z, held = carry.plant_friction
+        friction.z[:] = z
+        friction.held[:] = held
+    if sensor is not None and carry.sensor is not None:
+        sensor.restore(carry.sensor)
