@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 from machine_sim.control.lugre import friction_substep
-from machine_sim.control.servo_kernel import copy_sites
+from machine_sim.control.servo_kernel import block_done, copy_sites
 
 # Rows of the parameter array p.
 KV, KVP, KI_H, CURRENT_ALPHA, FORCE_MAX, MOTOR_J, RESOLUTION, COMPLIANT = range(8)
@@ -146,6 +146,7 @@ def cascade_block(
     records: tuple,
     clock_floor: np.ndarray,
     friction: tuple,
+    checks: tuple,
 ) -> tuple[int, int]:
     """Cycles ``start`` to ``stop`` − 1 of the cascade (no disturbance), MuJoCo's steps
     called in C, in the order of `Cascade.cycle` and the servo loop's Python cycle: per cycle
@@ -158,9 +159,10 @@ def cascade_block(
     q_ref, v_ff, u_losses, acc_ff, h, any_compliant); ``records`` (state, u_raw, qdd_si,
     qd_sensed, site_pos, site_mat); ``friction`` (on, fr, (dofs, actuators)): under LuGre
     friction (on) every substep applies its force after `velocity_loop`
-    (`lugre.friction_substep`; ``velocity_loop`` has reset ``qfrc_applied``). Returns
-    (``stop`` or the first cycle whose clock reads below ``clock_floor``, the count after the
-    last cycle run)."""
+    (`lugre.friction_substep`; ``velocity_loop`` has reset ``qfrc_applied``); ``checks``
+    those of `servo_kernel.block_done`, each check block checked where it ends. Returns
+    (``stop``, the first cycle whose clock reads below ``clock_floor`` or the end of a block
+    that failed its check, the count after the last cycle run)."""
     step1, step2, _ = steps
     model, data = addresses
     start, stop, substeps, count = cycles
@@ -202,4 +204,6 @@ def cascade_block(
         for k in range(n_axes):
             u_raw[i, k] = s[LARGEST, k]
             qd_sensed[i, k] = s[SENSED_VELOCITY, k]
+        if not block_done(i + 1, checks):
+            return i + 1, count
     return stop, count

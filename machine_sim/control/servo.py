@@ -110,6 +110,7 @@ _INSTABILITY_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQACC,
     mujoco.mjtWarning.mjWARN_BADCTRL,
 )
+_WARNING_INDEX = np.array([int(w) for w in _INSTABILITY_WARNINGS], dtype=np.int64)
 _REPORT_EVERY = 1000  # cycles between progress calls: ~40 ms of work, a smooth bar
 # Cycles between vectorised divergence checks: a diverging servo grows by orders of magnitude
 # within a few cycles, so at most 64 ms of machine time are simulated past the failure.
@@ -591,6 +592,7 @@ class _ServoLoop:
         self.kernel_args: tuple | None = None
         self.cascade_args: tuple | None = None
         si = np.ascontiguousarray(machine.si_per_unit, dtype=float)
+        self.mark = np.zeros(2, dtype=np.int64)
         self.check_args = (
             self.law.q_ref,
             np.ascontiguousarray(refs.qd, dtype=float),
@@ -601,6 +603,8 @@ class _ServoLoop:
             np.ascontiguousarray(self.lag_s, dtype=float),
             np.ascontiguousarray(self.fe_limit_si, dtype=float),
         )
+        self.warnings = self.data.warning.number  # MuJoCo's warning counters (a view)
+        self.checks: tuple = ()
         # The loops' blocks as compiled calls, MuJoCo's steps in C (`mujoco_c`), if at hand.
         steps, clock = mujoco_c.stepping(), mujoco_c.clock_view(self.data)
         self.compiled = (
@@ -648,16 +652,31 @@ class _ServoLoop:
                 qd0 = qd0 - 0.5 * self.model.opt.timestep * self.refs.qdd[0]
             self.data.qvel[qvel_i] = qd0 * self.machine.si_per_unit
         block = _CHECK_EVERY + 1
+        # The compiled loops check each block where it ends (`servo_kernel.block_done`);
+        # mark: the first cycle of the block being stepped, and whether it failed.
+        self.checks = (
+            (self.offset, block, n_run), self.mark, self.check_args, self.warnings,
+            _WARNING_INDEX,
+        )  # fmt: skip
         start = 0
         while start < n_run:
-            stop = min(start + block - (start + self.offset) % block, n_run)
+            # In C, up to the next progress report, checking the blocks inside; from Python,
+            # a block at a time, checked here.
+            compiled = self._in_c(start) and not self.settings.disturbed
+            stop = (
+                min((start // _REPORT_EVERY + 1) * _REPORT_EVERY, n_run)
+                if compiled
+                else min(start + block - (start + self.offset) % block, n_run)
+            )
             if self.cascade is not None:
                 self._cascade_cycles(start, stop, progress)
             elif self.sensor is None:
                 self._cycles(start, stop, progress)
             else:
                 self._sensed_cycles(start, stop, progress)
-            self._check_block(start, stop)
+            if not compiled:
+                self._check_block(int(self.mark[0]), stop)
+                self.mark[0] = stop
             if progress is not None and stop % _REPORT_EVERY == 0:
                 progress(stop, n)
             start = stop
@@ -686,7 +705,17 @@ class _ServoLoop:
                 cycles = (i, chunk, self.substeps - 1)
                 return int(
                     ideal_block(
-                        steps, addresses, clock, cycles, mj, index, law, out, qacc_out, floor_s
+                        steps,
+                        addresses,
+                        clock,
+                        cycles,
+                        mj,
+                        index,
+                        law,
+                        out,
+                        qacc_out,
+                        floor_s,
+                        self.checks,
                     )
                 )
 
@@ -766,7 +795,11 @@ class _ServoLoop:
 
             def block(i: int, chunk: int) -> int:
                 cycles = (i, chunk, self.substeps - 1)
-                return int(sensed_block(steps, addresses, clock, cycles, args, qacc_out, floor_s))
+                return int(
+                    sensed_block(
+                        steps, addresses, clock, cycles, args, qacc_out, floor_s, self.checks
+                    )
+                )
 
             self._chunks(start, stop, progress, block)
             return
@@ -829,12 +862,19 @@ class _ServoLoop:
                     args = (mj, index, law, sensor_state, sensed_out)
                     return int(
                         sensed_friction_block(
-                            steps, addresses, clock, cycles, args, bundle, floor_s
+                            steps, addresses, clock, cycles, args, bundle, floor_s, self.checks
                         )
                     )
                 return int(
                     ideal_friction_block(
-                        steps, addresses, clock, cycles, (mj, index, law, out), bundle, floor_s
+                        steps,
+                        addresses,
+                        clock,
+                        cycles,
+                        (mj, index, law, out),
+                        bundle,
+                        floor_s,
+                        self.checks,
                     )
                 )
 
@@ -939,7 +979,17 @@ class _ServoLoop:
             assert cascade is not None
             cycles = (i, chunk, self.substeps, cascade.count)
             reached, cascade.count = cascade_block(
-                steps, addresses, clock, cycles, mj, index, law, records, floor_s, friction
+                steps,
+                addresses,
+                clock,
+                cycles,
+                mj,
+                index,
+                law,
+                records,
+                floor_s,
+                friction,
+                self.checks,
             )
             return int(reached)
 
@@ -954,11 +1004,18 @@ class _ServoLoop:
     ) -> None:
         """Cycles ``start`` to ``stop`` − 1 as compiled calls ``block(i, chunk)`` that end
         where progress is due; each returns the cycle it reached, short of ``chunk`` where
-        MuJoCo reset the data (the cycle before it is named)."""
+        MuJoCo reset the data (the cycle before it is named) or where a block failed its
+        check (`_check_block` names the failure)."""
         i = start
+        mark = self.mark
         while i < stop:
             chunk = min(stop, (i // _REPORT_EVERY + 1) * _REPORT_EVERY)
             reached = block(i, chunk)
+            if mark[1]:  # a block failed its compiled check: the same check in numpy
+                mark[1] = 0
+                self._check_block(int(mark[0]), reached)
+                mark[0] = i = reached
+                continue
             if reached < chunk:
                 raise self._unstable(reached - 1)
             i = chunk
@@ -1029,9 +1086,8 @@ class _ServoLoop:
         A MuJoCo instability warning without a recorded symptom (a reset inside ``mj_step1``
         puts the model back to its reference pose) is reported for the block as a whole.
         """
-        if not any(self.data.warning[w].number for w in _INSTABILITY_WARNINGS) and block_clear(
-            (start, stop), *self.check_args
-        ):
+        warned = bool(self.warnings[_WARNING_INDEX].any())
+        if not warned and block_clear((start, stop), *self.check_args):
             return  # the common case, found in one compiled pass (the same tests as below)
         si = self.machine.si_per_unit
         error = self.law.q_ref[start:stop] - self.state[start:stop, :_N_AXES]
@@ -1039,7 +1095,7 @@ class _ServoLoop:
         # NaN compares False, so one test catches a NaN state, a NaN command and a diverged error.
         bound = _DIVERGED_ERROR * si + self.lag_s * np.abs(self.refs.qd[start:stop] * si)
         bad = ~(np.abs(error) <= bound) | ~np.isfinite(u_raw)
-        if any(self.data.warning[w].number for w in _INSTABILITY_WARNINGS):
+        if warned:
             # The first symptom (a reset shows as a jump back to the model's reference pose) if
             # recorded, else the whole block.
             if bad.any():

@@ -137,14 +137,17 @@ def ideal_block(
     out: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     qacc_out: tuple[np.ndarray, np.ndarray],
     clock_floor: np.ndarray,
+    checks: tuple,
 ) -> int:
     """Cycles ``start`` to ``stop`` − 1 of the ideal loop, MuJoCo's steps called in C: per
     cycle ``mj_step1``, `ideal_cycle`, ``mj_step2``, the axes' qacc into ``qdd_si[i]``, then
-    ``mj_step`` of the remaining substeps. ``cycles`` is (start, stop, remaining substeps);
-    ``clock`` is a view on ``mjData.time``; ``qacc_out`` is (MjData's qacc, qdd_si).
+    ``mj_step`` of the remaining substeps; each check block checked where it ends
+    (`block_done`). ``cycles`` is (start, stop, remaining substeps); ``clock`` is a view on
+    ``mjData.time``; ``qacc_out`` is (MjData's qacc, qdd_si).
 
-    Returns ``stop``, or the first cycle whose clock reads below ``clock_floor`` (MuJoCo reset
-    the data in the cycle before it), as the Python loop checks."""
+    Returns ``stop``, the first cycle whose clock reads below ``clock_floor`` (MuJoCo reset
+    the data in the cycle before it), as the Python loop checks, or the end of a block that
+    failed its check (``checks``' mark says so)."""
     start, stop, rest = cycles
     for i in range(start, stop):
         if clock[0] < clock_floor[i]:
@@ -152,6 +155,8 @@ def ideal_block(
         steps[0](addresses[0], addresses[1])  # mj_step1
         ideal_cycle(i, mj, index, law, out)
         _finish_cycle(steps, addresses, (i, rest), qacc_out, index[1])
+        if not block_done(i + 1, checks):
+            return i + 1
     return stop
 
 
@@ -229,6 +234,7 @@ def sensed_block(
     args: tuple,
     qacc_out: tuple[np.ndarray, np.ndarray],
     clock_floor: np.ndarray,
+    checks: tuple,
 ) -> int:
     """`ideal_block` with `sensed_cycle` (``args`` its (mj, index, law, sensor, out))."""
     start, stop, rest = cycles
@@ -239,6 +245,8 @@ def sensed_block(
         steps[0](addresses[0], addresses[1])  # mj_step1
         sensed_cycle(i, mj, index, law, sensor, out)
         _finish_cycle(steps, addresses, (i, rest), qacc_out, index[1])
+        if not block_done(i + 1, checks):
+            return i + 1
     return stop
 
 
@@ -268,6 +276,37 @@ def block_clear(
             if error > alarm_si[k] or not math.isfinite(u_raw[i, k]):
                 return False
     return True
+
+
+@njit(cache=True, nogil=True)
+def block_done(i_next: int, checks: tuple) -> bool:
+    """The servo loop's block check inside a compiled loop, after the cycle before
+    ``i_next``: where a check block ends (on the run's grid of ``every`` cycles, or at the
+    last cycle to run), whether its cycles passed (`block_clear`, and MuJoCo counted no
+    instability warning); True where no block ends.
+
+    ``checks`` is ((grid offset, every, last), mark, `block_clear`'s arrays, MjData's warning
+    counters, the instability warnings' indices); ``mark`` (2,) holds the first cycle of the
+    block being stepped (advanced past each block that passes) and a flag set where one
+    fails, for the Python check to name its failure."""
+    grid, mark, clear, warnings, which = checks
+    offset, every, last = grid
+    if (i_next + offset) % every != 0 and i_next != last:
+        return True
+    passed = True
+    for w in which:
+        if warnings[w] != 0:
+            passed = False
+    q_ref, qd_ref, state, u_raw, si, diverged_si, lag_s, alarm_si = clear
+    if passed:
+        passed = block_clear(
+            (mark[0], i_next), q_ref, qd_ref, state, u_raw, si, diverged_si, lag_s, alarm_si
+        )
+    if passed:
+        mark[0] = i_next
+    else:
+        mark[1] = 1
+    return passed
 
 
 @njit(cache=True, nogil=True)
@@ -317,6 +356,7 @@ def ideal_friction_block(
     args: tuple,
     friction: tuple,
     clock_floor: np.ndarray,
+    checks: tuple,
 ) -> int:
     """`ideal_block` under LuGre friction: per cycle ``mj_step1``, `ideal_cycle`, then
     `friction_rest` (``cycles`` is (start, stop, substeps); ``args`` (mj, index, law, out);
@@ -330,6 +370,8 @@ def ideal_friction_block(
         steps[0](addresses[0], addresses[1])  # mj_step1
         ideal_cycle(i, mj, index, law, out)
         friction_rest(steps, addresses, (i, substeps), fmj, fr, findex, records)
+        if not block_done(i + 1, checks):
+            return i + 1
     return stop
 
 
@@ -342,6 +384,7 @@ def sensed_friction_block(
     args: tuple,
     friction: tuple,
     clock_floor: np.ndarray,
+    checks: tuple,
 ) -> int:
     """`sensed_block` under LuGre friction (`ideal_friction_block` with `sensed_cycle`;
     ``args`` its (mj, index, law, sensor, out))."""
@@ -354,4 +397,6 @@ def sensed_friction_block(
         steps[0](addresses[0], addresses[1])  # mj_step1
         sensed_cycle(i, mj, index, law, sensor, out)
         friction_rest(steps, addresses, (i, substeps), fmj, fr, findex, records)
+        if not block_done(i + 1, checks):
+            return i + 1
     return stop
