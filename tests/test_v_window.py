@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -135,7 +136,7 @@ def test_windows_continue_the_whole_run_bit_for_bit(machine, case: str, friction
     # One window is the whole run, and its carry's clock is the run's.
     (one,) = windowed(m, refs, (), settings)
     assert_same_run(whole, [one])
-    assert one.carry is not None and one.carry.data.time == pytest.approx(N * DT_S, rel=1e-12)
+    assert one.carry is not None and one.carry.time_s == pytest.approx(N * DT_S, rel=1e-12)
 
 
 def test_windows_stepped_from_python_match_too(machine, monkeypatch) -> None:
@@ -147,21 +148,25 @@ def test_windows_stepped_from_python_match_too(machine, monkeypatch) -> None:
         assert_same_run(whole, windowed(machine, refs, (1, 64, 65, 200, 333), settings))
 
 
-def test_a_carry_can_be_used_again(machine) -> None:
+def test_a_carry_can_be_used_again_and_pickled(machine) -> None:
     """`simulate` steps copies of the carried state: a window retried from the same carry
-    gives the same samples, and the carry's own data does not move."""
+    gives the same samples, and the carry's own state does not move. A carry pickled (to
+    another process) continues the same."""
     refs = sinusoid_refs(machine, 400)
     first = simulate(machine, window_refs(refs, 0, 150), DT_S, settings=SENSED, n_out=150)
     carry = first.carry
     assert carry is not None
-    qpos = carry.data.qpos.copy()
+    state = carry.mj_state.copy()
     args = (machine, window_refs(refs, 150, 400), DT_S)
     again = [
-        simulate(*args, settings=SENSED, carry=carry, n_out=250, cycle_offset=150) for _ in range(2)
+        simulate(*args, settings=SENSED, carry=c, n_out=250, cycle_offset=150)
+        for c in (carry, carry, pickle.loads(pickle.dumps(carry)))
     ]
-    assert_same_run(again[0], [again[1]])
-    np.testing.assert_array_equal(carry.data.qpos, qpos)
-    assert carry.data.time == pytest.approx(150 * DT_S, rel=1e-12)
+    assert_same_run(again[0], again[1:2])
+    assert_same_run(again[0], again[2:])
+    assert_same_run(simulate(machine, refs, DT_S, settings=SENSED), [first, again[0]])
+    np.testing.assert_array_equal(carry.mj_state, state)
+    assert carry.time_s == pytest.approx(150 * DT_S, rel=1e-12)
 
 
 def _captured_servo_runs(monkeypatch, scenario: Path) -> list[tuple]:

@@ -47,7 +47,6 @@ instability warning stops the run with a `CycleError` naming the cycle and axis;
 
 from __future__ import annotations
 
-import copy
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -124,6 +123,7 @@ _C_STEPPING_MEMORY_SHARE = 0.5
 # its last cycle is (qd_ref[i + 1] - qd_ref[i]) / dt (`held_acceleration`); nothing reads
 # further ahead, and nothing before the window (the states carry).
 SERVO_MARGIN_CYCLES = 1
+_MJ_STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # MuJoCo's whole state, as a carry holds it
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,18 +131,22 @@ class ServoCarry:
     """The servo simulation's state after the last cycle of a window, from which `simulate`
     continues with the next window (``carry=``) as if it had never stopped.
 
-    Everything the loop keeps from one cycle to the next: MuJoCo's data (its whole state:
-    positions, velocities, the solver's warm start, the drive commands and applied forces held,
-    the clock, and its memory use, which decides where the loop steps in C), the plant model
+    Everything the loop keeps from one cycle to the next: MuJoCo's whole integration state
+    (``mj_getState`` with ``mjSTATE_INTEGRATION``: the clock, positions, velocities, the
+    solver's warm start, the drive commands and applied forces held, ...), its memory use so
+    far (which decides where the loop steps in C) and warning counters, the plant model
     stepped, and the controller's states. `simulate` works on copies, so a carry can be used
-    again (a window retried).
+    again (a window retried); it is small (a few hundred numbers besides the model).
 
     Attributes
     ----------
     cycle : int
         The global index of the next cycle: the window's ``cycle_offset`` plus its length.
-    data : mujoco.MjData
-        The data after the window's last cycle (the state at the start of ``cycle``).
+    mj_state : ndarray
+        MuJoCo's integration state after the window's last cycle (at the start of ``cycle``).
+    mj_memory : ndarray of int
+        The data's stack and arena use so far (``maxuse_stack``, ``maxuse_arena``) and its
+        warning counters (``warning.number``, ``warning.lastinfo``).
     model : mujoco.MjModel
         The plant model the loop steps (the cascade's and LuGre's copies); not to be changed.
     law_bristle : ndarray or None
@@ -158,12 +162,42 @@ class ServoCarry:
     """
 
     cycle: int
-    data: mujoco.MjData
+    mj_state: np.ndarray
+    mj_memory: np.ndarray
     model: mujoco.MjModel
     law_bristle: np.ndarray | None
     plant_friction: tuple[np.ndarray, np.ndarray] | None
     sensor: tuple[np.ndarray, ...] | None
     cascade: CascadeState | None
+
+    @property
+    def time_s(self) -> float:
+        """MuJoCo's clock at the start of ``cycle`` (the state's first entry), s."""
+        return float(self.mj_state[0])
+
+    def restored(self) -> mujoco.MjData:
+        """New data of ``model`` in the carried state, to step the next cycle from."""
+        data = mujoco.MjData(self.model)
+        mujoco.mj_setState(self.model, data, self.mj_state, _MJ_STATE)
+        data.maxuse_stack, data.maxuse_arena = (int(x) for x in self.mj_memory[:2])
+        warnings = self.mj_memory[2:].reshape(2, -1)
+        data.warning.number[:] = warnings[0]
+        data.warning.lastinfo[:] = warnings[1]
+        return data
+
+    @staticmethod
+    def state_of(data: mujoco.MjData, model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+        """``data``'s (mj_state, mj_memory) as `restored` takes them."""
+        state = np.empty(mujoco.mj_stateSize(model, _MJ_STATE))
+        mujoco.mj_getState(model, data, state, _MJ_STATE)
+        memory = np.concatenate(
+            (
+                [int(data.maxuse_stack), int(data.maxuse_arena)],
+                data.warning.number,
+                data.warning.lastinfo,
+            )
+        ).astype(np.int64)
+        return state, memory
 
 
 @dataclass(frozen=True, eq=False)
@@ -569,7 +603,7 @@ class _ServoLoop:
             if self.cascade is not None
             else np.zeros(_N_AXES)
         )
-        self.data = mujoco.MjData(model) if carry is None else copy.copy(carry.data)
+        self.data = mujoco.MjData(model) if carry is None else carry.restored()
         if carry is None and self.offset:  # the clock of a run started at a later cycle
             self.data.time = self.offset * dt_s
         self.friction = self._friction(machine, settings, refs) if lugre else None
@@ -1168,12 +1202,13 @@ class _ServoLoop:
         )
 
     def carry(self) -> ServoCarry:
-        """The state after the last cycle stepped, for the next window (`ServoCarry`). It
-        takes this loop's data (the loop is done with it); the next window steps a copy."""
+        """The state after the last cycle stepped, for the next window (`ServoCarry`)."""
         friction, sensor, cascade = self.friction, self.sensor, self.cascade
+        mj_state, mj_memory = ServoCarry.state_of(self.data, self.model)
         return ServoCarry(
             cycle=self.offset + self.n,
-            data=self.data,
+            mj_state=mj_state,
+            mj_memory=mj_memory,
             model=self.model,
             law_bristle=None if self.law_bristle is None else self.law_bristle.copy(),
             plant_friction=(
