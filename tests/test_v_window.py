@@ -19,15 +19,15 @@ from machine_sim.control import servo
 from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
 from machine_sim.control.sensing import IDEAL, ServoSettings
 from machine_sim.control.servo import SERVO_MARGIN_CYCLES, ServoCarry, SimResult, simulate
-from machine_sim.errors import CycleError, MachineSimError
+from machine_sim.errors import CycleError, FollowingErrorAlarm, MachineSimError
 from machine_sim.machine.model import Machine, load_machine
 
 DT_S = 1e-3
 N = 1500
 FIELDS = ("t_s", "q", "qd", "qdd", "torque", "tool_tip_mm", "tool_axis", "saturated", "qd_sensed")
-# Window starts: one-sample windows, splits inside and at the edges of the first (Python)
-# block of 65 cycles and of the 1000-cycle progress chunks, uneven lengths.
-SPLITS = (1, 2, 30, 65, 66, 130, 700, 999, 1000, 1001, 1377)
+# Window starts: one-sample windows (the last without look-ahead), splits inside and at the
+# edges of the first (Python) block of 65 cycles and of the 1000-cycle progress chunks.
+SPLITS = (1, 2, 30, 65, 66, 130, 700, 999, 1000, 1001, 1377, N - 1)
 ROOT = Path(__file__).parents[1]
 
 
@@ -244,6 +244,30 @@ def test_a_window_names_the_runs_cycle_of_a_nan_reference(machine) -> None:
             cycle_offset=200,
         )  # fmt: skip
     assert info.value.kept == 23 == len(info.value.partial)
+
+
+def test_a_window_trips_the_following_error_alarm_where_the_whole_run_does(machine) -> None:
+    """The alarm (an error of its own class, exit 1) names the run's cycle from a window."""
+    refs = sinusoid_refs(machine, 1200)
+    settings = ServoSettings(
+        inertia_error=0.2,  # an X error growing to 8 um by cycle 500
+        following_error_limit=np.array([5e-3, np.inf, np.inf, np.inf, np.inf]),
+    )
+    with pytest.raises(FollowingErrorAlarm) as whole:
+        simulate(machine, refs, DT_S, settings=settings)
+    cycle = whole.value.cycle
+    assert 100 < cycle < 500
+    cut = cycle - 7
+    first = simulate(machine, window_refs(refs, 0, cut), DT_S, n_out=cut, settings=settings)
+    with pytest.raises(FollowingErrorAlarm) as info:
+        simulate(
+            machine, window_refs(refs, cut, 1200), DT_S, settings=settings,
+            carry=first.carry, n_out=1200 - cut, cycle_offset=cut,
+        )  # fmt: skip
+    assert (info.value.cycle, info.value.t_s, info.value.axis) == (cycle, whole.value.t_s, "X")
+    assert info.value.kept == 7  # the window's samples in .partial; else the same message
+    assert str(info.value).replace("(7 samples", f"({cycle} samples") == str(whole.value)
+    assert_same_run(whole.value.partial, [first, info.value.partial])
 
 
 def test_bad_windows_are_refused(machine) -> None:
