@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from machine_sim.control.axis_path import AxisPieces, build_axis_pieces
-from machine_sim.control.feed import TimedPass, time_pass
+from machine_sim.control.feed import TimedPass, TimedWindow, time_pass
 from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
 from machine_sim.control.servo import SimResult, simulate
 from machine_sim.errors import ScenarioError
@@ -65,6 +65,7 @@ def results(machine, pieces, timed) -> dict[type, object]:
     return {
         AxisPieces: pieces,
         TimedPass: timed,
+        TimedWindow: timed.window(1, timed.n_samples - 1),
         AxisReferences: refs,
         SimResult: simulate(machine, refs, DT_S),
     }
@@ -76,12 +77,13 @@ def _arrays(value: object) -> dict[str, np.ndarray]:
     return {name: a for name, a in found.items() if isinstance(a, np.ndarray)}
 
 
-@pytest.mark.parametrize("kind", [AxisPieces, TimedPass, AxisReferences, SimResult])
+@pytest.mark.parametrize("kind", [AxisPieces, TimedPass, TimedWindow, AxisReferences, SimResult])
 class TestControlResultsAreValues:
     def test_every_array_is_read_only(self, results, kind):
         value = results[kind]
         arrays = _arrays(value)
-        assert len(arrays) >= 3
+        # A TimedPass holds its plan (σ, the segments' starts); its samples are evaluated.
+        assert len(arrays) >= (2 if kind is TimedPass else 3)
         for name, array in arrays.items():
             assert not array.flags.writeable, name
             with pytest.raises(ValueError, match="read-only"):

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import machine_sim.run as run_module
-from machine_sim.control.feasibility import LimitRatios
 from machine_sim.control.feed import _infeasible
+from machine_sim.control.pass_command import Violations
 from machine_sim.control.timing import Limits
 from machine_sim.errors import InfeasibleScheduleError
 from machine_sim.machine.model import load_machine
@@ -34,7 +34,8 @@ def test_the_planner_error_carries_the_worst_samples_path_parameter() -> None:
     ratio = np.zeros((4, 5, 3))
     ratio[2, 4, 2] = 3.0  # sample 2: C's jerk at 3 times its limit
     sigma = np.array([0.0, 0.4, 1.7, 2.0])
-    err = _infeasible(LimitRatios(ratio), machine, Limits.of(machine, (1.0, 1.0, 1.0)), sigma)
+    over = Violations(np.arange(4), ratio)  # the verification keeps (sample, ratios) rows
+    err = _infeasible(over, machine, Limits.of(machine, (1.0, 1.0, 1.0)), sigma)
     assert (err.sample, err.axis, err.kind, err.sigma) == (2, "C", "jerk", 1.7)
 
 

@@ -18,13 +18,15 @@ import numpy as np
 
 from machine_sim._arrays import freeze_fields
 
-__all__ = ["FEASIBLE_RTOL", "KINDS", "LimitRatios", "limit_ratios"]
+__all__ = ["DIFFERENCE_SPAN", "FEASIBLE_RTOL", "KINDS", "LimitRatios", "limit_ratios"]
 
 FEASIBLE_RTOL = 1e-6
 """A ratio to a limit up to 1 + this is within it: the rounding of a cubic spline's
 derivatives and of three differences of mm-sized positions at 1 kHz."""
 
 KINDS = ("velocity", "acceleration", "jerk")
+DIFFERENCE_SPAN = 3
+"""Samples a third difference reaches back: the context a chunk of a path needs before it."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,8 +55,13 @@ class LimitRatios:
         return flat // 3, flat % 3
 
 
-def _differences(q: np.ndarray, dt_s: float, order: int) -> np.ndarray:
-    """|Δ^order q| / dt^order on ``(N, 5)``, attributed to the last sample, zero before."""
+def _differences(q: np.ndarray, dt_s: float, order: int, first: int = 0) -> np.ndarray:
+    """|Δ^order q| / dt^order of the samples ``q[first:]`` (``q`` ``(N, 5)``), attributed to
+    the last sample they use; zero for the first ``order`` samples of a path (``first`` 0).
+    With ``first`` ≥ ``order`` the samples before it are context: the same differences as
+    those of the whole path at these samples."""
+    if first:
+        return np.abs(np.diff(q[first - order :], n=order, axis=0)) / dt_s**order
     out = np.zeros_like(q)
     if len(q) > order:
         out[order:] = np.abs(np.diff(q, n=order, axis=0)) / dt_s**order
@@ -67,12 +74,21 @@ def limit_ratios(
     qdd: np.ndarray,
     dt_s: float,
     limits: tuple[np.ndarray, np.ndarray, np.ndarray],
+    *,
+    first: int = 0,
 ) -> LimitRatios:
     """Ratios to the ``(velocity, acceleration, jerk)`` limits ``(5,)`` each, of the command
-    ``q, qd, qdd`` ``(N, 5)`` sampled every ``dt_s``."""
+    ``q, qd, qdd`` ``(N, 5)`` sampled every ``dt_s``.
+
+    ``first``: the ratios of the samples ``first:`` only, the ones before being the context of
+    their differences (a chunk of a longer path, `machine_sim.control.pass_command`): 0, or at
+    least `DIFFERENCE_SPAN`; the result is then ``(N − first, 5, 3)``."""
+    if first and first < DIFFERENCE_SPAN:
+        raise ValueError(f"first = {first}: expected 0 or at least {DIFFERENCE_SPAN}")
     v_max, a_max, j_max = (np.asarray(x, dtype=float) for x in limits)
-    spline_jerk = _differences(qdd, dt_s, 1)
-    velocity = np.maximum(_differences(q, dt_s, 1), np.abs(qd)) / v_max
-    acceleration = np.maximum(_differences(q, dt_s, 2), np.abs(qdd)) / a_max
-    jerk = np.maximum(_differences(q, dt_s, 3), spline_jerk) / j_max
+    own = slice(first, None)
+    spline_jerk = _differences(qdd, dt_s, 1, first)
+    velocity = np.maximum(_differences(q, dt_s, 1, first), np.abs(qd[own])) / v_max
+    acceleration = np.maximum(_differences(q, dt_s, 2, first), np.abs(qdd[own])) / a_max
+    jerk = np.maximum(_differences(q, dt_s, 3, first), spline_jerk) / j_max
     return LimitRatios(np.stack((velocity, acceleration, jerk), axis=-1))

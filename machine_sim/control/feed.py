@@ -13,11 +13,17 @@ The planner (``feed_planner = "optimal"``, the default), in the pass's path para
 3. The S-curve in time (`timing.smooth_in_time`, width w = max_k A_k / J_k): a rest-to-rest
    profile of bounded tangential jerk.
 4. The pass evaluated exactly at the servo samples' σ; the commands are the cubic spline
-   through the axis values (`timing.spline_commands`).
+   through the axis values (`timing.spline_commands`), chunk by chunk with a margin either
+   side (`pass_command`: the same values as one spline through the whole pass).
 5. Verification (`feasibility.limit_ratios`): finite differences and spline state against
-   every limit. Where a sample exceeds one, the plan is lowered around it (its cap on σ̇ and
-   its η) and steps 2–5 run again, until none does. A path that still exceeds a limit at the
+   every limit, chunk by chunk, keeping only the samples over a limit. Where a sample exceeds
+   one, the plan is lowered around it (its cap on σ̇ and its η) and steps 2–5 run again, for
+   the segments whose plan changed, until none does. A path that still exceeds a limit at the
    floor feed is an `InfeasibleScheduleError` naming the sample, axis and limit.
+
+The plan is σ at the servo samples (8 B a sample): a `TimedPass` evaluates its per-sample
+fields on demand, a window at a time (`TimedPass.window`), so that the planner's memory does
+not grow with the pass's servo samples beyond that.
 
 The velocity-and-acceleration optimum (η = 1, no jerk) between the same stops is a lower
 bound on any feasible timing; it is reported beside the cycle time.
@@ -30,28 +36,37 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Literal
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 
 from machine_sim._arrays import freeze_fields
-from machine_sim.control.feasibility import FEASIBLE_RTOL, KINDS, LimitRatios, limit_ratios
+from machine_sim.control.feasibility import DIFFERENCE_SPAN, FEASIBLE_RTOL, KINDS
 from machine_sim.control.feed_heuristic import heuristic_arc_length, unscheduled_time_s
+from machine_sim.control.pass_command import (
+    PLAN_CHUNK_SAMPLES,
+    FirstChunk,
+    PassCommand,
+    TimedWindow,
+    Violations,
+)
 from machine_sim.control.pass_geometry import PassFunction, PassGeometry, fine_sigma, sample_pass
 from machine_sim.control.rapid import joint_straight, rapid_sigma
-from machine_sim.control.timing import Limits, smooth_in_time, spline_commands
+from machine_sim.control.timing import SPLINE_MARGIN_SAMPLES, Limits, smooth_in_time
 from machine_sim.control.topp import phase_plane_profile, traversal_time
 from machine_sim.errors import InfeasibleScheduleError, ScenarioError
-from machine_sim.machine.kinematics import inverse_kinematics_path
 from machine_sim.machine.model import Machine
 
 __all__ = [
     "FEED_FLOOR_MM_S",
+    "PLAN_CHUNK_SAMPLES",
     "FeedFunction",
     "PassFunction",
     "Planner",
     "TimedPass",
+    "TimedWindow",
     "lower_bound_s",
     "time_pass",
 ]
@@ -70,7 +85,6 @@ _GAMMA = 0.3
 # a little below the limit so that the next round does not land just above it again.
 _TARGET = 0.97
 _MAX_ROUNDS = 60
-_DIFFERENCE_SPAN = 3  # samples a third difference reaches back
 # Where two blends meet (λ = ½ each side of a short move) the path's third derivative flips
 # sign, and differences across the flip read it as nought: the jerk cap takes the largest
 # within this many fine nodes either side (the stencils of three differences reach three).
@@ -84,35 +98,138 @@ a path that exceeds a limit even there cannot be run, and the run says where."""
 
 @dataclass(frozen=True, eq=False)
 class TimedPass:
-    """One pass sampled at the servo period: ``(N, …)`` arrays, times from 0, all read-only.
+    """One pass sampled at the servo period, in compact form: the plan, σ at the servo samples
+    ``(N,)`` and the first sample of each stop-to-stop segment ``(S,)``, with the per-pass
+    scalars; the per-sample fields are evaluated on demand from the plan
+    (`machine_sim.control.pass_command`), a window at a time (`window`) or, on first access of
+    an attribute, for the whole pass.
 
-    ``q``, ``qd``, ``qdd`` are the commanded axis positions, velocities and accelerations
-    (mm, rad, per s, per s²), consistent with constant jerk in each cycle. ``limit_ratio`` is
-    each sample's largest ratio to a limit, and ``binding_axis`` / ``binding_kind`` say which
-    (an index into `Machine.axis_names` and into velocity, acceleration, jerk)."""
+    Per sample (times from 0, all read-only): ``q``, ``qd``, ``qdd`` are the commanded axis
+    positions, velocities and accelerations (mm, rad, per s, per s²), consistent with constant
+    jerk in each cycle. ``limit_ratio`` is each sample's largest ratio to a limit, and
+    ``binding_axis`` / ``binding_kind`` say which (an index into `Machine.axis_names` and into
+    velocity, acceleration, jerk)."""
 
-    t_s: np.ndarray
     sigma: np.ndarray
-    tip_mm: np.ndarray
-    tool_axis: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    qdd: np.ndarray
-    feed_mm_s: np.ndarray
-    limit_ratio: np.ndarray
-    binding_axis: np.ndarray
-    binding_kind: np.ndarray
+    segment_starts: np.ndarray
     length_mm: float
     cycle_time_s: float
     cycle_time_unscheduled_s: float
     cycle_time_lower_bound_s: float
     stops: int
     rounds: int
+    command: PassCommand = field(repr=False)
 
     def __post_init__(self) -> None:
-        names = ("t_s", "sigma", "tip_mm", "tool_axis", "q", "qd", "qdd", "feed_mm_s")
-        freeze_fields(self, (*names, "limit_ratio"))
-        freeze_fields(self, ("binding_axis", "binding_kind"), None)
+        freeze_fields(self, ("sigma",))
+        freeze_fields(self, ("segment_starts",), np.int64)
+
+    @property
+    def n_samples(self) -> int:
+        return len(self.sigma)
+
+    @property
+    def stop_samples(self) -> np.ndarray:
+        """``(S + 1,)``: the samples where the pass is at rest (its segments' ends)."""
+        return np.append(self.segment_starts, self.n_samples - 1)
+
+    @property
+    def chunk_samples(self) -> int:
+        """The length of the chunks the command is evaluated in (the whole pass: its length);
+        windows on this grid cost no evaluation twice."""
+        return self.command.chunk or self.n_samples
+
+    def window(self, i0: int, i1: int) -> TimedWindow:
+        """The per-sample fields of samples ``[i0, i1)``, evaluated as the verification did,
+        chunk by chunk: the same values as the whole-pass attributes there."""
+        n = self.n_samples
+        if not (0 <= i0 < i1 <= n):
+            raise ValueError(
+                f"window [{i0}, {i1}) of a pass of {n} samples: expected 0 <= i0 < i1 <= {n}"
+            )
+        parts = []
+        i = i0
+        while i < i1:
+            a, b = self.command.chunk_of(n, i)
+            parts.append(self._chunk(a, b).cut(i, min(b, i1)))
+            i = b
+        return TimedWindow.cat(parts)
+
+    def _chunk(self, a: int, b: int) -> TimedWindow:
+        cache = self.__dict__.setdefault("_last_chunk", {})
+        if (a, b) not in cache:
+            cache.clear()  # one chunk held: windows read in order evaluate each chunk once
+            cache[(a, b)] = self.command.evaluate(self.sigma, a, b)[0]
+        return cache[(a, b)]
+
+    def seed(self, a: int, b: int, chunk: TimedWindow) -> None:
+        """Hold chunk ``[a, b)`` as evaluated already (by the verification's last round)."""
+        self.__dict__["_last_chunk"] = {(a, b): chunk}
+
+    @cached_property
+    def _whole(self) -> TimedWindow:
+        return self.window(0, self.n_samples)
+
+    @property
+    def q_start(self) -> np.ndarray:
+        """``(5,)``: the axis values at the pass's first sample."""
+        return self.window(0, 1).q[0]
+
+    @property
+    def q_end(self) -> np.ndarray:
+        """``(5,)``: the axis values at the pass's last sample."""
+        n = self.n_samples
+        return self.window(n - 1, n).q[0]
+
+    @property
+    def t_s(self) -> np.ndarray:
+        """(N,) s, from 0 (whole pass, evaluated on first access)."""
+        return self._whole.t_s
+
+    @property
+    def tip_mm(self) -> np.ndarray:
+        """(N, 3) mm, workpiece frame (whole pass, evaluated on first access)."""
+        return self._whole.tip_mm
+
+    @property
+    def tool_axis(self) -> np.ndarray:
+        """(N, 3) unit (whole pass, evaluated on first access)."""
+        return self._whole.tool_axis
+
+    @property
+    def q(self) -> np.ndarray:
+        """(N, 5) mm, rad (whole pass, evaluated on first access)."""
+        return self._whole.q
+
+    @property
+    def qd(self) -> np.ndarray:
+        """(N, 5) per s (whole pass, evaluated on first access)."""
+        return self._whole.qd
+
+    @property
+    def qdd(self) -> np.ndarray:
+        """(N, 5) per s² (whole pass, evaluated on first access)."""
+        return self._whole.qdd
+
+    @property
+    def feed_mm_s(self) -> np.ndarray:
+        """(N,) the tip's speed, 0 at the first sample (whole pass, evaluated on first access)."""
+        return self._whole.feed_mm_s
+
+    @property
+    def limit_ratio(self) -> np.ndarray:
+        """(N,) each sample's largest ratio to a limit (whole pass, evaluated on first access)."""
+        return self._whole.limit_ratio
+
+    @property
+    def binding_axis(self) -> np.ndarray:
+        """(N,) the axis of it (whole pass, evaluated on first access)."""
+        return self._whole.binding_axis
+
+    @property
+    def binding_kind(self) -> np.ndarray:
+        """(N,) its kind (velocity, acceleration, jerk) (whole pass, evaluated on first access)."""
+        return self._whole.binding_kind
 
 
 def _empty() -> np.ndarray:
@@ -133,6 +250,10 @@ class _Segment:
     rapid: bool = False  # a rapid straight in joint space: timed by `rapid_sigma`
     # The share of the velocity, acceleration and jerk limits a rapid is planned at.
     rapid_scale: np.ndarray = field(default_factory=lambda: np.ones(3))
+    # σ at its servo samples from the last round (None: to be timed again) and the offset
+    # (the σ of the segment's start) it was timed at.
+    sigma: np.ndarray | None = None
+    offset: float = 0.0
 
 
 def _feed_rate(geo: PassGeometry) -> np.ndarray:
@@ -204,19 +325,6 @@ def lower_bound_s(geo: PassGeometry, lim: Limits, feed_mm_s: float | np.ndarray)
     return total
 
 
-@dataclass(frozen=True)
-class _Command:
-    """The pass at the servo samples: path parameter, tip, tool axis and axis commands."""
-
-    starts: np.ndarray  # the first sample of each segment
-    sigma: np.ndarray
-    tip: np.ndarray
-    tool_axis: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    qdd: np.ndarray
-
-
 class _Planner:
     """Steps 2–5 for one pass (module docstring)."""
 
@@ -230,8 +338,12 @@ class _Planner:
         dt_s: float,
         rapid_nodes: np.ndarray | None = None,
         smooth_by_feed: bool = False,
+        chunk_samples: int = PLAN_CHUNK_SAMPLES,
     ) -> None:
         self.path, self.geo, self.machine, self.lim, self.dt_s = path, geo, machine, lim, dt_s
+        fine = (geo.sigma, geo.tool_axis, geo.q)
+        self.evaluator = PassCommand.of(path, machine, lim, dt_s, fine, chunk_samples)
+        self.retimed: list[int] = []  # the segments the last `command` timed again
         self.smooth_by_feed = smooth_by_feed
         self.width = max(1, round(float(np.max(lim.a / lim.j)) / dt_s))
         cap = _rate_caps(geo, lim, feed_mm_s, _GAMMA, at_feed=smooth_by_feed)
@@ -262,36 +374,33 @@ class _Planner:
 
     def _servo_sigma(self) -> tuple[np.ndarray, np.ndarray]:
         """σ at the servo samples, and the first sample of each segment (the stop it shares
-        with the segment before)."""
+        with the segment before). A segment's samples are kept from the round before unless
+        its plan changed (``seg.sigma`` None)."""
         parts: list[np.ndarray] = []
         starts: list[int] = []
         offset, n = 0.0, 0
-        for seg in self.segments:
-            if seg.rapid:
-                sigma = self._rapid_sigma(seg) + offset
-                if parts:
-                    sigma = sigma[1:]
-                starts.append(max(n - 1, 0))
-                parts.append(sigma)
-                n += len(sigma)
-                offset = float(sigma[-1])
-                continue
-            if not len(seg.x):
-                self._plan(seg)  # planned on first use: the heuristic never needs it
-            t = traversal_time(seg.s, seg.x)
-            if not np.isfinite(t[-1]):
-                raise ScenarioError(
-                    "feed timing: the speed profile stalls (zero speed inside a pass)"
-                )
-            width = self._width(seg)
-            sigma = self._smoothed(seg, t, width) + offset
-            if parts:
-                sigma = sigma[1:]  # the stop is the last sample of the segment before
+        self.retimed = []
+        for k, seg in enumerate(self.segments):
+            if seg.sigma is None or seg.offset != offset:
+                seg.sigma, seg.offset = self._segment_sigma(seg) + offset, offset
+                self.retimed.append(k)
+            sigma = seg.sigma[1:] if parts else seg.sigma
             starts.append(max(n - 1, 0))
             parts.append(sigma)
             n += len(sigma)
             offset = float(sigma[-1])
         return np.concatenate(parts), np.array(starts)
+
+    def _segment_sigma(self, seg: _Segment) -> np.ndarray:
+        """σ at the servo samples of one segment, from its start (steps 2–3)."""
+        if seg.rapid:
+            return self._rapid_sigma(seg)
+        if not len(seg.x):
+            self._plan(seg)  # planned on first use: the heuristic never needs it
+        t = traversal_time(seg.s, seg.x)
+        if not np.isfinite(t[-1]):
+            raise ScenarioError("feed timing: the speed profile stalls (zero speed inside a pass)")
+        return self._smoothed(seg, t, self._width(seg))
 
     def _smoothed(self, seg: _Segment, t: np.ndarray, width: int) -> np.ndarray:
         """Step 3 for one segment: σ at the servo samples of its profile ``seg.x`` at times
@@ -323,52 +432,40 @@ class _Planner:
             span, nodes[-1] - nodes[0], self.lim.as_tuple(), self.dt_s, seg.rapid_scale
         )
 
-    def command(self) -> _Command:
-        """Steps 3–4: the servo samples, the pass evaluated there, the spline commands."""
-        return self.command_at(*self._servo_sigma())
+    def command(self) -> tuple[np.ndarray, np.ndarray]:
+        """Step 3: σ at the servo samples and each segment's first sample; the pass is
+        evaluated there by `evaluator` (step 4)."""
+        return self._servo_sigma()
 
-    def command_at(self, sigma: np.ndarray, starts: np.ndarray | None = None) -> _Command:
-        """The pass evaluated at path parameters ``sigma`` (``starts``: the first sample of
-        each segment, for step 5; default one segment)."""
-        starts = np.zeros(1, dtype=int) if starts is None else starts
-        tip, tool_axis, q = self.path(sigma)
-        if q is None:
-            # The same path parameter as on the fine grid: the same pole angle(σ) through the
-            # pole cone.
-            start = float(self.geo.q[0, self.machine.pole_axis])
-            q = inverse_kinematics_path(
-                self.machine, tip, tool_axis, pole_start_rad=start, path_parameter=sigma
-            )
-        # One spline through the whole pass: at a stop its state is (nearly) rest and, unlike
-        # two splines meeting there, consistent with constant jerk in the cycles either side.
-        qd, qdd = spline_commands(q, self.dt_s)
-        return _Command(starts, sigma, tip, tool_axis, q, qd, qdd)
-
-    def lower_around(self, cmd: _Command, ratios: LimitRatios) -> bool:
-        """Step 5: lower the plan around every sample over a limit. False when nothing could
-        be lowered any more (every cap there at the floor)."""
-        worst = ratios.ratio.max(axis=1)  # (N, 3): the worst axis of each kind
-        bad = np.flatnonzero(worst.max(axis=1) > 1.0 + FEASIBLE_RTOL)
-        ends = [*cmd.starts[1:].tolist(), len(cmd.sigma) - 1]
+    def lower_around(self, sigma: np.ndarray, starts: np.ndarray, over: Violations) -> bool:
+        """Step 5: lower the plan around every sample over a limit (``over``, of the servo
+        samples ``sigma`` whose segments start at ``starts``). False when nothing could be
+        lowered any more (every cap there at the floor)."""
+        worst_of = over.worst_by_kind  # (V, 3): the worst axis of each kind
+        bad = over.samples
+        ends = [*starts[1:].tolist(), len(sigma) - 1]
         lowered_any = False
         for k, seg in enumerate(self.segments):
             # A third difference at sample i spans i − 3 … i: a sample up to three cycles
             # past a stop may be the segment before's doing, so both segments take it.
-            first, last = int(cmd.starts[k]), ends[k] + _DIFFERENCE_SPAN
-            mine = bad[(bad >= first) & (bad <= last)]
+            first, last = int(starts[k]), ends[k] + DIFFERENCE_SPAN
+            in_seg = (bad >= first) & (bad <= last)
+            mine = bad[in_seg]
             if len(mine) == 0:
                 continue
+            worst = worst_of[in_seg]
+            seg.sigma = None  # its plan changes: its samples are timed again
             if seg.rapid:
                 # Each of the rapid's limits lowered by what its worst sample asks of it.
-                r = worst[mine].max(axis=0)
-                over = r > 1.0 + FEASIBLE_RTOL
-                new_scale = np.where(over, seg.rapid_scale * _TARGET / r, seg.rapid_scale)
+                r = worst.max(axis=0)
+                exceeded = r > 1.0 + FEASIBLE_RTOL
+                new_scale = np.where(exceeded, seg.rapid_scale * _TARGET / r, seg.rapid_scale)
                 new_scale = np.maximum(new_scale, _ETA_FLOOR)
                 lowered_any |= bool(np.any(new_scale < seg.rapid_scale * (1.0 - 1e-9)))
                 seg.rapid_scale = new_scale
                 continue
-            s_bad = np.clip(cmd.sigma[mine] - cmd.sigma[first], 0.0, float(seg.s[-1]))
-            fx, fe = self._factors(seg, s_bad, worst[mine])
+            s_bad = np.clip(sigma[mine] - sigma[first], 0.0, float(seg.s[-1]))
+            fx, fe = self._factors(seg, s_bad, worst)
             # The floor in what the feed bounds: 1 mm/min of the tip, or 1 deg/min of the
             # rotary axes where the tip stands still (a TCP move of the rotary axes alone).
             floor = (FEED_FLOOR_MM_S / np.maximum(_feed_rate(self.geo)[seg.nodes], _TINY)) ** 2
@@ -411,18 +508,18 @@ class _Planner:
 
 
 def _infeasible(
-    ratios: LimitRatios, machine: Machine, lim: Limits, sigma: np.ndarray
+    over: Violations, machine: Machine, lim: Limits, sigma: np.ndarray
 ) -> InfeasibleScheduleError:
     """The error at the worst sample, with its path parameter (``sigma``: the samples' σ), so
     that a program's run can name the move and line (`run.time_passes`)."""
-    i, k, d = (int(x) for x in np.unravel_index(ratios.ratio.argmax(), ratios.ratio.shape))
+    i, k, d, ratio = over.worst()
     unit = ("mm" if machine.is_linear[k] else "rad") + ("/s", "/s²", "/s³")[d]
     limit = float(lim.as_tuple()[d][k])
     return InfeasibleScheduleError(
         i,
         machine.axis_names[k],
         KINDS[d],
-        float(ratios.ratio[i, k, d]),
+        ratio,
         limit,
         unit,
         FEED_FLOOR_MM_S,
@@ -430,17 +527,37 @@ def _infeasible(
     )
 
 
-def _feasible_command(planner: _Planner) -> tuple[_Command, LimitRatios, int]:
-    """Steps 3–5 until no sample exceeds a limit."""
+# Around a segment whose plan changed, the samples whose verification may change: the spline's
+# margin and the reach of a third difference.
+_REVERIFY_REACH = SPLINE_MARGIN_SAMPLES + DIFFERENCE_SPAN
+
+
+def _changed_ranges(retimed: list[int], starts: np.ndarray, n: int) -> list[tuple[int, int]]:
+    """The sample ranges around the segments ``retimed`` this round (`_REVERIFY_REACH`)."""
+    ends = [*starts[1:].tolist(), n - 1]
+    return [
+        (max(int(starts[k]) - _REVERIFY_REACH, 0), min(ends[k] + 1 + _REVERIFY_REACH, n))
+        for k in retimed
+    ]
+
+
+def _feasible_command(planner: _Planner) -> tuple[np.ndarray, np.ndarray, int, FirstChunk | None]:
+    """Steps 3–5 until no sample exceeds a limit: the servo samples' σ, the segments' first
+    samples, the rounds, and the first chunk's evaluation from the last round.
+
+    Each round verifies the command chunk by chunk, keeping only the violations; after the
+    first, only around the segments whose plan changed (the others' samples are the same σ,
+    verified within limits the round before)."""
     lim = planner.lim
     for rounds in range(1, _MAX_ROUNDS + 1):
-        cmd = planner.command()
-        ratios = limit_ratios(cmd.q, cmd.qd, cmd.qdd, planner.dt_s, lim.as_tuple())
-        if not len(ratios.violations()):
-            return cmd, ratios, rounds
-        if not planner.lower_around(cmd, ratios):
+        sigma, starts = planner.command()
+        ranges = None if rounds == 1 else _changed_ranges(planner.retimed, starts, len(sigma))
+        over, first = planner.evaluator.violations(sigma, ranges)
+        if not len(over):
+            return sigma, starts, rounds, first
+        if not planner.lower_around(sigma, starts, over):
             break
-    raise _infeasible(ratios, planner.machine, lim, cmd.sigma)
+    raise _infeasible(over, planner.machine, lim, sigma)
 
 
 FeedFunction = Callable[[np.ndarray], np.ndarray]
@@ -480,6 +597,7 @@ def time_pass(
     rapid: Callable[[np.ndarray], np.ndarray] | None = None,
     smooth_by_feed: bool = False,
     stop_joints: np.ndarray | None = None,
+    chunk_samples: int = PLAN_CHUNK_SAMPLES,
 ) -> TimedPass:
     """Time one pass (see the module docstring). Returns its servo-rate samples.
 
@@ -492,7 +610,9 @@ def time_pass(
     ``smooth_by_feed``: the S-curve averages the tip's speed, not σ̇ (`_Planner._smoothed`),
     and the path's jerk caps the rate at a constant tip speed (`_rate_caps`): for a program,
     whose σ runs one move a unit. ``stop_joints`` (n − 1,), optional: joints the pass stops at
-    whatever its shape (a program's moves ending under G61.1)."""
+    whatever its shape (a program's moves ending under G61.1). ``chunk_samples``: the length
+    of the chunks the command is verified and evaluated in (`pass_command`); a pass of at most
+    that many samples is evaluated whole."""
     feed = _feed_at_nodes(feed_mm_min, n_pieces)
     rapid_nodes = None
     if rapid is not None:
@@ -510,9 +630,13 @@ def time_pass(
         smooth_joints=smooth_joints,
         stop_joints=stop_joints,
     )
-    plan = _Planner(path, geo, machine, lim, joint_feed, dt_s, rapid_nodes, smooth_by_feed)
-
-    def heuristic(scheduled: bool) -> tuple[_Command, LimitRatios]:
+    plan = _Planner(
+        path, geo, machine, lim, joint_feed, dt_s, rapid_nodes, smooth_by_feed, chunk_samples
+    )
+    rounds, first = 0, None
+    if scheduling and planner == "optimal":
+        sigma, starts, rounds, first = _feasible_command(plan)
+    else:
         s_t = heuristic_arc_length(
             machine,
             geo,
@@ -520,36 +644,21 @@ def time_pass(
             float(np.max(feed)),
             lim,
             dt_s,
-            scheduling=scheduled,
+            scheduling=scheduling,
             corner_tolerance_mm=corner_tolerance_mm,
         )
-        cmd = plan.command_at(np.interp(s_t, geo.s_mm, geo.sigma))
-        return cmd, limit_ratios(cmd.q, cmd.qd, cmd.qdd, dt_s, lim.as_tuple())
-
-    rounds = 0
-    if scheduling and planner == "optimal":
-        cmd, ratios, rounds = _feasible_command(plan)
-    else:
-        cmd, ratios = heuristic(scheduling)
-    axis, kind = ratios.binding()
-    t_s = np.arange(len(cmd.sigma)) * dt_s
-    step_mm = np.linalg.norm(np.diff(cmd.tip, axis=0), axis=1)
-    return TimedPass(
-        t_s=t_s,
-        sigma=cmd.sigma,
-        tip_mm=cmd.tip,
-        tool_axis=cmd.tool_axis,
-        q=cmd.q,
-        qd=cmd.qd,
-        qdd=cmd.qdd,
-        feed_mm_s=np.concatenate(([0.0], step_mm / dt_s)),
-        limit_ratio=ratios.ratio.max(axis=(1, 2)),
-        binding_axis=axis,
-        binding_kind=kind,
+        sigma, starts = np.interp(s_t, geo.s_mm, geo.sigma), np.zeros(1, dtype=int)
+    timed = TimedPass(
+        sigma=sigma,
+        segment_starts=starts,
         length_mm=geo.length_mm,
-        cycle_time_s=float(t_s[-1]),
+        cycle_time_s=float((len(sigma) - 1) * dt_s),
         cycle_time_unscheduled_s=unscheduled_time_s(machine, geo, feed, lim, plan.width, dt_s),
         cycle_time_lower_bound_s=lower_bound_s(geo, lim, joint_feed) if lower_bound else np.nan,
         stops=len(geo.stop_nodes),
         rounds=rounds,
+        command=plan.evaluator,
     )
+    if first is not None:
+        timed.seed(*first)
+    return timed

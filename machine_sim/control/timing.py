@@ -22,7 +22,11 @@ from scipy.interpolate import CubicSpline
 
 from machine_sim.machine.model import Machine
 
-__all__ = ["Limits", "smooth_in_time", "spline_commands"]
+__all__ = ["SPLINE_MARGIN_SAMPLES", "Limits", "smooth_in_time", "spline_commands"]
+
+SPLINE_MARGIN_SAMPLES = 48
+"""Samples of margin either side of a stretch of a pass whose spline commands must equal the
+whole pass's to rounding (`spline_commands`): the design's estimate was ~40."""
 
 
 @dataclass(frozen=True)
@@ -67,13 +71,29 @@ def smooth_in_time(
     return s_t
 
 
-def spline_commands(q: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+def spline_commands(
+    q: np.ndarray,
+    dt_s: float,
+    *,
+    first_index: int = 0,
+    start_at_rest: bool = True,
+    end_at_rest: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
     """Velocity and acceleration of the cubic spline through ``q`` ``(N, 5)`` sampled every
-    ``dt_s``, at rest at both ends."""
+    ``dt_s``, at rest at both ends.
+
+    A stretch of a longer pass (`machine_sim.control.pass_command`): ``q`` holds the samples
+    from ``first_index`` on (the knots are the pass's own, ``(first_index + i) dt``), and an
+    end that is not the pass's (``start_at_rest`` / ``end_at_rest`` false) takes the
+    not-a-knot condition instead of rest. The spline's tridiagonal system carries a change at
+    one end into the samples k knots away by (2 − √3)^k ≈ 0.268^k, so such a stretch, given
+    `SPLINE_MARGIN_SAMPLES` samples of margin beyond the part that is kept, equals the whole
+    pass's spline there to rounding (0.268^48 ≈ 3e-28 of the end's mismatch)."""
     if len(q) < 2:
         z = np.zeros_like(q)
         return z, z
-    t = np.arange(len(q)) * dt_s
+    t = np.arange(first_index, first_index + len(q)) * dt_s
     rest = np.zeros(q.shape[1])
-    spline = CubicSpline(t, q, axis=0, bc_type=((1, rest), (1, rest)))
+    bc = ((1, rest) if start_at_rest else "not-a-knot", (1, rest) if end_at_rest else "not-a-knot")
+    spline = CubicSpline(t, q, axis=0, bc_type=bc)
     return spline(t, 1), spline(t, 2)
