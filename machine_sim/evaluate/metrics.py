@@ -46,16 +46,26 @@ class ErrorStats:
     def as_dict(self) -> dict[str, float]:
         return asdict(self)
 
+    @classmethod
+    def from_moments(cls, low: float, high: float, sum_sq: float, count: int) -> ErrorStats:
+        """The statistics of ``count`` signed errors from their least and greatest values and
+        their sum of squares (what a run summarised window by window keeps,
+        `machine_sim.evaluate.online`). Max − and max + are clipped at 0: the ends of every
+        piece lie on the surface, so a method that never cuts in has max − = 0."""
+        if count == 0:
+            raise ScenarioError("no error samples to summarise")
+        max_neg = max(0.0, -float(low))
+        max_pos = max(0.0, float(high))
+        return cls(max_neg, max_pos, max_neg + max_pos, float(np.sqrt(sum_sq / count)))
+
 
 def error_stats(signed_mm: np.ndarray) -> ErrorStats:
-    """Statistics of signed errors (any shape). Max − and max + are clipped at 0: the ends of
-    every piece lie on the surface, so a method that never cuts in has max − = 0."""
+    """Statistics of signed errors (any shape); see `ErrorStats.from_moments`."""
     d = np.asarray(signed_mm, dtype=float).ravel()
     if d.size == 0:
         raise ScenarioError("no error samples to summarise")
-    max_neg = max(0.0, -float(d.min()))
-    max_pos = max(0.0, float(d.max()))
-    return ErrorStats(max_neg, max_pos, max_neg + max_pos, float(np.sqrt(np.mean(d * d))))
+    # np.sum(d * d) / d.size is np.mean(d * d) to the bit (both reduce with np.add).
+    return ErrorStats.from_moments(d.min(), d.max(), np.sum(d * d), d.size)
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,0 +1,368 @@
+"""The report's statistics online (`machine_sim.evaluate.online`, issue 25): a run summarised
+window by window and merged gives the report of the whole run. Maxima, minima, counts, shares
+and the figures at an argmax to the bit; rms values within 1e-12 relative (sums of squares
+added window by window)."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import itertools
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import pytest
+
+import machine_sim.run as run_module
+from machine_sim.control.sensing import IDEAL
+from machine_sim.errors import MachineSimError
+from machine_sim.evaluate import report as rp
+from machine_sim.evaluate.online import SUMMARY_MARGIN_CYCLES, RunSummary, merge
+from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
+from machine_sim.machine.model import Machine, load_machine
+from machine_sim.scenario import load_scenario
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+RMS_RTOL = 1e-12  # sums of squares added window by window: rounding only
+_RMS_KEYS = ("rms", "along_path_rms_mm", "contour_rms_mm")
+PARTS = ("errors", "axes", "feed", "servo")
+
+
+def window_of(result: RunResult, lo: int, hi: int) -> RunResult:
+    """The samples ``[lo, hi)`` of ``result`` as a result of their own."""
+    s = slice(lo, hi)
+
+    def tool(t: ToolSignal) -> ToolSignal:
+        return ToolSignal(t.tip_mm[s], t.tool_axis[s])
+
+    def axes(a: AxisSignal) -> AxisSignal:
+        return AxisSignal(a.q[s], a.qd[s], a.qdd[s], a.jerk[s])
+
+    def rows(a: np.ndarray | None) -> np.ndarray | None:
+        return None if a is None else a[s]
+
+    return dataclasses.replace(
+        result,
+        t_s=result.t_s[s],
+        cutting=result.cutting[s],
+        pass_index=result.pass_index[s],
+        tool_cmd=tool(result.tool_cmd),
+        tool_ref=tool(result.tool_ref),
+        tool_sim=tool(result.tool_sim),
+        axes_cmd=axes(result.axes_cmd),
+        axes_ref=axes(result.axes_ref),
+        axes_sim=axes(result.axes_sim),
+        errors={k: v[s] for k, v in result.errors.items()},
+        schedule={k: v[s] for k, v in result.schedule.items()},
+        drive_effort=rows(result.drive_effort),
+        saturated=rows(result.saturated),
+        velocity_sensed=rows(result.velocity_sensed),
+        report={},
+    )
+
+
+def summarise(
+    result: RunResult, machine: Machine, bounds: list[int], margin: int = SUMMARY_MARGIN_CYCLES
+) -> RunSummary:
+    """The run's summary, merged from its windows ``[bounds[k], bounds[k + 1])``, each given
+    with ``margin`` samples either side (fewer at the run's ends)."""
+    n = len(result.t_s)
+    cut_before = np.concatenate(([0], np.cumsum(result.cutting)))
+    parts = []
+    for a, b in itertools.pairwise(bounds):
+        lo, hi = max(a - margin, 0), min(b + margin, n)
+        parts.append(
+            RunSummary.of_window(
+                window_of(result, lo, hi),
+                machine,
+                IDEAL,
+                offset=lo,
+                owned=slice(a - lo, b - lo),
+                cutting_before=int(cut_before[a]),
+            )
+        )
+    return functools.reduce(merge, parts)
+
+
+def assert_report_equal(
+    online: Any, whole: Any, where: str = "", rms_rtol: float = RMS_RTOL
+) -> None:
+    """Equal to the bit (NaN as NaN, and of the same type), except the rms values: within
+    ``rms_rtol`` relative (0: to the bit too)."""
+    if isinstance(whole, dict):
+        assert isinstance(online, dict) and list(online) == list(whole), where
+        for key in whole:
+            value = whole[key]
+            if key in _RMS_KEYS and rms_rtol > 0 and value is not None and not np.isnan(value):
+                assert online[key] == pytest.approx(value, rel=rms_rtol, abs=0.0), where + key
+            else:
+                assert_report_equal(online[key], value, f"{where}.{key}", rms_rtol)
+    elif isinstance(whole, float) and np.isnan(whole):
+        assert isinstance(online, float) and np.isnan(online), where
+    else:
+        assert type(online) is type(whole) and online == whole, (where, online, whole)
+
+
+def whole_run_parts(
+    result: RunResult, timed: Any, planner: str, machine: Machine, scale: Any, settings: Any
+) -> dict[str, Any]:
+    return {
+        "errors": rp.error_summary(result),
+        "axes": rp.axis_peaks(result, machine, scale),
+        "feed": rp.feed_summary(result, timed, planner, machine),
+        "servo": rp.servo_summary(result, machine, settings),
+    }
+
+
+# -- real scenarios ---------------------------------------------------------------------------
+
+
+@functools.cache
+def _real_run(name: str) -> tuple[RunResult, dict[str, Any]]:
+    """A scenario's result and what its report was made of (machine, passes, settings)."""
+    seen: dict[str, Any] = {}
+    report = run_module._report
+
+    def spy(scenario, result, machine, timed, path, settings):  # type: ignore[no-untyped-def]
+        seen.update(scenario=scenario, machine=machine, timed=timed, settings=settings)
+        return report(scenario, result, machine, timed, path, settings)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(run_module, "_report", spy)
+        result = run_module.run_scenario(load_scenario(SCENARIOS / f"{name}.toml"))
+    return result, seen
+
+
+def _split_points(result: RunResult, seed: int) -> list[int]:
+    """Window bounds: seeded random ones; a window of one sample at each end and one in the
+    middle; and, where the run has some, a window of samples none of which cut."""
+    n = len(result.t_s)
+    rng = np.random.default_rng(seed)
+    points = {0, 1, n - 1, n, n // 2, n // 2 + 1, *rng.integers(2, n - 1, 8).tolist()}
+    idle = np.flatnonzero(~result.cutting)
+    if idle.size >= 3:
+        gaps = np.flatnonzero(np.diff(idle) != 1)  # the first run of idle samples
+        last = idle[gaps[0]] if gaps.size else idle[-1]
+        first = idle[0]
+        if last - first >= 2:
+            points |= {int(first) + 1, int(last)}  # [first + 1, last): idle only
+    return sorted(points)
+
+
+@pytest.mark.parametrize(
+    "name", ["pole_pass", "programs/five_axis_demo_tcp", "ballbar_xy_realistic"]
+)
+def test_a_real_runs_windows_merge_into_its_report(name: str) -> None:
+    result, seen = _real_run(name)
+    machine, scenario = seen["machine"], seen["scenario"]
+    args = (
+        seen["timed"],
+        scenario.machine.feed_planner,
+        machine,
+        run_module._limits_scale(scenario),
+        seen["settings"],
+    )
+    whole = {k: result.report[k] for k in PARTS}
+    one = summarise(result, machine, [0, len(result.t_s)]).report_parts(*args)
+    assert_report_equal(one, whole, rms_rtol=0.0)  # one window: the report to the bit
+    bounds = _split_points(result, seed=25)
+    if not result.cutting.all():
+        idle = [(a, b) for a, b in itertools.pairwise(bounds) if not result.cutting[a:b].any()]
+        assert idle, "the split has a window without a cutting sample"
+    for margin in (SUMMARY_MARGIN_CYCLES, 40):
+        online = summarise(result, machine, bounds, margin).report_parts(*args)
+        assert_report_equal(online, whole, name)
+
+
+# -- seeded random results ---------------------------------------------------------------------
+
+
+@functools.cache
+def _machine() -> Machine:
+    return load_machine("trunnion_ac")
+
+
+def random_result(seed: int, n: int, *, cutting: str = "runs") -> RunResult:
+    """A result of ``n`` samples with random signals: cutting runs between link moves (NaN
+    errors there), some NaN inside the cut, limit ratios at rest, moving and bound (on every
+    axis and limit, the pole axis's too), tool axes near the pole, saturated drives."""
+    rng = np.random.default_rng(seed)
+    if cutting == "runs":
+        cut = np.repeat(rng.random(n // 7 + 1) < 0.7, 7)[:n]
+    else:
+        cut = np.full(n, cutting == "all")
+    machine = _machine()
+    lo, hi = np.maximum(machine.travel_min, -np.pi), np.minimum(machine.travel_max, np.pi)
+    q_cmd = lo + (hi - lo) * rng.random((n, 5))
+    q_cmd[rng.random(n) < 0.2, 3] = rng.normal(0.0, 1e-3, 1).item()  # A near 0: the pole
+    q_cmd[rng.integers(0, n, 3), 3] = 0.0  # on the pole: singular
+
+    def axes(scale: float, q: np.ndarray | None = None) -> AxisSignal:
+        a = [rng.normal(0.0, scale, (n, 5)) for _ in range(4)]
+        return AxisSignal(q if q is not None else a[0], a[1], a[2], a[3])
+
+    ref = axes(1.0, q_cmd + rng.normal(0, 1e-3, (n, 5)))
+    sim = axes(1.0, np.asarray(ref.q) + rng.normal(0, 1e-4, (n, 5)))
+    tip_ref = np.cumsum(rng.normal(0, 0.1, (n, 3)), axis=0)
+    tip_ref[n // 3 : n // 3 + 20] = tip_ref[n // 3]  # still: no direction of motion
+    axis_cmd = rng.normal(0, 1, (n, 3))
+    axis_cmd[rng.random(n) < 0.3] = [0.0, 0.01, 1.0]  # near the pole axis (Z)
+    axis_cmd /= np.linalg.norm(axis_cmd, axis=1, keepdims=True)
+
+    def tool(tip: np.ndarray) -> ToolSignal:
+        return ToolSignal(tip, axis_cmd)
+
+    errors = {}
+    for key in ("e_interp_mm", "e_jerk_mm", "e_orient_deg", "e_pole_deg", "lag_mm"):
+        e = np.where(cut, rng.normal(0.0, 1e-3, n), np.nan)
+        errors[key] = e
+    errors["e_pole_deg"] = np.full(n, np.nan)  # undefined: None in the report
+    errors["e_jerk_mm"][rng.integers(0, n, 2)] = np.nan  # a NaN inside the cut
+    errors["lag_mm"] = np.where(cut, rng.random(n), np.nan)  # one-signed
+    ratio = rng.choice([0.0, 0.3, 0.89, 0.9, 0.95, 1.0, np.nan], n)
+    axis = rng.integers(0, 5, n)
+    axis[rng.random(n) < 0.2] = machine.pole_axis
+    schedule = {
+        "feed_mm_s": rng.random(n),
+        "limit_ratio": ratio,
+        "binding_axis": np.where(cut, axis, -1),
+        "binding_kind": np.where(cut, rng.integers(0, 3, n), -1),
+    }
+    return RunResult(
+        scenario="random",
+        method="random",
+        dt_s=1e-3,
+        t_s=np.arange(n) * 1e-3,
+        cutting=cut,
+        pass_index=np.where(cut, 0, -1),
+        surface=None,
+        precision_poses=np.tile(np.eye(4), (2, 1, 1)),
+        tool_cmd=tool(tip_ref + rng.normal(0, 1e-3, (n, 3))),
+        tool_ref=tool(tip_ref),
+        tool_sim=tool(tip_ref + rng.normal(0, 1e-3, (n, 3))),
+        axes_cmd=axes(1.0, q_cmd),
+        axes_ref=ref,
+        axes_sim=sim,
+        errors=errors,
+        schedule=schedule,
+        drive_effort=rng.uniform(-1.0, 1.0, (n, 5)),
+        saturated=rng.random((n, 5)) < 0.05,
+    )
+
+
+# The passes' scalars that the feed summary adds up (a `TimedPass`'s).
+_TIMED = [
+    SimpleNamespace(cycle_time_s=2.0, cycle_time_lower_bound_s=1.5, stops=3, rounds=2),
+    SimpleNamespace(cycle_time_s=0.5, cycle_time_lower_bound_s=0.4, stops=1, rounds=4),
+]
+_SCALE = (1.0, 0.8, 0.5)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("cutting", ["runs", "all", "none"])
+def test_random_results_windows_merge_into_the_whole_run_functions(seed: int, cutting: str) -> None:
+    n = 997
+    result = random_result(seed, n, cutting=cutting)
+    machine = _machine()
+    whole = whole_run_parts(result, _TIMED, "optimal", machine, _SCALE, IDEAL)
+    args = (_TIMED, "optimal", machine, _SCALE, IDEAL)
+    one = summarise(result, machine, [0, n]).report_parts(*args)
+    assert_report_equal(one, whole, rms_rtol=0.0)  # one window: to the bit, rms included
+    rng = np.random.default_rng(100 + seed)
+    for _ in range(3):
+        inner = rng.choice(np.arange(1, n), size=rng.integers(1, 30), replace=False).tolist()
+        bounds = sorted({0, 1, 2, n - 1, n, *inner})  # windows of one sample included
+        assert_report_equal(summarise(result, machine, bounds).report_parts(*args), whole)
+    if cutting == "none":  # no cutting sample: no figure of the cut, and no failure
+        assert whole["feed"]["command_limit_ratio_max"] is None
+        assert whole["errors"]["e_jerk_mm"] is None
+
+
+def test_every_sample_its_own_window() -> None:
+    n = 60
+    result = random_result(7, n)
+    machine = _machine()
+    whole = whole_run_parts(result, _TIMED, "optimal", machine, _SCALE, IDEAL)
+    online = summarise(result, machine, list(range(n + 1)))
+    assert_report_equal(online.report_parts(_TIMED, "optimal", machine, _SCALE, IDEAL), whole)
+
+
+def test_the_worst_condition_is_the_first_largest_as_argmax() -> None:
+    # The merge of the windows' worst (condition, q) is np.argmax over the run: the first
+    # NaN, else the first of the largest.
+    from machine_sim.evaluate.online import _later_if_worse
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        values = rng.choice([1.0, 2.0, 3.0, np.inf, np.nan], rng.integers(1, 12))
+        bounds = sorted({0, len(values), *rng.integers(0, len(values), 3).tolist()})
+        worst: tuple[float, np.ndarray] | None = None
+        for a, b in itertools.pairwise(bounds):
+            part = values[a:b]
+            if part.size:
+                k = int(np.argmax(part))
+                worst = _later_if_worse(worst, (float(part[k]), np.array([a + k])))
+        assert worst is not None
+        assert int(worst[1][0]) == int(np.argmax(values))
+
+
+# -- bad use: named, never silently wrong ------------------------------------------------------
+
+
+def test_windows_that_are_not_neighbours_do_not_merge() -> None:
+    result = random_result(0, 100)
+    machine = _machine()
+    before = np.concatenate(([0], np.cumsum(result.cutting)))
+
+    def part(a: int, b: int, cutting_before: int | None = None) -> RunSummary:
+        lo, hi = max(a - 1, 0), min(b + 1, 100)
+        return RunSummary.of_window(
+            window_of(result, lo, hi),
+            machine,
+            IDEAL,
+            offset=lo,
+            owned=slice(a - lo, b - lo),
+            cutting_before=int(before[a]) if cutting_before is None else cutting_before,
+        )
+
+    with pytest.raises(MachineSimError, match=r"\[0, 40\) and \[50, 100\).*start at sample 40"):
+        merge(part(0, 40), part(50, 100))
+    with pytest.raises(MachineSimError, match="not neighbours"):
+        merge(part(0, 40), part(40, 100, cutting_before=int(before[40]) + 1))
+    with pytest.raises(MachineSimError, match="pass cutting_before"):
+        RunSummary.of_window(
+            window_of(result, 40, 60), machine, IDEAL, offset=40, owned=slice(1, 19)
+        )
+    with pytest.raises(MachineSimError, match=r"owned = slice\(5, 30, None\).*<= 20"):
+        RunSummary.of_window(
+            window_of(result, 40, 60),
+            machine,
+            IDEAL,
+            offset=40,
+            owned=slice(5, 30),
+            cutting_before=0,
+        )
+    # A window given without its margin: its edge sample is named at the merge.
+    a = RunSummary.of_window(window_of(result, 0, 40), machine, IDEAL, offset=0, owned=slice(0, 40))
+    with pytest.raises(MachineSimError, match="sample 39 was summarised without its neighbour"):
+        merge(a, part(40, 100))
+    b = RunSummary.of_window(
+        window_of(result, 40, 100),
+        machine,
+        IDEAL,
+        offset=40,
+        owned=slice(0, 60),
+        cutting_before=int(before[40]),
+    )
+    with pytest.raises(MachineSimError, match="sample 40 was summarised without its neighbour"):
+        merge(part(0, 40), b)
+
+
+def test_an_empty_window_changes_nothing() -> None:
+    result = random_result(4, 120)
+    machine = _machine()
+    args = (_TIMED, "optimal", machine, _SCALE, IDEAL)
+    whole = whole_run_parts(result, *args[:2], machine, _SCALE, IDEAL)
+    assert_report_equal(summarise(result, machine, [0, 50, 50, 120]).report_parts(*args), whole)
