@@ -207,11 +207,10 @@ class RunSummary:
     ) -> RunSummary:
         own = slice(start, stop)
         cut = np.asarray(result.cutting[own])
+        # The owned cutting samples: a slice where all cut (no copies), else their indices.
+        rows: slice | np.ndarray = own if cut.all() else start + np.flatnonzero(cut)
         sched = {k: v[own] for k, v in result.schedule.items()}
-        ref = result.axes_ref
-        peaks = [np.abs(getattr(ref, k)[own]).max(axis=0, initial=-np.inf) for k in _REF_FIELDS]
-        following = np.abs(result.axes_ref.q[own][cut] - result.axes_sim.q[own][cut])
-        worst = worst_condition(result.axes_cmd.q[own][cutting_rows(cut, cutting_before)], machine)
+        ref, sim = result.axes_ref, result.axes_sim
         # The split reads one neighbour either side: the margin's, where the window has one.
         lo, hi = max(start - SUMMARY_MARGIN_CYCLES, 0), stop + SUMMARY_MARGIN_CYCLES
         along, contour = split_following_error(
@@ -227,28 +226,22 @@ class RunSummary:
             cutting=int(np.count_nonzero(cut)),
             open_start=stop > start and start == 0 and first > 0,
             open_end=stop > start and stop == len(result.t_s),
-            errors=MappingProxyType(
-                {k: Moments.of(np.asarray(v[own][cut])) for k, v in result.errors.items()}
-            ),
-            ref_peaks=readonly(np.stack(peaks)),
+            errors=MappingProxyType({k: Moments.of(v[rows]) for k, v in result.errors.items()}),
+            ref_peaks=readonly(np.stack([_column_peaks(getattr(ref, k), own) for k in _PEAKS])),
             scheduled=bool(sched),
             binding=_binding(sched, cut),
             ratio_max=_nanmax(sched["limit_ratio"][cut]) if sched else np.nan,
-            pole_cycles=(
-                int(
-                    np.count_nonzero(pole_held(result.tool_cmd.tool_axis[own], sched, cut, machine))
-                )
-                if sched
-                else 0
+            pole_cycles=_pole_cycles(result.tool_cmd.tool_axis[own], sched, cut, machine),
+            condition=worst_condition(
+                result.axes_cmd.q[own][cutting_rows(cut, cutting_before)], machine
             ),
-            condition=worst,
-            following_max=readonly(following.max(axis=0, initial=-np.inf)),
-            effort_peak=(
+            following_max=readonly(_column_peaks(ref.q, rows, sim.q)),
+            effort_peak=None if effort is None else readonly(_column_peaks(effort, own)),
+            saturated=(
                 None
-                if effort is None
-                else readonly(np.abs(effort[own]).max(axis=0, initial=-np.inf))
+                if saturated is None
+                else readonly([np.count_nonzero(saturated[own, i]) for i in range(5)], None)
             ),
-            saturated=None if saturated is None else readonly(saturated[own].sum(axis=0), None),
             along=Moments.of(along[inner][cut]),
             contour=Moments.of(contour[inner][cut]),
         )
@@ -350,7 +343,27 @@ def merge(a: RunSummary, b: RunSummary) -> RunSummary:
     return a.merge(b)
 
 
-_REF_FIELDS = ("qd", "qdd", "jerk")
+_PEAKS = ("qd", "qdd", "jerk")  # the references' fields whose peaks the report gives
+
+
+def _column_peaks(
+    x: np.ndarray, rows: slice | np.ndarray, minus: np.ndarray | None = None
+) -> np.ndarray:
+    """The largest |x| (or |x - minus|) of each column of ``x`` ``(N, 5)`` over ``rows``, NaN
+    if one is NaN, -inf for none: column by column, which is ~10x faster than numpy's
+    reduction over axis 0 of an (N, 5) array (a max is exact in any order)."""
+    peaks = np.empty(x.shape[1])
+    for i in range(x.shape[1]):
+        column = x[rows, i] if minus is None else x[rows, i] - minus[rows, i]
+        peaks[i] = np.abs(column).max(initial=-np.inf)
+    return peaks
+
+
+def _pole_cycles(
+    tool_axis: np.ndarray, sched: Mapping[str, np.ndarray], cut: np.ndarray, machine: Machine
+) -> int:
+    """The cutting samples held back by the pole axis (`pole_held`; none without a schedule)."""
+    return int(np.count_nonzero(pole_held(tool_axis, sched, cut, machine))) if sched else 0
 
 
 def _binding(sched: Mapping[str, np.ndarray], cut: np.ndarray) -> BindingCounts:

@@ -289,9 +289,10 @@ def pole_held(
 ) -> np.ndarray:
     """The cutting samples ``(N,)`` held back by the pole axis: the tool axis near the pole
     and the command at 0.9 of one of the pole axis's limits."""
-    near = _angle_from_pole_rad(tool_axis, machine) < _NEAR_POLE_RAD
-    held = cut & near & (sched["binding_axis"] == machine.pole_axis)
-    return held & (sched["limit_ratio"] > 0.9)
+    held = cut & (sched["binding_axis"] == machine.pole_axis) & (sched["limit_ratio"] > 0.9)
+    rows = np.flatnonzero(held)  # the angle only where it decides
+    held[rows] = _angle_from_pole_rad(tool_axis[rows], machine) < _NEAR_POLE_RAD
+    return held
 
 
 def _angle_from_pole_rad(tool_axis: np.ndarray, machine: Machine) -> np.ndarray:
