@@ -1,13 +1,18 @@
 """The report's statistics online (`machine_sim.evaluate.online`, issue 25): a run summarised
 window by window and merged gives the report of the whole run. Maxima, minima, counts, shares
 and the figures at an argmax to the bit; rms values within 1e-12 relative (sums of squares
-added window by window)."""
+added window by window).
+
+The whole-run functions of `machine_sim.evaluate.report` are now the online form with one
+window; they are held here to the code they replaced (`today_*` at the end of this file: this
+repository's own whole-run functions before issue 25), to the bit."""
 
 from __future__ import annotations
 
 import dataclasses
 import functools
 import itertools
+from collections.abc import Sequence
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -16,11 +21,16 @@ import numpy as np
 import pytest
 
 import machine_sim.run as run_module
+from machine_sim.control.feasibility import KINDS
 from machine_sim.control.sensing import IDEAL
 from machine_sim.errors import MachineSimError
 from machine_sim.evaluate import report as rp
+from machine_sim.evaluate import report_stats as rs
+from machine_sim.evaluate.following_error import split_following_error
+from machine_sim.evaluate.metrics import error_stats
 from machine_sim.evaluate.online import SUMMARY_MARGIN_CYCLES, RunSummary, merge
 from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
+from machine_sim.machine.kinematics import forward_kinematics, jacobian_condition
 from machine_sim.machine.model import Machine, load_machine
 from machine_sim.scenario import load_scenario
 
@@ -108,12 +118,22 @@ def assert_report_equal(
 def whole_run_parts(
     result: RunResult, timed: Any, planner: str, machine: Machine, scale: Any, settings: Any
 ) -> dict[str, Any]:
-    return {
+    """The report's four parts by today's whole-run functions, after checking that they are
+    those of the code they replaced, to the bit."""
+    parts = {
         "errors": rp.error_summary(result),
         "axes": rp.axis_peaks(result, machine, scale),
         "feed": rp.feed_summary(result, timed, planner, machine),
         "servo": rp.servo_summary(result, machine, settings),
     }
+    before = {
+        "errors": today_error_summary(result),
+        "axes": today_axis_peaks(result, machine, scale),
+        "feed": today_feed_summary(result, timed, planner, machine),
+        "servo": today_servo_summary(result, machine, settings),
+    }
+    assert_report_equal(parts, before, "whole run", rms_rtol=0.0)
+    return parts
 
 
 # -- real scenarios ---------------------------------------------------------------------------
@@ -165,6 +185,7 @@ def test_a_real_runs_windows_merge_into_its_report(name: str) -> None:
         seen["settings"],
     )
     whole = {k: result.report[k] for k in PARTS}
+    assert_report_equal(whole, whole_run_parts(result, *args), name, rms_rtol=0.0)
     one = summarise(result, machine, [0, len(result.t_s)]).report_parts(*args)
     assert_report_equal(one, whole, rms_rtol=0.0)  # one window: the report to the bit
     bounds = _split_points(result, seed=25)
@@ -366,3 +387,193 @@ def test_an_empty_window_changes_nothing() -> None:
     args = (_TIMED, "optimal", machine, _SCALE, IDEAL)
     whole = whole_run_parts(result, *args[:2], machine, _SCALE, IDEAL)
     assert_report_equal(summarise(result, machine, [0, 50, 50, 120]).report_parts(*args), whole)
+
+
+# -- the whole-run functions before issue 25 (this repository's own), the reference -----------
+# Verbatim but for their names, the constants read from report_stats, the cascade's settings
+# dict (settings only, no samples) and command_limit_ratio_max without a cutting sample (None;
+# np.nanmax of nothing raised).
+
+
+def today_error_summary(result: RunResult) -> dict[str, dict[str, float] | None]:
+    """Max −, max +, range, RMS and max |e| of each error over the cutting samples; ``None``
+    where the error is not defined (a §4 motion has no design surface)."""
+    out: dict[str, dict[str, float] | None] = {}
+    for key, series in result.errors.items():
+        values = series[result.cutting]
+        if np.all(np.isnan(values)):
+            out[key] = None
+            continue
+        st = error_stats(values)
+        out[key] = {**st.as_dict(), "max_abs": max(st.max_neg, st.max_pos)}
+    return out
+
+
+def today_axis_peaks(
+    result: RunResult, machine: Machine, limits_scale: tuple[float, float, float]
+) -> dict[str, dict[str, object]]:
+    """Per machine axis: the references' peak velocity, acceleration and jerk beside the
+    limits actually applied (the machine file's limits times ``[machine.limits]`` scales)."""
+    v_scale, a_scale, j_scale = limits_scale
+    axes: dict[str, dict[str, object]] = {}
+    for i, name in enumerate(machine.axis_names):
+        axes[name] = {
+            "unit": "mm" if machine.is_linear[i] else "rad",
+            "peak_velocity_ref": float(np.abs(result.axes_ref.qd[:, i]).max()),
+            "velocity_limit": float(machine.velocity_max[i] * v_scale),
+            "peak_acceleration_ref": float(np.abs(result.axes_ref.qdd[:, i]).max()),
+            "acceleration_limit": float(machine.acceleration_max[i] * a_scale),
+            "peak_jerk_ref": float(np.abs(result.axes_ref.jerk[:, i]).max()),
+            "jerk_limit": float(machine.jerk_max[i] * j_scale),
+        }
+    return axes
+
+
+def today_binding_shares(
+    ratio: np.ndarray, axis: np.ndarray, kind: np.ndarray, axis_names: Sequence[str]
+) -> dict[str, float]:
+    """What binds each sample, as shares of the samples ``(N,)``: ``"X velocity"`` where the
+    sample's largest ratio to a limit (``ratio``, of ``axis`` and ``kind``) is at least
+    `rs.BINDING_RATIO`; ``"feed"`` where it moves with every axis below that (the programmed
+    feed, or the planner's ramp to it, sets the pace); ``"none"`` at rest (every ratio 0) or
+    unknown (NaN: a link move). The six commonest (axis, limit) labels, then feed and none."""
+    ratio = np.asarray(ratio, dtype=float)
+    n = len(ratio)
+    if n == 0:
+        return {}
+    bound = ratio >= rs.BINDING_RATIO
+    moving = ~bound & (ratio > rs._AT_REST_RATIO)  # NaN compares false: "none"
+    # One code per (axis, kind), counted as integers; labelled only for the commonest.
+    codes, counts = np.unique(axis[bound] * len(KINDS) + kind[bound], return_counts=True)
+    order = np.argsort(-counts, kind="stable")
+    shares = {
+        f"{axis_names[codes[i] // len(KINDS)]} {KINDS[codes[i] % len(KINDS)]}": float(counts[i] / n)
+        for i in order[: rs._BINDING_LABELS]
+    }
+    shares["feed"] = float(np.count_nonzero(moving) / n)
+    shares["none"] = float(np.count_nonzero(~bound & ~moving) / n)
+    return shares
+
+
+def today_feed_summary(
+    result: RunResult, timed: Sequence[Any], planner: str, machine: Machine
+) -> dict[str, Any]:
+    """The schedule: its lower bound, stops and rounds, the command's largest ratio to a
+    limit, which axis and limit bind for what share of the cutting time, and the pole's cost
+    (time held back by C with the tool axis near the pole)."""
+    cut = result.cutting
+    sched = result.schedule
+    binding: dict[str, float] = {}
+    if sched:
+        binding = today_binding_shares(
+            sched["limit_ratio"][cut],
+            sched["binding_axis"][cut],
+            sched["binding_kind"][cut],
+            machine.axis_names,
+        )
+    cutting_s = float(sum(tp.cycle_time_s for tp in timed))
+    pole_s = 0.0
+    from_pole = _today_angle_from_pole_rad(result, machine)
+    if sched:
+        near = from_pole < rs._NEAR_POLE_RAD
+        held = cut & near & (sched["binding_axis"] == machine.pole_axis)
+        pole_s = float((held & (sched["limit_ratio"] > 0.9)).sum() * result.dt_s)
+    return {
+        "planner": planner,
+        "cutting_time_lower_bound_s": float(sum(tp.cycle_time_lower_bound_s for tp in timed)),
+        "stops": int(sum(tp.stops for tp in timed)),
+        "rounds_max": int(max((tp.rounds for tp in timed), default=0)),
+        "command_limit_ratio_max": float(np.nanmax(sched["limit_ratio"][cut]))
+        if sched and cut.any()
+        else None,
+        "binding_share": binding,
+        "pole_time_s": pole_s,
+        "pole_hint": cutting_s > rs.POLE_HINT_FACTOR * max(cutting_s - pole_s, 1e-9),
+        "pole_half_angle_deg": float(np.degrees(machine.pole_half_angle_rad)),
+        "pole_axis": machine.axis_names[machine.pole_axis],
+        **_today_conditioning(result, machine),
+    }
+
+
+def _today_angle_from_pole_rad(
+    result: RunResult, machine: Machine, tool_axis: np.ndarray | None = None
+) -> np.ndarray:
+    """Angle ``(...)`` between a tool axis (default the commanded one of every sample) and the
+    pole axis (either sense): the pole axis is the chain's leftmost rotary factor, so its
+    direction is fixed in the workpiece frame."""
+    u = machine.chain.direction[machine.chain.rotary_factors[0]]
+    k = result.tool_cmd.tool_axis if tool_axis is None else tool_axis
+    sine = np.linalg.norm(np.cross(k, u), axis=-1)
+    return np.arctan2(sine, np.abs(k @ u))
+
+
+def _today_conditioning(result: RunResult, machine: Machine) -> dict[str, Any]:
+    """The Jacobian's condition number along the cut at the commanded axes (tool-axis rows
+    scaled by the tool length): its largest value, and how close to the pole the tool axis of
+    those axes was there (inside the pole cone it is off the path's by the pole rule)."""
+    rows = np.flatnonzero(result.cutting)[:: rs.CONDITION_STRIDE]
+    if rows.size == 0:
+        return {
+            "jacobian_condition_max": None,
+            "jacobian_singular": False,
+            "jacobian_condition_at_pole_deg": None,
+        }
+    q = result.axes_cmd.q[rows]
+    condition = jacobian_condition(machine, q)
+    worst = int(np.argmax(condition))
+    axis = forward_kinematics(machine, q[worst])[1]
+    singular = not condition[worst] < rs._SINGULAR_CONDITION
+    return {
+        "jacobian_condition_max": None if singular else float(condition[worst]),
+        "jacobian_singular": singular,
+        "jacobian_condition_at_pole_deg": float(
+            np.degrees(_today_angle_from_pole_rad(result, machine, axis))
+        ),
+    }
+
+
+def today_servo_summary(result: RunResult, machine: Machine, settings: Any) -> dict[str, Any]:
+    """Per axis: the following error (largest |reference - simulated| while cutting), the peak
+    drive effort against the drive's limit, the saturated cycles and the encoder's count; and
+    the controller's settings (`machine_sim.control.sensing.ServoSettings`)."""
+    cut = result.cutting
+    error = np.abs(result.axes_ref.q - result.axes_sim.q)
+    axes: dict[str, dict[str, Any]] = {}
+    for i, name in enumerate(machine.axis_names):
+        linear = bool(machine.is_linear[i])
+        scale = 1.0 if linear else float(np.degrees(1.0))
+        unit = "mm" if linear else "deg"
+        effort = result.drive_effort
+        saturated = result.saturated
+        axes[name] = {
+            "unit": unit,
+            "following_error_max": float(error[cut, i].max()) * scale if cut.any() else None,
+            "peak_drive_effort": float(np.abs(effort[:, i]).max()) if effort is not None else None,
+            "drive_limit": float(machine.force_max[i]),
+            "drive_limit_unit": "N" if linear else "N m",
+            "saturated_cycles": int(saturated[:, i].sum()) if saturated is not None else 0,
+            "encoder_count": float(settings.resolution[i]) * scale or None,
+        }
+    along, contour = split_following_error(
+        result.tool_ref.tip_mm, result.tool_sim.tip_mm, result.dt_s
+    )
+    tip = {
+        "along_path_max_mm": float(np.abs(along[cut]).max()) if cut.any() else None,
+        "along_path_rms_mm": float(np.sqrt(np.mean(along[cut] ** 2))) if cut.any() else None,
+        "contour_max_mm": float(contour[cut].max()) if cut.any() else None,
+        "contour_rms_mm": float(np.sqrt(np.mean(contour[cut] ** 2))) if cut.any() else None,
+    }
+    return {
+        "ideal": bool(settings.ideal),
+        "structure": settings.structure,
+        **(rs.cascade_settings(settings, machine) if settings.cascade else {}),
+        "tip_following_error": tip,
+        "delay_cycles": dict(
+            zip(machine.axis_names, (int(d) for d in settings.delay_cycles), strict=True)
+        ),
+        "velocity_filter_hz": float(settings.velocity_filter_hz),
+        "inertia_error": float(settings.inertia_error),
+        "friction_error": float(settings.friction_error),
+        "gravity_feed_forward": bool(settings.gravity_feed_forward),
+        "axes": axes,
+    }

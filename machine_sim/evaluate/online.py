@@ -1,11 +1,12 @@
 """The report's statistics online: a run summarised window by window (issue 25).
 
 A window is a stretch of consecutive servo samples. `RunSummary.of_window` reduces a
-`RunResult` of one window's samples to the few numbers the report needs (extremes, counts,
-sums of squares, the worst Jacobian condition and where it was); `merge` joins the summaries
-of two neighbouring windows into that of both; `RunSummary.report_parts` turns the summary of
-the whole run into the dicts that `error_summary`, `axis_peaks`, `feed_summary` and
-`servo_summary` give for the whole-run result:
+`RunResult` of one window's samples to the few numbers the report needs (`report_stats`:
+extremes, counts, sums of squares, the worst Jacobian condition and where it was); `merge`
+joins the summaries of two neighbouring windows into that of both; `RunSummary.report_parts`
+turns the summary of the whole run into the report's ``errors``, ``axes``, ``feed`` and
+``servo`` dicts. The whole-run functions of `machine_sim.evaluate.report` are this with one
+window, so:
 
 * maxima, minima, counts and shares, and the figures at an argmax, are those of the whole run
   to the bit (a max is exact in any order; ties go to the earlier window, as `np.argmax`);
@@ -25,7 +26,7 @@ a window summarised without its neighbour cannot join the run silently.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
 
@@ -34,14 +35,15 @@ import numpy as np
 from machine_sim._arrays import readonly
 from machine_sim.errors import MachineSimError
 from machine_sim.evaluate.following_error import split_following_error
-from machine_sim.evaluate.metrics import ErrorStats
-from machine_sim.evaluate.report import (
+from machine_sim.evaluate.report_stats import (
     BindingCounts,
+    Moments,
     axis_peaks_entry,
     binding_counts,
+    column_peaks,
     conditioning_entry,
     cutting_rows,
-    error_entry,
+    errors_entry,
     feed_entry,
     pole_held,
     servo_entry,
@@ -52,55 +54,38 @@ from machine_sim.evaluate.report import (
 from machine_sim.evaluate.results import RunResult
 from machine_sim.machine.model import Machine
 
-__all__ = ["SUMMARY_MARGIN_CYCLES", "Moments", "RunSummary", "merge"]
+__all__ = [
+    "SUMMARY_MARGIN_CYCLES",
+    "FeedFigures",
+    "RunSummary",
+    "ServoFigures",
+    "cut_rows",
+    "error_moments",
+    "merge",
+    "reference_peaks",
+]
 
 SUMMARY_MARGIN_CYCLES = 1
 """Samples a window's result must carry either side of those it owns (the central difference
 of the reference tip in `split_following_error`), except at the run's ends."""
 
+_PEAKS = ("qd", "qdd", "jerk")  # the references' fields whose peaks the report gives
 
-@dataclass(frozen=True)
-class Moments:
-    """What a summary keeps of one series over some samples: how many, how many NaN, the
-    least, greatest and largest |value| (NaN if any is NaN, as `np.min` / `np.max`; ±inf
-    without samples) and the sum of squares."""
 
-    count: int = 0
-    nan: int = 0
-    low: float = np.inf
-    high: float = -np.inf
-    abs_max: float = -np.inf
-    sum_sq: float = 0.0
+def cut_rows(cut: np.ndarray, start: int) -> slice | np.ndarray:
+    """The cutting samples of ``cut`` (samples ``start`` on of a result): a slice where all
+    of them cut (a view, no copies), else their indices."""
+    return slice(start, start + len(cut)) if cut.all() else start + np.flatnonzero(cut)
 
-    @classmethod
-    def of(cls, values: np.ndarray) -> Moments:
-        """The moments of ``values`` ``(M,)``."""
-        if len(values) == 0:
-            return cls()
-        return cls(
-            count=len(values),
-            nan=int(np.count_nonzero(np.isnan(values))),
-            low=float(values.min()),
-            high=float(values.max()),
-            abs_max=float(np.abs(values).max()),
-            sum_sq=float(np.sum(values**2)),
-        )
 
-    def __add__(self, other: Moments) -> Moments:
-        return Moments(
-            count=self.count + other.count,
-            nan=self.nan + other.nan,
-            low=float(np.minimum(self.low, other.low)),  # NaN wins, as in np.min
-            high=float(np.maximum(self.high, other.high)),
-            abs_max=float(np.maximum(self.abs_max, other.abs_max)),
-            sum_sq=self.sum_sq + other.sum_sq,
-        )
+def error_moments(errors: Mapping[str, np.ndarray], rows: slice | np.ndarray) -> dict[str, Moments]:
+    """Each error series's moments over the samples ``rows`` (the cutting ones)."""
+    return {key: Moments.of(series[rows]) for key, series in errors.items()}
 
-    def stats(self) -> ErrorStats | None:
-        """`error_stats` of the samples; None where all of them are NaN (or none)."""
-        if self.nan == self.count:
-            return None
-        return ErrorStats.from_moments(self.low, self.high, self.sum_sq, self.count)
+
+def reference_peaks(result: RunResult, own: slice) -> np.ndarray:
+    """The references' largest |velocity|, |acceleration| and |jerk| ``(3, 5)`` over ``own``."""
+    return np.stack([column_peaks(getattr(result.axes_ref, k), own) for k in _PEAKS])
 
 
 def _later_if_worse(
@@ -115,13 +100,135 @@ def _later_if_worse(
     return a
 
 
-def _peak(a: np.ndarray | None, b: np.ndarray | None, what: str) -> np.ndarray | None:
-    """Element-wise max (NaN wins) of two per-axis peaks, both None or neither."""
+def _joined(a: np.ndarray | None, b: np.ndarray | None, what: str, op: Any) -> np.ndarray | None:
+    """``op(a, b)`` of two windows' per-axis figures, both None or neither (one alone is two
+    windows of different runs)."""
     if a is None or b is None:
         if (a is None) != (b is None):
             raise MachineSimError(f"merge: one window has {what} and the other none")
         return None
-    return readonly(np.maximum(a, b), None)
+    return readonly(op(a, b), None)
+
+
+@dataclass(frozen=True, eq=False)
+class FeedFigures:
+    """The feed schedule's figures of some samples: what binds the cutting ones, their
+    largest limit ratio (`np.nanmax`; NaN for none), the samples the pole holds back, and
+    the worst Jacobian condition on the run's every 10th cutting sample and its axes."""
+
+    scheduled: bool
+    binding: BindingCounts
+    ratio_max: float
+    pole_cycles: int
+    condition: tuple[float, np.ndarray] | None
+
+    @classmethod
+    def of(
+        cls, result: RunResult, machine: Machine, own: slice, cutting_before: int
+    ) -> FeedFigures:
+        """The figures of the samples ``own`` of ``result``, after ``cutting_before`` cutting
+        samples of the run."""
+        cut = np.asarray(result.cutting[own])
+        worst = worst_condition(result.axes_cmd.q[own][cutting_rows(cut, cutting_before)], machine)
+        sched = {k: v[own] for k, v in result.schedule.items()}
+        if not sched:
+            return cls(False, BindingCounts(0, 0, 0, {}), np.nan, 0, worst)
+        ratio = sched["limit_ratio"][cut]
+        known = ratio[~np.isnan(ratio)]
+        held = pole_held(result.tool_cmd.tool_axis[own], sched, cut, machine)
+        return cls(
+            scheduled=True,
+            binding=binding_counts(ratio, sched["binding_axis"][cut], sched["binding_kind"][cut]),
+            ratio_max=float(known.max()) if known.size else np.nan,
+            pole_cycles=int(np.count_nonzero(held)),
+            condition=worst,
+        )
+
+    def __add__(self, other: FeedFigures) -> FeedFigures:
+        if self.scheduled != other.scheduled:
+            raise MachineSimError("merge: one window has a feed schedule and the other none")
+        return FeedFigures(
+            scheduled=self.scheduled,
+            binding=self.binding + other.binding,
+            ratio_max=float(np.fmax(self.ratio_max, other.ratio_max)),  # as np.nanmax
+            pole_cycles=self.pole_cycles + other.pole_cycles,
+            condition=_later_if_worse(self.condition, other.condition),
+        )
+
+    def entry(
+        self, timed: Sequence[Any], planner: str, machine: Machine, dt_s: float
+    ) -> dict[str, Any]:
+        """The report's ``feed`` (`feed_summary`)."""
+        cutting = self.binding.samples > 0
+        return feed_entry(
+            timed,
+            planner,
+            machine,
+            binding=shares_of_counts(self.binding, machine.axis_names) if self.scheduled else {},
+            # None without a cutting sample (np.nanmax of nothing would raise).
+            ratio_max=self.ratio_max if self.scheduled and cutting else None,
+            pole_s=self.pole_cycles * dt_s,
+            conditioning=conditioning_entry(self.condition, machine),
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class ServoFigures:
+    """The servo's figures of some samples: the largest |ref - sim| of each axis while
+    cutting (-inf: none), the largest |drive effort| and the saturated cycles of each axis
+    (None: no drive model), and the moments of the tip's following error along the path and
+    across it (`split_following_error`) over the cutting samples."""
+
+    following_max: np.ndarray
+    effort_peak: np.ndarray | None
+    saturated: np.ndarray | None
+    along: Moments
+    contour: Moments
+
+    @classmethod
+    def of(cls, result: RunResult, own: slice) -> ServoFigures:
+        """The figures of the samples ``own`` of ``result``; the tip's split reads one
+        neighbour either side, the margin's where ``result`` has one."""
+        start, stop = own.start, own.stop
+        cut = np.asarray(result.cutting[own])
+        rows = cut_rows(cut, start)
+        lo, hi = max(start - SUMMARY_MARGIN_CYCLES, 0), stop + SUMMARY_MARGIN_CYCLES
+        along, contour = split_following_error(
+            result.tool_ref.tip_mm[lo:hi], result.tool_sim.tip_mm[lo:hi], result.dt_s
+        )
+        inner = slice(start - lo, stop - lo)
+        effort, saturated = result.drive_effort, result.saturated
+        return cls(
+            following_max=readonly(column_peaks(result.axes_ref.q, rows, result.axes_sim.q)),
+            effort_peak=None if effort is None else readonly(column_peaks(effort, own)),
+            saturated=(
+                None
+                if saturated is None
+                else readonly([np.count_nonzero(column) for column in saturated[own].T], None)
+            ),
+            along=Moments.of(along[inner][cut]),
+            contour=Moments.of(contour[inner][cut]),
+        )
+
+    def __add__(self, other: ServoFigures) -> ServoFigures:
+        return ServoFigures(
+            following_max=readonly(np.maximum(self.following_max, other.following_max)),
+            effort_peak=_joined(self.effort_peak, other.effort_peak, "drive efforts", np.maximum),
+            saturated=_joined(self.saturated, other.saturated, "saturation counts", np.add),
+            along=self.along + other.along,
+            contour=self.contour + other.contour,
+        )
+
+    def entry(self, machine: Machine, settings: Any) -> dict[str, Any]:
+        """The report's ``servo`` (`servo_summary`)."""
+        return servo_entry(
+            machine,
+            settings,
+            following_max=self.following_max if self.along.count else None,
+            effort_peak=self.effort_peak,
+            saturated_cycles=self.saturated,
+            tip=tip_entry(self.along, self.contour),
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -139,16 +246,8 @@ class RunSummary:
     open_end: bool
     errors: Mapping[str, Moments]  # each error series over the cutting samples
     ref_peaks: np.ndarray  # (3, 5) the references' largest |qd|, |qdd|, |jerk|
-    scheduled: bool  # the result has a feed schedule
-    binding: BindingCounts  # over the cutting samples
-    ratio_max: float  # np.nanmax of the cutting samples' limit ratio (NaN: none)
-    pole_cycles: int  # cutting samples held back by the pole axis (`pole_held`)
-    condition: tuple[float, np.ndarray] | None  # worst Jacobian condition and its q
-    following_max: np.ndarray  # (5,) largest |ref - sim| while cutting (-inf: none)
-    effort_peak: np.ndarray | None  # (5,) largest |drive effort|
-    saturated: np.ndarray | None  # (5,) saturated cycles
-    along: Moments = field(default_factory=Moments)  # tip error along the path, cutting
-    contour: Moments = field(default_factory=Moments)  # and across it
+    feed: FeedFigures
+    servo: ServoFigures
 
     @classmethod
     def of_window(
@@ -193,31 +292,8 @@ class RunSummary:
             raise MachineSimError(
                 f"RunSummary.of_window: cutting_before = {cutting_before}: expected >= 0"
             )
-        return cls._reduce(result, machine, start, stop, first, cutting_before)
-
-    @classmethod
-    def _reduce(
-        cls,
-        result: RunResult,
-        machine: Machine,
-        start: int,
-        stop: int,
-        first: int,
-        cutting_before: int,
-    ) -> RunSummary:
         own = slice(start, stop)
         cut = np.asarray(result.cutting[own])
-        # The owned cutting samples: a slice where all cut (no copies), else their indices.
-        rows: slice | np.ndarray = own if cut.all() else start + np.flatnonzero(cut)
-        sched = {k: v[own] for k, v in result.schedule.items()}
-        ref, sim = result.axes_ref, result.axes_sim
-        # The split reads one neighbour either side: the margin's, where the window has one.
-        lo, hi = max(start - SUMMARY_MARGIN_CYCLES, 0), stop + SUMMARY_MARGIN_CYCLES
-        along, contour = split_following_error(
-            result.tool_ref.tip_mm[lo:hi], result.tool_sim.tip_mm[lo:hi], result.dt_s
-        )
-        inner = slice(start - lo, start - lo + stop - start)
-        effort, saturated = result.drive_effort, result.saturated
         return cls(
             start=first,
             stop=first + stop - start,
@@ -225,25 +301,11 @@ class RunSummary:
             cutting_before=cutting_before,
             cutting=int(np.count_nonzero(cut)),
             open_start=stop > start and start == 0 and first > 0,
-            open_end=stop > start and stop == len(result.t_s),
-            errors=MappingProxyType({k: Moments.of(v[rows]) for k, v in result.errors.items()}),
-            ref_peaks=readonly(np.stack([_column_peaks(getattr(ref, k), own) for k in _PEAKS])),
-            scheduled=bool(sched),
-            binding=_binding(sched, cut),
-            ratio_max=_nanmax(sched["limit_ratio"][cut]) if sched else np.nan,
-            pole_cycles=_pole_cycles(result.tool_cmd.tool_axis[own], sched, cut, machine),
-            condition=worst_condition(
-                result.axes_cmd.q[own][cutting_rows(cut, cutting_before)], machine
-            ),
-            following_max=readonly(_column_peaks(ref.q, rows, sim.q)),
-            effort_peak=None if effort is None else readonly(_column_peaks(effort, own)),
-            saturated=(
-                None
-                if saturated is None
-                else readonly([np.count_nonzero(saturated[own, i]) for i in range(5)], None)
-            ),
-            along=Moments.of(along[inner][cut]),
-            contour=Moments.of(contour[inner][cut]),
+            open_end=stop > start and stop == n,
+            errors=MappingProxyType(error_moments(result.errors, cut_rows(cut, start))),
+            ref_peaks=readonly(reference_peaks(result, own)),
+            feed=FeedFigures.of(result, machine, own, cutting_before),
+            servo=ServoFigures.of(result, own),
         )
 
     def merge(self, other: RunSummary) -> RunSummary:
@@ -262,13 +324,12 @@ class RunSummary:
                 f"without its neighbour: a window's result must carry {SUMMARY_MARGIN_CYCLES} "
                 "margin sample(s) either side, except at the run's ends"
             )
-        if list(self.errors) != list(other.errors) or self.scheduled != other.scheduled:
+        if list(self.errors) != list(other.errors) or self.dt_s != other.dt_s:
             raise MachineSimError(
                 f"merge: the windows' error series {list(self.errors)} and {list(other.errors)} "
-                "(or their feed schedules) differ: expected two windows of one run"
+                f"or servo periods {self.dt_s} and {other.dt_s} s differ: expected two windows "
+                "of one run"
             )
-        if self.dt_s != other.dt_s:
-            raise MachineSimError(f"merge: servo periods {self.dt_s} and {other.dt_s} s differ")
         return RunSummary(
             start=self.start,
             stop=other.stop,
@@ -279,16 +340,8 @@ class RunSummary:
             open_end=other.open_end if not empty_b else self.open_end,
             errors=MappingProxyType({k: m + other.errors[k] for k, m in self.errors.items()}),
             ref_peaks=readonly(np.maximum(self.ref_peaks, other.ref_peaks)),
-            scheduled=self.scheduled,
-            binding=self.binding + other.binding,
-            ratio_max=float(np.fmax(self.ratio_max, other.ratio_max)),  # as np.nanmax
-            pole_cycles=self.pole_cycles + other.pole_cycles,
-            condition=_later_if_worse(self.condition, other.condition),
-            following_max=readonly(np.maximum(self.following_max, other.following_max)),
-            effort_peak=_peak(self.effort_peak, other.effort_peak, "drive efforts"),
-            saturated=_peak_sum(self.saturated, other.saturated),
-            along=self.along + other.along,
-            contour=self.contour + other.contour,
+            feed=self.feed + other.feed,
+            servo=self.servo + other.servo,
         )
 
     def report_parts(
@@ -300,91 +353,16 @@ class RunSummary:
         settings: Any,
     ) -> dict[str, Any]:
         """The report's ``errors``, ``axes``, ``feed`` and ``servo`` of the summarised run:
-        what `error_summary`, `axis_peaks`, `feed_summary` and `servo_summary` give."""
-        errors: dict[str, dict[str, float] | None] = {}
-        for key, moments in self.errors.items():
-            st = moments.stats()
-            errors[key] = None if st is None else error_entry(st)
-        binding = shares_of_counts(self.binding, machine.axis_names) if self.scheduled else {}
-        has_cut = self.cutting > 0
-        feed = feed_entry(
-            timed,
-            planner,
-            machine,
-            binding=binding,
-            ratio_max=float(self.ratio_max) if self.scheduled and has_cut else None,
-            pole_s=self.pole_cycles * self.dt_s,
-            conditioning=conditioning_entry(self.condition, machine),
-        )
-        servo = servo_entry(
-            machine,
-            settings,
-            following_max=self.following_max if has_cut else None,
-            effort_peak=self.effort_peak,
-            saturated_cycles=self.saturated,
-            tip=tip_entry(
-                self.along.count,
-                along_max=self.along.abs_max,
-                along_sum_sq=self.along.sum_sq,
-                contour_max=self.contour.high,
-                contour_sum_sq=self.contour.sum_sq,
-            ),
-        )
+        what `error_summary`, `axis_peaks`, `feed_summary` and `servo_summary` give.
+        ``timed``: the passes (`TimedPass`), of which only the scalars are read."""
         return {
-            "errors": errors,
+            "errors": errors_entry(self.errors),
             "axes": axis_peaks_entry(self.ref_peaks, machine, limits_scale),
-            "feed": feed,
-            "servo": servo,
+            "feed": self.feed.entry(timed, planner, machine, self.dt_s),
+            "servo": self.servo.entry(machine, settings),
         }
 
 
 def merge(a: RunSummary, b: RunSummary) -> RunSummary:
     """The summary of window ``a``'s samples and the next window's (``b``)."""
     return a.merge(b)
-
-
-_PEAKS = ("qd", "qdd", "jerk")  # the references' fields whose peaks the report gives
-
-
-def _column_peaks(
-    x: np.ndarray, rows: slice | np.ndarray, minus: np.ndarray | None = None
-) -> np.ndarray:
-    """The largest |x| (or |x - minus|) of each column of ``x`` ``(N, 5)`` over ``rows``, NaN
-    if one is NaN, -inf for none: column by column, which is ~10x faster than numpy's
-    reduction over axis 0 of an (N, 5) array (a max is exact in any order)."""
-    peaks = np.empty(x.shape[1])
-    for i in range(x.shape[1]):
-        column = x[rows, i] if minus is None else x[rows, i] - minus[rows, i]
-        peaks[i] = np.abs(column).max(initial=-np.inf)
-    return peaks
-
-
-def _pole_cycles(
-    tool_axis: np.ndarray, sched: Mapping[str, np.ndarray], cut: np.ndarray, machine: Machine
-) -> int:
-    """The cutting samples held back by the pole axis (`pole_held`; none without a schedule)."""
-    return int(np.count_nonzero(pole_held(tool_axis, sched, cut, machine))) if sched else 0
-
-
-def _binding(sched: Mapping[str, np.ndarray], cut: np.ndarray) -> BindingCounts:
-    """What binds the cutting samples of a window (nothing without a schedule)."""
-    if not sched:
-        return BindingCounts(0, 0, 0, {})
-    return binding_counts(
-        sched["limit_ratio"][cut], sched["binding_axis"][cut], sched["binding_kind"][cut]
-    )
-
-
-def _nanmax(values: np.ndarray) -> float:
-    """`np.nanmax` of ``values``, NaN for none or all NaN (without its warning)."""
-    known = values[~np.isnan(values)]
-    return float(known.max()) if known.size else float("nan")
-
-
-def _peak_sum(a: np.ndarray | None, b: np.ndarray | None) -> np.ndarray | None:
-    """The sum of two per-axis counts, both None or neither."""
-    if a is None or b is None:
-        if (a is None) != (b is None):
-            raise MachineSimError("merge: one window has saturation counts and the other none")
-        return None
-    return readonly(a + b, None)
