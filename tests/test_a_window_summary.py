@@ -301,6 +301,28 @@ def test_random_results_windows_merge_into_the_whole_run_functions(seed: int, cu
         assert whole["errors"]["e_jerk_mm"] is None
 
 
+def test_a_summary_pickles_and_grows_window_by_window() -> None:
+    # Windows summarised on workers come back pickled; a sequential run adds its windows one
+    # after the other (with_window counts the cutting samples before each).
+    import pickle
+
+    n = 300
+    result = random_result(5, n)
+    machine = _machine()
+    whole = whole_run_parts(result, _TIMED, "optimal", machine, _SCALE, IDEAL)
+    summary = RunSummary.of_window(
+        window_of(result, 0, 101), machine, offset=0, owned=slice(0, 100)
+    )
+    for a, b in ((100, 173), (173, 174), (174, n)):
+        lo, hi = a - 1, min(b + 1, n)
+        summary = pickle.loads(pickle.dumps(summary))
+        summary = summary.with_window(
+            window_of(result, lo, hi), machine, offset=lo, owned=slice(a - lo, b - lo)
+        )
+    online = summary.report_parts(_TIMED, "optimal", machine, _SCALE, IDEAL)
+    assert_report_equal(online, whole)
+
+
 def test_every_sample_its_own_window() -> None:
     n = 60
     result = random_result(7, n)

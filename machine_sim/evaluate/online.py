@@ -27,7 +27,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -244,7 +243,9 @@ class RunSummary:
     # last its right one (only the run's last may).
     open_start: bool
     open_end: bool
-    errors: Mapping[str, Moments]  # each error series over the cutting samples
+    # Each error series over the cutting samples (a plain dict: a summary pickles, for the
+    # windows run on workers).
+    errors: Mapping[str, Moments]
     ref_peaks: np.ndarray  # (3, 5) the references' largest |qd|, |qdd|, |jerk|
     feed: FeedFigures
     servo: ServoFigures
@@ -302,11 +303,22 @@ class RunSummary:
             cutting=int(np.count_nonzero(cut)),
             open_start=stop > start and start == 0 and first > 0,
             open_end=stop > start and stop == n,
-            errors=MappingProxyType(error_moments(result.errors, cut_rows(cut, start))),
+            errors=error_moments(result.errors, cut_rows(cut, start)),
             ref_peaks=readonly(reference_peaks(result, own)),
             feed=FeedFigures.of(result, machine, own, cutting_before),
             servo=ServoFigures.of(result, own),
         )
+
+    def with_window(
+        self, result: RunResult, machine: Machine, *, offset: int, owned: slice
+    ) -> RunSummary:
+        """This summary merged with that of the next window (`of_window`; its
+        ``cutting_before`` is this summary's): the windows one after the other."""
+        after = self.cutting_before + self.cutting
+        part = RunSummary.of_window(
+            result, machine, offset=offset, owned=owned, cutting_before=after
+        )
+        return self.merge(part)
 
     def merge(self, other: RunSummary) -> RunSummary:
         """The summary of this window's samples and the next window's (``other``)."""
@@ -338,7 +350,7 @@ class RunSummary:
             cutting=self.cutting + other.cutting,
             open_start=self.open_start if not empty_a else other.open_start,
             open_end=other.open_end if not empty_b else self.open_end,
-            errors=MappingProxyType({k: m + other.errors[k] for k, m in self.errors.items()}),
+            errors={k: m + other.errors[k] for k, m in self.errors.items()},
             ref_peaks=readonly(np.maximum(self.ref_peaks, other.ref_peaks)),
             feed=self.feed + other.feed,
             servo=self.servo + other.servo,
