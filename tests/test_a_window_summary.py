@@ -26,7 +26,7 @@ from machine_sim.control.sensing import IDEAL
 from machine_sim.errors import MachineSimError
 from machine_sim.evaluate import report as rp
 from machine_sim.evaluate import report_stats as rs
-from machine_sim.evaluate.following_error import split_following_error
+from machine_sim.evaluate.following_error import STILL_MM_S
 from machine_sim.evaluate.metrics import error_stats
 from machine_sim.evaluate.online import SUMMARY_MARGIN_CYCLES, RunSummary, merge
 from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
@@ -576,7 +576,7 @@ def today_servo_summary(result: RunResult, machine: Machine, settings: Any) -> d
             "saturated_cycles": int(saturated[:, i].sum()) if saturated is not None else 0,
             "encoder_count": float(settings.resolution[i]) * scale or None,
         }
-    along, contour = split_following_error(
+    along, contour = today_split_following_error(
         result.tool_ref.tip_mm, result.tool_sim.tip_mm, result.dt_s
     )
     tip = {
@@ -599,3 +599,20 @@ def today_servo_summary(result: RunResult, machine: Machine, settings: Any) -> d
         "gravity_feed_forward": bool(settings.gravity_feed_forward),
         "axes": axes,
     }
+
+
+def today_split_following_error(
+    tip_ref_mm: np.ndarray, tip_sim_mm: np.ndarray, dt_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(along_mm, contour_mm)``, each shape ``(N,)``, of tips of shape ``(N, 3)``."""
+    tip_ref = np.asarray(tip_ref_mm, dtype=float)
+    error = tip_ref - np.asarray(tip_sim_mm, dtype=float)
+    if len(tip_ref) < 2:
+        return np.zeros(len(tip_ref)), np.linalg.norm(error, axis=-1)
+    velocity = np.gradient(tip_ref, dt_s, axis=0)
+    speed = np.linalg.norm(velocity, axis=-1)
+    moving = speed > STILL_MM_S
+    tangent = np.where(moving[:, None], velocity / np.where(moving, speed, 1.0)[:, None], 0.0)
+    along = np.einsum("ni,ni->n", error, tangent)
+    contour = np.linalg.norm(error - along[:, None] * tangent, axis=-1)
+    return along, contour
