@@ -79,6 +79,7 @@ from machine_sim.window import (
     BlockCommand,
     FollowSettings,
     KeepSignals,
+    SummarySink,
     WindowSignals,
     check_window_cycles,
     follow_blocks,
@@ -483,7 +484,7 @@ def time_passes(
                     move = int(path.move_index(np.array([exc.sigma]))[0])
                     exc.locate(f"line {int(path.program.line[move])} (move {move})")
                 raise
-        pole_prev = float(tp.q[-1, machine.pole_axis])
+        pole_prev = float(tp.q_end[machine.pole_axis])
         timed.append(tp)
         error = _size_error(
             f"the scheduled passes 0 to {line} take",
@@ -560,7 +561,7 @@ def _blocks(
         elif i > 0:
             with _located(scenario.path, f"link move before pass {i}"):
                 q, qd, qdd = link_move(
-                    machine, timed[i - 1].q[-1], tp.q[0], scenario.machine.retract_mm, dt_s
+                    machine, timed[i - 1].q_end, tp.q_start, scenario.machine.retract_mm, dt_s
                 )
             tip, tool_axis = forward_kinematics(machine, q)
             n = len(q)
@@ -704,7 +705,7 @@ def _report(
         "limits_scale": dict(zip(KINDS, _limits_scale(scenario), strict=True)),
         "samples": n_samples,
         "passes": len(timed),
-        "cycle_time_s": float(n_samples * result.dt_s),
+        "cycle_time_s": float((n_samples - 1) * result.dt_s + result.dt_s),
         "cutting_time_s": float(sum(tp.cycle_time_s for tp in timed)),
         "cutting_time_unscheduled_s": float(sum(tp.cycle_time_unscheduled_s for tp in timed)),
         **parts,
@@ -857,13 +858,9 @@ def _kept_for(
 
 
 def _online_summary(machine: Machine, settings: ServoSettings, fields: dict[str, Any]) -> Any:
-    """The sink that keeps the report's statistics online (`evaluate.online`), or None
-    where that form is not available (every sample is kept instead)."""
-    try:
-        from machine_sim.evaluate.online import SummarySink  # noqa: PLC0415
-    except ImportError:
-        return None
-    return SummarySink(machine, settings, fields)
+    """The sink that keeps the report's statistics online (`evaluate.online`)."""
+    del settings  # the report takes the settings from `SummarySink.parts`
+    return SummarySink(machine, fields)
 
 
 def _no_signals() -> tuple[dict[str, Any], dict[str, np.ndarray]]:

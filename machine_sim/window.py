@@ -24,16 +24,15 @@ the causal stages carry their whole state; the contour search is given its full 
 
 from __future__ import annotations
 
-import inspect
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 
-from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
+from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_window
 from machine_sim.control.sensing import IDEAL, ServoSettings
-from machine_sim.control.servo import SimResult, simulate
+from machine_sim.control.servo import SERVO_MARGIN_CYCLES, SimResult, simulate
 from machine_sim.errors import MachineSimError
 from machine_sim.evaluate.error_split import split_errors
 from machine_sim.evaluate.metrics import CONTOUR_WINDOW_MM
@@ -171,88 +170,97 @@ class WindowSink(Protocol):
 ErrorFunction = Callable[..., dict[str, np.ndarray]]
 
 
-def _accepts(function: Callable[..., Any], name: str) -> bool:
-    return name in inspect.signature(function).parameters
-
-
 @dataclass
 class _Buffer:
-    """The rolling signals of a block: from sample ``start`` to what the stages produced."""
+    """The run's rolling signals from sample ``start``: the commands and references as far as
+    ruckig has gone, the simulation one sample behind it (`SERVO_MARGIN_CYCLES`)."""
 
     start: int = 0
     cmd: dict[str, list[np.ndarray]] = field(default_factory=dict)
     ref: list[AxisReferences] = field(default_factory=list)
     sim: list[SimResult] = field(default_factory=list)
-    joined: dict[str, Any] | None = None
 
-    def append(self, cmd: dict[str, np.ndarray], refs: AxisReferences, sim: SimResult) -> None:
+    def add_commands(self, cmd: dict[str, np.ndarray], refs: AxisReferences) -> None:
         for k, v in cmd.items():
             self.cmd.setdefault(k, []).append(v)
         self.ref.append(refs)
-        self.sim.append(sim)
-        self.joined = None
 
-    def arrays(self) -> dict[str, Any]:
-        """The buffer joined (cached until the next append or drop)."""
-        if self.joined is None:
-            self.joined = {
-                "cmd": {k: _cat(v) for k, v in self.cmd.items()},
-                "ref": _cat_refs(self.ref),
-                "sim": _cat_sims(self.sim),
-            }
-            # Keep the joined arrays as the buffer's one part: joined once, sliced after.
-            self.cmd = {k: [v] for k, v in self.joined["cmd"].items()}
-            self.ref, self.sim = [self.joined["ref"]], [self.joined["sim"]]
-        return self.joined
+    def add_sim(self, sim: SimResult) -> None:
+        self.sim.append(sim)
+
+    @property
+    def simulated(self) -> int:
+        """The run's samples simulated so far (the end of the complete ones)."""
+        return self.start + sum(len(s) for s in self.sim)
+
+    def refs_from(self, index: int) -> AxisReferences:
+        """The references from run sample ``index`` on, as ruckig has produced them."""
+        refs = self._join_refs()
+        return _slice_refs(refs, index - self.start, None)
+
+    def _join_refs(self) -> AxisReferences:
+        refs = _cat_refs(self.ref)
+        self.ref = [refs]
+        return refs
+
+    def complete(self) -> dict[str, Any]:
+        """The samples from ``start`` that every stage has produced, joined."""
+        sim = _cat_sims(self.sim)
+        self.sim = [sim]
+        n = len(sim)
+        cmd = {k: _cat(v) for k, v in self.cmd.items()}
+        self.cmd = {k: [v] for k, v in cmd.items()}
+        refs = self._join_refs()
+        return {
+            "cmd": {k: v[:n] for k, v in cmd.items()},
+            "ref": _slice_refs(refs, 0, n),
+            "sim": sim,
+        }
 
     def drop_before(self, index: int) -> None:
-        """Forget the samples before ``index`` (a block sample index)."""
+        """Forget the run's samples before ``index``."""
         k = index - self.start
         if k <= 0:
             return
-        j = self.arrays()
-        self.cmd = {key: [v[k:]] for key, v in j["cmd"].items()}
-        self.ref = [_slice_refs(j["ref"], k, None)]
-        self.sim = [_slice_sim(j["sim"], k, None)]
+        self.complete()
+        self.cmd = {key: [v[0][k:]] for key, v in self.cmd.items()}
+        self.ref = [_slice_refs(self.ref[0], k, None)]
+        self.sim = [_slice_sim(self.sim[0], k, None)]
         self.start = index
-        self.joined = None
 
 
 def _cat(parts: Sequence[np.ndarray]) -> np.ndarray:
     return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
 
-_REF_FIELDS = ("q", "qd", "qdd", "jerk", "target_clamped")
-_SIM_FIELDS = ("q", "qd", "qdd", "torque", "tool_tip_mm", "tool_axis", "saturated", "qd_sensed")
+_REF_FIELDS = ("t_s", "q", "qd", "qdd", "jerk", "target_clamped")
+_SIM_FIELDS = (
+    "t_s", "q", "qd", "qdd", "torque", "tool_tip_mm", "tool_axis", "saturated", "qd_sensed",
+)  # fmt: skip
 
 
 def _cat_refs(parts: Sequence[AxisReferences]) -> AxisReferences:
     if len(parts) == 1:
         return parts[0]
-    f = {k: np.concatenate([getattr(p, k) for p in parts]) for k in _REF_FIELDS}
-    return AxisReferences(t_s=np.arange(len(f["q"])) * parts[0].dt_s, dt_s=parts[0].dt_s, **f)
+    f: dict[str, Any] = {k: np.concatenate([getattr(p, k) for p in parts]) for k in _REF_FIELDS}
+    return AxisReferences(dt_s=parts[0].dt_s, **f)
 
 
 def _slice_refs(r: AxisReferences, a: int | None, b: int | None) -> AxisReferences:
-    f = {k: getattr(r, k)[a:b] for k in _REF_FIELDS}
-    return AxisReferences(t_s=np.arange(len(f["q"])) * r.dt_s, dt_s=r.dt_s, **f)
+    f: dict[str, Any] = {k: getattr(r, k)[a:b] for k in _REF_FIELDS}
+    return AxisReferences(dt_s=r.dt_s, **f)
 
 
 def _cat_sims(parts: Sequence[SimResult]) -> SimResult:
     if len(parts) == 1:
         return parts[0]
-    f = {k: np.concatenate([getattr(p, k) for p in parts]) for k in _SIM_FIELDS}
-    return SimResult(
-        t_s=np.arange(len(f["q"])) * parts[0].dt_s,
-        dt_s=parts[0].dt_s,
-        axis_names=parts[0].axis_names,
-        **f,
-    )
+    f: dict[str, Any] = {k: np.concatenate([getattr(p, k) for p in parts]) for k in _SIM_FIELDS}
+    return SimResult(dt_s=parts[0].dt_s, axis_names=parts[0].axis_names, **f)
 
 
 def _slice_sim(s: SimResult, a: int | None, b: int | None) -> SimResult:
-    f = {k: getattr(s, k)[a:b] for k in _SIM_FIELDS}
-    return SimResult(t_s=np.arange(len(f["q"])) * s.dt_s, dt_s=s.dt_s, axis_names=s.axis_names, **f)
+    f: dict[str, Any] = {k: getattr(s, k)[a:b] for k in _SIM_FIELDS}
+    return SimResult(dt_s=s.dt_s, axis_names=s.axis_names, **f)
 
 
 def _arc(tip_mm: np.ndarray) -> np.ndarray:
@@ -298,71 +306,26 @@ def _windows(n: int, size: int) -> Iterator[tuple[int, int]]:
         yield i0, min(n, i0 + size)
 
 
-def _stage_windows(size: int, n: int, carry_ok: bool) -> int:
-    """The stages' window: the block whole where a stage cannot carry its state."""
-    return size if carry_ok else max(n, 1)
-
-
 def follow_blocks(
     blocks: Sequence[BlockCommand],
     fs: FollowSettings,
     sinks: Sequence[WindowSink],
     progress: Callable[[int], None] | None = None,
 ) -> int:
-    """Follow every block window by window; each finished stretch goes to every sink.
-    ``progress(samples)`` after each window. Returns the run's sample count."""
-    carry_ok = _accepts(jerk_limited_references, "carry") and _accepts(simulate, "carry")
-    offset = 0
-    for block in blocks:
-        _follow_block(block, fs, sinks, offset, carry_ok, progress)
-        offset += block.n
-    return offset
-
-
-def _follow_block(
-    block: BlockCommand,
-    fs: FollowSettings,
-    sinks: Sequence[WindowSink],
-    offset: int,
-    carry_ok: bool,
-    progress: Callable[[int], None] | None,
-) -> None:
-    n = block.n
-    size = _stage_windows(fs.window_cycles, n, carry_ok)
-    lookahead = int(getattr(_jerk_module(), "JERK_LOOKAHEAD_CYCLES", 0)) if carry_ok else 0
+    """Follow every block window by window; each finished stretch of the run goes to every
+    sink, its context either side included. ``progress(samples)`` after each stretch.
+    Returns the run's sample count."""
+    n_run = sum(b.n for b in blocks)
     buf = _Buffer()
-    jerk_carry: Any = None
-    servo_carry: Any = None
-    done = 0  # block samples before `done` have gone to the sinks
+    done = 0  # the run's samples before `done` have gone to the sinks
     waiting = 0  # windows produced since the last stretch went out
-    for i0, i1 in _windows(n, size):
-        cmd = block.take(i0, min(n, i1 + lookahead))
-        if carry_ok:
-            refs = jerk_limited_references(
-                fs.machine, cmd["q"], cmd["qd"], cmd["qdd"], fs.dt_s,
-                limits_scale=fs.limits_scale, carry=jerk_carry, n_out=i1 - i0,
-                cycle_offset=offset + i0,
-            )  # fmt: skip
-            jerk_carry = refs.carry
-            sim = simulate(
-                fs.machine, refs, fs.dt_s, settings=fs.settings, carry=servo_carry,
-                cycle_offset=offset + i0,
-            )  # fmt: skip
-            servo_carry = sim.carry
-        else:
-            refs = jerk_limited_references(
-                fs.machine, cmd["q"], cmd["qd"], cmd["qdd"], fs.dt_s, limits_scale=fs.limits_scale
-            )
-            sim = simulate(fs.machine, refs, fs.dt_s, settings=fs.settings)
-        buf.append({k: v[: i1 - i0] for k, v in cmd.items()}, refs, sim)
+    for produced in _produce(blocks, fs, buf):
         waiting += 1
-        j = buf.arrays()
-        arcs = (
-            _arc(j["cmd"]["tip"]),
-            _arc(forward_kinematics(fs.machine, j["ref"].q)[0]),
-        )
+        last = produced == n_run
+        j = buf.complete()
+        arcs = (_arc(j["cmd"]["tip"]), _arc(forward_kinematics(fs.machine, j["ref"].q)[0]))
         local_done = done - buf.start
-        if i1 == n:
+        if last:
             end = len(arcs[0])
         else:
             end = _context_end(arcs, local_done)
@@ -371,27 +334,85 @@ def _follow_block(
                     continue  # at rest: wait for the path to move on
                 end = len(arcs[0]) - _EDGE
         start = _context_start(arcs, local_done)
-        stretch = _stretch(buf, fs, start, len(arcs[0]), slice(local_done - start, end - start))
-        stretch.offset = offset + buf.start + start
+        hi = len(arcs[0])
+        stretch = _stretch(j, fs, start, hi, slice(local_done - start, end - start))
+        stretch.offset = buf.start + start
         for sink in sinks:
             sink.window(stretch)
         done = buf.start + end
         waiting = 0
         if progress is not None:
-            progress(offset + done)
-        if i1 < n:
+            progress(done)
+        if not last:
             buf.drop_before(buf.start + _context_start(arcs, end))
+    return n_run
 
 
-def _jerk_module() -> Any:
-    from machine_sim.control import jerk_limit  # noqa: PLC0415
+def _produce(blocks: Sequence[BlockCommand], fs: FollowSettings, buf: _Buffer) -> Iterator[int]:
+    """Run ruckig and the servos window by window into ``buf``; yield the run's samples
+    simulated after each window. Each block starts afresh (from its first command, the
+    servos from rest on it, their clocks and cycles counted from it, as ever); within a
+    block both carry their state."""
+    offset = 0
+    for block in blocks:
+        n = block.n
+        jerk_carry: Any = None
+        servo_carry: Any = None
+        held: dict[str, np.ndarray] = {}  # the command of the current window, for look-ahead
 
-    return jerk_limit
+        def commands(
+            a: int, b: int, block: BlockCommand = block, held: dict[str, np.ndarray] = held
+        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            part = _commands_of(block, held, a, b)
+            return part["q"], part["qd"], part["qdd"]
+
+        servo_end = 0  # block samples simulated
+        for i0, i1 in _windows(n, fs.window_cycles):
+            held.clear()
+            held.update(block.take(i0, i1))
+            held["start"] = np.array(i0)
+            refs = jerk_limited_window(
+                fs.machine, commands, i0, i1, n, fs.dt_s, carry=jerk_carry,
+                limits_scale=fs.limits_scale,
+            )  # fmt: skip
+            jerk_carry = refs.carry
+            buf.add_commands({k: v for k, v in held.items() if k != "start"}, refs)
+            # The servo window ends a sample short of ruckig's (its last held acceleration
+            # reads the next reference), except at the block's end.
+            s1 = n if i1 == n else i1 - SERVO_MARGIN_CYCLES
+            if s1 <= servo_end:
+                continue
+            refs_in = buf.refs_from(offset + servo_end)
+            sim = simulate(
+                fs.machine, refs_in, fs.dt_s, settings=fs.settings, carry=servo_carry,
+                n_out=s1 - servo_end, cycle_offset=servo_end,
+            )  # fmt: skip
+            servo_carry = sim.carry
+            buf.add_sim(sim)
+            servo_end = s1
+            yield offset + servo_end
+        offset += n
 
 
-def _stretch(buf: _Buffer, fs: FollowSettings, lo: int, hi: int, owned: slice) -> WindowSignals:
-    """Samples [lo, hi) of the buffer as a stretch with its errors."""
-    j = buf.arrays()
+def _commands_of(
+    block: BlockCommand, held: dict[str, np.ndarray], a: int, b: int
+) -> dict[str, np.ndarray]:
+    """Block samples [a, b) of the command: from the window held where it covers them (the
+    look-ahead past it taken from the block: the next window's chunk, cached there)."""
+    start = int(held["start"])
+    stop = start + len(held["q"])
+    if start <= a and b <= stop:
+        return {k: held[k][a - start : b - start] for k in ("q", "qd", "qdd")}
+    if start <= a < stop:
+        ahead = block.take(stop, b)
+        return {k: np.concatenate((held[k][a - start :], ahead[k])) for k in ("q", "qd", "qdd")}
+    return block.take(a, b)
+
+
+def _stretch(
+    j: dict[str, Any], fs: FollowSettings, lo: int, hi: int, owned: slice
+) -> WindowSignals:
+    """Samples [lo, hi) of the buffer's complete signals ``j`` as a stretch with its errors."""
     cmd = {k: v[lo:hi] for k, v in j["cmd"].items()}
     refs = _slice_refs(j["ref"], lo, hi)
     sim = _slice_sim(j["sim"], lo, hi)
@@ -497,3 +518,45 @@ def _join(parts: list[dict[str, Any]]) -> dict[str, Any]:
                 _cat([v.tip_mm for v in values]), _cat([v.tool_axis for v in values])
             )
     return out
+
+
+def stretch_result(signals: WindowSignals, fields: dict[str, Any], force_max: np.ndarray) -> Any:
+    """A stretch as a `RunResult` of its samples (its context included), ``fields`` the run's
+    own (scenario, method, period, surface, ...)."""
+    from machine_sim.evaluate.results import RunResult  # noqa: PLC0415
+
+    series = signals.series()
+    series["drive_effort"] = signals.sim.torque / force_max
+    n = len(signals)
+    t_s = (signals.offset + np.arange(n)) * fields["dt_s"]
+    return RunResult(t_s=t_s, errors=signals.errors, **fields, **series)
+
+
+@dataclass
+class SummarySink:
+    """The sink that keeps the report's statistics online (`evaluate.online.RunSummary`),
+    each stretch summarised and merged into the run's so far."""
+
+    machine: Machine
+    fields: dict[str, Any]
+    summary: Any = None
+
+    def window(self, signals: WindowSignals) -> None:
+        from machine_sim.evaluate.online import RunSummary  # noqa: PLC0415
+
+        result = stretch_result(signals, self.fields, np.asarray(self.machine.force_max, float))
+        own = signals.owned
+        if self.summary is None:
+            self.summary = RunSummary.of_window(
+                result, self.machine, offset=signals.offset, owned=own, cutting_before=0
+            )
+        else:
+            self.summary = self.summary.with_window(
+                result, self.machine, offset=signals.offset, owned=own
+            )
+
+    def parts(self, *args: Any) -> dict[str, Any]:
+        """The report's per-sample statistics (`RunSummary.report_parts`)."""
+        if self.summary is None:
+            raise MachineSimError("the run produced no samples")
+        return dict(self.summary.report_parts(*args))
