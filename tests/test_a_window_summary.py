@@ -172,7 +172,7 @@ def _split_points(result: RunResult, seed: int) -> list[int]:
 
 
 @pytest.mark.parametrize(
-    "name", ["pole_pass", "programs/five_axis_demo_tcp", "ballbar_xy_realistic"]
+    "name", ["pole_pass", "programs/five_axis_demo_tcp", "machine_bicubic_mi_realistic"]
 )
 def test_a_real_runs_windows_merge_into_its_report(name: str) -> None:
     result, seen = _real_run(name)
@@ -218,7 +218,8 @@ def random_result(seed: int, n: int, *, cutting: str = "runs") -> RunResult:
     lo, hi = np.maximum(machine.travel_min, -np.pi), np.minimum(machine.travel_max, np.pi)
     q_cmd = lo + (hi - lo) * rng.random((n, 5))
     q_cmd[rng.random(n) < 0.2, 3] = rng.normal(0.0, 1e-3, 1).item()  # A near 0: the pole
-    q_cmd[rng.integers(0, n, 3), 3] = 0.0  # on the pole: singular
+    if seed % 2 == 0:
+        q_cmd[n // 2 : n // 2 + 40, 3] = 0.0  # on the pole: a singular Jacobian (every C alike)
 
     def axes(scale: float, q: np.ndarray | None = None) -> AxisSignal:
         a = [rng.normal(0.0, scale, (n, 5)) for _ in range(4)]
