@@ -1,5 +1,9 @@
 """The report of one run: error statistics, cycle times, axis peaks against the limits
-applied, and the ``[expect]`` verdicts; and its summary table as the command line prints it."""
+applied, and the ``[expect]`` verdicts; and its summary table as the command line prints it.
+
+The statistics of a whole-run result (`error_summary`, `axis_peaks`, `feed_summary`,
+`servo_summary`) are those of `machine_sim.evaluate.online` over one window: a run summarised
+window by window gives the same report (`RunSummary.report_parts`)."""
 
 from __future__ import annotations
 
