@@ -74,10 +74,16 @@ def window_of(result: RunResult, lo: int, hi: int) -> RunResult:
 
 
 def summarise(
-    result: RunResult, machine: Machine, bounds: list[int], margin: int = SUMMARY_MARGIN_CYCLES
+    result: RunResult,
+    machine: Machine,
+    bounds: list[int],
+    margin: int = SUMMARY_MARGIN_CYCLES,
+    *,
+    say_end: bool = True,
 ) -> RunSummary:
     """The run's summary, merged from its windows ``[bounds[k], bounds[k + 1])``, each given
-    with ``margin`` samples either side (fewer at the run's ends)."""
+    with ``margin`` samples either side (fewer at the run's ends); ``say_end``: the last
+    window says it ends the run."""
     n = len(result.t_s)
     cut_before = np.concatenate(([0], np.cumsum(result.cutting)))
     parts = []
@@ -91,6 +97,7 @@ def summarise(
                 offset=lo,
                 owned=slice(a - lo, b - lo),
                 cutting_before=int(cut_before[a]),
+                at_run_end=say_end and b == n,
             )
         )
     return functools.reduce(merge, parts)
@@ -192,7 +199,7 @@ def test_a_real_runs_windows_merge_into_its_report(name: str) -> None:
     if not result.cutting.all():
         idle = [(a, b) for a, b in itertools.pairwise(bounds) if not result.cutting[a:b].any()]
         assert idle, "the split has a window without a cutting sample"
-    for margin in (SUMMARY_MARGIN_CYCLES, 40):
+    for margin in (0, SUMMARY_MARGIN_CYCLES, 40):
         online = summarise(result, machine, bounds, margin).report_parts(*args)
         assert_report_equal(online, whole, name)
 
@@ -388,20 +395,43 @@ def test_windows_that_are_not_neighbours_do_not_merge() -> None:
             owned=slice(5, 30),
             cutting_before=0,
         )
-    # A window given without its margin: its edge sample is named at the merge.
-    a = RunSummary.of_window(window_of(result, 0, 40), machine, IDEAL, offset=0, owned=slice(0, 40))
-    with pytest.raises(MachineSimError, match="sample 39 was summarised without its neighbour"):
-        merge(a, part(40, 100))
-    b = RunSummary.of_window(
-        window_of(result, 40, 100),
-        machine,
-        IDEAL,
-        offset=40,
-        owned=slice(0, 60),
-        cutting_before=int(before[40]),
-    )
-    with pytest.raises(MachineSimError, match="sample 40 was summarised without its neighbour"):
-        merge(part(0, 40), b)
+    # A summary that does not start at the run's first sample is not a run's.
+    with pytest.raises(MachineSimError, match=r"sample 40 has no left neighbour.*\[40, 100\)"):
+        RunSummary.of_window(
+            window_of(result, 40, 100),
+            machine,
+            offset=40,
+            owned=slice(0, 60),
+            cutting_before=int(before[40]),
+        ).report_parts(_TIMED, "optimal", machine, _SCALE, IDEAL)
+
+
+def test_windows_without_margins_wait_for_their_neighbours() -> None:
+    # No margin at all: each window's edge samples take their neighbours' reference tips at
+    # the merge (and the last one the run's end at report_parts); a merge tree in any shape.
+    n = 500
+    result = random_result(6, n)
+    machine = _machine()
+    whole = whole_run_parts(result, _TIMED, "optimal", machine, _SCALE, IDEAL)
+    args = (_TIMED, "optimal", machine, _SCALE, IDEAL)
+    bounds = [0, 1, 2, 3, 50, 51, 51, 200, 499, 500]
+    for say_end in (True, False):
+        online = summarise(result, machine, bounds, margin=0, say_end=say_end)
+        assert not online.servo.open or not say_end
+        assert_report_equal(online.report_parts(*args), whole)
+    cut_before = np.concatenate(([0], np.cumsum(result.cutting)))
+    parts = [
+        RunSummary.of_window(
+            window_of(result, a, b),
+            machine,
+            offset=a,
+            owned=slice(0, b - a),
+            cutting_before=int(cut_before[a]),
+        )
+        for a, b in itertools.pairwise(bounds)
+    ]
+    tree = merge(merge(parts[0], merge(parts[1], parts[2])), functools.reduce(merge, parts[3:]))
+    assert_report_equal(tree.report_parts(*args), whole)
 
 
 def test_an_empty_window_changes_nothing() -> None:

@@ -15,16 +15,19 @@ window, so:
 * the Jacobian's condition is evaluated on every 10th cutting sample of the RUN, counted from
   its first: a window says how many cutting samples come before it (``cutting_before``);
 * the tip's following error split (`split_following_error`) differentiates the reference tip
-  centrally: a window's first and last samples need their neighbours in the run, which the
-  window's ``result`` carries as MARGIN samples it does not own (`SUMMARY_MARGIN_CYCLES`
-  either side; none before the run's first sample or after its last).
+  centrally: a window's first and last samples need their neighbours in the run. A window's
+  ``result`` may carry them as MARGIN samples it does not own (`SUMMARY_MARGIN_CYCLES` either
+  side); without them those edge samples wait in the summary for the neighbour window's
+  reference tip, which `merge` brings (or for the run's end: `report_parts`). Only the
+  margin's reference tip is read.
 
-Merging checks that the windows are neighbours and that no owned sample missed its margin:
-a window summarised without its neighbour cannot join the run silently.
+Merging checks that the windows are neighbours (the second starts where the first stops,
+after its cutting samples): a window cannot join the run in the wrong place silently.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -65,8 +68,9 @@ __all__ = [
 ]
 
 SUMMARY_MARGIN_CYCLES = 1
-"""Samples a window's result must carry either side of those it owns (the central difference
-of the reference tip in `split_following_error`), except at the run's ends."""
+"""Samples either side of those it owns that a window's result may carry (the central
+difference of the reference tip in `split_following_error`); none is needed (the edge samples
+then wait for the neighbour windows, `ServoFigures`)."""
 
 _PEAKS = ("qd", "qdd", "jerk")  # the references' fields whose peaks the report gives
 
@@ -172,32 +176,99 @@ class FeedFigures:
 
 
 @dataclass(frozen=True, eq=False)
-class ServoFigures:
-    """The servo's figures of some samples: the largest |ref - sim| of each axis while
-    cutting (-inf: none), the largest |drive effort| and the saturated cycles of each axis
-    (None: no drive model), and the moments of the tip's following error along the path and
-    across it (`split_following_error`) over the cutting samples."""
+class _Open:
+    """An owned sample whose tip split waits for a neighbour: the reference tip of sample
+    ``index - 1`` (``before``) or ``index + 1`` (``after``) was not in its window's result.
+    None: not known yet (or none: the run's first or last sample)."""
 
+    index: int  # in the run
+    last: bool  # the run's last sample: nothing comes after it
+    cut: bool
+    tip_ref: np.ndarray  # (3,) mm
+    tip_sim: np.ndarray
+    before: np.ndarray | None
+    after: np.ndarray | None
+
+    def met(self, before: np.ndarray | None, after: np.ndarray | None) -> _Open:
+        """This sample with the neighbours now known (None: keep what it had)."""
+        return dataclasses.replace(
+            self,
+            before=self.before if before is None else before,
+            after=self.after if after is None else after,
+        )
+
+    def ready(self) -> bool:
+        """Whether both neighbours are known, or there is none (the run's first, last)."""
+        return (self.before is not None or self.index == 0) and (
+            self.after is not None or self.last
+        )
+
+    def split(self, dt_s: float) -> tuple[Moments, Moments]:
+        """The moments of its along-path and contour errors (none if it does not cut), from
+        its neighbours' reference tips; a neighbour still unknown is none (the run's end)."""
+        if not self.cut:
+            return Moments(), Moments()
+        rows = [r for r in (self.before, self.tip_ref, self.after) if r is not None]
+        k = 0 if self.before is None else 1
+        tip_ref = np.array(rows)
+        tip_sim = tip_ref.copy()
+        tip_sim[k] = self.tip_sim  # the neighbours' errors are not read
+        along, contour = split_following_error(tip_ref, tip_sim, dt_s)
+        return Moments.of(along[k : k + 1]), Moments.of(contour[k : k + 1])
+
+
+@dataclass(frozen=True, eq=False)
+class ServoFigures:
+    """The servo's figures of the samples ``span`` of a run: the largest |ref - sim| of each
+    axis while cutting (-inf: none), the largest |drive effort| and the saturated cycles of
+    each axis (None: no drive model), and the moments of the tip's following error along the
+    path and across it (`split_following_error`) over the cutting samples.
+
+    The split differentiates the reference tip centrally. A window's edge sample whose
+    neighbour is not in its result (no margin) waits in ``open`` for the neighbour window's
+    tip (``+``), or for the run's end (`entry`)."""
+
+    span: tuple[int, int]
+    cutting: int
     following_max: np.ndarray
     effort_peak: np.ndarray | None
     saturated: np.ndarray | None
     along: Moments
     contour: Moments
+    dt_s: float
+    first_tip: np.ndarray | None  # the reference tips of the first and last samples
+    last_tip: np.ndarray | None
+    open: tuple[_Open, ...] = ()
 
     @classmethod
-    def of(cls, result: RunResult, own: slice) -> ServoFigures:
-        """The figures of the samples ``own`` of ``result``; the tip's split reads one
-        neighbour either side, the margin's where ``result`` has one."""
+    def of(
+        cls, result: RunResult, own: slice, first: int = 0, *, at_run_end: bool = False
+    ) -> ServoFigures:
+        """The figures of the samples ``own`` of ``result``, the run's samples from ``first``
+        on; the tip's split reads one neighbour either side, the margin's where ``result`` has
+        one. ``at_run_end``: the last owned sample is the run's last (else, without a margin
+        after it, it waits for the next window's first)."""
         start, stop = own.start, own.stop
+        n = len(result.t_s)
         cut = np.asarray(result.cutting[own])
         rows = cut_rows(cut, start)
+        tip_ref, tip_sim = result.tool_ref.tip_mm, result.tool_sim.tip_mm
         lo, hi = max(start - SUMMARY_MARGIN_CYCLES, 0), stop + SUMMARY_MARGIN_CYCLES
-        along, contour = split_following_error(
-            result.tool_ref.tip_mm[lo:hi], result.tool_sim.tip_mm[lo:hi], result.dt_s
-        )
+        along, contour = split_following_error(tip_ref[lo:hi], tip_sim[lo:hi], result.dt_s)
         inner = slice(start - lo, stop - lo)
+        # Edge samples without their neighbour: the first unless it is the run's first, the
+        # last unless it is the run's last.
+        edges = set()
+        if start < stop and start == 0 and first > 0:
+            edges.add(start)
+        if start < stop and stop == n and not at_run_end:
+            edges.add(stop - 1)
+        counted = cut.copy()
+        counted[[i - start for i in edges]] = False
         effort, saturated = result.drive_effort, result.saturated
         return cls(
+            span=(first, first + stop - start),
+            cutting=int(np.count_nonzero(cut)),
             following_max=readonly(column_peaks(result.axes_ref.q, rows, result.axes_sim.q)),
             effort_peak=None if effort is None else readonly(column_peaks(effort, own)),
             saturated=(
@@ -205,28 +276,72 @@ class ServoFigures:
                 if saturated is None
                 else readonly([np.count_nonzero(column) for column in saturated[own].T], None)
             ),
-            along=Moments.of(along[inner][cut]),
-            contour=Moments.of(contour[inner][cut]),
+            along=Moments.of(along[inner][counted]),
+            contour=Moments.of(contour[inner][counted]),
+            dt_s=result.dt_s,
+            first_tip=np.array(tip_ref[start]) if start < stop else None,
+            last_tip=np.array(tip_ref[stop - 1]) if start < stop else None,
+            open=tuple(
+                _Open(
+                    first + i - start,
+                    at_run_end and i == stop - 1,
+                    bool(result.cutting[i]),
+                    np.array(tip_ref[i]),
+                    np.array(tip_sim[i]),
+                    np.array(tip_ref[i - 1]) if i > 0 else None,
+                    np.array(tip_ref[i + 1]) if i + 1 < n else None,
+                )
+                for i in sorted(edges)
+            ),
         )
 
     def __add__(self, other: ServoFigures) -> ServoFigures:
+        along, contour = self.along + other.along, self.contour + other.contour
+        still_open = []
+        for waiting in self.open + other.open:
+            # The samples either side of the join meet their neighbours.
+            rec = waiting.met(
+                self.last_tip if waiting.index == other.span[0] else None,
+                other.first_tip if waiting.index == self.span[1] - 1 else None,
+            )
+            if rec.ready():
+                a, c = rec.split(self.dt_s)
+                along, contour = along + a, contour + c
+            else:
+                still_open.append(rec)
         return ServoFigures(
+            span=(self.span[0], other.span[1]),
+            cutting=self.cutting + other.cutting,
             following_max=readonly(np.maximum(self.following_max, other.following_max)),
             effort_peak=_joined(self.effort_peak, other.effort_peak, "drive efforts", np.maximum),
             saturated=_joined(self.saturated, other.saturated, "saturation counts", np.add),
-            along=self.along + other.along,
-            contour=self.contour + other.contour,
+            along=along,
+            contour=contour,
+            dt_s=self.dt_s,
+            first_tip=self.first_tip if self.first_tip is not None else other.first_tip,
+            last_tip=other.last_tip if other.last_tip is not None else self.last_tip,
+            open=tuple(still_open),
         )
 
     def entry(self, machine: Machine, settings: Any) -> dict[str, Any]:
-        """The report's ``servo`` (`servo_summary`)."""
+        """The report's ``servo`` (`servo_summary`) of the run these figures end: a sample
+        still waiting for its right neighbour is the run's last."""
+        along, contour = self.along, self.contour
+        for rec in self.open:
+            if rec.before is None and rec.index != 0:
+                raise MachineSimError(
+                    f"RunSummary: sample {rec.index} has no left neighbour: the summary covers "
+                    f"samples [{self.span[0]}, {self.span[1]}), expected the run from sample 0"
+                )
+            a, c = rec.split(self.dt_s)
+            along, contour = along + a, contour + c
         return servo_entry(
             machine,
             settings,
-            following_max=self.following_max if self.along.count else None,
+            following_max=self.following_max if self.cutting else None,
             effort_peak=self.effort_peak,
             saturated_cycles=self.saturated,
-            tip=tip_entry(self.along, self.contour),
+            tip=tip_entry(along, contour),
         )
 
 
@@ -239,10 +354,6 @@ class RunSummary:
     dt_s: float
     cutting_before: int  # cutting samples of the run before ``start``
     cutting: int  # cutting samples owned
-    # The first owned sample lacked its left neighbour (and is not the run's first), or the
-    # last its right one (only the run's last may).
-    open_start: bool
-    open_end: bool
     # Each error series over the cutting samples (a plain dict: a summary pickles, for the
     # windows run on workers).
     errors: Mapping[str, Moments]
@@ -260,13 +371,16 @@ class RunSummary:
         offset: int,
         owned: slice,
         cutting_before: int | None = None,
+        at_run_end: bool = False,
     ) -> RunSummary:
         """The summary of the samples ``owned`` of ``result``, which are the run's samples
         ``offset + owned.start`` to ``offset + owned.stop`` (``result`` holds the run's
         samples from ``offset`` on; those outside ``owned`` are margin, read only as
         neighbours). ``cutting_before``: the run's cutting samples before the first owned one
-        (may be left out only for a window at the run's start). ``settings`` is not read (the
-        report takes its settings from `report_parts`)."""
+        (may be left out only for a window at the run's start). ``at_run_end``: the last
+        owned sample is the run's last (it then needs no neighbour; left False, it waits for
+        one until `report_parts`, which gives the same figures but for the rms's last bits).
+        ``settings`` is not read (the report takes its settings from `report_parts`)."""
         del settings
         n = result.check_shapes()
         start, stop = owned.start, owned.stop
@@ -301,12 +415,10 @@ class RunSummary:
             dt_s=result.dt_s,
             cutting_before=cutting_before,
             cutting=int(np.count_nonzero(cut)),
-            open_start=stop > start and start == 0 and first > 0,
-            open_end=stop > start and stop == n,
             errors=error_moments(result.errors, cut_rows(cut, start)),
             ref_peaks=readonly(reference_peaks(result, own)),
             feed=FeedFigures.of(result, machine, own, cutting_before),
-            servo=ServoFigures.of(result, own),
+            servo=ServoFigures.of(result, own, first, at_run_end=at_run_end),
         )
 
     def with_window(
@@ -329,13 +441,6 @@ class RunSummary:
                 "samples before them are not neighbours: expected the second to start at "
                 f"sample {self.stop} after {self.cutting_before + self.cutting} cutting samples"
             )
-        empty_a, empty_b = self.start == self.stop, other.start == other.stop
-        if (self.open_end and not empty_b) or (other.open_start and not empty_a):
-            raise MachineSimError(
-                f"merge: sample {self.stop - 1 if self.open_end else other.start} was summarised "
-                f"without its neighbour: a window's result must carry {SUMMARY_MARGIN_CYCLES} "
-                "margin sample(s) either side, except at the run's ends"
-            )
         if list(self.errors) != list(other.errors) or self.dt_s != other.dt_s:
             raise MachineSimError(
                 f"merge: the windows' error series {list(self.errors)} and {list(other.errors)} "
@@ -348,8 +453,6 @@ class RunSummary:
             dt_s=self.dt_s,
             cutting_before=self.cutting_before,
             cutting=self.cutting + other.cutting,
-            open_start=self.open_start if not empty_a else other.open_start,
-            open_end=other.open_end if not empty_b else self.open_end,
             errors={k: m + other.errors[k] for k, m in self.errors.items()},
             ref_peaks=readonly(np.maximum(self.ref_peaks, other.ref_peaks)),
             feed=self.feed + other.feed,

@@ -136,7 +136,8 @@ def servo_summary(result: RunResult, machine: Machine, settings: Any) -> dict[st
     drive effort against the drive's limit, the saturated cycles and the encoder's count; the
     tip's following error along the path and across it; and the controller's settings
     (`machine_sim.control.sensing.ServoSettings`)."""
-    return ServoFigures.of(result, slice(0, len(result.t_s))).entry(machine, settings)
+    figures = ServoFigures.of(result, slice(0, len(result.t_s)), 0, at_run_end=True)
+    return figures.entry(machine, settings)
 
 
 def _servo_lines(servo: Mapping[str, Any] | None) -> list[str]:
