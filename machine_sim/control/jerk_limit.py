@@ -76,7 +76,6 @@ is tuned for values of order one.
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -140,6 +139,16 @@ class JerkLookaheadShort(RuntimeError):
             f"jerk limiter: cycle {cycle}: the rendezvous search reads {needed} command samples "
             f"past the window, {given} given; pass more look-ahead"
         )
+
+
+class _RuckigFailed(Exception):
+    """Raised inside the tracker: ruckig failed on ``axis`` in (window) cycle ``cycle``; the
+    tracker makes it the run's `CycleError` (the limiters hold no reference to the tracker, so
+    that a finished window's arrays are freed at once, not at the next garbage collection)."""
+
+    def __init__(self, cycle: int, axis: int, said: RuckigFailure) -> None:
+        super().__init__(cycle, axis)
+        self.cycle, self.axis, self.said = cycle, axis, said
 
 
 class _ReadsPast(Exception):
@@ -348,10 +357,9 @@ class _AxisLimiter:
         limits_si: tuple[float, float, float],
         targets: tuple[np.ndarray, np.ndarray, np.ndarray],
         dt_s: float,
-        failure: Callable[[int, int, RuckigFailure], CycleError],
         block_end: bool,
     ) -> None:
-        self.axis, self.targets, self.dt_s, self.failure = axis, targets, dt_s, failure
+        self.axis, self.targets, self.dt_s = axis, targets, dt_s
         # True if the last target is the block's last command: the search may stop there.
         # Otherwise reading past it raises `_ReadsPast` (the window needs more look-ahead).
         self.block_end = block_end
@@ -365,14 +373,6 @@ class _AxisLimiter:
         self.place(0)
         self.last_rendezvous = -1  # the sample the axis last aimed to rejoin the command at
 
-    @functools.cached_property
-    def cols(self) -> tuple[list[float], list[float], list[float]]:
-        """The axis's targets (SI) as lists of Python floats, for the plans: built once, on the
-        first cycle that asks ruckig (most windows never do, and a list of every sample up
-        front cost more than the rest of the stage)."""
-        p, v, a = (x.tolist() for x in self.targets)
-        return p, v, a
-
     def place(self, i: int) -> None:
         """Put the axis on its commanded state at sample i."""
         inp, (p, v, a) = self.inp, self.targets
@@ -384,16 +384,19 @@ class _AxisLimiter:
         """Plan from the state at sample i − 1 to the commanded state at ``target`` in
         (target − i + 1) cycles; True if ruckig can arrive exactly on time. With ``strict`` a
         ruckig error is the run's error; otherwise it only means "not on time"."""
-        inp, cols = self.inp, self.cols
-        if cols[0][target] == inp.current_position[0]:
+        # The targets are read one by one (~0.1 µs each, a plan costs ~20 µs): lists of every
+        # sample's floats up front cost more than the rest of the stage.
+        inp, (p, v, a) = self.inp, self.targets
+        position = float(p[target])
+        if position == inp.current_position[0]:
             # ruckig 0.19.4 crashes (segfault, not an exception) on a target at exactly the
             # current position with a non-trivial state, e.g. p = -0.372002, v = ±0.0256,
             # a = -1.6: one unit in the last place (~1e-16 m) away it plans normally.
-            inp.target_position = [float(np.nextafter(cols[0][target], np.inf))]
+            inp.target_position = [float(np.nextafter(position, np.inf))]
         else:
-            inp.target_position = [cols[0][target]]
-        inp.target_velocity = [cols[1][target]]
-        inp.target_acceleration = [cols[2][target]]
+            inp.target_position = [position]
+        inp.target_velocity = [float(v[target])]
+        inp.target_acceleration = [float(a[target])]
         horizon = (target - i + 1) * self.dt_s
         inp.minimum_duration = horizon
         try:
@@ -403,7 +406,7 @@ class _AxisLimiter:
         if result not in OK_RESULTS:
             if not strict:
                 return False
-            raise self.failure(i, self.axis, describe_result(result))
+            raise _RuckigFailed(i, self.axis, describe_result(result))
         return self.traj.duration <= horizon * (1.0 + _ON_TIME)
 
     def _failed(self, i: int, error: Exception, strict: bool) -> bool:
@@ -419,7 +422,7 @@ class _AxisLimiter:
             raise error
         if not strict:
             return False
-        raise self.failure(i, self.axis, said) from None
+        raise _RuckigFailed(i, self.axis, said) from None
 
     def _plan_time_optimal(self, i: int, target: int) -> None:
         """Plan to the commanded state at ``target`` as fast as ruckig can (no rendezvous is on
@@ -432,7 +435,7 @@ class _AxisLimiter:
             self._failed(i, error, strict=True)
             raise  # not reached: _failed raises for a strict plan
         if result not in OK_RESULTS:
-            raise self.failure(i, self.axis, describe_result(result))
+            raise _RuckigFailed(i, self.axis, describe_result(result))
 
     def _earliest(self, i: int, last: int) -> int:
         """The earliest sample after i that ruckig can reach on time, or −1 if none.
@@ -634,6 +637,8 @@ def jerk_limited_references(
         raise JerkLookaheadShort(
             cycle_offset + short.cycle, short.sample + 1 - n_out, n - n_out
         ) from None
+    except _RuckigFailed as failed:
+        raise tracker.failure(failed.cycle, failed.axis, failed.said) from None
     refs = tracker.partial(tracker.n_loop, with_carry=True)
     if tracker.nonfinite is not None and tracker.nonfinite[0] < n_out:
         raise _shifted(
@@ -787,7 +792,6 @@ class _Tracker:
                 (float(v_max[k]), float(a_max[k]), float(j_max[k])),
                 (p_si[:, k], v_si[:, k], a_si[:, k]),
                 dt_s,
-                self.failure,
                 window.block_end or self.nonfinite is not None,
             )
             for k in range(_N_AXES)
