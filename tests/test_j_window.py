@@ -465,3 +465,23 @@ def test_the_feasible_steps_kernel_equals_the_numpy_expressions(machine, seed):
     # Both kinds of step in every set (observed shares printed on failure).
     assert all(0.05 < share < 0.95 for share in shares), shares
     assert not motion._feasible_steps(p[:1], v[:1], a[:1], v_max, a_max, j_max, DT_S).any()
+
+
+def test_a_window_leaves_no_reference_cycle(machine):
+    """A finished call's arrays are freed when it returns, not at the next full garbage
+    collection: the limiters hold no reference back to the tracker. (They did: windows of
+    2^16 over 1.5 M cycles then peaked at 775 MiB, against 62 MiB without the cycle.)"""
+    import gc
+
+    q, qd, qdd = random_corners(np.random.default_rng(0), 1500, SPAN * 0.5)
+    jerk_limited_references(machine, q[:10], qd[:10], qdd[:10])  # compiles the kernels first
+    gc.collect()
+    gc.disable()
+    try:
+        refs = jerk_limited_references(
+            machine, q, qd, qdd, limits_scale=TIGHT, n_out=1000, block_end=True
+        )
+        assert not refs.carry.on_path.all() or len(off_command(refs, q[:1000])) > 0
+        assert gc.collect() == 0  # nothing unreachable was left for the collector
+    finally:
+        gc.enable()
