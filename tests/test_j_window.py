@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import ruckig
 from test_jerk_limit import CENTRE, DT_S, _FailingRuckig, random_corners, random_smooth
 
 from machine_sim.control import jerk_limit as motion
@@ -291,7 +292,7 @@ def test_a_ruckig_failure_in_a_window_names_the_run_cycle(machine, monkeypatch):
     q = q.copy()
     q[:, 0] += 0.2 * np.sin(np.arange(len(q)))
     first = windows(machine, (q, qd, qdd), [0, 30], scale=None)[0]
-    monkeypatch.setattr(motion.ruckig, "Ruckig", _FailingRuckig)
+    monkeypatch.setattr(ruckig, "Ruckig", _FailingRuckig)
     monkeypatch.setattr(_FailingRuckig, "fail_at", 1)
     monkeypatch.setattr(_FailingRuckig, "failure", "return")
     with pytest.raises(CycleError) as info:

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 import ruckig
 
-from machine_sim.control import jerk_limit as motion
 from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
 from machine_sim.errors import CycleError, MachineSimError, SimulationError
 from machine_sim.machine.model import load_machine
@@ -249,7 +248,7 @@ _FAILURE_TEXT = {
 def test_ruckig_failure_raises_naming_cycle_and_axis(machine, monkeypatch, failure):
     # Each axis has its own ruckig; the stand-ins fail from their fifth call on. X is made to
     # need ruckig every cycle; the other axes' feasible steps are copied and never ask it.
-    monkeypatch.setattr(motion.ruckig, "Ruckig", _FailingRuckig)
+    monkeypatch.setattr(ruckig, "Ruckig", _FailingRuckig)
     monkeypatch.setattr(_FailingRuckig, "failure", failure)
     q, qd, qdd = sinusoid(40, [20, 20, 20, 0.2, 0.5], [1, 1, 1, 1, 1])
     q = q.copy()
