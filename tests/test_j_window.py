@@ -36,16 +36,23 @@ def machine():
     return load_machine()
 
 
-def windows(machine, commands, bounds, *, lookahead=None, scale=TIGHT, offset=0):
+def windows(machine, commands, bounds, *, lookahead=None, scale=TIGHT, offset=0, fetched=None):
     """The references of windows ``[bounds[k], bounds[k+1])`` of one block, each continuing the
-    carry of the one before; ``lookahead`` commands past each window (None: to the block end)."""
+    carry of the one before; ``lookahead`` commands past each window (None: to the block end).
+    ``fetched``, a list: gets the ``(a, b)`` of each fetch of commands."""
     q, qd, qdd = commands
     n = len(q)
     parts, carry = [], None
+
+    def fetch(a, b):
+        if fetched is not None:
+            fetched.append((a, b))
+        return q[a:b], qd[a:b], qdd[a:b]
+
     for i0, i1 in itertools.pairwise(bounds):
         refs = jerk_limited_window(
             machine,
-            lambda a, b: (q[a:b], qd[a:b], qdd[a:b]),
+            fetch,
             i0,
             i1,
             n,
@@ -136,7 +143,11 @@ def test_a_short_lookahead_is_topped_up_to_the_same_result(machine, lookahead):
     commands = random_corners(rng, n, SPAN * 0.5)
     whole = jerk_limited_references(machine, *commands, DT_S, limits_scale=TIGHT)
     bounds = [0, *range(100, n, 150), n]
-    assert_joined_equal(windows(machine, commands, bounds, lookahead=lookahead), whole)
+    fetched: list[tuple[int, int]] = []
+    parts = windows(machine, commands, bounds, lookahead=lookahead, fetched=fetched)
+    assert_joined_equal(parts, whole)
+    # Some windows were followed again with more look-ahead (observed: 7 to 12 more fetches).
+    assert len(fetched) > len(bounds) - 1
 
 
 def test_the_short_lookahead_is_reported_with_what_it_needs(machine):
