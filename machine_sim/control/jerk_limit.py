@@ -115,8 +115,9 @@ _TRAVEL_ATOL = 1e-9
 _CLAMP_MARGIN = 1e-12
 _PROGRESS_EVERY = 1000  # cycles between progress calls: a smooth bar at little cost
 # Command samples a window should be given past its last output sample: twice the farthest the
-# rendezvous search read on the scenarios of scenarios/ (1023 samples, fast_pass, whose commands
-# are not feasible). A search that must read farther raises `JerkLookaheadShort`.
+# rendezvous search read on the blocks of the 37 scenarios of scenarios/ that build one (1023
+# samples, fast_pass, whose commands are not feasible; 255 on any other; 0 on the programs). A
+# search that must read farther raises `JerkLookaheadShort`.
 JERK_LOOKAHEAD_CYCLES = 2048
 
 
@@ -175,7 +176,7 @@ class AxisReferences:
     Attributes
     ----------
     t_s : ndarray, shape (N,)
-        Sample times ``i * dt_s``, s.
+        Sample times ``(cycle_offset + i) * dt_s``, s (``cycle_offset`` 0 but in a window).
     q, qd, qdd : ndarray, shape (N, 5)
         Reference position, velocity and acceleration at the samples (mm, mm/s, mm/s², rad, ...).
     jerk : ndarray, shape (N, 5)
