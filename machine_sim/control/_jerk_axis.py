@@ -49,7 +49,12 @@ class ReadsPast(Exception):
 
 class AxisLimiter:
     """One axis's ruckig (offline ``calculate`` into its own `ruckig.Trajectory`, so a failed
-    trial plan leaves no state behind) and its rendezvous search."""
+    trial plan leaves no state behind) and its rendezvous search.
+
+    Two trajectories: each plan is calculated into ``traj``; one that arrives on time is kept
+    (swapped into ``kept``, ``kept_for`` = its cycle and target), so that the search's plan to
+    the rendezvous it settles on need not be calculated again (the same input gives the same
+    trajectory)."""
 
     def __init__(
         self,
@@ -66,7 +71,10 @@ class AxisLimiter:
         self.block_end = block_end
         self.names = (name,)  # the name of ruckig's DoF 0 in its messages
         self.otg = ruckig.Ruckig(1)
-        self.traj = ruckig.Trajectory(1)
+        self.traj = ruckig.Trajectory(1)  # the next plan is calculated into it
+        self.kept = ruckig.Trajectory(1)  # the last plan that arrived on time
+        self.kept_for = (-1, -1)  # its (cycle, target)
+        self.latest = self.traj  # the trajectory of the last plan, on time or not
         self.inp = ruckig.InputParameter(1)
         self.inp.max_velocity = [limits_si[0]]
         self.inp.max_acceleration = [limits_si[1]]
@@ -100,15 +108,19 @@ class AxisLimiter:
         inp.target_acceleration = [float(a[target])]
         horizon = (target - i + 1) * self.dt_s
         inp.minimum_duration = horizon
+        traj = self.latest = self.traj
         try:
-            result = self.otg.calculate(inp, self.traj)
+            result = self.otg.calculate(inp, traj)
         except (ruckig.RuckigError, ValueError) as error:
             return self._failed(i, error, strict)
         if result not in OK_RESULTS:
             if not strict:
                 return False
             raise RuckigFailed(i, self.axis, describe_result(result))
-        return self.traj.duration <= horizon * (1.0 + _ON_TIME)
+        if traj.duration > horizon * (1.0 + _ON_TIME):
+            return False
+        self.traj, self.kept, self.kept_for = self.kept, traj, (i, target)
+        return True
 
     def _failed(self, i: int, error: Exception, strict: bool) -> bool:
         """``calculate`` raised in cycle i: False (not on time) for a trial plan, else the run's
@@ -125,18 +137,20 @@ class AxisLimiter:
             return False
         raise RuckigFailed(i, self.axis, said) from None
 
-    def _plan_time_optimal(self, i: int, target: int) -> None:
+    def _plan_time_optimal(self, i: int, target: int) -> ruckig.Trajectory:
         """Plan to the commanded state at ``target`` as fast as ruckig can (no rendezvous is on
         time); any failure is the run's error."""
         self._plan(i, target, strict=True)
         self.inp.minimum_duration = None
+        traj = self.latest = self.traj
         try:
-            result = self.otg.calculate(self.inp, self.traj)
+            result = self.otg.calculate(self.inp, traj)
         except (ruckig.RuckigError, ValueError) as error:
             self._failed(i, error, strict=True)
             raise  # not reached: _failed raises for a strict plan
         if result not in OK_RESULTS:
             raise RuckigFailed(i, self.axis, describe_result(result))
+        return traj
 
     def _earliest(self, i: int, last: int) -> int:
         """The earliest sample after i that ruckig can reach on time, or −1 if none.
@@ -187,14 +201,19 @@ class AxisLimiter:
         module docstring): double the horizon until ruckig can keep it, then bisect."""
         # A ruckig error on the one-cycle plan (it can raise right at a limit, e.g. for a jerk of
         # exactly J) only means the next state is out of reach: rendezvous instead.
-        if not self._plan(i, i, strict=False):
+        if self._plan(i, i, strict=False):
+            traj = self.kept
+        else:
             good = self._earliest(i, last)
             if good < 0:
-                self._plan_time_optimal(i, last)
+                traj = self._plan_time_optimal(i, last)
+            elif self.kept_for == (i, good):
+                traj = self.kept  # the search's own plan to it (same input, same trajectory)
             else:
                 self._plan(i, good, strict=True)
+                traj = self.latest
             self.last_rendezvous = good
-        p, v, a = self.traj.at_time(self.dt_s)
+        p, v, a = traj.at_time(self.dt_s)
         inp = self.inp
         inp.current_position, inp.current_velocity, inp.current_acceleration = p, v, a
         return p[0], v[0], a[0]
