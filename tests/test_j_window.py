@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import ruckig
 from test_jerk_limit import CENTRE, DT_S, _FailingRuckig, random_corners, random_smooth
 
 from machine_sim.control import jerk_limit as motion
@@ -35,16 +36,23 @@ def machine():
     return load_machine()
 
 
-def windows(machine, commands, bounds, *, lookahead=None, scale=TIGHT, offset=0):
+def windows(machine, commands, bounds, *, lookahead=None, scale=TIGHT, offset=0, fetched=None):
     """The references of windows ``[bounds[k], bounds[k+1])`` of one block, each continuing the
-    carry of the one before; ``lookahead`` commands past each window (None: to the block end)."""
+    carry of the one before; ``lookahead`` commands past each window (None: to the block end).
+    ``fetched``, a list: gets the ``(a, b)`` of each fetch of commands."""
     q, qd, qdd = commands
     n = len(q)
     parts, carry = [], None
+
+    def fetch(a, b):
+        if fetched is not None:
+            fetched.append((a, b))
+        return q[a:b], qd[a:b], qdd[a:b]
+
     for i0, i1 in itertools.pairwise(bounds):
         refs = jerk_limited_window(
             machine,
-            lambda a, b: (q[a:b], qd[a:b], qdd[a:b]),
+            fetch,
             i0,
             i1,
             n,
@@ -135,7 +143,11 @@ def test_a_short_lookahead_is_topped_up_to_the_same_result(machine, lookahead):
     commands = random_corners(rng, n, SPAN * 0.5)
     whole = jerk_limited_references(machine, *commands, DT_S, limits_scale=TIGHT)
     bounds = [0, *range(100, n, 150), n]
-    assert_joined_equal(windows(machine, commands, bounds, lookahead=lookahead), whole)
+    fetched: list[tuple[int, int]] = []
+    parts = windows(machine, commands, bounds, lookahead=lookahead, fetched=fetched)
+    assert_joined_equal(parts, whole)
+    # Some windows were followed again with more look-ahead (observed: 7 to 12 more fetches).
+    assert len(fetched) > len(bounds) - 1
 
 
 def test_the_short_lookahead_is_reported_with_what_it_needs(machine):
@@ -291,7 +303,7 @@ def test_a_ruckig_failure_in_a_window_names_the_run_cycle(machine, monkeypatch):
     q = q.copy()
     q[:, 0] += 0.2 * np.sin(np.arange(len(q)))
     first = windows(machine, (q, qd, qdd), [0, 30], scale=None)[0]
-    monkeypatch.setattr(motion.ruckig, "Ruckig", _FailingRuckig)
+    monkeypatch.setattr(ruckig, "Ruckig", _FailingRuckig)
     monkeypatch.setattr(_FailingRuckig, "fail_at", 1)
     monkeypatch.setattr(_FailingRuckig, "failure", "return")
     with pytest.raises(CycleError) as info:
@@ -465,3 +477,23 @@ def test_the_feasible_steps_kernel_equals_the_numpy_expressions(machine, seed):
     # Both kinds of step in every set (observed shares printed on failure).
     assert all(0.05 < share < 0.95 for share in shares), shares
     assert not motion._feasible_steps(p[:1], v[:1], a[:1], v_max, a_max, j_max, DT_S).any()
+
+
+def test_a_window_leaves_no_reference_cycle(machine):
+    """A finished call's arrays are freed when it returns, not at the next full garbage
+    collection: the limiters hold no reference back to the tracker. (They did: windows of
+    2^16 over 1.5 M cycles then peaked at 775 MiB, against 62 MiB without the cycle.)"""
+    import gc
+
+    q, qd, qdd = random_corners(np.random.default_rng(0), 1500, SPAN * 0.5)
+    jerk_limited_references(machine, q[:10], qd[:10], qdd[:10])  # compiles the kernels first
+    gc.collect()
+    gc.disable()
+    try:
+        refs = jerk_limited_references(
+            machine, q, qd, qdd, limits_scale=TIGHT, n_out=1000, block_end=True
+        )
+        assert not refs.carry.on_path.all() or len(off_command(refs, q[:1000])) > 0
+        assert gc.collect() == 0  # nothing unreachable was left for the collector
+    finally:
+        gc.enable()
