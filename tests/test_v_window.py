@@ -20,7 +20,7 @@ from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_referenc
 from machine_sim.control.sensing import IDEAL, ServoSettings
 from machine_sim.control.servo import SERVO_MARGIN_CYCLES, ServoCarry, SimResult, simulate
 from machine_sim.errors import CycleError, FollowingErrorAlarm, MachineSimError
-from machine_sim.machine.model import Machine, load_machine
+from machine_sim.machine.model import MODEL_NAMES, Machine, load_machine
 
 DT_S = 1e-3
 N = 1500
@@ -137,6 +137,17 @@ def test_windows_continue_the_whole_run_bit_for_bit(machine, case: str, friction
     (one,) = windowed(m, refs, (), settings)
     assert_same_run(whole, [one])
     assert one.carry is not None and one.carry.time_s == pytest.approx(N * DT_S, rel=1e-12)
+
+
+@pytest.mark.parametrize("name", [n for n in MODEL_NAMES if n != "trunnion_ac"])
+def test_windows_continue_the_run_on_every_machine(name: str) -> None:
+    """The other kinematics (a nutating B, heads carried by another axis: the coupled inertia
+    feed-forward), ideal and two-mass cascade."""
+    m = load_machine(name)
+    refs = sinusoid_refs(m, 800)
+    for settings in (IDEAL, TWO_MASS):
+        whole = simulate(m, refs, DT_S, settings=settings)
+        assert_same_run(whole, windowed(m, refs, (1, 65, 300, 799), settings))
 
 
 def test_windows_stepped_from_python_match_too(machine, monkeypatch) -> None:
