@@ -18,7 +18,13 @@ import pytest
 from machine_sim.control import servo
 from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
 from machine_sim.control.sensing import IDEAL, ServoSettings
-from machine_sim.control.servo import SERVO_MARGIN_CYCLES, ServoCarry, SimResult, simulate
+from machine_sim.control.servo import (
+    SERVO_MARGIN_CYCLES,
+    ServoCarry,
+    ServoStream,
+    SimResult,
+    simulate,
+)
 from machine_sim.errors import CycleError, FollowingErrorAlarm, MachineSimError
 from machine_sim.machine.model import MODEL_NAMES, Machine, load_machine
 
@@ -49,15 +55,19 @@ def sinusoid_refs(machine: Machine, n: int) -> AxisReferences:
     )
 
 
-def window_refs(refs: AxisReferences, i0: int, i1: int) -> AxisReferences:
-    """Samples [i0, i1) of ``refs`` and the look-ahead the servo reads past them."""
-    stop = min(i1 + SERVO_MARGIN_CYCLES, len(refs))
+def samples(refs: AxisReferences, i0: int, i1: int) -> AxisReferences:
+    """Samples [i0, i1) of ``refs``."""
     cut = {
-        f.name: getattr(refs, f.name)[i0:stop]
+        f.name: getattr(refs, f.name)[i0:i1]
         for f in dataclasses.fields(refs)
         if isinstance(getattr(refs, f.name), np.ndarray)
     }
     return dataclasses.replace(refs, **cut)
+
+
+def window_refs(refs: AxisReferences, i0: int, i1: int) -> AxisReferences:
+    """Samples [i0, i1) of ``refs`` and the look-ahead the servo reads past them."""
+    return samples(refs, i0, min(i1 + SERVO_MARGIN_CYCLES, len(refs)))
 
 
 def windowed(
@@ -148,6 +158,25 @@ def test_windows_continue_the_run_on_every_machine(name: str) -> None:
     for settings in (IDEAL, TWO_MASS):
         whole = simulate(m, refs, DT_S, settings=settings)
         assert_same_run(whole, windowed(m, refs, (1, 65, 300, 799), settings))
+
+
+@pytest.mark.parametrize("case", ["ideal", "cascade two-mass backlash"])
+def test_a_stream_of_reference_windows_is_the_whole_run(machine, case: str) -> None:
+    """`ServoStream`: references pushed in windows as they come (a one-sample window first,
+    then uneven ones, one sample, and the rest), each simulated but for the sample it holds
+    back as look-ahead, the last ones at `finish`: the whole run's samples bit for bit."""
+    settings = CASES[case]
+    refs = sinusoid_refs(machine, N)
+    whole = simulate(machine, refs, DT_S, settings=settings)
+    stream = ServoStream(machine, DT_S, settings=settings)
+    edges = [0, 1, 2, 66, 700, 701, 1234, N]
+    out = [stream.push(samples(refs, a, b)) for a, b in itertools.pairwise(edges)]
+    assert out[0] is None  # one sample: held as the look-ahead of the next
+    out.append(stream.finish())
+    sims = [s for s in out if s is not None]
+    assert [len(s) for s in sims] == [1, 64, 634, 1, 533, 266, 1]
+    assert_same_run(whole, sims)
+    assert stream.finish() is None and stream.cycle == N
 
 
 def test_windows_stepped_from_python_match_too(machine, monkeypatch) -> None:

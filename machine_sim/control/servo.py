@@ -47,10 +47,11 @@ instability warning stops the run with a `CycleError` naming the cycle and axis;
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -88,7 +89,7 @@ from machine_sim.control.servo_kernel import (
 from machine_sim.errors import CycleError, FollowingErrorAlarm, MachineSimError
 from machine_sim.machine.model import Machine
 
-__all__ = ["SERVO_MARGIN_CYCLES", "ServoCarry", "SimResult", "simulate"]
+__all__ = ["SERVO_MARGIN_CYCLES", "ServoCarry", "ServoStream", "SimResult", "simulate"]
 
 _N_AXES = 5  # X, Y, Z and two rotary axes
 _STAGE = "servo simulation"  # the stage named in its errors
@@ -373,6 +374,79 @@ def simulate(
     if progress is not None:
         progress(n, n)
     return loop.result(n, carry=True)
+
+
+class ServoStream:
+    """The servo simulation fed window by window with consecutive references, as they come
+    (from the jerk limiter's windows): each `push` simulates all the samples it can and holds
+    the last `SERVO_MARGIN_CYCLES` back as the look-ahead of their last cycle; `finish`
+    simulates what is held at the end of the references. The results, concatenated, are
+    `simulate` of all the references at once, bit for bit.
+
+    ``cycle_offset``: the global index of the first reference pushed (the windows' errors
+    name global cycles). ``progress(i, n)`` as `simulate`'s, for each window.
+    """
+
+    def __init__(
+        self,
+        machine: Machine,
+        dt_s: float = 1e-3,
+        *,
+        settings: ServoSettings = IDEAL,
+        progress: Callable[[int, int], object] | None = None,
+        cycle_offset: int = 0,
+    ) -> None:
+        self.machine, self.dt_s, self.settings, self.progress = machine, dt_s, settings, progress
+        self.cycle = cycle_offset  # the global index of the first sample held
+        self.carry: ServoCarry | None = None
+        self.held: AxisReferences | None = None
+
+    def push(self, refs: AxisReferences) -> SimResult | None:
+        """Simulate up to the last ``SERVO_MARGIN_CYCLES`` samples of what is held and
+        ``refs``; None where nothing is yet to simulate (fewer samples than the margin)."""
+        joined = refs if self.held is None else _joined(self.held, refs)
+        n_out = len(joined) - SERVO_MARGIN_CYCLES
+        if n_out < 1:
+            self.held = joined
+            return None
+        return self._simulate(joined, n_out, _tail(joined, n_out))
+
+    def finish(self) -> SimResult | None:
+        """Simulate the samples held at the end of the references (no look-ahead, as the
+        whole run's last cycles); None if none are held."""
+        if self.held is None or len(self.held) == 0:
+            return None
+        return self._simulate(self.held, len(self.held), None)
+
+    def _simulate(self, refs: AxisReferences, n_out: int, held: AxisReferences | None) -> SimResult:
+        sim = simulate(
+            self.machine, refs, self.dt_s, progress=self.progress, settings=self.settings,
+            carry=self.carry, n_out=n_out, cycle_offset=self.cycle,
+        )  # fmt: skip
+        self.carry, self.held = sim.carry, held
+        self.cycle += n_out
+        return sim
+
+
+def _arrays(refs: AxisReferences) -> list[str]:
+    """The names of the per-sample arrays of ``refs``."""
+    return [
+        f.name
+        for f in dataclasses.fields(refs)
+        if isinstance(getattr(refs, f.name), np.ndarray) and getattr(refs, f.name).ndim >= 1
+    ]
+
+
+def _tail(refs: AxisReferences, start: int) -> AxisReferences:
+    """Samples ``start`` to the end of ``refs`` (a copy: not holding the window's arrays)."""
+    cut: dict[str, Any] = {k: getattr(refs, k)[start:].copy() for k in _arrays(refs)}
+    return dataclasses.replace(refs, **cut)
+
+
+def _joined(a: AxisReferences, b: AxisReferences) -> AxisReferences:
+    """The samples of ``a`` then ``b`` (the other fields ``b``'s)."""
+    both: dict[str, Any] = {k: np.concatenate((getattr(a, k), getattr(b, k))) for k in _arrays(b)}
+    return dataclasses.replace(b, **both)
 
 
 def _window_length(
