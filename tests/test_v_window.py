@@ -180,12 +180,19 @@ def test_a_stream_of_reference_windows_is_the_whole_run(machine, case: str) -> N
 
 
 def test_windows_stepped_from_python_match_too(machine, monkeypatch) -> None:
-    """Without MuJoCo's steps in C (another platform), the same samples."""
-    monkeypatch.setattr(servo, "_COMPILED_LOOP", False)
+    """Without MuJoCo's steps in C (another platform), the same samples, and the same
+    carries (equal: the same state bit for bit)."""
     refs = sinusoid_refs(machine, 600)
-    for settings in (IDEAL, TWO_MASS):
+    for settings in (IDEAL, SENSED, TWO_MASS):
+        in_c = simulate(machine, refs, DT_S, settings=settings)
+        monkeypatch.setattr(servo, "_COMPILED_LOOP", False)
         whole = simulate(machine, refs, DT_S, settings=settings)
-        assert_same_run(whole, windowed(machine, refs, (1, 64, 65, 200, 333), settings))
+        windows = windowed(machine, refs, (1, 64, 65, 200, 333), settings)
+        monkeypatch.setattr(servo, "_COMPILED_LOOP", True)
+        assert_same_run(whole, windows)
+        assert_same_run(in_c, windows)
+        assert in_c.carry == whole.carry == windows[-1].carry
+        assert windows[-2].carry != windows[-1].carry and in_c.carry != "a carry"
 
 
 def test_a_carry_can_be_used_again_and_pickled(machine) -> None:

@@ -171,6 +171,27 @@ class ServoCarry:
     sensor: tuple[np.ndarray, ...] | None
     cascade: CascadeState | None
 
+    def __eq__(self, other: object) -> bool:
+        """The same state bit for bit: from either the next window gives the same samples
+        (the plant model, which the machine and settings make, is not compared)."""
+        if not isinstance(other, ServoCarry):
+            return NotImplemented
+        mine, theirs = self._states(), other._states()
+        return (
+            self.cycle == other.cycle
+            and len(mine) == len(theirs)
+            and all(_same_bits(a, b) for a, b in zip(mine, theirs, strict=True))
+        )
+
+    __hash__ = None  # type: ignore[assignment]  # mutable arrays inside
+
+    def _states(self) -> list[object]:
+        """Every state the carry holds, flattened (None where a part is absent)."""
+        out: list[object] = [self.mj_state, self.mj_memory, self.law_bristle]
+        for part in (self.plant_friction, self.sensor, self.cascade):
+            out.extend([None] if part is None else part)
+        return out
+
     @property
     def time_s(self) -> float:
         """MuJoCo's clock at the start of ``cycle`` (the state's first entry), s."""
@@ -447,6 +468,13 @@ def _joined(a: AxisReferences, b: AxisReferences) -> AxisReferences:
     """The samples of ``a`` then ``b`` (the other fields ``b``'s)."""
     both: dict[str, Any] = {k: np.concatenate((getattr(a, k), getattr(b, k))) for k in _arrays(b)}
     return dataclasses.replace(b, **both)
+
+
+def _same_bits(a: object, b: object) -> bool:
+    """Whether ``a`` and ``b`` (arrays, numbers or None) are equal bit for bit."""
+    if isinstance(a, np.ndarray) and isinstance(b, np.ndarray):
+        return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+    return type(a) is type(b) and a == b
 
 
 def _window_length(
