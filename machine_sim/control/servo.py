@@ -43,6 +43,14 @@ Failures
 A non-finite drive command or state, a tracking error beyond the divergence bound, or a MuJoCo
 instability warning stops the run with a `CycleError` naming the cycle and axis; its
 ``partial`` holds the `SimResult` of the cycles completed before.
+
+In windows
+----------
+A long run is simulated window by window (issue 25): each window continues from the state the
+one before carries (`ServoCarry`: MuJoCo's integration state and every controller state), so
+that the windows' samples, concatenated, are the whole run's bit for bit. The servo law reads
+one reference sample past a window (`SERVO_MARGIN_CYCLES`: the held acceleration of its last
+cycle); `ServoStream` feeds windows of references as they come and holds that sample back.
 """
 
 from __future__ import annotations
