@@ -18,9 +18,15 @@ import pytest
 from machine_sim.control import servo
 from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
 from machine_sim.control.sensing import IDEAL, ServoSettings
-from machine_sim.control.servo import SERVO_MARGIN_CYCLES, ServoCarry, SimResult, simulate
+from machine_sim.control.servo import (
+    SERVO_MARGIN_CYCLES,
+    ServoCarry,
+    ServoStream,
+    SimResult,
+    simulate,
+)
 from machine_sim.errors import CycleError, FollowingErrorAlarm, MachineSimError
-from machine_sim.machine.model import Machine, load_machine
+from machine_sim.machine.model import MODEL_NAMES, Machine, load_machine
 
 DT_S = 1e-3
 N = 1500
@@ -49,15 +55,19 @@ def sinusoid_refs(machine: Machine, n: int) -> AxisReferences:
     )
 
 
-def window_refs(refs: AxisReferences, i0: int, i1: int) -> AxisReferences:
-    """Samples [i0, i1) of ``refs`` and the look-ahead the servo reads past them."""
-    stop = min(i1 + SERVO_MARGIN_CYCLES, len(refs))
+def samples(refs: AxisReferences, i0: int, i1: int) -> AxisReferences:
+    """Samples [i0, i1) of ``refs``."""
     cut = {
-        f.name: getattr(refs, f.name)[i0:stop]
+        f.name: getattr(refs, f.name)[i0:i1]
         for f in dataclasses.fields(refs)
         if isinstance(getattr(refs, f.name), np.ndarray)
     }
     return dataclasses.replace(refs, **cut)
+
+
+def window_refs(refs: AxisReferences, i0: int, i1: int) -> AxisReferences:
+    """Samples [i0, i1) of ``refs`` and the look-ahead the servo reads past them."""
+    return samples(refs, i0, min(i1 + SERVO_MARGIN_CYCLES, len(refs)))
 
 
 def windowed(
@@ -139,13 +149,50 @@ def test_windows_continue_the_whole_run_bit_for_bit(machine, case: str, friction
     assert one.carry is not None and one.carry.time_s == pytest.approx(N * DT_S, rel=1e-12)
 
 
-def test_windows_stepped_from_python_match_too(machine, monkeypatch) -> None:
-    """Without MuJoCo's steps in C (another platform), the same samples."""
-    monkeypatch.setattr(servo, "_COMPILED_LOOP", False)
-    refs = sinusoid_refs(machine, 600)
+@pytest.mark.parametrize("name", [n for n in MODEL_NAMES if n != "trunnion_ac"])
+def test_windows_continue_the_run_on_every_machine(name: str) -> None:
+    """The other kinematics (a nutating B, heads carried by another axis: the coupled inertia
+    feed-forward), ideal and two-mass cascade."""
+    m = load_machine(name)
+    refs = sinusoid_refs(m, 800)
     for settings in (IDEAL, TWO_MASS):
+        whole = simulate(m, refs, DT_S, settings=settings)
+        assert_same_run(whole, windowed(m, refs, (1, 65, 300, 799), settings))
+
+
+@pytest.mark.parametrize("case", ["ideal", "cascade two-mass backlash"])
+def test_a_stream_of_reference_windows_is_the_whole_run(machine, case: str) -> None:
+    """`ServoStream`: references pushed in windows as they come (a one-sample window first,
+    then uneven ones, one sample, and the rest), each simulated but for the sample it holds
+    back as look-ahead, the last ones at `finish`: the whole run's samples bit for bit."""
+    settings = CASES[case]
+    refs = sinusoid_refs(machine, N)
+    whole = simulate(machine, refs, DT_S, settings=settings)
+    stream = ServoStream(machine, DT_S, settings=settings)
+    edges = [0, 1, 2, 66, 700, 701, 1234, N]
+    out = [stream.push(samples(refs, a, b)) for a, b in itertools.pairwise(edges)]
+    assert out[0] is None  # one sample: held as the look-ahead of the next
+    out.append(stream.finish())
+    sims = [s for s in out if s is not None]
+    assert [len(s) for s in sims] == [1, 64, 634, 1, 533, 266, 1]
+    assert_same_run(whole, sims)
+    assert stream.finish() is None and stream.cycle == N
+
+
+def test_windows_stepped_from_python_match_too(machine, monkeypatch) -> None:
+    """Without MuJoCo's steps in C (another platform), the same samples, and the same
+    carries (equal: the same state bit for bit)."""
+    refs = sinusoid_refs(machine, 600)
+    for settings in (IDEAL, SENSED, TWO_MASS):
+        in_c = simulate(machine, refs, DT_S, settings=settings)
+        monkeypatch.setattr(servo, "_COMPILED_LOOP", False)
         whole = simulate(machine, refs, DT_S, settings=settings)
-        assert_same_run(whole, windowed(machine, refs, (1, 64, 65, 200, 333), settings))
+        windows = windowed(machine, refs, (1, 64, 65, 200, 333), settings)
+        monkeypatch.setattr(servo, "_COMPILED_LOOP", True)
+        assert_same_run(whole, windows)
+        assert_same_run(in_c, windows)
+        assert in_c.carry == whole.carry == windows[-1].carry
+        assert windows[-2].carry != windows[-1].carry and in_c.carry != "a carry"
 
 
 def test_a_carry_can_be_used_again_and_pickled(machine) -> None:
