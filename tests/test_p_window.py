@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import machine_sim.run as run_module
-from machine_sim.control import feed
+from machine_sim.control import feed, pass_geometry
 from machine_sim.control.feasibility import limit_ratios
 from machine_sim.control.pass_command import PLAN_CHUNK_SAMPLES, TimedWindow
 from machine_sim.control.timing import SPLINE_MARGIN_SAMPLES, spline_commands
@@ -194,3 +194,45 @@ def test_ratios_with_context_are_the_whole_paths_ratios_there():
         np.testing.assert_array_equal(part, whole[first:])
     with pytest.raises(ValueError, match="first = 2: expected 0 or at least 3"):
         limit_ratios(q, qd, qdd, 1e-3, limits, first=2)
+
+
+# --- the fine geometry, a group of pieces at a time ---------------------------------------------
+
+
+def _geometries(name: str, fine_chunk: int | None, monkeypatch) -> list:
+    """The fine geometry of each of the scenario's passes, its path and derivatives evaluated
+    ``fine_chunk`` nodes at a time (None: the default)."""
+    found = []
+    sample = feed.sample_pass
+
+    def recording(*args, **kwargs):
+        found.append(sample(*args, **kwargs))
+        return found[-1]
+
+    monkeypatch.setattr(feed, "sample_pass", recording)
+    if fine_chunk is not None:
+        monkeypatch.setattr(pass_geometry, "_FINE_CHUNK_NODES", fine_chunk)
+    _timed(name, None, monkeypatch)
+    monkeypatch.undo()
+    return found
+
+
+GEOMETRY_FIELDS = ("sigma", "tip_mm", "tool_axis", "q", "s_mm", "q1", "q2", "q3", "tip_rate_mm")
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "machine_bicubic_spline.toml",  # C² across every joint: one run of smooth joints
+        "machine_bicubic_blend.toml",  # blended corners: runs and stops
+        "programs/five_axis_demo_tcp.toml",  # a program: blends, rapids, stops
+        "programs/five_axis_demo_vector.toml",  # a program solved by inverse kinematics
+    ],
+)
+def test_the_fine_geometry_in_groups_of_pieces_is_the_whole_ones(name, monkeypatch):
+    whole = _geometries(name, 10**9, monkeypatch)
+    grouped = _geometries(name, 100, monkeypatch)  # a group of 1-3 pieces (32+ nodes each)
+    assert len(grouped) == len(whole) > 0
+    for w, g in zip(whole, grouped, strict=True):
+        for field in (*GEOMETRY_FIELDS, "q3_at_feed", "stop_nodes"):
+            np.testing.assert_array_equal(getattr(g, field), getattr(w, field), err_msg=field)

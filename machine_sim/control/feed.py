@@ -633,6 +633,7 @@ def time_pass(
     plan = _Planner(
         path, geo, machine, lim, joint_feed, dt_s, rapid_nodes, smooth_by_feed, chunk_samples
     )
+    geo = plan.geo = geo.slim()  # the caps are set: the rounds need no more of the shape
     rounds, first = 0, None
     if scheduling and planner == "optimal":
         sigma, starts, rounds, first = _feasible_command(plan)

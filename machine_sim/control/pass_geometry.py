@@ -28,6 +28,7 @@ pass at a corner the blend has already rounded.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -53,6 +54,10 @@ _FINE_MIN_PER_PASS = 512
 _STILL_RATE_MM = 1e-6
 # The share of each axis's jerk limit a joint's jumps may take in one cycle (module docstring).
 _JOINT_JERK_SHARE = 0.5
+# Fine samples the path function is evaluated at in one call: its own temporaries (~0.5 kB a
+# sample for a program's blended moves) then stay bounded, whatever the pass's length. The
+# path is a function of σ sample by sample, so the values are the same as in one call.
+_FINE_CHUNK_NODES = 1 << 15
 
 
 def fine_per_piece(n_pieces: int) -> int:
@@ -97,25 +102,37 @@ class PassGeometry:
     def length_mm(self) -> float:
         return float(self.s_mm[-1])
 
+    def slim(self) -> PassGeometry:
+        """This geometry without what only the planner's caps read, once they are set: tip,
+        tool axis, q''' and q''' at the feed become empty ``(0, …)`` arrays (they are 16 of
+        its 34 values a node: a long pass's planner holds half the memory)."""
+        return dataclasses.replace(
+            self,
+            tip_mm=np.zeros((0, 3)),
+            tool_axis=np.zeros((0, 3)),
+            q3=np.zeros((0, self.q.shape[1])),
+            q3_at_feed=np.zeros((0, self.q.shape[1])),
+        )
+
     def segments(self) -> list[slice]:
         """Node ranges between consecutive stops, each including both of its stops."""
         return [slice(a, b + 1) for a, b in itertools.pairwise(self.stop_nodes.tolist())]
 
 
 def _piece_derivatives(
-    sigma: np.ndarray,
     values: np.ndarray,
     n_pieces: int,
     order: int,
-    smooth_joints: np.ndarray | None = None,
+    smooth_joints: np.ndarray | None,
+    *,
+    f: int,
+    h: float,
 ) -> list[np.ndarray]:
     """d^k values / dσ^k ``(n, F + 1, c)`` within each piece, k = 1 … ``order``, from
-    second-order differences on the piece's uniform grid; ``values`` is ``(M, c)``. Across a
-    joint where ``smooth_joints`` (n − 1,) holds, the grid runs on into the next piece (module
-    docstring), and both pieces take the same values at the joint."""
-    f = fine_per_piece(n_pieces)
+    second-order differences on the piece's uniform grid of ``f`` steps of ``h``; ``values``
+    is ``(M, c)``. Across a joint where ``smooth_joints`` (n − 1,) holds, the grid runs on into
+    the next piece (module docstring), and both pieces take the same values at the joint."""
     d = np.stack([values[j * f : (j + 1) * f + 1] for j in range(n_pieces)])
-    h = float(sigma[1] - sigma[0])
     out = []
     for _ in range(order):
         d = np.gradient(d, h, axis=1, edge_order=2)
@@ -132,6 +149,48 @@ def _piece_derivatives(
             run = np.gradient(run, h, axis=0, edge_order=2)
             out[k][a:b] = np.stack([run[i * f : (i + 1) * f + 1] for i in range(b - a)])
     return out
+
+
+def _derivatives(
+    sigma: np.ndarray,
+    q: np.ndarray,
+    tip: np.ndarray,
+    n_pieces: int,
+    smooth_joints: np.ndarray | None,
+) -> tuple[np.ndarray, ...]:
+    """At the nodes dq/dσ, d²q/dσ², d³q/dσ³ ``(M, 5)``, the tip's rate ``(M,)`` and d³q/dσ³ at
+    the feed ``(M, 5)``; at the joints the jumps of dq/dσ and d²q/dσ² ``(n − 1, 5)``.
+
+    Pieces `_FINE_CHUNK_NODES` nodes at a time, each group with one piece of margin either
+    side: a difference reaches three nodes (three applications of a 3-point stencil), a piece
+    has at least 32, so the group's own pieces take the values of the whole pass's
+    differences, and the per-piece arrays of the whole pass are never held."""
+    f, h, m = fine_per_piece(n_pieces), float(sigma[1] - sigma[0]), len(sigma)
+    q1, q2, q3, at_feed = (np.empty((m, q.shape[1])) for _ in range(4))
+    rate = np.empty(m)
+    jumps = np.empty((2, max(n_pieces - 1, 0), q.shape[1]))
+    group = max(1, _FINE_CHUNK_NODES // f)
+    for j0 in range(0, n_pieces, group):
+        j1 = min(j0 + group, n_pieces)
+        a, b = max(j0 - 1, 0), min(j1 + 1, n_pieces)
+        sj = None if smooth_joints is None else np.asarray(smooth_joints)[a : b - 1]
+        nodes = slice(a * f, b * f + 1)
+        own = slice(j0 - a, j1 - a)
+        out = slice(j0 * f, j1 * f + (1 if j1 == n_pieces else 0))
+        count = out.stop - out.start
+        p = _piece_derivatives(q[nodes], b - a, 3, sj, f=f, h=h)
+        joints = np.arange(j0, min(j1, n_pieces - 1)) - a  # between piece j and j + 1
+        for k in range(2):
+            jumps[k][joints + a] = p[k][joints + 1, 0] - p[k][joints, -1]
+        q_nodes = [_nodes(d[own])[:count] for d in p]
+        del p
+        r = _piece_derivatives(tip[nodes], b - a, 3, sj, f=f, h=h)
+        rate[out] = _nodes(np.linalg.norm(r[0][own], axis=-1))[:count]
+        r_nodes = [_nodes(d[own])[:count] for d in r]
+        del r
+        q1[out], q2[out], q3[out] = q_nodes
+        at_feed[out] = _jerk_at_feed(q_nodes[0], q_nodes[1], q_nodes[2], *r_nodes)
+    return q1, q2, q3, rate, at_feed, jumps[0], jumps[1]
 
 
 def _nodes(per_piece: np.ndarray) -> np.ndarray:
@@ -170,7 +229,7 @@ def sample_pass(
     program's move ending under G61.1)."""
     sigma = fine_sigma(n_pieces)
     f = fine_per_piece(n_pieces)
-    tip, tool_axis, q = path(sigma)
+    tip, tool_axis, q = _evaluate(path, sigma)
     if q is None:
         q = inverse_kinematics_path(
             machine, tip, tool_axis, pole_start_rad=pole_start_rad, path_parameter=sigma
@@ -181,12 +240,9 @@ def sample_pass(
             "feed timing: the tool tip does not move in this pass (zero length); a pure "
             "reorientation about the tip cannot be timed by tip feed: give it a translation"
         )
-    p1, p2, p3 = _piece_derivatives(sigma, q, n_pieces, 3, smooth_joints)
-    r1, r2, r3 = _piece_derivatives(sigma, tip, n_pieces, 3, smooth_joints)
-    rate = _nodes(np.linalg.norm(r1, axis=-1))
+    q1, q2, q3, rate, at_feed, jump1, jump2 = _derivatives(sigma, q, tip, n_pieces, smooth_joints)
     stops = [0, len(sigma) - 1]
     if n_pieces > 1:
-        jump1, jump2 = p1[1:, 0] - p1[:-1, -1], p2[1:, 0] - p2[:-1, -1]
         joint = f * np.arange(1, n_pieces)
         # A joint that the feed would pass faster than its jumps allow is a stop.
         feed_at_joint = np.broadcast_to(feed_mm_s, sigma.shape)[joint]
@@ -197,10 +253,29 @@ def sample_pass(
         if stop_joints is not None:
             slow |= np.asarray(stop_joints, dtype=bool)
         stops += [int(k) for k in joint[slow]]
-    q1, q2, q3 = (_nodes(d) for d in (p1, p2, p3))
-    at_feed = _jerk_at_feed(q1, q2, q3, *(_nodes(d) for d in (r1, r2, r3)))
     stop_nodes = np.array(sorted(stops))
     return PassGeometry(sigma, tip, tool_axis, q, s, q1, q2, q3, rate, stop_nodes, at_feed)
+
+
+def _evaluate(
+    path: PassFunction, sigma: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The path at the fine samples ``sigma`` (M,), `_FINE_CHUNK_NODES` at a time."""
+    step = _FINE_CHUNK_NODES
+    if len(sigma) <= step:
+        return path(sigma)
+    tip, tool_axis, q0 = path(sigma[:step])
+    out_tip, out_axis = np.empty((len(sigma), 3)), np.empty((len(sigma), 3))
+    out_tip[:step], out_axis[:step] = tip, tool_axis
+    out_q = None if q0 is None else np.empty((len(sigma), q0.shape[1]))
+    if out_q is not None and q0 is not None:
+        out_q[:step] = q0
+    for a in range(step, len(sigma), step):
+        tip, tool_axis, q = path(sigma[a : a + step])
+        out_tip[a : a + step], out_axis[a : a + step] = tip, tool_axis
+        if out_q is not None and q is not None:
+            out_q[a : a + step] = q
+    return out_tip, out_axis, out_q
 
 
 def _jerk_at_feed(
