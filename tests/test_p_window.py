@@ -217,7 +217,7 @@ def _geometries(name: str, fine_chunk: int | None, monkeypatch) -> list:
     return found
 
 
-GEOMETRY_FIELDS = ("sigma", "tip_mm", "tool_axis", "q", "s_mm", "q1", "q2", "q3", "tip_rate_mm")
+GEOMETRY_FIELDS = ("sigma", "q", "s_mm", "q1", "q2", "tip_rate_mm", "jerk_cap", "stop_nodes")
 
 
 @pytest.mark.parametrize(
@@ -234,5 +234,6 @@ def test_the_fine_geometry_in_groups_of_pieces_is_the_whole_ones(name, monkeypat
     grouped = _geometries(name, 100, monkeypatch)  # a group of 1-3 pieces (32+ nodes each)
     assert len(grouped) == len(whole) > 0
     for w, g in zip(whole, grouped, strict=True):
-        for field in (*GEOMETRY_FIELDS, "q3_at_feed", "stop_nodes"):
+        for field in GEOMETRY_FIELDS:
             np.testing.assert_array_equal(getattr(g, field), getattr(w, field), err_msg=field)
+        assert g.pole_clearance_rad == w.pole_clearance_rad

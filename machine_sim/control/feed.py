@@ -85,10 +85,6 @@ _GAMMA = 0.3
 # a little below the limit so that the next round does not land just above it again.
 _TARGET = 0.97
 _MAX_ROUNDS = 60
-# Where two blends meet (λ = ½ each side of a short move) the path's third derivative flips
-# sign, and differences across the flip read it as nought: the jerk cap takes the largest
-# within this many fine nodes either side (the stencils of three differences reach three).
-_JERK_REACH = 4
 _RATE_FLOOR = 1e-6  # of a segment's largest feed rate, added where the tip stands still (step 3)
 _ETA_FLOOR = 0.02  # below 2 % of its acceleration limit an axis is at rest for all purposes
 FEED_FLOOR_MM_S = 1.0 / 60.0
@@ -281,41 +277,25 @@ def _smoothing_rate(geo: PassGeometry, nodes: slice) -> np.ndarray:
     return rate + _RATE_FLOOR * max(float(rate.max()), _TINY)
 
 
-def _dilated(values: np.ndarray, reach: int) -> np.ndarray:
-    """The largest of ``values`` ``(M, c)`` within ``reach`` nodes either side of each."""
-    padded = np.pad(values, ((reach, reach), (0, 0)), mode="edge")
-    windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * reach + 1, axis=0)
-    return windows.max(axis=-1)
-
-
 def _rate_caps(
-    geo: PassGeometry,
-    lim: Limits,
-    feed_mm_s: float | np.ndarray,
-    gamma: float,
-    at_feed: bool = False,
+    geo: PassGeometry, lim: Limits, feed_mm_s: float | np.ndarray, jerk: bool
 ) -> np.ndarray:
-    """The cap on σ̇² at every node from the feed, the velocity limits and, for ``gamma`` >
-    0, the path's own jerk (step 2): of q''' in σ, or with ``at_feed`` of the motion at
-    a constant tip speed (`PassGeometry.q3_at_feed`, free of the parameter's own changes of
-    rate)."""
+    """The cap on σ̇² at every node from the feed, the velocity limits and, with ``jerk``, the
+    path's own jerk (step 2; `PassGeometry.jerk_cap`: of d³q/dσ³, or for a program of the
+    motion at a constant tip speed, free of the parameter's own changes of rate)."""
     rate = _feed_rate(geo)
     with np.errstate(divide="ignore"):
         cap = ((lim.v / np.maximum(np.abs(geo.q1), _TINY)) ** 2).min(axis=1)
         cap = np.minimum(cap, (feed_mm_s / np.maximum(rate, _TINY)) ** 2)
-        if gamma > 0:
-            q3 = np.abs(geo.q3_at_feed) if at_feed else np.abs(geo.q3)
-            if at_feed:
-                q3 = _dilated(q3, _JERK_REACH)
-            x_j = (gamma * lim.j / np.maximum(q3, _TINY)) ** (2.0 / 3.0)
-            cap = np.minimum(cap, x_j.min(axis=1))
+        if jerk:
+            cap = np.minimum(cap, geo.jerk_cap)
     return cap
 
 
 def lower_bound_s(geo: PassGeometry, lim: Limits, feed_mm_s: float | np.ndarray) -> float:
     """The velocity-and-acceleration optimum between the pass's stops (module docstring);
     a rapid's nodes take feed ∞ (only the joints bound them)."""
-    cap = _rate_caps(geo, lim, feed_mm_s, 0.0)
+    cap = _rate_caps(geo, lim, feed_mm_s, jerk=False)
     total = 0.0
     for sl in geo.segments():
         s = geo.sigma[sl] - geo.sigma[sl.start]
@@ -341,12 +321,12 @@ class _Planner:
         chunk_samples: int = PLAN_CHUNK_SAMPLES,
     ) -> None:
         self.path, self.geo, self.machine, self.lim, self.dt_s = path, geo, machine, lim, dt_s
-        fine = (geo.sigma, geo.tool_axis, geo.q)
+        fine = (geo.sigma, geo.q, geo.pole_clearance_rad)
         self.evaluator = PassCommand.of(path, machine, lim, dt_s, fine, chunk_samples)
         self.retimed: list[int] = []  # the segments the last `command` timed again
         self.smooth_by_feed = smooth_by_feed
         self.width = max(1, round(float(np.max(lim.a / lim.j)) / dt_s))
-        cap = _rate_caps(geo, lim, feed_mm_s, _GAMMA, at_feed=smooth_by_feed)
+        cap = _rate_caps(geo, lim, feed_mm_s, jerk=True)
         self.segments = []
         for sl in geo.segments():
             s = geo.sigma[sl] - geo.sigma[sl.start]
@@ -629,11 +609,13 @@ def time_pass(
         dt_s=dt_s,
         smooth_joints=smooth_joints,
         stop_joints=stop_joints,
+        # Step 2's cap from the path's jerk; for a program (``smooth_by_feed``) of the motion
+        # at a constant tip speed (`pass_geometry._jerk_at_feed`).
+        jerk_cap=(_GAMMA, smooth_by_feed),
     )
     plan = _Planner(
         path, geo, machine, lim, joint_feed, dt_s, rapid_nodes, smooth_by_feed, chunk_samples
     )
-    geo = plan.geo = geo.slim()  # the caps are set: the rounds need no more of the shape
     rounds, first = 0, None
     if scheduling and planner == "optimal":
         sigma, starts, rounds, first = _feasible_command(plan)

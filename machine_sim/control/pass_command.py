@@ -143,17 +143,6 @@ class Violations:
         return int(self.samples[v]), k, d, float(self.ratios[v, k, d])
 
 
-def _pole_clear(machine: Machine, tool_axis: np.ndarray) -> bool:
-    """True when every tool axis ``(M, 3)`` keeps `_POLE_CLEARANCE_RAD` beyond twice the pole
-    cone from the pole (the direction of the chain's first rotary factor)."""
-    chain = machine.chain
-    u1 = np.asarray(chain.direction[chain.rotary_factors[0]], dtype=float)
-    cos = np.abs(tool_axis @ u1)
-    sin = np.linalg.norm(np.cross(tool_axis, u1), axis=-1)
-    angle = np.arctan2(sin, cos)
-    return bool(angle.min() > 2.0 * machine.pole_half_angle_rad + _POLE_CLEARANCE_RAD)
-
-
 @dataclass(frozen=True, eq=False)
 class PassCommand:
     """How a pass's command is evaluated at given servo samples (module docstring).
@@ -183,14 +172,14 @@ class PassCommand:
         machine: Machine,
         limits: Limits,
         dt_s: float,
-        fine: tuple[np.ndarray, np.ndarray, np.ndarray],
+        fine: tuple[np.ndarray, np.ndarray, float],
         chunk_samples: int = PLAN_CHUNK_SAMPLES,
     ) -> PassCommand:
-        """The command of ``path`` whose fine samples ``fine`` are (σ ``(M,)``, tool axis
-        ``(M, 3)``, axis values ``(M, 5)``)."""
+        """The command of ``path`` whose fine samples ``fine`` are (σ ``(M,)``, axis values
+        ``(M, 5)``, the tool axis's smallest angle to the pole (rad))."""
         if chunk_samples < 1:
             raise ValueError(f"chunk_samples = {chunk_samples}: expected a positive count")
-        sigma, tool_axis, q = fine
+        sigma, q, pole_clearance_rad = fine
         pole = machine.pole_axis
         ik_lead = None
         chunk = chunk_samples
@@ -199,7 +188,7 @@ class PassCommand:
             total = np.concatenate(([0.0], np.cumsum(turned)))
             marks = np.arange(0.0, float(total[-1]), _LEAD_TURN_RAD)
             ik_lead = sigma[np.unique(np.searchsorted(total, marks, side="left"))]
-            if not _pole_clear(machine, tool_axis):
+            if pole_clearance_rad <= 2.0 * machine.pole_half_angle_rad + _POLE_CLEARANCE_RAD:
                 chunk = 0
         return cls(path, machine, limits, dt_s, float(q[0, pole]), ik_lead, chunk)
 

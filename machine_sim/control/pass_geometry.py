@@ -28,7 +28,6 @@ pass at a corner the blend has already rounded.
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -58,6 +57,11 @@ _JOINT_JERK_SHARE = 0.5
 # sample for a program's blended moves) then stay bounded, whatever the pass's length. The
 # path is a function of σ sample by sample, so the values are the same as in one call.
 _FINE_CHUNK_NODES = 1 << 15
+_TINY = 1e-12  # a third derivative below this (per unit σ³) puts no bound on the rate
+# Where two blends meet (λ = ½ each side of a short move) the path's third derivative flips
+# sign, and differences across the flip read it as nought: the jerk cap takes the largest
+# within this many fine nodes either side (the stencils of three differences reach three).
+_JERK_REACH = 4
 
 
 def fine_per_piece(n_pieces: int) -> int:
@@ -72,47 +76,32 @@ def fine_sigma(n_pieces: int) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class PassGeometry:
-    """The fine samples of one pass ``(M, …)``, all read-only.
+    """The fine samples of one pass ``(M, …)``, all read-only: what the planner reads of them.
 
-    ``q1``, ``q2``, ``q3`` are dq/dσ, d²q/dσ², d³q/dσ³ at each node and ``tip_rate_mm`` is
-    |d tip/dσ|; at a joint between pieces, the one-sided values of the piece after it (a stop
-    node takes none of them: the speed is zero there). ``s_mm`` is the tip's arc length.
-    ``stop_nodes`` are the node indices where the pass stops, its first and last included."""
+    ``q1``, ``q2`` are dq/dσ, d²q/dσ² at each node and ``tip_rate_mm`` is |d tip/dσ|; at a
+    joint between pieces, the one-sided values of the piece after it (a stop node takes none
+    of them: the speed is zero there). ``s_mm`` is the tip's arc length. ``stop_nodes`` are the
+    node indices where the pass stops, its first and last included. ``jerk_cap`` is the cap on
+    σ̇² (1/s²) from the path's own jerk (`sample_pass`), ∞ where none was asked for;
+    ``pole_clearance_rad`` the smallest angle between the tool axis and the pole."""
 
     sigma: np.ndarray
-    tip_mm: np.ndarray
-    tool_axis: np.ndarray
     q: np.ndarray
     s_mm: np.ndarray
     q1: np.ndarray
     q2: np.ndarray
-    q3: np.ndarray
     tip_rate_mm: np.ndarray
     stop_nodes: np.ndarray
-    # d³q/dσ³ of the motion at a constant tip speed r' σ̇ (`_jerk_at_feed`); q3 where the tip
-    # stands still.
-    q3_at_feed: np.ndarray
+    jerk_cap: np.ndarray
+    pole_clearance_rad: float
 
     def __post_init__(self) -> None:
-        names = ("sigma", "tip_mm", "tool_axis", "q", "s_mm", "q1", "q2", "q3", "tip_rate_mm")
-        freeze_fields(self, (*names, "q3_at_feed"))
+        freeze_fields(self, ("sigma", "q", "s_mm", "q1", "q2", "tip_rate_mm", "jerk_cap"))
         freeze_fields(self, ("stop_nodes",), None)
 
     @property
     def length_mm(self) -> float:
         return float(self.s_mm[-1])
-
-    def slim(self) -> PassGeometry:
-        """This geometry without what only the planner's caps read, once they are set: tip,
-        tool axis, q''' and q''' at the feed become empty ``(0, …)`` arrays (they are 16 of
-        its 34 values a node: a long pass's planner holds half the memory)."""
-        return dataclasses.replace(
-            self,
-            tip_mm=np.zeros((0, 3)),
-            tool_axis=np.zeros((0, 3)),
-            q3=np.zeros((0, self.q.shape[1])),
-            q3_at_feed=np.zeros((0, self.q.shape[1])),
-        )
 
     def segments(self) -> list[slice]:
         """Node ranges between consecutive stops, each including both of its stops."""
@@ -151,46 +140,89 @@ def _piece_derivatives(
     return out
 
 
-def _derivatives(
-    sigma: np.ndarray,
-    q: np.ndarray,
-    tip: np.ndarray,
+def _dilated(values: np.ndarray, reach: int) -> np.ndarray:
+    """The largest of ``values`` ``(M, c)`` within ``reach`` nodes either side of each."""
+    padded = np.pad(values, ((reach, reach), (0, 0)), mode="edge")
+    windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * reach + 1, axis=0)
+    return windows.max(axis=-1)
+
+
+def _pole_angle(machine: Machine, tool_axis: np.ndarray) -> np.ndarray:
+    """The angle ``(M,)`` between each tool axis ``(M, 3)`` and the pole (the direction of the
+    chain's first rotary factor)."""
+    chain = machine.chain
+    u1 = np.asarray(chain.direction[chain.rotary_factors[0]], dtype=float)
+    cos = np.abs(tool_axis @ u1)
+    sin = np.linalg.norm(np.cross(tool_axis, u1), axis=-1)
+    return np.arctan2(sin, cos)
+
+
+@dataclass
+class _Fine:
+    """The per-node arrays `sample_pass` fills a group of pieces at a time."""
+
+    q: np.ndarray
+    steps: np.ndarray  # |tip(k + 1) − tip(k)|
+    q1: np.ndarray
+    q2: np.ndarray
+    rate: np.ndarray
+    jerk_cap: np.ndarray
+    jumps: np.ndarray  # (2, n − 1, 5): q' and q'' across each joint
+    pole_rad: float = np.inf
+
+    @classmethod
+    def empty(cls, m: int, n_pieces: int, c: int) -> _Fine:
+        q1, q2, q = (np.empty((m, c)) for _ in range(3))
+        jumps = np.empty((2, max(n_pieces - 1, 0), c))
+        return cls(q, np.empty(m - 1), q1, q2, np.empty(m), np.full(m, np.inf), jumps)
+
+
+def _fill_group(
+    fine: _Fine,
+    values: tuple[np.ndarray, np.ndarray, np.ndarray],
+    pieces: tuple[int, int, int, int],
     n_pieces: int,
     smooth_joints: np.ndarray | None,
-) -> tuple[np.ndarray, ...]:
-    """At the nodes dq/dσ, d²q/dσ², d³q/dσ³ ``(M, 5)``, the tip's rate ``(M,)`` and d³q/dσ³ at
-    the feed ``(M, 5)``; at the joints the jumps of dq/dσ and d²q/dσ² ``(n − 1, 5)``.
-
-    Pieces `_FINE_CHUNK_NODES` nodes at a time, each group with one piece of margin either
-    side: a difference reaches three nodes (three applications of a 3-point stencil), a piece
-    has at least 32, so the group's own pieces take the values of the whole pass's
-    differences, and the per-piece arrays of the whole pass are never held."""
-    f, h, m = fine_per_piece(n_pieces), float(sigma[1] - sigma[0]), len(sigma)
-    q1, q2, q3, at_feed = (np.empty((m, q.shape[1])) for _ in range(4))
-    rate = np.empty(m)
-    jumps = np.empty((2, max(n_pieces - 1, 0), q.shape[1]))
-    group = max(1, _FINE_CHUNK_NODES // f)
-    for j0 in range(0, n_pieces, group):
-        j1 = min(j0 + group, n_pieces)
-        a, b = max(j0 - 1, 0), min(j1 + 1, n_pieces)
-        sj = None if smooth_joints is None else np.asarray(smooth_joints)[a : b - 1]
-        nodes = slice(a * f, b * f + 1)
-        own = slice(j0 - a, j1 - a)
-        out = slice(j0 * f, j1 * f + (1 if j1 == n_pieces else 0))
-        count = out.stop - out.start
-        p = _piece_derivatives(q[nodes], b - a, 3, sj, f=f, h=h)
-        joints = np.arange(j0, min(j1, n_pieces - 1)) - a  # between piece j and j + 1
-        for k in range(2):
-            jumps[k][joints + a] = p[k][joints + 1, 0] - p[k][joints, -1]
-        q_nodes = [_nodes(d[own])[:count] for d in p]
-        del p
-        r = _piece_derivatives(tip[nodes], b - a, 3, sj, f=f, h=h)
-        rate[out] = _nodes(np.linalg.norm(r[0][own], axis=-1))[:count]
-        r_nodes = [_nodes(d[own])[:count] for d in r]
-        del r
-        q1[out], q2[out], q3[out] = q_nodes
-        at_feed[out] = _jerk_at_feed(q_nodes[0], q_nodes[1], q_nodes[2], *r_nodes)
-    return q1, q2, q3, rate, at_feed, jumps[0], jumps[1]
+    jerk: tuple[float, bool, np.ndarray] | None,
+    machine: Machine,
+) -> None:
+    """One group of pieces ``[j0, j1)``, given the tip, tool axis and axis values of pieces
+    ``[a, b)`` (one of margin either side): a difference reaches three nodes (three
+    applications of a 3-point stencil), a piece has at least 32, so the group's own nodes take
+    the whole pass's values."""
+    j0, j1, a, b = pieces
+    tip, tool_axis, q = values
+    f, m = fine_per_piece(n_pieces), len(fine.rate)
+    h = float(fine_sigma(n_pieces)[1])
+    sj = None if smooth_joints is None else np.asarray(smooth_joints)[a : b - 1]
+    own = slice((j0 - a) * f, (j1 - a) * f + (1 if j1 == n_pieces else 0))  # in the group
+    out = slice(j0 * f, j0 * f + own.stop - own.start)  # in the pass
+    fine.q[out] = q[own]
+    last = min(out.stop, m - 1)  # the steps from the group's own nodes
+    fine.steps[out.start : last] = np.linalg.norm(
+        np.diff(tip[own.start : own.start + last - out.start + 1], axis=0), axis=1
+    )
+    fine.pole_rad = min(fine.pole_rad, float(_pole_angle(machine, tool_axis[own]).min()))
+    p = _piece_derivatives(q, b - a, 3, sj, f=f, h=h)
+    joints = np.arange(j0, min(j1, n_pieces - 1)) - a  # between piece j and j + 1
+    for k in range(2):
+        fine.jumps[k][joints + a] = p[k][joints + 1, 0] - p[k][joints, -1]
+    q_nodes = [_nodes(d) for d in p]  # the group's nodes, margin included
+    del p
+    fine.q1[out], fine.q2[out] = q_nodes[0][own], q_nodes[1][own]
+    r = _piece_derivatives(tip, b - a, 3, sj, f=f, h=h)
+    fine.rate[out] = _nodes(np.linalg.norm(r[0], axis=-1))[own]
+    if jerk is None:
+        return
+    gamma, at_feed, j_max = jerk
+    if at_feed:
+        r_nodes = [_nodes(d) for d in r]
+        q3 = _dilated(np.abs(_jerk_at_feed(*q_nodes, *r_nodes)), _JERK_REACH)
+    else:
+        q3 = np.abs(q_nodes[2])
+    with np.errstate(divide="ignore"):
+        x_j = (gamma * j_max / np.maximum(q3[own], _TINY)) ** (2.0 / 3.0)
+    fine.jerk_cap[out] = x_j.min(axis=1)
 
 
 def _nodes(per_piece: np.ndarray) -> np.ndarray:
@@ -221,28 +253,55 @@ def sample_pass(
     dt_s: float,
     smooth_joints: np.ndarray | None = None,
     stop_joints: np.ndarray | None = None,
+    jerk_cap: tuple[float, bool] | None = None,
 ) -> PassGeometry:
     """The fine samples of a pass, its derivatives and its stops (module docstring).
     ``feed_mm_s`` is one feed, or one per node of `fine_sigma` (a program's F per move);
     ``smooth_joints`` (n − 1,), optional, the joints across which the path is C²;
     ``stop_joints`` (n − 1,), optional, joints the pass stops at whatever its shape there (a
-    program's move ending under G61.1)."""
+    program's move ending under G61.1). ``jerk_cap`` (γ, at_feed), optional: the cap on σ̇²
+    from |q'''_k| σ̇³ ≤ γ J_k (``j_max``), of q''' in σ or, with at_feed, of the motion at a
+    constant tip speed (`_jerk_at_feed`, the largest within `_JERK_REACH` nodes).
+
+    A group of pieces at a time (`_FINE_CHUNK_NODES` nodes): a path that gives axis values is
+    evaluated group by group, and only what the planner reads is kept (19 values a node); a
+    path solved by inverse kinematics is evaluated whole (continuity), then differenced by
+    groups. The values are those of the whole pass at once."""
     sigma = fine_sigma(n_pieces)
     f = fine_per_piece(n_pieces)
-    tip, tool_axis, q = _evaluate(path, sigma)
-    if q is None:
+    whole = None
+    if path(sigma[:1])[2] is None:
+        tip, tool_axis, _ = _evaluate(path, sigma)
         q = inverse_kinematics_path(
             machine, tip, tool_axis, pole_start_rad=pole_start_rad, path_parameter=sigma
         )
-    s = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(tip, axis=0), axis=1))))
+        whole = (tip, tool_axis, q)
+    fine = _Fine.empty(len(sigma), n_pieces, 5)
+    jerk = None if jerk_cap is None else (jerk_cap[0], jerk_cap[1], np.asarray(j_max))
+    group = max(1, _FINE_CHUNK_NODES // f)
+    for j0 in range(0, n_pieces, group):
+        j1 = min(j0 + group, n_pieces)
+        a, b = max(j0 - 1, 0), min(j1 + 1, n_pieces)
+        nodes = slice(a * f, b * f + 1)
+        if whole is None:
+            values = path(sigma[nodes])
+        else:
+            values = (whole[0][nodes], whole[1][nodes], whole[2][nodes])
+        if values[2] is None:
+            raise ScenarioError("the pass's path gave axis values for some samples only")
+        fine_values = (values[0], values[1], values[2])
+        _fill_group(fine, fine_values, (j0, j1, a, b), n_pieces, smooth_joints, jerk, machine)
+    del whole
+    s = np.concatenate(([0.0], np.cumsum(fine.steps)))
     if s[-1] <= 0:
         raise ScenarioError(
             "feed timing: the tool tip does not move in this pass (zero length); a pure "
             "reorientation about the tip cannot be timed by tip feed: give it a translation"
         )
-    q1, q2, q3, rate, at_feed, jump1, jump2 = _derivatives(sigma, q, tip, n_pieces, smooth_joints)
+    rate = fine.rate
     stops = [0, len(sigma) - 1]
     if n_pieces > 1:
+        jump1, jump2 = fine.jumps
         joint = f * np.arange(1, n_pieces)
         # A joint that the feed would pass faster than its jumps allow is a stop.
         feed_at_joint = np.broadcast_to(feed_mm_s, sigma.shape)[joint]
@@ -254,7 +313,9 @@ def sample_pass(
             slow |= np.asarray(stop_joints, dtype=bool)
         stops += [int(k) for k in joint[slow]]
     stop_nodes = np.array(sorted(stops))
-    return PassGeometry(sigma, tip, tool_axis, q, s, q1, q2, q3, rate, stop_nodes, at_feed)
+    return PassGeometry(
+        sigma, fine.q, s, fine.q1, fine.q2, rate, stop_nodes, fine.jerk_cap, fine.pole_rad
+    )
 
 
 def _evaluate(
