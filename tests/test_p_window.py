@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.interpolate import CubicSpline
 
 import machine_sim.run as run_module
 from machine_sim.control import feed, pass_geometry
@@ -237,3 +238,18 @@ def test_the_fine_geometry_in_groups_of_pieces_is_the_whole_ones(name, monkeypat
         for field in GEOMETRY_FIELDS:
             np.testing.assert_array_equal(getattr(g, field), getattr(w, field), err_msg=field)
         assert g.pole_clearance_rad == w.pole_clearance_rad
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("ends", [(True, True), (False, False), (True, False), (False, True)])
+def test_the_commands_read_off_the_splines_pieces_are_its_values_at_the_knots(seed, ends):
+    dt_s = 1e-3
+    q = _random_command(seed, 700) * 1e3
+    start, end = ends
+    qd, qdd = spline_commands(q, dt_s, first_index=123, start_at_rest=start, end_at_rest=end)
+    t = np.arange(123, 123 + len(q)) * dt_s
+    rest = np.zeros(5)
+    bc = ((1, rest) if start else "not-a-knot", (1, rest) if end else "not-a-knot")
+    spline = CubicSpline(t, q, axis=0, bc_type=bc)
+    np.testing.assert_array_equal(qd, spline(t, 1))
+    np.testing.assert_array_equal(qdd, spline(t, 2))

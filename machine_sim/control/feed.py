@@ -87,6 +87,7 @@ _TARGET = 0.97
 _MAX_ROUNDS = 60
 _RATE_FLOOR = 1e-6  # of a segment's largest feed rate, added where the tip stands still (step 3)
 _ETA_FLOOR = 0.02  # below 2 % of its acceleration limit an axis is at rest for all purposes
+_NODE_BLOCK = 1 << 16  # fine nodes a block, where a pass-long (M, 5) temporary is not needed
 FEED_FLOOR_MM_S = 1.0 / 60.0
 """The slowest feed the planner goes down to, 1 mm/min (the smallest F a controller takes):
 a path that exceeds a limit even there cannot be run, and the run says where."""
@@ -347,8 +348,13 @@ class _Planner:
         at most Δ_k across the average gets a jerk of about Δ_k / w, so w = max_k Δ_k / J_k
         with Δ_k twice the segment's peak |q̈_k| (a full reversal) keeps it within J_k."""
         u = np.diff(seg.x) / (2.0 * np.diff(seg.s))  # σ̈ on each interval
-        acc = np.abs(seg.q1[:-1] * u[:, None] + seg.q2[:-1] * seg.x[:-1, None])
-        peak = acc.max(axis=0) if len(acc) else np.zeros(len(self.lim.a))
+        # The peak over the nodes a block at a time: (M, 5) temporaries of a long segment
+        # are not made whole (a largest value is the same however the nodes are grouped).
+        peak = np.zeros(len(self.lim.a))
+        for a in range(0, len(u), _NODE_BLOCK):
+            b = min(a + _NODE_BLOCK, len(u))
+            acc = np.abs(seg.q1[a:b] * u[a:b, None] + seg.q2[a:b] * seg.x[a:b, None])
+            peak = np.maximum(peak, acc.max(axis=0))
         cycles = float(np.max(2.0 * peak / self.lim.j)) / self.dt_s
         return int(np.clip(np.ceil(cycles), 1, self.width))
 
@@ -362,7 +368,9 @@ class _Planner:
         self.retimed = []
         for k, seg in enumerate(self.segments):
             if seg.sigma is None or seg.offset != offset:
-                seg.sigma, seg.offset = self._segment_sigma(seg) + offset, offset
+                seg.sigma = self._segment_sigma(seg)
+                seg.sigma += offset
+                seg.offset = offset
                 self.retimed.append(k)
             sigma = seg.sigma[1:] if parts else seg.sigma
             starts.append(max(n - 1, 0))
@@ -400,7 +408,7 @@ class _Planner:
         u_t = smooth_in_time(t, rate * np.sqrt(seg.x), self.dt_s, width, float(length[-1]))
         sigma = CubicSpline(length, seg.s)(u_t)
         sigma[0], sigma[-1] = 0.0, float(seg.s[-1])
-        if np.all(np.diff(sigma) > 0.0):
+        if np.all(sigma[1:] > sigma[:-1]):  # increasing strictly (no temporary of diffs)
             return sigma
         # The spline overshot between two nodes (a rate that jumps): piecewise linear there.
         return np.interp(u_t, length, seg.s)

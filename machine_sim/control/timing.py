@@ -55,18 +55,37 @@ def smooth_in_time(
     """Arc length at the servo samples after the moving-average S-curve of ``width`` samples,
     for the speed ``v_f`` at the times ``t_f`` of a profile from rest to rest."""
     n_t = int(np.ceil(t_f[-1] / dt_s)) + 1
-    v_t = np.interp(np.arange(n_t) * dt_s, t_f, v_f)
+    # The same arithmetic as written out plainly, with the temporaries of a long segment
+    # (~10 M samples for a 2-hour program) computed in place: a few arrays of it at a time.
+    t = np.arange(n_t, dtype=float)
+    t *= dt_s
+    v_t = np.interp(t, t_f, v_f)
+    del t
     if not np.any(v_t > 0.0):
         # A profile over within one cycle (a move of nothing but round-off, as a zero-length
         # rapid at a program's end): its samples see none of it. One cycle's pulse, averaged
         # like any other, covers the length in w + 1 cycles instead of none.
         v_t = np.array([0.0, 1.0])
-    v_s = np.convolve(np.concatenate((v_t, [0.0])), np.ones(width) / width)
-    s_t = np.concatenate(([0.0], np.cumsum(0.5 * (v_s[1:] + v_s[:-1]) * dt_s)))
+    padded = np.empty(len(v_t) + 1)
+    padded[:-1], padded[-1] = v_t, 0.0
+    del v_t
+    v_s = np.convolve(padded, np.ones(width) / width)
+    del padded
+    step = np.add(v_s[1:], v_s[:-1])
+    del v_s
+    step *= 0.5
+    step *= dt_s
+    s_t = np.empty(len(step) + 1)
+    s_t[0] = 0.0
+    np.cumsum(step, out=s_t[1:])
+    del step
     s_t *= length / s_t[-1]  # exact end point despite the trapezoid rule
     # The padding at rest repeats the end point: keep the first sample that reaches it, so
     # that the path parameter increases strictly (inverse kinematics needs it to).
-    s_t = s_t[np.r_[True, np.diff(s_t) > 0]]
+    keep = np.empty(len(s_t), dtype=bool)
+    keep[0] = True
+    np.greater(s_t[1:], s_t[:-1], out=keep[1:])
+    s_t = s_t[keep]
     s_t[-1] = length
     return s_t
 
@@ -96,4 +115,14 @@ def spline_commands(
     rest = np.zeros(q.shape[1])
     bc = ((1, rest) if start_at_rest else "not-a-knot", (1, rest) if end_at_rest else "not-a-knot")
     spline = CubicSpline(t, q, axis=0, bc_type=bc)
-    return spline(t, 1), spline(t, 2)
+    # At its knots, piece i of the spline, c0 x³ + c1 x² + c2 x + c3 in x = t − t_i, has the
+    # velocity c2 and the acceleration 2 c1: read off its coefficients, not evaluated (and
+    # the last knot at x = h from the last piece's start), the same values as `spline(t, 1)`
+    # and `spline(t, 2)` (tested) without locating 65 536 samples among 65 536 knots.
+    c0, c1, c2 = spline.c[0], spline.c[1], spline.c[2]
+    h = t[-1] - t[-2]
+    qd, qdd = np.empty_like(q), np.empty_like(q)
+    qd[:-1], qdd[:-1] = c2, c1 * 2.0
+    qd[-1] = c2[-1] + c1[-1] * h * 2.0 + c0[-1] * (h * h) * 3.0
+    qdd[-1] = c1[-1] * 2.0 + c0[-1] * h * 6.0
+    return qd, qdd
