@@ -20,7 +20,7 @@ from scipy.interpolate import CubicSpline
 import machine_sim.run as run_module
 from machine_sim.control import feed, pass_geometry
 from machine_sim.control.feasibility import limit_ratios
-from machine_sim.control.pass_command import PLAN_CHUNK_SAMPLES, TimedWindow
+from machine_sim.control.pass_command import PLAN_CHUNK_SAMPLES, TimedWindow, Violations
 from machine_sim.control.timing import SPLINE_MARGIN_SAMPLES, spline_commands
 from machine_sim.machine.model import load_machine
 from machine_sim.scenario import load_scenario
@@ -253,3 +253,24 @@ def test_the_commands_read_off_the_splines_pieces_are_its_values_at_the_knots(se
     spline = CubicSpline(t, q, axis=0, bc_type=bc)
     np.testing.assert_array_equal(qd, spline(t, 1))
     np.testing.assert_array_equal(qdd, spline(t, 2))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_worst_violation_kept_is_the_whole_passs_argmax(seed):
+    # The verification keeps only the rows of samples over a limit, chunk by chunk; the error
+    # then names the sample, axis and kind that argmax over the whole pass's ratios names,
+    # the first of equal ratios included.
+    rng = np.random.default_rng(seed)
+    ratio = rng.uniform(0.0, 1.0, (3_000, 5, 3))
+    over = rng.choice(3_000, 40, replace=False)
+    ratio[over] += rng.uniform(0.0, 2.0, (40, 5, 3))
+    ratio[np.sort(over)[[7, 21]], 3, 2] = 9.0  # a tie: the earlier sample is the worst
+    chunks = [Violations.none()]
+    for a in range(0, 3_000, 997):
+        part = ratio[a : a + 997]
+        bad = np.flatnonzero(part.max(axis=(1, 2)) > 1.0 + 1e-6)
+        chunks.append(Violations(bad + a, part[bad]))
+    kept = Violations.cat(chunks)
+    i, k, d = np.unravel_index(ratio.argmax(), ratio.shape)
+    assert kept.worst() == (int(i), int(k), int(d), float(ratio[i, k, d]))
+    assert kept.worst()[0] == int(np.sort(over)[7])
