@@ -15,11 +15,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.interpolate import CubicSpline
 
 import machine_sim.run as run_module
-from machine_sim.control import feed
+from machine_sim.control import feed, pass_geometry
 from machine_sim.control.feasibility import limit_ratios
-from machine_sim.control.pass_command import PLAN_CHUNK_SAMPLES, TimedWindow
+from machine_sim.control.pass_command import PLAN_CHUNK_SAMPLES, TimedWindow, Violations
 from machine_sim.control.timing import SPLINE_MARGIN_SAMPLES, spline_commands
 from machine_sim.machine.model import load_machine
 from machine_sim.scenario import load_scenario
@@ -194,3 +195,82 @@ def test_ratios_with_context_are_the_whole_paths_ratios_there():
         np.testing.assert_array_equal(part, whole[first:])
     with pytest.raises(ValueError, match="first = 2: expected 0 or at least 3"):
         limit_ratios(q, qd, qdd, 1e-3, limits, first=2)
+
+
+# --- the fine geometry, a group of pieces at a time ---------------------------------------------
+
+
+def _geometries(name: str, fine_chunk: int | None, monkeypatch) -> list:
+    """The fine geometry of each of the scenario's passes, its path and derivatives evaluated
+    ``fine_chunk`` nodes at a time (None: the default)."""
+    found = []
+    sample = feed.sample_pass
+
+    def recording(*args, **kwargs):
+        found.append(sample(*args, **kwargs))
+        return found[-1]
+
+    monkeypatch.setattr(feed, "sample_pass", recording)
+    if fine_chunk is not None:
+        monkeypatch.setattr(pass_geometry, "_FINE_CHUNK_NODES", fine_chunk)
+    _timed(name, None, monkeypatch)
+    monkeypatch.undo()
+    return found
+
+
+GEOMETRY_FIELDS = ("sigma", "q", "s_mm", "q1", "q2", "tip_rate_mm", "jerk_cap", "stop_nodes")
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "machine_bicubic_spline.toml",  # C² across every joint: one run of smooth joints
+        "machine_bicubic_blend.toml",  # blended corners: runs and stops
+        "programs/five_axis_demo_tcp.toml",  # a program: blends, rapids, stops
+        "programs/five_axis_demo_vector.toml",  # a program solved by inverse kinematics
+    ],
+)
+def test_the_fine_geometry_in_groups_of_pieces_is_the_whole_ones(name, monkeypatch):
+    whole = _geometries(name, 10**9, monkeypatch)
+    grouped = _geometries(name, 100, monkeypatch)  # a group of 1-3 pieces (32+ nodes each)
+    assert len(grouped) == len(whole) > 0
+    for w, g in zip(whole, grouped, strict=True):
+        for field in GEOMETRY_FIELDS:
+            np.testing.assert_array_equal(getattr(g, field), getattr(w, field), err_msg=field)
+        assert g.pole_clearance_rad == w.pole_clearance_rad
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("ends", [(True, True), (False, False), (True, False), (False, True)])
+def test_the_commands_read_off_the_splines_pieces_are_its_values_at_the_knots(seed, ends):
+    dt_s = 1e-3
+    q = _random_command(seed, 700) * 1e3
+    start, end = ends
+    qd, qdd = spline_commands(q, dt_s, first_index=123, start_at_rest=start, end_at_rest=end)
+    t = np.arange(123, 123 + len(q)) * dt_s
+    rest = np.zeros(5)
+    bc = ((1, rest) if start else "not-a-knot", (1, rest) if end else "not-a-knot")
+    spline = CubicSpline(t, q, axis=0, bc_type=bc)
+    np.testing.assert_array_equal(qd, spline(t, 1))
+    np.testing.assert_array_equal(qdd, spline(t, 2))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_worst_violation_kept_is_the_whole_passs_argmax(seed):
+    # The verification keeps only the rows of samples over a limit, chunk by chunk; the error
+    # then names the sample, axis and kind that argmax over the whole pass's ratios names,
+    # the first of equal ratios included.
+    rng = np.random.default_rng(seed)
+    ratio = rng.uniform(0.0, 1.0, (3_000, 5, 3))
+    over = rng.choice(3_000, 40, replace=False)
+    ratio[over] += rng.uniform(0.0, 2.0, (40, 5, 3))
+    ratio[np.sort(over)[[7, 21]], 3, 2] = 9.0  # a tie: the earlier sample is the worst
+    chunks = [Violations.none()]
+    for a in range(0, 3_000, 997):
+        part = ratio[a : a + 997]
+        bad = np.flatnonzero(part.max(axis=(1, 2)) > 1.0 + 1e-6)
+        chunks.append(Violations(bad + a, part[bad]))
+    kept = Violations.cat(chunks)
+    i, k, d = np.unravel_index(ratio.argmax(), ratio.shape)
+    assert kept.worst() == (int(i), int(k), int(d), float(ratio[i, k, d]))
+    assert kept.worst()[0] == int(np.sort(over)[7])
