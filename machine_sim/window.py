@@ -140,6 +140,7 @@ class WindowSignals:
     axes_sim: AxisSignal
     tool_ref: ToolSignal
     errors: dict[str, np.ndarray]
+    last: bool = False  # the stretch owns the run's last sample
 
     def __len__(self) -> int:
         return len(self.cmd["q"])
@@ -337,6 +338,7 @@ def follow_blocks(
         hi = len(arcs[0])
         stretch = _stretch(j, fs, start, hi, slice(local_done - start, end - start))
         stretch.offset = buf.start + start
+        stretch.last = last
         for sink in sinks:
             sink.window(stretch)
         done = buf.start + end
@@ -545,15 +547,12 @@ class SummarySink:
         from machine_sim.evaluate.online import RunSummary  # noqa: PLC0415
 
         result = stretch_result(signals, self.fields, np.asarray(self.machine.force_max, float))
-        own = signals.owned
-        if self.summary is None:
-            self.summary = RunSummary.of_window(
-                result, self.machine, offset=signals.offset, owned=own, cutting_before=0
-            )
-        else:
-            self.summary = self.summary.with_window(
-                result, self.machine, offset=signals.offset, owned=own
-            )
+        before = 0 if self.summary is None else self.summary.cutting_before + self.summary.cutting
+        part = RunSummary.of_window(
+            result, self.machine, offset=signals.offset, owned=signals.owned,
+            cutting_before=before, at_run_end=signals.last,
+        )  # fmt: skip
+        self.summary = part if self.summary is None else self.summary.merge(part)
 
     def parts(self, *args: Any) -> dict[str, Any]:
         """The report's per-sample statistics (`RunSummary.report_parts`)."""

@@ -54,6 +54,8 @@ def split_errors(
     n = len(cutting)
     out = {k: np.full(n, np.nan) for k in ERROR_KEYS}
     c = np.flatnonzero(cutting)
+    if c.size == 0:
+        return out  # no sample cuts (a link move alone, or a window of one)
     # Each unbroken run of cutting samples is one path to measure against: a pass, or the
     # stretch of a program between two rapids.
     groups = np.cumsum(np.r_[True, (np.diff(c) != 1) | (np.diff(pass_index[c]) != 0)])

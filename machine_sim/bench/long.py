@@ -1,0 +1,84 @@
+"""``python -m machine_sim.bench long``: whole production programs in windows (issue 25).
+
+Each run is a fresh process (``python -m machine_sim.bench.long_child``), so that its peak
+memory is its own; it runs the program in mode tcp as ``machine-sim run PROGRAM --report``
+does (the report only: no sample kept), and reports its wall time, its machine time and its
+peak resident memory. Printed, each against its baseline in this run:
+
+* the 4 500-move program of ``bench programs``: the real-time factor (machine time over
+  wall time; target >= 30) and the peak memory (target <= 1 GiB), beside the same program
+  kept whole (every sample held, as before issue 25) for the ratio;
+* the long-program generator's 15-minute and 2-hour programs (seed 1): the real-time factor
+  (target >= 30) and peak memory of each (targets: the 2-hour one <= 1.5 GiB and <= 1.25x
+  the 15-minute one's);
+* each stage's share of the 15-minute run's wall time (`machine_sim.bench.long_child`).
+
+``--quick``: a 500-move program and 2- and 6-minute generated ones (a smoke run; the
+targets are not checked). The 2-hour run takes several minutes.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from machine_sim.bench.program_reading import make_program
+from machine_sim.programs.standard import long_finishing_program
+
+_GIB = 1024.0**3
+
+
+def _child(program: Path, *, keep: bool, stages: bool = False) -> dict[str, float]:
+    command = [sys.executable, "-m", "machine_sim.bench.long_child", str(program)]
+    command += ["--keep"] if keep else []
+    command += ["--stages"] if stages else []
+    done = subprocess.run(command, check=True, capture_output=True, text=True)
+    return dict(json.loads(done.stdout.strip().splitlines()[-1]))
+
+
+def _line(label: str, got: dict[str, float]) -> str:
+    factor = got["machine_s"] / got["wall_s"]
+    return (
+        f"  {label}: {got['machine_s']:,.1f} s of machine time in {got['wall_s']:,.1f} s: "
+        f"{factor:.1f}x real time; peak memory {got['peak_bytes'] / _GIB:.2f} GiB"
+    )
+
+
+def run(quick: bool = False) -> int:
+    moves = 500 if quick else 4_500
+    short_min, long_min = (2.0, 6.0) if quick else (15.0, 120.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        replay = Path(tmp) / "replay.ngc"
+        replay.write_text(make_program(moves, seed=1))
+        kept, windowed = _child(replay, keep=True), _child(replay, keep=False)
+        print(f"the {moves:,}-move program of `bench programs` (mode tcp):")
+        print(_line("every sample kept (as before)", kept))
+        print(_line("report only, in windows", windowed))
+        print(
+            f"  memory {windowed['peak_bytes'] / kept['peak_bytes']:.2f}x of kept (target <= "
+            f"1 GiB), speed {kept['wall_s'] / windowed['wall_s']:.2f}x of kept (target >= 30x "
+            "real time)"
+        )
+        figures = {}
+        for minutes in (short_min, long_min):
+            path = Path(tmp) / f"long_{minutes:g}.ngc"
+            path.write_text(long_finishing_program(minutes, seed=1))
+            figures[minutes] = _child(path, keep=False, stages=minutes == short_min)
+        print("the long-program generator (seed 1, mode tcp, report only):")
+        for minutes, got in figures.items():
+            print(_line(f"{minutes:g} min programmed", got))
+        ratio = figures[long_min]["peak_bytes"] / figures[short_min]["peak_bytes"]
+        print(
+            f"  peak memory {long_min:g} min / {short_min:g} min: {ratio:.2f}x "
+            "(target <= 1.25x; the 2-hour one <= 1.5 GiB)"
+        )
+        shares = figures[short_min].get("stages") or {}
+        if shares:
+            total = sum(shares.values())
+            print(f"  stage shares of the {short_min:g}-minute run's wall time:")
+            for stage, seconds in sorted(shares.items(), key=lambda kv: -kv[1]):
+                print(f"    {stage:<22} {seconds:7.1f} s  {seconds / total:6.1%}")
+    return 0

@@ -1,0 +1,70 @@
+"""One program run for `machine_sim.bench.long`, in its own process: prints one JSON line
+with its wall time, machine time and peak resident memory (and with ``--stages`` each
+stage's seconds, from a profile of the run).
+
+``python -m machine_sim.bench.long_child PROGRAM [--keep] [--stages]``: mode tcp; with
+``--keep`` every sample is kept (as a run with ``--arrays`` does), else the report only."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import time
+
+# The stages' functions, by the module and name a profile shows them under.
+_STAGES = {
+    "path (read, blend)": ("run.py", "build_path"),
+    "feed timing": ("run.py", "time_passes"),
+    "ruckig": ("jerk_limit.py", "jerk_limited_window"),
+    "servo (MuJoCo)": ("servo.py", "simulate"),
+    "errors": ("run.py", "errors"),
+    "command windows": ("window.py", "take"),
+    "report statistics": ("window.py", "window"),
+}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("program")
+    parser.add_argument("--keep", action="store_true")
+    parser.add_argument("--stages", action="store_true")
+    args = parser.parse_args()
+    from machine_sim.run import run_scenario  # noqa: PLC0415
+    from machine_sim.scenario import parse_scenario  # noqa: PLC0415
+
+    scenario = parse_scenario({"program": {"path": args.program, "mode": "tcp"}}, args.program)
+    keep_for = ("--arrays",) if args.keep else ()
+    t0 = time.perf_counter()
+    if args.stages:
+        import cProfile  # noqa: PLC0415
+        import pstats  # noqa: PLC0415
+
+        profile = cProfile.Profile()
+        result = profile.runcall(run_scenario, scenario, keep_for=keep_for)
+        wall = time.perf_counter() - t0
+        stats = pstats.Stats(profile).stats  # type: ignore[attr-defined]
+        stages: dict[str, float] = {}
+        for (file, _, name), (_, _, _, cumulative, _) in stats.items():
+            for stage, (module, function) in _STAGES.items():
+                if file.endswith(module) and name == function:
+                    stages[stage] = stages.get(stage, 0.0) + cumulative
+        stages["other"] = max(0.0, wall - sum(stages.values()))
+    else:
+        result = run_scenario(scenario, keep_for=keep_for)
+        wall = time.perf_counter() - t0
+        stages = {}
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0  # kB on Linux
+    report = result.report
+    out = {
+        "wall_s": wall,
+        "machine_s": float(report["cycle_time_s"]),
+        "peak_bytes": peak,
+        "samples": int(report["samples"]),
+        "stages": stages,
+    }
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
