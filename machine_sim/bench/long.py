@@ -24,6 +24,7 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 from machine_sim.bench.program_reading import make_program
 from machine_sim.programs.standard import long_finishing_program
@@ -31,7 +32,7 @@ from machine_sim.programs.standard import long_finishing_program
 _GIB = 1024.0**3
 
 
-def _child(program: Path, *, keep: bool, stages: bool = False) -> dict[str, float]:
+def _child(program: Path, *, keep: bool, stages: bool = False) -> dict[str, Any]:
     command = [sys.executable, "-m", "machine_sim.bench.long_child", str(program)]
     command += ["--keep"] if keep else []
     command += ["--stages"] if stages else []
@@ -39,7 +40,7 @@ def _child(program: Path, *, keep: bool, stages: bool = False) -> dict[str, floa
     return dict(json.loads(done.stdout.strip().splitlines()[-1]))
 
 
-def _line(label: str, got: dict[str, float]) -> str:
+def _line(label: str, got: dict[str, Any]) -> str:
     factor = got["machine_s"] / got["wall_s"]
     return (
         f"  {label}: {got['machine_s']:,.1f} s of machine time in {got['wall_s']:,.1f} s: "
@@ -75,7 +76,7 @@ def run(quick: bool = False) -> int:
             f"  peak memory {long_min:g} min / {short_min:g} min: {ratio:.2f}x "
             "(target <= 1.25x; the 2-hour one <= 1.5 GiB)"
         )
-        shares = figures[short_min].get("stages") or {}
+        shares: dict[str, float] = figures[short_min].get("stages") or {}
         if shares:
             total = sum(shares.values())
             print(f"  stage shares of the {short_min:g}-minute run's wall time:")

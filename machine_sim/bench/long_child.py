@@ -11,6 +11,7 @@ import argparse
 import json
 import resource
 import time
+from typing import Any
 
 # The stages' functions, by the module and name a profile shows them under.
 _STAGES = {
@@ -55,7 +56,7 @@ def main() -> None:
         wall = time.perf_counter() - t0
         stages = {}
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0  # kB on Linux
-    report = result.report
+    report: dict[str, Any] = dict(result.report)
     out = {
         "wall_s": wall,
         "machine_s": float(report["cycle_time_s"]),
