@@ -17,6 +17,7 @@ BENCHMARKS = {
     "run": "real-time factor of a 30 s scenario and per-cycle cost against bare mj_step+ruckig",
     "sweep": "machine and geometry sweeps on 1 and 2 workers and Dask, median of 3 runs",
     "smooth": "the C² pose spline against linear MI: cycle time, error, cost of building",
+    "long": "whole production programs in windows: real time, peak memory, 2 h against 15 min",
     "cut": "material removal of a raster finish against the run's own time; cost vs resolution",
 }
 

@@ -10,7 +10,10 @@
   (`machine_sim.bench.program_blending`: cycle against the programmed time, the speed-up, the
   largest ratio to a joint limit);
 * 1 000 generated programs of CAM's awkward shapes, each read, built and planned: how many end
-  in a result, a clear error, a traceback (`machine_sim.bench.program_property`).
+  in a result, a clear error, a traceback (`machine_sim.bench.program_property`);
+* whole production programs in windows (`machine_sim.bench.long`, also on its own as
+  ``python -m machine_sim.bench long``): the 4 500-move program and the generated 15-minute
+  and 2-hour ones, each in its own process, real time and peak memory against their targets.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from machine_sim.bench.long import run as run_long
 from machine_sim.bench.program_blending import run as run_blending
 from machine_sim.bench.program_property import run as run_property
 from machine_sim.bench.program_reading import make_program
@@ -54,4 +58,5 @@ def run(quick: bool = False) -> int:
     print(f"  peak memory of this process {_peak_rss_gib():.2f} GiB (target < 2 GiB)")
     run_blending(quick=quick)
     run_property(quick=quick)
+    run_long(quick=quick)
     return 0
