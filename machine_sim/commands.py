@@ -7,6 +7,7 @@ be written loses none of the others.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import sys
@@ -25,7 +26,12 @@ from machine_sim.errors import (
     ScenarioError,
     SimulationError,
 )
-from machine_sim.evaluate.outputs import check_output_path, write_bytes_atomic, write_text_atomic
+from machine_sim.evaluate.outputs import (
+    atomic_path,
+    check_output_path,
+    write_bytes_atomic,
+    write_text_atomic,
+)
 from machine_sim.evaluate.report import format_summary
 from machine_sim.scenario import Scenario, load_scenario, parse_scenario
 
@@ -143,16 +149,8 @@ def run_command(
     _check_outputs(scenario, (*named, *plots))
     show = not quiet
     t0 = time.perf_counter()
-    from machine_sim.run import run_scenario  # noqa: PLC0415  (mujoco, ruckig: on demand)
-    from machine_sim.window import DEFAULT_WINDOW_CYCLES  # noqa: PLC0415
-
     try:
-        result = run_scenario(
-            scenario,
-            progress=show and sys.stderr.isatty(),
-            keep_for=tuple(flag for flag, value in (*named[::2], *plots) if value),
-            window_cycles=DEFAULT_WINDOW_CYCLES if window_cycles is None else window_cycles,
-        )
+        result, stream = _run_for_outputs(scenario, named, plots, arrays, show, window_cycles)
     except SimulationError as exc:
         base = Path(report_path or arrays or f"{scenario.name}.json")
         raise _keep_partial(scenario, exc, base) from None
@@ -165,7 +163,7 @@ def run_command(
     if report_path:
         text = json.dumps(full, indent=2)
         writers.append(("--report", lambda: write_text_atomic("--report", Path(report_path), text)))
-    if arrays:
+    if arrays and not stream:
         from machine_sim.evaluate.arrays import write_arrays  # noqa: PLC0415
 
         writers.append(("--arrays", lambda: write_arrays(result, Path(arrays))))
@@ -208,6 +206,35 @@ def run_command(
             file=sys.stderr,
         )
     return EXIT_EXPECTATION if bad else EXIT_OK
+
+
+def _run_for_outputs(
+    scenario: Scenario,
+    named: tuple[tuple[str, str | None], ...],
+    plots: tuple[tuple[str, str | None], ...],
+    arrays: str | None,
+    show: bool,
+    window_cycles: int | None,
+) -> tuple[Any, bool]:
+    """The run, keeping every sample only for the outputs that need them; and whether the
+    arrays were streamed. Parquet arrays of a run that does not cut are written as it goes, a
+    row group a window, and keep no sample in memory (npz, and a run that cuts, write the file
+    whole at the end)."""
+    from machine_sim.run import run_scenario  # noqa: PLC0415  (mujoco, ruckig: on demand)
+    from machine_sim.window import DEFAULT_WINDOW_CYCLES  # noqa: PLC0415
+
+    stream = bool(arrays) and Path(str(arrays)).suffix.lower() == ".parquet" and not _cuts(scenario)
+    kept = (*named[::2], *plots) if not stream else (named[0], *plots)
+    with contextlib.ExitStack() as stack:
+        rows = stack.enter_context(atomic_path("--arrays", str(arrays))) if stream else None
+        result = run_scenario(
+            scenario,
+            progress=show and sys.stderr.isatty(),
+            keep_for=tuple(flag for flag, value in kept if value),
+            window_cycles=DEFAULT_WINDOW_CYCLES if window_cycles is None else window_cycles,
+            stream_arrays=rows,
+        )
+    return result, stream
 
 
 def _cut_writers(

@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -34,6 +35,7 @@ from machine_sim.errors import (
     ScenarioError,
     UnreachablePoseError,
 )
+from machine_sim.evaluate.arrays import ParquetRows
 from machine_sim.evaluate.report import (
     axis_peaks,
     error_summary,
@@ -738,6 +740,7 @@ def run_scenario(
     machine: Machine | None = None,
     window_cycles: int = DEFAULT_WINDOW_CYCLES,
     keep_for: tuple[str, ...] | None = None,
+    stream_arrays: Path | None = None,
 ) -> RunResult:
     """Run one scenario end to end and return everything it computed.
 
@@ -747,7 +750,8 @@ def run_scenario(
     ``keep_for``: the outputs that need every sample, named for the memory check (default:
     this result's arrays); empty, the run keeps only its report (a long program: memory
     bounded by the window) and the result's per-sample arrays are empty. A cut or a
-    standard test keeps every sample whatever it says."""
+    standard test keeps every sample whatever it says. ``stream_arrays``: a .parquet file
+    to write every sample to as the run goes (`ParquetRows`), without keeping them."""
     window_cycles = check_window_cycles(window_cycles, "window_cycles")
     ms = scenario.machine
     model_file = model_path(ms.model, scenario.path)
@@ -778,11 +782,7 @@ def run_scenario(
         "axis_names": machine.axis_names,
         "tool_length_mm": machine.tool_length_mm,
     }
-    summary = None if keep_for else _online_summary(machine, settings, result_fields)
-    keep = None
-    if keep_for or summary is None:
-        keep = KeepSignals(np.asarray(machine.force_max, dtype=float))
-    sinks = [s for s in (keep, summary) if s is not None]
+    sinks = _Sinks.of(keep_for, machine, result_fields, stream_arrays)
     follow = FollowSettings(
         machine,
         dt_s,
@@ -794,9 +794,11 @@ def run_scenario(
     bar = _Progress(sum(b.n for b in blocks), dt_s, progress)
     try:
         with _located(scenario.path, "[machine]"):
-            n_samples = follow_blocks(blocks, follow, sinks, bar.update)
+            n_samples = follow_blocks(blocks, follow, sinks.all, bar.update)
     finally:
         bar.close()
+        sinks.close()
+    keep, summary = sinks.keep, sinks.summary
     sig, errors = keep.joined() if keep is not None else _no_signals()
     result = RunResult(
         t_s=np.arange(len(sig["cutting"])) * dt_s, errors=errors, **result_fields, **sig
@@ -857,10 +859,37 @@ def _kept_for(
     return named + tuple(name for name, present in sections if present)
 
 
-def _online_summary(machine: Machine, settings: ServoSettings, fields: dict[str, Any]) -> Any:
-    """The sink that keeps the report's statistics online (`evaluate.online`)."""
-    del settings  # the report takes the settings from `SummarySink.parts`
-    return SummarySink(machine, fields)
+@dataclass
+class _Sinks:
+    """Where a run's finished stretches go: every sample kept (`KeepSignals`) when something
+    needs them, else the report's statistics online (`SummarySink`); and, with
+    ``stream_arrays``, the Parquet file written as it goes (`ParquetRows`)."""
+
+    keep: KeepSignals | None
+    summary: SummarySink | None
+    rows: ParquetRows | None
+
+    @classmethod
+    def of(
+        cls,
+        keep_for: tuple[str, ...],
+        machine: Machine,
+        fields: dict[str, Any],
+        stream_arrays: Path | None,
+    ) -> _Sinks:
+        force_max = np.asarray(machine.force_max, dtype=float)
+        keep = KeepSignals(force_max) if keep_for else None
+        summary = None if keep_for else SummarySink(machine, fields)
+        rows = None if stream_arrays is None else ParquetRows(stream_arrays, fields, force_max)
+        return cls(keep, summary, rows)
+
+    @property
+    def all(self) -> list[Any]:
+        return [s for s in (self.keep, self.summary, self.rows) if s is not None]
+
+    def close(self) -> None:
+        if self.rows is not None:
+            self.rows.close()
 
 
 def _no_signals() -> tuple[dict[str, Any], dict[str, np.ndarray]]:

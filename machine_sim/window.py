@@ -559,3 +559,16 @@ class SummarySink:
         if self.summary is None:
             raise MachineSimError("the run produced no samples")
         return dict(self.summary.report_parts(*args))
+
+
+def owned_result(signals: WindowSignals, fields: dict[str, Any], force_max: np.ndarray) -> Any:
+    """The samples a stretch owns as a `RunResult` (its context left out)."""
+    from machine_sim.evaluate.results import RunResult  # noqa: PLC0415
+
+    own = signals.owned
+    series = {k: _owned(v, own) for k, v in signals.series().items()}
+    series["drive_effort"] = signals.sim.torque[own] / force_max
+    n = own.stop - own.start
+    t_s = (signals.offset + own.start + np.arange(n)) * fields["dt_s"]
+    errors = {k: v[own] for k, v in signals.errors.items()}
+    return RunResult(t_s=t_s, errors=errors, **fields, **series)

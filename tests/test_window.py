@@ -153,3 +153,29 @@ def test_the_command_line_refuses_a_bad_window_with_exit_2(capsys) -> None:
         main(["run", scenario, "--quiet", "--window-cycles", "0"])
     assert exit_info.value.code == 2
     assert "--window-cycles" in capsys.readouterr().err
+
+
+def test_parquet_arrays_written_as_the_run_goes_are_the_whole_files(tmp_path: Path) -> None:
+    """``--arrays FILE.parquet`` of a run that does not cut is written a row group a window,
+    holding no sample: the same columns, values (within `ATOL_MM`, the lag as in `_scale`) and
+    metadata as the whole-run .npz; one row group a window."""
+    import pyarrow.parquet as pq
+
+    from machine_sim.cli import main
+    from machine_sim.evaluate.arrays import read_arrays, read_metadata
+
+    scenario = str(ROOT / "scenarios" / "programs" / "five_axis_demo_tcp.toml")
+    streamed, whole = tmp_path / "a.parquet", tmp_path / "a.npz"
+    args = ["run", scenario, "--quiet", "--window-cycles", str(WINDOW)]
+    assert main([*args, "--arrays", str(streamed)]) in (0, 1)
+    assert main(["run", scenario, "--quiet", "--arrays", str(whole)]) in (0, 1)
+    a, b = read_arrays(streamed), read_arrays(whole)
+    assert list(a) == list(b)
+    n = len(b["t_s"])
+    assert pq.ParquetFile(streamed).num_row_groups >= n // WINDOW
+    arc_mm = float(np.sum(np.hypot.reduce(np.diff([b[f"tip_cmd_{c}_mm"] for c in "xyz"], axis=1))))
+    for key, want in b.items():
+        assert a[key].dtype == want.dtype, key
+        tol = ATOL_MM * (max(1.0, arc_mm) if key == "lag_mm" else _scale(f".{key}", want, arc_mm))
+        np.testing.assert_allclose(a[key], want, rtol=0.0, atol=tol, err_msg=key)
+    assert read_metadata(streamed) == read_metadata(whole)

@@ -248,3 +248,47 @@ _WRITERS: dict[str, Callable[[Path, dict[str, np.ndarray], dict[str, Any]], None
     ".parquet": _write_parquet,
     ".npz": _write_npz,
 }
+
+
+class ParquetRows:
+    """``--arrays FILE.parquet`` written as the run goes: each finished stretch of samples
+    (`machine_sim.window`) appended as one row group, so that a long run writes every sample
+    without holding them. The same columns, units and metadata as `write_arrays` (the cutter:
+    None, for a run that cuts keeps every sample and writes the file whole)."""
+
+    def __init__(self, path: Path, fields: dict[str, Any], force_max: np.ndarray) -> None:
+        self.path, self.fields, self.force_max = Path(path), fields, force_max
+        self.writer: Any = None
+        self.rows = 0
+
+    def window(self, signals: Any) -> None:
+        import pyarrow as pa  # noqa: PLC0415  (with rerun-sdk; only needed here)
+        import pyarrow.parquet as pq  # noqa: PLC0415
+
+        from machine_sim.window import owned_result  # noqa: PLC0415
+
+        columns, units = result_columns(owned_result(signals, self.fields, self.force_max))
+        if self.writer is None:
+            metadata = {
+                "format": FORMAT,
+                "scenario": self.fields["scenario"],
+                "method": self.fields["method"],
+                "dt_s": self.fields["dt_s"],
+                "model_path": self.fields["model_path"],
+                "cutter": None,
+                "units": units,
+            }
+            fields = [
+                pa.field(name, pa.from_numpy_dtype(values.dtype), nullable=False,
+                         metadata={"unit": units[name]})
+                for name, values in columns.items()
+            ]  # fmt: skip
+            schema = pa.schema(fields, metadata={_METADATA_KEY: json.dumps(metadata)})
+            self.writer = pq.ParquetWriter(self.path, schema)
+        arrays = [pa.array(np.ascontiguousarray(v)) for v in columns.values()]
+        self.writer.write_table(pa.Table.from_arrays(arrays, schema=self.writer.schema))
+        self.rows += len(columns["t_s"])
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
