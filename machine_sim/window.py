@@ -76,6 +76,9 @@ _EDGE = 2
 # for minutes) is measured with what there is; its contour search then sees the path up to
 # that far, which at rest is the path itself.
 _MAX_WINDOWS_BUFFERED = 4
+# Likewise the context kept behind a stretch: at most this many windows (a tool at rest for
+# longer is measured against the path it rested on that long), so that memory stays bounded.
+_MAX_BACK_WINDOWS = 2
 
 
 def check_window_cycles(value: object, flag: str = "--window-cycles") -> int:
@@ -318,6 +321,7 @@ def follow_blocks(
     Returns the run's sample count."""
     n_run = sum(b.n for b in blocks)
     buf = _Buffer()
+    size = fs.window_cycles
     done = 0  # the run's samples before `done` have gone to the sinks
     waiting = 0  # windows produced since the last stretch went out
     for produced in _produce(blocks, fs, buf):
@@ -334,7 +338,7 @@ def follow_blocks(
                 if waiting < _MAX_WINDOWS_BUFFERED:
                     continue  # at rest: wait for the path to move on
                 end = len(arcs[0]) - _EDGE
-        start = _context_start(arcs, local_done)
+        start = max(_context_start(arcs, local_done), local_done - _MAX_BACK_WINDOWS * size)
         hi = len(arcs[0])
         stretch = _stretch(j, fs, start, hi, slice(local_done - start, end - start))
         stretch.offset = buf.start + start
@@ -346,7 +350,8 @@ def follow_blocks(
         if progress is not None:
             progress(done)
         if not last:
-            buf.drop_before(buf.start + _context_start(arcs, end))
+            keep_from = max(_context_start(arcs, end), end - _MAX_BACK_WINDOWS * size)
+            buf.drop_before(buf.start + max(keep_from, 0))
     return n_run
 
 
@@ -453,6 +458,7 @@ def window_errors(
             tool_axis_of_axes=forward_kinematics(machine, c["q"])[1],
             clamp=clamp,
             cutter=cutter,
+            owned=w.owned,
         )
 
     return errors

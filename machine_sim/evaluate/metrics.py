@@ -189,6 +189,7 @@ def contour_error(
     path_mm: np.ndarray,
     groups: np.ndarray | None = None,
     window_mm: float = CONTOUR_WINDOW_MM,
+    only: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Distance of each point to the nearest point of a sampled path curve, and the arc length
     along the path at that foot point.
@@ -206,6 +207,10 @@ def contour_error(
     (`contour_kernel`). Between feet equally near (to 1e-12 mm, a dwell's repeated samples),
     the one nearest sample i in arc length wins.
 
+    ``only`` (N,) bool, optional, on a shared timeline: measure just those points (the others
+    NaN), each against the same path as without it (a window's own samples, its context
+    searched but not measured).
+
     Returns ``(distance_mm (N,), foot_arc_mm (N,))``; the arc length restarts in each group.
     """
     from machine_sim.evaluate.contour_kernel import windowed_nearest  # noqa: PLC0415
@@ -222,6 +227,9 @@ def contour_error(
     for g in np.unique(labels):
         sel_path = np.flatnonzero(labels == g)
         sel_pts = np.flatnonzero(point_labels == g)
+        first_pt = sel_pts[0] if sel_pts.size else 0
+        if only is not None and timed:
+            sel_pts = sel_pts[np.asarray(only, dtype=bool)[sel_pts]]
         if sel_path.size == 0 or sel_pts.size == 0:
             continue
         poly = np.ascontiguousarray(path[sel_path])
@@ -231,7 +239,7 @@ def contour_error(
             foot[sel_pts] = 0.0
             continue
         if timed:
-            guess = sel_pts - sel_pts[0]
+            guess = sel_pts - first_pt
             lo, hi = arc[guess] - window_mm, arc[guess] + window_mm
         else:
             from scipy.spatial import cKDTree  # noqa: PLC0415
