@@ -480,6 +480,32 @@ def test_screened_sweep_is_the_unscreened_one_bit_for_bit(cutter: Cutter) -> Non
     assert screened.ray_tests * 3 < every.ray_tests and every.screened == 0
 
 
+@pytest.mark.parametrize("cutter", CUTTERS, ids=lambda c: c.label)
+def test_parallel_sweep_is_the_serial_one_bit_for_bit(cutter: Cutter) -> None:
+    """The needles swept in 2, 3 and 7 partitions at once (`sweep_needles` ``threads``: the
+    index's column stripes dealt out in turn) leave the serial sweep's heights bit for bit,
+    and the same ray tests and screens: each needle's and each cell's bookkeeping is its
+    own. The same seeded wandering path as above, over a plane this time, with a dip that
+    gouges, so that heights below the surface are compared too."""
+    rng = np.random.default_rng(23)
+    needles = needles_on_patch(plane(0.0, 24.0, 0.0, 12.0), 0.1, 0.5, 1.0)
+    count = 600
+    x = 2.0 + np.cumsum(np.abs(rng.normal(scale=0.035, size=count)))
+    y = 6.0 + np.cumsum(rng.normal(scale=0.03, size=count))
+    axis = UP + rng.normal(scale=0.05, size=(count, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    dip = 0.05 * np.sin(np.linspace(0.0, 9.0, count))  # into the plane and out of it
+    tip = np.stack([x, y, -dip], axis=1)
+    serial = sweep_needles(needles, tip, axis, cutter, 0.1, threads=1)
+    assert np.sum(serial.height_mm < 0.0) > 100 and np.sum(serial.height_mm < 0.5) > 2000
+    for threads in (2, 3, 7):
+        parallel = sweep_needles(needles, tip, axis, cutter, 0.1, threads=threads)
+        np.testing.assert_array_equal(parallel.height_mm, serial.height_mm)
+        assert parallel[1:] == serial[1:]
+    with pytest.raises(SurfaceError, match="threads = 0"):
+        sweep_needles(needles, tip, axis, cutter, 0.1, threads=0)
+
+
 def test_standing_still_is_one_instance() -> None:
     """A pass that stops for 500 servo samples (the same pose, then creeping by 1e-5 mm a
     sample) places the stop's instances once, the stop's creep within the height

@@ -8,9 +8,12 @@ with a bull-nose cutter D10 r2 at a lead of 5 deg on the machine. In the same pr
 1. the run itself (`run_scenario` with ``[stock] cut = false``: path, feed, ruckig, MuJoCo
    servos, errors), wall and CPU seconds;
 2. the cut of its simulated poses at every servo sample, as the run does it with a
-   ``[stock]`` (`needles_on_patch`, `sweep_needles`, `surface_deviation`), at 0.05 mm:
-   its wall and CPU seconds against the run's (target: at most 1x), the cutter instances,
-   the exact needle–cutter ray tests and the needles screened before them, per second;
+   ``[stock]`` (`needles_on_patch`, `sweep_needles` in numba's threads, NUMBA_NUM_THREADS;
+   `surface_deviation`; the default ``[stock] stages``, "sim" only), at 0.05 mm: its wall
+   seconds against the run's, the time the user waits (target: at most 1x), its CPU
+   seconds (all threads') against the run's, the cutter instances, the exact
+   needle–cutter ray tests and the needles screened before them, per second; then the
+   same cut in one thread, its times, and its heights and counts compared bit for bit;
 3. the screen's worth: the kernel with ``screen = False`` (every needle near an instance
    ray-tested) on a window of the path, its time against the screened kernel's on the same
    window, and the heights compared bit for bit;
@@ -24,8 +27,10 @@ checked).
 The kernel is compiled (or loaded from numba's cache) on a few poses before any timing. The
 run is timed once: on a fresh checkout its own compiled kernels are built during it (numba
 caches them), which flatters the ratio; run the benchmark a second time for the figure.
-CPU seconds are the process's (`time.process_time`): on a shared machine they are the
-steadier figure, and the ratio is printed for both.
+CPU seconds are the process's (`time.process_time`, every thread's): on a shared machine
+they are the steadier figure, and the ratio is printed for both; the target is the wall
+ratio, since the issue's "time" is what the user waits for. The run itself is mostly one
+thread (MuJoCo's servo loop), the cut uses every core numba is given.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ import time
 import tomllib
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from machine_sim._paths import SCENARIO_DIR
@@ -98,13 +104,18 @@ class _Cut:
     deviation: SurfaceDeviation
 
 
-def _cut(result: RunResult, cutter: Cutter, resolution_mm: float) -> _Cut:
-    """The run's cut at one resolution, as the run does it (module docstring, 2)."""
+def _cut(
+    result: RunResult, cutter: Cutter, resolution_mm: float, threads: int | None = None
+) -> _Cut:
+    """The run's cut at one resolution, as the run does it (module docstring, 2);
+    ``threads`` as `sweep_needles` takes it (default numba's thread count, as the run)."""
     assert result.surface is not None
     tool = result.tool_sim
     wall, cpu = time.perf_counter(), time.process_time()
     needles = needles_on_patch(result.surface, resolution_mm, ALLOWANCE_MM, BELOW_MM)
-    sweep = sweep_needles(needles, tool.tip_mm, tool.tool_axis, cutter, resolution_mm)
+    sweep = sweep_needles(
+        needles, tool.tip_mm, tool.tool_axis, cutter, resolution_mm, threads=threads
+    )
     deviation = surface_deviation(needles, sweep.height_mm, edge_margin_mm=cutter.radius_mm)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     return _Cut(resolution_mm, len(needles), wall, cpu, sweep, deviation)
@@ -117,6 +128,7 @@ def _warm(result: RunResult, cutter: Cutter) -> None:
     tool = result.tool_sim
     for screen in (True, False):
         sweep_needles(needles, tool.tip_mm[:4], tool.tool_axis[:4], cutter, 1.0, screen=screen)
+    sweep_needles(needles, tool.tip_mm[:4], tool.tool_axis[:4], cutter, 1.0, threads=1)
 
 
 def _window(
@@ -160,6 +172,7 @@ def run(quick: bool = False) -> int:
         f"of machine time); the run {run_wall:.2f} s wall, {run_cpu:.2f} s CPU"
     )
     _warm(result, cutter)
+    threads = numba.get_num_threads()
     resolutions = RESOLUTIONS_MM[:-1] if quick else RESOLUTIONS_MM
     cuts = [_cut(result, cutter, res) for res in resolutions]
     print(
@@ -177,11 +190,25 @@ def run(quick: bool = False) -> int:
         )
     final = cuts[-1]
     ratio_cpu, ratio_wall = final.cpu_s / run_cpu, final.wall_s / run_wall
-    ok = ratio_cpu <= TARGET_RATIO
+    ok = ratio_wall <= TARGET_RATIO
     print(
-        f"  the cut at {final.resolution_mm:g} mm / the run: {ratio_cpu:.3f} CPU, "
-        f"{ratio_wall:.3f} wall (target <= {TARGET_RATIO:g}): {'ok' if ok else 'MISSED'}"
+        f"  the cut at {final.resolution_mm:g} mm / the run, in {threads} threads: "
+        f"{ratio_wall:.3f} wall (the user's time; target <= {TARGET_RATIO:g}): "
+        f"{'ok' if ok else 'MISSED'}; {ratio_cpu:.3f} CPU (both threads' seconds)"
     )
+    if not quick:
+        serial = _cut(result, cutter, RESOLUTION_MM, threads=1)
+        same_serial = bool(np.array_equal(serial.sweep.height_mm, final.sweep.height_mm)) and (
+            serial.sweep[1:] == final.sweep[1:]
+        )
+        print(
+            f"  the same cut in 1 thread: {serial.wall_s:.2f} s wall, {serial.cpu_s:.2f} s CPU: "
+            f"{serial.wall_s / run_wall:.3f} wall, {serial.cpu_s / run_cpu:.3f} CPU against "
+            f"the run; {threads} threads {serial.wall_s / final.wall_s:.2f}x faster (wall); "
+            f"heights and counts {'identical' if same_serial else 'DIFFER'}"
+        )
+    else:
+        same_serial = True
     per_instance = final.cpu_s / final.sweep.instances * 1e6
     pairs = final.sweep.ray_tests + final.sweep.screened
     print(
@@ -208,4 +235,4 @@ def run(quick: bool = False) -> int:
         f"{screened.ray_tests:,} + {screened.screened:,} screened in {t_screen:.2f} s: "
         f"{t_all / max(t_screen, 1e-9):.1f}x; heights {'identical' if same else 'DIFFER'}"
     )
-    return 0 if ok and ok_exp and same and math.isfinite(fit) else 1
+    return 0 if ok and ok_exp and same and same_serial and math.isfinite(fit) else 1

@@ -49,7 +49,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 __all__ = ["needle_entries", "sweep_kernel"]
 
@@ -172,7 +172,7 @@ def _entry_m(
     return s
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _clearance(
     dx: float, dy: float, dz: float, nx: float, ny: float, nz: float, ax: float, ay: float,
     az: float, big_r: float, r: float, top: float, lo: float, hi: float,
@@ -185,47 +185,30 @@ def _clearance(
     distance grows down the needle), else f >= f(hi) - f'(hi) (hi - lo). K is a solid of
     revolution, so f(hi) and its gradient come from the meridian plane (height h, radius
     rho) of p(hi): the distance to the profile region {0 <= h <= L, rho <= R, the corner
-    disc of centre (h, rho) = (r, c) and radius r below h = r}. `_SCREEN_MARGIN_MM` is
-    taken off for rounding."""
+    disc of centre (h, rho) = (r, c) and radius r below h = r}. That distance is one
+    formula, |(eh, er)| - sub: beside the corner (h < r, rho > c) the offset (h - r,
+    rho - c) from the corner's centre less its radius, elsewhere the offset to the rectangle
+    [0, L] x [0, R] (each part clamped to 0 inside it); its gradient in (h, rho) is
+    (eh, er) / |(eh, er)|, and along n (dh/ds = n·a, drho/ds = q·n / rho) the slope is
+    (eh n·a + er q·n / rho) / |(eh, er)|. Written without branches (selects), so that the
+    screen does not stall on mispredicted jumps. `_SCREEN_MARGIN_MM` is taken off for
+    rounding."""
     px, py, pz = dx + hi * nx, dy + hi * ny, dz + hi * nz
     h = _dot(px, py, pz, ax, ay, az)
     qx, qy, qz = px - h * ax, py - h * ay, pz - h * az
-    rho2 = _dot(qx, qy, qz, qx, qy, qz)
+    rho = math.sqrt(_dot(qx, qy, qz, qx, qy, qz))
     c = big_r - r
     nh = _dot(nx, ny, nz, ax, ay, az)
-    # dist and its slope along n, the slope as num / den (den > 0: one division, and
-    # only where the slope is positive and so used)
-    if rho2 <= c * c:  # under the flat bottom (or the ball's axis)
-        if h < 0.0:
-            dist, num = -h, -nh
-        elif h > top:
-            dist, num = h - top, nh
-        else:
-            return 0.0
-        den = 1.0
-    else:
-        rho = math.sqrt(rho2)
-        qn = _dot(qx, qy, qz, nx, ny, nz)
-        if h < r:  # beside the corner: the distance to its disc
-            eh, er = h - r, rho - c
-            e2 = eh * eh + er * er
-            if e2 <= r * r:
-                return 0.0
-            e = math.sqrt(e2)
-            dist, num, den = e - r, eh * nh * rho + er * qn, e * rho
-        elif h <= top:  # beside the flutes' cylinder
-            if rho <= big_r:
-                return 0.0
-            dist, num, den = rho - big_r, qn, rho
-        elif rho <= big_r:  # above the top face
-            dist, num, den = h - top, nh, 1.0
-        else:  # beyond the top rim
-            eh, er = h - top, rho - big_r
-            e = math.sqrt(eh * eh + er * er)
-            dist, num, den = e, eh * nh * rho + er * qn, e * rho
-    if num > 0.0:
-        dist -= num / den * (hi - lo)
-    return dist - _SCREEN_MARGIN_MM
+    qn = _dot(qx, qy, qz, nx, ny, nz)
+    corner = (h < r) & (rho > c)
+    eh = h - r if corner else min(h, 0.0) + max(h - top, 0.0)
+    er = rho - c if corner else max(rho - big_r, 0.0)
+    e = math.sqrt(eh * eh + er * er)
+    dist = e - r if corner else e
+    num = eh * nh * rho + er * qn
+    slope = max(num, 0.0) / max(e * rho, 1e-300)
+    gap = dist - slope * (hi - lo) - _SCREEN_MARGIN_MM
+    return gap if dist > 0.0 else 0.0
 
 
 @njit(cache=True, nogil=True)
@@ -262,41 +245,75 @@ def _segment_gap(
 @njit(cache=True, nogil=True, inline="always")
 def _cut_cell(
     k0: int, k1: int, tip: np.ndarray, a: np.ndarray, sizes: np.ndarray, base: np.ndarray,
-    normal: np.ndarray, height: np.ndarray, lo: float, radius: float, screen: bool,
-    counts: np.ndarray, moved: float, wake: np.ndarray,
+    normal: np.ndarray, height: np.ndarray, lo: float, counts: np.ndarray, moved: float,
+    wake: np.ndarray, awake: np.ndarray,
 ) -> tuple[float, float]:  # fmt: skip
-    """Cut needles k0 to k1 - 1 (one cell) by one instance (`_cut_instance`); returns the
-    interval of the path coordinate over which all of them sleep (empty: some are awake)."""
+    """Cut needles k0 to k1 - 1 (one cell) by one instance, screened (`_cut_instance`);
+    returns the interval of the path coordinate over which all of them sleep (empty: some
+    are awake). Three passes, each nearly free of branches: the needles awake are listed
+    in ``awake`` (scratch, at least k1 - k0 long), their clearances computed and their
+    sleeps set, and the ones that may meet the cutter ray-tested."""
     big_r, r, top = sizes[0], sizes[1], sizes[2]
     ax, ay, az = a[0], a[1], a[2]
     tx, ty, tz = tip[0], tip[1], tip[2]  # locals: the writes to height[] may alias arrays
     sleep_lo, sleep_hi = -math.inf, math.inf
-    screened, tested = 0, 0  # counted here, added to ``counts`` once
+    n = 0
     for k in range(k0, k1):
-        if screen and wake[k, 0] < moved < wake[k, 1]:
-            sleep_lo, sleep_hi = max(sleep_lo, wake[k, 0]), min(sleep_hi, wake[k, 1])
-            continue
+        w0, w1 = wake[k, 0], wake[k, 1]
+        asleep = (w0 < moved) & (moved < w1)
+        sleep_lo = max(sleep_lo, w0) if asleep else sleep_lo
+        sleep_hi = min(sleep_hi, w1) if asleep else sleep_hi
+        awake[n] = k
+        n += 0 if asleep else 1
+    near = 0
+    for j in range(n):
+        k = awake[j]
+        gap = _clearance(
+            base[k, 0] - tx, base[k, 1] - ty, base[k, 2] - tz, normal[k, 0], normal[k, 1],
+            normal[k, 2], ax, ay, az, big_r, r, top, lo, height[k],
+        )  # fmt: skip
+        sure = max(gap, 0.0)
+        w0, w1 = moved - sure, moved + sure
+        wake[k, 0], wake[k, 1] = w0, w1
+        sleep_lo, sleep_hi = max(sleep_lo, w0), min(sleep_hi, w1)
+        awake[near] = k
+        near += 0 if gap > 0.0 else 1
+    for j in range(near):
+        k = awake[j]
+        hi = height[k]
+        s = _entry(
+            base[k, 0] - tx, base[k, 1] - ty, base[k, 2] - tz, normal[k, 0], normal[k, 1],
+            normal[k, 2], ax, ay, az, big_r, r, top, lo, hi,
+        )  # fmt: skip
+        height[k] = min(hi, s)
+    counts[1] += near
+    counts[2] += n
+    return sleep_lo, sleep_hi
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _cut_cell_all(
+    k0: int, k1: int, tip: np.ndarray, a: np.ndarray, sizes: np.ndarray, base: np.ndarray,
+    normal: np.ndarray, height: np.ndarray, lo: float, radius: float, counts: np.ndarray,
+) -> None:  # fmt: skip
+    """Cut needles k0 to k1 - 1 (one cell) by one instance, unscreened: every needle whose
+    base is within ``radius`` of the axis segment is ray-tested (the baseline)."""
+    big_r, r, top = sizes[0], sizes[1], sizes[2]
+    ax, ay, az = a[0], a[1], a[2]
+    tx, ty, tz = tip[0], tip[1], tip[2]
+    tested = 0
+    for k in range(k0, k1):
         dx, dy, dz = base[k, 0] - tx, base[k, 1] - ty, base[k, 2] - tz
-        if not screen:  # quick reject: the base's distance to the axis segment
-            t = min(max(_dot(dx, dy, dz, ax, ay, az), 0.0), top)
-            ex, ey, ez = dx - t * ax, dy - t * ay, dz - t * az
-            if ex * ex + ey * ey + ez * ez > radius * radius:
-                continue
-        nx, ny, nz, hi = normal[k, 0], normal[k, 1], normal[k, 2], height[k]
-        if screen:  # the clearance bounds every needle's distance, near or far
-            screened += 1
-            gap = _clearance(dx, dy, dz, nx, ny, nz, ax, ay, az, big_r, r, top, lo, hi)
-            sure = max(gap, 0.0)
-            wake[k, 0], wake[k, 1] = moved - sure, moved + sure
-            sleep_lo, sleep_hi = max(sleep_lo, wake[k, 0]), min(sleep_hi, wake[k, 1])
-            if gap > 0.0:
-                continue
+        t = min(max(_dot(dx, dy, dz, ax, ay, az), 0.0), top)
+        ex, ey, ez = dx - t * ax, dy - t * ay, dz - t * az
+        if ex * ex + ey * ey + ez * ez > radius * radius:
+            continue
         tested += 1
-        s = _entry(dx, dy, dz, nx, ny, nz, ax, ay, az, big_r, r, top, lo, hi)
+        hi = height[k]
+        s = _entry(dx, dy, dz, normal[k, 0], normal[k, 1], normal[k, 2], ax, ay, az, big_r,
+                   r, top, lo, hi)  # fmt: skip
         height[k] = min(hi, s)
     counts[1] += tested
-    counts[2] += screened
-    return sleep_lo, sleep_hi
 
 
 @njit(cache=True, nogil=True)
@@ -304,9 +321,10 @@ def _cut_instance(
     tip: np.ndarray, a: np.ndarray, sizes: np.ndarray, base: np.ndarray, normal: np.ndarray,
     height: np.ndarray, lo: float, reach: float, grid: np.ndarray, dims: np.ndarray,
     start: np.ndarray, columns: np.ndarray, screen: bool, counts: np.ndarray, moved: float,
-    wake: np.ndarray, cell_wake: np.ndarray,
+    wake: np.ndarray, cell_wake: np.ndarray, owner: np.ndarray, part: int, awake: np.ndarray,
 ) -> None:  # fmt: skip
-    """Cut every needle near one cutter instance; adds the needles screened (`_clearance`)
+    """Cut every needle near one cutter instance in the columns of ``part`` (``owner[ix *
+    ny + iy]``, `sweep_kernel`); adds the needles screened (`_clearance`)
     and the ray tests made (`_entry`) to ``counts[2]`` and ``counts[1]``.
 
     ``grid`` = (origin x, y, z, cell size); the needles are sorted by cell, cell c holding
@@ -337,6 +355,8 @@ def _cut_instance(
     for ix in range(lo_c[0], hi_c[0] + 1):
         for iy in range(lo_c[1], hi_c[1] + 1):
             column = ix * dims[1] + iy
+            if owner[column] != part:
+                continue
             z0, z1 = max(lo_c[2], columns[column, 0]), min(hi_c[2], columns[column, 1])
             for iz in range(z0, z1 + 1):
                 c = column * dims[2] + iz
@@ -349,12 +369,16 @@ def _cut_instance(
                     if gap > 0.0:
                         cell_wake[c, 0], cell_wake[c, 1] = moved - gap, moved + gap
                         continue
-                asleep = _cut_cell(
-                    start[c], start[c + 1], tip, a, sizes, base, normal, height, lo, radius,
-                    screen, counts, moved, wake,
-                )  # fmt: skip
                 if screen:
-                    cell_wake[c, 0], cell_wake[c, 1] = asleep
+                    cell_wake[c, 0], cell_wake[c, 1] = _cut_cell(
+                        start[c], start[c + 1], tip, a, sizes, base, normal, height, lo,
+                        counts, moved, wake, awake,
+                    )  # fmt: skip
+                else:
+                    _cut_cell_all(
+                        start[c], start[c + 1], tip, a, sizes, base, normal, height, lo,
+                        radius, counts,
+                    )  # fmt: skip
 
 
 @njit(cache=True, nogil=True)
@@ -401,12 +425,14 @@ def _moved(last: np.ndarray, t: np.ndarray, a: np.ndarray, arm: float) -> float:
 
 
 @njit(cache=True, nogil=True)
-def sweep_kernel(
+def _sweep_part(
     tip: np.ndarray, axis: np.ndarray, sizes: np.ndarray, rule: np.ndarray, base: np.ndarray,
     normal: np.ndarray, height: np.ndarray, lo: float, reach: float, grid: np.ndarray,
     dims: np.ndarray, start: np.ndarray, columns: np.ndarray, screen: bool,
+    owner: np.ndarray, part: int, wake: np.ndarray, cell_wake: np.ndarray,
 ) -> np.ndarray:  # fmt: skip
-    """Sweep the cutter through the poses (``tip``, ``axis``: (M, 3)) into ``height``.
+    """Sweep the cutter through the poses (``tip``, ``axis``: (M, 3)) into the ``height``
+    of the needles in the grid columns of ``part`` (`sweep_kernel`).
 
     Between poses i and i + 1 `_parts` instances are placed, the tip interpolated linearly
     and the axis normalised; an instance within the height tolerance (``rule[1]``, every
@@ -425,8 +451,7 @@ def sweep_kernel(
     block_a = np.empty((_BLOCK, 3))
     last = np.empty(6)  # the previous instance along the path: tip, axis
     counts = np.zeros(3, np.int64)
-    wake = np.zeros((base.shape[0], 2))
-    cell_wake = np.zeros((start.shape[0] - 1, 2))
+    awake = np.empty(max(1, np.max(start[1:] - start[:-1])), np.int64)  # _cut_cell's list
     block_p = np.empty(_BLOCK)
     motion = np.zeros(2)  # the running motion bound and its Kahan compensation
     m = tip.shape[0]
@@ -463,9 +488,43 @@ def sweep_kernel(
                     _cut_instance(
                         block_t[b], block_a[b], sizes, base, normal, height, lo, reach, grid,
                         dims, start, columns, screen, counts, block_p[b], wake, cell_wake,
+                        owner, part, awake,
                     )  # fmt: skip
                 filled = 0
     return counts
+
+
+@njit(cache=True, parallel=True)
+def sweep_kernel(
+    tip: np.ndarray, axis: np.ndarray, sizes: np.ndarray, rule: np.ndarray, base: np.ndarray,
+    normal: np.ndarray, height: np.ndarray, lo: float, reach: float, grid: np.ndarray,
+    dims: np.ndarray, start: np.ndarray, columns: np.ndarray, screen: bool,
+    owner: np.ndarray, parts: int,
+) -> np.ndarray:  # fmt: skip
+    """Sweep the cutter through the poses into ``height``, the grid's columns split into
+    ``parts`` partitions (``owner[ix * ny + iy]`` in 0 .. parts - 1), each swept by its own
+    thread (`_sweep_part`, numba's threads: NUMBA_NUM_THREADS). A needle's height is the
+    lowest of its entries, and every piece of the screen's bookkeeping (a needle's sleep,
+    a cell's) belongs to one needle or one cell: each partition places the same instances
+    in the same order and does to its cells exactly what one sweep of all of them does.
+    So the heights, and the ray tests and screens counted, do not depend on ``parts``.
+    Returns (instances, ray tests, screened)."""
+    wake = np.zeros((base.shape[0], 2))
+    cell_wake = np.zeros((start.shape[0] - 1, 2))
+    counts = np.zeros((parts, 3), np.int64)
+    for part in prange(parts):
+        done = _sweep_part(
+            tip, axis, sizes, rule, base, normal, height, lo, reach, grid, dims, start,
+            columns, screen, owner, part, wake, cell_wake,
+        )  # fmt: skip
+        for j in range(3):
+            counts[part, j] = done[j]
+    total = np.zeros(3, np.int64)
+    total[0] = counts[0, 0]  # every partition places the same instances
+    for part in range(parts):
+        total[1] += counts[part, 1]
+        total[2] += counts[part, 2]
+    return total
 
 
 @njit(cache=True, nogil=True, inline="always")

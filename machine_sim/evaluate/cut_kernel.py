@@ -23,6 +23,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -53,6 +54,8 @@ _CELL_FRACTION = 0.25
 # The index has at most this many cells per needle (a small cutter on a large part would
 # otherwise ask for a huge, nearly empty 3-D grid); the cell grows to keep to it.
 _CELLS_PER_NEEDLE = 8
+# The partitions of a parallel sweep are stripes of this many grid columns (`_owners`).
+_STRIPE_CELLS = 1
 
 
 def _frozen(values: ArrayLike, name: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
@@ -218,6 +221,15 @@ def _columns(dims: NDArray[np.int64], start: NDArray[np.int64]) -> NDArray[np.in
     return np.ascontiguousarray(np.stack([first, last], axis=1), dtype=np.int64)
 
 
+def _owners(dims: NDArray[np.int64], parts: int) -> NDArray[np.int64]:
+    """The partition of each (ix, iy) column of the grid: stripes `_STRIPE_CELLS` wide across
+    the longer of x and y, dealt out to the ``parts`` partitions in turn, so that each
+    partition holds about its share of any part of the surface a path covers."""
+    ix, iy = np.meshgrid(np.arange(dims[0]), np.arange(dims[1]), indexing="ij")
+    across = ix if dims[0] >= dims[1] else iy
+    return np.ascontiguousarray(((across // _STRIPE_CELLS) % parts).ravel(), dtype=np.int64)
+
+
 def _poses(tip_mm: ArrayLike, axis: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     tip = np.ascontiguousarray(tip_mm, dtype=float)
     a = np.ascontiguousarray(axis, dtype=float)
@@ -245,12 +257,18 @@ def sweep_needles(
     height_mm: NDArray[np.float64] | None = None,
     *,
     screen: bool = True,
+    threads: int | None = None,
 ) -> Sweep:
     """Sweep ``cutter`` through the M consecutive poses (``tip_mm``, unit ``axis``: (M, 3),
     workpiece frame) and cut the needles, sub-stepped by `sub_step_rule`;
     ``height_mm`` continues from an earlier window's heights (it is not changed).
     ``screen = False`` ray-tests every needle near each instance instead of screening
-    them first: the same heights, bit for bit, slower (the benchmark's baseline)."""
+    them first: the same heights, bit for bit, slower (the benchmark's baseline).
+
+    The needles are swept in ``threads`` partitions at once (default numba's thread count,
+    `numba.get_num_threads`: NUMBA_NUM_THREADS or `numba.set_num_threads`), stripes of the
+    index's columns dealt out in turn (`_owners`); the heights and the counts do not depend
+    on it (`_cut_ray.sweep_kernel`)."""
     tip, a = _poses(tip_mm, axis)
     rule = sub_step_rule(cutter, resolution_mm, height_tol_mm)
     height = needles.stock_height() if height_mm is None else np.array(height_mm, dtype=float)
@@ -265,9 +283,13 @@ def sweep_needles(
     grid, dims, start, order = _index(needles.base_mm, _CELL_FRACTION * (sizes[0] + reach))
     # the kernel walks each cell's needles in memory order: sorted copies, scattered back
     sorted_height = height[order]
+    parts = numba.get_num_threads() if threads is None else int(threads)
+    if parts < 1:
+        raise SurfaceError(f"cut: threads = {threads!r}: expected a whole number >= 1")
     counts = sweep_kernel(
         tip, a, sizes, rule, needles.base_mm[order], needles.normal[order], sorted_height,
         -needles.below_mm, reach, grid, dims, start, _columns(dims, start), screen,
+        _owners(dims, parts), parts,
     )  # fmt: skip
     height[order] = sorted_height
     return Sweep(height, int(counts[0]), int(counts[1]), int(counts[2]))
