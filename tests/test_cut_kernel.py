@@ -506,6 +506,15 @@ def test_parallel_sweep_is_the_serial_one_bit_for_bit(cutter: Cutter) -> None:
         sweep_needles(needles, tip, axis, cutter, 0.1, threads=0)
 
 
+def test_needle_normals_are_the_patch_normals_bit_for_bit() -> None:
+    """`needles_on_patch` takes the unit normals from the derivatives it already has: they
+    are `BezierPatch.normal`'s, bit for bit, on a rational patch (the convex cylinder)."""
+    patch = cylinder(20.0, 6.0, convex=True)
+    needles = needles_on_patch(patch, 0.2, 0.5, 0.5)
+    assert needles.uv is not None
+    np.testing.assert_array_equal(needles.normal, patch.normal(needles.uv[:, 0], needles.uv[:, 1]))
+
+
 def test_standing_still_is_one_instance() -> None:
     """A pass that stops for 500 servo samples (the same pose, then creeping by 1e-5 mm a
     sample) places the stop's instances once, the stop's creep within the height

@@ -149,7 +149,10 @@ def needles_on_patch(
         u0 + du * (np.arange(nu) + 0.5), v0 + dv * (np.arange(nv) + 0.5), indexing="ij"
     )
     base, r_u, r_v = patch.derivatives(uu.ravel(), vv.ravel())
-    normal = patch.normal(uu.ravel(), vv.ravel())
+    # `BezierPatch.normal` is this unit cross product, with its check of a collapsed edge,
+    # on the same derivatives evaluated a second time: the same bits from the ones at hand
+    # (0.55 s of CPU saved at 1.8 M needles).
+    normal = patch._unit_normal(r_u, r_v, (uu.ravel(), vv.ravel()))
     area = np.linalg.norm(np.cross(r_u, r_v), axis=-1) * du * dv
     uv = np.stack([uu.ravel(), vv.ravel()], axis=-1)
     return Needles(base, normal, area, above_mm, below_mm, (nu, nv), uv)
