@@ -459,6 +459,43 @@ def test_clearance_is_a_lower_bound_on_the_distance(cutter: Cutter) -> None:
 
 
 @pytest.mark.parametrize("cutter", CUTTERS, ids=lambda c: c.label)
+def test_support_below_is_the_cutter_s_reach(cutter: Cutter) -> None:
+    """The cells' separating planes rest on `_support_below`, the cutter's support function:
+    for 300 seeded directions m and a tilted axis it is the largest -m·(y - tip) over the
+    cutter's boundary (its profile sampled every ~1e-3 mm and 720 azimuths): never below a
+    sample, and above the best one by at most the sampling's second-order error."""
+    from machine_sim.evaluate._cut_ray import _support_below
+
+    rng = np.random.default_rng(5)
+    big_r, r, top = cutter.kernel_args()
+    c = big_r - r
+    axis = np.array([0.3, -0.2, 1.0])
+    axis /= np.linalg.norm(axis)
+    side = np.cross(axis, [1.0, 0.0, 0.0])
+    side /= np.linalg.norm(side)
+    other = np.cross(axis, side)
+    arc = np.linspace(-math.pi / 2, 0.0, 4000)
+    t = np.linspace(0.0, 1.0, 4000)
+    profile = np.concatenate([
+        np.stack([np.zeros_like(t), c * t], axis=1),  # the bottom
+        np.stack([r + r * np.sin(arc), c + r * np.cos(arc)], axis=1),  # the corner
+        np.stack([r + (top - r) * t, np.full_like(t, big_r)], axis=1),  # the flank
+        np.stack([np.full_like(t, top), big_r * t], axis=1),  # the top face
+    ])  # fmt: skip
+    phi = np.linspace(0.0, 2.0 * math.pi, 720, endpoint=False)
+    directions = rng.normal(size=(300, 3))
+    for m in directions / np.linalg.norm(directions, axis=1, keepdims=True):
+        mh, m_side, m_other = m @ axis, m @ side, m @ other  # y - tip = h a + rho (cos, sin)
+        best = np.max(
+            -mh * profile[:, :1]
+            - profile[:, 1:] * (m_side * np.cos(phi) + m_other * np.sin(phi))[None, :]
+        )
+        support = _support_below(*m, *axis, big_r, r, top)
+        assert support >= best - 1e-12
+        assert support <= best + big_r * (2.0 * math.pi / 720) ** 2 + top * 1e-6
+
+
+@pytest.mark.parametrize("cutter", CUTTERS, ids=lambda c: c.label)
 def test_screened_sweep_is_the_unscreened_one_bit_for_bit(cutter: Cutter) -> None:
     """A seeded wandering path with a turning axis over a convex cylinder: the screened
     sweep (sleeping needles, `_clearance`) leaves the heights of ray-testing every needle

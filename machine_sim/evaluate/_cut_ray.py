@@ -31,10 +31,15 @@ The sweep (`sweep_kernel`) does not ray-test every needle near every cutter inst
 `_clearance` bounds a needle segment's distance to the instance from below (the convexity
 of K again), and a needle that far away sleeps until the cutter can have moved that far
 (every cutter point moves at most |Δtip| + sqrt(L² + R²) |Δaxis| from one instance to the
-next, and the path coordinate sums that bound). The instances are cut in blocks of
-`_BLOCK`, each block backwards: a cutter advancing into the stock cuts each needle under
-its leading edge deeper at every instance, so the block's last instance is ray-tested first
-and the others then find the needle already below them (screened, not tested). A needle
+next, and the path coordinate sums that bound). A grid cell whose needles have all come out
+clear keeps a separating plane (a direction m and the largest m·p over its needle
+segments), and an instance whose support in -m (`_support_below`) stays beyond that plane
+skips the whole cell: that test is exact at every instance and sees the direction of the
+motion, so the cells behind and beside the cutter, which it leaves, stay skipped. The
+instances are cut in blocks of `_BLOCK`, each block backwards: a cutter advancing into the
+stock cuts each needle under its leading edge deeper at every instance, so the block's last
+instance is ray-tested first and the others then find the needle already below them
+(screened, not tested). A needle
 keeps the lowest of its entries, so neither the order nor the screen changes a height: the
 result is bit for bit that of testing every needle at every instance in order
 (tests/test_cut_kernel.py).
@@ -60,6 +65,9 @@ _NO_ENTRY = math.inf
 _SCREEN_MARGIN_MM = 1e-9
 # The sweep cuts its instances in blocks of this many, each block backwards (sweep_kernel).
 _BLOCK = 16
+# A cell's separating plane is set again at most once in this many cell sizes of the path
+# coordinate (`_cut_instance`): it scans all the cell's needles.
+_PLANE_HOLD = 0.5
 _HALF_DIAGONAL = 0.5 * math.sqrt(3.0) * (1.0 + 1e-12)  # of a unit cube, rounded up
 
 
@@ -247,12 +255,13 @@ def _cut_cell(
     k0: int, k1: int, tip: np.ndarray, a: np.ndarray, sizes: np.ndarray, base: np.ndarray,
     normal: np.ndarray, height: np.ndarray, lo: float, counts: np.ndarray, moved: float,
     wake: np.ndarray, awake: np.ndarray,
-) -> tuple[float, float]:  # fmt: skip
+) -> tuple[float, float, int]:  # fmt: skip
     """Cut needles k0 to k1 - 1 (one cell) by one instance, screened (`_cut_instance`);
     returns the interval of the path coordinate over which all of them sleep (empty: some
-    are awake). Three passes, each nearly free of branches: the needles awake are listed
-    in ``awake`` (scratch, at least k1 - k0 long), their clearances computed and their
-    sleeps set, and the ones that may meet the cutter ray-tested."""
+    are awake) and the number of needles ray-tested. Three passes, each nearly free of
+    branches: the needles awake are listed in ``awake`` (scratch, at least k1 - k0 long),
+    their clearances computed and their sleeps set, and the ones that may meet the cutter
+    ray-tested."""
     big_r, r, top = sizes[0], sizes[1], sizes[2]
     ax, ay, az = a[0], a[1], a[2]
     tx, ty, tz = tip[0], tip[1], tip[2]  # locals: the writes to height[] may alias arrays
@@ -288,7 +297,57 @@ def _cut_cell(
         height[k] = min(hi, s)
     counts[1] += near
     counts[2] += n
-    return sleep_lo, sleep_hi
+    return sleep_lo, sleep_hi, near
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _support_below(
+    mx: float, my: float, mz: float, ax: float, ay: float, az: float, big_r: float, r: float,
+    top: float,
+) -> float:  # fmt: skip
+    """max of -m·(y - tip) over the points y of the cutter (axis a, sizes R, r, L): how far
+    the cutter reaches from its tip against the unit direction m (its support function at
+    -m). With u = -m, u_a = u·a and u_p = sqrt(1 - u_a²) the weights of height and radius
+    in the meridian plane: for u_a >= 0 the top rim (L, R); for u_a < 0 the corner's point
+    (r, c) + r (u_a, u_p), whose value u_a r + u_p c + r is at least the flank's
+    (u_a r + u_p R) and the bottom's (u_p c). A ball (c = 0) gives its sphere's, a flat end
+    (r = 0) its bottom rim's."""
+    ua = -_dot(mx, my, mz, ax, ay, az)
+    up = math.sqrt(max(1.0 - ua * ua, 0.0))
+    return ua * top + up * big_r if ua >= 0.0 else ua * r + up * (big_r - r) + r
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _set_plane(
+    k0: int, k1: int, cx: float, cy: float, cz: float, ax: float, ay: float, az: float,
+    sizes: np.ndarray, base: np.ndarray, normal: np.ndarray, height: np.ndarray, lo: float,
+    plane: np.ndarray, c: int, moved: float,
+) -> None:  # fmt: skip
+    """A separating plane for cell c's needles (k0 to k1 - 1): the unit direction m from the
+    cell's centre (``cx, cy, cz`` from the tip) towards its nearest point of the instance
+    (the gradient of the distance in the meridian plane, as `_clearance`), and alpha, the
+    largest m·p over the cell's needle segments p = base + s n, s in [lo, height] (at an
+    end). ``plane[c]`` = (m, alpha, the path coordinate it was set at)."""
+    big_r, r, top = sizes[0], sizes[1], sizes[2]
+    h = _dot(cx, cy, cz, ax, ay, az)
+    qx, qy, qz = cx - h * ax, cy - h * ay, cz - h * az
+    rho = math.sqrt(_dot(qx, qy, qz, qx, qy, qz))
+    c_ = big_r - r
+    corner = (h < r) & (rho > c_)
+    eh = h - r if corner else min(h, 0.0) + max(h - top, 0.0)
+    er = rho - c_ if corner else max(rho - big_r, 0.0)
+    if eh * eh + er * er <= 0.0:
+        return  # the centre is inside the cutter's bounding profile: no direction
+    ratio = er / max(rho, 1e-300)
+    mx, my, mz = -(eh * ax + ratio * qx), -(eh * ay + ratio * qy), -(eh * az + ratio * qz)
+    size = math.sqrt(_dot(mx, my, mz, mx, my, mz))
+    mx, my, mz = mx / size, my / size, mz / size
+    alpha = -math.inf
+    for k in range(k0, k1):
+        mb = _dot(base[k, 0], base[k, 1], base[k, 2], mx, my, mz)
+        mn = _dot(normal[k, 0], normal[k, 1], normal[k, 2], mx, my, mz)
+        alpha = max(alpha, mb + max(height[k] * mn, lo * mn))
+    plane[c, 0], plane[c, 1], plane[c, 2], plane[c, 3], plane[c, 4] = mx, my, mz, alpha, moved
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -322,6 +381,7 @@ def _cut_instance(
     height: np.ndarray, lo: float, reach: float, grid: np.ndarray, dims: np.ndarray,
     start: np.ndarray, columns: np.ndarray, screen: bool, counts: np.ndarray, moved: float,
     wake: np.ndarray, cell_wake: np.ndarray, owner: np.ndarray, part: int, awake: np.ndarray,
+    plane: np.ndarray,
 ) -> None:  # fmt: skip
     """Cut every needle near one cutter instance in the columns of ``part`` (``owner[ix *
     ny + iy]``, `sweep_kernel`); adds the needles screened (`_clearance`)
@@ -340,11 +400,21 @@ def _cut_instance(
     cutter point moves more than |P' - P| between two instances), and the needle sleeps
     while P' is in ``wake[k]`` = (P - b, P + b), a cell while P' is in the intersection of
     its needles' intervals (``cell_wake``). A needle's segment only shortens meanwhile, so
-    the bound holds: the heights are those of testing every needle (``screen`` = False)."""
-    big_r, top = sizes[0], sizes[2]
+    the bound holds: the heights are those of testing every needle (``screen`` = False).
+
+    A cell also keeps a plane, ``plane[c]`` = (unit m, alpha, the path coordinate it was set
+    at; alpha = +inf: none): every point p of its needle segments has m·p <= alpha
+    (`_set_plane`, after an instance that ray-tested none of its needles, at most once in
+    `_PLANE_HOLD` cells of the path coordinate). Every point y of the instance has
+    m·y >= m·tip - `_support_below`, so where that exceeds alpha (by a rounding margin)
+    the plane separates the cell from the instance and the cell is skipped. The segments
+    only shorten, so alpha stays an upper bound."""
+    big_r, r, top = sizes[0], sizes[1], sizes[2]
     ax, ay, az = a[0], a[1], a[2]
     radius = big_r + reach
     cell = grid[3]
+    hold = _PLANE_HOLD * cell
+    margin = _SCREEN_MARGIN_MM * (1.0 + abs(tip[0]) + abs(tip[1]) + abs(tip[2]))
     lo_c = np.empty(3, np.int64)
     hi_c = np.empty(3, np.int64)
     for j in range(3):
@@ -369,11 +439,23 @@ def _cut_instance(
                     if gap > 0.0:
                         cell_wake[c, 0], cell_wake[c, 1] = moved - gap, moved + gap
                         continue
-                if screen:
-                    cell_wake[c, 0], cell_wake[c, 1] = _cut_cell(
+                if screen:  # the cell's separating plane (m, alpha) against the instance
+                    mx, my, mz = plane[c, 0], plane[c, 1], plane[c, 2]
+                    apart = _dot(mx, my, mz, tip[0], tip[1], tip[2]) - plane[c, 3]
+                    if apart - _support_below(mx, my, mz, ax, ay, az, big_r, r, top) > margin:
+                        continue
+                    sleep_lo, sleep_hi, near = _cut_cell(
                         start[c], start[c + 1], tip, a, sizes, base, normal, height, lo,
                         counts, moved, wake, awake,
                     )  # fmt: skip
+                    cell_wake[c, 0], cell_wake[c, 1] = sleep_lo, sleep_hi
+                    if near == 0 and abs(moved - plane[c, 4]) > hold:
+                        _set_plane(
+                            start[c], start[c + 1], grid[0] + (ix + 0.5) * cell - tip[0],
+                            grid[1] + (iy + 0.5) * cell - tip[1],
+                            grid[2] + (iz + 0.5) * cell - tip[2], ax, ay, az, sizes, base,
+                            normal, height, lo, plane, c, moved,
+                        )  # fmt: skip
                 else:
                     _cut_cell_all(
                         start[c], start[c + 1], tip, a, sizes, base, normal, height, lo,
@@ -429,7 +511,7 @@ def _sweep_part(
     tip: np.ndarray, axis: np.ndarray, sizes: np.ndarray, rule: np.ndarray, base: np.ndarray,
     normal: np.ndarray, height: np.ndarray, lo: float, reach: float, grid: np.ndarray,
     dims: np.ndarray, start: np.ndarray, columns: np.ndarray, screen: bool,
-    owner: np.ndarray, part: int, wake: np.ndarray, cell_wake: np.ndarray,
+    owner: np.ndarray, part: int, wake: np.ndarray, cell_wake: np.ndarray, plane: np.ndarray,
 ) -> np.ndarray:  # fmt: skip
     """Sweep the cutter through the poses (``tip``, ``axis``: (M, 3)) into the ``height``
     of the needles in the grid columns of ``part`` (`sweep_kernel`).
@@ -488,7 +570,7 @@ def _sweep_part(
                     _cut_instance(
                         block_t[b], block_a[b], sizes, base, normal, height, lo, reach, grid,
                         dims, start, columns, screen, counts, block_p[b], wake, cell_wake,
-                        owner, part, awake,
+                        owner, part, awake, plane,
                     )  # fmt: skip
                 filled = 0
     return counts
@@ -511,11 +593,14 @@ def sweep_kernel(
     Returns (instances, ray tests, screened)."""
     wake = np.zeros((base.shape[0], 2))
     cell_wake = np.zeros((start.shape[0] - 1, 2))
+    plane = np.zeros((start.shape[0] - 1, 5))  # no plane yet: alpha = +inf, set at -inf
+    plane[:, 3] = math.inf
+    plane[:, 4] = -math.inf
     counts = np.zeros((parts, 3), np.int64)
     for part in prange(parts):
         done = _sweep_part(
             tip, axis, sizes, rule, base, normal, height, lo, reach, grid, dims, start,
-            columns, screen, owner, part, wake, cell_wake,
+            columns, screen, owner, part, wake, cell_wake, plane,
         )  # fmt: skip
         for j in range(3):
             counts[part, j] = done[j]
