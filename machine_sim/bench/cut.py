@@ -36,6 +36,7 @@ thread (MuJoCo's servo loop), the cut uses every core numba is given.
 from __future__ import annotations
 
 import math
+import os
 import time
 import tomllib
 from dataclasses import dataclass
@@ -204,8 +205,9 @@ def run(quick: bool = False) -> int:
         print(
             f"  the same cut in 1 thread: {serial.wall_s:.2f} s wall, {serial.cpu_s:.2f} s CPU: "
             f"{serial.wall_s / run_wall:.3f} wall, {serial.cpu_s / run_cpu:.3f} CPU against "
-            f"the run; {threads} threads {serial.wall_s / final.wall_s:.2f}x faster (wall); "
-            f"heights and counts {'identical' if same_serial else 'DIFFER'}"
+            f"the run; wall speed-up of {threads} threads {serial.wall_s / final.wall_s:.2f}x "
+            f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores); heights "
+            f"and counts {'identical' if same_serial else 'DIFFER'}"
         )
     else:
         same_serial = True
