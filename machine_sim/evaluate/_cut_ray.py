@@ -31,10 +31,15 @@ The sweep (`sweep_kernel`) does not ray-test every needle near every cutter inst
 `_clearance` bounds a needle segment's distance to the instance from below (the convexity
 of K again), and a needle that far away sleeps until the cutter can have moved that far
 (every cutter point moves at most |Δtip| + sqrt(L² + R²) |Δaxis| from one instance to the
-next, and the path coordinate sums that bound). The instances are cut in blocks of
-`_BLOCK`, each block backwards: a cutter advancing into the stock cuts each needle under
-its leading edge deeper at every instance, so the block's last instance is ray-tested first
-and the others then find the needle already below them (screened, not tested). A needle
+next, and the path coordinate sums that bound). A grid cell whose needles have all come out
+clear keeps a separating plane (a direction m and the largest m·p over its needle
+segments), and an instance whose support in -m (`_support_below`) stays beyond that plane
+skips the whole cell: that test is exact at every instance and sees the direction of the
+motion, so the cells behind and beside the cutter, which it leaves, stay skipped. The
+instances are cut in blocks of `_BLOCK`, each block backwards: a cutter advancing into the
+stock cuts each needle under its leading edge deeper at every instance, so the block's last
+instance is ray-tested first and the others then find the needle already below them
+(screened, not tested). A needle
 keeps the lowest of its entries, so neither the order nor the screen changes a height: the
 result is bit for bit that of testing every needle at every instance in order
 (tests/test_cut_kernel.py).
@@ -49,7 +54,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 __all__ = ["needle_entries", "sweep_kernel"]
 
@@ -60,6 +65,9 @@ _NO_ENTRY = math.inf
 _SCREEN_MARGIN_MM = 1e-9
 # The sweep cuts its instances in blocks of this many, each block backwards (sweep_kernel).
 _BLOCK = 16
+# A cell's separating plane is set again at most once in this many cell sizes of the path
+# coordinate (`_cut_instance`): it scans all the cell's needles.
+_PLANE_HOLD = 0.5
 _HALF_DIAGONAL = 0.5 * math.sqrt(3.0) * (1.0 + 1e-12)  # of a unit cube, rounded up
 
 
@@ -172,7 +180,7 @@ def _entry_m(
     return s
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _clearance(
     dx: float, dy: float, dz: float, nx: float, ny: float, nz: float, ax: float, ay: float,
     az: float, big_r: float, r: float, top: float, lo: float, hi: float,
@@ -185,47 +193,30 @@ def _clearance(
     distance grows down the needle), else f >= f(hi) - f'(hi) (hi - lo). K is a solid of
     revolution, so f(hi) and its gradient come from the meridian plane (height h, radius
     rho) of p(hi): the distance to the profile region {0 <= h <= L, rho <= R, the corner
-    disc of centre (h, rho) = (r, c) and radius r below h = r}. `_SCREEN_MARGIN_MM` is
-    taken off for rounding."""
+    disc of centre (h, rho) = (r, c) and radius r below h = r}. That distance is one
+    formula, |(eh, er)| - sub: beside the corner (h < r, rho > c) the offset (h - r,
+    rho - c) from the corner's centre less its radius, elsewhere the offset to the rectangle
+    [0, L] x [0, R] (each part clamped to 0 inside it); its gradient in (h, rho) is
+    (eh, er) / |(eh, er)|, and along n (dh/ds = n·a, drho/ds = q·n / rho) the slope is
+    (eh n·a + er q·n / rho) / |(eh, er)|. Written without branches (selects), so that the
+    screen does not stall on mispredicted jumps. `_SCREEN_MARGIN_MM` is taken off for
+    rounding."""
     px, py, pz = dx + hi * nx, dy + hi * ny, dz + hi * nz
     h = _dot(px, py, pz, ax, ay, az)
     qx, qy, qz = px - h * ax, py - h * ay, pz - h * az
-    rho2 = _dot(qx, qy, qz, qx, qy, qz)
+    rho = math.sqrt(_dot(qx, qy, qz, qx, qy, qz))
     c = big_r - r
     nh = _dot(nx, ny, nz, ax, ay, az)
-    # dist and its slope along n, the slope as num / den (den > 0: one division, and
-    # only where the slope is positive and so used)
-    if rho2 <= c * c:  # under the flat bottom (or the ball's axis)
-        if h < 0.0:
-            dist, num = -h, -nh
-        elif h > top:
-            dist, num = h - top, nh
-        else:
-            return 0.0
-        den = 1.0
-    else:
-        rho = math.sqrt(rho2)
-        qn = _dot(qx, qy, qz, nx, ny, nz)
-        if h < r:  # beside the corner: the distance to its disc
-            eh, er = h - r, rho - c
-            e2 = eh * eh + er * er
-            if e2 <= r * r:
-                return 0.0
-            e = math.sqrt(e2)
-            dist, num, den = e - r, eh * nh * rho + er * qn, e * rho
-        elif h <= top:  # beside the flutes' cylinder
-            if rho <= big_r:
-                return 0.0
-            dist, num, den = rho - big_r, qn, rho
-        elif rho <= big_r:  # above the top face
-            dist, num, den = h - top, nh, 1.0
-        else:  # beyond the top rim
-            eh, er = h - top, rho - big_r
-            e = math.sqrt(eh * eh + er * er)
-            dist, num, den = e, eh * nh * rho + er * qn, e * rho
-    if num > 0.0:
-        dist -= num / den * (hi - lo)
-    return dist - _SCREEN_MARGIN_MM
+    qn = _dot(qx, qy, qz, nx, ny, nz)
+    corner = (h < r) & (rho > c)
+    eh = h - r if corner else min(h, 0.0) + max(h - top, 0.0)
+    er = rho - c if corner else max(rho - big_r, 0.0)
+    e = math.sqrt(eh * eh + er * er)
+    dist = e - r if corner else e
+    num = eh * nh * rho + er * qn
+    slope = max(num, 0.0) / max(e * rho, 1e-300)
+    gap = dist - slope * (hi - lo) - _SCREEN_MARGIN_MM
+    return gap if dist > 0.0 else 0.0
 
 
 @njit(cache=True, nogil=True)
@@ -262,41 +253,126 @@ def _segment_gap(
 @njit(cache=True, nogil=True, inline="always")
 def _cut_cell(
     k0: int, k1: int, tip: np.ndarray, a: np.ndarray, sizes: np.ndarray, base: np.ndarray,
-    normal: np.ndarray, height: np.ndarray, lo: float, radius: float, screen: bool,
-    counts: np.ndarray, moved: float, wake: np.ndarray,
-) -> tuple[float, float]:  # fmt: skip
-    """Cut needles k0 to k1 - 1 (one cell) by one instance (`_cut_instance`); returns the
-    interval of the path coordinate over which all of them sleep (empty: some are awake)."""
+    normal: np.ndarray, height: np.ndarray, lo: float, counts: np.ndarray, moved: float,
+    wake: np.ndarray, awake: np.ndarray,
+) -> tuple[float, float, int]:  # fmt: skip
+    """Cut needles k0 to k1 - 1 (one cell) by one instance, screened (`_cut_instance`);
+    returns the interval of the path coordinate over which all of them sleep (empty: some
+    are awake) and the number of needles ray-tested. Three passes, each nearly free of
+    branches: the needles awake are listed in ``awake`` (scratch, at least k1 - k0 long),
+    their clearances computed and their sleeps set, and the ones that may meet the cutter
+    ray-tested."""
     big_r, r, top = sizes[0], sizes[1], sizes[2]
     ax, ay, az = a[0], a[1], a[2]
     tx, ty, tz = tip[0], tip[1], tip[2]  # locals: the writes to height[] may alias arrays
     sleep_lo, sleep_hi = -math.inf, math.inf
-    screened, tested = 0, 0  # counted here, added to ``counts`` once
+    n = 0
     for k in range(k0, k1):
-        if screen and wake[k, 0] < moved < wake[k, 1]:
-            sleep_lo, sleep_hi = max(sleep_lo, wake[k, 0]), min(sleep_hi, wake[k, 1])
-            continue
+        w0, w1 = wake[k, 0], wake[k, 1]
+        asleep = (w0 < moved) & (moved < w1)
+        sleep_lo = max(sleep_lo, w0) if asleep else sleep_lo
+        sleep_hi = min(sleep_hi, w1) if asleep else sleep_hi
+        awake[n] = k
+        n += 0 if asleep else 1
+    near = 0
+    for j in range(n):
+        k = awake[j]
+        gap = _clearance(
+            base[k, 0] - tx, base[k, 1] - ty, base[k, 2] - tz, normal[k, 0], normal[k, 1],
+            normal[k, 2], ax, ay, az, big_r, r, top, lo, height[k],
+        )  # fmt: skip
+        sure = max(gap, 0.0)
+        w0, w1 = moved - sure, moved + sure
+        wake[k, 0], wake[k, 1] = w0, w1
+        sleep_lo, sleep_hi = max(sleep_lo, w0), min(sleep_hi, w1)
+        awake[near] = k
+        near += 0 if gap > 0.0 else 1
+    for j in range(near):
+        k = awake[j]
+        hi = height[k]
+        s = _entry(
+            base[k, 0] - tx, base[k, 1] - ty, base[k, 2] - tz, normal[k, 0], normal[k, 1],
+            normal[k, 2], ax, ay, az, big_r, r, top, lo, hi,
+        )  # fmt: skip
+        height[k] = min(hi, s)
+    counts[1] += near
+    counts[2] += n
+    return sleep_lo, sleep_hi, near
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _support_below(
+    mx: float, my: float, mz: float, ax: float, ay: float, az: float, big_r: float, r: float,
+    top: float,
+) -> float:  # fmt: skip
+    """max of -m·(y - tip) over the points y of the cutter (axis a, sizes R, r, L): how far
+    the cutter reaches from its tip against the unit direction m (its support function at
+    -m). With u = -m, u_a = u·a and u_p = sqrt(1 - u_a²) the weights of height and radius
+    in the meridian plane: for u_a >= 0 the top rim (L, R); for u_a < 0 the corner's point
+    (r, c) + r (u_a, u_p), whose value u_a r + u_p c + r is at least the flank's
+    (u_a r + u_p R) and the bottom's (u_p c). A ball (c = 0) gives its sphere's, a flat end
+    (r = 0) its bottom rim's."""
+    ua = -_dot(mx, my, mz, ax, ay, az)
+    up = math.sqrt(max(1.0 - ua * ua, 0.0))
+    return ua * top + up * big_r if ua >= 0.0 else ua * r + up * (big_r - r) + r
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _set_plane(
+    k0: int, k1: int, cx: float, cy: float, cz: float, ax: float, ay: float, az: float,
+    sizes: np.ndarray, base: np.ndarray, normal: np.ndarray, height: np.ndarray, lo: float,
+    plane: np.ndarray, c: int, moved: float,
+) -> None:  # fmt: skip
+    """A separating plane for cell c's needles (k0 to k1 - 1): the unit direction m from the
+    cell's centre (``cx, cy, cz`` from the tip) towards its nearest point of the instance
+    (the gradient of the distance in the meridian plane, as `_clearance`), and alpha, the
+    largest m·p over the cell's needle segments p = base + s n, s in [lo, height] (at an
+    end). ``plane[c]`` = (m, alpha, the path coordinate it was set at)."""
+    big_r, r, top = sizes[0], sizes[1], sizes[2]
+    h = _dot(cx, cy, cz, ax, ay, az)
+    qx, qy, qz = cx - h * ax, cy - h * ay, cz - h * az
+    rho = math.sqrt(_dot(qx, qy, qz, qx, qy, qz))
+    c_ = big_r - r
+    corner = (h < r) & (rho > c_)
+    eh = h - r if corner else min(h, 0.0) + max(h - top, 0.0)
+    er = rho - c_ if corner else max(rho - big_r, 0.0)
+    if eh * eh + er * er <= 0.0:
+        return  # the centre is inside the cutter's bounding profile: no direction
+    ratio = er / max(rho, 1e-300)
+    mx, my, mz = -(eh * ax + ratio * qx), -(eh * ay + ratio * qy), -(eh * az + ratio * qz)
+    size = math.sqrt(_dot(mx, my, mz, mx, my, mz))
+    mx, my, mz = mx / size, my / size, mz / size
+    alpha = -math.inf
+    for k in range(k0, k1):
+        mb = _dot(base[k, 0], base[k, 1], base[k, 2], mx, my, mz)
+        mn = _dot(normal[k, 0], normal[k, 1], normal[k, 2], mx, my, mz)
+        alpha = max(alpha, mb + max(height[k] * mn, lo * mn))
+    plane[c, 0], plane[c, 1], plane[c, 2], plane[c, 3], plane[c, 4] = mx, my, mz, alpha, moved
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _cut_cell_all(
+    k0: int, k1: int, tip: np.ndarray, a: np.ndarray, sizes: np.ndarray, base: np.ndarray,
+    normal: np.ndarray, height: np.ndarray, lo: float, radius: float, counts: np.ndarray,
+) -> None:  # fmt: skip
+    """Cut needles k0 to k1 - 1 (one cell) by one instance, unscreened: every needle whose
+    base is within ``radius`` of the axis segment is ray-tested (the baseline)."""
+    big_r, r, top = sizes[0], sizes[1], sizes[2]
+    ax, ay, az = a[0], a[1], a[2]
+    tx, ty, tz = tip[0], tip[1], tip[2]
+    tested = 0
+    for k in range(k0, k1):
         dx, dy, dz = base[k, 0] - tx, base[k, 1] - ty, base[k, 2] - tz
-        if not screen:  # quick reject: the base's distance to the axis segment
-            t = min(max(_dot(dx, dy, dz, ax, ay, az), 0.0), top)
-            ex, ey, ez = dx - t * ax, dy - t * ay, dz - t * az
-            if ex * ex + ey * ey + ez * ez > radius * radius:
-                continue
-        nx, ny, nz, hi = normal[k, 0], normal[k, 1], normal[k, 2], height[k]
-        if screen:  # the clearance bounds every needle's distance, near or far
-            screened += 1
-            gap = _clearance(dx, dy, dz, nx, ny, nz, ax, ay, az, big_r, r, top, lo, hi)
-            sure = max(gap, 0.0)
-            wake[k, 0], wake[k, 1] = moved - sure, moved + sure
-            sleep_lo, sleep_hi = max(sleep_lo, wake[k, 0]), min(sleep_hi, wake[k, 1])
-            if gap > 0.0:
-                continue
+        t = min(max(_dot(dx, dy, dz, ax, ay, az), 0.0), top)
+        ex, ey, ez = dx - t * ax, dy - t * ay, dz - t * az
+        if ex * ex + ey * ey + ez * ez > radius * radius:
+            continue
         tested += 1
-        s = _entry(dx, dy, dz, nx, ny, nz, ax, ay, az, big_r, r, top, lo, hi)
+        hi = height[k]
+        s = _entry(dx, dy, dz, normal[k, 0], normal[k, 1], normal[k, 2], ax, ay, az, big_r,
+                   r, top, lo, hi)  # fmt: skip
         height[k] = min(hi, s)
     counts[1] += tested
-    counts[2] += screened
-    return sleep_lo, sleep_hi
 
 
 @njit(cache=True, nogil=True)
@@ -304,9 +380,11 @@ def _cut_instance(
     tip: np.ndarray, a: np.ndarray, sizes: np.ndarray, base: np.ndarray, normal: np.ndarray,
     height: np.ndarray, lo: float, reach: float, grid: np.ndarray, dims: np.ndarray,
     start: np.ndarray, columns: np.ndarray, screen: bool, counts: np.ndarray, moved: float,
-    wake: np.ndarray, cell_wake: np.ndarray,
+    wake: np.ndarray, cell_wake: np.ndarray, owner: np.ndarray, part: int, awake: np.ndarray,
+    plane: np.ndarray,
 ) -> None:  # fmt: skip
-    """Cut every needle near one cutter instance; adds the needles screened (`_clearance`)
+    """Cut every needle near one cutter instance in the columns of ``part`` (``owner[ix *
+    ny + iy]``, `sweep_kernel`); adds the needles screened (`_clearance`)
     and the ray tests made (`_entry`) to ``counts[2]`` and ``counts[1]``.
 
     ``grid`` = (origin x, y, z, cell size); the needles are sorted by cell, cell c holding
@@ -322,11 +400,21 @@ def _cut_instance(
     cutter point moves more than |P' - P| between two instances), and the needle sleeps
     while P' is in ``wake[k]`` = (P - b, P + b), a cell while P' is in the intersection of
     its needles' intervals (``cell_wake``). A needle's segment only shortens meanwhile, so
-    the bound holds: the heights are those of testing every needle (``screen`` = False)."""
-    big_r, top = sizes[0], sizes[2]
+    the bound holds: the heights are those of testing every needle (``screen`` = False).
+
+    A cell also keeps a plane, ``plane[c]`` = (unit m, alpha, the path coordinate it was set
+    at; alpha = +inf: none): every point p of its needle segments has m·p <= alpha
+    (`_set_plane`, after an instance that ray-tested none of its needles, at most once in
+    `_PLANE_HOLD` cells of the path coordinate). Every point y of the instance has
+    m·y >= m·tip - `_support_below`, so where that exceeds alpha (by a rounding margin)
+    the plane separates the cell from the instance and the cell is skipped. The segments
+    only shorten, so alpha stays an upper bound."""
+    big_r, r, top = sizes[0], sizes[1], sizes[2]
     ax, ay, az = a[0], a[1], a[2]
     radius = big_r + reach
     cell = grid[3]
+    hold = _PLANE_HOLD * cell
+    margin = _SCREEN_MARGIN_MM * (1.0 + abs(tip[0]) + abs(tip[1]) + abs(tip[2]))
     lo_c = np.empty(3, np.int64)
     hi_c = np.empty(3, np.int64)
     for j in range(3):
@@ -337,6 +425,8 @@ def _cut_instance(
     for ix in range(lo_c[0], hi_c[0] + 1):
         for iy in range(lo_c[1], hi_c[1] + 1):
             column = ix * dims[1] + iy
+            if owner[column] != part:
+                continue
             z0, z1 = max(lo_c[2], columns[column, 0]), min(hi_c[2], columns[column, 1])
             for iz in range(z0, z1 + 1):
                 c = column * dims[2] + iz
@@ -349,12 +439,28 @@ def _cut_instance(
                     if gap > 0.0:
                         cell_wake[c, 0], cell_wake[c, 1] = moved - gap, moved + gap
                         continue
-                asleep = _cut_cell(
-                    start[c], start[c + 1], tip, a, sizes, base, normal, height, lo, radius,
-                    screen, counts, moved, wake,
-                )  # fmt: skip
-                if screen:
-                    cell_wake[c, 0], cell_wake[c, 1] = asleep
+                if screen:  # the cell's separating plane (m, alpha) against the instance
+                    mx, my, mz = plane[c, 0], plane[c, 1], plane[c, 2]
+                    apart = _dot(mx, my, mz, tip[0], tip[1], tip[2]) - plane[c, 3]
+                    if apart - _support_below(mx, my, mz, ax, ay, az, big_r, r, top) > margin:
+                        continue
+                    sleep_lo, sleep_hi, near = _cut_cell(
+                        start[c], start[c + 1], tip, a, sizes, base, normal, height, lo,
+                        counts, moved, wake, awake,
+                    )  # fmt: skip
+                    cell_wake[c, 0], cell_wake[c, 1] = sleep_lo, sleep_hi
+                    if near == 0 and abs(moved - plane[c, 4]) > hold:
+                        _set_plane(
+                            start[c], start[c + 1], grid[0] + (ix + 0.5) * cell - tip[0],
+                            grid[1] + (iy + 0.5) * cell - tip[1],
+                            grid[2] + (iz + 0.5) * cell - tip[2], ax, ay, az, sizes, base,
+                            normal, height, lo, plane, c, moved,
+                        )  # fmt: skip
+                else:
+                    _cut_cell_all(
+                        start[c], start[c + 1], tip, a, sizes, base, normal, height, lo,
+                        radius, counts,
+                    )  # fmt: skip
 
 
 @njit(cache=True, nogil=True)
@@ -401,12 +507,14 @@ def _moved(last: np.ndarray, t: np.ndarray, a: np.ndarray, arm: float) -> float:
 
 
 @njit(cache=True, nogil=True)
-def sweep_kernel(
+def _sweep_part(
     tip: np.ndarray, axis: np.ndarray, sizes: np.ndarray, rule: np.ndarray, base: np.ndarray,
     normal: np.ndarray, height: np.ndarray, lo: float, reach: float, grid: np.ndarray,
     dims: np.ndarray, start: np.ndarray, columns: np.ndarray, screen: bool,
+    owner: np.ndarray, part: int, wake: np.ndarray, cell_wake: np.ndarray, plane: np.ndarray,
 ) -> np.ndarray:  # fmt: skip
-    """Sweep the cutter through the poses (``tip``, ``axis``: (M, 3)) into ``height``.
+    """Sweep the cutter through the poses (``tip``, ``axis``: (M, 3)) into the ``height``
+    of the needles in the grid columns of ``part`` (`sweep_kernel`).
 
     Between poses i and i + 1 `_parts` instances are placed, the tip interpolated linearly
     and the axis normalised; an instance within the height tolerance (``rule[1]``, every
@@ -425,8 +533,7 @@ def sweep_kernel(
     block_a = np.empty((_BLOCK, 3))
     last = np.empty(6)  # the previous instance along the path: tip, axis
     counts = np.zeros(3, np.int64)
-    wake = np.zeros((base.shape[0], 2))
-    cell_wake = np.zeros((start.shape[0] - 1, 2))
+    awake = np.empty(max(1, np.max(start[1:] - start[:-1])), np.int64)  # _cut_cell's list
     block_p = np.empty(_BLOCK)
     motion = np.zeros(2)  # the running motion bound and its Kahan compensation
     m = tip.shape[0]
@@ -463,9 +570,46 @@ def sweep_kernel(
                     _cut_instance(
                         block_t[b], block_a[b], sizes, base, normal, height, lo, reach, grid,
                         dims, start, columns, screen, counts, block_p[b], wake, cell_wake,
+                        owner, part, awake, plane,
                     )  # fmt: skip
                 filled = 0
     return counts
+
+
+@njit(cache=True, parallel=True)
+def sweep_kernel(
+    tip: np.ndarray, axis: np.ndarray, sizes: np.ndarray, rule: np.ndarray, base: np.ndarray,
+    normal: np.ndarray, height: np.ndarray, lo: float, reach: float, grid: np.ndarray,
+    dims: np.ndarray, start: np.ndarray, columns: np.ndarray, screen: bool,
+    owner: np.ndarray, parts: int,
+) -> np.ndarray:  # fmt: skip
+    """Sweep the cutter through the poses into ``height``, the grid's columns split into
+    ``parts`` partitions (``owner[ix * ny + iy]`` in 0 .. parts - 1), each swept by its own
+    thread (`_sweep_part`, numba's threads: NUMBA_NUM_THREADS). A needle's height is the
+    lowest of its entries, and every piece of the screen's bookkeeping (a needle's sleep,
+    a cell's) belongs to one needle or one cell: each partition places the same instances
+    in the same order and does to its cells exactly what one sweep of all of them does.
+    So the heights, and the ray tests and screens counted, do not depend on ``parts``.
+    Returns (instances, ray tests, screened)."""
+    wake = np.zeros((base.shape[0], 2))
+    cell_wake = np.zeros((start.shape[0] - 1, 2))
+    plane = np.zeros((start.shape[0] - 1, 5))  # no plane yet: alpha = +inf, set at -inf
+    plane[:, 3] = math.inf
+    plane[:, 4] = -math.inf
+    counts = np.zeros((parts, 3), np.int64)
+    for part in prange(parts):
+        done = _sweep_part(
+            tip, axis, sizes, rule, base, normal, height, lo, reach, grid, dims, start,
+            columns, screen, owner, part, wake, cell_wake, plane,
+        )  # fmt: skip
+        for j in range(3):
+            counts[part, j] = done[j]
+    total = np.zeros(3, np.int64)
+    total[0] = counts[0, 0]  # every partition places the same instances
+    for part in range(parts):
+        total[1] += counts[part, 1]
+        total[2] += counts[part, 2]
+    return total
 
 
 @njit(cache=True, nogil=True, inline="always")
