@@ -33,7 +33,7 @@ import numpy as np
 from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_window
 from machine_sim.control.sensing import IDEAL, ServoSettings
 from machine_sim.control.servo import SERVO_MARGIN_CYCLES, SimResult, simulate
-from machine_sim.errors import MachineSimError
+from machine_sim.errors import MachineSimError, SimulationError
 from machine_sim.evaluate.error_split import split_errors
 from machine_sim.evaluate.metrics import CONTOUR_WINDOW_MM
 from machine_sim.evaluate.results import AxisSignal, ToolSignal
@@ -324,7 +324,7 @@ def follow_blocks(
     size = fs.window_cycles
     done = 0  # the run's samples before `done` have gone to the sinks
     waiting = 0  # windows produced since the last stretch went out
-    for produced in _produce(blocks, fs, buf):
+    for produced in _with_buffered_partial(_produce(blocks, fs, buf), buf):
         waiting += 1
         last = produced == n_run
         j = buf.complete()
@@ -353,6 +353,20 @@ def follow_blocks(
             keep_from = max(_context_start(arcs, end), end - _MAX_BACK_WINDOWS * size)
             buf.drop_before(buf.start + max(keep_from, 0))
     return n_run
+
+
+def _with_buffered_partial(produced: Iterator[int], buf: _Buffer) -> Iterator[int]:
+    """``produced``, with a stage's failure holding, as its partial result, the stage's
+    samples from the buffer's start (not the failing window's alone): what was computed is
+    kept (the samples the sinks already took are theirs)."""
+    try:
+        yield from produced
+    except SimulationError as exc:
+        if isinstance(exc.partial, AxisReferences) and buf.ref:
+            exc.partial = _cat_refs([*buf.ref, exc.partial])
+        elif isinstance(exc.partial, SimResult) and buf.sim:
+            exc.partial = _cat_sims([*buf.sim, exc.partial])
+        raise
 
 
 def _produce(blocks: Sequence[BlockCommand], fs: FollowSettings, buf: _Buffer) -> Iterator[int]:

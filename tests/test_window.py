@@ -179,3 +179,30 @@ def test_parquet_arrays_written_as_the_run_goes_are_the_whole_files(tmp_path: Pa
         tol = ATOL_MM * (max(1.0, arc_mm) if key == "lag_mm" else _scale(f".{key}", want, arc_mm))
         np.testing.assert_allclose(a[key], want, rtol=0.0, atol=tol, err_msg=key)
     assert read_metadata(streamed) == read_metadata(whole)
+
+
+def test_a_stage_failing_in_a_later_window_keeps_the_windows_before(monkeypatch) -> None:
+    """The servo simulation fails in its third window: the error's partial result holds the
+    simulated samples of the windows before it still in the buffer and the failing window's,
+    their times the run's."""
+    from machine_sim import window
+    from machine_sim.control.servo import SimResult
+    from machine_sim.errors import SimulationError
+
+    real, calls = window.simulate, []
+
+    def failing(*args, **kwargs):
+        sim = real(*args, **kwargs)
+        calls.append(len(sim))
+        if len(calls) == 3:
+            raise SimulationError("servo simulation: cycle 2500, axis X diverged", sim)
+        return sim
+
+    monkeypatch.setattr(window, "simulate", failing)
+    scenario = load_scenario(ROOT / "scenarios" / "fast_pass.toml")
+    with pytest.raises(SimulationError, match="cycle 2500") as info:
+        run_scenario(scenario, window_cycles=1000)
+    partial = info.value.partial
+    assert isinstance(partial, SimResult)
+    assert len(partial) > calls[-1]  # more than the failing window
+    assert partial.t_s[-1] == pytest.approx((sum(calls) - 1) * scenario.machine.servo_rate_hz**-1)
