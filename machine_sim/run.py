@@ -21,10 +21,10 @@ import numpy as np
 
 from g4 import G4Error
 from machine_sim._paths import MODEL_DIR
+from machine_sim.blocks import Progress, run_blocks
 from machine_sim.control.axis_path import AxisPieces, build_axis_pieces
 from machine_sim.control.feasibility import KINDS
 from machine_sim.control.feed import TimedPass, time_pass
-from machine_sim.control.links import link_move
 from machine_sim.control.pass_geometry import fine_per_piece
 from machine_sim.control.sensing import ServoSettings
 from machine_sim.control.servo_config import scenario_servo
@@ -56,7 +56,6 @@ from machine_sim.geometry.placement import part_rotation, place_patch
 from machine_sim.geometry.raster import raster_lines
 from machine_sim.geometry.surfaces import BezierPatch
 from machine_sim.geometry.toolpath import LineSet, Pieces, build_pieces, precision_poses
-from machine_sim.machine.kinematics import forward_kinematics
 from machine_sim.machine.model import Machine, load_machine
 from machine_sim.programs import (
     ProgramPath,
@@ -71,6 +70,7 @@ from machine_sim.programs.mode_blend import BEST_SPEED_TOLERANCE_MM, KEPT_REASON
 from machine_sim.programs.naive_cam import merge_runs
 from machine_sim.programs.program import PATH_MODE_UNSET, Program
 from machine_sim.programs.tooling import program_cutter
+from machine_sim.run_size import size_error
 from machine_sim.scenario import (
     ProgramSpec,
     Scenario,
@@ -78,7 +78,6 @@ from machine_sim.scenario import (
 )
 from machine_sim.window import (
     DEFAULT_WINDOW_CYCLES,
-    BlockCommand,
     FollowSettings,
     KeepSignals,
     SummarySink,
@@ -94,8 +93,6 @@ _MAX_PIECES_A_MOVE = 16
 _MAX_FINE_SAMPLES = 2**19
 
 __all__ = [
-    "KEPT_BYTES_PER_CYCLE",
-    "PLAN_BYTES_PER_CYCLE",
     "build_path",
     "model_path",
     "run_scenario",
@@ -103,34 +100,10 @@ __all__ = [
 ]
 
 PassPath = Pieces | AxisPieces | MotionPath | ProgramPath
-PathWithBlends = TypeVar("PathWithBlends", Pieces, ProgramPath)
-
-_PROGRESS_MIN_S = 10.0  # machine seconds: a shorter run shows no progress bar
-
-PLAN_BYTES_PER_CYCLE = 64
-"""What the feed timing holds per servo cycle of a run it plans (the path parameter at every
-sample and the planner's per-sample work), the bound on any run's length by memory."""
-KEPT_BYTES_PER_CYCLE = 1800
-"""What one servo cycle costs when every sample is kept (the result's ~90 float64 series and
-the copies the outputs make of them): for a recording, full-rate arrays, a plot, the cut or
-a standard test. A run that keeps only its report holds a window's worth."""
-_MEMORY_SHARE = 0.75  # of the machine's physical memory a run may plan to hold
-
-
-def memory_budget_bytes() -> float:
-    """The memory a run may plan to hold: `_MEMORY_SHARE` of this machine's physical memory."""
-    import os  # noqa: PLC0415
-
-    try:
-        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (ValueError, OSError, AttributeError):  # not a POSIX system: assume 8 GiB
-        total = 8 * 1024**3
-    return _MEMORY_SHARE * float(total)
-
-
 # The estimate samples each piece at this many points: the chord length it gives is a lower
 # bound of the arc length, so an estimate over the bound is certainly over it.
 _ESTIMATE_SAMPLES_PER_PIECE = 8
+PathWithBlends = TypeVar("PathWithBlends", Pieces, ProgramPath)
 
 
 @contextlib.contextmanager
@@ -370,31 +343,6 @@ def path_tolerance(spec: ProgramSpec, program: Program) -> tuple[np.ndarray, flo
     return tol, spec.path_axis_tolerance_deg
 
 
-def _size_error(
-    where: str, cycles: float, dt_s: float, keep_for: tuple[str, ...], advice: str
-) -> ScenarioError | None:
-    """The error for a run of at least ``cycles`` servo cycles that would not fit in memory
-    (None if it fits): its plan, and with ``keep_for`` (the outputs that need every sample)
-    every sample, against `memory_budget_bytes`."""
-    per_cycle = PLAN_BYTES_PER_CYCLE + (KEPT_BYTES_PER_CYCLE if keep_for else 0)
-    need, budget = cycles * per_cycle, memory_budget_bytes()
-    if need <= budget:
-        return None
-    hours = cycles * dt_s / 3600.0
-    held = f"keeping every sample for {', '.join(keep_for)}" if keep_for else "its plan"
-    drop = (
-        f"leave out {', '.join(keep_for)} (the report alone is kept in windows) or "
-        if keep_for
-        else ""
-    )
-    return ScenarioError(
-        f"{where}: at least {cycles:,.0f} servo cycles ({hours:,.1f} h of machine time); "
-        f"{held} needs about {need / 1024**3:,.1f} GiB, expected at most "
-        f"{budget / 1024**3:,.1f} GiB ({_MEMORY_SHARE:.0%} of this machine's memory): "
-        f"{drop}{advice}"
-    )
-
-
 def _check_size(scenario: Scenario, path: PassPath, keep_for: tuple[str, ...]) -> None:
     """Refuse, before any stage allocates, a run that would not fit in memory (`_size_error`):
     its servo cycles estimated from below, by the programmed time or the chord length at the
@@ -404,7 +352,7 @@ def _check_size(scenario: Scenario, path: PassPath, keep_for: tuple[str, ...]) -
     if isinstance(path, ProgramPath):
         seconds = programmed_time(path.poses).total_s
         where = f"[program] path = {scenario.program.path!r}: its F words ask for {seconds:,.0f} s"  # type: ignore[union-attr]
-        error = _size_error(where, seconds * ms.servo_rate_hz, dt_s, keep_for, "split the program")
+        error = size_error(where, seconds * ms.servo_rate_hz, dt_s, keep_for, "split the program")
     else:
         n = path.lines.n
         sigma = np.linspace(0.0, n, _ESTIMATE_SAMPLES_PER_PIECE * n + 1)
@@ -417,7 +365,7 @@ def _check_size(scenario: Scenario, path: PassPath, keep_for: tuple[str, ...]) -
             f"[machine] feed_mm_min = {ms.feed_mm_min:g}, servo_rate_hz = "
             f"{ms.servo_rate_hz:g}: the {length_mm:.1f} mm of cutting would take"
         )
-        error = _size_error(
+        error = size_error(
             where, cycles, dt_s, keep_for,
             "raise feed_mm_min, lower servo_rate_hz or cut fewer passes",
         )  # fmt: skip
@@ -488,7 +436,7 @@ def time_passes(
                 raise
         pole_prev = float(tp.q_end[machine.pole_axis])
         timed.append(tp)
-        error = _size_error(
+        error = size_error(
             f"the scheduled passes 0 to {line} take",
             sum(len(t.sigma) for t in timed), dt_s, keep_for,
             "the feed schedule slows far below [machine] feed_mm_min here (see the README's "
@@ -497,111 +445,6 @@ def time_passes(
         if error is not None:
             raise error.locate(scenario.path)
     return timed
-
-
-_PASS_FIELDS = {
-    "q": "q",
-    "qd": "qd",
-    "qdd": "qdd",
-    "tip": "tip_mm",
-    "tool_axis": "tool_axis",
-    "feed_mm_s": "feed_mm_s",
-    "limit_ratio": "limit_ratio",
-    "binding_axis": "binding_axis",
-    "binding_kind": "binding_kind",
-    "sigma": "sigma",
-}
-
-
-def _link_schedule(tip_mm: np.ndarray, dt_s: float) -> dict[str, np.ndarray]:
-    """The schedule series of a link move (ruckig's own time-optimal plan, not a schedule)."""
-    n = len(tip_mm)
-    step = np.linalg.norm(np.diff(tip_mm, axis=0), axis=1)
-    return {
-        "feed_mm_s": np.concatenate(([0.0], step / dt_s))[:n],
-        "limit_ratio": np.full(n, np.nan),
-        "binding_axis": np.full(n, -1),
-        "binding_kind": np.full(n, -1),
-        "sigma": np.full(n, np.nan),
-    }
-
-
-def _pass_take(
-    tp: TimedPass, index: int, path: PassPath
-) -> Callable[[int, int], dict[str, np.ndarray]]:
-    """Samples [a, b) of a timed pass as command series (`window.COMMAND_KEYS`): from its
-    compact plan where it has one (`TimedPass.window`), else sliced."""
-
-    def take(a: int, b: int) -> dict[str, np.ndarray]:
-        source = tp.window(a, b) if hasattr(tp, "window") else None
-        out = {
-            key: (getattr(source, name) if source is not None else getattr(tp, name)[a:b])
-            for key, name in _PASS_FIELDS.items()
-        }
-        n = len(out["q"])
-        out["cutting"] = (
-            np.asarray(path.cutting(out["sigma"]), dtype=bool)
-            if isinstance(path, ProgramPath)
-            else np.ones(n, dtype=bool)
-        )
-        out["pass_index"] = np.full(n, index)
-        return out
-
-    return take
-
-
-def _blocks(
-    scenario: Scenario, timed: list[TimedPass], machine: Machine, dt_s: float, path: PassPath
-) -> list[BlockCommand]:
-    """The passes joined by link moves into blocks (one block unless ``link = "separate"``)."""
-    blocks: list[BlockCommand] = []
-    block = BlockCommand()
-    for i, tp in enumerate(timed):
-        if i > 0 and scenario.machine.link == "separate":
-            blocks.append(block)
-            block = BlockCommand()
-        elif i > 0:
-            with _located(scenario.path, f"link move before pass {i}"):
-                q, qd, qdd = link_move(
-                    machine, timed[i - 1].q_end, tp.q_start, scenario.machine.retract_mm, dt_s
-                )
-            tip, tool_axis = forward_kinematics(machine, q)
-            n = len(q)
-            block.add_arrays(
-                {
-                    "q": q, "qd": qd, "qdd": qdd, "tip": tip, "tool_axis": tool_axis,
-                    **_link_schedule(tip, dt_s),
-                    "cutting": np.zeros(n, dtype=bool), "pass_index": np.full(n, -1),
-                }
-            )  # fmt: skip
-        block.add(len(tp.sigma), _pass_take(tp, i, path))
-    blocks.append(block)
-    return blocks
-
-
-class _Progress:
-    """One bar over the run's machine time, with the time done and an ETA (none when
-    disabled, or for a run shorter than `_PROGRESS_MIN_S`)."""
-
-    def __init__(self, total: int, dt_s: float, enabled: bool) -> None:
-        self.bar: Any = None
-        self.dt_s = dt_s
-        if enabled and total * dt_s >= _PROGRESS_MIN_S:
-            from tqdm import tqdm  # noqa: PLC0415  (only on a terminal)
-
-            self.bar = tqdm(
-                total=round(total * dt_s, 3), desc="machine time", unit="s", leave=False,
-                bar_format="{desc}: {n:.0f}/{total:.0f} s {bar} {elapsed}<{remaining}, {rate_fmt}",
-            )  # fmt: skip
-
-    def update(self, samples: int) -> None:
-        if self.bar is not None:
-            self.bar.n = round(samples * self.dt_s, 3)
-            self.bar.refresh()
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
 
 
 def _corner_blends(path: PassPath) -> dict[str, Any] | None:
@@ -771,7 +614,9 @@ def run_scenario(
     keep_for = _kept_for(scenario, cutter, keep_for)
     _check_size(scenario, path, keep_for)
     timed = time_passes(scenario, path, machine, dt_s, keep_for=keep_for)
-    blocks = _blocks(scenario, timed, machine, dt_s, path)
+    blocks = run_blocks(
+        scenario, timed, machine, dt_s, path, lambda where: _located(scenario.path, where)
+    )
     result_fields: dict[str, Any] = {
         "scenario": scenario.name,
         "method": path.label,
@@ -791,7 +636,7 @@ def run_scenario(
         window_cycles=window_cycles,
         errors=_window_errors(scenario, surface, machine, path),
     )
-    bar = _Progress(sum(b.n for b in blocks), dt_s, progress)
+    bar = Progress(sum(b.n for b in blocks), dt_s, progress)
     try:
         with _located(scenario.path, "[machine]"):
             n_samples = follow_blocks(blocks, follow, sinks.all, bar.update)

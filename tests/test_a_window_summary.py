@@ -150,15 +150,16 @@ def whole_run_parts(
 def _real_run(name: str) -> tuple[RunResult, dict[str, Any]]:
     """A scenario's result and what its report was made of (machine, passes, settings)."""
     seen: dict[str, Any] = {}
-    report = run_module._report
+    parts = run_module._whole_parts
+    scenario = load_scenario(SCENARIOS / f"{name}.toml")
 
-    def spy(scenario, result, machine, timed, path, settings):  # type: ignore[no-untyped-def]
+    def spy(result, timed, planner, machine, limits_scale, settings):  # type: ignore[no-untyped-def]
         seen.update(scenario=scenario, machine=machine, timed=timed, settings=settings)
-        return report(scenario, result, machine, timed, path, settings)
+        return parts(result, timed, planner, machine, limits_scale, settings)
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(run_module, "_report", spy)
-        result = run_module.run_scenario(load_scenario(SCENARIOS / f"{name}.toml"))
+        mp.setattr(run_module, "_whole_parts", spy)
+        result = run_module.run_scenario(scenario)
     return result, seen
 
 

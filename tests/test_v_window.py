@@ -218,7 +218,7 @@ def test_a_carry_can_be_used_again_and_pickled(machine) -> None:
 
 def _captured_servo_runs(monkeypatch, scenario: Path) -> list[tuple]:
     """The (machine, refs, settings, result) of each `simulate` call of a scenario's run."""
-    from machine_sim import run as run_module
+    from machine_sim import window as run_module
     from machine_sim.run import run_scenario
     from machine_sim.scenario import load_scenario
 

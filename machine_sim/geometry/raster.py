@@ -50,7 +50,7 @@ _ALONG = 513
 _CROSS = 513
 MAX_RASTER_POSES = 250_000
 """The most precision poses a raster may have (passes × poses a pass): a run far past what a
-run can hold in memory (`machine_sim.run.PLAN_BYTES_PER_CYCLE`) at any feed the machines
+run can hold in memory (`machine_sim.run_size.PLAN_BYTES_PER_CYCLE`) at any feed the machines
 reach."""
 
 

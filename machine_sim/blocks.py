@@ -1,0 +1,130 @@
+"""A run's blocks: the timed passes joined by their link moves into the commanded samples the
+servos follow without a restart (`window.BlockCommand`), and the run's progress bar."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from machine_sim.control.feed import TimedPass
+from machine_sim.control.links import link_move
+from machine_sim.machine.kinematics import forward_kinematics
+from machine_sim.machine.model import Machine
+from machine_sim.programs import ProgramPath
+from machine_sim.scenario import Scenario
+from machine_sim.window import BlockCommand
+
+__all__ = ["Progress", "run_blocks"]
+
+_PROGRESS_MIN_S = 10.0  # machine seconds: a shorter run shows no progress bar
+Located = Callable[[str], contextlib.AbstractContextManager[None]]
+
+_PASS_FIELDS = {
+    "q": "q",
+    "qd": "qd",
+    "qdd": "qdd",
+    "tip": "tip_mm",
+    "tool_axis": "tool_axis",
+    "feed_mm_s": "feed_mm_s",
+    "limit_ratio": "limit_ratio",
+    "binding_axis": "binding_axis",
+    "binding_kind": "binding_kind",
+    "sigma": "sigma",
+}
+
+
+def _link_schedule(tip_mm: np.ndarray, dt_s: float) -> dict[str, np.ndarray]:
+    """The schedule series of a link move (ruckig's own time-optimal plan, not a schedule)."""
+    n = len(tip_mm)
+    step = np.linalg.norm(np.diff(tip_mm, axis=0), axis=1)
+    return {
+        "feed_mm_s": np.concatenate(([0.0], step / dt_s))[:n],
+        "limit_ratio": np.full(n, np.nan),
+        "binding_axis": np.full(n, -1),
+        "binding_kind": np.full(n, -1),
+        "sigma": np.full(n, np.nan),
+    }
+
+
+def _pass_take(tp: TimedPass, index: int, path: Any) -> Callable[[int, int], dict[str, np.ndarray]]:
+    """Samples [a, b) of a timed pass as command series (`window.COMMAND_KEYS`): from its
+    compact plan where it has one (`TimedPass.window`), else sliced."""
+
+    def take(a: int, b: int) -> dict[str, np.ndarray]:
+        source = tp.window(a, b) if hasattr(tp, "window") else None
+        out = {
+            key: (getattr(source, name) if source is not None else getattr(tp, name)[a:b])
+            for key, name in _PASS_FIELDS.items()
+        }
+        n = len(out["q"])
+        out["cutting"] = (
+            np.asarray(path.cutting(out["sigma"]), dtype=bool)
+            if isinstance(path, ProgramPath)
+            else np.ones(n, dtype=bool)
+        )
+        out["pass_index"] = np.full(n, index)
+        return out
+
+    return take
+
+
+def run_blocks(
+    scenario: Scenario,
+    timed: list[TimedPass],
+    machine: Machine,
+    dt_s: float,
+    path: Any,
+    located: Located,
+) -> list[BlockCommand]:
+    """The passes joined by link moves into blocks (one block unless ``link = "separate"``)."""
+    blocks: list[BlockCommand] = []
+    block = BlockCommand()
+    for i, tp in enumerate(timed):
+        if i > 0 and scenario.machine.link == "separate":
+            blocks.append(block)
+            block = BlockCommand()
+        elif i > 0:
+            with located(f"link move before pass {i}"):
+                q, qd, qdd = link_move(
+                    machine, timed[i - 1].q_end, tp.q_start, scenario.machine.retract_mm, dt_s
+                )
+            tip, tool_axis = forward_kinematics(machine, q)
+            n = len(q)
+            block.add_arrays(
+                {
+                    "q": q, "qd": qd, "qdd": qdd, "tip": tip, "tool_axis": tool_axis,
+                    **_link_schedule(tip, dt_s),
+                    "cutting": np.zeros(n, dtype=bool), "pass_index": np.full(n, -1),
+                }
+            )  # fmt: skip
+        block.add(len(tp.sigma), _pass_take(tp, i, path))
+    blocks.append(block)
+    return blocks
+
+
+class Progress:
+    """One bar over the run's machine time, with the time done and an ETA (none when
+    disabled, or for a run shorter than `_PROGRESS_MIN_S`)."""
+
+    def __init__(self, total: int, dt_s: float, enabled: bool) -> None:
+        self.bar: Any = None
+        self.dt_s = dt_s
+        if enabled and total * dt_s >= _PROGRESS_MIN_S:
+            from tqdm import tqdm  # noqa: PLC0415  (only on a terminal)
+
+            self.bar = tqdm(
+                total=round(total * dt_s, 3), desc="machine time", unit="s", leave=False,
+                bar_format="{desc}: {n:.0f}/{total:.0f} s {bar} {elapsed}<{remaining}, {rate_fmt}",
+            )  # fmt: skip
+
+    def update(self, samples: int) -> None:
+        if self.bar is not None:
+            self.bar.n = round(samples * self.dt_s, 3)
+            self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
