@@ -16,6 +16,7 @@ import math
 import numpy as np
 import pytest
 from scipy.optimize import brentq
+from scipy.spatial import cKDTree
 
 from machine_sim.errors import SurfaceError
 from machine_sim.evaluate.cut_kernel import (
@@ -412,9 +413,9 @@ def profile_distance(h: np.ndarray, rho: np.ndarray, cutter: Cutter) -> np.ndarr
         np.stack([np.full_like(t, top), big_r * t], axis=1),  # the top face
         [[top, 0.0]],
     ])  # fmt: skip
-    gap = np.min(
-        np.hypot(h[:, None] - boundary[None, :, 0], rho[:, None] - boundary[None, :, 1]), 1
-    )
+    # The nearest boundary point by a k-d tree: the same nearest of the 4001 as comparing every
+    # pair (exact nearest-neighbour search), without the (N, 4001) table.
+    gap = cKDTree(boundary).query(np.stack([h, rho], axis=1), k=1)[0]
     with np.errstate(invalid="ignore"):
         inside = (h >= 0) & (h <= top) & (rho <= np.nan_to_num(cutter.profile_radius(h), nan=-1))
     return np.where(inside, 0.0, gap)
