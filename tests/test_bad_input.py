@@ -1,18 +1,22 @@
 """The bad-input corpus: every user mistake exits 2 with one line naming the file and the key.
 
-Each case writes its files into a fresh directory and runs the command line in a subprocess, as
-a user would. It must exit 2 within 10 s, print no traceback, and say in one line which file and
-which key (or option) is wrong.
+Each case writes its files into a fresh directory and runs the command line in a process of its
+own, as a user would (forked from one warmed interpreter, `cli_process`; one case is also run
+as a plain ``python -m`` subprocess and must answer the same). It must exit 2 within 10 s of
+its own time, print no traceback, and say in one line which file and which key (or option) is
+wrong.
 """
 
 from __future__ import annotations
 
 import subprocess
 import sys
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
+from cli_process import CliProcesses
 
 TIMEOUT_S = 10.0
 ROOT = Path(__file__).resolve().parents[1]
@@ -292,7 +296,15 @@ CASES = [
 ]
 
 
-def _run(case: Case, where: Path) -> subprocess.CompletedProcess[str]:
+@pytest.fixture(scope="module")
+def cli() -> Iterator[CliProcesses]:
+    """The command line run in forked children of one warmed interpreter (`cli_process`)."""
+    processes = CliProcesses()
+    yield processes
+    processes.close()
+
+
+def _write_files(case: Case, where: Path) -> None:
     for name, content in case.files.items():
         path = where / name
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -300,12 +312,22 @@ def _run(case: Case, where: Path) -> subprocess.CompletedProcess[str]:
             path.write_bytes(content)
         else:
             path.write_text(content, encoding="utf-8")
+
+
+def _run(case: Case, where: Path, cli: CliProcesses) -> subprocess.CompletedProcess[str]:
+    _write_files(case, where)
+    return cli.run(case.args, where, TIMEOUT_S)
+
+
+def _run_plain(case: Case, where: Path, timeout_s: float) -> subprocess.CompletedProcess[str]:
+    """The case in a fresh ``python -m machine_sim.cli`` subprocess."""
+    _write_files(case, where)
     return subprocess.run(
         [sys.executable, "-m", "machine_sim.cli", *case.args],
         cwd=where,
         capture_output=True,
         text=True,
-        timeout=TIMEOUT_S,
+        timeout=timeout_s,
         check=False,
     )
 
@@ -316,8 +338,10 @@ def test_the_corpus_is_large_and_its_ids_unique() -> None:
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
-def test_bad_input_exits_2_with_one_line_naming_file_and_key(case: Case, tmp_path: Path) -> None:
-    proc = _run(case, tmp_path)
+def test_bad_input_exits_2_with_one_line_naming_file_and_key(
+    case: Case, tmp_path: Path, cli: CliProcesses
+) -> None:
+    proc = _run(case, tmp_path, cli)
     assert "Traceback" not in proc.stderr, proc.stderr
     assert proc.returncode == 2, (proc.returncode, proc.stderr, proc.stdout[-500:])
     lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
