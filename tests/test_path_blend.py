@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 from utils import time_program_pass
 
 from machine_sim.machine.kinematics import forward_kinematics
@@ -73,14 +74,40 @@ def _deviations(path, tp, machine) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     for j in range(m):
         rows = np.flatnonzero(move == j)
         lo, hi = max(j - 1, 0) * _DENSE, min(j + 2, m) * _DENSE
-        a, b = dense[lo:hi], dense[lo + 1 : hi + 1]
-        ab = b - a
-        p = tip[rows, None, :]
-        t = np.clip(
-            np.sum((p - a) * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-30), 0, 1
-        )
-        gap[rows] = np.linalg.norm(p - (a + t[..., None] * ab), axis=-1).min(axis=1)
+        gap[rows] = _polyline_distance(tip[rows], dense[lo : hi + 1])
     return gap, np.degrees(np.arccos(cos)), sigma
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from points ``p`` (..., 3) to the segments ``a``-``b`` (..., 3)."""
+    ab = b - a
+    t = np.clip(np.sum((p - a) * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-30), 0, 1)
+    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
+
+
+_NEAR_VERTICES = 16
+
+
+def _polyline_distance(points: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """The least distance from each of ``points`` (N, 3) to the polyline through ``line``
+    (M, 3), exactly that of trying every segment: the segments at the point's 16 nearest
+    vertices (a k-d tree) are tried, and every other segment, both of whose ends are at least
+    the 16th vertex's distance d16 away, is at least d16 − (longest segment) / 2 away; where
+    that bound does not exceed the best found, the point tries every segment."""
+    a, b = line[:-1], line[1:]
+    n_seg = len(a)
+    if len(points) == 0:
+        return np.empty(0)
+    k = min(_NEAR_VERTICES, len(line))
+    d_k, vertex = cKDTree(line).query(points, k=k)
+    d_k, vertex = d_k.reshape(len(points), k), vertex.reshape(len(points), k)
+    seg = np.clip(np.concatenate([vertex - 1, vertex], axis=1), 0, n_seg - 1)
+    best = _segment_distance(points[:, None, :], a[seg], b[seg]).min(axis=1)
+    half = 0.5 * float(np.linalg.norm(b - a, axis=-1).max())
+    unsure = np.flatnonzero(~(d_k[:, -1] - half > best)) if k < len(line) else []
+    for i in unsure:
+        best[i] = _segment_distance(points[i], a, b).min()
+    return best
 
 
 def _gap(points: np.ndarray, corner: np.ndarray) -> float:
