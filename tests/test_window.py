@@ -103,12 +103,29 @@ def _assert_reports_equal(got: dict, want: dict, arc_mm: float) -> None:
             assert value == want_value, k
 
 
+# The report alone (kept online, no sample held) is compared on these; every scenario's
+# report-only run is the command line's of tests/test_run.py, gated on its [expect].
+REPORT_ONLY = ("programs/five_axis_demo_tcp.toml", "ballbar_xy_realistic.toml", "pole_pass.toml")
+
+
+def _without_cut(scenario):  # type: ignore[no-untyped-def]
+    """The scenario without its cut (nor the expectations on it): the cut is a function of
+    the kept arrays, which are compared; sweeping it twice would only double the test's
+    time."""
+    if not scenario.stock.cut or scenario.cutter() is None:
+        return scenario
+    stock = scenario.stock.model_copy(update={"cut": False})
+    cut_keys = {"max_gouge_mm": None, "max_excess_mm": None, "max_scallop_mm": None}
+    expect = scenario.expect.model_copy(update=cut_keys)
+    return scenario.model_copy(update={"stock": stock, "expect": expect})
+
+
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_every_scenario_in_windows_is_the_all_at_once_run(name: str) -> None:
     """In windows of `WINDOW` cycles, every array of the result and every figure of the
-    report equal the all-at-once run's (one window) within the stated tolerances; the
-    report alone, kept online with no sample held, equals it too."""
-    scenario = load_scenario(ROOT / "scenarios" / name)
+    report equal the all-at-once run's (one window) within the stated tolerances; for
+    `REPORT_ONLY`, the report alone, kept online with no sample held, equals it too."""
+    scenario = _without_cut(load_scenario(ROOT / "scenarios" / name))
     whole = run_scenario(scenario)
     windowed = run_scenario(scenario, window_cycles=WINDOW)
     a, b = _arrays(windowed), _arrays(whole)
@@ -126,8 +143,9 @@ def test_every_scenario_in_windows_is_the_all_at_once_run(name: str) -> None:
                 got, want, rtol=0.0, atol=ATOL_MM * _scale(key, want, arc_mm), err_msg=key
             )
     _assert_reports_equal(dict(windowed.report), dict(whole.report), arc_mm)
-    report_only = run_scenario(scenario, window_cycles=WINDOW, keep_for=())
-    _assert_reports_equal(dict(report_only.report), dict(whole.report), arc_mm)
+    if name in REPORT_ONLY:
+        report_only = run_scenario(scenario, window_cycles=WINDOW, keep_for=())
+        _assert_reports_equal(dict(report_only.report), dict(whole.report), arc_mm)
 
 
 def test_a_report_only_run_keeps_no_sample() -> None:
