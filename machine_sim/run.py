@@ -13,7 +13,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -21,15 +21,13 @@ import numpy as np
 
 from g4 import G4Error
 from machine_sim._paths import MODEL_DIR
+from machine_sim.blocks import Progress, run_blocks
 from machine_sim.control.axis_path import AxisPieces, build_axis_pieces
-from machine_sim.control.cascade import check_rates
 from machine_sim.control.feasibility import KINDS
 from machine_sim.control.feed import TimedPass, time_pass
-from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
-from machine_sim.control.links import link_move
 from machine_sim.control.pass_geometry import fine_per_piece
-from machine_sim.control.sensing import IDEAL, ServoSettings
-from machine_sim.control.servo import SimResult, simulate
+from machine_sim.control.sensing import ServoSettings
+from machine_sim.control.servo_config import scenario_servo
 from machine_sim.errors import (
     FileKeyError,
     InfeasibleScheduleError,
@@ -37,10 +35,7 @@ from machine_sim.errors import (
     ScenarioError,
     UnreachablePoseError,
 )
-from machine_sim.evaluate.circular_test import circular_test_of
-from machine_sim.evaluate.cone_frustum import cone_frustum_of
-from machine_sim.evaluate.error_split import split_errors
-from machine_sim.evaluate.r_test import r_test_of
+from machine_sim.evaluate.arrays import ParquetRows
 from machine_sim.evaluate.report import (
     axis_peaks,
     error_summary,
@@ -49,6 +44,11 @@ from machine_sim.evaluate.report import (
     servo_summary,
 )
 from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
+from machine_sim.evaluate.standard_figures import (
+    circular_test_figures,
+    cone_frustum_figures,
+    r_test_figures,
+)
 from machine_sim.geometry.corner_blend import NO_BLEND, RESOLVED_STEPS
 from machine_sim.geometry.cutter import Cutter
 from machine_sim.geometry.paper_motions import MotionPath, build_motion
@@ -56,9 +56,7 @@ from machine_sim.geometry.placement import part_rotation, place_patch
 from machine_sim.geometry.raster import raster_lines
 from machine_sim.geometry.surfaces import BezierPatch
 from machine_sim.geometry.toolpath import LineSet, Pieces, build_pieces, precision_poses
-from machine_sim.machine.kinematics import forward_kinematics
 from machine_sim.machine.model import Machine, load_machine
-from machine_sim.machine.servo_schema import ServoSpec
 from machine_sim.programs import (
     ProgramPath,
     e_axis_dev_deg,
@@ -72,12 +70,21 @@ from machine_sim.programs.mode_blend import BEST_SPEED_TOLERANCE_MM, KEPT_REASON
 from machine_sim.programs.naive_cam import merge_runs
 from machine_sim.programs.program import PATH_MODE_UNSET, Program
 from machine_sim.programs.tooling import program_cutter
+from machine_sim.run_size import size_error
 from machine_sim.scenario import (
-    CircularTestSpec,
-    ConeFrustumSpec,
     ProgramSpec,
     Scenario,
     program_file,
+)
+from machine_sim.window import (
+    DEFAULT_WINDOW_CYCLES,
+    FollowSettings,
+    KeepSignals,
+    SummarySink,
+    WindowSignals,
+    check_window_cycles,
+    follow_blocks,
+    window_errors,
 )
 
 # The most pieces a program's move is cut into for its blends to be resolved (`_subdivided`),
@@ -85,19 +92,18 @@ from machine_sim.scenario import (
 _MAX_PIECES_A_MOVE = 16
 _MAX_FINE_SAMPLES = 2**19
 
-__all__ = ["MAX_SERVO_CYCLES", "build_path", "model_path", "run_scenario", "time_passes"]
+__all__ = [
+    "build_path",
+    "model_path",
+    "run_scenario",
+    "time_passes",
+]
 
 PassPath = Pieces | AxisPieces | MotionPath | ProgramPath
-PathWithBlends = TypeVar("PathWithBlends", Pieces, ProgramPath)
-
-MAX_SERVO_CYCLES = 4_000_000
-"""The most servo cycles one run may plan: 66 minutes of machine time at 1 kHz. Each cycle
-holds about 90 float64 values in the result and a few hundred bytes more while the stages
-run, so the bound keeps a run within a few GiB; a run estimated above it is refused before
-any stage allocates."""
 # The estimate samples each piece at this many points: the chord length it gives is a lower
 # bound of the arc length, so an estimate over the bound is certainly over it.
 _ESTIMATE_SAMPLES_PER_PIECE = 8
+PathWithBlends = TypeVar("PathWithBlends", Pieces, ProgramPath)
 
 
 @contextlib.contextmanager
@@ -337,36 +343,34 @@ def path_tolerance(spec: ProgramSpec, program: Program) -> tuple[np.ndarray, flo
     return tol, spec.path_axis_tolerance_deg
 
 
-def _check_size(scenario: Scenario, path: PassPath) -> None:
-    """Refuse a run whose cutting alone would take more than `MAX_SERVO_CYCLES` at the
-    commanded feed, before any stage allocates per-cycle arrays."""
+def _check_size(scenario: Scenario, path: PassPath, keep_for: tuple[str, ...]) -> None:
+    """Refuse, before any stage allocates, a run that would not fit in memory (`_size_error`):
+    its servo cycles estimated from below, by the programmed time or the chord length at the
+    commanded feed."""
     ms = scenario.machine
+    dt_s = 1.0 / ms.servo_rate_hz
     if isinstance(path, ProgramPath):
         seconds = programmed_time(path.poses).total_s
-        cycles = seconds * ms.servo_rate_hz
-        if cycles > MAX_SERVO_CYCLES:
-            raise ScenarioError(
-                f"[program] path = {scenario.program.path!r}: its F words ask for "  # type: ignore[union-attr]
-                f"{seconds:,.0f} s, at least {cycles:,.0f} servo cycles at servo_rate_hz = "
-                f"{ms.servo_rate_hz:g}; expected at most {MAX_SERVO_CYCLES:,}: split the program",
-                context=(scenario.path,),
-            )
-        return
-    n = path.lines.n
-    sigma = np.linspace(0.0, n, _ESTIMATE_SAMPLES_PER_PIECE * n + 1)
-    length_mm = 0.0
-    for line in range(len(path.lines.along)):
-        tip = path.evaluate_line(line, sigma)[0]
-        length_mm += float(np.linalg.norm(np.diff(tip, axis=0), axis=1).sum())
-    cycles = length_mm / (ms.feed_mm_min / 60.0) * ms.servo_rate_hz
-    if cycles > MAX_SERVO_CYCLES:
-        raise ScenarioError(
-            f"[machine] feed_mm_min = {ms.feed_mm_min:g}, servo_rate_hz = {ms.servo_rate_hz:g}: "
-            f"the {length_mm:.1f} mm of cutting would take at least {cycles:,.0f} servo cycles "
-            f"(about {cycles * 1e3 / 1024**3:.1f} GiB); expected at most {MAX_SERVO_CYCLES:,}: "
-            "raise feed_mm_min, lower servo_rate_hz or cut fewer passes",
-            context=(scenario.path,),
+        where = f"[program] path = {scenario.program.path!r}: its F words ask for {seconds:,.0f} s"  # type: ignore[union-attr]
+        error = size_error(where, seconds * ms.servo_rate_hz, dt_s, keep_for, "split the program")
+    else:
+        n = path.lines.n
+        sigma = np.linspace(0.0, n, _ESTIMATE_SAMPLES_PER_PIECE * n + 1)
+        length_mm = 0.0
+        for line in range(len(path.lines.along)):
+            tip = path.evaluate_line(line, sigma)[0]
+            length_mm += float(np.linalg.norm(np.diff(tip, axis=0), axis=1).sum())
+        cycles = length_mm / (ms.feed_mm_min / 60.0) * ms.servo_rate_hz
+        where = (
+            f"[machine] feed_mm_min = {ms.feed_mm_min:g}, servo_rate_hz = "
+            f"{ms.servo_rate_hz:g}: the {length_mm:.1f} mm of cutting would take"
         )
+        error = size_error(
+            where, cycles, dt_s, keep_for,
+            "raise feed_mm_min, lower servo_rate_hz or cut fewer passes",
+        )  # fmt: skip
+    if error is not None:
+        raise error.locate(scenario.path)
 
 
 def _limits_scale(scenario: Scenario) -> tuple[float, float, float]:
@@ -382,7 +386,13 @@ def _smooth_joints(path: PassPath, line: int) -> np.ndarray | None:
 
 
 def time_passes(
-    scenario: Scenario, path: PassPath, machine: Machine, dt_s: float, *, lower_bound: bool = True
+    scenario: Scenario,
+    path: PassPath,
+    machine: Machine,
+    dt_s: float,
+    *,
+    lower_bound: bool = True,
+    keep_for: tuple[str, ...] = (),
 ) -> list[TimedPass]:
     """Each pass timed by feed (and scheduled), the pole axis continued from the pass before (with
     ``lower_bound`` false, without computing the lower bound: benchmarks time the plan)."""
@@ -424,229 +434,17 @@ def time_passes(
                     move = int(path.move_index(np.array([exc.sigma]))[0])
                     exc.locate(f"line {int(path.program.line[move])} (move {move})")
                 raise
-        pole_prev = float(tp.q[-1, machine.pole_axis])
+        pole_prev = float(tp.q_end[machine.pole_axis])
         timed.append(tp)
-        if sum(len(t.q) for t in timed) > MAX_SERVO_CYCLES:
-            raise ScenarioError(
-                f"the scheduled passes 0 to {line} already take more than {MAX_SERVO_CYCLES:,} "
-                "servo cycles: the feed schedule slows far below [machine] feed_mm_min here; "
-                "see the README's section on the pole",
-                context=(scenario.path,),
-            )
+        error = size_error(
+            f"the scheduled passes 0 to {line} take",
+            sum(len(t.sigma) for t in timed), dt_s, keep_for,
+            "the feed schedule slows far below [machine] feed_mm_min here (see the README's "
+            "section on the pole), or the program is longer than this machine can hold",
+        )  # fmt: skip
+        if error is not None:
+            raise error.locate(scenario.path)
     return timed
-
-
-@dataclass
-class _Block:
-    """Commanded samples that the servos follow without a restart."""
-
-    parts: dict[str, list[np.ndarray]] = field(default_factory=dict)
-
-    def add(self, pass_index: int, cutting: np.ndarray | None = None, **series: np.ndarray) -> None:
-        """Append a segment; ``pass_index`` −1 marks a link move (not cutting), and
-        ``cutting`` which samples of a pass cut (default all: a program's rapids do not)."""
-        n = len(series["q"])
-        cut = np.full(n, pass_index >= 0) if cutting is None else np.asarray(cutting, dtype=bool)
-        series = {**series, "cutting": cut}
-        series["pass_index"] = np.full(n, pass_index)
-        for key, values in series.items():
-            self.parts.setdefault(key, []).append(values)
-
-    def cat(self, key: str) -> np.ndarray:
-        return np.concatenate(self.parts[key])
-
-    def __len__(self) -> int:
-        return sum(len(q) for q in self.parts.get("q", []))
-
-
-_SCHEDULE_KEYS = ("feed_mm_s", "limit_ratio", "binding_axis", "binding_kind", "sigma")
-
-
-def _link_schedule(tip_mm: np.ndarray, dt_s: float) -> dict[str, np.ndarray]:
-    """The schedule series of a link move (ruckig's own time-optimal plan, not a schedule)."""
-    n = len(tip_mm)
-    step = np.linalg.norm(np.diff(tip_mm, axis=0), axis=1)
-    return {
-        "feed_mm_s": np.concatenate(([0.0], step / dt_s))[:n],
-        "limit_ratio": np.full(n, np.nan),
-        "binding_axis": np.full(n, -1),
-        "binding_kind": np.full(n, -1),
-        "sigma": np.full(n, np.nan),
-    }
-
-
-def _blocks(
-    scenario: Scenario, timed: list[TimedPass], machine: Machine, dt_s: float, path: PassPath
-) -> list[_Block]:
-    """The passes joined by link moves into blocks (one block unless ``link = "separate"``)."""
-    blocks: list[_Block] = []
-    block = _Block()
-    for i, tp in enumerate(timed):
-        if i > 0 and scenario.machine.link == "separate":
-            blocks.append(block)
-            block = _Block()
-        elif i > 0:
-            with _located(scenario.path, f"link move before pass {i}"):
-                q, qd, qdd = link_move(
-                    machine, timed[i - 1].q[-1], tp.q[0], scenario.machine.retract_mm, dt_s
-                )
-            tip, tool_axis = forward_kinematics(machine, q)
-            block.add(
-                -1, q=q, qd=qd, qdd=qdd, tip=tip, tool_axis=tool_axis, **_link_schedule(tip, dt_s)
-            )
-        block.add(
-            i,
-            cutting=path.cutting(tp.sigma) if isinstance(path, ProgramPath) else None,
-            q=tp.q,
-            qd=tp.qd,
-            qdd=tp.qdd,
-            tip=tp.tip_mm,
-            tool_axis=tp.tool_axis,
-            feed_mm_s=tp.feed_mm_s,
-            limit_ratio=tp.limit_ratio,
-            binding_axis=tp.binding_axis,
-            binding_kind=tp.binding_kind,
-            sigma=tp.sigma,
-        )
-    blocks.append(block)
-    return blocks
-
-
-class _Progress:
-    """A tqdm bar per stage over all servo cycles of the run (none when disabled)."""
-
-    def __init__(self, total: int, enabled: bool) -> None:
-        self.total, self.enabled = total, enabled
-        self.bars: dict[str, Any] = {}
-        self.base = 0
-
-    def callback(self, stage: str) -> Callable[[int, int], None] | None:
-        if not self.enabled:
-            return None
-        from tqdm import tqdm  # noqa: PLC0415  (only on a terminal)
-
-        bar = self.bars.get(stage)
-        if bar is None:
-            bar = tqdm(total=self.total, desc=stage, unit="cycle", unit_scale=True, leave=False)
-            self.bars[stage] = bar
-        base = self.base
-        step = max(1, self.total // 200)
-
-        def update(i: int, n: int) -> None:
-            if i % step == 0 or i == n - 1:
-                bar.n = base + i + 1
-                bar.refresh()
-
-        return update
-
-    def close(self) -> None:
-        for bar in self.bars.values():
-            bar.close()
-
-
-def servo_settings(spec: ServoSpec, machine: Machine, where: str) -> ServoSettings:
-    """``[servo]`` on ``machine``: per-axis tables named by the machine's axes, each with the
-    keys of its kind (linear ``_mm``, rotary ``_rev`` / ``_deg``)."""
-    resolution, limit = np.zeros(5), np.full(5, np.inf)
-    if spec.encoder_counts_per_mm is not None:
-        resolution[machine.is_linear] = 1.0 / spec.encoder_counts_per_mm
-    if spec.encoder_counts_per_rev is not None:
-        resolution[~machine.is_linear] = 2.0 * np.pi / spec.encoder_counts_per_rev
-    delay = np.full(5, spec.delay_cycles, dtype=int)
-    gain = np.full(5, spec.position_gain_per_s)
-    bandwidth = np.full(5, spec.velocity_bandwidth_hz)
-    corner = np.full(5, spec.velocity_integral_hz)
-    resonance, backlash = np.zeros(5), np.zeros(5)
-    for name, axis in spec.axes.items():
-        if name not in machine.axis_names:
-            raise FileKeyError(
-                where, f"[servo.axes.{name}]", name, f"an axis of {machine.name}: "
-                + ", ".join(machine.axis_names),
-            )  # fmt: skip
-        k = machine.axis_names.index(name)
-        linear = bool(machine.is_linear[k])
-        wrong = (
-            ("encoder_counts_per_rev", "following_error_limit_deg", "backlash_deg")
-            if linear
-            else ("encoder_counts_per_mm", "following_error_limit_mm", "backlash_mm")
-        )
-        for key in wrong:
-            if getattr(axis, key) is not None:
-                kind = "linear" if linear else "rotary"
-                raise FileKeyError(
-                    where, f"[servo.axes.{name}] {key}", getattr(axis, key),
-                    f"the {'_mm' if linear else '_rev / _deg'} keys of a {kind} axis",
-                )  # fmt: skip
-        counts = axis.encoder_counts_per_mm if linear else axis.encoder_counts_per_rev
-        if counts is not None:
-            resolution[k] = 1.0 / counts if linear else 2.0 * np.pi / counts
-        if axis.delay_cycles is not None:
-            delay[k] = axis.delay_cycles
-        bound = axis.following_error_limit_mm if linear else axis.following_error_limit_deg
-        if bound is not None:
-            limit[k] = bound if linear else np.radians(bound)
-        tuning = (gain, bandwidth, corner, resonance, backlash)
-        _cascade_axis(axis, k, linear, spec, where, name, tuning)
-    return ServoSettings(
-        resolution=resolution,
-        velocity_filter_hz=spec.velocity_filter_hz,
-        delay_cycles=delay,
-        inertia_error=spec.inertia_error,
-        friction_error=spec.friction_error,
-        gravity_feed_forward=spec.gravity_feed_forward,
-        following_error_limit=limit,
-        disturbance_n=np.asarray(spec.disturbance_n, dtype=float),
-        disturbance_hz=spec.disturbance_hz,
-        structure=spec.structure,
-        position_gain_per_s=gain,
-        velocity_bandwidth_hz=bandwidth,
-        velocity_integral_hz=corner,
-        current_bandwidth_hz=spec.current_bandwidth_hz,
-        velocity_feed_forward=_fraction(spec.velocity_feed_forward),
-        acceleration_feed_forward=_fraction(spec.acceleration_feed_forward),
-        friction_feed_forward=spec.friction_feed_forward,
-        resonance_hz=resonance,
-        resonance_damping_ratio=spec.resonance_damping_ratio,
-        backlash=backlash,
-    )
-
-
-def _cascade_axis(
-    axis: Any,
-    k: int,
-    linear: bool,
-    spec: ServoSpec,
-    where: str,
-    name: str,
-    into: tuple[np.ndarray, ...],
-) -> None:
-    """One ``[servo.axes.<name>]``'s cascade tuning and drive mechanics into column ``k`` of
-    ``into`` (gain, bandwidth, corner, resonance, backlash)."""
-    gain, bandwidth, corner, resonance, backlash = into
-    for values, key in (
-        (gain, "position_gain_per_s"),
-        (bandwidth, "velocity_bandwidth_hz"),
-        (corner, "velocity_integral_hz"),
-        (resonance, "resonance_hz"),
-    ):
-        if getattr(axis, key) is not None:
-            values[k] = getattr(axis, key)
-    gap = axis.backlash_mm if linear else axis.backlash_deg
-    if gap is not None:
-        backlash[k] = gap if linear else np.radians(gap)
-    if spec.structure != "cascade":
-        for key in ("resonance_hz", "backlash_mm", "backlash_deg"):
-            if getattr(axis, key) is not None:
-                raise FileKeyError(
-                    where, f"[servo.axes.{name}] {key}", getattr(axis, key),
-                    '[servo] structure = "cascade": the drive mechanics are the cascade\'s '
-                    "(the ideal servo drives a rigid axis)",
-                )  # fmt: skip
-
-
-def _fraction(value: float | None) -> np.ndarray | None:
-    """A feed-forward fraction of ``[servo]`` on every axis (None: the machine file's)."""
-    return None if value is None else np.full(5, float(value))
 
 
 def _corner_blends(path: PassPath) -> dict[str, Any] | None:
@@ -686,137 +484,37 @@ def _kept(reason: np.ndarray) -> dict[str, int]:
     return {str(r): int(np.sum(reason == r)) for r in KEPT_REASONS if r and np.any(reason == r)}
 
 
-def _servo_of(scenario: Scenario, machine: Machine) -> ServoSettings:
-    """The controller of a run: the scenario's ``[servo]`` over the machine file's (its
-    ``[servo]``, or the ``[servo_presets.<name>]`` the scenario's ``preset`` names)."""
-    base, preset = machine.servo_defaults, scenario.servo.preset
-    if preset is not None:
-        if preset not in machine.servo_presets:
-            names = ", ".join(f'"{k}"' for k in machine.servo_presets) or "none"
-            raise FileKeyError(
-                scenario.path, "[servo] preset", preset,
-                f"a preset of {machine.name}'s limits file ([servo_presets.<name>]): {names}",
-            )  # fmt: skip
-        base = machine.servo_presets[preset].over(machine.servo_defaults)
-    settings = servo_settings(scenario.servo.over(base), machine, scenario.path)
-    if settings.cascade:
-        try:
-            check_rates(machine, settings, float(machine.model.opt.timestep))
-        except MachineSimError as exc:
-            raise exc.locate(scenario.path) from None
-    return settings
-
-
-def _follow(
-    blocks: list[_Block],
-    machine: Machine,
-    dt_s: float,
-    limits_scale: tuple[float, float, float],
-    progress: bool,
-    settings: ServoSettings = IDEAL,
-) -> tuple[list[AxisReferences], list[SimResult]]:
-    """ruckig references and the servo simulation, block by block."""
-    refs_all: list[AxisReferences] = []
-    sims_all: list[SimResult] = []
-    bars = _Progress(sum(len(b) for b in blocks), progress)
-    try:
-        for b in blocks:
-            refs = jerk_limited_references(
-                machine,
-                b.cat("q"),
-                b.cat("qd"),
-                b.cat("qdd"),
-                dt_s,
-                limits_scale=np.array(limits_scale)[:, None],
-                progress=bars.callback("ruckig"),
-            )
-            sims_all.append(
-                simulate(machine, refs, dt_s, progress=bars.callback("mujoco"), settings=settings)
-            )
-            refs_all.append(refs)
-            bars.base += len(b)
-    finally:
-        bars.close()
-    return refs_all, sims_all
-
-
-def _signals(
-    blocks: list[_Block],
-    refs_all: list[AxisReferences],
-    sims_all: list[SimResult],
-    machine: Machine,
-    dt_s: float,
-) -> dict[str, Any]:
-    """The whole run's axis and tool signals on one timeline."""
-    cat = np.concatenate
-
-    def joined(key: str) -> np.ndarray:
-        return cat([b.cat(key) for b in blocks])
-
-    qdd_cmd = joined("qdd")
-    ref = AxisSignal(*(cat([getattr(r, k) for r in refs_all]) for k in ("q", "qd", "qdd", "jerk")))
-    q_sim, qd_sim, qdd_sim = (cat([getattr(s, k) for s in sims_all]) for k in ("q", "qd", "qdd"))
-    q_cmd = joined("q")
-    torque = cat([s.torque for s in sims_all])
-    return {
-        "drive_effort": torque / np.asarray(machine.force_max),
-        "saturated": cat([s.saturated for s in sims_all]),
-        "velocity_sensed": cat([s.qd_sensed for s in sims_all]),
-        "schedule": {k: joined(k) for k in _SCHEDULE_KEYS},
-        # The tool axis the commanded machine axes give: off the path's inside the pole cone.
-        "tool_axis_of_axes": forward_kinematics(machine, q_cmd)[1],
-        "cutting": joined("cutting"),
-        "pass_index": joined("pass_index"),
-        "axes_cmd": AxisSignal(q_cmd, joined("qd"), qdd_cmd, np.gradient(qdd_cmd, dt_s, axis=0)),
-        "axes_ref": ref,
-        "axes_sim": AxisSignal(q_sim, qd_sim, qdd_sim, np.gradient(qdd_sim, dt_s, axis=0)),
-        "tool_cmd": ToolSignal(joined("tip"), joined("tool_axis")),
-        "tool_ref": ToolSignal(*forward_kinematics(machine, ref.q)),
-        "tool_sim": ToolSignal(
-            cat([s.tool_tip_mm for s in sims_all]), cat([s.tool_axis for s in sims_all])
-        ),
-    }
-
-
-def _program_errors(path: ProgramPath, sig: dict[str, Any]) -> dict[str, np.ndarray]:
+def _program_errors(path: ProgramPath, cmd: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """A program's chord error and tool-axis deviation against what it programmed (NaN where
     the tool does not cut): not the interpolation error of a surface, and named so."""
-    cut = np.flatnonzero(sig["cutting"])
-    sigma = path.move_sigma(sig["schedule"]["sigma"][cut])
-    n = len(sig["cutting"])
+    cut = np.flatnonzero(cmd["cutting"])
+    sigma = path.move_sigma(cmd["sigma"][cut])
+    n = len(cmd["cutting"])
     chord, axis_dev = np.full(n, np.nan), np.full(n, np.nan)
-    chord[cut] = e_chord_mm(path.poses, sig["tool_cmd"].tip_mm[cut], sigma)
-    axis_dev[cut] = e_axis_dev_deg(path.poses, sig["tool_cmd"].tool_axis[cut], sigma)
+    chord[cut] = e_chord_mm(path.poses, cmd["tip"][cut], sigma)
+    axis_dev[cut] = e_axis_dev_deg(path.poses, cmd["tool_axis"][cut], sigma)
     return {"e_chord_mm": chord, "e_axis_dev_deg": axis_dev}
 
 
-def cone_frustum_figures(spec: ConeFrustumSpec, result: RunResult) -> dict[str, Any]:
-    """The cone frustum's figures of ``[cone_frustum]`` (the polar data left out)."""
-    figures = cone_frustum_of(result, spec)
-    if not figures:
-        raise ScenarioError(
-            f"[cone_frustum]: no cutting sample has its tip at the base's height z = "
-            f"{spec.centre_mm[2]:g} mm; expected the program's turn around the cone there"
-        )
-    del figures["theta_rad"], figures["deviation_mm"]
-    return {"half_angle_deg": spec.half_angle_deg, **figures}
+def _window_errors(
+    scenario: Scenario, surface: BezierPatch | None, machine: Machine, path: PassPath
+) -> Callable[[WindowSignals], dict[str, np.ndarray]]:
+    """The errors of a stretch of samples: the split (`split_errors`) and, for a program, its
+    chord error and tool-axis deviation."""
+    split = window_errors(
+        surface,
+        clamp=scenario.surface is not None and scenario.surface.clamp,
+        cutter=_contact_cutter(scenario),  # CL poses: the cutter's clearance, not the tip's
+        machine=machine,
+    )
 
+    def errors(w: WindowSignals) -> dict[str, np.ndarray]:
+        out = split(w)
+        if isinstance(path, ProgramPath):
+            out |= _program_errors(path, w.cmd)
+        return out
 
-def circular_test_figures(spec: CircularTestSpec, result: RunResult) -> dict[str, Any]:
-    """The ISO 230-4 figures of ``[circular_test]`` for each direction (the polar data left out:
-    `evaluate.circular_plot` recomputes it from the result)."""
-    runs = circular_test_of(result, spec)
-    if not runs:
-        raise ScenarioError(
-            f"[circular_test]: no sample of the command runs on the circle of radius "
-            f"{spec.radius_mm:g} mm about {list(spec.centre_mm)} in {spec.plane} at "
-            f"{spec.feed_mm_min:g} mm/min; expected the program's circle and feed"
-        )
-    figures = {
-        direction: {k: v for k, v in run.items() if k not in ("theta_rad", "dr_mm")}
-        for direction, run in runs.items()
-    }
-    return {"plane": spec.plane, "radius_mm": spec.radius_mm, **figures}
+    return errors
 
 
 def _pieces_a_line(scenario: Scenario, path: PassPath) -> int | None:
@@ -834,8 +532,12 @@ def _report(
     machine: Machine,
     timed: list[TimedPass],
     path: PassPath,
-    settings: ServoSettings,
+    n_samples: int,
+    parts: dict[str, Any],
 ) -> dict[str, Any]:
+    """The run's report; ``parts`` are its per-sample statistics (`_whole_parts`, or the
+    online summary's), ``result`` the run (its arrays only read by the standard tests and
+    the cut, which keep every sample)."""
     ms = scenario.machine
     report: dict[str, Any] = {
         "scenario": scenario.name,
@@ -846,15 +548,12 @@ def _report(
         "feed_scheduling": ms.feed_scheduling,
         "servo_rate_hz": ms.servo_rate_hz,
         "limits_scale": dict(zip(KINDS, _limits_scale(scenario), strict=True)),
-        "samples": len(result.t_s),
+        "samples": n_samples,
         "passes": len(timed),
-        "cycle_time_s": float(result.t_s[-1] + result.dt_s),
+        "cycle_time_s": float((n_samples - 1) * result.dt_s + result.dt_s),
         "cutting_time_s": float(sum(tp.cycle_time_s for tp in timed)),
         "cutting_time_unscheduled_s": float(sum(tp.cycle_time_unscheduled_s for tp in timed)),
-        "errors": error_summary(result),
-        "axes": axis_peaks(result, machine, _limits_scale(scenario)),
-        "feed": feed_summary(result, timed, scenario.machine.feed_planner, machine),
-        "servo": servo_summary(result, machine, settings),
+        **parts,
         "programmed_time_s": (
             programmed_time(path.poses).total_s if isinstance(path, ProgramPath) else None
         ),
@@ -870,15 +569,7 @@ def _report(
     if scenario.cone_frustum is not None:
         report["cone_frustum"] = cone_frustum_figures(scenario.cone_frustum, result)
     if scenario.r_test is not None:
-        figures = r_test_of(result, scenario.r_test)
-        if not figures["sweeps"]:
-            raise ScenarioError(
-                "[r_test]: no rotary axis sweeps in this run; expected a program or motion "
-                "that turns the rotary axes about the held point",
-                context=(scenario.path,),
-            )
-        del figures["deviation_mm"]
-        report["r_test"] = {"point_mm": list(scenario.r_test.point_mm), **figures}
+        report["r_test"] = r_test_figures(scenario.r_test, result, scenario.path)
     report["cut"] = result.cut.as_dict() if result.cut is not None else _no_cut(scenario, result)
     expect = scenario.expect.for_machine(machine.name)
     report["expectations"] = expectations(expect, report, scenario.path)
@@ -886,11 +577,25 @@ def _report(
 
 
 def run_scenario(
-    scenario: Scenario, *, progress: bool = False, machine: Machine | None = None
+    scenario: Scenario,
+    *,
+    progress: bool = False,
+    machine: Machine | None = None,
+    window_cycles: int = DEFAULT_WINDOW_CYCLES,
+    keep_for: tuple[str, ...] | None = None,
+    stream_arrays: Path | None = None,
 ) -> RunResult:
     """Run one scenario end to end and return everything it computed.
 
-    ``machine`` replaces the scenario's model (tests use it for a machine with other gains)."""
+    ``machine`` replaces the scenario's model (tests use it for a machine with other gains).
+    ``window_cycles``: the servo samples the stages after the feed timing take at a time
+    (`machine_sim.window`); the result does not depend on it beyond rounding.
+    ``keep_for``: the outputs that need every sample, named for the memory check (default:
+    this result's arrays); empty, the run keeps only its report (a long program: memory
+    bounded by the window) and the result's per-sample arrays are empty. A cut or a
+    standard test keeps every sample whatever it says. ``stream_arrays``: a .parquet file
+    to write every sample to as the run goes (`ParquetRows`), without keeping them."""
+    window_cycles = check_window_cycles(window_cycles, "window_cycles")
     ms = scenario.machine
     model_file = model_path(ms.model, scenario.path)
     if machine is None:
@@ -901,44 +606,47 @@ def run_scenario(
     if ms.pole_tolerance_deg is not None:
         machine = machine.with_pole_half_angle(np.radians(ms.pole_tolerance_deg))
     dt_s = 1.0 / ms.servo_rate_hz
-    settings = _servo_of(scenario, machine)  # before the path: a bad [servo] fails at once
+    settings = scenario_servo(scenario, machine)  # before the path: a bad [servo] fails at once
     path, surface, frames = build_path(scenario, machine)
     if isinstance(path, ProgramPath):
         machine = path.poses.machine  # holding the program's tool (G43 H)
-    _check_size(scenario, path)
     cutter = _cutter_of(scenario, surface, path)  # a [stock] too fine for memory fails here
-    timed = time_passes(scenario, path, machine, dt_s)
-    blocks = _blocks(scenario, timed, machine, dt_s, path)
-    with _located(scenario.path, "[machine]"):
-        refs_all, sims_all = _follow(
-            blocks, machine, dt_s, _limits_scale(scenario), progress, settings
-        )
-    sig = _signals(blocks, refs_all, sims_all, machine, dt_s)
-    errors = split_errors(
-        surface,
-        sig["cutting"],
-        sig["pass_index"],
-        sig["tool_cmd"],
-        sig["tool_ref"],
-        sig["tool_sim"],
-        tool_axis_of_axes=sig.pop("tool_axis_of_axes"),
-        clamp=scenario.surface is not None and scenario.surface.clamp,
-        cutter=_contact_cutter(scenario),  # CL poses: the cutter's clearance, not the tip's
+    keep_for = _kept_for(scenario, cutter, keep_for)
+    _check_size(scenario, path, keep_for)
+    timed = time_passes(scenario, path, machine, dt_s, keep_for=keep_for)
+    blocks = run_blocks(
+        scenario, timed, machine, dt_s, path, lambda where: _located(scenario.path, where)
     )
-    if isinstance(path, ProgramPath):
-        errors |= _program_errors(path, sig)
+    result_fields: dict[str, Any] = {
+        "scenario": scenario.name,
+        "method": path.label,
+        "dt_s": dt_s,
+        "surface": surface,
+        "precision_poses": frames,
+        "model_path": str(model_file),
+        "axis_names": machine.axis_names,
+        "tool_length_mm": machine.tool_length_mm,
+    }
+    sinks = _Sinks.of(keep_for, machine, result_fields, stream_arrays)
+    follow = FollowSettings(
+        machine,
+        dt_s,
+        np.array(_limits_scale(scenario))[:, None],
+        settings,
+        window_cycles=window_cycles,
+        errors=_window_errors(scenario, surface, machine, path),
+    )
+    bar = Progress(sum(b.n for b in blocks), dt_s, progress)
+    try:
+        with _located(scenario.path, "[machine]"):
+            n_samples = follow_blocks(blocks, follow, sinks.all, bar.update)
+    finally:
+        bar.close()
+        sinks.close()
+    keep, summary = sinks.keep, sinks.summary
+    sig, errors = keep.joined() if keep is not None else _no_signals()
     result = RunResult(
-        scenario=scenario.name,
-        method=path.label,
-        dt_s=dt_s,
-        t_s=np.arange(len(sig["cutting"])) * dt_s,
-        surface=surface,
-        precision_poses=frames,
-        errors=errors,
-        model_path=str(model_file),
-        axis_names=machine.axis_names,
-        tool_length_mm=machine.tool_length_mm,
-        **sig,
+        t_s=np.arange(len(sig["cutting"])) * dt_s, errors=errors, **result_fields, **sig
     )
     if cutter is not None:
         from machine_sim.evaluate.cut import cut_run  # noqa: PLC0415  (numba: on demand)
@@ -954,8 +662,92 @@ def run_scenario(
                 stages=stock.stages,
             )
         result = dataclasses.replace(result, cut=cut)
-    report = _report(scenario, result, machine, timed, path, settings)
+    if summary is not None:
+        parts = summary.parts(timed, ms.feed_planner, machine, _limits_scale(scenario), settings)
+    else:
+        parts = _whole_parts(
+            result, timed, ms.feed_planner, machine, _limits_scale(scenario), settings
+        )
+    report = _report(scenario, result, machine, timed, path, n_samples, parts)
     return dataclasses.replace(result, report=report)
+
+
+def _whole_parts(
+    result: RunResult,
+    timed: list[TimedPass],
+    planner: str,
+    machine: Machine,
+    limits_scale: tuple[float, float, float],
+    settings: ServoSettings,
+) -> dict[str, Any]:
+    """The report's per-sample statistics from the whole run's arrays."""
+    return {
+        "errors": error_summary(result),
+        "axes": axis_peaks(result, machine, limits_scale),
+        "feed": feed_summary(result, timed, planner, machine),
+        "servo": servo_summary(result, machine, settings),
+    }
+
+
+def _kept_for(
+    scenario: Scenario, cutter: Cutter | None, keep_for: tuple[str, ...] | None
+) -> tuple[str, ...]:
+    """What keeps every sample of the run: the outputs asked for, and the scenario's cut and
+    standard tests, which read the whole run."""
+    named = ("run_scenario's result",) if keep_for is None else tuple(keep_for)
+    sections = (
+        ("[stock] (the cut)", cutter is not None),
+        ("[circular_test]", scenario.circular_test is not None),
+        ("[cone_frustum]", scenario.cone_frustum is not None),
+        ("[r_test]", scenario.r_test is not None),
+    )
+    return named + tuple(name for name, present in sections if present)
+
+
+@dataclass
+class _Sinks:
+    """Where a run's finished stretches go: every sample kept (`KeepSignals`) when something
+    needs them, else the report's statistics online (`SummarySink`); and, with
+    ``stream_arrays``, the Parquet file written as it goes (`ParquetRows`)."""
+
+    keep: KeepSignals | None
+    summary: SummarySink | None
+    rows: ParquetRows | None
+
+    @classmethod
+    def of(
+        cls,
+        keep_for: tuple[str, ...],
+        machine: Machine,
+        fields: dict[str, Any],
+        stream_arrays: Path | None,
+    ) -> _Sinks:
+        force_max = np.asarray(machine.force_max, dtype=float)
+        keep = KeepSignals(force_max) if keep_for else None
+        summary = None if keep_for else SummarySink(machine, fields)
+        rows = None if stream_arrays is None else ParquetRows(stream_arrays, fields, force_max)
+        return cls(keep, summary, rows)
+
+    @property
+    def all(self) -> list[Any]:
+        return [s for s in (self.keep, self.summary, self.rows) if s is not None]
+
+    def close(self) -> None:
+        if self.rows is not None:
+            self.rows.close()
+
+
+def _no_signals() -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """The per-sample fields of a result that kept only its report: no samples."""
+    z3, z5 = np.zeros((0, 3)), np.zeros((0, 5))
+    axes = AxisSignal(z5, z5, z5, z5)
+    tool = ToolSignal(z3, z3)
+    sig = {
+        "cutting": np.zeros(0, dtype=bool), "pass_index": np.zeros(0, dtype=int),
+        "tool_cmd": tool, "tool_ref": tool, "tool_sim": tool,
+        "axes_cmd": axes, "axes_ref": axes, "axes_sim": axes,
+    }  # fmt: skip
+    return sig, {}
 
 
 def _run_cutter(scenario: Scenario, path: PassPath | None) -> Cutter | None:

@@ -16,6 +16,7 @@ import math
 import numpy as np
 import pytest
 from scipy.optimize import brentq
+from scipy.spatial import cKDTree
 
 from machine_sim.errors import SurfaceError
 from machine_sim.evaluate.cut_kernel import (
@@ -412,9 +413,9 @@ def profile_distance(h: np.ndarray, rho: np.ndarray, cutter: Cutter) -> np.ndarr
         np.stack([np.full_like(t, top), big_r * t], axis=1),  # the top face
         [[top, 0.0]],
     ])  # fmt: skip
-    gap = np.min(
-        np.hypot(h[:, None] - boundary[None, :, 0], rho[:, None] - boundary[None, :, 1]), 1
-    )
+    # The nearest boundary point by a k-d tree: the same nearest of the 4001 as comparing every
+    # pair (exact nearest-neighbour search), without the (N, 4001) table.
+    gap = cKDTree(boundary).query(np.stack([h, rho], axis=1), k=1)[0]
     with np.errstate(invalid="ignore"):
         inside = (h >= 0) & (h <= top) & (rho <= np.nan_to_num(cutter.profile_radius(h), nan=-1))
     return np.where(inside, 0.0, gap)
@@ -459,6 +460,43 @@ def test_clearance_is_a_lower_bound_on_the_distance(cutter: Cutter) -> None:
 
 
 @pytest.mark.parametrize("cutter", CUTTERS, ids=lambda c: c.label)
+def test_support_below_is_the_cutter_s_reach(cutter: Cutter) -> None:
+    """The cells' separating planes rest on `_support_below`, the cutter's support function:
+    for 300 seeded directions m and a tilted axis it is the largest -m·(y - tip) over the
+    cutter's boundary (its profile sampled every ~1e-3 mm and 720 azimuths): never below a
+    sample, and above the best one by at most the sampling's second-order error."""
+    from machine_sim.evaluate._cut_ray import _support_below
+
+    rng = np.random.default_rng(5)
+    big_r, r, top = cutter.kernel_args()
+    c = big_r - r
+    axis = np.array([0.3, -0.2, 1.0])
+    axis /= np.linalg.norm(axis)
+    side = np.cross(axis, [1.0, 0.0, 0.0])
+    side /= np.linalg.norm(side)
+    other = np.cross(axis, side)
+    arc = np.linspace(-math.pi / 2, 0.0, 4000)
+    t = np.linspace(0.0, 1.0, 4000)
+    profile = np.concatenate([
+        np.stack([np.zeros_like(t), c * t], axis=1),  # the bottom
+        np.stack([r + r * np.sin(arc), c + r * np.cos(arc)], axis=1),  # the corner
+        np.stack([r + (top - r) * t, np.full_like(t, big_r)], axis=1),  # the flank
+        np.stack([np.full_like(t, top), big_r * t], axis=1),  # the top face
+    ])  # fmt: skip
+    phi = np.linspace(0.0, 2.0 * math.pi, 720, endpoint=False)
+    directions = rng.normal(size=(300, 3))
+    for m in directions / np.linalg.norm(directions, axis=1, keepdims=True):
+        mh, m_side, m_other = m @ axis, m @ side, m @ other  # y - tip = h a + rho (cos, sin)
+        best = np.max(
+            -mh * profile[:, :1]
+            - profile[:, 1:] * (m_side * np.cos(phi) + m_other * np.sin(phi))[None, :]
+        )
+        support = _support_below(*m, *axis, big_r, r, top)
+        assert support >= best - 1e-12
+        assert support <= best + big_r * (2.0 * math.pi / 720) ** 2 + top * 1e-6
+
+
+@pytest.mark.parametrize("cutter", CUTTERS, ids=lambda c: c.label)
 def test_screened_sweep_is_the_unscreened_one_bit_for_bit(cutter: Cutter) -> None:
     """A seeded wandering path with a turning axis over a convex cylinder: the screened
     sweep (sleeping needles, `_clearance`) leaves the heights of ray-testing every needle
@@ -478,6 +516,41 @@ def test_screened_sweep_is_the_unscreened_one_bit_for_bit(cutter: Cutter) -> Non
     np.testing.assert_array_equal(screened.height_mm, every.height_mm)
     assert np.sum(every.height_mm < 0.5) > 500
     assert screened.ray_tests * 3 < every.ray_tests and every.screened == 0
+
+
+@pytest.mark.parametrize("cutter", CUTTERS, ids=lambda c: c.label)
+def test_parallel_sweep_is_the_serial_one_bit_for_bit(cutter: Cutter) -> None:
+    """The needles swept in 2, 3 and 7 partitions at once (`sweep_needles` ``threads``: the
+    index's column stripes dealt out in turn) leave the serial sweep's heights bit for bit,
+    and the same ray tests and screens: each needle's and each cell's bookkeeping is its
+    own. The same seeded wandering path as above, over a plane this time, with a dip that
+    gouges, so that heights below the surface are compared too."""
+    rng = np.random.default_rng(23)
+    needles = needles_on_patch(plane(0.0, 24.0, 0.0, 12.0), 0.1, 0.5, 1.0)
+    count = 600
+    x = 2.0 + np.cumsum(np.abs(rng.normal(scale=0.035, size=count)))
+    y = 6.0 + np.cumsum(rng.normal(scale=0.03, size=count))
+    axis = UP + rng.normal(scale=0.05, size=(count, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    dip = 0.05 * np.sin(np.linspace(0.0, 9.0, count))  # into the plane and out of it
+    tip = np.stack([x, y, -dip], axis=1)
+    serial = sweep_needles(needles, tip, axis, cutter, 0.1, threads=1)
+    assert np.sum(serial.height_mm < 0.0) > 100 and np.sum(serial.height_mm < 0.5) > 2000
+    for threads in (2, 3, 7):
+        parallel = sweep_needles(needles, tip, axis, cutter, 0.1, threads=threads)
+        np.testing.assert_array_equal(parallel.height_mm, serial.height_mm)
+        assert parallel[1:] == serial[1:]
+    with pytest.raises(SurfaceError, match="threads = 0"):
+        sweep_needles(needles, tip, axis, cutter, 0.1, threads=0)
+
+
+def test_needle_normals_are_the_patch_normals_bit_for_bit() -> None:
+    """`needles_on_patch` takes the unit normals from the derivatives it already has: they
+    are `BezierPatch.normal`'s, bit for bit, on a rational patch (the convex cylinder)."""
+    patch = cylinder(20.0, 6.0, convex=True)
+    needles = needles_on_patch(patch, 0.2, 0.5, 0.5)
+    assert needles.uv is not None
+    np.testing.assert_array_equal(needles.normal, patch.normal(needles.uv[:, 0], needles.uv[:, 1]))
 
 
 def test_standing_still_is_one_instance() -> None:

@@ -53,6 +53,15 @@ _FINE_MIN_PER_PASS = 512
 _STILL_RATE_MM = 1e-6
 # The share of each axis's jerk limit a joint's jumps may take in one cycle (module docstring).
 _JOINT_JERK_SHARE = 0.5
+# Fine samples the path function is evaluated at in one call: its own temporaries (~0.5 kB a
+# sample for a program's blended moves) then stay bounded, whatever the pass's length. The
+# path is a function of σ sample by sample, so the values are the same as in one call.
+_FINE_CHUNK_NODES = 1 << 15
+_TINY = 1e-12  # a third derivative below this (per unit σ³) puts no bound on the rate
+# Where two blends meet (λ = ½ each side of a short move) the path's third derivative flips
+# sign, and differences across the flip read it as nought: the jerk cap takes the largest
+# within this many fine nodes either side (the stencils of three differences reach three).
+_JERK_REACH = 4
 
 
 def fine_per_piece(n_pieces: int) -> int:
@@ -67,30 +76,27 @@ def fine_sigma(n_pieces: int) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class PassGeometry:
-    """The fine samples of one pass ``(M, …)``, all read-only.
+    """The fine samples of one pass ``(M, …)``, all read-only: what the planner reads of them.
 
-    ``q1``, ``q2``, ``q3`` are dq/dσ, d²q/dσ², d³q/dσ³ at each node and ``tip_rate_mm`` is
-    |d tip/dσ|; at a joint between pieces, the one-sided values of the piece after it (a stop
-    node takes none of them: the speed is zero there). ``s_mm`` is the tip's arc length.
-    ``stop_nodes`` are the node indices where the pass stops, its first and last included."""
+    ``q1``, ``q2`` are dq/dσ, d²q/dσ² at each node and ``tip_rate_mm`` is |d tip/dσ|; at a
+    joint between pieces, the one-sided values of the piece after it (a stop node takes none
+    of them: the speed is zero there). ``s_mm`` is the tip's arc length. ``stop_nodes`` are the
+    node indices where the pass stops, its first and last included. ``jerk_cap`` is the cap on
+    σ̇² (1/s²) from the path's own jerk (`sample_pass`), ∞ where none was asked for;
+    ``pole_clearance_rad`` the smallest angle between the tool axis and the pole."""
 
     sigma: np.ndarray
-    tip_mm: np.ndarray
-    tool_axis: np.ndarray
     q: np.ndarray
     s_mm: np.ndarray
     q1: np.ndarray
     q2: np.ndarray
-    q3: np.ndarray
     tip_rate_mm: np.ndarray
     stop_nodes: np.ndarray
-    # d³q/dσ³ of the motion at a constant tip speed r' σ̇ (`_jerk_at_feed`); q3 where the tip
-    # stands still.
-    q3_at_feed: np.ndarray
+    jerk_cap: np.ndarray
+    pole_clearance_rad: float
 
     def __post_init__(self) -> None:
-        names = ("sigma", "tip_mm", "tool_axis", "q", "s_mm", "q1", "q2", "q3", "tip_rate_mm")
-        freeze_fields(self, (*names, "q3_at_feed"))
+        freeze_fields(self, ("sigma", "q", "s_mm", "q1", "q2", "tip_rate_mm", "jerk_cap"))
         freeze_fields(self, ("stop_nodes",), None)
 
     @property
@@ -103,19 +109,19 @@ class PassGeometry:
 
 
 def _piece_derivatives(
-    sigma: np.ndarray,
     values: np.ndarray,
     n_pieces: int,
     order: int,
-    smooth_joints: np.ndarray | None = None,
+    smooth_joints: np.ndarray | None,
+    *,
+    f: int,
+    h: float,
 ) -> list[np.ndarray]:
     """d^k values / dσ^k ``(n, F + 1, c)`` within each piece, k = 1 … ``order``, from
-    second-order differences on the piece's uniform grid; ``values`` is ``(M, c)``. Across a
-    joint where ``smooth_joints`` (n − 1,) holds, the grid runs on into the next piece (module
-    docstring), and both pieces take the same values at the joint."""
-    f = fine_per_piece(n_pieces)
+    second-order differences on the piece's uniform grid of ``f`` steps of ``h``; ``values``
+    is ``(M, c)``. Across a joint where ``smooth_joints`` (n − 1,) holds, the grid runs on into
+    the next piece (module docstring), and both pieces take the same values at the joint."""
     d = np.stack([values[j * f : (j + 1) * f + 1] for j in range(n_pieces)])
-    h = float(sigma[1] - sigma[0])
     out = []
     for _ in range(order):
         d = np.gradient(d, h, axis=1, edge_order=2)
@@ -132,6 +138,91 @@ def _piece_derivatives(
             run = np.gradient(run, h, axis=0, edge_order=2)
             out[k][a:b] = np.stack([run[i * f : (i + 1) * f + 1] for i in range(b - a)])
     return out
+
+
+def _dilated(values: np.ndarray, reach: int) -> np.ndarray:
+    """The largest of ``values`` ``(M, c)`` within ``reach`` nodes either side of each."""
+    padded = np.pad(values, ((reach, reach), (0, 0)), mode="edge")
+    windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * reach + 1, axis=0)
+    return windows.max(axis=-1)
+
+
+def _pole_angle(machine: Machine, tool_axis: np.ndarray) -> np.ndarray:
+    """The angle ``(M,)`` between each tool axis ``(M, 3)`` and the pole (the direction of the
+    chain's first rotary factor)."""
+    chain = machine.chain
+    u1 = np.asarray(chain.direction[chain.rotary_factors[0]], dtype=float)
+    cos = np.abs(tool_axis @ u1)
+    sin = np.linalg.norm(np.cross(tool_axis, u1), axis=-1)
+    return np.arctan2(sin, cos)
+
+
+@dataclass
+class _Fine:
+    """The per-node arrays `sample_pass` fills a group of pieces at a time."""
+
+    q: np.ndarray
+    steps: np.ndarray  # |tip(k + 1) − tip(k)|
+    q1: np.ndarray
+    q2: np.ndarray
+    rate: np.ndarray
+    jerk_cap: np.ndarray
+    jumps: np.ndarray  # (2, n − 1, 5): q' and q'' across each joint
+    pole_rad: float = np.inf
+
+    @classmethod
+    def empty(cls, m: int, n_pieces: int, c: int) -> _Fine:
+        q1, q2, q = (np.empty((m, c)) for _ in range(3))
+        jumps = np.empty((2, max(n_pieces - 1, 0), c))
+        return cls(q, np.empty(m - 1), q1, q2, np.empty(m), np.full(m, np.inf), jumps)
+
+
+def _fill_group(
+    fine: _Fine,
+    values: tuple[np.ndarray, np.ndarray, np.ndarray],
+    pieces: tuple[int, int, int, int],
+    n_pieces: int,
+    smooth_joints: np.ndarray | None,
+    jerk: tuple[float, bool, np.ndarray] | None,
+    machine: Machine,
+) -> None:
+    """One group of pieces ``[j0, j1)``, given the tip, tool axis and axis values of pieces
+    ``[a, b)`` (one of margin either side): a difference reaches three nodes (three
+    applications of a 3-point stencil), a piece has at least 32, so the group's own nodes take
+    the whole pass's values."""
+    j0, j1, a, b = pieces
+    tip, tool_axis, q = values
+    f, m = fine_per_piece(n_pieces), len(fine.rate)
+    h = float(fine_sigma(n_pieces)[1])
+    sj = None if smooth_joints is None else np.asarray(smooth_joints)[a : b - 1]
+    own = slice((j0 - a) * f, (j1 - a) * f + (1 if j1 == n_pieces else 0))  # in the group
+    out = slice(j0 * f, j0 * f + own.stop - own.start)  # in the pass
+    fine.q[out] = q[own]
+    last = min(out.stop, m - 1)  # the steps from the group's own nodes
+    fine.steps[out.start : last] = np.linalg.norm(
+        np.diff(tip[own.start : own.start + last - out.start + 1], axis=0), axis=1
+    )
+    fine.pole_rad = min(fine.pole_rad, float(_pole_angle(machine, tool_axis[own]).min()))
+    p = _piece_derivatives(q, b - a, 3, sj, f=f, h=h)
+    joints = np.arange(j0, min(j1, n_pieces - 1)) - a  # between piece j and j + 1
+    for k in range(2):
+        fine.jumps[k][joints + a] = p[k][joints + 1, 0] - p[k][joints, -1]
+    q_nodes = [_nodes(d) for d in p]  # the group's nodes, margin included
+    del p
+    fine.q1[out], fine.q2[out] = q_nodes[0][own], q_nodes[1][own]
+    r = _piece_derivatives(tip, b - a, 3, sj, f=f, h=h)
+    fine.rate[out] = _nodes(np.linalg.norm(r[0], axis=-1))[own]
+    if jerk is None:
+        return
+    gamma, at_feed, j_max = jerk
+    if at_feed:
+        r_nodes = [_nodes(d) for d in r]
+        q3 = _dilated(np.abs(_jerk_at_feed(*q_nodes, *r_nodes)), _JERK_REACH)
+    else:
+        q3 = np.abs(q_nodes[2])
+    with np.errstate(divide="ignore"):
+        x_j = (gamma * j_max / np.maximum(q3[own], _TINY)) ** (2.0 / 3.0)
+    fine.jerk_cap[out] = x_j.min(axis=1)
 
 
 def _nodes(per_piece: np.ndarray) -> np.ndarray:
@@ -162,31 +253,55 @@ def sample_pass(
     dt_s: float,
     smooth_joints: np.ndarray | None = None,
     stop_joints: np.ndarray | None = None,
+    jerk_cap: tuple[float, bool] | None = None,
 ) -> PassGeometry:
     """The fine samples of a pass, its derivatives and its stops (module docstring).
     ``feed_mm_s`` is one feed, or one per node of `fine_sigma` (a program's F per move);
     ``smooth_joints`` (n − 1,), optional, the joints across which the path is C²;
     ``stop_joints`` (n − 1,), optional, joints the pass stops at whatever its shape there (a
-    program's move ending under G61.1)."""
+    program's move ending under G61.1). ``jerk_cap`` (γ, at_feed), optional: the cap on σ̇²
+    from |q'''_k| σ̇³ ≤ γ J_k (``j_max``), of q''' in σ or, with at_feed, of the motion at a
+    constant tip speed (`_jerk_at_feed`, the largest within `_JERK_REACH` nodes).
+
+    A group of pieces at a time (`_FINE_CHUNK_NODES` nodes): a path that gives axis values is
+    evaluated group by group, and only what the planner reads is kept (19 values a node); a
+    path solved by inverse kinematics is evaluated whole (continuity), then differenced by
+    groups. The values are those of the whole pass at once."""
     sigma = fine_sigma(n_pieces)
     f = fine_per_piece(n_pieces)
-    tip, tool_axis, q = path(sigma)
-    if q is None:
+    whole = None
+    if path(sigma[:1])[2] is None:
+        tip, tool_axis, _ = _evaluate(path, sigma)
         q = inverse_kinematics_path(
             machine, tip, tool_axis, pole_start_rad=pole_start_rad, path_parameter=sigma
         )
-    s = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(tip, axis=0), axis=1))))
+        whole = (tip, tool_axis, q)
+    fine = _Fine.empty(len(sigma), n_pieces, 5)
+    jerk = None if jerk_cap is None else (jerk_cap[0], jerk_cap[1], np.asarray(j_max))
+    group = max(1, _FINE_CHUNK_NODES // f)
+    for j0 in range(0, n_pieces, group):
+        j1 = min(j0 + group, n_pieces)
+        a, b = max(j0 - 1, 0), min(j1 + 1, n_pieces)
+        nodes = slice(a * f, b * f + 1)
+        if whole is None:
+            values = path(sigma[nodes])
+        else:
+            values = (whole[0][nodes], whole[1][nodes], whole[2][nodes])
+        if values[2] is None:
+            raise ScenarioError("the pass's path gave axis values for some samples only")
+        fine_values = (values[0], values[1], values[2])
+        _fill_group(fine, fine_values, (j0, j1, a, b), n_pieces, smooth_joints, jerk, machine)
+    del whole
+    s = np.concatenate(([0.0], np.cumsum(fine.steps)))
     if s[-1] <= 0:
         raise ScenarioError(
             "feed timing: the tool tip does not move in this pass (zero length); a pure "
             "reorientation about the tip cannot be timed by tip feed: give it a translation"
         )
-    p1, p2, p3 = _piece_derivatives(sigma, q, n_pieces, 3, smooth_joints)
-    r1, r2, r3 = _piece_derivatives(sigma, tip, n_pieces, 3, smooth_joints)
-    rate = _nodes(np.linalg.norm(r1, axis=-1))
+    rate = fine.rate
     stops = [0, len(sigma) - 1]
     if n_pieces > 1:
-        jump1, jump2 = p1[1:, 0] - p1[:-1, -1], p2[1:, 0] - p2[:-1, -1]
+        jump1, jump2 = fine.jumps
         joint = f * np.arange(1, n_pieces)
         # A joint that the feed would pass faster than its jumps allow is a stop.
         feed_at_joint = np.broadcast_to(feed_mm_s, sigma.shape)[joint]
@@ -197,10 +312,31 @@ def sample_pass(
         if stop_joints is not None:
             slow |= np.asarray(stop_joints, dtype=bool)
         stops += [int(k) for k in joint[slow]]
-    q1, q2, q3 = (_nodes(d) for d in (p1, p2, p3))
-    at_feed = _jerk_at_feed(q1, q2, q3, *(_nodes(d) for d in (r1, r2, r3)))
     stop_nodes = np.array(sorted(stops))
-    return PassGeometry(sigma, tip, tool_axis, q, s, q1, q2, q3, rate, stop_nodes, at_feed)
+    return PassGeometry(
+        sigma, fine.q, s, fine.q1, fine.q2, rate, stop_nodes, fine.jerk_cap, fine.pole_rad
+    )
+
+
+def _evaluate(
+    path: PassFunction, sigma: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The path at the fine samples ``sigma`` (M,), `_FINE_CHUNK_NODES` at a time."""
+    step = _FINE_CHUNK_NODES
+    if len(sigma) <= step:
+        return path(sigma)
+    tip, tool_axis, q0 = path(sigma[:step])
+    out_tip, out_axis = np.empty((len(sigma), 3)), np.empty((len(sigma), 3))
+    out_tip[:step], out_axis[:step] = tip, tool_axis
+    out_q = None if q0 is None else np.empty((len(sigma), q0.shape[1]))
+    if out_q is not None and q0 is not None:
+        out_q[:step] = q0
+    for a in range(step, len(sigma), step):
+        tip, tool_axis, q = path(sigma[a : a + step])
+        out_tip[a : a + step], out_axis[a : a + step] = tip, tool_axis
+        if out_q is not None and q is not None:
+            out_q[a : a + step] = q
+    return out_tip, out_axis, out_q
 
 
 def _jerk_at_feed(

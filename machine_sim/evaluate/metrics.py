@@ -46,16 +46,26 @@ class ErrorStats:
     def as_dict(self) -> dict[str, float]:
         return asdict(self)
 
+    @classmethod
+    def from_moments(cls, low: float, high: float, sum_sq: float, count: int) -> ErrorStats:
+        """The statistics of ``count`` signed errors from their least and greatest values and
+        their sum of squares (what a run summarised window by window keeps,
+        `machine_sim.evaluate.online`). Max − and max + are clipped at 0: the ends of every
+        piece lie on the surface, so a method that never cuts in has max − = 0."""
+        if count == 0:
+            raise ScenarioError("no error samples to summarise")
+        max_neg = max(0.0, -float(low))
+        max_pos = max(0.0, float(high))
+        return cls(max_neg, max_pos, max_neg + max_pos, float(np.sqrt(sum_sq / count)))
+
 
 def error_stats(signed_mm: np.ndarray) -> ErrorStats:
-    """Statistics of signed errors (any shape). Max − and max + are clipped at 0: the ends of
-    every piece lie on the surface, so a method that never cuts in has max − = 0."""
+    """Statistics of signed errors (any shape); see `ErrorStats.from_moments`."""
     d = np.asarray(signed_mm, dtype=float).ravel()
     if d.size == 0:
         raise ScenarioError("no error samples to summarise")
-    max_neg = max(0.0, -float(d.min()))
-    max_pos = max(0.0, float(d.max()))
-    return ErrorStats(max_neg, max_pos, max_neg + max_pos, float(np.sqrt(np.mean(d * d))))
+    # np.sum(d * d) / d.size is np.mean(d * d) to the bit (both reduce with np.add).
+    return ErrorStats.from_moments(d.min(), d.max(), np.sum(d * d), d.size)
 
 
 @dataclass(frozen=True, eq=False)
@@ -179,6 +189,7 @@ def contour_error(
     path_mm: np.ndarray,
     groups: np.ndarray | None = None,
     window_mm: float = CONTOUR_WINDOW_MM,
+    only: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Distance of each point to the nearest point of a sampled path curve, and the arc length
     along the path at that foot point.
@@ -196,6 +207,10 @@ def contour_error(
     (`contour_kernel`). Between feet equally near (to 1e-12 mm, a dwell's repeated samples),
     the one nearest sample i in arc length wins.
 
+    ``only`` (N,) bool, optional, on a shared timeline: measure just those points (the others
+    NaN), each against the same path as without it (a window's own samples, its context
+    searched but not measured).
+
     Returns ``(distance_mm (N,), foot_arc_mm (N,))``; the arc length restarts in each group.
     """
     from machine_sim.evaluate.contour_kernel import windowed_nearest  # noqa: PLC0415
@@ -212,6 +227,9 @@ def contour_error(
     for g in np.unique(labels):
         sel_path = np.flatnonzero(labels == g)
         sel_pts = np.flatnonzero(point_labels == g)
+        first_pt = sel_pts[0] if sel_pts.size else 0
+        if only is not None and timed:
+            sel_pts = sel_pts[np.asarray(only, dtype=bool)[sel_pts]]
         if sel_path.size == 0 or sel_pts.size == 0:
             continue
         poly = np.ascontiguousarray(path[sel_path])
@@ -221,7 +239,7 @@ def contour_error(
             foot[sel_pts] = 0.0
             continue
         if timed:
-            guess = sel_pts - sel_pts[0]
+            guess = sel_pts - first_pt
             lo, hi = arc[guess] - window_mm, arc[guess] + window_mm
         else:
             from scipy.spatial import cKDTree  # noqa: PLC0415

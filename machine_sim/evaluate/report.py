@@ -1,5 +1,9 @@
 """The report of one run: error statistics, cycle times, axis peaks against the limits
-applied, and the ``[expect]`` verdicts; and its summary table as the command line prints it."""
+applied, and the ``[expect]`` verdicts; and its summary table as the command line prints it.
+
+The statistics of a whole-run result (`error_summary`, `axis_peaks`, `feed_summary`,
+`servo_summary`) are those of `machine_sim.evaluate.online` over one window: a run summarised
+window by window gives the same report (`RunSummary.report_parts`)."""
 
 from __future__ import annotations
 
@@ -8,13 +12,24 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from machine_sim.control.feasibility import KINDS
 from machine_sim.errors import ScenarioError
 from machine_sim.evaluate.cut_report import CUT_EXPECTATIONS, cut_figures, cut_lines
-from machine_sim.evaluate.following_error import split_following_error
-from machine_sim.evaluate.metrics import error_stats
+from machine_sim.evaluate.online import (
+    FeedFigures,
+    ServoFigures,
+    cut_rows,
+    error_moments,
+    reference_peaks,
+)
+from machine_sim.evaluate.report_stats import (
+    BINDING_RATIO,
+    POLE_HINT_FACTOR,
+    axis_peaks_entry,
+    binding_counts,
+    errors_entry,
+    shares_of_counts,
+)
 from machine_sim.evaluate.results import RunResult
-from machine_sim.machine.kinematics import forward_kinematics, jacobian_condition
 from machine_sim.machine.model import Machine
 
 if TYPE_CHECKING:
@@ -30,27 +45,9 @@ __all__ = [
     "expectations",
     "feed_summary",
     "format_summary",
+    "servo_summary",
 ]
 
-POLE_HINT_FACTOR = 2.0
-"""When the samples that the pole axis's limits hold back near the pole make the cutting time
-more than this many times what it would be without them, the summary says so and names the
-remedies."""
-BINDING_RATIO = 0.9
-"""A sample binds on a joint limit only when its largest ratio to one reaches this (issue 23:
-a sample at 3 % of X's velocity limit is not bound by it)."""
-# Below this largest ratio to any limit a sample is at rest (rounding of a command at rest).
-_AT_REST_RATIO = 1e-9
-# The labels of a share: the six commonest (axis, limit) pairs, then "feed" and "none".
-_BINDING_LABELS = 6
-# Near the pole: the tool axis within this angle of the pole axis (|A| below it on an AC table).
-_NEAR_POLE_RAD = np.radians(10.0)
-# The Jacobian's condition number is evaluated on every this-many-th cutting sample (a 5x5 SVD
-# each): the servo rate samples the path far more finely than the condition changes.
-_CONDITION_STRIDE = 10
-# A condition number above this is a singular Jacobian to float64 (its smallest singular value
-# is rounding of the largest): the tool axis on the pole axis, where the pole angle is free.
-_SINGULAR_CONDITION = 1e12
 
 EXPECTATIONS = {
     "max_interpolation_error_mm": ("e_interp_mm", "max_abs", "<="),
@@ -82,15 +79,7 @@ _LABELS = {
 def error_summary(result: RunResult) -> dict[str, dict[str, float] | None]:
     """Max −, max +, range, RMS and max |e| of each error over the cutting samples; ``None``
     where the error is not defined (a §4 motion has no design surface)."""
-    out: dict[str, dict[str, float] | None] = {}
-    for key, series in result.errors.items():
-        values = series[result.cutting]
-        if np.all(np.isnan(values)):
-            out[key] = None
-            continue
-        st = error_stats(values)
-        out[key] = {**st.as_dict(), "max_abs": max(st.max_neg, st.max_pos)}
-    return out
+    return errors_entry(error_moments(result.errors, cut_rows(np.asarray(result.cutting), 0)))
 
 
 def axis_peaks(
@@ -98,19 +87,7 @@ def axis_peaks(
 ) -> dict[str, dict[str, object]]:
     """Per machine axis: the references' peak velocity, acceleration and jerk beside the
     limits actually applied (the machine file's limits times ``[machine.limits]`` scales)."""
-    v_scale, a_scale, j_scale = limits_scale
-    axes: dict[str, dict[str, object]] = {}
-    for i, name in enumerate(machine.axis_names):
-        axes[name] = {
-            "unit": "mm" if machine.is_linear[i] else "rad",
-            "peak_velocity_ref": float(np.abs(result.axes_ref.qd[:, i]).max()),
-            "velocity_limit": float(machine.velocity_max[i] * v_scale),
-            "peak_acceleration_ref": float(np.abs(result.axes_ref.qdd[:, i]).max()),
-            "acceleration_limit": float(machine.acceleration_max[i] * a_scale),
-            "peak_jerk_ref": float(np.abs(result.axes_ref.jerk[:, i]).max()),
-            "jerk_limit": float(machine.jerk_max[i] * j_scale),
-        }
-    return axes
+    return axis_peaks_entry(reference_peaks(result, slice(None)), machine, limits_scale)
 
 
 def binding_shares(
@@ -121,22 +98,7 @@ def binding_shares(
     `BINDING_RATIO`; ``"feed"`` where it moves with every axis below that (the programmed
     feed, or the planner's ramp to it, sets the pace); ``"none"`` at rest (every ratio 0) or
     unknown (NaN: a link move). The six commonest (axis, limit) labels, then feed and none."""
-    ratio = np.asarray(ratio, dtype=float)
-    n = len(ratio)
-    if n == 0:
-        return {}
-    bound = ratio >= BINDING_RATIO
-    moving = ~bound & (ratio > _AT_REST_RATIO)  # NaN compares false: "none"
-    # One code per (axis, kind), counted as integers; labelled only for the commonest.
-    codes, counts = np.unique(axis[bound] * len(KINDS) + kind[bound], return_counts=True)
-    order = np.argsort(-counts, kind="stable")
-    shares = {
-        f"{axis_names[codes[i] // len(KINDS)]} {KINDS[codes[i] % len(KINDS)]}": float(counts[i] / n)
-        for i in order[:_BINDING_LABELS]
-    }
-    shares["feed"] = float(np.count_nonzero(moving) / n)
-    shares["none"] = float(np.count_nonzero(~bound & ~moving) / n)
-    return shares
+    return shares_of_counts(binding_counts(ratio, axis, kind), axis_names)
 
 
 def _corner_blend_line(blends: dict[str, Any]) -> str:
@@ -163,140 +125,19 @@ def feed_summary(
 ) -> dict[str, Any]:
     """The schedule: its lower bound, stops and rounds, the command's largest ratio to a
     limit, which axis and limit bind for what share of the cutting time, and the pole's cost
-    (time held back by C with the tool axis near the pole)."""
-    cut = result.cutting
-    sched = result.schedule
-    binding: dict[str, float] = {}
-    if sched:
-        binding = binding_shares(
-            sched["limit_ratio"][cut],
-            sched["binding_axis"][cut],
-            sched["binding_kind"][cut],
-            machine.axis_names,
-        )
-    cutting_s = float(sum(tp.cycle_time_s for tp in timed))
-    pole_s = 0.0
-    from_pole = _angle_from_pole_rad(result, machine)
-    if sched:
-        near = from_pole < _NEAR_POLE_RAD
-        held = cut & near & (sched["binding_axis"] == machine.pole_axis)
-        pole_s = float((held & (sched["limit_ratio"] > 0.9)).sum() * result.dt_s)
-    return {
-        "planner": planner,
-        "cutting_time_lower_bound_s": float(sum(tp.cycle_time_lower_bound_s for tp in timed)),
-        "stops": int(sum(tp.stops for tp in timed)),
-        "rounds_max": int(max((tp.rounds for tp in timed), default=0)),
-        "command_limit_ratio_max": float(np.nanmax(sched["limit_ratio"][cut])) if sched else None,
-        "binding_share": binding,
-        "pole_time_s": pole_s,
-        "pole_hint": cutting_s > POLE_HINT_FACTOR * max(cutting_s - pole_s, 1e-9),
-        "pole_half_angle_deg": float(np.degrees(machine.pole_half_angle_rad)),
-        "pole_axis": machine.axis_names[machine.pole_axis],
-        **_conditioning(result, machine),
-    }
-
-
-def _angle_from_pole_rad(
-    result: RunResult, machine: Machine, tool_axis: np.ndarray | None = None
-) -> np.ndarray:
-    """Angle ``(...)`` between a tool axis (default the commanded one of every sample) and the
-    pole axis (either sense): the pole axis is the chain's leftmost rotary factor, so its
-    direction is fixed in the workpiece frame."""
-    u = machine.chain.direction[machine.chain.rotary_factors[0]]
-    k = result.tool_cmd.tool_axis if tool_axis is None else tool_axis
-    sine = np.linalg.norm(np.cross(k, u), axis=-1)
-    return np.arctan2(sine, np.abs(k @ u))
-
-
-def _conditioning(result: RunResult, machine: Machine) -> dict[str, Any]:
-    """The Jacobian's condition number along the cut at the commanded axes (tool-axis rows
-    scaled by the tool length): its largest value, and how close to the pole the tool axis of
-    those axes was there (inside the pole cone it is off the path's by the pole rule)."""
-    rows = np.flatnonzero(result.cutting)[::_CONDITION_STRIDE]
-    if rows.size == 0:
-        return {
-            "jacobian_condition_max": None,
-            "jacobian_singular": False,
-            "jacobian_condition_at_pole_deg": None,
-        }
-    q = result.axes_cmd.q[rows]
-    condition = jacobian_condition(machine, q)
-    worst = int(np.argmax(condition))
-    axis = forward_kinematics(machine, q[worst])[1]
-    singular = not condition[worst] < _SINGULAR_CONDITION
-    return {
-        "jacobian_condition_max": None if singular else float(condition[worst]),
-        "jacobian_singular": singular,
-        "jacobian_condition_at_pole_deg": float(
-            np.degrees(_angle_from_pole_rad(result, machine, axis))
-        ),
-    }
+    (time held back by C with the tool axis near the pole); the Jacobian's conditioning on
+    the cut (`FeedFigures`)."""
+    figures = FeedFigures.of(result, machine, slice(0, len(result.t_s)), cutting_before=0)
+    return figures.entry(timed, planner, machine, result.dt_s)
 
 
 def servo_summary(result: RunResult, machine: Machine, settings: Any) -> dict[str, Any]:
     """Per axis: the following error (largest |reference - simulated| while cutting), the peak
-    drive effort against the drive's limit, the saturated cycles and the encoder's count; and
-    the controller's settings (`machine_sim.control.sensing.ServoSettings`)."""
-    cut = result.cutting
-    error = np.abs(result.axes_ref.q - result.axes_sim.q)
-    axes: dict[str, dict[str, Any]] = {}
-    for i, name in enumerate(machine.axis_names):
-        linear = bool(machine.is_linear[i])
-        scale = 1.0 if linear else float(np.degrees(1.0))
-        unit = "mm" if linear else "deg"
-        effort = result.drive_effort
-        saturated = result.saturated
-        axes[name] = {
-            "unit": unit,
-            "following_error_max": float(error[cut, i].max()) * scale if cut.any() else None,
-            "peak_drive_effort": float(np.abs(effort[:, i]).max()) if effort is not None else None,
-            "drive_limit": float(machine.force_max[i]),
-            "drive_limit_unit": "N" if linear else "N m",
-            "saturated_cycles": int(saturated[:, i].sum()) if saturated is not None else 0,
-            "encoder_count": float(settings.resolution[i]) * scale or None,
-        }
-    along, contour = split_following_error(
-        result.tool_ref.tip_mm, result.tool_sim.tip_mm, result.dt_s
-    )
-    tip = {
-        "along_path_max_mm": float(np.abs(along[cut]).max()) if cut.any() else None,
-        "along_path_rms_mm": float(np.sqrt(np.mean(along[cut] ** 2))) if cut.any() else None,
-        "contour_max_mm": float(contour[cut].max()) if cut.any() else None,
-        "contour_rms_mm": float(np.sqrt(np.mean(contour[cut] ** 2))) if cut.any() else None,
-    }
-    return {
-        "ideal": bool(settings.ideal),
-        "structure": settings.structure,
-        **(_cascade_settings(settings, machine) if settings.cascade else {}),
-        "tip_following_error": tip,
-        "delay_cycles": dict(
-            zip(machine.axis_names, (int(d) for d in settings.delay_cycles), strict=True)
-        ),
-        "velocity_filter_hz": float(settings.velocity_filter_hz),
-        "inertia_error": float(settings.inertia_error),
-        "friction_error": float(settings.friction_error),
-        "gravity_feed_forward": bool(settings.gravity_feed_forward),
-        "axes": axes,
-    }
-
-
-def _cascade_settings(settings: Any, machine: Machine) -> dict[str, Any]:
-    """The cascade's tuning and drive mechanics as applied, per axis name."""
-
-    def per_axis(values: Any, scale: Any = 1.0) -> dict[str, float]:
-        scaled = np.asarray(values, dtype=float) * scale
-        return {n: float(v) for n, v in zip(machine.axis_names, scaled, strict=True)}
-
-    to_display = np.where(machine.is_linear, 1.0, np.degrees(1.0))  # mm, deg
-    return {
-        "position_gain_per_s": per_axis(settings.position_gain_per_s),
-        "velocity_bandwidth_hz": per_axis(settings.velocity_bandwidth_hz),
-        "velocity_integral_hz": per_axis(settings.velocity_integral_hz),
-        "current_bandwidth_hz": float(settings.current_bandwidth_hz),
-        "friction_feed_forward": float(settings.friction_feed_forward),
-        "resonance_hz": per_axis(settings.resonance_hz),
-        "backlash_mm_or_deg": per_axis(settings.backlash, to_display),
-    }
+    drive effort against the drive's limit, the saturated cycles and the encoder's count; the
+    tip's following error along the path and across it; and the controller's settings
+    (`machine_sim.control.sensing.ServoSettings`)."""
+    figures = ServoFigures.of(result, slice(0, len(result.t_s)), 0, at_run_end=True)
+    return figures.entry(machine, settings)
 
 
 def _servo_lines(servo: Mapping[str, Any] | None) -> list[str]:
