@@ -17,6 +17,7 @@ import pytest
 from test_recording import Recording
 
 from machine_sim import run as run_module
+from machine_sim import window
 from machine_sim.cli import main
 from machine_sim.control.servo import SimResult
 from machine_sim.evaluate.arrays import read_arrays, read_metadata
@@ -76,13 +77,13 @@ def result(tiny: Path):
     return run_scenario(load_scenario(tiny))
 
 
-def _perfect_tracking(machine, refs, dt_s, progress=None, settings=None) -> SimResult:
+def _perfect_tracking(machine, refs, dt_s, progress=None, settings=None, **stream) -> SimResult:
     """A servo that follows its references exactly: the measured axes are the references and
     the measured tool pose is their forward kinematics."""
-    tip, axis = forward_kinematics(machine, refs.q)
-    n = len(refs.t_s)
+    n = stream.get("n_out") or len(refs.t_s)  # a window's own samples (machine_sim.window)
+    tip, axis = forward_kinematics(machine, refs.q[:n])
     return SimResult(
-        t_s=refs.t_s, q=refs.q, qd=refs.qd, qdd=refs.qdd, torque=np.zeros((n, 5)),
+        t_s=refs.t_s[:n], q=refs.q[:n], qd=refs.qd[:n], qdd=refs.qdd[:n], torque=np.zeros((n, 5)),
         tool_tip_mm=tip, tool_axis=axis, saturated=np.zeros((n, 5), dtype=bool), dt_s=dt_s,
     )  # fmt: skip
 
@@ -92,7 +93,7 @@ def ideal(tiny: Path):
     """The tiny scenario with a perfectly tracking servo (its command is feasible: the feed
     schedule keeps every axis within its limits)."""
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(run_module, "simulate", _perfect_tracking)
+        mp.setattr(window, "simulate", _perfect_tracking)
         return run_scenario(load_scenario(tiny))
 
 
