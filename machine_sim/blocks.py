@@ -50,15 +50,12 @@ def _link_schedule(tip_mm: np.ndarray, dt_s: float) -> dict[str, np.ndarray]:
 
 
 def _pass_take(tp: TimedPass, index: int, path: Any) -> Callable[[int, int], dict[str, np.ndarray]]:
-    """Samples [a, b) of a timed pass as command series (`window.COMMAND_KEYS`): from its
-    compact plan where it has one (`TimedPass.window`), else sliced."""
+    """Samples [a, b) of a timed pass as command series (`window.COMMAND_KEYS`), evaluated
+    from its compact plan (`TimedPass.window`)."""
 
     def take(a: int, b: int) -> dict[str, np.ndarray]:
-        source = tp.window(a, b) if hasattr(tp, "window") else None
-        out = {
-            key: (getattr(source, name) if source is not None else getattr(tp, name)[a:b])
-            for key, name in _PASS_FIELDS.items()
-        }
+        source = tp.window(a, b)
+        out = {key: getattr(source, name) for key, name in _PASS_FIELDS.items()}
         n = len(out["q"])
         out["cutting"] = (
             np.asarray(path.cutting(out["sigma"]), dtype=bool)

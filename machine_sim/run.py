@@ -722,10 +722,9 @@ class _Sinks:
         fields: dict[str, Any],
         stream_arrays: Path | None,
     ) -> _Sinks:
-        force_max = np.asarray(machine.force_max, dtype=float)
-        keep = KeepSignals(force_max) if keep_for else None
+        keep = KeepSignals() if keep_for else None
         summary = None if keep_for else SummarySink(machine, fields)
-        rows = None if stream_arrays is None else ParquetRows(stream_arrays, fields, force_max)
+        rows = None if stream_arrays is None else ParquetRows(stream_arrays, fields)
         return cls(keep, summary, rows)
 
     @property

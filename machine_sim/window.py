@@ -36,7 +36,7 @@ from machine_sim.control.servo import SERVO_MARGIN_CYCLES, SimResult, simulate
 from machine_sim.errors import MachineSimError, SimulationError
 from machine_sim.evaluate.error_split import split_errors
 from machine_sim.evaluate.metrics import CONTOUR_WINDOW_MM
-from machine_sim.evaluate.results import AxisSignal, ToolSignal
+from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
 from machine_sim.machine.kinematics import forward_kinematics
 from machine_sim.machine.model import Machine
 
@@ -69,6 +69,8 @@ COMMAND_KEYS = (
     "pass_index",
 )
 _SCHEDULE_KEYS = ("feed_mm_s", "limit_ratio", "binding_axis", "binding_kind", "sigma")
+_ALL = slice(None)
+_QS = ("q", "qd", "qdd")
 # Samples kept either side of a stretch beyond the arc-length context: central differences
 # (jerk, the tip's velocity for the following error) reach one sample.
 _EDGE = 2
@@ -142,17 +144,19 @@ class WindowSignals:
     axes_cmd: AxisSignal
     axes_sim: AxisSignal
     tool_ref: ToolSignal
+    drive_effort: np.ndarray  # (N, 5) the drives' force or torque over their limit
     errors: dict[str, np.ndarray]
     last: bool = False  # the stretch owns the run's last sample
 
     def __len__(self) -> int:
         return len(self.cmd["q"])
 
-    def series(self) -> dict[str, Any]:
-        """The `RunResult` fields of the stretch (its ``**sig`` part and errors)."""
+    def series(self, own: slice = _ALL) -> dict[str, Any]:
+        """The per-sample `RunResult` fields of the stretch's samples ``own`` (default all;
+        the errors apart)."""
         c = self.cmd
-        return {
-            "drive_effort": None,  # set by the caller: it knows the drive limits
+        fields = {
+            "drive_effort": self.drive_effort,
             "saturated": self.sim.saturated,
             "velocity_sensed": self.sim.qd_sensed,
             "schedule": {k: c[k] for k in _SCHEDULE_KEYS},
@@ -165,6 +169,16 @@ class WindowSignals:
             "tool_ref": self.tool_ref,
             "tool_sim": ToolSignal(self.sim.tool_tip_mm, self.sim.tool_axis),
         }
+        return fields if own == _ALL else {k: _owned(v, own) for k, v in fields.items()}
+
+    def result(self, fields: dict[str, Any], own: slice = _ALL) -> RunResult:
+        """The stretch's samples ``own`` (default all, its context included) as a
+        `RunResult`, ``fields`` the run's own (scenario, method, period, surface, ...), its
+        times the run's."""
+        first, stop, _ = own.indices(len(self))
+        t_s = (self.offset + first + np.arange(stop - first)) * fields["dt_s"]
+        errors = {k: v[own] for k, v in self.errors.items()}
+        return RunResult(t_s=t_s, errors=errors, **fields, **self.series(own))
 
 
 class WindowSink(Protocol):
@@ -302,7 +316,7 @@ class FollowSettings:
     limits_scale: np.ndarray  # (3, 1): velocity, acceleration, jerk
     settings: ServoSettings = IDEAL
     window_cycles: int = DEFAULT_WINDOW_CYCLES
-    errors: ErrorFunction | None = None  # (signals dict) -> error series of the stretch
+    errors: ErrorFunction | None = None  # (WindowSignals) -> error series of the stretch
 
 
 def _windows(n: int, size: int) -> Iterator[tuple[int, int]]:
@@ -328,7 +342,8 @@ def follow_blocks(
         waiting += 1
         last = produced == n_run
         j = buf.complete()
-        arcs = (_arc(j["cmd"]["tip"]), _arc(forward_kinematics(fs.machine, j["ref"].q)[0]))
+        tool_ref = ToolSignal(*forward_kinematics(fs.machine, j["ref"].q))
+        arcs = (_arc(j["cmd"]["tip"]), _arc(tool_ref.tip_mm))
         local_done = done - buf.start
         if last:
             end = len(arcs[0])
@@ -340,7 +355,7 @@ def follow_blocks(
                 end = len(arcs[0]) - _EDGE
         start = max(_context_start(arcs, local_done), local_done - _MAX_BACK_WINDOWS * size)
         hi = len(arcs[0])
-        stretch = _stretch(j, fs, start, hi, slice(local_done - start, end - start))
+        stretch = _stretch(j, tool_ref, fs, start, hi, slice(local_done - start, end - start))
         stretch.offset = buf.start + start
         stretch.last = last
         for sink in sinks:
@@ -379,25 +394,15 @@ def _produce(blocks: Sequence[BlockCommand], fs: FollowSettings, buf: _Buffer) -
         n = block.n
         jerk_carry: Any = None
         servo_carry: Any = None
-        held: dict[str, np.ndarray] = {}  # the command of the current window, for look-ahead
-
-        def commands(
-            a: int, b: int, block: BlockCommand = block, held: dict[str, np.ndarray] = held
-        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            part = _commands_of(block, held, a, b)
-            return part["q"], part["qd"], part["qdd"]
-
         servo_end = 0  # block samples simulated
         for i0, i1 in _windows(n, fs.window_cycles):
-            held.clear()
-            held.update(block.take(i0, i1))
-            held["start"] = np.array(i0)
+            cmd = block.take(i0, i1)
             refs = jerk_limited_window(
-                fs.machine, commands, i0, i1, n, fs.dt_s, carry=jerk_carry,
+                fs.machine, _Ahead(block, i0, cmd), i0, i1, n, fs.dt_s, carry=jerk_carry,
                 limits_scale=fs.limits_scale,
             )  # fmt: skip
             jerk_carry = refs.carry
-            buf.add_commands({k: v for k, v in held.items() if k != "start"}, refs)
+            buf.add_commands(cmd, refs)
             # The servo window ends a sample short of ruckig's (its last held acceleration
             # reads the next reference), except at the block's end.
             s1 = n if i1 == n else i1 - SERVO_MARGIN_CYCLES
@@ -415,25 +420,33 @@ def _produce(blocks: Sequence[BlockCommand], fs: FollowSettings, buf: _Buffer) -
         offset += n
 
 
-def _commands_of(
-    block: BlockCommand, held: dict[str, np.ndarray], a: int, b: int
-) -> dict[str, np.ndarray]:
-    """Block samples [a, b) of the command: from the window held where it covers them (the
-    look-ahead past it taken from the block: the next window's chunk, cached there)."""
-    start = int(held["start"])
-    stop = start + len(held["q"])
-    if start <= a and b <= stop:
-        return {k: held[k][a - start : b - start] for k in ("q", "qd", "qdd")}
-    if start <= a < stop:
-        ahead = block.take(stop, b)
-        return {k: np.concatenate((held[k][a - start :], ahead[k])) for k in ("q", "qd", "qdd")}
-    return block.take(a, b)
+@dataclass
+class _Ahead:
+    """The commands ruckig reads, ``q, qd, qdd`` of block samples [a, b): from the window's
+    own (``cmd``, from block sample ``start``) where it covers them, the look-ahead past it
+    from the block (the next window's chunk, which the plan then holds for it)."""
+
+    block: BlockCommand
+    start: int
+    cmd: dict[str, np.ndarray]
+
+    def __call__(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        stop = self.start + len(self.cmd["q"])
+        if self.start <= a and b <= stop:
+            part = {k: v[a - self.start : b - self.start] for k, v in self.cmd.items()}
+        elif self.start <= a < stop:
+            ahead = self.block.take(stop, b)
+            part = {k: np.concatenate((self.cmd[k][a - self.start :], ahead[k])) for k in _QS}
+        else:
+            part = self.block.take(a, b)
+        return part["q"], part["qd"], part["qdd"]
 
 
 def _stretch(
-    j: dict[str, Any], fs: FollowSettings, lo: int, hi: int, owned: slice
+    j: dict[str, Any], tool_ref: ToolSignal, fs: FollowSettings, lo: int, hi: int, owned: slice
 ) -> WindowSignals:
-    """Samples [lo, hi) of the buffer's complete signals ``j`` as a stretch with its errors."""
+    """Samples [lo, hi) of the buffer's complete signals ``j`` (``tool_ref`` their
+    references' tool poses) as a stretch with its errors."""
     cmd = {k: v[lo:hi] for k, v in j["cmd"].items()}
     refs = _slice_refs(j["ref"], lo, hi)
     sim = _slice_sim(j["sim"], lo, hi)
@@ -442,8 +455,9 @@ def _stretch(
     # at the run's ends as the all-at-once run has them, elsewhere outside what it owns.
     axes_cmd = AxisSignal(cmd["q"], cmd["qd"], cmd["qdd"], _gradient(cmd["qdd"], dt))
     axes_sim = AxisSignal(sim.q, sim.qd, sim.qdd, _gradient(sim.qdd, dt))
-    tool_ref = ToolSignal(*forward_kinematics(fs.machine, refs.q))
-    out = WindowSignals(0, owned, cmd, refs, sim, axes_cmd, axes_sim, tool_ref, {})
+    ref_pose = _owned(tool_ref, slice(lo, hi))
+    effort = sim.torque / np.asarray(fs.machine.force_max, dtype=float)
+    out = WindowSignals(0, owned, cmd, refs, sim, axes_cmd, axes_sim, ref_pose, effort, {})
     if fs.errors is not None:
         out.errors = fs.errors(out)
     return out
@@ -458,7 +472,8 @@ def _gradient(values: np.ndarray, dt_s: float) -> np.ndarray:
 def window_errors(
     surface: Any, clamp: bool, cutter: Any, machine: Machine
 ) -> Callable[[WindowSignals], dict[str, np.ndarray]]:
-    """The error split of a stretch (`split_errors`), every sample of it."""
+    """The error split of a stretch (`split_errors`): the samples it owns, its context
+    searched but not measured."""
 
     def errors(w: WindowSignals) -> dict[str, np.ndarray]:
         c = w.cmd
@@ -484,18 +499,12 @@ class KeepSignals:
     into the whole run's signals (what `RunResult` holds), for the outputs that need every
     sample (a recording, --arrays, the plots, the cut, the standard tests)."""
 
-    force_max: np.ndarray
     parts: list[dict[str, Any]] = field(default_factory=list)
 
     def window(self, signals: WindowSignals) -> None:
         own = signals.owned
-        series = signals.series()
-        part: dict[str, Any] = {}
-        for key, value in series.items():
-            part[key] = _owned(value, own)
-        part["errors"] = {k: v[own] for k, v in signals.errors.items()}
-        part["drive_effort"] = signals.sim.torque[own] / self.force_max
-        self.parts.append(part)
+        errors = {k: v[own] for k, v in signals.errors.items()}
+        self.parts.append({**signals.series(own), "errors": errors})
 
     def joined(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         """The run's signals (`RunResult` fields) and its error series."""
@@ -542,18 +551,6 @@ def _join(parts: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def stretch_result(signals: WindowSignals, fields: dict[str, Any], force_max: np.ndarray) -> Any:
-    """A stretch as a `RunResult` of its samples (its context included), ``fields`` the run's
-    own (scenario, method, period, surface, ...)."""
-    from machine_sim.evaluate.results import RunResult  # noqa: PLC0415
-
-    series = signals.series()
-    series["drive_effort"] = signals.sim.torque / force_max
-    n = len(signals)
-    t_s = (signals.offset + np.arange(n)) * fields["dt_s"]
-    return RunResult(t_s=t_s, errors=signals.errors, **fields, **series)
-
-
 @dataclass
 class SummarySink:
     """The sink that keeps the report's statistics online (`evaluate.online.RunSummary`),
@@ -566,7 +563,7 @@ class SummarySink:
     def window(self, signals: WindowSignals) -> None:
         from machine_sim.evaluate.online import RunSummary  # noqa: PLC0415
 
-        result = stretch_result(signals, self.fields, np.asarray(self.machine.force_max, float))
+        result = signals.result(self.fields)
         before = 0 if self.summary is None else self.summary.cutting_before + self.summary.cutting
         part = RunSummary.of_window(
             result, self.machine, offset=signals.offset, owned=signals.owned,
@@ -579,16 +576,3 @@ class SummarySink:
         if self.summary is None:
             raise MachineSimError("the run produced no samples")
         return dict(self.summary.report_parts(*args))
-
-
-def owned_result(signals: WindowSignals, fields: dict[str, Any], force_max: np.ndarray) -> Any:
-    """The samples a stretch owns as a `RunResult` (its context left out)."""
-    from machine_sim.evaluate.results import RunResult  # noqa: PLC0415
-
-    own = signals.owned
-    series = {k: _owned(v, own) for k, v in signals.series().items()}
-    series["drive_effort"] = signals.sim.torque[own] / force_max
-    n = own.stop - own.start
-    t_s = (signals.offset + own.start + np.arange(n)) * fields["dt_s"]
-    errors = {k: v[own] for k, v in signals.errors.items()}
-    return RunResult(t_s=t_s, errors=errors, **fields, **series)

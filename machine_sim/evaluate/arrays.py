@@ -256,8 +256,8 @@ class ParquetRows:
     without holding them. The same columns, units and metadata as `write_arrays` (the cutter:
     None, for a run that cuts keeps every sample and writes the file whole)."""
 
-    def __init__(self, path: Path, fields: dict[str, Any], force_max: np.ndarray) -> None:
-        self.path, self.fields, self.force_max = Path(path), fields, force_max
+    def __init__(self, path: Path, fields: dict[str, Any]) -> None:
+        self.path, self.fields = Path(path), fields
         self.writer: Any = None
         self.rows = 0
 
@@ -265,9 +265,7 @@ class ParquetRows:
         import pyarrow as pa  # noqa: PLC0415  (with rerun-sdk; only needed here)
         import pyarrow.parquet as pq  # noqa: PLC0415
 
-        from machine_sim.window import owned_result  # noqa: PLC0415
-
-        columns, units = result_columns(owned_result(signals, self.fields, self.force_max))
+        columns, units = result_columns(signals.result(self.fields, signals.owned))
         if self.writer is None:
             metadata = {
                 "format": FORMAT,
