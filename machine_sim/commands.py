@@ -224,7 +224,9 @@ def _run_for_outputs(
     from machine_sim.window import DEFAULT_WINDOW_CYCLES  # noqa: PLC0415
 
     stream = bool(arrays) and Path(str(arrays)).suffix.lower() == ".parquet" and not _cuts(scenario)
-    kept = (*named[::2], *plots) if not stream else (named[0], *plots)
+    # Every output but the report reads every sample, the streamed arrays excepted.
+    kept = [(flag, value) for flag, value in (*named, *plots) if flag != "--report"]
+    kept = [(flag, value) for flag, value in kept if not (stream and flag == "--arrays")]
     with contextlib.ExitStack() as stack:
         rows = stack.enter_context(atomic_path("--arrays", str(arrays))) if stream else None
         result = run_scenario(
