@@ -226,8 +226,8 @@ def _add_generate(sub: Any) -> None:
             "programmed time (rows, then passes, make the length; the feed, about 1200 "
             "mm/min, is set to hit the minutes). Example: machine-sim generate long "
             "--minutes 120 --seed 1 --out out/long.ngc, then: machine-sim run out/long.ngc "
-            "--mode tcp (a run without --rrd or --arrays keeps its report only, in memory "
-            "bounded by its window)."
+            "--mode tcp (a run with only --report, --rrd or --arrays FILE.parquet keeps no "
+            "sample: memory bounded by its window)."
         ),
     )
     long.add_argument("--minutes", type=float, required=True, help="programmed time, min (> 0)")
@@ -308,7 +308,8 @@ def _parser() -> argparse.ArgumentParser:
         "--full-rate",
         action="store_true",
         help="record every servo sample in --rrd (default: long runs are decimated to what a "
-        "viewer shows, every peak kept; the report says each signal's rate)",
+        "viewer shows, every peak kept; the report says each signal's rate). Streamed too; "
+        "its tool paths are held to the end (~40 B a cycle)",
     )
     r.add_argument(
         "--feed-plot",
@@ -339,8 +340,9 @@ def _parser() -> argparse.ArgumentParser:
         type=_whole_at_least_2,
         metavar="N",
         help="servo cycles the stages after the feed timing take at a time (default 65536, "
-        "65.5 s at 1 kHz): a long program runs in memory bounded by the window; without "
-        "--rrd, --arrays or a plot only the report is kept. The results do not depend on it",
+        "65.5 s at 1 kHz): a long program runs in memory bounded by the window; --rrd and "
+        "--arrays FILE.parquet are written as it goes; only npz arrays, a plot, a cut or a "
+        "standard test keep every sample. The results do not depend on it",
     )
     r.add_argument("--quiet", action="store_true", help="no summary table or progress bar")
     r.set_defaults(func=_cmd_run)

@@ -149,16 +149,17 @@ def run_command(
     _check_outputs(scenario, (*named, *plots))
     show = not quiet
     t0 = time.perf_counter()
+    recording = _StreamedRecording(rrd, full_rate) if rrd else None
     try:
-        result, stream = _run_for_outputs(scenario, named, plots, arrays, show, window_cycles)
+        result, stream = _run_for_outputs(
+            scenario, named, plots, arrays, show, window_cycles, recording
+        )
     except SimulationError as exc:
         base = Path(report_path or arrays or f"{scenario.name}.json")
         raise _keep_partial(scenario, exc, base) from None
     full: dict[str, Any] = {**result.report, "wall_time_s": time.perf_counter() - t0}
-    if rrd:
-        from machine_sim.evaluate.recording import recording_rates  # noqa: PLC0415
-
-        full["recording_rates"] = recording_rates(result, full_rate=full_rate)
+    if recording is not None:
+        full["recording_rates"] = recording.sink.rates()
     writers: list[tuple[str, Callable[[], object]]] = []
     if report_path:
         text = json.dumps(full, indent=2)
@@ -168,10 +169,8 @@ def run_command(
 
         writers.append(("--arrays", lambda: write_arrays(result, Path(arrays))))
     writers += _cut_writers(result.cut, arrays, surface_plot, surface_out)
-    if rrd:
-        from machine_sim.evaluate.recording import write_recording  # noqa: PLC0415
-
-        writers.append(("--rrd", lambda: write_recording(result, Path(rrd), full_rate=full_rate)))
+    if recording is not None:
+        writers.append(("--rrd", lambda: recording.finish(result)))
     if feed_plot:
         from machine_sim.evaluate.feed_plot import feed_plot as plot_feed  # noqa: PLC0415
 
@@ -208,6 +207,29 @@ def run_command(
     return EXIT_EXPECTATION if bad else EXIT_OK
 
 
+class _StreamedRecording:
+    """``--rrd`` written as the run goes (`RecordingSink`) into a temporary beside the file:
+    renamed when `finish` has closed it, deleted if the run or the writing fails."""
+
+    def __init__(self, rrd: str, full_rate: bool) -> None:
+        from machine_sim.evaluate.recording_stream import RecordingSink  # noqa: PLC0415
+
+        self.stack = contextlib.ExitStack()
+        temporary = self.stack.enter_context(atomic_path("--rrd", rrd))
+        self.sink = RecordingSink(temporary, full_rate=full_rate)
+        self.stack.callback(self.sink.disconnect)  # closed before the temporary goes
+
+    def finish(self, result: Any) -> None:
+        with self.stack:  # a failure here deletes the temporary (an OSError: OutputPathError)
+            self.sink.finish(result)
+
+    def abandon(self, exc: BaseException) -> None:
+        """The run failed with ``exc``: close and delete the temporary (a file already at the
+        path stays as it was)."""
+        with contextlib.suppress(Exception):  # the run's error is the one to report
+            self.stack.__exit__(type(exc), exc, exc.__traceback__)
+
+
 def _run_for_outputs(
     scenario: Scenario,
     named: tuple[tuple[str, str | None], ...],
@@ -215,28 +237,40 @@ def _run_for_outputs(
     arrays: str | None,
     show: bool,
     window_cycles: int | None,
+    recording: _StreamedRecording | None = None,
 ) -> tuple[Any, bool]:
     """The run, keeping every sample only for the outputs that need them; and whether the
     arrays were streamed. Parquet arrays of a run that does not cut are written as it goes, a
     row group a window, and keep no sample in memory (npz, and a run that cuts, write the file
-    whole at the end)."""
+    whole at the end). The ``recording`` (--rrd) is written as the run goes, decimated, and
+    keeps no sample either (the caller finishes it)."""
     from machine_sim.run import run_scenario  # noqa: PLC0415  (mujoco, ruckig: on demand)
     from machine_sim.window import DEFAULT_WINDOW_CYCLES  # noqa: PLC0415
 
     stream = bool(arrays) and Path(str(arrays)).suffix.lower() == ".parquet" and not _cuts(scenario)
-    # Every output but the report reads every sample, the streamed arrays excepted.
-    kept = [(flag, value) for flag, value in (*named, *plots) if flag != "--report"]
+    # Every output but the report and the recording reads every sample, the streamed arrays
+    # excepted.
+    kept = [(flag, value) for flag, value in (*named, *plots) if flag not in _STREAMED]
     kept = [(flag, value) for flag, value in kept if not (stream and flag == "--arrays")]
-    with contextlib.ExitStack() as stack:
-        rows = stack.enter_context(atomic_path("--arrays", str(arrays))) if stream else None
-        result = run_scenario(
-            scenario,
-            progress=show and sys.stderr.isatty(),
-            keep_for=tuple(flag for flag, value in kept if value),
-            window_cycles=DEFAULT_WINDOW_CYCLES if window_cycles is None else window_cycles,
-            stream_arrays=rows,
-        )
+    try:
+        with contextlib.ExitStack() as stack:
+            rows = stack.enter_context(atomic_path("--arrays", str(arrays))) if stream else None
+            result = run_scenario(
+                scenario,
+                progress=show and sys.stderr.isatty(),
+                keep_for=tuple(flag for flag, value in kept if value),
+                window_cycles=DEFAULT_WINDOW_CYCLES if window_cycles is None else window_cycles,
+                stream_arrays=rows,
+                stream_recording=None if recording is None else recording.sink,
+            )
+    except BaseException as exc:
+        if recording is not None:
+            recording.abandon(exc)
+        raise
     return result, stream
+
+
+_STREAMED = ("--report", "--rrd")  # outputs that keep no sample of the run
 
 
 def _cut_writers(

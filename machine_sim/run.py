@@ -15,7 +15,7 @@ import dataclasses
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
@@ -86,6 +86,9 @@ from machine_sim.window import (
     follow_blocks,
     window_errors,
 )
+
+if TYPE_CHECKING:
+    from machine_sim.evaluate.recording_stream import RecordingSink
 
 # The most pieces a program's move is cut into for its blends to be resolved (`_subdivided`),
 # and the most fine samples of the schedule that may take: each piece multiplies them.
@@ -584,6 +587,7 @@ def run_scenario(
     window_cycles: int = DEFAULT_WINDOW_CYCLES,
     keep_for: tuple[str, ...] | None = None,
     stream_arrays: Path | None = None,
+    stream_recording: RecordingSink | None = None,
 ) -> RunResult:
     """Run one scenario end to end and return everything it computed.
 
@@ -594,7 +598,9 @@ def run_scenario(
     this result's arrays); empty, the run keeps only its report (a long program: memory
     bounded by the window) and the result's per-sample arrays are empty. A cut or a
     standard test keeps every sample whatever it says. ``stream_arrays``: a .parquet file
-    to write every sample to as the run goes (`ParquetRows`), without keeping them."""
+    to write every sample to as the run goes (`ParquetRows`), without keeping them.
+    ``stream_recording``: the rerun recording written as the run goes, decimated
+    (`RecordingSink`; the caller finishes it with the returned result)."""
     window_cycles = check_window_cycles(window_cycles, "window_cycles")
     ms = scenario.machine
     model_file = model_path(ms.model, scenario.path)
@@ -627,7 +633,10 @@ def run_scenario(
         "axis_names": machine.axis_names,
         "tool_length_mm": machine.tool_length_mm,
     }
-    sinks = _Sinks.of(keep_for, machine, result_fields, stream_arrays)
+    n_run = sum(b.n for b in blocks)
+    sinks = _Sinks.of(
+        keep_for, machine, result_fields, stream_arrays, stream_recording, n_run, cutter
+    )
     follow = FollowSettings(
         machine,
         dt_s,
@@ -693,7 +702,8 @@ def _kept_for(
     scenario: Scenario, cutter: Cutter | None, keep_for: tuple[str, ...] | None
 ) -> tuple[str, ...]:
     """What keeps every sample of the run: the outputs asked for, and the scenario's cut and
-    standard tests, which read the whole run."""
+    standard tests, which read the whole run. A recording is not one of them: it is written
+    as the run goes (``stream_recording``), as Parquet arrays are (``stream_arrays``)."""
     named = ("run_scenario's result",) if keep_for is None else tuple(keep_for)
     sections = (
         ("[stock] (the cut)", cutter is not None),
@@ -707,12 +717,14 @@ def _kept_for(
 @dataclass
 class _Sinks:
     """Where a run's finished stretches go: every sample kept (`KeepSignals`) when something
-    needs them, else the report's statistics online (`SummarySink`); and, with
-    ``stream_arrays``, the Parquet file written as it goes (`ParquetRows`)."""
+    needs them, else the report's statistics online (`SummarySink`); with
+    ``stream_arrays``, the Parquet file written as it goes (`ParquetRows`); with a
+    recording, the .rrd written as it goes, decimated (`RecordingSink`)."""
 
     keep: KeepSignals | None
     summary: SummarySink | None
     rows: ParquetRows | None
+    recording: RecordingSink | None = None
 
     @classmethod
     def of(
@@ -721,15 +733,23 @@ class _Sinks:
         machine: Machine,
         fields: dict[str, Any],
         stream_arrays: Path | None,
+        recording: RecordingSink | None = None,
+        n_samples: int = 0,
+        cutter: Cutter | None = None,
     ) -> _Sinks:
+        """The sinks; a ``recording`` begins here, its decimation fixed by the run's
+        ``n_samples``, with the ``cutter`` of a run that cuts."""
         keep = KeepSignals() if keep_for else None
         summary = None if keep_for else SummarySink(machine, fields)
         rows = None if stream_arrays is None else ParquetRows(stream_arrays, fields)
-        return cls(keep, summary, rows)
+        if recording is not None:
+            recording.begin(n_samples, machine, fields, cutter)
+        return cls(keep, summary, rows, recording)
 
     @property
     def all(self) -> list[Any]:
-        return [s for s in (self.keep, self.summary, self.rows) if s is not None]
+        sinks = (self.keep, self.summary, self.rows, self.recording)
+        return [s for s in sinks if s is not None]
 
     def close(self) -> None:
         if self.rows is not None:

@@ -17,8 +17,9 @@ PLAN_BYTES_PER_CYCLE = 64
 sample and the planner's per-sample work), the bound on any run's length by memory."""
 KEPT_BYTES_PER_CYCLE = 1800
 """What one servo cycle costs when every sample is kept (the result's ~90 float64 series and
-the copies the outputs make of them): for a recording, full-rate arrays, a plot, the cut or
-a standard test. A run that keeps only its report holds a window's worth."""
+the copies the outputs make of them): for npz arrays, a plot, the cut or a standard test. A
+run that keeps only its report, or writes its recording (decimated, `recording_stream`) or
+Parquet arrays as it goes, holds a window's worth."""
 _MEMORY_SHARE = 0.75  # of the machine's physical memory a run may plan to hold
 
 
@@ -44,7 +45,8 @@ def size_error(
     hours = cycles * dt_s / 3600.0
     held = f"keeping every sample for {', '.join(keep_for)}" if keep_for else "its plan"
     drop = (
-        f"leave out {', '.join(keep_for)} (the report alone is kept in windows) or "
+        f"leave out {', '.join(keep_for)} (the report, --rrd and --arrays FILE.parquet are "
+        "written in windows) or "
         if keep_for
         else ""
     )

@@ -308,15 +308,16 @@ def test_a_failing_simulation_keeps_its_partial_results(tmp_path: Path, monkeypa
 def test_an_output_that_fails_at_the_end_loses_none_of_the_others(
     tmp_path: Path, monkeypatch, capsys
 ) -> None:
-    """The recording fails after the run: the report and the arrays are still written, the
-    error names the path, the run exits 2 and no half-written file is left."""
+    """The recording (written as the run goes) fails as it is finished: the report and the
+    arrays are still written, the error names the path, the run exits 2 and no half-written
+    file is left."""
     from machine_sim.errors import OutputPathError
-    from machine_sim.evaluate import recording
+    from machine_sim.evaluate import recording_stream
 
-    def failing(result, path, **kw):
-        raise OutputPathError("--rrd", str(path), "cannot write: disk full")
+    def failing(sink, result):
+        raise OutputPathError("--rrd", str(sink.path), "cannot write: disk full")
 
-    monkeypatch.setattr(recording, "write_recording", failing)
+    monkeypatch.setattr(recording_stream.RecordingSink, "finish", failing)
     sc = _write(tmp_path, SMALL)
     out = tmp_path / "out"
     args = ["run", str(sc), "--quiet", "--rrd", str(out / "r.rrd")]

@@ -23,6 +23,19 @@ short run is recorded exactly as at full rate; `Decimation.for_run(..., full_rat
 every sample of any run.
 
 All index arrays returned are increasing (time order) and unique.
+
+Streamed (a run recorded window by window, `machine_sim.evaluate.recording_stream`): the run's
+sample count is known before its first window, so `Decimation.for_run` fixes the bucket size,
+the path stride and the animation rate up front, and the `Streamed*` selectors take the run's
+samples part by part, in order. Where the decimation is local they keep exactly the samples
+the whole-run functions keep: the buckets are aligned to the run's sample indices (a bucket a
+window's edge cuts waits for the next window), the animation and the path's regular samples
+are strided by the run's index, and a change of a step series, of ``cutting`` or of a NaN gap
+across a window's edge keeps both its samples. The one global step is the paths'
+Douglas–Peucker budget: `StreamedPath` gives each stretch its share of ``max_points``, in
+proportion to its samples (what a stretch leaves unused goes to the next), so a streamed path
+adds the same regular samples, cutting starts / stops and gap edges, and corners farther than
+the tolerance while its share lasts; a run recorded in one part is the whole-run selection.
 """
 
 from __future__ import annotations
@@ -38,6 +51,10 @@ __all__ = [
     "PATH_TOLERANCE_MM",
     "Decimation",
     "DecimationTargets",
+    "StreamedFrames",
+    "StreamedPath",
+    "StreamedSeries",
+    "StreamedSteps",
     "animation_indices",
     "animation_stride",
     "bucket_size",
@@ -420,3 +437,180 @@ def animation_indices(t_s: np.ndarray, dt_s: float, rate_hz: float) -> np.ndarra
     if n_samples and indices[-1] != n_samples - 1:
         indices = np.append(indices, n_samples - 1)
     return indices
+
+
+# --- streamed: the run's samples part by part -------------------------------------------------
+
+
+class StreamedSeries:
+    """`minmax_indices` of one scalar series whose samples come part by part, in order.
+
+    Each `add` returns the samples kept so far that are final: every whole bucket's min and
+    max (buckets of ``bucket`` run samples from sample 0; the samples of a bucket a part's end
+    cuts wait for the next part), the first sample, both samples of each NaN gap edge (an edge
+    across parts keeps the sample before it, from the part before), and with ``last`` the
+    trailing bucket and the last sample. The union over the parts is ``minmax_indices`` of the
+    whole series; a part may return the one sample before its first (a gap edge's), so the
+    returned times are increasing within a part, not across parts.
+    """
+
+    def __init__(self, bucket: int) -> None:
+        if bucket < 1:
+            raise MachineSimError(f"bucket = {bucket}: expected >= 1")
+        self.bucket = bucket
+        self.start = 0  # run index of the first pending sample (a multiple of bucket)
+        self.pending_t = np.empty(0)
+        self.pending_v = np.empty(0)
+        self.before: tuple[float, float] | None = None  # (t, value) of sample start - 1
+        self.last_kept = -1  # run index of the latest sample returned
+
+    def add(self, t_s: np.ndarray, values: np.ndarray, last: bool) -> tuple[np.ndarray, np.ndarray]:
+        """The times and values of the samples now known to be kept (see the class)."""
+        t_s, values = np.asarray(t_s, dtype=float), np.asarray(values, dtype=float)
+        if self.bucket == 1:
+            self.start += len(values)
+            return t_s, values
+        t_all = np.concatenate((self.pending_t, t_s))
+        v_all = np.concatenate((self.pending_v, values))
+        m = len(v_all) if last else len(v_all) // self.bucket * self.bucket
+        part = v_all[:m]
+        picks: list[np.ndarray] = [np.arange(0)]
+        if m:
+            full = m // self.bucket * self.bucket
+            picks += _bucket_extremes(part[:full].reshape(-1, self.bucket), 0)
+            if full < m:
+                picks += _bucket_extremes(part[full:].reshape(1, -1), full)
+            picks.append(gap_edges(part))
+            if self.start == 0:
+                picks.append(np.array([0]))
+            if last:
+                picks.append(np.array([m - 1]))
+        edge = m > 0 and self.before is not None and np.isnan(self.before[1]) != np.isnan(part[0])
+        if edge:
+            picks.append(np.array([0]))
+        kept = np.unique(np.concatenate(picks)).astype(int)
+        out_t, out_v = t_all[kept], v_all[kept]
+        if edge and self.before is not None and self.start - 1 > self.last_kept:
+            # the gap edge's sample in the part before, not kept there
+            out_t = np.concatenate(([self.before[0]], out_t))
+            out_v = np.concatenate(([self.before[1]], out_v))
+        if len(kept):
+            self.last_kept = self.start + int(kept[-1])
+        if m:
+            self.before = (float(t_all[m - 1]), float(v_all[m - 1]))
+        self.pending_t, self.pending_v = t_all[m:], v_all[m:]
+        self.start += m
+        return out_t, out_v
+
+
+class StreamedSteps:
+    """`Decimation.steps` of a step series whose samples come part by part, in order: at its
+    changes (the first sample, each sample differing from the one before it, even across
+    parts, and with ``last`` the last sample), or every sample when not decimating."""
+
+    def __init__(self, at_changes: bool) -> None:
+        self.at_changes = at_changes
+        self.before: float | None = None
+
+    def add(self, t_s: np.ndarray, values: np.ndarray, last: bool) -> tuple[np.ndarray, np.ndarray]:
+        t_s, values = np.asarray(t_s, dtype=float), np.asarray(values, dtype=float)
+        if not self.at_changes or len(values) == 0:
+            return t_s, values
+        previous = np.concatenate(([np.nan if self.before is None else self.before], values[:-1]))
+        keep = values != previous
+        if self.before is None:
+            keep[0] = True
+        if last:
+            keep[-1] = True
+        self.before = float(values[-1])
+        return t_s[keep], values[keep]
+
+
+class StreamedFrames:
+    """`animation_indices` of a run of ``n_samples`` samples, part by part: the frames of each
+    part, as indices into the part (every ``stride``-th run sample, and the run's last)."""
+
+    def __init__(self, n_samples: int, dt_s: float, rate_hz: float) -> None:
+        self.n = n_samples
+        self.stride = animation_stride(dt_s, rate_hz)
+        self.start = 0
+
+    def add(self, n_part: int) -> np.ndarray:
+        first = -self.start % self.stride
+        frames = np.arange(first, n_part, self.stride)
+        end = self.start + n_part
+        if end == self.n and n_part and (len(frames) == 0 or frames[-1] != n_part - 1):
+            frames = np.append(frames, n_part - 1)
+        self.start = end
+        return frames
+
+
+class StreamedPath:
+    """`path_indices` of one 3-D path whose samples come part by part, in order.
+
+    The regular samples (every ``stride``-th run sample), the ends and both samples of each
+    change of ``cutting`` and of each NaN gap are those of `path_indices`, also across parts.
+    Douglas–Peucker runs on each stretch between the last such sample of the part before and
+    the last of this part (the samples after it wait for the next part), with the stretch's
+    share of the budget: after the run's sample ``e`` at most ``floor(max_points e / n)``
+    points are kept, while the regular samples and changes allow (as in `path_indices`, they
+    come first). A run in one part is `path_indices` exactly.
+    """
+
+    def __init__(
+        self, n_samples: int, stride: int, max_points: int, tolerance_mm: float = PATH_TOLERANCE_MM
+    ) -> None:
+        if stride < 1:
+            raise MachineSimError(f"stride = {stride}: expected >= 1")
+        self.n, self.stride, self.max_points, self.tolerance_mm = (
+            n_samples, stride, max_points, tolerance_mm,
+        )  # fmt: skip
+        self.start = 0  # run index of the first pending sample
+        self.pending_p = np.empty((0, 3))
+        self.pending_c = np.empty(0, dtype=bool)
+        self.anchored = False  # the first pending sample was returned already
+        self.kept = 0  # points returned so far
+
+    def add(
+        self, points: np.ndarray, cutting: np.ndarray, last: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Run indices, points and cutting flags of the samples now known to be kept."""
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        cutting = np.asarray(cutting, dtype=bool)
+        if self.stride == 1 or self.n <= 2:
+            index = self.start + np.arange(len(points))
+            self.start += len(points)
+            self.kept += len(points)
+            return index, points, cutting
+        p_all = np.concatenate((self.pending_p, points))
+        c_all = np.concatenate((self.pending_c, cutting))
+        n = len(p_all)
+        if n == 0:
+            return np.arange(0), p_all, c_all
+        changes = np.flatnonzero(np.diff(c_all))
+        regular = np.arange(-self.start % self.stride, n, self.stride)
+        ends = [n - 1] if last else []
+        if self.anchored or self.start == 0:
+            ends.append(0)
+        base = np.unique(
+            np.concatenate([regular, ends, changes, changes + 1, gap_edges(p_all)]).astype(int)
+        )
+        if len(base) == 0:  # no sample of the part is kept yet: all wait
+            self.pending_p, self.pending_c = p_all, c_all
+            return np.arange(0), p_all[:0], c_all[:0]
+        end = int(base[-1])
+        allowed = self.max_points if last else self.max_points * (self.start + end + 1) // self.n
+        new = len(base) - (1 if self.anchored else 0)
+        room = allowed - self.kept - new
+        kept = base
+        if room > 0:
+            kept = _add_corners(p_all[: end + 1], base, self.tolerance_mm, len(base) + room)
+        if self.anchored:
+            kept = kept[1:]
+        self.kept += len(kept)
+        index = self.start + kept
+        out = (index, p_all[kept], c_all[kept])
+        self.pending_p, self.pending_c = p_all[end:], c_all[end:]
+        self.start += end
+        self.anchored = True
+        return out

@@ -1,7 +1,10 @@
-"""The rerun recording of one run: read a finished `RunResult`, write a ``.rrd`` file.
+"""The rerun recording of one run: its layout, and `write_recording` of a finished `RunResult`.
 
-This module only reads results; no algorithm calls rerun. `write_recording` opens its own
-`rerun.RecordingStream`, saves it to a file and never spawns or connects a viewer. Open the file
+This module only reads results; no algorithm calls rerun. A run writes its recording as it
+goes, window by window (`machine_sim.evaluate.recording_stream`, ``--rrd``); `write_recording`
+writes the same file from a finished result, given to the same `Recorder` in one part. Either
+opens its own `rerun.RecordingStream`, saves it to a file and never spawns or connects a
+viewer. Open the file
 with ``rerun FILE``; it opens laid out by the blueprint sent with it. The file is whole or absent:
 it is written under a temporary name beside the target and renamed when complete
 (`machine_sim.evaluate.outputs.atomic_path`).
@@ -57,7 +60,10 @@ Choices
 * **Decimation** (`machine_sim.evaluate.decimate`). A 15-minute run at 1 kHz sent whole is over
   1 GB, so by default each group is cut to what a viewer shows (`DecimationTargets`), in the way
   that keeps what an engineer looks for; a run within the targets is recorded whole, and
-  ``full_rate=True`` records every sample of any run. The plots and error series keep each
+  ``full_rate=True`` records every sample of any run. Written as the run goes, the recording
+  keeps the same samples (the decimation is fixed by the run's sample count before its first
+  window), the tool paths' corners apart: each window adds them within its share of the path
+  budget (`machine_sim.evaluate.decimate`, "Streamed"). The plots and error series keep each
   bucket's min and max (peaks keep their true value; plain striding would alias the jerk and
   hide error spikes); cutting and pass index keep their changes (exact as steps); the tool paths
   keep a sample every so often, every cutting start / stop and the corners. NaN gaps (error
@@ -76,6 +82,7 @@ import math
 import re
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -88,6 +95,9 @@ from machine_sim.evaluate.decimate import Decimation, DecimationTargets, animati
 from machine_sim.evaluate.outputs import atomic_path, check_output_path
 from machine_sim.evaluate.results import SIGNALS, AxisSignal, RunResult, ToolSignal
 from machine_sim.machine.model import Machine, load_machine
+
+if TYPE_CHECKING:
+    from machine_sim.geometry.cutter import Cutter
 
 __all__ = [
     "APPLICATION_ID",
@@ -123,6 +133,7 @@ _TOOL_POINT_RADIUS = -5.0
 # The cutter's mesh: steel grey, a little transparent so that the machined surface under it
 # stays visible.
 _CUTTER_COLOR = (150, 155, 165, 200)
+_CUTTER_ENTITY = "world/workpiece/tool/sim/cutter"
 _ENTITY_PART = re.compile(r"[^A-Za-z0-9_\-]")
 
 RATE_GROUPS: dict[str, tuple[str, str]] = {
@@ -196,7 +207,7 @@ def write_recording(
         checked before anything is computed.
     """
     n_samples = result.check_shapes()
-    _check_options(max_points_per_strip, animation_rate_hz, surface_resolution)
+    check_options(max_points_per_strip, animation_rate_hz, surface_resolution)
     check_output_path(option, Path(path))
     decimation = Decimation.for_run(
         n_samples,
@@ -207,17 +218,25 @@ def write_recording(
     )
     if machine is None:
         machine = load_machine(result.model_path or None, tool_length_mm=result.tool_length_mm)
+    # The recording as a run streams it (recording_stream), in one part: one code path.
+    from machine_sim.evaluate.recording_stream import Recorder  # noqa: PLC0415  (it imports us)
+
     with atomic_path(option, path) as temporary:
-        rec = rr.RecordingStream(APPLICATION_ID, send_properties=False)
+        recorder = Recorder(
+            temporary,
+            machine,
+            decimation,
+            n_samples,
+            cutter=None if result.cut is None else result.cut.cutter,
+            max_points_per_strip=max_points_per_strip,
+            surface_resolution=surface_resolution,
+            pose_axis_length_mm=pose_axis_length_mm,
+        )
         try:
-            rec.save(temporary, default_blueprint=_blueprint(result))
-            _log_static(rec, result, machine, surface_resolution, pose_axis_length_mm)
-            _log_rates(rec, decimation)
-            _log_paths(rec, result, decimation, max_points_per_strip)
-            _send_timeline(rec, result, machine, decimation)
-            rec.flush()
+            recorder.add(result, last=True)
+            recorder.close(result)
         finally:
-            rec.disconnect()  # closes the file and writes its footer (the manifest RrdReader reads)
+            recorder.disconnect()
     return Path(path)
 
 
@@ -270,7 +289,8 @@ def _log_rates(rec: rr.RecordingStream, decimation: Decimation) -> None:
     rec.log("run/rates", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
 
 
-def _check_options(max_points_per_strip: int, animation_rate_hz: float, resolution: int) -> None:
+def check_options(max_points_per_strip: int, animation_rate_hz: float, resolution: int) -> None:
+    """The recording's options in range, or a `MachineSimError` naming the one that is not."""
     if max_points_per_strip < 2:
         raise MachineSimError(f"max_points_per_strip = {max_points_per_strip}: expected >= 2")
     if not (math.isfinite(animation_rate_hz) and animation_rate_hz > 0.0):
@@ -286,17 +306,22 @@ def _log_static(
     surface_resolution: int,
     pose_axis_length_mm: float | None,
 ) -> None:
-    """Static: view coordinates, the report, the machine, the workpiece (paths: `_log_paths`)."""
+    """Static, known before the run: view coordinates, the machine, the workpiece (the paths:
+    `_log_paths`; the report and the machined surface: `_log_outcome`)."""
     rec.send_recording_name(f"{result.scenario} ({result.method})")
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    _log_machine_geometry(rec, machine.model)
+    _log_workpiece_static(rec, result, surface_resolution, pose_axis_length_mm)
+
+
+def _log_outcome(rec: rr.RecordingStream, result: RunResult) -> None:
+    """Static, known after the run: the report, and the machined surface of a run that cut."""
     report = json.dumps(result.report, indent=2, default=_json_default)
     rec.log(
         "run/report",
         rr.TextDocument(f"```json\n{report}\n```", media_type=rr.MediaType.MARKDOWN),
         static=True,
     )
-    _log_machine_geometry(rec, machine.model)
-    _log_workpiece_static(rec, result, surface_resolution, pose_axis_length_mm)
     if result.cut is not None:
         _log_machined(rec, result)
 
@@ -346,39 +371,6 @@ def _json_default(value: object) -> object:
     if isinstance(value, np.ndarray | np.generic):
         return value.tolist()
     return str(value)
-
-
-def _send_timeline(
-    rec: rr.RecordingStream, result: RunResult, machine: Machine, decimation: Decimation
-) -> None:
-    """Everything on ``sim_time``: the animation, the axis plots, the errors, cutting and pass."""
-    _send_animation(rec, result, machine, decimation.frames(result.t_s))
-    _send_axes(rec, result, machine, decimation)
-    _send_drives(rec, result, machine, decimation)
-    for key, series in result.errors.items():
-        _send_scalars(rec, f"errors/{_entity_part(key)}", result.t_s, series, decimation.series)
-    for name, values in (("cutting", result.cutting), ("pass_index", result.pass_index)):
-        rec.log(
-            f"run/{name}", rr.SeriesLines(names=name, interpolation_mode="StepAfter"), static=True
-        )
-        _send_scalars(rec, f"run/{name}", result.t_s, values, decimation.steps)
-
-
-def _send_scalars(
-    rec: rr.RecordingStream,
-    entity: str,
-    t_s: np.ndarray,
-    values: np.ndarray,
-    keep: Callable[[np.ndarray], np.ndarray],
-) -> None:
-    """One scalar series at the samples ``keep(values)`` selects."""
-    values = np.asarray(values, dtype=float)
-    indices = keep(values)
-    rec.send_columns(
-        entity,
-        indexes=[rr.TimeColumn(TIMELINE, duration=t_s[indices])],
-        columns=rr.Scalars.columns(scalars=values[indices]),
-    )
 
 
 # --- static geometry --------------------------------------------------------------------------
@@ -541,7 +533,7 @@ def _log_workpiece_static(
 ) -> None:
     """Static, in the workpiece frame: the surface mesh and the precision poses' axes."""
     if result.surface is None:  # a §4 motion: no design surface, only its poses
-        positions_mm = np.asarray(result.tool_cmd.tip_mm)
+        positions_mm = np.asarray(result.precision_poses, dtype=float).reshape(-1, 4, 4)[:, :3, 3]
         _log_poses(rec, result, positions_mm, pose_axis_length_mm)
         return
     u = np.linspace(0.0, 1.0, resolution)
@@ -620,15 +612,6 @@ def _strip_bounds(cutting: np.ndarray, max_points: int) -> list[tuple[int, int]]
     return bounds
 
 
-def _log_paths(
-    rec: rr.RecordingStream, result: RunResult, decimation: Decimation, max_points: int
-) -> None:
-    """The cmd / ref / sim tool paths at the samples the decimation keeps."""
-    for signal, tool in _tool_signals(result):
-        keep = decimation.path(tool.tip_mm, result.cutting)
-        _log_path(rec, signal, tool.tip_mm[keep], result.cutting[keep], max_points)
-
-
 def _log_path(
     rec: rr.RecordingStream,
     signal: str,
@@ -660,10 +643,41 @@ def _log_path(
 # --- on the timeline --------------------------------------------------------------------------
 
 
+def _log_tool_styles(rec: rr.RecordingStream, cutter: Cutter | None) -> None:
+    """Static: the current tool tips' and axes' colours and sizes, and the cutter's mesh."""
+    for signal in SIGNALS:
+        color = _SIGNAL_COLORS[signal]
+        base = f"world/workpiece/tool/{signal}"
+        rec.log(
+            f"{base}/tip",
+            rr.Points3D.from_fields(colors=[color], radii=[_TOOL_POINT_RADIUS]),
+            static=True,
+        )
+        rec.log(f"{base}/axis", rr.Arrows3D.from_fields(colors=[color]), static=True)
+    if cutter is not None:
+        from machine_sim.evaluate.cut_outputs import cutter_mesh  # noqa: PLC0415  (with a cut)
+
+        vertices, triangles = cutter_mesh(cutter)
+        rec.log(
+            _CUTTER_ENTITY,
+            rr.Mesh3D(
+                vertex_positions=vertices,
+                triangle_indices=triangles,
+                albedo_factor=_CUTTER_COLOR,
+            ),
+            static=True,
+        )
+
+
 def _send_animation(
-    rec: rr.RecordingStream, result: RunResult, machine: Machine, frames: np.ndarray
+    rec: rr.RecordingStream,
+    result: RunResult,
+    machine: Machine,
+    frames: np.ndarray,
+    cutter: Cutter | None,
 ) -> None:
-    """Body and workpiece poses in world, and the current tool tips, at the animation frames."""
+    """Body and workpiece poses in world, and the current tool tips, at the animation frames
+    (indices into ``result``'s samples); with a ``cutter``, its pose."""
     model = machine.model
     q_sim = np.asarray(result.axes_sim.q, dtype=float)[frames]
     keep = np.all(np.isfinite(q_sim), axis=1)  # a diverged simulation: skip its NaN frames
@@ -706,14 +720,7 @@ def _send_animation(
     )
     axis_length_mm = 0.1 * machine.tool_length_mm
     for signal, tool in _tool_signals(result):
-        color = _SIGNAL_COLORS[signal]
         base = f"world/workpiece/tool/{signal}"
-        rec.log(
-            f"{base}/tip",
-            rr.Points3D.from_fields(colors=[color], radii=[_TOOL_POINT_RADIUS]),
-            static=True,
-        )
-        rec.log(f"{base}/axis", rr.Arrows3D.from_fields(colors=[color]), static=True)
         tip = np.asarray(tool.tip_mm, dtype=float)[frames]
         rec.send_columns(
             f"{base}/tip",
@@ -728,7 +735,7 @@ def _send_animation(
                 vectors=np.asarray(tool.tool_axis, dtype=float)[frames] * axis_length_mm,
             ),
         )
-    if result.cut is not None:
+    if cutter is not None:
         _send_cutter(rec, result, frames, times)
 
 
@@ -745,25 +752,12 @@ def _z_to(axis: np.ndarray) -> np.ndarray:
 def _send_cutter(
     rec: rr.RecordingStream, result: RunResult, frames: np.ndarray, times: rr.TimeColumn
 ) -> None:
-    """The cutter as its real shape (`cut_outputs.cutter_mesh`: ball, flat or bull nose of its
-    radii and flute length), static in its own frame, carried on the simulated tool pose at
-    the animation frames (the tip at the entity's origin, the axis its +z)."""
-    from machine_sim.evaluate.cut_outputs import cutter_mesh  # noqa: PLC0415  (with a cut)
-
-    assert result.cut is not None
-    vertices, triangles = cutter_mesh(result.cut.cutter)
-    entity = "world/workpiece/tool/sim/cutter"
-    rec.log(
-        entity,
-        rr.Mesh3D(
-            vertex_positions=vertices,
-            triangle_indices=triangles,
-            albedo_factor=_CUTTER_COLOR,
-        ),
-        static=True,
-    )
+    """The cutter (its real shape, `cut_outputs.cutter_mesh`: ball, flat or bull nose of its
+    radii and flute length, static in its own frame: `_log_tool_styles`) carried on the
+    simulated tool pose at the animation frames (the tip at the entity's origin, the axis its
+    +z)."""
     rec.send_columns(
-        entity,
+        _CUTTER_ENTITY,
         indexes=[times],
         columns=rr.Transform3D.columns(
             translation=np.asarray(result.tool_sim.tip_mm, dtype=float)[frames],
@@ -772,9 +766,11 @@ def _send_cutter(
     )
 
 
-def _send_axes(
-    rec: rr.RecordingStream, result: RunResult, machine: Machine, decimation: Decimation
-) -> None:
+# A scalar series' sender: (entity, values at the part's samples, its static style or None).
+SendScalars = Callable[[str, np.ndarray, "rr.AsComponents | None"], None]
+
+
+def _send_axes(result: RunResult, machine: Machine, send: SendScalars) -> None:
     """Per axis and quantity, the cmd / ref / sim series (rotary axes in degrees)."""
     for signal in SIGNALS:
         axes: AxisSignal = getattr(result, f"axes_{signal}")
@@ -785,25 +781,13 @@ def _send_axes(
             for quantity, unit, values in zip(AXIS_QUANTITIES, units, fields, strict=True):
                 entity = f"axes/{axis_name}/{quantity}/{signal}"
                 series = np.asarray(values, dtype=float)[:, i]
-                rec.log(
-                    entity,
-                    rr.SeriesLines(
-                        names=f"{axis_name} {signal} [{unit}]", colors=_SIGNAL_COLORS[signal]
-                    ),
-                    static=True,
+                style = rr.SeriesLines(
+                    names=f"{axis_name} {signal} [{unit}]", colors=_SIGNAL_COLORS[signal]
                 )
-                _send_scalars(
-                    rec,
-                    entity,
-                    result.t_s,
-                    series if linear else np.degrees(series),
-                    decimation.series,
-                )
+                send(entity, series if linear else np.degrees(series), style)
 
 
-def _send_drives(
-    rec: rr.RecordingStream, result: RunResult, machine: Machine, decimation: Decimation
-) -> None:
+def _send_drives(result: RunResult, machine: Machine, send: SendScalars) -> None:
     """Per axis: the drive effort (fraction of the drive's peak, ±1 saturated) and the
     following error, reference minus simulated (mm, or deg for rotary axes)."""
     following = result.axes_ref.q - result.axes_sim.q
@@ -827,8 +811,7 @@ def _send_drives(
         for quantity, (values, unit) in series.items():
             entity = f"axes/{axis_name}/{quantity}"
             label = quantity.replace("_", " ").replace("/", ": ")
-            rec.log(entity, rr.SeriesLines(names=f"{axis_name} {label} [{unit}]"), static=True)
-            _send_scalars(rec, entity, result.t_s, values, decimation.series)
+            send(entity, values, rr.SeriesLines(names=f"{axis_name} {label} [{unit}]"))
 
 
 # --- layout -----------------------------------------------------------------------------------
