@@ -58,11 +58,14 @@ class _Parts(RecordingSink):
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.sizes: list[int] = []
+        self.held: list[int] = []
 
     def window(self, signals: Any) -> None:
         start, stop, _ = signals.owned.indices(len(signals))
         self.sizes.append(stop - start)
         super().window(signals)
+        assert self.recorder is not None
+        self.held.append(self.recorder.held_bytes())
 
 
 def _streamed_and_whole(
@@ -77,6 +80,7 @@ def _streamed_and_whole(
     return {
         "result": result,
         "sizes": sink.sizes,
+        "held": sink.held,
         "streamed": Recording(streamed),
         "whole": Recording(whole),
         "rates": sink.rates(),
@@ -211,6 +215,18 @@ def test_the_paths_keep_every_start_stop_and_the_tolerance(run: dict) -> None:
         assert len(kept) <= 1.5 * len(whole)
 
 
+def test_a_run_holds_only_what_its_recording_keeps(run: dict) -> None:
+    """Between windows the recorder holds the paths' kept points (float32 xyz and a flag, at
+    most the budget, whatever the run's length), a bucket of each series and a stride of
+    each path: far less than the ~1.8 kB a cycle of keeping every sample."""
+    targets, n = run["targets"], len(run["result"].t_s)
+    d = Decimation.for_run(n, run["result"].dt_s, targets=targets)
+    series = len(run["streamed"].temporal)
+    bound = 3 * (targets.path_points + 2 * d.path_stride) * 13 + series * 16 * d.series_bucket
+    assert max(run["held"]) <= bound, (max(run["held"]), bound)
+    assert bound < n * 1800 / 10
+
+
 def test_full_rate_streams_every_sample(tmp_path: Path) -> None:
     """``--full-rate`` streamed: every sample of the plots and paths, as the whole run's."""
     scenario = load_scenario(ROOT / "scenarios" / "machine_bicubic_mi.toml")
@@ -260,10 +276,10 @@ def _walk_parts(n_samples: int, part: int, seed: int) -> Any:
 
 
 def _feed(n_samples: int, tmp: Path) -> tuple[int, int]:
-    """Peak traced memory while a run of ``n_samples`` is recorded in parts of 10 000, and
-    the most the recorder held between parts."""
+    """Peak traced memory while a run of ``n_samples`` is recorded in parts of 10 000 under
+    the `SMALL` targets, and the most the recorder held between parts."""
     machine = load_machine()
-    decimation = Decimation.for_run(n_samples, 1e-3)
+    decimation = Decimation.for_run(n_samples, 1e-3, targets=SMALL)
     recorder = Recorder(tmp / f"{n_samples}.rrd", machine, decimation, n_samples)
     held = 0
     tracemalloc.start()
@@ -279,15 +295,16 @@ def _feed(n_samples: int, tmp: Path) -> tuple[int, int]:
 
 
 def test_a_long_recording_holds_what_its_decimation_keeps(tmp_path: Path) -> None:
-    """Recording 300 000 samples holds no more than 100 000 do (measured: 21 MB and 33 MB
-    traced at the peak, the shorter run's paths strided less), and what the recorder keeps
-    between parts is the paths' kept points and a bucket per series: ~3.9 MB for both."""
-    short_peak, short_held = _feed(100_000, tmp_path)
-    long_peak, long_held = _feed(300_000, tmp_path)
-    targets = DecimationTargets()
-    # 3 paths x path_points x (12 B float32 xyz + 1 B flag), and ~70 series' pending buckets.
-    bound = 3 * targets.path_points * 13 + 100 * 2 * 16 * 300_000 // targets.series_points
-    assert long_held <= bound, (long_held, bound)
-    # The peak is a part's arrays and the recorder's: not four times the shorter run's.
-    assert long_peak <= 1.25 * short_peak + bound, (long_peak, short_peak)
+    """Recording 180 000 samples holds no more than 60 000 do (the peak: a part's arrays and
+    their selections, measured ~17 MB traced for both), and what the recorder keeps between
+    parts is the paths' kept points and a bucket per series, bounded by the targets."""
+    short_peak, short_held = _feed(60_000, tmp_path)
+    long_peak, long_held = _feed(180_000, tmp_path)
+    d = Decimation.for_run(180_000, 1e-3, targets=SMALL)
+    # 3 paths x (path_points + a stride pending) x (12 B float32 xyz + 1 B flag), and ~100
+    # series' pending buckets (time and value).
+    bound = 3 * (SMALL.path_points + d.path_stride) * 13 + 100 * 16 * d.series_bucket
     assert short_held > 0
+    assert long_held <= bound, (long_held, bound)
+    # Three times the samples, not three times the memory.
+    assert long_peak <= 1.25 * short_peak + bound, (long_peak, short_peak)
