@@ -488,7 +488,10 @@ class StreamedSeries:
         edge = m > 0 and self.before is not None and np.isnan(self.before[1]) != np.isnan(part[0])
         if edge:
             picks.append(np.array([0]))
-        kept = np.unique(np.concatenate(picks)).astype(int)
+        # A mask, not np.unique: one pass over the part, no sort of its picks.
+        chosen = np.zeros(m, dtype=bool)
+        chosen[np.concatenate(picks).astype(int)] = True
+        kept = np.flatnonzero(chosen)
         out_t, out_v = t_all[kept], v_all[kept]
         if edge and self.before is not None and self.start - 1 > self.last_kept:
             # the gap edge's sample in the part before, not kept there
