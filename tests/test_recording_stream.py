@@ -262,6 +262,24 @@ def test_the_command_line_streams_the_recording(tmp_path: Path) -> None:
     assert report["samples"] // 3 < len(t_ns) <= DecimationTargets().series_points
 
 
+def test_the_memory_check_counts_no_sample_for_a_recording(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Under a budget of 5 MB the run (22 s programmed, 21 834 cycles at least: its plan
+    ~1.4 MB, every sample ~39 MB) is refused with --arrays FILE.npz, naming it and the
+    streamed outputs, and runs with --rrd, which keeps no sample."""
+    from machine_sim import run_size
+
+    monkeypatch.setattr(run_size, "memory_budget_bytes", lambda: 5e6)
+    scenario = str(ROOT / "scenarios" / "programs" / "five_axis_demo_tcp.toml")
+    args = ["run", scenario, "--quiet"]
+    assert main([*args, "--arrays", str(tmp_path / "a.npz")]) == 2
+    err = capsys.readouterr().err
+    assert "keeping every sample for --arrays" in err and "--rrd" in err, err
+    assert main([*args, "--rrd", str(tmp_path / "r.rrd")]) in (0, 1)
+    assert (tmp_path / "r.rrd").stat().st_size > 0
+
+
 # --- memory: bounded by the decimation, not by the run ---------------------------------------
 
 
