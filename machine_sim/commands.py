@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -209,11 +210,14 @@ def run_command(
 
 class _StreamedRecording:
     """``--rrd`` written as the run goes (`RecordingSink`) into a temporary beside the file:
-    renamed when `finish` has closed it, deleted if the run or the writing fails."""
+    renamed when `finish` has closed it, deleted if the writing fails. A run that fails in
+    its stages keeps the windows it finished as ``<rrd>.partial.rrd`` (the results computed
+    are not lost); the file at ``rrd`` stays as it was."""
 
     def __init__(self, rrd: str, full_rate: bool) -> None:
         from machine_sim.evaluate.recording_stream import RecordingSink  # noqa: PLC0415
 
+        self.partial_path = Path(rrd).with_suffix(".partial.rrd")
         self.stack = contextlib.ExitStack()
         temporary = self.stack.enter_context(atomic_path("--rrd", rrd))
         self.sink = RecordingSink(temporary, full_rate=full_rate)
@@ -224,9 +228,16 @@ class _StreamedRecording:
             self.sink.finish(result)
 
     def abandon(self, exc: BaseException) -> None:
-        """The run failed with ``exc``: close and delete the temporary (a file already at the
-        path stays as it was)."""
+        """The run failed with ``exc``: a stage's failure (`SimulationError`) keeps the
+        windows recorded as the partial recording, its error in the report (the message
+        names the file); then the temporary is closed and deleted."""
         with contextlib.suppress(Exception):  # the run's error is the one to report
+            if isinstance(exc, SimulationError):
+                report = {"error": str(exc), "partial": True}
+                if self.sink.finish_partial(report):
+                    os.replace(self.sink.path, self.partial_path)
+                    exc.message += f"\n(partial recording: {self.partial_path})"
+        with contextlib.suppress(Exception):
             self.stack.__exit__(type(exc), exc, exc.__traceback__)
 
 

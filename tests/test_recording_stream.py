@@ -280,6 +280,47 @@ def test_the_memory_check_counts_no_sample_for_a_recording(
     assert (tmp_path / "r.rrd").stat().st_size > 0
 
 
+def test_a_run_failing_in_a_later_window_keeps_its_partial_recording(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The servo simulation fails in its fourth window: the run exits 2, no recording is at
+    ``--rrd`` (an old one stays as it was), and the windows recorded before the failure are
+    kept as ``run.partial.rrd``, its report naming the error; the message names the file."""
+    from machine_sim import window
+    from machine_sim.errors import SimulationError
+
+    real, calls = window.simulate, []
+
+    def failing(*args: Any, **kwargs: Any) -> Any:
+        sim = real(*args, **kwargs)
+        calls.append(len(sim))
+        if len(calls) == 4:
+            raise SimulationError("servo simulation: cycle 3500, axis X diverged", sim)
+        return sim
+
+    monkeypatch.setattr(window, "simulate", failing)
+    rrd = tmp_path / "run.rrd"
+    rrd.write_bytes(b"an old recording")
+    scenario = str(ROOT / "scenarios" / "machine_bicubic_mi.toml")
+    args = ["run", scenario, "--quiet", "--window-cycles", "1000", "--rrd", str(rrd)]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    partial = tmp_path / "run.partial.rrd"
+    assert f"partial recording: {partial}" in err
+    assert rrd.read_bytes() == b"an old recording"
+    recording = Recording(partial)
+    (text,) = recording.static_value("run/report", "TextDocument:text")
+    assert "cycle 3500" in text
+    t_ns, _ = recording.series("axes/X/position/sim", "Scalars:scalars")
+    # Every sample (the run is within the targets) of the windows before the failing one,
+    # less the samples still waiting for their errors' context.
+    assert 1000 <= len(t_ns) <= sum(calls[:-1])
+    assert np.all(np.diff(t_ns) > 0)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "run.json", "run.partial.npz", "run.partial.rrd", "run.rrd",
+    ]  # fmt: skip
+
+
 # --- memory: bounded by the decimation, not by the run ---------------------------------------
 
 

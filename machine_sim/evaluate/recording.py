@@ -314,15 +314,20 @@ def _log_static(
     _log_workpiece_static(rec, result, surface_resolution, pose_axis_length_mm)
 
 
-def _log_outcome(rec: rr.RecordingStream, result: RunResult) -> None:
-    """Static, known after the run: the report, and the machined surface of a run that cut."""
-    report = json.dumps(result.report, indent=2, default=_json_default)
+def _log_outcome(
+    rec: rr.RecordingStream, result: RunResult | None, report: Mapping[str, object] | None = None
+) -> None:
+    """Static, known after the run: the report (``result``'s, or ``report`` of a run that
+    failed), and the machined surface of a run that cut."""
+    text = json.dumps(
+        result.report if result is not None else report, indent=2, default=_json_default
+    )
     rec.log(
         "run/report",
-        rr.TextDocument(f"```json\n{report}\n```", media_type=rr.MediaType.MARKDOWN),
+        rr.TextDocument(f"```json\n{text}\n```", media_type=rr.MediaType.MARKDOWN),
         static=True,
     )
-    if result.cut is not None:
+    if result is not None and result.cut is not None:
         _log_machined(rec, result)
 
 

@@ -177,6 +177,20 @@ class Recorder:
         (its per-sample arrays are not read: they may be empty), the tool paths, the footer."""
         rec = self.rec if self.rec is not None else self._open(result)
         rec_module._log_outcome(rec, result)
+        self._close_paths(rec)
+
+    def close_partial(self, report: dict[str, Any]) -> bool:
+        """Finish the file of a run that failed after some parts: those parts (their samples a
+        bucket or a path stride short of the last, which waited for the part that never came),
+        ``report`` as its report. False if no part came (nothing to keep)."""
+        if self.rec is None:
+            return False
+        rec_module._log_outcome(self.rec, None, report)
+        self._close_paths(self.rec)
+        return True
+
+    def _close_paths(self, rec: rr.RecordingStream) -> None:
+        """The tool paths' static strips of the kept points, then the file's footer."""
         for signal in SIGNALS:
             points = self.path_points[signal]
             tip = np.concatenate(points) if points else np.zeros((0, 3), dtype=np.float32)
@@ -245,6 +259,11 @@ class RecordingSink:
     def finish(self, result: RunResult) -> None:
         """Close the file with the finished run's report (and machined surface)."""
         self._started().close(result)
+
+    def finish_partial(self, report: dict[str, Any]) -> bool:
+        """Close the file of a run that failed: the windows it finished (`Recorder.close_partial`).
+        False if none was recorded."""
+        return self.recorder is not None and self.recorder.close_partial(report)
 
     def disconnect(self) -> None:
         """Close the file whatever happened (a failed run: the caller deletes it)."""
