@@ -28,7 +28,13 @@ from machine_sim.evaluate.decimate import (
     PATH_TOLERANCE_MM,
     Decimation,
     DecimationTargets,
+    StreamedFrames,
     StreamedPath,
+    StreamedSeries,
+    StreamedSteps,
+    animation_indices,
+    change_indices,
+    minmax_indices,
     path_indices,
 )
 from machine_sim.evaluate.recording import SIGNALS, write_recording
@@ -100,6 +106,62 @@ def run(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
         return _streamed_and_whole(load_scenario(path), tmp, TINY_WINDOW, TINY_TARGETS)
     path = ROOT / "scenarios" / request.param
     return _streamed_and_whole(load_scenario(path), tmp, WINDOW, SMALL)
+
+
+def _splits(rng: np.random.Generator, n: int) -> list[tuple[int, int]]:
+    """Up to 12 random consecutive parts of ``n`` samples, some a single sample."""
+    cuts = rng.choice(np.arange(1, n), size=min(n - 1, int(rng.integers(0, 12))), replace=False)
+    bounds = [0, *sorted(int(c) for c in cuts), n]
+    return list(itertools.pairwise(bounds))
+
+
+def test_the_streamed_selectors_are_the_whole_run_functions() -> None:
+    """Seeded: 100 series of 5 - 3 000 samples (NaN gaps, ties, steps, cutting changes) cut in
+    random parts: the min/max, change and frame selections are the whole-run ones sample for
+    sample, with no sample twice; a path keeps every regular sample, change and gap edge, in
+    order, within its budget; in one part it is `path_indices` itself."""
+    rng = np.random.default_rng(20261224)
+    for trial in range(100):
+        n = int(rng.integers(5, 3000))
+        t_s = np.arange(n) * 1e-3
+        values = np.cumsum(rng.normal(size=n))
+        if trial % 2:  # NaN gaps, some across the parts' edges
+            for start in rng.integers(0, n, 5):
+                values[start : start + int(rng.integers(1, 50))] = np.nan
+        if trial % 3 == 0:
+            values = np.round(values)  # ties within buckets
+        parts = _splits(rng, n)
+        bucket = int(rng.integers(1, 40))
+        series, kept = StreamedSeries(bucket), []
+        for a, b in parts:
+            kept.append(series.add(t_s[a:b], values[a:b], b == n)[0])
+        got = np.round(np.concatenate(kept) / 1e-3).astype(int)
+        assert len(np.unique(got)) == len(got), trial
+        np.testing.assert_array_equal(np.sort(got), minmax_indices(values, bucket), str(trial))
+
+        steps_values = (np.arange(n) // int(rng.integers(1, 300))) % 3
+        steps, kept = StreamedSteps(True), []
+        for a, b in parts:
+            kept.append(steps.add(t_s[a:b], steps_values[a:b], b == n)[0])
+        got = np.round(np.concatenate(kept) / 1e-3).astype(int)
+        np.testing.assert_array_equal(got, change_indices(steps_values), str(trial))
+
+        frames = StreamedFrames(n, 1e-3, 30.0)
+        got = np.concatenate([a + frames.add(b - a) for a, b in parts])
+        np.testing.assert_array_equal(got, animation_indices(t_s, 1e-3, 30.0), str(trial))
+
+        points = np.cumsum(rng.normal(size=(n, 3)), axis=0)
+        cutting = steps_values > 0
+        stride, budget = int(rng.integers(1, 30)), int(rng.integers(4, n + 10))
+        whole = path_indices(points, cutting, stride, budget, 0.5)
+        one = StreamedPath(n, stride, budget, 0.5).add(points, cutting, True)[0]
+        np.testing.assert_array_equal(one, whole, str(trial))
+        path = StreamedPath(n, stride, budget, 0.5)
+        got = np.concatenate([path.add(points[a:b], cutting[a:b], b == n)[0] for a, b in parts])
+        base = path_indices(points, cutting, stride, 0, 0.5)
+        assert np.all(np.diff(got) > 0), trial
+        assert np.isin(base, got).all(), trial
+        assert len(got) <= max(budget, len(base)), trial
 
 
 def _columns(batches: list[pa.RecordBatch]) -> dict[str, tuple[np.ndarray, list]]:
