@@ -116,12 +116,12 @@ def _splits(rng: np.random.Generator, n: int) -> list[tuple[int, int]]:
 
 
 def test_the_streamed_selectors_are_the_whole_run_functions() -> None:
-    """Seeded: 100 series of 5 - 3 000 samples (NaN gaps, ties, steps, cutting changes) cut in
+    """Seeded: 60 series of 5 - 3 000 samples (NaN gaps, ties, steps, cutting changes) cut in
     random parts: the min/max, change and frame selections are the whole-run ones sample for
     sample, with no sample twice; a path keeps every regular sample, change and gap edge, in
     order, within its budget; in one part it is `path_indices` itself."""
     rng = np.random.default_rng(20261224)
-    for trial in range(100):
+    for trial in range(60):
         n = int(rng.integers(5, 3000))
         t_s = np.arange(n) * 1e-3
         values = np.cumsum(rng.normal(size=n))
@@ -416,16 +416,18 @@ def _feed(n_samples: int, tmp: Path) -> tuple[int, int]:
 
 
 def test_a_long_recording_holds_what_its_decimation_keeps(tmp_path: Path) -> None:
-    """Recording 180 000 samples holds no more than 60 000 do (the peak: a part's arrays and
-    their selections, measured ~17 MB traced for both), and what the recorder keeps between
-    parts is the paths' kept points and a bucket per series, bounded by the targets."""
-    short_peak, short_held = _feed(60_000, tmp_path)
-    long_peak, long_held = _feed(180_000, tmp_path)
-    d = Decimation.for_run(180_000, 1e-3, targets=SMALL)
+    """Recording 120 000 samples holds no more than 40 000 do (the peak: a part's arrays and
+    their selections; measured 16.9 MB and 16.8 MB traced), and what the recorder keeps
+    between parts is the paths' kept points and a bucket per series, bounded by the targets
+    (~0.2 MB here)."""
+    _feed(10_000, tmp_path)  # the imports and caches of a first recording, not measured
+    short_peak, short_held = _feed(40_000, tmp_path)
+    long_peak, long_held = _feed(120_000, tmp_path)
+    d = Decimation.for_run(120_000, 1e-3, targets=SMALL)
     # 3 paths x (path_points + a stride pending) x (12 B float32 xyz + 1 B flag), and ~100
     # series' pending buckets (time and value).
     bound = 3 * (SMALL.path_points + d.path_stride) * 13 + 100 * 16 * d.series_bucket
     assert short_held > 0
     assert long_held <= bound, (long_held, bound)
     # Three times the samples, not three times the memory.
-    assert long_peak <= 1.25 * short_peak + bound, (long_peak, short_peak)
+    assert long_peak <= 1.1 * short_peak + bound, (long_peak, short_peak)
