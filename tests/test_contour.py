@@ -9,8 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import reference_contour_kernel
 
 from machine_sim.errors import ScenarioError
+from machine_sim.evaluate import contour_kernel
+from machine_sim.evaluate.contour_kernel import run_ends, windowed_nearest
 from machine_sim.evaluate.metrics import CONTOUR_WINDOW_MM, contour_error
 
 
@@ -127,3 +130,86 @@ def test_a_window_that_is_not_a_length_is_refused() -> None:
     for bad in (0.0, -1.0, float("nan")):
         with pytest.raises(ScenarioError, match="window_mm"):
             contour_error(path, path, window_mm=bad)
+
+
+def _path_with_runs(rng: np.random.Generator, n: int) -> np.ndarray:
+    """A seeded path of ``n`` samples made of dwells (1 to 300 samples, over block edges, at
+    both ends) joined by moves of 0.1 µm to 0.2 mm: exact repeats of one sample, or samples
+    jittered by up to 1e-13 mm about it (as the R-test's reference, all within `_TIE_MM` of
+    each other), coming back to an earlier dwell's point exactly (the same foot at another
+    arc length) and to within 1e-13 mm of it (a tie that is no repeat)."""
+    samples: list[np.ndarray] = []
+    point = np.zeros(3)
+    visited = [point]
+    while len(samples) < n:
+        kind = rng.uniform()
+        if kind < 0.15:
+            point = visited[rng.integers(len(visited))].copy()  # back to a dwell's point
+        elif kind < 0.25:
+            point = visited[rng.integers(len(visited))] + rng.choice([-1e-13, 1e-13], 3)
+        else:
+            point = point + rng.normal(size=3) * rng.choice([1e-7, 1e-4, 0.05, 0.2])
+            visited.append(point)
+        repeats = int(rng.choice([1, 2, 5, 31, 33, 64, 300]))
+        jitter = rng.uniform(-1e-13, 1e-13, (repeats, 3)) * (rng.uniform() < 0.4)
+        samples.extend(point + jitter)
+    return np.array(samples[:n])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_dwells_give_the_foot_of_the_search_over_every_segment(seed: int) -> None:
+    """The kernel tries a run of repeated points once (`contour_kernel.run_ends`) and skips a
+    block that holds only ties off the window's centre: on seeded paths of dwells, with
+    points on the path's samples (distances that tie at 0), off them by up to 50 µm and
+    lagging, in windows of arc length as `contour_error` sets them and over the whole path,
+    distance and foot equal those of the search trying every segment of a block its sphere
+    does not rule out (tests/reference_contour_kernel.py) bit for bit."""
+    rng = np.random.default_rng(seed)
+    path = _path_with_runs(rng, 6000)
+    arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))]
+    index = np.arange(len(path))
+    lag = rng.integers(0, 40, len(path))
+    points = path[np.maximum(index - lag, 0)]
+    off = rng.uniform(size=len(path)) < 0.7
+    points[off] += rng.normal(scale=2e-2, size=(int(off.sum()), 3))
+    assert (run_ends(path, arc) > index[:-1]).sum() > 1000  # exact repeats
+    assert (
+        (np.linalg.norm(np.diff(path, axis=0), axis=1) < 1e-12)
+        & (run_ends(path, arc) == index[:-1])
+    ).sum() > 1000  # jitter
+    for window_mm in (CONTOUR_WINDOW_MM, 0.3, np.inf):
+        lo, hi = arc - window_mm, arc + window_mm
+        got = windowed_nearest(points, path, arc, lo, hi, index)
+        want = reference_contour_kernel.windowed_nearest(points, path, arc, lo, hi, index)
+        np.testing.assert_array_equal(got[0], want[0])
+        np.testing.assert_array_equal(got[1], want[1])
+
+
+def test_the_r_test_contour_errors_are_those_of_the_search_over_every_segment(
+    r_test_run, monkeypatch
+) -> None:
+    """On the R-test's tips (the commanded tip at rest for 24 003 of 25 022 steps, exactly;
+    the reference's within 1e-13 mm: windows that hold the whole dwell), the three contour
+    errors of the error split (reference against command, simulated against reference and
+    against command) and their feet equal those of the search trying every segment, bit for
+    bit, on every point moving and every 7th point at rest (the old search is quadratic
+    there)."""
+    run = r_test_run
+    tips = {k: getattr(run, f"tool_{k}").tip_mm for k in ("cmd", "ref", "sim")}
+    steps = np.linalg.norm(np.diff(tips["cmd"], axis=0), axis=1)
+    assert (steps == 0.0).sum() == 24_003
+    at_rest = np.r_[steps == 0.0, True]
+    only = ~at_rest | (np.arange(len(at_rest)) % 7 == 0)
+    pairs = (("ref", "cmd"), ("sim", "ref"), ("sim", "cmd"))
+
+    def measured() -> list[tuple[np.ndarray, np.ndarray]]:
+        return [contour_error(tips[a], tips[b], run.pass_index, only=only) for a, b in pairs]
+
+    got = measured()
+    monkeypatch.setattr(
+        contour_kernel, "windowed_nearest", reference_contour_kernel.windowed_nearest
+    )
+    for (dist, foot), (want_dist, want_foot) in zip(got, measured(), strict=True):
+        assert np.isfinite(dist[only]).all()
+        np.testing.assert_array_equal(dist, want_dist)
+        np.testing.assert_array_equal(foot, want_foot)

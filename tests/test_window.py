@@ -121,12 +121,18 @@ def _without_cut(scenario):  # type: ignore[no-untyped-def]
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
-def test_every_scenario_in_windows_is_the_all_at_once_run(name: str) -> None:
+def test_every_scenario_in_windows_is_the_all_at_once_run(name: str, request) -> None:
     """In windows of `WINDOW` cycles, every array of the result and every figure of the
     report equal the all-at-once run's (one window) within the stated tolerances; for
-    `REPORT_ONLY`, the report alone, kept online with no sample held, equals it too."""
-    scenario = _without_cut(load_scenario(ROOT / "scenarios" / name))
-    whole = run_scenario(scenario)
+    `REPORT_ONLY`, the report alone, kept online with no sample held, equals it too. (The
+    R-test's all-at-once run is the session's, tests/conftest.py: the same scenario, no cut.)"""
+    loaded = load_scenario(ROOT / "scenarios" / name)
+    scenario = _without_cut(loaded)
+    if name == "r_test.toml":
+        assert scenario is loaded
+        whole = request.getfixturevalue("r_test_run")
+    else:
+        whole = run_scenario(scenario)
     windowed = run_scenario(scenario, window_cycles=WINDOW)
     a, b = _arrays(windowed), _arrays(whole)
     assert a.keys() == b.keys()

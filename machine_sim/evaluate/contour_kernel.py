@@ -8,6 +8,17 @@ farther than the best distance found so far cannot hold a nearer point and is sk
 search starts from the segments at a guess index (the point's nearest sample), so the best
 distance is small from the start and most blocks are skipped. The answer is that of trying
 every segment in the window: only blocks that cannot win are skipped.
+
+A run of segments of zero length at one point (a dwell, or the tool tip held while the axes
+move: the R-test's 24 003 of 25 022 commanded steps) offers one foot, its start point, at one
+arc length: trying it once is trying them all (the same distance and arc length again can
+replace neither, by `_better`), so the search tries a run's first segment in the window and
+goes on after the run (`run_ends`). A point held still but for rounding (the R-test's
+reference tip, its samples within 1e-13 mm of each other: every foot as near as the best, to
+`_TIE_MM`) is skipped by a second test on a block: no segment nearer by `_TIE_MM` and no foot's
+arc length nearer the window's centre than the best's (`_only_ties_off_centre`), so none can
+replace it. The answer is the same, bit for bit (tests/test_contour.py holds it to the search
+trying every segment); the R-test's run takes 1.0 s of CPU where it took 16 s.
 """
 
 from __future__ import annotations
@@ -17,13 +28,16 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["BLOCK", "block_spheres", "windowed_nearest"]
+__all__ = ["BLOCK", "block_spheres", "run_ends", "windowed_nearest"]
 
 BLOCK = 32
 # Two feet whose distances differ by less than this (mm) are equally near: the one nearer the
 # window's centre in arc length wins, so that the foot of a point over a dwell (samples a few
 # nm apart) does not jump along it on rounding.
 _TIE_MM = 1e-12
+# A bound on the rounding of a distance computed by `_segment` or from a block's sphere (mm),
+# beside its part relative to the lengths computed with (1e-12 of them).
+_DISTANCE_ROUNDING_MM = 1e-13
 
 
 @njit(cache=True, nogil=True)
@@ -47,6 +61,23 @@ def block_spheres(poly: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @njit(cache=True, nogil=True)
+def run_ends(poly: np.ndarray, arc: np.ndarray) -> np.ndarray:
+    """For each segment j of ``poly`` ``(M, 3)``: the last segment k >= j such that segments
+    j ... k all offer the same foot for any point (each of zero length, ``poly[j] == ... ==
+    poly[k + 1]``, at one arc length ``arc[j] == ... == arc[k]``); j itself where segment j is
+    not of zero length or the next one offers another foot."""
+    n_seg = poly.shape[0] - 1
+    end = np.arange(n_seg)
+    for j in range(n_seg - 2, -1, -1):
+        same = arc[j + 1] == arc[j]
+        for c in range(3):
+            same = same and poly[j, c] == poly[j + 1, c] and poly[j + 1, c] == poly[j + 2, c]
+        if same:
+            end[j] = end[j + 1]
+    return end
+
+
+@njit(cache=True, nogil=True)
 def _distance(a: np.ndarray, b: np.ndarray) -> float:
     return math.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2)
 
@@ -58,6 +89,31 @@ def _better(d: float, s: float, best: float, foot: float, mid: float) -> bool:
     if d < best - _TIE_MM:
         return True
     return d <= best + _TIE_MM and abs(s - mid) < abs(foot - mid)
+
+
+@njit(cache=True, nogil=True)
+def _only_ties_off_centre(
+    sphere: tuple[float, float], state: tuple[float, float, float], arc_span: tuple[float, float]
+) -> bool:
+    """Whether no segment of a block can replace the best so far (`_better`): none nearer by
+    `_TIE_MM` (its sphere's nearest point, ``sphere[0]``, less the rounding of a distance,
+    no nearer than that), and none as near and nearer the window's centre (its feet's arc
+    lengths, within ``arc_span`` and a rounding above it, no nearer ``mid`` than ``foot``).
+    The blocks of a point held still (the R-test's reference: samples within 1e-13 mm, all
+    as near as each other) fail the sphere's test but pass this one."""
+    near, radius = sphere
+    best, foot, mid = state
+    # A distance's rounding: a few ulps of the lengths it is computed from (the point's
+    # offset from a vertex or the centre, a segment's length at most twice the radius).
+    if near - (_DISTANCE_ROUNDING_MM + 1e-12 * (abs(near) + 2.0 * radius)) < best - _TIE_MM:
+        return False
+    off = abs(foot - mid)
+    s_lo, s_hi = arc_span
+    # A foot's arc length is at least its segment's start's, and at most its end's and a
+    # rounding (the end's ulp, below 1e-15 of it): arc lengths off the centre by at least
+    # `off` on either side.
+    s_up = s_hi + 1e-15 * abs(s_hi)
+    return off == 0.0 or s_lo - mid >= off or mid - s_up >= off
 
 
 @njit(cache=True, nogil=True)
@@ -82,10 +138,11 @@ def _nearest_one(
     poly: np.ndarray,
     arc: np.ndarray,
     spheres: tuple[np.ndarray, np.ndarray],
+    run_end: np.ndarray,
     window: tuple[float, float, int],
 ) -> tuple[float, float]:
     """Distance and foot arc length of ``x`` over the segments meeting ``window`` (lo, hi,
-    guess)."""
+    guess); ``run_end``: `run_ends` of the polyline."""
     lo, hi, guess = window
     centre, radius = spheres
     n_seg = poly.shape[0] - 1
@@ -98,13 +155,27 @@ def _nearest_one(
             d, s = _segment(x, poly, arc, j)
             if _better(d, s, best, foot, mid):
                 best, foot = min(d, best), s
-    for b in range(first // BLOCK, last // BLOCK + 1):
-        if _distance(x, centre[b]) - radius[b] > best + _TIE_MM:
-            continue
-        for j in range(max(b * BLOCK, first), min((b + 1) * BLOCK, last + 1)):
-            d, s = _segment(x, poly, arc, j)
-            if _better(d, s, best, foot, mid):
-                best, foot = min(d, best), s
+    # The blocks in order, as a loop over the segments: j, the next segment to try, moves on
+    # to the next block where a block's sphere cannot win, and past the rest of a run of one
+    # foot once its first segment is tried (the rest, and the blocks they fill, would change
+    # neither `best` nor `foot`); the block it lands in is tested on entry, as before.
+    j, tested = first, -1
+    while j <= last:
+        b = j // BLOCK
+        block_end = min((b + 1) * BLOCK, last + 1)
+        if b != tested:
+            tested = b
+            near = _distance(x, centre[b]) - radius[b]
+            arc_span = (arc[b * BLOCK], arc[min((b + 1) * BLOCK, n_seg)])
+            if near > best + _TIE_MM or _only_ties_off_centre(
+                (near, radius[b]), (best, foot, mid), arc_span
+            ):
+                j = block_end
+                continue
+        d, s = _segment(x, poly, arc, j)
+        if _better(d, s, best, foot, mid):
+            best, foot = min(d, best), s
+        j = run_end[j] + 1
     return best, foot
 
 
@@ -121,9 +192,12 @@ def windowed_nearest(
     ``(M >= 2, 3)`` (arc lengths ``arc`` (M,)) on the segments meeting ``[lo_i, hi_i]``, and
     the arc length of that foot. ``guess`` (N,): a sample index to start from."""
     spheres = block_spheres(poly)
+    run_end = run_ends(poly, arc)
     n = pts.shape[0]
     dist = np.empty(n)
     foot = np.empty(n)
     for i in range(n):
-        dist[i], foot[i] = _nearest_one(pts[i], poly, arc, spheres, (lo[i], hi[i], int(guess[i])))
+        dist[i], foot[i] = _nearest_one(
+            pts[i], poly, arc, spheres, run_end, (lo[i], hi[i], int(guess[i]))
+        )
     return dist, foot
