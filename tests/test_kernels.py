@@ -281,32 +281,24 @@ def test_a_full_turn_is_refused_by_both_naming_the_index() -> None:
         _dq.dq_log(q, p)
 
 
-@pytest.fixture(scope="module")
-def timed_both_ways() -> dict[str, tuple[list, list, object]]:
-    """Every machine scenario's feed timing with the compiled phase plane and with the plain
-    loops, and its design surface."""
-    out = {}
-    mp = pytest.MonkeyPatch()
-    try:
-        for name in MACHINE_SCENARIOS:
-            scenario = load_scenario(ROOT / "scenarios" / name)
-            ms = scenario.machine
-            machine = load_machine(
-                model_path(ms.model, scenario.path), tool_length_mm=ms.tool_length_mm
-            )
-            if ms.pole_tolerance_deg is not None:
-                machine = machine.with_pole_half_angle(np.radians(ms.pole_tolerance_deg))
-            path, surface, _ = build_path(scenario, machine)
-            machine = getattr(getattr(path, "poses", None), "machine", machine)
-            dt_s = 1.0 / ms.servo_rate_hz
-            fast = time_passes(scenario, path, machine, dt_s, lower_bound=False)
-            mp.setattr(feed, "phase_plane_profile", ref.phase_plane_profile)
-            slow = time_passes(scenario, path, machine, dt_s, lower_bound=False)
-            mp.undo()
-            out[name] = (fast, slow, surface)
-    finally:
-        mp.undo()
-    return out
+@pytest.fixture
+def timed_both_ways(name: str, monkeypatch) -> dict[str, tuple[list, list, object]]:
+    """The machine scenario ``name``'s feed timing with the compiled phase plane and with the
+    plain loops, and its design surface (made for the scenario's own test alone, so that the
+    pytest-xdist workers share the scenarios out)."""
+    scenario = load_scenario(ROOT / "scenarios" / name)
+    ms = scenario.machine
+    machine = load_machine(model_path(ms.model, scenario.path), tool_length_mm=ms.tool_length_mm)
+    if ms.pole_tolerance_deg is not None:
+        machine = machine.with_pole_half_angle(np.radians(ms.pole_tolerance_deg))
+    path, surface, _ = build_path(scenario, machine)
+    machine = getattr(getattr(path, "poses", None), "machine", machine)
+    dt_s = 1.0 / ms.servo_rate_hz
+    fast = time_passes(scenario, path, machine, dt_s, lower_bound=False)
+    with monkeypatch.context() as mp:
+        mp.setattr(feed, "phase_plane_profile", ref.phase_plane_profile)
+        slow = time_passes(scenario, path, machine, dt_s, lower_bound=False)
+    return {name: (fast, slow, surface)}
 
 
 @pytest.mark.parametrize("name", MACHINE_SCENARIOS)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -74,36 +75,77 @@ def _simulate_both_ways(name: str):
     return both_ways
 
 
-@pytest.fixture(scope="module")
-def reports(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
-    """Every machine scenario in scenarios/, run once through the command line; its servo is
-    simulated both ways (`_simulate_both_ways`, read by the test of that name)."""
-    from machine_sim import window
+class _Reports:
+    """The machine scenarios' command-line reports, each scenario run when a test first reads
+    it (its servo simulated both ways, `_simulate_both_ways`). Under pytest-xdist the workers
+    share them: a scenario is run by the first worker to read it, under a lock, and its report
+    and `BOTH_WAYS` entry written to the session's directory for the others to read; so the
+    scenarios' tests spread over the workers and no scenario is run twice."""
 
-    out = tmp_path_factory.mktemp("reports")
-    got = {}
-    with pytest.MonkeyPatch.context() as mp:
-        for name in MACHINE_SCENARIOS:
+    def __init__(self, out: Path, shared: Path | None) -> None:
+        self._out, self._shared, self._got = out, shared, {}
+
+    def __getitem__(self, name: str) -> dict:
+        if name not in self._got:
+            self._got[name] = self._run(name) if self._shared is None else self._read(name)
+        return self._got[name]
+
+    def _run(self, name: str) -> dict:
+        from machine_sim import window
+
+        report = self._out / f"{name.replace('/', '_')}.json"
+        with pytest.MonkeyPatch.context() as mp:
             mp.setattr(window, "simulate", _simulate_both_ways(name))
-            report = out / f"{name.replace('/', '_')}.json"
             scenario = str(ROOT / "scenarios" / name)
             code = main(["run", scenario, "--quiet", "--report", str(report)])
-            got[name] = {"exit": code, **json.loads(report.read_text())}
-    return got
+        return {"exit": code, **json.loads(report.read_text())}
+
+    def _read(self, name: str) -> dict:
+        import fcntl
+
+        assert self._shared is not None
+        stem = self._shared / name.replace("/", "_")
+        done = stem.with_suffix(".json")
+        with stem.with_suffix(".lock").open("w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # released on close
+            if not done.exists():
+                got = {"report": self._run(name), "both_ways": BOTH_WAYS.get(name)}
+                partial = stem.with_suffix(".partial")
+                partial.write_text(json.dumps(got))
+                partial.replace(done)
+            got = json.loads(done.read_text())
+        if got["both_ways"] is not None:
+            BOTH_WAYS[name] = got["both_ways"]
+        return got["report"]
 
 
-def test_every_machine_scenario_simulates_the_same_in_c_and_from_python(
-    reports: dict[str, dict],
-) -> None:
-    """Every machine scenario's servo (ideal, sensed, cascade, disturbed; programs and the
-    machine tests), simulated with MuJoCo's steps called in C from the compiled loops and from
-    Python: every array of every simulation the same, bit for bit."""
-    assert set(BOTH_WAYS) == set(MACHINE_SCENARIOS) == set(reports)
-    assert {name: d for name, d in BOTH_WAYS.items() if d} == {}
+@pytest.fixture(scope="module")
+def reports(tmp_path_factory: pytest.TempPathFactory) -> _Reports:
+    """Every machine scenario in scenarios/, run once through the command line (`_Reports`);
+    its servo is simulated both ways (`_simulate_both_ways`, read by the test of that name)."""
+    shared = None
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        # The workers' base directories share a parent that is this session's alone.
+        shared = tmp_path_factory.getbasetemp().parent / "machine_scenario_reports"
+        shared.mkdir(exist_ok=True)
+    return _Reports(tmp_path_factory.mktemp("reports"), shared)
 
 
 @pytest.mark.parametrize("name", MACHINE_SCENARIOS)
-def test_scenario_meets_its_expectations(reports: dict[str, dict], name: str) -> None:
+def test_every_machine_scenario_simulates_the_same_in_c_and_from_python(
+    reports: _Reports, name: str
+) -> None:
+    """Every machine scenario's servo (ideal, sensed, cascade, disturbed; programs and the
+    machine tests), simulated with MuJoCo's steps called in C from the compiled loops and from
+    Python: every array of every simulation the same, bit for bit. (One test a scenario, so
+    that the workers share the scenarios out.)"""
+    assert reports[name]["exit"] in (0, 1)  # run to its report
+    assert name in BOTH_WAYS, "its servo was simulated"
+    assert BOTH_WAYS[name] == []
+
+
+@pytest.mark.parametrize("name", MACHINE_SCENARIOS)
+def test_scenario_meets_its_expectations(reports: _Reports, name: str) -> None:
     report = reports[name]
     failed = [e for e in report["expectations"] if not e["ok"]]
     assert report["exit"] == 0, failed
@@ -111,7 +153,7 @@ def test_scenario_meets_its_expectations(reports: dict[str, dict], name: str) ->
 
 
 @pytest.mark.parametrize("name", MACHINE_SCENARIOS)
-def test_a_scheduled_command_is_within_every_limit(reports: dict[str, dict], name: str) -> None:
+def test_a_scheduled_command_is_within_every_limit(reports: _Reports, name: str) -> None:
     """With feed scheduling on, the commanded path keeps every axis within its velocity,
     acceleration and jerk limits on every sample, so ruckig has nothing to fix: e_J < 1 µm,
     and the cycle is never shorter than the velocity-and-acceleration lower bound."""
@@ -124,7 +166,7 @@ def test_a_scheduled_command_is_within_every_limit(reports: dict[str, dict], nam
     assert report["cutting_time_s"] >= feed["cutting_time_lower_bound_s"]
 
 
-def test_mi_beats_ci_on_the_machine(reports: dict[str, dict]) -> None:
+def test_mi_beats_ci_on_the_machine(reports: _Reports) -> None:
     """The paper's claim survives the machine: interpolation and total error, both patches."""
     for patch in ("bicubic", "biquadratic"):
         mi = reports[f"machine_{patch}_mi.toml"]["errors"]
@@ -133,7 +175,7 @@ def test_mi_beats_ci_on_the_machine(reports: dict[str, dict]) -> None:
         assert ci["e_total_mm"]["max_abs"] > mi["e_total_mm"]["max_abs"]
 
 
-def test_axis_linear_shows_the_nonlinearity_error_mi_avoids(reports: dict[str, dict]) -> None:
+def test_axis_linear_shows_the_nonlinearity_error_mi_avoids(reports: _Reports) -> None:
     axis = reports["axis_baseline.toml"]["errors"]["e_interp_mm"]["max_abs"]
     mi = reports["machine_bicubic_mi.toml"]["errors"]["e_interp_mm"]["max_abs"]
     assert axis > 100 * mi
