@@ -487,10 +487,12 @@ def test_support_below_is_the_cutter_s_reach(cutter: Cutter) -> None:
     directions = rng.normal(size=(300, 3))
     for m in directions / np.linalg.norm(directions, axis=1, keepdims=True):
         mh, m_side, m_other = m @ axis, m @ side, m @ other  # y - tip = h a + rho (cos, sin)
-        best = np.max(
-            -mh * profile[:, :1]
-            - profile[:, 1:] * (m_side * np.cos(phi) + m_other * np.sin(phi))[None, :]
-        )
+        # The best sample over (profile point i, azimuth k) of -mh h_i - rho_i w_k: with
+        # rho_i >= 0 each rounded step is monotone in w_k, so the azimuth of the least w_k
+        # gives each profile point's best, bit for bit (no 16 000 x 720 table a direction).
+        w_least = np.min(m_side * np.cos(phi) + m_other * np.sin(phi))
+        assert profile[:, 1].min() >= 0.0
+        best = np.max(-mh * profile[:, 0] - profile[:, 1] * w_least)
         support = _support_below(*m, *axis, big_r, r, top)
         assert support >= best - 1e-12
         assert support <= best + big_r * (2.0 * math.pi / 720) ** 2 + top * 1e-6
