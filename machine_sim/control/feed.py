@@ -251,9 +251,27 @@ class _Segment:
     # (the σ of the segment's start) it was timed at.
     sigma: np.ndarray | None = None
     offset: float = 0.0
+    # The nodes whose σ̇² the last lowering changed (None: the whole segment is new), the
+    # S-curve width it was timed at, and from its last timing the stretches ``(R, 2)`` of its
+    # servo samples, from its first, whose shape that changed (None: all of them).
+    changed_nodes: np.ndarray | None = None
+    width: int = 0
+    changed_samples: np.ndarray | None = None
+    travel: np.ndarray = field(default_factory=_empty)  # a rapid's axis travel ``(5,)``
 
 
-def _feed_rate(geo: PassGeometry) -> np.ndarray:
+@dataclass(frozen=True, eq=False)
+class _NodeRates:
+    """What the rounds read of a pass's fine samples once the planner has started
+    (`_Planner.__init__`): dq/dσ ``(M, 5)`` and |d tip/dσ| ``(M,)`` at each node. The rest of
+    `PassGeometry` (σ, the axis values, the arc length, the jerk cap: 8 values a node) is not
+    held through the rounds."""
+
+    q1: np.ndarray
+    tip_rate_mm: np.ndarray
+
+
+def _feed_rate(geo: PassGeometry | _NodeRates) -> np.ndarray:
     """What the feed bounds at each node, per unit σ: the tip's speed, or where the tip stands
     still (a reorientation about it, as in an R-test) the rotary axes' speed in degrees, so
     that F is then in deg/min, as LinuxCNC reads a move of the rotary axes alone."""
@@ -264,7 +282,7 @@ def _feed_rate(geo: PassGeometry) -> np.ndarray:
     return np.where(still, rotary_deg, geo.tip_rate_mm)
 
 
-def _smoothing_rate(geo: PassGeometry, nodes: slice) -> np.ndarray:
+def _smoothing_rate(geo: PassGeometry | _NodeRates, nodes: slice) -> np.ndarray:
     """The rate per unit σ ``(K,)`` at the nodes of one segment of the length the S-curve
     averages with `_Planner.smooth_by_feed`: hypot(tip mm, rotary axes deg · 1 mm/deg), so the
     tip's length where the rotary axes barely turn, their degrees where the tip stands still
@@ -306,6 +324,11 @@ def lower_bound_s(geo: PassGeometry, lim: Limits, feed_mm_s: float | np.ndarray)
     return total
 
 
+def _s_curve_width(lim: Limits, dt_s: float) -> int:
+    """The S-curve's widest average in servo cycles, w = max_k A_k / J_k (step 3)."""
+    return max(1, round(float(np.max(lim.a / lim.j)) / dt_s))
+
+
 class _Planner:
     """Steps 2–5 for one pass (module docstring)."""
 
@@ -321,12 +344,12 @@ class _Planner:
         smooth_by_feed: bool = False,
         chunk_samples: int = PLAN_CHUNK_SAMPLES,
     ) -> None:
-        self.path, self.geo, self.machine, self.lim, self.dt_s = path, geo, machine, lim, dt_s
+        self.path, self.machine, self.lim, self.dt_s = path, machine, lim, dt_s
         fine = (geo.sigma, geo.q, geo.pole_clearance_rad)
         self.evaluator = PassCommand.of(path, machine, lim, dt_s, fine, chunk_samples)
         self.retimed: list[int] = []  # the segments the last `command` timed again
         self.smooth_by_feed = smooth_by_feed
-        self.width = max(1, round(float(np.max(lim.a / lim.j)) / dt_s))
+        self.width = _s_curve_width(lim, dt_s)
         cap = _rate_caps(geo, lim, feed_mm_s, jerk=True)
         self.segments = []
         for sl in geo.segments():
@@ -337,7 +360,9 @@ class _Planner:
             # joint space: the joints' own time-optimal profile (`machine_sim.control.rapid`).
             if rapid_nodes is not None and bool(np.all(rapid_nodes[sl][:-1])):
                 seg.rapid = joint_straight(geo.q[sl])
+                seg.travel = geo.q[sl.stop - 1] - geo.q[sl.start]
             self.segments.append(seg)
+        self.geo: PassGeometry | _NodeRates = _NodeRates(geo.q1, geo.tip_rate_mm)
 
     def _plan(self, seg: _Segment) -> None:
         a_lim = seg.eta[:, None] * self.lim.a
@@ -364,20 +389,77 @@ class _Planner:
         its plan changed (``seg.sigma`` None)."""
         parts: list[np.ndarray] = []
         starts: list[int] = []
+        lengths: list[int] = []
         offset, n = 0.0, 0
         self.retimed = []
         for k, seg in enumerate(self.segments):
             if seg.sigma is None or seg.offset != offset:
+                if seg.offset != offset:
+                    seg.changed_nodes = None
                 seg.sigma = self._segment_sigma(seg)
                 seg.sigma += offset
                 seg.offset = offset
+                seg.changed_nodes = None
                 self.retimed.append(k)
             sigma = seg.sigma[1:] if parts else seg.sigma
+            lengths.append(len(seg.sigma))
             starts.append(max(n - 1, 0))
             parts.append(sigma)
             n += len(sigma)
             offset = float(sigma[-1])
-        return np.concatenate(parts), np.array(starts)
+        whole = np.concatenate(parts)
+        del parts
+        # Each segment's samples held as a view of the pass's (the same values: a segment's
+        # first is the stop it shares with the one before), not a second copy of them.
+        for seg, first, count in zip(self.segments, starts, lengths, strict=True):
+            seg.sigma = whole[first : first + count]
+        return whole, np.array(starts)
+
+    def changed_ranges(self, starts: np.ndarray, n: int) -> list[tuple[int, int]]:
+        """The sample ranges of the pass (``n`` samples, segments from ``starts``) whose command
+        the last `command` changed in shape, with the reach of the verification either side
+        (`_REVERIFY_REACH`): a retimed segment's `_Segment.changed_samples`, or all of it.
+
+        Past such a stretch a segment's samples follow the same motion as the round before,
+        shifted in time by what the stretch gained or lost and scaled by the round-off of its
+        length (`timing.smooth_in_time`): the rounds verify only the stretches, and
+        `_feasible_command` verifies the whole pass once more at the end."""
+        ends = [*starts[1:].tolist(), n - 1]
+        out: list[tuple[int, int]] = []
+        for k in self.retimed:
+            first, last = int(starts[k]), ends[k]
+            runs = self.segments[k].changed_samples
+            if runs is None:
+                runs = np.array([[0, last - first + 1]])
+            for lo, hi in (runs + first).tolist():
+                out.append((max(lo - _REVERIFY_REACH, 0), min(hi + _REVERIFY_REACH, n)))
+        return out
+
+    def _changed_samples(self, seg: _Segment, t: np.ndarray, width: int) -> np.ndarray | None:
+        """The stretches ``(R, 2)`` of a segment's servo samples (from its first) whose shape
+        the last lowering (`_Segment.changed_nodes`, at the node times ``t``) changes, timed at
+        the S-curve ``width``; None where all of them may (a new segment, another width, a
+        rapid, or no node changed at all).
+
+        σ̇ between nodes is interpolated from the two either side, the S-curve averages it over
+        ``width`` samples after each, and the arc length sums it: the samples from the one
+        before the first changed interval to ``width`` after the last take the change, and
+        those after, the same motion shifted (`changed_ranges`)."""
+        nodes = seg.changed_nodes
+        if nodes is None or len(nodes) == 0 or width != seg.width:
+            return None
+        m = len(t)
+        t_lo = t[np.maximum(nodes - 1, 0)]
+        t_hi = t[np.minimum(nodes + 1, m - 1)]
+        lo = np.floor(t_lo / self.dt_s).astype(np.int64) - _CHANGE_SLACK_SAMPLES
+        hi = np.ceil(t_hi / self.dt_s).astype(np.int64) + width + _CHANGE_SLACK_SAMPLES
+        # Merge the overlapping stretches (the nodes are sorted, so are lo and hi).
+        reach = np.maximum.accumulate(hi)
+        new = np.ones(len(lo), dtype=bool)
+        new[1:] = lo[1:] > reach[:-1]
+        first = np.flatnonzero(new)
+        last = np.append(first[1:] - 1, len(lo) - 1)
+        return np.stack((np.maximum(lo[first], 0), reach[last]), axis=1)
 
     def _segment_sigma(self, seg: _Segment) -> np.ndarray:
         """σ at the servo samples of one segment, from its start (steps 2–3)."""
@@ -388,7 +470,10 @@ class _Planner:
         t = traversal_time(seg.s, seg.x)
         if not np.isfinite(t[-1]):
             raise ScenarioError("feed timing: the speed profile stalls (zero speed inside a pass)")
-        return self._smoothed(seg, t, self._width(seg))
+        width = self._width(seg)
+        seg.changed_samples = self._changed_samples(seg, t, width)
+        seg.width = width
+        return self._smoothed(seg, t, width)
 
     def _smoothed(self, seg: _Segment, t: np.ndarray, width: int) -> np.ndarray:
         """Step 3 for one segment: σ at the servo samples of its profile ``seg.x`` at times
@@ -414,11 +499,9 @@ class _Planner:
         return np.interp(u_t, length, seg.s)
 
     def _rapid_sigma(self, seg: _Segment) -> np.ndarray:
-        nodes = self.geo.q[seg.nodes]
+        seg.changed_samples = None
         span = float(seg.s[-1])
-        return rapid_sigma(
-            span, nodes[-1] - nodes[0], self.lim.as_tuple(), self.dt_s, seg.rapid_scale
-        )
+        return rapid_sigma(span, seg.travel, self.lim.as_tuple(), self.dt_s, seg.rapid_scale)
 
     def command(self) -> tuple[np.ndarray, np.ndarray]:
         """Step 3: σ at the servo samples and each segment's first sample; the pass is
@@ -462,7 +545,9 @@ class _Planner:
             lowered_any |= bool(np.any(new_cap < seg.x_cap * (1.0 - 1e-9)))
             lowered_any |= bool(np.any(new_eta < seg.eta * (1.0 - 1e-9)))
             seg.x_cap, seg.eta = new_cap, new_eta
+            x_before = seg.x
             self._plan(seg)
+            seg.changed_nodes = np.flatnonzero(seg.x != x_before)
         return lowered_any
 
     def _factors(
@@ -515,36 +600,48 @@ def _infeasible(
     )
 
 
-# Around a segment whose plan changed, the samples whose verification may change: the spline's
-# margin and the reach of a third difference.
+# Around a stretch whose command changed, the samples whose verification may change: the
+# spline's margin and the reach of a third difference.
 _REVERIFY_REACH = SPLINE_MARGIN_SAMPLES + DIFFERENCE_SPAN
-
-
-def _changed_ranges(retimed: list[int], starts: np.ndarray, n: int) -> list[tuple[int, int]]:
-    """The sample ranges around the segments ``retimed`` this round (`_REVERIFY_REACH`)."""
-    ends = [*starts[1:].tolist(), n - 1]
-    return [
-        (max(int(starts[k]) - _REVERIFY_REACH, 0), min(ends[k] + 1 + _REVERIFY_REACH, n))
-        for k in retimed
-    ]
+# Servo samples added either side of a stretch of a segment whose shape a lowering changed
+# (`_Planner._changed_samples`), beyond the interpolation and the S-curve's width: the rounding
+# of a node's time to a sample and the samples the S-curve's padding drops.
+_CHANGE_SLACK_SAMPLES = 4
 
 
 def _feasible_command(planner: _Planner) -> tuple[np.ndarray, np.ndarray, int, FirstChunk | None]:
     """Steps 3–5 until no sample exceeds a limit: the servo samples' σ, the segments' first
-    samples, the rounds, and the first chunk's evaluation from the last round.
+    samples, the rounds, and the first chunk's evaluation from the last verification.
 
-    Each round verifies the command chunk by chunk, keeping only the violations; after the
-    first, only around the segments whose plan changed (the others' samples are the same σ,
-    verified within limits the round before)."""
+    The first round verifies the whole command chunk by chunk, keeping only the violations;
+    each round after it only the chunks that meet a stretch whose command the lowering changed
+    (`_Planner.changed_ranges`). Once such a round finds nothing, the chunks of the same
+    command it did not verify are verified (the samples past each stretch moved in time by a
+    fraction of a cycle): the plan returned is verified whole, and any sample found over a
+    limit there starts the rounds again from it."""
     lim = planner.lim
-    for rounds in range(1, _MAX_ROUNDS + 1):
-        sigma, starts = planner.command()
-        ranges = None if rounds == 1 else _changed_ranges(planner.retimed, starts, len(sigma))
-        over, first = planner.evaluator.violations(sigma, ranges)
+    rounds = 1
+    sigma, starts = planner.command()
+    ranges: list[tuple[int, int]] | None = None  # the first round: all of it
+    verified: set[int] = set()  # the chunks of this command verified within the limits
+    first = None
+    while True:
+        over, first_now, evaluated = planner.evaluator.violations(
+            sigma, ranges, frozenset(verified)
+        )
+        first = first_now if first_now is not None else first
         if not len(over):
-            return sigma, starts, rounds, first
-        if not planner.lower_around(sigma, starts, over):
+            verified.update(evaluated)
+            if len(verified) == len(planner.evaluator.chunks(len(sigma))):
+                return sigma, starts, rounds, first
+            ranges = None  # the same command, the chunks not verified yet
+            continue
+        if rounds == _MAX_ROUNDS or not planner.lower_around(sigma, starts, over):
             break
+        sigma, starts = planner.command()
+        rounds += 1
+        ranges = planner.changed_ranges(starts, len(sigma))
+        verified, first = set(), None
     raise _infeasible(over, planner.machine, lim, sigma)
 
 
@@ -621,11 +718,17 @@ def time_pass(
         # at a constant tip speed (`pass_geometry._jerk_at_feed`).
         jerk_cap=(_GAMMA, smooth_by_feed),
     )
+    # The pass's figures from its fine samples first: the rounds then hold only what they read
+    # of them (`_NodeRates`).
+    length_mm, stops = geo.length_mm, len(geo.stop_nodes)
+    unscheduled_s = unscheduled_time_s(machine, geo, feed, lim, _s_curve_width(lim, dt_s), dt_s)
+    bound_s = lower_bound_s(geo, lim, joint_feed) if lower_bound else np.nan
     plan = _Planner(
         path, geo, machine, lim, joint_feed, dt_s, rapid_nodes, smooth_by_feed, chunk_samples
     )
     rounds, first = 0, None
     if scheduling and planner == "optimal":
+        del geo, feed, joint_feed, rapid_nodes
         sigma, starts, rounds, first = _feasible_command(plan)
     else:
         s_t = heuristic_arc_length(
@@ -642,11 +745,11 @@ def time_pass(
     timed = TimedPass(
         sigma=sigma,
         segment_starts=starts,
-        length_mm=geo.length_mm,
+        length_mm=length_mm,
         cycle_time_s=float((len(sigma) - 1) * dt_s),
-        cycle_time_unscheduled_s=unscheduled_time_s(machine, geo, feed, lim, plan.width, dt_s),
-        cycle_time_lower_bound_s=lower_bound_s(geo, lim, joint_feed) if lower_bound else np.nan,
-        stops=len(geo.stop_nodes),
+        cycle_time_unscheduled_s=unscheduled_s,
+        cycle_time_lower_bound_s=bound_s,
+        stops=stops,
         rounds=rounds,
         command=plan.evaluator,
     )

@@ -279,20 +279,28 @@ class PassCommand:
         return window, ratios
 
     def violations(
-        self, sigma: np.ndarray, ranges: list[tuple[int, int]] | None = None
-    ) -> tuple[Violations, FirstChunk | None]:
-        """The samples over a limit in the chunks that meet ``ranges`` (default all), chunk
-        by chunk: only the violations are kept. The chunks are taken from the last, so that
-        the first one evaluated, a pass's first, is returned too (``(a, b, window)``; None
-        when it was not evaluated): a reader of the pass from its start needs it first."""
+        self,
+        sigma: np.ndarray,
+        ranges: list[tuple[int, int]] | None = None,
+        skip: frozenset[int] = frozenset(),
+    ) -> tuple[Violations, FirstChunk | None, list[int]]:
+        """The samples over a limit in the chunks that meet ``ranges`` (default all) and do
+        not start at a sample in ``skip``, chunk by chunk: only the violations are kept. The
+        chunks are taken from the last, so that the first one evaluated, a pass's first, is
+        returned too (``(a, b, window)``; None when it was not evaluated): a reader of the
+        pass from its start needs it first. Last, the first samples of the chunks evaluated."""
         found = []
         first = None
+        evaluated = []
         for a, b in reversed(self.chunks(len(sigma))):
+            if a in skip:
+                continue
             if ranges is not None and not any(lo < b and hi > a for lo, hi in ranges):
                 continue
             window, ratios = self.evaluate(sigma, a, b)
+            evaluated.append(a)
             bad = np.flatnonzero(window.limit_ratio > 1.0 + FEASIBLE_RTOL)
             if len(bad):
                 found.append(Violations(bad + a, ratios.ratio[bad]))
             first = (a, b, window) if a == 0 else None
-        return Violations.cat(found[::-1]), first
+        return Violations.cat(found[::-1]), first, evaluated

@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from machine_sim.machine.kinematics import forward_kinematics
 from machine_sim.machine.model import Machine
+from machine_sim.machine.subproblems import rotate
 from machine_sim.programs.poses import linear_axes_mm
 
-__all__ = ["great_circle", "great_circle_angle", "joint_linear", "tcp_linear"]
+__all__ = ["great_circle", "great_circle_angle", "joint_linear", "tcp_linear", "tool_axis"]
 
 # Below this angle between the end vectors (rad) the great circle is replaced by the
 # normalised chord: sin(Ω) / Ω = 1 - Ω²/6, so the two differ by < 1e-17 in direction.
@@ -45,7 +45,21 @@ def tcp_linear(
     tip = (1.0 - tt) * tip0 + tt * tip1
     ac = (1.0 - tt) * ac0 + tt * ac1
     q = np.concatenate((linear_axes_mm(machine, tip, ac), ac), axis=1)
-    return tip, forward_kinematics(machine, q)[1], q
+    return tip, tool_axis(machine, q), q
+
+
+def tool_axis(machine: Machine, q: np.ndarray) -> np.ndarray:
+    """The unit tool axis ``(N, 3)`` in the workpiece frame at axis values ``q`` ``(N, 5)``:
+    the tool axis of `machine_sim.machine.kinematics.forward_kinematics`, by the same
+    rotations in the same order (the chain's rotary factors, right to left, applied to the
+    home axis), without carrying the tip: the same values, bit for bit (tested)."""
+    chain = machine.chain
+    axis = np.broadcast_to(chain.tool_axis_home, (*q.shape[:-1], 3))
+    for i in reversed(range(5)):
+        a = chain.order[i]
+        if not chain.is_linear[a]:
+            axis = rotate(chain.direction[i], q[..., a], axis)
+    return np.asarray(axis)
 
 
 def great_circle_angle(k0: np.ndarray, k1: np.ndarray) -> np.ndarray:

@@ -66,6 +66,7 @@ from machine_sim.geometry.corner_blend import (
 )
 from machine_sim.machine.kinematics import forward_kinematics, linear_axes_mm
 from machine_sim.machine.model import Machine
+from machine_sim.programs.interpolate import tool_axis
 
 __all__ = [
     "BEST_SPEED_TOLERANCE_MM",
@@ -142,6 +143,12 @@ def _pose(
     shape = x.shape[:-1]
     chart = np.broadcast_to(chart, shape).ravel()
     x, k_c = x.reshape(-1, 6), np.broadcast_to(k_c, (*shape, 3)).reshape(-1, 3)
+    if len(chart) and np.all(chart == _TCP):
+        # One chart, TCP (a program in mode tcp): the same values as the rows picked below.
+        tip, ac = x[:, :3], x[:, 3:5]
+        q = np.concatenate((linear_axes_mm(machine, tip, ac), ac), axis=1)
+        axis = tool_axis(machine, q)
+        return tip.reshape(*shape, 3), axis.reshape(*shape, 3), q.reshape(*shape, 5)
     tip, axis = np.empty((len(x), 3)), np.empty((len(x), 3))
     q = np.full((len(x), 5), np.nan)
     rows = chart == _Q
@@ -152,7 +159,7 @@ def _pose(
     if rows.any():
         tip[rows], ac = x[rows, :3], x[rows, 3:5]
         q[rows] = np.concatenate((linear_axes_mm(machine, tip[rows], ac), ac), axis=1)
-        axis[rows] = forward_kinematics(machine, q[rows])[1]
+        axis[rows] = tool_axis(machine, q[rows])
     rows = chart == _VECTOR
     if rows.any():
         tip[rows] = x[rows, :3]

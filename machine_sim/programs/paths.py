@@ -67,6 +67,7 @@ _LABELS = {
 }
 # How each move is interpolated (module docstring).
 _JOINT, _JOINT_ARC, _ARC, _MODE = 0, 1, 2, 3
+_IN_BLEND = -1  # a sample inside a blended corner (`ProgramPath.evaluate_line`)
 # The chart each mode's straight moves blend in (`mode_blend`); TCP-off moves in "q".
 _CHART = {"axis": CHARTS.index("q"), "tcp": CHARTS.index("tcp"), "vector": CHARTS.index("vector")}
 # The great circle between tool axes this close to antipodal (rad from pi) is not defined.
@@ -178,6 +179,13 @@ class ProgramPath:
         tip, axis = np.zeros((len(sig), 3)), np.zeros((len(sig), 3))
         q = np.full((len(sig), 5), np.nan)
         kind = self.move_class[move]
+        if self.mode_blends is not None:
+            # The rows inside a blend take the blend's pose: the moves' kernels skip them (a
+            # kernel is row by row, so the other rows' values are the same).
+            rows, tip_b, axis_b, q_b = self.mode_blends.evaluate(sig)
+            tip[rows], axis[rows], q[rows] = tip_b, axis_b, q_b
+            kind = kind.copy()
+            kind[rows] = _IN_BLEND
         for cls, kernel in (
             (_JOINT, self._joint),
             (_JOINT_ARC, self._joint_arc),
@@ -187,9 +195,6 @@ class ProgramPath:
             rows = np.flatnonzero(kind == cls)
             if len(rows):
                 tip[rows], axis[rows], q[rows] = kernel(move[rows], t[rows])
-        if self.mode_blends is not None:
-            rows, tip_b, axis_b, q_b = self.mode_blends.evaluate(sig)
-            tip[rows], axis[rows], q[rows] = tip_b, axis_b, q_b
         return tip, axis, (q if self.returns_axis_values else None)
 
     # --- one kernel per class of move; each returns tip, axis, q (NaN where not defined) ---
