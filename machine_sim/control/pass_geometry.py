@@ -121,7 +121,7 @@ def _piece_derivatives(
     second-order differences on the piece's uniform grid of ``f`` steps of ``h``; ``values``
     is ``(M, c)``. Across a joint where ``smooth_joints`` (n − 1,) holds, the grid runs on into
     the next piece (module docstring), and both pieces take the same values at the joint."""
-    d = np.stack([values[j * f : (j + 1) * f + 1] for j in range(n_pieces)])
+    d = _pieces(values, n_pieces, f)
     out = []
     for _ in range(order):
         d = np.gradient(d, h, axis=1, edge_order=2)
@@ -136,8 +136,15 @@ def _piece_derivatives(
         run = values[a * f : b * f + 1]
         for k in range(order):
             run = np.gradient(run, h, axis=0, edge_order=2)
-            out[k][a:b] = np.stack([run[i * f : (i + 1) * f + 1] for i in range(b - a)])
+            out[k][a:b] = _pieces(run, b - a, f)
     return out
+
+
+def _pieces(values: np.ndarray, n: int, f: int) -> np.ndarray:
+    """``(n, f + 1, c)``: the nodes of each of ``n`` pieces of ``f`` steps in ``values``
+    ``(n f + 1, c)``, the joint nodes in both pieces: a strided view, no copy."""
+    windows = np.lib.stride_tricks.sliding_window_view(values[: n * f + 1], f + 1, axis=0)
+    return np.moveaxis(windows[::f], -1, 1)
 
 
 def _dilated(values: np.ndarray, reach: int) -> np.ndarray:

@@ -83,7 +83,8 @@ class ProgramPath:
     order: int
     lines: LineSet
     move_class: np.ndarray  # (M,) _JOINT, _JOINT_ARC, _ARC or _MODE
-    elements: g4.Element  # (P,) the poses as G4 elements
+    # (P,) the poses as G4 elements, for mode mi (None in the other modes, which read none)
+    elements: g4.Element | None
     mi: MiPieces | None = None
     method: str = field(default="program")
     blends: CornerBlends | None = None  # mi with its corners blended (`corner_blend`)
@@ -228,6 +229,12 @@ class ProgramPath:
         out[self.sub - 1 :: self.sub] = exact
         return out
 
+    @property
+    def _elements(self) -> g4.Element:
+        if self.elements is None:
+            raise ScenarioError(f"internal: a program path in mode {self.mode} has no G4 poses")
+        return self.elements
+
     def _ends(self, name: str, move: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         values = getattr(self.poses, name)
         return values[move], values[move + 1]
@@ -275,7 +282,7 @@ class ProgramPath:
         if self.blends is not None:
             m = self.blends.matrices(np.zeros(len(move), int), move + t)
         elif self.mi is None:
-            m = g4.slerp(self.elements[move], self.elements[move + 1], t).as_matrix()
+            m = g4.slerp(self._elements[move], self._elements[move + 1], t).as_matrix()
         else:
             m = self.mi.evaluate(move, t)
         return m[:, :3, 3], m[:, :3, 2], nan_q
@@ -343,8 +350,10 @@ def program_path(
     classes = _move_classes(poses.program)
     if mode in ("vector", "mi"):
         _check_great_circles(poses, classes)
-    elements = poses.elements()
-    mi = build_mi_pieces(elements, classes == _MODE, order) if mode == "mi" and order > 2 else None
+    # The G4 poses only where they are read (mode mi): building them costs ~0.1 ms a move.
+    elements = poses.elements() if mode == "mi" else None
+    modal = classes == _MODE
+    mi = build_mi_pieces(elements, modal, order) if elements is not None and order > 2 else None
     lines = LineSet(poses.n_moves, np.array(["u"]), np.array([0.0]))
     blends = None
     if blend is not None:
@@ -353,7 +362,7 @@ def program_path(
                 f"[program] blend_corners = true with mode = {mode!r}, order = {order}: "
                 "expected mode = 'mi' of order 2 (the corners between slerped moves)"
             )
-        if poses.n_moves >= 2:
+        if poses.n_moves >= 2 and elements is not None:
             slerped = classes == _MODE
             joints = (slerped[:-1] & slerped[1:])[None]
             blends = blend_corners(elements[None], *blend, blendable=joints)
@@ -397,7 +406,7 @@ def _blend(path: ProgramPath, tip_mm: float | np.ndarray, axis_deg: float) -> Pr
         if not blendable.any():
             return dataclasses.replace(path, corner_reason=reason)
         blends = blend_corners(
-            path.elements[None],
+            path._elements[None],
             np.where(blendable, corner_tol, 1.0)[None],
             axis_deg,
             blendable=blendable[None],
