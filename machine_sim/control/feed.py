@@ -18,8 +18,12 @@ The planner (``feed_planner = "optimal"``, the default), in the pass's path para
 5. Verification (`feasibility.limit_ratios`): finite differences and spline state against
    every limit, chunk by chunk, keeping only the samples over a limit. Where a sample exceeds
    one, the plan is lowered around it (its cap on σ̇ and its η) and steps 2–5 run again, for
-   the segments whose plan changed, until none does. A path that still exceeds a limit at the
-   floor feed is an `InfeasibleScheduleError` naming the sample, axis and limit.
+   the segments whose plan changed, until none does. A round after the first verifies only
+   the chunks around the stretches whose command changed in shape; once one finds nothing,
+   the chunks of that command not verified yet are (past a stretch the samples follow the
+   same motion a fraction of a cycle later, which can take a sample in a short blend over a
+   jerk limit): the command returned is verified whole. A path that still exceeds a limit at
+   the floor feed is an `InfeasibleScheduleError` naming the sample, axis and limit.
 
 The plan is σ at the servo samples (8 B a sample): a `TimedPass` evaluates its per-sample
 fields on demand, a window at a time (`TimedPass.window`), so that the planner's memory does
