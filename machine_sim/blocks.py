@@ -95,9 +95,10 @@ def run_blocks(
                     "q": q, "qd": qd, "qdd": qdd, "tip": tip, "tool_axis": tool_axis,
                     **_link_schedule(tip, dt_s),
                     "cutting": np.zeros(n, dtype=bool), "pass_index": np.full(n, -1),
-                }
+                },
+                rest=np.array([0, n - 1]),  # from the pass's last stop to the next one's first
             )  # fmt: skip
-        block.add(len(tp.sigma), _pass_take(tp, i, path))
+        block.add(len(tp.sigma), _pass_take(tp, i, path), rest=tp.stop_samples)
     blocks.append(block)
     return blocks
 

@@ -14,7 +14,12 @@ from collections.abc import Callable
 from typing import Any
 
 from g4 import G4Error
-from machine_sim.errors import FollowingErrorAlarm, InfeasibleScheduleError, MachineSimError
+from machine_sim.errors import (
+    FollowingErrorAlarm,
+    InfeasibleScheduleError,
+    MachineSimError,
+    SplitWindowLost,
+)
 
 __all__ = ["main"]
 
@@ -55,6 +60,21 @@ def _whole_at_least_2(text: str) -> int:
     return value
 
 
+def _whole_at_least_1(text: str) -> int:
+    """An argparse type: a whole number >= 1 (a bad one exits 2 naming the flag and value)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: expected a whole number of worker processes >= 1"
+        ) from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: expected a whole number of worker processes >= 1"
+        )
+    return value
+
+
 def _cmd_table(args: argparse.Namespace) -> int:
     from machine_sim.commands import table_command  # noqa: PLC0415
 
@@ -81,6 +101,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         surface_out=args.surface_out,
         quiet=args.quiet,
         window_cycles=args.window_cycles,
+        workers=args.workers,
+        dask=args.dask,
     )
 
 
@@ -342,6 +364,25 @@ def _parser() -> argparse.ArgumentParser:
         "65.5 s at 1 kHz): a long program runs in memory bounded by the window; without "
         "--rrd, --arrays or a plot only the report is kept. The results do not depend on it",
     )
+    r.add_argument(
+        "--workers",
+        type=_whole_at_least_1,
+        metavar="N",
+        help="split the run over N local processes: the feed timing runs here, then the "
+        "windows between split points (the command's exact stops where it has them, else "
+        "where it moves within the axis limits) follow in parallel, each after a run-in "
+        "simulated again and discarded. The report's 'split' says how; e_S and e_T equal the "
+        "run without it within 0.1 um (the ideal servo, a cascade with friction; encoder "
+        "counts with a drive resonance make the run itself that sensitive). With --dask local: "
+        "the cluster's size",
+    )
+    r.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        help="split the run (as --workers) over a Dask cluster: 'local' starts one on this "
+        "machine (--workers N processes, default: the cores), tcp://host:8786 uses a running "
+        "scheduler (refused at once if nothing answers there)",
+    )
     r.add_argument("--quiet", action="store_true", help="no summary table or progress bar")
     r.set_defaults(func=_cmd_run)
 
@@ -402,8 +443,9 @@ def main(argv: list[str] | None = None) -> int:
     func: Callable[[argparse.Namespace], int] = args.func
     try:
         return func(args)
-    except (InfeasibleScheduleError, FollowingErrorAlarm) as exc:
-        # What the path or the servo does on this machine, not a malformed input: exit 1.
+    except (InfeasibleScheduleError, FollowingErrorAlarm, SplitWindowLost) as exc:
+        # What the path, the servo or the workers do on this machine, not a malformed input:
+        # exit 1.
         print(f"machine-sim: {exc}", file=sys.stderr)
         return EXIT_INFEASIBLE
     except (MachineSimError, G4Error) as exc:

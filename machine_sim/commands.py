@@ -137,8 +137,13 @@ def run_command(
     surface_out: str | None = None,
     quiet: bool = False,
     window_cycles: int | None = None,
+    workers: int | None = None,
+    dask: str | None = None,
 ) -> int:
-    """``machine-sim run``: exit 0 when every expectation holds, 1 when one fails."""
+    """``machine-sim run``: exit 0 when every expectation holds, 1 when one fails.
+    ``workers`` / ``dask``: the run split over a process pool or a Dask cluster
+    (`machine_sim.split`), both checked before the scenario is read."""
+    split = _split_settings(workers, dask)
     scenario = load_input(scenario_file, mode=mode, order=order, machine=machine)
     report_path = report or (str(Path(rrd).with_suffix(".json")) if rrd else None)
     # Checked in the order the user named them (the report's default sits beside --rrd),
@@ -150,7 +155,9 @@ def run_command(
     show = not quiet
     t0 = time.perf_counter()
     try:
-        result, stream = _run_for_outputs(scenario, named, plots, arrays, show, window_cycles)
+        result, stream = _run_for_outputs(
+            scenario, named, plots, arrays, show, window_cycles, split
+        )
     except SimulationError as exc:
         base = Path(report_path or arrays or f"{scenario.name}.json")
         raise _keep_partial(scenario, exc, base) from None
@@ -215,6 +222,7 @@ def _run_for_outputs(
     arrays: str | None,
     show: bool,
     window_cycles: int | None,
+    split: Any = None,
 ) -> tuple[Any, bool]:
     """The run, keeping every sample only for the outputs that need them; and whether the
     arrays were streamed. Parquet arrays of a run that does not cut are written as it goes, a
@@ -235,8 +243,21 @@ def _run_for_outputs(
             keep_for=tuple(flag for flag, value in kept if value),
             window_cycles=DEFAULT_WINDOW_CYCLES if window_cycles is None else window_cycles,
             stream_arrays=rows,
+            split=split,
         )
     return result, stream
+
+
+def _split_settings(workers: int | None, dask: str | None) -> Any:
+    """``--workers`` / ``--dask`` as `split.SplitSettings` (None: the run is not split),
+    refused before any work if they cannot work (a scheduler nothing answers at)."""
+    if workers is None and dask is None:
+        return None
+    from machine_sim.split import check_split, probe_scheduler  # noqa: PLC0415
+
+    settings = check_split(workers, dask)
+    probe_scheduler(dask, settings.connect_timeout_s)
+    return settings
 
 
 def _cut_writers(

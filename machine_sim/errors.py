@@ -25,6 +25,7 @@ __all__ = [
     "PoseInputError",
     "ScenarioError",
     "SimulationError",
+    "SplitWindowLost",
     "SurfaceError",
     "UnreachablePoseError",
     "format_value",
@@ -155,6 +156,12 @@ class CycleError(SimulationError):
 class FollowingErrorAlarm(CycleError):
     """The servo's following-error alarm tripped: a property of the run, not a malformed input,
     so the run exits 1 (the partial results are kept, as for every `SimulationError`)."""
+
+
+class SplitWindowLost(SimulationError):
+    """A window of a run split over workers (`machine_sim.split`) was lost with its worker
+    again on its retry: the machine or the cluster, not the input, so the run exits 1 (the
+    windows before it are kept, as a `SimulationError`'s partial results are)."""
 
 
 class InfeasibleScheduleError(MachineSimError, RuntimeError):

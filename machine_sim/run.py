@@ -15,7 +15,7 @@ import dataclasses
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
@@ -86,6 +86,9 @@ from machine_sim.window import (
     follow_blocks,
     window_errors,
 )
+
+if TYPE_CHECKING:
+    from machine_sim.split import SplitSettings
 
 # The most pieces a program's move is cut into for its blends to be resolved (`_subdivided`),
 # and the most fine samples of the schedule that may take: each piece multiplies them.
@@ -496,25 +499,33 @@ def _program_errors(path: ProgramPath, cmd: dict[str, np.ndarray]) -> dict[str, 
     return {"e_chord_mm": chord, "e_axis_dev_deg": axis_dev}
 
 
+@dataclass(frozen=True)
+class _StretchErrors:
+    """The errors of a stretch of samples: the split (`split_errors`) and, for a program, its
+    chord error and tool-axis deviation. Plain data, so that it pickles (a split run sends
+    it to its workers, `machine_sim.split`)."""
+
+    split: window_errors
+    program: ProgramPath | None
+
+    def __call__(self, w: WindowSignals) -> dict[str, np.ndarray]:
+        out = self.split(w)
+        if self.program is not None:
+            out |= _program_errors(self.program, w.cmd)
+        return out
+
+
 def _window_errors(
     scenario: Scenario, surface: BezierPatch | None, machine: Machine, path: PassPath
 ) -> Callable[[WindowSignals], dict[str, np.ndarray]]:
-    """The errors of a stretch of samples: the split (`split_errors`) and, for a program, its
-    chord error and tool-axis deviation."""
+    """The errors of a stretch of samples (`_StretchErrors`)."""
     split = window_errors(
         surface,
         clamp=scenario.surface is not None and scenario.surface.clamp,
         cutter=_contact_cutter(scenario),  # CL poses: the cutter's clearance, not the tip's
         machine=machine,
     )
-
-    def errors(w: WindowSignals) -> dict[str, np.ndarray]:
-        out = split(w)
-        if isinstance(path, ProgramPath):
-            out |= _program_errors(path, w.cmd)
-        return out
-
-    return errors
+    return _StretchErrors(split, path if isinstance(path, ProgramPath) else None)
 
 
 def _pieces_a_line(scenario: Scenario, path: PassPath) -> int | None:
@@ -584,6 +595,7 @@ def run_scenario(
     window_cycles: int = DEFAULT_WINDOW_CYCLES,
     keep_for: tuple[str, ...] | None = None,
     stream_arrays: Path | None = None,
+    split: SplitSettings | None = None,
 ) -> RunResult:
     """Run one scenario end to end and return everything it computed.
 
@@ -594,7 +606,9 @@ def run_scenario(
     this result's arrays); empty, the run keeps only its report (a long program: memory
     bounded by the window) and the result's per-sample arrays are empty. A cut or a
     standard test keeps every sample whatever it says. ``stream_arrays``: a .parquet file
-    to write every sample to as the run goes (`ParquetRows`), without keeping them."""
+    to write every sample to as the run goes (`ParquetRows`), without keeping them.
+    ``split``: the stages after the feed timing in windows on a process pool or a Dask
+    cluster (`machine_sim.split`); the report says how (``split``)."""
     window_cycles = check_window_cycles(window_cycles, "window_cycles")
     ms = scenario.machine
     model_file = model_path(ms.model, scenario.path)
@@ -639,7 +653,7 @@ def run_scenario(
     bar = Progress(sum(b.n for b in blocks), dt_s, progress)
     try:
         with _located(scenario.path, "[machine]"):
-            n_samples = follow_blocks(blocks, follow, sinks.all, bar.update)
+            n_samples, split_info = _follow(blocks, follow, sinks, split, result_fields, bar)
     finally:
         bar.close()
         sinks.close()
@@ -669,7 +683,26 @@ def run_scenario(
             result, timed, ms.feed_planner, machine, _limits_scale(scenario), settings
         )
     report = _report(scenario, result, machine, timed, path, n_samples, parts)
+    if split_info is not None:
+        report["split"] = split_info
     return dataclasses.replace(result, report=report)
+
+
+def _follow(
+    blocks: list[Any],
+    follow: FollowSettings,
+    sinks: _Sinks,
+    split: SplitSettings | None,
+    fields: dict[str, Any],
+    bar: Progress,
+) -> tuple[int, dict[str, Any] | None]:
+    """The stages after the feed timing, here or split over workers (`machine_sim.split`):
+    the run's samples, and how it was split (None: not)."""
+    if split is None:
+        return follow_blocks(blocks, follow, sinks.all, bar.update), None
+    from machine_sim.split import follow_split  # noqa: PLC0415
+
+    return follow_split(blocks, follow, sinks.all, split, fields, bar.update)
 
 
 def _whole_parts(

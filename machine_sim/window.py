@@ -98,6 +98,7 @@ class _Part:
     start: int  # first sample of the part in its block
     n: int
     take: Callable[[int, int], dict[str, np.ndarray]]  # the part's samples [a, b)
+    rest: np.ndarray | None = None  # the part's samples where the command is at rest
 
 
 @dataclass
@@ -111,13 +112,29 @@ class BlockCommand:
     def n(self) -> int:
         return sum(p.n for p in self.parts)
 
-    def add(self, n: int, take: Callable[[int, int], dict[str, np.ndarray]]) -> None:
-        self.parts.append(_Part(self.n, n, take))
+    def add(
+        self,
+        n: int,
+        take: Callable[[int, int], dict[str, np.ndarray]],
+        rest: np.ndarray | None = None,
+    ) -> None:
+        """A part of ``n`` samples; ``rest``: its samples where the command is at rest (a
+        pass's exact stops, which the planner found), if known."""
+        self.parts.append(_Part(self.n, n, take, rest))
 
-    def add_arrays(self, series: dict[str, np.ndarray]) -> None:
+    def add_arrays(self, series: dict[str, np.ndarray], rest: np.ndarray | None = None) -> None:
         """A part held whole (a link move: short)."""
         n = len(series["q"])
-        self.add(n, lambda a, b: {k: v[a:b] for k, v in series.items()})
+        self.add(n, lambda a, b: {k: v[a:b] for k, v in series.items()}, rest)
+
+    def rest_samples(self) -> np.ndarray:
+        """The block's samples where the command is at rest, as the parts know them, sorted."""
+        found = [
+            p.start + np.asarray(p.rest, dtype=np.int64) for p in self.parts if p.rest is not None
+        ]
+        if not found:
+            return np.zeros(0, dtype=np.int64)
+        return np.unique(np.concatenate(found))
 
     def take(self, i0: int, i1: int) -> dict[str, np.ndarray]:
         """The command series of samples [i0, i1) of the block (`COMMAND_KEYS`)."""
@@ -324,21 +341,27 @@ def _windows(n: int, size: int) -> Iterator[tuple[int, int]]:
         yield i0, min(n, i0 + size)
 
 
+Producer = Callable[[Sequence[BlockCommand], FollowSettings, _Buffer], Iterator[int]]
+
+
 def follow_blocks(
     blocks: Sequence[BlockCommand],
     fs: FollowSettings,
     sinks: Sequence[WindowSink],
     progress: Callable[[int], None] | None = None,
+    produce: Producer | None = None,
 ) -> int:
     """Follow every block window by window; each finished stretch of the run goes to every
     sink, its context either side included. ``progress(samples)`` after each stretch.
-    Returns the run's sample count."""
+    ``produce`` runs ruckig and the servos into the buffer (default `_produce`; a split
+    window's own, `machine_sim.split`). Returns the run's sample count."""
     n_run = sum(b.n for b in blocks)
     buf = _Buffer()
     size = fs.window_cycles
     done = 0  # the run's samples before `done` have gone to the sinks
     waiting = 0  # windows produced since the last stretch went out
-    for produced in _with_buffered_partial(_produce(blocks, fs, buf), buf):
+    producer = _produce if produce is None else produce
+    for produced in _with_buffered_partial(producer(blocks, fs, buf), buf):
         waiting += 1
         last = produced == n_run
         j = buf.complete()
@@ -469,28 +492,31 @@ def _gradient(values: np.ndarray, dt_s: float) -> np.ndarray:
     return np.gradient(values, dt_s, axis=0)
 
 
-def window_errors(
-    surface: Any, clamp: bool, cutter: Any, machine: Machine
-) -> Callable[[WindowSignals], dict[str, np.ndarray]]:
+@dataclass(frozen=True)
+class window_errors:  # called as the function it was; a class, so that it pickles
     """The error split of a stretch (`split_errors`): the samples it owns, its context
-    searched but not measured."""
+    searched but not measured. Plain data, so that a worker process can be sent it
+    (`machine_sim.split`)."""
 
-    def errors(w: WindowSignals) -> dict[str, np.ndarray]:
+    surface: Any
+    clamp: bool
+    cutter: Any
+    machine: Machine
+
+    def __call__(self, w: WindowSignals) -> dict[str, np.ndarray]:
         c = w.cmd
         return split_errors(
-            surface,
+            self.surface,
             c["cutting"],
             c["pass_index"],
             ToolSignal(c["tip"], c["tool_axis"]),
             w.tool_ref,
             ToolSignal(w.sim.tool_tip_mm, w.sim.tool_axis),
-            tool_axis_of_axes=forward_kinematics(machine, c["q"])[1],
-            clamp=clamp,
-            cutter=cutter,
+            tool_axis_of_axes=forward_kinematics(self.machine, c["q"])[1],
+            clamp=self.clamp,
+            cutter=self.cutter,
             owned=w.owned,
         )
-
-    return errors
 
 
 @dataclass
@@ -559,12 +585,14 @@ class SummarySink:
     machine: Machine
     fields: dict[str, Any]
     summary: Any = None
+    cutting_before: int = 0  # the run's cutting samples before the first stretch (a split window)
 
     def window(self, signals: WindowSignals) -> None:
         from machine_sim.evaluate.online import RunSummary  # noqa: PLC0415
 
         result = signals.result(self.fields)
-        before = 0 if self.summary is None else self.summary.cutting_before + self.summary.cutting
+        s = self.summary
+        before = self.cutting_before if s is None else s.cutting_before + s.cutting
         part = RunSummary.of_window(
             result, self.machine, offset=signals.offset, owned=signals.owned,
             cutting_before=before, at_run_end=signals.last,

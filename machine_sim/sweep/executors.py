@@ -80,7 +80,7 @@ def check_executor(workers: int | None, dask: str | None) -> None:
 
 @contextlib.contextmanager
 def open_executor(
-    workers: int | None, dask: str | None, stage: str = ""
+    workers: int | None, dask: str | None, stage: str = "", *, connect_timeout_s: float = 30.0
 ) -> Iterator[tuple[cf.Executor, str]]:
     """The executor every case goes through, and a description of it.
 
@@ -93,6 +93,7 @@ def open_executor(
 
     ``stage`` ("geometry", "machine"): the forkserver the local workers fork from runs a tiny
     case of it first (`machine_sim.sweep.warm`), if this process has not started one yet.
+    ``connect_timeout_s``: how long to try an existing scheduler before giving up.
     """
     check_executor(workers, dask)
     n = workers or default_workers()
@@ -100,7 +101,7 @@ def open_executor(
         with _process_pool(n, stage) as pool:
             yield pool, f"local process pool of {n}"
     else:
-        with _dask(n, dask, stage) as (executor, what):
+        with _dask(n, dask, stage, connect_timeout_s) as (executor, what):
             yield executor, what
 
 
@@ -193,7 +194,9 @@ def _forkserver_for_dask() -> None:
 
 
 @contextlib.contextmanager
-def _dask(n: int, dask: str, stage: str) -> Iterator[tuple[cf.Executor, str]]:
+def _dask(
+    n: int, dask: str, stage: str, connect_timeout_s: float = 30.0
+) -> Iterator[tuple[cf.Executor, str]]:
     try:
         from distributed import Client, LocalCluster  # noqa: PLC0415
     except ImportError:
@@ -218,9 +221,11 @@ def _dask(n: int, dask: str, stage: str) -> Iterator[tuple[cf.Executor, str]]:
         what = f"Dask LocalCluster of {n} on 127.0.0.1"
     else:
         try:
-            client = Client(dask, timeout=30)
-        except OSError as exc:
-            raise MachineSimError(f"--dask {dask}: cannot reach the scheduler: {exc}") from None
+            client = Client(dask, timeout=connect_timeout_s)
+        except (OSError, TimeoutError) as exc:
+            raise ScenarioError(
+                f"--dask {dask}: cannot reach the scheduler within {connect_timeout_s:g} s: {exc}"
+            ) from None
         n_workers = len(client.scheduler_info().get("workers", {}))
         what = f"Dask cluster at {dask} ({n_workers} workers)"
     # pure=False: a task is not hashed into a key (tokenising a plot's rows took 22 ms of the
