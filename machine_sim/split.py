@@ -629,11 +629,15 @@ class _SplitRun:
     cutting: dict[int, int] = field(default_factory=lambda: {0: 0})  # before each window
 
     def run(self) -> None:
+        """Every window on the executor; a window that was in flight when a worker died is
+        run again, alone (a process pool's death takes every window in flight with it:
+        alone, a death is the window's own); lost again, the run ends naming it."""
         from machine_sim.sweep.executors import open_executor  # noqa: PLC0415
 
-        queue = [_Sent(w, 2 * JERK_LOOKAHEAD_CYCLES) for w in self.windows]
+        pending = [_Sent(w, 2 * JERK_LOOKAHEAD_CYCLES) for w in self.windows]
+        suspects: list[_Sent] = []
         sp = self.split
-        while queue:
+        while pending or suspects:
             with (
                 open_executor(sp.workers, sp.dask, connect_timeout_s=sp.connect_timeout_s) as (
                     executor,
@@ -641,14 +645,14 @@ class _SplitRun:
                 ),
                 _sharing(executor, (self.fs, self.fields)) as shared,
             ):
-                lost = self._run_queue(executor, queue, shared)
-            for sent in lost:
-                sent.attempts += 1
-                if sent.attempts > 1:
-                    self.deliver()
-                    raise _lost(sent.window, self.windows, self.delivered, self.fs.dt_s)
-                self.retried.append(sent.window.index)
-            queue = sorted(lost, key=lambda s: s.window.index)
+                for sent in suspects:
+                    self.retried.append(sent.window.index)
+                    lost, _ = self._run_queue(executor, [sent], shared, 1)
+                    if lost:
+                        self.deliver()
+                        raise _lost(sent.window, self.windows, self.delivered, self.fs.dt_s)
+                cap = _IN_FLIGHT_A_WORKER * self.workers
+                suspects, pending = self._run_queue(executor, pending, shared, cap)
         self.deliver()
 
     def deliver(self) -> None:
@@ -686,24 +690,24 @@ class _SplitRun:
             "keep": len(self.sinks) > int(summary), "fault": self.split.fault,
         }  # fmt: skip
 
-    def _run_queue(self, executor: cf.Executor, queue: list[_Sent], shared: Any) -> list[_Sent]:
-        """Run ``queue``, a few windows a worker in flight, each finished one kept (and the
-        run's prefix delivered); the windows lost with their worker."""
+    def _run_queue(
+        self, executor: cf.Executor, queue: list[_Sent], shared: Any, cap: int
+    ) -> tuple[list[_Sent], list[_Sent]]:
+        """Run ``queue``, ``cap`` windows in flight, each finished one kept (and the run's
+        prefix delivered): the windows lost with a worker, and those not sent because the
+        process pool broke."""
         todo = list(queue)
         flying: dict[cf.Future[dict[str, Any]], _Sent] = {}
         lost: list[_Sent] = []
         broken = False
         while todo or flying:
-            while todo and not broken and len(flying) < _IN_FLIGHT_A_WORKER * self.workers:
+            while todo and not broken and len(flying) < cap:
                 sent = todo.pop(0)
                 try:
                     flying[executor.submit(follow_window, self.task(sent, shared))] = sent
                 except RuntimeError:  # the pool broke under us (BrokenProcessPool)
-                    lost.append(sent)
+                    todo.insert(0, sent)
                     broken = True
-            if broken:
-                lost.extend(todo)
-                todo = []
             if not flying:
                 break
             finished, _ = cf.wait(flying, return_when=cf.FIRST_COMPLETED)
@@ -716,7 +720,7 @@ class _SplitRun:
                     broken = broken or isinstance(executor, cf.ProcessPoolExecutor)
                     continue
                 self._arrived(sent, got, todo, flying)
-        return lost
+        return sorted(lost, key=lambda s: s.window.index), todo
 
     def _arrived(
         self, sent: _Sent, got: dict[str, Any], todo: list[_Sent], flying: dict[Any, _Sent]
