@@ -610,6 +610,10 @@ def run_scenario(
     ``split``: the stages after the feed timing in windows on a process pool or a Dask
     cluster (`machine_sim.split`); the report says how (``split``)."""
     window_cycles = check_window_cycles(window_cycles, "window_cycles")
+    if split is not None and split.starting is None:  # the workers start while planning
+        return _split_run(scenario, split, progress=progress, machine=machine,
+                          window_cycles=window_cycles, keep_for=keep_for,
+                          stream_arrays=stream_arrays)  # fmt: skip
     ms = scenario.machine
     model_file = model_path(ms.model, scenario.path)
     if machine is None:
@@ -686,6 +690,15 @@ def run_scenario(
     if split_info is not None:
         report["split"] = split_info
     return dataclasses.replace(result, report=report)
+
+
+def _split_run(scenario: Scenario, split: SplitSettings, **options: Any) -> RunResult:
+    """`run_scenario` with ``split``'s executor opening while the planner runs
+    (`machine_sim.split.started`)."""
+    from machine_sim.split import started  # noqa: PLC0415
+
+    with started(split) as opening:
+        return run_scenario(scenario, split=opening, **options)
 
 
 def _follow(

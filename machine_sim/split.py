@@ -33,13 +33,25 @@ point are simulated again and discarded:
   as much (its tail, also discarded).
 
 So the stitched run equals the sequential one to within what the transient leaves after the
-run-in (tests/test_split.py states the bound: 0.1 um on e_S and e_T). The report's ``split``
-says how the run was split: the executor, the windows, the split points at rest and moving,
-the run-in.
+run-in (tests/test_split.py states the bound: 0.1 um on e_S and e_T): measured 2e-15 mm on
+the ideal servo and 2e-13 mm on the cascade with LuGre friction (``long_finish``, 5 windows).
 
-A worker that dies loses no finished window: the windows it ran are run again, once; a window
-lost twice ends the run with `SplitWindowLost` (exit 1), naming it, after the windows before it
-went to the outputs.
+Not so on a servo loop that is sensitive to its state below the encoder count: the machine
+file's ``realistic`` preset (0.1 um encoder counts, drive resonances at ζ 0.05, one cycle of
+delay). There the sequential run itself is that sensitive (a difference far below a count
+flips one sooner or later, and the lightly damped drive carries it on): changing its nominal inertia
+by a relative 1e-12 changes its e_S by 6.6 um on ``long_finish``, and a split run differs from
+it by as much (6.6 um; 3.6 um with exact encoders, 0.19 um without the resonances), whatever
+the run-in (16 and 64 time constants gave the same). The report's ``split`` flags such a loop
+(``servo_sensitive``): its e_S is then a sample of the model's spread, split or not.
+
+The report's ``split`` says how the run was split: the executor, the windows, the split points
+at rest and moving, the run-in.
+
+A worker that dies loses no finished window: the windows in flight with it are run again, each
+alone (a process pool's death takes every window in flight with it; alone, a death is the
+window's own); a window lost again ends the run with `SplitWindowLost` (exit 1), naming it,
+after the windows before it went to the outputs.
 """
 
 from __future__ import annotations
@@ -52,6 +64,7 @@ import os
 import pickle
 import socket
 import tempfile
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -90,6 +103,7 @@ __all__ = [
     "probe_scheduler",
     "run_in_cycles",
     "slowest_time_constant_s",
+    "started",
 ]
 
 RUN_IN_TIME_CONSTANTS = 16.0
@@ -129,6 +143,53 @@ class SplitSettings:
     window_cycles: int | None = None
     connect_timeout_s: float = _TIMEOUT_DASK_S
     fault: str | None = None
+    starting: Any = field(default=None, compare=False, repr=False)  # `started`'s executor
+
+
+@dataclass
+class _Starting:
+    """An executor being opened in a thread of its own (`started`)."""
+
+    split: SplitSettings
+    stack: contextlib.ExitStack = field(default_factory=contextlib.ExitStack)
+    opened: tuple[cf.Executor, str] | None = None
+    error: BaseException | None = None
+    thread: threading.Thread | None = None
+
+    def open(self) -> None:
+        from machine_sim.sweep.executors import open_executor  # noqa: PLC0415
+
+        sp = self.split
+        try:
+            self.opened = self.stack.enter_context(
+                open_executor(sp.workers, sp.dask, connect_timeout_s=sp.connect_timeout_s)
+            )
+        except BaseException as exc:  # raised where the executor is wanted (`get`)
+            self.error = exc
+
+    def get(self) -> tuple[cf.Executor, str]:
+        if self.thread is not None:
+            self.thread.join()
+        if self.error is not None:
+            raise self.error
+        assert self.opened is not None
+        return self.opened
+
+
+@contextlib.contextmanager
+def started(split: SplitSettings) -> Iterator[SplitSettings]:
+    """``split`` with its executor opening in the background (the process pool's forkserver
+    importing the pipeline, or a Dask cluster starting: seconds) while the serial planner
+    runs; closed on exit."""
+    check_split(split.workers, split.dask)
+    starting = _Starting(split)
+    starting.thread = threading.Thread(target=starting.open, name="split-executor", daemon=True)
+    starting.thread.start()
+    try:
+        yield dataclasses.replace(split, starting=starting)
+    finally:
+        starting.thread.join()
+        starting.stack.close()
 
 
 def check_split(workers: object, dask: object) -> SplitSettings:
@@ -213,6 +274,13 @@ def _axis_inertia(machine: Machine) -> np.ndarray:
     full = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, data, full)
     return np.array([full[d, d] for d in machine.dof_adr])
+
+
+def _sensitive(settings: ServoSettings) -> bool:
+    """Whether the servo loop has what makes it sensitive to its state below an encoder
+    count (module docstring): encoder counts, a drive resonance or backlash."""
+    parts = (settings.resolution, settings.resonance_hz, settings.backlash)
+    return bool(any(np.any(np.asarray(v, dtype=float) > 0) for v in parts))
 
 
 def run_in_cycles(machine: Machine, settings: ServoSettings, dt_s: float) -> int:
@@ -597,6 +665,7 @@ def follow_split(
         "run_in_time_constants": RUN_IN_TIME_CONSTANTS,
         "slowest_time_constant_s": slowest_time_constant_s(fs.machine, fs.settings),
         "ruckig_guard_s": RUCKIG_GUARD_S,
+        "servo_sensitive": _sensitive(fs.settings),
         "samples_run_again": int(sum((w.s0 - w.r0) + (w.e1 - w.s1) for w in run.windows)),
         "retried_windows": run.retried,
         "worker_wall_s": float(sum(run.wall)),
@@ -637,14 +706,17 @@ class _SplitRun:
         pending = [_Sent(w, 2 * JERK_LOOKAHEAD_CYCLES) for w in self.windows]
         suspects: list[_Sent] = []
         sp = self.split
+        first = sp.starting
         while pending or suspects:
-            with (
-                open_executor(sp.workers, sp.dask, connect_timeout_s=sp.connect_timeout_s) as (
-                    executor,
-                    self.what,
-                ),
-                _sharing(executor, (self.fs, self.fields)) as shared,
-            ):
+            with contextlib.ExitStack() as stack:
+                if first is not None:  # opened while the planner ran, closed by `started`
+                    executor, self.what = first.get()
+                    first = None
+                else:
+                    executor, self.what = stack.enter_context(
+                        open_executor(sp.workers, sp.dask, connect_timeout_s=sp.connect_timeout_s)
+                    )
+                shared = stack.enter_context(_sharing(executor, (self.fs, self.fields)))
                 for sent in suspects:
                     self.retried.append(sent.window.index)
                     lost, _ = self._run_queue(executor, [sent], shared, 1)

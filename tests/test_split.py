@@ -91,6 +91,7 @@ def test_cascade_with_lugre_on_a_2_worker_pool_equals_the_sequential_run(
     assert info["run_in_cycles"] == 400
     assert info["references_off_command_at_split_max"] <= 1e-9
     assert info["retried_windows"] == []
+    assert info["servo_sensitive"] is False
 
 
 def test_ideal_servo_on_a_2_worker_pool_and_on_dask_equals_the_sequential_run(

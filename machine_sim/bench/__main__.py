@@ -18,6 +18,7 @@ BENCHMARKS = {
     "sweep": "machine and geometry sweeps on 1 and 2 workers and Dask, median of 3 runs",
     "smooth": "the C² pose spline against linear MI: cycle time, error, cost of building",
     "long": "whole production programs in windows: real time, peak memory, 2 h against 15 min",
+    "split": "the 15-minute long program on 1 and 2 workers and Dask local 2 (end of `long`)",
     "cut": "material removal of a raster finish against the run's own time; cost vs resolution",
 }
 

@@ -11,7 +11,10 @@ peak resident memory. Printed, each against its baseline in this run:
 * the long-program generator's 15-minute and 2-hour programs (seed 1): the real-time factor
   (target >= 30) and peak memory of each (targets: the 2-hour one <= 1.5 GiB and <= 1.25x
   the 15-minute one's);
-* each stage's share of the 15-minute run's wall time (`machine_sim.bench.long_child`).
+* each stage's share of the 15-minute run's wall time (`machine_sim.bench.long_child`);
+* the 15-minute program split over workers: 1 and 2 on the process pool, 2 on a Dask
+  LocalCluster (`machine_sim.bench.split`; targets: 2 workers >= 1.8x faster than 1, Dask
+  within 1.15x of the pool), and the serial planner's share that bounds the ratio.
 
 ``--quick``: a 500-move program and 2- and 6-minute generated ones (a smoke run; the
 targets are not checked). The 2-hour run takes several minutes.
@@ -32,10 +35,13 @@ from machine_sim.programs.standard import long_finishing_program
 _GIB = 1024.0**3
 
 
-def _child(program: Path, *, keep: bool, stages: bool = False) -> dict[str, Any]:
+def _child(
+    program: Path, *, keep: bool, stages: bool = False, extra: tuple[str, ...] = ()
+) -> dict[str, Any]:
     command = [sys.executable, "-m", "machine_sim.bench.long_child", str(program)]
     command += ["--keep"] if keep else []
     command += ["--stages"] if stages else []
+    command += list(extra)
     done = subprocess.run(command, check=True, capture_output=True, text=True)
     return dict(json.loads(done.stdout.strip().splitlines()[-1]))
 
@@ -82,4 +88,7 @@ def run(quick: bool = False) -> int:
             print(f"  stage shares of the {short_min:g}-minute run's wall time:")
             for stage, seconds in sorted(shares.items(), key=lambda kv: -kv[1]):
                 print(f"    {stage:<22} {seconds:7.1f} s  {seconds / total:6.1%}")
+        from machine_sim.bench.split import section  # noqa: PLC0415
+
+        section(Path(tmp) / f"long_{short_min:g}.ngc", short_min)
     return 0

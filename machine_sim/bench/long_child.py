@@ -2,8 +2,11 @@
 with its wall time, machine time and peak resident memory (and with ``--stages`` each
 stage's seconds, from a profile of the run).
 
-``python -m machine_sim.bench.long_child PROGRAM [--keep] [--stages]``: mode tcp; with
-``--keep`` every sample is kept (as a run with ``--arrays`` does), else the report only."""
+``python -m machine_sim.bench.long_child PROGRAM [--keep] [--stages] [--workers N] [--dask
+local]``: mode tcp; with ``--keep`` every sample is kept (as a run with ``--arrays`` does), else
+the report only; ``--workers`` / ``--dask`` split it (`machine_sim.split`). The line also
+gives ``follow_s``, the wall time of the stages after the feed timing (the rest is the serial
+planner and the path)."""
 
 from __future__ import annotations
 
@@ -30,9 +33,28 @@ def main() -> None:
     parser.add_argument("program")
     parser.add_argument("--keep", action="store_true")
     parser.add_argument("--stages", action="store_true")
+    parser.add_argument("--workers", type=int)
+    parser.add_argument("--dask")
     args = parser.parse_args()
+    from machine_sim import run as run_module  # noqa: PLC0415
     from machine_sim.run import run_scenario  # noqa: PLC0415
     from machine_sim.scenario import parse_scenario  # noqa: PLC0415
+    from machine_sim.split import SplitSettings  # noqa: PLC0415
+
+    split = None
+    if args.workers or args.dask:
+        split = SplitSettings(workers=args.workers, dask=args.dask)
+    follow_s = [0.0]
+    follow = run_module._follow
+
+    def timed_follow(*a: Any, **k: Any) -> Any:
+        t = time.perf_counter()
+        try:
+            return follow(*a, **k)
+        finally:
+            follow_s[0] += time.perf_counter() - t
+
+    run_module._follow = timed_follow  # type: ignore[assignment]  # measured, not changed
 
     scenario = parse_scenario({"program": {"path": args.program, "mode": "tcp"}}, args.program)
     keep_for = ("--arrays",) if args.keep else ()
@@ -42,7 +64,7 @@ def main() -> None:
         import pstats  # noqa: PLC0415
 
         profile = cProfile.Profile()
-        result = profile.runcall(run_scenario, scenario, keep_for=keep_for)
+        result = profile.runcall(run_scenario, scenario, keep_for=keep_for, split=split)
         wall = time.perf_counter() - t0
         stats = pstats.Stats(profile).stats  # type: ignore[attr-defined]
         stages: dict[str, float] = {}
@@ -52,7 +74,7 @@ def main() -> None:
                     stages[stage] = stages.get(stage, 0.0) + cumulative
         stages["other"] = max(0.0, wall - sum(stages.values()))
     else:
-        result = run_scenario(scenario, keep_for=keep_for)
+        result = run_scenario(scenario, keep_for=keep_for, split=split)
         wall = time.perf_counter() - t0
         stages = {}
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0  # kB on Linux
@@ -63,6 +85,8 @@ def main() -> None:
         "peak_bytes": peak,
         "samples": int(report["samples"]),
         "stages": stages,
+        "follow_s": follow_s[0],
+        "split": report.get("split"),
     }
     print(json.dumps(out))
 
