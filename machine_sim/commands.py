@@ -361,6 +361,16 @@ def _print_run(
 ) -> None:
     print(format_summary(report))
     print(f"wall time {report['wall_time_s']:.1f} s")
+    split = report.get("split")
+    if split:
+        print(
+            f"split: {split['windows']} windows on a {split['executor']} "
+            f"({split['split_points_at_rest']} split points at rest, "
+            f"{split['split_points_moving']} moving), each after a run-in of "
+            f"{split['run_in_s']:.3f} s simulated again"
+            + (" (servo loop sensitive below an encoder count: see the report)"
+               if split["servo_sensitive"] else "")
+        )  # fmt: skip
     not_written = {e.option for e in failed}
     names = {
         "--report": "report",

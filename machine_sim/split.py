@@ -650,7 +650,10 @@ def follow_split(
     planner = _Planner(
         run_in, math.ceil(RUCKIG_GUARD_S / fs.dt_s), int(length), cap=2 * fs.window_cycles
     )
-    run = _SplitRun(blocks, fs, sinks, split, fields, progress, _plan(blocks, planner), workers)
+    t0 = time.perf_counter()
+    windows = _plan(blocks, planner)
+    plan_s = time.perf_counter() - t0
+    run = _SplitRun(blocks, fs, sinks, split, fields, progress, windows, workers)
     run.run()
     info = {
         "workers": None if split.dask not in (None, "local") else workers,
@@ -669,6 +672,8 @@ def follow_split(
         "samples_run_again": int(sum((w.s0 - w.r0) + (w.e1 - w.s1) for w in run.windows)),
         "retried_windows": run.retried,
         "worker_wall_s": float(sum(run.wall)),
+        "plan_s": plan_s,  # choosing the split points, here
+        "command_s": run.command_s,  # evaluating the windows' commands, here
         # ruckig's references against the command where the windows start owning (mm, rad):
         # 0 where they follow the command exactly
         "references_off_command_at_split_max": max(run.off, default=0.0),
@@ -696,6 +701,7 @@ class _SplitRun:
     wall: list[float] = field(default_factory=list)  # the workers' seconds a window
     off: list[float] = field(default_factory=list)  # see `follow_split`'s info
     cutting: dict[int, int] = field(default_factory=lambda: {0: 0})  # before each window
+    command_s: float = 0.0  # evaluating the windows' commands here
 
     def run(self) -> None:
         """Every window on the executor; a window that was in flight when a worker died is
@@ -748,7 +754,9 @@ class _SplitRun:
     def task(self, sent: _Sent, shared: Any) -> dict[str, Any]:
         w = sent.window
         end = min(w.n_block, w.e1 + sent.extra)
+        t0 = time.perf_counter()
         cmd = self.blocks[w.block].take(w.r0, end)
+        self.command_s += time.perf_counter() - t0
         if w.index + 1 not in self.cutting:  # the windows are first sent in order
             own = cmd["cutting"][w.s0 - w.r0 : w.s1 - w.r0]
             self.cutting[w.index + 1] = self.cutting[w.index] + int(np.count_nonzero(own))

@@ -48,7 +48,8 @@ def section(program: Path, minutes: float) -> None:
         how = (
             f"; {split['windows']} windows ({split['split_points_at_rest']} split at rest, "
             f"{split['split_points_moving']} moving), run-in {split['run_in_cycles']} cycles, "
-            f"workers busy {split['worker_wall_s']:.1f} s"
+            f"workers busy {split['worker_wall_s']:.1f} s; here: split points "
+            f"{split['plan_s']:.1f} s, commands {split['command_s']:.1f} s"
             if split
             else ""
         )
