@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -49,23 +50,32 @@ def _link_schedule(tip_mm: np.ndarray, dt_s: float) -> dict[str, np.ndarray]:
     }
 
 
-def _pass_take(tp: TimedPass, index: int, path: Any) -> Callable[[int, int], dict[str, np.ndarray]]:
+@dataclass(frozen=True)
+class _PassTake:
     """Samples [a, b) of a timed pass as command series (`window.COMMAND_KEYS`), evaluated
-    from its compact plan (`TimedPass.window`)."""
+    from its compact plan (`TimedPass.window`). Plain data, so that a block pickles (a split
+    run's workers evaluate their own windows' commands, `machine_sim.split`)."""
 
-    def take(a: int, b: int) -> dict[str, np.ndarray]:
-        source = tp.window(a, b)
+    tp: TimedPass
+    index: int
+    path: Any
+
+    def __call__(self, a: int, b: int) -> dict[str, np.ndarray]:
+        source = self.tp.window(a, b)
         out = {key: getattr(source, name) for key, name in _PASS_FIELDS.items()}
         n = len(out["q"])
-        out["cutting"] = (
-            np.asarray(path.cutting(out["sigma"]), dtype=bool)
-            if isinstance(path, ProgramPath)
-            else np.ones(n, dtype=bool)
-        )
-        out["pass_index"] = np.full(n, index)
+        out["cutting"] = self._cutting(out["sigma"], n)
+        out["pass_index"] = np.full(n, self.index)
         return out
 
-    return take
+    def _cutting(self, sigma: np.ndarray, n: int) -> np.ndarray:
+        if isinstance(self.path, ProgramPath):
+            return np.asarray(self.path.cutting(sigma), dtype=bool)
+        return np.ones(n, dtype=bool)
+
+    def cutting_count(self, a: int, b: int) -> int:
+        """How many of samples [a, b) cut, from σ alone (no command evaluated)."""
+        return int(np.count_nonzero(self._cutting(self.tp.sigma[a:b], b - a)))
 
 
 def run_blocks(
@@ -98,7 +108,7 @@ def run_blocks(
                 },
                 rest=np.array([0, n - 1]),  # from the pass's last stop to the next one's first
             )  # fmt: skip
-        block.add(len(tp.sigma), _pass_take(tp, i, path), rest=tp.stop_samples)
+        block.add(len(tp.sigma), _PassTake(tp, i, path), rest=tp.stop_samples)
     blocks.append(block)
     return blocks
 

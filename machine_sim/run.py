@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -407,7 +408,7 @@ def time_passes(
         with _located(scenario.path, label):
             try:
                 tp = time_pass(
-                    lambda s, ln=line: path.evaluate_line(ln, s),  # type: ignore[misc]
+                    functools.partial(path.evaluate_line, line),  # plain data: it pickles
                     path.lines.n,
                     machine,
                     path.feed_mm_min if isinstance(path, ProgramPath) else ms.feed_mm_min,

@@ -467,11 +467,27 @@ class _Commands:
         return self.cmd["q"][i:j], self.cmd["qd"][i:j], self.cmd["qdd"][i:j]
 
 
+@dataclass
+class _BlockAhead:
+    """The commands ruckig reads, from the whole block (block samples)."""
+
+    block: BlockCommand
+
+    def __call__(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        part = self.block.take(a, b)
+        return part["q"], part["qd"], part["qdd"]
+
+
 def _producer(task: dict[str, Any]) -> Callable[..., Iterator[int]]:
     """`window._produce` for one split window: ruckig from the command's state at ``r0``
     (block sample), the servos from the reference state there, both their block's cycles."""
     r0, n_block = task["r0"], task["n_block"]
-    ahead = _Commands(task["cmd"], r0)
+    source = task.get("source")
+    ahead: Callable[[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
+    if source is not None:  # the worker has the whole block: it evaluates its own commands
+        ahead = _BlockAhead(source)
+    else:
+        ahead = _Commands(task["cmd"], r0)
 
     def produce(blocks: Sequence[BlockCommand], fs: FollowSettings, buf: _Buffer) -> Iterator[int]:
         block = blocks[0]
@@ -590,10 +606,15 @@ def follow_window(task: dict[str, Any]) -> dict[str, Any]:
     statistics) and return its summary, and its signals when asked for (``keep``)."""
     _fault(task)
     t0 = time.perf_counter()
-    fs, fields = _shared(task)
+    fs, fields, blocks = _shared(task)
     r0, e1 = task["r0"], task["e1"]
     block = BlockCommand()
-    block.add_arrays({k: v[: e1 - r0] for k, v in task["cmd"].items()})
+    if blocks is not None:
+        source = blocks[task["block"]]
+        task = {**task, "source": source}
+        block.add(e1 - r0, lambda a, b: source.take(r0 + a, r0 + b))
+    else:
+        block.add_arrays({k: v[: e1 - r0] for k, v in task["cmd"].items()})
     summary = (
         SummarySink(fs.machine, fields, cutting_before=task["cutting_before"])
         if task["summary"]
@@ -702,6 +723,7 @@ class _SplitRun:
     off: list[float] = field(default_factory=list)  # see `follow_split`'s info
     cutting: dict[int, int] = field(default_factory=lambda: {0: 0})  # before each window
     command_s: float = 0.0  # evaluating the windows' commands here
+    blocks_shared: bool = False  # the workers have the blocks (`_sharing`)
 
     def run(self) -> None:
         """Every window on the executor; a window that was in flight when a worker died is
@@ -722,7 +744,9 @@ class _SplitRun:
                     executor, self.what = stack.enter_context(
                         open_executor(sp.workers, sp.dask, connect_timeout_s=sp.connect_timeout_s)
                     )
-                shared = stack.enter_context(_sharing(executor, (self.fs, self.fields)))
+                shared, self.blocks_shared = stack.enter_context(
+                    _sharing(executor, self.fs, self.fields, self.blocks)
+                )
                 for sent in suspects:
                     self.retried.append(sent.window.index)
                     lost, _ = self._run_queue(executor, [sent], shared, 1)
@@ -752,17 +776,20 @@ class _SplitRun:
                 sink.summary = self.merged
 
     def task(self, sent: _Sent, shared: Any) -> dict[str, Any]:
+        """A window's task: its place, and its commands unless the workers have the blocks
+        (`_sharing`) and evaluate them themselves."""
         w = sent.window
-        end = min(w.n_block, w.e1 + sent.extra)
         t0 = time.perf_counter()
-        cmd = self.blocks[w.block].take(w.r0, end)
-        self.command_s += time.perf_counter() - t0
+        cmd = None
+        if not self.blocks_shared:
+            cmd = self.blocks[w.block].take(w.r0, min(w.n_block, w.e1 + sent.extra))
         if w.index + 1 not in self.cutting:  # the windows are first sent in order
-            own = cmd["cutting"][w.s0 - w.r0 : w.s1 - w.r0]
-            self.cutting[w.index + 1] = self.cutting[w.index] + int(np.count_nonzero(own))
+            own = self.blocks[w.block].cutting_count(w.s0, w.s1)
+            self.cutting[w.index + 1] = self.cutting[w.index] + own
+        self.command_s += time.perf_counter() - t0
         summary = any(isinstance(s, SummarySink) for s in self.sinks)
         return {
-            "index": w.index, "shared": shared,
+            "index": w.index, "shared": shared, "block": w.block,
             "cmd": cmd, "r0": w.r0, "e1": w.e1, "n_block": w.n_block,
             "block_offset": w.block_offset, "span": w.run_span,
             "at_run_end": w.run_span[1] == sum(b.n for b in self.blocks),
@@ -833,11 +860,13 @@ def _lost(w: _Window, windows: Sequence[_Window], delivered: int, dt_s: float) -
     )
 
 
-_SHARED: dict[str, tuple[FollowSettings, dict[str, Any]]] = {}  # a worker's, by file
+Shared = tuple[FollowSettings, dict[str, Any], Sequence[BlockCommand] | None]
+_SHARED: dict[str, Shared] = {}  # a worker's, by file
 
 
-def _shared(task: dict[str, Any]) -> tuple[FollowSettings, dict[str, Any]]:
-    """The run's follow settings and result fields, sent once (`_Shared`), not a window."""
+def _shared(task: dict[str, Any]) -> Shared:
+    """The run's follow settings, result fields and (where they pickle) blocks, sent once
+    (`_sharing`), not with each window."""
     ref = task["shared"]
     if not isinstance(ref, str):
         return ref  # type: ignore[no-any-return]  # a Dask future, resolved by Dask
@@ -848,19 +877,33 @@ def _shared(task: dict[str, Any]) -> tuple[FollowSettings, dict[str, Any]]:
 
 
 @contextlib.contextmanager
-def _sharing(executor: cf.Executor, value: tuple[FollowSettings, dict[str, Any]]) -> Iterator[Any]:
-    """What a task names the run's settings by: a file the local workers read once (the pool,
-    a Dask cluster on this machine), or the value scattered to a remote Dask cluster's
-    workers. A program's settings hold its whole path (tens of MB for hours of program), too
-    much to send with each window."""
+def _sharing(
+    executor: cf.Executor,
+    fs: FollowSettings,
+    fields: dict[str, Any],
+    blocks: Sequence[BlockCommand],
+) -> Iterator[tuple[Any, bool]]:
+    """What a task names the run's settings by, and whether they hold the blocks: a file
+    the local workers read once (the pool, a Dask cluster on this machine), or the value
+    scattered to a remote Dask cluster's workers. A program's settings hold its whole path
+    (tens of MB for hours of program), too much to send with each window; with the blocks
+    (the plan in compact form) the workers evaluate their own windows' commands. Blocks
+    that do not pickle stay here, and each window's commands go with it."""
+    try:
+        data = pickle.dumps((fs, fields, blocks), protocol=pickle.HIGHEST_PROTOCOL)
+        value: Shared = (fs, fields, blocks)
+    except (pickle.PicklingError, TypeError, AttributeError):
+        value = (fs, fields, None)
+        data = pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL)
+    has_blocks = value[2] is not None
     client = getattr(executor, "_client", None)
     if client is not None and not _local_cluster(client):
-        yield client.scatter(value, broadcast=True)
+        yield client.scatter(value, broadcast=True), has_blocks
         return
     with tempfile.TemporaryDirectory(prefix="machine-sim-split-") as tmp:
         path = Path(tmp) / f"shared-{os.getpid()}-{time.monotonic_ns()}.pickle"
-        path.write_bytes(pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL))
-        yield str(path)
+        path.write_bytes(data)
+        yield str(path), has_blocks
 
 
 def _local_cluster(client: Any) -> bool:

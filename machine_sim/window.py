@@ -101,6 +101,19 @@ class _Part:
     rest: np.ndarray | None = None  # the part's samples where the command is at rest
 
 
+@dataclass(frozen=True)
+class _Held:
+    """A part's series held whole, sliced on demand (plain data: it pickles)."""
+
+    series: dict[str, np.ndarray]
+
+    def __call__(self, a: int, b: int) -> dict[str, np.ndarray]:
+        return {k: v[a:b] for k, v in self.series.items()}
+
+    def cutting_count(self, a: int, b: int) -> int:
+        return int(np.count_nonzero(self.series["cutting"][a:b]))
+
+
 @dataclass
 class BlockCommand:
     """The commanded samples a block's servos follow without a restart: timed passes and the
@@ -124,8 +137,18 @@ class BlockCommand:
 
     def add_arrays(self, series: dict[str, np.ndarray], rest: np.ndarray | None = None) -> None:
         """A part held whole (a link move: short)."""
-        n = len(series["q"])
-        self.add(n, lambda a, b: {k: v[a:b] for k, v in series.items()}, rest)
+        self.add(len(series["q"]), _Held(series), rest)
+
+    def cutting_count(self, i0: int, i1: int) -> int:
+        """How many of samples [i0, i1) cut: from a part's own count where it has one
+        (``take.cutting_count``, without evaluating the command), else from its command."""
+        total = 0
+        for p in self.parts:
+            a, b = max(i0, p.start) - p.start, min(i1, p.start + p.n) - p.start
+            if a < b:
+                count = getattr(p.take, "cutting_count", None)
+                total += int(count(a, b)) if count else int(np.sum(p.take(a, b)["cutting"]))
+        return total
 
     def rest_samples(self) -> np.ndarray:
         """The block's samples where the command is at rest, as the parts know them, sorted."""
