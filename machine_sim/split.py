@@ -89,7 +89,6 @@ from machine_sim.window import (
     _owned,
     _slice_refs,
     _slice_sim,
-    _windows,
     follow_blocks,
 )
 
@@ -121,6 +120,7 @@ its limits throughout, so there it costs nothing."""
 
 _CONTEXT_MARGIN_MM = 1.0  # beyond CONTOUR_WINDOW_MM, for the segment a window edge cuts
 _CONTEXT_EDGE = 4  # samples beyond it: central differences, the servo's look-ahead sample
+_CONTEXT_BACK_CYCLES = 4096  # a moving split point's context searched at most this far back
 _LIMIT_RATIO_OK = 1.0 + 1e-6  # a command "within its limits" (the planner's own tolerance)
 _MIN_WINDOW_RUN_INS = 20  # a split window is at least this many run-ins long
 _WINDOWS_A_WORKER = 3  # split windows a worker, for the load to even out
@@ -370,6 +370,7 @@ class _Planner:
     guard: int
     length: int  # the split windows' target length, samples
     cap: int  # the most samples of context searched
+    grid: int = 0  # moving split points: their run-in starting just past this grid (0: none)
 
     def split_points(self, block: BlockCommand) -> list[tuple[int, int, bool]]:
         """The block's split points after its first sample: (s, r0, at rest)."""
@@ -399,15 +400,59 @@ class _Planner:
                 got = self._usable(block, int(s), last)
                 if got is not None:
                     return int(s), got, True
-            step = max(self.run_in, 256)
-            for k in range(0, (hi - lo) // (2 * step) + 1):
-                for s in (target + k * step, target - k * step) if k else (target,):
-                    if lo <= s <= hi:
-                        got = self._usable(block, s, last)
-                        if got is not None:
-                            return s, got, False
+            moving = self._moving(block, last, lo, hi, target)
+            if moving is not None:
+                return moving
             target += length
         return None
+
+    def _moving(
+        self, block: BlockCommand, last: int, lo: int, hi: int, target: int
+    ) -> tuple[int, int, bool] | None:
+        """The moving split point in ``[lo, hi]`` that `_usable` would take: with a grid, the
+        first whose run-in starts on the grid line nearest ``target`` or after it (searched
+        near the line first: the command evaluated there only); else, or without one found
+        there, the nearest ``target`` (on a grid of a run-in)."""
+        if self.grid:
+            line = round(target / self.grid) * self.grid
+            near_hi = min(hi, line + self.run_in + 8 * _CONTEXT_BACK_CYCLES)
+            found = self._scan(block, last, max(lo, line), near_hi, line, line)
+            if found is not None:
+                return found
+        return self._scan(block, last, lo, hi, target, None)
+
+    def _scan(
+        self, block: BlockCommand, last: int, lo: int, hi: int, target: int, line: int | None
+    ) -> tuple[int, int, bool] | None:
+        if hi < lo:
+            return None
+        back = self.run_in + self.guard + min(self.cap, _CONTEXT_BACK_CYCLES)
+        a = max(last, lo - back)
+        cmd = block.take(a, hi + 1)
+        step_mm = np.linalg.norm(np.diff(cmd["tip"], axis=0), axis=1)
+        arc = np.concatenate(([0.0], np.cumsum(step_mm)))
+        ratio = cmd["limit_ratio"]
+        bad = ~(np.isnan(ratio) | (ratio <= _LIMIT_RATIO_OK))
+        last_bad = np.maximum.accumulate(np.where(bad, np.arange(len(bad)), -1))
+        step = max(self.run_in, 256) if line is None else 64
+        k = np.arange(0, (hi - lo) // step + 2)
+        cand = np.concatenate(
+            ([target], np.ravel(np.column_stack((target + k[1:] * step, target - k[1:] * step))))
+        )
+        cand = cand[(cand >= lo) & (cand <= hi)]
+        i = cand - a
+        need = CONTOUR_WINDOW_MM + _CONTEXT_MARGIN_MM
+        j = np.searchsorted(arc, arc[i] - need, side="right") - 1  # the last j that far back
+        context = np.where(j >= 0, i - j + _CONTEXT_EDGE, np.minimum(i, self.cap))
+        r0 = cand - self.run_in - context
+        ok = (r0 - self.guard > last) & (r0 - self.guard >= a) & (last_bad[i] < r0 - self.guard - a)
+        if line is not None:
+            ok &= r0 >= line
+        if not ok.any():
+            return None
+        pick = np.flatnonzero(ok)
+        first = int(pick[0]) if line is None else int(pick[np.argmin(r0[pick] - line)])
+        return int(cand[first]), int(r0[first]), False
 
     def _usable(self, block: BlockCommand, s: int, last: int) -> int | None:
         """The run-in start ``r0`` for split point ``s``, or None where it cannot be used (the
@@ -438,7 +483,21 @@ def _window_length(n_run: int, workers: int, run_in: int, run_window: int) -> in
     run-ins (the run-in's share of the work small), at most `_MAX_WINDOW_RUN_WINDOWS` of the
     run's windows (the commands in flight bounded)."""
     want = math.ceil(n_run / (_WINDOWS_A_WORKER * max(workers, 1)))
-    return int(min(max(want, _MIN_WINDOW_RUN_INS * run_in), _MAX_WINDOW_RUN_WINDOWS * run_window))
+    length = min(max(want, _MIN_WINDOW_RUN_INS * run_in), _MAX_WINDOW_RUN_WINDOWS * run_window)
+    if length >= run_window:  # whole run windows: the split points near the plan's chunk grid
+        length = run_window * max(1, round(length / run_window))
+    return int(length)
+
+
+def _aligned_windows(r0: int, n: int, size: int) -> Iterator[tuple[int, int]]:
+    """`window._windows` of a split window's ``n`` samples from block sample ``r0``, their
+    edges on the block's grid of ``size`` (the plan's chunks, `TimedPass.window`: a window
+    across two chunks would evaluate both, and the one before again)."""
+    i0 = 0
+    i1 = min(n, (-r0) % size or size)
+    while i0 < n:
+        yield i0, i1
+        i0, i1 = i1, min(n, i1 + size)
 
 
 # --- the worker's side ---------------------------------------------------------------------
@@ -495,7 +554,7 @@ def _producer(task: dict[str, Any]) -> Callable[..., Iterator[int]]:
         jerk_carry: Any = None
         servo_carry: Any = None
         servo_end = 0
-        for i0, i1 in _windows(n, fs.window_cycles):
+        for i0, i1 in _aligned_windows(r0, n, fs.window_cycles):
             cmd = block.take(i0, i1)
             refs = jerk_limited_window(
                 fs.machine, ahead, r0 + i0, r0 + i1, n_block, fs.dt_s, carry=jerk_carry,
@@ -669,8 +728,9 @@ def follow_split(
     workers = split.workers or default_workers()
     length = split.window_cycles or _window_length(n_run, workers, run_in, fs.window_cycles)
     planner = _Planner(
-        run_in, math.ceil(RUCKIG_GUARD_S / fs.dt_s), int(length), cap=2 * fs.window_cycles
-    )
+        run_in, math.ceil(RUCKIG_GUARD_S / fs.dt_s), int(length), cap=2 * fs.window_cycles,
+        grid=fs.window_cycles if length % fs.window_cycles == 0 else 0,
+    )  # fmt: skip
     t0 = time.perf_counter()
     windows = _plan(blocks, planner)
     plan_s = time.perf_counter() - t0
