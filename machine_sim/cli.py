@@ -371,9 +371,10 @@ def _parser() -> argparse.ArgumentParser:
         help="split the run over N local processes: the feed timing runs here, then the "
         "windows between split points (the command's exact stops where it has them, else "
         "where it moves within the axis limits) follow in parallel, each after a run-in "
-        "simulated again and discarded. The report's 'split' says how; e_S and e_T equal the "
-        "run without it within 0.1 um (the ideal servo, a cascade with friction; encoder "
-        "counts with a drive resonance make the run itself that sensitive). With --dask local: "
+        "simulated again and discarded. The report's 'split' says how. e_S and e_T equal the "
+        "run without it within 0.1 um on the ideal servo and a cascade with friction; with "
+        "encoder counts and a drive resonance (the realistic preset) the run itself moves by "
+        "microns under a change of 1e-12, and the report flags it. With --dask local: "
         "the cluster's size",
     )
     r.add_argument(
