@@ -138,8 +138,13 @@ def run_command(
     surface_out: str | None = None,
     quiet: bool = False,
     window_cycles: int | None = None,
+    workers: int | None = None,
+    dask: str | None = None,
 ) -> int:
-    """``machine-sim run``: exit 0 when every expectation holds, 1 when one fails."""
+    """``machine-sim run``: exit 0 when every expectation holds, 1 when one fails.
+    ``workers`` / ``dask``: the run split over a process pool or a Dask cluster
+    (`machine_sim.split`), both checked before the scenario is read."""
+    split = _split_settings(workers, dask)
     scenario = load_input(scenario_file, mode=mode, order=order, machine=machine)
     report_path = report or (str(Path(rrd).with_suffix(".json")) if rrd else None)
     # Checked in the order the user named them (the report's default sits beside --rrd),
@@ -153,7 +158,7 @@ def run_command(
     recording = _StreamedRecording(rrd, full_rate) if rrd else None
     try:
         result, stream = _run_for_outputs(
-            scenario, named, plots, arrays, show, window_cycles, recording
+            scenario, named, plots, arrays, show, window_cycles, recording, split
         )
     except SimulationError as exc:
         base = Path(report_path or arrays or f"{scenario.name}.json")
@@ -249,6 +254,7 @@ def _run_for_outputs(
     show: bool,
     window_cycles: int | None,
     recording: _StreamedRecording | None = None,
+    split: Any = None,
 ) -> tuple[Any, bool]:
     """The run, keeping every sample only for the outputs that need them; and whether the
     arrays were streamed. Parquet arrays of a run that does not cut are written as it goes, a
@@ -273,6 +279,7 @@ def _run_for_outputs(
                 window_cycles=DEFAULT_WINDOW_CYCLES if window_cycles is None else window_cycles,
                 stream_arrays=rows,
                 stream_recording=None if recording is None else recording.sink,
+                split=split,
             )
     except BaseException as exc:
         if recording is not None:
@@ -282,6 +289,18 @@ def _run_for_outputs(
 
 
 _STREAMED = ("--report", "--rrd")  # outputs that keep no sample of the run
+
+
+def _split_settings(workers: int | None, dask: str | None) -> Any:
+    """``--workers`` / ``--dask`` as `split.SplitSettings` (None: the run is not split),
+    refused before any work if they cannot work (a scheduler nothing answers at)."""
+    if workers is None and dask is None:
+        return None
+    from machine_sim.split import check_split, probe_scheduler  # noqa: PLC0415
+
+    settings = check_split(workers, dask)
+    probe_scheduler(dask, settings.connect_timeout_s)
+    return settings
 
 
 def _cut_writers(
@@ -385,6 +404,16 @@ def _print_run(
 ) -> None:
     print(format_summary(report))
     print(f"wall time {report['wall_time_s']:.1f} s")
+    split = report.get("split")
+    if split:
+        print(
+            f"split: {split['windows']} windows on a {split['executor']} "
+            f"({split['split_points_at_rest']} split points at rest, "
+            f"{split['split_points_moving']} moving), each after a run-in of "
+            f"{split['run_in_s']:.3f} s simulated again"
+            + (" (servo loop sensitive below an encoder count: see the report)"
+               if split["servo_sensitive"] else "")
+        )  # fmt: skip
     not_written = {e.option for e in failed}
     names = {
         "--report": "report",

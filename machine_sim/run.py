@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -89,6 +90,7 @@ from machine_sim.window import (
 
 if TYPE_CHECKING:
     from machine_sim.evaluate.recording_stream import RecordingSink
+    from machine_sim.split import SplitSettings
 
 # The most pieces a program's move is cut into for its blends to be resolved (`_subdivided`),
 # and the most fine samples of the schedule that may take: each piece multiplies them.
@@ -407,7 +409,7 @@ def time_passes(
         with _located(scenario.path, label):
             try:
                 tp = time_pass(
-                    lambda s, ln=line: path.evaluate_line(ln, s),  # type: ignore[misc]
+                    functools.partial(path.evaluate_line, line),  # plain data: it pickles
                     path.lines.n,
                     machine,
                     path.feed_mm_min if isinstance(path, ProgramPath) else ms.feed_mm_min,
@@ -499,25 +501,33 @@ def _program_errors(path: ProgramPath, cmd: dict[str, np.ndarray]) -> dict[str, 
     return {"e_chord_mm": chord, "e_axis_dev_deg": axis_dev}
 
 
+@dataclass(frozen=True)
+class _StretchErrors:
+    """The errors of a stretch of samples: the split (`split_errors`) and, for a program, its
+    chord error and tool-axis deviation. Plain data, so that it pickles (a split run sends
+    it to its workers, `machine_sim.split`)."""
+
+    split: window_errors
+    program: ProgramPath | None
+
+    def __call__(self, w: WindowSignals) -> dict[str, np.ndarray]:
+        out = self.split(w)
+        if self.program is not None:
+            out |= _program_errors(self.program, w.cmd)
+        return out
+
+
 def _window_errors(
     scenario: Scenario, surface: BezierPatch | None, machine: Machine, path: PassPath
 ) -> Callable[[WindowSignals], dict[str, np.ndarray]]:
-    """The errors of a stretch of samples: the split (`split_errors`) and, for a program, its
-    chord error and tool-axis deviation."""
+    """The errors of a stretch of samples (`_StretchErrors`)."""
     split = window_errors(
         surface,
         clamp=scenario.surface is not None and scenario.surface.clamp,
         cutter=_contact_cutter(scenario),  # CL poses: the cutter's clearance, not the tip's
         machine=machine,
     )
-
-    def errors(w: WindowSignals) -> dict[str, np.ndarray]:
-        out = split(w)
-        if isinstance(path, ProgramPath):
-            out |= _program_errors(path, w.cmd)
-        return out
-
-    return errors
+    return _StretchErrors(split, path if isinstance(path, ProgramPath) else None)
 
 
 def _pieces_a_line(scenario: Scenario, path: PassPath) -> int | None:
@@ -588,6 +598,7 @@ def run_scenario(
     keep_for: tuple[str, ...] | None = None,
     stream_arrays: Path | None = None,
     stream_recording: RecordingSink | None = None,
+    split: SplitSettings | None = None,
 ) -> RunResult:
     """Run one scenario end to end and return everything it computed.
 
@@ -600,8 +611,16 @@ def run_scenario(
     standard test keeps every sample whatever it says. ``stream_arrays``: a .parquet file
     to write every sample to as the run goes (`ParquetRows`), without keeping them.
     ``stream_recording``: the rerun recording written as the run goes, decimated
-    (`RecordingSink`; the caller finishes it with the returned result)."""
+    (`RecordingSink`; the caller finishes it with the returned result).
+
+    ``split``: the stages after the feed timing in windows on a process pool or a Dask
+    cluster (`machine_sim.split`); the report says how (``split``)."""
     window_cycles = check_window_cycles(window_cycles, "window_cycles")
+    if split is not None and split.starting is None:  # the workers start while planning
+        return _split_run(scenario, split, progress=progress, machine=machine,
+                          window_cycles=window_cycles, keep_for=keep_for,
+                          stream_arrays=stream_arrays,
+                          stream_recording=stream_recording)  # fmt: skip
     ms = scenario.machine
     model_file = model_path(ms.model, scenario.path)
     if machine is None:
@@ -648,7 +667,7 @@ def run_scenario(
     bar = Progress(sum(b.n for b in blocks), dt_s, progress)
     try:
         with _located(scenario.path, "[machine]"):
-            n_samples = follow_blocks(blocks, follow, sinks.all, bar.update)
+            n_samples, split_info = _follow(blocks, follow, sinks, split, result_fields, bar)
     finally:
         bar.close()
         sinks.close()
@@ -678,7 +697,35 @@ def run_scenario(
             result, timed, ms.feed_planner, machine, _limits_scale(scenario), settings
         )
     report = _report(scenario, result, machine, timed, path, n_samples, parts)
+    if split_info is not None:
+        report["split"] = split_info
     return dataclasses.replace(result, report=report)
+
+
+def _split_run(scenario: Scenario, split: SplitSettings, **options: Any) -> RunResult:
+    """`run_scenario` with ``split``'s executor opening while the planner runs
+    (`machine_sim.split.started`)."""
+    from machine_sim.split import started  # noqa: PLC0415
+
+    with started(split) as opening:
+        return run_scenario(scenario, split=opening, **options)
+
+
+def _follow(
+    blocks: list[Any],
+    follow: FollowSettings,
+    sinks: _Sinks,
+    split: SplitSettings | None,
+    fields: dict[str, Any],
+    bar: Progress,
+) -> tuple[int, dict[str, Any] | None]:
+    """The stages after the feed timing, here or split over workers (`machine_sim.split`):
+    the run's samples, and how it was split (None: not)."""
+    if split is None:
+        return follow_blocks(blocks, follow, sinks.all, bar.update), None
+    from machine_sim.split import follow_split  # noqa: PLC0415
+
+    return follow_split(blocks, follow, sinks.all, split, fields, bar.update)
 
 
 def _whole_parts(
