@@ -194,20 +194,20 @@ class WindowSignals:
     def series(self, own: slice = _ALL) -> dict[str, Any]:
         """The per-sample `RunResult` fields of the stretch's samples ``own`` (default all;
         the errors apart)."""
-        c = self.cmd
+        c, r, sim = self.cmd, self.refs, self.sim
         fields = {
-            "drive_effort": self.drive_effort,
-            "saturated": self.sim.saturated,
-            "velocity_sensed": self.sim.qd_sensed,
-            "schedule": {k: c[k] for k in _SCHEDULE_KEYS},
-            "cutting": c["cutting"],
-            "pass_index": c["pass_index"],
+            "drive_effort": _frozen(self.drive_effort),
+            "saturated": _frozen(sim.saturated),
+            "velocity_sensed": _frozen(sim.qd_sensed),
+            "schedule": {k: _frozen(c[k]) for k in _SCHEDULE_KEYS},
+            "cutting": _frozen(c["cutting"]),
+            "pass_index": _frozen(c["pass_index"]),
             "axes_cmd": self.axes_cmd,
-            "axes_ref": AxisSignal(self.refs.q, self.refs.qd, self.refs.qdd, self.refs.jerk),
+            "axes_ref": AxisSignal(_frozen(r.q), _frozen(r.qd), _frozen(r.qdd), _frozen(r.jerk)),
             "axes_sim": self.axes_sim,
-            "tool_cmd": ToolSignal(c["tip"], c["tool_axis"]),
+            "tool_cmd": ToolSignal(_frozen(c["tip"]), _frozen(c["tool_axis"])),
             "tool_ref": self.tool_ref,
-            "tool_sim": ToolSignal(self.sim.tool_tip_mm, self.sim.tool_axis),
+            "tool_sim": ToolSignal(_frozen(sim.tool_tip_mm), _frozen(sim.tool_axis)),
         }
         return fields if own == _ALL else {k: _owned(v, own) for k, v in fields.items()}
 
@@ -217,7 +217,7 @@ class WindowSignals:
         times the run's."""
         first, stop, _ = own.indices(len(self))
         t_s = (self.offset + first + np.arange(stop - first)) * fields["dt_s"]
-        errors = {k: v[own] for k, v in self.errors.items()}
+        errors = {k: _frozen(v[own]) for k, v in self.errors.items()}
         return RunResult(t_s=t_s, errors=errors, **fields, **self.series(own))
 
 
@@ -564,6 +564,17 @@ class KeepSignals:
             k: np.concatenate([p["errors"][k] for p in self.parts]) for k in self.parts[0]["errors"]
         }
         return sig, errors
+
+
+def _frozen(values: Any) -> Any:
+    """A read-only view of ``values`` (None stays None): the signals and the `RunResult` a
+    sink builds from a stretch then hold views of the stretch's arrays instead of copying
+    them (`machine_sim._arrays.readonly` copies a writable view, not a read-only one)."""
+    if not isinstance(values, np.ndarray):
+        return values
+    view = values.view()
+    view.setflags(write=False)
+    return view
 
 
 def _owned(value: Any, own: slice) -> Any:

@@ -6,6 +6,7 @@ dies loses no finished window (retried once, then exit 1 naming the window)."""
 from __future__ import annotations
 
 import dataclasses
+import json
 import socket
 from pathlib import Path
 from typing import Any
@@ -157,9 +158,11 @@ def test_a_window_lost_twice_ends_the_run_naming_it() -> None:
 
 
 def test_cli_exits_1_naming_the_lost_window(
-    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
     from machine_sim import commands
+
+    monkeypatch.chdir(tmp_path)  # the partial report is written beside the run
 
     settings = commands._split_settings
 
@@ -170,6 +173,8 @@ def test_cli_exits_1_naming_the_lost_window(
     code = main(["run", str(LONG_NGC), "--workers", "2", "--quiet"])
     assert code == 1
     assert "split window 0 of 5" in capsys.readouterr().err
+    kept = json.loads((tmp_path / "long_finish.json").read_text())  # the error, kept
+    assert "split window 0 of 5" in kept["error"]
 
 
 def _free_port() -> int:
