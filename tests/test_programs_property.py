@@ -77,17 +77,24 @@ def test_generated_programs_have_the_shapes_of_cam_output() -> None:
     assert property_program(7) == property_program(7) != property_program(8)
 
 
-def test_every_generated_program_ends_in_a_result_or_a_clear_error(tmp_path, machine) -> None:
+_CHUNK = 50  # seeds a test: the 200 in four tests, so the suite's workers share them
+
+
+@pytest.mark.parametrize("first", range(0, N_PROGRAMS, _CHUNK))
+def test_every_generated_program_ends_in_a_result_or_a_clear_error(
+    tmp_path, machine, first: int
+) -> None:
     outcomes = []
-    for seed in range(N_PROGRAMS):
+    for seed in range(first, first + _CHUNK):
         file = tmp_path / f"seed{seed}.ngc"
         file.write_text(property_program(seed))
         outcomes.append((seed, *_outcome(file, machine)))
     errors = [(seed, msg) for seed, kind, msg in outcomes if kind == "error"]
     unclear = [(seed, msg) for seed, msg in errors if not _NAMES_A_LINE.search(msg)]
     assert not unclear, unclear[:3]
-    # The programs are valid and within the machine's travel: nearly all of them run.
-    assert len(errors) <= N_PROGRAMS // 20, errors[:3]
+    # The programs are valid and within the machine's travel: nearly all of them run (at
+    # most one in 20 of each chunk).
+    assert len(errors) <= _CHUNK // 20, errors[:3]
 
 
 @pytest.mark.parametrize("mode", ["axis", "vector", "mi"])
