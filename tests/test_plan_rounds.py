@@ -2,8 +2,8 @@
 25, item 2), with the same values as before:
 
 * after the first round, a round verifies only the chunks that meet a stretch whose command
-  the lowering changed (`feed._Planner.changed_ranges`), and the pass is verified whole once
-  more at the end: the command returned is within the limits on every sample;
+  the lowering changed (`feed._Planner.changed_ranges`), and once one passes, the rest of each
+  segment timed again: the command returned is within the limits on every sample;
 * a blended program's path function evaluates each move's kernel only outside the blends
   (their values there were overwritten by the blend's), and the tool axis alone where the
   tip is given (`interpolate.tool_axis`): bit for bit the values of before.
@@ -70,7 +70,7 @@ def test_a_blended_program_is_evaluated_as_before_bit_for_bit():
     np.testing.assert_array_equal(q, q0)
 
 
-def test_later_rounds_verify_only_what_changed_and_the_end_verifies_all(monkeypatch):
+def test_later_rounds_verify_only_what_changed_and_the_command_is_within_limits(monkeypatch):
     scenario, path, machine = _path_and_machine(LONG)
     calls: list[int] = []
     evaluate = PassCommand.evaluate
@@ -87,7 +87,7 @@ def test_later_rounds_verify_only_what_changed_and_the_end_verifies_all(monkeypa
     chunks = -(-tp.n_samples // chunk)
     assert tp.rounds >= 2
     # Every round whole would be rounds x chunks evaluations; the rounds after the first
-    # take the chunks around what changed, and the end the chunks not verified yet.
+    # take the chunks around what changed, then the rest of the segments timed again.
     assert len(calls) < tp.rounds * chunks, (len(calls), tp.rounds, chunks)
     assert tp.limit_ratio.max() <= 1.0 + FEASIBLE_RTOL
 

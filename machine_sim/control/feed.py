@@ -20,9 +20,9 @@ The planner (``feed_planner = "optimal"``, the default), in the pass's path para
    one, the plan is lowered around it (its cap on σ̇ and its η) and steps 2–5 run again, for
    the segments whose plan changed, until none does. A round after the first verifies only
    the chunks around the stretches whose command changed in shape; once one finds nothing,
-   the chunks of that command not verified yet are (past a stretch the samples follow the
-   same motion a fraction of a cycle later, which can take a sample in a short blend over a
-   jerk limit): the command returned is verified whole. A path that still exceeds a limit at
+   the chunks of that command not verified yet in the segments timed again are (past a
+   stretch the samples follow the same motion a fraction of a cycle later, which can take a
+   sample in a short blend over a jerk limit). A path that still exceeds a limit at
    the floor feed is an `InfeasibleScheduleError` naming the sample, axis and limit.
 
 The plan is σ at the servo samples (8 B a sample): a `TimedPass` evaluates its per-sample
@@ -427,7 +427,7 @@ class _Planner:
         Past such a stretch a segment's samples follow the same motion as the round before,
         shifted in time by what the stretch gained or lost and scaled by the round-off of its
         length (`timing.smooth_in_time`): the rounds verify only the stretches, and
-        `_feasible_command` verifies the whole pass once more at the end."""
+        `_feasible_command` the rest of the segments timed again once they pass."""
         ends = [*starts[1:].tolist(), n - 1]
         out: list[tuple[int, int]] = []
         for k in self.retimed:
@@ -620,13 +620,16 @@ def _feasible_command(planner: _Planner) -> tuple[np.ndarray, np.ndarray, int, F
     The first round verifies the whole command chunk by chunk, keeping only the violations;
     each round after it only the chunks that meet a stretch whose command the lowering changed
     (`_Planner.changed_ranges`). Once such a round finds nothing, the chunks of the same
-    command it did not verify are verified (the samples past each stretch moved in time by a
-    fraction of a cycle): the plan returned is verified whole, and any sample found over a
-    limit there starts the rounds again from it."""
+    command not verified yet are verified in each segment timed again since its samples were
+    last verified all (past a stretch the samples move in time by a fraction of a cycle); the
+    other segments' samples are the same σ, verified within the limits before. Any sample
+    found over a limit there starts the rounds again from it."""
     lim = planner.lim
     rounds = 1
     sigma, starts = planner.command()
     ranges: list[tuple[int, int]] | None = None  # the first round: all of it
+    rest = True  # this verification completes the command's (the first round's does)
+    unverified: set[int] = set()  # segments timed again since all their samples were verified
     verified: set[int] = set()  # the chunks of this command verified within the limits
     first = None
     while True:
@@ -634,19 +637,54 @@ def _feasible_command(planner: _Planner) -> tuple[np.ndarray, np.ndarray, int, F
             sigma, ranges, frozenset(verified)
         )
         first = first_now if first_now is not None else first
+        covered = verified | set(evaluated)
+        unverified -= _verified_segments(planner, unverified, starts, sigma, covered, over)
         if not len(over):
-            verified.update(evaluated)
-            if len(verified) == len(planner.evaluator.chunks(len(sigma))):
+            if rest or not unverified:
                 return sigma, starts, rounds, first
-            ranges = None  # the same command, the chunks not verified yet
+            verified = covered
+            ranges = _segment_ranges(sorted(unverified), starts, len(sigma))
+            rest = True  # the same command, the rest of the segments timed again
             continue
         if rounds == _MAX_ROUNDS or not planner.lower_around(sigma, starts, over):
             break
         sigma, starts = planner.command()
         rounds += 1
-        ranges = planner.changed_ranges(starts, len(sigma))
+        unverified.update(planner.retimed)
+        ranges, rest = planner.changed_ranges(starts, len(sigma)), False
         verified, first = set(), None
     raise _infeasible(over, planner.machine, lim, sigma)
+
+
+def _verified_segments(
+    planner: _Planner,
+    segments: set[int],
+    starts: np.ndarray,
+    sigma: np.ndarray,
+    covered: set[int],
+    over: Violations,
+) -> set[int]:
+    """Those of ``segments`` whose samples (with the verification's reach either side) lie in
+    chunks of the grid all ``covered`` (verified for this command) and hold no sample of
+    ``over``."""
+    n = len(sigma)
+    out = set()
+    order = sorted(segments)
+    for k, (lo, hi) in zip(order, _segment_ranges(order, starts, n), strict=True):
+        chunks = [a for a, b in planner.evaluator.chunks(n) if a < hi and b > lo]
+        clean = not np.any((over.samples >= lo) & (over.samples < hi))
+        if clean and all(a in covered for a in chunks):
+            out.add(k)
+    return out
+
+
+def _segment_ranges(segments: list[int], starts: np.ndarray, n: int) -> list[tuple[int, int]]:
+    """The sample ranges of whole ``segments`` with the verification's reach either side."""
+    ends = [*starts[1:].tolist(), n - 1]
+    return [
+        (max(int(starts[k]) - _REVERIFY_REACH, 0), min(ends[k] + 1 + _REVERIFY_REACH, n))
+        for k in segments
+    ]
 
 
 FeedFunction = Callable[[np.ndarray], np.ndarray]
