@@ -157,7 +157,7 @@ class _Starting:
     thread: threading.Thread | None = None
 
     def open(self) -> None:
-        from machine_sim.sweep.executors import open_executor  # noqa: PLC0415
+        from machine_sim.sweep.pool import open_executor  # noqa: PLC0415
 
         sp = self.split
         try:
@@ -720,7 +720,7 @@ def follow_split(
     """`window.follow_blocks`, its windows on the workers: the run's sample count and the
     report's ``split`` (module docstring). ``fields`` are the run's `RunResult` fields (the
     workers' report statistics need them)."""
-    from machine_sim.sweep.executors import default_workers  # noqa: PLC0415
+    from machine_sim.sweep.pool import default_workers  # noqa: PLC0415
 
     check_split(split.workers, split.dask)
     n_run = sum(b.n for b in blocks)
@@ -789,7 +789,7 @@ class _SplitRun:
         """Every window on the executor; a window that was in flight when a worker died is
         run again, alone (a process pool's death takes every window in flight with it:
         alone, a death is the window's own); lost again, the run ends naming it."""
-        from machine_sim.sweep.executors import open_executor  # noqa: PLC0415
+        from machine_sim.sweep.pool import open_executor  # noqa: PLC0415
 
         pending = [_Sent(w, 2 * JERK_LOOKAHEAD_CYCLES) for w in self.windows]
         suspects: list[_Sent] = []

@@ -221,7 +221,7 @@ def test_g43_h_sets_the_runs_tool_and_conflicts_with_tool_length_mm(tmp_path: Pa
 def test_a_bc_machine_is_recorded_with_its_own_axes_and_geoms(tmp_path: Path) -> None:
     from test_recording import Recording
 
-    from machine_sim.evaluate.recording import write_recording
+    from machine_sim.evaluate.recording_stream import write_recording
 
     data = tomllib.loads((SCENARIOS / "five_machines.toml").read_text())
     data["machine"]["model"] = "trunnion_bc"

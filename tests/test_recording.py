@@ -30,8 +30,8 @@ from machine_sim.evaluate.recording import (
     DecimationTargets,
     animation_indices,
     recording_rates,
-    write_recording,
 )
+from machine_sim.evaluate.recording_stream import write_recording
 from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
 from machine_sim.geometry.surfaces import paper_surface
 from machine_sim.machine.kinematics import forward_kinematics, forward_kinematics_matrix

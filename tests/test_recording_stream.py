@@ -37,8 +37,8 @@ from machine_sim.evaluate.decimate import (
     minmax_indices,
     path_indices,
 )
-from machine_sim.evaluate.recording import SIGNALS, write_recording
-from machine_sim.evaluate.recording_stream import Recorder, RecordingSink
+from machine_sim.evaluate.recording import SIGNALS
+from machine_sim.evaluate.recording_stream import Recorder, RecordingSink, write_recording
 from machine_sim.evaluate.results import RunResult
 from machine_sim.machine.model import load_machine
 from machine_sim.run import run_scenario

@@ -12,7 +12,7 @@ import pytest
 from test_recording import Recording, _unstrip
 
 from machine_sim.cli import main
-from machine_sim.evaluate.recording import write_recording
+from machine_sim.evaluate.recording_stream import write_recording
 from machine_sim.machine.model import load_machine
 from machine_sim.run import run_scenario
 from machine_sim.scenario import load_scenario, parse_scenario

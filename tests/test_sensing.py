@@ -175,7 +175,7 @@ def test_saturating_drives_show_in_the_report_and_the_recording(
 
     from test_recording import Recording
 
-    from machine_sim.evaluate.recording import write_recording
+    from machine_sim.evaluate.recording_stream import write_recording
     from machine_sim.machine.model import load_machine
     from machine_sim.scenario import load_scenario
 

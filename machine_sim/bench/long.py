@@ -22,28 +22,15 @@ targets are not checked). The 2-hour run takes several minutes.
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 from typing import Any
 
+from machine_sim.bench.long_child import run_child as _child
 from machine_sim.bench.program_reading import make_program
 from machine_sim.programs.standard import long_finishing_program
 
 _GIB = 1024.0**3
-
-
-def _child(
-    program: Path, *, keep: bool, stages: bool = False, extra: tuple[str, ...] = ()
-) -> dict[str, Any]:
-    command = [sys.executable, "-m", "machine_sim.bench.long_child", str(program)]
-    command += ["--keep"] if keep else []
-    command += ["--stages"] if stages else []
-    command += list(extra)
-    done = subprocess.run(command, check=True, capture_output=True, text=True)
-    return dict(json.loads(done.stdout.strip().splitlines()[-1]))
 
 
 def _line(label: str, got: dict[str, Any]) -> str:

@@ -13,7 +13,10 @@ from __future__ import annotations
 import argparse
 import json
 import resource
+import subprocess
+import sys
 import time
+from pathlib import Path
 from typing import Any
 
 # The stages' functions, by the module and name a profile shows them under.
@@ -26,6 +29,19 @@ _STAGES = {
     "command windows": ("window.py", "take"),
     "report statistics": ("window.py", "window"),
 }
+
+
+def run_child(
+    program: Path, *, keep: bool, stages: bool = False, extra: tuple[str, ...] = ()
+) -> dict[str, Any]:
+    """Run this module on ``program`` in a fresh process (its peak memory its own) and return
+    the figures it prints (``extra``: more ``machine-sim run`` flags, ``--workers 2``)."""
+    command = [sys.executable, "-m", "machine_sim.bench.long_child", str(program)]
+    command += ["--keep"] if keep else []
+    command += ["--stages"] if stages else []
+    command += list(extra)
+    done = subprocess.run(command, check=True, capture_output=True, text=True)
+    return dict(json.loads(done.stdout.strip().splitlines()[-1]))
 
 
 def main() -> None:

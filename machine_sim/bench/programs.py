@@ -28,7 +28,7 @@ from machine_sim.bench.program_blending import run as run_blending
 from machine_sim.bench.program_property import run as run_property
 from machine_sim.bench.program_reading import make_program
 from machine_sim.bench.program_reading import run as run_reading
-from machine_sim.evaluate.recording import write_recording
+from machine_sim.evaluate.recording_stream import write_recording
 from machine_sim.run import run_scenario
 from machine_sim.scenario import parse_scenario
 

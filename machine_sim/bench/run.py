@@ -46,7 +46,7 @@ from machine_sim.bench.servo_cost import REALISTIC, format_servo_cost, measure_s
 from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_references
 from machine_sim.control.sensing import IDEAL
 from machine_sim.control.servo import simulate
-from machine_sim.evaluate.recording import write_recording
+from machine_sim.evaluate.recording_stream import write_recording
 from machine_sim.machine.model import Machine, load_machine
 from machine_sim.run import run_scenario
 from machine_sim.scenario import load_scenario

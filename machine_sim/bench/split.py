@@ -17,15 +17,14 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from machine_sim.bench.long_child import run_child
 from machine_sim.programs.standard import long_finishing_program
 
 MINUTES = 15.0
 
 
 def _child(program: Path, *extra: str) -> dict[str, Any]:
-    from machine_sim.bench.long import _child as child  # noqa: PLC0415
-
-    return child(program, keep=False, extra=extra)
+    return run_child(program, keep=False, extra=extra)
 
 
 def section(program: Path, minutes: float) -> None:

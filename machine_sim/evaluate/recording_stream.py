@@ -37,14 +37,15 @@ from machine_sim.evaluate.decimate import (
     StreamedSeries,
     StreamedSteps,
 )
+from machine_sim.evaluate.outputs import atomic_path, check_output_path
 from machine_sim.evaluate.results import SIGNALS, RunResult
-from machine_sim.machine.model import Machine
+from machine_sim.machine.model import Machine, load_machine
 
 if TYPE_CHECKING:
     from machine_sim.geometry.cutter import Cutter
     from machine_sim.window import WindowSignals
 
-__all__ = ["Recorder", "RecordingSink"]
+__all__ = ["Recorder", "RecordingSink", "write_recording"]
 
 _STEP_SERIES = ("cutting", "pass_index")
 
@@ -269,3 +270,95 @@ class RecordingSink:
         """Close the file whatever happened (a failed run: the caller deletes it)."""
         if self.recorder is not None:
             self.recorder.disconnect()
+
+
+def write_recording(
+    result: RunResult,
+    path: str | Path,
+    *,
+    machine: Machine | None = None,
+    max_points_per_strip: int = 4096,
+    animation_rate_hz: float = 100.0,
+    surface_resolution: int = 41,
+    pose_axis_length_mm: float | None = None,
+    option: str = "--rrd",
+    full_rate: bool = False,
+    targets: DecimationTargets | None = None,
+) -> Path:
+    """Write the rerun recording of one run to a ``.rrd`` file, whole or not at all.
+
+    The file is written beside ``path`` under a temporary name and renamed to ``path`` when
+    complete; on any failure the temporary is deleted and an existing ``path`` is untouched.
+
+    Parameters
+    ----------
+    result : RunResult
+        The finished run. Only read.
+    path : str or Path
+        Output file; parent directories are created. Overwritten if it exists.
+    machine : Machine, optional
+        The machine the run used; default the result's model with its tool length.
+    max_points_per_strip : int, optional
+        Longest line strip of a static tool path, in samples (>= 2).
+    animation_rate_hz : float, optional
+        Highest rate of the machine animation and the current tool point, Hz (> 0).
+    surface_resolution : int, optional
+        Parameter-grid samples per side of the surface mesh on [0, 1]² (>= 2).
+    pose_axis_length_mm : float, optional
+        Length of the precision-pose axis arrows; default 5 % of the surface's bounding-box
+        diagonal.
+    option : str, optional
+        The command-line option that named ``path``, for error messages.
+    full_rate : bool, optional
+        Record every sample of the paths, plots and error series (and animate at
+        ``animation_rate_hz``) however long the run. By default a long run is decimated to
+        ``targets``; a run within them is recorded whole either way.
+    targets : DecimationTargets, optional
+        The most a default recording keeps (default `DecimationTargets()`: 20 000 points per
+        plotted series, 100 000 per tool path, 30 000 animation frames but at least 30 Hz).
+
+    Returns
+    -------
+    Path
+        The file written. What it holds at which rate is `recording_rates` (also in the
+        recording, ``run/rates``).
+
+    Raises
+    ------
+    MachineSimError
+        The result's arrays have inconsistent shapes or non-finite times, or an option is out
+        of range.
+    OutputPathError
+        ``path`` cannot be written (a directory, a parent that is a file, no permission, ...);
+        checked before anything is computed.
+    """
+    n_samples = result.check_shapes()
+    rec_module.check_options(max_points_per_strip, animation_rate_hz, surface_resolution)
+    check_output_path(option, Path(path))
+    decimation = Decimation.for_run(
+        n_samples,
+        result.dt_s,
+        full_rate=full_rate,
+        targets=targets,
+        animation_rate_hz=animation_rate_hz,
+    )
+    if machine is None:
+        machine = load_machine(result.model_path or None, tool_length_mm=result.tool_length_mm)
+    # The recording as a run streams it, in one part: one code path.
+    with atomic_path(option, path) as temporary:
+        recorder = Recorder(
+            temporary,
+            machine,
+            decimation,
+            n_samples,
+            cutter=None if result.cut is None else result.cut.cutter,
+            max_points_per_strip=max_points_per_strip,
+            surface_resolution=surface_resolution,
+            pose_axis_length_mm=pose_axis_length_mm,
+        )
+        try:
+            recorder.add(result, last=True)
+            recorder.close(result)
+        finally:
+            recorder.disconnect()
+    return Path(path)

@@ -20,10 +20,10 @@ from __future__ import annotations
 import os
 
 from machine_sim._paths import SCENARIO_DIR
+from machine_sim.sweep.pool import STAGE_VARIABLE
 
 __all__ = ["STAGE_VARIABLE", "warm", "warmed_in"]
 
-STAGE_VARIABLE = "MACHINE_SIM_WARM_STAGE"
 warmed_in: int | None = None
 """The process id `warm` ran in, if it ran: in a worker forked from the warmed forkserver it is
 the server's, not the worker's own."""
