@@ -73,9 +73,8 @@ from typing import Any
 
 import numpy as np
 
-from machine_sim.control.jerk_limit import JERK_LOOKAHEAD_CYCLES, jerk_limited_window
+from machine_sim.control.jerk_limit import JERK_LOOKAHEAD_CYCLES
 from machine_sim.control.sensing import ServoSettings
-from machine_sim.control.servo import SERVO_MARGIN_CYCLES, simulate
 from machine_sim.errors import MachineSimError, ScenarioError, SplitWindowLost
 from machine_sim.evaluate.metrics import CONTOUR_WINDOW_MM
 from machine_sim.machine.model import Machine
@@ -90,6 +89,7 @@ from machine_sim.window import (
     _slice_refs,
     _slice_sim,
     follow_blocks,
+    produce_block,
 )
 
 __all__ = [
@@ -550,29 +550,8 @@ def _producer(task: dict[str, Any]) -> Callable[..., Iterator[int]]:
 
     def produce(blocks: Sequence[BlockCommand], fs: FollowSettings, buf: _Buffer) -> Iterator[int]:
         block = blocks[0]
-        n = block.n
-        jerk_carry: Any = None
-        servo_carry: Any = None
-        servo_end = 0
-        for i0, i1 in _aligned_windows(r0, n, fs.window_cycles):
-            cmd = block.take(i0, i1)
-            refs = jerk_limited_window(
-                fs.machine, ahead, r0 + i0, r0 + i1, n_block, fs.dt_s, carry=jerk_carry,
-                limits_scale=fs.limits_scale,
-            )  # fmt: skip
-            jerk_carry = refs.carry
-            buf.add_commands(cmd, refs)
-            s1 = n if i1 == n else i1 - SERVO_MARGIN_CYCLES
-            if s1 <= servo_end:
-                continue
-            sim = simulate(
-                fs.machine, buf.refs_from(servo_end), fs.dt_s, settings=fs.settings,
-                carry=servo_carry, n_out=s1 - servo_end, cycle_offset=r0 + servo_end,
-            )  # fmt: skip
-            servo_carry = sim.carry
-            buf.add_sim(sim)
-            servo_end = s1
-            yield servo_end
+        windows = _aligned_windows(r0, block.n, fs.window_cycles)
+        yield from produce_block(block, fs, buf, windows, ahead=ahead, start=r0, n_block=n_block)
 
     return produce
 

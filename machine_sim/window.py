@@ -24,7 +24,7 @@ the causal stages carry their whole state; the contour search is given its full 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -47,6 +47,7 @@ __all__ = [
     "WindowSink",
     "check_window_cycles",
     "follow_blocks",
+    "produce_block",
 ]
 
 DEFAULT_WINDOW_CYCLES = 1 << 16
@@ -437,33 +438,61 @@ def _produce(blocks: Sequence[BlockCommand], fs: FollowSettings, buf: _Buffer) -
     block both carry their state."""
     offset = 0
     for block in blocks:
-        n = block.n
-        jerk_carry: Any = None
-        servo_carry: Any = None
-        servo_end = 0  # block samples simulated
-        for i0, i1 in _windows(n, fs.window_cycles):
-            cmd = block.take(i0, i1)
-            refs = jerk_limited_window(
-                fs.machine, _Ahead(block, i0, cmd), i0, i1, n, fs.dt_s, carry=jerk_carry,
-                limits_scale=fs.limits_scale,
-            )  # fmt: skip
-            jerk_carry = refs.carry
-            buf.add_commands(cmd, refs)
-            # The servo window ends a sample short of ruckig's (its last held acceleration
-            # reads the next reference), except at the block's end.
-            s1 = n if i1 == n else i1 - SERVO_MARGIN_CYCLES
-            if s1 <= servo_end:
-                continue
-            refs_in = buf.refs_from(offset + servo_end)
-            sim = simulate(
-                fs.machine, refs_in, fs.dt_s, settings=fs.settings, carry=servo_carry,
-                n_out=s1 - servo_end, cycle_offset=servo_end,
-            )  # fmt: skip
-            servo_carry = sim.carry
-            buf.add_sim(sim)
-            servo_end = s1
-            yield offset + servo_end
-        offset += n
+        windows = _windows(block.n, fs.window_cycles)
+        for done in produce_block(block, fs, buf, windows, buffered=offset):
+            yield offset + done
+        offset += block.n
+
+
+Reader = Callable[[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+def produce_block(
+    block: BlockCommand,
+    fs: FollowSettings,
+    buf: _Buffer,
+    windows: Iterable[tuple[int, int]],
+    *,
+    buffered: int = 0,
+    ahead: Reader | None = None,
+    start: int = 0,
+    n_block: int | None = None,
+) -> Iterator[int]:
+    """Ruckig and the servos over one block's ``windows`` ([i0, i1) of ``block``) into
+    ``buf`` (holding ``buffered`` samples before the block's first), both carrying their
+    state from window to window; yield the block's samples simulated after each window.
+
+    ``start``, ``n_block`` and ``ahead``: the block is a stretch of a longer one starting at
+    that one's sample ``start`` (a split window, `machine_sim.split`): ruckig and the servos
+    count their cycles from the longer block's start, and ruckig's look-ahead reads it
+    through ``ahead`` (default: from each window's own commands, then the block)."""
+    n = block.n
+    n_block = n if n_block is None else n_block
+    jerk_carry: Any = None
+    servo_carry: Any = None
+    servo_end = 0  # block samples simulated
+    for i0, i1 in windows:
+        cmd = block.take(i0, i1)
+        reads = _Ahead(block, i0, cmd) if ahead is None else ahead
+        refs = jerk_limited_window(
+            fs.machine, reads, start + i0, start + i1, n_block, fs.dt_s, carry=jerk_carry,
+            limits_scale=fs.limits_scale,
+        )  # fmt: skip
+        jerk_carry = refs.carry
+        buf.add_commands(cmd, refs)
+        # The servo window ends a sample short of ruckig's (its last held acceleration
+        # reads the next reference), except at the block's end.
+        s1 = n if i1 == n else i1 - SERVO_MARGIN_CYCLES
+        if s1 <= servo_end:
+            continue
+        sim = simulate(
+            fs.machine, buf.refs_from(buffered + servo_end), fs.dt_s, settings=fs.settings,
+            carry=servo_carry, n_out=s1 - servo_end, cycle_offset=start + servo_end,
+        )  # fmt: skip
+        servo_carry = sim.carry
+        buf.add_sim(sim)
+        servo_end = s1
+        yield servo_end
 
 
 @dataclass
