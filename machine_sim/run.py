@@ -611,10 +611,9 @@ def run_scenario(
     standard test keeps every sample whatever it says. ``stream_arrays``: a .parquet file
     to write every sample to as the run goes (`ParquetRows`), without keeping them.
     ``stream_recording``: the rerun recording written as the run goes, decimated
-    (`RecordingSink`; the caller finishes it with the returned result).
-
-    ``split``: the stages after the feed timing in windows on a process pool or a Dask
-    cluster (`machine_sim.split`); the report says how (``split``)."""
+    (`RecordingSink`; the caller finishes it with the returned result). ``split``: the
+    stages after the feed timing in windows on a process pool or a Dask cluster
+    (`machine_sim.split`); the report says how (``split``)."""
     window_cycles = check_window_cycles(window_cycles, "window_cycles")
     if split is not None and split.starting is None:  # the workers start while planning
         return _split_run(scenario, split, progress=progress, machine=machine,

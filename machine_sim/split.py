@@ -84,6 +84,7 @@ from machine_sim.window import (
     SummarySink,
     WindowSignals,
     WindowSink,
+    _arc,
     _Buffer,
     _owned,
     _slice_refs,
@@ -347,8 +348,7 @@ def _context_forward(block: BlockCommand, s: int, cap: int) -> int:
         b = min(n, s + span)
         if b <= s + 1:
             return n - s
-        tip = block.take(s, b)["tip"]
-        ahead = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(tip, axis=0), axis=1))))
+        ahead = _arc(block.take(s, b)["tip"])
         enough = np.flatnonzero(ahead >= need)
         if enough.size:
             return int(enough[0]) + _CONTEXT_EDGE
