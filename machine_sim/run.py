@@ -16,11 +16,12 @@ import functools
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar, cast
 
 import numpy as np
 
 from g4 import G4Error
+from machine_sim._memory import release_freed
 from machine_sim._paths import MODEL_DIR
 from machine_sim.blocks import Progress, run_blocks
 from machine_sim.control.axis_path import AxisPieces, build_axis_pieces
@@ -41,6 +42,7 @@ from machine_sim.control.plan_windows import (
 )
 from machine_sim.control.sensing import ServoSettings
 from machine_sim.control.servo_config import scenario_servo
+from machine_sim.control.spilled import SPILL_SAMPLES, SpilledSamples
 from machine_sim.errors import (
     FileKeyError,
     InfeasibleScheduleError,
@@ -463,6 +465,9 @@ def time_passes(
             held = np.flatnonzero(path.program.dwell_s > 0.0)
             tp = hold_at_rest(tp, held * float(path.sub), path.program.dwell_s[held], dt_s)
         pole_prev = float(tp.q_end[machine.pole_axis])
+        if len(tp.sigma) > SPILL_SAMPLES:  # read back a window at a time (`control.spilled`)
+            on_file = SpilledSamples(np.asarray(tp.sigma))  # ndarray-like: len, slices, asarray
+            tp = dataclasses.replace(tp, sigma=cast(np.ndarray, on_file))
         timed.append(tp)
         error = size_error(
             f"the scheduled passes 0 to {line} take",
@@ -681,7 +686,9 @@ def run_scenario(
     cutter = _cutter_of(scenario, surface, path)  # a [stock] too fine for memory fails here
     keep_for = _kept_for(scenario, cutter, keep_for)
     _check_size(scenario, path, keep_for)
+    release_freed()  # the reader's objects (`machine_sim._memory`)
     timed = time_passes(scenario, path, machine, dt_s, keep_for=keep_for, mapper=_mapper(split))
+    release_freed()  # the planner's
     blocks = run_blocks(
         scenario, timed, machine, dt_s, path, lambda where: _located(scenario.path, where)
     )

@@ -30,6 +30,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from machine_sim._memory import release_freed
 from machine_sim.control.jerk_limit import AxisReferences, jerk_limited_window
 from machine_sim.control.sensing import IDEAL, ServoSettings
 from machine_sim.control.servo import SERVO_MARGIN_CYCLES, SimResult, simulate
@@ -414,6 +415,7 @@ def follow_blocks(
         if not last:
             keep_from = max(_context_start(arcs, end), end - _MAX_BACK_WINDOWS * size)
             buf.drop_before(buf.start + max(keep_from, 0))
+        release_freed(collect=False)  # the window's arrays (`machine_sim._memory`)
     return n_run
 
 

@@ -12,12 +12,13 @@ peak resident memory. Printed, each against its baseline in this run:
   (target >= 30) and peak memory of each (targets: the 2-hour one <= 1.5 GiB and <= 1.25x
   the 15-minute one's);
 * each stage's share of the 15-minute run's wall time (`machine_sim.bench.long_child`);
-* the 15-minute program split over workers: 1 and 2 on the process pool, 2 on a Dask
-  LocalCluster (`machine_sim.bench.split`; targets: 2 workers >= 1.8x faster than 1, Dask
-  within 1.15x of the pool), and the serial planner's share that bounds the ratio.
+* the 15-minute and the 2-hour programs split over workers: 1 and 2 on the process pool, 2
+  on a Dask LocalCluster (`machine_sim.bench.split`; targets, on the 2-hour one: 2 workers
+  >= 1.8x faster than 1, Dask within 1.15x of the pool), and the serial share that bounds
+  the ratio.
 
 ``--quick``: a 500-move program and 2- and 6-minute generated ones (a smoke run; the
-targets are not checked). The 2-hour run takes several minutes.
+targets are not checked). The 2-hour runs take about 20 minutes.
 """
 
 from __future__ import annotations
@@ -78,4 +79,6 @@ def run(quick: bool = False) -> int:
         from machine_sim.bench.split import section  # noqa: PLC0415
 
         section(Path(tmp) / f"long_{short_min:g}.ngc", short_min)
+        long_path = Path(tmp) / f"long_{long_min:g}.ngc"
+        section(long_path, long_min, sequential=figures[long_min])
     return 0

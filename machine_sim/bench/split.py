@@ -8,7 +8,8 @@ against its baseline in this run: the 2 workers' speed against 1 worker's (targe
 Dask's time against the pool's (target within 1.15x), and the planner's share of the
 sequential run: were it serial, with a share p the 2 workers' ratio could not pass
 1 / (p + (1 - p) / 2); a program longer than a plan window is planned on the workers too.
-The 2-hour program is not run here (about 10 minutes a run).
+``bench long`` runs the same on the 2-hour program, the issue's own target (about 12 minutes:
+its sequential run is the one ``bench long`` made already); ``bench split`` alone does not.
 """
 
 from __future__ import annotations
@@ -28,10 +29,11 @@ def _child(program: Path, *extra: str) -> dict[str, Any]:
     return run_child(program, keep=False, extra=extra)
 
 
-def section(program: Path, minutes: float) -> None:
-    """Print the split's figures for ``program`` (the generator's ``minutes`` one)."""
+def section(program: Path, minutes: float, sequential: dict[str, Any] | None = None) -> None:
+    """Print the split's figures for ``program`` (the generator's ``minutes`` one;
+    ``sequential``: its sequential run, made already)."""
     runs = {
-        "sequential": _child(program),
+        "sequential": sequential or _child(program),
         "pool of 1": _child(program, "--workers", "1"),
         "pool of 2": _child(program, "--workers", "2"),
         "Dask local 2": _child(program, "--dask", "local", "--workers", "2"),
@@ -40,7 +42,7 @@ def section(program: Path, minutes: float) -> None:
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     print(
         f"the generator's {minutes:g}-minute program (seed 1, mode tcp, report only), split "
-        f"over workers (the 2-hour one is not run here); {os.cpu_count()} cores, load average "
+        f"over workers; {os.cpu_count()} cores, load average "
         f"{load} after the runs (other work on the cores lowers the 2-worker ratio):"
     )
     for label, got in runs.items():

@@ -67,6 +67,7 @@ from machine_sim.control.pass_command import (
 )
 from machine_sim.control.pass_geometry import PassFunction, PassGeometry, fine_sigma, sample_pass
 from machine_sim.control.rapid import joint_straight, rapid_sigma
+from machine_sim.control.spilled import SpilledSamples
 from machine_sim.control.timing import SPLINE_MARGIN_SAMPLES, Limits, smooth_in_time
 from machine_sim.control.topp import phase_plane_profile, traversal_time
 from machine_sim.errors import InfeasibleScheduleError, ScenarioError
@@ -131,7 +132,8 @@ class TimedPass:
     command: PassCommand = field(repr=False)
 
     def __post_init__(self) -> None:
-        freeze_fields(self, ("sigma",))
+        if not isinstance(self.sigma, SpilledSamples):  # read-only already, on file
+            freeze_fields(self, ("sigma",))
         freeze_fields(self, ("segment_starts",), np.int64)
 
     @property
