@@ -331,7 +331,7 @@ def _context_back(block: BlockCommand, s: int, cap: int) -> int:
         a = max(0, s - span)
         if a == s:
             return 0
-        back = _arc_back(block.take(a, s + 1)["tip"])
+        back = _arc_back(block.peek(a, s + 1)["tip"])
         enough = np.flatnonzero(back >= need)
         if enough.size:
             return s - (a + int(enough[-1])) + _CONTEXT_EDGE
@@ -349,7 +349,7 @@ def _context_forward(block: BlockCommand, s: int, cap: int) -> int:
         b = min(n, s + span)
         if b <= s + 1:
             return n - s
-        ahead = _arc(block.take(s, b)["tip"])
+        ahead = _arc(block.peek(s, b)["tip"])
         enough = np.flatnonzero(ahead >= need)
         if enough.size:
             return int(enough[0]) + _CONTEXT_EDGE
@@ -361,7 +361,7 @@ def _context_forward(block: BlockCommand, s: int, cap: int) -> int:
 def _calm(block: BlockCommand, a: int, b: int) -> bool:
     """Whether the command keeps within the axis limits over block samples ``[a, b)`` (a link
     move, ruckig's own plan, has no ratio: within them)."""
-    ratio = block.take(max(a, 0), b)["limit_ratio"]
+    ratio = block.peek(max(a, 0), b)["limit_ratio"]
     return bool(np.all(np.isnan(ratio) | (ratio <= _LIMIT_RATIO_OK)))
 
 
@@ -429,7 +429,7 @@ class _Planner:
             return None
         back = self.run_in + self.guard + min(self.cap, _CONTEXT_BACK_CYCLES)
         a = max(last, lo - back)
-        cmd = block.take(a, hi + 1)
+        cmd = block.peek(a, hi + 1)
         step_mm = np.linalg.norm(np.diff(cmd["tip"], axis=0), axis=1)
         arc = np.concatenate(([0.0], np.cumsum(step_mm)))
         ratio = cmd["limit_ratio"]

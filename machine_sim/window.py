@@ -161,6 +161,21 @@ class BlockCommand:
             return np.zeros(0, dtype=np.int64)
         return np.unique(np.concatenate(found))
 
+    def peek(self, i0: int, i1: int) -> dict[str, np.ndarray]:
+        """The tip and limit ratio of samples [i0, i1), evaluated over that span alone where
+        a part can (`blocks._PassTake.peek`): equal to `take`'s to rounding, cheaper on a
+        short span (a split run's choice of its split points reads these)."""
+        pieces: list[dict[str, np.ndarray]] = []
+        for p in self.parts:
+            a, b = max(i0, p.start), min(i1, p.start + p.n)
+            if a < b:
+                peek = getattr(p.take, "peek", None)
+                got = peek(a - p.start, b - p.start) if peek else p.take(a - p.start, b - p.start)
+                pieces.append({"tip": got["tip"], "limit_ratio": got["limit_ratio"]})
+        if len(pieces) == 1:
+            return pieces[0]
+        return {k: np.concatenate([s[k] for s in pieces]) for k in ("tip", "limit_ratio")}
+
     def take(self, i0: int, i1: int) -> dict[str, np.ndarray]:
         """The command series of samples [i0, i1) of the block (`COMMAND_KEYS`)."""
         pieces: list[dict[str, np.ndarray]] = []
