@@ -189,7 +189,7 @@ def test_a_real_runs_windows_merge_into_its_report(name: str) -> None:
         seen["timed"],
         scenario.machine.feed_planner,
         machine,
-        run_module._limits_scale(scenario),
+        run_module.limits_scale(scenario),
         seen["settings"],
     )
     whole = {k: result.report[k] for k in PARTS}

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import machine_sim.run as run_module
+from machine_sim import run_timing
 from machine_sim.control.feed import _infeasible
 from machine_sim.control.pass_command import Violations
 from machine_sim.control.timing import Limits
@@ -54,7 +54,7 @@ def test_a_programs_infeasible_schedule_names_the_line(tmp_path, monkeypatch, mo
             7, "C", "jerk", 2.0, 349.066, "rad/s³", 0.0167, sigma=(move + 0.5) * sub
         )
 
-    monkeypatch.setattr(run_module, "time_pass", infeasible)
+    monkeypatch.setattr(run_timing, "time_pass", infeasible)
     with pytest.raises(InfeasibleScheduleError) as caught:
         time_passes(scenario, path, machine, 1e-3)
     text = str(caught.value)

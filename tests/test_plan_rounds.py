@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 import machine_sim.run as run_module
+from machine_sim import run_timing
 from machine_sim.control import feed
 from machine_sim.control.feasibility import FEASIBLE_RTOL
 from machine_sim.control.pass_command import PassCommand
@@ -82,7 +83,7 @@ def test_later_rounds_verify_only_what_changed_and_the_command_is_within_limits(
     monkeypatch.setattr(PassCommand, "evaluate", counted)
     chunk = 997
     timer = functools.partial(feed.time_pass, chunk_samples=chunk)
-    monkeypatch.setattr(run_module, "time_pass", timer)
+    monkeypatch.setattr(run_timing, "time_pass", timer)
     (tp,) = run_module.time_passes(scenario, path, machine, 1.0 / scenario.machine.servo_rate_hz)
     chunks = -(-tp.n_samples // chunk)
     assert tp.rounds >= 2
@@ -99,10 +100,10 @@ def test_the_rounds_give_the_plan_of_whole_rounds(chunk, monkeypatch):
     scenario, path, machine = _path_and_machine(LONG)
     dt_s = 1.0 / scenario.machine.servo_rate_hz
     whole = functools.partial(feed.time_pass, chunk_samples=10**9)
-    monkeypatch.setattr(run_module, "time_pass", whole)
+    monkeypatch.setattr(run_timing, "time_pass", whole)
     (a,) = run_module.time_passes(scenario, path, machine, dt_s)
     cut = functools.partial(feed.time_pass, chunk_samples=chunk)
-    monkeypatch.setattr(run_module, "time_pass", cut)
+    monkeypatch.setattr(run_timing, "time_pass", cut)
     (b,) = run_module.time_passes(scenario, path, machine, dt_s)
     assert (a.rounds, a.n_samples) == (b.rounds, b.n_samples)
     np.testing.assert_array_equal(a.sigma, b.sigma)

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from machine_sim import run as run_module
+from machine_sim import run_timing
 from machine_sim.control import plan_windows
 from machine_sim.control.feed import time_pass
 from machine_sim.control.plan_windows import plan_here, time_pass_in_windows, windows_of
@@ -50,7 +51,7 @@ def program(tmp_path_factory):
 
 def _options(path):
     return {
-        "smooth_joints": run_module._smooth_joints(path, 0),
+        "smooth_joints": run_timing._smooth_joints(path, 0),
         "stop_joints": path.stop_joints(),
         "rapid": path.rapid,
         "smooth_by_feed": True,
@@ -154,8 +155,8 @@ def test_the_run_plans_a_long_program_in_windows_and_falls_back_whole(
 ) -> None:
     scenario, path, machine = program
     whole, _ = plans
-    monkeypatch.setattr(run_module, "WINDOW_PIECES", WINDOW)
-    monkeypatch.setattr(run_module, "OVERLAP_PIECES", OVERLAP)
+    monkeypatch.setattr(run_timing, "WINDOW_PIECES", WINDOW)
+    monkeypatch.setattr(run_timing, "OVERLAP_PIECES", OVERLAP)
     monkeypatch.setattr(plan_windows, "WINDOW_PIECES", WINDOW)
     monkeypatch.setattr(plan_windows, "OVERLAP_PIECES", OVERLAP)
     timed = run_module.time_passes(scenario, path, machine, DT_S)[0]

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from machine_sim import run as run_module
+from machine_sim import run_timing
 from machine_sim.control.spilled import SpilledSamples, spilled
 from machine_sim.run import run_scenario
 from machine_sim.scenario import load_scenario
@@ -63,14 +63,14 @@ def test_a_run_with_its_sigma_on_file_is_the_same_run(monkeypatch, whole_runs) -
     σ in memory, bit for bit (the same values are read)."""
     name = "programs/five_axis_demo_tcp.toml"
     spills: list[int] = []
-    real = run_module.SpilledSamples
+    real = run_timing.SpilledSamples
 
     def counted(values: np.ndarray) -> SpilledSamples:
         spills.append(len(values))
         return real(values)
 
-    monkeypatch.setattr(run_module, "SPILL_SAMPLES", 1_000)
-    monkeypatch.setattr(run_module, "SpilledSamples", counted)
+    monkeypatch.setattr(run_timing, "SPILL_SAMPLES", 1_000)
+    monkeypatch.setattr(run_timing, "SpilledSamples", counted)
     got = run_scenario(load_scenario(ROOT / "scenarios" / name))
     want = whole_runs(name)
     assert spills and min(spills) > 1_000

@@ -21,8 +21,8 @@ from typing import Any
 
 # The stages' functions, by the module and name a profile shows them under.
 _STAGES = {
-    "path (read, blend)": ("run.py", "build_path"),
-    "feed timing": ("run.py", "time_passes"),
+    "path (read, blend)": ("run_path.py", "build_path"),
+    "feed timing": ("run_timing.py", "time_passes"),
     "ruckig": ("jerk_limit.py", "jerk_limited_window"),
     "servo (MuJoCo)": ("servo.py", "simulate"),
     "errors": ("run.py", "errors"),

@@ -21,14 +21,14 @@ __all__ = ["STAGES", "format_stages", "stage_breakdown"]
 
 # Stage name -> (module file suffix, function name) of the function that is the stage.
 STAGES: dict[str, tuple[str, str]] = {
-    "path (interpolation, poses)": ("machine_sim/run.py", "build_path"),
-    "feed timing and schedule": ("machine_sim/run.py", "time_passes"),
+    "path (interpolation, poses)": ("machine_sim/run_path.py", "build_path"),
+    "feed timing and schedule": ("machine_sim/run_timing.py", "time_passes"),
     "axis commands (IK, links)": ("machine_sim/run.py", "_blocks"),
     "jerk limits (ruckig)": ("machine_sim/control/jerk_limit.py", "jerk_limited_references"),
     "servo simulation (MuJoCo)": ("machine_sim/control/servo.py", "simulate"),
     "signals": ("machine_sim/run.py", "_signals"),
     "errors": ("machine_sim/evaluate/error_split.py", "split_errors"),
-    "report": ("machine_sim/run.py", "_report"),
+    "report": ("machine_sim/run_report.py", "run_report"),
 }
 
 
