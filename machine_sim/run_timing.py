@@ -114,10 +114,7 @@ def time_passes(
             held = np.flatnonzero(path.program.dwell_s > 0.0)
             tp = hold_at_rest(tp, held * float(path.sub), path.program.dwell_s[held], dt_s)
         pole_prev = float(tp.q_end[machine.pole_axis])
-        if len(tp.sigma) > SPILL_SAMPLES:  # read back a window at a time (`control.spilled`)
-            on_file = SpilledSamples(np.asarray(tp.sigma))  # ndarray-like: len, slices, asarray
-            tp = dataclasses.replace(tp, sigma=cast(np.ndarray, on_file))
-        timed.append(tp)
+        timed.append(_on_file(tp))
         error = size_error(
             f"the scheduled passes 0 to {line} take",
             sum(len(t.sigma) for t in timed), dt_s, keep_for,
@@ -154,3 +151,16 @@ def _timer(
             return time_pass(*args, **kwargs)
 
     return windowed
+
+
+def _on_file(tp: TimedPass) -> TimedPass:
+    """``tp`` with its σ on file if it is longer than `SPILL_SAMPLES` (read back a window at a
+    time, `control.spilled`); in memory as it was where the file cannot be written (a full
+    or read-only temporary directory: the run needs the memory then, not the file)."""
+    if len(tp.sigma) <= SPILL_SAMPLES:
+        return tp
+    try:
+        on_file = SpilledSamples(np.asarray(tp.sigma))  # ndarray-like: len, slices, asarray
+    except OSError:
+        return tp
+    return dataclasses.replace(tp, sigma=cast(np.ndarray, on_file))

@@ -89,3 +89,22 @@ def test_a_run_with_its_sigma_on_file_is_the_same_run(monkeypatch, whole_runs) -
             assert math.isnan(float(a[key])), key  # type: ignore[arg-type]
         else:
             assert a[key] == value, key
+
+
+def test_a_temporary_directory_that_cannot_be_written_keeps_sigma_in_memory(monkeypatch) -> None:
+    """Where the temporary file cannot be made (a read-only or full temporary directory), the
+    pass keeps its σ in memory: the same object, no error (the run needs the memory then)."""
+    import errno
+    import types
+
+    from machine_sim.control import spilled as spilled_module
+
+    def read_only(*args: object, **kwargs: object) -> tuple[int, str]:
+        raise OSError(errno.EROFS, "Read-only file system")
+
+    monkeypatch.setattr(spilled_module.tempfile, "mkstemp", read_only)
+    with pytest.raises(OSError):
+        SpilledSamples(np.arange(10.0))
+    tp = types.SimpleNamespace(sigma=np.arange(2_000.0))
+    monkeypatch.setattr(run_timing, "SPILL_SAMPLES", 1_000)
+    assert run_timing._on_file(tp) is tp  # type: ignore[arg-type]

@@ -44,8 +44,12 @@ class SpilledSamples:
         self._fd: int | None = handle
         view = array.data.cast("B")
         done = 0
-        while done < len(view):
-            done += os.write(handle, view[done:])
+        try:
+            while done < len(view):
+                done += os.write(handle, view[done:])
+        except OSError:  # a full disk: the caller keeps the values in memory
+            self.__del__()
+            raise
 
     def __len__(self) -> int:
         return self._n
