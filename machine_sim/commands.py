@@ -211,7 +211,7 @@ def run_command(
     bad = [e for e in full["expectations"] if not e["ok"]]
     for e in bad:
         print(
-            f"expectation failed: {e['name']} = {e['value']:.6g}, "
+            f"{scenario_file}: expectation failed: [expect] {e['name']} = {e['value']:.6g}, "
             f"expected {e['op']} {e['threshold']:g}",
             file=sys.stderr,
         )

@@ -315,7 +315,7 @@ def check_size(scenario: Scenario, path: PassPath, keep_for: tuple[str, ...]) ->
     dt_s = 1.0 / ms.servo_rate_hz
     if isinstance(path, ProgramPath):
         seconds = programmed_time(path.poses).total_s
-        where = f"[program] path = {scenario.program.path!r}: its F words ask for {seconds:,.0f} s"  # type: ignore[union-attr]
+        where = f"[program] path = {scenario.program.path!r}: its F words ask for {seconds:.4g} s"  # type: ignore[union-attr]
         error = size_error(where, seconds * ms.servo_rate_hz, dt_s, keep_for, "split the program")
     else:
         n = path.lines.n

@@ -134,6 +134,25 @@ def test_edited_model_changes_the_chain(tmp_path):
     np.testing.assert_allclose(moved.tool_length_mm, 115.0, rtol=0, atol=1e-9)
 
 
+@pytest.mark.parametrize(
+    ("old", "new", "named"),
+    [
+        ('<body name="c_table" pos="0 0 -0.085">', '<body name="c_table" pos="0 0 inf">',
+         "body 'c_table': body_pos = [0, 0, inf]"),
+        ('<site name="tool_tip" pos="0 0 -0.38"', '<site name="tool_tip" pos="0 nan -0.38"',
+         "site 'tool_tip': site_pos = [0, nan, -0.38]"),
+    ],
+)  # fmt: skip
+def test_a_model_with_nan_or_inf_geometry_names_the_object(tmp_path, old, new, named):
+    """MuJoCo compiles a NaN or inf position; the loader refuses it, naming the file, the
+    object, the field and its values (it would otherwise fail in the run, naming the program)."""
+    path = _copy_model(tmp_path, xml_edit=lambda xml: _replace_once(xml, old, new))
+    with pytest.raises(ScenarioError) as err:
+        load_machine(path)
+    assert str(path) in str(err.value) and named in str(err.value)
+    assert "expected finite numbers" in str(err.value)
+
+
 def _array_fields(machine: Machine) -> list[str]:
     return [
         f.name

@@ -311,7 +311,7 @@ def test_a_motion_that_does_not_move_the_tip_is_named(tmp_path: Path, capsys) ->
 def test_failing_expectation_exits_1_and_names_it(tmp_path: Path, capsys) -> None:
     sc = _write(tmp_path, SMALL + "[expect]\nmax_total_error_mm = 1e-9\n")
     assert main(["run", str(sc), "--quiet"]) == 1
-    assert "expectation failed: max_total_error_mm" in capsys.readouterr().err
+    assert f"{sc}: expectation failed: [expect] max_total_error_mm" in capsys.readouterr().err
 
 
 def test_motion_scenario_has_no_interpolation_error(tmp_path: Path) -> None:

@@ -466,5 +466,5 @@ def check_travel(machine: Machine, q: np.ndarray, *, all_violations: bool = Fals
         below = value < machine.travel_min[axis]
         limit = float(machine.travel_min[axis] if below else machine.travel_max[axis])
         violations = [TravelViolation(tuple(index), _AC_AXES[axis], value, limit)]
-        message = violations[0].describe() + " (all_violations=True lists every one)"
+        message = violations[0].describe() + " (the first pose outside travel)"
     raise UnreachablePoseError(message, violations)

@@ -88,7 +88,7 @@ def check_travel(chain: Chain, q: np.ndarray, *, all_violations: bool = False) -
         more = f"\n  ... and {len(violations) - _MAX_LISTED} more" if len(violations) > 20 else ""
         message = f"{len(violations)} axis values outside travel:\n  " + "\n  ".join(lines) + more
     else:
-        message = lines[0] + " (all_violations=True lists every one)"
+        message = lines[0] + " (the first pose outside travel)"
     raise UnreachablePoseError(message, violations)
 
 

@@ -357,7 +357,7 @@ def _check_model_file(path: Path) -> None:
 def _compile(path: Path) -> mujoco.MjModel:
     """The compiled model; MuJoCo's parse and compile errors become one-line `ScenarioError`s."""
     try:
-        return mujoco.MjModel.from_xml_path(str(path))
+        model = mujoco.MjModel.from_xml_path(str(path))
     except ValueError as error:
         detail = " ".join(str(error).split())  # MuJoCo's messages span lines
         if detail.startswith("XML parse error"):
@@ -367,6 +367,61 @@ def _compile(path: Path) -> mujoco.MjModel:
         raise ScenarioError(
             f"{path}: MuJoCo could not compile the model ({detail}); expected a valid MJCF model"
         ) from None
+    _check_finite(model, path)
+    return model
+
+
+# The compiled model's geometry the chain and the servos read, by MuJoCo's object kind: a NaN
+# or inf there (MuJoCo compiles it) would surface far downstream, naming the program.
+_FINITE_FIELDS = (
+    ("body", "body_pos"),
+    ("body", "body_quat"),
+    ("body", "body_ipos"),
+    ("body", "body_iquat"),
+    ("body", "body_mass"),
+    ("body", "body_inertia"),
+    ("joint", "jnt_pos"),
+    ("joint", "jnt_axis"),
+    ("joint", "jnt_range"),
+    ("site", "site_pos"),
+    ("site", "site_quat"),
+    ("actuator", "actuator_gear"),
+    ("actuator", "actuator_ctrlrange"),
+    ("dof", "dof_damping"),
+    ("dof", "dof_armature"),
+    ("dof", "dof_frictionloss"),
+)
+_KIND_NAME_ENUM = {
+    "body": mujoco.mjtObj.mjOBJ_BODY,
+    "joint": mujoco.mjtObj.mjOBJ_JOINT,
+    "site": mujoco.mjtObj.mjOBJ_SITE,
+    "actuator": mujoco.mjtObj.mjOBJ_ACTUATOR,
+}
+
+
+def _check_finite(model: mujoco.MjModel, path: Path) -> None:
+    """Every number of `_FINITE_FIELDS` finite, else a `ScenarioError` naming the object."""
+    for kind, field_name in _FINITE_FIELDS:
+        values = np.asarray(getattr(model, field_name))
+        rows = values.reshape(len(values), -1) if values.size else values.reshape(0, 1)
+        bad = np.flatnonzero(~np.all(np.isfinite(rows), axis=1))
+        if not len(bad):
+            continue
+        i = int(bad[0])
+        if kind == "dof":
+            joint = _object_name(model, "joint", int(model.dof_jntid[i]))
+            what = f"the degree of freedom of joint {joint!r}"
+        else:
+            what = f"{kind} {_object_name(model, kind, i)!r}"
+        shown = ", ".join(f"{v:g}" for v in rows[i])
+        raise ScenarioError(
+            f"{path}: {what}: {field_name} = [{shown}]: expected finite numbers (no NaN or inf)"
+        )
+
+
+def _object_name(model: mujoco.MjModel, kind: str, index: int) -> str:
+    name = mujoco.mj_id2name(model, _KIND_NAME_ENUM[kind], index)
+    return name if name else f"#{index}"
 
 
 # --- named objects --------------------------------------------------------------------------
