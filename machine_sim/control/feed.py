@@ -22,7 +22,9 @@ The planner (``feed_planner = "optimal"``, the default), in the pass's path para
    every limit, chunk by chunk, keeping only the samples over a limit. Where a sample exceeds
    one, the plan is lowered around it (its cap on σ̇ and its η) and steps 2–5 run again, for
    the segments whose plan changed, until none does. A round after the first verifies only
-   the chunks around the stretches whose command changed in shape; once one finds nothing,
+   the stretches whose command changed in shape (each evaluated on its own with the spline's
+   margin, not the chunks they meet: what a round finds does not depend on the chunks'
+   length); once one finds nothing,
    the chunks of that command not verified yet in the segments timed again are (past a
    stretch the samples follow the same motion a fraction of a cycle later, which can take a
    sample in a short blend over a jerk limit). A path that still exceeds a limit at
@@ -30,7 +32,8 @@ The planner (``feed_planner = "optimal"``, the default), in the pass's path para
 6. For a program (`smooth_by_feed`), steps 2–5 once more for its segments at another share η
    of the acceleration limits and S-curve width (`_other_share`: a shorter average where A / J
    is long, the whole acceleration limit where it is short), each segment keeping the faster
-   of its two feasible plans.
+   of its two feasible plans. The first plan is verified whole only for the segments that
+   keep it (its time before that is a lower bound on its time verified).
 
 The plan is σ at the servo samples (8 B a sample): a `TimedPass` evaluates its per-sample
 fields on demand, a window at a time (`TimedPass.window`), so that the planner's memory does
@@ -45,6 +48,7 @@ the first release's schedule (`feed_heuristic`); neither promises a feasible com
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -741,23 +745,35 @@ _CHANGE_SLACK_SAMPLES = 4
 _Feasible = tuple[np.ndarray, np.ndarray, int, FirstChunk | None]
 
 
-def _feasible_command(planner: _Planner, *, resume: bool = False) -> _Feasible:
+def _feasible_command(
+    planner: _Planner,
+    *,
+    resume: bool = False,
+    pending: frozenset[int] = frozenset(),
+    provisional: bool = False,
+) -> tuple[_Feasible, frozenset[int]]:
     """Steps 3–5 until no sample exceeds a limit: the servo samples' σ, the segments' first
-    samples, the rounds, and the first chunk's evaluation from the last verification.
+    samples, the rounds, and the first chunk's evaluation from the last verification; and the
+    segments not verified whole yet (none unless ``provisional``).
 
     The first round verifies the whole command chunk by chunk, keeping only the violations;
-    each round after it only the chunks that meet a stretch whose command the lowering changed
-    (`_Planner.changed_ranges`). Once such a round finds nothing, the chunks of the same
-    command not verified yet are verified in each segment timed again since its samples were
-    last verified all (past a stretch the samples move in time by a fraction of a cycle); the
-    other segments' samples are the same σ, verified within the limits before. Any sample
-    found over a limit there starts the rounds again from it.
+    each round after it only the stretches whose command the lowering changed
+    (`_Planner.changed_ranges`; in a pass of several chunks evaluated as stretches,
+    `_stretch_violations`, not the chunks they meet). Once such a round finds nothing, the
+    chunks of the same command not verified yet are verified in each segment timed again
+    since its samples were last verified all (past a stretch the samples move in time by a
+    fraction of a cycle, which can take a sample in a short blend over a limit); the other
+    segments' samples are the same σ, verified within the limits before. Any sample found
+    over a limit there starts the rounds again from it. So the command returned is verified
+    whole, chunk by chunk.
 
     ``resume``: the planner's command was feasible, and the segments whose σ it has dropped
-    (`_Segment.sigma` None) were planned anew since: every round verifies only the segments it
-    timed again, whole (not the stretches a lowering changed: a plan whose segments were all
-    new may take a sample past such a stretch over a limit, and a verification of the
-    stretches alone would then differ with the chunks' length, `pass_command`)."""
+    (`_Segment.sigma` None) were planned anew since: the first round verifies those whole,
+    and the segments in ``pending`` (left unverified by a provisional plan) with them.
+
+    ``provisional``: return once the rounds' stretches find nothing, before the rest of the
+    segments timed again is verified, with those segments: a plan whose time `_other_share`
+    compares first, and verifies (``pending``) only if it keeps it."""
     lim = planner.lim
     rounds = 1
     sigma, starts = planner.command()
@@ -766,33 +782,38 @@ def _feasible_command(planner: _Planner, *, resume: bool = False) -> _Feasible:
     unverified: set[int] = set()  # segments timed again since all their samples were verified
     if resume:
         unverified.update(planner.retimed)
-        ranges, rest = _segment_ranges(sorted(planner.retimed), starts, len(sigma)), False
+        unverified.update(pending)
+        ranges, rest = _segment_ranges(sorted(unverified), starts, len(sigma)), False
     verified: set[int] = set()  # the chunks of this command verified within the limits
     first = None
+    stretches = False  # this round verifies the stretches a lowering changed, not chunks
     while True:
-        over, first_now, evaluated = planner.evaluator.violations(
-            sigma, ranges, frozenset(verified)
-        )
+        if stretches:
+            assert ranges is not None
+            over, first_now, evaluated = _stretch_violations(planner.evaluator, sigma, ranges)
+        else:
+            over, first_now, evaluated = planner.evaluator.violations(
+                sigma, ranges, frozenset(verified)
+            )
         first = first_now if first_now is not None else first
         covered = verified | set(evaluated)
         unverified -= _verified_segments(planner, unverified, starts, sigma, covered, over)
         if not len(over):
             if rest or not unverified:
-                return sigma, starts, rounds, first
+                return (sigma, starts, rounds, first), frozenset()
+            if provisional and not rest:
+                return (sigma, starts, rounds, first), frozenset(unverified)
             verified = covered
             ranges = _segment_ranges(sorted(unverified), starts, len(sigma))
-            rest = True  # the same command, the rest of the segments timed again
+            rest, stretches = True, False  # the same command, the rest of the segments retimed
             continue
         if rounds == _MAX_ROUNDS or not planner.lower_around(sigma, starts, over):
             break
         sigma, starts = planner.command()
         rounds += 1
         unverified.update(planner.retimed)
-        if resume:
-            ranges = _segment_ranges(sorted(planner.retimed), starts, len(sigma))
-        else:
-            ranges = planner.changed_ranges(starts, len(sigma))
-        rest, verified, first = False, set(), None
+        ranges = planner.changed_ranges(starts, len(sigma))
+        rest, verified, first, stretches = False, set(), None, True
     raise _infeasible(over, planner.machine, lim, sigma)
 
 
@@ -806,7 +827,9 @@ _ETA_FULL = 1.0
 _FULL_WIDTHS = 3
 
 
-def _other_share(planner: _Planner, feasible: _Feasible) -> _Feasible:
+def _other_share(
+    planner: _Planner, feasible: _Feasible, pending: frozenset[int] = frozenset()
+) -> _Feasible:
     """A program's segments planned again at another share η of the acceleration limits, each
     kept where it is faster so; the command stays feasible (`_feasible_command` verifies what
     changed, and a plan infeasible at the other share keeps the first).
@@ -819,7 +842,13 @@ def _other_share(planner: _Planner, feasible: _Feasible) -> _Feasible:
     the average shorter and the slowdowns kept (tried on the segments the rounds lowered).
     Where it is short (10 ms on trunnion_ac_linuxcnc) the average costs little and the share
     of the acceleration limit the most: η = `_ETA_FULL`, the average up to `_FULL_WIDTHS`
-    A / J so that the tangential jerk keeps within the limit (tried on every segment)."""
+    A / J so that the tangential jerk keeps within the limit (tried on every segment).
+
+    ``pending``: the segments ``feasible`` (a provisional plan, `_feasible_command`) has not
+    verified whole. Its time is a lower bound on theirs once verified (a lowering only slows
+    a plan), so a segment faster at the other share than that keeps it without the first
+    plan's verification ever completed; a segment that keeps the first plan has it
+    completed (on a long raster, 2 of the 3 verifications of the whole first plan saved)."""
     sigma, starts, rounds, first = feasible
     segments = planner.segments
     light = planner.width * planner.dt_s > _LIGHT_FROM_S
@@ -832,7 +861,7 @@ def _other_share(planner: _Planner, feasible: _Feasible) -> _Feasible:
         and (not light or np.any(seg.x_cap < seg.cap0) or np.any(seg.eta < _ETA))
     ]
     if not tried:
-        return feasible
+        return _completed(planner, feasible, pending)
     before = {
         k: (segments[k].x_cap, segments[k].eta, segments[k].x, segments[k].width_max) for k in tried
     }
@@ -842,13 +871,15 @@ def _other_share(planner: _Planner, feasible: _Feasible) -> _Feasible:
         seg.eta, seg.width_max = np.full(len(seg.s), eta), width
         planner._feed_within_average(seg)
         seg.sigma, seg.changed_nodes = None, None  # all of it timed and verified again
+    left = pending - set(tried)  # not planned again: verified with the segments that are
     try:
-        sigma, starts, more, first = _feasible_command(planner, resume=True)
+        (sigma, starts, more, first), _ = _feasible_command(planner, resume=True, pending=left)
     except InfeasibleScheduleError:
         more, slower = 0, tried  # not at the other share: the plan before, for all of them
     else:
         other = np.diff(np.append(starts, len(sigma) - 1))
         slower = [k for k in tried if other[k] >= samples[k]]
+        left = frozenset()
     rounds += more
     if not slower:
         return sigma, starts, rounds, first
@@ -856,8 +887,55 @@ def _other_share(planner: _Planner, feasible: _Feasible) -> _Feasible:
         seg = segments[k]
         seg.x_cap, seg.eta, seg.x, seg.width_max = before[k]
         seg.sigma, seg.changed_nodes = None, None
-    sigma, starts, more, first = _feasible_command(planner, resume=True)
+    (sigma, starts, more, first), _ = _feasible_command(planner, resume=True, pending=left)
     return sigma, starts, rounds + more, first
+
+
+def _completed(planner: _Planner, feasible: _Feasible, pending: frozenset[int]) -> _Feasible:
+    """A provisional plan's verification completed for the segments ``pending``."""
+    if not pending:
+        return feasible
+    rounds = feasible[2]
+    (sigma, starts, more, first), _ = _feasible_command(planner, resume=True, pending=pending)
+    return sigma, starts, rounds + more, first
+
+
+# `_stretch_violations`: stretches closer than this (servo samples) are evaluated as one, so
+# that a round of many small lowerings costs few evaluations (each one's fixed cost, a spline
+# and the path function's set-up, is about that of this many samples).
+_STRETCH_JOIN_SAMPLES = 2048
+
+
+def _stretch_violations(
+    evaluator: PassCommand, sigma: np.ndarray, ranges: list[tuple[int, int]]
+) -> tuple[Violations, FirstChunk | None, list[int]]:
+    """The samples over a limit within ``ranges`` alone (a round's changed stretches,
+    `_Planner.changed_ranges`), as `PassCommand.violations` returns them, with no chunk counted
+    verified whole. Each stretch is evaluated on its own with the spline's margin either side
+    (`PassCommand.evaluate` of a cut pass: the values of the chunk or of the whole pass there,
+    bit for bit), so that what a round finds does not depend on the chunks' length. A pass
+    that cannot be cut (`PassCommand.chunk` 0) is evaluated whole."""
+    n = len(sigma)
+    if evaluator.chunk == 0 or n < 2:
+        return evaluator.violations(sigma, ranges)
+    cut = dataclasses.replace(evaluator, chunk=1)  # any stretch evaluated with its margins
+    longest = min(evaluator.chunk, PLAN_CHUNK_SAMPLES)  # a stretch's memory: a chunk's at most
+    merged: list[list[int]] = []
+    for r0, r1 in sorted(ranges):
+        lo, hi = max(r0, 0), min(r1, n)
+        if merged and lo <= merged[-1][1] + _STRETCH_JOIN_SAMPLES:
+            merged[-1][1] = max(merged[-1][1], hi)
+        elif lo < hi:
+            merged.append([lo, hi])
+    found = []
+    for lo, hi in merged:
+        for i0 in range(lo, hi, longest):
+            i1 = min(i0 + longest, hi)
+            window, ratios = cut.evaluate(sigma, i0, i1)
+            bad = np.flatnonzero(window.limit_ratio > 1.0 + FEASIBLE_RTOL)
+            if len(bad):
+                found.append(Violations(bad + i0, ratios.ratio[bad]))
+    return Violations.cat(found), None, []
 
 
 def _verified_segments(
@@ -977,8 +1055,9 @@ def time_pass(
     rounds, first = 0, None
     if scheduling and planner == "optimal":
         del geo, feed
+        provisional = smooth_by_feed  # `_other_share` completes what it keeps
         try:
-            sigma, starts, rounds, first = _feasible_command(plan)
+            feasible, pending = _feasible_command(plan, provisional=provisional)
         except InfeasibleScheduleError:
             if not smooth_by_feed:
                 raise
@@ -990,10 +1069,11 @@ def time_pass(
                 path, sample(), machine, lim, joint_feed, dt_s, rapid_nodes, True,
                 chunk_samples, chord_length=False,
             )  # fmt: skip
-            sigma, starts, rounds, first = _feasible_command(plan)
+            feasible, pending = _feasible_command(plan, provisional=provisional)
         del joint_feed, rapid_nodes
         if smooth_by_feed:
-            sigma, starts, rounds, first = _other_share(plan, (sigma, starts, rounds, first))
+            feasible = _other_share(plan, feasible, pending)
+        sigma, starts, rounds, first = feasible
     else:
         s_t = heuristic_arc_length(
             machine,
