@@ -133,9 +133,12 @@ def _sphere_log(k_c: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 def _legs(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """α(w), β(w) of the module docstring: the quintic Bernstein weights of the legs."""
+    # b0 + 0.6 b1 + 0.2 b2 and 0.2 b3 + 0.6 b4 + b5 of the Bernstein basis b_i = C(5, i)
+    # w^i v^(5−i), factored: v³ (v² + 3 w v + 2 w²) and w³ (2 v² + 3 w v + w²), a third of
+    # the operations (the planner's verification evaluates it at every sample in a blend).
     v = 1.0 - w
-    b = [v**5, 5 * w * v**4, 10 * w**2 * v**3, 10 * w**3 * v**2, 5 * w**4 * v, w**5]
-    return b[0] + 0.6 * b[1] + 0.2 * b[2], 0.2 * b[3] + 0.6 * b[4] + b[5]
+    wv, w2, v2 = w * v, w * w, v * v
+    return v2 * v * (v2 + 3.0 * wv + 2.0 * w2), w2 * w * (2.0 * v2 + 3.0 * wv + w2)
 
 
 def _pose(
