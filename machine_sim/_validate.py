@@ -18,8 +18,10 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationErr
 from machine_sim.errors import ScenarioError, format_value
 
 __all__ = [
+    "PLACE_MM",
     "Finite",
     "NonNegative",
+    "Place",
     "Positive",
     "Strict",
     "Vec3",
@@ -35,8 +37,12 @@ M = TypeVar("M", bound=BaseModel)
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-# [x, y, z] in mm: exactly three finite numbers.
-Vec3 = Annotated[list[Finite], Field(min_length=3, max_length=3)]
+PLACE_MM = 1e4
+"""A place or offset on a machine is within 10 m of its origin: beyond it no machine's travel
+reaches, and 1e308 would turn into inf in the first sum (a pose of inf, named nowhere)."""
+Place = Annotated[float, Field(ge=-PLACE_MM, le=PLACE_MM, allow_inf_nan=False)]
+# [x, y, z] in mm: exactly three finite numbers within ±PLACE_MM.
+Vec3 = Annotated[list[Place], Field(min_length=3, max_length=3)]
 
 
 def _finite_or_none(value: float | None) -> float | None:
@@ -83,7 +89,20 @@ def read_toml(path: str | Path, what: str) -> dict[str, Any]:
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{p}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
+        raise ScenarioError(f"{p}: not valid TOML: {_toml_message(str(exc))}") from None
+
+
+_DECLARED_TWICE = re.compile(r"^Cannot declare \(((?:'[^']*',? ?)+)\) twice")
+
+
+def _toml_message(text: str) -> str:
+    """tomllib's message, a table declared twice named as the file writes it (``[machine]``
+    declared twice; the second one wins nowhere: TOML forbids it)."""
+    m = _DECLARED_TWICE.match(text)
+    if m is None:
+        return text
+    table = ".".join(re.findall(r"'([^']*)'", m.group(1)))
+    return f"[{table}] declared twice; expected each table once{text[m.end() :]}"
 
 
 def validate(model: type[M], data: dict[str, Any], where: str, **extra: Any) -> M:

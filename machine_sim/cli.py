@@ -8,6 +8,7 @@ names the cycle and axis; partial results are saved). A user's mistake never end
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from collections.abc import Callable
@@ -21,7 +22,7 @@ from machine_sim.errors import (
     SplitWindowLost,
 )
 
-__all__ = ["main"]
+__all__ = ["exit_code", "main"]
 
 EXIT_OK, EXIT_INFEASIBLE, EXIT_BAD_INPUT = 0, 1, 2
 EXIT_INTERRUPTED = 130
@@ -60,19 +61,85 @@ def _whole_at_least_2(text: str) -> int:
     return value
 
 
+MAX_WORKERS = 1024
+"""The most worker processes ``--workers`` takes: a process each (beyond it the operating
+system's own limits answer, with a traceback)."""
+MAX_MINUTES = 1440.0
+"""The longest program ``generate long`` writes: a day of machining (about 2 million moves,
+130 MB of G-code); a longer job is several programs."""
+MAX_TOLERANCE_MM = 10.0
+"""The largest path tolerance (G64 P) taken: beyond 10 mm it is no longer a finishing
+tolerance but a typing mistake (issue 23, "Bad input")."""
+_MODES = ("axis", "tcp", "vector", "mi")
+
+
 def _whole_at_least_1(text: str) -> int:
-    """An argparse type: a whole number >= 1 (a bad one exits 2 naming the flag and value)."""
+    """An argparse type: a number of worker processes, 1 to `MAX_WORKERS`."""
+    expected = f"expected a whole number of worker processes from 1 to {MAX_WORKERS}"
     try:
         value = int(text)
     except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: {expected}") from None
+    if not 1 <= value <= MAX_WORKERS:
+        raise argparse.ArgumentTypeError(f"{text!r}: {expected}")
+    return value
+
+
+def _order(text: str) -> int:
+    """An argparse type: an MI order, a whole number from 2 to 5."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if not 2 <= value <= 5:
         raise argparse.ArgumentTypeError(
-            f"{text!r}: expected a whole number of worker processes >= 1"
-        ) from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(
-            f"{text!r}: expected a whole number of worker processes >= 1"
+            f"{text!r}: expected a whole number from 2 (slerp) to 5, with --mode mi"
         )
     return value
+
+
+def _seed(text: str) -> int:
+    """An argparse type: a seed, a whole number >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a whole number >= 0")
+    return value
+
+
+def _finite_in(low: float, high: float, what: str) -> Callable[[str], float]:
+    """An argparse type: a finite number in (``low``, ``high``], ``what`` it is."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and low < value <= high):
+            top = "" if high == math.inf else f" and <= {high:g}"
+            raise argparse.ArgumentTypeError(f"{text!r}: expected {what} > {low:g}{top}")
+        return value
+
+    return parse
+
+
+def _modes(text: str) -> list[str]:
+    """An argparse type: ``--modes``, comma-separated modes, ``mi:K`` for MI of order K."""
+    modes = [m.strip() for m in text.split(",") if m.strip()]
+    expected = f"expected comma-separated modes among {', '.join(_MODES)} (mi:3 for order 3)"
+    if not modes:
+        raise argparse.ArgumentTypeError(f"{text!r}: {expected}")
+    for spec in modes:
+        mode, colon, order = spec.partition(":")
+        if mode not in _MODES:
+            raise argparse.ArgumentTypeError(f"{spec!r}: {expected}")
+        if colon and (mode != "mi" or order not in ("2", "3", "4", "5")):
+            raise argparse.ArgumentTypeError(
+                f"{spec!r}: an order (2 to 5) goes with mi only, as mi:3"
+            )
+    return modes
 
 
 def _cmd_table(args: argparse.Namespace) -> int:
@@ -129,7 +196,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     return compare_command(
         args.file,
-        modes=[m.strip() for m in args.modes.split(",") if m.strip()],
+        modes=args.modes,
         machine=args.machine,
         limits=args.limits,
         json_file=args.json,
@@ -142,10 +209,10 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 
     from machine_sim.programs.standard import write_long_program  # noqa: PLC0415
 
-    if not args.minutes > 0 or args.minutes == float("inf"):
+    if not (math.isfinite(args.minutes) and 0.0 < args.minutes <= MAX_MINUTES):
         print(
             f"machine-sim: error: --minutes {args.minutes:g}: expected a finite number of "
-            "minutes > 0",
+            f"minutes > 0 and <= {MAX_MINUTES:g} (a day)",
             file=sys.stderr,
         )
         return EXIT_BAD_INPUT
@@ -254,8 +321,13 @@ def _add_generate(sub: Any) -> None:
             "sample: memory bounded by its window)."
         ),
     )
-    long.add_argument("--minutes", type=float, required=True, help="programmed time, min (> 0)")
-    long.add_argument("--seed", type=int, default=0, help="the part's and passes' seed (0)")
+    long.add_argument(
+        "--minutes",
+        type=float,
+        required=True,
+        help=f"programmed time, min (> 0, at most {MAX_MINUTES:g}: a day)",
+    )
+    long.add_argument("--seed", type=_seed, default=0, help="the part's and passes' seed (0)")
     long.add_argument(
         "--kind",
         choices=("flat", "tilted", "wavy"),
@@ -266,7 +338,10 @@ def _add_generate(sub: Any) -> None:
         ),
     )
     long.add_argument(
-        "--tolerance-mm", type=float, default=0.01, help="the G64 P path tolerance, mm (0.01)"
+        "--tolerance-mm",
+        type=_finite_in(0.0, MAX_TOLERANCE_MM, "a path tolerance in mm"),
+        default=0.01,
+        help=f"the G64 P path tolerance, mm (0.01; > 0, at most {MAX_TOLERANCE_MM:g})",
     )
     long.add_argument("--out", required=True, help="the .ngc file to write")
     long.set_defaults(func=_cmd_generate)
@@ -281,7 +356,10 @@ def _add_compare(sub: Any) -> None:
     )
     c.add_argument("file", metavar="PROGRAM", help="program or scenario file")
     c.add_argument(
-        "--modes", default="axis,tcp,vector,mi", help="comma-separated; mi:3 for order 3"
+        "--modes",
+        type=_modes,
+        default="axis,tcp,vector,mi",
+        help="comma-separated; mi:3 for order 3",
     )
     c.add_argument("--machine", metavar="NAME", help="a model in models/")
     _add_limits(c)
@@ -349,7 +427,7 @@ def _parser() -> argparse.ArgumentParser:
         "LinuxCNC M428, Fanuc G43.4), vector (tip straight, tool axis on a great circle), "
         "mi (G4 slerp of the poses); default tcp",
     )
-    r.add_argument("--order", type=int, help="with --mode mi: 2 (slerp) to 5")
+    r.add_argument("--order", type=_order, help="with --mode mi: 2 (slerp) to 5")
     r.add_argument("--machine", metavar="NAME", help="a model in models/ (default trunnion_ac)")
     _add_limits(r)
     r.add_argument("--rrd", metavar="FILE", help="write a rerun recording (open: rerun FILE)")
@@ -438,7 +516,7 @@ def _parser() -> argparse.ArgumentParser:
     po.add_argument("--feed-mode", choices=("G94", "G93"), default="G94")
     po.add_argument(
         "--chord-tol-mm",
-        type=float,
+        type=_finite_in(0.0, math.inf, "a chordal tolerance in mm"),
         help="post the interpolated path sampled to this chordal tolerance (default: the "
         "precision poses)",
     )
@@ -454,7 +532,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     s.add_argument("sweep", metavar="SWEEP", help="sweep TOML file")
     s.add_argument("--out", metavar="DIR", required=True, help="results directory")
-    s.add_argument("--workers", type=int, default=None, help="local processes (default: cores)")
+    s.add_argument(
+        "--workers", type=_whole_at_least_1, default=None, help="local processes (default: cores)"
+    )
     s.add_argument("--dask", metavar="ADDRESS", help="'local' or tcp://host:8786")
     s.add_argument("--fail-on-error", action="store_true", help="exit 1 if any case failed")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -462,11 +542,12 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    func: Callable[[argparse.Namespace], int] = args.func
+def exit_code(func: Callable[[], int]) -> int:
+    """``func()``'s exit code, with every error a user can cause as the command line prints
+    it: its message on stderr and exit 1 (what the path, the servo or the workers do on this
+    machine) or 2 (bad input), never a traceback."""
     try:
-        return func(args)
+        return func()
     except (InfeasibleScheduleError, FollowingErrorAlarm, SplitWindowLost) as exc:
         # What the path, the servo or the workers do on this machine, not a malformed input:
         # exit 1.
@@ -490,6 +571,12 @@ def main(argv: list[str] | None = None) -> int:
         # The reader of our output went away (`machine-sim run ... | head`): not an error.
         sys.stdout = open(os.devnull, "w")  # silences the flush at exit
         return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    func: Callable[[argparse.Namespace], int] = args.func
+    return exit_code(lambda: func(args))
 
 
 if __name__ == "__main__":

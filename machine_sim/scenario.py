@@ -38,8 +38,9 @@ MAX_N = 200
 """Largest grid n: (n + 1)² precision poses and n² pieces a direction; n = 200 already takes
 minutes on the machine, and the paper's convergence is measured well below it."""
 GridN = Annotated[int, Field(ge=1, le=MAX_N)]
-# A patch's control points, (nv+1) rows of (nu+1) points of 3 (cartesian) or 4 (homogeneous).
-Grid = list[list[list[Finite]]]
+# A patch's control points, (nv+1) rows of (nu+1) points of 3 (cartesian) or 4 (homogeneous),
+# each coordinate within ±1 km (times [surface] scale <= 1e4 still far from overflow).
+Grid = list[list[list[Annotated[float, Field(ge=-1e6, le=1e6, allow_inf_nan=False)]]]]
 # A scale factor of the machine file's limits: beyond 1/100 or 100 the limits no longer describe
 # the same machine (and 1e-12 would plan a cycle of centuries).
 LimitScale = Annotated[float, Field(ge=0.01, le=100.0, allow_inf_nan=False)]
@@ -617,7 +618,8 @@ def program_file(program: ProgramSpec, where: str) -> Path:
 def _check_program_file(program: ProgramSpec, where: str) -> None:
     path = program_file(program, where)
     if not path.is_file():
-        raise FileKeyError(where, "[program] path", program.path, f"a program file ({path})")
+        why = "is a directory" if path.is_dir() else "no such file"
+        raise FileKeyError(where, "[program] path", program.path, f"a program file ({path}: {why})")
 
 
 def _check_contact(scenario: Scenario, where: str) -> None:

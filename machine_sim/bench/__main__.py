@@ -20,6 +20,7 @@ BENCHMARKS = {
     "long": "whole production programs in windows: real time, peak memory, 2 h against 15 min",
     "split": "the 15-minute long program on 1 and 2 workers and Dask local 2 (end of `long`)",
     "cut": "material removal of a raster finish against the run's own time; cost vs resolution",
+    "input_fuzz": "every input the CLI reads, mutated and seeded: exit 0/1/2, clear refusals",
 }
 
 

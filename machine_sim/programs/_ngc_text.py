@@ -63,6 +63,14 @@ _SPECIAL = {
 }
 
 
+# What a file's bytes that are not UTF-8 read as (outside a comment, where they are words).
+_NOT_TEXT = {
+    "\ufffd": "a byte that is not UTF-8 text (shown as \ufffd), where a word (a letter and a "
+    "number) was expected; expected ASCII G-code (a file in another encoding: save it as "
+    "UTF-8)"
+}
+
+
 @dataclass(frozen=True, eq=False)
 class NgcWords:
     """Every word of a file: 1-based ``line``, ``letter`` (character code) and ``value``."""
@@ -184,12 +192,17 @@ def _first_bad(clean: str, source: str) -> Exception:
             word = _WORD.match(text, pos)
             if word is None:
                 char = text[pos]
-                tail = text[pos : pos + 12]
-                what = _SPECIAL.get(char) or (
-                    f"a letter without a number (found {tail!r}); expected words such as G1, "
-                    "X-11.56, A0."
-                    if char.isalpha()
-                    else f"{char!r} where a word (a letter and a number) was expected"
+                # Control bytes shown as "?": the message stays one line a terminal prints.
+                tail = "".join(c if c.isprintable() else "?" for c in text[pos : pos + 12])
+                what = (
+                    _SPECIAL.get(char)
+                    or _NOT_TEXT.get(char)
+                    or (
+                        f"a letter without a number (found {tail!r}); expected words such as G1, "
+                        "X-11.56, A0."
+                        if char.isalpha()
+                        else f"{char!r} where a word (a letter and a number) was expected"
+                    )
                 )
                 return program_error(source, number, tail, what)
             pos = word.end()
@@ -210,5 +223,24 @@ def read_words(text: str, source: str, *, block_delete: bool = True) -> NgcWords
     values = np.fromstring(spaced.tobytes(), sep=" ") if np.any(letter) else np.zeros(0)
     ends = np.flatnonzero(end)
     line = np.searchsorted(ends, np.flatnonzero(letter)) + 1
+    if not np.all(np.isfinite(values)):
+        raise _not_finite(clean, source, line, values)
     n_lines = len(ends) + 1
     return NgcWords(line, codes[letter].astype(np.int64), values, n_lines, program_number)
+
+
+def _not_finite(clean: str, source: str, line: np.ndarray, values: np.ndarray) -> Exception:
+    """The error for the first word whose number is beyond a double (more than 308 digits
+    before its dot reads as inf): its line and the word, cut."""
+    k = int(np.argmin(np.isfinite(values)))
+    text = _SPACE.sub("", clean.split("\n")[int(line[k]) - 1]).upper()
+    word = list(_WORD.finditer(text))[k - int(np.searchsorted(line, line[k]))].group(0)
+    digits = sum(c.isdigit() for c in word)
+    shown = word if len(word) <= 16 else f"{word[:12]}..."
+    return program_error(
+        source,
+        int(line[k]),
+        shown,
+        f"a number of {digits} digits, beyond the largest a double holds (1.8e308); expected "
+        "a finite number",
+    )
