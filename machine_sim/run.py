@@ -299,6 +299,7 @@ def _program_path(scenario: Scenario, machine: Machine) -> ProgramPath:
             file,
             spec.format,
             work_offsets_mm=spec.work_offsets_mm,
+            reference_positions=spec.reference_positions,
             tool_table_mm=spec.tool_lengths_mm(),
             dialect=spec.dialect,
             tcp_at_start=spec.tcp_at_start,

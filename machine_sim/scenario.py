@@ -15,7 +15,16 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
-from machine_sim._validate import Finite, NonNegative, Positive, Strict, Vec3, read_toml, validate
+from machine_sim._validate import (
+    Finite,
+    NonNegative,
+    Place,
+    Positive,
+    Strict,
+    Vec3,
+    read_toml,
+    validate,
+)
 from machine_sim.errors import FileKeyError, MachineSimError, ScenarioError
 from machine_sim.geometry.cutter import Cutter
 from machine_sim.geometry.surfaces import PAPER_SURFACES, BezierPatch
@@ -392,6 +401,8 @@ class ToolTableEntry(Strict):
             raise ValueError(exc.message) from None
 
 
+# A machine's five axis values (mm, deg), each within ±PLACE_MM (deg: ±27 turns).
+AxisValues = Annotated[list[Place], Field(min_length=5, max_length=5)]
 _WORK_OFFSETS = ("G54", "G55", "G56", "G57", "G58", "G59", "G59.1", "G59.2", "G59.3")
 
 
@@ -417,6 +428,13 @@ class ProgramSpec(Strict):
     # the baseline a blended run is compared with.
     exact_stops: bool = False
     work_offsets_mm: dict[str, Vec3] = Field(default_factory=_no_offsets)
+    # G28 / G30's stored positions, { G28 = [x, y, z, a, c], G30 = [...] }: the machine's axis
+    # values in machine coordinates (mm, then deg, in the machine's axis order), as LinuxCNC
+    # keeps them in parameters 5161-5166 (G28: X Y Z A B C) and 5181-5186 (G30) (LinuxCNC
+    # G-code reference, "G28, G28.1", "G30, G30.1"; "Numbered Parameters"), without the axis
+    # the machine does not have. Default: the machine zero, as those parameters are before
+    # any G28.1 / G30.1.
+    reference_positions: dict[str, AxisValues] = Field(default_factory=_no_offsets)
     # Tool number -> its length (mm), or a table with its cutter too (`ToolTableEntry`).
     tool_table_mm: dict[str, NonNegative | ToolTableEntry] = Field(default_factory=_no_tools)
 
@@ -435,6 +453,14 @@ class ProgramSpec(Strict):
         if unknown:
             raise ValueError(f"expected keys among {', '.join(_WORK_OFFSETS)}; found {unknown}")
         return offsets
+
+    @field_validator("reference_positions")
+    @classmethod
+    def _g28_g30(cls, positions: dict[str, list[float]]) -> dict[str, list[float]]:
+        unknown = sorted(set(positions) - {"G28", "G30"})
+        if unknown:
+            raise ValueError(f"expected keys G28 and G30; found {unknown}")
+        return positions
 
     @field_validator("tool_table_mm")
     @classmethod

@@ -35,6 +35,7 @@ import re
 import tempfile
 import time
 import tomllib
+import typing
 import zlib
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -49,6 +50,7 @@ from machine_sim._paths import SCENARIO_DIR
 __all__ = [
     "Case",
     "Verdict",
+    "bound_runs",
     "check",
     "flag_cases",
     "mutations",
@@ -297,6 +299,16 @@ def seed_inputs() -> list[Case]:
         cases.append(
             Case(f"limits:{name}", files, ("run", "{dir}/small.ngc", "--limits", "{dir}/" + name))
         )
+    # The same scenarios through `machine-sim post` (every one posts in < 0.2 s) and the
+    # paper's through `machine-sim table`, to the end.
+    for case in [c for c in cases if c.id.startswith("run:")]:
+        name = case.argv[1]
+        post = ("post", name, "--out", "{dir}/posted.ngc")
+        cases.append(dataclasses.replace(case, id="post:" + case.id[4:], argv=post, full=True))
+        if case.id.startswith("run:paper_"):
+            table = ("table", name)
+            cases.append(dataclasses.replace(case, id="table:" + case.id[4:], argv=table,
+                                             full=True))  # fmt: skip
     files = {"fuzz_sweep.toml": _SWEEP.encode(), "base.toml": _SWEEP_BASE.encode()}
     cases.append(Case("sweep:fuzz_sweep.toml", files, ("sweep", "{dir}/fuzz_sweep.toml",
                                                        "--out", "{dir}/out")))  # fmt: skip
@@ -305,6 +317,8 @@ def seed_inputs() -> list[Case]:
 
 # --- mutations ---------------------------------------------------------------------------------
 
+_MODES = ("tcp", "axis", "vector", "mi")
+_MI_BELOW_BYTES = 2000
 _BAD_NUMBERS = ("nan", "NaN", "inf", "-inf", "1e308", "1" + "0" * 400, "-0", "", "0", "-1")
 _NUMBER_INVALID = {"nan", "NaN", "inf", "-inf", ""}
 
@@ -343,64 +357,86 @@ def _code_spans(line: str, name: str) -> str:
     return "".join(out)
 
 
+def _bytes_mutation(kind: str, data: bytes, rng: np.random.Generator) -> bytes | None:
+    """Lines deleted, duplicated or swapped, the file truncated, or bytes inserted (None:
+    the file is too short for ``kind``)."""
+    lines = _lines(data)
+    i = int(rng.integers(len(lines))) if lines else 0
+    if kind == "delete" and lines:
+        return b"".join(lines[:i] + lines[i + 1 :])
+    if kind == "duplicate" and lines:
+        return b"".join(lines[: i + 1] + lines[i:])
+    if kind == "swap" and len(lines) > 1:
+        j = int(rng.integers(len(lines)))
+        swapped = list(lines)
+        swapped[i], swapped[j] = swapped[j], swapped[i]
+        return b"".join(swapped)
+    if kind == "truncate" and len(data) > 1:
+        return data[: int(rng.integers(1, len(data)))]
+    if kind == "insert":
+        at = int(rng.integers(len(data) + 1))
+        size = int(rng.integers(1, 6))
+        printable = rng.random() < 0.5
+        junk = rng.integers(32, 127, size=size) if printable else rng.integers(0, 256, size=size)
+        return data[:at] + bytes(junk.astype(np.uint8)) + data[at:]
+    return None
+
+
+def _word_mutation(
+    kind: str, name: str, text: str, rng: np.random.Generator
+) -> tuple[str, str, bool] | None:
+    """One number replaced, or one word letter: (the text, a label, certainly invalid);
+    None where the file has none."""
+    if kind == "letter":
+        spots = [m.start() for m in re.finditer(r"[A-Z](?=[-+.\d])", text)]
+        if not spots:
+            return None
+        at = spots[int(rng.integers(len(spots)))]
+        letter = chr(ord("A") + int(rng.integers(26)))
+        return text[:at] + letter + text[at + 1 :], "", False
+    src = text.splitlines(keepends=True)
+    found = [
+        (n_line, m)
+        for n_line, line in enumerate(src)
+        for m in _numbers(name).finditer(_code_spans(line, name))
+    ]
+    if not found:
+        return None
+    n_line, m = found[int(rng.integers(len(found)))]
+    value = _BAD_NUMBERS[int(rng.integers(len(_BAD_NUMBERS)))]
+    src[n_line] = src[n_line][: m.start()] + value + src[n_line][m.end() :]
+    # G-code: a letter without a number, or NaN's letters; APT and INI files have statements
+    # and keys without effect, TOML strings that hold numbers.
+    bad = value in _NUMBER_INVALID and not (_is_toml(name) or _is_apt(name))
+    bad = bad and not name.endswith(".ini")
+    return "".join(src), f"({value[:8]}@line {n_line + 1})", bad
+
+
 def _text_mutations(case: Case, rng: np.random.Generator, n: int) -> Iterator[Case]:
     """``n`` seeded mutations of the first file of ``case`` as lines of text."""
     name = next(iter(case.files))
     data = case.files[name]
-    lines = _lines(data)
     text = data.decode("utf-8", errors="replace")
     kinds = ("delete", "duplicate", "swap", "number", "letter", "truncate", "insert", "insert")
+    program = case.argv[:1] == ("run",) and not _is_toml(name) and not name.endswith(".ini")
+    seed_case = case
+    # A program is read in every mode (each builds its path its own way); mi, whose path
+    # costs seconds on a program of 40 moves, on the short ones.
+    modes = _MODES if len(data) < _MI_BELOW_BYTES else _MODES[:3]
     for k in range(n):
+        if program:
+            mode = modes[int(rng.integers(len(modes)))]
+            case = dataclasses.replace(seed_case, argv=(*seed_case.argv, "--mode", mode))
         kind = kinds[int(rng.integers(len(kinds)))]
-        i = int(rng.integers(len(lines))) if lines else 0
-        tag = f"{case.id}/{kind}#{k}"
-        if kind == "delete" and lines:
-            yield case.with_first(tag, b"".join(lines[:i] + lines[i + 1 :]), invalid=False)
-        elif kind == "duplicate" and lines:
-            yield case.with_first(tag, b"".join(lines[: i + 1] + lines[i:]), invalid=False)
-        elif kind == "swap" and len(lines) > 1:
-            j = int(rng.integers(len(lines)))
-            swapped = list(lines)
-            swapped[i], swapped[j] = swapped[j], swapped[i]
-            yield case.with_first(tag, b"".join(swapped), invalid=False)
-        elif kind == "number":
-            found = [
-                (n_line, m)
-                for n_line, line in enumerate(text.splitlines(keepends=True))
-                for m in _numbers(name).finditer(_code_spans(line, name))
-            ]
-            if not found:
-                continue
-            n_line, m = found[int(rng.integers(len(found)))]
-            value = _BAD_NUMBERS[int(rng.integers(len(_BAD_NUMBERS)))]
-            src = text.splitlines(keepends=True)
-            src[n_line] = src[n_line][: m.start()] + value + src[n_line][m.end() :]
-            # G-code: a letter without a number, or NaN's letters; APT and INI files have
-            # statements and keys without effect, TOML strings that hold numbers.
-            bad = value in _NUMBER_INVALID and not (_is_toml(name) or _is_apt(name))
-            bad = bad and not name.endswith(".ini")
-            yield case.with_first(
-                f"{tag}({value[:8]}@line {n_line + 1})", "".join(src).encode(), invalid=bad
-            )
-        elif kind == "letter":
-            spots = [m.start() for m in re.finditer(r"[A-Z](?=[-+.\d])", text)]
-            if not spots:
-                continue
-            at = spots[int(rng.integers(len(spots)))]
-            letter = chr(ord("A") + int(rng.integers(26)))
-            yield case.with_first(
-                tag, (text[:at] + letter + text[at + 1 :]).encode(), invalid=False
-            )
-        elif kind == "truncate" and len(data) > 1:
-            yield case.with_first(tag, data[: int(rng.integers(1, len(data)))], invalid=False)
-        elif kind == "insert":
-            at = int(rng.integers(len(data) + 1))
-            size = int(rng.integers(1, 6))
-            if rng.random() < 0.5:
-                junk = bytes(rng.integers(32, 127, size=size).astype(np.uint8))
-            else:
-                junk = bytes(rng.integers(0, 256, size=size).astype(np.uint8))
-            yield case.with_first(tag, data[:at] + junk + data[at:], invalid=False)
+        tag = f"{case.id}/{kind}#{k}" + (f"[{case.argv[-1]}]" if program else "")
+        if kind in ("number", "letter"):
+            word = _word_mutation(kind, name, text, rng)
+            if word is not None:
+                yield case.with_first(tag + word[1], word[0].encode(), invalid=word[2])
+            continue
+        mutated = _bytes_mutation(kind, data, rng)
+        if mutated is not None:
+            yield case.with_first(tag, mutated, invalid=False)
 
 
 def _whole_file_mutations(case: Case) -> Iterator[Case]:
@@ -606,6 +642,98 @@ def tiny_program_runs(seed: int, n: int) -> list[Case]:
     return [tiny, *_text_mutations(tiny, rng, n)]
 
 
+def _bounds(field: Any) -> tuple[type, float | None, bool, float | None, bool] | None:
+    """A numeric field's type and bounds: (int or float, low, low excluded, high, high
+    excluded), from its metadata or that of the ``Annotated`` type in its ``X | None``."""
+    import annotated_types as at  # noqa: PLC0415  (pydantic's own dependency)
+
+    annotation, metadata = field.annotation, list(field.metadata)
+    if typing.get_origin(annotation) is dict:
+        return None
+    if typing.get_origin(annotation) is list:  # [x, y, z]: its numbers' bounds
+        metadata = []
+    for arg in typing.get_args(annotation):
+        inner = typing.get_args(arg)
+        if arg in (int, float):
+            annotation = arg
+        elif inner and inner[0] in (int, float):
+            annotation = inner[0]
+            metadata += [m for extra in inner[1:] for m in getattr(extra, "metadata", [extra])]
+    if annotation not in (int, float):
+        return None
+    low = high = None
+    low_open = high_open = False
+    for m in metadata:
+        bound = typing.cast(float, getattr(m, type(m).__name__.lower(), math.nan))
+        if isinstance(m, at.Ge) and (low is None or bound >= low):
+            low, low_open = float(bound), False
+        elif isinstance(m, at.Gt) and (low is None or bound > low):
+            low, low_open = float(bound), True
+        elif isinstance(m, at.Le):
+            high, high_open = float(bound), False
+        elif isinstance(m, at.Lt):
+            high, high_open = float(bound), True
+    return annotation, low, low_open, high, high_open
+
+
+def _extremes(kind: type, low: float | None, low_open: bool, high: float | None,
+              high_open: bool) -> list[int | float]:  # fmt: skip
+    """The valid values at a field's two ends: the bound, or next to an excluded one."""
+    out: list[int | float] = []
+    for bound, is_open, toward in ((low, low_open, 1.0), (high, high_open, -1.0)):
+        if bound is None:
+            continue
+        if kind is int:
+            out.append(int(bound) + (int(toward) if is_open else 0))
+        else:
+            out.append(bound + toward * max(abs(bound) * 1e-9, 1e-9) if is_open else bound)
+    return out
+
+
+def bound_runs(limit: int | None = None) -> list[Case]:
+    """The tiny program run to the end with one key of ``[machine]``, ``[machine.limits]``,
+    ``[program]``, ``[servo]`` (ideal and cascade) or ``[servo.axes.X]`` at one end of its
+    valid range: valid input, so each must end in a result (exit 0) or exit 1 / 2 naming the
+    cycle and axis of the stage that could not go on (a servo at Kv 1e-9 runs away)."""
+    from machine_sim.machine.servo_schema import ServoAxisSpec, ServoSpec  # noqa: PLC0415
+    from machine_sim.scenario import LimitsSpec, MachineSpec, ProgramSpec  # noqa: PLC0415
+
+    sections: list[tuple[str, Any, dict[str, Any]]] = [
+        ("machine", MachineSpec, {}),
+        ("machine.limits", LimitsSpec, {}),
+        ("program", ProgramSpec, {"path": "tiny.ngc"}),
+        ("servo", ServoSpec, {}),
+        ("servo", ServoSpec, {"structure": "cascade"}),
+        ("servo.axes.X", ServoAxisSpec, {}),
+    ]
+    skip = {"path_axis_tolerance_deg"}  # meaningful only beside path_tolerance_mm: below
+    cases: list[Case] = []
+    for section, model, base in sections:
+        for key, field in model.model_fields.items():
+            bounds = _bounds(field)
+            if bounds is None or key in skip:
+                continue
+            as_list = typing.get_origin(field.annotation) is list
+            for end in _extremes(*bounds):
+                value: Any = [end, end, end] if as_list else end
+                doc: dict[str, Any] = {"program": {"path": "tiny.ngc"}}
+                node = doc
+                for part in section.split("."):
+                    node = node.setdefault(part, {})
+                node.update(base)
+                node[key] = value
+                if section == "program" and key == "path_tolerance_mm":
+                    node["path_axis_tolerance_deg"] = 10.0
+                label = "cascade " if base.get("structure") == "cascade" else ""
+                cases.append(Case(
+                    f"bound:[{section}] {label}{key} = {value!r}",
+                    {"b.toml": toml_text(doc).encode(), "tiny.ngc": _TINY_PROGRAM.encode()},
+                    ("run", "{dir}/b.toml", "--quiet"),
+                    full=True,
+                ))  # fmt: skip
+    return cases[:limit]
+
+
 def mutations(
     seeds: Sequence[Case], seed: int, *, per_file: int, per_key: int, long_line_bytes: int
 ) -> list[Case]:
@@ -754,7 +882,10 @@ def check(case: Case, where: Path) -> Verdict:
     argv = _fill(case.argv, where)
     err = io.StringIO()
     t0 = time.perf_counter()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+    # In the case's directory, as a user runs it there: what a failed run keeps (its partial
+    # results, a report) is written there, not where the fuzz was started.
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()), \
+            contextlib.chdir(where):  # fmt: skip
         try:
             if case.full:
                 rc = cli.main(argv)
@@ -783,9 +914,14 @@ def _defect(case: Case, rc: int, text: str) -> str | None:
         (rc not in (0, 1, 2), f"exit {rc}"),
         (rc == 0 and case.invalid, "exit 0 for an input that cannot be valid"),
         (rc != 0 and "Traceback" in text, "a traceback"),
-        (rc != 0 and bool(named) and named not in text, f"the message does not name {named!r}"),
+        # A refusal names the file; an expectation that failed (exit 1) may name the
+        # scenario by its name, the file's stem.
         (
-            rc != 0 and not all(n in text for n in case.names),
+            rc != 0 and bool(named) and (named if rc == 2 else Path(named).stem) not in text,
+            f"the message does not name {named!r}",
+        ),
+        (
+            rc == 2 and not all(n in text for n in case.names),
             f"the message does not name {', '.join(case.names)}",
         ),
         (
@@ -829,7 +965,7 @@ def run(quick: bool = False) -> None:
     cases = mutations(seeds, 6, per_file=12 if quick else 40, per_key=2 if quick else 4,
                       long_line_bytes=10_000_000)  # fmt: skip
     cases = sample(cases, 8 if quick else 60, 6) + seeds + flag_cases()
-    cases += tiny_program_runs(6, 20 if quick else 200)
+    cases += tiny_program_runs(6, 20 if quick else 200) + bound_runs(20 if quick else None)
     t0 = time.process_time()
     verdicts = check_all(cases)
     cpu = time.process_time() - t0

@@ -54,9 +54,11 @@ def read_program(
     start_q: Sequence[float] | None = None,
     machine: Machine | None = None,
     block_delete: bool = True,
+    reference_positions: Mapping[str, Sequence[float]] | None = None,
 ) -> Program:
-    """Read a G-code or APT CL file (`read_ngc`, `read_apt`); the G-code options are ignored
-    for APT, whose points are tool tips and axes in the workpiece frame."""
+    """Read a G-code or APT CL file (`read_ngc`, `read_apt`); the G-code options (work
+    offsets, tool table, G28 / G30 ``reference_positions``, ...) are ignored for APT, whose
+    points are tool tips and axes in the workpiece frame."""
     if program_format(path, format) == "apt":
         return read_apt(path)
     return read_ngc(
@@ -68,4 +70,5 @@ def read_program(
         start_q=start_q,
         machine=machine,
         block_delete=block_delete,
+        reference_positions=reference_positions,
     )
