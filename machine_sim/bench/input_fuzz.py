@@ -55,6 +55,7 @@ __all__ = [
     "flag_cases",
     "mutations",
     "prepare",
+    "program_runs",
     "run",
     "seed_inputs",
     "tiny_program_runs",
@@ -634,6 +635,25 @@ def toml_text(doc: dict[str, Any], prefix: str = "") -> str:
     return "\n".join(line for line in lines if line != "" or True).strip("\n") + "\n"
 
 
+def program_runs(seeds: Sequence[Case], seed: int, n: int) -> list[Case]:
+    """``n`` seeded mutations of each program seed input under 3 kB, each run to the end by
+    `cli.main` (the servo loop too) in a mode drawn for it, and ``machine-sim compare`` of
+    the tiny program's (every mode)."""
+    out: list[Case] = []
+    for case in seeds:
+        name = next(iter(case.files))
+        if not case.id.startswith("program:") or len(case.files[name]) > 3000:
+            continue
+        whole = dataclasses.replace(case, id="whole" + case.id[len("program"):],
+                                    argv=(*case.argv, "--quiet"), full=True)  # fmt: skip
+        rng = np.random.default_rng([seed, zlib.crc32(whole.id.encode())])
+        out += list(_text_mutations(whole, rng, n))
+    tiny = Case("compare:tiny.ngc", {"tiny.ngc": _TINY_PROGRAM.encode()},
+                ("compare", "{dir}/tiny.ngc"), full=True)  # fmt: skip
+    rng = np.random.default_rng([seed, zlib.crc32(tiny.id.encode())])
+    return out + list(_text_mutations(tiny, rng, n))
+
+
 def tiny_program_runs(seed: int, n: int) -> list[Case]:
     """``n`` seeded mutations of a tiny program, each run to the end by `cli.main`."""
     tiny = Case("tiny:tiny.ngc", {"tiny.ngc": _TINY_PROGRAM.encode()},
@@ -909,7 +929,7 @@ def _defect(case: Case, rc: int, text: str) -> str | None:
     """What is wrong with how ``case`` ended (module docstring), None if nothing."""
     first = next(iter(case.files), "")
     named = case.named or first
-    program = case.id.startswith(("program:", "tiny:")) and case.argv[:1] == ("run",)
+    program = case.id.startswith(("program:", "tiny:", "whole:")) and case.argv[:1] == ("run",)
     checks = (
         (rc not in (0, 1, 2), f"exit {rc}"),
         (rc == 0 and case.invalid, "exit 0 for an input that cannot be valid"),
@@ -966,6 +986,7 @@ def run(quick: bool = False) -> None:
                       long_line_bytes=10_000_000)  # fmt: skip
     cases = sample(cases, 8 if quick else 60, 6) + seeds + flag_cases()
     cases += tiny_program_runs(6, 20 if quick else 200) + bound_runs(20 if quick else None)
+    cases += program_runs(seeds, 6, 2 if quick else 12)
     t0 = time.process_time()
     verdicts = check_all(cases)
     cpu = time.process_time() - t0

@@ -20,7 +20,7 @@ from machine_sim.programs._apt_state import (
     unit,
 )
 from machine_sim.programs.arcs import arc_sweep
-from machine_sim.programs.program import program_error
+from machine_sim.programs.program import MAX_DWELL_S, MIN_FEED, program_error
 
 __all__ = ["circle", "delay", "fedrat", "godlta", "goto", "msys", "tlaxis"]
 
@@ -143,9 +143,12 @@ def tlaxis(state: State, args: str, line: int, source: str) -> None:
 
 def delay(state: State, args: str, line: int, source: str) -> None:
     values = numbers(args, line, "DELAY", source) if "REV" not in args.upper() else []
-    if len(values) != 1 or values[0] < 0.0:
+    if len(values) != 1 or not 0.0 <= values[0] <= MAX_DWELL_S:
         raise program_error(
-            source, line, f"DELAY/{args.strip()}", "expected DELAY/t, a dwell of t >= 0 seconds"
+            source,
+            line,
+            f"DELAY/{args.strip()[:24]}",
+            f"expected DELAY/t, a dwell of 0 <= t <= {MAX_DWELL_S:g} seconds (a day)",
         )
     state.stops[state.point] = state.stops.get(state.point, 0.0) + values[0]
 
@@ -154,9 +157,13 @@ def fedrat(state: State, args: str, line: int, source: str) -> None:
     parts = [a.strip().upper() for a in args.split(",") if a.strip()]
     units = [p for p in parts if p in ("MMPM", "IPM")]
     values = numbers(",".join(p for p in parts if p not in ("MMPM", "IPM")), line, "FEDRAT", source)
-    if len(values) != 1 or len(units) > 1 or values[0] <= 0:
+    if len(values) != 1 or len(units) > 1 or values[0] < MIN_FEED:
         raise program_error(
-            source, line, "FEDRAT", f"{args.strip()!r}: expected f[,MMPM|IPM], f > 0"
+            source,
+            line,
+            "FEDRAT",
+            f"{args.strip()[:40]!r}: expected f[,MMPM|IPM], f >= {MIN_FEED:g} (a move of 1 mm "
+            "at a slower feed would take over 1 000 min)",
         )
     inch = units[0] == "IPM" if units else state.inch
     state.feed_mm_min = values[0] * (MM_PER_INCH if inch else 1.0)

@@ -18,7 +18,7 @@ import numpy as np
 
 from machine_sim.programs._ffill import ffill
 from machine_sim.programs._ngc_text import NgcWords
-from machine_sim.programs.program import PATH_MODE_UNSET, program_error
+from machine_sim.programs.program import MAX_DWELL_S, PATH_MODE_UNSET, program_error
 
 __all__ = [
     "AXIS_LETTERS",
@@ -421,11 +421,16 @@ def _dwells(g: dict[str, np.ndarray], letters: dict[str, np.ndarray], source: st
     dwell"; P must be given and not negative); NaN where no G4."""
     dwell = g["nonmodal"] == 40
     p = letters["P"]
-    bad = dwell & ~(np.isfinite(p) & (p >= 0.0))
+    bad = dwell & ~(np.isfinite(p) & (p >= 0.0) & (p <= MAX_DWELL_S))
     if np.any(bad):
         line = int(np.argmax(bad))
         word = "G4" if np.isnan(p[line]) else f"P{p[line]:g}"
-        raise program_error(source, line, word, "G4 needs P, the dwell in seconds (P >= 0)")
+        raise program_error(
+            source,
+            line,
+            word,
+            f"G4 needs P, the dwell in seconds (0 <= P <= {MAX_DWELL_S:g}, a day)",
+        )
     return np.where(dwell, p, np.nan)
 
 

@@ -87,7 +87,7 @@ from machine_sim.programs._ngc_arcs import arc_geometry
 from machine_sim.programs._ngc_modal import AXIS_LETTERS, MM_PER_INCH, NgcBlocks, blocks_of
 from machine_sim.programs._ngc_text import read_words
 from machine_sim.programs.poses import linear_axes_mm
-from machine_sim.programs.program import Program, program_error, tool_axis_of_ac
+from machine_sim.programs.program import MIN_FEED, Program, program_error, tool_axis_of_ac
 
 __all__ = ["DIALECTS", "parse_ngc", "read_ngc"]
 
@@ -338,6 +338,11 @@ def _feeds(blocks: NgcBlocks, moves: _Moves, source: str) -> tuple[np.ndarray, n
         (inverse & ~on_line, "G93 (inverse time) needs F on every G1 / G2 / G3 line"),
         (~rapid & np.isnan(feed), "no F in force for this feed move (after G93 / G94, give F)"),
         (~rapid & (feed <= 0.0), "F must be greater than 0"),
+        (
+            ~rapid & (feed < MIN_FEED),
+            f"F below {MIN_FEED:g} (mm/min; 1/min under G93): a move of 1 mm would take "
+            "over 1 000 min; expected a feed a machine moves at",
+        ),
     )
     for bad, what in problems:
         if np.any(bad):

@@ -31,6 +31,8 @@ from machine_sim.errors import ScenarioError
 from machine_sim.geometry.cutter import Cutter
 
 __all__ = [
+    "MAX_DWELL_S",
+    "MIN_FEED",
     "MOVE_KINDS",
     "PATH_MODE_NAMES",
     "PATH_MODE_UNSET",
@@ -39,6 +41,13 @@ __all__ = [
     "tool_axis_of_ac",
 ]
 
+MIN_FEED = 1e-3
+"""The slowest F a program may give (mm/min, deg/min for a rotary move, 1/min under G93): at
+1 µm/min a 1 mm move takes 1 000 min; below it is a typing mistake, and F1e-300 would ask for a
+programmed time of 1e300 s."""
+MAX_DWELL_S = 86_400.0
+"""The longest dwell (G4 P, DELAY) a program may give: a day; longer is a typing mistake (a
+dwell in ms where LinuxCNC reads s is 1 000 times too long, not 1e308)."""
 MOVE_KINDS = ("rapid", "feed", "arc")
 """The kinds of a move: G0 / APT RAPID, G1 / GOTO at FEDRAT, G2 / G3."""
 PATH_MODE_UNSET = "unset"
