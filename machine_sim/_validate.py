@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import re
 import tomllib
+import typing
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
@@ -165,9 +166,15 @@ def _expected(msg: str) -> str:
 
 
 def _model_at(root: type[BaseModel], loc: list[str]) -> type[BaseModel] | None:
+    """The model of the table at ``loc`` (None where it is not one): through fields, list
+    indices, and the keys of ``dict[str, Model]`` tables (``[servo.axes.X]``)."""
     model: type[BaseModel] | None = root
+    keyed = False  # the next part is a key of a dict[str, Model], not a field
     for part in loc:
         if model is None or part.isdigit():
+            continue
+        if keyed:
+            keyed = False
             continue
         field = model.model_fields.get(part)
         if field is None:
@@ -176,6 +183,7 @@ def _model_at(root: type[BaseModel], loc: list[str]) -> type[BaseModel] | None:
         candidates = [ann, *getattr(ann, "__args__", ())]
         for c in list(candidates):
             candidates += list(getattr(c, "__args__", ()))  # list[Model] | None
+        keyed = any(typing.get_origin(c) is dict for c in candidates)
         model = next(
             (c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)), None
         )

@@ -158,3 +158,11 @@ def test_bad_reference_positions_name_the_key(tmp_path: Path, value: str, match:
     text = f'[program]\npath = "home.ngc"\nreference_positions = {value}\n'
     with pytest.raises(ScenarioError, match=r"s\.toml: \[program\.reference_positions" + match):
         load_scenario(_write(tmp_path, text))
+
+
+def test_an_unknown_key_in_a_keyed_table_lists_the_valid_ones(tmp_path: Path) -> None:
+    # [servo.axes.X] is a table of tables by axis name: its valid keys were listed as "?".
+    text = '[surface]\npaper = "bicubic"\n[servo.axes.X]\nfoo = 1\n'
+    with pytest.raises(ScenarioError, match=r"\[servo\.axes\.X\] foo: unknown key \(valid keys "
+                       r"here: encoder_counts_per_mm, encoder_counts_per_rev,"):  # fmt: skip
+        load_scenario(_write(tmp_path, text))

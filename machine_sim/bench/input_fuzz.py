@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from machine_sim import cli
-from machine_sim._paths import SCENARIO_DIR
+from machine_sim._paths import MODEL_DIR, SCENARIO_DIR
 
 __all__ = [
     "Case",
@@ -300,6 +300,14 @@ def seed_inputs() -> list[Case]:
         cases.append(
             Case(f"limits:{name}", files, ("run", "{dir}/small.ngc", "--limits", "{dir}/" + name))
         )
+    # A machine model of one's own (--machine FILE.xml, its limits FILE.toml beside it):
+    # the packaged AC trunnion's two files, each mutated in turn.
+    model = {name: (MODEL_DIR / f"trunnion_ac{Path(name).suffix}").read_bytes()
+             for name in ("m.xml", "m.toml")}  # fmt: skip
+    for first, second in (("m.xml", "m.toml"), ("m.toml", "m.xml")):
+        files = {first: model[first], second: model[second], "small.ngc": small}
+        argv = ("run", "{dir}/small.ngc", "--machine", "{dir}/m.xml")
+        cases.append(Case(f"model:{first}", files, argv))
     # The same scenarios through `machine-sim post` (every one posts in < 0.2 s) and the
     # paper's through `machine-sim table`, to the end.
     for case in [c for c in cases if c.id.startswith("run:")]:
@@ -337,7 +345,7 @@ def _is_apt(name: str) -> bool:
 
 
 def _numbers(name: str) -> re.Pattern[str]:
-    return _NUMBER if _is_toml(name) or name.endswith(".ini") else _WORD_NUMBER
+    return _NUMBER if name.endswith((".toml", ".ini", ".xml")) else _WORD_NUMBER
 
 
 def _code_spans(line: str, name: str) -> str:
@@ -346,6 +354,8 @@ def _code_spans(line: str, name: str) -> str:
         return line.split("#", 1)[0]
     if name.endswith(".ini"):
         return "" if line.lstrip().startswith(("#", ";", "[")) else line.split("#", 1)[0]
+    if name.endswith(".xml"):
+        return line
     if _is_apt(name):
         return line.split("$$", 1)[0]
     if line.lstrip().startswith("/"):  # block delete: a line never read
@@ -409,7 +419,7 @@ def _word_mutation(
     # G-code: a letter without a number, or NaN's letters; APT and INI files have statements
     # and keys without effect, TOML strings that hold numbers.
     bad = value in _NUMBER_INVALID and not (_is_toml(name) or _is_apt(name))
-    bad = bad and not name.endswith(".ini")
+    bad = bad and not name.endswith((".ini", ".xml"))  # MJCF: NaN in a colour is harmless
     return "".join(src), f"({value[:8]}@line {n_line + 1})", bad
 
 
