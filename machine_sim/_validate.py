@@ -134,7 +134,8 @@ def _explain(root: type[BaseModel], where: str, err: dict[str, Any]) -> str:
     if err["type"] == "missing":
         return f"{where}: {head}: missing (required)"
     msg = _expected(err["msg"].removeprefix("Value error, "))
-    if isinstance(err.get("input"), dict):  # a check of a whole table, not of one key
+    # A check of a whole table (a validator's), not a table where a value was expected.
+    if isinstance(err.get("input"), dict) and err["type"] in ("value_error", "assertion_error"):
         table = ".".join(p for p in loc if not p.isdigit())
         return f"{where}: [{table}]: {msg}" if table else f"{where}: {msg}"
     return f"{where}: {head} = {format_value(err.get('input'))}: {msg}"

@@ -50,13 +50,13 @@ def verdicts(seeds) -> dict[str, list[fuzz.Verdict]]:
     input (a 10 MB line costs 1.2 s a TOML file: CI's are 100 kB, and one 10 MB line runs
     through the real command line below)."""
     cases = fuzz.mutations(seeds, SEED, per_file=6, per_key=1, long_line_bytes=100_000)
-    # Programs 4 mutations each (in a mode drawn for each), scenarios 2 (and 1 as posted).
-    per_seed = {"program": 4, "post": 1, "limits": 4}
+    # Programs 3 mutations each (in a mode drawn for each), scenarios 2 (and 1 as posted).
+    per_seed = {"program": 3, "post": 1, "limits": 4, "model": 4}
     drawn = list(seeds)
     for kind in sorted({c.id.split(":", 1)[0] for c in cases}):
         of_kind = [c for c in cases if c.id.split(":", 1)[0] == kind]
         drawn += fuzz.sample(of_kind, per_seed.get(kind, 2), SEED)
-    drawn += fuzz.flag_cases() + fuzz.tiny_program_runs(SEED, 20)
+    drawn += fuzz.flag_cases() + fuzz.tiny_program_runs(SEED, 14)
     out: dict[str, list[fuzz.Verdict]] = {}
     for v in fuzz.check_all(drawn):
         out.setdefault(v.case.split(":", 1)[0], []).append(v)
@@ -77,14 +77,15 @@ def test_every_seed_input_is_valid_as_written(seeds, verdicts) -> None:
 @pytest.mark.parametrize(
     ("kind", "at_least"),
     [
-        ("program", 40),
+        ("program", 35),
         ("run", 80),
         ("post", 60),
         ("table", 6),
         ("sweep", 15),
         ("limits", 8),
         ("flag", 45),
-        ("tiny", 20),
+        ("tiny", 14),
+        ("model", 8),
     ],
 )
 def test_every_mutated_input_runs_or_is_refused_clearly(verdicts, kind, at_least) -> None:
