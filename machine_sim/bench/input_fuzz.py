@@ -2,13 +2,17 @@
 
 Inputs (`seed_inputs`): the G-code and APT programs of ``scenarios/programs`` and a few small
 ones in the shapes CAM posts write, every scenario TOML of ``scenarios/`` (with the programs
-it names beside it), controller limits files (LinuxCNC INI and TOML) and sweep specs. Each is
+it names beside it; run, and posted with ``machine-sim post``; the paper's through ``machine-sim
+table``), controller limits files (LinuxCNC INI and TOML), a machine model of one's own (the
+AC trunnion's MJCF and limits TOML, ``--machine FILE.xml``) and sweep specs. Each is
 mutated (`mutations`, seeded): lines deleted, duplicated or swapped; one number replaced by
 NaN, inf, a huge number, -0 or nothing; a word letter replaced; the text truncated mid-line;
 random printable and non-printable bytes inserted; CRLF line ends; for TOML, every key's value
 replaced by a wrong type, NaN, inf, 0, a negative, 1e308, an empty string or array, an unknown
 key added to every table and a table duplicated. The command line's own flags are fuzzed too
-(`flag_cases`).
+(`flag_cases`). Run to the end: a tiny program's mutations (`tiny_program_runs`), the short
+programs' in a mode drawn for each (`program_runs`), and every numeric key of ``[machine]``,
+``[program]`` and ``[servo]`` at each end of its valid range (`bound_runs`).
 
 Each case (`check`) is run as ``machine-sim run FILE`` would run it, up to the servo loop
 (`prepare`: the flags parsed, the scenario read and validated, the machine and its limits
