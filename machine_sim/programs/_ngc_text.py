@@ -178,10 +178,34 @@ def _are_words(codes: np.ndarray, letter: np.ndarray, end: np.ndarray) -> bool:
     return not np.any(np.diff(np.searchsorted(breaks, dots)) == 0)
 
 
+# Other controllers' languages, told by a line of theirs (the words below never start an
+# RS274NGC line): Heidenhain's conversational (Klartext) and Siemens' (Sinumerik) programs.
+_DIALECTS = (
+    (re.compile(r"^\d*BEGINPGM|^\d*BLKFORM|^\d*TOOLCALL|^\d*CYCLDEF"), "Heidenhain conversational"),
+    (
+        re.compile(r"^(?:N\d+)?(?:TRAORI|TRAFOOF|CYCLE\d|MCALL|DEF|PROC|.*[A-Z]=)"),
+        "Siemens Sinumerik",
+    ),
+)
+
+
+def _dialect_hint(text: str) -> str:
+    for pattern, name in _DIALECTS:
+        if pattern.match(text):
+            return (
+                f"this reads as {name} code, not RS274NGC G-code: post the program for LinuxCNC "
+                "or a Fanuc-style controller (or as APT CL)"
+            )
+    return ""
+
+
 def _first_bad(clean: str, source: str) -> Exception:
     """The error for the first line of ``clean`` that is not made of words."""
     for number, line in enumerate(clean.split("\n"), start=1):
         text = _SPACE.sub("", line).upper()
+        hint = _dialect_hint(text)
+        if hint:
+            return program_error(source, number, text[:24], hint)
         for char in "#[()":
             if char in text:
                 return program_error(source, number, text[:24], _SPECIAL[char])
