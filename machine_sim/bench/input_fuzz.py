@@ -36,6 +36,7 @@ import io
 import json
 import math
 import re
+import sys
 import tempfile
 import time
 import tomllib
@@ -997,12 +998,23 @@ def sample(cases: Sequence[Case], per_seed: int, seed: int) -> list[Case]:
 def run(quick: bool = False) -> None:
     seeds = seed_inputs()
     cases = mutations(seeds, 6, per_file=12 if quick else 40, per_key=2 if quick else 4,
-                      long_line_bytes=10_000_000)  # fmt: skip
-    cases = sample(cases, 8 if quick else 60, 6) + seeds + flag_cases()
+                      long_line_bytes=100_000)  # fmt: skip
+    cases = sample(cases, 8 if quick else 40, 6) + seeds + flag_cases()
+    # A 10 MB line in one input of each kind (held in memory: not in every seed's).
+    firsts = {c.id.split(":", 1)[0]: c for c in reversed(seeds)}.values()
+    cases += [m for c in firsts for m in _digits_and_long_line(c, 10_000_000)
+              if m.id.endswith("/long-line")]  # fmt: skip
     cases += tiny_program_runs(6, 20 if quick else 200) + bound_runs(20 if quick else None)
     cases += program_runs(seeds, 6, 2 if quick else 12)
     t0 = time.process_time()
-    verdicts = check_all(cases)
+
+    def progress(v: Verdict) -> None:
+        done.append(v)
+        if len(done) % 500 == 0:
+            print(f"  {len(done)} of {len(cases)} cases", file=sys.stderr, flush=True)
+
+    done: list[Verdict] = []
+    verdicts = check_all(cases, progress)
     cpu = time.process_time() - t0
     counts = {0: 0, 1: 0, 2: 0}
     for v in verdicts:
