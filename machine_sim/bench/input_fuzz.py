@@ -230,6 +230,10 @@ class Case:
     invalid: bool = False
     full: bool = False
     named: str = ""  # what a refusal must name: the file (default: the first file's name)
+    # A program run to the end (``full``) only if its F words ask for at most this many
+    # seconds: a valid mutation may ask for an hour (F7.2 deg/min for F7200), which runs but
+    # would hold the fuzz for minutes; such a case is read and planned, and counted as exit 0.
+    max_programmed_s: float | None = None
 
     def with_first(self, id: str, data: bytes, *, invalid: bool, names: Sequence[str] = ()) -> Case:
         """This case with its first file's bytes replaced (a mutation)."""
@@ -332,6 +336,7 @@ def seed_inputs() -> list[Case]:
 # --- mutations ---------------------------------------------------------------------------------
 
 _MODES = ("tcp", "axis", "vector", "mi")
+_MAX_RUN_S = 60.0  # a mutated program run to the end if it asks for at most a minute
 _MI_BELOW_BYTES = 2000
 _BAD_NUMBERS = ("nan", "NaN", "inf", "-inf", "1e308", "1" + "0" * 400, "-0", "", "0", "-1")
 _NUMBER_INVALID = {"nan", "NaN", "inf", "-inf", ""}
@@ -660,7 +665,8 @@ def program_runs(seeds: Sequence[Case], seed: int, n: int) -> list[Case]:
         if not case.id.startswith("program:") or len(case.files[name]) > 3000:
             continue
         whole = dataclasses.replace(case, id="whole" + case.id[len("program"):],
-                                    argv=(*case.argv, "--quiet"), full=True)  # fmt: skip
+                                    argv=(*case.argv, "--quiet"), full=True,
+                                    max_programmed_s=_MAX_RUN_S)  # fmt: skip
         rng = np.random.default_rng([seed, zlib.crc32(whole.id.encode())])
         out += list(_text_mutations(whole, rng, n))
     tiny = Case("compare:tiny.ngc", {"tiny.ngc": _TINY_PROGRAM.encode()},
@@ -672,7 +678,8 @@ def program_runs(seeds: Sequence[Case], seed: int, n: int) -> list[Case]:
 def tiny_program_runs(seed: int, n: int) -> list[Case]:
     """``n`` seeded mutations of a tiny program, each run to the end by `cli.main`."""
     tiny = Case("tiny:tiny.ngc", {"tiny.ngc": _TINY_PROGRAM.encode()},
-                ("run", "{dir}/tiny.ngc", "--quiet"), full=True)  # fmt: skip
+                ("run", "{dir}/tiny.ngc", "--quiet"), full=True,
+                max_programmed_s=_MAX_RUN_S)  # fmt: skip
     rng = np.random.default_rng([seed, zlib.crc32(tiny.id.encode())])
     return [tiny, *_text_mutations(tiny, rng, n)]
 
@@ -875,6 +882,23 @@ def _fill(argv: Sequence[str], where: Path) -> list[str]:
     return [a.replace("{dir}", str(where)) for a in argv]
 
 
+def programmed_s(args: argparse.Namespace) -> float:
+    """The seconds a ``run`` command's program asks for (its F words), read and built as
+    `prepare` does (0 for a scenario without a program)."""
+    from machine_sim import run as run_module  # noqa: PLC0415
+    from machine_sim.commands import load_input  # noqa: PLC0415
+    from machine_sim.programs import ProgramPath  # noqa: PLC0415
+    from machine_sim.programs.chord import programmed_time  # noqa: PLC0415
+
+    scenario = load_input(
+        args.scenario, mode=args.mode, order=args.order, machine=args.machine, limits=args.limits
+    )
+    model_file = run_module.model_path(scenario.machine.model, scenario.path)
+    machine, _ = run_module._scenario_machine(scenario, model_file, None)
+    path, _, _ = run_module.build_path(scenario, machine)
+    return programmed_time(path.poses).total_s if isinstance(path, ProgramPath) else 0.0
+
+
 def prepare(args: argparse.Namespace, *, time_program: bool) -> int:
     """``machine-sim run`` / ``sweep`` up to the servo loop (module docstring): every check
     of the input, without the simulation."""
@@ -922,7 +946,18 @@ def check(case: Case, where: Path) -> Verdict:
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()), \
             contextlib.chdir(where):  # fmt: skip
         try:
-            if case.full:
+            if case.full and case.max_programmed_s is not None:
+                args = cli._parser().parse_args(argv)
+                asked: list[float] = []
+
+                def ask(args: argparse.Namespace = args) -> int:
+                    asked.append(programmed_s(args))
+                    return 0
+
+                rc = cli.exit_code(ask)
+                if rc == 0 and asked[0] <= case.max_programmed_s:
+                    rc = cli.main(argv)
+            elif case.full:
                 rc = cli.main(argv)
             else:
                 args = cli._parser().parse_args(argv)
