@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import re
 import tomllib
+import typing
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
@@ -18,8 +19,10 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationErr
 from machine_sim.errors import ScenarioError, format_value
 
 __all__ = [
+    "PLACE_MM",
     "Finite",
     "NonNegative",
+    "Place",
     "Positive",
     "Strict",
     "Vec3",
@@ -35,8 +38,12 @@ M = TypeVar("M", bound=BaseModel)
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-# [x, y, z] in mm: exactly three finite numbers.
-Vec3 = Annotated[list[Finite], Field(min_length=3, max_length=3)]
+PLACE_MM = 1e4
+"""A place or offset on a machine is within 10 m of its origin: beyond it no machine's travel
+reaches, and 1e308 would turn into inf in the first sum (a pose of inf, named nowhere)."""
+Place = Annotated[float, Field(ge=-PLACE_MM, le=PLACE_MM, allow_inf_nan=False)]
+# [x, y, z] in mm: exactly three finite numbers within ±PLACE_MM.
+Vec3 = Annotated[list[Place], Field(min_length=3, max_length=3)]
 
 
 def _finite_or_none(value: float | None) -> float | None:
@@ -83,7 +90,20 @@ def read_toml(path: str | Path, what: str) -> dict[str, Any]:
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{p}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
+        raise ScenarioError(f"{p}: not valid TOML: {_toml_message(str(exc))}") from None
+
+
+_DECLARED_TWICE = re.compile(r"^Cannot declare \(((?:'[^']*',? ?)+)\) twice")
+
+
+def _toml_message(text: str) -> str:
+    """tomllib's message, a table declared twice named as the file writes it (``[machine]``
+    declared twice; the second one wins nowhere: TOML forbids it)."""
+    m = _DECLARED_TWICE.match(text)
+    if m is None:
+        return text
+    table = ".".join(re.findall(r"'([^']*)'", m.group(1)))
+    return f"[{table}] declared twice; expected each table once{text[m.end() :]}"
 
 
 def validate(model: type[M], data: dict[str, Any], where: str, **extra: Any) -> M:
@@ -114,7 +134,8 @@ def _explain(root: type[BaseModel], where: str, err: dict[str, Any]) -> str:
     if err["type"] == "missing":
         return f"{where}: {head}: missing (required)"
     msg = _expected(err["msg"].removeprefix("Value error, "))
-    if isinstance(err.get("input"), dict):  # a check of a whole table, not of one key
+    # A check of a whole table (a validator's), not a table where a value was expected.
+    if isinstance(err.get("input"), dict) and err["type"] in ("value_error", "assertion_error"):
         table = ".".join(p for p in loc if not p.isdigit())
         return f"{where}: [{table}]: {msg}" if table else f"{where}: {msg}"
     return f"{where}: {head} = {format_value(err.get('input'))}: {msg}"
@@ -146,9 +167,15 @@ def _expected(msg: str) -> str:
 
 
 def _model_at(root: type[BaseModel], loc: list[str]) -> type[BaseModel] | None:
+    """The model of the table at ``loc`` (None where it is not one): through fields, list
+    indices, and the keys of ``dict[str, Model]`` tables (``[servo.axes.X]``)."""
     model: type[BaseModel] | None = root
+    keyed = False  # the next part is a key of a dict[str, Model], not a field
     for part in loc:
         if model is None or part.isdigit():
+            continue
+        if keyed:
+            keyed = False
             continue
         field = model.model_fields.get(part)
         if field is None:
@@ -157,6 +184,7 @@ def _model_at(root: type[BaseModel], loc: list[str]) -> type[BaseModel] | None:
         candidates = [ann, *getattr(ann, "__args__", ())]
         for c in list(candidates):
             candidates += list(getattr(c, "__args__", ()))  # list[Model] | None
+        keyed = any(typing.get_origin(c) is dict for c in candidates)
         model = next(
             (c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)), None
         )

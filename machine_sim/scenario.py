@@ -15,7 +15,16 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
-from machine_sim._validate import Finite, NonNegative, Positive, Strict, Vec3, read_toml, validate
+from machine_sim._validate import (
+    Finite,
+    NonNegative,
+    Place,
+    Positive,
+    Strict,
+    Vec3,
+    read_toml,
+    validate,
+)
 from machine_sim.errors import FileKeyError, MachineSimError, ScenarioError
 from machine_sim.geometry.cutter import Cutter
 from machine_sim.geometry.surfaces import PAPER_SURFACES, BezierPatch
@@ -38,8 +47,9 @@ MAX_N = 200
 """Largest grid n: (n + 1)² precision poses and n² pieces a direction; n = 200 already takes
 minutes on the machine, and the paper's convergence is measured well below it."""
 GridN = Annotated[int, Field(ge=1, le=MAX_N)]
-# A patch's control points, (nv+1) rows of (nu+1) points of 3 (cartesian) or 4 (homogeneous).
-Grid = list[list[list[Finite]]]
+# A patch's control points, (nv+1) rows of (nu+1) points of 3 (cartesian) or 4 (homogeneous),
+# each coordinate within ±1 km (times [surface] scale <= 1e4 still far from overflow).
+Grid = list[list[list[Annotated[float, Field(ge=-1e6, le=1e6, allow_inf_nan=False)]]]]
 # A scale factor of the machine file's limits: beyond 1/100 or 100 the limits no longer describe
 # the same machine (and 1e-12 would plan a cycle of centuries).
 LimitScale = Annotated[float, Field(ge=0.01, le=100.0, allow_inf_nan=False)]
@@ -391,6 +401,8 @@ class ToolTableEntry(Strict):
             raise ValueError(exc.message) from None
 
 
+# A machine's five axis values (mm, deg), each within ±PLACE_MM (deg: ±27 turns).
+AxisValues = Annotated[list[Place], Field(min_length=5, max_length=5)]
 _WORK_OFFSETS = ("G54", "G55", "G56", "G57", "G58", "G59", "G59.1", "G59.2", "G59.3")
 
 
@@ -416,6 +428,13 @@ class ProgramSpec(Strict):
     # the baseline a blended run is compared with.
     exact_stops: bool = False
     work_offsets_mm: dict[str, Vec3] = Field(default_factory=_no_offsets)
+    # G28 / G30's stored positions, { G28 = [x, y, z, a, c], G30 = [...] }: the machine's axis
+    # values in machine coordinates (mm, then deg, in the machine's axis order), as LinuxCNC
+    # keeps them in parameters 5161-5166 (G28: X Y Z A B C) and 5181-5186 (G30) (LinuxCNC
+    # G-code reference, "G28, G28.1", "G30, G30.1"; "Numbered Parameters"), without the axis
+    # the machine does not have. Default: the machine zero, as those parameters are before
+    # any G28.1 / G30.1.
+    reference_positions: dict[str, AxisValues] = Field(default_factory=_no_offsets)
     # Tool number -> its length (mm), or a table with its cutter too (`ToolTableEntry`).
     tool_table_mm: dict[str, NonNegative | ToolTableEntry] = Field(default_factory=_no_tools)
 
@@ -434,6 +453,14 @@ class ProgramSpec(Strict):
         if unknown:
             raise ValueError(f"expected keys among {', '.join(_WORK_OFFSETS)}; found {unknown}")
         return offsets
+
+    @field_validator("reference_positions")
+    @classmethod
+    def _g28_g30(cls, positions: dict[str, list[float]]) -> dict[str, list[float]]:
+        unknown = sorted(set(positions) - {"G28", "G30"})
+        if unknown:
+            raise ValueError(f"expected keys G28 and G30; found {unknown}")
+        return positions
 
     @field_validator("tool_table_mm")
     @classmethod
@@ -617,7 +644,8 @@ def program_file(program: ProgramSpec, where: str) -> Path:
 def _check_program_file(program: ProgramSpec, where: str) -> None:
     path = program_file(program, where)
     if not path.is_file():
-        raise FileKeyError(where, "[program] path", program.path, f"a program file ({path})")
+        why = "is a directory" if path.is_dir() else "no such file"
+        raise FileKeyError(where, "[program] path", program.path, f"a program file ({path}: {why})")
 
 
 def _check_contact(scenario: Scenario, where: str) -> None:
