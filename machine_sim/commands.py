@@ -45,6 +45,7 @@ __all__ = [
     "load_input",
     "post_command",
     "run_command",
+    "split_settings",
     "table_command",
 ]
 
@@ -149,7 +150,7 @@ def run_command(
     """``machine-sim run``: exit 0 when every expectation holds, 1 when one fails.
     ``workers`` / ``dask``: the run split over a process pool or a Dask cluster
     (`machine_sim.split`), both checked before the scenario is read."""
-    split = _split_settings(workers, dask)
+    split = split_settings(workers, dask)
     scenario = load_input(scenario_file, mode=mode, order=order, machine=machine, limits=limits)
     report_path = report or (str(Path(rrd).with_suffix(".json")) if rrd else None)
     # Checked in the order the user named them (the report's default sits beside --rrd),
@@ -296,7 +297,7 @@ def _run_for_outputs(
 _STREAMED = ("--report", "--rrd")  # outputs that keep no sample of the run
 
 
-def _split_settings(workers: int | None, dask: str | None) -> Any:
+def split_settings(workers: int | None, dask: str | None) -> Any:
     """``--workers`` / ``--dask`` as `split.SplitSettings` (None: the run is not split),
     refused before any work if they cannot work (a scheduler nothing answers at)."""
     if workers is None and dask is None:

@@ -18,6 +18,7 @@ import pytest
 from scipy.interpolate import CubicSpline
 
 import machine_sim.run as run_module
+from machine_sim import run_timing
 from machine_sim.control import feed, pass_geometry
 from machine_sim.control.feasibility import limit_ratios
 from machine_sim.control.pass_command import PLAN_CHUNK_SAMPLES, TimedWindow, Violations
@@ -64,7 +65,7 @@ def _timed(name: str, chunk_samples: int | None, monkeypatch) -> list[feed.Timed
         machine = path.poses.machine
     if chunk_samples is not None:
         timer = functools.partial(feed.time_pass, chunk_samples=chunk_samples)
-        monkeypatch.setattr(run_module, "time_pass", timer)
+        monkeypatch.setattr(run_timing, "time_pass", timer)
     return run_module.time_passes(scenario, path, machine, 1.0 / ms.servo_rate_hz)
 
 

@@ -164,12 +164,12 @@ def test_cli_exits_1_naming_the_lost_window(
 
     monkeypatch.chdir(tmp_path)  # the partial report is written beside the run
 
-    settings = commands._split_settings
+    settings = commands.split_settings
 
     def dying(workers: int | None, dask: str | None) -> Any:
         return dataclasses.replace(settings(workers, dask), window_cycles=WINDOW, fault="die:0")
 
-    monkeypatch.setattr(commands, "_split_settings", dying)
+    monkeypatch.setattr(commands, "split_settings", dying)
     code = main(["run", str(LONG_NGC), "--workers", "2", "--quiet"])
     assert code == 1
     assert "split window 0 of 5" in capsys.readouterr().err

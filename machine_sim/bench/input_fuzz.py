@@ -903,7 +903,7 @@ def prepare(args: argparse.Namespace, *, time_program: bool) -> int:
     """``machine-sim run`` / ``sweep`` up to the servo loop (module docstring): every check
     of the input, without the simulation."""
     from machine_sim import run as run_module  # noqa: PLC0415
-    from machine_sim.commands import _split_settings, load_input  # noqa: PLC0415
+    from machine_sim.commands import load_input, split_settings  # noqa: PLC0415
     from machine_sim.control.servo_config import scenario_servo  # noqa: PLC0415
     from machine_sim.programs import ProgramPath  # noqa: PLC0415
     from machine_sim.sweep.spec import load_sweep  # noqa: PLC0415
@@ -914,7 +914,7 @@ def prepare(args: argparse.Namespace, *, time_program: bool) -> int:
     if args.command != "run":
         raise ValueError(f"prepare: {args.command!r} is run through cli.main")
     if args.dask is None:
-        _split_settings(args.workers, None)
+        split_settings(args.workers, None)
     scenario = load_input(
         args.scenario, mode=args.mode, order=args.order, machine=args.machine, limits=args.limits
     )

@@ -34,7 +34,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from machine_sim._arrays import freeze_fields
-from machine_sim.control.feasibility import FEASIBLE_RTOL, LimitRatios, limit_ratios
+from machine_sim.control.feasibility import (
+    DIFFERENCE_SPAN,
+    FEASIBLE_RTOL,
+    LimitRatios,
+    limit_ratios,
+)
 from machine_sim.control.timing import SPLINE_MARGIN_SAMPLES, Limits, spline_commands
 from machine_sim.errors import UnreachablePoseError
 from machine_sim.machine.kinematics import inverse_kinematics_path
@@ -252,7 +257,12 @@ class PassCommand:
             q, self.dt_s, first_index=e0, start_at_rest=e0 == 0, end_at_rest=e1 == n
         )
         own = slice(a - e0, b - e0)
-        ratios = limit_ratios(q, qd, qdd, self.dt_s, self.limits.as_tuple(), first=a - e0)
+        first = a - e0
+        if first < DIFFERENCE_SPAN:  # a span from the pass's first samples: their own stencil
+            ratios = limit_ratios(q, qd, qdd, self.dt_s, self.limits.as_tuple())
+            ratios = LimitRatios(ratios.ratio[first:])
+        else:
+            ratios = limit_ratios(q, qd, qdd, self.dt_s, self.limits.as_tuple(), first=first)
         if b - e0 < len(q):
             ratios = LimitRatios(ratios.ratio[: b - a])
         if a == 0:
