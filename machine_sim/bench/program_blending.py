@@ -17,7 +17,8 @@ against:
   included) against their programmed time (``feed``): the issue's target, at most 1.10x
   where the limits allow the programmed feed. Whether they do is what ``bound`` says: the
   velocity-and-acceleration optimum without a jerk limit between the same stops
-  (`feed.lower_bound_s`), which no feasible cycle beats; where it is above ``prog*`` the
+  (`feed.lower_bound_s`, the phase plane on the planner's fine nodes: not a strict bound,
+  the S-curve's plan can come in a little below it); where it is well above ``prog*`` the
   joints cannot follow the F words;
 * the same program with every corner an exact stop (``[program] exact_stops``): the speed-up;
 * the largest ratio of the command to any joint limit (velocity, acceleration, jerk by finite

@@ -31,8 +31,9 @@ The planner (``feed_planner = "optimal"``, the default), in the pass's path para
    the floor feed is an `InfeasibleScheduleError` naming the sample, axis and limit.
 6. For a program (`smooth_by_feed`), steps 2–5 once more for its segments at another share η
    of the acceleration limits and S-curve width (`_other_share`: a shorter average where A / J
-   is long, the whole acceleration limit where it is short), each segment keeping the faster
-   of its two feasible plans. The first plan is verified whole only for the segments that
+   is long, with the rotary axes weighted 0.01 mm/deg in the averaged length, the whole
+   acceleration limit where it is short), each segment keeping the faster of its two
+   feasible plans. The first plan is verified whole only for the segments that
    keep it (its time before that is a lower bound on its time verified).
 
 The plan is σ at the servo samples (8 B a sample): a `TimedPass` evaluates its per-sample
@@ -281,6 +282,10 @@ class _Segment:
     cap0: np.ndarray = field(default_factory=_empty)
     feed_u: np.ndarray = field(default_factory=_empty)
     width_max: int = 1  # the S-curve's widest average for this segment (samples)
+    # Which of `_Planner.lengths` the S-curve averages (0: the first plan's, 1: the other
+    # share's), and `feed_u` in the other one (swapped with `feed_u` when it is used).
+    length_kind: int = 0
+    feed_u_other: np.ndarray = field(default_factory=_empty)
 
 
 @dataclass(frozen=True, eq=False)
@@ -305,14 +310,14 @@ def _feed_rate(geo: PassGeometry | _NodeRates) -> np.ndarray:
     return np.where(still, rotary_deg, geo.tip_rate_mm)
 
 
-def _smoothing_length(geo: PassGeometry) -> np.ndarray:
+def _smoothing_length(geo: PassGeometry, mm_per_deg: float = 1.0) -> np.ndarray:
     """``(M,)``: the length the S-curve averages with `_Planner.smooth_by_feed`, from the pass's
-    start: hypot(tip mm, rotary axes deg · 1 mm/deg) of each chord between neighbouring fine
-    samples, summed. So the tip's length where the rotary axes barely turn, their degrees where
-    the tip stands still (as F reads them then, `_feed_rate`), and smooth through a blend from
-    one to the other."""
+    start: hypot(tip mm, rotary axes deg · ``mm_per_deg``) of each chord between neighbouring
+    fine samples, summed. So the tip's length where the rotary axes barely turn, their degrees
+    where the tip stands still (as F reads them then, `_feed_rate`), and smooth through a blend
+    from one to the other."""
     rotary_deg = np.degrees(np.linalg.norm(np.diff(geo.q[:, 3:], axis=0), axis=1))
-    step = np.hypot(np.diff(geo.s_mm), rotary_deg)
+    step = np.hypot(np.diff(geo.s_mm), rotary_deg * mm_per_deg)
     return np.concatenate(([0.0], np.cumsum(step)))
 
 
@@ -423,10 +428,13 @@ class _Planner:
         self.evaluator = PassCommand.of(path, machine, lim, dt_s, fine, chunk_samples)
         self.retimed: list[int] = []  # the segments the last `command` timed again
         self.smooth_by_feed = smooth_by_feed
-        # The length the S-curve averages (one value a fine node), with `smooth_by_feed`.
-        self.length = np.zeros(0)
+        # The lengths the S-curve may average (one value a fine node), with `smooth_by_feed`:
+        # the first plan's, and the other share's (`_other_share`, `_OTHER_MM_PER_DEG`).
+        self.lengths: tuple[np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0))
         if smooth_by_feed:
-            self.length = _smoothing_length(geo) if chord_length else _trapezoid_length(geo)
+            first = _smoothing_length(geo) if chord_length else _trapezoid_length(geo)
+            other = _smoothing_length(geo, _OTHER_MM_PER_DEG) if chord_length else first
+            self.lengths = (first, other)
         self.width = _s_curve_width(lim, dt_s)
         cap = _rate_caps(geo, lim, feed_mm_s, jerk=True)
         self.segments = []
@@ -442,17 +450,22 @@ class _Planner:
                 seg.travel = geo.q[sl.stop - 1] - geo.q[sl.start]
             elif smooth_by_feed:
                 seg.cap0 = seg.x_cap.copy()
-                seg.feed_u = self._feed_speed(seg, geo, feed_mm_s)
+                seg.feed_u = self._feed_speed(seg, geo, feed_mm_s, self.lengths[0])
+                seg.feed_u_other = self._feed_speed(seg, geo, feed_mm_s, self.lengths[1])
                 self._feed_within_average(seg)
             self.segments.append(seg)
         self.geo: PassGeometry | _NodeRates = _NodeRates(geo.q1, geo.tip_rate_mm)
 
     def _feed_speed(
-        self, seg: _Segment, geo: PassGeometry, feed_mm_s: float | np.ndarray
+        self,
+        seg: _Segment,
+        geo: PassGeometry,
+        feed_mm_s: float | np.ndarray,
+        total: np.ndarray,
     ) -> np.ndarray:
-        """``(K,)``: the speed in the averaged length (`_smoothing_length`) at which each node of
-        a segment runs at its feed, `_FEED_MARGIN` below it."""
-        _, rate = _segment_length(self.length, seg.nodes, seg.s)
+        """``(K,)``: the speed in the averaged length ``total`` (`_smoothing_length`) at which
+        each node of a segment runs at its feed, `_FEED_MARGIN` below it."""
+        _, rate = _segment_length(total, seg.nodes, seg.s)
         feed = np.broadcast_to(np.asarray(feed_mm_s, dtype=float), geo.sigma.shape)[seg.nodes]
         # A node bounds the intervals either side of it: where F changes, both moves' F.
         feed = np.minimum(feed, np.minimum(np.r_[feed[:1], feed[:-1]], np.r_[feed[1:], feed[-1:]]))
@@ -489,7 +502,7 @@ class _Planner:
         seg.x = _empty()  # planned again under the caps eroded
         if not np.isfinite(t[-1]):
             return  # a stall: `_segment_sigma` names it
-        _, rate = _segment_length(self.length, seg.nodes, seg.s)
+        _, rate = _segment_length(self.lengths[seg.length_kind], seg.nodes, seg.s)
         reach = (seg.width_max + _CHANGE_SLACK_SAMPLES) * self.dt_s
         eroded = _eroded(seg.feed_u, t, reach)
         seg.x_cap = np.minimum(seg.cap0, (eroded / rate) ** 2)
@@ -622,7 +635,7 @@ class _Planner:
         # rule on their derivatives: where two blends meet inside a short move the rates'
         # second derivative jumps, and the trapezoid's error there put single-sample spikes of
         # up to 6x the jerk limit into the command (a 273-move raster, trunnion_ac).
-        length, rate = _segment_length(self.length, seg.nodes, seg.s)
+        length, rate = _segment_length(self.lengths[seg.length_kind], seg.nodes, seg.s)
         u_t = smooth_in_time(t, rate * np.sqrt(seg.x), self.dt_s, width, float(length[-1]))
         sigma = CubicSpline(length, seg.s)(u_t)
         sigma[0], sigma[-1] = 0.0, float(seg.s[-1])
@@ -825,6 +838,18 @@ _ETA_LIGHT = 0.1
 _LIGHT_FROM_S = 0.02
 _ETA_FULL = 1.0
 _FULL_WIDTHS = 3
+# ... and with the rotary axes weighted this much in the averaged length (mm/deg; the first
+# plan's 1 mm/deg): the tip's own length where the tip moves. Where the tip's share of the
+# length changes along a move (a joint-straight move in mode axis, the rotary axes' turn
+# from move to move of a TCP raster), the feed's erosion (`_eroded`) caps each node at the
+# smallest feed speed within the average's reach, and at 1 mm/deg that held a raster's rows
+# 3-5 % below F (long_finishing_program(2, seed=1), trunnion_ac: 140.43 -> 138.67 s); where
+# the rotary axes turn fast while the tip moves little (five_axis_demo's reorientations) the
+# first plan's weight smooths them better (the demo in mode tcp 25.26 s, 25.77 s at 0.01
+# alone), so each segment keeps the faster of the two. Where A / J is long only: where it is
+# short (trunnion_ac_linuxcnc) it gained 0.4 % of the 15-minute program's cycle
+# (1064.5 -> 1059.9 s) for 1.7x the samples verified (9.3 M -> 15.7 M).
+_OTHER_MM_PER_DEG = 0.01
 
 
 def _other_share(
@@ -869,6 +894,8 @@ def _other_share(
     for k in tried:
         seg = segments[k]
         seg.eta, seg.width_max = np.full(len(seg.s), eta), width
+        if light:
+            _swap_length(seg)  # and the other share's averaged length (`_OTHER_MM_PER_DEG`)
         planner._feed_within_average(seg)
         seg.sigma, seg.changed_nodes = None, None  # all of it timed and verified again
     left = pending - set(tried)  # not planned again: verified with the segments that are
@@ -886,9 +913,26 @@ def _other_share(
     for k in slower:
         seg = segments[k]
         seg.x_cap, seg.eta, seg.x, seg.width_max = before[k]
+        if light:
+            _swap_length(seg)
         seg.sigma, seg.changed_nodes = None, None
     (sigma, starts, more, first), _ = _feasible_command(planner, resume=True, pending=left)
     return sigma, starts, rounds + more, first
+
+
+def _swap_length(seg: _Segment) -> None:
+    """The segment's averaged length swapped with the other one (`_Planner.lengths`)."""
+    seg.length_kind = 1 - seg.length_kind
+    seg.feed_u, seg.feed_u_other = seg.feed_u_other, seg.feed_u
+
+
+def _feasible_plan(planner: _Planner, smooth_by_feed: bool, *, provisional: bool) -> _Feasible:
+    """Steps 2–5, and for a program (``smooth_by_feed``) step 6: the feasible command; with
+    ``provisional``, the first plan verified whole only where step 6 keeps it."""
+    feasible, pending = _feasible_command(planner, provisional=provisional)
+    if not smooth_by_feed:
+        return feasible
+    return _other_share(planner, feasible, pending)
 
 
 def _completed(planner: _Planner, feasible: _Feasible, pending: frozenset[int]) -> _Feasible:
@@ -1055,24 +1099,29 @@ def time_pass(
     rounds, first = 0, None
     if scheduling and planner == "optimal":
         del geo, feed
-        provisional = smooth_by_feed  # `_other_share` completes what it keeps
         try:
-            feasible, pending = _feasible_command(plan, provisional=provisional)
+            feasible = _feasible_plan(plan, smooth_by_feed, provisional=smooth_by_feed)
         except InfeasibleScheduleError:
             if not smooth_by_feed:
                 raise
-            # The fine samples' chords can resolve a swing of C by the pole, next to moves of
-            # micrometres, as a kink of the averaged length that no feed passes within the
-            # jerk limits; the trapezoid on their derivatives did not (3 of 1 000 generated
-            # programs, `bench programs`). That length then, as before.
-            plan = _Planner(
-                path, sample(), machine, lim, joint_feed, dt_s, rapid_nodes, True,
-                chunk_samples, chord_length=False,
-            )  # fmt: skip
-            feasible, pending = _feasible_command(plan, provisional=provisional)
+            # A provisional first plan that `_other_share` cannot complete: the first plan
+            # verified whole before the other share is tried (as before the provisional plan),
+            # and if that fails too, the length by the trapezoid rule: the fine samples' chords
+            # can resolve a swing of C by the pole, next to moves of micrometres, as a kink of
+            # the averaged length that no feed passes within the jerk limits; the trapezoid on
+            # their derivatives did not (3 of 1 000 generated programs, `bench programs`).
+            for chord_length in (True, False):
+                plan = _Planner(
+                    path, sample(), machine, lim, joint_feed, dt_s, rapid_nodes, True,
+                    chunk_samples, chord_length=chord_length,
+                )  # fmt: skip
+                try:
+                    feasible = _feasible_plan(plan, True, provisional=False)
+                    break
+                except InfeasibleScheduleError:
+                    if not chord_length:
+                        raise
         del joint_feed, rapid_nodes
-        if smooth_by_feed:
-            feasible = _other_share(plan, feasible, pending)
         sigma, starts, rounds, first = feasible
     else:
         s_t = heuristic_arc_length(
