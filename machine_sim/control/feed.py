@@ -846,9 +846,10 @@ _FULL_WIDTHS = 3
 # 3-5 % below F (long_finishing_program(2, seed=1), trunnion_ac: 140.43 -> 138.67 s); where
 # the rotary axes turn fast while the tip moves little (five_axis_demo's reorientations) the
 # first plan's weight smooths them better (the demo in mode tcp 25.26 s, 25.77 s at 0.01
-# alone), so each segment keeps the faster of the two. Where A / J is long only: where it is
-# short (trunnion_ac_linuxcnc) it gained 0.4 % of the 15-minute program's cycle
-# (1064.5 -> 1059.9 s) for 1.7x the samples verified (9.3 M -> 15.7 M).
+# alone), so each segment keeps the faster of the two (bench programs' 5 054-move G94 raster
+# 229.0 -> 230.9 s: there the second plan at 1 mm/deg was faster). Where A / J is long
+# only: where it is short (trunnion_ac_linuxcnc) it gained 0.4 % of the 15-minute program's
+# cycle (1064.5 -> 1059.9 s) for 1.7x the samples verified (9.3 M -> 15.7 M).
 _OTHER_MM_PER_DEG = 0.01
 
 
