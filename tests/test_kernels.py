@@ -20,7 +20,7 @@ from machine_sim.errors import SurfaceError
 from machine_sim.geometry.surfaces import PAPER_SURFACES, BezierPatch
 from machine_sim.machine.model import load_machine
 from machine_sim.run import build_path, model_path, time_passes
-from machine_sim.scenario import load_scenario
+from machine_sim.scenario import Scenario, load_scenario
 
 ROOT = Path(__file__).parents[1]
 
@@ -281,12 +281,32 @@ def test_a_full_turn_is_refused_by_both_naming_the_index() -> None:
         _dq.dq_log(q, p)
 
 
+# long_finish's 1 321 moves through the plain loops took 31 s of the suite: its first 300 lines
+# (the header, the approach and 290 of the raster's 1 321 moves, six rows) are timed
+# instead, the same program's shape (G93 under TCP, blends within G64 P0.01).
+LONG_FINISH = "programs/long_finish.toml"
+LONG_FINISH_LINES = 300
+
+
+def _first_moves(scenario: Scenario, tmp_path: Path, lines: int) -> Scenario:
+    """``scenario`` with its program cut after ``lines`` lines (and an M30)."""
+    assert scenario.program is not None
+    source = Path(scenario.path).parent / scenario.program.path
+    text = source.read_text().splitlines()[:lines]
+    cut = tmp_path / source.name
+    cut.write_text("\n".join([*text, "M30", ""]))
+    program = scenario.program.model_copy(update={"path": str(cut)})
+    return scenario.model_copy(update={"program": program})
+
+
 @pytest.fixture
-def timed_both_ways(name: str, monkeypatch) -> dict[str, tuple[list, list, object]]:
+def timed_both_ways(name: str, monkeypatch, tmp_path: Path) -> dict[str, tuple[list, list, object]]:
     """The machine scenario ``name``'s feed timing with the compiled phase plane and with the
     plain loops, and its design surface (made for the scenario's own test alone, so that the
     pytest-xdist workers share the scenarios out)."""
     scenario = load_scenario(ROOT / "scenarios" / name)
+    if name == LONG_FINISH:
+        scenario = _first_moves(scenario, tmp_path, LONG_FINISH_LINES)
     ms = scenario.machine
     machine = load_machine(model_path(ms.model, scenario.path), tool_length_mm=ms.tool_length_mm)
     if ms.pole_tolerance_deg is not None:
