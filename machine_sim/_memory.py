@@ -28,8 +28,10 @@ def _trim() -> object | None:
         return None
 
 
-def release_freed(*, collect: bool = True) -> None:
-    """Return the heap's free pages to the system (``collect``: Python's garbage first)."""
+def release_freed(*, collect: bool = False) -> None:
+    """Return the heap's free pages to the system (2.5 ms after a run of the paper's patch;
+    ``collect``: Python's cyclic garbage first, 67 ms there, which the stages' arrays and the
+    reader's objects, freed by their reference counts, do not need)."""
     if collect:
         gc.collect()
     trim = _trim()

@@ -85,6 +85,10 @@ if TYPE_CHECKING:
     from machine_sim.evaluate.recording_stream import RecordingSink
     from machine_sim.split import SplitSettings
 
+# A path of more pieces than this hands its freed heap back between the stages (a short one
+# has little to give back: each trim costs ~3 ms).
+_LONG_PIECES = 4096
+
 # The stages' entry points, re-exported: the pipeline's public surface.
 __all__ = [
     "build_path",
@@ -178,9 +182,7 @@ def run_scenario(
     cutter = _cutter_of(scenario, surface, path)  # a [stock] too fine for memory fails here
     keep_for = _kept_for(scenario, cutter, keep_for)
     check_size(scenario, path, keep_for)
-    release_freed()  # the reader's objects (`machine_sim._memory`)
-    timed = time_passes(scenario, path, machine, dt_s, keep_for=keep_for, mapper=_mapper(split))
-    release_freed()  # the planner's
+    timed = _timed(scenario, path, machine, dt_s, keep_for, split)
     blocks = run_blocks(
         scenario, timed, machine, dt_s, path, lambda where: located(scenario.path, where)
     )
@@ -245,6 +247,25 @@ def run_scenario(
     if split_info is not None:
         report["split"] = split_info
     return dataclasses.replace(result, report=report)
+
+
+def _timed(
+    scenario: Scenario,
+    path: PassPath,
+    machine: Machine,
+    dt_s: float,
+    keep_for: tuple[str, ...],
+    split: SplitSettings | None,
+) -> list[TimedPass]:
+    """`time_passes`; on a long path, the heap's freed pages handed back before (the reader's
+    objects) and after (the planner's), `machine_sim._memory`."""
+    long = path.lines.n * len(path.lines.along) > _LONG_PIECES
+    if long:
+        release_freed()
+    timed = time_passes(scenario, path, machine, dt_s, keep_for=keep_for, mapper=_mapper(split))
+    if long:
+        release_freed()
+    return timed
 
 
 def _scenario_machine(

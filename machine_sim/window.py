@@ -430,7 +430,7 @@ def follow_blocks(
         if not last:
             keep_from = max(_context_start(arcs, end), end - _MAX_BACK_WINDOWS * size)
             buf.drop_before(buf.start + max(keep_from, 0))
-        release_freed(collect=False)  # the window's arrays (`machine_sim._memory`)
+            release_freed()  # the window's arrays (`machine_sim._memory`)
     return n_run
 
 
