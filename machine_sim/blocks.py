@@ -78,25 +78,10 @@ class _PassTake:
         return int(np.count_nonzero(self._cutting(self.tp.sigma[a:b], b - a)))
 
     def peek(self, a: int, b: int) -> dict[str, np.ndarray]:
-        """The tip and the limit ratio of samples [a, b), evaluated over [a, b) alone (with
-        the spline's margin), not over the whole chunks that hold them: what a split run
-        reads to choose its split points (`machine_sim.split`), equal to `__call__`'s to
-        rounding, at a fraction of the cost on a short span."""
-        tp = self.tp
-        command, n = tp.command, tp.n_samples
-        if command.chunk == 0 or n <= command.chunk:
-            out = self(a, b)
-            return {"tip": out["tip"], "limit_ratio": out["limit_ratio"]}
-        tips, ratios = [], []
-        i = a
-        while i < b:
-            _, end = command.chunk_of(n, i)
-            j = min(end, b)
-            window = command.evaluate(tp.sigma, i, j)[0]
-            tips.append(window.tip_mm)
-            ratios.append(window.limit_ratio)
-            i = j
-        return {"tip": np.concatenate(tips), "limit_ratio": np.concatenate(ratios)}
+        """The tip and the limit ratio of samples [a, b), evaluated over that span alone
+        (`TimedPass.span`): what a split run reads to choose its split points."""
+        window = self.tp.span(a, b)
+        return {"tip": window.tip_mm, "limit_ratio": window.limit_ratio}
 
 
 def run_blocks(

@@ -23,7 +23,7 @@ from machine_sim.control.plan_windows import (
     plan_here,
     time_pass_in_windows,
 )
-from machine_sim.control.spilled import SPILL_SAMPLES, SpilledSamples
+from machine_sim.control.spilled import SPILL_SAMPLES, spilled
 from machine_sim.errors import (
     InfeasibleScheduleError,
     UnreachablePoseError,
@@ -155,12 +155,9 @@ def _timer(
 
 def _on_file(tp: TimedPass) -> TimedPass:
     """``tp`` with its σ on file if it is longer than `SPILL_SAMPLES` (read back a window at a
-    time, `control.spilled`); in memory as it was where the file cannot be written (a full
-    or read-only temporary directory: the run needs the memory then, not the file)."""
-    if len(tp.sigma) <= SPILL_SAMPLES:
+    time, `control.spilled`), else as it was."""
+    sigma = np.asarray(tp.sigma)
+    held = spilled(sigma, SPILL_SAMPLES)
+    if held is sigma:
         return tp
-    try:
-        on_file = SpilledSamples(np.asarray(tp.sigma))  # ndarray-like: len, slices, asarray
-    except OSError:
-        return tp
-    return dataclasses.replace(tp, sigma=cast(np.ndarray, on_file))
+    return dataclasses.replace(tp, sigma=cast(np.ndarray, held))  # ndarray-like: len, slices

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from machine_sim import run_timing
+from machine_sim.control import spilled as spilled_module
 from machine_sim.control.spilled import SpilledSamples, spilled
 from machine_sim.run import run_scenario
 from machine_sim.scenario import load_scenario
@@ -63,14 +64,14 @@ def test_a_run_with_its_sigma_on_file_is_the_same_run(monkeypatch, whole_runs) -
     σ in memory, bit for bit (the same values are read)."""
     name = "programs/five_axis_demo_tcp.toml"
     spills: list[int] = []
-    real = run_timing.SpilledSamples
+    real = spilled_module.SpilledSamples
 
     def counted(values: np.ndarray) -> SpilledSamples:
         spills.append(len(values))
         return real(values)
 
     monkeypatch.setattr(run_timing, "SPILL_SAMPLES", 1_000)
-    monkeypatch.setattr(run_timing, "SpilledSamples", counted)
+    monkeypatch.setattr(spilled_module, "SpilledSamples", counted)
     got = run_scenario(load_scenario(ROOT / "scenarios" / name))
     want = whole_runs(name)
     assert spills and min(spills) > 1_000
@@ -96,8 +97,6 @@ def test_a_temporary_directory_that_cannot_be_written_keeps_sigma_in_memory(monk
     pass keeps its σ in memory: the same object, no error (the run needs the memory then)."""
     import errno
     import types
-
-    from machine_sim.control import spilled as spilled_module
 
     def read_only(*args: object, **kwargs: object) -> tuple[int, str]:
         raise OSError(errno.EROFS, "Read-only file system")

@@ -164,12 +164,31 @@ class TimedPass:
             raise ValueError(
                 f"window [{i0}, {i1}) of a pass of {n} samples: expected 0 <= i0 < i1 <= {n}"
             )
+        return self._across_chunks(i0, i1, lambda a, b, i, j: self._chunk(a, b).cut(i, j))
+
+    def span(self, i0: int, i1: int) -> TimedWindow:
+        """`window`'s fields evaluated over ``[i0, i1)`` alone (with the spline's margin), not
+        over the whole chunks that hold it: equal to `window`'s to rounding, at a fraction of
+        its cost on a short span (a split run's choice of its split points reads these)."""
+        n = self.n_samples
+        if self.command.chunk == 0 or n <= self.command.chunk:
+            return self.window(i0, i1)  # one chunk, the pass: evaluated once, held
+        return self._across_chunks(
+            i0, i1, lambda a, b, i, j: self.command.evaluate(self.sigma, i, j)[0]
+        )
+
+    def _across_chunks(
+        self, i0: int, i1: int, piece: Callable[[int, int, int, int], TimedWindow]
+    ) -> TimedWindow:
+        """``piece(a, b, i, j)`` of samples ``[i, j)`` within each chunk ``[a, b)`` that
+        ``[i0, i1)`` meets, joined."""
         parts = []
         i = i0
         while i < i1:
-            a, b = self.command.chunk_of(n, i)
-            parts.append(self._chunk(a, b).cut(i, min(b, i1)))
-            i = b
+            a, b = self.command.chunk_of(self.n_samples, i)
+            j = min(b, i1)
+            parts.append(piece(a, b, i, j))
+            i = j
         return TimedWindow.cat(parts)
 
     def _chunk(self, a: int, b: int) -> TimedWindow:

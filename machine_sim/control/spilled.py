@@ -107,7 +107,12 @@ class SpilledSamples:
 
 
 def spilled(values: np.ndarray, threshold: int = SPILL_SAMPLES) -> np.ndarray | SpilledSamples:
-    """``values`` in a file if longer than ``threshold`` samples, else as they are."""
+    """``values`` in a file if longer than ``threshold`` samples, else as they are; as they
+    are too where the file cannot be written (a full or read-only temporary directory: the
+    run needs the memory then, not the file)."""
     if len(values) <= threshold:
         return values
-    return SpilledSamples(values)
+    try:
+        return SpilledSamples(values)
+    except OSError:
+        return values
