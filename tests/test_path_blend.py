@@ -175,7 +175,13 @@ def _in_blend(path, sigma: np.ndarray) -> np.ndarray:
     blends = path.mode_blends if path.mode_blends is not None else path.blends
     lam = np.ravel(blends.half_width)
     k = np.clip(np.rint(sigma).astype(int), 1, len(lam))
-    return np.abs(sigma - k) < lam[k - 1] + 1e-9
+    inside = np.abs(sigma - k) < lam[k - 1] + 1e-9
+    # A span wider than half a move (`blend_widen`) also covers its neighbours' σ.
+    reach = int(np.ceil(lam.max(initial=0.0) - 0.5))
+    for offset in (o for o in range(-reach, reach + 1) if o):
+        j = np.clip(k + offset, 1, len(lam))
+        inside |= (j == k + offset) & (np.abs(sigma - j) < lam[j - 1] + 1e-9)
+    return inside
 
 
 def _seeded_program(seed: int) -> str:

@@ -67,6 +67,8 @@ from machine_sim.geometry.corner_blend import (
 )
 from machine_sim.machine.kinematics import forward_kinematics, linear_axes_mm
 from machine_sim.machine.model import Machine
+from machine_sim.programs.blend_sum import chart_sum, legs
+from machine_sim.programs.blend_widen import widen
 from machine_sim.programs.interpolate import tool_axis
 
 __all__ = [
@@ -131,16 +133,6 @@ def _sphere_log(k_c: np.ndarray, p: np.ndarray) -> np.ndarray:
     return np.where(small, 1.0, theta / np.where(small, 1.0, sin)) * u
 
 
-def _legs(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """α(w), β(w) of the module docstring: the quintic Bernstein weights of the legs."""
-    # b0 + 0.6 b1 + 0.2 b2 and 0.2 b3 + 0.6 b4 + b5 of the Bernstein basis b_i = C(5, i)
-    # w^i v^(5−i), factored: v³ (v² + 3 w v + 2 w²) and w³ (2 v² + 3 w v + w²), a third of
-    # the operations (the planner's verification evaluates it at every sample in a blend).
-    v = 1.0 - w
-    wv, w2, v2 = w * v, w * w, v * v
-    return v2 * v * (v2 + 3.0 * wv + 2.0 * w2), w2 * w * (2.0 * v2 + 3.0 * wv + w2)
-
-
 def _pose(
     machine: Machine, chart: np.ndarray, x: np.ndarray, k_c: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -173,6 +165,12 @@ def _pose(
     return tip.reshape(*shape, 3), axis.reshape(*shape, 3), q.reshape(*shape, 5)
 
 
+def _tcp_pose(machine: Machine, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tip and tool axis of tcp chart coordinates ``x`` (…, 6)."""
+    tip, axis, _ = _pose(machine, np.asarray(_TCP), x, np.zeros(3))
+    return tip, axis
+
+
 class _Corners(NamedTuple):
     """The corners searched, flat ``(K, …)``: chart, the corner in it and the legs'
     velocities per σ ``(K, 6)``, the vector chart's base ``(K, 3)``, the programmed corner's
@@ -191,7 +189,7 @@ class _Corners(NamedTuple):
 
     def blend(self, lam: np.ndarray, w: np.ndarray) -> np.ndarray:
         """Chart coordinates ``(S, K, 6)`` of the blends at ``w`` ``(S, K)``."""
-        alpha, beta = _legs(w)
+        alpha, beta = legs(w)
         return self.x + lam[..., None] * (-alpha[..., None] * self.a + beta[..., None] * self.b)
 
     def unblended(self, lam: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -247,13 +245,7 @@ class ModeBlends:
     def evaluate(self, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The rows of ``sigma`` (N,) inside a blend and their tip, tool axis and axis values
         (NaN in the vector chart)."""
-        k = np.clip(np.rint(sigma).astype(np.int64), 1, self.n_moves - 1)
-        lam = self.half_width[k - 1]
-        rows = np.flatnonzero(np.abs(sigma - k) < lam)
-        c, lam = k[rows] - 1, lam[rows]
-        w = (sigma[rows] - k[rows] + lam) / (2.0 * lam)
-        alpha, beta = _legs(w)
-        x = self.x[c] + lam[:, None] * (-alpha[:, None] * self.a[c] + beta[:, None] * self.b[c])
+        rows, x, c = chart_sum(sigma, self.half_width, self.x, self.a, self.b)
         return (rows, *_pose(self.machine, self.chart[c], x, self.k_c[c]))
 
     def _resolvable(self, per_piece: int) -> np.ndarray:
@@ -399,6 +391,22 @@ def blend_mode_corners(
     half_width[blend], tip_dev[blend] = lam, np.where(lam > 0.0, tips, 0.0)
     axis_dev[blend] = np.where(lam > 0.0, np.degrees(axis_rad), 0.0)
     reason[blend & (half_width <= 0.0)] = "narrow"
+    tcp = blend & (chart == _TCP)
+    if tcp.any():
+        tolerance = np.zeros(len(k))
+        tolerance[blend] = tip_tolerance_mm[blend]
+        half_width, shared, near, axis_shared = widen(
+            half_width,
+            tcp,
+            tolerance,
+            x,
+            a,
+            b,
+            tip_mm,
+            AXIS_MARGIN * np.radians(axis_tolerance_deg),
+            functools.partial(_tcp_pose, machine),
+        )
+        tip_dev[shared], axis_dev[shared] = near[shared], np.degrees(axis_shared[shared])
     return ModeBlends(
         machine, half_width, chart, x, a, b, tool_axis[1:-1], tip_dev, axis_dev, reason
     )

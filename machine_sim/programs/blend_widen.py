@@ -1,0 +1,195 @@
+"""Blends wider than half a move, in mode tcp: a corner's blend spread over its neighbours.
+
+Why. On a CAM program of short moves (a finishing raster of 0.2-1 mm moves along a curved
+part, the tool axis turning move by move) nearly every corner turns by less than its
+tolerance allows, so mode_blend's search stops at λ = ½: each move is half in one blend and
+half in the next, and each corner's change of direction and of the rotary axes' rates is
+made within one move. The path's acceleration is then concentrated at the corners and its
+jerk, for a change δ of a rate per unit σ over a span 2λ, grows as δ / λ² (× σ̇³): on the
+raster, C's jerk at the feed is several times its limit, and the planner slows the tip to a
+half or less of F where the axes use a tenth of their acceleration. Real controllers smooth
+such programs over several moves (LinuxCNC's G64 P with naive CAM, Fanuc's AI contour
+control, Siemens' COMPCAD, Heidenhain's TOLERANCE cycle); here each such corner's span may
+grow to `WIDE_HALF_WIDTH_MAX` moves, and the spans overlap (`blend_sum`: the blended path is
+the polyline plus each corner's smooth ramp, C² whatever the overlap).
+
+Which corners widen: blended in the tcp chart at λ = ½ (the cap, not a tolerance, stopped
+them). A span may overlap only blends of the same chart and the same tolerance P; it never
+reaches past the pass's ends, a corner that keeps its stop, or into a blend it may not
+overlap (their λ are kept, and λ_i + λ_j ≤ |i − j| for such a pair).
+
+The tolerances, measured on the summed path on a grid over each overlapping span (a corner
+whose span meets no other keeps mode_blend's measure):
+
+* the tip's nearest approach to the programmed corner ≤ P (mode_blend's G64 P), on the grid
+  within half a move of it (an upper bound on the nearest, as mode_blend's search);
+* the tip's distance to the programmed polyline (the moves within reach) ≤ `TIP_MARGIN` P at
+  every grid point (the margin for what falls between them);
+* the tool axis within the angle of the unblended path's at the same σ (`AXIS_MARGIN` of it,
+  as mode_blend).
+
+A corner over any of them narrows, with every wider span that overlaps its own, by
+`_SHRINK`, never below its λ of mode_blend's search, until none is over; a corner whose span
+then meets no other is back to mode_blend's blend, which its search accepted.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from machine_sim.programs.blend_sum import chart_sum
+
+__all__ = ["TIP_MARGIN", "WIDE_HALF_WIDTH_MAX", "widen"]
+
+WIDE_HALF_WIDTH_MAX = 1.5
+"""The widest blend, in moves either side of its corner: a rate's change is spread over three
+moves, its jerk a ninth of that at λ = ½."""
+TIP_MARGIN = 0.98
+_SHRINK = 0.7
+_GRID = 65  # points on a span, its ends excluded
+_NEAR = 0.5  # the corner's nearest approach is looked for within this of it (moves)
+_ROUNDS = 40
+_PAIR_REACH = int(np.ceil(2.0 * WIDE_HALF_WIDTH_MAX))  # corners this far apart never meet
+
+Pose = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+"""Tip and tool axis ``(…, 3)`` of tcp chart coordinates ``(…, 6)``."""
+
+
+def _segment_distance(p: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+    """Distance from points ``p`` (…, 3) to the segments ``p0``-``p1`` (…, 3)."""
+    d = p1 - p0
+    t = np.sum((p - p0) * d, axis=-1) / np.maximum(np.sum(d * d, axis=-1), 1e-300)
+    return np.linalg.norm(p - (p0 + np.clip(t, 0.0, 1.0)[..., None] * d), axis=-1)
+
+
+def _caps(lam: np.ndarray, wide: np.ndarray, compatible: Callable[[int], np.ndarray]) -> np.ndarray:
+    """The widest λ each corner ``wide`` may take (module docstring), the others' ``lam``."""
+    n = len(lam)
+    point = np.arange(1, n + 1)
+    cap = np.where(wide, np.minimum(WIDE_HALF_WIDTH_MAX, np.minimum(point, n + 1 - point)), lam)
+    for d in range(1, _PAIR_REACH):
+        i, j = np.arange(n - d), np.arange(d, n)
+        apart = ~compatible(d)
+        for me, other in ((i, j), (j, i)):
+            # A pair that may not overlap: against a fixed λ, what it leaves; both wide, half.
+            room = np.where(wide[other], 0.5 * d, d - lam[other])
+            limit = np.where(apart & wide[me], room, np.inf)
+            np.minimum.at(cap, me, limit)
+    return np.maximum(cap, lam)
+
+
+def _overlapping(lam: np.ndarray, compatible: Callable[[int], np.ndarray]) -> np.ndarray:
+    """Which corners' spans meet another's."""
+    hit = np.zeros(len(lam), dtype=bool)
+    for d in range(1, _PAIR_REACH):
+        meet = compatible(d) & (lam[:-d] + lam[d:] > d)
+        hit[:-d] |= meet
+        hit[d:] |= meet
+    return hit
+
+
+def _measured(
+    corners: np.ndarray,
+    lam: np.ndarray,
+    x: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    tip_mm: np.ndarray,
+    pose: Pose,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """At ``corners`` (array indices): the tip's nearest approach to the corner (mm), its
+    largest distance to the programmed polyline (mm) and the tool axis's largest angle from
+    the unblended path's at the same σ (rad), on `_GRID` points of each span."""
+    g = np.linspace(-1.0, 1.0, _GRID + 2)[1:-1]
+    k = corners + 1
+    s = lam[corners, None] * g  # (n, G)
+    sigma = (k[:, None] + s).ravel()
+    rows, xs, _ = chart_sum(sigma, lam, x, a, b)
+    assert len(rows) == len(sigma)  # every point is inside its own corner's span
+    tip, axis = pose(xs.reshape(len(k), _GRID, 6))
+    # The unblended path at the same σ: each point on its move's polyline.
+    n_moves = len(lam) + 1
+    m = np.clip(np.floor(sigma).astype(np.int64), 0, n_moves - 1)
+    x_plain = _polyline(sigma, m, lam, x, a, b)
+    axis_plain = pose(x_plain.reshape(len(k), _GRID, 6))[1]
+    near = np.where(np.abs(s) <= _NEAR, np.linalg.norm(tip - tip_mm[k][:, None], axis=-1), np.inf)
+    cos = np.clip(np.sum(axis * axis_plain, axis=-1), -1.0, 1.0)
+    reach = int(np.ceil(WIDE_HALF_WIDTH_MAX)) + 1
+    gap = np.full(tip.shape[:2], np.inf)
+    for offset in range(-reach, reach):
+        seg = np.clip(k + offset, 0, n_moves - 1)
+        ends = tip_mm[seg][:, None], tip_mm[seg + 1][:, None]
+        gap = np.minimum(gap, _segment_distance(tip, *ends))
+    return near.min(axis=1), gap.max(axis=1), np.arccos(cos).max(axis=1)
+
+
+def _polyline(
+    sigma: np.ndarray, m: np.ndarray, lam: np.ndarray, x: np.ndarray, a: np.ndarray, b: np.ndarray
+) -> np.ndarray:
+    """Chart coordinates of the unblended path at ``sigma`` in moves ``m`` with a blended end
+    (`blend_sum`)."""
+    n = len(lam)
+    end = np.minimum(m, n - 1)
+    by_end = (m <= n - 1) & (lam[end] > 0.0)
+    start = np.maximum(m - 1, 0)
+    p0 = np.where(by_end[:, None], x[end] - a[end], x[start])
+    p1 = np.where(by_end[:, None], x[end], x[start] + b[start])
+    return p0 + (sigma - m)[:, None] * (p1 - p0)
+
+
+def widen(
+    half_width: np.ndarray,
+    tcp: np.ndarray,
+    tolerance_mm: np.ndarray,
+    x: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    tip_mm: np.ndarray,
+    axis_tolerance_rad: float,
+    pose: Pose,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """λ of the ``M − 1`` corners with tcp blends widened (module docstring), from mode_blend's
+    ``half_width``; ``tcp`` the corners blended in the tcp chart, ``tolerance_mm`` their P,
+    ``tip_mm`` the programmed points ``(M + 1, 3)``. Also which corners' spans overlap another
+    and, for those, the tip's nearest approach (mm) and the axis's largest angle (rad)."""
+    lam0 = np.asarray(half_width, dtype=float)
+    blended = tcp & (lam0 > 0.0)
+    tol = np.where(blended, tolerance_mm, np.nan)
+
+    def compatible(d: int) -> np.ndarray:
+        return blended[:-d] & blended[d:] & (tol[:-d] == tol[d:])
+
+    wide = blended & (lam0 >= 0.5)
+    lam = _caps(lam0, wide, compatible)
+    near = np.zeros(len(lam))
+    axis = np.zeros(len(lam))
+    check = _overlapping(lam, compatible)
+    for round_ in range(_ROUNDS):
+        todo = np.flatnonzero(check & _overlapping(lam, compatible))
+        if not len(todo):
+            break
+        n_tip, gap, ang = _measured(todo, lam, x, a, b, tip_mm, pose)
+        near[todo], axis[todo] = n_tip, ang
+        p = tol[todo]
+        over = todo[(n_tip > p) | (gap > TIP_MARGIN * p) | (ang > axis_tolerance_rad)]
+        if not len(over):
+            break
+        # Narrow each corner over, and every span meeting its own (never below λ₀).
+        hit = np.zeros(len(lam), dtype=bool)
+        hit[over] = True
+        narrow = hit.copy()
+        for d in range(1, _PAIR_REACH):
+            meet = compatible(d) & (lam[:-d] + lam[d:] > d)
+            narrow[d:] |= meet & hit[:-d]
+            narrow[:-d] |= meet & hit[d:]
+        last = round_ == _ROUNDS - 1
+        lam = np.where(narrow, lam0 if last else np.maximum(lam0, _SHRINK * lam), lam)
+        # Measure again what changed and the spans that meet it.
+        check = narrow.copy()
+        for d in range(1, _PAIR_REACH):
+            check[:-d] |= narrow[d:]
+            check[d:] |= narrow[:-d]
+    shared = _overlapping(lam, compatible)
+    return lam, shared, near, axis
