@@ -15,9 +15,9 @@ on its own, so the blended path is
     x(σ) = polyline(σ) + Σ_k c_k(σ),  c_k = λ_k (−α a_k + β b_k) − s (a_k if s < 0 else b_k),
 
 which is zero outside [k − λ_k, k + λ_k] and C² everywhere, whether or not the spans overlap
-(a blend wider than half a move, λ > ½). Where one span alone covers σ and it is that of the
-nearest corner, the value is mode_blend's own expression, bit for bit; where several do, or
-only a farther corner's, the polyline of σ's move plus every covering span's ``c_k``.
+(a blend wider than half a move, λ > ½). Where no span is wider than half a move, the value
+is mode_blend's own expression of the nearest corner's blend, bit for bit; otherwise the
+polyline of σ's move plus every covering span's ``c_k``.
 
 The sum holds in a chart whose coordinates do not depend on the corner (q, tcp); the vector
 chart's base is each corner's own tool axis, so its blends never overlap
@@ -29,6 +29,7 @@ blended end, whose ``x``, ``a``, ``b`` give the move's polyline.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 __all__ = ["chart_sum", "legs"]
 
@@ -44,17 +45,29 @@ def legs(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return v2 * v * (v2 + 3.0 * wv + 2.0 * w2), w2 * w * (2.0 * v2 + 3.0 * wv + w2)
 
 
-def _own(x: np.ndarray, a: np.ndarray, b: np.ndarray, lam: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """``x_k + λ (−α a + β b)``: a blend's chart value at ``s = σ − k`` inside its span."""
-    alpha, beta = legs((s + lam) / (2.0 * lam))
-    return x + lam[:, None] * (-alpha[:, None] * a + beta[:, None] * b)
-
-
-def _ramp(a: np.ndarray, b: np.ndarray, lam: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """``c_k``: what corner k's blend adds to the polyline at ``s = σ − k`` in its span."""
-    alpha, beta = legs((s + lam) / (2.0 * lam))
-    leg = np.where((s < 0.0)[:, None], a, b)
-    return lam[:, None] * (-alpha[:, None] * a + beta[:, None] * b) - s[:, None] * leg
+@njit(cache=True, nogil=True)
+def _own(
+    sigma: np.ndarray,
+    k: np.ndarray,
+    half_width: np.ndarray,
+    x: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+) -> np.ndarray:
+    """``x_k + λ (−α a + β b)``: each σ's value in the span of its nearest corner ``k``
+    (mode_blend's expression, its operations in numpy's order: the same values bit for bit)."""
+    out = np.empty((len(sigma), 6))
+    for i in range(len(sigma)):
+        c = k[i] - 1
+        lam = half_width[c]
+        w = (sigma[i] - k[i] + lam) / (2.0 * lam)
+        v = 1.0 - w
+        wv, w2, v2 = w * v, w * w, v * v
+        alpha = v2 * v * (v2 + 3.0 * wv + 2.0 * w2)
+        beta = w2 * w * (2.0 * v2 + 3.0 * wv + w2)
+        for d in range(6):
+            out[i, d] = x[c, d] + lam * (-alpha * a[c, d] + beta * b[c, d])
+    return out
 
 
 def chart_sum(
@@ -71,40 +84,58 @@ def chart_sum(
     if reach == 0:  # no span is wider than half a move: the nearest corner's alone
         rows = np.flatnonzero(own)
         c = k[rows] - 1
-        lam = half_width[c]
-        return rows, _own(x[c], a[c], b[c], lam, sigma[rows] - k[rows]), c
-    count = own.astype(np.int64)
-    corner = np.where(own, k - 1, -1)
-    covering = []
-    for offset in (o for o in range(-reach, reach + 1) if o):
-        j = np.clip(k + offset, 1, n_moves - 1)
-        hit = (k + offset == j) & (np.abs(sigma - j) < half_width[j - 1])
-        if hit.any():
-            covering.append((j, hit))
-            count += hit
-            corner = np.where(hit & (corner < 0), j - 1, corner)
-    rows = np.flatnonzero(count > 0)
-    out = np.empty((len(rows), 6))
-    alone = own[rows] & (count[rows] == 1)
-    r = rows[alone]
-    c = k[r] - 1
-    out[alone] = _own(x[c], a[c], b[c], half_width[c], sigma[r] - k[r])
-    if alone.all():
-        return rows, out, corner[rows]
-    shared = rows[~alone]
-    sig = sigma[shared]
-    # The polyline of σ's move m from a blended end: point m + 1 (corner m) or point m.
-    m = np.clip(np.floor(sig).astype(np.int64), 0, n_moves - 1)
-    end = np.minimum(m, n_moves - 2)
-    by_end = (m <= n_moves - 2) & (half_width[end] > 0.0)
-    start = np.maximum(m - 1, 0)
-    p0 = np.where(by_end[:, None], x[end] - a[end], x[start])
-    p1 = np.where(by_end[:, None], x[end], x[start] + b[start])
-    value = p0 + (sig - m)[:, None] * (p1 - p0)
-    for j, hit in [(k, own), *covering]:
-        mine = hit[shared]
-        if mine.any():
-            cj = j[shared[mine]] - 1
-            value[mine] += _ramp(a[cj], b[cj], half_width[cj], sig[mine] - cj - 1)
-    out[~alone] = value
-    return rows, out, corner[rows]
+        return rows, _own(sigma[rows], k[rows], half_width, x, a, b), c
+    inside, value, corner = _summed(sigma, k, half_width, x, a, b, reach)
+    rows = np.flatnonzero(inside)
+    return rows, value[rows], corner[rows]
+
+
+@njit(cache=True, nogil=True)
+def _summed(
+    sigma: np.ndarray,
+    k: np.ndarray,
+    half_width: np.ndarray,
+    x: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    reach: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`chart_sum` where spans overlap, row by row: whether each σ is inside a span, its
+    value (the polyline of its move plus every covering span's ``c_k``) and the first corner
+    covering it."""
+    n, n_moves = len(sigma), len(half_width) + 1
+    inside = np.zeros(n, dtype=np.bool_)
+    value = np.zeros((n, 6))
+    corner = np.full(n, -1, dtype=np.int64)
+    for i in range(n):
+        sig = sigma[i]
+        for offset in range(-reach, reach + 1):
+            j = k[i] + offset
+            if j < 1 or j > n_moves - 1:
+                continue
+            lam = half_width[j - 1]
+            s = sig - j
+            if not abs(s) < lam:
+                continue
+            if corner[i] < 0:
+                corner[i] = j - 1
+                inside[i] = True
+                # The polyline of σ's move m from a blended end: point m + 1 or point m.
+                m = min(max(int(np.floor(sig)), 0), n_moves - 1)
+                if m <= n_moves - 2 and half_width[m] > 0.0:
+                    for d in range(6):
+                        value[i, d] = x[m, d] + (sig - m - 1.0) * a[m, d]
+                else:
+                    for d in range(6):
+                        value[i, d] = x[m - 1, d] + (sig - m) * b[m - 1, d]
+            # c_k = λ (−α a + β b) − s (a if s < 0 else b), as weights of a and b.
+            w = (s + lam) / (2.0 * lam)
+            v = 1.0 - w
+            wv, w2, v2 = w * v, w * w, v * v
+            alpha = v2 * v * (v2 + 3.0 * wv + 2.0 * w2)
+            beta = w2 * w * (2.0 * v2 + 3.0 * wv + w2)
+            weight_a = -lam * alpha - min(s, 0.0)
+            weight_b = lam * beta - max(s, 0.0)
+            for d in range(6):
+                value[i, d] += weight_a * a[j - 1, d] + weight_b * b[j - 1, d]
+    return inside, value, corner

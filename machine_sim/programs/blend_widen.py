@@ -48,8 +48,12 @@ WIDE_HALF_WIDTH_MAX = 1.5
 moves, its jerk a ninth of that at λ = ½."""
 TIP_MARGIN = 0.98
 _SHRINK = 0.7
-_GRID = 65  # points on a span, its ends excluded
+_GRID = 33  # points on a span, its ends excluded (as mode_blend's search, `W_SAMPLES`)
+# Corners measured at a time: ~10 kB of temporaries a corner, so a block bounds them (40 MB)
+# whatever the program's length; each corner's measure is its own.
+_BLOCK = 4096
 _NEAR = 0.5  # the corner's nearest approach is looked for within this of it (moves)
+_FINE = 17  # points between the nearest grid point's neighbours
 _ROUNDS = 40
 _PAIR_REACH = int(np.ceil(2.0 * WIDE_HALF_WIDTH_MAX))  # corners this far apart never meet
 
@@ -99,6 +103,24 @@ def _measured(
     tip_mm: np.ndarray,
     pose: Pose,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`_measured_block` a block of `_BLOCK` corners at a time."""
+    parts = [
+        _measured_block(corners[i : i + _BLOCK], lam, x, a, b, tip_mm, pose)
+        for i in range(0, len(corners), _BLOCK)
+    ]
+    near, gap, axis = (np.concatenate(v) for v in zip(*parts, strict=True))
+    return near, gap, axis
+
+
+def _measured_block(
+    corners: np.ndarray,
+    lam: np.ndarray,
+    x: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    tip_mm: np.ndarray,
+    pose: Pose,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """At ``corners`` (array indices): the tip's nearest approach to the corner (mm), its
     largest distance to the programmed polyline (mm) and the tool axis's largest angle from
     the unblended path's at the same σ (rad), on `_GRID` points of each span."""
@@ -114,15 +136,44 @@ def _measured(
     m = np.clip(np.floor(sigma).astype(np.int64), 0, n_moves - 1)
     x_plain = _polyline(sigma, m, lam, x, a, b)
     axis_plain = pose(x_plain.reshape(len(k), _GRID, 6))[1]
-    near = np.where(np.abs(s) <= _NEAR, np.linalg.norm(tip - tip_mm[k][:, None], axis=-1), np.inf)
+    near = _nearest(k, s, tip, lam, x, a, b, tip_mm[k], pose)
     cos = np.clip(np.sum(axis * axis_plain, axis=-1), -1.0, 1.0)
-    reach = int(np.ceil(WIDE_HALF_WIDTH_MAX)) + 1
+    # The moves a span reaches: k − ⌈λ⌉ … k + ⌈λ⌉ − 1.
+    reach = int(np.ceil(WIDE_HALF_WIDTH_MAX))
     gap = np.full(tip.shape[:2], np.inf)
     for offset in range(-reach, reach):
         seg = np.clip(k + offset, 0, n_moves - 1)
         ends = tip_mm[seg][:, None], tip_mm[seg + 1][:, None]
         gap = np.minimum(gap, _segment_distance(tip, *ends))
-    return near.min(axis=1), gap.max(axis=1), np.arccos(cos).max(axis=1)
+    return near, gap.max(axis=1), np.arccos(cos).max(axis=1)
+
+
+def _nearest(
+    k: np.ndarray,
+    s: np.ndarray,
+    tip: np.ndarray,
+    lam: np.ndarray,
+    x: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    corner_mm: np.ndarray,
+    pose: Pose,
+) -> np.ndarray:
+    """The tip's nearest approach (mm) to each corner ``corner_mm`` (n, 3) of points ``k``:
+    the grid point ``s`` (n, G) within `_NEAR` nearest to it, then the chords of `_FINE`
+    points between its grid neighbours (the span's curve is within its sagitta of them, under
+    0.2 µm at the grid's spacing and a 0.02 mm radius)."""
+    far = np.linalg.norm(tip - corner_mm[:, None], axis=-1)
+    i = np.argmin(np.where(np.abs(s) <= _NEAR, far, np.inf), axis=1)
+    rows = np.arange(len(k))
+    lo = s[rows, np.maximum(i - 1, 0)]
+    hi = s[rows, np.minimum(i + 1, s.shape[1] - 1)]
+    u = np.linspace(0.0, 1.0, _FINE)
+    fine = lo[:, None] + u * (hi - lo)[:, None]
+    _, xs, _ = chart_sum((k[:, None] + fine).ravel(), lam, x, a, b)
+    pts = pose(xs.reshape(len(k), _FINE, 6))[0]
+    chords = _segment_distance(corner_mm[:, None], pts[:, :-1], pts[:, 1:])
+    return chords.min(axis=1)
 
 
 def _polyline(

@@ -166,9 +166,11 @@ def _pose(
 
 
 def _tcp_pose(machine: Machine, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Tip and tool axis of tcp chart coordinates ``x`` (…, 6)."""
-    tip, axis, _ = _pose(machine, np.asarray(_TCP), x, np.zeros(3))
-    return tip, axis
+    """Tip and tool axis of tcp chart coordinates ``x`` (…, 6): `_pose`'s, without solving
+    for X, Y, Z (the tool axis turns with A and C alone)."""
+    q = np.zeros((*x.shape[:-1], 5))
+    q[..., 3:5] = x[..., 3:5]
+    return x[..., :3], tool_axis(machine, q)
 
 
 class _Corners(NamedTuple):
