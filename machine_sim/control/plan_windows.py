@@ -232,6 +232,12 @@ class _Joiner:
         ease = x**4 * (35.0 - 84.0 * x + 70.0 * x**2 - 20.0 * x**3)
         first = max(j - 3, 0)
         spline = CubicSpline(grid[first : own + 4], nxt.sigma[first : own + 4])
+        # τ on the spline itself, not the chord between samples: where σ̈ is large (a speed
+        # that changes move by move) the chord's τ is off by ~σ̈ dt² / 8 in σ, a step at the
+        # join that a rotary axis turning fast per σ takes as a jerk far over its limit.
+        for _ in range(3):
+            tau -= float((spline(tau) - s_join) / spline(tau, 1))
+        phi = tau - j
         head = spline(j + k + phi * (1.0 - ease))
         increasing = head[0] > s_join and head[-1] < nxt.sigma[own]
         if not increasing or np.any(np.diff(head) <= 0.0):

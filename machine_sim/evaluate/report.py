@@ -111,6 +111,11 @@ def _corner_blend_line(blends: dict[str, Any]) -> str:
             f"axis {blends['axis_deviation_max_deg']:.3f} deg, the narrowest blend "
             f"{blends['half_width_min']:.3f} of a piece each side"
         )
+        if blends.get("wider_than_half_a_move"):
+            line += (
+                f", {blends['wider_than_half_a_move']} wider than half a move (up to "
+                f"{blends['half_width_max']:.2f})"
+            )
     kept = blends.get("kept")
     if kept is not None:
         why = ", ".join(f"{reason} {n}" for reason, n in kept.items())
