@@ -25,6 +25,7 @@ from machine_sim.machine.model import load_machine
 from machine_sim.programs import blend_widen
 from machine_sim.programs.blend_sum import chart_sum
 from machine_sim.programs.generate import finishing_program
+from machine_sim.programs.standard import long_finishing_program
 
 
 def _ramp(s: np.ndarray, lam: float) -> np.ndarray:
@@ -101,17 +102,19 @@ def machine():
     return load_machine()
 
 
+@pytest.mark.parametrize("mode", ["tcp", "axis"])
 def test_a_finishing_raster_widens_its_blends_within_the_tolerance(
-    machine, tmp_path, monkeypatch
+    mode, machine, tmp_path, monkeypatch
 ) -> None:
-    """finishing_program(300, seed=5), mode tcp, G64 P0.01: most corners blend over more than
+    """finishing_program(300, seed=5), modes tcp and axis (its moves TCP off then: the tip
+    follows the axes' straight lines), G64 P0.01: most corners blend over more than
     half a move with overlapping spans; the commanded tip within P + 1 µm of the programmed
     path and of each corner, the tool axis within 0.5°, every joint within its limits; the
     cycle at least 5 % under that with every blend held to half a move (22.44 s against
     24.48 s on 400 moves when written)."""
     program = tmp_path / "finishing.ngc"
     program.write_text(finishing_program(300, seed=5), encoding="utf-8")
-    path, tp = _timed(_scenario("tcp", program), machine)
+    path, tp = _timed(_scenario(mode, program), machine)
     lam = path.mode_blends.half_width
     assert np.mean(lam > 0.5) > 0.5
     assert np.sum(lam[:-1] + lam[1:] > 1.0) > 100
@@ -124,6 +127,26 @@ def test_a_finishing_raster_widens_its_blends_within_the_tolerance(
     assert max(gaps) <= 0.01 + TIP_SLACK_MM
     assert _fd_ratio(path.poses.machine, tp.q) <= 1.0 + LIMIT_RTOL
     monkeypatch.setattr(blend_widen, "WIDE_HALF_WIDTH_MAX", 0.5)
-    narrow_path, narrow = _timed(_scenario("tcp", program), machine)
+    narrow_path, narrow = _timed(_scenario(mode, program), machine)
     assert narrow_path.mode_blends.half_width.max() <= 0.5
     assert tp.cycle_time_s < 0.95 * narrow.cycle_time_s
+
+
+@pytest.mark.parametrize(("kind", "seed"), [("flat", 1), ("tilted", 2), ("wavy", 1)])
+def test_seeded_parts_blend_wide_within_the_tolerance(kind, seed, machine, tmp_path) -> None:
+    """Zigzag rasters over seeded random parts (`long_finishing_program`, 0.3 min, G93, TCP,
+    P0.01; on the wavy part the tool axis passes near the pole, C turning fast): most spans
+    wider than half a move, and the commanded path within P + 1 µm of the programmed one and
+    of each corner, the axis within 0.5°, every joint within its limits."""
+    program = tmp_path / f"{kind}.ngc"
+    program.write_text(long_finishing_program(0.3, seed=seed, kind=kind), encoding="utf-8")
+    path, tp = _timed(_scenario("tcp", program), machine)
+    assert np.mean(path.mode_blends.half_width > 0.5) > 0.5
+    tip_dev, axis_dev, sigma = _deviations(path, tp, path.poses.machine)
+    assert tip_dev.max() <= 0.01 + TIP_SLACK_MM
+    assert axis_dev.max() <= AXIS_DEG
+    tip = forward_kinematics(path.poses.machine, tp.q)[0]
+    blended = np.flatnonzero(path.corner_reason == "")
+    gaps = [_gap(tip[np.abs(sigma - c - 1) < 0.5], path.poses.tip_mm[c + 1]) for c in blended]
+    assert max(gaps) <= 0.01 + TIP_SLACK_MM
+    assert _fd_ratio(path.poses.machine, tp.q) <= 1.0 + LIMIT_RTOL

@@ -21,7 +21,7 @@ polyline of σ's move plus every covering span's ``c_k``.
 
 The sum holds in a chart whose coordinates do not depend on the corner (q, tcp); the vector
 chart's base is each corner's own tool axis, so its blends never overlap
-(`machine_sim.programs.blend_widen` widens only tcp blends). A span never crosses a corner
+(`machine_sim.programs.blend_widen` widens only tcp and q blends). A span never crosses a corner
 that keeps its stop (λ = 0) or a blend it may not overlap, so a move inside a span has a
 blended end, whose ``x``, ``a``, ``b`` give the move's polyline.
 """

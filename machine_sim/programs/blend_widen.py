@@ -1,4 +1,5 @@
-"""Blends wider than half a move, in mode tcp: a corner's blend spread over its neighbours.
+"""Blends wider than half a move (modes tcp and axis): a corner's blend spread over its
+neighbours.
 
 Why. On a CAM program of short moves (a finishing raster of 0.2-1 mm moves along a curved
 part, the tool axis turning move by move) nearly every corner turns by less than its
@@ -13,8 +14,9 @@ control, Siemens' COMPCAD, Heidenhain's TOLERANCE cycle); here each such corner'
 grow to `WIDE_HALF_WIDTH_MAX` moves, and the spans overlap (`blend_sum`: the blended path is
 the polyline plus each corner's smooth ramp, C² whatever the overlap).
 
-Which corners widen: blended in the tcp chart at λ = ½ (the cap, not a tolerance, stopped
-them). A span may overlap only blends of the same chart and the same tolerance P; it never
+Which corners widen: blended in the tcp or q chart at λ = ½ (the cap, not a tolerance,
+stopped them); the vector chart's base is each corner's own tool axis, so its ramps do not
+add. A span may overlap only blends of the same chart and the same tolerance P; it never
 reaches past the pass's ends, a corner that keeps its stop, or into a blend it may not
 overlap (their λ are kept, and λ_i + λ_j ≤ |i − j| for such a pair).
 
@@ -23,8 +25,9 @@ whose span meets no other keeps mode_blend's measure):
 
 * the tip's nearest approach to the programmed corner ≤ P (mode_blend's G64 P), on the grid
   within half a move of it (an upper bound on the nearest, as mode_blend's search);
-* the tip's distance to the programmed polyline (the moves within reach) ≤ `TIP_MARGIN` P at
-  every grid point (the margin for what falls between them);
+* the tip's distance to the programmed path (the moves within reach: the polyline in mode
+  tcp, `REFERENCE_CHORDS` chords a move in mode axis, where the tip follows the axes' lines)
+  ≤ `TIP_MARGIN` P at every grid point (the margin for what falls between them);
 * the tool axis within the angle of the unblended path's at the same σ (`AXIS_MARGIN` of it,
   as mode_blend).
 
@@ -36,12 +39,13 @@ then meets no other is back to mode_blend's blend, which its search accepted.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
 from machine_sim.programs.blend_sum import chart_sum
 
-__all__ = ["TIP_MARGIN", "WIDE_HALF_WIDTH_MAX", "widen"]
+__all__ = ["REFERENCE_CHORDS", "TIP_MARGIN", "WIDE_HALF_WIDTH_MAX", "Chart", "widen"]
 
 WIDE_HALF_WIDTH_MAX = 1.5
 """The widest blend, in moves either side of its corner: a rate's change is spread over three
@@ -58,7 +62,8 @@ _ROUNDS = 40
 _PAIR_REACH = int(np.ceil(2.0 * WIDE_HALF_WIDTH_MAX))  # corners this far apart never meet
 
 Pose = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
-"""Tip and tool axis ``(…, 3)`` of tcp chart coordinates ``(…, 6)``."""
+"""Tip and tool axis ``(…, 3)`` of chart coordinates ``(…, 6)``."""
+REFERENCE_CHORDS = 16  # chords a move of the tip path where it is not straight in the chart (axis)
 
 
 def _segment_distance(p: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
@@ -100,12 +105,12 @@ def _measured(
     x: np.ndarray,
     a: np.ndarray,
     b: np.ndarray,
-    tip_mm: np.ndarray,
+    chart: Chart,
     pose: Pose,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """`_measured_block` a block of `_BLOCK` corners at a time."""
     parts = [
-        _measured_block(corners[i : i + _BLOCK], lam, x, a, b, tip_mm, pose)
+        _measured_block(corners[i : i + _BLOCK], lam, x, a, b, chart, pose)
         for i in range(0, len(corners), _BLOCK)
     ]
     near, gap, axis = (np.concatenate(v) for v in zip(*parts, strict=True))
@@ -118,7 +123,7 @@ def _measured_block(
     x: np.ndarray,
     a: np.ndarray,
     b: np.ndarray,
-    tip_mm: np.ndarray,
+    chart: Chart,
     pose: Pose,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """At ``corners`` (array indices): the tip's nearest approach to the corner (mm), its
@@ -131,19 +136,26 @@ def _measured_block(
     rows, xs, _ = chart_sum(sigma, lam, x, a, b)
     assert len(rows) == len(sigma)  # every point is inside its own corner's span
     tip, axis = pose(xs.reshape(len(k), _GRID, 6))
-    # The unblended path at the same σ: each point on its move's polyline.
+    # The unblended path at the same σ: each point on its move's chord in the chart.
     n_moves = len(lam) + 1
-    m = np.clip(np.floor(sigma).astype(np.int64), 0, n_moves - 1)
-    x_plain = _polyline(sigma, m, lam, x, a, b)
-    axis_plain = pose(x_plain.reshape(len(k), _GRID, 6))[1]
-    near = _nearest(k, s, tip, lam, x, a, b, tip_mm[k], pose)
+    axis_plain = pose(chart.unblended(sigma).reshape(len(k), _GRID, 6))[1]
+    near = _nearest(k, s, tip, lam, x, a, b, chart.tip_mm[k], pose)
     cos = np.clip(np.sum(axis * axis_plain, axis=-1), -1.0, 1.0)
-    # The moves a span reaches: k − ⌈λ⌉ … k + ⌈λ⌉ − 1.
+    # The programmed path over the moves a span reaches (k − ⌈λ⌉ … k + ⌈λ⌉ − 1), as chords:
+    # the points themselves in mode tcp (the tip is straight on each move), `REFERENCE_CHORDS`
+    # chords a move where the tip follows the axes' straight lines (mode axis).
     reach = int(np.ceil(WIDE_HALF_WIDTH_MAX))
+    per = chart.chords_a_move
+    u = np.arange(2 * reach * per + 1) / per - reach  # σ − k
+    at = np.clip(k[:, None] + u, 0.0, n_moves)
+    line = (
+        chart.tip_mm[np.rint(at).astype(np.int64)]
+        if per == 1
+        else pose(chart.unblended(at.ravel()).reshape(len(k), -1, 6))[0]
+    )
     gap = np.full(tip.shape[:2], np.inf)
-    for offset in range(-reach, reach):
-        seg = np.clip(k + offset, 0, n_moves - 1)
-        ends = tip_mm[seg][:, None], tip_mm[seg + 1][:, None]
+    for c in range(line.shape[1] - 1):
+        ends = line[:, c, None], line[:, c + 1, None]
         gap = np.minimum(gap, _segment_distance(tip, *ends))
     return near, gap.max(axis=1), np.arccos(cos).max(axis=1)
 
@@ -176,37 +188,41 @@ def _nearest(
     return chords.min(axis=1)
 
 
-def _polyline(
-    sigma: np.ndarray, m: np.ndarray, lam: np.ndarray, x: np.ndarray, a: np.ndarray, b: np.ndarray
-) -> np.ndarray:
-    """Chart coordinates of the unblended path at ``sigma`` in moves ``m`` with a blended end
-    (`blend_sum`)."""
-    n = len(lam)
-    end = np.minimum(m, n - 1)
-    by_end = (m <= n - 1) & (lam[end] > 0.0)
-    start = np.maximum(m - 1, 0)
-    p0 = np.where(by_end[:, None], x[end] - a[end], x[start])
-    p1 = np.where(by_end[:, None], x[end], x[start] + b[start])
-    return p0 + (sigma - m)[:, None] * (p1 - p0)
+@dataclass(frozen=True)
+class Chart:
+    """A chart's program points ``(M + 1, 6)`` and their tips ``(M + 1, 3)``: the unblended
+    path is each move's chord between its points in the chart; ``chords_a_move`` how many
+    chords of the tip path follow it within the tolerance's resolution (1 where the tip is
+    straight in the chart, mode tcp)."""
+
+    points: np.ndarray
+    tip_mm: np.ndarray
+    chords_a_move: int
+
+    def unblended(self, sigma: np.ndarray) -> np.ndarray:
+        """Chart coordinates ``(N, 6)`` of the unblended path at move σ ``(N,)``."""
+        m = np.clip(np.floor(sigma).astype(np.int64), 0, len(self.points) - 2)
+        return self.points[m] + (sigma - m)[:, None] * (self.points[m + 1] - self.points[m])
 
 
 def widen(
     half_width: np.ndarray,
-    tcp: np.ndarray,
+    mine: np.ndarray,
     tolerance_mm: np.ndarray,
     x: np.ndarray,
     a: np.ndarray,
     b: np.ndarray,
-    tip_mm: np.ndarray,
+    chart: Chart,
     axis_tolerance_rad: float,
     pose: Pose,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """λ of the ``M − 1`` corners with tcp blends widened (module docstring), from mode_blend's
-    ``half_width``; ``tcp`` the corners blended in the tcp chart, ``tolerance_mm`` their P,
-    ``tip_mm`` the programmed points ``(M + 1, 3)``. Also which corners' spans overlap another
-    and, for those, the tip's nearest approach (mm) and the axis's largest angle (rad)."""
+    """λ of the ``M − 1`` corners with the blends of one chart widened (module docstring),
+    from mode_blend's ``half_width``; ``mine`` the corners blended in ``chart``, ``x``, ``a``,
+    ``b`` theirs in it, ``tolerance_mm`` their P, ``pose`` its tips and tool axes. Also which
+    corners' spans overlap another and, for those, the tip's nearest approach (mm) and the
+    axis's largest angle (rad)."""
     lam0 = np.asarray(half_width, dtype=float)
-    blended = tcp & (lam0 > 0.0)
+    blended = mine & (lam0 > 0.0)
     tol = np.where(blended, tolerance_mm, np.nan)
 
     def compatible(d: int) -> np.ndarray:
@@ -221,7 +237,7 @@ def widen(
         todo = np.flatnonzero(check & _overlapping(lam, compatible))
         if not len(todo):
             break
-        n_tip, gap, ang = _measured(todo, lam, x, a, b, tip_mm, pose)
+        n_tip, gap, ang = _measured(todo, lam, x, a, b, chart, pose)
         near[todo], axis[todo] = n_tip, ang
         p = tol[todo]
         over = todo[(n_tip > p) | (gap > TIP_MARGIN * p) | (ang > axis_tolerance_rad)]

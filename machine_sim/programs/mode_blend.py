@@ -68,7 +68,7 @@ from machine_sim.geometry.corner_blend import (
 from machine_sim.machine.kinematics import forward_kinematics, linear_axes_mm
 from machine_sim.machine.model import Machine
 from machine_sim.programs.blend_sum import chart_sum, legs
-from machine_sim.programs.blend_widen import widen
+from machine_sim.programs.blend_widen import REFERENCE_CHORDS, Chart, widen
 from machine_sim.programs.interpolate import tool_axis
 
 __all__ = [
@@ -171,6 +171,13 @@ def _tcp_pose(machine: Machine, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     q = np.zeros((*x.shape[:-1], 5))
     q[..., 3:5] = x[..., 3:5]
     return x[..., :3], tool_axis(machine, q)
+
+
+def _q_pose(machine: Machine, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tip and tool axis of q chart coordinates ``x`` (…, 6): forward kinematics."""
+    shape = x.shape[:-1]
+    tip, axis = forward_kinematics(machine, x.reshape(-1, 6)[:, :5])
+    return tip.reshape(*shape, 3), axis.reshape(*shape, 3)
 
 
 class _Corners(NamedTuple):
@@ -393,20 +400,25 @@ def blend_mode_corners(
     half_width[blend], tip_dev[blend] = lam, np.where(lam > 0.0, tips, 0.0)
     axis_dev[blend] = np.where(lam > 0.0, np.degrees(axis_rad), 0.0)
     reason[blend & (half_width <= 0.0)] = "narrow"
-    tcp = blend & (chart == _TCP)
-    if tcp.any():
-        tolerance = np.zeros(len(k))
-        tolerance[blend] = tip_tolerance_mm[blend]
+    for code, per, pose in (
+        (_TCP, 1, functools.partial(_tcp_pose, machine)),
+        (_Q, REFERENCE_CHORDS, functools.partial(_q_pose, machine)),
+    ):
+        mine = blend & (chart == code)
+        if not mine.any():
+            continue
+        points = _chart_points(code, tip_mm, tool_axis, q, tool_axis)
+        tolerance = np.where(mine, tip_tolerance_mm, 0.0)
         half_width, shared, near, axis_shared = widen(
             half_width,
-            tcp,
+            mine,
             tolerance,
             x,
             a,
             b,
-            tip_mm,
+            Chart(points, tip_mm, per),
             AXIS_MARGIN * np.radians(axis_tolerance_deg),
-            functools.partial(_tcp_pose, machine),
+            pose,
         )
         tip_dev[shared], axis_dev[shared] = near[shared], np.degrees(axis_shared[shared])
     return ModeBlends(
