@@ -97,6 +97,20 @@ def test_overlapping_spans_are_c2() -> None:
     assert jump[ok].max() < 2e4 * h
 
 
+def _assert_within_p001(path, tp) -> None:
+    """The commanded path of a G64 P0.01 program, measured independently of the blend code
+    (`test_path_blend`'s measures): the tip within P + 1 µm of the programmed path and of
+    each blended corner, the tool axis within 0.5°, every joint within its limits."""
+    tip_dev, axis_dev, sigma = _deviations(path, tp, path.poses.machine)
+    assert tip_dev.max() <= 0.01 + TIP_SLACK_MM
+    assert axis_dev.max() <= AXIS_DEG
+    tip = forward_kinematics(path.poses.machine, tp.q)[0]
+    blended = np.flatnonzero(path.corner_reason == "")
+    gaps = [_gap(tip[np.abs(sigma - c - 1) < 0.5], path.poses.tip_mm[c + 1]) for c in blended]
+    assert max(gaps) <= 0.01 + TIP_SLACK_MM
+    assert _fd_ratio(path.poses.machine, tp.q) <= 1.0 + LIMIT_RTOL
+
+
 @pytest.fixture(scope="module")
 def machine():
     return load_machine()
@@ -110,22 +124,15 @@ def test_a_finishing_raster_widens_its_blends_within_the_tolerance(
     follows the axes' straight lines), G64 P0.01: most corners blend over more than
     half a move with overlapping spans; the commanded tip within P + 1 µm of the programmed
     path and of each corner, the tool axis within 0.5°, every joint within its limits; the
-    cycle at least 5 % under that with every blend held to half a move (22.44 s against
-    24.48 s on 400 moves when written)."""
+    cycle at least 5 % under that with every blend held to half a move (finishing_program(400)
+    in mode tcp: 22.28 s against 24.48 s when written)."""
     program = tmp_path / "finishing.ngc"
     program.write_text(finishing_program(300, seed=5), encoding="utf-8")
     path, tp = _timed(_scenario(mode, program), machine)
     lam = path.mode_blends.half_width
     assert np.mean(lam > 0.5) > 0.5
     assert np.sum(lam[:-1] + lam[1:] > 1.0) > 100
-    tip_dev, axis_dev, sigma = _deviations(path, tp, path.poses.machine)
-    assert tip_dev.max() <= 0.01 + TIP_SLACK_MM
-    assert axis_dev.max() <= AXIS_DEG
-    tip = forward_kinematics(path.poses.machine, tp.q)[0]
-    blended = np.flatnonzero(path.corner_reason == "")
-    gaps = [_gap(tip[np.abs(sigma - c - 1) < 0.5], path.poses.tip_mm[c + 1]) for c in blended]
-    assert max(gaps) <= 0.01 + TIP_SLACK_MM
-    assert _fd_ratio(path.poses.machine, tp.q) <= 1.0 + LIMIT_RTOL
+    _assert_within_p001(path, tp)
     monkeypatch.setattr(blend_widen, "WIDE_HALF_WIDTH_MAX", 0.5)
     narrow_path, narrow = _timed(_scenario(mode, program), machine)
     assert narrow_path.mode_blends.half_width.max() <= 0.5
@@ -142,11 +149,4 @@ def test_seeded_parts_blend_wide_within_the_tolerance(kind, seed, machine, tmp_p
     program.write_text(long_finishing_program(0.3, seed=seed, kind=kind), encoding="utf-8")
     path, tp = _timed(_scenario("tcp", program), machine)
     assert np.mean(path.mode_blends.half_width > 0.5) > 0.5
-    tip_dev, axis_dev, sigma = _deviations(path, tp, path.poses.machine)
-    assert tip_dev.max() <= 0.01 + TIP_SLACK_MM
-    assert axis_dev.max() <= AXIS_DEG
-    tip = forward_kinematics(path.poses.machine, tp.q)[0]
-    blended = np.flatnonzero(path.corner_reason == "")
-    gaps = [_gap(tip[np.abs(sigma - c - 1) < 0.5], path.poses.tip_mm[c + 1]) for c in blended]
-    assert max(gaps) <= 0.01 + TIP_SLACK_MM
-    assert _fd_ratio(path.poses.machine, tp.q) <= 1.0 + LIMIT_RTOL
+    _assert_within_p001(path, tp)

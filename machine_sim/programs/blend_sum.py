@@ -46,6 +46,14 @@ def legs(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @njit(cache=True, nogil=True)
+def _weights(w: float) -> tuple[float, float]:
+    """`legs` at one w, in the same operations (the kernels' values are numpy's, bit for bit)."""
+    v = 1.0 - w
+    wv, w2, v2 = w * v, w * w, v * v
+    return v2 * v * (v2 + 3.0 * wv + 2.0 * w2), w2 * w * (2.0 * v2 + 3.0 * wv + w2)
+
+
+@njit(cache=True, nogil=True)
 def _own(
     sigma: np.ndarray,
     k: np.ndarray,
@@ -60,11 +68,7 @@ def _own(
     for i in range(len(sigma)):
         c = k[i] - 1
         lam = half_width[c]
-        w = (sigma[i] - k[i] + lam) / (2.0 * lam)
-        v = 1.0 - w
-        wv, w2, v2 = w * v, w * w, v * v
-        alpha = v2 * v * (v2 + 3.0 * wv + 2.0 * w2)
-        beta = w2 * w * (2.0 * v2 + 3.0 * wv + w2)
+        alpha, beta = _weights((sigma[i] - k[i] + lam) / (2.0 * lam))
         for d in range(6):
             out[i, d] = x[c, d] + lam * (-alpha * a[c, d] + beta * b[c, d])
     return out
@@ -129,11 +133,7 @@ def _summed(
                     for d in range(6):
                         value[i, d] = x[m - 1, d] + (sig - m) * b[m - 1, d]
             # c_k = λ (−α a + β b) − s (a if s < 0 else b), as weights of a and b.
-            w = (s + lam) / (2.0 * lam)
-            v = 1.0 - w
-            wv, w2, v2 = w * v, w * w, v * v
-            alpha = v2 * v * (v2 + 3.0 * wv + 2.0 * w2)
-            beta = w2 * w * (2.0 * v2 + 3.0 * wv + w2)
+            alpha, beta = _weights((s + lam) / (2.0 * lam))
             weight_a = -lam * alpha - min(s, 0.0)
             weight_b = lam * beta - max(s, 0.0)
             for d in range(6):

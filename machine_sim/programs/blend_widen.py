@@ -40,6 +40,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -99,18 +100,28 @@ def _overlapping(lam: np.ndarray, compatible: Callable[[int], np.ndarray]) -> np
     return hit
 
 
+class Ramps(NamedTuple):
+    """Every corner's blend as `blend_sum` sums them: λ ``(M − 1,)`` and the corners' ``x``,
+    ``a``, ``b`` ``(M − 1, 6)`` in the chart."""
+
+    half_width: np.ndarray
+    x: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+
+    def values(self, sigma: np.ndarray) -> np.ndarray:
+        """Chart coordinates ``(N, 6)`` at move σ ``(N,)`` each inside a span."""
+        rows, xs, _ = chart_sum(sigma, *self)
+        assert len(rows) == len(sigma)  # every point is inside its own corner's span
+        return xs
+
+
 def _measured(
-    corners: np.ndarray,
-    lam: np.ndarray,
-    x: np.ndarray,
-    a: np.ndarray,
-    b: np.ndarray,
-    chart: Chart,
-    pose: Pose,
+    corners: np.ndarray, ramps: Ramps, chart: Chart, pose: Pose
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """`_measured_block` a block of `_BLOCK` corners at a time."""
     parts = [
-        _measured_block(corners[i : i + _BLOCK], lam, x, a, b, chart, pose)
+        _measured_block(corners[i : i + _BLOCK], ramps, chart, pose)
         for i in range(0, len(corners), _BLOCK)
     ]
     near, gap, axis = (np.concatenate(v) for v in zip(*parts, strict=True))
@@ -118,28 +129,20 @@ def _measured(
 
 
 def _measured_block(
-    corners: np.ndarray,
-    lam: np.ndarray,
-    x: np.ndarray,
-    a: np.ndarray,
-    b: np.ndarray,
-    chart: Chart,
-    pose: Pose,
+    corners: np.ndarray, ramps: Ramps, chart: Chart, pose: Pose
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """At ``corners`` (array indices): the tip's nearest approach to the corner (mm), its
     largest distance to the programmed polyline (mm) and the tool axis's largest angle from
     the unblended path's at the same σ (rad), on `_GRID` points of each span."""
     g = np.linspace(-1.0, 1.0, _GRID + 2)[1:-1]
     k = corners + 1
-    s = lam[corners, None] * g  # (n, G)
+    s = ramps.half_width[corners, None] * g  # (n, G)
     sigma = (k[:, None] + s).ravel()
-    rows, xs, _ = chart_sum(sigma, lam, x, a, b)
-    assert len(rows) == len(sigma)  # every point is inside its own corner's span
-    tip, axis = pose(xs.reshape(len(k), _GRID, 6))
+    tip, axis = pose(ramps.values(sigma).reshape(len(k), _GRID, 6))
     # The unblended path at the same σ: each point on its move's chord in the chart.
-    n_moves = len(lam) + 1
+    n_moves = len(ramps.half_width) + 1
     axis_plain = pose(chart.unblended(sigma).reshape(len(k), _GRID, 6))[1]
-    near = _nearest(k, s, tip, lam, x, a, b, chart.tip_mm[k], pose)
+    near = _nearest(k, s, tip, ramps, chart.tip_mm[k], pose)
     cos = np.clip(np.sum(axis * axis_plain, axis=-1), -1.0, 1.0)
     # The programmed path over the moves a span reaches (k − ⌈λ⌉ … k + ⌈λ⌉ − 1), as chords:
     # the points themselves in mode tcp (the tip is straight on each move), `REFERENCE_CHORDS`
@@ -161,15 +164,7 @@ def _measured_block(
 
 
 def _nearest(
-    k: np.ndarray,
-    s: np.ndarray,
-    tip: np.ndarray,
-    lam: np.ndarray,
-    x: np.ndarray,
-    a: np.ndarray,
-    b: np.ndarray,
-    corner_mm: np.ndarray,
-    pose: Pose,
+    k: np.ndarray, s: np.ndarray, tip: np.ndarray, ramps: Ramps, corner_mm: np.ndarray, pose: Pose
 ) -> np.ndarray:
     """The tip's nearest approach (mm) to each corner ``corner_mm`` (n, 3) of points ``k``:
     the grid point ``s`` (n, G) within `_NEAR` nearest to it, then the chords of `_FINE`
@@ -182,8 +177,7 @@ def _nearest(
     hi = s[rows, np.minimum(i + 1, s.shape[1] - 1)]
     u = np.linspace(0.0, 1.0, _FINE)
     fine = lo[:, None] + u * (hi - lo)[:, None]
-    _, xs, _ = chart_sum((k[:, None] + fine).ravel(), lam, x, a, b)
-    pts = pose(xs.reshape(len(k), _FINE, 6))[0]
+    pts = pose(ramps.values((k[:, None] + fine).ravel()).reshape(len(k), _FINE, 6))[0]
     chords = _segment_distance(corner_mm[:, None], pts[:, :-1], pts[:, 1:])
     return chords.min(axis=1)
 
@@ -237,7 +231,7 @@ def widen(
         todo = np.flatnonzero(check & _overlapping(lam, compatible))
         if not len(todo):
             break
-        n_tip, gap, ang = _measured(todo, lam, x, a, b, chart, pose)
+        n_tip, gap, ang = _measured(todo, Ramps(lam, x, a, b), chart, pose)
         near[todo], axis[todo] = n_tip, ang
         p = tol[todo]
         over = todo[(n_tip > p) | (gap > TIP_MARGIN * p) | (ang > axis_tolerance_rad)]
