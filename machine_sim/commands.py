@@ -103,6 +103,11 @@ def load_input(
     working directory) override the scenario's."""
     path = Path(file)
     if path.suffix.lower() in PROGRAM_SUFFIXES:
+        if not path.is_file():  # named once, as `read_input` names a missing scenario
+            why = "is a directory" if path.is_dir() else "no such program file"
+            raise ScenarioError(
+                f"{why}; expected a G-code or APT program file", context=(str(path),)
+            )
         program: dict[str, Any] = {"path": str(path.resolve())}
         data: dict[str, Any] = {"name": path.stem, "program": program, "machine": {}}
     else:

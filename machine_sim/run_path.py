@@ -46,6 +46,7 @@ from machine_sim.scenario import (
     ProgramSpec,
     Scenario,
     program_file,
+    program_places,
 )
 
 __all__ = [
@@ -79,6 +80,26 @@ def located(path: str, where: str) -> Iterator[None]:
         raise exc.locate(path, where) from None
     except G4Error as exc:
         raise ScenarioError(str(exc), context=(path, where)) from None
+
+
+@contextlib.contextmanager
+def program_located(source: str, places: tuple[str, ...]) -> Iterator[None]:
+    """`located` for a stage reading the program file ``source``: the file named once. An
+    error that names ``source`` (its reader's, as ``source: line 3: ...``) or the scenario
+    first has that name replaced by ``places`` (`scenario.program_places`, or the scenario
+    and its ``[tool]``); any other is placed under them."""
+    try:
+        yield
+    except MachineSimError as exc:
+        if exc.context[:1] in ((source,), places[:1]):
+            exc.context = (*places, *exc.context[1:])
+        elif not exc.context and exc.message.startswith(f"{source}: "):
+            exc.message, exc.context = exc.message[len(source) + 2 :], places
+        else:
+            exc.locate(*places)
+        raise exc from None
+    except G4Error as exc:
+        raise ScenarioError(str(exc), context=places) from None
 
 
 def model_path(name: str, where: str) -> Path:
@@ -236,7 +257,8 @@ def _program_path(scenario: Scenario, machine: Machine) -> ProgramPath:
     if spec is None:
         raise ScenarioError("no [program]", context=(scenario.path,))
     file = program_file(spec, scenario.path)
-    with located(scenario.path, "[program]"):
+    source, places = str(file), program_places(spec, scenario.path)
+    with program_located(source, places):
         program = read_program(
             file,
             spec.format,
@@ -260,12 +282,12 @@ def _program_path(scenario: Scenario, machine: Machine) -> ProgramPath:
             machine = machine.with_tool_length(
                 machine.model_tool_length_mm + program.tool_offset_mm
             )
-    with located(scenario.path, "[tool]"):
+    with program_located(source, (scenario.path, "[tool]")):
         # A [tool] must be the cutter the program names (CUTTER, or its tool table entry);
         # the program's points are CL data either way, never offset again.
         cutter = program_cutter(program, spec.tool_cutters(), scenario.cutter())
     program = dataclasses.replace(program, cutter=cutter)
-    with located(scenario.path, "[program]"):
+    with program_located(source, places):
         merged = 0
         if not (spec.exact_stops or spec.blend_corners):
             # G64 Q: nearly collinear runs of moves become one move before blending.
@@ -316,7 +338,9 @@ def check_size(scenario: Scenario, path: PassPath, keep_for: tuple[str, ...]) ->
     dt_s = 1.0 / ms.servo_rate_hz
     if isinstance(path, ProgramPath):
         seconds = programmed_time(path.poses).total_s
-        where = f"[program] path = {scenario.program.path!r}: its F words ask for {seconds:.4g} s"  # type: ignore[union-attr]
+        # The scenario is named by the caller: the program's key (none run directly) here.
+        places = program_places(scenario.program, scenario.path)[1:]  # type: ignore[arg-type]
+        where = ": ".join((*places, f"its F words ask for {seconds:.4g} s"))
         error = size_error(where, seconds * ms.servo_rate_hz, dt_s, keep_for, "split the program")
     else:
         n = path.lines.n

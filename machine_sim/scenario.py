@@ -40,6 +40,7 @@ __all__ = [
     "load_scenario",
     "parse_scenario",
     "program_file",
+    "program_places",
 ]
 
 PAPER_METHODS = ["linear CI", "linear MI", "quadratic CI", "quadratic MI"]
@@ -639,6 +640,16 @@ def program_file(program: ProgramSpec, where: str) -> Path:
     """The ``[program] path``, relative to the scenario file."""
     p = Path(program.path)
     return p if p.is_absolute() else Path(where).parent / p
+
+
+def program_places(program: ProgramSpec, where: str) -> tuple[str, ...]:
+    """Where an error in the program file is said to be, each file named once: the program
+    alone when it is run directly (the scenario ``where`` is the program file itself:
+    ``x.ngc: line 3: ...``), else the scenario and its key (``s.toml: [program] path =
+    'x.ngc': line 3: ...``)."""
+    if program_file(program, where).resolve() == Path(where).resolve():
+        return (where,)
+    return (where, f"[program] path = {program.path!r}")
 
 
 def _check_program_file(program: ProgramSpec, where: str) -> None:

@@ -302,7 +302,9 @@ def test_malformed_fusion_programs_exit_2_naming_the_line(tmp_path, capsys, text
     assert main(["run", str(toml)]) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err
-    assert f"bad.ngc: line {line}: {word}" in err, err
+    # The file named once, by the scenario's key (tests/test_error_names.py).
+    head = f"machine-sim: error: {toml}: [program] path = 'bad.ngc': line {line}: {word}"
+    assert err.startswith(head) and err.count("bad.ngc") == 1, err
     assert "post" in err or "give" in err or "G4 needs P" in err, err  # what to do
 
 
@@ -441,7 +443,9 @@ def test_malformed_apt_exits_2_naming_the_line(tmp_path, capsys, text, line, wor
     assert main(["run", str(toml)]) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err
-    assert f"bad.cls: line {line}: {word}" in err, err
+    # The file named once, by the scenario's key (tests/test_error_names.py).
+    head = f"machine-sim: error: {toml}: [program] path = 'bad.cls': line {line}: {word}"
+    assert err.startswith(head) and err.count("bad.cls") == 1, err
 
 
 # --- seeded: any mixture of what posts write reads to a Program or a clear error ----------
