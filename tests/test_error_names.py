@@ -18,6 +18,16 @@ BAD_APT_WHAT = "line 4: GOTO: 2 numbers; expected x,y,z[,i,j,k]"
 # Z = 5 mm is above trunnion_ac's Z travel (its top is 0 mm): the first point outside it.
 FAR_NGC = "G21 G90 G94\nG1 X0 Y0 Z5 F1000\nG1 X10 Y0 Z5\nM2\n"
 FAR_WHAT = "program point 1, line 2: pose 1: axis Z = +5.000000 mm is above its travel limit"
+# The bad programs: file name, text, the message after the file's name.
+PROGRAMS = pytest.mark.parametrize(
+    ("name", "text", "what"),
+    [
+        ("part7.ngc", BAD_NGC, BAD_NGC_WHAT),
+        ("part7.cl", BAD_APT, BAD_APT_WHAT),
+        ("far7.ngc", FAR_NGC, FAR_WHAT),
+    ],
+    ids=["gcode-line", "apt-line", "gcode-travel"],
+)
 
 
 def _error(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
@@ -34,15 +44,7 @@ def _scenario(folder: Path, program: str) -> str:
     return "s.toml"
 
 
-@pytest.mark.parametrize(
-    ("name", "text", "what"),
-    [
-        ("part7.ngc", BAD_NGC, BAD_NGC_WHAT),
-        ("part7.cl", BAD_APT, BAD_APT_WHAT),
-        ("far7.ngc", FAR_NGC, FAR_WHAT),
-    ],
-    ids=["gcode-line", "apt-line", "gcode-travel"],
-)
+@PROGRAMS
 @pytest.mark.parametrize("command", ["run", "compare"])
 def test_a_program_run_directly_is_named_once(
     tmp_path, monkeypatch, capsys, name, text, what, command
@@ -55,15 +57,7 @@ def test_a_program_run_directly_is_named_once(
     assert "[program]" not in message, message
 
 
-@pytest.mark.parametrize(
-    ("name", "text", "what"),
-    [
-        ("part7.ngc", BAD_NGC, BAD_NGC_WHAT),
-        ("part7.cl", BAD_APT, BAD_APT_WHAT),
-        ("far7.ngc", FAR_NGC, FAR_WHAT),
-    ],
-    ids=["gcode-line", "apt-line", "gcode-travel"],
-)
+@PROGRAMS
 def test_a_program_of_a_scenario_is_named_by_its_key(
     tmp_path, monkeypatch, capsys, name, text, what
 ):
