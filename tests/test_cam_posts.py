@@ -1,16 +1,17 @@
 """Programs in the shapes real CAM posts write, read and run end to end (issue 23, item 6).
 
-Each program here is machine-sim's own, written in the SHAPE of one post's output (header,
-tool change, 5-axis body under TCP in G94 and G93, arcs, dwell, stops, ending), not copied
-from any: a LinuxCNC post as Fusion 360 writes it (``%``, ``O1001``, ``G90 G94 G17 G91.1``,
-the safety line ``G17 G21 G40 G49 G80 G90``, ``G43 Z15. H1`` on a motion line, ``G28 G91 Z0.``
-at the end), a Fanuc-style Mastercam / hyperMILL / PowerMill shape (``G00``/``G01``, words
-without spaces, ``;`` comments, ``G90.1`` absolute arc centres, ``M01``, CRLF, no final
-newline, text after ``M30``), and APT CL data as Siemens NX's CLSF (``TOOL PATH/``,
-``TLDATA``, ``MSYS``, ``PAINT``, ``CIRCLE``, ``END-OF-PATH``) and CATIA (``$$*``, ``MULTAX``,
-``TLAXIS``, ``INDIRV``, 6-value GOTOs) write it. Every motion check is against values worked
-by hand in the comments; every run is on ``trunnion_ac`` in mode tcp and kept within every
-joint limit (ratio <= 1 + 1e-6, by finite differences of the command).
+Each program here (kept in `machine_sim.bench.cam_shapes`, which the input fuzz mutates too)
+is machine-sim's own, written in the SHAPE of one post's output (header, tool change, 5-axis
+body under TCP in G94 and G93, arcs, dwell, stops, ending), not copied from any: a LinuxCNC
+post as Fusion 360 writes it (``%``, ``O1001``, ``G90 G94 G17 G91.1``, the safety line
+``G17 G21 G40 G49 G80 G90``, ``G43 Z15. H1`` on a motion line, ``G28 G91 Z0.`` at the end), a
+Fanuc-style Mastercam / hyperMILL / PowerMill shape (``G00``/``G01``, words without spaces,
+``;`` comments, ``G90.1`` absolute arc centres, ``M01``, CRLF, no final newline, text after
+``M30``), and APT CL data as Siemens NX's CLSF (``TOOL PATH/``, ``TLDATA``, ``MSYS``,
+``PAINT``, ``CIRCLE``, ``END-OF-PATH``) and CATIA (``$$*``, ``MULTAX``, ``TLAXIS``,
+``INDIRV``, 6-value GOTOs) write it. Every motion check is against values worked by hand in
+the comments; every run is on ``trunnion_ac`` in mode tcp and kept within every joint limit
+(ratio <= 1 + 1e-6, by finite differences of the command).
 """
 
 from __future__ import annotations
@@ -20,6 +21,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from machine_sim.bench.cam_shapes import (
+    CATIA_APT,
+    FANUC_KEYS,
+    FANUC_STYLE,
+    FUSION,
+    NX_CLSF,
+    scenario_toml,
+)
 from machine_sim.cli import main
 from machine_sim.control.feasibility import FEASIBLE_RTOL, limit_ratios
 from machine_sim.control.timing import Limits
@@ -33,46 +42,7 @@ from machine_sim.scenario import load_scenario
 DT_S = 1e-3
 ATOL_MM = 1e-9
 
-# Fusion 360's LinuxCNC post, in shape: a 5-axis TCP body (M428) after a TCP-off retract.
-FUSION = """\
-%
-O1001
-(FUSION-STYLE LINUXCNC OUTPUT, WRITTEN FOR MACHINE-SIM)
-(T1  D=6. CR=0. - FLAT END MILL)
-G90 G94 G17 G91.1
-G21
-G17 G21 G40 G49 G80 G90
-T1 M6
-S8000 M3
-M8
-G54
-G53 G0 Z-300.
-M428
-G0 X-20. Y0. A0. C0.
-G43 Z15. H1
-G64 P0.01
-G0 Z5.
-G1 Z0. F300.
-G1 X0. F1200.
-G3 X10. Y10. I0. J10.
-G4 P0.5
-G1 X20.
-G1 X20. Y20. A10. C30.
-M0
-G93
-G1 X10. Y20. A10. C60. F30.
-G94
-G1 X0. F1200.
-G0 Z15.
-M429
-M9
-M5
-G28 G91 Z0.
-G90
-M30
-%
-"""
-# The moves, by hand: 0 G53 G0 Z-300 (TCP off), 1 G0 to (-20, 0, ...) with TCP on, 2 G43 Z15,
+# FUSION's moves, by hand: 0 G53 G0 Z-300 (TCP off), 1 G0 to (-20, 0, ...) with TCP on, 2 G43 Z15,
 # 3 G0 Z5, 4 G1 Z0 (5 mm at 300: 1 s), 5 G1 X0 (20 mm at 1200: 1 s), 6 the quarter circle
 # from (0, 0) about (0, 10) to (10, 10) (r 10, 90 deg: 15.708 mm, 0.785 s), 7 G1 X20 (10 mm:
 # 0.5 s), 8 the 5-axis move to (20, 20), A10 C30 (tip 10 mm: 0.5 s), 9 G93 (1 / 30 min: 2 s),
@@ -81,36 +51,11 @@ M30
 FUSION_FEED_S = 1.0 + 1.0 + 10 * np.pi / 2 / 1200 * 60 + 0.5 + 0.5 + 2.0 + 0.5
 DWELL_S = 0.5
 
-# Mastercam / hyperMILL / PowerMill (a generic Fanuc-style LinuxCNC post), in shape.
-FANUC_STYLE = (
-    "%\r\nO0100(FANUC-STYLE POST, WRITTEN FOR MACHINE-SIM)\r\n"
-    "N10G00G17G21G40G49G80G90\r\n"
-    "N20T1M06 ; tool 1\r\n"
-    "N30G00G90G54X-20.Y0.A0.C0.S9000M03\r\n"
-    "N40G43H1Z15.M08\r\n"
-    "N50G99\r\n"
-    "N60G01Z0.F300.\r\n"
-    "N70X0.F1200.\r\n"
-    "N80G90.1G03X10.Y10.I0.J10.\r\n"  # absolute centre (0, 10): the same arc as FUSION's
-    "N90G91.1\r\n"
-    "N100G01X+20.Y+1 0.A.0C0\r\n"  # a leading +, a space inside a number, .0
-    "N110M01\r\n"
-    "N120G04P0.25\r\n"
-    "N130G00Z15.\r\n"
-    "N140M05M09\r\n"
-    "N150M30\r\n"
-    "%\r\n(the listing after the end is never read)\r\nG81 X1 Y1 Z-3 R1"
-)
-
 
 def _scenario(tmp_path: Path, name: str, text: str, program_keys: str = "") -> Path:
     (tmp_path / name).write_text(text, encoding="utf-8", newline="")
     toml = tmp_path / f"{Path(name).stem}.toml"
-    toml.write_text(
-        f'name = "cam_post"\n[program]\npath = "{name}"\nmode = "tcp"\n'
-        'tool_table_mm = { "1" = 0.0 }\n' + program_keys,
-        encoding="utf-8",
-    )
+    toml.write_text(scenario_toml(name, program_keys), encoding="utf-8")
     return toml
 
 
@@ -273,8 +218,7 @@ def test_fanuc_style_reads_like_the_fusion_shape() -> None:
 
 def test_fanuc_style_runs_end_to_end(tmp_path) -> None:
     # TCP off: the words are axis values, and trunnion_ac's Z travels below 0: G54 at Z -300.
-    offset = "work_offsets_mm = { G54 = [0.0, 0.0, -300.0] }\n"
-    toml = _scenario(tmp_path, "fanuc.nc", FANUC_STYLE, offset)
+    toml = _scenario(tmp_path, "fanuc.nc", FANUC_STYLE, FANUC_KEYS)
     path, tp = _timed(toml)
     _within_limits(tp, path.poses.machine)
     arc = int(np.flatnonzero(path.program.kind == "arc")[0])
@@ -309,69 +253,6 @@ def test_malformed_fusion_programs_exit_2_naming_the_line(tmp_path, capsys, text
 
 
 # --- APT: Siemens NX CLSF and CATIA -----------------------------------------------------------
-
-# NX's CLSF in shape. MSYS: the points below are given in a frame whose origin is (10, -20, 5)
-# in the part frame and whose X axis is the part's +Y, Y axis the part's -X (a quarter turn
-# about Z): p_part = (10, -20, 5) + (-y', x', z').
-NX_CLSF = """\
-TOOL PATH/VARIABLE_CONTOUR,TOOL,BALL_MILL_D6
-TLDATA/MILL,6.0000,3.0000,75.0000,0.0000,0.0000
-MSYS/10.0000,-20.0000,5.0000,0.0000000,1.0000000,0.0000000,-1.0000000,0.0000000,0.0000000
-$$ centerline data
-PAINT/PATH
-PAINT/SPEED,10
-LOAD/TOOL,1
-SELCTL/1
-SPINDL/RPM,9000,CLW
-AUTOPS
-PAINT/COLOR,186
-RAPID
-GOTO/20.0000,0.0000,15.0000,0.0000000,0.0000000,1.0000000
-PAINT/COLOR,211
-FEDRAT/MMPM,600.0000
-GOTO/20.0000,0.0000,0.0000
-FEDRAT/MMPM,1200.0000
-CIRCLE/20.0000,10.0000,0.0000,0.0000000,0.0000000,1.0000000,10.0000,0.0600,20.0000,0.0000
-GOTO/30.0000,10.0000,0.0000
-DELAY/0.3
-GOTO/30.0000,20.0000,0.0000,0.0000000,0.1736482,0.9848078
-OPSKIP/ON
-CUTCOM/OFF
-GOTO/20.0000,20.0000,0.0000,0.0000000,0.1736482,0.9848078
-RAPID
-GOTO/20.0000,20.0000,15.0000,0.0000000,0.0000000,1.0000000
-PAINT/SPEED,10
-PAINT/TOOL,NOMORE
-END-OF-PATH
-"""
-
-CATIA_APT = """\
-$$* CATIA0
-$$* Manufacturing1.1 (WRITTEN FOR MACHINE-SIM IN THE SHAPE OF CATIA APT)
-PARTNO PART1
-$$ OPERATION NAME : Multi-Axis Sweeping.1
-$$ Start generation of : Multi-Axis Sweeping.1
-UNITS/MM
-MULTAX/ON
-CUTTER/ 6.000000,  3.000000,  0.000000,  3.000000,  0.000000,  0.000000, 50.000000
-TPRINT/T1 BALL MILL D 6,TOOL,1
-LOADTL/1
-SPINDL/  9000.0000,RPM,CLW
-COOLNT/ON
-TLAXIS/  0.000000,  0.000000,  1.000000
-GOTO  /  -10.00000,  -20.00000,  15.00000
-FEDRAT/   600.0000,MMPM
-GOTO  /  -10.00000,  -20.00000,   0.00000,  0.000000,  0.000000,  1.000000
-FEDRAT/  1200.0000,MMPM
-INDIRV/  1.000000,  0.000000,  0.000000
-CIRCLE/   0.00000, -20.00000,   0.00000,  0.000000,  0.000000, -1.000000, $
-   10.00000
-GOTO  /    0.00000, -10.00000,   0.00000,  0.000000,  0.000000,  1.000000
-OPSTOP
-GOTO  /   10.00000, -10.00000,   0.00000,  0.173648,  0.000000,  0.984808
-$$ End of generation of : Multi-Axis Sweeping.1
-FINI
-"""
 
 
 def test_nx_clsf_reads_with_its_msys_transform_and_circle() -> None:
