@@ -71,6 +71,18 @@ def _kept(reason: np.ndarray) -> dict[str, int]:
     return {str(r): int(np.sum(reason == r)) for r in KEPT_REASONS if r and np.any(reason == r)}
 
 
+def _program_stops(path: PassPath) -> int | None:
+    """The points a program holds at rest for 0 s: its M0 / M1 / M60 and APT STOP / OPSTOP (and
+    a G4 P0), where a controller waits for the operator and the cycle counts no time
+    (docs/programs.md, "Program stops"); None for a path that is not a program. A stop at the
+    point of a dwell is that dwell's (a `Program` keeps one hold a point: ``stop_at`` and
+    ``dwell_s``), held for the dwell's time and not counted here."""
+    if not isinstance(path, ProgramPath):
+        return None
+    program = path.program
+    return int(np.count_nonzero(program.stop_at & (program.dwell_s == 0.0)))
+
+
 def _pieces_a_line(scenario: Scenario, path: PassPath) -> int | None:
     """The report's n: the pieces a line of the grid, or of a raster's passes (from its
     step-over and pose spacing); None for a program or a motion."""
@@ -112,6 +124,7 @@ def run_report(
             programmed_time(path.poses).total_s if isinstance(path, ProgramPath) else None
         ),
         "corner_blends": _corner_blends(path),
+        "program_stops": _program_stops(path),
     }
     report["machine"] = {
         "model": machine.name,
