@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from machine_sim.bench.cam_shapes import CATIA_APT, FANUC_KEYS, FANUC_STYLE, FUSION, scenario_toml
+from machine_sim.cli import main
 from machine_sim.run import run_scenario
 from machine_sim.scenario import load_scenario
 
@@ -44,3 +45,20 @@ def test_the_report_counts_the_program_stops(tmp_path, name, text, keys, stops) 
 def test_a_path_that_is_not_a_program_has_no_stops_to_count() -> None:
     report = run_scenario(load_scenario(SCENARIOS / "pole_pass.toml"), progress=False).report
     assert report["program_stops"] is None
+
+
+def test_the_summary_names_the_stops_when_there_are_any(tmp_path, capsys) -> None:
+    line = (
+        "program stops (M0 / M1 / M60, APT STOP / OPSTOP): {}, held 0 s: the cycle time counts "
+        "no operator time there (LinuxCNC waits for cycle start)"
+    )
+    for name, text, stops in (
+        ("fusion.ngc", FUSION, 1),
+        ("two.ngc", FUSION.replace("M30\n", "M1\nM30\n"), 2),
+        ("plain.ngc", FUSION.replace("M0\n", ""), 0),
+    ):
+        (tmp_path / name).write_text(text, encoding="utf-8")
+        assert main(["run", str(tmp_path / name)]) == 0
+        out = capsys.readouterr().out.splitlines()
+        shown = [row for row in out if row.startswith("program stops")]
+        assert shown == ([line.format(stops)] if stops else []), out
