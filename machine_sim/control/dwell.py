@@ -11,8 +11,8 @@ sample's σ is repeated for the dwell's samples, so the command stands still for
 and the segments after the stop start n samples later. In the modes whose path gives no axis
 values (vector, mi), the inverse kinematics follows σ and needs it strictly increasing
 (`machine.pose_input.as_path_parameter`): there the held samples step σ by two units in the last
-place each (`numpy.spacing`), 2n ulps in all - for a 0.5 s dwell at σ ≈ 100, 1.4e-11 of a
-move, which moves the tip by far less than 1e-9 mm. The command is a function of σ at
+place each (counted on the float's bits), 2n ulps in all - for a 0.5 s dwell at σ ≈ 100,
+1.4e-11 of a move, which moves the tip by far less than 1e-9 mm. The command is a function of σ at
 each sample (`machine_sim.control.pass_command`): the held samples repeat the stop sample's
 axis values, so their velocity and acceleration come from the spline through a constant
 stretch, next to samples that reach it at rest. The limit ratios stay those of the planned
@@ -39,15 +39,18 @@ def dwell_samples(dwell_s: np.ndarray, dt_s: float) -> np.ndarray:
 
 
 def _strictly_increasing(sigma: np.ndarray, at: np.ndarray, hold: np.ndarray) -> np.ndarray:
-    """``sigma`` with each held run stepped by two ulps a sample (module docstring): exact
-    steps in σ's binade and the next, so strictly increasing; ``at`` (sorted) are the stop
-    samples of the pass before holding, ``hold`` their held samples."""
+    """``sigma`` with each held run stepped by two ulps a sample (module docstring): counted
+    on the float's bits, whose order is the order of the numbers for σ ≥ 0, so strictly
+    increasing also where the steps cross into the next binade (σ + 2k·spacing(σ) is not:
+    from σ = 2 - 2⁻⁵², the first step 2 + 2⁻⁵² is a tie, rounded to 2.0, and so on); ``at``
+    (sorted) are the stop samples of the pass before holding, ``hold`` their held samples."""
     out = sigma.copy()
     first = at + np.r_[0, np.cumsum(hold)[:-1]]  # the stop samples in the held pass
     rows = np.repeat(first, hold)  # every held sample's stop sample
     k = np.arange(len(rows)) - np.repeat(np.cumsum(hold) - hold, hold) + 1
     held = rows + k
-    out[held] = sigma[rows] + k * 2.0 * np.spacing(sigma[rows])
+    base = sigma[rows] + 0.0  # σ ≥ 0 along a pass; + 0.0 makes a -0.0 the +0.0 of the bits' order
+    out[held] = (base.view(np.int64) + 2 * k).view(np.float64)
     if np.any(np.diff(out) <= 0.0):
         raise ValueError("internal: a dwell's σ steps reached the samples after it")
     return out
