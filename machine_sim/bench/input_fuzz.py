@@ -51,6 +51,7 @@ import numpy as np
 
 from machine_sim import cli
 from machine_sim._paths import MODEL_DIR, SCENARIO_DIR
+from machine_sim.bench import cam_shapes
 
 __all__ = [
     "Case",
@@ -80,79 +81,8 @@ _LINE_OR_WHOLE = re.compile(
     r"no such|\bcycle \d+"
 )
 
-# --- small programs in the shapes CAM posts write (written for machine-sim) --------------------
+# --- small inputs written for machine-sim (the CAM posts' shapes: `bench.cam_shapes`) ------
 
-_FUSION_SHAPE = """\
-%
-O1001
-(FUSION-STYLE OUTPUT, WRITTEN FOR MACHINE-SIM)
-G90 G94 G17 G91.1
-G21
-T1 M6
-S8000 M3
-G54
-G53 G0 Z-300.
-M428
-G0 X-20. Y0. A0. C0.
-G64 P0.01
-G0 Z5.
-G1 Z0. F300.
-G1 X0. F1200.
-G3 X10. Y10. I0. J10.
-G4 P0.5
-G1 X20.
-G1 X20. Y20. A10. C30.
-G93
-G1 X10. Y20. A10. C60. F30.
-G94
-G1 X0. F1200.
-G0 Z15.
-G0 X0. Y20. Z15.
-M429
-M30
-%
-"""
-_FANUC_SHAPE = (
-    "%\r\nO0100(FANUC-STYLE, WRITTEN FOR MACHINE-SIM)\r\nN10G00G17G21G40G49G80G90\r\n"
-    "N20T1M06\r\nN30G00G90G54X-20.Y0.Z-285.A0.C0.S9000M03\r\nN40M08\r\n"
-    "N60G01Z-300.F300.\r\nN70X0.F1200.\r\nN80G90.1G03X10.Y10.I0.J10.\r\nN90G91.1\r\n"
-    "N100G01X+20.Y+1 0.A.0C0\r\nN130G00Z-285.\r\nN150M30\r\n%\r\n"
-)
-_CLSF_SHAPE = """\
-TOOL PATH/VARIABLE_CONTOUR,TOOL,BALL_MILL_D6
-TLDATA/MILL,6.0000,3.0000,75.0000,0.0000,0.0000
-MSYS/10.0000,-20.0000,5.0000,0.0000000,1.0000000,0.0000000,-1.0000000,0.0000000,0.0000000
-$$ centerline data
-RAPID
-GOTO/20.0000,0.0000,15.0000,0.0000000,0.0000000,1.0000000
-FEDRAT/MMPM,600.0000
-GOTO/20.0000,0.0000,0.0000
-FEDRAT/MMPM,1200.0000
-CIRCLE/20.0000,10.0000,0.0000,0.0000000,0.0000000,1.0000000,10.0000,0.0600,20.0000,0.0000
-GOTO/30.0000,10.0000,0.0000
-DELAY/0.3
-GOTO/30.0000,20.0000,0.0000,0.0000000,0.1736482,0.9848078
-RAPID
-GOTO/20.0000,20.0000,15.0000,0.0000000,0.0000000,1.0000000
-END-OF-PATH
-"""
-_CATIA_SHAPE = """\
-$$* CATIA0 (WRITTEN FOR MACHINE-SIM)
-PARTNO PART1
-UNITS/MM
-MULTAX/ON
-CUTTER/ 6.000000,  3.000000,  0.000000,  3.000000,  0.000000,  0.000000, 50.000000
-TLAXIS/  0.000000,  0.000000,  1.000000
-GOTO  /  -10.00000,  -20.00000,  15.00000
-FEDRAT/   600.0000,MMPM
-GOTO  /  -10.00000,  -20.00000,   0.00000,  0.000000,  0.000000,  1.000000
-FEDRAT/  1200.0000,MMPM
-CIRCLE/   0.00000, -20.00000,   0.00000,  0.000000,  0.000000, -1.000000, $
-   10.00000
-GOTO  /    0.00000, -10.00000,   0.00000,  0.000000,  0.000000,  1.000000
-GOTO  /   10.00000, -10.00000,   0.00000,  0.173648,  0.000000,  0.984808
-FINI
-"""
 _LIMITS_INI = """\
 # A hobby trunnion's limits, LinuxCNC 2.9 style (written for machine-sim)
 [TRAJ]
@@ -295,12 +225,24 @@ def seed_inputs() -> list[Case]:
         for p in sorted(PROGRAMS.iterdir())
         if p.suffix in (".ngc", ".cl") and p.stat().st_size < 30_000
     ]
+    # The CAM posts' shapes tests/test_cam_posts.py checks by hand, run directly; the Fanuc
+    # shape (axis values, TCP off) by the scenario that gives its G54 (the program the first
+    # file: the one mutated).
     cases += [
-        _program_case("fusion_shape.ngc", _FUSION_SHAPE.encode()),
-        _program_case("fanuc_shape.nc", _FANUC_SHAPE.encode()),
-        _program_case("nx_shape.cls", _CLSF_SHAPE.encode()),
-        _program_case("catia_shape.aptsource", _CATIA_SHAPE.encode()),
-        _program_case("catia_shape.apt", _CATIA_SHAPE.encode()),
+        _program_case("fusion_shape.ngc", cam_shapes.FUSION.encode()),
+        Case(
+            "program:fanuc_shape.nc",
+            {
+                "fanuc_shape.nc": cam_shapes.FANUC_STYLE.encode(),
+                "fanuc_shape.toml": cam_shapes.scenario_toml(
+                    "fanuc_shape.nc", cam_shapes.FANUC_KEYS
+                ).encode(),
+            },
+            ("run", "{dir}/fanuc_shape.toml"),
+        ),
+        _program_case("nx_shape.cls", cam_shapes.NX_CLSF.encode()),
+        _program_case("catia_shape.aptsource", cam_shapes.CATIA_APT.encode()),
+        _program_case("catia_shape.apt", cam_shapes.CATIA_APT.encode()),
     ]
     cases += [_scenario_case(p) for p in sorted(SCENARIOS.rglob("*.toml"))]
     small = _SMALL_PROGRAM.encode()
