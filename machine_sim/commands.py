@@ -410,21 +410,10 @@ def _cuts(scenario: Scenario) -> bool:
     return named and scenario.surface is not None and scenario.stock.cut
 
 
-def _stops_line(stops: int) -> str:
-    """The summary's line on a program's stops held 0 s (the report's ``program_stops``)."""
-    return (
-        f"program stops (M0 / M1 / M60, APT STOP / OPSTOP): {stops}, held 0 s: the cycle time "
-        "counts no operator time there (LinuxCNC waits for cycle start)"
-    )
-
-
 def _print_run(
     report: dict[str, Any], outputs: dict[str, str], failed: list[OutputPathError]
 ) -> None:
     print(format_summary(report))
-    stops = report.get("program_stops")
-    if stops:
-        print(_stops_line(stops))
     limits = report.get("machine", {}).get("limits")
     if limits:
         print(limits)

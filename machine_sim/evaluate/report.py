@@ -352,6 +352,11 @@ def format_summary(report: Mapping[str, Any]) -> str:
     )
     if report.get("programmed_time_s") is not None:
         lines.append(f"programmed time (its F words) {report['programmed_time_s']:.3f} s")
+    if report.get("program_stops"):  # held 0 s: docs/programs.md, "Program stops"
+        lines.append(
+            f"program stops (M0 / M1 / M60, APT STOP / OPSTOP): {report['program_stops']}, held "
+            "0 s: the cycle time counts no operator time there (LinuxCNC waits for cycle start)"
+        )
     ratio = feed.get("command_limit_ratio_max")
     if ratio is not None:
         lines.append(
