@@ -50,10 +50,18 @@ class MachineSimError(Exception):
         self.context: tuple[str, ...] = tuple(c for c in context if c)
 
     def locate(self, *places: str) -> Self:
-        """Add outer places (``"scenario.toml"``, ``"[toolpath]"``) unless already named."""
+        """Add outer places (``"scenario.toml"``, ``"[toolpath]"``) unless already named, in
+        their order: one already named stays where it is and the places after it follow it
+        (``("s.toml",)`` located in ``"s.toml", "[machine]"`` is ``s.toml: [machine]: ...``)."""
         text = str(self)
-        new = tuple(p for p in places if p and p not in self.context and not text.startswith(p))
-        self.context = (*new, *self.context)
+        context, at = list(self.context), 0
+        for p in places:
+            if p in context:
+                at = context.index(p) + 1
+            elif p and not text.startswith(p):
+                context.insert(at, p)
+                at += 1
+        self.context = tuple(context)
         return self
 
     def __str__(self) -> str:

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from machine_sim.cli import main
+from machine_sim.errors import ScenarioError
 
 HEAD = "machine-sim: error: "
 BAD_NGC = "G21 G90 G94\nG1 X0 Y0 Z5 F1000\nG1 X1 Y2 Z3 Q!\nM2\n"
@@ -107,3 +108,21 @@ def test_a_program_too_long_to_hold_is_named_once(tmp_path, monkeypatch, capsys,
     message = _error(["run", file], capsys)
     assert message.startswith(f"{head}: its F words ask for 6e+06 s: at least "), message
     assert message.count("slow7") == 1, message
+
+
+@pytest.mark.parametrize(
+    ("context", "places", "expected"),
+    [
+        ((), ("s.toml", "[machine]"), "s.toml: [machine]: x"),
+        # Raised naming the scenario already: the section goes after it (was "[machine]: s.toml").
+        (("s.toml",), ("s.toml", "[machine]"), "s.toml: [machine]: x"),
+        (
+            ("in.ini",),
+            ("s.toml", "[machine] limits_file"),
+            "s.toml: [machine] limits_file: in.ini: x",
+        ),
+        (("s.toml", "[machine]"), ("s.toml", "[machine]"), "s.toml: [machine]: x"),
+    ],
+)
+def test_places_are_added_outermost_first_each_once(context, places, expected):
+    assert str(ScenarioError("x", context=context).locate(*places)) == expected
