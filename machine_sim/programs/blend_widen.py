@@ -43,6 +43,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from machine_sim.programs.blend_sum import chart_sum
 
@@ -72,6 +73,31 @@ def _segment_distance(p: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.ndarr
     d = p1 - p0
     t = np.sum((p - p0) * d, axis=-1) / np.maximum(np.sum(d * d, axis=-1), 1e-300)
     return np.linalg.norm(p - (p0 + np.clip(t, 0.0, 1.0)[..., None] * d), axis=-1)
+
+
+@njit(cache=True, nogil=True)
+def _polyline_gap(tip: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """For each corner's points ``tip`` (n, G, 3), the largest of their distances to its
+    polyline ``line`` (n, L, 3) (each point's nearest segment): `_segment_distance` fused."""
+    n, g, segments = tip.shape[0], tip.shape[1], line.shape[1] - 1
+    out = np.zeros(n)
+    for c in range(n):
+        for i in range(g):
+            best = np.inf
+            for j in range(segments):
+                dd, tt = 0.0, 0.0
+                for e in range(3):
+                    de = line[c, j + 1, e] - line[c, j, e]
+                    dd += de * de
+                    tt += (tip[c, i, e] - line[c, j, e]) * de
+                t = min(max(tt / max(dd, 1e-300), 0.0), 1.0)
+                r2 = 0.0
+                for e in range(3):
+                    r = tip[c, i, e] - (line[c, j, e] + t * (line[c, j + 1, e] - line[c, j, e]))
+                    r2 += r * r
+                best = min(best, r2)
+            out[c] = max(out[c], np.sqrt(best))
+    return out
 
 
 def _caps(lam: np.ndarray, wide: np.ndarray, compatible: Callable[[int], np.ndarray]) -> np.ndarray:
@@ -156,11 +182,8 @@ def _measured_block(
         if per == 1
         else pose(chart.unblended(at.ravel()).reshape(len(k), -1, 6))[0]
     )
-    gap = np.full(tip.shape[:2], np.inf)
-    for c in range(line.shape[1] - 1):
-        ends = line[:, c, None], line[:, c + 1, None]
-        gap = np.minimum(gap, _segment_distance(tip, *ends))
-    return near, gap.max(axis=1), np.arccos(cos).max(axis=1)
+    gap = _polyline_gap(np.ascontiguousarray(tip), np.ascontiguousarray(line))
+    return near, gap, np.arccos(cos).max(axis=1)
 
 
 def _nearest(

@@ -165,6 +165,17 @@ def _pose(
     return tip.reshape(*shape, 3), axis.reshape(*shape, 3), q.reshape(*shape, 5)
 
 
+def _tip_axis(
+    machine: Machine, chart: np.ndarray, x: np.ndarray, k_c: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """`_pose`'s tip and tool axis alone: in the tcp chart without solving for X, Y, Z (the
+    same values, `_tcp_pose`), which a search measuring blends does not need."""
+    if np.all(np.asarray(chart) == _TCP):
+        return _tcp_pose(machine, x)
+    tip, axis, _ = _pose(machine, chart, x, k_c)
+    return tip, axis
+
+
 def _tcp_pose(machine: Machine, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Tip and tool axis of tcp chart coordinates ``x`` (…, 6): `_pose`'s, without solving
     for X, Y, Z (the tool axis turns with A and C alone)."""
@@ -212,8 +223,8 @@ def _measure_with(machine: Machine) -> Callable[[_Corners, np.ndarray], Measure]
         """`corner_blend._measure` in the chart: on `W_SAMPLES` values of w, the tip's nearest
         distance to the corner's and the tool axis's largest angle from the legs'."""
         grid = np.broadcast_to(np.linspace(0.0, 1.0, W_SAMPLES)[:, None], (W_SAMPLES, len(lam)))
-        tip, axis, _ = _pose(machine, corners.chart, corners.blend(lam, grid), corners.k_c)
-        leg_axis = _pose(machine, corners.chart, corners.unblended(lam, grid), corners.k_c)[1]
+        tip, axis = _tip_axis(machine, corners.chart, corners.blend(lam, grid), corners.k_c)
+        leg_axis = _tip_axis(machine, corners.chart, corners.unblended(lam, grid), corners.k_c)[1]
         distance = np.linalg.norm(tip - corners.tip, axis=-1)
         cos = np.clip(np.sum(axis * leg_axis, axis=-1), -1.0, 1.0)
         nearest = np.argmin(distance, axis=0)
@@ -334,7 +345,7 @@ _SEARCH_BLOCK = 2048
 
 def _blend_tips(machine: Machine, c: _Corners, lam: np.ndarray, ws: np.ndarray) -> np.ndarray:
     """The tips of blends ``c`` of half-widths ``lam`` at parameters ``ws``."""
-    return _pose(machine, c.chart, c.blend(lam, ws), c.k_c)[0]
+    return _tip_axis(machine, c.chart, c.blend(lam, ws), c.k_c)[0]
 
 
 def _searched(
