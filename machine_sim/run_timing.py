@@ -75,7 +75,12 @@ def time_passes(
     timed: list[TimedPass] = []
     pole_prev = 0.0
     for line in range(len(path.lines.along)):
-        label = f"pass {line} (line {path.lines.along[line]}, level {path.lines.level[line]:.3f})"
+        # A program is one pass: its errors name the line and move (below), not a pass.
+        label = (
+            ""
+            if isinstance(path, ProgramPath)
+            else f"pass {line} (line {path.lines.along[line]}, level {path.lines.level[line]:.3f})"
+        )
         with located(scenario.path, label):
             try:
                 tp = _timer(scenario, path, mapper)(
