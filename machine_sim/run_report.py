@@ -47,9 +47,8 @@ def _corner_blends(path: PassPath) -> dict[str, Any] | None:
             return {"corners": 0, "kept": _kept(path.corner_reason), **merged}
         return None
     kept: dict[str, Any] = {}
-    lam_all = np.ravel(blends.half_width)
+    lam = np.ravel(blends.half_width)
     if isinstance(path, ProgramPath) and path.corner_reason is not None:
-        lam = np.ravel(blends.half_width)
         reason = np.where(
             (path.corner_reason == "") & (lam <= NO_BLEND), "narrow", path.corner_reason
         )
@@ -59,10 +58,10 @@ def _corner_blends(path: PassPath) -> dict[str, Any] | None:
         "tip_deviation_max_mm": float(blends.tip_deviation_mm.max(initial=0.0)),
         "axis_deviation_max_deg": float(blends.axis_deviation_deg.max(initial=0.0)),
         # Over the corners that blend (a kept one's λ is 0, or NO_BLEND in mode mi).
-        "half_width_min": float(np.min(lam_all[lam_all > NO_BLEND], initial=0.5)),
-        "half_width_max": float(blends.half_width.max(initial=0.0)),
+        "half_width_min": float(np.min(lam[lam > NO_BLEND], initial=0.5)),
+        "half_width_max": float(lam.max(initial=0.0)),
         # Spread over more than their own two half moves (`programs.blend_widen`).
-        "wider_than_half_a_move": int(np.count_nonzero(blends.half_width > 0.5)),
+        "wider_than_half_a_move": int(np.count_nonzero(lam > 0.5)),
         "tip_deviation_mm": blends.tip_deviation_mm.round(9).tolist(),
         "axis_deviation_deg": blends.axis_deviation_deg.round(9).tolist(),
         "half_width": blends.half_width.round(9).tolist(),

@@ -46,6 +46,7 @@ import numpy as np
 from numba import njit
 
 from machine_sim.programs.blend_sum import chart_sum
+from machine_sim.programs.chord import segment_distance
 
 __all__ = ["REFERENCE_CHORDS", "TIP_MARGIN", "WIDE_HALF_WIDTH_MAX", "Chart", "widen"]
 
@@ -68,17 +69,10 @@ Pose = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 REFERENCE_CHORDS = 16  # chords a move of the tip path where it is not straight in the chart (axis)
 
 
-def _segment_distance(p: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
-    """Distance from points ``p`` (…, 3) to the segments ``p0``-``p1`` (…, 3)."""
-    d = p1 - p0
-    t = np.sum((p - p0) * d, axis=-1) / np.maximum(np.sum(d * d, axis=-1), 1e-300)
-    return np.linalg.norm(p - (p0 + np.clip(t, 0.0, 1.0)[..., None] * d), axis=-1)
-
-
 @njit(cache=True, nogil=True)
 def _polyline_gap(tip: np.ndarray, line: np.ndarray) -> np.ndarray:
     """For each corner's points ``tip`` (n, G, 3), the largest of their distances to its
-    polyline ``line`` (n, L, 3) (each point's nearest segment): `_segment_distance` fused."""
+    polyline ``line`` (n, L, 3) (each point's nearest segment): `chord.segment_distance` fused."""
     n, g, segments = tip.shape[0], tip.shape[1], line.shape[1] - 1
     out = np.zeros(n)
     for c in range(n):
@@ -201,7 +195,7 @@ def _nearest(
     u = np.linspace(0.0, 1.0, _FINE)
     fine = lo[:, None] + u * (hi - lo)[:, None]
     pts = pose(ramps.values((k[:, None] + fine).ravel()).reshape(len(k), _FINE, 6))[0]
-    chords = _segment_distance(corner_mm[:, None], pts[:, :-1], pts[:, 1:])
+    chords = segment_distance(corner_mm[:, None], pts[:, :-1], pts[:, 1:])
     return chords.min(axis=1)
 
 

@@ -32,7 +32,7 @@ from machine_sim.programs.arcs import arc_length_mm, nearest_on_arc
 from machine_sim.programs.interpolate import great_circle_angle
 from machine_sim.programs.poses import ProgramPoses
 
-__all__ = ["ProgrammedTime", "e_axis_dev_deg", "e_chord_mm", "programmed_time"]
+__all__ = ["ProgrammedTime", "e_axis_dev_deg", "e_chord_mm", "programmed_time", "segment_distance"]
 
 # Samples times moves compared at once when σ is not known: bounds the memory to ~100 MB.
 _PAIRS_PER_CHUNK = 2_000_000
@@ -65,7 +65,9 @@ def _arcs_in_workpiece(poses: ProgramPoses) -> tuple[np.ndarray, np.ndarray]:
     return center, normal
 
 
-def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from points ``p`` (…, 3) to the segments ``a``-``b`` (…, 3), broadcast; a
+    zero-length segment is its point."""
     ab = b - a
     length2 = np.sum(ab * ab, axis=-1)
     s = np.clip(np.sum((p - a) * ab, axis=-1) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
@@ -90,7 +92,7 @@ def e_chord_mm(
         moves = cand[part]
         p = np.broadcast_to(tip[part, None, :], (*moves.shape, 3))
         a, b = poses.tip_mm[moves], poses.tip_mm[moves + 1]
-        d = _segment_distance(p, a, b)
+        d = segment_distance(p, a, b)
         arc = prog.is_arc[moves]
         if np.any(arc):
             mv = moves[arc]
