@@ -369,6 +369,40 @@ def _segment_length(
     return length + floor * s, np.maximum(rate, 0.0) + floor
 
 
+# `_monotone`: node intervals either side of one where the spline overshot that are made
+# linear with it, and the rounds of widening before the whole segment is.
+_OVERSHOT_REACH = 1
+_OVERSHOT_ROUNDS = 4
+
+
+def _monotone(sigma: np.ndarray, u_t: np.ndarray, length: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """``sigma``, the cubic spline from the averaged length to σ at the samples' lengths
+    ``u_t``, made strictly increasing: where the spline overshot between two nodes (the
+    length's rate jumps by a large factor within a few fine nodes, as at a narrow blend
+    between a move that turns C by 1 000° and one that does not), σ on those node intervals,
+    and `_OVERSHOT_REACH` either side, is linear in the length. Linear and cubic agree at the
+    nodes, so σ stays increasing across each junction; σ̇ steps there, a local excess the
+    rounds lower locally. (The whole segment made linear put such a step at every node: every
+    round found new excesses, and a 9-move program's plan grew from 106 s to hours.)"""
+    rising = sigma[1:] > sigma[:-1]  # increasing strictly (no temporary of diffs)
+    if rising.all():
+        return sigma
+    last = len(length) - 2  # the last node interval
+    marked = np.zeros(last + 1, dtype=bool)
+    for _ in range(_OVERSHOT_ROUNDS):
+        bad = np.flatnonzero(~rising)
+        hit = np.searchsorted(length, np.concatenate((u_t[bad], u_t[bad + 1])), side="right") - 1
+        for offset in range(-_OVERSHOT_REACH, _OVERSHOT_REACH + 1):
+            marked[np.clip(hit + offset, 0, last)] = True
+        for j in np.flatnonzero(marked):
+            i0, i1 = np.searchsorted(u_t, length[j : j + 2])
+            sigma[i0:i1] = np.interp(u_t[i0:i1], length, s)
+        rising = sigma[1:] > sigma[:-1]
+        if rising.all():
+            return sigma
+    return np.interp(u_t, length, s)  # piecewise linear throughout
+
+
 # With `_Planner.smooth_by_feed`, the share of F the averaged speed is planned below it: the
 # S-curve's discretization, the rescaling of its samples to the exact length (5e-6 measured)
 # and the cubic spline from that length to σ, put the tip up to 2.3e-5 over the plan where
@@ -660,10 +694,7 @@ class _Planner:
         u_t = smooth_in_time(t, rate * np.sqrt(seg.x), self.dt_s, width, float(length[-1]))
         sigma = CubicSpline(length, seg.s)(u_t)
         sigma[0], sigma[-1] = 0.0, float(seg.s[-1])
-        if np.all(sigma[1:] > sigma[:-1]):  # increasing strictly (no temporary of diffs)
-            return sigma
-        # The spline overshot between two nodes (a rate that jumps): piecewise linear there.
-        return np.interp(u_t, length, seg.s)
+        return _monotone(sigma, u_t, length, seg.s)
 
     def _rapid_sigma(self, seg: _Segment) -> np.ndarray:
         seg.changed_samples = None

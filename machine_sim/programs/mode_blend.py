@@ -102,7 +102,8 @@ KEPT_REASONS = (
 """Why a corner keeps its exact stop ("" where it blends; "dwell" where the program holds the
 machine at rest there, `Program.stop_at`: G4, M0 / M1, APT DELAY / STOP; "narrow" where the
 fine grid of the feed planner could not resolve the blend that fits, `ModeBlends.resolved`;
-"uneven moves" where one move's rate is more than `_UNEVEN` times the other's)."""
+"uneven moves" where one move's rate is more than `_UNEVEN` times the other's, in the chart
+or in the length the feed planner averages along: the tip's mm and the rotary axes' degrees)."""
 # A corner between moves whose rates in the chart (per unit σ, one move a unit) differ by more
 # than this keeps its stop: the blend spans λ of each move, so the short move's side is a
 # sliver of the long one's, and the rate changes by that factor within it. On a finishing
@@ -376,12 +377,14 @@ def blend_mode_corners(
     reason: np.ndarray,
     tip_tolerance_mm: np.ndarray,
     axis_tolerance_deg: float,
-) -> ModeBlends | None:
+) -> tuple[ModeBlends | None, np.ndarray]:
     """The blended corners of a program's path through ``P = M + 1`` points (``tip_mm``,
     ``tool_axis`` ``(P, 3)``, ``q`` ``(P, 5)``, all filled): corner k − 1 blends in
     ``chart[k − 1]`` (`CHARTS`) within ``tip_tolerance_mm[k − 1]`` and ``axis_tolerance_deg``
-    where ``reason[k − 1]`` is "" (`corner_reasons`), and is kept otherwise. None where no
-    corner blends: the path is then the unblended one, bit for bit."""
+    where ``reason[k − 1]`` is "" (`corner_reasons`), and is kept otherwise; with why each
+    corner is kept (``reason`` with this function's own reasons: "zero-length move", "uneven
+    moves", "narrow", "exact stop" where no chart blends). None where no corner blends: the
+    path is then the unblended one, bit for bit."""
     reason = np.array(reason, dtype=object)
     k = np.arange(1, len(tip_mm) - 1)
     x, a, b = (np.zeros((len(k), 6)) for _ in range(3))
@@ -397,11 +400,19 @@ def blend_mode_corners(
     reason[(reason == "") & still] = "zero-length move"
     la, lb = np.linalg.norm(a, axis=1), np.linalg.norm(b, axis=1)
     uneven = np.maximum(la, lb) > _UNEVEN * np.maximum(np.minimum(la, lb), 1e-300)
+    # ... or in the length the feed planner averages along (the tip's mm and the rotary axes'
+    # degrees, `control.feed._smoothing_length`), whatever the chart's units
+    rate = np.hypot(
+        np.linalg.norm(np.diff(tip_mm, axis=0), axis=1),
+        np.degrees(np.linalg.norm(np.diff(q[:, 3:], axis=0), axis=1)),
+    )
+    lo, hi = np.minimum(rate[:-1], rate[1:]), np.maximum(rate[:-1], rate[1:])
+    uneven |= hi > _UNEVEN * np.maximum(lo, 1e-300)
     reason[(reason == "") & uneven] = "uneven moves"
     blend = (reason == "") & (chart != _NONE)
     reason[(reason == "") & ~blend] = "exact stop"
     if not blend.any():
-        return None
+        return None, reason
     turn = np.stack(
         [np.linalg.norm(np.diff(v, n=2, axis=0), axis=-1) for v in (tip_mm, tool_axis)], axis=-1
     )
@@ -432,6 +443,7 @@ def blend_mode_corners(
             pose,
         )
         tip_dev[shared], axis_dev[shared] = near[shared], np.degrees(axis_shared[shared])
-    return ModeBlends(
+    blends = ModeBlends(
         machine, half_width, chart, x, a, b, tool_axis[1:-1], tip_dev, axis_dev, reason
     )
+    return blends, blends.reason

@@ -420,7 +420,7 @@ def _blend(path: ProgramPath, tip_mm: float | np.ndarray, axis_deg: float) -> Pr
     joint = (classes[:-1] == _JOINT) & (classes[1:] == _JOINT)
     modal = (classes[:-1] == _MODE) & (classes[1:] == _MODE)
     chart = np.where(joint, _CHART["axis"], np.where(modal, _CHART[path.mode], 0))
-    mode_blends = blend_mode_corners(
+    mode_blends, reason = blend_mode_corners(
         path.machine,
         poses.tip_mm,
         poses.tool_axis,
