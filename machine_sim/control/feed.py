@@ -521,7 +521,13 @@ class _Planner:
         """``(K,)``: the speed in the averaged length ``total`` (`_smoothing_length`) at which
         each node of a segment runs at its feed, `_FEED_MARGIN` below it."""
         _, rate = _segment_length(total, seg.nodes, seg.s)
-        feed = np.broadcast_to(np.asarray(feed_mm_s, dtype=float), geo.sigma.shape)[seg.nodes]
+        feed = np.array(
+            np.broadcast_to(np.asarray(feed_mm_s, dtype=float), geo.sigma.shape)[seg.nodes]
+        )
+        # The end node, a stop, holds the next move's F, which bounds no interval of this
+        # segment: its own is the last interval's. (Taken as it was, a next move's F of 0.14
+        # mm/min ran the last interval of a move at F307 at it: 200 s became 39 000 s.)
+        feed[-1] = feed[-2] if len(feed) > 1 else feed[-1]
         # A node bounds the intervals either side of it: where F changes, both moves' F.
         feed = np.minimum(feed, np.minimum(np.r_[feed[:1], feed[:-1]], np.r_[feed[1:], feed[-1:]]))
         # What the feed bounds (`_feed_rate`), as the chords measure it, like the length.
