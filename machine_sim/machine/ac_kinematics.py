@@ -28,7 +28,13 @@ import numpy as np
 from machine_sim._arrays import MM_PER_M
 from machine_sim.errors import PoseInputError, ScenarioError, UnreachablePoseError
 from machine_sim.machine.model import Machine
-from machine_sim.machine.pole_blend import crossing, one_sided_state, quintic_blend
+from machine_sim.machine.pole_blend import (
+    best_change,
+    crossing,
+    layer_widths,
+    one_sided_state,
+    quintic_blend,
+)
 from machine_sim.machine.pose_input import (
     TravelViolation,
     as_path_parameter,
@@ -306,10 +312,9 @@ def _blend_cones(
     # Turn count after each crossed cone: C + m pi nearest the L2-optimal change Δ*
     # (docs/kinematics.md, the blend, step 3).
     through = entered & leaves
-    best_change = width * (
-        0.15 * (left[:, 1] + right[:, 1]) + width * (left[:, 2] - right[:, 2]) / 120.0
-    )
-    turns = np.where(through, np.round((best_change - (right[:, 0] - left[:, 0])) / np.pi), 0.0)
+    layers = layer_widths(width, left, right)
+    change = best_change(width, left, right, layers)
+    turns = np.where(through, np.round((change - (right[:, 0] - left[:, 0])) / np.pi), 0.0)
     impulse = np.zeros_like(c_solved)
     np.add.at(impulse, (path[through], last[through] + 1), np.pi * turns[through])
     shift = np.cumsum(impulse, axis=-1)
@@ -323,7 +328,9 @@ def _blend_cones(
     rows, cols = np.nonzero(inside)
     safe_width = np.where(width > 0.0, width, 1.0)[run]
     t = np.clip((lam[rows, cols] - lam_left[run]) / safe_width, 0.0, 1.0)
-    angle_c[rows, cols] = quintic_blend(t, width[run], left[run], right[run])
+    angle_c[rows, cols] = quintic_blend(
+        t, width[run], left[run], right[run], (layers[0][run], layers[1][run])
+    )
     return angle_c
 
 

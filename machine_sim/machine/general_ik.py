@@ -24,7 +24,13 @@ import numpy as np
 
 from machine_sim.errors import PoseInputError, UnreachablePoseError
 from machine_sim.machine.chain import Chain
-from machine_sim.machine.pole_blend import crossing, one_sided_state, quintic_blend
+from machine_sim.machine.pole_blend import (
+    best_change,
+    crossing,
+    layer_widths,
+    one_sided_state,
+    quintic_blend,
+)
 from machine_sim.machine.pose_input import TravelViolation, as_path_parameter, as_pose, pose_label
 from machine_sim.machine.subproblems import (
     G2_ATOL,
@@ -530,10 +536,7 @@ def _transitions(
     for a in range(2):
         residual, increment = [], []
         for b in range(2):
-            change = width * (
-                0.15 * (left[a][:, 1] + right[b][:, 1])
-                + width * (left[a][:, 2] - right[b][:, 2]) / 120.0
-            )
+            change = best_change(width, left[a], right[b], layer_widths(width, left[a], right[b]))
             target = left[a][:, 0] + change - right[b][:, 0]
             m = np.round(target / _TWO_PI)
             increment.append(m)
@@ -612,7 +615,10 @@ def _apply_cones(
     cone = np.cumsum(starts.ravel())[inside.ravel()] - 1
     safe = np.where(width > 0.0, width, 1.0)[cone]
     t = np.clip((lam[rows, cols] - cones.lam_left[cone]) / safe, 0.0, 1.0)
-    blended = quintic_blend(t, width[cone], left[cone], right[cone])
+    layers = layer_widths(width, left, right)
+    blended = quintic_blend(
+        t, width[cone], left[cone], right[cone], (layers[0][cone], layers[1][cone])
+    )
     alpha_out[rows, cols] = blended
     tilt = _best_tilt(chain, axis[rows, cols], blended)
     beta_out[rows, cols] = _near(tilt, beta_out[rows, cols])
