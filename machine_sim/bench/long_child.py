@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import resource
 import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Any
+
+from machine_sim.bench._memory import peak_rss_bytes
 
 # The stages' functions, by the module and name a profile shows them under.
 _STAGES = {
@@ -93,7 +94,7 @@ def main() -> None:
         result = run_scenario(scenario, keep_for=keep_for, split=split)
         wall = time.perf_counter() - t0
         stages = {}
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024.0  # kB on Linux
+    peak = peak_rss_bytes()  # this run's own (`_memory`: not the parent's, as ru_maxrss)
     report: dict[str, Any] = dict(result.report)
     out = {
         "wall_s": wall,

@@ -18,11 +18,11 @@
 
 from __future__ import annotations
 
-import resource
 import tempfile
 import time
 from pathlib import Path
 
+from machine_sim.bench._memory import peak_rss_bytes, reset_peak
 from machine_sim.bench.long import run as run_long
 from machine_sim.bench.program_blending import run as run_blending
 from machine_sim.bench.program_property import run as run_property
@@ -34,12 +34,13 @@ from machine_sim.scenario import parse_scenario
 
 
 def _peak_rss_gib() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2  # kB on Linux
+    return peak_rss_bytes() / 1024**3
 
 
 def run(quick: bool = False) -> int:
     run_reading(quick=quick)
     n_moves = 500 if quick else 4_500
+    reset_peak()  # the replay's own peak, not the reading benchmark's before it
     with tempfile.TemporaryDirectory() as tmp:
         program = Path(tmp) / "replay.ngc"
         program.write_text(make_program(n_moves, seed=1))
@@ -55,7 +56,7 @@ def run(quick: bool = False) -> int:
     print(f"replay: a {n_moves:,}-move TCP program, {machine_s:.1f} s of machine time")
     print(f"  run {wall:.1f} s: {machine_s / wall:.1f}x real time (target >= 20)")
     print(f"  recording {t_rec:.1f} s, {size_mb:.0f} MB (target < 200 MB)")
-    print(f"  peak memory of this process {_peak_rss_gib():.2f} GiB (target < 2 GiB)")
+    print(f"  peak memory of the replay {_peak_rss_gib():.2f} GiB (target < 2 GiB)")
     run_blending(quick=quick)
     run_property(quick=quick)
     run_long(quick=quick)
