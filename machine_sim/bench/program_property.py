@@ -41,7 +41,7 @@ _BUDGET_S = 30
 _SLOW = 5.0
 
 
-class _OverBudget(Exception):
+class _OverBudget(BaseException):  # not an Exception: `_planned` lets it through
     pass
 
 
@@ -49,31 +49,40 @@ def _alarm(signum: int, frame: object) -> None:
     raise _OverBudget
 
 
-def _other_mode(seed: int, mode: str, machine, tmp: str) -> tuple[str, float, float, str]:
-    """(outcome, wall s, cycle / bound, message) of one program in ``mode`` within the budget."""
+def _planned(
+    seed: int, mode: str, machine, tmp: str, *, lower_bound: bool
+) -> tuple[str, float, str]:
+    """(outcome, cycle / bound, message) of one generated program read, built and planned in
+    ``mode``: "result", "clear error" (naming the line or move), "unclear error" or
+    "traceback"; the ratio NaN without ``lower_bound`` or a result."""
     file = Path(tmp) / f"seed{seed}_{mode}.ngc"
     file.write_text(property_program(seed))
     scenario = parse_scenario({"program": {"path": str(file), "mode": mode}}, str(file))
-    t0 = time.perf_counter()
-    signal.alarm(_BUDGET_S)
     try:
         path, _, _ = build_path(scenario, machine)
         assert isinstance(path, ProgramPath)
-        timed = time_passes(scenario, path, path.poses.machine, _DT_S, lower_bound=True)
-        cycle = sum(tp.cycle_time_s for tp in timed)
-        bound = sum(tp.cycle_time_lower_bound_s for tp in timed)
-        outcome, ratio, message = "result", cycle / max(bound, 1e-9), ""
-    except _OverBudget:
-        outcome, ratio, message = "over budget", float("nan"), ""
+        timed = time_passes(scenario, path, path.poses.machine, _DT_S, lower_bound=lower_bound)
     except (MachineSimError, G4Error) as exc:
         clear = _NAMES_A_LINE.search(str(exc)) is not None
-        outcome, ratio, message = (
-            ("clear error" if clear else "unclear error"),
-            float("nan"),
-            str(exc),
-        )
+        return ("clear error" if clear else "unclear error"), float("nan"), str(exc)
     except Exception:
-        outcome, ratio, message = "traceback", float("nan"), traceback.format_exc(limit=3)
+        return "traceback", float("nan"), traceback.format_exc(limit=3)
+    if not lower_bound:
+        return "result", float("nan"), ""
+    cycle = sum(tp.cycle_time_s for tp in timed)
+    bound = sum(tp.cycle_time_lower_bound_s for tp in timed)
+    return "result", cycle / max(bound, 1e-9), ""
+
+
+def _other_mode(seed: int, mode: str, machine, tmp: str) -> tuple[str, float, float, str]:
+    """(outcome, wall s, cycle / bound, message) of one program in ``mode`` within the budget
+    (`_planned`, or "over budget")."""
+    t0 = time.perf_counter()
+    signal.alarm(_BUDGET_S)
+    try:
+        outcome, ratio, message = _planned(seed, mode, machine, tmp, lower_bound=True)
+    except _OverBudget:
+        outcome, ratio, message = "over budget", float("nan"), ""
     finally:
         signal.alarm(0)
     return outcome, time.perf_counter() - t0, ratio, message
@@ -131,21 +140,10 @@ def run(quick: bool = False) -> None:
     cpu0 = time.process_time()
     with tempfile.TemporaryDirectory() as tmp:
         for seed in range(FIRST_SEED, FIRST_SEED + n):
-            file = Path(tmp) / f"seed{seed}.ngc"
-            file.write_text(property_program(seed))
-            scenario = parse_scenario({"program": {"path": str(file), "mode": "tcp"}}, str(file))
-            try:
-                path, _, _ = build_path(scenario, machine)
-                assert isinstance(path, ProgramPath)
-                time_passes(scenario, path, path.poses.machine, _DT_S, lower_bound=False)
-                counts["result"] += 1
-            except (MachineSimError, G4Error) as exc:
-                clear = _NAMES_A_LINE.search(str(exc)) is not None
-                counts["clear error" if clear else "unclear error"] += 1
-                first_bad.append(f"seed {seed}: {exc}")
-            except Exception:
-                counts["traceback"] += 1
-                first_bad.append(f"seed {seed}: {traceback.format_exc(limit=3)}")
+            outcome, _, message = _planned(seed, "tcp", machine, tmp, lower_bound=False)
+            counts[outcome] += 1
+            if outcome != "result":
+                first_bad.append(f"seed {seed}: {message}")
     cpu = time.process_time() - cpu0
     print(f"generated programs (mode tcp, seeds {FIRST_SEED} to {FIRST_SEED + n - 1}):")
     print("  " + ", ".join(f"{k} {v}" for k, v in counts.items()) + " (target: no traceback)")

@@ -392,9 +392,10 @@ def _monotone(sigma: np.ndarray, u_t: np.ndarray, length: np.ndarray, s: np.ndar
     for _ in range(_OVERSHOT_ROUNDS):
         bad = np.flatnonzero(~rising)
         hit = np.searchsorted(length, np.concatenate((u_t[bad], u_t[bad + 1])), side="right") - 1
+        before = marked.copy()
         for offset in range(-_OVERSHOT_REACH, _OVERSHOT_REACH + 1):
             marked[np.clip(hit + offset, 0, last)] = True
-        for j in np.flatnonzero(marked):
+        for j in np.flatnonzero(marked & ~before):  # those linear already stay as they are
             i0, i1 = np.searchsorted(u_t, length[j : j + 2])
             sigma[i0:i1] = np.interp(u_t[i0:i1], length, s)
         rising = sigma[1:] > sigma[:-1]
@@ -527,7 +528,8 @@ class _Planner:
         # The end node, a stop, holds the next move's F, which bounds no interval of this
         # segment: its own is the last interval's. (Taken as it was, a next move's F of 0.14
         # mm/min ran the last interval of a move at F307 at it: 200 s became 39 000 s.)
-        feed[-1] = feed[-2] if len(feed) > 1 else feed[-1]
+        if len(feed) > 1:
+            feed[-1] = feed[-2]
         # A node bounds the intervals either side of it: where F changes, both moves' F.
         feed = np.minimum(feed, np.minimum(np.r_[feed[:1], feed[:-1]], np.r_[feed[1:], feed[-1:]]))
         # What the feed bounds (`_feed_rate`), as the chords measure it, like the length.

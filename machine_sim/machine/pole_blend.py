@@ -102,7 +102,8 @@ _GAUSS_U, _GAUSS_W = 0.5 * (_GAUSS_U + 1.0), 0.5 * _GAUSS_W
 
 
 def _h1(t: np.ndarray) -> np.ndarray:
-    return t - t * t * t * (6.0 - 8.0 * t + 3.0 * t * t)
+    t2 = t * t
+    return t - t2 * t * (6.0 - 8.0 * t + 3.0 * t2)
 
 
 def _h2(t: np.ndarray) -> np.ndarray:
@@ -174,8 +175,7 @@ def quintic_blend(
     nought with two derivatives at τ = 1."""
     t2, t3 = t * t, t * t * t
     h0 = 1.0 - t3 * (10.0 - 15.0 * t + 6.0 * t2)
-    h1 = t - t3 * (6.0 - 8.0 * t + 3.0 * t2)
-    h2 = 0.5 * (t2 - t3 * (3.0 - 3.0 * t + t2))
+    h1, h2 = _h1(t), _h2(t)
     h3 = 0.5 * t3 * (1.0 - 2.0 * t + t2)
     h4 = -t3 * (4.0 - 7.0 * t + 3.0 * t2)
     h5 = 1.0 - h0

@@ -115,6 +115,11 @@ _STILL = 1e-9  # a leg shorter than this in its chart (mm or rad per σ) is a ze
 _SMALL_ANGLE = 1e-8  # below it, sin θ / θ and θ / sin θ are 1 to within 1e-17
 
 
+def _uneven(before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """Which corners' two moves' rates ``(K,)`` differ by more than `_UNEVEN` times."""
+    return np.maximum(before, after) > _UNEVEN * np.maximum(np.minimum(before, after), 1e-300)
+
+
 def _sphere_exp(k_c: np.ndarray, v: np.ndarray) -> np.ndarray:
     """exp_{k_c}(v): the unit vector at angle |v| from ``k_c`` towards the tangent ``v``."""
     theta = np.linalg.norm(v, axis=-1, keepdims=True)
@@ -398,16 +403,14 @@ def blend_mode_corners(
             x[rows - 1], a[rows - 1], b[rows - 1] = p[:, 1], p[:, 1] - p[:, 0], p[:, 2] - p[:, 1]
     still = (np.linalg.norm(a, axis=1) < _STILL) | (np.linalg.norm(b, axis=1) < _STILL)
     reason[(reason == "") & still] = "zero-length move"
-    la, lb = np.linalg.norm(a, axis=1), np.linalg.norm(b, axis=1)
-    uneven = np.maximum(la, lb) > _UNEVEN * np.maximum(np.minimum(la, lb), 1e-300)
+    uneven = _uneven(np.linalg.norm(a, axis=1), np.linalg.norm(b, axis=1))
     # ... or in the length the feed planner averages along (the tip's mm and the rotary axes'
     # degrees, `control.feed._smoothing_length`), whatever the chart's units
     rate = np.hypot(
         np.linalg.norm(np.diff(tip_mm, axis=0), axis=1),
         np.degrees(np.linalg.norm(np.diff(q[:, 3:], axis=0), axis=1)),
     )
-    lo, hi = np.minimum(rate[:-1], rate[1:]), np.maximum(rate[:-1], rate[1:])
-    uneven |= hi > _UNEVEN * np.maximum(lo, 1e-300)
+    uneven |= _uneven(rate[:-1], rate[1:])
     reason[(reason == "") & uneven] = "uneven moves"
     blend = (reason == "") & (chart != _NONE)
     reason[(reason == "") & ~blend] = "exact stop"
