@@ -19,6 +19,7 @@ import numpy as np
 __all__ = [
     "PLANES",
     "arc_center_from_radius",
+    "arc_derivatives",
     "arc_length_mm",
     "arc_points",
     "arc_sweep",
@@ -91,6 +92,36 @@ def arc_points(
     radius = (1.0 - t) * r0 + t * r1
     height = t * np.sum((p1 - p0) * normal, axis=-1, keepdims=True)
     return center + radius * (np.cos(phi) * x_hat + np.sin(phi) * y_hat) + height * normal
+
+
+def arc_derivatives(
+    p0: np.ndarray,
+    p1: np.ndarray,
+    center: np.ndarray,
+    normal: np.ndarray,
+    angle: np.ndarray,
+    t: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """First and second derivatives ``(N, 3)`` in t of `arc_points` at ``t`` (N,): with
+    e = cos φ x̂ + sin φ ŷ, e⊥ = −sin φ x̂ + cos φ ŷ, φ = θ t, ρ = (1 − t) r0 + t r1,
+
+        P′ = (r1 − r0) e + ρ θ e⊥ + Δh n,   P″ = 2 (r1 − r0) θ e⊥ − ρ θ² e."""
+    t = np.asarray(t, dtype=float)[:, None]
+    u0 = _in_plane(p0 - center, normal)
+    u1 = _in_plane(p1 - center, normal)
+    r0 = np.linalg.norm(u0, axis=-1, keepdims=True)
+    r1 = np.linalg.norm(u1, axis=-1, keepdims=True)
+    x_hat = u0 / np.where(r0 > 0.0, r0, 1.0)
+    y_hat = np.cross(normal, x_hat)
+    theta = angle[:, None]
+    phi = theta * t
+    e = np.cos(phi) * x_hat + np.sin(phi) * y_hat
+    e_perp = -np.sin(phi) * x_hat + np.cos(phi) * y_hat
+    radius = (1.0 - t) * r0 + t * r1
+    rise = np.sum((p1 - p0) * normal, axis=-1, keepdims=True)
+    first = (r1 - r0) * e + radius * theta * e_perp + rise * normal
+    second = 2.0 * (r1 - r0) * theta * e_perp - radius * theta**2 * e
+    return first, second
 
 
 def arc_length_mm(

@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["chart_sum", "legs"]
+__all__ = ["chart_sum", "legs", "ramps"]
 
 
 def legs(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -43,6 +43,18 @@ def legs(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     v = 1.0 - w
     wv, w2, v2 = w * v, w * w, v * v
     return v2 * v * (v2 + 3.0 * wv + 2.0 * w2), w2 * w * (2.0 * v2 + 3.0 * wv + w2)
+
+
+def ramps(s: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """R1(s) − s₊ and R2(s) − s₊² / 2 at ``s`` in [−λ, λ] (shapes alike): the ramps of a
+    blend's velocity and curvature jumps (`machine_sim.programs.curved_blend`)."""
+    w = (s + lam) / (2.0 * lam)
+    v = 1.0 - w
+    w3 = w * w * w
+    beta = w3 * (2.0 * v * v + 3.0 * w * v + w * w)
+    gamma = w3 * (0.5 * w - v * v)
+    ahead = np.maximum(s, 0.0)
+    return lam * beta - ahead, lam * lam * gamma - 0.5 * ahead * ahead
 
 
 @njit(cache=True, nogil=True)

@@ -70,7 +70,7 @@ REFERENCE_CHORDS = 16  # chords a move of the tip path where it is not straight 
 
 
 @njit(cache=True, nogil=True)
-def _polyline_gap(tip: np.ndarray, line: np.ndarray) -> np.ndarray:
+def polyline_gap(tip: np.ndarray, line: np.ndarray) -> np.ndarray:
     """For each corner's points ``tip`` (n, G, 3), the largest of their distances to its
     polyline ``line`` (n, L, 3) (each point's nearest segment): `chord.segment_distance` fused."""
     n, g, segments = tip.shape[0], tip.shape[1], line.shape[1] - 1
@@ -176,7 +176,7 @@ def _measured_block(
         if per == 1
         else pose(chart.unblended(at.ravel()).reshape(len(k), -1, 6))[0]
     )
-    gap = _polyline_gap(np.ascontiguousarray(tip), np.ascontiguousarray(line))
+    gap = polyline_gap(np.ascontiguousarray(tip), np.ascontiguousarray(line))
     return near, gap, np.arccos(cos).max(axis=1)
 
 

@@ -43,11 +43,14 @@ Which corners blend (`corner_reasons`): a corner between two straight feed moves
 whose first move blends (a path tolerance in force, not an exact stop). Kept, and why: a
 rapid either side, an exact stop (G61 / G61.1, or no tolerance), an arc either side, a TCP
 switch, a G93 / G94 switch, a zero-length move either side, or moves of uneven length
-(`_UNEVEN`).
+(`_UNEVEN`). A corner kept for an arc blends after all where the path's derivatives are
+known in one chart on both sides (``curved``: `machine_sim.programs.curved_blend`'s
+correction of the programmed path, within the same tolerances and checks).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -65,11 +68,19 @@ from machine_sim.geometry.corner_blend import (
     refine_tip,
     scaled_search,
 )
-from machine_sim.machine.kinematics import forward_kinematics, linear_axes_mm
 from machine_sim.machine.model import Machine
-from machine_sim.programs.blend_sum import chart_sum, legs
+from machine_sim.programs.blend_chart import (
+    CHARTS,
+    chart_points,
+    chart_pose,
+    chart_rows,
+    chart_tip_axis,
+    q_pose,
+    tcp_pose,
+)
+from machine_sim.programs.blend_sum import chart_sum, legs, ramps
 from machine_sim.programs.blend_widen import REFERENCE_CHORDS, Chart, widen
-from machine_sim.programs.interpolate import tool_axis
+from machine_sim.programs.curved_blend import CurvedCorners, Unblended, blend_curved
 
 __all__ = [
     "BEST_SPEED_TOLERANCE_MM",
@@ -85,7 +96,6 @@ BEST_SPEED_TOLERANCE_MM = 0.05
 bound on the deviation) blends within this, unless ``[program] path_tolerance_mm`` says
 otherwise: a bound every blended corner keeps and a test can check, the size of a roughing
 tolerance in CAM (finishing is 0.005-0.02 mm)."""
-CHARTS = ("none", "q", "tcp", "vector")
 _NONE, _Q, _TCP, _VECTOR = 0, 1, 2, 3
 KEPT_REASONS = (
     "",  # blended
@@ -112,89 +122,11 @@ or in the length the feed planner averages along: the tip's mm and the rotary ax
 # 200-move program from 25.8 s to 17.0 s (2, 4: 23.6, 17.7 s).
 _UNEVEN = 8.0
 _STILL = 1e-9  # a leg shorter than this in its chart (mm or rad per σ) is a zero-length move
-_SMALL_ANGLE = 1e-8  # below it, sin θ / θ and θ / sin θ are 1 to within 1e-17
 
 
 def _uneven(before: np.ndarray, after: np.ndarray) -> np.ndarray:
     """Which corners' two moves' rates ``(K,)`` differ by more than `_UNEVEN` times."""
     return np.maximum(before, after) > _UNEVEN * np.maximum(np.minimum(before, after), 1e-300)
-
-
-def _sphere_exp(k_c: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """exp_{k_c}(v): the unit vector at angle |v| from ``k_c`` towards the tangent ``v``."""
-    theta = np.linalg.norm(v, axis=-1, keepdims=True)
-    small = theta < _SMALL_ANGLE
-    sinc = np.where(small, 1.0, np.sin(theta) / np.where(small, 1.0, theta))
-    k = np.cos(theta) * k_c + sinc * v
-    return k / np.linalg.norm(k, axis=-1, keepdims=True)
-
-
-def _sphere_log(k_c: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """log_{k_c}(p): the tangent at ``k_c`` of length the angle to ``p``, towards it."""
-    dot = np.sum(k_c * p, axis=-1, keepdims=True)
-    u = p - dot * k_c
-    sin = np.linalg.norm(u, axis=-1, keepdims=True)
-    theta = np.arctan2(sin, dot)
-    small = sin < _SMALL_ANGLE
-    return np.where(small, 1.0, theta / np.where(small, 1.0, sin)) * u
-
-
-def _pose(
-    machine: Machine, chart: np.ndarray, x: np.ndarray, k_c: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Tip, tool axis ``(..., 3)`` and axis values ``(..., 5)`` (NaN in the vector chart) of
-    chart coordinates ``x`` ``(..., 6)``; ``chart`` and ``k_c`` broadcast against x's rows."""
-    shape = x.shape[:-1]
-    chart = np.broadcast_to(chart, shape).ravel()
-    x, k_c = x.reshape(-1, 6), np.broadcast_to(k_c, (*shape, 3)).reshape(-1, 3)
-    if len(chart) and np.all(chart == _TCP):
-        # One chart, TCP (a program in mode tcp): the same values as the rows picked below.
-        tip, ac = x[:, :3], x[:, 3:5]
-        q = np.concatenate((linear_axes_mm(machine, tip, ac), ac), axis=1)
-        axis = tool_axis(machine, q)
-        return tip.reshape(*shape, 3), axis.reshape(*shape, 3), q.reshape(*shape, 5)
-    tip, axis = np.empty((len(x), 3)), np.empty((len(x), 3))
-    q = np.full((len(x), 5), np.nan)
-    rows = chart == _Q
-    if rows.any():
-        q[rows] = x[rows, :5]
-        tip[rows], axis[rows] = forward_kinematics(machine, q[rows])
-    rows = chart == _TCP
-    if rows.any():
-        tip[rows], ac = x[rows, :3], x[rows, 3:5]
-        q[rows] = np.concatenate((linear_axes_mm(machine, tip[rows], ac), ac), axis=1)
-        axis[rows] = tool_axis(machine, q[rows])
-    rows = chart == _VECTOR
-    if rows.any():
-        tip[rows] = x[rows, :3]
-        axis[rows] = _sphere_exp(k_c[rows], x[rows, 3:])
-    return tip.reshape(*shape, 3), axis.reshape(*shape, 3), q.reshape(*shape, 5)
-
-
-def _tip_axis(
-    machine: Machine, chart: np.ndarray, x: np.ndarray, k_c: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """`_pose`'s tip and tool axis alone: in the tcp chart without solving for X, Y, Z (the
-    same values, `_tcp_pose`), which a search measuring blends does not need."""
-    if np.all(np.asarray(chart) == _TCP):
-        return _tcp_pose(machine, x)
-    tip, axis, _ = _pose(machine, chart, x, k_c)
-    return tip, axis
-
-
-def _tcp_pose(machine: Machine, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Tip and tool axis of tcp chart coordinates ``x`` (…, 6): `_pose`'s, without solving
-    for X, Y, Z (the tool axis turns with A and C alone)."""
-    q = np.zeros((*x.shape[:-1], 5))
-    q[..., 3:5] = x[..., 3:5]
-    return x[..., :3], tool_axis(machine, q)
-
-
-def _q_pose(machine: Machine, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Tip and tool axis of q chart coordinates ``x`` (…, 6): forward kinematics."""
-    shape = x.shape[:-1]
-    tip, axis = forward_kinematics(machine, x.reshape(-1, 6)[:, :5])
-    return tip.reshape(*shape, 3), axis.reshape(*shape, 3)
 
 
 class _Corners(NamedTuple):
@@ -229,8 +161,9 @@ def _measure_with(machine: Machine) -> Callable[[_Corners, np.ndarray], Measure]
         """`corner_blend._measure` in the chart: on `W_SAMPLES` values of w, the tip's nearest
         distance to the corner's and the tool axis's largest angle from the legs'."""
         grid = np.broadcast_to(np.linspace(0.0, 1.0, W_SAMPLES)[:, None], (W_SAMPLES, len(lam)))
-        tip, axis = _tip_axis(machine, corners.chart, corners.blend(lam, grid), corners.k_c)
-        leg_axis = _tip_axis(machine, corners.chart, corners.unblended(lam, grid), corners.k_c)[1]
+        tip, axis = chart_tip_axis(machine, corners.chart, corners.blend(lam, grid), corners.k_c)
+        legs_x = corners.unblended(lam, grid)
+        leg_axis = chart_tip_axis(machine, corners.chart, legs_x, corners.k_c)[1]
         distance = np.linalg.norm(tip - corners.tip, axis=-1)
         cos = np.clip(np.sum(axis * leg_axis, axis=-1), -1.0, 1.0)
         nearest = np.argmin(distance, axis=0)
@@ -257,12 +190,21 @@ class ModeBlends:
     tip_deviation_mm: np.ndarray
     axis_deviation_deg: np.ndarray
     reason: np.ndarray
+    # (M − 1,) the corners beside an arc, blended as corrections of the programmed path
+    # (`curved_blend`), with the jumps of the chart's first and second derivatives per σ
+    # across each ``(M − 1, 6)`` (0 elsewhere); None: no such corner.
+    curved: np.ndarray | None = None
+    d1: np.ndarray | None = None
+    d2: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         freeze_fields(self, ("half_width", "x", "a", "b", "k_c"))
         freeze_fields(self, ("tip_deviation_mm", "axis_deviation_deg"))
         freeze_fields(self, ("chart",), np.int64)
         freeze_fields(self, ("reason",), None)
+        if self.curved is not None:
+            freeze_fields(self, ("curved",), bool)
+            freeze_fields(self, ("d1", "d2"))
 
     @property
     def n_moves(self) -> int:
@@ -271,8 +213,39 @@ class ModeBlends:
     def evaluate(self, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The rows of ``sigma`` (N,) inside a blend and their tip, tool axis and axis values
         (NaN in the vector chart)."""
-        rows, x, c = chart_sum(sigma, self.half_width, self.x, self.a, self.b)
-        return (rows, *_pose(self.machine, self.chart[c], x, self.k_c[c]))
+        half_width = self.half_width
+        if self.curved is not None:  # the corners beside an arc: `curved_pose`
+            half_width = np.where(self.curved, 0.0, half_width)
+        rows, x, c = chart_sum(sigma, half_width, self.x, self.a, self.b)
+        return (rows, *chart_pose(self.machine, self.chart[c], x, self.k_c[c]))
+
+    def curved_rows(self, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The rows of ``sigma`` (N,) inside a blend beside an arc, its corner (array index)
+        and σ − k for each (spans of at most half a move: the nearest corner's)."""
+        if self.curved is None:
+            empty = np.zeros(0, dtype=np.int64)
+            return empty, empty, np.zeros(0)
+        k = np.clip(np.rint(sigma).astype(np.int64), 1, self.n_moves - 1)
+        s = sigma - k
+        rows = np.flatnonzero(self.curved[k - 1] & (np.abs(s) < self.half_width[k - 1]))
+        return rows, k[rows] - 1, s[rows]
+
+    def curved_pose(
+        self,
+        corner: np.ndarray,
+        s: np.ndarray,
+        tip: np.ndarray,
+        tool_axis: np.ndarray,
+        q: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Tip, tool axis and axis values of the blends beside arcs (`curved_rows`) at σ − k
+        ``s`` (n,), from the unblended path's there (`curved_blend`'s correction)."""
+        assert self.d1 is not None and self.d2 is not None  # with `curved`
+        chart, k_c = self.chart[corner], self.k_c[corner]
+        r1, r2 = ramps(s, self.half_width[corner])
+        x = chart_rows(chart, tip, tool_axis, q, k_c)
+        x = x + r1[:, None] * self.d1[corner] + r2[:, None] * self.d2[corner]
+        return chart_pose(self.machine, chart, x, k_c)
 
     def _resolvable(self, per_piece: int) -> np.ndarray:
         return self.half_width >= RESOLVED_STEPS / per_piece
@@ -290,17 +263,12 @@ class ModeBlends:
         if not narrow.any():
             return self
         keep = ~narrow
-        return ModeBlends(
-            self.machine,
-            np.where(keep, self.half_width, 0.0),
-            self.chart,
-            self.x,
-            self.a,
-            self.b,
-            self.k_c,
-            np.where(keep, self.tip_deviation_mm, 0.0),
-            np.where(keep, self.axis_deviation_deg, 0.0),
-            np.where(keep, self.reason, "narrow"),
+        return dataclasses.replace(
+            self,
+            half_width=np.where(keep, self.half_width, 0.0),
+            tip_deviation_mm=np.where(keep, self.tip_deviation_mm, 0.0),
+            axis_deviation_deg=np.where(keep, self.axis_deviation_deg, 0.0),
+            reason=np.where(keep, self.reason, "narrow"),
         )
 
 
@@ -329,20 +297,6 @@ def corner_reasons(
     return reason
 
 
-def _chart_points(
-    chart: int, tip: np.ndarray, tool_axis: np.ndarray, q: np.ndarray, k_c: np.ndarray
-) -> np.ndarray:
-    """Points ``(…, 6)`` in ``chart`` (the vector chart at bases ``k_c``)."""
-    out = np.zeros((*tip.shape[:-1], 6))
-    if chart == _Q:
-        out[..., :5] = q
-    elif chart == _TCP:
-        out[..., :3], out[..., 3:5] = tip, q[..., 3:]
-    else:
-        out[..., :3], out[..., 3:] = tip, _sphere_log(k_c, tool_axis)
-    return out
-
-
 # Corners searched at a time (`_searched`): the search's temporaries are ~12 kB a corner, so a
 # block bounds them (25 MB) whatever the program's length; each corner's search is its own, so
 # the blocks give the same values as one search of all of them.
@@ -351,7 +305,7 @@ _SEARCH_BLOCK = 2048
 
 def _blend_tips(machine: Machine, c: _Corners, lam: np.ndarray, ws: np.ndarray) -> np.ndarray:
     """The tips of blends ``c`` of half-widths ``lam`` at parameters ``ws``."""
-    return _tip_axis(machine, c.chart, c.blend(lam, ws), c.k_c)[0]
+    return chart_tip_axis(machine, c.chart, c.blend(lam, ws), c.k_c)[0]
 
 
 def _searched(
@@ -382,22 +336,33 @@ def blend_mode_corners(
     reason: np.ndarray,
     tip_tolerance_mm: np.ndarray,
     axis_tolerance_deg: float,
+    curved: CurvedCorners | None = None,
+    unblended: Unblended | None = None,
 ) -> tuple[ModeBlends | None, np.ndarray]:
     """The blended corners of a program's path through ``P = M + 1`` points (``tip_mm``,
     ``tool_axis`` ``(P, 3)``, ``q`` ``(P, 5)``, all filled): corner k − 1 blends in
     ``chart[k − 1]`` (`CHARTS`) within ``tip_tolerance_mm[k − 1]`` and ``axis_tolerance_deg``
     where ``reason[k − 1]`` is "" (`corner_reasons`), and is kept otherwise; with why each
     corner is kept (``reason`` with this function's own reasons: "zero-length move", "uneven
-    moves", "narrow", "exact stop" where no chart blends). None where no corner blends: the
-    path is then the unblended one, bit for bit."""
+    moves", "narrow", "exact stop" where no chart blends). ``curved``: the corners beside an
+    arc that may blend (`curved_blend`, their reason "arc" until they do), ``unblended`` the
+    path's values between its points. None where no corner blends: the path is then the
+    unblended one, bit for bit."""
     reason = np.array(reason, dtype=object)
     k = np.arange(1, len(tip_mm) - 1)
     x, a, b = (np.zeros((len(k), 6)) for _ in range(3))
+    chart = np.array(chart, dtype=np.int64)
+    ahead = np.zeros(len(k), dtype=bool)  # the corners beside an arc that may blend
+    if curved is not None:
+        ahead[curved.corner] = True
+        chart[curved.corner] = curved.chart
     for code in (_Q, _TCP, _VECTOR):
-        rows = k[(chart == code) & (reason == "")]
+        # The corners beside arcs too: their chords are the polyline of a straight move
+        # beside them, which a wide span of the corner at its other end sums along.
+        rows = k[(chart == code) & ((reason == "") | ahead)]
         if len(rows):
             around = rows[:, None] + np.arange(-1, 2)
-            p = _chart_points(
+            p = chart_points(
                 code, tip_mm[around], tool_axis[around], q[around], tool_axis[rows][:, None]
             )
             x[rows - 1], a[rows - 1], b[rows - 1] = p[:, 1], p[:, 1] - p[:, 0], p[:, 2] - p[:, 1]
@@ -412,28 +377,41 @@ def blend_mode_corners(
     )
     uneven |= _uneven(rate[:-1], rate[1:])
     reason[(reason == "") & uneven] = "uneven moves"
-    blend = (reason == "") & (chart != _NONE)
-    reason[(reason == "") & ~blend] = "exact stop"
-    if not blend.any():
-        return None, reason
-    turn = np.stack(
-        [np.linalg.norm(np.diff(v, n=2, axis=0), axis=-1) for v in (tip_mm, tool_axis)], axis=-1
-    )
-    corners = _Corners(chart, x, a, b, tool_axis[1:-1], tip_mm[1:-1], turn).subset(blend)
-    lam, tips, axis_rad = _searched(machine, corners, tip_tolerance_mm[blend], axis_tolerance_deg)
+    blend = (reason == "") & (chart != _NONE) & ~ahead
+    reason[(reason == "") & ~blend & ~ahead] = "exact stop"
     half_width, tip_dev, axis_dev = (np.zeros(len(k)) for _ in range(3))
-    half_width[blend], tip_dev[blend] = lam, np.where(lam > 0.0, tips, 0.0)
-    axis_dev[blend] = np.where(lam > 0.0, np.degrees(axis_rad), 0.0)
-    reason[blend & (half_width <= 0.0)] = "narrow"
+    if blend.any():
+        turn = np.stack(
+            [np.linalg.norm(np.diff(v, n=2, axis=0), axis=-1) for v in (tip_mm, tool_axis)],
+            axis=-1,
+        )
+        corners = _Corners(chart, x, a, b, tool_axis[1:-1], tip_mm[1:-1], turn).subset(blend)
+        lam, tips, axis_rad = _searched(
+            machine, corners, tip_tolerance_mm[blend], axis_tolerance_deg
+        )
+        half_width[blend], tip_dev[blend] = lam, np.where(lam > 0.0, tips, 0.0)
+        axis_dev[blend] = np.where(lam > 0.0, np.degrees(axis_rad), 0.0)
+        reason[blend & (half_width <= 0.0)] = "narrow"
+    d1 = d2 = None
+    if curved is not None:
+        assert unblended is not None  # with `curved`
+        d1, d2 = np.zeros((len(k), 6)), np.zeros((len(k), 6))
+        c = curved.corner
+        x[c], d1[c], d2[c] = curved.x, curved.d1, curved.d2
+        measured = (half_width, tip_dev, axis_dev, reason)
+        _blend_curved(machine, curved, tip_tolerance_mm, axis_tolerance_deg, unblended, measured)
+    if not blend.any() and not (ahead & (half_width > 0.0)).any():
+        return None, reason
     for code, per, pose in (
-        (_TCP, 1, functools.partial(_tcp_pose, machine)),
-        (_Q, REFERENCE_CHORDS, functools.partial(_q_pose, machine)),
+        (_TCP, 1, functools.partial(tcp_pose, machine)),
+        (_Q, REFERENCE_CHORDS, functools.partial(q_pose, machine)),
     ):
         mine = blend & (chart == code)
         if not mine.any():
             continue
-        points = _chart_points(code, tip_mm, tool_axis, q, tool_axis)
+        points = chart_points(code, tip_mm, tool_axis, q, tool_axis)
         tolerance = np.where(mine, tip_tolerance_mm, 0.0)
+        # The corners beside arcs are not `mine`: a wide span stops short of theirs.
         half_width, shared, near, axis_shared = widen(
             half_width,
             mine,
@@ -447,6 +425,53 @@ def blend_mode_corners(
         )
         tip_dev[shared], axis_dev[shared] = near[shared], np.degrees(axis_shared[shared])
     blends = ModeBlends(
-        machine, half_width, chart, x, a, b, tool_axis[1:-1], tip_dev, axis_dev, reason
+        machine,
+        half_width,
+        chart,
+        x,
+        a,
+        b,
+        tool_axis[1:-1],
+        tip_dev,
+        axis_dev,
+        reason,
+        curved=None if curved is None else ahead & (half_width > 0.0),
+        d1=d1,
+        d2=d2,
     )
     return blends, blends.reason
+
+
+def _blend_curved(
+    machine: Machine,
+    curved: CurvedCorners,
+    tip_tolerance_mm: np.ndarray,
+    axis_tolerance_deg: float,
+    unblended: Unblended,
+    out: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+) -> None:
+    """The corners beside arcs searched (`curved_blend.blend_curved`) into ``out``: λ, the
+    tip's and the tool axis's deviations (deg) and the reasons, over the ``M − 1`` corners."""
+    half_width, tip_dev, axis_dev, reason = out
+    c = curved.corner
+    reason[c] = _curved_reasons(curved)
+    search = reason[c] == ""
+    if not search.any():
+        return
+    found = c[search]
+    half_width[found], tips, axis_rad = blend_curved(
+        machine, curved.subset(search), tip_tolerance_mm[found], axis_tolerance_deg, unblended
+    )
+    tip_dev[found], axis_dev[found] = tips, np.degrees(axis_rad)
+    reason[found[half_width[found] <= 0.0]] = "narrow"
+
+
+def _curved_reasons(curved: CurvedCorners) -> np.ndarray:
+    """Why each corner beside an arc keeps its stop before it is searched: "zero-length
+    move", "uneven moves" (as the straight corners', by its legs' rates), "" otherwise."""
+    reason = np.full(len(curved.corner), "", dtype=object)
+    before, after = curved.rates.T
+    reason[np.minimum(before, after) < _STILL] = "zero-length move"
+    uneven = _uneven(before, after) | _uneven(*curved.planner_rates.T)
+    reason[(reason == "") & uneven] = "uneven moves"
+    return reason

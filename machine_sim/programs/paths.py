@@ -41,6 +41,7 @@ from machine_sim.machine.model import Machine
 from machine_sim.programs._mi_pieces import MiPieces, build_mi_pieces
 from machine_sim.programs.arcs import arc_points
 from machine_sim.programs.chord import programmed_time
+from machine_sim.programs.curved_blend import curved_corners
 from machine_sim.programs.interpolate import (
     great_circle,
     great_circle_angle,
@@ -174,16 +175,22 @@ class ProgramPath:
         """Tip, tool axis ``(N, 3)`` in the workpiece frame and axis values ``(N, 5)`` (or None)
         at path parameters ``sigma`` (N,) in [0, M]."""
         del line  # a program is one pass
-        sig = self.move_sigma(sigma)
-        move = self.move_index(sigma)
+        tip, axis, q = self._values(self.move_sigma(sigma))
+        return tip, axis, (q if self.returns_axis_values else None)
+
+    def _values(self, sig: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Tip, tool axis and axis values (NaN where a mode does not define them) at the
+        moves' parameters ``sig`` (N,)."""
+        move = np.clip(np.floor(sig).astype(np.int64), 0, self.n_moves - 1)
         t = np.clip(sig - move, 0.0, 1.0)
         tip, axis = np.zeros((len(sig), 3)), np.zeros((len(sig), 3))
         q = np.full((len(sig), 5), np.nan)
         kind = self.move_class[move]
-        if self.mode_blends is not None:
+        blends = self.mode_blends
+        if blends is not None:
             # The rows inside a blend take the blend's pose: the moves' kernels skip them (a
             # kernel is row by row, so the other rows' values are the same).
-            rows, tip_b, axis_b, q_b = self.mode_blends.evaluate(sig)
+            rows, tip_b, axis_b, q_b = blends.evaluate(sig)
             tip[rows], axis[rows], q[rows] = tip_b, axis_b, q_b
             kind = kind.copy()
             kind[rows] = _IN_BLEND
@@ -196,7 +203,14 @@ class ProgramPath:
             rows = np.flatnonzero(kind == cls)
             if len(rows):
                 tip[rows], axis[rows], q[rows] = kernel(move[rows], t[rows])
-        return tip, axis, (q if self.returns_axis_values else None)
+        if blends is not None and blends.curved is not None:
+            # A blend beside an arc corrects the unblended path there (`curved_blend`).
+            rows, corner, s = blends.curved_rows(sig)
+            if len(rows):
+                tip[rows], axis[rows], q[rows] = blends.curved_pose(
+                    corner, s, tip[rows], axis[rows], q[rows]
+                )
+        return tip, axis, q
 
     # --- one kernel per class of move; each returns tip, axis, q (NaN where not defined) ---
 
@@ -420,6 +434,15 @@ def _blend(path: ProgramPath, tip_mm: float | np.ndarray, axis_deg: float) -> Pr
     joint = (classes[:-1] == _JOINT) & (classes[1:] == _JOINT)
     modal = (classes[:-1] == _MODE) & (classes[1:] == _MODE)
     chart = np.where(joint, _CHART["axis"], np.where(modal, _CHART[path.mode], 0))
+    curved_chart = _curved_charts(path, reason)
+    curved = None
+    if curved_chart.any():
+        curved = curved_corners(
+            curved_chart,
+            prog.is_arc,
+            (poses.tip_mm, poses.tool_axis, poses.q),
+            (prog.arc_center_mm, prog.arc_normal, prog.arc_angle_rad),
+        )
     mode_blends, reason = blend_mode_corners(
         path.machine,
         poses.tip_mm,
@@ -429,7 +452,29 @@ def _blend(path: ProgramPath, tip_mm: float | np.ndarray, axis_deg: float) -> Pr
         reason,
         corner_tol,
         axis_deg,
+        curved=curved,
+        unblended=path._values,
     )
     if mode_blends is None:
         return dataclasses.replace(path, corner_reason=reason)
     return dataclasses.replace(path, mode_blends=mode_blends, corner_reason=mode_blends.reason)
+
+
+def _curved_charts(path: ProgramPath, reason: np.ndarray) -> np.ndarray:
+    """The chart (`mode_blend.CHARTS`' code, 0: none) each corner kept for an arc blends in
+    (`curved_blend`): between two moves of one kind, TCP state and G93 state whose
+    derivatives are known in one chart. TCP off: the q chart; modes tcp and vector: theirs;
+    mode axis: the tcp chart between two arcs (its straight moves are joint-linear)."""
+    prog, classes = path.program, path.move_class
+    before, after = classes[:-1], classes[1:]
+    off = np.isin(before, (_JOINT, _JOINT_ARC)) & np.isin(after, (_JOINT, _JOINT_ARC))
+    if path.mode == "axis":
+        on = (before == _ARC) & (after == _ARC)
+        code = _CHART["tcp"]
+    else:
+        on = np.isin(before, (_MODE, _ARC)) & np.isin(after, (_MODE, _ARC))
+        code = _CHART[path.mode]
+    chart = np.where(off, _CHART["axis"], np.where(on, code, 0))
+    tcp, inverse = prog.tcp[1:], prog.inverse_time
+    alike = (tcp[:-1] == tcp[1:]) & (inverse[:-1] == inverse[1:])
+    return np.where((reason == "arc") & alike, chart, 0)
