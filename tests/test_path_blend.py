@@ -126,14 +126,17 @@ def machine():
 def test_the_demo_program_blends_within_its_g64_p(mode: str, machine) -> None:
     """five_axis_demo.ngc's G64 P0.01: every corner the blend takes stays within 0.01 mm +
     1 µm of the programmed path and the corner, the axis within 0.5°, and the command within
-    every limit; the rapids and the G93 / G94 switches keep their stops."""
+    every limit; the rapids keep their stops."""
     path, tp = _timed(_scenario(mode), machine)
     m = path.poses.machine
     reason = path.corner_reason
     assert reason is not None
     blended = np.flatnonzero(reason == "")
     assert len(blended) >= 12  # the chamfer's corners at least
-    assert {"rapid", "feed mode switch"} <= set(reason)
+    assert "rapid" in set(reason)
+    # A G93 / G94 switch is no reason to stop (LinuxCNC blends it).
+    switch = np.flatnonzero(np.diff(path.program.inverse_time))
+    assert len(switch) == 2 and "feed mode switch" not in set(reason[switch])
     tip_dev, axis_dev, sigma = _deviations(path, tp, m)
     assert tip_dev.max() <= 0.01 + TIP_SLACK_MM
     assert axis_dev.max() <= AXIS_DEG

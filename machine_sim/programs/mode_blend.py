@@ -42,10 +42,13 @@ module's `_measure`, and the nearest tip refined by `refine_tip`.
 Which corners blend (`corner_reasons`): a corner between two straight feed moves of one kind
 whose first move blends (a path tolerance in force, not an exact stop). Kept, and why: a
 rapid either side, an exact stop (G61 / G61.1, or no tolerance), an arc either side, a TCP
-switch, a G93 / G94 switch, a zero-length move either side, or moves of uneven length
-(`_UNEVEN`). A corner kept for an arc blends after all where the path's derivatives are
-known in one chart on both sides (``curved``: `machine_sim.programs.curved_blend`'s
-correction of the programmed path, within the same tolerances and checks).
+switch, a zero-length move either side, or moves of uneven length (`_UNEVEN`). A G93 / G94
+switch blends, as LinuxCNC's does (its task queues the feed mode's change to motion without
+waiting for the moves before it to end: `emcTaskCheckPreconditions` in emctaskmain.cc has
+EMC_TRAJ_SET_SPINDLESYNC wait for I/O alone, as the moves themselves do). A corner kept for
+an arc blends after all where the path's derivatives are known in one chart on both sides
+(``curved``: `machine_sim.programs.curved_blend`'s correction of the programmed path,
+within the same tolerances and checks).
 """
 
 from __future__ import annotations
@@ -104,7 +107,6 @@ KEPT_REASONS = (
     "dwell",
     "arc",
     "tcp switch",
-    "feed mode switch",
     "zero-length move",
     "narrow",
     "uneven moves",
@@ -277,7 +279,6 @@ def corner_reasons(
     rapid: np.ndarray,
     arc: np.ndarray,
     tcp: np.ndarray,
-    inverse_time: np.ndarray,
     tolerance_mm: np.ndarray,
 ) -> np.ndarray:
     """Why each of the ``M − 1`` corners keeps its exact stop ("" where it may blend), from
@@ -285,11 +286,15 @@ def corner_reasons(
     an exact stop). Checked in the order of `KEPT_REASONS`."""
     before, after = slice(None, -1), slice(1, None)
     checks = [
+        # A rapid either side. LinuxCNC blends two traverses (tpCheckCanonType stops only
+        # between a traverse and a feed move); here a run of blended rapids would leave the
+        # rapids' time-optimal profile (`control.rapid`) for the feed planner's S-curve, which
+        # took 8.09 s against 7.66 s with the stops on three retract-traverse-plunge links
+        # at P0.5.
         ("rapid", rapid[before] | rapid[after]),
         ("exact stop", ~np.isfinite(tolerance_mm[before])),
         ("arc", arc[before] | arc[after]),
         ("tcp switch", tcp[before] != tcp[after]),
-        ("feed mode switch", inverse_time[before] != inverse_time[after]),
     ]
     reason = np.full(max(len(rapid) - 1, 0), "", dtype=object)
     for name, hit in reversed(checks):

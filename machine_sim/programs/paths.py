@@ -401,8 +401,8 @@ def _blend(path: ProgramPath, tip_mm: float | np.ndarray, axis_deg: float) -> Pr
     A corner between moves j − 1 and j blends where move j − 1 does (a tolerance, not NaN) and
     both are straight feed moves interpolated alike, within the smaller of the two moves'
     tolerances: LinuxCNC's planner blends where the segment ending at the corner is in G64,
-    within the smaller tolerance of the two. Rapids, arcs, TCP and G93 / G94 switches keep
-    their corners (`mode_blend.corner_reasons`)."""
+    within the smaller tolerance of the two. Rapids and TCP switches keep their corners
+    (`mode_blend.corner_reasons`); arcs blend where `curved_blend` can (`_curved_charts`)."""
     prog, poses, classes = path.program, path.poses, path.move_class
     m = prog.n_moves
     tol = np.broadcast_to(np.asarray(tip_mm, dtype=float), (m,))
@@ -410,7 +410,6 @@ def _blend(path: ProgramPath, tip_mm: float | np.ndarray, axis_deg: float) -> Pr
         rapid=prog.is_rapid,
         arc=prog.is_arc,
         tcp=prog.tcp[1:],
-        inverse_time=prog.inverse_time,
         tolerance_mm=tol,
     )
     # A dwell or a program stop keeps its corner (the machine is at rest there).
@@ -462,8 +461,8 @@ def _blend(path: ProgramPath, tip_mm: float | np.ndarray, axis_deg: float) -> Pr
 
 def _curved_charts(path: ProgramPath, reason: np.ndarray) -> np.ndarray:
     """The chart (`mode_blend.CHARTS`' code, 0: none) each corner kept for an arc blends in
-    (`curved_blend`): between two moves of one kind, TCP state and G93 state whose
-    derivatives are known in one chart. TCP off: the q chart; modes tcp and vector: theirs;
+    (`curved_blend`): between two feed moves of one TCP state whose derivatives are known
+    in one chart. TCP off: the q chart; modes tcp and vector: theirs;
     mode axis: the tcp chart between two arcs (its straight moves are joint-linear)."""
     prog, classes = path.program, path.move_class
     before, after = classes[:-1], classes[1:]
@@ -475,6 +474,5 @@ def _curved_charts(path: ProgramPath, reason: np.ndarray) -> np.ndarray:
         on = np.isin(before, (_MODE, _ARC)) & np.isin(after, (_MODE, _ARC))
         code = _CHART[path.mode]
     chart = np.where(off, _CHART["axis"], np.where(on, code, 0))
-    tcp, inverse = prog.tcp[1:], prog.inverse_time
-    alike = (tcp[:-1] == tcp[1:]) & (inverse[:-1] == inverse[1:])
-    return np.where((reason == "arc") & alike, chart, 0)
+    tcp = prog.tcp[1:]
+    return np.where((reason == "arc") & (tcp[:-1] == tcp[1:]), chart, 0)
