@@ -61,6 +61,7 @@ _SEARCH_ROUNDS = 12
 _AIM, _GOOD = 0.99, 0.95  # of the tighter tolerance: what a step aims at, and enough
 _CLOSE = 1.02  # a λ within this factor of one measured outside the tolerances: settled
 _LAMBDA_MIN = 1e-6  # narrower than this a blend is narrower than any fine grid resolves
+_BLOCK = 1024  # corners searched at a time
 # Unblended values of a move between these: A Path's evaluation of σ (N,) (tip, tool axis, q).
 Unblended = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
@@ -267,11 +268,16 @@ def blend_curved(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Each corner's λ (≤ ½; 0 where none fits), the tip's largest deviation (mm) and the
     tool axis's (rad) that it measured (module docstring)."""
-    if not len(corners.corner):
-        return np.zeros(0), np.zeros(0), np.zeros(0)
-    return _power_search(
-        corners,
-        TIP_MARGIN * np.asarray(tip_tolerance_mm, dtype=float),
-        AXIS_MARGIN * np.radians(axis_tolerance_deg),
-        _measure_with(machine, unblended),
-    )
+    tip_tol = TIP_MARGIN * np.asarray(tip_tolerance_mm, dtype=float)
+    axis_tol = AXIS_MARGIN * np.radians(axis_tolerance_deg)
+    measure = _measure_with(machine, unblended)
+    parts = [np.zeros((3, 0))]
+    # A block of corners at a time: a round's temporaries are ~25 kB a corner, so a block
+    # bounds them whatever the program's length (each corner's search is its own).
+    for first in range(0, len(corners.corner), _BLOCK):
+        mask = np.zeros(len(corners.corner), dtype=bool)
+        mask[first : first + _BLOCK] = True
+        found = _power_search(corners.subset(mask), tip_tol[mask], axis_tol, measure)
+        parts.append(np.stack(found))
+    lam, tip, axis = np.concatenate(parts, axis=1)
+    return lam, tip, axis
