@@ -52,8 +52,14 @@ from machine_sim.programs.blend_sum import ramps
 from machine_sim.programs.blend_widen import TIP_MARGIN, polyline_gap
 from machine_sim.programs.chord import segment_distance
 
-__all__ = ["CurvedCorners", "Unblended", "blend_curved", "curved_corners"]
+__all__ = ["SHARP_DEG", "CurvedCorners", "Unblended", "blend_curved", "curved_corners"]
 
+SHARP_DEG = 90.0
+"""A corner beside an arc whose tip's direction turns by more than this keeps its stop
+("sharp turn"): blended, the reversal of contour seed 0's arc into a link (173°, λ 0.005) took
+the planner 20.6 s for an arc of 0.37 s (its blend's acceleration set the S-curve of the
+moves about it, and the lowering rounds crept), and on an arc into a 3 mm line the blend
+was 2-4 % slower than the stop from 150° on (0.5-1.5 % at 60-120°)."""
 _SAMPLES = 65  # values of w a blend is measured on, its ends included (odd: w = ½ among them)
 _REFERENCE = 257  # points of the programmed path a blend's distance to it is measured on
 _REACH = 3.0  # ... over σ − k in ±_REACH λ: a blended point is within ~1.7 λ of its own there
@@ -73,7 +79,8 @@ class CurvedCorners(NamedTuple):
     of tip (mm) and tool axis (rad) per σ that the search's first λ is scaled by ``(K, 2)``;
     the rates ``(K, 2)`` of the moves before and after, in the chart (per σ) and in the
     length the feed planner averages along (the tip's mm and the rotary axes' degrees, a
-    move), for mode_blend's "zero-length move" and "uneven moves"."""
+    move), for mode_blend's "zero-length move" and "uneven moves"; which turn the tip's
+    direction by more than `SHARP_DEG` (mode_blend's "sharp turn")."""
 
     corner: np.ndarray
     chart: np.ndarray
@@ -84,6 +91,7 @@ class CurvedCorners(NamedTuple):
     turn: np.ndarray
     rates: np.ndarray
     planner_rates: np.ndarray
+    sharp: np.ndarray
 
     def subset(self, mask: np.ndarray) -> CurvedCorners:
         return CurvedCorners(*(v[mask] for v in self))
@@ -165,7 +173,11 @@ def curved_corners(
     rates = np.stack([np.linalg.norm(d_in1, axis=1), np.linalg.norm(d_out1, axis=1)], axis=1)
     length = _planner_length(arc, points, arcs)
     planner = np.stack([length[corner], length[corner + 1]], axis=1)
-    return CurvedCorners(corner, codes, x, d1, d2, k_c, turn, rates, planner)
+    # The turn of the tip's direction (of X, Y, Z in the q chart) across the corner.
+    dot = np.sum(d_in1[:, :3] * d_out1[:, :3], axis=1)
+    norms = np.linalg.norm(d_in1[:, :3], axis=1) * np.linalg.norm(d_out1[:, :3], axis=1)
+    sharp = dot < np.cos(np.radians(SHARP_DEG)) * norms
+    return CurvedCorners(corner, codes, x, d1, d2, k_c, turn, rates, planner, sharp)
 
 
 def _planner_length(

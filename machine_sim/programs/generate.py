@@ -13,6 +13,9 @@ tool tip on the part in mm, A C in degrees), deterministic for a seed:
 * `finishing_program`: a long finishing program as CAM writes one: a raster over a curved
   part in short G1 moves (0.2 to 1 mm) at one G94 feed, the tool tilted 10 to 30 deg while C
   follows the tool's lead, rows linked by rapids over a clearance plane, under G64 P.
+* `contour_program`: a wall finished in contours, as CAM writes a 3+2 profile: rounded
+  rectangles of G1 sides and tangent G3 corners, each a stepover inside the last and a step
+  down at its start, the tool tilted and fixed, under G64 P.
 
 The words are printed to 4 decimals, as CAM post-processors print them.
 """
@@ -24,7 +27,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["finishing_program", "five_axis_words", "property_program", "tcp_program"]
+__all__ = [
+    "contour_program",
+    "finishing_program",
+    "five_axis_words",
+    "property_program",
+    "tcp_program",
+]
 
 # The tip stays in this box on the part (mm) and the tilt within this range (deg): within the
 # AC trunnion's travel with TCP on (A ±120 deg, Z down to -550 mm) with room to spare.
@@ -311,4 +320,39 @@ def finishing_program(n_moves: int = 5000, *, seed: int = 0, tolerance_mm: float
         lines.extend(moves)
         lines.append(f"G0 Z{_num(clear)}")
     comment = f"machine-sim finishing program, {n_rows} rows of {per_row} moves, seed {seed}"
+    return tcp_program(comment, lines, tolerance_mm=tolerance_mm)
+
+
+def contour_program(n_loops: int = 50, *, seed: int = 0, tolerance_mm: float = 0.01) -> str:
+    """A contour program (module docstring) of ``n_loops`` rounded rectangles, 8 moves each
+    (4 sides, 4 tangent quarter arcs of 2 to 8 mm radius), each 0.3 to 0.6 mm inside the last
+    and 0.2 mm lower, linked by a G1 move of 12 mm that carries on along the bottom side; the
+    tool at A 15, C 30 (deg); seeded."""
+    rng = np.random.default_rng(seed)
+    half_x, half_y, z = _BOX_MM - 2.0, 0.75 * _BOX_MM, _Z_RANGE_MM[1]
+    tilt = f"A{_num(15.0)} C{_num(30.0)}"
+    lines = [f"G0 X{_num(-half_x - 4.0)} Y{_num(-half_y)} Z{_num(z + 5.0)} {tilt}"]
+    lines.append(f"G1 Z{_num(z)} F{_num(600.0)}")
+    first = True
+    for _ in range(n_loops):
+        r = float(rng.uniform(2.0, 8.0))
+        x0, x1, y0, y1 = -half_x, half_x, -half_y, half_y
+        feed = f" F{_num(_FINISH_FEED_MM_MIN)}" if first else ""
+        first = False
+        # The link: from the last loop's end (at its bottom side's start) along the bottom.
+        lines.append(f"G1 X{_num(x0 + r + 12.0)} Y{_num(y0)} Z{_num(z)}{feed}")
+        lines += [
+            f"G1 X{_num(x1 - r)}",
+            f"G3 X{_num(x1)} Y{_num(y0 + r)} I0 J{_num(r)}",
+            f"G1 Y{_num(y1 - r)}",
+            f"G3 X{_num(x1 - r)} Y{_num(y1)} I{_num(-r)} J0",
+            f"G1 X{_num(x0 + r)}",
+            f"G3 X{_num(x0)} Y{_num(y1 - r)} I0 J{_num(-r)}",
+            f"G1 Y{_num(y0 + r)}",
+            f"G3 X{_num(x0 + r)} Y{_num(y0)} I{_num(r)} J0",
+        ]
+        step = float(rng.uniform(0.3, 0.6))
+        half_x, half_y, z = half_x - step, half_y - step, z - 0.2
+    lines.append(f"G0 Z{_num(_Z_RANGE_MM[1] + 5.0)}")
+    comment = f"machine-sim contour program, {n_loops} loops, seed {seed}"
     return tcp_program(comment, lines, tolerance_mm=tolerance_mm)

@@ -110,12 +110,15 @@ KEPT_REASONS = (
     "zero-length move",
     "narrow",
     "uneven moves",
+    "sharp turn",
 )
 """Why a corner keeps its exact stop ("" where it blends; "dwell" where the program holds the
 machine at rest there, `Program.stop_at`: G4, M0 / M1, APT DELAY / STOP; "narrow" where the
 fine grid of the feed planner could not resolve the blend that fits, `ModeBlends.resolved`;
 "uneven moves" where one move's rate is more than `_UNEVEN` times the other's, in the chart
-or in the length the feed planner averages along: the tip's mm and the rotary axes' degrees)."""
+or in the length the feed planner averages along: the tip's mm and the rotary axes' degrees;
+"sharp turn" where a corner beside an arc turns the tip by more than
+`curved_blend.SHARP_DEG`)."""
 # A corner between moves whose rates in the chart (per unit σ, one move a unit) differ by more
 # than this keeps its stop: the blend spans λ of each move, so the short move's side is a
 # sliver of the long one's, and the rate changes by that factor within it. On a finishing
@@ -473,10 +476,12 @@ def _blend_curved(
 
 def _curved_reasons(curved: CurvedCorners) -> np.ndarray:
     """Why each corner beside an arc keeps its stop before it is searched: "zero-length
-    move", "uneven moves" (as the straight corners', by its legs' rates), "" otherwise."""
+    move", "uneven moves" (as the straight corners', by its legs' rates), "sharp turn"
+    (`curved_blend.SHARP_DEG`), "" otherwise."""
     reason = np.full(len(curved.corner), "", dtype=object)
     before, after = curved.rates.T
     reason[np.minimum(before, after) < _STILL] = "zero-length move"
     uneven = _uneven(before, after) | _uneven(*curved.planner_rates.T)
     reason[(reason == "") & uneven] = "uneven moves"
+    reason[(reason == "") & curved.sharp] = "sharp turn"
     return reason
