@@ -1,7 +1,9 @@
 """Benchmark helper: programs blended within their G64 P against the same programs in exact stops.
 
-For each program (``five_axis_demo.ngc`` and a long generated finishing program,
-`machine_sim.programs.generate.finishing_program`, both under G64 P0.01) in mode ``tcp``, on the
+For each program (``five_axis_demo.ngc``, a long generated finishing program,
+`machine_sim.programs.generate.finishing_program`, and a contour program of G1 sides and
+tangent G3 corners, `machine_sim.programs.generate.contour_program`, all under G64 P0.01)
+in mode ``tcp``, on the
 AC trunnion and on its LinuxCNC-like limits preset (``trunnion_ac_linuxcnc``), the planner's
 cycle (the scheduled passes, without the servo loop: the cycle is the command's) is printed
 against:
@@ -43,7 +45,7 @@ from machine_sim.control.rapid import rapid_sigma
 from machine_sim.control.timing import Limits
 from machine_sim.machine.model import load_machine
 from machine_sim.programs import ProgramPath, programmed_time
-from machine_sim.programs.generate import finishing_program
+from machine_sim.programs.generate import contour_program, finishing_program
 from machine_sim.run import build_path, model_path, time_passes
 from machine_sim.scenario import parse_scenario
 
@@ -103,10 +105,18 @@ def run(quick: bool = False) -> None:
         f"{'exact':>8} {'blended':>8} {'bl/prog':>7} {'bl/prog*':>8} {'feed':>6} "
         f"{'speed-up':>8} {'max ratio':>12} {'blended':>8}"
     )
+    n_loops = 6 if quick else 50
     with tempfile.TemporaryDirectory() as tmp:
         with_long = Path(tmp) / "finishing.ngc"
         with_long.write_text(text)
-        for label, file in (("five_axis_demo", DEMO), (f"finishing {n_moves}", with_long)):
+        contour = Path(tmp) / "contour.ngc"
+        contour.write_text(contour_program(n_loops, seed=0))
+        programs = (
+            ("five_axis_demo", DEMO),
+            (f"finishing {n_moves}", with_long),
+            (f"contour {8 * n_loops + n_loops}", contour),
+        )
+        for label, file in programs:
             for model in MACHINES:
                 exact = plan_program(file, model, exact_stops=True)
                 blend = plan_program(file, model, exact_stops=False)

@@ -71,7 +71,7 @@ from machine_sim.control.pass_command import (
     Violations,
 )
 from machine_sim.control.pass_geometry import PassFunction, PassGeometry, fine_sigma, sample_pass
-from machine_sim.control.rapid import joint_straight, rapid_sigma
+from machine_sim.control.rapid import RAPID_LIMIT_FRACTION, joint_straight, rapid_sigma
 from machine_sim.control.spilled import SpilledSamples
 from machine_sim.control.timing import SPLINE_MARGIN_SAMPLES, Limits, smooth_in_time
 from machine_sim.control.topp import phase_plane_profile, traversal_time
@@ -434,10 +434,16 @@ def _rate_caps(
 ) -> np.ndarray:
     """The cap on σ̇² at every node from the feed, the velocity limits and, with ``jerk``, the
     path's own jerk (step 2; `PassGeometry.jerk_cap`: of d³q/dσ³, or for a program of the
-    motion at a constant tip speed, free of the parameter's own changes of rate)."""
+    motion at a constant tip speed, free of the parameter's own changes of rate). With
+    ``jerk`` (the plan, not the bound) the velocity limits are planned at
+    `RAPID_LIMIT_FRACTION` of themselves, as a rapid's are: a plan at the limit itself left
+    the command spline 2-4e-6 over it where the S-curve meets the plateau, and each round's
+    lowering moved that sample 34 cycles on, until the rounds ran out (a 62 mm G1 at F1500
+    against X's 20 mm/s, contour seed 0 at the LinuxCNC-like limits)."""
     rate = _feed_rate(geo)
+    v = lim.v * (RAPID_LIMIT_FRACTION if jerk else 1.0)
     with np.errstate(divide="ignore"):
-        cap = ((lim.v / np.maximum(np.abs(geo.q1), _TINY)) ** 2).min(axis=1)
+        cap = ((v / np.maximum(np.abs(geo.q1), _TINY)) ** 2).min(axis=1)
         cap = np.minimum(cap, (feed_mm_s / np.maximum(rate, _TINY)) ** 2)
         if jerk:
             cap = np.minimum(cap, geo.jerk_cap)
