@@ -177,7 +177,8 @@ class InfeasibleScheduleError(MachineSimError, RuntimeError):
     property of the path and the machine, not a malformed input, so the run exits 1.
 
     ``sigma``, optional: the pass's path parameter at that sample, from which a program's run
-    names the move and the line (`machine_sim.run.time_passes`).
+    names the move and the line (`machine_sim.run.time_passes`); ``grew``, optional: how many
+    times the excess grew when the planner lowered the feed there (a path no feed follows).
 
     >>> e = InfeasibleScheduleError(120, "C", "jerk", 1.8, 349.1, "rad/s³", 0.0167)
     >>> str(e).startswith("feed schedule: sample 120, axis C: the jerk is 1.8 times its limit")
@@ -195,11 +196,18 @@ class InfeasibleScheduleError(MachineSimError, RuntimeError):
         floor_mm_s: float,
         *,
         sigma: float | None = None,
+        grew: float | None = None,
     ) -> None:
         self.sample, self.axis, self.kind, self.ratio = sample, axis, kind, ratio
         self.limit, self.unit, self.floor_mm_s = limit, unit, floor_mm_s
-        self.sigma = sigma
+        self.sigma, self.grew = sigma, grew
+        where = (
+            f"even at the floor feed {floor_mm_s:.3g} mm/s"
+            if grew is None
+            else f"and {grew:.3g} times what it was before the feed was lowered there: the "
+            "axes cannot follow this path at any feed"
+        )
         super().__init__(
             f"feed schedule: sample {sample}, axis {axis}: the {kind} is {ratio:.3g} times its "
-            f"limit {limit:.6g} {unit} even at the floor feed {floor_mm_s:.3g} mm/s"
+            f"limit {limit:.6g} {unit} {where}"
         )

@@ -750,8 +750,13 @@ class _Planner:
             s_bad = np.clip(sigma[mine] - sigma[first], 0.0, float(seg.s[-1]))
             fx, fe = self._factors(seg, s_bad, worst)
             # The floor in what the feed bounds: 1 mm/min of the tip, or 1 deg/min of the
-            # rotary axes where the tip stands still (a TCP move of the rotary axes alone).
-            floor = (FEED_FLOOR_MM_S / np.maximum(_feed_rate(self.geo)[seg.nodes], _TINY)) ** 2
+            # rotary axes where the tip stands still (a TCP move of the rotary axes alone),
+            # and never more than 1 deg/min of the rotary axes (near the pole C turns by
+            # degrees for a µm of the tip: property seed 2061, mode vector, had C over its
+            # velocity limit at the tip's floor).
+            rotary_deg = np.degrees(np.linalg.norm(self.geo.q1[seg.nodes, 3:], axis=1))
+            rate = np.maximum(_feed_rate(self.geo)[seg.nodes], rotary_deg)
+            floor = (FEED_FLOOR_MM_S / np.maximum(rate, _TINY)) ** 2
             new_cap = np.maximum(np.minimum(seg.x_cap, seg.x * fx), np.minimum(floor, seg.x_cap))
             new_eta = np.maximum(seg.eta * fe, _ETA_FLOOR)
             lowered_any |= bool(np.any(new_cap < seg.x_cap * (1.0 - 1e-9)))
@@ -792,11 +797,44 @@ class _Planner:
         return fx, fe
 
 
+# A round whose worst sample is within this of the last round's (σ) and over its limit this
+# many times as far, once past `_DIVERGED_RATIO`, ends the rounds (`_diverged`).
+_DIVERGED_SIGMA = 1.0
+_DIVERGED_GROWTH = 10.0
+_DIVERGED_RATIO = 100.0
+
+
+def _diverged(
+    worst: tuple[int, int, int, float],
+    at: float,
+    last: tuple[tuple[int, int, int, float], float],
+) -> bool:
+    """Whether lowering the plan made its worst excess worse where it was: the axis and kind
+    of the last round's worst, within `_DIVERGED_SIGMA` of it, `_DIVERGED_GROWTH` times the
+    ratio and over `_DIVERGED_RATIO`. Such a path cannot be followed at any feed: lowered, a
+    C that turns by 180° where mode mi's tool axis crosses the pole went from 1e4 to 7e5 times
+    its jerk limit in two rounds while the plan grew from 6 s to an hour, and the rounds would
+    have gone on for hours (property seed 2116)."""
+    (_, axis, kind, ratio), last_at = last
+    return (
+        worst[1] == axis
+        and worst[2] == kind
+        and abs(at - last_at) <= _DIVERGED_SIGMA
+        and worst[3] > max(_DIVERGED_GROWTH * ratio, _DIVERGED_RATIO)
+    )
+
+
 def _infeasible(
-    over: Violations, machine: Machine, lim: Limits, sigma: np.ndarray
+    over: Violations,
+    machine: Machine,
+    lim: Limits,
+    sigma: np.ndarray,
+    *,
+    grew: float | None = None,
 ) -> InfeasibleScheduleError:
     """The error at the worst sample, with its path parameter (``sigma``: the samples' σ), so
-    that a program's run can name the move and line (`run.time_passes`)."""
+    that a program's run can name the move and line (`run.time_passes`); ``grew``: how many
+    times the excess grew when the plan was lowered (`_diverged`)."""
     i, k, d, ratio = over.worst()
     unit = ("mm" if machine.is_linear[k] else "rad") + ("/s", "/s²", "/s³")[d]
     limit = float(lim.as_tuple()[d][k])
@@ -809,6 +847,7 @@ def _infeasible(
         unit,
         FEED_FLOOR_MM_S,
         sigma=float(sigma[i]),
+        grew=grew,
     )
 
 
@@ -856,6 +895,7 @@ def _feasible_command(
     lim = planner.lim
     rounds = 1
     sigma, starts = planner.command()
+    last: tuple[tuple[int, int, int, float], float] | None = None  # the last round's worst
     ranges: list[tuple[int, int]] | None = None  # the first round: all of it
     rest = True  # this verification completes the command's (the first round's does)
     unverified: set[int] = set()  # segments timed again since all their samples were verified
@@ -886,6 +926,10 @@ def _feasible_command(
             ranges = _segment_ranges(sorted(unverified), starts, len(sigma))
             rest, stretches = True, False  # the same command, the rest of the segments retimed
             continue
+        worst = over.worst()
+        if last is not None and _diverged(worst, float(sigma[worst[0]]), last):
+            raise _infeasible(over, planner.machine, lim, sigma, grew=worst[3] / last[0][3])
+        last = (worst, float(sigma[worst[0]]))
         if rounds == _MAX_ROUNDS or not planner.lower_around(sigma, starts, over):
             break
         sigma, starts = planner.command()

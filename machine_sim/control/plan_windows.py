@@ -86,7 +86,7 @@ class WindowJoinError(InfeasibleScheduleError):
         )
         self.sample, self.axis, self.kind, self.ratio = 0, "-", "join", float("inf")
         self.limit, self.unit, self.floor_mm_s = float("nan"), "", float("nan")
-        self.sigma = float(lo)
+        self.sigma, self.grew = float(lo), None
 
 
 @dataclass(frozen=True)
