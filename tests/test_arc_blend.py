@@ -172,3 +172,49 @@ def test_seeded_contours_blend_their_arc_corners_within_p(
     assert _fd_ratio(machine, tp.q) <= 1.0 + LIMIT_RTOL
     _, stopped = _timed(_scenario(mode, program, exact_stops=True), machine)
     assert tp.cycle_time_s < stopped.cycle_time_s
+
+
+PLANES = """G21 G90 G94 G17 G64 P0.01
+G0 Z-300.
+M428
+G0 X0 Y0 Z10 A10 C0
+G1 Z2 F600
+G1 X10 F1200
+G2 X10 Y0 I0 J-5
+G1 X20
+G3 X30 Y10 Z4 I0 J10
+G1 Y20 Z4
+G18
+G2 X40 Y20 Z4 I5 K0
+G1 X50 Z4
+G19
+G3 Y30 Z4 J5 K0
+G17
+G1 X50 Y40 Z4
+G0 Z20
+M429
+M30
+"""
+
+
+@pytest.mark.parametrize("mode", ["tcp", "vector"])
+def test_full_circles_helices_and_the_other_planes_blend_within_p(
+    mode: str, machine, tmp_path: Path
+) -> None:
+    """A full circle (G2 back to its start) between tangent lines, a helical G3, and arcs in
+    G18 and G19 meeting lines at 90°: the tangent corners blend (the full circle's both), the
+    90° ones are not sharp turns, and the commanded tip stays within P + 1 µm of the
+    programmed path, within every joint limit."""
+    program = tmp_path / "planes.ngc"
+    program.write_text(PLANES, encoding="utf-8")
+    path, tp = _timed(_scenario(mode, program), machine)
+    reason = path.corner_reason
+    assert reason is not None
+    circle = int(np.flatnonzero(path.program.is_arc)[0])  # the full circle, after the G1 X10
+    assert reason[circle - 1] == "" and reason[circle] == ""
+    assert "sharp turn" not in set(reason)
+    assert np.count_nonzero(reason == "") >= 5
+    tip_dev, axis_dev, _ = _deviations(path, tp, machine)
+    assert tip_dev.max() <= P_MM + TIP_SLACK_MM
+    assert axis_dev.max() <= AXIS_DEG
+    assert _fd_ratio(machine, tp.q) <= 1.0 + LIMIT_RTOL

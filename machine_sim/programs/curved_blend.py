@@ -60,6 +60,7 @@ SHARP_DEG = 90.0
 the planner 20.6 s for an arc of 0.37 s (its blend's acceleration set the S-curve of the
 moves about it, and the lowering rounds crept), and on an arc into a 3 mm line the blend
 was 2-4 % slower than the stop from 150° on (0.5-1.5 % at 60-120°)."""
+_SHARP_SLACK = 1e-9  # a corner of exactly SHARP_DEG (an arc of G18 into a G1) is not sharp
 _SAMPLES = 65  # values of w a blend is measured on, its ends included (odd: w = ½ among them)
 _REFERENCE = 257  # points of the programmed path a blend's distance to it is measured on
 _REACH = 3.0  # ... over σ − k in ±_REACH λ: a blended point is within ~1.7 λ of its own there
@@ -176,7 +177,7 @@ def curved_corners(
     # The turn of the tip's direction (of X, Y, Z in the q chart) across the corner.
     dot = np.sum(d_in1[:, :3] * d_out1[:, :3], axis=1)
     norms = np.linalg.norm(d_in1[:, :3], axis=1) * np.linalg.norm(d_out1[:, :3], axis=1)
-    sharp = dot < np.cos(np.radians(SHARP_DEG)) * norms
+    sharp = dot < (np.cos(np.radians(SHARP_DEG)) - _SHARP_SLACK) * norms
     return CurvedCorners(corner, codes, x, d1, d2, k_c, turn, rates, planner, sharp)
 
 
