@@ -204,8 +204,8 @@ class InfeasibleScheduleError(MachineSimError, RuntimeError):
         where = (
             f"even at the floor feed {floor_mm_s:.3g} mm/s"
             if grew is None
-            else f"and {grew:.3g} times what it was before the feed was lowered there: the "
-            "axes cannot follow this path at any feed"
+            else f"and {grew:.3g} times what it was before the feed was lowered there (it does "
+            "not fall as the feed does): the axes cannot follow this path at any feed"
         )
         super().__init__(
             f"feed schedule: sample {sample}, axis {axis}: the {kind} is {ratio:.3g} times its "

@@ -4,11 +4,11 @@
   axes. Property seed 2061 in mode vector turns C by degrees for micrometres of the tip near
   the pole; at the tip's floor alone C stayed 1.02 times over its velocity limit and the run
   ended in an InfeasibleScheduleError. It now gives a result within every limit.
-* divergence: where lowering makes the worst excess worse at the same place (a path no feed
-  follows), the rounds end in a clear InfeasibleScheduleError that says so. Property seed 2116
-  in mode mi, whose tool axis crosses the pole within one move while C turns 775°, went from
-  1e4 to 7e5 times C's jerk limit in two rounds while the plan grew from 6 s to an hour, and
-  ran on for hours.
+* divergence: where lowering leaves the worst excess where it was, or makes it worse (a path
+  no feed follows), the rounds end in a clear InfeasibleScheduleError that says so. Property
+  seed 2116 in mode mi, whose tool axis crosses the pole within one move while C turns 775°,
+  went from 1e4 to 7e5 times C's jerk limit in two rounds while the plan grew from 6 s to an
+  hour, and ran on for hours.
 """
 
 from __future__ import annotations
@@ -53,18 +53,19 @@ def test_a_path_no_feed_follows_ends_in_a_clear_error(tmp_path: Path) -> None:
     with pytest.raises(InfeasibleScheduleError) as caught:
         _timed(2116, "mi", tmp_path)
     error = caught.value
-    assert error.grew is not None and error.grew > 10.0
+    assert error.grew is not None and error.grew >= 0.5
     assert error.axis == "C" and error.kind == "jerk"
     assert "line " in str(error) and "cannot follow this path at any feed" in str(error)
 
 
-def test_divergence_is_the_same_excess_grown_in_place() -> None:
-    """`_diverged`: the same axis and kind, within one σ, over 10 times the last ratio and
-    over 100; anything else is an ordinary round."""
-    last = ((10, 4, 2, 50.0), 14.3)
-    assert _diverged((20, 4, 2, 600.0), 13.9, last)
-    assert not _diverged((20, 4, 2, 400.0), 13.9, last)  # grew 8-fold
-    assert not _diverged((20, 3, 2, 600.0), 13.9, last)  # another axis
-    assert not _diverged((20, 4, 1, 600.0), 13.9, last)  # another kind
-    assert not _diverged((20, 4, 2, 600.0), 15.9, last)  # elsewhere on the path
-    assert not _diverged((20, 4, 2, 90.0), 14.3, ((10, 4, 2, 5.0), 14.3))  # under 100
+def test_divergence_is_the_same_excess_not_falling_in_place() -> None:
+    """`_diverged`: the same axis and kind, within one σ, over 100 and at least half the last
+    ratio; anything else is an ordinary round (a lowering that halves it or more)."""
+    last = ((10, 4, 2, 7414.7), 6.915)
+    assert _diverged((20, 4, 2, 7414.9), 6.915, last)  # seed 2092: not falling
+    assert _diverged((20, 4, 2, 6e5), 6.5, last)  # grown
+    assert not _diverged((20, 4, 2, 3000.0), 6.915, last)  # fell by more than half
+    assert not _diverged((20, 3, 2, 7414.9), 6.915, last)  # another axis
+    assert not _diverged((20, 4, 1, 7414.9), 6.915, last)  # another kind
+    assert not _diverged((20, 4, 2, 7414.9), 8.0, last)  # elsewhere on the path
+    assert not _diverged((20, 4, 2, 90.0), 6.915, ((10, 4, 2, 95.0), 6.915))  # under 100

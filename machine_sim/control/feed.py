@@ -797,10 +797,11 @@ class _Planner:
         return fx, fe
 
 
-# A round whose worst sample is within this of the last round's (σ) and over its limit this
-# many times as far, once past `_DIVERGED_RATIO`, ends the rounds (`_diverged`).
+# A round whose worst sample is within this of the last round's (σ), over its limit at least
+# this share of the last round's ratio, and past `_DIVERGED_RATIO`, ends the rounds
+# (`_diverged`): a lowering cuts an excess of 100 at least 100-fold where the plan governs it.
 _DIVERGED_SIGMA = 1.0
-_DIVERGED_GROWTH = 10.0
+_DIVERGED_SHARE = 0.5
 _DIVERGED_RATIO = 100.0
 
 
@@ -809,18 +810,20 @@ def _diverged(
     at: float,
     last: tuple[tuple[int, int, int, float], float],
 ) -> bool:
-    """Whether lowering the plan made its worst excess worse where it was: the axis and kind
-    of the last round's worst, within `_DIVERGED_SIGMA` of it, `_DIVERGED_GROWTH` times the
-    ratio and over `_DIVERGED_RATIO`. Such a path cannot be followed at any feed: lowered, a
-    C that turns by 180° where mode mi's tool axis crosses the pole went from 1e4 to 7e5 times
-    its jerk limit in two rounds while the plan grew from 6 s to an hour, and the rounds would
-    have gone on for hours (property seed 2116)."""
+    """Whether lowering the plan left its worst excess where it was, or made it worse: the
+    axis and kind of the last round's worst, within `_DIVERGED_SIGMA` of it, at least
+    `_DIVERGED_SHARE` of its ratio and over `_DIVERGED_RATIO`. Such a path cannot be followed
+    at any feed. Lowered, a C that turns by 180° where mode mi's tool axis crosses the pole
+    went from 1e4 to 7e5 times its jerk limit in two rounds while the plan grew from 6 s to an
+    hour (property seed 2116), and a jump of C stayed at 7 414 times its limit while the plan
+    grew from 58 s to 2 100 s (seed 2092); both would have gone on for hours."""
     (_, axis, kind, ratio), last_at = last
     return (
         worst[1] == axis
         and worst[2] == kind
         and abs(at - last_at) <= _DIVERGED_SIGMA
-        and worst[3] > max(_DIVERGED_GROWTH * ratio, _DIVERGED_RATIO)
+        and worst[3] > _DIVERGED_RATIO
+        and worst[3] >= _DIVERGED_SHARE * ratio
     )
 
 
