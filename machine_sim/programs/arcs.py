@@ -82,16 +82,24 @@ def arc_points(
 
     t = 0 gives ``p0`` and t = 1 gives ``p1`` to rounding."""
     t = np.asarray(t, dtype=float)[:, None]
+    x_hat, y_hat, r0, r1 = _frame(p0, p1, center, normal)
+    phi = angle[:, None] * t
+    radius = (1.0 - t) * r0 + t * r1
+    height = t * np.sum((p1 - p0) * normal, axis=-1, keepdims=True)
+    return center + radius * (np.cos(phi) * x_hat + np.sin(phi) * y_hat) + height * normal
+
+
+def _frame(
+    p0: np.ndarray, p1: np.ndarray, center: np.ndarray, normal: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The arcs' plane axes x̂ (towards ``p0``), ŷ = n × x̂ ``(N, 3)`` and their start and end
+    radii ``(N, 1)``."""
     u0 = _in_plane(p0 - center, normal)
     u1 = _in_plane(p1 - center, normal)
     r0 = np.linalg.norm(u0, axis=-1, keepdims=True)
     r1 = np.linalg.norm(u1, axis=-1, keepdims=True)
     x_hat = u0 / np.where(r0 > 0.0, r0, 1.0)
-    y_hat = np.cross(normal, x_hat)
-    phi = angle[:, None] * t
-    radius = (1.0 - t) * r0 + t * r1
-    height = t * np.sum((p1 - p0) * normal, axis=-1, keepdims=True)
-    return center + radius * (np.cos(phi) * x_hat + np.sin(phi) * y_hat) + height * normal
+    return x_hat, np.cross(normal, x_hat), r0, r1
 
 
 def arc_derivatives(
@@ -107,12 +115,7 @@ def arc_derivatives(
 
         P′ = (r1 − r0) e + ρ θ e⊥ + Δh n,   P″ = 2 (r1 − r0) θ e⊥ − ρ θ² e."""
     t = np.asarray(t, dtype=float)[:, None]
-    u0 = _in_plane(p0 - center, normal)
-    u1 = _in_plane(p1 - center, normal)
-    r0 = np.linalg.norm(u0, axis=-1, keepdims=True)
-    r1 = np.linalg.norm(u1, axis=-1, keepdims=True)
-    x_hat = u0 / np.where(r0 > 0.0, r0, 1.0)
-    y_hat = np.cross(normal, x_hat)
+    x_hat, y_hat, r0, r1 = _frame(p0, p1, center, normal)
     theta = angle[:, None]
     phi = theta * t
     e = np.cos(phi) * x_hat + np.sin(phi) * y_hat
