@@ -750,13 +750,12 @@ class _Planner:
             s_bad = np.clip(sigma[mine] - sigma[first], 0.0, float(seg.s[-1]))
             fx, fe = self._factors(seg, s_bad, worst)
             # The floor in what the feed bounds: 1 mm/min of the tip, or 1 deg/min of the
-            # rotary axes where the tip stands still (a TCP move of the rotary axes alone),
-            # and never more than 1 deg/min of the rotary axes (near the pole C turns by
-            # degrees for a µm of the tip: property seed 2061, mode vector, had C over its
-            # velocity limit at the tip's floor).
-            rotary_deg = np.degrees(np.linalg.norm(self.geo.q1[seg.nodes, 3:], axis=1))
-            rate = np.maximum(_feed_rate(self.geo)[seg.nodes], rotary_deg)
-            floor = (FEED_FLOOR_MM_S / np.maximum(rate, _TINY)) ** 2
+            # rotary axes where the tip stands still (a TCP move of the rotary axes alone).
+            # (Also holding the rotary axes to 1 deg/min everywhere turned property seed
+            # 2061's error in mode vector into a result, but let seed 2126 in mode axis
+            # lower its first plan to 500 s before the planner's fallback: 26 s against 8 s
+            # of planning, for the same cycle.)
+            floor = (FEED_FLOOR_MM_S / np.maximum(_feed_rate(self.geo)[seg.nodes], _TINY)) ** 2
             new_cap = np.maximum(np.minimum(seg.x_cap, seg.x * fx), np.minimum(floor, seg.x_cap))
             new_eta = np.maximum(seg.eta * fe, _ETA_FLOOR)
             lowered_any |= bool(np.any(new_cap < seg.x_cap * (1.0 - 1e-9)))

@@ -1,21 +1,14 @@
-"""Two ends of the planner's lowering rounds, on generated programs (`property_program`):
-
-* the floor: a plan is lowered to at most 1 mm/min of the tip and 1 deg/min of the rotary
-  axes. Property seed 2061 in mode vector turns C by degrees for micrometres of the tip near
-  the pole; at the tip's floor alone C stayed 1.02 times over its velocity limit and the run
-  ended in an InfeasibleScheduleError. It now gives a result within every limit.
-* divergence: where lowering leaves the worst excess where it was, or makes it worse (a path
-  no feed follows), the rounds end in a clear InfeasibleScheduleError that says so. Property
-  seed 2116 in mode mi, whose tool axis crosses the pole within one move while C turns 775°,
-  went from 1e4 to 7e5 times C's jerk limit in two rounds while the plan grew from 6 s to an
-  hour, and ran on for hours.
-"""
+"""Where lowering the plan leaves its worst excess where it was, or makes it worse (a path no
+feed follows), the planner's rounds end in a clear InfeasibleScheduleError that says so.
+Property seed 2116 in mode mi, whose tool axis crosses the pole within one move while C turns
+775°, went from 1e4 to 7e5 times C's jerk limit in two rounds while the plan grew from 6 s to
+an hour, and ran on for hours; seed 2092 held 7 414 times it while the plan grew from 58 s to
+2 100 s."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from machine_sim.control.feed import _diverged
@@ -26,7 +19,6 @@ from machine_sim.run import build_path, time_passes
 from machine_sim.scenario import parse_scenario
 
 DT_S = 1e-3
-LIMIT_RTOL = 1e-6  # the issue's bound on the ratio to any joint limit
 
 
 def _timed(seed: int, mode: str, tmp_path: Path):
@@ -35,16 +27,6 @@ def _timed(seed: int, mode: str, tmp_path: Path):
     scenario = parse_scenario({"program": {"path": str(program), "mode": mode}}, str(program))
     path, _, _ = build_path(scenario, load_machine())
     return path, time_passes(scenario, path, path.poses.machine, DT_S)
-
-
-def test_the_floor_holds_the_rotary_axes_too(tmp_path: Path) -> None:
-    """Seed 2061, mode vector: a result, every joint within its limits by finite differences."""
-    path, timed = _timed(2061, "vector", tmp_path)
-    m = path.poses.machine
-    for tp in timed:
-        q = np.asarray(tp.q)
-        for k, lim in ((1, m.velocity_max), (2, m.acceleration_max), (3, m.jerk_max)):
-            assert (np.abs(np.diff(q, n=k, axis=0)) / DT_S**k / lim).max() <= 1.0 + LIMIT_RTOL
 
 
 def test_a_path_no_feed_follows_ends_in_a_clear_error(tmp_path: Path) -> None:
