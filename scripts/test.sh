@@ -5,7 +5,19 @@ cd "$(dirname "$0")/.."
 python -m pip install --quiet --disable-pip-version-check -e ".[test,dask]"
 python -m ruff check .
 python -m ruff format --check .
+# numba's kernels compiled into their cache while mypy runs (tests/warm_kernels.py: on a clean
+# clone a minute of CPU, which mypy's one core leaves the other core for), so that the tests
+# start with them compiled. A compile step only: it runs no test, and if it fails the tests
+# that call the kernel report the error.
+warm_log=$(mktemp)
+python tests/warm_kernels.py cut >"$warm_log" 2>&1 &
+warm_cut=$!
+python tests/warm_kernels.py machine --more >>"$warm_log" 2>&1 &
+warm_machine=$!
+trap 'kill "$warm_cut" "$warm_machine" 2>/dev/null || true; rm -f "$warm_log"' EXIT
 python -m mypy
+wait "$warm_cut" || echo "warming the numba kernels failed (the tests report it): $(tail -n 3 "$warm_log")" >&2
+wait "$warm_machine" || echo "warming the numba kernels failed (the tests report it): $(tail -n 3 "$warm_log")" >&2
 set +e
 # Both cores: worksteal balances the long servo tests across the workers.
 python -m pytest -n 2 --dist worksteal "$@"

@@ -12,11 +12,11 @@ import pickle
 from pathlib import Path
 from types import MappingProxyType
 
-import numpy as np
 import pytest
+import warm_kernels
 
 from machine_sim.evaluate.results import AxisSignal, RunResult, ToolSignal
-from machine_sim.run import build_path, run_scenario
+from machine_sim.run import run_scenario
 from machine_sim.scenario import load_scenario
 
 ROOT = Path(__file__).parents[1]
@@ -104,14 +104,16 @@ def r_test_run(whole_runs: WholeRuns) -> RunResult:
 # On a clean clone numba compiles each kernel at its first call and caches it; both workers
 # start with runs that need every kernel, so each compiled them all (measured here: a run of a
 # tiny cut scenario 52 s of CPU cold, 12 s warm). Before its first test each worker instead
-# compiles one half, the halves at the same time: gw0 the cut's kernels (25 s cold, measured
-# alone) and a program's path in mode mi with blended corners (the dual-quaternion kernels'
-# other signatures, 6 s), gw1 a tiny machine case's (the path's, planner's, servo's and
+# compiles one half (tests/warm_kernels.py), the halves at the same time: gw0 the cut's kernels
+# (25 s cold, measured alone), a program's path in mode mi with blended corners (the
+# dual-quaternion kernels' other signatures, 6 s) and a tiny cut of three stages (the cut's
+# other signatures, 15 s), gw1 a tiny machine case's (the path's, planner's, servo's and
 # errors'; 24 s) and a tiny one on the realistic cascade servo (its kernels and LuGre's,
 # 10 s); each then loads the other's half from numba's cache (before, both compiled the last
-# two, 16 s each, at their first tests). Only for a session of the whole suite (a few tests
-# under -n 2 compile what they need), and an optimisation only: an error here is ignored (the
-# test that meets it reports it).
+# two, 16 s each, at their first tests). scripts/test.sh compiles both halves before pytest
+# starts, while mypy runs: then each worker's half only loads the kernels from the cache. Only
+# for a session of the whole suite (a few tests under -n 2 compile what they need), and an
+# optimisation only: an error here is ignored (the test that meets it reports it).
 _WARM_FROM_ITEMS = 1000
 
 
@@ -144,40 +146,8 @@ def _warm_kernels(session: pytest.Session) -> None:
         return
     try:
         if worker == "gw0":
-            _warm_cut()
+            warm_kernels.cut_half()
         else:
-            _warm_machine()
+            warm_kernels.machine_half()
     except Exception:  # an optimisation: the test that meets such an error reports it
         pass
-
-
-def _warm_cut() -> None:
-    """A ball-end slot swept over needles on a plane and its surface figures; the path of
-    scenarios/programs/five_axis_demo_mi_blend.toml."""
-    from machine_sim.evaluate.cut_kernel import needles_on_patch, sweep_needles
-    from machine_sim.evaluate.cut_stats import surface_deviation
-    from machine_sim.geometry.cutter import Cutter
-    from machine_sim.geometry.surfaces import BezierPatch
-    from machine_sim.machine.model import load_machine
-
-    corners = np.array([[[0.0, 0.0, 0.0], [4.0, 0.0, 0.0]], [[0.0, 4.0, 0.0], [4.0, 4.0, 0.0]]])
-    needles = needles_on_patch(BezierPatch.from_cartesian(corners), 0.2, 1.0, 2.0)
-    tip = np.linspace([1.0, 2.0, 0.5], [3.0, 2.0, 0.5], 5)
-    up = np.tile([0.0, 0.0, 1.0], (5, 1))
-    sweep = sweep_needles(needles, tip, up, Cutter.of("ball", 2.0), 0.2)
-    surface_deviation(needles, sweep.height_mm)
-    build_path(
-        load_scenario(ROOT / "scenarios/programs/five_axis_demo_mi_blend.toml"), load_machine()
-    )
-
-
-def _warm_machine() -> None:
-    """The sweep's machine case (`machine_sim.sweep.warm`): a 2-line pass of the paper's
-    bicubic planned, simulated and measured; then 3 passes of
-    scenarios/machine_bicubic_mi_realistic.toml (the cascade servo)."""
-    from machine_sim.sweep.warm import warm
-
-    warm("machine")
-    scenario = load_scenario(ROOT / "scenarios" / "machine_bicubic_mi_realistic.toml")
-    toolpath = scenario.toolpath.model_copy(update={"n": 2})
-    run_scenario(scenario.model_copy(update={"toolpath": toolpath}), keep_for=())
