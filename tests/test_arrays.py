@@ -32,16 +32,15 @@ from machine_sim.evaluate.outputs import (
 )
 from machine_sim.evaluate.results import RunResult
 from machine_sim.machine.model import MACHINE_AXES
-from machine_sim.run import run_scenario
-from machine_sim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 IS_ROOT = hasattr(os, "geteuid") and os.geteuid() == 0
 
 
 @pytest.fixture(scope="module")
-def result() -> RunResult:
-    return run_scenario(load_scenario(ROOT / "scenarios" / "fast_pass.toml"))
+def result(whole_runs) -> RunResult:
+    """scenarios/fast_pass.toml run as it stands: the session's run of it (`whole_runs`)."""
+    return whole_runs("fast_pass.toml")
 
 
 def expected_series(result: RunResult) -> dict[str, np.ndarray]:

@@ -23,16 +23,15 @@ def test_docstring_examples() -> None:
         assert result.attempted > 0 and result.failed == 0, module.__name__
 
 
-def test_readme_main_job_prints_what_the_readme_shows() -> None:
-    """The README quotes the main job's summary; the run is deterministic, so it must match."""
+def test_readme_main_job_prints_what_the_readme_shows(whole_runs) -> None:
+    """The README quotes the main job's summary; the run is deterministic, so it must match.
+    (The run is the session's run of the scenario as it stands, `whole_runs`.)"""
     from machine_sim.evaluate.report import format_summary
-    from machine_sim.run import run_scenario
-    from machine_sim.scenario import load_scenario
 
     readme = (ROOT / "README.md").read_text()
     block = readme.split("```\nmachine_bicubic_mi: ", 1)[1].split("\n...\n", 1)[0]
     quoted = ("machine_bicubic_mi: " + block).splitlines()
-    report = run_scenario(load_scenario(ROOT / "scenarios" / "machine_bicubic_mi.toml")).report
+    report = whole_runs("machine_bicubic_mi.toml").report
     printed = format_summary(report).splitlines()
     assert printed[: len(quoted)] == quoted
 

@@ -110,7 +110,7 @@ def _spikes(test: dict) -> dict[tuple[str, str], float]:
 
 
 def test_the_realistic_ballbar_shows_quadrant_glitches_that_friction_feed_forward_reduces(
-    tmp_path: Path,
+    tmp_path: Path, whole_runs
 ) -> None:
     """The realistic cascade (its nominal friction 20 % short) on the ballbar circle: a spike
     at each of the four quadrant crossings, both ways round, where an axis reverses against
@@ -118,9 +118,12 @@ def test_the_realistic_ballbar_shows_quadrant_glitches_that_friction_feed_forwar
     that the feed-forward misses, the glitch about that step over the loop's stiffness): twice
     the friction gives a larger spike at every crossing, a stiffer velocity loop (150 Hz
     instead of the preset's 100 Hz) a smaller one, and the full nominal feed-forward a smaller
-    one than none (measured without feed-forward 2.0-7.5 um, at 150 Hz 1.2-6.1 um)."""
+    one than none (measured without feed-forward 2.0-7.5 um, at 150 Hz 1.2-6.1 um). (The
+    scenario as it stands, with the preset's feed-forward, is the session's run of it,
+    `whole_runs`, which tests/test_window.py compares with its run in windows: the same
+    scenario on the same default machine.)"""
     machine = load_machine()
-    fed = _spikes(_ballbar(machine, tmp_path))
+    fed = _spikes(_run(whole_runs, BALLBAR_REALISTIC).report["circular_test"])
     bare = _spikes(_ballbar(machine, tmp_path, "friction_feed_forward = 0.0\n"))
     assert machine.friction is not None
     doubled_machine = dataclasses.replace(machine, friction=machine.friction.scaled(2.0))

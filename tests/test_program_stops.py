@@ -42,8 +42,8 @@ def test_the_report_counts_the_program_stops(tmp_path, name, text, keys, stops) 
     assert report["program_stops"] == stops
 
 
-def test_a_path_that_is_not_a_program_has_no_stops_to_count() -> None:
-    report = run_scenario(load_scenario(SCENARIOS / "pole_pass.toml"), progress=False).report
+def test_a_path_that_is_not_a_program_has_no_stops_to_count(whole_runs) -> None:
+    report = whole_runs("pole_pass.toml").report  # the session's run of it as it stands
     assert report["program_stops"] is None
 
 
