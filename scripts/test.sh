@@ -18,6 +18,7 @@ trap 'kill "$warm_cut" "$warm_machine" 2>/dev/null || true; rm -f "$warm_log"' E
 python -m mypy
 wait "$warm_cut" || echo "warming the numba kernels failed (the tests report it): $(tail -n 3 "$warm_log")" >&2
 wait "$warm_machine" || echo "warming the numba kernels failed (the tests report it): $(tail -n 3 "$warm_log")" >&2
+trap 'rm -f "$warm_log"' EXIT  # both have ended: nothing left to stop
 set +e
 # Both cores: worksteal balances the long servo tests across the workers.
 python -m pytest -n 2 --dist worksteal "$@"
