@@ -95,10 +95,24 @@ def machine_half() -> None:
 
 def more() -> None:
     """What a few tests alone reach, compiled only by ``--more``: the C² pose spline's path
-    (scenarios/machine_bicubic_spline.toml at n = 3, its least; 10 s of CPU cold)."""
+    (scenarios/machine_bicubic_spline.toml at n = 3, its least; 10 s of CPU cold), and the
+    cascade servo on MuJoCo's joint friction rather than LuGre (tests/test_cascade.py; 3.5 s)."""
+    import dataclasses
+
+    from machine_sim.control.jerk_limit import AxisReferences
+    from machine_sim.control.sensing import ServoSettings
+    from machine_sim.control.servo import simulate
+    from machine_sim.machine.model import load_machine
+
     scenario = load_scenario(ROOT / "scenarios" / "machine_bicubic_spline.toml")
     toolpath = scenario.toolpath.model_copy(update={"n": 3})
     run_scenario(scenario.model_copy(update={"toolpath": toolpath}), keep_for=())
+    machine = dataclasses.replace(load_machine(), friction_model="mujoco")
+    q = np.zeros((100, 5))
+    q[:, :3] = 0.5 * (machine.travel_min[:3] + machine.travel_max[:3])  # C turns endlessly
+    still = np.zeros_like(q)
+    references = AxisReferences.from_arrays(q, still, still, 1e-3)
+    simulate(machine, references, 1e-3, settings=ServoSettings(structure="cascade"))
 
 
 def main(argv: list[str]) -> int:
