@@ -7,10 +7,12 @@ python -m ruff check .
 python -m ruff format --check .
 # numba's kernels compiled into their cache while mypy runs (tests/warm_kernels.py: on a clean
 # clone a minute of CPU, which mypy's one core leaves the other core for), so that the tests
-# start with them compiled. A compile step only: it runs no test, and if it fails the tests
-# that call the kernel report the error.
+# start with them compiled; and the package's bytecode first (this environment sets
+# PYTHONDONTWRITEBYTECODE, so each fresh process of the suite, the CLI's and the pools',
+# compiled every module it imports again: 0.3 s of CPU each). A compile step only: it runs no
+# test, and if it fails the tests that call the kernel report the error.
 warm_log=$(mktemp)
-python tests/warm_kernels.py cut >"$warm_log" 2>&1 &
+{ python -m compileall -q g4 machine_sim && exec python tests/warm_kernels.py cut; } >"$warm_log" 2>&1 &
 warm_cut=$!
 python tests/warm_kernels.py machine --more >>"$warm_log" 2>&1 &
 warm_machine=$!
