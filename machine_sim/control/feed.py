@@ -8,7 +8,7 @@ The planner (``feed_planner = "optimal"``, the default), in the pass's path para
    q', q'', q''' in σ, the tip's rate |r'|, and the joints where it must stop (a C0 or C1
    joint in axis space cannot be passed at any useful speed within the jerk limits).
 2. Between stops, the time-optimal σ̇ in the phase plane (`topp`) under the feed
-   (|r'| σ̇ ≤ F), the velocity limits, a share η of each axis's acceleration limit and a cap
+   (|r'| σ̇ ≤ F), 0.999 of the velocity limits, a share η of each axis's acceleration limit and a cap
    from the jerk of the path's own shape, |q'''_k| σ̇³ ≤ γ J_k.
 3. The S-curve in time (`timing.smooth_in_time`, width w = max_k A_k / J_k): a rest-to-rest
    profile of bounded tangential jerk. For a program (`smooth_by_feed`) it averages the speed
@@ -28,7 +28,8 @@ The planner (``feed_planner = "optimal"``, the default), in the pass's path para
    the chunks of that command not verified yet in the segments timed again are (past a
    stretch the samples follow the same motion a fraction of a cycle later, which can take a
    sample in a short blend over a jerk limit). A path that still exceeds a limit at
-   the floor feed is an `InfeasibleScheduleError` naming the sample, axis and limit.
+   the floor feed is an `InfeasibleScheduleError` naming the sample, axis and limit; so is one
+   whose worst excess a round leaves in place or makes worse (`_diverged`: no feed follows it).
 6. For a program (`smooth_by_feed`), steps 2–5 once more for its segments at another share η
    of the acceleration limits and S-curve width (`_other_share`: a shorter average where A / J
    is long, with the rotary axes weighted 0.01 mm/deg in the averaged length, the whole
