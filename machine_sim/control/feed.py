@@ -8,8 +8,8 @@ The planner (``feed_planner = "optimal"``, the default), in the pass's path para
    q', q'', q''' in σ, the tip's rate |r'|, and the joints where it must stop (a C0 or C1
    joint in axis space cannot be passed at any useful speed within the jerk limits).
 2. Between stops, the time-optimal σ̇ in the phase plane (`topp`) under the feed
-   (|r'| σ̇ ≤ F), 0.999 of the velocity limits, a share η of each axis's acceleration limit and a cap
-   from the jerk of the path's own shape, |q'''_k| σ̇³ ≤ γ J_k.
+   (|r'| σ̇ ≤ F), 0.999 of the velocity limits, a share η of each axis's acceleration limit
+   and a cap from the jerk of the path's own shape, |q'''_k| σ̇³ ≤ γ J_k.
 3. The S-curve in time (`timing.smooth_in_time`, width w = max_k A_k / J_k): a rest-to-rest
    profile of bounded tangential jerk. For a program (`smooth_by_feed`) it averages the speed
    along the length of what the feed bounds, summed from the fine samples' chords, and the
