@@ -43,6 +43,7 @@ _A_RANGE_DEG = (-30.0, 30.0)
 _FEED_MM_MIN = (300.0, 3000.0)
 _FINISH_FEED_MM_MIN = 1500.0
 _FINISH_STEP_MM = 0.6  # the mean move of a finishing row (0.2 to 1 mm, uniformly)
+_CONTOUR_INNER_MM = 10.0  # a contour loop's smallest half-width (corner radii up to 8 mm)
 
 
 def _num(value: float) -> str:
@@ -327,7 +328,9 @@ def contour_program(n_loops: int = 50, *, seed: int = 0, tolerance_mm: float = 0
     """A contour program (module docstring) of ``n_loops`` rounded rectangles, 8 moves each
     (4 sides, 4 tangent quarter arcs of 2 to 8 mm radius), each 0.3 to 0.6 mm inside the last
     and 0.2 mm lower, linked by a G1 move of 12 mm that carries on along the bottom side; the
-    tool at A 15, C 30 (deg); seeded."""
+    tool at A 15, C 30 (deg); seeded. Past 10 mm of half-width the loops start again at the
+    outer size, and past the bottom of the part at its top: any number of loops stays within
+    the part and the machine's travel."""
     rng = np.random.default_rng(seed)
     half_x, half_y, z = _BOX_MM - 2.0, 0.75 * _BOX_MM, _Z_RANGE_MM[1]
     tilt = f"A{_num(15.0)} C{_num(30.0)}"
@@ -353,6 +356,10 @@ def contour_program(n_loops: int = 50, *, seed: int = 0, tolerance_mm: float = 0
         ]
         step = float(rng.uniform(0.3, 0.6))
         half_x, half_y, z = half_x - step, half_y - step, z - 0.2
+        if half_y - step < _CONTOUR_INNER_MM:  # the wall is finished: the next one, lower down
+            half_x, half_y = _BOX_MM - 2.0, 0.75 * _BOX_MM
+        if z < _Z_RANGE_MM[0]:
+            z = _Z_RANGE_MM[1]
     lines.append(f"G0 Z{_num(_Z_RANGE_MM[1] + 5.0)}")
     comment = f"machine-sim contour program, {n_loops} loops, seed {seed}"
     return tcp_program(comment, lines, tolerance_mm=tolerance_mm)
