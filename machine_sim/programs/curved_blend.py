@@ -76,12 +76,11 @@ Unblended = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 class CurvedCorners(NamedTuple):
     """Corners beside an arc, flat ``(K, …)``: the corner's index (between moves c and c + 1,
     at point c + 1), its chart, the corner in it ``(K, 6)``, the jumps of the chart's first
-    and second derivatives per σ ``(K, 6)``, the vector chart's base ``(K, 3)``, and the turn
-    of tip (mm) and tool axis (rad) per σ that the search's first λ is scaled by ``(K, 2)``;
-    the rates ``(K, 2)`` of the moves before and after, in the chart (per σ) and in the
-    length the feed planner averages along (the tip's mm and the rotary axes' degrees, a
-    move), for mode_blend's "zero-length move" and "uneven moves"; which turn the tip's
-    direction by more than `SHARP_DEG` (mode_blend's "sharp turn")."""
+    and second derivatives per σ ``(K, 6)``, the vector chart's base ``(K, 3)``; the rates
+    ``(K, 2)`` of the moves before and after, in the chart (per σ) and in the length the feed
+    planner averages along (the tip's mm and the rotary axes' degrees, a move), for
+    mode_blend's "zero-length move" and "uneven moves"; which turn the tip's direction by more
+    than `SHARP_DEG` (mode_blend's "sharp turn")."""
 
     corner: np.ndarray
     chart: np.ndarray
@@ -89,13 +88,12 @@ class CurvedCorners(NamedTuple):
     d1: np.ndarray
     d2: np.ndarray
     k_c: np.ndarray
-    turn: np.ndarray
     rates: np.ndarray
     planner_rates: np.ndarray
     sharp: np.ndarray
 
-    def subset(self, mask: np.ndarray) -> CurvedCorners:
-        return CurvedCorners(*(v[mask] for v in self))
+    def subset(self, rows: np.ndarray | slice) -> CurvedCorners:
+        return CurvedCorners(*(v[rows] for v in self))
 
     def correction(self, s: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """What the blends add to the programmed chart ``(…, K, 6)`` at ``s`` ``(…, K)``."""
@@ -163,14 +161,6 @@ def curved_corners(
             code, after, 0.0, arc[after], points, arcs, k_c[rows]
         )
     d1, d2 = d_out1 - d_in1, d_out2 - d_in2
-    # The first λ (`scaled_search`): the tip deviates by 3/16 λ |Δ1| and by ~λ² |Δ2| / 100.
-    turn = np.stack(
-        [
-            np.linalg.norm(d1[:, :3], axis=1) + 0.05 * np.linalg.norm(d2[:, :3], axis=1),
-            np.linalg.norm(d1[:, 3:], axis=1),
-        ],
-        axis=1,
-    )
     rates = np.stack([np.linalg.norm(d_in1, axis=1), np.linalg.norm(d_out1, axis=1)], axis=1)
     length = _planner_length(arc, points, arcs)
     planner = np.stack([length[corner], length[corner + 1]], axis=1)
@@ -178,7 +168,7 @@ def curved_corners(
     dot = np.sum(d_in1[:, :3] * d_out1[:, :3], axis=1)
     norms = np.linalg.norm(d_in1[:, :3], axis=1) * np.linalg.norm(d_out1[:, :3], axis=1)
     sharp = dot < (np.cos(np.radians(SHARP_DEG)) - _SHARP_SLACK) * norms
-    return CurvedCorners(corner, codes, x, d1, d2, k_c, turn, rates, planner, sharp)
+    return CurvedCorners(corner, codes, x, d1, d2, k_c, rates, planner, sharp)
 
 
 def _planner_length(
@@ -288,9 +278,8 @@ def blend_curved(
     # A block of corners at a time: a round's temporaries are ~25 kB a corner, so a block
     # bounds them whatever the program's length (each corner's search is its own).
     for first in range(0, len(corners.corner), _BLOCK):
-        mask = np.zeros(len(corners.corner), dtype=bool)
-        mask[first : first + _BLOCK] = True
-        found = _power_search(corners.subset(mask), tip_tol[mask], axis_tol, measure)
+        block = slice(first, first + _BLOCK)
+        found = _power_search(corners.subset(block), tip_tol[block], axis_tol, measure)
         parts.append(np.stack(found))
     lam, tip, axis = np.concatenate(parts, axis=1)
     return lam, tip, axis

@@ -215,13 +215,18 @@ class ModeBlends:
     def n_moves(self) -> int:
         return len(self.half_width) + 1
 
+    @functools.cached_property
+    def _straight_half_width(self) -> np.ndarray:
+        """λ of the corners `chart_sum` evaluates: 0 beside an arc (`curved_pose`'s). Once,
+        not at each of the planner's evaluations."""
+        if self.curved is None:
+            return self.half_width
+        return np.where(self.curved, 0.0, self.half_width)
+
     def evaluate(self, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The rows of ``sigma`` (N,) inside a blend and their tip, tool axis and axis values
         (NaN in the vector chart)."""
-        half_width = self.half_width
-        if self.curved is not None:  # the corners beside an arc: `curved_pose`
-            half_width = np.where(self.curved, 0.0, half_width)
-        rows, x, c = chart_sum(sigma, half_width, self.x, self.a, self.b)
+        rows, x, c = chart_sum(sigma, self._straight_half_width, self.x, self.a, self.b)
         return (rows, *chart_pose(self.machine, self.chart[c], x, self.k_c[c]))
 
     def curved_rows(self, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
