@@ -203,7 +203,7 @@ def test_the_lowering_factors_equal_the_dense_table() -> None:
         seg = SimpleNamespace(
             s=s, x=rng.uniform(0.0, 100.0, m), width_max=int(rng.integers(1, 200))
         )
-        plan = SimpleNamespace(dt_s=1e-3)
+        plan = SimpleNamespace(dt_s=1e-3, smooth_by_feed=False)  # in σ, not a program's
         reach = float(np.sqrt(seg.x.max())) * seg.width_max * plan.dt_s + float(s[1] - s[0])
         n_bad = int(rng.integers(1, 300))
         s_bad = np.sort(rng.uniform(0.0, s[-1], n_bad))

@@ -778,23 +778,48 @@ class _Planner:
         want_x = np.minimum((_TARGET / r[:, 0]) ** 2, _TARGET / r[:, 1])
         want_x = np.minimum(np.minimum(want_x, (_TARGET / r[:, 2]) ** (2.0 / 3.0)), 1.0)
         want_e = np.minimum(1.0, np.minimum(_TARGET / r[:, 1], _TARGET / r[:, 2]))
-        # A sample's plan reaches as far as the S-curve averages: what σ covers in w cycles.
-        spacing = float(seg.s[1] - seg.s[0])
-        reach = float(np.sqrt(seg.x.max())) * seg.width_max * self.dt_s + spacing
         # The nodes within reach of each sample, as (node, sample) pairs: the nodes are sorted,
-        # so each sample's are one run of them (found with a margin, then held to the exact
-        # test |s − s_bad| ≤ reach), not a (nodes × samples) table.
-        margin = reach + 4.0 * np.spacing(max(float(seg.s[-1]), 1.0))
-        lo = np.searchsorted(seg.s, s_bad - margin, side="left")
-        count = np.searchsorted(seg.s, s_bad + margin, side="right") - lo
-        sample = np.repeat(np.arange(len(s_bad)), count)
-        node = np.repeat(lo - np.cumsum(count) + count, count) + np.arange(int(count.sum()))
-        within = np.abs(seg.s[node] - s_bad[sample]) <= reach
-        node, sample = node[within], sample[within]
+        # so each sample's are one run of them, not a (nodes × samples) table.
+        if self.smooth_by_feed:
+            lo, count = self._reach(seg, s_bad)
+            sample = np.repeat(np.arange(len(s_bad)), count)
+            node = np.repeat(lo - np.cumsum(count) + count, count) + np.arange(int(count.sum()))
+        else:
+            # A sample's plan reaches as far as the S-curve averages: what σ covers in w
+            # cycles at the segment's fastest σ̇ (found with a margin, then held to the exact
+            # test |s − s_bad| ≤ reach).
+            spacing = float(seg.s[1] - seg.s[0])
+            reach = float(np.sqrt(seg.x.max())) * seg.width_max * self.dt_s + spacing
+            margin = reach + 4.0 * np.spacing(max(float(seg.s[-1]), 1.0))
+            lo = np.searchsorted(seg.s, s_bad - margin, side="left")
+            count = np.searchsorted(seg.s, s_bad + margin, side="right") - lo
+            sample = np.repeat(np.arange(len(s_bad)), count)
+            node = np.repeat(lo - np.cumsum(count) + count, count) + np.arange(int(count.sum()))
+            within = np.abs(seg.s[node] - s_bad[sample]) <= reach
+            node, sample = node[within], sample[within]
         fx, fe = np.ones(len(seg.s)), np.ones(len(seg.s))
         np.minimum.at(fx, node, want_x[sample])
         np.minimum.at(fe, node, want_e[sample])
         return fx, fe
+
+    def _reach(self, seg: _Segment, s_bad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """With `smooth_by_feed`: the first node within reach of each of the samples at
+        ``s_bad`` (σ in the segment) and how many there are. The reach is along the length the
+        S-curve averages (`_segment_length`, mm: the tip's at the feed), what its widest
+        average (w cycles) spans at the segment's fastest speed in it, and one node more
+        either side: a lowered plan is nowhere faster, so it reaches no farther.
+
+        (It was in σ, what the fastest σ̇ covers in w cycles. But a program's σ runs one move
+        a unit, and a short move's σ̇ is many times a long one's at the same feed: one excess
+        at a blend between the two lowered 40 mm of the long move to half its feed for 3.4 s,
+        at each of the contour's 12 mm links into its 58 mm sides, and the blended contour ran
+        slower than its exact stops: 446.5 s against 438.4 s, now 411.4 s.)"""
+        along, rate = _segment_length(self.lengths[seg.length_kind], seg.nodes, seg.s)
+        reach = float(np.max(rate * np.sqrt(seg.x))) * seg.width_max * self.dt_s
+        at = np.interp(s_bad, seg.s, along)
+        lo = np.maximum(np.searchsorted(along, at - reach, side="left") - 1, 0)
+        hi = np.minimum(np.searchsorted(along, at + reach, side="right") + 1, len(along))
+        return lo, hi - lo
 
 
 # A round whose worst sample is within this of the last round's (σ), over its limit at least
