@@ -36,6 +36,12 @@ The planner (``feed_planner = "optimal"``, the default), in the pass's path para
    acceleration limit where it is short), each segment keeping the faster of its two
    feasible plans. The first plan is verified whole only for the segments that
    keep it (its time before that is a lower bound on its time verified).
+7. For a program, each feed segment (between two stops) whose one time-optimal
+   jerk-limited rest-to-rest profile in σ, within bounds on σ̇, σ̈, σ⃛ from its caps and its
+   largest |q'| and |q''| (`_Planner.profile_bounds`), is shorter than its plan is timed as
+   that profile, as a rapid is (ruckig, `control.rapid`), verified by steps 4–5 and kept
+   where it is faster (`_profiles`): on a move that only starts and stops, the S-curve's
+   fixed width ramps for the whole width however small the change of speed.
 
 The plan is σ at the servo samples (8 B a sample): a `TimedPass` evaluates its per-sample
 fields on demand, a window at a time (`TimedPass.window`), so that the planner's memory does
@@ -76,7 +82,7 @@ from machine_sim.control.rapid import RAPID_LIMIT_FRACTION, joint_straight, rapi
 from machine_sim.control.spilled import SpilledSamples
 from machine_sim.control.timing import SPLINE_MARGIN_SAMPLES, Limits, smooth_in_time
 from machine_sim.control.topp import phase_plane_profile, traversal_time
-from machine_sim.errors import InfeasibleScheduleError, ScenarioError
+from machine_sim.errors import InfeasibleScheduleError, ScenarioError, SimulationError
 from machine_sim.machine.model import Machine
 
 __all__ = [
@@ -298,6 +304,9 @@ class _Segment:
     width: int = 0
     changed_samples: np.ndarray | None = None
     travel: np.ndarray = field(default_factory=_empty)  # a rapid's axis travel ``(5,)``
+    # A feed segment timed as one rest-to-rest profile in σ (step 7, `_profiles`): its bounds
+    # on σ̇, σ̈ and σ⃛ (`_Planner.profile_bounds`), timed as a rapid is (``rapid`` true).
+    profile: tuple[float, float, float] | None = None
     # With `_Planner.smooth_by_feed`: the caps before the feed's erosion and any lowering, and
     # the speed in the averaged length at which each node runs at its feed
     # (`_Planner._feed_within_average`).
@@ -714,7 +723,38 @@ class _Planner:
     def _rapid_sigma(self, seg: _Segment) -> np.ndarray:
         seg.changed_samples = None
         span = float(seg.s[-1])
+        if seg.profile is not None:
+            return _profile_sigma(span, seg.profile, self.dt_s, seg.rapid_scale)
         return rapid_sigma(span, seg.travel, self.lim.as_tuple(), self.dt_s, seg.rapid_scale)
+
+    def profile_bounds(self, seg: _Segment) -> tuple[float, float, float] | None:
+        """Step 7: the bounds on σ̇, σ̈ and σ⃛ of one rest-to-rest profile through a feed
+        segment, or None where it has none: σ̇ within the smallest of its caps (`_Segment.cap0`:
+        the feed, the velocity limits and the path's own jerk) and within each axis's
+        acceleration limit as q″ σ̇²; σ̈ and σ⃛ within each axis's acceleration and jerk
+        limits as q′ σ̈ and q′ σ⃛, at the largest |q′| and |q″| of the segment. The two nodes at
+        either end (a stop's one-sided derivatives) are left out; what the cross terms add, the
+        rounds lower (`lower_around`, as for a rapid)."""
+        if len(seg.s) < 2 * _PROFILE_END_NODES + 2 or not len(seg.cap0):
+            return None
+        inner = slice(_PROFILE_END_NODES, len(seg.s) - _PROFILE_END_NODES)
+        q1 = np.abs(seg.q1[inner]).max(axis=0)
+        q2 = np.abs(seg.q2[inner]).max(axis=0)
+        with np.errstate(divide="ignore"):
+            x_max = min(
+                float(np.min(seg.cap0[inner])),
+                float(np.min(self.lim.a / np.maximum(q2, _TINY))),
+            )
+            acc = float(np.min(self.lim.a / np.maximum(q1, _TINY)))
+            jerk = float(np.min(self.lim.j / np.maximum(q1, _TINY)))
+        if not (0.0 < x_max < np.inf and 0.0 < acc < np.inf and 0.0 < jerk < np.inf):
+            return None
+        speed = float(np.sqrt(x_max)) * (1.0 - _FEED_MARGIN)
+        # No profile sampled every cycle uses more than its speed within a cycle, or that
+        # acceleration within a cycle: a segment that hardly moves an axis (q′ ~ 1e-10) had
+        # bounds of 1e13 and more, which ruckig's solver cannot take (property seed 1036).
+        acc = min(acc, speed / self.dt_s)
+        return speed, acc, min(jerk, acc / self.dt_s)
 
     def command(self) -> tuple[np.ndarray, np.ndarray]:
         """Step 3: σ at the servo samples and each segment's first sample; the pass is
@@ -1071,7 +1111,79 @@ def _feasible_plan(planner: _Planner, smooth_by_feed: bool, *, provisional: bool
     feasible, pending = _feasible_command(planner, provisional=provisional)
     if not smooth_by_feed:
         return feasible
-    return _other_share(planner, feasible, pending)
+    return _profiles(planner, _other_share(planner, feasible, pending))
+
+
+_PROFILE_END_NODES = 2  # the nodes at either end of a segment `profile_bounds` leaves out
+
+
+def _profile_sigma(
+    span: float, bounds: tuple[float, float, float], dt_s: float, scale: np.ndarray
+) -> np.ndarray:
+    """σ at the servo samples of the time-optimal rest-to-rest profile over ``span`` within
+    ``bounds`` on σ̇, σ̈, σ⃛ (lowered by ``scale``): a rapid's, of one axis moving σ itself."""
+    limits = tuple(np.array([b]) for b in bounds)
+    return rapid_sigma(span, np.array([span]), limits, dt_s, scale)  # type: ignore[arg-type]
+
+
+def _profiles(planner: _Planner, feasible: _Feasible) -> _Feasible:
+    """Step 7, for a program: each feed segment timed again as one time-optimal rest-to-rest
+    profile in σ (`_Planner.profile_bounds`, ruckig's as for a rapid, `rapid_sigma`), where
+    that profile alone is shorter than the segment's plan; verified, lowered by the rounds as
+    a rapid is (each kind of limit by what its worst sample asks), and kept where faster.
+
+    Between two stops the phase plane's profile, averaged over a fixed S-curve width, ramps
+    for its whole width however small the change of speed (`_Planner._width`): on a move that
+    only starts and stops (a plunge, a reorientation, five_axis_demo's N100, which turns C by
+    90° at its 300°/s) a jerk-limited profile is the optimum. A segment with slowdowns inside
+    it (a blended corner, a change of F) mostly keeps its plan: one profile runs it at its
+    slowest place throughout, and is tried only where that is still shorter. Where ruckig
+    finds no profile, or the rounds cannot bring the profiles (or the plans again) within
+    the limits, or lower a neighbour so that the whole is no faster, the command verified
+    before is returned (the evaluator holds no σ of its own)."""
+    sigma, starts, rounds, first = feasible
+    samples = np.diff(np.append(starts, len(sigma) - 1))
+    tried = []
+    for k, seg in enumerate(planner.segments):
+        bounds = None if seg.rapid else planner.profile_bounds(seg)
+        if bounds is None:
+            continue
+        try:
+            n = len(_profile_sigma(float(seg.s[-1]), bounds, planner.dt_s, np.ones(3))) - 1
+        except SimulationError:  # ruckig found no profile: the segment keeps its plan
+            continue
+        if n >= samples[k]:
+            continue
+        seg.rapid, seg.profile, seg.rapid_scale, seg.sigma = True, bounds, np.ones(3), None
+        tried.append(k)
+    if not tried:
+        return feasible
+
+    def first_plans(keep: list[int]) -> None:
+        for k in keep:
+            seg = planner.segments[k]
+            seg.rapid, seg.profile, seg.rapid_scale = False, None, np.ones(3)
+            seg.sigma, seg.changed_nodes = None, None
+
+    # Where the profiles or the first plans again cannot be brought within the limits: the
+    # command verified before (`feasible`; the evaluator holds no σ of its own).
+    try:
+        (sigma, starts, more, first), _ = _feasible_command(planner, resume=True)
+    except (InfeasibleScheduleError, SimulationError):
+        return feasible
+    other = np.diff(np.append(starts, len(sigma) - 1))
+    slower = [k for k in tried if other[k] >= samples[k]]
+    rounds += more
+    if not slower:
+        return (sigma, starts, rounds, first) if len(sigma) < len(feasible[0]) else feasible
+    first_plans(slower)
+    try:
+        (sigma, starts, more, first), _ = _feasible_command(planner, resume=True)
+    except (InfeasibleScheduleError, SimulationError):
+        return feasible
+    if len(sigma) >= len(feasible[0]):  # the rounds lowered a neighbour: no faster in all
+        return feasible
+    return sigma, starts, rounds + more, first
 
 
 def _completed(planner: _Planner, feasible: _Feasible, pending: frozenset[int]) -> _Feasible:
