@@ -72,3 +72,38 @@ def test_the_tip_keeps_within_each_moves_feed_through_the_blends(tmp_path: Path,
         )
     ]
     assert max(float(r.max()) for r in ratios) <= 1.0 + LIMIT_RTOL
+
+
+def test_the_sides_of_a_contour_with_arcs_keep_within_the_feed(tmp_path: Path) -> None:
+    """A segment of G1 sides and tangent G3 corners, blended: the rate per σ changes about 6x
+    from an arc to a side. Timed in σ, the speed in the averaged length interpolated between
+    σ's node times covered less than the length, and the S-curve's scaling to the length ran
+    the whole segment 0.11 % over F; now the node times are the length's
+    (`feed._Planner._node_times`). Checked on the middle half of each side, away from the
+    blends (where the cubic spline from the length to σ cannot resolve a rate that changes
+    6x within three fine nodes: docs/blending.md, "Known limits")."""
+    from machine_sim.programs.generate import contour_program
+
+    file = tmp_path / "contour.ngc"
+    file.write_text(contour_program(2, seed=0), encoding="utf-8")
+    model = "trunnion_ac"
+    data = {"program": {"path": str(file), "mode": "tcp"}, "machine": {"model": model}}
+    scenario = parse_scenario(data, str(file))
+    path, _, _ = build_path(scenario, load_machine(model_path(model, str(file))))
+    machine = path.poses.machine
+    tp = time_passes(scenario, path, machine, DT_S, lower_bound=False)[0]
+    tip = forward_kinematics(machine, tp.q)[0]
+    speed = np.linalg.norm(np.diff(tip, axis=0), axis=1) / DT_S
+    feed = path.feed_mm_min(tp.sigma[1:]) / 60.0
+    move = path.move_index(tp.sigma[1:])
+    lines = file.read_text(encoding="utf-8").splitlines()
+    sides = 0
+    for k in np.unique(move):
+        text = lines[int(path.program.line[k]) - 1]
+        if not text.startswith("G1 ") or path.program.is_rapid[k] or "F" in text:
+            continue
+        at = np.flatnonzero(move == k)
+        middle = at[len(at) // 4 : 3 * len(at) // 4]
+        assert (speed[middle] / feed[middle]).max() <= 1.0 + LIMIT_RTOL, text
+        sides += 1
+    assert sides >= 8

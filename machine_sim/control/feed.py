@@ -689,13 +689,28 @@ class _Planner:
             return self._rapid_sigma(seg)
         if not len(seg.x):
             self._plan(seg)  # planned on first use: the heuristic never needs it
-        t = traversal_time(seg.s, seg.x)
+        t = self._node_times(seg)
         if not np.isfinite(t[-1]):
             raise ScenarioError("feed timing: the speed profile stalls (zero speed inside a pass)")
         width = self._width(seg)
         seg.changed_samples = self._changed_samples(seg, t, width)
         seg.width = width
         return self._smoothed(seg, t, width)
+
+    def _node_times(self, seg: _Segment) -> np.ndarray:
+        """The time at each node of the segment's profile ``seg.x``: in σ (speed linear in time
+        between nodes, `traversal_time`), or with `smooth_by_feed` in the averaged length that
+        the S-curve integrates (`_smoothed`), so that the speed interpolated between the node
+        times covers each node interval's length exactly. Timed in σ, the speed in the length
+        (its rate times σ̇) interpolated over σ's times covered less than the length where the
+        rate changes between nodes, and the S-curve's scaling to the segment's length
+        (`smooth_in_time`) made that up by running the whole segment faster: a contour of G1
+        sides and tangent arcs (`generate.contour_program`) ran its sides 0.11 % and up to
+        0.29 % over F."""
+        if not self.smooth_by_feed:
+            return traversal_time(seg.s, seg.x)
+        length, rate = _segment_length(self.lengths[seg.length_kind], seg.nodes, seg.s)
+        return traversal_time(length, rate**2 * seg.x)
 
     def _smoothed(self, seg: _Segment, t: np.ndarray, width: int) -> np.ndarray:
         """Step 3 for one segment: σ at the servo samples of its profile ``seg.x`` at times
