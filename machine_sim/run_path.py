@@ -301,6 +301,7 @@ def _program_path(scenario: Scenario, machine: Machine) -> ProgramPath:
             order=spec.order,
             blend=blend if spec.blend_corners else None,
             path_tolerance=path_tolerance(spec, program),
+            stop_slow_blends=spec.stop_slow_blends,
         )
         return dataclasses.replace(path, merged_moves=merged) if merged else path
 

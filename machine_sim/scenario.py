@@ -428,6 +428,11 @@ class ProgramSpec(Strict):
     # Every corner an exact stop whatever the program's G64 says (as under G61.1 throughout):
     # the baseline a blended run is compared with.
     exact_stops: bool = False
+    # A corner whose blend within the tolerance the planner would run slower than its stop
+    # (a tight 90° corner of short moves: a zigzag raster's row end) keeps the stop
+    # (machine_sim/programs/blend_cost.py); false blends every corner the tolerance allows,
+    # as LinuxCNC's planner does.
+    stop_slow_blends: bool = True
     work_offsets_mm: dict[str, Vec3] = Field(default_factory=_no_offsets)
     # G28 / G30's stored positions, { G28 = [x, y, z, a, c], G30 = [...] }: the machine's axis
     # values in machine coordinates (mm, then deg, in the machine's axis order), as LinuxCNC

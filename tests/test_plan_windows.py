@@ -40,12 +40,17 @@ def test_windows_cover_the_pass_with_the_overlap() -> None:
 
 @pytest.fixture(scope="module")
 def program(tmp_path_factory):
-    """A 1-minute finishing raster (~1 300 moves, TCP, G93, G64 P0.01) as the run reads it."""
+    """A 1-minute finishing raster (~1 300 moves, TCP, G93, G64 P0.01) as the run reads it,
+    with every corner the tolerance allows blended: its row ends too, which the run keeps as
+    stops (`programs.blend_cost`: slower blended). So no stop falls in most overlaps and the
+    windows join by their candidates (at a stop both share, a join is exact)."""
     path = tmp_path_factory.mktemp("windows") / "raster.ngc"
     path.write_text(long_finishing_program(1.0, seed=3))
-    scenario = parse_scenario({"program": {"path": str(path), "mode": "tcp"}}, str(path))
+    program = {"path": str(path), "mode": "tcp", "stop_slow_blends": False}
+    scenario = parse_scenario({"program": program}, str(path))
     machine = load_machine(run_module.model_path(scenario.machine.model, scenario.path))
     program_path, _, _ = run_module.build_path(scenario, machine)
+    assert "slower than a stop" not in set(program_path.corner_reason)
     return scenario, program_path, program_path.poses.machine
 
 
@@ -159,7 +164,18 @@ def test_the_run_plans_a_long_program_in_windows_and_falls_back_whole(
     monkeypatch.setattr(run_timing, "OVERLAP_PIECES", OVERLAP)
     monkeypatch.setattr(plan_windows, "WINDOW_PIECES", WINDOW)
     monkeypatch.setattr(plan_windows, "OVERLAP_PIECES", OVERLAP)
-    timed = run_module.time_passes(scenario, path, machine, DT_S)[0]
+    spans = []
+
+    def recording(task, windows):
+        spans.extend(windows)
+        return plan_here(task, windows)
+
+    timed = run_module.time_passes(scenario, path, machine, DT_S, mapper=recording)[0]
+    # Planned in windows: the pass's pieces over windows of WINDOW with OVERLAP in common.
+    # (and the overlaps' own spans unscheduled, `scheduling` false, for the pass's figures).
+    scheduled = [(a, e) for a, e, scheduling in spans if scheduling]
+    assert scheduled == windows_of(path.lines.n, WINDOW, OVERLAP)
+    assert len(scheduled) > 1
     assert timed.cycle_time_s != whole.cycle_time_s  # windows: another plan
     # No candidate join that holds: the whole pass at once, as without windows.
     monkeypatch.setattr(plan_windows, "_CANDIDATES", 0)

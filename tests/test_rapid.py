@@ -135,7 +135,10 @@ def test_a_runs_rapids_take_the_optimum_among_blended_moves(tmp_path, model) -> 
     flagged by `ProgramPath.rapid`, its G1 corners blended within G64 P0.05), on the AC
     trunnion and at the LinuxCNC-like limits: each G0 within 2 % + 1 cycle of its optimum."""
     file = tmp_path / "rapids.ngc"
-    file.write_text("G64 P0.05\n" + RAPIDS.replace("G1 X30 F1000\n", "G1 X30 F1000\nG1 Y0\n"))
+    # A 30° corner after the last G1: blended at both limits (a 90° one at P0.05 keeps its
+    # stop at the LinuxCNC-like limits, slower blended: `programs.blend_cost`).
+    more = "G1 X30 F1000\nG1 X40 Y15.7735\n"
+    file.write_text("G64 P0.05\n" + RAPIDS.replace("G1 X30 F1000\n", more))
     machine = load_machine(model_path(model, str(file)))
     scenario = parse_scenario({"program": {"path": str(file)}, "machine": {"model": model}}, "x")
     path, _, _ = build_path(scenario, machine)

@@ -33,7 +33,10 @@ KEEP = ("every sample, for the comparison",)
 
 
 def _program(servo: dict[str, Any] | None = None) -> Any:
-    data: dict[str, Any] = {"program": {"path": str(LONG_NGC), "mode": "tcp"}}
+    # Every corner blended, the row ends too (which keep their stops by default, slower
+    # blended: `programs.blend_cost`): the windows split where the machine moves.
+    program = {"path": str(LONG_NGC), "mode": "tcp", "stop_slow_blends": False}
+    data: dict[str, Any] = {"program": program}
     if servo is not None:
         data["servo"] = servo
     return parse_scenario(data, str(LONG_NGC))

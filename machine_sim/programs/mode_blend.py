@@ -81,6 +81,7 @@ from machine_sim.programs.blend_chart import (
     q_pose,
     tcp_pose,
 )
+from machine_sim.programs.blend_cost import slower_than_stop
 from machine_sim.programs.blend_sum import chart_sum, legs, ramps
 from machine_sim.programs.blend_widen import REFERENCE_CHORDS, Chart, widen
 from machine_sim.programs.curved_blend import CurvedCorners, Unblended, blend_curved
@@ -111,6 +112,7 @@ KEPT_REASONS = (
     "narrow",
     "uneven moves",
     "sharp turn",
+    "slower than a stop",
 )
 """Why a corner keeps its exact stop ("" where it blends; "dwell" where the program holds the
 machine at rest there, `Program.stop_at`: G4, M0 / M1, APT DELAY / STOP; "narrow" where the
@@ -118,7 +120,8 @@ fine grid of the feed planner could not resolve the blend that fits, `ModeBlends
 "uneven moves" where one move's rate is more than `_UNEVEN` times the other's, in the chart
 or in the length the feed planner averages along: the tip's mm and the rotary axes' degrees;
 "sharp turn" where a corner beside an arc turns the tip by more than
-`curved_blend.SHARP_DEG`)."""
+`curved_blend.SHARP_DEG`; "slower than a stop" where the blend that fits is so short and
+tightly curved that the planner would run it slower than the stop, `blend_cost`)."""
 # A corner between moves whose rates in the chart (per unit σ, one move a unit) differ by more
 # than this keeps its stop: the blend spans λ of each move, so the short move's side is a
 # sliver of the long one's, and the rate changes by that factor within it. On a finishing
@@ -351,6 +354,7 @@ def blend_mode_corners(
     axis_tolerance_deg: float,
     curved: CurvedCorners | None = None,
     unblended: Unblended | None = None,
+    move_time_s: np.ndarray | None = None,
 ) -> tuple[ModeBlends | None, np.ndarray]:
     """The blended corners of a program's path through ``P = M + 1`` points (``tip_mm``,
     ``tool_axis`` ``(P, 3)``, ``q`` ``(P, 5)``, all filled): corner k − 1 blends in
@@ -359,8 +363,10 @@ def blend_mode_corners(
     corner is kept (``reason`` with this function's own reasons: "zero-length move", "uneven
     moves", "narrow", "exact stop" where no chart blends). ``curved``: the corners beside an
     arc that may blend (`curved_blend`, their reason "arc" until they do), ``unblended`` the
-    path's values between its points. None where no corner blends: the path is then the
-    unblended one, bit for bit."""
+    path's values between its points. ``move_time_s`` ``(M,)``: each move's programmed time;
+    with it, a straight corner whose blend the planner would run slower than its stop keeps
+    the stop ("slower than a stop", `blend_cost`). None where no corner blends: the path is
+    then the unblended one, bit for bit."""
     reason = np.array(reason, dtype=object)
     k = np.arange(1, len(tip_mm) - 1)
     x, a, b = (np.zeros((len(k), 6)) for _ in range(3))
@@ -405,6 +411,8 @@ def blend_mode_corners(
         half_width[blend], tip_dev[blend] = lam, np.where(lam > 0.0, tips, 0.0)
         axis_dev[blend] = np.where(lam > 0.0, np.degrees(axis_rad), 0.0)
         reason[blend & (half_width <= 0.0)] = "narrow"
+        measured = (half_width, tip_dev, axis_dev, reason)
+        _keep_slower(machine, blend, (chart, a, b), move_time_s, measured)
     d1 = d2 = None
     if curved is not None:
         assert unblended is not None  # with `curved`
@@ -453,6 +461,36 @@ def blend_mode_corners(
         d2=d2,
     )
     return blends, blends.reason
+
+
+def _keep_slower(
+    machine: Machine,
+    blend: np.ndarray,
+    legs: tuple[np.ndarray, np.ndarray, np.ndarray],
+    move_time_s: np.ndarray | None,
+    measured: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+) -> None:
+    """The corners of ``blend`` whose blend the planner would run slower than their stop
+    (`blend_cost.slower_than_stop`; corner k − 1 between moves k − 1 and k of programmed
+    times ``move_time_s``, none without them) given back their stop, in place in
+    ``measured``: half-width, tip and axis deviations zero, reason "slower than a stop".
+    ``legs``: the corners' charts and legs' velocities per σ ``a``, ``b``."""
+    if move_time_s is None or not blend.any():
+        return
+    half_width, tip_dev, axis_dev, reason = measured
+    chart, a, b = legs
+    slow = np.zeros(len(blend), dtype=bool)
+    slow[blend] = slower_than_stop(
+        machine,
+        chart[blend],
+        a[blend],
+        b[blend],
+        half_width[blend],
+        move_time_s[:-1][blend],
+        move_time_s[1:][blend],
+    )
+    half_width[slow], tip_dev[slow], axis_dev[slow] = 0.0, 0.0, 0.0
+    reason[slow] = "slower than a stop"
 
 
 def _blend_curved(

@@ -338,6 +338,7 @@ def program_path(
     pole_start_rad: float = 0.0,
     blend: tuple[float, float] | None = None,
     path_tolerance: tuple[float | np.ndarray, float] | None = None,
+    stop_slow_blends: bool = True,
 ) -> ProgramPath:
     """``program`` under interpolation ``mode`` (module docstring) on ``machine``.
 
@@ -349,7 +350,9 @@ def program_path(
 
     ``path_tolerance`` (tip mm, one or one per move ``(M,)``, NaN where a move ends in an exact
     stop; tool axis deg), in every mode (mi of order 2): blend the corners between straight
-    feed moves of one kind within them (`_blend`)."""
+    feed moves of one kind within them (`_blend`); with ``stop_slow_blends``, a straight
+    corner whose blend the planner would run slower than its stop keeps it
+    (`mode_blend.blend_mode_corners`, "slower than a stop")."""
     if mode not in MODES:
         raise ScenarioError(f"[program] mode = {mode!r}: expected one of {', '.join(MODES)}")
     if order not in _ORDERS[mode]:
@@ -392,10 +395,12 @@ def program_path(
             + (", blend_corners = true" if blend is not None else "")
             + ": expected order 2 and no blend_corners (path_tolerance_mm blends the corners)"
         )
-    return _blend(path, *path_tolerance)
+    return _blend(path, *path_tolerance, stop_slow=stop_slow_blends)
 
 
-def _blend(path: ProgramPath, tip_mm: float | np.ndarray, axis_deg: float) -> ProgramPath:
+def _blend(
+    path: ProgramPath, tip_mm: float | np.ndarray, axis_deg: float, *, stop_slow: bool = True
+) -> ProgramPath:
     """``path`` with its corners blended within the path tolerance (`program_path`).
 
     A corner between moves j − 1 and j blends where move j − 1 does (a tolerance, not NaN) and
@@ -453,6 +458,7 @@ def _blend(path: ProgramPath, tip_mm: float | np.ndarray, axis_deg: float) -> Pr
         axis_deg,
         curved=curved,
         unblended=path._values,
+        move_time_s=programmed_time(poses).time_s if stop_slow else None,
     )
     if mode_blends is None:
         return dataclasses.replace(path, corner_reason=reason)
