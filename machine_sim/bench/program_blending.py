@@ -1,9 +1,10 @@
 """Benchmark helper: programs blended within their G64 P against the same programs in exact stops.
 
-For each program (``five_axis_demo.ngc``, a long generated finishing program,
-`machine_sim.programs.generate.finishing_program`, and a contour program of G1 sides and
-tangent G3 corners, `machine_sim.programs.generate.contour_program`, all under G64 P0.01)
-in mode ``tcp``, on the
+For each program (``five_axis_demo.ngc``; a long generated finishing program,
+`machine_sim.programs.generate.finishing_program`; a contour program of G1 sides and tangent
+G3 corners, `machine_sim.programs.generate.contour_program`; and the long-program generator's
+G93 zigzag raster of 2 minutes, `programs.standard.long_finishing_program`; all under G64
+P0.01) in mode ``tcp``, on the
 AC trunnion and on its LinuxCNC-like limits preset (``trunnion_ac_linuxcnc``), the planner's
 cycle (the scheduled passes, without the servo loop: the cycle is the command's) is printed
 against:
@@ -46,6 +47,7 @@ from machine_sim.control.timing import Limits
 from machine_sim.machine.model import load_machine
 from machine_sim.programs import ProgramPath, programmed_time
 from machine_sim.programs.generate import contour_program, finishing_program
+from machine_sim.programs.standard import long_finishing_program
 from machine_sim.run import build_path, model_path, time_passes
 from machine_sim.scenario import parse_scenario
 
@@ -111,10 +113,16 @@ def run(quick: bool = False) -> None:
         with_long.write_text(text)
         contour = Path(tmp) / "contour.ngc"
         contour.write_text(contour_program(n_loops, seed=0))
+        # The long-program generator's G93 zigzag (the shape of a real impeller's finishing
+        # program: TCP, inverse time, rows joined by 90° step-overs).
+        zigzag_min = 0.5 if quick else 2.0
+        zigzag = Path(tmp) / "zigzag.ngc"
+        zigzag.write_text(long_finishing_program(zigzag_min, seed=1))
         programs = (
             ("five_axis_demo", DEMO),
             (f"finishing {n_moves}", with_long),
             (f"contour {8 * n_loops + n_loops}", contour),
+            (f"G93 zigzag {zigzag_min:g} min", zigzag),
         )
         for label, file in programs:
             for model in MACHINES:
