@@ -123,7 +123,7 @@ def slower_than_stop(
         stop_s = speed_feed / np.min(acc * (share / ETA) / legs, axis=1)
         r = speed_blend / speed_feed
         crawl_s = 2.0 * span[:, 0] * (1.0 / speed_blend - 1.0 / speed_feed)
-    saved_s = width_s * r + stop_s * r * (2.0 - r)
+        saved_s = width_s * r + stop_s * r * (2.0 - r)  # NaN where no rate: not usable
     # The vector chart's angles are the tool axis's, not the rotary joints' the planner's
     # length counts (at A 20° C turns three times the axis's angle): not estimated there
     # (five_axis_demo in mode vector stopped 3 of its chamfer corners, 25.49 -> 25.66 s).
