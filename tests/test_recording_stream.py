@@ -431,3 +431,28 @@ def test_a_long_recording_holds_what_its_decimation_keeps(tmp_path: Path) -> Non
     assert long_held <= bound, (long_held, bound)
     # Three times the samples, not three times the memory.
     assert long_peak <= 1.1 * short_peak + bound, (long_peak, short_peak)
+
+
+def test_a_finished_run_is_recorded_in_parts_as_in_one(
+    run: dict, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """`write_recording` hands a finished run to the recorder a part at a time (its memory a
+    part's): in parts of 397 samples, the same entities, times and values as in one part."""
+    from machine_sim.evaluate import recording_stream as stream
+
+    monkeypatch.setattr(stream, "_PART_SAMPLES", 397)
+    assert len(stream._parts(len(run["result"].t_s))) >= 10
+    written = write_recording(run["result"], tmp_path / "parts.rrd", targets=run["targets"])
+    parts = Recording(written)
+    whole = run["whole"]
+    assert set(parts.temporal) == set(whole.temporal)
+    assert set(parts.static) == set(whole.static)
+    for entity in whole.temporal:
+        mine, want = _columns(parts.temporal[entity]), _columns(whole.temporal[entity])
+        assert set(mine) == set(want), entity
+        for name, (t_ns, rows) in want.items():
+            got_t, got_rows = mine[name]
+            np.testing.assert_array_equal(got_t, t_ns, err_msg=f"{entity} {name}")
+            np.testing.assert_allclose(
+                _flat(got_rows), _flat(rows), rtol=0, atol=ATOL, err_msg=f"{entity} {name}"
+            )

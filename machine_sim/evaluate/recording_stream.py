@@ -21,6 +21,7 @@ machine before the first window (`begin`), it passes each window's own samples o
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -38,7 +39,7 @@ from machine_sim.evaluate.decimate import (
     StreamedSteps,
 )
 from machine_sim.evaluate.outputs import atomic_path, check_output_path
-from machine_sim.evaluate.results import SIGNALS, RunResult
+from machine_sim.evaluate.results import AXIS_FIELDS, SIGNALS, AxisSignal, RunResult, ToolSignal
 from machine_sim.machine.model import Machine, load_machine
 
 if TYPE_CHECKING:
@@ -46,6 +47,10 @@ if TYPE_CHECKING:
     from machine_sim.window import WindowSignals
 
 __all__ = ["Recorder", "RecordingSink", "write_recording"]
+
+# `write_recording` hands a finished run to the recorder in parts of this many samples (a
+# run's default window, `window.DEFAULT_WINDOW_CYCLES`).
+_PART_SAMPLES = 65_536
 
 _STEP_SERIES = ("cutting", "pass_index")
 
@@ -272,6 +277,44 @@ class RecordingSink:
             self.recorder.disconnect()
 
 
+def _parts(n_samples: int) -> list[tuple[int, int]]:
+    """The samples ``[a, b)`` of each part of a run of ``n_samples`` (one, empty, for none)."""
+    if n_samples == 0:
+        return [(0, 0)]
+    return [(a, min(a + _PART_SAMPLES, n_samples)) for a in range(0, n_samples, _PART_SAMPLES)]
+
+
+def _part(result: RunResult, a: int, b: int) -> RunResult:
+    """The run's samples ``[a, b)`` as a `RunResult` (views; the rest of it as it is)."""
+    n = len(result.t_s)
+    if (a, b) == (0, n):
+        return result
+
+    def cut(v: Any) -> Any:
+        return v[a:b] if isinstance(v, np.ndarray) and v.ndim and len(v) == n else v
+
+    def axes(s: AxisSignal) -> AxisSignal:
+        return AxisSignal(**{f: getattr(s, f)[a:b] for f in AXIS_FIELDS})
+
+    return dataclasses.replace(
+        result,
+        t_s=result.t_s[a:b],
+        cutting=result.cutting[a:b],
+        pass_index=result.pass_index[a:b],
+        tool_cmd=ToolSignal(result.tool_cmd.tip_mm[a:b], result.tool_cmd.tool_axis[a:b]),
+        tool_ref=ToolSignal(result.tool_ref.tip_mm[a:b], result.tool_ref.tool_axis[a:b]),
+        tool_sim=ToolSignal(result.tool_sim.tip_mm[a:b], result.tool_sim.tool_axis[a:b]),
+        axes_cmd=axes(result.axes_cmd),
+        axes_ref=axes(result.axes_ref),
+        axes_sim=axes(result.axes_sim),
+        errors={k: cut(v) for k, v in result.errors.items()},
+        schedule={k: cut(v) for k, v in result.schedule.items()},
+        drive_effort=cut(result.drive_effort),
+        saturated=cut(result.saturated),
+        velocity_sensed=cut(result.velocity_sensed),
+    )
+
+
 def write_recording(
     result: RunResult,
     path: str | Path,
@@ -357,7 +400,11 @@ def write_recording(
             pose_axis_length_mm=pose_axis_length_mm,
         )
         try:
-            recorder.add(result, last=True)
+            # A part at a time, as a run streams it: the recorder's per-part temporaries
+            # (the animation's forward kinematics, the series' buckets) are a part's, not the
+            # run's (a 4 500-move replay's recording held 0.49 GiB more than its run).
+            for a, b in _parts(n_samples):
+                recorder.add(_part(result, a, b), last=b == n_samples)
             recorder.close(result)
         finally:
             recorder.disconnect()
