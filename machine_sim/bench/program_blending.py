@@ -122,7 +122,7 @@ def run(quick: bool = False) -> None:
             ("five_axis_demo", DEMO),
             (f"finishing {n_moves}", with_long),
             (f"contour {8 * n_loops + n_loops}", contour),
-            (f"G93 zigzag {zigzag_min:g} min", zigzag),
+            (f"zigzag {zigzag_min:g} min", zigzag),
         )
         for label, file in programs:
             for model in MACHINES:
