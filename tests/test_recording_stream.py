@@ -198,8 +198,13 @@ def test_a_run_in_windows_is_decimated_as_the_whole_run(run: dict) -> None:
     assert set(streamed.temporal) == set(whole.temporal)
     assert set(streamed.static) == set(whole.static)
     assert "decimated" in run["rates"]["axes"] and "one sample in" in run["rates"]["paths"]
+    _same_temporal(streamed, whole)
+
+
+def _same_temporal(got: Recording, whole: Recording) -> None:
+    """Every temporal entity of ``whole`` in ``got``: the same components, times and values."""
     for entity in whole.temporal:
-        mine, want = _columns(streamed.temporal[entity]), _columns(whole.temporal[entity])
+        mine, want = _columns(got.temporal[entity]), _columns(whole.temporal[entity])
         assert set(mine) == set(want), entity
         for name, (t_ns, rows) in want.items():
             got_t, got_rows = mine[name]
@@ -447,12 +452,4 @@ def test_a_finished_run_is_recorded_in_parts_as_in_one(
     whole = run["whole"]
     assert set(parts.temporal) == set(whole.temporal)
     assert set(parts.static) == set(whole.static)
-    for entity in whole.temporal:
-        mine, want = _columns(parts.temporal[entity]), _columns(whole.temporal[entity])
-        assert set(mine) == set(want), entity
-        for name, (t_ns, rows) in want.items():
-            got_t, got_rows = mine[name]
-            np.testing.assert_array_equal(got_t, t_ns, err_msg=f"{entity} {name}")
-            np.testing.assert_allclose(
-                _flat(got_rows), _flat(rows), rtol=0, atol=ATOL, err_msg=f"{entity} {name}"
-            )
+    _same_temporal(parts, whole)
