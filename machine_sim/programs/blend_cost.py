@@ -38,7 +38,9 @@ path's own third derivative):
 The corner keeps its stop where the blend costs more: 2 λ (1 / v_b − 1 / v_f) >
 w r + t_a r (2 − r). It is a model, not the plan: tested on the programs above, on
 five_axis_demo.ngc (its 30° chamfer corners blend on trunnion_ac, r ≈ 0.3, and at the
-LinuxCNC-like limits) and on the benchmark's raster and contour (`docs/blending.md`)."""
+LinuxCNC-like limits) and on the benchmark's raster and contour (`docs/blending.md`). The
+charts q (mode axis, TCP off) and tcp are estimated; the vector chart is not (its angles are
+the tool axis's, not the rotary joints' the planner's length counts)."""
 
 from __future__ import annotations
 
