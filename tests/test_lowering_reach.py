@@ -4,6 +4,7 @@ move a unit (`machine_sim.control.feed._Planner._reach`)."""
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -31,6 +32,7 @@ def test_the_reach_is_the_dense_table_along_the_averaged_length() -> None:
             s=s, x=x, nodes=slice(0, m), length_kind=0, width_max=int(rng.integers(1, 120))
         )
         plan = SimpleNamespace(dt_s=1e-3, lengths=(total, total))
+        plan._averaged_length = functools.partial(feed._Planner._averaged_length, plan)
         n_bad = int(rng.integers(1, 200))
         s_bad = np.sort(rng.uniform(0.0, s[-1], n_bad))
         lo, count = feed._Planner._reach(plan, seg, s_bad)  # type: ignore[arg-type]

@@ -581,7 +581,7 @@ class _Planner:
         seg.x = _empty()  # planned again under the caps eroded
         if not np.isfinite(t[-1]):
             return  # a stall: `_segment_sigma` names it
-        _, rate = _segment_length(self.lengths[seg.length_kind], seg.nodes, seg.s)
+        _, rate = self._averaged_length(seg)
         reach = (seg.width_max + _CHANGE_SLACK_SAMPLES) * self.dt_s
         eroded = _eroded(seg.feed_u, t, reach)
         seg.x_cap = np.minimum(seg.cap0, (eroded / rate) ** 2)
@@ -689,15 +689,23 @@ class _Planner:
             return self._rapid_sigma(seg)
         if not len(seg.x):
             self._plan(seg)  # planned on first use: the heuristic never needs it
-        t = self._node_times(seg)
+        averaged = self._averaged_length(seg) if self.smooth_by_feed else None
+        t = self._node_times(seg, averaged)
         if not np.isfinite(t[-1]):
             raise ScenarioError("feed timing: the speed profile stalls (zero speed inside a pass)")
         width = self._width(seg)
         seg.changed_samples = self._changed_samples(seg, t, width)
         seg.width = width
-        return self._smoothed(seg, t, width)
+        return self._smoothed(seg, t, width, averaged)
 
-    def _node_times(self, seg: _Segment) -> np.ndarray:
+    def _averaged_length(self, seg: _Segment) -> tuple[np.ndarray, np.ndarray]:
+        """With `smooth_by_feed`: the length the S-curve averages at the segment's nodes and
+        its rate per σ (`_segment_length` of the segment's `lengths` kind)."""
+        return _segment_length(self.lengths[seg.length_kind], seg.nodes, seg.s)
+
+    def _node_times(
+        self, seg: _Segment, averaged: tuple[np.ndarray, np.ndarray] | None
+    ) -> np.ndarray:
         """The time at each node of the segment's profile ``seg.x``: in σ (speed linear in time
         between nodes, `traversal_time`), or with `smooth_by_feed` in the averaged length that
         the S-curve integrates (`_smoothed`), so that the speed interpolated between the node
@@ -706,13 +714,19 @@ class _Planner:
         rate changes between nodes, and the S-curve's scaling to the segment's length
         (`smooth_in_time`) made that up by running the whole segment faster: a contour of G1
         sides and tangent arcs (`generate.contour_program`) ran its sides 0.11 % and up to
-        0.29 % over F."""
-        if not self.smooth_by_feed:
+        0.29 % over F. ``averaged``: `_averaged_length` with `smooth_by_feed`, else None."""
+        if averaged is None:
             return traversal_time(seg.s, seg.x)
-        length, rate = _segment_length(self.lengths[seg.length_kind], seg.nodes, seg.s)
+        length, rate = averaged
         return traversal_time(length, rate**2 * seg.x)
 
-    def _smoothed(self, seg: _Segment, t: np.ndarray, width: int) -> np.ndarray:
+    def _smoothed(
+        self,
+        seg: _Segment,
+        t: np.ndarray,
+        width: int,
+        averaged: tuple[np.ndarray, np.ndarray] | None,
+    ) -> np.ndarray:
         """Step 3 for one segment: σ at the servo samples of its profile ``seg.x`` at times
         ``t``, the S-curve averaging σ̇ in time, or with `smooth_by_feed` the speed of what the
         feed bounds (`_feed_rate`: the tip's, in mm) and σ of that length by a cubic spline.
@@ -722,14 +736,15 @@ class _Planner:
         Averaged in σ over the S-curve's width (up to 0.1 s, several such moves), σ̇ no longer
         follows r': the tip speed r' σ̇ then swings above and below the feed, and the axes'
         jerk with it. Averaged in the feed's own length, the speed stays within the feed and
-        the axes' motion is the path's geometry at that speed."""
-        if not self.smooth_by_feed:
+        the axes' motion is the path's geometry at that speed. ``averaged``: as
+        `_node_times`."""
+        if averaged is None:
             return smooth_in_time(t, np.sqrt(seg.x), self.dt_s, width, float(seg.s[-1]))
         # The length from the fine samples' chords (`_smoothing_length`), not the trapezoid
         # rule on their derivatives: where two blends meet inside a short move the rates'
         # second derivative jumps, and the trapezoid's error there put single-sample spikes of
         # up to 6x the jerk limit into the command (a 273-move raster, trunnion_ac).
-        length, rate = _segment_length(self.lengths[seg.length_kind], seg.nodes, seg.s)
+        length, rate = averaged
         u_t = smooth_in_time(t, rate * np.sqrt(seg.x), self.dt_s, width, float(length[-1]))
         sigma = CubicSpline(length, seg.s)(u_t)
         sigma[0], sigma[-1] = 0.0, float(seg.s[-1])
@@ -835,10 +850,9 @@ class _Planner:
         want_e = np.minimum(1.0, np.minimum(_TARGET / r[:, 1], _TARGET / r[:, 2]))
         # The nodes within reach of each sample, as (node, sample) pairs: the nodes are sorted,
         # so each sample's are one run of them, not a (nodes × samples) table.
+        reach = None
         if self.smooth_by_feed:
             lo, count = self._reach(seg, s_bad)
-            sample = np.repeat(np.arange(len(s_bad)), count)
-            node = np.repeat(lo - np.cumsum(count) + count, count) + np.arange(int(count.sum()))
         else:
             # A sample's plan reaches as far as the S-curve averages: what σ covers in w
             # cycles at the segment's fastest σ̇ (found with a margin, then held to the exact
@@ -848,8 +862,9 @@ class _Planner:
             margin = reach + 4.0 * np.spacing(max(float(seg.s[-1]), 1.0))
             lo = np.searchsorted(seg.s, s_bad - margin, side="left")
             count = np.searchsorted(seg.s, s_bad + margin, side="right") - lo
-            sample = np.repeat(np.arange(len(s_bad)), count)
-            node = np.repeat(lo - np.cumsum(count) + count, count) + np.arange(int(count.sum()))
+        sample = np.repeat(np.arange(len(s_bad)), count)
+        node = np.repeat(lo - np.cumsum(count) + count, count) + np.arange(int(count.sum()))
+        if reach is not None:
             within = np.abs(seg.s[node] - s_bad[sample]) <= reach
             node, sample = node[within], sample[within]
         fx, fe = np.ones(len(seg.s)), np.ones(len(seg.s))
@@ -869,7 +884,7 @@ class _Planner:
         at a blend between the two lowered 40 mm of the long move to half its feed for 3.4 s,
         at each of the contour's 12 mm links into its 58 mm sides, and the blended contour ran
         slower than its exact stops: 446.5 s against 438.4 s, now 411.4 s.)"""
-        along, rate = _segment_length(self.lengths[seg.length_kind], seg.nodes, seg.s)
+        along, rate = self._averaged_length(seg)
         reach = float(np.max(rate * np.sqrt(seg.x))) * seg.width_max * self.dt_s
         at = np.interp(s_bad, seg.s, along)
         lo = np.maximum(np.searchsorted(along, at - reach, side="left") - 1, 0)
@@ -1173,13 +1188,6 @@ def _profiles(planner: _Planner, feasible: _Feasible) -> _Feasible:
         tried.append(k)
     if not tried:
         return feasible
-
-    def first_plans(keep: list[int]) -> None:
-        for k in keep:
-            seg = planner.segments[k]
-            seg.rapid, seg.profile, seg.rapid_scale = False, None, np.ones(3)
-            seg.sigma, seg.changed_nodes = None, None
-
     # Where the profiles or the first plans again cannot be brought within the limits: the
     # command verified before (`feasible`; the evaluator holds no σ of its own).
     try:
@@ -1191,7 +1199,10 @@ def _profiles(planner: _Planner, feasible: _Feasible) -> _Feasible:
     rounds += more
     if not slower:
         return (sigma, starts, rounds, first) if len(sigma) < len(feasible[0]) else feasible
-    first_plans(slower)
+    for k in slower:  # their first plans again
+        seg = planner.segments[k]
+        seg.rapid, seg.profile, seg.rapid_scale = False, None, np.ones(3)
+        seg.sigma, seg.changed_nodes = None, None
     try:
         (sigma, starts, more, first), _ = _feasible_command(planner, resume=True)
     except (InfeasibleScheduleError, SimulationError):
